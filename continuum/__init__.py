@@ -1,0 +1,1 @@
+"""Continuum twin: 2D isotropic elasticity with scikit-fem."""
