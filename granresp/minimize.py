@@ -1,0 +1,295 @@
+"""Enthalpy minimisation at fixed pressure: FIRE, then Newton–Raphson polishing.
+
+The state is ``(x, scale)``: particle centres and an isotropic scale of a
+fixed reference cell ``cell0`` (cell = scale * cell0). The enthalpy is
+``H = U + p A``; a change ``dlam`` of the box variable scales cell and
+positions affinely, so its generalised force is ``-dH/dlam = 2A (p_cur - p)``.
+
+FIRE (Bitzek et al. 2006, with the FIRE 2.0 restart of Guénolé et al. 2020)
+works in mass-weighted coordinates: particles have unit mass and the box
+variable the mass ``N <d>^2``, which puts the box's vibration frequency
+(stiffness ~ sum k r^2) among the particles' (~ z k). A Verlet list with a
+skin keeps the force evaluation at O(N) without a KD-tree per step.
+
+Newton–Raphson then solves, on the non-rattlers, the bordered system for the
+linear parametrisation ``X = (1 + lam) x + y``::
+
+    [ H    c ] [y  ]     [g_y]      c_j = +k r n,  c_i = -k r n
+    [ c^T  h ] [lam] = - [g_l],     h  = sum k r^2 + 2 p A
+
+with one particle pinned (translations), a sparse LU per step and a
+backtracking line search on the gradient; contacts and rattlers are
+re-detected each step, and rattlers are moved out of their overlaps so that
+they carry no force.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .cell import cell_heights, neighbour_pairs, pair_vectors
+from .contacts import Contacts, contacts_from_pairs, residual_forces
+from .errors import JammingError
+from .hessian import dof_index, dynamical_matrix
+from .rattlers import find_rattlers
+
+__all__ = ["EnthalpyState", "fire", "newton", "free_rattlers"]
+
+
+@dataclass
+class EnthalpyState:
+    """Mutable working state of a minimisation (not part of the public data model)."""
+
+    x: np.ndarray          # (N, 2) centres
+    scale: float           # cell = scale * cell0
+    cell0: np.ndarray      # (2, 2)
+    radii: np.ndarray      # (N,)
+    law: object
+    pressure: float        # target, absolute units (force / length)
+
+    @property
+    def cell(self):
+        return self.scale * self.cell0
+
+    @property
+    def area(self):
+        return float(np.linalg.det(self.cell))
+
+
+class _VerletList:
+    """Candidate pairs within ``2 R_max + skin``, rebuilt when particles have moved."""
+
+    def __init__(self, state: EnthalpyState, skin: float):
+        self.skin = skin
+        self.rmax = float(state.radii.max())
+        self.build(state)
+
+    def build(self, state):
+        cut = 2.0 * self.rmax + self.skin
+        cut = min(cut, 0.499 * cell_heights(state.cell).min())
+        self.i, self.j, self.shift = neighbour_pairs(state.x, state.cell, cut)
+        self.cut = cut
+        self.x_ref = state.x.copy()
+        self.scale_ref = state.scale
+        self.builds = getattr(self, "builds", 0) + 1
+
+    def update(self, state):
+        ratio = state.scale / self.scale_ref
+        moved = np.sqrt(((state.x - self.x_ref * ratio) ** 2).sum(axis=1)).max()
+        # a pair's distance changes by at most 2*moved plus the affine change of the cutoff
+        margin = self.cut * ratio - 2.0 * self.rmax
+        if 2.0 * moved >= margin or ratio < 1.0 and self.cut * ratio < 2.0 * self.rmax:
+            self.build(state)
+
+    def contacts(self, state) -> Contacts:
+        return contacts_from_pairs(state.x, state.radii, state.cell, state.law, self.i, self.j, self.shift)
+
+
+def _forces(state, nl):
+    """Particle forces (N,2), box force on lam, the contacts, current pressure."""
+    c = nl.contacts(state)
+    F = residual_forces(c, len(state.radii))
+    area = state.area
+    p_cur = float(np.sum(c.f * c.r)) / (2.0 * area)
+    return F, 2.0 * area * (p_cur - state.pressure), c, p_cur
+
+
+def fire(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, dt0: float,
+         skin: float, progress=None) -> dict:
+    """Relax ``state`` in place with FIRE until ``max |F| <= ftol`` and ``|p/p0 - 1| <= ptol``.
+
+    Returns a dict with ``steps``, ``converged``, ``max_force``, ``pressure``.
+    """
+    n = len(state.radii)
+    mbox = n * (2.0 * float(state.radii.mean())) ** 2
+    sq = np.sqrt(mbox)
+    nl = _VerletList(state, skin)
+    v = np.zeros((n, 2))
+    vb = 0.0  # velocity of zeta = sqrt(mbox) * lam
+    dt, dtmax, dtmin = dt0, 10.0 * dt0, 0.02 * dt0
+    alpha0, alpha = 0.1, 0.1
+    n_pos, n_delay = 0, 20
+    F, Fb, c, p_cur = _forces(state, nl)
+    Fb /= sq
+    fmax = np.inf
+    for step in range(1, max_steps + 1):
+        P = np.vdot(F, v) + Fb * vb
+        if P > 0.0:
+            n_pos += 1
+            if n_pos > n_delay:
+                dt = min(dt * 1.1, dtmax)
+                alpha *= 0.99
+        else:
+            n_pos = 0
+            dt = max(dt * 0.5, dtmin)
+            alpha = alpha0
+            # FIRE 2.0: step back half a step before stopping
+            state.x -= 0.5 * dt * v
+            state.scale *= np.exp(-0.5 * dt * vb / sq)
+            v[:] = 0.0
+            vb = 0.0
+        v += dt * F
+        vb += dt * Fb
+        vnorm = np.sqrt(np.vdot(v, v) + vb * vb)
+        fnorm = np.sqrt(np.vdot(F, F) + Fb * Fb)
+        if fnorm > 0.0:
+            v = (1.0 - alpha) * v + alpha * (vnorm / fnorm) * F
+            vb = (1.0 - alpha) * vb + alpha * (vnorm / fnorm) * Fb
+        dlam = dt * vb / sq
+        ex = np.exp(dlam)
+        state.x *= ex
+        state.x += dt * v
+        state.scale *= ex
+        nl.update(state)
+        F, Fb, c, p_cur = _forces(state, nl)
+        Fb /= sq
+        if step % 20 == 0:
+            fmax = np.sqrt((F**2).sum(axis=1)).max()
+            perr = abs(p_cur / state.pressure - 1.0)
+            if progress is not None:
+                progress(step, fmax, perr)
+            if fmax <= ftol and perr <= ptol:
+                return {"steps": step, "converged": True, "max_force": fmax, "pressure": p_cur,
+                        "neighbour_builds": nl.builds}
+    fmax = np.sqrt((F**2).sum(axis=1)).max()
+    return {"steps": max_steps, "converged": False, "max_force": fmax, "pressure": p_cur,
+            "neighbour_builds": nl.builds}
+
+
+def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_passes: int = 200) -> Contacts:
+    """Move rattlers (mask) out of every overlap, in place, so they carry no force.
+
+    Each pass pushes every rattler away from its overlapping neighbours by the
+    overlap plus a margin of 1e-10 <R>; non-rattlers do not move. Returns the
+    contacts after the moves (searched afresh).
+    """
+    n = len(state.radii)
+    margin = 1e-10 * float(state.radii.mean())
+    law = state.law
+    for _ in range(max_passes):
+        touch = rattler[c.i] | rattler[c.j]
+        if not touch.any():
+            return c
+        cc = c.select(touch)
+        both = rattler[cc.i] & rattler[cc.j]
+        share = np.where(both, 0.5, 1.0)
+        push = ((cc.delta + margin) * share)[:, None] * cc.n
+        dx = np.zeros((n, 2))
+        for a in range(2):
+            dx[:, a] = (np.bincount(cc.j, push[:, a], n) * rattler
+                        - np.bincount(cc.i, push[:, a], n) * rattler)
+        state.x += dx
+        i, j, s = neighbour_pairs(state.x, state.cell, 2.0 * float(state.radii.max()))
+        c = contacts_from_pairs(state.x, state.radii, state.cell, law, i, j, s)
+    raise JammingError("could not move the rattlers out of their overlaps", residual=float(c.delta.max()))
+
+
+def _all_contacts(state):
+    i, j, s = neighbour_pairs(state.x, state.cell, 2.0 * float(state.radii.max()))
+    return contacts_from_pairs(state.x, state.radii, state.cell, state.law, i, j, s)
+
+
+def _gradient(state, c):
+    """Gradient of H: particle part (N,2) and box part (scalar), and the pressure."""
+    n = len(state.radii)
+    area = state.area
+    p_cur = float(np.sum(c.f * c.r)) / (2.0 * area)
+    return -residual_forces(c, n), 2.0 * area * (state.pressure - p_cur), p_cur
+
+
+def _merit(state, c, rattler):
+    g, gb, p_cur = _gradient(state, c)
+    g = g[~rattler]
+    fmean = float(c.f.mean()) if len(c) else 1.0
+    # relative residual in forces and pressure, combined into one scale-free merit
+    return max(np.sqrt((g**2).sum(axis=1)).max() / fmean, abs(p_cur / state.pressure - 1.0))
+
+
+def newton(state: EnthalpyState, *, rtol: float = 1e-14, max_iter: int = 60) -> dict:
+    """Polish ``state`` in place by Newton–Raphson on the enthalpy.
+
+    Stops when the relative residual (max net force over the mean contact
+    force, and the relative pressure error) reaches ``rtol`` or stops
+    improving (round-off). Returns a dict with ``iterations``, ``merit``
+    (final relative residual), ``history``, ``seconds``.
+    """
+    t0 = time.perf_counter()
+    n = len(state.radii)
+    c = _all_contacts(state)
+    rattler = find_rattlers(c.i, c.j, c.n, n)
+    c = free_rattlers(state, c, rattler)
+    history = [_merit(state, c, rattler)]
+    stall = 0
+    for it in range(1, max_iter + 1):
+        rattler = find_rattlers(c.i, c.j, c.n, n)
+        c = free_rattlers(state, c, rattler)
+        rattler = find_rattlers(c.i, c.j, c.n, n)
+        back = c.select(~(rattler[c.i] | rattler[c.j]))
+        if rattler.all() or len(back) == 0:
+            raise JammingError("the packing has no rigid backbone (all particles are rattlers)",
+                               residual=history[-1])
+        free = ~rattler
+        pinned = np.flatnonzero(free)[0]
+        free_pin = free.copy()
+        free_pin[pinned] = False
+        dof = dof_index(free_pin)
+        H = dynamical_matrix(back, dof)
+        g, gb, p_cur = _gradient(state, back)
+        area = state.area
+        cvec = np.zeros(H.shape[0])
+        krn = (back.k * back.r)[:, None] * back.n
+        for end, sign in ((back.j, 1.0), (back.i, -1.0)):
+            b = dof[end]
+            ok = b >= 0
+            for a in range(2):
+                cvec += np.bincount(2 * b[ok] + a, sign * krn[ok, a], minlength=H.shape[0])
+        h = float(np.sum(back.k * back.r**2)) + 2.0 * state.pressure * area
+        A = sp.bmat([[H, sp.csr_matrix(cvec[:, None])], [sp.csr_matrix(cvec[None, :]), sp.csr_matrix([[h]])]], format="csc")
+        rhs = -np.r_[g[free_pin].ravel(), gb]
+        try:
+            sol = spla.splu(A).solve(rhs)
+        except RuntimeError as exc:  # exactly singular: a floppy backbone
+            raise JammingError(f"Newton step failed: {exc}", residual=history[-1]) from None
+        if not np.all(np.isfinite(sol)):
+            raise JammingError("Newton step is not finite (singular Hessian)", residual=history[-1])
+        y = np.zeros((n, 2))
+        y[free_pin] = sol[:-1].reshape(-1, 2)
+        lam = sol[-1]
+        x0, s0 = state.x.copy(), state.scale
+        step = 1.0
+        accepted = False
+        for _ in range(30):
+            state.x = (1.0 + step * lam) * x0 + step * y
+            state.scale = s0 * (1.0 + step * lam)
+            c_try = _all_contacts(state)
+            m = _merit(state, c_try, rattler)
+            if m < history[-1]:
+                accepted = True
+                break
+            step *= 0.5
+        if not accepted:
+            state.x, state.scale = x0, s0
+            stall += 1
+            c = _all_contacts(state)
+            if stall >= 2:
+                break
+            continue
+        c = c_try
+        history.append(m)
+        if m <= rtol:
+            break
+        # round-off floor: quadratic convergence has stopped paying
+        if len(history) > 3 and m > 0.5 * history[-2] and m < 1e-10:
+            stall += 1
+            if stall >= 3:
+                break
+    c = _all_contacts(state)
+    rattler = find_rattlers(c.i, c.j, c.n, n)
+    free_rattlers(state, c, rattler)
+    return {"iterations": it, "merit": history[-1], "history": history,
+            "seconds": time.perf_counter() - t0}

@@ -1,0 +1,328 @@
+"""The packing: particles in a periodic cell with a contact law, and its file format.
+
+File format (``.npz``, DESIGN.md): ``positions`` (N,2) · ``radii`` (N,) ·
+``box`` (2,) ``[Lx, Ly]`` or (2,2) cell matrix with the lattice vectors as
+columns · ``law`` (str, default ``"ohern"``) · ``alpha`` (scalar, default the
+law's) · ``epsilon`` (scalar, default 1) · ``metadata`` (optional JSON string).
+Other keys are ignored.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .cell import as_cell, fractional
+from .contacts import Contacts, find_contacts, residual_forces, virial_stress
+from .laws import make_law
+from .rattlers import find_rattlers
+
+__all__ = ["Packing"]
+
+_REQUIRED = ("positions", "radii", "box")
+
+
+def _readonly(a):
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class Packing:
+    """Disks in a periodic cell interacting through a contact law.
+
+    Parameters
+    ----------
+    positions : (N, 2) float
+        Particle centres (length). Any periodic image is accepted.
+    radii : (N,) float
+        Radii (length), > 0.
+    box : (2,) or (2, 2) float
+        ``(Lx, Ly)`` of a rectangular cell, or the cell matrix whose columns are
+        the lattice vectors of a general (sheared) cell.
+    law : {"ohern", "overlap", "hertz"}
+        Contact law (see :mod:`granresp.laws`).
+    alpha : float, optional
+        Energy exponent of the power laws (default: the law's own — 2.5 for
+        ``"ohern"`` and ``"hertz"``, 2 for ``"overlap"``).
+    epsilon : float
+        Energy scale (``E*`` for ``"hertz"``).
+    metadata : dict
+        Free-form provenance (protocol, seed, target pressure, version).
+
+    Notes
+    -----
+    Derived quantities are computed on first use and cached; the arrays are
+    read-only so the cache can never go stale.
+    """
+
+    positions: np.ndarray
+    radii: np.ndarray
+    box: np.ndarray
+    law: str = "ohern"
+    alpha: float | None = None
+    epsilon: float = 1.0
+    metadata: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self._validate(source="")
+
+    # -- construction and validation -------------------------------------------------
+    def _validate(self, source: str):
+        where = f" in {source}" if source else ""
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731  (frozen dataclass)
+        for key in _REQUIRED:
+            try:
+                arr = np.asarray(getattr(self, key), dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"packing key {key!r}{where} is not numeric: {exc}") from None
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"packing key {key!r}{where} contains NaN or inf")
+            set_(key, _readonly(arr))
+        pos, rad, box = self.positions, self.radii, self.box
+        if pos.ndim != 2 or pos.shape[1] != 2:
+            raise ValueError(f"packing key 'positions'{where} must have shape (N, 2), got {pos.shape}")
+        n = pos.shape[0]
+        if n < 3:
+            raise ValueError(f"packing{where} has N = {n} particles; at least 3 are needed")
+        if rad.shape != (n,):
+            raise ValueError(f"packing key 'radii'{where} must have shape ({n},), got {rad.shape}")
+        if np.any(rad <= 0):
+            raise ValueError(f"packing key 'radii'{where} has {np.sum(rad <= 0)} non-positive values")
+        if box.shape == (2,):
+            if np.any(box <= 0):
+                raise ValueError(f"packing key 'box'{where} must be positive, got {box.tolist()}")
+        elif box.shape == (2, 2):
+            if not np.linalg.det(box) > 0:
+                raise ValueError(
+                    f"packing key 'box'{where}: the cell matrix must have a positive determinant "
+                    f"(columns = lattice vectors, right-handed), got det = {np.linalg.det(box):.6g}"
+                )
+        else:
+            raise ValueError(f"packing key 'box'{where} must have shape (2,) or (2, 2), got {box.shape}")
+        law = str(self.law)
+        try:
+            set_("law", law)
+            alpha = None if self.alpha is None else float(self.alpha)
+            set_("contact_law", make_law(law, alpha, float(self.epsilon)))
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"packing contact law{where}: {exc}") from None
+        set_("alpha", self.contact_law.alpha)
+        set_("epsilon", self.contact_law.epsilon)
+        # coincident centres, modulo the lattice
+        s = fractional(pos, self.cell) % 1.0
+        s[s >= 1.0] = 0.0  # x % 1 rounds up to 1.0 for tiny negative x
+        close = cKDTree(s, boxsize=1.0).query_pairs(1e-12, output_type="ndarray")
+        if len(close):
+            a, b = close[0]
+            raise ValueError(f"packing{where} has coincident centres (particles {a} and {b})")
+
+    @classmethod
+    def load(cls, path) -> "Packing":
+        """Read a packing ``.npz`` file; a bad file raises ``ValueError`` naming key and file."""
+        path = os.fspath(path)
+        try:
+            data = np.load(path, allow_pickle=False)
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"cannot read packing file {path}: {exc}") from None
+        with data:
+            for key in _REQUIRED:
+                if key not in data.files:
+                    raise ValueError(f"packing file {path} lacks the required key {key!r}")
+            kw = {key: data[key] for key in _REQUIRED}
+            kw["law"] = str(data["law"]) if "law" in data.files else "ohern"
+            for key in ("alpha", "epsilon"):
+                if key in data.files:
+                    v = data[key]
+                    if v.size != 1:
+                        raise ValueError(f"packing key {key!r} in {path} must be a scalar, got shape {v.shape}")
+                    kw[key] = float(v.reshape(()))
+            if "metadata" in data.files:
+                try:
+                    kw["metadata"] = json.loads(str(data["metadata"]))
+                except json.JSONDecodeError as exc:
+                    raise ValueError(f"packing key 'metadata' in {path} is not valid JSON: {exc}") from None
+        obj = object.__new__(cls)
+        defaults = {"law": "ohern", "alpha": None, "epsilon": 1.0, "metadata": {}}
+        for name in ("positions", "radii", "box", "law", "alpha", "epsilon", "metadata"):
+            object.__setattr__(obj, name, kw.get(name, defaults.get(name)))
+        obj._validate(source=path)
+        return obj
+
+    def save(self, path) -> None:
+        """Write the packing to ``path`` (``.npz``), atomically."""
+        path = os.fspath(path)
+        if not path.endswith(".npz"):
+            path += ".npz"
+        tmp = path + ".tmp.npz"
+        np.savez(
+            tmp, positions=self.positions, radii=self.radii, box=self.box, law=np.str_(self.law),
+            alpha=np.float64(self.alpha), epsilon=np.float64(self.epsilon),
+            metadata=np.str_(json.dumps(self.metadata, sort_keys=True, default=_json_default)),
+        )
+        os.replace(tmp, path)
+
+    def replace(self, **changes) -> "Packing":
+        """A copy with some fields changed (validated anew)."""
+        kw = {name: getattr(self, name) for name in self.__dataclass_fields__}
+        kw.update(changes)
+        return Packing(**kw)
+
+    # -- geometry ---------------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        """Number of particles N."""
+        return len(self.radii)
+
+    @cached_property
+    def cell(self) -> np.ndarray:
+        """(2, 2) cell matrix, columns = lattice vectors."""
+        c = as_cell(self.box)
+        c.setflags(write=False)
+        return c
+
+    @property
+    def is_rectangular(self) -> bool:
+        return self.cell[0, 1] == 0.0 and self.cell[1, 0] == 0.0
+
+    @cached_property
+    def area(self) -> float:
+        """Cell area A (length^2)."""
+        return float(np.linalg.det(self.cell))
+
+    @cached_property
+    def packing_fraction(self) -> float:
+        """Disk area over cell area (overlaps not subtracted)."""
+        return float(np.pi * np.sum(self.radii**2) / self.area)
+
+    @cached_property
+    def mean_radius(self) -> float:
+        return float(np.mean(self.radii))
+
+    # -- contacts and mechanics -------------------------------------------------------
+    @cached_property
+    def contacts(self) -> Contacts:
+        """All contacts, rattlers' included (see :class:`granresp.contacts.Contacts`)."""
+        return find_contacts(self.positions, self.radii, self.cell, self.contact_law)
+
+    @cached_property
+    def rattlers(self) -> np.ndarray:
+        """Boolean mask (N,) of rattlers (removed iteratively, see :mod:`granresp.rattlers`)."""
+        c = self.contacts
+        r = find_rattlers(c.i, c.j, c.n, self.n)
+        r.setflags(write=False)
+        return r
+
+    @cached_property
+    def backbone(self) -> Contacts:
+        """Contacts between non-rattlers: those that enter z and the linear system."""
+        c = self.contacts
+        return c.select(~(self.rattlers[c.i] | self.rattlers[c.j]))
+
+    @property
+    def n_rattlers(self) -> int:
+        return int(self.rattlers.sum())
+
+    @property
+    def n_nonrattlers(self) -> int:
+        return self.n - self.n_rattlers
+
+    @cached_property
+    def energy(self) -> float:
+        """Total elastic energy U (energy)."""
+        return float(self.contacts.energy.sum())
+
+    @cached_property
+    def stress(self) -> np.ndarray:
+        """Virial stress (2, 2), energy convention: negative in compression (force/length)."""
+        s = virial_stress(self.contacts, self.area)
+        s.setflags(write=False)
+        return s
+
+    @cached_property
+    def pressure(self) -> float:
+        """2D pressure ``p = -tr(sigma)/2`` in the packing's own units (force/length)."""
+        return float(-0.5 * np.trace(self.stress))
+
+    @cached_property
+    def pressure_unit(self) -> float:
+        """The law's natural pressure unit: ``eps/<d>^2`` (ohern), ``E* <R>`` (hertz),
+        ``eps <d>^(alpha-2)`` (overlap)."""
+        return float(self.contact_law.pressure_unit(self.mean_radius))
+
+    @property
+    def reduced_pressure(self) -> float:
+        """Pressure in the law's natural unit (:attr:`pressure_unit`)."""
+        return self.pressure / self.pressure_unit
+
+    @cached_property
+    def forces(self) -> np.ndarray:
+        """Net contact force on each particle, (N, 2) (force)."""
+        f = residual_forces(self.contacts, self.n)
+        f.setflags(write=False)
+        return f
+
+    @property
+    def mean_contact_force(self) -> float:
+        c = self.backbone if len(self.backbone) else self.contacts
+        return float(c.f.mean()) if len(c) else 0.0
+
+    @property
+    def max_residual_force(self) -> float:
+        """Largest net force on any particle (force); zero at exact balance."""
+        return float(np.sqrt((self.forces**2).sum(axis=1)).max())
+
+    @property
+    def relative_residual(self) -> float:
+        """``max_residual_force / mean_contact_force`` (inf without contacts)."""
+        m = self.mean_contact_force
+        return self.max_residual_force / m if m > 0 else np.inf
+
+    @property
+    def z(self) -> float:
+        """Contact number ``2 N_contacts / N_nonrattlers`` over the backbone."""
+        nnr = self.n_nonrattlers
+        return 2.0 * len(self.backbone) / nnr if nnr else 0.0
+
+    @property
+    def z_iso(self) -> float:
+        """Isostatic value 4 (2d)."""
+        return 4.0
+
+    @property
+    def z_iso_finite(self) -> float:
+        """Finite-size isostatic value ``4 - 4/N_nr`` (two translations are free)."""
+        return 4.0 - 4.0 / max(self.n_nonrattlers, 1)
+
+    @property
+    def delta_z(self) -> float:
+        """Excess contact number ``z - 4``."""
+        return self.z - self.z_iso
+
+    def summary(self) -> dict:
+        """Scalar state in plain Python types (for reports and ``granresp info``)."""
+        return {
+            "N": self.n, "law": self.law, "alpha": self.alpha, "epsilon": self.epsilon,
+            "box": np.asarray(self.box).tolist(), "area": self.area,
+            "packing_fraction": self.packing_fraction,
+            "pressure": self.pressure, "pressure_unit": self.pressure_unit,
+            "reduced_pressure": self.reduced_pressure, "energy": self.energy,
+            "n_contacts": len(self.backbone), "n_rattlers": self.n_rattlers,
+            "z": self.z, "delta_z": self.delta_z, "z_iso_finite": self.z_iso_finite,
+            "max_residual_force": self.max_residual_force,
+            "relative_residual": self.relative_residual,
+        }
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"metadata value of type {type(o).__name__} is not JSON-serialisable")
