@@ -21,7 +21,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from skfem import (Basis, BilinearForm, ElementTriP1, ElementTriP2,
                    ElementVector, LinearForm, MeshTri2)
-from skfem.helpers import ddot, div, dot, sym_grad
+from skfem.helpers import ddot, div, sym_grad
 
 __all__ = ["vector_basis", "StiffnessParts", "assemble_parts",
            "gaussian_load", "uniform_load", "rigid_body_modes"]
@@ -92,16 +92,19 @@ def gaussian_load(basis: Basis, smear: float, norm: float = 1.0
     return np.column_stack([form(0), form(1)])
 
 
+@LinearForm
+def _vx(v, w):
+    return v[0]
+
+
+@LinearForm
+def _vy(v, w):
+    return v[1]
+
+
 def uniform_load(basis: Basis) -> np.ndarray:
     """``int v_e dx`` for e = x, y: shape (N, 2) (length^2)."""
-    @LinearForm
-    def one(v, w):
-        return dot(v, w.e)
-    cols = []
-    for e in np.eye(2):
-        cols.append(one.assemble(basis, e=e[:, None, None]
-                                 * np.ones_like(basis.X[0])[None]))
-    return np.column_stack(cols)
+    return np.column_stack([_vx.assemble(basis), _vy.assemble(basis)])
 
 
 def rigid_body_modes(basis: Basis, rotation: bool = True) -> np.ndarray:
