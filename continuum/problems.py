@@ -159,7 +159,8 @@ class _Problem:
 
     @property
     def ndofs(self) -> int:
-        return self.basis.N
+        """Total number of displacement degrees of freedom."""
+        return int(self.basis.N)
 
     def _assembly_charge(self) -> float:
         """Setup time, charged to the first solve only."""
@@ -185,9 +186,9 @@ class _Problem:
 
     def _info(self, info, t_start):
         if info is None:   # rescaled from the cache
-            return SolverInfo("cached", self.ndofs, len(self.free), 0, 0.0,
+            return SolverInfo("cached", int(self.ndofs), len(self.free), 0, 0.0,
                               time.perf_counter() - t_start, 0.0)
-        return replace(info, ndofs=self.ndofs, nfree=len(self.free),
+        return replace(info, ndofs=int(self.ndofs), nfree=len(self.free),
                        assembly_seconds=self._assembly_charge())
 
     def _check_points(self, p: np.ndarray) -> np.ndarray:
@@ -484,12 +485,13 @@ def point_load(K, G, radius, force, mesh_size=None, order=2, smear=None,
         See :class:`PointLoadProblem`.  Defaults give a relative L2 error of
         about 1e-4 over ``0.2R <= r <= 0.9R``.
     adaptive : int
-        Number of adaptive refinement steps driven by the traction-jump error
-        estimator (:mod:`continuum.adapt`), starting from the graded mesh;
-        0 (default) disables adaptivity.  Adaptive meshes depend on K/G and
-        are not cached.
+        Number of adaptive refinement steps driven by the (L2-weighted)
+        traction-jump error estimator (:mod:`continuum.adapt`), starting
+        from the mesh given by the size arguments; 0 (default) disables
+        adaptivity.  Adaptive meshes depend on K/G and are not cached.
     adaptive_theta : float
-        Mark elements whose indicator exceeds ``theta * max``.
+        Dörfler fraction: refine the elements carrying this fraction of the
+        estimated error.
 
     Returns
     -------
