@@ -79,9 +79,9 @@ def adaptive_point_load(K, G, radius, force, mesh_size=None, order=2,
     theta = _checks.real("adaptive_theta", theta)
     if not 0.0 <= theta < 1.0:
         raise ValueError(f"adaptive_theta must be in [0, 1), got {theta!r}")
-    h = R / 8 if mesh_size is None else _checks.positive("mesh_size",
+    h = R / 10 if mesh_size is None else _checks.positive("mesh_size",
                                                           mesh_size)
-    mesh = disk_mesh(R, h, grading, h / 20 if min_size is None else min_size)
+    mesh = disk_mesh(R, h, grading, h / 5 if min_size is None else min_size)
     for step in range(steps + 1):
         prob = PointLoadProblem(R, order=order, smear=smear, solver=solver,
                                 mesh=mesh)

@@ -58,12 +58,12 @@ def _ring_points(radii: np.ndarray, h) -> np.ndarray:
 
 def _defaults(radius, mesh_size, grading, min_size):
     R = _checks.positive("radius", radius)
-    h = R / 8.0 if mesh_size is None else _checks.positive("mesh_size",
+    h = R / 10.0 if mesh_size is None else _checks.positive("mesh_size",
                                                             mesh_size)
     g = _checks.real("grading", grading)
     if not 0.0 <= g <= 1.0:
         raise ValueError(f"grading must be in [0, 1], got {grading!r}")
-    hmin = h / 20.0 if min_size is None else _checks.positive("min_size",
+    hmin = h / 5.0 if min_size is None else _checks.positive("min_size",
                                                                min_size)
     return R, h, g, min(hmin, h)
 
@@ -77,12 +77,12 @@ def disk_mesh(radius: float, mesh_size: float | None = None,
     radius : float
         Disk radius R (length).
     mesh_size : float, optional
-        Element size at the boundary (length); default ``R/8``.
+        Element size at the boundary (length); default ``R/10``.
     grading : float
         Exponent in ``h(r) = mesh_size (r/R)**grading``: 0 is uniform,
         1 makes the size proportional to the distance from the centre.
     min_size : float, optional
-        Element size near the centre; default ``mesh_size/20``.
+        Element size near the centre; default ``mesh_size/5``.
 
     Returns
     -------

@@ -231,7 +231,7 @@ class PointLoadProblem(_Problem):
     radius : float
         Disk radius R (length).
     mesh_size : float, optional
-        Element size at the boundary (length); default ``R/8``.
+        Element size at the boundary (length); default ``R/10``.
     order : {1, 2}
         Lagrange order; order 2 uses isoparametric boundary elements.
     smear : float, optional
@@ -242,7 +242,7 @@ class PointLoadProblem(_Problem):
     grading : float
         Size exponent, ``h(r) = max(min_size, mesh_size (r/R)**grading)``.
     min_size : float, optional
-        Element size at the centre; default ``mesh_size/20`` (and at most
+        Element size at the centre; default ``mesh_size/5`` (and at most
         ``smear/3`` for a smeared load).
     solver : {"auto", "direct", "amg"}
         See :func:`continuum.solve.solve_spd`.
@@ -259,10 +259,10 @@ class PointLoadProblem(_Problem):
         self.smear = None if smear is None else _checks.positive("smear",
                                                                  smear)
         if mesh is None:
-            h = self.radius / 8 if mesh_size is None else mesh_size
+            h = self.radius / 10 if mesh_size is None else mesh_size
             h = _checks.positive("mesh_size", h)
             if min_size is None:
-                min_size = h / 20
+                min_size = h / 5
                 if self.smear is not None:
                     min_size = min(min_size, self.smear / 3)
             mesh = disk_mesh(self.radius, h, grading, min_size)
@@ -318,10 +318,10 @@ class InflationProblem(_Problem):
             raise ValueError(f"inner_radius must be < radius, got "
                              f"{inner_radius!r} >= {radius!r}")
         order = _checks.order(order)
-        h = self.radius / 8 if mesh_size is None else mesh_size
+        h = self.radius / 10 if mesh_size is None else mesh_size
         h = _checks.positive("mesh_size", h)
         mesh = annulus_mesh(self.radius, self.inner_radius, h, grading,
-                            h / 20 if min_size is None else min_size)
+                            h / 5 if min_size is None else min_size)
         if order == 2:
             mesh = curved(mesh, ((0.0, 0.0, self.radius),
                                  (0.0, 0.0, self.inner_radius)))
