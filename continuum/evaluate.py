@@ -184,7 +184,7 @@ class PointLocator:
         vals, grads = [], []
         for j in range(b.Nbfun):
             f = b.elem.gbasis(b.mapping, Xr, j, tind=cells)[0]
-            vals.append(f.value[..., 0])         # (2, M)
+            vals.append(np.asarray(f)[..., 0])   # values, (2, M)
             grads.append(f.grad[..., 0])         # (2, 2, M)
         vals = np.array(vals)                    # (nb, 2, M)
         grads = np.array(grads)                  # (nb, 2, 2, M)
