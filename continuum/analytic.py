@@ -13,9 +13,11 @@ Forces are per unit thickness.
 Clamped disk with a point force (:func:`clamped_disk_displacement`)
     .. math::
 
-        u = \frac{1}{4\pi\mu(\lambda+2\mu)}\Big\{(\lambda+3\mu)\ln\frac{R}{r}\,F
+        u = \frac{1}{4\pi\mu(\lambda+2\mu)}\Big\{
+            (\lambda+3\mu)\ln\frac{R}{r}\,F
             + (\lambda+\mu)\Big(1-\frac{r^2}{R^2}\Big)
-              \Big[n(n\cdot F) - \frac{3\lambda+5\mu}{2(\lambda+3\mu)}F\Big]\Big\}
+            \Big[n(n\cdot F)
+                 - \frac{3\lambda+5\mu}{2(\lambda+3\mu)}F\Big]\Big\}
 
     It is the Kelvin solution plus the regular field
     :math:`x(x\cdot F) - c\,r^2 F` (a solution of Navier's equations only
@@ -93,7 +95,8 @@ def _kelvin_parts(lam, mu, x, F, r2):
     u = C * (-0.5 * a * np.log(r2)[:, None] * F
              + b * x * (xF / r2)[:, None])
     eye = np.eye(2)
-    # d/dx_k of x_i (x.F)/r^2 = (delta_ik x.F + x_i F_k)/r^2 - 2 x_i x_k x.F/r^4
+    # d/dx_k [x_i (x.F)/r^2]
+    #     = (delta_ik x.F + x_i F_k)/r^2 - 2 x_i x_k x.F/r^4
     grad = C * (-a * F[None, :, None] * x[:, None, :] / r2[:, None, None]
                 + b * ((eye * xF[:, None, None]
                         + x[:, :, None] * F[None, None, :]) / r2[:, None, None]

@@ -186,9 +186,9 @@ class _Problem:
 
     def _info(self, info, t_start):
         if info is None:   # rescaled from the cache
-            return SolverInfo("cached", int(self.ndofs), len(self.free), 0, 0.0,
+            return SolverInfo("cached", self.ndofs, len(self.free), 0, 0.0,
                               time.perf_counter() - t_start, 0.0)
-        return replace(info, ndofs=int(self.ndofs), nfree=len(self.free),
+        return replace(info, ndofs=self.ndofs, nfree=len(self.free),
                        assembly_seconds=self._assembly_charge())
 
     def _check_points(self, p: np.ndarray) -> np.ndarray:

@@ -115,8 +115,9 @@ def solve_spd(A: csr_matrix, b: np.ndarray, method: str = "auto",
                                maxiter=maxiter, residuals=res)
             iters = max(iters, len(res) - 1)
             if res[-1] > tol * res[0] * 10:
-                raise RuntimeError(f"AMG-CG did not converge in {maxiter} "
-                                   f"iterations (residual {res[-1]/res[0]:.1e})")
+                raise RuntimeError(
+                    f"AMG-CG did not converge in {maxiter} iterations "
+                    f"(residual {res[-1] / res[0]:.1e})")
     seconds = time.perf_counter() - t0
     nb = np.linalg.norm(B, axis=0)
     rr = np.linalg.norm(B - A @ X, axis=0) / np.where(nb > 0, nb, 1.0)

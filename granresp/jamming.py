@@ -27,9 +27,14 @@ from .packing import Packing
 
 __all__ = ["jam", "jam_series", "make_radii"]
 
-#: acceptance: relative pressure error and max net force / mean contact force
+#: acceptance: relative pressure error, and max net force / mean contact force; the
+#: latter is raised to ``FLOOR_FACTOR x Packing.balance_floor`` where float64 cannot do
+#: better (small overlaps in large cells, e.g. N = 1e4 at p = 1e-6)
 PRESSURE_TOL = 1e-6
 BALANCE_TOL = 1e-10
+FLOOR_FACTOR = 5.0
+#: FIRE hands over to Newton at this relative residual
+FIRE_FTOL = 1e-5
 
 
 def make_radii(n: int, polydispersity="uniform", width: float = 0.2, rng=None) -> np.ndarray:
@@ -65,7 +70,7 @@ def _typical_stiffness(law, radii, pressure_abs):
     return float(law.stiffness(delta, R, R))
 
 
-def _relax(state, law, *, max_steps, progress, label):
+def _relax(state, law, *, ftol, max_steps, progress, label):
     kt = _typical_stiffness(law, state.radii, state.pressure)
     ftyp = 0.75 * state.pressure * 2.0 * float(state.radii.mean())
     bar = None
@@ -81,7 +86,7 @@ def _relax(state, law, *, max_steps, progress, label):
     else:
         cb = None
     try:
-        info = fire(state, ftol=1e-7 * ftyp, ptol=1e-6, max_steps=max_steps, dt0=0.1 / np.sqrt(kt),
+        info = fire(state, ftol=ftol * ftyp, ptol=ftol, max_steps=max_steps, dt0=0.1 / np.sqrt(kt),
                     skin=0.3 * float(state.radii.mean()), progress=cb)
     finally:
         if bar is not None:
@@ -91,19 +96,29 @@ def _relax(state, law, *, max_steps, progress, label):
 
 def _polish(state, law, target, *, max_steps, progress, label, protocol):
     t0 = time.perf_counter()
-    finfo = _relax(state, law, max_steps=max_steps, progress=progress, label=label)
-    ninfo = newton(state)
+    # FIRE hands over to Newton; if Newton is not yet in the basin of a
+    # minimum, FIRE goes on to a 100x tighter residual and Newton tries again.
+    ftol, steps = FIRE_FTOL, 0
+    while True:
+        finfo = _relax(state, law, ftol=ftol, max_steps=max_steps - steps, progress=progress, label=label)
+        steps += finfo["steps"]
+        ninfo = newton(state)
+        if ninfo["converged"] or ftol < 1e-13 or steps >= max_steps:
+            break
+        ftol *= 1e-2
+    finfo["steps"] = steps
     cell = state.cell
     box = np.diag(cell).copy() if cell[0, 1] == 0.0 and cell[1, 0] == 0.0 else cell
-    packing = Packing(positions=state.x, radii=state.radii, box=box, law=law.name, alpha=law.alpha,
+    packing = Packing(positions=_centred(state.x, cell), radii=state.radii, box=box, law=law.name, alpha=law.alpha,
                       epsilon=law.epsilon)
     perr = abs(packing.reduced_pressure / target - 1.0)
     rel = packing.relative_residual
-    if not (perr <= PRESSURE_TOL and rel <= BALANCE_TOL):
+    tol = max(BALANCE_TOL, FLOOR_FACTOR * packing.balance_floor)
+    if not (perr <= PRESSURE_TOL and rel <= tol):
         raise JammingError(
             f"could not balance the packing at p = {target:g}: relative pressure error {perr:.2e} "
             f"(tolerance {PRESSURE_TOL:g}), max net force / mean contact force {rel:.2e} "
-            f"(tolerance {BALANCE_TOL:g}); FIRE took {finfo['steps']} steps "
+            f"(tolerance {tol:.2g}); FIRE took {finfo['steps']} steps "
             f"(converged={finfo['converged']}), Newton {ninfo['iterations']} iterations",
             residual=max(perr, rel),
         )
@@ -112,8 +127,18 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol):
         raise JammingError("a rattler still carries force after polishing", residual=float(rattler_force.max()))
     meta = dict(protocol)
     meta.update(target_pressure=target, fire_steps=finfo["steps"], newton_iterations=ninfo["iterations"],
-                relative_residual=rel, seconds=time.perf_counter() - t0)
+                relative_residual=rel, balance_floor=packing.balance_floor, seconds=time.perf_counter() - t0)
     return packing.replace(metadata=meta)
+
+
+def _centred(x, cell):
+    """Images of the centres in the cell centred on the origin.
+
+    Stored coordinates carry round-off ``ulp(|x|)``; halving ``max |x|`` halves
+    the float64 floor of force balance (see ``Packing.balance_floor``).
+    """
+    s = np.linalg.solve(cell, x.T).T
+    return x - np.floor(s + 0.5) @ cell.T
 
 
 def _check_args(n, pressures):

@@ -202,44 +202,52 @@ def _gradient(state, c):
     return -residual_forces(c, n), 2.0 * area * (state.pressure - p_cur), p_cur
 
 
-def _merit(state, c, rattler):
-    g, gb, p_cur = _gradient(state, c)
-    g = g[~rattler]
+def _relative_residual(state, c, g, gb):
+    """max net force / mean contact force, or the relative pressure error if larger."""
     fmean = float(c.f.mean()) if len(c) else 1.0
-    # relative residual in forces and pressure, combined into one scale-free merit
+    p_cur = state.pressure - gb / (2.0 * state.area)
     return max(np.sqrt((g**2).sum(axis=1)).max() / fmean, abs(p_cur / state.pressure - 1.0))
 
 
-def newton(state: EnthalpyState, *, rtol: float = 1e-14, max_iter: int = 60) -> dict:
+def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> dict:
     """Polish ``state`` in place by Newton–Raphson on the enthalpy.
 
-    Stops when the relative residual (max net force over the mean contact
-    force, and the relative pressure error) reaches ``rtol`` or stops
-    improving (round-off). Returns a dict with ``iterations``, ``merit``
-    (final relative residual), ``history``, ``seconds``.
+    Each step solves the bordered system on the current non-rattlers and
+    takes an Armijo backtracking line search on the enthalpy; once the
+    predicted decrease falls below the enthalpy's round-off, the step is
+    accepted only if it lowers the gradient norm, and the iteration ends when
+    that no longer happens (the float64 floor) or the relative residual
+    reaches ``rtol``.
+
+    Returns a dict with ``converged`` (False: the step was not a descent
+    direction, or the line search failed far from the round-off floor — the
+    caller should relax further), ``iterations``, ``residual`` (max net force
+    over mean contact force, or relative pressure error), ``history``,
+    ``seconds``.
     """
     t0 = time.perf_counter()
     n = len(state.radii)
     c = _all_contacts(state)
-    rattler = find_rattlers(c.i, c.j, c.n, n)
-    c = free_rattlers(state, c, rattler)
-    history = [_merit(state, c, rattler)]
-    stall = 0
+    history = []
+    converged = False
+    it = 0
     for it in range(1, max_iter + 1):
         rattler = find_rattlers(c.i, c.j, c.n, n)
         c = free_rattlers(state, c, rattler)
-        rattler = find_rattlers(c.i, c.j, c.n, n)
+        g, gb, _ = _gradient(state, c)
+        history.append(_relative_residual(state, c, g[~rattler], gb))
+        if history[-1] <= rtol:
+            converged = True
+            break
         back = c.select(~(rattler[c.i] | rattler[c.j]))
         if rattler.all() or len(back) == 0:
             raise JammingError("the packing has no rigid backbone (all particles are rattlers)",
                                residual=history[-1])
         free = ~rattler
-        pinned = np.flatnonzero(free)[0]
         free_pin = free.copy()
-        free_pin[pinned] = False
+        free_pin[np.flatnonzero(free)[0]] = False  # pin one particle: translations
         dof = dof_index(free_pin)
         H = dynamical_matrix(back, dof)
-        g, gb, p_cur = _gradient(state, back)
         area = state.area
         cvec = np.zeros(H.shape[0])
         krn = (back.k * back.r)[:, None] * back.n
@@ -249,47 +257,54 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-14, max_iter: int = 60) -> 
             for a in range(2):
                 cvec += np.bincount(2 * b[ok] + a, sign * krn[ok, a], minlength=H.shape[0])
         h = float(np.sum(back.k * back.r**2)) + 2.0 * state.pressure * area
-        A = sp.bmat([[H, sp.csr_matrix(cvec[:, None])], [sp.csr_matrix(cvec[None, :]), sp.csr_matrix([[h]])]], format="csc")
-        rhs = -np.r_[g[free_pin].ravel(), gb]
+        A = sp.bmat([[H, sp.csr_matrix(cvec[:, None])], [sp.csr_matrix(cvec[None, :]), sp.csr_matrix([[h]])]],
+                    format="csc")
+        grad = np.r_[g[free_pin].ravel(), gb]
         try:
-            sol = spla.splu(A).solve(rhs)
-        except RuntimeError as exc:  # exactly singular: a floppy backbone
-            raise JammingError(f"Newton step failed: {exc}", residual=history[-1]) from None
-        if not np.all(np.isfinite(sol)):
-            raise JammingError("Newton step is not finite (singular Hessian)", residual=history[-1])
+            sol = spla.splu(A).solve(-grad)
+        except RuntimeError:  # exactly singular: floppy backbone
+            break
+        decrease = -float(grad @ sol)
+        if not np.all(np.isfinite(sol)) or decrease <= 0.0:
+            break  # not a descent direction: not yet in the basin of a minimum
         y = np.zeros((n, 2))
         y[free_pin] = sol[:-1].reshape(-1, 2)
         lam = sol[-1]
         x0, s0 = state.x.copy(), state.scale
-        step = 1.0
-        accepted = False
-        for _ in range(30):
-            state.x = (1.0 + step * lam) * x0 + step * y
-            state.scale = s0 * (1.0 + step * lam)
+        # enthalpy changes as dU + p dA: the p A term itself (>> U near jamming)
+        # would drown the decrease in round-off
+        U0, A0 = float(c.energy.sum()), state.area
+        gnorm0 = float(np.vdot(grad, grad))
+        roundoff = decrease < 1e3 * np.finfo(float).eps * U0
+        t = 1.0
+        c_try = None
+        for _ in range(40):
+            state.x = (1.0 + t * lam) * x0 + t * y
+            state.scale = s0 * (1.0 + t * lam)
             c_try = _all_contacts(state)
-            m = _merit(state, c_try, rattler)
-            if m < history[-1]:
-                accepted = True
+            if roundoff:
+                g2, gb2, _ = _gradient(state, c_try)
+                ok = float(np.vdot(g2[free_pin], g2[free_pin]) + gb2**2) < gnorm0
+            else:
+                dH = float(c_try.energy.sum()) - U0 + state.pressure * A0 * ((1.0 + t * lam) ** 2 - 1.0)
+                ok = dH <= -1e-4 * t * decrease
+            if ok:
                 break
-            step *= 0.5
-        if not accepted:
+            t *= 0.5
+        else:
             state.x, state.scale = x0, s0
-            stall += 1
-            c = _all_contacts(state)
-            if stall >= 2:
-                break
-            continue
-        c = c_try
-        history.append(m)
-        if m <= rtol:
+            c_try = None
+        if c_try is None:
+            converged = roundoff  # the float64 floor: no representable step does better
             break
-        # round-off floor: quadratic convergence has stopped paying
-        if len(history) > 3 and m > 0.5 * history[-2] and m < 1e-10:
-            stall += 1
-            if stall >= 3:
-                break
+        c = c_try
+        if roundoff and t < 1.0:
+            converged = True
+            break
     c = _all_contacts(state)
     rattler = find_rattlers(c.i, c.j, c.n, n)
-    free_rattlers(state, c, rattler)
-    return {"iterations": it, "merit": history[-1], "history": history,
+    c = free_rattlers(state, c, rattler)
+    g, gb, _ = _gradient(state, c)
+    res = _relative_residual(state, c, g[~rattler], gb)
+    return {"converged": converged or res <= rtol, "iterations": it, "residual": res, "history": history,
             "seconds": time.perf_counter() - t0}

@@ -284,6 +284,22 @@ class Packing:
         m = self.mean_contact_force
         return self.max_residual_force / m if m > 0 else np.inf
 
+    @cached_property
+    def balance_floor(self) -> float:
+        """Round-off floor of :attr:`relative_residual` in float64.
+
+        Centres are stored to ``ulp(max |x|)``; that quantisation alone moves
+        each contact force by ``k ulp``, so no float64 configuration balances
+        better than ``max_i sqrt(sum_c (k_c ulp)^2) / <f>`` (dimensionless).
+        Near jamming (small overlaps, large cells) this can exceed 1e-10.
+        """
+        c = self.backbone if len(self.backbone) else self.contacts
+        if not len(c):
+            return np.inf
+        ulp = float(np.spacing(np.abs(self.positions).max()))
+        var = np.bincount(c.i, (c.k * ulp) ** 2, self.n) + np.bincount(c.j, (c.k * ulp) ** 2, self.n)
+        return float(np.sqrt(var.max()) / c.f.mean())
+
     @property
     def z(self) -> float:
         """Contact number ``2 N_contacts / N_nonrattlers`` over the backbone."""

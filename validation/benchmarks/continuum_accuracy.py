@@ -144,9 +144,18 @@ def large_comparison():
     res = []
     _, t = timed(ml.solve, b, tol=1e-10, accel="cg", maxiter=500,
                  residuals=res)
-    lines.append(f"* AMG-CG, constant near-nullspace only: "
-                 f"{len(res) - 1} iterations, {t:.1f} s, relative residual "
-                 f"{res[-1] / res[0]:.1e}")
+    lines.append(f"* AMG-CG, 2x2 blocks, translations only (pyamg's default "
+                 f"B for BSR): {len(res) - 1} iterations, {t:.1f} s, "
+                 f"relative residual {res[-1] / res[0]:.1e}")
+    ml = pyamg.smoothed_aggregation_solver(
+        A.tocsr(), symmetry="symmetric", improve_candidates=None,
+        max_coarse=500, coarse_solver="splu")
+    res = []
+    _, t = timed(ml.solve, b, tol=1e-10, accel="cg", maxiter=500,
+                 residuals=res)
+    lines.append(f"* AMG-CG, scalar CSR, constant B (no elasticity "
+                 f"near-nullspace): {len(res) - 1} iterations, {t:.1f} s, "
+                 f"relative residual {res[-1] / res[0]:.1e}")
     return "\n".join(lines)
 
 
