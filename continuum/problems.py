@@ -422,7 +422,8 @@ class PeriodicPointLoadProblem(_Problem):
             X = X[: self.ndofs]
         else:
             X, info = solve_spd(A, self.load, "amg",
-                                rigid_body_modes(self.basis, rotation=False))
+                                rigid_body_modes(self.basis, rotation=False),
+                                singular=True)
             # remove the mean: a constant field has all x (y) dofs equal
             m = self._mean.T @ X / self.area                 # (2, 2)
             B = rigid_body_modes(self.basis, rotation=False)

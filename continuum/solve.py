@@ -64,7 +64,7 @@ class SolverInfo:
 
 def solve_spd(A: csr_matrix, b: np.ndarray, method: str = "auto",
               near_nullspace: np.ndarray | None = None, tol: float = 1e-10,
-              maxiter: int = 500) -> tuple[np.ndarray, SolverInfo]:
+              maxiter: int = 500, singular: bool = False) -> tuple[np.ndarray, SolverInfo]:
     """Solve ``A x = b`` for symmetric positive (semi)definite ``A``.
 
     Parameters
@@ -80,6 +80,10 @@ def solve_spd(A: csr_matrix, b: np.ndarray, method: str = "auto",
         Relative residual for CG.
     maxiter : int
         CG iteration limit; not converging raises ``RuntimeError``.
+    singular : bool
+        ``A`` is only semidefinite (periodic cell: translations are in the
+        kernel) and ``b`` is consistent.  AMG then solves the coarsest level
+        by pseudo-inverse instead of sparse LU.
 
     Returns
     -------
@@ -105,7 +109,7 @@ def solve_spd(A: csr_matrix, b: np.ndarray, method: str = "auto",
         ml = pyamg.smoothed_aggregation_solver(
             Ab, B=near_nullspace, symmetry="symmetric",
             strength=("symmetric", {"theta": 0.02}), improve_candidates=None,
-            max_coarse=500, coarse_solver="splu")
+            max_coarse=500, coarse_solver="pinv" if singular else "splu")
         X = np.zeros_like(B)
         for j in range(B.shape[1]):
             if not np.any(B[:, j]):

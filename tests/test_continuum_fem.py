@@ -259,3 +259,21 @@ def test_meshio_periodic_export(tmp_path):
     m = meshio.read(tmp_path / "p.vtu")
     u = m.point_data["displacement"][:, :2]
     assert np.allclose(u, s.displacement(m.points[:, :2]), atol=1e-13)
+
+
+def test_periodic_amg_matches_direct():
+    args = (K, G, (1.0, 1.0), (0.3, 1.0))
+    a = continuum.periodic_point_load(*args, mesh_size=0.125, levels=2,
+                                      solver="amg")
+    b = continuum.periodic_point_load(*args, mesh_size=0.125, levels=2,
+                                      solver="direct")
+    assert a.info.method == "amg-cg"
+    assert np.allclose(a.dofs, b.dofs, rtol=0,
+                       atol=1e-7 * np.abs(b.dofs).max())
+
+
+def test_inflation_amg_matches_direct():
+    a = continuum.inflation(K, G, R, 0.2, 0.01, mesh_size=0.25, solver="amg")
+    b = continuum.inflation(K, G, R, 0.2, 0.01, mesh_size=0.25,
+                            solver="direct")
+    assert np.allclose(a.dofs, b.dofs, rtol=0, atol=1e-9)
