@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-__all__ = ["as_cell", "cell_heights", "fractional", "neighbour_pairs", "pair_vectors"]
+__all__ = ["as_cell", "cell_heights", "centred_images", "fractional", "neighbour_pairs", "pair_vectors"]
 
 
 def as_cell(box) -> np.ndarray:
@@ -47,6 +47,17 @@ def cell_heights(cell: np.ndarray) -> np.ndarray:
 def fractional(positions: np.ndarray, cell: np.ndarray) -> np.ndarray:
     """Fractional coordinates ``s`` with ``x = cell @ s`` (shape (N, 2))."""
     return np.linalg.solve(cell, positions.T).T
+
+
+def centred_images(positions, cell) -> np.ndarray:
+    """The images of the centres in the cell centred on the origin (shape (N, 2)).
+
+    Stored coordinates carry round-off ``ulp(|x|)``: halving ``max |x|``
+    halves the float64 floor of force balance. The shift by whole lattice
+    vectors is exact when it moves a coordinate by less than its magnitude.
+    """
+    s = fractional(positions, cell)
+    return positions - np.floor(s + 0.5) @ cell.T
 
 
 def pair_vectors(positions, cell, i, j, shift) -> np.ndarray:

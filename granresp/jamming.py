@@ -109,7 +109,7 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol):
     finfo["steps"] = steps
     cell = state.cell
     box = np.diag(cell).copy() if cell[0, 1] == 0.0 and cell[1, 0] == 0.0 else cell
-    packing = Packing(positions=_centred(state.x, cell), radii=state.radii, box=box, law=law.name, alpha=law.alpha,
+    packing = Packing(positions=state.x, radii=state.radii, box=box, law=law.name, alpha=law.alpha,
                       epsilon=law.epsilon)
     perr = abs(packing.reduced_pressure / target - 1.0)
     rel = packing.relative_residual
@@ -129,16 +129,6 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol):
     meta.update(target_pressure=target, fire_steps=finfo["steps"], newton_iterations=ninfo["iterations"],
                 relative_residual=rel, balance_floor=packing.balance_floor, seconds=time.perf_counter() - t0)
     return packing.replace(metadata=meta)
-
-
-def _centred(x, cell):
-    """Images of the centres in the cell centred on the origin.
-
-    Stored coordinates carry round-off ``ulp(|x|)``; halving ``max |x|`` halves
-    the float64 floor of force balance (see ``Packing.balance_floor``).
-    """
-    s = np.linalg.solve(cell, x.T).T
-    return x - np.floor(s + 0.5) @ cell.T
 
 
 def _check_args(n, pressures):

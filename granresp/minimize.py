@@ -18,7 +18,7 @@ linear parametrisation ``X = (1 + lam) x + y``::
     [ c^T  h ] [lam] = - [g_l],     h  = sum k r^2 + 2 p A
 
 with one particle pinned (translations), a sparse LU per step and a
-backtracking line search on the gradient; contacts and rattlers are
+Levenberg–Marquardt damping; contacts and rattlers are
 re-detected each step, and rattlers are moved out of their overlaps so that
 they carry no force.
 """
@@ -32,7 +32,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .cell import cell_heights, neighbour_pairs, pair_vectors
+from .cell import cell_heights, centred_images, neighbour_pairs, pair_vectors
 from .contacts import Contacts, contacts_from_pairs, residual_forces
 from .errors import JammingError
 from .hessian import dof_index, dynamical_matrix
@@ -202,6 +202,16 @@ def _gradient(state, c):
     return -residual_forces(c, n), 2.0 * area * (state.pressure - p_cur), p_cur
 
 
+def _balance_floor(state, c):
+    """Float64 floor of the relative residual (see ``Packing.balance_floor``)."""
+    if not len(c):
+        return 0.0
+    n = len(state.radii)
+    ulp = float(np.spacing(np.abs(state.x).max()))
+    var = np.bincount(c.i, (c.k * ulp) ** 2, n) + np.bincount(c.j, (c.k * ulp) ** 2, n)
+    return float(np.sqrt(var.max()) / c.f.mean())
+
+
 def _relative_residual(state, c, g, gb):
     """max net force / mean contact force, or the relative pressure error if larger."""
     fmean = float(c.f.mean()) if len(c) else 1.0
@@ -212,12 +222,13 @@ def _relative_residual(state, c, g, gb):
 def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> dict:
     """Polish ``state`` in place by Newton–Raphson on the enthalpy.
 
-    Each step solves the bordered system on the current non-rattlers and
-    takes an Armijo backtracking line search on the enthalpy; once the
-    predicted decrease falls below the enthalpy's round-off, the step is
-    accepted only if it lowers the gradient norm, and the iteration ends when
-    that no longer happens (the float64 floor) or the relative residual
-    reaches ``rtol``.
+    Each step solves the bordered system on the current non-rattlers, damped
+    Levenberg–Marquardt style until the step satisfies Armijo's condition on
+    the enthalpy (the damping relaxes again after each success, so the final
+    steps are pure Newton); once the predicted decrease falls below the
+    enthalpy's round-off, a step is accepted only if it lowers the gradient
+    norm, and the iteration ends when that no longer happens (the float64
+    floor) or the relative residual reaches ``rtol``.
 
     Returns a dict with ``converged`` (False: the step was not a descent
     direction, or the line search failed far from the round-off floor — the
@@ -227,16 +238,19 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> 
     """
     t0 = time.perf_counter()
     n = len(state.radii)
+    state.x = centred_images(state.x, state.cell)  # halves the float64 floor (exact shift)
     c = _all_contacts(state)
     history = []
     converged = False
     it = 0
+    mbox = n * (2.0 * float(state.radii.mean())) ** 2
+    mu, mu0 = 0.0, 1e-8 * float(np.median(c.k)) if len(c) else 0.0
     for it in range(1, max_iter + 1):
         rattler = find_rattlers(c.i, c.j, c.n, n)
         c = free_rattlers(state, c, rattler)
         g, gb, _ = _gradient(state, c)
         history.append(_relative_residual(state, c, g[~rattler], gb))
-        if history[-1] <= rtol:
+        if history[-1] <= max(rtol, 1.5 * _balance_floor(state, c)):
             converged = True
             break
         back = c.select(~(rattler[c.i] | rattler[c.j]))
@@ -260,51 +274,52 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> 
         A = sp.bmat([[H, sp.csr_matrix(cvec[:, None])], [sp.csr_matrix(cvec[None, :]), sp.csr_matrix([[h]])]],
                     format="csc")
         grad = np.r_[g[free_pin].ravel(), gb]
-        try:
-            sol = spla.splu(A).solve(-grad)
-        except RuntimeError:  # exactly singular: floppy backbone
-            break
-        decrease = -float(grad @ sol)
-        if not np.all(np.isfinite(sol)) or decrease <= 0.0:
-            break  # not a descent direction: not yet in the basin of a minimum
-        y = np.zeros((n, 2))
-        y[free_pin] = sol[:-1].reshape(-1, 2)
-        lam = sol[-1]
+        # Levenberg–Marquardt damping (mass-weighted like FIRE): near jamming the
+        # gradient lies mostly in a few soft, anharmonic modes along which the
+        # full Newton step overshoots; damping shortens those components while
+        # the stiff ones still converge quadratically.
+        damp = np.ones(A.shape[0])
+        damp[-1] = mbox
         x0, s0 = state.x.copy(), state.scale
         # enthalpy changes as dU + p dA: the p A term itself (>> U near jamming)
         # would drown the decrease in round-off
         U0, A0 = float(c.energy.sum()), state.area
         gnorm0 = float(np.vdot(grad, grad))
-        roundoff = decrease < 1e3 * np.finfo(float).eps * U0
-        t = 1.0
-        c_try = None
-        for _ in range(40):
-            state.x = (1.0 + t * lam) * x0 + t * y
-            state.scale = s0 * (1.0 + t * lam)
+        accepted = False
+        for attempt in range(40):
+            try:
+                sol = spla.splu((A + sp.diags(mu * damp)).tocsc()).solve(-grad)
+            except RuntimeError:  # exactly singular: floppy backbone
+                sol = np.full_like(grad, np.nan)
+            decrease = -float(grad @ sol)
+            if not np.all(np.isfinite(sol)) or decrease <= 0.0:
+                mu = max(4.0 * mu, mu0)
+                continue
+            roundoff = decrease < 1e3 * np.finfo(float).eps * U0
+            y = np.zeros((n, 2))
+            y[free_pin] = sol[:-1].reshape(-1, 2)
+            lam = sol[-1]
+            state.x = (1.0 + lam) * x0 + y
+            state.scale = s0 * (1.0 + lam)
             c_try = _all_contacts(state)
             if roundoff:
                 g2, gb2, _ = _gradient(state, c_try)
-                ok = float(np.vdot(g2[free_pin], g2[free_pin]) + gb2**2) < gnorm0
+                accepted = float(np.vdot(g2[free_pin], g2[free_pin]) + gb2**2) < gnorm0
             else:
-                dH = float(c_try.energy.sum()) - U0 + state.pressure * A0 * ((1.0 + t * lam) ** 2 - 1.0)
-                ok = dH <= -1e-4 * t * decrease
-            if ok:
+                dH = float(c_try.energy.sum()) - U0 + state.pressure * A0 * ((1.0 + lam) ** 2 - 1.0)
+                accepted = dH <= -1e-4 * decrease
+            if accepted or (roundoff and attempt >= 3):
                 break
-            t *= 0.5
-        else:
+            mu = max(4.0 * mu, mu0)
+        if not accepted:
             state.x, state.scale = x0, s0
-            c_try = None
-        if c_try is None:
-            converged = roundoff  # the float64 floor: no representable step does better
             break
         c = c_try
-        if roundoff and t < 1.0:
-            converged = True
-            break
+        mu = mu / 8.0 if mu > 8.0 * mu0 else 0.0
     c = _all_contacts(state)
     rattler = find_rattlers(c.i, c.j, c.n, n)
     c = free_rattlers(state, c, rattler)
     g, gb, _ = _gradient(state, c)
     res = _relative_residual(state, c, g[~rattler], gb)
-    return {"converged": converged or res <= rtol, "iterations": it, "residual": res, "history": history,
+    return {"converged": converged or res <= max(rtol, 10.0 * _balance_floor(state, c)), "iterations": it, "residual": res, "history": history,
             "seconds": time.perf_counter() - t0}
