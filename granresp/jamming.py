@@ -113,7 +113,11 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol):
                       epsilon=law.epsilon)
     perr = abs(packing.reduced_pressure / target - 1.0)
     rel = packing.relative_residual
-    tol = max(BALANCE_TOL, FLOOR_FACTOR * packing.balance_floor)
+    floor = packing.balance_floor
+    tol = max(BALANCE_TOL, FLOOR_FACTOR * floor) if np.isfinite(floor) else BALANCE_TOL
+    if not len(packing.backbone):
+        raise JammingError(f"could not jam at p = {target:g}: no rigid backbone formed (all particles "
+                           f"are rattlers; FIRE took {finfo['steps']} steps)", residual=perr)
     if not (perr <= PRESSURE_TOL and rel <= tol):
         raise JammingError(
             f"could not balance the packing at p = {target:g}: relative pressure error {perr:.2e} "

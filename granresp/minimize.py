@@ -214,9 +214,10 @@ def _balance_floor(state, c):
 
 def _relative_residual(state, c, g, gb):
     """max net force / mean contact force, or the relative pressure error if larger."""
-    fmean = float(c.f.mean()) if len(c) else 1.0
+    if not len(c) or not len(g):
+        return np.inf
     p_cur = state.pressure - gb / (2.0 * state.area)
-    return max(np.sqrt((g**2).sum(axis=1)).max() / fmean, abs(p_cur / state.pressure - 1.0))
+    return max(np.sqrt((g**2).sum(axis=1)).max() / float(c.f.mean()), abs(p_cur / state.pressure - 1.0))
 
 
 def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> dict:
@@ -255,8 +256,7 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> 
             break
         back = c.select(~(rattler[c.i] | rattler[c.j]))
         if rattler.all() or len(back) == 0:
-            raise JammingError("the packing has no rigid backbone (all particles are rattlers)",
-                               residual=history[-1])
+            break  # no rigid backbone (yet): not converged
         free = ~rattler
         free_pin = free.copy()
         free_pin[np.flatnonzero(free)[0]] = False  # pin one particle: translations
