@@ -1,7 +1,7 @@
 """Jammed packings at a target pressure: ``jam`` and ``jam_series``.
 
 Protocol: random centres in a square cell at packing fraction ``phi0``,
-enthalpy ``U + pA`` minimised with the cell scale free (FIRE), then
+enthalpy ``U + pA`` minimised with the cell scale free (L-BFGS or FIRE), then
 Newton–Raphson polishing with the sparse Hessian to round-off force balance.
 Low pressures are reached down a ladder of decades from ``start_pressure``,
 one configuration decompressed rung by rung (each rung relaxed and polished),
@@ -22,7 +22,7 @@ import numpy as np
 
 from .errors import JammingError
 from .laws import make_law
-from .minimize import EnthalpyState, fire, newton
+from .minimize import EnthalpyState, fire, lbfgs, newton
 from .packing import Packing
 
 __all__ = ["jam", "jam_series", "make_radii"]
@@ -70,7 +70,7 @@ def _typical_stiffness(law, radii, pressure_abs):
     return float(law.stiffness(delta, R, R))
 
 
-def _relax(state, law, *, ftol, max_steps, progress, label):
+def _relax(state, law, *, ftol, max_steps, progress, label, minimizer):
     kt = _typical_stiffness(law, state.radii, state.pressure)
     ftyp = 0.75 * state.pressure * 2.0 * float(state.radii.mean())
     bar = None
@@ -86,21 +86,26 @@ def _relax(state, law, *, ftol, max_steps, progress, label):
     else:
         cb = None
     try:
-        info = fire(state, ftol=ftol * ftyp, ptol=ftol, max_steps=max_steps, dt0=0.1 / np.sqrt(kt),
-                    skin=0.3 * float(state.radii.mean()), progress=cb)
+        skin = 0.3 * float(state.radii.mean())
+        if minimizer == "lbfgs":
+            info = lbfgs(state, ftol=ftol * ftyp, ptol=ftol, max_steps=max_steps, skin=skin, progress=cb)
+        else:
+            info = fire(state, ftol=ftol * ftyp, ptol=ftol, max_steps=max_steps, dt0=0.1 / np.sqrt(kt),
+                        skin=skin, progress=cb)
     finally:
         if bar is not None:
             bar.close()
     return info
 
 
-def _polish(state, law, target, *, max_steps, progress, label, protocol):
+def _polish(state, law, target, *, max_steps, progress, label, protocol, minimizer):
     t0 = time.perf_counter()
     # FIRE hands over to Newton; if Newton is not yet in the basin of a
     # minimum, FIRE goes on to a 100x tighter residual and Newton tries again.
     ftol, steps = FIRE_FTOL, 0
     while True:
-        finfo = _relax(state, law, ftol=ftol, max_steps=max_steps - steps, progress=progress, label=label)
+        finfo = _relax(state, law, ftol=ftol, max_steps=max_steps - steps, progress=progress, label=label,
+                       minimizer=minimizer)
         steps += finfo["steps"]
         ninfo = newton(state)
         if ninfo["converged"] or ftol < 1e-13 or steps >= max_steps:
@@ -148,7 +153,7 @@ def _check_args(n, pressures):
 
 def jam_series(n: int, pressures, law: str = "hertz", seed: int = 0, polydispersity="uniform",
                alpha: float | None = None, epsilon: float = 1.0, phi0: float = 0.9,
-               max_steps: int = 200_000, progress: bool = False) -> list[Packing]:
+               max_steps: int = 200_000, minimizer: str = "lbfgs", progress: bool = False) -> list[Packing]:
     """One configuration decompressed down a ladder of pressures, every rung polished.
 
     Parameters
@@ -167,7 +172,9 @@ def jam_series(n: int, pressures, law: str = "hertz", seed: int = 0, polydispers
     phi0 : float
         Packing fraction of the random start.
     max_steps : int
-        FIRE budget per rung.
+        Force-evaluation budget per rung of the first-order stage.
+    minimizer : {"lbfgs", "fire"}
+        First-order stage before Newton (L-BFGS is ~10x cheaper near jamming).
 
     Returns
     -------
@@ -181,6 +188,8 @@ def jam_series(n: int, pressures, law: str = "hertz", seed: int = 0, polydispers
     """
     p = _check_args(n, pressures)
     n = int(n)
+    if minimizer not in ("lbfgs", "fire"):
+        raise ValueError(f"minimizer must be 'lbfgs' or 'fire', got {minimizer!r}")
     lawobj = make_law(law, alpha, epsilon)
     rng = np.random.default_rng(seed)
     radii = make_radii(n, polydispersity, rng=rng)
@@ -195,13 +204,13 @@ def jam_series(n: int, pressures, law: str = "hertz", seed: int = 0, polydispers
     for k in order:
         state.pressure = float(p[k]) * unit
         out[k] = _polish(state, lawobj, float(p[k]), max_steps=max_steps, progress=progress,
-                         label=f"jam p={p[k]:.1e}", protocol=protocol)
+                         label=f"jam p={p[k]:.1e}", protocol=protocol, minimizer=minimizer)
     return out
 
 
 def jam(n: int, pressure: float, law: str = "hertz", seed: int = 0, polydispersity="uniform",
         alpha: float | None = None, epsilon: float = 1.0, start_pressure: float = 1e-2,
-        phi0: float = 0.9, max_steps: int = 200_000, progress: bool = False) -> Packing:
+        phi0: float = 0.9, max_steps: int = 200_000, minimizer: str = "lbfgs", progress: bool = False) -> Packing:
     """A jammed packing at a target reduced pressure.
 
     Below ``start_pressure`` the packing is made at ``start_pressure`` and
@@ -221,5 +230,5 @@ def jam(n: int, pressure: float, law: str = "hertz", seed: int = 0, polydispersi
         k = int(np.floor(np.log10(start_pressure / p) - 1e-9))
         ladder = [p * 10.0**m for m in range(k, 0, -1)] + [p]
     series = jam_series(n, ladder, law=law, seed=seed, polydispersity=polydispersity, alpha=alpha,
-                        epsilon=epsilon, phi0=phi0, max_steps=max_steps, progress=progress)
+                        epsilon=epsilon, phi0=phi0, max_steps=max_steps, minimizer=minimizer, progress=progress)
     return series[-1]

@@ -1,0 +1,85 @@
+"""Wall time and peak memory of ``granresp.jam`` and of contact detection.
+
+Run by hand (not a test)::
+
+    python validation/benchmarks/bench_jam.py --n 1000 10000 --p 1e-2 1e-4 1e-6
+    python validation/benchmarks/bench_jam.py --contacts 100000
+
+Each case runs in a fresh subprocess so that peak RSS is its own. One JSON
+line per case is printed and appended to ``bench_jam.jsonl`` beside this file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def _case_jam(n, p, seed):
+    import granresp
+
+    t = time.perf_counter()
+    pk = granresp.jam(n, p, law="hertz", seed=seed)
+    dt = time.perf_counter() - t
+    return {"case": "jam", "N": n, "p": p, "seconds": dt, "z": pk.z, "n_rattlers": pk.n_rattlers,
+            "relative_residual": pk.relative_residual, "balance_floor": pk.balance_floor,
+            "pressure_error": abs(pk.reduced_pressure / p - 1), "fire_steps_last_rung": pk.metadata["fire_steps"]}
+
+
+def _case_contacts(n, seed):
+    import numpy as np
+
+    from granresp.cell import neighbour_pairs
+    from granresp.contacts import find_contacts
+    from granresp.jamming import make_radii
+    from granresp.laws import make_law
+
+    rng = np.random.default_rng(seed)
+    r = make_radii(n, rng=rng)
+    L = np.sqrt(np.pi * np.sum(r**2) / 0.86)
+    x = rng.uniform(0, L, (n, 2))
+    cell = np.diag([L, L])
+    t = time.perf_counter()
+    c = find_contacts(x, r, cell, make_law("hertz"))
+    dt = time.perf_counter() - t
+    return {"case": "contacts", "N": n, "seconds": dt, "n_contacts": len(c)}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--n", type=int, nargs="*", default=[])
+    ap.add_argument("--p", type=float, nargs="*", default=[1e-2, 1e-4, 1e-6])
+    ap.add_argument("--contacts", type=int, nargs="*", default=[])
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--one", nargs="+", help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a.one:
+        kind = a.one[0]
+        out = _case_jam(int(a.one[1]), float(a.one[2]), a.seed) if kind == "jam" else _case_contacts(int(a.one[1]), a.seed)
+        out["peak_rss_MB"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        print(json.dumps(out))
+        return
+    cases = [("jam", n, p) for n in a.n for p in a.p] + [("contacts", n, 0) for n in a.contacts]
+    machine = f"{platform.machine()} {platform.processor() or ''} python {platform.python_version()}"
+    for kind, n, p in cases:
+        r = subprocess.run([sys.executable, __file__, "--seed", str(a.seed), "--one", kind, str(n), str(p)],
+                           capture_output=True, text=True)
+        line = r.stdout.strip().splitlines()[-1] if r.returncode == 0 else json.dumps(
+            {"case": kind, "N": n, "p": p, "error": r.stderr.strip().splitlines()[-1]})
+        rec = json.loads(line)
+        rec["machine"] = machine
+        print(json.dumps(rec), flush=True)
+        with open(HERE / "bench_jam.jsonl", "a") as fh:
+            fh.write(json.dumps(rec) + "\n")
+
+
+if __name__ == "__main__":
+    main()
