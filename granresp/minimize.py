@@ -217,9 +217,14 @@ def lbfgs(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, ski
             "pressure": p_cur, "neighbour_builds": nl.builds}
 
 
+class _RattlersStuck(Exception):
+    """Rattlers could not be freed: the state is not near a minimum yet."""
+
+
 def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_passes: int = 200) -> Contacts:
     """Move rattlers (mask) out of every overlap, in place, so they carry no force.
 
+    Raises ``_RattlersStuck`` if they are still overlapping after ``max_passes``.
     Each pass pushes every rattler away from its overlapping neighbours by the
     overlap plus a margin of 1e-10 <R>; non-rattlers do not move. Returns the
     contacts after the moves (searched afresh).
@@ -227,6 +232,7 @@ def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_pa
     n = len(state.radii)
     margin = 1e-10 * float(state.radii.mean())
     law = state.law
+    rng = np.random.default_rng(12345)  # fixed: jam stays reproducible
     for _ in range(max_passes):
         touch = rattler[c.i] | rattler[c.j]
         if not touch.any():
@@ -236,13 +242,19 @@ def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_pa
         share = np.where(both, 0.5, 1.0)
         push = ((cc.delta + margin) * share)[:, None] * cc.n
         dx = np.zeros((n, 2))
+        worst = np.zeros(n)
         for a in range(2):
-            dx[:, a] = (np.bincount(cc.j, push[:, a], n) * rattler
-                        - np.bincount(cc.i, push[:, a], n) * rattler)
+            dx[:, a] = (np.bincount(cc.j, push[:, a], n) - np.bincount(cc.i, push[:, a], n)) * rattler
+        np.maximum.at(worst, cc.i, cc.delta)
+        np.maximum.at(worst, cc.j, cc.delta)
+        # a rattler squeezed between opposite neighbours gets opposite pushes that
+        # cancel; a sideways kick lets it roll out of the (unstable) pinch
+        stuck = rattler & (np.sqrt((dx**2).sum(axis=1)) < 0.5 * worst)
+        dx[stuck] += rng.normal(size=(int(stuck.sum()), 2)) * worst[stuck, None]
         state.x += dx
         i, j, s = neighbour_pairs(state.x, state.cell, 2.0 * float(state.radii.max()))
         c = contacts_from_pairs(state.x, state.radii, state.cell, law, i, j, s)
-    raise JammingError("could not move the rattlers out of their overlaps", residual=float(c.delta.max()))
+    raise _RattlersStuck
 
 
 def _all_contacts(state):
@@ -304,7 +316,10 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> 
     mu, mu0 = 0.0, 1e-8 * float(np.median(c.k)) if len(c) else 0.0
     for it in range(1, max_iter + 1):
         rattler = find_rattlers(c.i, c.j, c.n, n)
-        c = free_rattlers(state, c, rattler)
+        try:
+            c = free_rattlers(state, c, rattler)
+        except _RattlersStuck:
+            break  # not near a minimum yet: the caller relaxes further
         g, gb, _ = _gradient(state, c)
         history.append(_relative_residual(state, c, g[~rattler], gb))
         if history[-1] <= max(rtol, 1.5 * _balance_floor(state, c)):
@@ -374,7 +389,10 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> 
         mu = mu / 8.0 if mu > 8.0 * mu0 else 0.0
     c = _all_contacts(state)
     rattler = find_rattlers(c.i, c.j, c.n, n)
-    c = free_rattlers(state, c, rattler)
+    try:
+        c = free_rattlers(state, c, rattler)
+    except _RattlersStuck:
+        converged = False
     g, gb, _ = _gradient(state, c)
     res = _relative_residual(state, c, g[~rattler], gb)
     return {"converged": converged or res <= max(rtol, 10.0 * _balance_floor(state, c)), "iterations": it, "residual": res, "history": history,
