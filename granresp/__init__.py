@@ -2,8 +2,13 @@
 
 from .errors import ConvergenceError, GranrespError, JammingError, UnstablePackingError
 from .jamming import jam, jam_series
+from .loads import Compression, PureShear, SimpleShear
+from .moduli import ElasticModuli, elastic_moduli
+from .response import Response, respond
+from .solvers import SolverInfo
 from .packing import Packing
 
 __version__ = "0.1.0"
-__all__ = ["Packing", "jam", "jam_series", "GranrespError", "JammingError", "ConvergenceError",
+__all__ = ["Packing", "jam", "jam_series", "elastic_moduli", "ElasticModuli", "respond", "Response",
+           "Compression", "PureShear", "SimpleShear", "SolverInfo", "GranrespError", "JammingError", "ConvergenceError",
            "UnstablePackingError"]

@@ -51,6 +51,7 @@ class EnthalpyState:
     radii: np.ndarray      # (N,)
     law: object
     pressure: float        # target, absolute units (force / length)
+    fixed_box: bool = False  # True: energy minimisation in a fixed cell (pressure unused)
 
     @property
     def cell(self):
@@ -267,7 +268,8 @@ def _gradient(state, c):
     n = len(state.radii)
     area = state.area
     p_cur = float(np.sum(c.f * c.r)) / (2.0 * area)
-    return -residual_forces(c, n), 2.0 * area * (state.pressure - p_cur), p_cur
+    gb = 0.0 if state.fixed_box else 2.0 * area * (state.pressure - p_cur)
+    return -residual_forces(c, n), gb, p_cur
 
 
 def _balance_floor(state, c):
@@ -284,8 +286,11 @@ def _relative_residual(state, c, g, gb):
     """max net force / mean contact force, or the relative pressure error if larger."""
     if not len(c) or not len(g):
         return np.inf
+    fres = np.sqrt((g**2).sum(axis=1)).max() / float(c.f.mean())
+    if state.fixed_box:
+        return fres
     p_cur = state.pressure - gb / (2.0 * state.area)
-    return max(np.sqrt((g**2).sum(axis=1)).max() / float(c.f.mean()), abs(p_cur / state.pressure - 1.0))
+    return max(fres, abs(p_cur / state.pressure - 1.0))
 
 
 def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> dict:
@@ -342,15 +347,20 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> 
             for a in range(2):
                 cvec += np.bincount(2 * b[ok] + a, sign * krn[ok, a], minlength=H.shape[0])
         h = float(np.sum(back.k * back.r**2)) + 2.0 * state.pressure * area
-        A = sp.bmat([[H, sp.csr_matrix(cvec[:, None])], [sp.csr_matrix(cvec[None, :]), sp.csr_matrix([[h]])]],
-                    format="csc")
-        grad = np.r_[g[free_pin].ravel(), gb]
+        if state.fixed_box:
+            A = H.tocsc()
+            grad = g[free_pin].ravel()
+        else:
+            A = sp.bmat([[H, sp.csr_matrix(cvec[:, None])], [sp.csr_matrix(cvec[None, :]), sp.csr_matrix([[h]])]],
+                        format="csc")
+            grad = np.r_[g[free_pin].ravel(), gb]
         # Levenberg–Marquardt damping (mass-weighted like FIRE): near jamming the
         # gradient lies mostly in a few soft, anharmonic modes along which the
         # full Newton step overshoots; damping shortens those components while
         # the stiff ones still converge quadratically.
         damp = np.ones(A.shape[0])
-        damp[-1] = mbox
+        if not state.fixed_box:
+            damp[-1] = mbox
         x0, s0 = state.x.copy(), state.scale
         # enthalpy changes as dU + p dA: the p A term itself (>> U near jamming)
         # would drown the decrease in round-off
@@ -368,8 +378,8 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> 
                 continue
             roundoff = decrease < 1e3 * np.finfo(float).eps * U0
             y = np.zeros((n, 2))
-            y[free_pin] = sol[:-1].reshape(-1, 2)
-            lam = sol[-1]
+            y[free_pin] = sol[: 2 * int(free_pin.sum())].reshape(-1, 2)
+            lam = 0.0 if state.fixed_box else sol[-1]
             state.x = (1.0 + lam) * x0 + y
             state.scale = s0 * (1.0 + lam)
             c_try = _all_contacts(state)
@@ -397,3 +407,24 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> 
     res = _relative_residual(state, c, g[~rattler], gb)
     return {"converged": converged or res <= max(rtol, 10.0 * _balance_floor(state, c)), "iterations": it, "residual": res, "history": history,
             "seconds": time.perf_counter() - t0}
+
+
+def polish(packing, *, fixed_box: bool = True, rtol: float = 1e-15):
+    """Newton-polish a packing that is already near a minimum; returns a new Packing.
+
+    ``fixed_box=True`` minimises the energy in the packing's own cell (e.g.
+    after applying a finite strain); ``False`` minimises the enthalpy at the
+    packing's current pressure with the cell scale free.
+    """
+    from .packing import Packing
+
+    state = EnthalpyState(x=np.array(packing.positions), scale=1.0, cell0=np.array(packing.cell),
+                          radii=np.array(packing.radii), law=packing.contact_law,
+                          pressure=float(packing.pressure), fixed_box=fixed_box)
+    info = newton(state, rtol=rtol)
+    if not info["converged"]:
+        raise JammingError("Newton polishing did not converge (is the packing near a minimum?)",
+                           residual=info["residual"])
+    box = state.cell if np.asarray(packing.box).shape == (2, 2) else np.diag(state.cell).copy()
+    return Packing(positions=state.x, radii=packing.radii, box=box, law=packing.law, alpha=packing.alpha,
+                   epsilon=packing.epsilon, metadata=dict(packing.metadata))

@@ -13,7 +13,8 @@ These are derivatives of the *energy*. The stress-strain (Birch) moduli of
 the prestressed solid follow from ``A(e) sigma(e) = dU/de (I + e)^T``:
 ``d sigma_ab = B_abcd e_cd`` with
 
-    B_abcd = C_abcd - sigma_ab delta_cd + (sigma_ac delta_bd + sigma_bc delta_ad)/2 ... (symmetrised)
+    B_abcd = C_abcd - sigma_ab delta_cd
+             + (sigma_ac delta_bd + sigma_ad delta_bc + sigma_bd delta_ac + sigma_bc delta_ad)/4
 
 which for an isotropic prestress ``sigma = -p I`` gives
 ``K_phys = -A dp/dA = K + p/2`` and ``G_phys = G - p/2`` (both shears).
@@ -44,10 +45,12 @@ def tensor_from_voigt(c3: np.ndarray) -> np.ndarray:
 def stress_strain_tensor(C: np.ndarray, sigma: np.ndarray) -> np.ndarray:
     """Birch tensor ``B_abcd = C_abcd + sigma_ab-terms``: ``d sigma_ab = B_abcd e_cd``.
 
-    From ``A(e) sigma(e) = (dU/de) (I + e)^T``: ``d sigma = C:e + sigma e - tr(e) sigma``.
+    From ``A(e) sigma(e) = (dU/de) (I + e)^T`` and the symmetry of the Cauchy stress:
+    ``d sigma = C:e + (sigma e + e sigma)/2 - tr(e) sigma``.
     """
     I = np.eye(2)
-    t = (np.einsum("ac,bd->abcd", sigma, I) + np.einsum("ad,bc->abcd", sigma, I)) / 2.0
+    t = (np.einsum("ac,bd->abcd", sigma, I) + np.einsum("ad,bc->abcd", sigma, I)
+         + np.einsum("bd,ac->abcd", sigma, I) + np.einsum("bc,ad->abcd", sigma, I)) / 4.0
     return C + t - np.einsum("ab,cd->abcd", sigma, I)
 
 
