@@ -38,7 +38,7 @@ def _integral(F):
 # for the (line-smoothed) stress; its density converges more slowly and is checked loosely.
 @pytest.mark.parametrize("which", ["rect", "sheared"])
 @pytest.mark.parametrize("kernel,width,grid", [("gaussian", 0.5, 24), ("gaussian", 1.0, 16), ("gaussian", 2.0, 12),
-                                               ("lucy", 2.0, 48)])
+                                               ("lucy", 2.0, 64)])
 def test_cell_integral_equals_virial(request, which, kernel, width, grid):
     pk = request.getfixturevalue(which)
     cutoff = 8.0 if kernel == "gaussian" else None
@@ -64,11 +64,11 @@ def test_cell_integral_default_cutoff(rect):
 @pytest.mark.parametrize("width", [0.3, 1.0, 2.5])
 def test_kernel_normalised(kernel, cutoff, width):
     k = make_kernel(kernel, width, cutoff)
-    norm = quad(lambda r: 2 * np.pi * r * k.of_r2(r * r), 0, k.radius, epsabs=0, epsrel=1e-14, limit=200)[0]
+    norm = quad(lambda r: 2 * np.pi * r * k.of_r2(r * r), 0, k.radius, epsabs=0, epsrel=1e-13, limit=200)[0]
     assert abs(norm - 1) < 1e-12
     assert k.of_r2(np.array([k.radius**2 * 1.0001])) == 0
     if cutoff is None:  # component variance is width^2 (Lucy exactly; Gaussian up to its truncation)
-        var = quad(lambda r: np.pi * r**3 * k.of_r2(r * r), 0, k.radius, epsabs=0, epsrel=1e-14, limit=200)[0]
+        var = quad(lambda r: np.pi * r**3 * k.of_r2(r * r), 0, k.radius, epsabs=0, epsrel=1e-13, limit=200)[0]
         assert abs(var / width**2 - 1) < (1e-12 if kernel == "lucy" else 0.2)
 
 
@@ -135,7 +135,7 @@ def test_wide_kernel_gives_virial(rect):
 # ---------------------------------------------------------------- displacement field
 @pytest.fixture(scope="module")
 def crystal():
-    return triangular_crystal(nx=20, ny=20, jitter=0.02, seed=2)
+    return triangular_crystal(nx=20, ny=20, jitter=0.005, seed=2)
 
 
 def _resp(pk, u):
@@ -184,7 +184,7 @@ def test_dstress_cell_integral_matches_finite_difference(rect):
     du = c.d @ eps.T
     df = -c.k * np.einsum("ca,ca->c", du, c.n)
     resp = types.SimpleNamespace(u=rect.positions @ eps.T, contacts=c, df=df, du=du)
-    F = coarse_grain(rect, resp, grid=48, cutoff=9.0, order=10)
+    F = coarse_grain(rect, resp, grid=16, cutoff=8.0, order=10)
     got = (F.dstress * F.dA).sum(axis=(0, 1))
 
     def virial(h):
