@@ -1,0 +1,77 @@
+"""Command line: ``granresp demo | jam | info``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def _cmd_demo(a):
+    from .demo import run_demo
+
+    report = run_demo(out=a.out, n=a.n, quiet=a.quiet)
+    print(report.resolve())
+    return 0
+
+
+def _cmd_jam(a):
+    from .jamming import jam
+
+    pk = jam(a.n, a.pressure, law=a.law, seed=a.seed, polydispersity=a.polydispersity, alpha=a.alpha,
+             progress=not a.quiet)
+    pk.save(a.output)
+    if not a.quiet:
+        print(json.dumps(pk.summary(), indent=1))
+    return 0
+
+
+def _cmd_info(a):
+    from .packing import Packing
+
+    s = Packing.load(a.packing).summary()
+    if a.json:
+        print(json.dumps(s, indent=1))
+    else:
+        w = max(map(len, s))
+        for k, v in s.items():
+            print(f"{k:<{w}}  {v:.10g}" if isinstance(v, float) else f"{k:<{w}}  {v}")
+    return 0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="granresp", description="Linear response of jammed granular packings.")
+    ap.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    d = sub.add_parser("demo", help="run the built-in demo and write a report")
+    d.add_argument("--out", default="granresp-demo", help="output folder (default: ./granresp-demo)")
+    d.add_argument("--n", type=int, default=None, help="particles per packing (default 256)")
+    d.set_defaults(func=_cmd_demo)
+    j = sub.add_parser("jam", help="make a jammed packing and write it as .npz")
+    j.add_argument("n", type=int)
+    j.add_argument("pressure", type=float, help="reduced pressure (E* <R> for hertz, eps/<d>^2 for ohern)")
+    j.add_argument("output", help="packing file to write (.npz)")
+    j.add_argument("--law", default="hertz", choices=["hertz", "ohern", "overlap"])
+    j.add_argument("--alpha", type=float, default=None)
+    j.add_argument("--seed", type=int, default=0)
+    j.add_argument("--polydispersity", default="uniform")
+    j.set_defaults(func=_cmd_jam)
+    i = sub.add_parser("info", help="pressure, z, Δz, rattlers and residual of a packing file")
+    i.add_argument("packing")
+    i.add_argument("--json", action="store_true")
+    i.set_defaults(func=_cmd_info)
+    a = ap.parse_args(argv)
+    if getattr(a, "polydispersity", None) not in (None, "uniform", "bidisperse"):
+        try:
+            a.polydispersity = float(a.polydispersity)
+        except ValueError:
+            ap.error(f"--polydispersity must be 'uniform', 'bidisperse' or a width, got {a.polydispersity!r}")
+    try:
+        return a.func(a)
+    except (ValueError, OSError) as exc:
+        print(f"granresp: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

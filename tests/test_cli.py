@@ -1,0 +1,31 @@
+import json
+
+import numpy as np
+
+import granresp
+from granresp.cli import main
+from granresp.demo import run_demo
+
+
+def test_jam_and_info(tmp_path, capsys):
+    out = tmp_path / "p.npz"
+    assert main(["-q", "jam", "32", "1e-2", str(out), "--seed", "3"]) == 0
+    pk = granresp.Packing.load(out)
+    assert abs(pk.reduced_pressure / 1e-2 - 1) < 1e-6
+    assert main(["info", str(out), "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["N"] == 32 and s["pressure"] == pk.pressure
+
+
+def test_info_bad_file_exit_code(tmp_path, capsys):
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, positions=np.zeros((3, 2)))
+    assert main(["info", str(bad)]) == 2
+    assert "lacks the required key 'radii'" in capsys.readouterr().err
+
+
+def test_demo_writes_report(tmp_path):
+    report = run_demo(out=tmp_path / "demo", n=48, pressures=(1e-1, 1e-2), seeds=(0,), quiet=True)
+    assert report.exists() and (tmp_path / "demo" / "moduli_and_alpha.png").stat().st_size > 1000
+    res = json.loads((tmp_path / "demo" / "results.json").read_text())
+    assert len(res["rows"]) == 2 and all(r["K"] > r["G"] > 0 for r in res["rows"])
