@@ -60,7 +60,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .coarse_kernels import make_kernel, periodic_pairs
+from .coarse_kernels import grid_pairs, make_kernel, periodic_pairs
 
 __all__ = ["Fields", "coarse_grain", "fields_around", "ensemble_average", "DEFAULT_ORDER"]
 
@@ -190,6 +190,17 @@ def _segment_weights(kern, delta, d, r, order):
     xs = ((np.arange(nsub)[:, None] + 0.5 * (xi[None, :] + 1.0)) / nsub).ravel()  # nodes in [0, 1]
     ws = np.tile(wi, nsub) / (2.0 * nsub)
     out = np.zeros(len(r))
+    if kern.name == "gaussian":
+        # analytic on the whole clipped chord: no split needed; exp(-rho^2/2w^2) factorises
+        # into a per-pair exp(-h^2/2w^2) and per-node terms (the hot loop: few passes)
+        k = -0.5 / kern.width**2
+        length = np.maximum(t1 - t0, 0.0)
+        v = (a - t0)[:, None] - length[:, None] * xs[None, :]  # a - t at the nodes
+        v *= v
+        v *= k
+        np.exp(v, out=v)
+        out = (kern.norm * length * np.exp(k * h2)) * (v @ ws)
+        return np.where(hit, out / r, 0.0)
     for lo, hi in ((t0, tm), (tm, t1)):
         length = np.maximum(hi - lo, 0.0)
         t = lo[:, None] + length[:, None] * xs[None, :]  # (P, nsub * order)
@@ -200,19 +211,19 @@ def _segment_weights(kern, delta, d, r, order):
     return np.where(hit, out / r, 0.0)
 
 
-def _contact_sums(kern, points, cell, x_mid, d, r, values, order):
+def _contact_sums(kern, pairs, npts, x_mid, d, r, values, order):
     """``Σ_c values_c ∫ phi`` at every point; ``values`` (C, K). Returns (Mpts, K)."""
-    out = np.zeros((len(points), values.shape[1]))
+    out = np.zeros((npts, values.shape[1]))
     if len(r) == 0:
         return out
     radius = kern.radius + 0.5 * r.max()
-    p, s, delta = periodic_pairs(points, x_mid, cell, radius)
+    p, s, delta = pairs(x_mid, radius)
     for lo in range(0, len(p), _CHUNK):
         sl = slice(lo, lo + _CHUNK)
         ps, ss = p[sl], s[sl]
         g = _segment_weights(kern, delta[sl], d[ss], r[ss], order)
         for k in range(values.shape[1]):  # a few components, not a loop over contacts
-            out[:, k] += np.bincount(ps, g * values[ss, k], len(points))
+            out[:, k] += np.bincount(ps, g * values[ss, k], npts)
     return out
 
 
@@ -232,10 +243,9 @@ def _dstress_values(c, df, du):
 
 
 # ------------------------------------------------------------------ particle averages
-def _particle_fields(kern, points, cell, positions, radii, u, use, mode):
-    """Density, area fraction and (if ``u``) the displacement field at ``points``."""
-    m = len(points)
-    p, s, delta = periodic_pairs(points, positions, cell, kern.radius)
+def _particle_fields(kern, pairs, m, positions, radii, u, use, mode):
+    """Density, area fraction and (if ``u``) the displacement field at the ``m`` points."""
+    p, s, delta = pairs(positions, kern.radius)
     phi = kern(delta)
     vol = np.pi * radii**2
     density = np.bincount(p, phi, m)
@@ -316,6 +326,7 @@ def coarse_grain(packing, response=None, points=None, grid=None, width=None, ker
     if points is not None:
         pts = _check_points(points)
         shape, dA = (len(pts),), None
+        pairs = lambda src, radius: periodic_pairs(pts, src, cell, radius)  # noqa: E731
     else:
         if grid is None:
             h = np.linalg.norm(cell, axis=0)
@@ -323,16 +334,18 @@ def coarse_grain(packing, response=None, points=None, grid=None, width=None, ker
         pts, shape = _grid_points(grid, cell)
         pts = pts.reshape(-1, 2)
         dA = packing.area / (shape[0] * shape[1])
+        pairs = lambda src, radius: grid_pairs(shape[1], shape[0], src, cell, radius)  # noqa: E731
+    npts = len(pts)
 
     c = packing.contacts
     x_mid = packing.positions[c.i] + 0.5 * c.d
-    stress = _contact_sums(kern, pts, cell, x_mid, c.d, c.r, _stress_values(c), order)
+    stress = _contact_sums(kern, pairs, npts, x_mid, c.d, c.r, _stress_values(c), order)
     dstress = u = None
     if response is not None:
         u, rc, df, du = _check_response(response, packing)
         xm = packing.positions[rc.i] + 0.5 * rc.d
-        dstress = _contact_sums(kern, pts, cell, xm, rc.d, rc.r, _dstress_values(rc, df, du), order)
-    dens, area, disp = _particle_fields(kern, pts, cell, packing.positions, packing.radii, u,
+        dstress = _contact_sums(kern, pairs, npts, xm, rc.d, rc.r, _dstress_values(rc, df, du), order)
+    dens, area, disp = _particle_fields(kern, pairs, npts, packing.positions, packing.radii, u,
                                         ~np.asarray(packing.rattlers), displacement)
     rs = lambda a, tail: None if a is None else a.reshape(shape + tail)  # noqa: E731
     return Fields(points=pts.reshape(shape + (2,)), stress=rs(stress, (2, 2)), dstress=rs(dstress, (2, 2)),

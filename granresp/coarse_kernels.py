@@ -151,3 +151,43 @@ def periodic_pairs(points: np.ndarray, sources: np.ndarray, cell: np.ndarray, ra
     pidx = res["j"].astype(np.int64)
     delta = xp[pidx] - ghost[gidx]
     return pidx, gi[gidx], delta
+
+
+def grid_pairs(nx: int, ny: int, sources: np.ndarray, cell: np.ndarray, radius: float,
+               chunk: int = 4_000_000):
+    """As :func:`periodic_pairs`, for the regular grid of ``coarse_grain(grid=(nx, ny))``.
+
+    The grid (points at fractional ``((ix+½)/nx, (iy+½)/ny)``, flattened row-major
+    from shape ``(ny, nx)``) is its own spatial index: each source's candidates are
+    a fixed stencil of grid indices around it (the fractional bounding box of its
+    disk, ``radius / cell height`` wide), so no tree is needed. Unwrapped stencil
+    indices are distinct images, so kernels wider than the cell are handled.
+    Sources are processed in chunks of about ``chunk`` candidates (bounded memory).
+    """
+    h = cell_heights(cell)
+    b = radius / h
+    n = np.array([nx, ny])
+    s = wrap_into_cell(sources, cell)
+    kx, ky = (np.ceil(2 * b * n).astype(int) + 2)
+    ox, oy = np.meshgrid(np.arange(kx), np.arange(ky), indexing="ij")
+    ox, oy = ox.ravel(), oy.ravel()
+    base = np.floor((s - b) * n - 0.5).astype(np.int64)  # (S, 2)
+    step = max(1, chunk // (kx * ky))
+    r2 = radius * radius
+    ps, ss, ds = [], [], []
+    for lo in range(0, len(s), step):  # chunks of sources: bounded temporaries
+        sl = slice(lo, lo + step)
+        ix = base[sl, 0, None] + ox[None, :]
+        iy = base[sl, 1, None] + oy[None, :]
+        f1 = (ix + 0.5) / nx - s[sl, 0, None]
+        f2 = (iy + 0.5) / ny - s[sl, 1, None]
+        dx = cell[0, 0] * f1 + cell[0, 1] * f2
+        dy = cell[1, 0] * f1 + cell[1, 1] * f2
+        keep = dx * dx + dy * dy < r2
+        src, _ = np.nonzero(keep)
+        ps.append((iy[keep] % ny) * nx + ix[keep] % nx)
+        ss.append(src + lo)
+        ds.append(np.column_stack([dx[keep], dy[keep]]))
+    if not ps:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 2))
+    return np.concatenate(ps), np.concatenate(ss), np.concatenate(ds)
