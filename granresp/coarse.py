@@ -44,14 +44,15 @@ and repulsive force magnitude ``f > 0``:
 * number density ``Σ_i phi(x - x_i)`` (1/length^2) and area fraction
   ``Σ_i pi R_i^2 phi(x - x_i)`` (all particles, rattlers included).
 
-Line integral: Gauss–Legendre of order ``order`` on the part of the segment
-inside the kernel's support, split at the point of the segment nearest to
-``x`` (so each piece is smooth: the Gaussian is analytic there and the Lucy
-polynomial's odd ``|x|^3`` term is smooth on each side); ``2 * order``
-kernel evaluations per (contact, point) pair. The default order 6 changes the
-fields by < 1e-10 relative (Gaussian) and < 1e-8 (Lucy) when raised further,
-for widths >= 0.5 mean diameters (tests/test_coarse.py; the Gaussian result is
-checked against the closed form with erf).
+Line integral: composite Gauss–Legendre of order ``order`` on the part of the
+segment inside the kernel's support, cut into equal pieces no longer than one
+width (so accuracy does not degrade for narrow kernels). The Gaussian is
+analytic on that chord; for Lucy the chord is also split at the point nearest
+to ``x``, where its odd ``|x|^3`` term is not smooth. Raising the default
+order 6 changes the stress by < 1e-13 relative (Gaussian; also checked against
+the closed form with erf) and < 5e-9 (Lucy) for widths of 0.5-2 mean diameters
+(tests/test_coarse.py::test_order_converges). Regular grids find their
+(source, point) pairs by index arithmetic, explicit points with a KD-tree.
 """
 
 from __future__ import annotations
