@@ -1,5 +1,6 @@
 """granresp: linear response of jammed packings of frictionless soft disks."""
 
+from .coarse import Fields, coarse_grain, ensemble_average, fields_around
 from .errors import ConvergenceError, GranrespError, JammingError, UnstablePackingError
 from .jamming import jam, jam_series
 from .loads import Compression, PureShear, SimpleShear
@@ -10,5 +11,6 @@ from .packing import Packing
 
 __version__ = "0.1.0"
 __all__ = ["Packing", "jam", "jam_series", "elastic_moduli", "ElasticModuli", "respond", "Response",
-           "Compression", "PureShear", "SimpleShear", "SolverInfo", "GranrespError", "JammingError", "ConvergenceError",
+           "Compression", "PureShear", "SimpleShear", "SolverInfo", "Fields",
+           "coarse_grain", "fields_around", "ensemble_average", "GranrespError", "JammingError", "ConvergenceError",
            "UnstablePackingError"]
