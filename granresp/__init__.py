@@ -4,6 +4,7 @@ from .coarse import Fields, coarse_grain, ensemble_average, fields_around
 from .errors import ConvergenceError, GranrespError, JammingError, UnstablePackingError
 from .jamming import jam, jam_series
 from .loads import Compression, PureShear, SimpleShear
+from .local import Inflation, PointForce
 from .moduli import ElasticModuli, elastic_moduli
 from .response import Response, respond
 from .solvers import SolverInfo
@@ -11,6 +12,6 @@ from .packing import Packing
 
 __version__ = "0.1.0"
 __all__ = ["Packing", "jam", "jam_series", "elastic_moduli", "ElasticModuli", "respond", "Response",
-           "Compression", "PureShear", "SimpleShear", "SolverInfo", "Fields",
+           "Compression", "PureShear", "SimpleShear", "PointForce", "Inflation", "SolverInfo", "Fields",
            "coarse_grain", "fields_around", "ensemble_average", "GranrespError", "JammingError", "ConvergenceError",
            "UnstablePackingError"]

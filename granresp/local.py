@@ -1,0 +1,163 @@
+"""Local loads: a point force on one grain, and the inflation of one grain.
+
+Boundary conditions (DESIGN.md):
+
+* ``"clamped"``: non-rattlers farther than ``R_c`` (minimum-image distance,
+  default ``0.45 x`` the smaller cell height) from the loaded grain are held
+  fixed, and only the free set is solved — the twin of a disk with ``u = 0``
+  on ``r = R_c``;
+* ``"periodic"``: the point force is balanced by a uniform opposite force
+  ``-F / N_free`` on every non-rattler (inflation needs no balancing) — the
+  twin of a periodic cell with a uniform body force.
+
+Inflation by ``dR`` raises the overlap of each of the grain's contacts by
+``dR`` to linear order, so it acts as the forces ``k dR n`` pushing each
+neighbour away, and ``df = k (dR - u_par)`` on those contacts. Responses are
+linear in the load: ``dR = 1`` (the default) gives the response per unit
+radius change (length), ``force = (0, -1)`` per unit force.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .cell import fractional
+from .response import Response, contact_response
+from .system import linear_system
+
+__all__ = ["PointForce", "Inflation", "default_particle", "distances_from", "clamp_mask"]
+
+_BOUNDARIES = ("clamped", "periodic")
+
+
+def distances_from(packing, particle: int) -> np.ndarray:
+    """Minimum-image vectors (N, 2) from ``particle`` to every centre."""
+    cell = packing.cell
+    d = packing.positions - packing.positions[particle]
+    s = fractional(d, cell)
+    return d - np.round(s) @ cell.T
+
+
+def default_particle(packing) -> int:
+    """The non-rattler nearest the cell centre ``cell @ (1/2, 1/2)`` (minimum image)."""
+    cell = packing.cell
+    d = packing.positions - cell @ np.array([0.5, 0.5])
+    d -= np.round(fractional(d, cell)) @ cell.T
+    r2 = np.where(packing.rattlers, np.inf, (d**2).sum(axis=1))
+    return int(np.argmin(r2))
+
+
+def clamp_mask(packing, particle: int, clamp_radius) -> np.ndarray:
+    """Held particles: non-rattlers farther than ``clamp_radius`` from ``particle``."""
+    r = np.sqrt((distances_from(packing, particle) ** 2).sum(axis=1))
+    return (r > clamp_radius) & ~packing.rattlers
+
+
+def _check_common(load, packing):
+    if load.boundary not in _BOUNDARIES:
+        raise ValueError(f"boundary must be one of {_BOUNDARIES}, got {load.boundary!r}")
+    p = default_particle(packing) if load.particle is None else int(load.particle)
+    if not 0 <= p < packing.n:
+        raise ValueError(f"particle {p} is out of range for a packing of N = {packing.n}")
+    if packing.rattlers[p]:
+        raise ValueError(f"particle {p} is a rattler: a local load on it has no linear response")
+    held = None
+    rc = None
+    if load.boundary == "clamped":
+        hmin = float(np.min(np.abs(np.linalg.det(packing.cell)) / np.linalg.norm(packing.cell, axis=0)))
+        rc = 0.45 * hmin if load.clamp_radius is None else float(load.clamp_radius)
+        if not np.isfinite(rc) or rc <= 0:
+            raise ValueError(f"clamp_radius must be finite and > 0, got {load.clamp_radius!r}")
+        if rc >= 0.5 * hmin:
+            raise ValueError(f"clamp_radius {rc:.4g} must be below half the smaller cell height {0.5 * hmin:.4g} "
+                             "(the clamped disk must not overlap its periodic images)")
+        held = clamp_mask(packing, p, rc)
+    return p, held, rc
+
+
+def _finish(packing, system, sol, info, load, d_overlap, prestress):
+    u = np.zeros((packing.n, 2))
+    u[system.free] = sol.reshape(-1, 2)
+    c = packing.backbone
+    du = u[c.j] - u[c.i]
+    u_par, u_perp, alpha, df = contact_response(c, du, d_overlap)
+    return Response(u=u, u_nonaffine=u, contacts=c, du=du, u_par=u_par, u_perp=u_perp, alpha=alpha, df=df,
+                    load=load, strain=None, solver_info=info, prestress=bool(prestress))
+
+
+@dataclass(frozen=True)
+class PointForce:
+    """A force ``force`` (2-vector, force units) on one grain.
+
+    Parameters
+    ----------
+    particle : int, optional
+        Loaded grain (default: the non-rattler nearest the cell centre).
+    force : (2,)
+    boundary : {"clamped", "periodic"}
+    clamp_radius : float, optional
+        ``R_c`` (length); default ``0.45 x`` the smaller cell height.
+    """
+
+    particle: int | None = None
+    force: tuple = (0.0, -1.0)
+    boundary: str = "clamped"
+    clamp_radius: float | None = None
+
+    def __post_init__(self):
+        f = np.asarray(self.force, float)
+        if f.shape != (2,) or not np.all(np.isfinite(f)):
+            raise ValueError(f"force must be a finite 2-vector, got {self.force!r}")
+        object.__setattr__(self, "force", tuple(float(v) for v in f))
+
+    def resolve(self, packing):
+        """``(particle, held mask or None, clamp radius or None)`` for this packing."""
+        return _check_common(self, packing)
+
+    def respond(self, packing, solver="auto", prestress=True, tol=1e-10, raise_on_fail=True) -> Response:
+        p, held, _ = self.resolve(packing)
+        system = linear_system(packing, prestress=prestress, held=held, solver=solver)
+        b = np.zeros((packing.n, 2))
+        b[p] = self.force
+        if held is None:
+            b[system.free] -= np.asarray(self.force) / system.n_free  # uniform balancing force
+        sol, info = system.solve(b[system.free].ravel(), tol=tol, raise_on_fail=raise_on_fail)
+        return _finish(packing, system, sol, info, self, None, prestress)
+
+
+@dataclass(frozen=True)
+class Inflation:
+    """Inflation of one grain by ``dR`` (length), to linear order.
+
+    Parameters as for :class:`PointForce`; ``dR = 1`` gives the response per
+    unit radius change.
+    """
+
+    particle: int | None = None
+    dR: float = 1.0
+    boundary: str = "clamped"
+    clamp_radius: float | None = None
+
+    def __post_init__(self):
+        if not np.isfinite(float(self.dR)):
+            raise ValueError(f"dR must be finite, got {self.dR!r}")
+        object.__setattr__(self, "dR", float(self.dR))
+
+    def resolve(self, packing):
+        return _check_common(self, packing)
+
+    def respond(self, packing, solver="auto", prestress=True, tol=1e-10, raise_on_fail=True) -> Response:
+        p, held, _ = self.resolve(packing)
+        system = linear_system(packing, prestress=prestress, held=held, solver=solver)
+        c = packing.backbone
+        mine = (c.i == p) | (c.j == p)
+        d_overlap = np.where(mine, self.dR, 0.0)
+        # imposed overlap change -> force k dDelta n on j, -k dDelta n on i
+        fn = (c.k * d_overlap)[:, None] * c.n
+        b = np.zeros((packing.n, 2))
+        for a in range(2):
+            b[:, a] = np.bincount(c.j, fn[:, a], packing.n) - np.bincount(c.i, fn[:, a], packing.n)
+        sol, info = system.solve(b[system.free].ravel(), tol=tol, raise_on_fail=raise_on_fail)
+        return _finish(packing, system, sol, info, self, d_overlap, prestress)

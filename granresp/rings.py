@@ -1,0 +1,163 @@
+"""Ring analysis of the inflation response (paper Fig. 3b-d).
+
+For every contact at distance ``r`` from the inflated grain (``r`` to the
+contact point ``x_i + (R_i - delta/2) n``, minimum image), the radial part of
+the force change is ``df_r = df (n . r_hat)^2``. Over concentric rings of
+width ``dr`` (and over realisations) this gives the ring mean ``<df_r>(r)``
+and the RMS fluctuation about it ``h(r)``.
+
+Amplitude normalisation: the continuum twin (Lamé, clamped disk of radius
+``R_c``) has radial stress ``sigma_rr = -2B (mu/r^2 + K/R_c^2)``, so
+``<df_r>(r) = A (1/r^2 + c)``; ``A`` is fitted by linear least squares of
+``<df_r>`` on ``(1/r^2, 1)`` over ``r_min <= r <= r_max`` and the normalised
+fluctuation is ``h / A`` — the paper's "we normalise the forces by fitting the
+radial stress to the elastic response". ``h r^2 / A`` then tends to a plateau
+(the relative fluctuations do not decay), which grows as ``Delta z^-2``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .local import distances_from
+
+__all__ = ["RingStats", "ring_stats", "contact_radial", "combine", "fit_amplitude", "plateau", "crossover_length",
+           "scaling_exponent"]
+
+
+@dataclass(frozen=True)
+class RingStats:
+    """Accumulated ring statistics (sums, so realisations combine by addition).
+
+    Attributes
+    ----------
+    edges : (B+1,)
+        Ring edges (length).
+    count, sum, sumsq : (B,)
+        Number of contacts, sum of ``df_r`` and of ``df_r^2`` per ring.
+    delta_z : float
+        Mean excess contact number of the packings accumulated.
+    realisations : int
+    """
+
+    edges: np.ndarray
+    count: np.ndarray
+    sum: np.ndarray
+    sumsq: np.ndarray
+    delta_z: float
+    realisations: int
+
+    @property
+    def r(self) -> np.ndarray:
+        """Ring centres (length)."""
+        return 0.5 * (self.edges[1:] + self.edges[:-1])
+
+    @property
+    def mean(self) -> np.ndarray:
+        """``<df_r>(r)`` (force); NaN in empty rings."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return self.sum / self.count
+
+    @property
+    def h(self) -> np.ndarray:
+        """RMS fluctuation ``sqrt(<df_r^2> - <df_r>^2)`` (force); NaN in empty rings."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            var = self.sumsq / self.count - self.mean**2
+        return np.sqrt(np.maximum(var, 0.0))
+
+
+def ring_stats(packing, response, particle: int, edges) -> RingStats:
+    """Ring statistics of one inflation response about ``particle``.
+
+    Parameters
+    ----------
+    edges : (B+1,) array
+        Increasing ring edges (length).
+    """
+    edges = np.asarray(edges, float)
+    if edges.ndim != 1 or len(edges) < 2 or np.any(np.diff(edges) <= 0):
+        raise ValueError("edges must be an increasing 1-D array of at least two ring edges")
+    r, dfr = contact_radial(packing, response, particle)
+    sel = (r >= edges[0]) & (r < edges[-1])
+    b = np.searchsorted(edges, r[sel], side="right") - 1
+    nb = len(edges) - 1
+    return RingStats(edges=edges, count=np.bincount(b, minlength=nb).astype(float),
+                     sum=np.bincount(b, dfr[sel], nb), sumsq=np.bincount(b, dfr[sel] ** 2, nb),
+                     delta_z=float(packing.delta_z), realisations=1)
+
+
+def contact_radial(packing, response, particle: int):
+    """Distance ``r`` (length) of every contact point from ``particle``, and ``df_r`` (force).
+
+    The grain's own contacts are left out (they carry the imposed load).
+    """
+    c = response.contacts
+    rel = distances_from(packing, particle)
+    point = rel[c.i] + (packing.radii[c.i] - 0.5 * c.delta)[:, None] * c.n
+    r = np.sqrt((point**2).sum(axis=1))
+    own = (c.i == particle) | (c.j == particle)
+    rhat = point[~own] / r[~own, None]
+    dfr = response.df[~own] * np.einsum("ca,ca->c", c.n[~own], rhat) ** 2
+    return r[~own], dfr
+
+
+def combine(stats) -> RingStats:
+    """Sum ring statistics of several realisations (same edges)."""
+    stats = list(stats)
+    if not stats:
+        raise ValueError("no ring statistics to combine")
+    e = stats[0].edges
+    if any(not np.array_equal(s.edges, e) for s in stats):
+        raise ValueError("ring statistics with different edges cannot be combined")
+    n = sum(s.realisations for s in stats)
+    return RingStats(edges=e, count=sum(s.count for s in stats), sum=sum(s.sum for s in stats),
+                     sumsq=sum(s.sumsq for s in stats),
+                     delta_z=float(sum(s.delta_z * s.realisations for s in stats) / n), realisations=n)
+
+
+def fit_amplitude(stats: RingStats, r_min: float, r_max: float) -> tuple[float, float]:
+    """Fit ``<df_r> = A (1/r^2) + C`` over ``r_min <= r <= r_max``; returns ``(A, C)``."""
+    r, m = stats.r, stats.mean
+    sel = (r >= r_min) & (r <= r_max) & (stats.count > 0)
+    if sel.sum() < 2:
+        raise ValueError(f"fewer than two populated rings in [{r_min}, {r_max}] to fit the amplitude")
+    X = np.column_stack([1.0 / r[sel] ** 2, np.ones(sel.sum())])
+    w = np.sqrt(stats.count[sel])  # rings with more contacts are better determined
+    coef, *_ = np.linalg.lstsq(X * w[:, None], m[sel] * w, rcond=None)
+    return float(coef[0]), float(coef[1])
+
+
+def plateau(stats: RingStats, amplitude: float, r_min: float, r_max: float) -> float:
+    """Median of ``h r^2 / A`` over ``r_min <= r <= r_max`` (dimensionless)."""
+    r = stats.r
+    sel = (r >= r_min) & (r <= r_max) & (stats.count > 0)
+    return float(np.median(stats.h[sel] * r[sel] ** 2 / abs(amplitude)))
+
+
+def crossover_length(stats: RingStats, amplitude: float, plateau_value: float) -> float:
+    """Smallest ring radius at which ``h r^2 / A`` reaches half its plateau (length).
+
+    The fluctuations build up over ``l*``; this half-rise radius is one
+    operational definition of it (expected ``~ 1/Delta z``).
+    """
+    y = stats.h * stats.r**2 / abs(amplitude)
+    ok = np.flatnonzero((stats.count > 0) & (y >= 0.5 * plateau_value))
+    return float(stats.r[ok[0]]) if len(ok) else float("nan")
+
+
+def scaling_exponent(x, y) -> tuple[float, float]:
+    """Least-squares slope of ``log y`` against ``log x`` and its standard error."""
+    lx, ly = np.log(np.asarray(x, float)), np.log(np.asarray(y, float))
+    if len(lx) < 2:
+        raise ValueError("need at least two points to fit an exponent")
+    A = np.column_stack([lx, np.ones_like(lx)])
+    coef, res, *_ = np.linalg.lstsq(A, ly, rcond=None)
+    dof = len(lx) - 2
+    if dof > 0:
+        s2 = float(np.sum((ly - A @ coef) ** 2)) / dof
+        se = float(np.sqrt(s2 * np.linalg.inv(A.T @ A)[0, 0]))
+    else:
+        se = float("nan")
+    return float(coef[0]), se
