@@ -14,8 +14,13 @@ translational zero modes by pinning one particle, or the system is clamped.
   ``U = D L^T``, so the signs of ``diag(U)`` give the inertia (Sylvester's
   law): a negative pivot proves the matrix is not positive definite, which is
   how an unstable packing is detected — for free, during the factorisation.
+  The fill-reducing ordering is METIS nested dissection of the particle
+  graph when :mod:`pymetis` is installed (4x faster than MMD at N = 1e5),
+  SuperLU's MMD otherwise.
 * ``AMGSolver``: pyamg smoothed aggregation with the translations as
-  near-nullspace, as preconditioner for conjugate gradients.
+  near-nullspace, as preconditioner for conjugate gradients; options for the
+  unstressed-network hierarchy as preconditioner and for deflating the
+  lowest modes (neither pays on these matrices, see RESULTS.md).
 """
 
 from __future__ import annotations
@@ -32,10 +37,16 @@ from .errors import ConvergenceError, UnstablePackingError
 __all__ = ["SolverInfo", "DirectSolver", "AMGSolver", "make_solver", "AUTO_DIRECT_MAX_DOF", "nested_dissection",
            "unstressed_part"]
 
-#: ``solver="auto"`` factorises up to this many unknowns and uses AMG above
-#: (measured in validation/benchmarks/bench_linear.py: SuperLU beats AMG-CG on
-#: these matrices at every size that fits comfortably in memory)
-AUTO_DIRECT_MAX_DOF = 1_000_000
+#: ``solver="auto"`` factorises up to this many unknowns (N ~ 2e6 particles) and
+#: uses AMG above. Measured (validation/benchmarks/bench_linear.py, RESULTS.md
+#: issue 3): the nested-dissection LU beats AMG-CG at every N and p measured
+#: (up to a tiled N = 9e4 .. 1e5, p = 1e-2 .. 1e-6), by 10x and more at
+#: N = 1e5, and AMG gets relatively worse as p falls (iterations grow near
+#: jamming, the factorisation does not care). The cut-off is therefore set by
+#: memory, not speed: the factor holds ~130-150 nonzeros per unknown (12 bytes
+#: each, growing like log N), i.e. ~4 GB at N = 1e6 and ~8 GB at 2e6, plus a
+#: transient copy of U for the inertia check, on a 24 GB machine.
+AUTO_DIRECT_MAX_DOF = 4_000_000
 
 
 @dataclass(frozen=True)
@@ -148,9 +159,10 @@ def nested_dissection(A, block: int = 2, method: str = "auto"):
     block : int
         Degrees of freedom per node (2: x, y of a particle).
     method : {"auto", "metis", "levelset"}
-        ``"metis"`` needs :mod:`pymetis` (optional dependency); ``"auto"`` uses
-        it when it is installed and falls back to the pure-scipy level-set
-        dissection otherwise.
+        ``"metis"`` needs :mod:`pymetis` (optional dependency; ``"auto"`` is
+        the same). ``"levelset"``: the pure-scipy level-set dissection — kept
+        for studies only: on a tiled N = 1e5 packing it gives 1.5x the fill of
+        SuperLU's MMD, so the direct solver never picks it by itself.
 
     Returns
     -------
@@ -162,20 +174,23 @@ def nested_dissection(A, block: int = 2, method: str = "auto"):
         block = 1
     G = _node_graph(A, block)
     if method in ("auto", "metis"):
-        try:
-            import pymetis
-        except ImportError:
-            if method == "metis":
-                raise
-            method = "levelset"
-        else:
-            res = pymetis.nested_dissection(adjacency=pymetis.CSRAdjacency(G.indptr, G.indices))
-            nperm = np.asarray(res[0], dtype=np.int64)
-    if method == "levelset":
+        import pymetis
+
+        res = pymetis.nested_dissection(adjacency=pymetis.CSRAdjacency(G.indptr, G.indices))
+        nperm = np.asarray(res[0], dtype=np.int64)
+    elif method == "levelset":
         nperm = _levelset_nd(G)
-    elif method != "auto" and method != "metis":
+    else:
         raise ValueError(f"nested dissection method must be 'auto', 'metis' or 'levelset', got {method!r}")
     return (block * nperm[:, None] + np.arange(block)[None, :]).ravel()
+
+
+def _have_pymetis() -> bool:
+    try:
+        import pymetis  # noqa: F401
+    except ImportError:
+        return False
+    return True
 
 
 #: ``DirectSolver(ordering="auto")`` uses nested dissection from this many unknowns
@@ -197,8 +212,8 @@ class DirectSolver:
         dissection of the particle graph (:func:`nested_dissection`, the
         matrix is permuted symmetrically and factorised in natural order);
         ``"mmd"``: SuperLU's own minimum degree on ``A + A^T``. ``"auto"``:
-        nested dissection (METIS when :mod:`pymetis` is installed) from
-        ``ND_MIN_DOF`` unknowns, MMD below. On a tiled N = 1e5 Hertz packing
+        METIS nested dissection from ``ND_MIN_DOF`` unknowns when
+        :mod:`pymetis` is installed, MMD otherwise. On a tiled N = 1e5 Hertz packing
         METIS ND factorises 4x faster than MMD with 15 % less fill
         (validation/benchmarks/RESULTS.md, issue 3). A symmetric permutation
         leaves the inertia, hence the definiteness check, unchanged.
@@ -214,13 +229,13 @@ class DirectSolver:
         self.A = sp.csc_matrix(A)
         n = self.A.shape[0]
         if ordering == "auto":
-            ordering = "nd" if n >= ND_MIN_DOF else "mmd"
+            ordering = "metis" if n >= ND_MIN_DOF and _have_pymetis() else "mmd"
         self.ordering = ordering
         self.perm = None
         if ordering == "mmd":
             Af, spec = self.A, "MMD_AT_PLUS_A"
-        elif ordering in ("nd", "metis", "levelset"):
-            self.perm = nested_dissection(self.A, block=block, method="auto" if ordering == "nd" else ordering)
+        elif ordering in ("metis", "levelset"):
+            self.perm = nested_dissection(self.A, block=block, method=ordering)
             Af, spec = sp.csc_matrix(sp.csr_matrix(self.A)[self.perm][:, self.perm]), "NATURAL"
         else:
             raise ValueError(f"ordering must be 'auto', 'metis', 'levelset' or 'mmd', got {ordering!r}")
@@ -270,6 +285,57 @@ class DirectSolver:
         return x
 
 
+def unstressed_part(A, block: int = 2):
+    """The unstressed-network matrix hidden in a prestressed dynamical matrix.
+
+    Every off-diagonal 2x2 block of ``H`` is ``-K_c`` with
+    ``K_c = k n n^T - (f/r)(I - n n^T)``: its positive eigen-part is the spring
+    term ``k n n^T`` and its negative part the prestress. Keeping only the
+    positive parts of the off-diagonal blocks and rebuilding the diagonal
+    blocks as minus their row sums (plus whatever the diagonal holds for
+    contacts with removed degrees of freedom, left as it is) gives the
+    ``prestress=False`` matrix up to those boundary terms — positive
+    semi-definite, no soft prestress modes. Used as ``precond_matrix="unstressed"``.
+    """
+    A = sp.csr_matrix(A)
+    Ab = A.tobsr(blocksize=(block, block))
+    rows = np.repeat(np.arange(Ab.shape[0] // block), np.diff(Ab.indptr))
+    cols = Ab.indices
+    data = Ab.data.copy()
+    off = rows != cols
+    # -K_c = offdiag block; positive part of K_c = -(negative part of the block)
+    w, V = np.linalg.eigh(0.5 * (data[off] + np.transpose(data[off], (0, 2, 1))))
+    neg = np.minimum(w, 0.0)
+    newoff = np.einsum("cij,cj,ckj->cik", V, neg, V)
+    nb = Ab.shape[0] // block
+    rowsum_old = np.zeros((nb, block, block))
+    np.add.at(rowsum_old, rows[off], data[off])
+    rowsum_new = np.zeros((nb, block, block))
+    np.add.at(rowsum_new, rows[off], newoff)
+    dg = ~off
+    # old diagonal = -(old off-diagonal row sum) + boundary part; keep the boundary part
+    boundary = data[dg] + rowsum_old[rows[dg]]
+    data[dg] = boundary - rowsum_new[rows[dg]]
+    data[off] = newoff
+    return sp.bsr_matrix((data, cols, Ab.indptr), shape=A.shape).tocsr()
+
+
+class _Deflated(spla.LinearOperator):
+    """Balancing (A-DEF2-type) two-level preconditioner ``P^T M P + Z E^-1 Z^T``, ``P = I - A Z E^-1 Z^T``."""
+
+    def __init__(self, A, M, Z):
+        super().__init__(float, A.shape)
+        self.M, self.Z = M, Z
+        self.AZ = A @ Z
+        self.Ei = np.linalg.inv(Z.T @ self.AZ)
+
+    def _matvec(self, r):
+        r = np.ravel(r)
+        c = self.Ei @ (self.Z.T @ r)
+        v = self.M @ (r - self.AZ @ c)
+        return v - self.Z @ (self.Ei @ (self.AZ.T @ v)) + self.Z @ c
+
+
 class AMGSolver:
     """pyamg smoothed-aggregation hierarchy used as preconditioner for CG.
 
@@ -281,22 +347,84 @@ class AMGSolver:
     accel : {"cg", "minres", "gmres"}
         Krylov accelerator.
     maxiter : int
+    precond_matrix : None, "unstressed" or sparse matrix
+        Build the hierarchy on this matrix instead of ``A`` (CG still solves
+        ``A``). ``"unstressed"``: :func:`unstressed_part` of ``A`` (the spring
+        network without the ``-(f/r)`` prestress term, whose soft modes near
+        jamming are what slows AMG down). A caller that has the
+        ``prestress=False`` matrix can pass it directly, e.g.
+        ``linear_system(packing, solver="amg", precond_matrix=H0)`` (it must
+        be on the same degrees of freedom, pinned block removed).
+    deflate : int
+        Number of lowest modes of ``A`` to deflate in CG (0: none). They are
+        found by LOBPCG preconditioned by the hierarchy (``deflate_maxiter``
+        iterations, paid once per matrix, in ``setup_seconds``).
+    blocksize : int or None
+        Build the hierarchy on the 2x2-block (BSR) form of the matrix.
     **sa_options :
-        Passed on to ``pyamg.smoothed_aggregation_solver``.
+        Passed on to ``pyamg.smoothed_aggregation_solver`` (``smooth``,
+        ``strength``, ``presmoother``, ``improve_candidates``, ...).
+
+    Notes
+    -----
+    Measured (validation/benchmarks/RESULTS.md, issue 3): neither the
+    unstressed hierarchy nor deflation of up to 60 exact lowest modes brings
+    the iteration count near jamming down enough to pay for itself; the
+    low end of the spectrum is a continuum of soft modes, not a few outliers.
+    The options are kept for studies.
     """
 
-    def __init__(self, A, B=None, *, accel: str = "cg", maxiter: int = 2000, **sa_options):
+    def __init__(self, A, B=None, *, accel: str = "cg", maxiter: int = 2000, precond_matrix=None,
+                 deflate: int = 0, deflate_maxiter: int = 20, blocksize=None, **sa_options):
         import pyamg
 
         t0 = time.perf_counter()
         self.A = sp.csr_matrix(A)
         opts = dict(strength="symmetric", smooth="energy", max_coarse=500)
         opts.update(sa_options)
-        self.ml = pyamg.smoothed_aggregation_solver(self.A, B=B, symmetry="symmetric", **opts)
+        if precond_matrix is None:
+            P = self.A
+        elif isinstance(precond_matrix, str):
+            if precond_matrix != "unstressed":
+                raise ValueError(f"precond_matrix must be a matrix or 'unstressed', got {precond_matrix!r}")
+            P = unstressed_part(self.A)
+        else:
+            P = sp.csr_matrix(precond_matrix)
+            if P.shape != self.A.shape:
+                raise ValueError(f"precond_matrix has shape {P.shape}, the system {self.A.shape}")
+        if blocksize:
+            P = P.tobsr(blocksize=(blocksize, blocksize))
+        self.ml = pyamg.smoothed_aggregation_solver(P, B=B, symmetry="symmetric", **opts)
+        self.own_hierarchy = precond_matrix is None
         self.accel = accel
         self.maxiter = maxiter
         self.method = f"amg-{accel}"
+        self.M = None
+        if not self.own_hierarchy or deflate:
+            self.M = self.ml.aspreconditioner(cycle="V")
+        self.n_deflated = int(deflate)
+        if deflate:
+            rng = np.random.default_rng(0)
+            X = rng.standard_normal((self.A.shape[0], int(deflate)))
+            import warnings
+
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                _, Z = spla.lobpcg(self.A, X, M=self.M, largest=False, tol=1e-3, maxiter=deflate_maxiter)
+            self.M = _Deflated(self.A, self.M, Z)
+            self.method += f"-defl{int(deflate)}"
+        if precond_matrix is not None:
+            self.method += "-unstressed" if isinstance(precond_matrix, str) else "-precond"
         self.setup_seconds = time.perf_counter() - t0
+
+    def _krylov(self, b, tol, x0, res):
+        import pyamg
+
+        if self.M is None:
+            return self.ml.solve(b, x0=x0, tol=tol, accel=self.accel, maxiter=self.maxiter, residuals=res)
+        solver = getattr(pyamg.krylov, self.accel)
+        x, _ = solver(self.A, b, x0=x0, tol=tol, M=self.M, maxiter=self.maxiter, residuals=res)
+        return x
 
     def solve(self, b, tol: float = 1e-10, raise_on_fail: bool = True, x0=None):
         """Solve ``A x = b`` to relative residual ``tol`` (one or several right-hand sides)."""
@@ -314,7 +442,7 @@ class AMGSolver:
         nb = np.linalg.norm(b)
         if nb == 0:
             return np.zeros_like(b), SolverInfo(self.method, 0, 0.0, 0.0, True, self.setup_seconds)
-        x = self.ml.solve(b, x0=x0, tol=tol, accel=self.accel, maxiter=self.maxiter, residuals=res)
+        x = self._krylov(b, tol, x0, res)
         hist = tuple(float(r) / nb for r in res)
         rel = _relres(self.A, x, b)
         info = SolverInfo(self.method, max(len(res) - 1, 0), rel, time.perf_counter() - t0,
@@ -327,7 +455,15 @@ class AMGSolver:
 
 
 def make_solver(A, method: str = "auto", B=None, **options):
-    """Build a solver for ``A``: ``"direct"``, ``"amg"`` or ``"auto"`` (by size)."""
+    """Build a solver for ``A``: ``"direct"``, ``"amg"`` or ``"auto"``.
+
+    ``"auto"`` factorises up to ``AUTO_DIRECT_MAX_DOF`` unknowns (where the
+    factorisation is both faster and fits in memory, see its comment) and
+    uses AMG above; options are dropped for ``"auto"``. ``options`` go to
+    :class:`DirectSolver` (``ordering``, ``check_definite``) or
+    :class:`AMGSolver` (``precond_matrix``, ``deflate``, ``blocksize``, pyamg
+    options) — through ``linear_system(packing, solver=..., **options)``.
+    """
     if method == "auto":
         method = "direct" if A.shape[0] <= AUTO_DIRECT_MAX_DOF else "amg"
         options = {}

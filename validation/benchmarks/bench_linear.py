@@ -139,9 +139,10 @@ def run_case(case):
     m = granresp.elastic_moduli(pk, solver=method, tol=1e-8, raise_on_fail=False)
     moduli_s = time.perf_counter() - t
     info0 = m.solver_info
-    setup_s = pre_s + info0.setup_seconds if opts else info0.setup_seconds
+    ordering = getattr(pk.__dict__["_linear_systems"][(True, None, method, ())].solver, "ordering", None)
+    setup_s = info0.setup_seconds  # the solver's own (factorisation / hierarchy / deflation)
     base = dict(N=pk.n, N_base=case["n"], tile=case["tile"], p=case["p"], p_actual=pk.reduced_pressure, z=pk.z,
-                n_rattlers=pk.n_rattlers, seed=case["seed"], method=case["method"], method_used=info0.method,
+                n_rattlers=pk.n_rattlers, seed=case["seed"], method=case["method"], method_used=info0.method, ordering=ordering,
                 load_s=load_s, moduli_s=moduli_s, moduli_tol=1e-8, moduli_iterations=info0.iterations,
                 moduli_converged=info0.converged, setup_s=setup_s, packing=os.path.basename(path))
     for tol in case["tols"]:
