@@ -170,6 +170,9 @@ def main():
     ap.add_argument("--jam", action="store_true", help="make (and cache) missing packings")
     ap.add_argument("--timeout", type=float, default=1800.0, help="seconds per case")
     ap.add_argument("--jsonl", default=str(HERE / "bench_linear.jsonl"))
+    ap.add_argument("--blas-threads", default="1",
+                    help="OPENBLAS/OMP/MKL_NUM_THREADS of the cases (default 1: on a loaded 2-core machine "
+                         "threaded BLAS turns AMG's tiny dots and coarse solves into 10-20 ms waits)")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     args = ap.parse_args()
 
@@ -177,7 +180,13 @@ def main():
         print(json.dumps(run_case(json.loads(args.one))))
         return
 
-    machine = f"{platform.machine()} {os.cpu_count()} cpus python {platform.python_version()}"
+    try:
+        import pymetis  # noqa: F401
+
+        metis = "pymetis"
+    except ImportError:
+        metis = "no pymetis"
+    machine = f"{platform.machine()} {os.cpu_count()} cpus python {platform.python_version()} {metis}"
     try:
         load = os.getloadavg()[0]
     except OSError:
@@ -193,12 +202,20 @@ def main():
             ref = None
             methods = sorted(args.methods, key=lambda s: s != "direct")  # reference first
             for spec in methods:
+                try:
+                    load = os.getloadavg()[0]
+                except OSError:
+                    pass
                 case = dict(n=n, p=p, seed=args.seed, tile=args.tile, packings=args.packings, method=spec,
                             tols=sorted(args.tol, reverse=True))
                 t = time.perf_counter()
                 try:
+                    env = dict(os.environ)
+                    if args.blas_threads:
+                        for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+                            env[var] = str(args.blas_threads)
                     r = subprocess.run([sys.executable, __file__, "--one", json.dumps(case)], capture_output=True,
-                                       text=True, timeout=args.timeout)
+                                       text=True, timeout=args.timeout, env=env)
                     if r.returncode != 0:
                         raise RuntimeError(r.stderr.strip().splitlines()[-1] if r.stderr.strip() else f"rc {r.returncode}")
                     res = json.loads(r.stdout.strip().splitlines()[-1])
@@ -211,7 +228,7 @@ def main():
                     if ref and "K" in o:
                         o.update(K_ref=ref[0], G_ref=ref[1], ref=f"direct tol {ref[2]:.0e}",
                                  err_K=abs(o["K"] / ref[0] - 1), err_G=abs(o["G"] / ref[1] - 1))
-                    o.update(machine=machine, loadavg_1min=load, date=time.strftime("%Y-%m-%d %H:%M"))
+                    o.update(machine=machine, loadavg_1min=load, blas_threads=args.blas_threads, date=time.strftime("%Y-%m-%d %H:%M"))
                     print(json.dumps(o), flush=True)
                     with open(args.jsonl, "a") as fh:
                         fh.write(json.dumps(o) + "\n")
