@@ -205,11 +205,16 @@ def lbfgs(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, ski
         return H, np.r_[(-F * ex).ravel(), (2.0 * state.pressure * area - fr) / sq]
 
     q0 = np.r_[x_ref.ravel(), 0.0]
-    try:
-        so.minimize(fg, q0, jac=True, method="L-BFGS-B",
-                    options=dict(maxiter=max_steps, maxfun=max_steps, gtol=0.0, ftol=0.0, maxcor=20))
-    except _Done:
-        pass
+    # L-BFGS-B's small BLAS calls run 20x slower with threads on a busy 2-core
+    # machine (measured: 0.14 s vs 0.007 s per iteration at N = 1e4)
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        try:
+            so.minimize(fg, q0, jac=True, method="L-BFGS-B",
+                        options=dict(maxiter=max_steps, maxfun=max_steps, gtol=0.0, ftol=0.0, maxcor=20))
+        except _Done:
+            pass
     state.x = np.array(state.x)
     F, Fb, c, p_cur = _forces(state, nl)
     fmax = np.sqrt((F**2).sum(axis=1)).max()
