@@ -15,7 +15,7 @@ translational zero modes by pinning one particle, or the system is clamped.
   law): a negative pivot proves the matrix is not positive definite, which is
   how an unstable packing is detected — for free, during the factorisation.
   The fill-reducing ordering is METIS nested dissection of the particle
-  graph when :mod:`pymetis` is installed (4x faster than MMD at N = 1e5),
+  graph when :mod:`pymetis` is installed (13 % less fill than MMD at N = 1e5),
   SuperLU's MMD otherwise.
 * ``AMGSolver``: pyamg smoothed aggregation with the translations as
   near-nullspace, as preconditioner for conjugate gradients; options for the
@@ -37,16 +37,16 @@ from .errors import ConvergenceError, UnstablePackingError
 __all__ = ["SolverInfo", "DirectSolver", "AMGSolver", "make_solver", "AUTO_DIRECT_MAX_DOF", "nested_dissection",
            "unstressed_part"]
 
-#: ``solver="auto"`` factorises up to this many unknowns (N ~ 2e6 particles) and
-#: uses AMG above. Measured (validation/benchmarks/bench_linear.py, RESULTS.md
-#: issue 3): the nested-dissection LU beats AMG-CG at every N and p measured
-#: (up to a tiled N = 9e4 .. 1e5, p = 1e-2 .. 1e-6), by 10x and more at
-#: N = 1e5, and AMG gets relatively worse as p falls (iterations grow near
-#: jamming, the factorisation does not care). The cut-off is therefore set by
-#: memory, not speed: the factor holds ~130-150 nonzeros per unknown (12 bytes
-#: each, growing like log N), i.e. ~4 GB at N = 1e6 and ~8 GB at 2e6, plus a
-#: transient copy of U for the inertia check, on a 24 GB machine.
-AUTO_DIRECT_MAX_DOF = 4_000_000
+#: ``solver="auto"`` factorises up to this many unknowns (N ~ 1.25e6 particles)
+#: and uses AMG above. Measured (validation/benchmarks/bench_linear.py,
+#: RESULTS.md issue 3): the LU beats AMG-CG at every N and p measured
+#: (N = 1e3 at p = 1e-2 .. 1e-6, 1e4 at 1e-2 .. 1e-3, tiled 9e4 / 1e5 at
+#: 1e-2), by 4-5x at N = 9e4 .. 1e5, and AMG gets relatively worse as p falls
+#: (iterations grow near jamming; the factorisation does not care). The
+#: cut-off is therefore set by memory, not speed: SuperLU peaks at ~8 kB per
+#: particle at N = 1e5 (growing like log N), i.e. ~10 GB at N = 1e6 and ~12 GB
+#: at this cut-off, on a 24 GB machine.
+AUTO_DIRECT_MAX_DOF = 2_500_000
 
 
 @dataclass(frozen=True)
@@ -214,7 +214,8 @@ class DirectSolver:
         ``"mmd"``: SuperLU's own minimum degree on ``A + A^T``. ``"auto"``:
         METIS nested dissection from ``ND_MIN_DOF`` unknowns when
         :mod:`pymetis` is installed, MMD otherwise. On a tiled N = 1e5 Hertz packing
-        METIS ND factorises 4x faster than MMD with 15 % less fill
+        METIS ND has 13 % less fill than MMD (126 vs 145 nonzeros per
+        unknown) and factorised 1.1-1.6x faster (timings on a loaded machine)
         (validation/benchmarks/RESULTS.md, issue 3). A symmetric permutation
         leaves the inertia, hence the definiteness check, unchanged.
     block : int
