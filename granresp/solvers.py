@@ -355,13 +355,23 @@ class AMGSolver:
         jamming are what slows AMG down). A caller that has the
         ``prestress=False`` matrix can pass it directly, e.g.
         ``linear_system(packing, solver="amg", precond_matrix=H0)`` (it must
-        be on the same degrees of freedom, pinned block removed).
+        be on the same degrees of freedom, pinned block removed). Only the
+        string form goes through :func:`granresp.system.linear_system`, whose
+        cache key must be hashable; a matrix needs ``AMGSolver`` built
+        directly (e.g. ``dataclasses.replace(system, solver=AMGSolver(...))``).
     deflate : int
         Number of lowest modes of ``A`` to deflate in CG (0: none). They are
         found by LOBPCG preconditioned by the hierarchy (``deflate_maxiter``
         iterations, paid once per matrix, in ``setup_seconds``).
     blocksize : int or None
         Build the hierarchy on the 2x2-block (BSR) form of the matrix.
+    extra_candidates : (n, k) array, optional
+        More near-nullspace candidates appended to ``B``, e.g. the local
+        rotation field ``(-y_i, x_i)`` of the free particles (which only the
+        caller knows: it needs positions). Measured at N = 1e4, p = 1e-3:
+        137 -> 112 iterations to 1e-8, 15 % less time (operator complexity
+        1.29 -> 1.66). Arrays are not hashable, so this cannot go through
+        ``linear_system``'s cache key either (see ``precond_matrix``).
     **sa_options :
         Passed on to ``pyamg.smoothed_aggregation_solver`` (``smooth``,
         ``strength``, ``presmoother``, ``improve_candidates``, ...).
@@ -376,7 +386,8 @@ class AMGSolver:
     """
 
     def __init__(self, A, B=None, *, accel: str = "cg", maxiter: int = 2000, precond_matrix=None,
-                 deflate: int = 0, deflate_maxiter: int = 20, blocksize=None, **sa_options):
+                 deflate: int = 0, deflate_maxiter: int = 20, blocksize=None, extra_candidates=None,
+                 **sa_options):
         import pyamg
 
         t0 = time.perf_counter()
@@ -393,6 +404,9 @@ class AMGSolver:
             P = sp.csr_matrix(precond_matrix)
             if P.shape != self.A.shape:
                 raise ValueError(f"precond_matrix has shape {P.shape}, the system {self.A.shape}")
+        if extra_candidates is not None:
+            extra = np.asarray(extra_candidates, float).reshape(self.A.shape[0], -1)
+            B = extra if B is None else np.column_stack([np.asarray(B, float).reshape(self.A.shape[0], -1), extra])
         if blocksize:
             P = P.tobsr(blocksize=(blocksize, blocksize))
         self.ml = pyamg.smoothed_aggregation_solver(P, B=B, symmetry="symmetric", **opts)

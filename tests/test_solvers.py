@@ -74,6 +74,15 @@ def test_amg_variants_agree_with_direct(matrices, opts):
     assert np.abs(x - ref).max() <= 1e-6 * np.abs(ref).max()
 
 
+def test_amg_extra_candidates(matrices):
+    A, b, B = matrices["Hk"], matrices["rhs"][:, 0], matrices["B"]
+    rng = np.random.default_rng(1)
+    s = AMGSolver(A, B, max_coarse=20, extra_candidates=rng.standard_normal(A.shape[0]))
+    assert s.ml.levels[0].B.shape[1] == 3
+    x, info = s.solve(b, tol=1e-9)
+    assert info.converged
+
+
 def test_amg_precond_matrix_given(matrices):
     A, b, B = matrices["Hk"], matrices["rhs"][:, 0], matrices["B"]
     x, info = AMGSolver(A, B, precond_matrix=matrices["H0k"], max_coarse=20).solve(b, tol=1e-9)

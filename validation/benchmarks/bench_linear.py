@@ -27,7 +27,9 @@ peak RSS is its own. In it:
 The error in K and G is taken against the direct solve at the tightest
 tolerance (the reference, run first for each packing). A method may carry
 solver options after a colon (``amg:deflate=16,precond=unstressed``); they
-are passed to :func:`granresp.system.linear_system` and the resulting system
+are passed to :func:`granresp.system.linear_system` (``rotations=1``: the
+local rotation field of the particles is added to the AMG near-nullspace,
+which needs positions, so that solver is built here) and the resulting system
 is put in the packing's cache under the plain ``"amg"`` key so that the
 public ``elastic_moduli`` path uses it (its time is added to ``setup_s`` and
 ``moduli_s``).
@@ -132,7 +134,33 @@ def run_case(case):
     out = []
     t = time.perf_counter()
     pre_s = 0.0
-    if opts:
+    if opts.pop("rotations", False):  # local rotations as extra AMG candidates (needs positions)
+        import numpy as np
+
+        from granresp.solvers import AMGSolver
+
+        from granresp.hessian import dof_index, dynamical_matrix
+        from granresp.system import LinearSystem, check_packing
+
+        t = time.perf_counter()
+        check_packing(pk)
+        free = ~np.asarray(pk.rattlers)  # as linear_system does for a periodic packing: pin block 0
+        dof = dof_index(free)
+        H = dynamical_matrix(pk.backbone, dof, prestress=True)
+        keep = np.ones(H.shape[0], bool)
+        keep[:2] = False
+        x = np.asarray(pk.positions)[free]
+        x = (np.linalg.solve(pk.cell, x.T).T % 1.0) @ np.asarray(pk.cell).T
+        x = x - x.mean(axis=0)
+        rot = np.zeros(2 * len(x))
+        rot[0::2], rot[1::2] = -x[:, 1], x[:, 0]
+        B = np.zeros((2 * len(x), 2))
+        B[0::2, 0] = B[1::2, 1] = 1.0
+        solver = AMGSolver(H[keep][:, keep], B[keep], extra_candidates=(rot / np.abs(rot).max())[keep], **opts)
+        pk.__dict__.setdefault("_linear_systems", {})[(True, None, method, ())] = LinearSystem(
+            free=free, dof=dof, H=H, pinned=0, keep=keep, solver=solver, prestress=True)
+        pre_s = time.perf_counter() - t
+    elif opts:
         sysobj = linear_system(pk, prestress=True, solver=method, **opts)
         pk.__dict__["_linear_systems"][(True, None, method, ())] = sysobj
         pre_s = time.perf_counter() - t
