@@ -231,12 +231,12 @@ def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_pa
     """Move rattlers (mask) out of every overlap, in place, so they carry no force.
 
     Raises ``_RattlersStuck`` if they are still overlapping after ``max_passes``.
-    Each pass pushes every rattler away from its overlapping neighbours by the
-    overlap plus a margin of 1e-10 <R>; non-rattlers do not move. Returns the
+    Each pass moves every rattler so as to clear its overlaps plus a margin of
+    1e-9 <R> (least squares over its contacts); non-rattlers do not move. Returns the
     contacts after the moves (searched afresh).
     """
     n = len(state.radii)
-    margin = 1e-10 * float(state.radii.mean())
+    margin = 1e-9 * float(state.radii.mean())
     law = state.law
     rng = np.random.default_rng(12345)  # fixed: jam stays reproducible
     for _ in range(max_passes):
@@ -244,18 +244,34 @@ def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_pa
         if not touch.any():
             return c
         cc = c.select(touch)
-        both = rattler[cc.i] & rattler[cc.j]
-        share = np.where(both, 0.5, 1.0)
-        push = ((cc.delta + margin) * share)[:, None] * cc.n
+        # per rattler, the least-squares move with n_c . dx = -(delta_c + margin) for
+        # every overlapping neighbour (u_c the unit vector towards it): one step
+        # clears a wedge of two contacts, which a sum of pushes only approaches
+        own = np.r_[cc.i, cc.j]
+        towards = np.r_[cc.n, -cc.n]
+        need = np.r_[cc.delta, cc.delta] + margin
+        sel = rattler[own]
+        own, towards, need = own[sel], towards[sel], need[sel]
+        A = np.zeros((n, 2, 2))
+        b = np.zeros((n, 2))
+        for a_ in range(2):
+            b[:, a_] = -np.bincount(own, need * towards[:, a_], n)
+            for b_ in range(2):
+                A[:, a_, b_] = np.bincount(own, towards[:, a_] * towards[:, b_], n)
+        movers = np.unique(own)
+        Am = A[movers] + 1e-9 * np.eye(2)[None]
         dx = np.zeros((n, 2))
+        dx[movers] = np.linalg.solve(Am, b[movers][..., None])[..., 0]
         worst = np.zeros(n)
-        for a in range(2):
-            dx[:, a] = (np.bincount(cc.j, push[:, a], n) - np.bincount(cc.i, push[:, a], n)) * rattler
-        np.maximum.at(worst, cc.i, cc.delta)
-        np.maximum.at(worst, cc.j, cc.delta)
-        # a rattler squeezed between opposite neighbours gets opposite pushes that
-        # cancel; a sideways kick lets it roll out of the (unstable) pinch
-        stuck = rattler & (np.sqrt((dx**2).sum(axis=1)) < 0.5 * worst)
+        np.maximum.at(worst, own, need)
+        # a rattler squeezed between opposite neighbours gets a move that clears
+        # neither; a sideways kick lets it roll out of the (unstable) pinch
+        lim = 10.0 * worst
+        big = np.sqrt((dx**2).sum(axis=1)) > lim
+        dx[big] *= (lim[big] / np.sqrt((dx[big] ** 2).sum(axis=1)))[:, None]
+        stuck = np.zeros(n, bool)
+        stuck[movers] = np.abs(np.linalg.det(A[movers])) < 1e-6 * np.trace(A[movers], axis1=1, axis2=2) ** 2
+        stuck &= np.bincount(own, minlength=n) > 1
         dx[stuck] += rng.normal(size=(int(stuck.sum()), 2)) * worst[stuck, None]
         state.x += dx
         i, j, s = neighbour_pairs(state.x, state.cell, 2.0 * float(state.radii.max()))

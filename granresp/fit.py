@@ -1,0 +1,270 @@
+"""Fit coarse-grained point responses to the continuum twin: ``fit_moduli``.
+
+Each realisation is loaded by a point force on its central grain inside a
+clamped disk of radius ``R_c`` (the same ``R_c`` for every realisation),
+its response is coarse-grained on offsets from the loaded grain (stress
+change ``dsigma`` and displacement), and the fields are ensemble-averaged.
+The continuum twin is :class:`continuum.PointLoadProblem` on the disk of
+radius ``R_c`` with the load smeared by a Gaussian of the coarse-graining
+width (the smeared-load solution is the kernel-smoothed point solution, up
+to boundary effects that the annulus keeps away from).
+
+What is fitted. Under a given force the continuum stress depends only on
+``rho = K/G`` and the displacement scales as ``1/G``: a 1-D search in
+``log rho`` (over a spline through FE solutions on a grid of ratios), with
+``1/G`` from linear least squares at every ``rho``, minimises
+
+    chi2 = sum w_s (dsigma - sigma_FE(rho))^2 + sum w_u (u - u_FE(rho)/G)^2
+
+with inverse-variance weights (the ensemble standard errors; uniform,
+scaled by each field's mean square, for one packing).
+
+Which moduli. The long-wavelength response of the prestressed network obeys
+isotropic elasticity with the stress–strain (Birch) moduli, not the energy
+ones: the quadratic energy of a displacement field is
+``(1/2) e:C:e - (p/2) |omega|^2`` (rotation ``omega``), whose Navier
+equation has bulk modulus ``K + p/2`` and shear modulus ``G - p/2``. So the
+fit measures ``K_phys``, ``G_phys`` directly; ``.K`` and ``.G`` are the
+energy-convention moduli ``K_phys - p/2``, ``G_phys + p/2`` that compare
+with :func:`granresp.elastic_moduli` ``.K``, ``.G``.
+
+Annulus defaults: ``r_min = 3 w`` (inside it the smoothed load and the
+grain-scale structure of the loaded grain's neighbourhood dominate) and
+``r_edge = 2 w`` (within ~2 kernel widths of ``R_c`` the kernel sees the
+held particles, which the twin replaces by ``u = 0`` exactly at ``R_c``).
+
+Confidence intervals: percentiles of a bootstrap over realisations (mean
+fields of resampled realisations refitted with the same weights); NaN for a
+single packing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .coarse import Fields, ensemble_average, fields_around
+from .local import PointForce, default_particle
+from .response import respond
+
+__all__ = ["PointFit", "fit_moduli", "annulus_offsets"]
+
+
+@dataclass(frozen=True, eq=False)
+class PointFit:
+    """Moduli fitted to an (ensemble-averaged) point response.
+
+    Attributes
+    ----------
+    K, G : float
+        Energy-convention moduli (compare ``elastic_moduli(...).K, .G``), force/length.
+    K_phys, G_phys : float
+        Stress–strain moduli, fitted directly.
+    K_ci, G_ci : (2,) float
+        95% bootstrap intervals of ``K`` and ``G`` (NaN for one packing).
+    ratio : float
+        ``K_phys / G_phys``.
+    residual : dict
+        Relative RMS misfit of each fitted field, ``|data - fit| / |data|``.
+    fitted : tuple of str
+        The fields that entered the fit.
+    mean, stderr : Fields
+        Ensemble-averaged coarse-grained fields at ``offsets`` and their standard errors.
+    offsets : (M, 2)
+        Field points relative to the loaded grain (length).
+    fe : continuum.Solution
+        The FE solution at the fitted moduli.
+    fe_stress, fe_displacement : (M, 2, 2), (M, 2)
+        The fitted FE fields at ``offsets``.
+    clamp_radius, width, r_min, r_max, pressure : float
+    realisations : int
+    bootstrap : (B, 2)
+        Bootstrap samples of ``(K, G)``.
+    """
+
+    K: float
+    G: float
+    K_phys: float
+    G_phys: float
+    K_ci: np.ndarray
+    G_ci: np.ndarray
+    ratio: float
+    residual: dict
+    fitted: tuple
+    mean: Fields
+    stderr: Fields
+    offsets: np.ndarray
+    fe: object
+    fe_stress: np.ndarray
+    fe_displacement: np.ndarray
+    clamp_radius: float
+    width: float
+    r_min: float
+    r_max: float
+    pressure: float
+    realisations: int
+    bootstrap: np.ndarray = field(repr=False)
+
+
+def annulus_offsets(r_min: float, r_max: float, spacing: float) -> np.ndarray:
+    """Square-grid offsets (M, 2) with ``r_min <= |x| <= r_max`` (length)."""
+    if not 0 <= r_min < r_max:
+        raise ValueError(f"need 0 <= r_min < r_max, got r_min={r_min}, r_max={r_max}")
+    g = np.arange(-r_max, r_max + 0.5 * spacing, spacing)
+    X, Y = np.meshgrid(g, g)
+    pts = np.column_stack([X.ravel(), Y.ravel()])
+    r = np.sqrt((pts**2).sum(axis=1))
+    return pts[(r >= r_min) & (r <= r_max)]
+
+
+def _weights(mean, err, n):
+    if n > 1:
+        var = err**2
+        floor = 0.1 * np.median(var[var > 0]) if np.any(var > 0) else 1.0
+        return 1.0 / np.maximum(var, floor)
+    return np.full(mean.shape, 1.0 / max(float(np.mean(mean**2)), 1e-300))
+
+
+class _RatioModel:
+    """FE fields at the offsets on a grid of ``log rho``, splined for the 1-D search."""
+
+    def __init__(self, problem, offsets, force, log_rho):
+        from scipy.interpolate import CubicSpline
+
+        self.problem, self.offsets, self.force = problem, offsets, np.asarray(force, float)
+        sig, disp = [], []
+        for lr in log_rho:
+            s = problem.solve(np.exp(lr), 1.0, self.force)
+            sig.append(s.stress(offsets).reshape(-1))
+            disp.append(s.displacement(offsets).reshape(-1))
+        self.log_rho = np.asarray(log_rho)
+        self.sig = CubicSpline(self.log_rho, np.array(sig), axis=0)
+        self.u1 = CubicSpline(self.log_rho, np.array(disp), axis=0)  # at G = 1
+
+
+def _chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u):
+    """Misfit at ``log rho = lr`` and the best ``1/G``."""
+    u1 = model.u1(lr)
+    a = float(np.sum(wu * u_d * u1) / np.sum(wu * u1 * u1))
+    chi = 0.0
+    if use_s:
+        chi += float(np.sum(ws * (s_d - model.sig(lr)) ** 2))
+    if use_u:
+        chi += float(np.sum(wu * (u_d - a * u1) ** 2))
+    return chi, a
+
+
+def _best(model, s_d, u_d, ws, wu, use_s, use_u):
+    from scipy.optimize import minimize_scalar
+
+    grid = model.log_rho
+    vals = [_chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u)[0] for lr in grid]
+    k = int(np.argmin(vals))
+    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
+    if hi > lo:
+        res = minimize_scalar(lambda lr: _chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u)[0], bounds=(lo, hi),
+                              method="bounded", options=dict(xatol=1e-6))
+        lr = float(res.x)
+    else:
+        lr = float(grid[k])
+    return lr, _chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u)[1]
+
+
+def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_min=None, r_edge=None,
+               spacing=None, fields=("stress", "displacement"), ratio_range=(0.5, 1000.0), n_ratio=25,
+               n_bootstrap=200, mesh_size=None, solver="auto", seed=0) -> PointFit:
+    """Elastic moduli from fits of coarse-grained point responses to continuum elasticity.
+
+    Parameters
+    ----------
+    packings : Packing or sequence of Packing
+        Realisations at one pressure (force-balanced, jammed).
+    force : (2,)
+        Point force on the central grain (force units).
+    width : float, optional
+        Gaussian coarse-graining width (length); default one mean diameter.
+    clamp_radius : float, optional
+        ``R_c`` (length); default ``0.45 x`` the smallest cell height of the ensemble.
+    r_min, r_edge : float, optional
+        Annulus ``r_min <= r <= R_c - r_edge``; defaults ``3 w`` and ``2 w`` (module docstring).
+    spacing : float, optional
+        Spacing of the square grid of field points (default ``w / 2``).
+    fields : tuple of {"stress", "displacement"}
+        Fields that enter the misfit (the displacement is always used for ``G``).
+    ratio_range, n_ratio :
+        Grid of ``K/G`` on which FE solutions are computed (log-spaced).
+    n_bootstrap : int
+        Bootstrap resamples for the intervals.
+    mesh_size : float, optional
+        FE element size at the boundary (default ``R_c / 10``).
+
+    Returns
+    -------
+    PointFit
+    """
+    import continuum
+
+    if hasattr(packings, "positions"):
+        packings = [packings]
+    packings = list(packings)
+    if not packings:
+        raise ValueError("packings must be a Packing or a non-empty sequence of them")
+    fields = tuple(fields)
+    if not fields or any(f not in ("stress", "displacement") for f in fields):
+        raise ValueError(f"fields must be a non-empty subset of ('stress', 'displacement'), got {fields!r}")
+    F = np.asarray(force, float)
+    if F.shape != (2,) or not np.all(np.isfinite(F)) or not np.any(F):
+        raise ValueError(f"force must be a finite, non-zero 2-vector, got {force!r}")
+    w = float(width) if width is not None else 2.0 * float(np.mean([p.mean_radius for p in packings]))
+    if not np.isfinite(w) or w <= 0:
+        raise ValueError(f"width must be finite and > 0, got {width!r}")
+    hmin = min(float(np.min(abs(np.linalg.det(p.cell)) / np.linalg.norm(p.cell, axis=0))) for p in packings)
+    rc = 0.45 * hmin if clamp_radius is None else float(clamp_radius)
+    rmin = 3.0 * w if r_min is None else float(r_min)
+    rmax = rc - (2.0 * w if r_edge is None else float(r_edge))
+    if not rmax > rmin:
+        raise ValueError(f"empty fitting annulus: r_min = {rmin:.3g} >= R_c - r_edge = {rmax:.3g}; "
+                         "use larger packings, a smaller width or a smaller r_min")
+    offsets = annulus_offsets(rmin, rmax, 0.5 * w if spacing is None else float(spacing))
+
+    per = []
+    for pk in packings:
+        c = default_particle(pk)
+        r = respond(pk, PointForce(particle=c, force=tuple(F), boundary="clamped", clamp_radius=rc), solver=solver)
+        per.append(fields_around(pk, r, c, offsets, width=w, kernel="gaussian"))
+    n = len(per)
+    mean, err = ensemble_average(per)
+    S = np.stack([f.dstress.reshape(-1) for f in per])
+    U = np.stack([f.displacement.reshape(-1) for f in per])
+    s_d, u_d = S.mean(axis=0), U.mean(axis=0)
+    ws = _weights(s_d, S.std(axis=0, ddof=1) / np.sqrt(n) if n > 1 else None, n)
+    wu = _weights(u_d, U.std(axis=0, ddof=1) / np.sqrt(n) if n > 1 else None, n)
+
+    from threadpoolctl import threadpool_limits
+
+    # SuperLU's small dense kernels lose ~5x to BLAS threads on a busy machine
+    with threadpool_limits(limits=1, user_api="blas"):
+        problem = continuum.PointLoadProblem(rc, mesh_size=mesh_size, smear=w)
+        model = _RatioModel(problem, offsets, F, np.linspace(*np.log(ratio_range), n_ratio))
+    use_s, use_u = "stress" in fields, "displacement" in fields
+    lr, a = _best(model, s_d, u_d, ws, wu, use_s, use_u)
+    rho, G_phys = float(np.exp(lr)), 1.0 / a
+    p_mean = float(np.mean([pk.pressure for pk in packings]))
+
+    rng = np.random.default_rng(seed)
+    boot = np.full((n_bootstrap if n > 1 else 0, 2), np.nan)
+    for b in range(len(boot)):
+        idx = rng.integers(0, n, n)
+        lrb, ab = _best(model, S[idx].mean(axis=0), U[idx].mean(axis=0), ws, wu, use_s, use_u)
+        boot[b] = (np.exp(lrb) / ab - p_mean / 2, 1.0 / ab + p_mean / 2)
+    ci = (np.percentile(boot, [2.5, 97.5], axis=0) if len(boot) else np.full((2, 2), np.nan))
+
+    fe = problem.solve(rho * G_phys, G_phys, F)
+    fe_s, fe_u = fe.stress(offsets), fe.displacement(offsets)
+    resid = {"stress": float(np.linalg.norm(s_d - fe_s.reshape(-1)) / np.linalg.norm(s_d)),
+             "displacement": float(np.linalg.norm(u_d - fe_u.reshape(-1)) / np.linalg.norm(u_d))}
+    return PointFit(K=rho * G_phys - p_mean / 2, G=G_phys + p_mean / 2, K_phys=rho * G_phys, G_phys=G_phys,
+                    K_ci=ci[:, 0], G_ci=ci[:, 1], ratio=rho, residual=resid, fitted=fields, mean=mean,
+                    stderr=err, offsets=offsets, fe=fe, fe_stress=fe_s, fe_displacement=fe_u, clamp_radius=rc,
+                    width=w, r_min=rmin, r_max=rmax, pressure=p_mean, realisations=n, bootstrap=boot)
