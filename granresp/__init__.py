@@ -2,6 +2,7 @@
 
 from .coarse import Fields, coarse_grain, ensemble_average, fields_around
 from .errors import ConvergenceError, GranrespError, JammingError, UnstablePackingError
+from .fit import PointFit, fit_moduli
 from .jamming import jam, jam_series
 from .loads import Compression, PureShear, SimpleShear
 from .local import Inflation, PointForce
@@ -12,6 +13,6 @@ from .packing import Packing
 
 __version__ = "0.1.0"
 __all__ = ["Packing", "jam", "jam_series", "elastic_moduli", "ElasticModuli", "respond", "Response",
-           "Compression", "PureShear", "SimpleShear", "PointForce", "Inflation", "SolverInfo", "Fields",
+           "Compression", "PureShear", "SimpleShear", "PointForce", "Inflation", "SolverInfo", "Fields", "fit_moduli", "PointFit",
            "coarse_grain", "fields_around", "ensemble_average", "GranrespError", "JammingError", "ConvergenceError",
            "UnstablePackingError"]

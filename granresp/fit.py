@@ -19,6 +19,14 @@ What is fitted. Under a given force the continuum stress depends only on
 with inverse-variance weights (the ensemble standard errors; uniform,
 scaled by each field's mean square, for one packing).
 
+The coarse-grained stress change (:func:`granresp.coarse_grain`) is taken at
+fixed kernel positions without the kernel-advection term, i.e. it omits
+``-div(u (x) sigma_0)``, which for the (on average uniform) prestress
+``sigma_0 = -p I`` is ``p tr(eps) I``. The model of the data is therefore the
+FE Cauchy stress minus ``p tr(eps_FE) I`` — linear in ``1/G`` like the
+displacement, so ``1/G`` stays a linear least-squares unknown. (Without it, a
+strongly prestressed crystal, p/G = 0.5, fits K 20% low.)
+
 Which moduli. The long-wavelength response of the prestressed network obeys
 isotropic elasticity with the stress–strain (Birch) moduli, not the energy
 ones: the quadratic energy of a displacement field is
@@ -133,42 +141,54 @@ class _RatioModel:
         from scipy.interpolate import CubicSpline
 
         self.problem, self.offsets, self.force = problem, offsets, np.asarray(force, float)
-        sig, disp = [], []
+        sig, disp, tr = [], [], []
         for lr in log_rho:
             s = problem.solve(np.exp(lr), 1.0, self.force)
             sig.append(s.stress(offsets).reshape(-1))
             disp.append(s.displacement(offsets).reshape(-1))
+            t = np.trace(s.strain(offsets), axis1=1, axis2=2)
+            tr.append((t[:, None, None] * np.eye(2)[None]).reshape(-1))
         self.log_rho = np.asarray(log_rho)
         self.sig = CubicSpline(self.log_rho, np.array(sig), axis=0)
         self.u1 = CubicSpline(self.log_rho, np.array(disp), axis=0)  # at G = 1
+        self.tr1 = CubicSpline(self.log_rho, np.array(tr), axis=0)  # tr(eps) I at G = 1
 
 
-def _chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u):
-    """Misfit at ``log rho = lr`` and the best ``1/G``."""
-    u1 = model.u1(lr)
-    a = float(np.sum(wu * u_d * u1) / np.sum(wu * u1 * u1))
+def _chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u, p):
+    """Misfit at ``log rho = lr`` and the best ``a = 1/G``.
+
+    Model: ``u = a u1``, ``dsigma = sigma1 - p a tr(eps1) I`` (the second
+    term: the coarse-grained stress omits kernel advection, see module docstring).
+    """
+    u1, s1, t1 = model.u1(lr), model.sig(lr), -p * model.tr1(lr)
+    num = float(np.sum(wu * u_d * u1))
+    den = float(np.sum(wu * u1 * u1))
+    if use_s:
+        num += float(np.sum(ws * (s_d - s1) * t1))
+        den += float(np.sum(ws * t1 * t1))
+    a = num / den
     chi = 0.0
     if use_s:
-        chi += float(np.sum(ws * (s_d - model.sig(lr)) ** 2))
+        chi += float(np.sum(ws * (s_d - s1 - a * t1) ** 2))
     if use_u:
         chi += float(np.sum(wu * (u_d - a * u1) ** 2))
     return chi, a
 
 
-def _best(model, s_d, u_d, ws, wu, use_s, use_u):
+def _best(model, s_d, u_d, ws, wu, use_s, use_u, p):
     from scipy.optimize import minimize_scalar
 
     grid = model.log_rho
-    vals = [_chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u)[0] for lr in grid]
+    vals = [_chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u, p)[0] for lr in grid]
     k = int(np.argmin(vals))
     lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
     if hi > lo:
-        res = minimize_scalar(lambda lr: _chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u)[0], bounds=(lo, hi),
+        res = minimize_scalar(lambda lr: _chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u, p)[0], bounds=(lo, hi),
                               method="bounded", options=dict(xatol=1e-6))
         lr = float(res.x)
     else:
         lr = float(grid[k])
-    return lr, _chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u)[1]
+    return lr, _chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u, p)[1]
 
 
 def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_min=None, r_edge=None,
@@ -233,38 +253,66 @@ def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_
         c = default_particle(pk)
         r = respond(pk, PointForce(particle=c, force=tuple(F), boundary="clamped", clamp_radius=rc), solver=solver)
         per.append(fields_around(pk, r, c, offsets, width=w, kernel="gaussian"))
-    n = len(per)
     mean, err = ensemble_average(per)
     S = np.stack([f.dstress.reshape(-1) for f in per])
     U = np.stack([f.displacement.reshape(-1) for f in per])
-    s_d, u_d = S.mean(axis=0), U.mean(axis=0)
-    ws = _weights(s_d, S.std(axis=0, ddof=1) / np.sqrt(n) if n > 1 else None, n)
-    wu = _weights(u_d, U.std(axis=0, ddof=1) / np.sqrt(n) if n > 1 else None, n)
-
+    p_mean = float(np.mean([pk.pressure for pk in packings]))
     from threadpoolctl import threadpool_limits
 
     # SuperLU's small dense kernels lose ~5x to BLAS threads on a busy machine
     with threadpool_limits(limits=1, user_api="blas"):
         problem = continuum.PointLoadProblem(rc, mesh_size=mesh_size, smear=w)
-        model = _RatioModel(problem, offsets, F, np.linspace(*np.log(ratio_range), n_ratio))
-    use_s, use_u = "stress" in fields, "displacement" in fields
-    lr, a = _best(model, s_d, u_d, ws, wu, use_s, use_u)
-    rho, G_phys = float(np.exp(lr)), 1.0 / a
-    p_mean = float(np.mean([pk.pressure for pk in packings]))
+        res = fit_fields(S, U, offsets, problem, F, p_mean, fields=fields, ratio_range=ratio_range,
+                         n_ratio=n_ratio, n_bootstrap=n_bootstrap, seed=seed)
+    return PointFit(mean=mean, stderr=err, offsets=offsets, clamp_radius=rc, width=w, r_min=rmin, r_max=rmax,
+                    pressure=p_mean, realisations=len(per), fitted=fields, **res)
 
+
+def fit_fields(S, U, offsets, problem, force, pressure, *, fields=("stress", "displacement"),
+               ratio_range=(0.5, 1000.0), n_ratio=25, n_bootstrap=200, seed=0) -> dict:
+    """The fit itself, on per-realisation fields (see module docstring).
+
+    Parameters
+    ----------
+    S : (n, M*4)
+        Coarse-grained stress changes of ``n`` realisations at ``offsets`` (flattened (M, 2, 2)).
+    U : (n, M*2)
+        Coarse-grained displacements (flattened (M, 2)).
+    offsets : (M, 2)
+    problem : continuum.PointLoadProblem
+        The twin (disk of radius R_c, load smeared like the coarse-graining).
+    force : (2,)
+    pressure : float
+        Prestress ``p`` (force/length) for the advection term and the energy/Birch conversion.
+
+    Returns
+    -------
+    dict with K, G, K_phys, G_phys, K_ci, G_ci, ratio, residual, fe, fe_stress, fe_displacement, bootstrap.
+    """
+    F = np.asarray(force, float)
+    p_mean = float(pressure)
+    n = len(S)
+    s_d, u_d = S.mean(axis=0), U.mean(axis=0)
+    ws = _weights(s_d, S.std(axis=0, ddof=1) / np.sqrt(n) if n > 1 else None, n)
+    wu = _weights(u_d, U.std(axis=0, ddof=1) / np.sqrt(n) if n > 1 else None, n)
+    model = _RatioModel(problem, offsets, F, np.linspace(*np.log(ratio_range), n_ratio))
+    use_s, use_u = "stress" in fields, "displacement" in fields
+    lr, a = _best(model, s_d, u_d, ws, wu, use_s, use_u, p_mean)
+    rho, G_phys = float(np.exp(lr)), 1.0 / a
     rng = np.random.default_rng(seed)
     boot = np.full((n_bootstrap if n > 1 else 0, 2), np.nan)
     for b in range(len(boot)):
         idx = rng.integers(0, n, n)
-        lrb, ab = _best(model, S[idx].mean(axis=0), U[idx].mean(axis=0), ws, wu, use_s, use_u)
+        lrb, ab = _best(model, S[idx].mean(axis=0), U[idx].mean(axis=0), ws, wu, use_s, use_u, p_mean)
         boot[b] = (np.exp(lrb) / ab - p_mean / 2, 1.0 / ab + p_mean / 2)
     ci = (np.percentile(boot, [2.5, 97.5], axis=0) if len(boot) else np.full((2, 2), np.nan))
 
     fe = problem.solve(rho * G_phys, G_phys, F)
-    fe_s, fe_u = fe.stress(offsets), fe.displacement(offsets)
+    fe_u = fe.displacement(offsets)
+    # the FE twin of the coarse-grained stress: Cauchy stress less the advection term
+    fe_s = fe.stress(offsets) - p_mean * np.trace(fe.strain(offsets), axis1=1, axis2=2)[:, None, None] * np.eye(2)
     resid = {"stress": float(np.linalg.norm(s_d - fe_s.reshape(-1)) / np.linalg.norm(s_d)),
              "displacement": float(np.linalg.norm(u_d - fe_u.reshape(-1)) / np.linalg.norm(u_d))}
-    return PointFit(K=rho * G_phys - p_mean / 2, G=G_phys + p_mean / 2, K_phys=rho * G_phys, G_phys=G_phys,
-                    K_ci=ci[:, 0], G_ci=ci[:, 1], ratio=rho, residual=resid, fitted=fields, mean=mean,
-                    stderr=err, offsets=offsets, fe=fe, fe_stress=fe_s, fe_displacement=fe_u, clamp_radius=rc,
-                    width=w, r_min=rmin, r_max=rmax, pressure=p_mean, realisations=n, bootstrap=boot)
+    return dict(K=rho * G_phys - p_mean / 2, G=G_phys + p_mean / 2, K_phys=rho * G_phys, G_phys=G_phys,
+                K_ci=ci[:, 0], G_ci=ci[:, 1], ratio=rho, residual=resid, fe=fe, fe_stress=fe_s,
+                fe_displacement=fe_u, bootstrap=boot)

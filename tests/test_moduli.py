@@ -152,3 +152,23 @@ def test_unstable_packing_is_refused():
     assert p.relative_residual < 1e-12
     with pytest.raises(granresp.UnstablePackingError):
         elastic_moduli(p, solver="direct")
+
+
+def test_long_wavelength_response_follows_stress_strain_moduli():
+    # independent check of K_phys/G_phys: a static shear wave in a strongly prestressed crystal
+    # (p/G = 0.5) has stiffness G - p/2 (and a compression wave K + G), not G
+    from granresp.system import linear_system
+
+    pk = triangular_crystal(40, 40, a=0.9, radius=0.5)
+    m = elastic_moduli(pk)
+    system = linear_system(pk)
+    x = pk.positions[system.free]
+    q = 2 * np.pi / pk.box[0]
+    density = system.n_free / pk.area
+    for e, M in (((0.0, 1.0), m.G_simple - pk.pressure / 2), ((1.0, 0.0), m.K_phys + m.G_phys)):
+        e = np.asarray(e)
+        s = np.sin(q * x[:, 0])
+        u, _ = system.solve((s[:, None] * e).ravel())
+        amp = 2 * np.mean(u.reshape(-1, 2) @ e * s)
+        # (q a)^2 dispersion of the lattice: 1e-3 at this wavelength
+        assert density / (q * q * amp) == pytest.approx(M, rel=3e-3)

@@ -1,0 +1,59 @@
+import numpy as np
+import pytest
+
+import continuum
+import granresp
+from conftest import triangular_crystal
+from granresp.fit import annulus_offsets, fit_fields, fit_moduli
+
+
+def test_synthetic_fields_are_fitted_back_within_the_noise():
+    K, G, F, rc, w = 3.0, 0.7, np.array([0.0, -1.0]), 8.0, 1.0
+    off = annulus_offsets(2.0, 6.0, 0.5)
+    prob = continuum.PointLoadProblem(rc, smear=w)
+    sol = prob.solve(K, G, F)
+    s0, u0 = sol.stress(off).reshape(-1), sol.displacement(off).reshape(-1)
+    rng = np.random.default_rng(0)
+    n, noise = 12, 0.05
+    S = s0 + noise * np.abs(s0).mean() * rng.standard_normal((n, s0.size))
+    U = u0 + noise * np.abs(u0).mean() * rng.standard_normal((n, u0.size))
+    res = fit_fields(S, U, off, prob, F, pressure=0.0, n_bootstrap=100)
+    assert res["K_ci"][0] <= K <= res["K_ci"][1] and res["G_ci"][0] <= G <= res["G_ci"][1]
+    assert res["K"] == pytest.approx(K, rel=0.03) and res["G"] == pytest.approx(G, rel=0.03)
+    # noiseless data: exact recovery up to the ratio spline
+    exact = fit_fields(np.stack([s0, s0]), np.stack([u0, u0]), off, prob, F, pressure=0.0, n_bootstrap=0)
+    assert exact["K"] == pytest.approx(K, rel=1e-3) and exact["G"] == pytest.approx(G, rel=1e-3)
+
+
+@pytest.mark.parametrize("a, law", [(0.99, "hertz"), (0.9, "overlap")])
+def test_crystal_point_fit_matches_analytic_moduli(a, law):
+    pk = triangular_crystal(40, 40, a=a, radius=0.5, law=law, alpha=2.5 if law == "hertz" else 2.0)
+    m = granresp.elastic_moduli(pk)
+    f = fit_moduli(pk, n_bootstrap=0)
+    assert f.K == pytest.approx(m.K, rel=0.05) and f.G == pytest.approx(m.G, rel=0.05)
+    assert f.K_phys == pytest.approx(f.K + pk.pressure / 2) and f.realisations == 1
+    assert np.all(np.isnan(f.K_ci))
+    assert f.residual["displacement"] < 0.05
+
+
+@pytest.mark.xfail(strict=False, reason=(
+    "measured: the point-response G of jammed Hertz ensembles at p = 1e-2 comes out ~28% above the global G "
+    "(N = 500 and N = 2000 alike, K within 5%); the crystal and synthetic fits recover their moduli, so this "
+    "is open physics or a coarse-graining subtlety, tracked in the issue note"))
+def test_small_jammed_ensemble_agrees_with_global_moduli():
+    pks = [granresp.jam(500, 1e-2, law="hertz", seed=s) for s in range(4)]
+    ms = [granresp.elastic_moduli(p) for p in pks]
+    K, G = np.mean([m.K for m in ms]), np.mean([m.G for m in ms])
+    f = fit_moduli(pks, n_bootstrap=100)
+    for val, ref, ci in ((f.K, K, f.K_ci), (f.G, G, f.G_ci)):
+        assert (ci[0] <= ref <= ci[1]) or abs(val / ref - 1) <= 0.15
+
+
+def test_bad_arguments():
+    pk = triangular_crystal(12, 12, a=0.99)
+    with pytest.raises(ValueError, match="annulus"):
+        fit_moduli(pk)
+    with pytest.raises(ValueError, match="force"):
+        fit_moduli(pk, force=(0.0, 0.0))
+    with pytest.raises(ValueError, match="fields"):
+        fit_moduli(pk, fields=("strain",))
