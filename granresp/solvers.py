@@ -40,8 +40,9 @@ __all__ = ["SolverInfo", "DirectSolver", "AMGSolver", "make_solver", "AUTO_DIREC
 #: ``solver="auto"`` factorises up to this many unknowns (N ~ 1.25e6 particles)
 #: and uses AMG above. Measured (validation/benchmarks/bench_linear.py,
 #: RESULTS.md issue 3): the LU beats AMG-CG at every N and p measured
-#: (N = 1e3 at p = 1e-2 .. 1e-6, 1e4 at 1e-2 .. 1e-3, tiled 9e4 / 1e5 at
-#: 1e-2), by 4-5x at N = 9e4 .. 1e5, and AMG gets relatively worse as p falls
+#: (N = 1e3 at p = 1e-2 .. 1e-6, 1e4 at 1e-2 .. 1e-4, tiled 9e4 at 1e-2 and
+#: 1e-4, tiled 1e5 at 1e-2), by 2.3-4x at N = 9e4 .. 1e5 and p = 1e-2 and by
+#: 13x at N = 9e4, p = 1e-4: AMG gets relatively worse as p falls
 #: (iterations grow near jamming; the factorisation does not care). The
 #: cut-off is therefore set by memory, not speed: SuperLU peaks at ~8 kB per
 #: particle at N = 1e5 (growing like log N), i.e. ~10 GB at N = 1e6 and ~12 GB
