@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["draw_force_network", "force_network_figure", "ring_scaling_figure", "save_figure"]
+__all__ = ["draw_force_network", "force_network_figure", "ring_scaling_figure", "save_figure",
+           "fit_comparison_figure", "save_fit_vtu"]
 
 
 def draw_force_network(ax, packing, response, *, width_max: float = 4.0, centre: int | None = None,
@@ -117,3 +118,86 @@ def save_figure(fig, path) -> list[Path]:
         fig.savefig(p, dpi=150)
         out.append(p)
     return out
+
+
+_COMPONENTS = {"xx": (0, 0), "yy": (1, 1), "xy": (0, 1)}
+
+
+def fit_comparison_figure(fit, components=("xy", "xx", "yy")):
+    """Discrete (ensemble-averaged, coarse-grained) vs FE stress of a :class:`granresp.PointFit`.
+
+    One row per stress component: discrete map, FE map, discrete map with
+    dashed FE contours over it (paper Fig. 3a), and the residual map; a last
+    row has radial and angular profiles of the displacement magnitude with
+    standard-error bands. Stresses in force/length, lengths in the packing's.
+    """
+    import matplotlib.pyplot as plt
+
+    x, y = fit.offsets[:, 0], fit.offsets[:, 1]
+    nrow = len(components) + 1
+    fig, ax = plt.subplots(nrow, 4, figsize=(14, 3.3 * nrow), squeeze=False)
+    for k, comp in enumerate(components):
+        a, b = _COMPONENTS[comp]
+        d = fit.mean.dstress[:, a, b]
+        f = fit.fe_stress[:, a, b]
+        lim = float(np.nanpercentile(np.abs(np.r_[d, f]), 98)) or 1.0
+        levels = np.linspace(-lim, lim, 21)
+        for j, (vals, title) in enumerate(((d, "discrete"), (f, "FE"), (d, "discrete + FE (dashed)"),
+                                           (d - f, "residual"))):
+            cs = ax[k, j].tricontourf(x, y, vals, levels=levels, cmap="RdBu_r", extend="both")
+            if j == 2:
+                ax[k, j].tricontour(x, y, f, levels=levels[::2], colors="k", linestyles="dashed", linewidths=0.7)
+            ax[k, j].set_aspect("equal")
+            ax[k, j].set_title(f"δσ_{comp}: {title}", fontsize=9)
+        fig.colorbar(cs, ax=ax[k, :].tolist(), shrink=0.8)
+    r = np.hypot(x, y)
+    um = np.hypot(*fit.mean.displacement.T)
+    ue = np.hypot(*fit.stderr.displacement.T) if fit.realisations > 1 else np.zeros_like(um)
+    uf = np.hypot(*fit.fe_displacement.T)
+    edges = np.linspace(fit.r_min, fit.r_max, 12)
+    idx = np.digitize(r, edges) - 1
+    rc = 0.5 * (edges[1:] + edges[:-1])
+    prof = lambda v: np.array([np.mean(v[idx == i]) if np.any(idx == i) else np.nan for i in range(len(rc))])  # noqa: E731
+    ax[-1, 0].fill_between(rc, prof(um - 2 * ue), prof(um + 2 * ue), alpha=0.3, label="discrete ± 2 s.e.")
+    ax[-1, 0].plot(rc, prof(um), "o-", label="discrete")
+    ax[-1, 0].plot(rc, prof(uf), "k--", label="FE")
+    ax[-1, 0].set_xlabel("r")
+    ax[-1, 0].set_ylabel("|u| (ring mean)")
+    ax[-1, 0].legend(fontsize=8)
+    th = np.arctan2(y, x)
+    tb = np.linspace(-np.pi, np.pi, 17)
+    ti = np.digitize(th, tb) - 1
+    tc = 0.5 * (tb[1:] + tb[:-1])
+    sxy_d = np.array([np.mean(fit.mean.dstress[ti == i, 0, 1]) for i in range(len(tc))])
+    sxy_f = np.array([np.mean(fit.fe_stress[ti == i, 0, 1]) for i in range(len(tc))])
+    ax[-1, 1].plot(tc, sxy_d, "o-", label="discrete")
+    ax[-1, 1].plot(tc, sxy_f, "k--", label="FE")
+    ax[-1, 1].set_xlabel("θ")
+    ax[-1, 1].set_ylabel("δσ_xy (angular mean over the annulus)")
+    ax[-1, 1].legend(fontsize=8)
+    ax[-1, 2].axis("off")
+    ax[-1, 3].axis("off")
+    ax[-1, 2].text(0, 0.5, f"K = {fit.K:.4g}  [{fit.K_ci[0]:.3g}, {fit.K_ci[1]:.3g}]\n"
+                           f"G = {fit.G:.4g}  [{fit.G_ci[0]:.3g}, {fit.G_ci[1]:.3g}]\n"
+                           f"K/G (stress-strain) = {fit.ratio:.3g}\nrealisations = {fit.realisations}\n"
+                           f"residual: stress {fit.residual['stress']:.2f}, displacement {fit.residual['displacement']:.2f}",
+                   fontsize=10, va="center")
+    return fig
+
+
+def save_fit_vtu(fit, folder) -> list[Path]:
+    """FE solution and coarse-grained fields as VTU side by side (open both in ParaView)."""
+    import meshio
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    fe_path = folder / "fe_point_load.vtu"
+    fit.fe.save(fe_path)
+    pts = np.column_stack([fit.offsets, np.zeros(len(fit.offsets))])
+    data = {"dstress_xx": fit.mean.dstress[:, 0, 0], "dstress_yy": fit.mean.dstress[:, 1, 1],
+            "dstress_xy": fit.mean.dstress[:, 0, 1],
+            "displacement": np.column_stack([fit.mean.displacement, np.zeros(len(pts))]),
+            "fe_dstress_xy": fit.fe_stress[:, 0, 1]}
+    cg_path = folder / "coarse_grained.vtu"
+    meshio.write(cg_path, meshio.Mesh(pts, [("vertex", np.arange(len(pts))[:, None])], point_data=data))
+    return [fe_path, cg_path]

@@ -57,3 +57,18 @@ def test_bad_arguments():
         fit_moduli(pk, force=(0.0, 0.0))
     with pytest.raises(ValueError, match="fields"):
         fit_moduli(pk, fields=("strain",))
+
+
+def test_comparison_figure_and_vtu_export(tmp_path):
+    import meshio
+
+    from granresp.plots import fit_comparison_figure, save_figure, save_fit_vtu
+
+    pk = triangular_crystal(24, 24, a=0.99, radius=0.5)
+    f = fit_moduli(pk, n_bootstrap=0, n_ratio=9)
+    files = save_figure(fit_comparison_figure(f), tmp_path / "cmp.png")
+    assert all(p.stat().st_size > 1000 for p in files)
+    fe, cg = save_fit_vtu(f, tmp_path / "vtu")
+    m = meshio.read(cg)
+    assert np.allclose(m.point_data["dstress_xy"], f.mean.dstress[:, 0, 1])
+    assert len(meshio.read(fe).points) > 100
