@@ -1,4 +1,4 @@
-"""Command line: ``granresp demo | jam | info``."""
+"""Command line: ``granresp demo | run SCENE | plan SCENE | jam | info``."""
 
 from __future__ import annotations
 
@@ -39,14 +39,54 @@ def _cmd_info(a):
     return 0
 
 
+def _cmd_plan(a):
+    from .cache import Cache
+    from .planner import describe, plan
+    from .scene import load_scene
+
+    sc = _with_out(load_scene(a.scene), a.out)
+    print(describe(plan(sc), Cache(sc.output / "cache") if (sc.output / "cache").exists() else None))
+    return 0
+
+
+def _with_out(sc, out):
+    if out:
+        import dataclasses
+
+        sc = dataclasses.replace(sc, scene={**sc.scene, "output": str(out)})
+    return sc
+
+
+def _cmd_run(a):
+    from .scene import load_scene
+    from .scene_run import run_scene
+
+    sc = _with_out(load_scene(a.scene), a.out)  # validated before any work starts
+    res = run_scene(sc, workers=a.workers, scheduler=a.scheduler, quiet=a.quiet)
+    print(res.report.resolve())
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="granresp", description="Linear response of jammed granular packings.")
     ap.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    ap.add_argument("-v", "--verbose", action="count", default=0, help="logging (-v info, -vv debug)")
     sub = ap.add_subparsers(dest="cmd", required=True)
     d = sub.add_parser("demo", help="run the built-in demo and write a report")
     d.add_argument("--out", default="granresp-demo", help="output folder (default: ./granresp-demo)")
     d.add_argument("--n", type=int, default=None, help="particles per packing (default 256)")
     d.set_defaults(func=_cmd_demo)
+    r = sub.add_parser("run", help="run a scene (TOML): only the stages its observables need, cached")
+    r.add_argument("scene")
+    r.add_argument("--out", default=None, help="output folder (default: the scene's scene.output)")
+    r.add_argument("--workers", type=int, default=None, help="local worker processes (default: cores)")
+    r.add_argument("--scheduler", default=None, help="Dask scheduler address (needs granresp[distributed])")
+    r.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS)
+    r.set_defaults(func=_cmd_run)
+    pl = sub.add_parser("plan", help="print the stages a scene would run and why, without running them")
+    pl.add_argument("scene")
+    pl.add_argument("--out", default=None)
+    pl.set_defaults(func=_cmd_plan)
     j = sub.add_parser("jam", help="make a jammed packing and write it as .npz")
     j.add_argument("n", type=int)
     j.add_argument("pressure", type=float, help="reduced pressure (E* <R> for hertz, eps/<d>^2 for ohern)")
@@ -61,6 +101,11 @@ def main(argv=None) -> int:
     i.add_argument("--json", action="store_true")
     i.set_defaults(func=_cmd_info)
     a = ap.parse_args(argv)
+    if a.verbose:
+        import logging
+
+        logging.basicConfig(level=logging.INFO if a.verbose == 1 else logging.DEBUG,
+                            format="%(asctime)s %(name)s %(levelname)s %(message)s")
     if getattr(a, "polydispersity", None) not in (None, "uniform", "bidisperse"):
         try:
             a.polydispersity = float(a.polydispersity)

@@ -1,0 +1,222 @@
+"""Planner: a scene's observables → the minimal graph of stages.
+
+The graph runs packing → contacts → linear system → responses →
+coarse-graining → FE → fits → plots, but only the stages some requested
+observable needs are planned: a moduli-only scene never coarse-grains, meshes
+or fits; a distributions-only scene never touches the continuum; one
+factorisation per packing (the ``system`` stage) serves all its loads.
+
+:func:`plan` returns a :class:`Plan` whose stages carry their cache keys
+(content hashes of parameters, dependency keys and code version), so the
+runner and ``granresp plan`` agree on what is already done.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .cache import file_digest, stage_key
+from .stages import STAGES
+
+
+@dataclass
+class Stage:
+    """One planned stage execution."""
+
+    name: str            # unique, e.g. "p=1e-02/s0/response:simple_shear"
+    kind: str            # registry kind (STAGES)
+    label: str           # unit label ("p=1e-02/s0", "p=1e-02" or "scene")
+    params: dict
+    deps: list           # names of stages this one needs
+    why: list            # observables / stages that need it
+    key: str = ""
+
+    @property
+    def sub(self) -> str:
+        """``kind`` plus its load/figure qualifier (``response:simple_shear``)."""
+        return self.name.rsplit("/", 1)[-1]
+
+
+@dataclass
+class Unit:
+    """One packing of the ensemble."""
+
+    label: str
+    pressure: float | None
+    seed: int | None
+    file: str | None
+
+
+@dataclass
+class Plan:
+    scene: object
+    units: list
+    stages: dict = field(default_factory=dict)   # name -> Stage, in topological order
+
+    def kinds(self) -> set:
+        return {s.kind for s in self.stages.values()}
+
+    def subs(self) -> set:
+        return {s.sub for s in self.stages.values()}
+
+    def for_label(self, label) -> list:
+        return [s for s in self.stages.values() if s.label == label]
+
+    def groups(self) -> list:
+        """Pressure groups: ``(group label, pressure, [unit labels])``."""
+        out = {}
+        for u in self.units:
+            g = _group(u)
+            out.setdefault(g, (g, u.pressure, []))[2].append(u.label)
+        return list(out.values())
+
+
+def _group(u: Unit) -> str:
+    return f"p={u.pressure:.0e}" if u.file is None else "files"
+
+
+def make_units(scene) -> list:
+    pk = scene.packings
+    if pk["files"] is not None:
+        out = []
+        for i, f in enumerate(pk["files"]):
+            p = Path(f) if Path(f).is_absolute() else scene.root / f
+            out.append(Unit(label=f"file{i}:{p.stem}", pressure=None, seed=None, file=str(p.resolve())))
+        return out
+    return [Unit(label=f"p={p:.0e}/s{pk['seed'] + r}", pressure=p, seed=pk["seed"] + r, file=None)
+            for p in pk["pressures"] for r in range(pk["realisations"])]
+
+
+def _physics_params(scene):
+    return {"prestress": scene.physics["prestress"], "solver": scene.physics["solver"]}
+
+
+def plan(scene) -> Plan:
+    """The minimal stage graph for ``scene`` (see module docstring)."""
+    P = Plan(scene=scene, units=make_units(scene))
+    obs = scene.observables
+    phys = _physics_params(scene)
+    need = {}  # per-packing sub-stage -> why
+
+    def want(sub, why):
+        need.setdefault(sub, [])
+        if why not in need[sub]:
+            need[sub].append(why)
+
+    def want_response(load, why):
+        want(f"response:{load}", why)
+        want("system", f"response:{load}")
+        want("contacts", "system")
+
+    if "moduli" in obs:
+        want("moduli", "observables.moduli")
+        want("system", "moduli")
+        want("contacts", "system")
+    if "delta_z" in obs:
+        want("contacts", "observables.delta_z")
+    for k in ("alpha", "u_perp", "force_network"):
+        if k in obs:
+            for ld in obs[k].get("loads") or scene.load_names():
+                want_response(ld, f"observables.{k}")
+    if "fields" in obs:
+        for ld in obs["fields"].get("loads") or scene.load_names():
+            want_response(ld, "observables.fields")
+            want(f"coarse:{ld}", "observables.fields")
+    if "rings" in obs:
+        ld = obs["rings"]["load"]
+        want_response(ld, "observables.rings")
+        want(f"rings:{ld}", "observables.rings")
+    fit_load = (obs.get("point_fit") or obs.get("fe_comparison") or {}).get("load")
+
+    order = ["contacts", "system", "moduli"] + [f"response:{n}" for n in scene.load_names()] + \
+            [f"rings:{n}" for n in scene.load_names()] + [f"coarse:{n}" for n in scene.load_names()]
+    for u in P.units:
+        if u.file is None:
+            pp = {"n": scene.packings["n"], "pressure": u.pressure, "seed": u.seed, "law": scene.packings["law"],
+                  "polydispersity": scene.packings["polydispersity"], "alpha": scene.packings["alpha"]}
+        else:
+            pp = {"file": u.file, "sha256": file_digest(u.file)}
+        why_pk = sorted(set(need) | ({f"fe_fit:{fit_load}"} if fit_load else set()))
+        _add(P, Stage(f"{u.label}/packing", "packing", u.label, pp, [], why_pk or ["every stage"]))
+        for sub in order:
+            if sub not in need:
+                continue
+            kind, _, load = sub.partition(":")
+            if kind == "contacts":
+                params, deps = {}, ["packing"]
+            elif kind == "system":
+                params, deps = dict(phys), ["packing"]
+            elif kind == "moduli":
+                params, deps = dict(phys), ["packing", "system"]
+            elif kind == "response":
+                params, deps = {"load": scene.load(load), **phys}, ["packing", "system"]
+            elif kind == "rings":
+                params, deps = {"opts": obs["rings"]}, ["packing", f"response:{load}"]
+            else:  # coarse
+                params, deps = {"opts": obs["fields"]}, ["packing", f"response:{load}"]
+            _add(P, Stage(f"{u.label}/{sub}", kind, u.label, params, [f"{u.label}/{d}" for d in deps], need[sub]))
+    # ensemble (per pressure) stages
+    if fit_load:
+        opts = dict(obs.get("point_fit") or obs["fe_comparison"])
+        for g, _p, labels in P.groups():
+            why = [f"observables.{k}" for k in ("point_fit", "fe_comparison") if k in obs]
+            _add(P, Stage(f"{g}/fe_fit:{fit_load}", "fe_fit", g,
+                          {"load": scene.load(fit_load), "opts": opts, **phys,
+                           "figure": "fe_comparison" in obs},
+                          [f"{lb}/packing" for lb in labels], why))
+    # scene-level figures (the fe_comparison figure is written by fe_fit, which holds the fit)
+    figs = []
+    if "moduli" in obs or "delta_z" in obs:
+        figs.append(("plot:moduli", [s for s in P.stages if s.endswith(("/moduli", "/contacts"))],
+                     "observables.moduli" if "moduli" in obs else "observables.delta_z"))
+    if "alpha" in obs or "u_perp" in obs:
+        figs.append(("plot:distributions", [s for s in P.stages if "/response:" in s],
+                     "observables.alpha/u_perp"))
+    if "rings" in obs:
+        figs.append(("plot:rings", [s for s in P.stages if "/rings:" in s], "observables.rings"))
+    if "force_network" in obs:
+        first = [lbs[0] for _g, _p, lbs in P.groups()]
+        loads = obs["force_network"].get("loads") or scene.load_names()
+        figs.append(("plot:force_network", [f"{lb}/response:{ld}" for lb in first for ld in loads] +
+                     [f"{lb}/packing" for lb in first], "observables.force_network"))
+    for name, deps, why in figs:
+        _add(P, Stage(f"scene/{name}", "plot", "scene", {"figure": name, "obs": obs}, deps, [why]))
+    return P
+
+
+def _add(P: Plan, st: Stage):
+    st.key = stage_key(st.sub, st.params, [P.stages[d].key for d in st.deps])
+    P.stages[st.name] = st
+
+
+def describe(P: Plan, cache=None) -> str:
+    """Human-readable plan: the stages that would run and why (``granresp plan``)."""
+    sc = P.scene
+    lines = [f"scene {sc.scene['name']!r} ({sc.source}) -> {sc.output}",
+             f"{len(P.units)} packing(s): " + ", ".join(u.label for u in P.units[:6]) +
+             (" ..." if len(P.units) > 6 else "")]
+    done = total = 0
+    seen = {}
+    for st in P.stages.values():
+        tmpl = (STAGES[st.kind].scope, st.sub)
+        seen.setdefault(tmpl, []).append(st)
+    cur = None
+    for (scope, sub), sts in seen.items():
+        if scope != cur:
+            cur = scope
+            lines.append({"packing": "per packing:", "pressure": "per pressure group:", "scene": "per scene:"}[scope])
+        cached = None
+        if cache is not None and STAGES[sts[0].kind].cached:
+            cached = sum(cache.has(s.sub, s.key) for s in sts)
+            done += cached
+        total += len(sts)
+        state = "" if cached is None else f"  [cached {cached}/{len(sts)}]"
+        lines.append(f"  {sub:<28} x{len(sts):<3} {STAGES[sts[0].kind].does}")
+        lines.append(f"  {'':<28}      why: {', '.join(sts[0].why)}{state}")
+    skipped = [k for k in STAGES if k not in P.kinds()]
+    if skipped:
+        lines.append("not planned (no observable needs them): " + ", ".join(skipped))
+    if cache is not None:
+        lines.append(f"{done} of {total} stage results already cached in {cache.root}")
+    return "\n".join(lines)

@@ -1,0 +1,194 @@
+"""Stage functions of a scene: each a plain function of its inputs' results.
+
+The registry :data:`STAGES` names every stage kind, its scope (``packing``:
+once per packing; ``pressure``: once per pressure over its realisations;
+``scene``: once), whether its result is cached on disk, and what it does. The
+planner (:mod:`granresp.planner`) picks the stages a scene's observables need;
+the runner (:mod:`granresp.scene_run`) executes them lazily through the cache.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class StageDef:
+    kind: str
+    scope: str          # "packing" | "pressure" | "scene"
+    cached: bool        # False: in-memory only (e.g. the factorisation)
+    does: str
+
+
+STAGES = {s.kind: s for s in [
+    StageDef("packing", "packing", True, "jam to the target pressure (or read the packing file)"),
+    StageDef("contacts", "packing", True, "contacts, rattlers, z and Δz"),
+    StageDef("system", "packing", False, "assemble and factorise the dynamical matrix once (direct or AMG); "
+                                         "serves every load on this packing"),
+    StageDef("moduli", "packing", True, "global elastic tensor C, K, G (energy and stress-strain)"),
+    StageDef("response", "packing", True, "linear response u, u∥, u⊥, α, δf to one load"),
+    StageDef("rings", "packing", True, "ring statistics of δf_r about the inflated grain"),
+    StageDef("coarse", "packing", True, "coarse-grained stress/displacement fields on a grid (VTU)"),
+    StageDef("fe_fit", "pressure", True, "coarse-grain around the loaded grain, solve FE continuum (meshing), "
+                                         "fit K and G (granresp.fit_moduli)"),
+    StageDef("plot", "scene", True, "figure as PNG and PDF"),
+]}
+
+
+# ------------------------------------------------------------------ helpers
+def packing_to_state(pk) -> dict:
+    return dict(positions=np.asarray(pk.positions), radii=np.asarray(pk.radii), box=np.asarray(pk.box),
+                law=pk.law, alpha=pk.alpha, epsilon=pk.epsilon, metadata=dict(pk.metadata))
+
+
+def packing_from_state(state: dict):
+    from .packing import Packing
+
+    return Packing(**state)
+
+
+def make_load(ld: dict):
+    from .loads import Compression, PureShear, SimpleShear
+    from .local import Inflation, PointForce
+
+    t = ld["type"]
+    if t == "compression":
+        return Compression(ld["gamma"])
+    if t == "pure_shear":
+        return PureShear(ld["gamma"])
+    if t == "simple_shear":
+        return SimpleShear(ld["gamma"])
+    if t == "point_force":
+        return PointForce(particle=ld["particle"], force=tuple(ld["force"]), boundary=ld["boundary"],
+                          clamp_radius=ld["clamp_radius"])
+    return Inflation(particle=ld["particle"], dR=ld["dR"], boundary=ld["boundary"], clamp_radius=ld["clamp_radius"])
+
+
+# ------------------------------------------------------------------ stage functions
+def run_packing(params: dict, progress=False):
+    from .jamming import jam
+    from .packing import Packing
+
+    if params.get("file"):
+        pk = Packing.load(params["file"])
+    else:
+        pk = jam(params["n"], params["pressure"], law=params["law"], seed=params["seed"],
+                 polydispersity=params["polydispersity"], alpha=params["alpha"], progress=progress)
+    return packing_to_state(pk)
+
+
+def run_contacts(pk) -> dict:
+    s = pk.summary()
+    return {k: s[k] for k in ("N", "law", "pressure", "pressure_unit", "reduced_pressure", "packing_fraction",
+                              "n_contacts", "n_rattlers", "z", "delta_z", "z_iso_finite", "relative_residual")}
+
+
+def run_system(pk, physics: dict):
+    from .system import linear_system
+
+    return linear_system(pk, prestress=physics["prestress"], held=None, solver=physics["solver"])
+
+
+def run_moduli(pk, physics: dict) -> dict:
+    from .moduli import elastic_moduli
+
+    m = elastic_moduli(pk, prestress=physics["prestress"], solver=physics["solver"])
+    u = pk.pressure_unit
+    d = {k: v / u for k, v in m.as_dict().items()}
+    info = m.solver_info
+    return {"reduced": d, "C": np.asarray(m.C).tolist(), "solver_info": _info(info)}
+
+
+def _info(info) -> dict:
+    out = {}
+    for k in ("method", "iterations", "residual", "seconds", "converged", "setup_seconds"):
+        v = getattr(info, k, None)
+        out[k] = v.item() if isinstance(v, np.generic) else v
+    return out
+
+
+def run_response(pk, ld: dict, physics: dict):
+    from .response import respond
+
+    return respond(pk, make_load(ld), solver=physics["solver"], prestress=physics["prestress"])
+
+
+def ring_edges(n: int, opts: dict) -> np.ndarray:
+    """Ring edges in units of the mean diameter (the same for every realisation)."""
+    r_max = opts.get("r_max") or 0.4 * np.sqrt(n)
+    return np.linspace(1.0, float(r_max), int(opts["bins"]) + 1)
+
+
+def run_rings(pk, resp, opts: dict) -> dict:
+    from .rings import ring_stats
+
+    edges_d = ring_edges(pk.n, opts)
+    particle = _loaded_particle(pk, resp)
+    s = ring_stats(pk, resp, particle, edges_d * 2 * pk.mean_radius)
+    return dict(edges=edges_d, count=s.count, sum=s.sum, sumsq=s.sumsq, delta_z=s.delta_z, realisations=1)
+
+
+def _loaded_particle(pk, resp):
+    from .local import default_particle
+
+    p = getattr(resp.load, "particle", None)
+    return default_particle(pk) if p is None else p
+
+
+def run_coarse(pk, resp, opts: dict, path) -> dict:
+    import meshio
+
+    from .coarse import coarse_grain
+
+    f = coarse_grain(pk, resp, grid=int(opts["grid"]), width=opts["width"])
+    ny, nx = f.shape[:2]
+    pts = np.column_stack([np.asarray(f.points).reshape(-1, 2), np.zeros(nx * ny)]) if hasattr(f, "points") else None
+    if pts is None:
+        X, Y = np.meshgrid(f.x, f.y)
+        pts = np.column_stack([X.ravel(), Y.ravel(), np.zeros(X.size)])
+    data = {}
+    for name in ("stress", "dstress"):
+        a = getattr(f, name, None)
+        if a is not None:
+            a = np.asarray(a).reshape(-1, 2, 2)
+            for c, (i, j) in {"xx": (0, 0), "yy": (1, 1), "xy": (0, 1)}.items():
+                data[f"{name}_{c}"] = a[:, i, j]
+    if getattr(f, "displacement", None) is not None:
+        u = np.asarray(f.displacement).reshape(-1, 2)
+        data["displacement"] = np.column_stack([u, np.zeros(len(u))])
+    if getattr(f, "density", None) is not None:
+        data["density"] = np.asarray(f.density).ravel()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp.vtu")
+    meshio.Mesh(pts, [("vertex", np.arange(len(pts))[:, None])], point_data=data).write(tmp)
+    tmp.replace(path)
+    return {"file": str(path), "shape": [ny, nx]}
+
+
+def run_fe_fit(packings, ld: dict, opts: dict, physics: dict, folder, figure: bool) -> dict:
+    from .fit import fit_moduli
+    from .plots import fit_comparison_figure, save_figure, save_fit_vtu
+
+    fit = fit_moduli(packings, force=tuple(ld["force"]), width=opts["width"], clamp_radius=ld["clamp_radius"],
+                     n_bootstrap=int(opts["n_bootstrap"]), solver=physics["solver"])
+    unit = float(np.mean([p.pressure_unit for p in packings]))
+    out = {"K": fit.K / unit, "G": fit.G / unit, "K_phys": fit.K_phys / unit, "G_phys": fit.G_phys / unit,
+           "K_ci": (np.asarray(fit.K_ci) / unit).tolist(), "G_ci": (np.asarray(fit.G_ci) / unit).tolist(),
+           "ratio": float(fit.ratio), "residual": {k: float(v) for k, v in fit.residual.items()},
+           "clamp_radius": float(fit.clamp_radius), "width": float(fit.width), "realisations": int(fit.realisations)}
+    files = [str(p) for p in save_fit_vtu(fit, folder)]
+    if figure:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig = fit_comparison_figure(fit)
+        files += [str(p) for p in save_figure(fig, Path(folder) / "fe_comparison")]
+        plt.close(fig)
+    out["files"] = files
+    return out
