@@ -15,7 +15,7 @@ import numpy as np
 
 from .cell import neighbour_pairs, pair_vectors
 
-__all__ = ["Contacts", "find_contacts", "contacts_from_pairs", "residual_forces", "virial_stress"]
+__all__ = ["Contacts", "find_contacts", "contacts_from_pairs", "residual_forces", "virial_stress", "balance_floor"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,6 +97,22 @@ def residual_forces(c: Contacts, n_particles: int) -> np.ndarray:
     for a in range(2):  # two components, not a loop over particles
         out[:, a] = np.bincount(c.j, fn[:, a], n_particles) - np.bincount(c.i, fn[:, a], n_particles)
     return out
+
+
+def balance_floor(c: Contacts, positions: np.ndarray) -> float:
+    """Float64 floor of ``max net force / mean contact force`` (dimensionless).
+
+    Centres are stored to ``ulp(max |x|)``; that quantisation alone moves each
+    contact force by ``k ulp``, so no float64 configuration balances better
+    than ``max_i sqrt(sum_c (k_c ulp)^2) / <f>``. Near jamming (small overlaps,
+    large cells) this can exceed 1e-10.
+    """
+    if not len(c):
+        return float("inf")
+    n = len(positions)
+    ulp = float(np.spacing(np.abs(positions).max()))
+    var = np.bincount(c.i, (c.k * ulp) ** 2, n) + np.bincount(c.j, (c.k * ulp) ** 2, n)
+    return float(np.sqrt(var.max()) / c.f.mean())
 
 
 def virial_stress(c: Contacts, area: float) -> np.ndarray:

@@ -32,8 +32,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .cell import cell_heights, centred_images, neighbour_pairs, pair_vectors
-from .contacts import Contacts, contacts_from_pairs, residual_forces
+from .cell import cell_heights, centred_images, neighbour_pairs
+from .contacts import Contacts, balance_floor, contacts_from_pairs, find_contacts, residual_forces
 from .errors import JammingError
 from .hessian import dof_index, dynamical_matrix
 from .rattlers import find_rattlers
@@ -274,14 +274,12 @@ def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_pa
         stuck &= np.bincount(own, minlength=n) > 1
         dx[stuck] += rng.normal(size=(int(stuck.sum()), 2)) * worst[stuck, None]
         state.x += dx
-        i, j, s = neighbour_pairs(state.x, state.cell, 2.0 * float(state.radii.max()))
-        c = contacts_from_pairs(state.x, state.radii, state.cell, law, i, j, s)
+        c = find_contacts(state.x, state.radii, state.cell, law)
     raise _RattlersStuck
 
 
 def _all_contacts(state):
-    i, j, s = neighbour_pairs(state.x, state.cell, 2.0 * float(state.radii.max()))
-    return contacts_from_pairs(state.x, state.radii, state.cell, state.law, i, j, s)
+    return find_contacts(state.x, state.radii, state.cell, state.law)
 
 
 def _gradient(state, c):
@@ -294,13 +292,7 @@ def _gradient(state, c):
 
 
 def _balance_floor(state, c):
-    """Float64 floor of the relative residual (see ``Packing.balance_floor``)."""
-    if not len(c):
-        return 0.0
-    n = len(state.radii)
-    ulp = float(np.spacing(np.abs(state.x).max()))
-    var = np.bincount(c.i, (c.k * ulp) ** 2, n) + np.bincount(c.j, (c.k * ulp) ** 2, n)
-    return float(np.sqrt(var.max()) / c.f.mean())
+    return balance_floor(c, state.x) if len(c) else 0.0
 
 
 def _relative_residual(state, c, g, gb):

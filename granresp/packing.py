@@ -18,7 +18,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .cell import as_cell, fractional
-from .contacts import Contacts, find_contacts, residual_forces, virial_stress
+from .contacts import Contacts, balance_floor, find_contacts, residual_forces, virial_stress
 from .laws import make_law
 from .rattlers import find_rattlers
 
@@ -286,19 +286,9 @@ class Packing:
 
     @cached_property
     def balance_floor(self) -> float:
-        """Round-off floor of :attr:`relative_residual` in float64.
-
-        Centres are stored to ``ulp(max |x|)``; that quantisation alone moves
-        each contact force by ``k ulp``, so no float64 configuration balances
-        better than ``max_i sqrt(sum_c (k_c ulp)^2) / <f>`` (dimensionless).
-        Near jamming (small overlaps, large cells) this can exceed 1e-10.
-        """
-        c = self.backbone if len(self.backbone) else self.contacts
-        if not len(c):
-            return np.inf
-        ulp = float(np.spacing(np.abs(self.positions).max()))
-        var = np.bincount(c.i, (c.k * ulp) ** 2, self.n) + np.bincount(c.j, (c.k * ulp) ** 2, self.n)
-        return float(np.sqrt(var.max()) / c.f.mean())
+        """Round-off floor of :attr:`relative_residual` in float64 (see
+        :func:`granresp.contacts.balance_floor`); near jamming it can exceed 1e-10."""
+        return balance_floor(self.backbone if len(self.backbone) else self.contacts, self.positions)
 
     @property
     def z(self) -> float:
