@@ -191,12 +191,16 @@ def run_scene(scene, workers=None, scheduler=None, quiet=False, _interrupt_after
     ex, client = _executor(workers, scheduler)
     executed, units, arrays = [], {}, {}
     try:
-        futs = [ex.submit(run_unit, scene, u.label, False) for u in P.units]
-        bar = tqdm(total=len(futs), desc=f"{scene.scene['name']}: packings", disable=quiet, unit="packing")
+        if isinstance(ex, _Serial):  # one packing after the other, so an interrupt leaves the rest undone
+            futs = []
+            results = (run_unit(scene, u.label, not quiet) for u in P.units)
+        else:
+            futs = [ex.submit(run_unit, scene, u.label, False) for u in P.units]
+            results = (f.result() for f in as_completed(futs))
+        bar = tqdm(total=len(P.units), desc=f"{scene.scene['name']}: packings", disable=quiet, unit="packing")
         done = 0
         try:
-            for f in as_completed(futs):
-                label, summ, arr, exe = f.result()
+            for label, summ, arr, exe in results:
                 units[label], arrays[label] = summ, arr
                 executed += exe
                 bar.update()

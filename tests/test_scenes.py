@@ -101,3 +101,115 @@ def test_plan_command(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "moduli" in out and "why: observables.moduli" in out and "not planned" in out and "fe_fit" in out
     assert not (tmp_path / "o").exists()
+
+
+# ------------------------------------------------------------------ running (tiny packings)
+from granresp.cache import Cache  # noqa: E402
+from granresp.scene_run import run_scene  # noqa: E402
+
+RUN = """
+[scene]
+name = "tiny"
+output = "{out}"
+[packings]
+n = 32
+pressures = [1e-1, 3e-2]
+realisations = {reps}
+[[loads]]
+type = "simple_shear"
+[[loads]]
+type = "inflation"
+boundary = "periodic"
+[observables]
+{obs}
+"""
+OBS_ALL = "moduli = true\ndelta_z = true\nalpha = true\nu_perp = true\nrings = { bins = 6 }\n" \
+          "fields = { grid = 6, loads = [\"simple_shear\"] }"
+
+
+def _scene(tmp_path, out, obs=OBS_ALL, reps=2):
+    return load_scene(write(tmp_path, RUN.format(out=out, obs=obs, reps=reps), name=f"{Path(out).name}.toml"))
+
+
+from pathlib import Path  # noqa: E402
+
+
+def test_moduli_only_run_executes_minimal_stages(tmp_path):
+    sc = _scene(tmp_path, tmp_path / "m", obs="moduli = true", reps=1)
+    r = run_scene(sc, workers=1, quiet=True)
+    assert r.executed_kinds == {"packing", "contacts", "system", "moduli", "plot"}
+    assert all(k not in r.executed_kinds for k in ("coarse", "fe_fit", "response"))
+    vals = r.results["values"]["packings"]
+    assert all(v["moduli"]["K"] > v["moduli"]["G"] > 0 for v in vals.values())
+    assert r.report.exists() and (tmp_path / "m" / "figures" / "moduli.pdf").exists()
+
+
+def test_distributions_never_touch_continuum(tmp_path):
+    sc = _scene(tmp_path, tmp_path / "d", obs="alpha = true\nu_perp = true", reps=1)
+    r = run_scene(sc, workers=1, quiet=True)
+    assert r.executed_kinds == {"packing", "contacts", "system", "response", "plot"}
+    d = r.results["values"]["distributions"]
+    assert set(d) == {"simple_shear/p=1e-01", "simple_shear/p=3e-02", "inflation/p=1e-01", "inflation/p=3e-02"}
+    assert np.load(tmp_path / "d" / r.results["files"]["arrays/simple_shear/p=1e-01"])["alpha"].size > 10
+
+
+def _values(r):
+    return json.loads(json.dumps(r.results["values"]))
+
+
+def test_rerun_executes_nothing_and_resume_after_kill(tmp_path):
+    full = run_scene(_scene(tmp_path, tmp_path / "full"), workers=1, quiet=True)
+    assert {"rings", "coarse", "response", "moduli"} <= full.executed_kinds
+    assert (tmp_path / "full" / "fields").glob("*.vtu")
+    again = run_scene(_scene(tmp_path, tmp_path / "full"), workers=1, quiet=True)
+    assert again.executed == []
+    assert _values(again) == _values(full)
+    # a run killed after 2 of 4 packings, then resumed
+    sc = _scene(tmp_path, tmp_path / "killed")
+    with pytest.raises(KeyboardInterrupt):
+        run_scene(sc, workers=1, quiet=True, _interrupt_after=2)
+    assert not (tmp_path / "killed" / "results.json").exists()
+    resumed = run_scene(sc, workers=1, quiet=True)
+    packings = [n for n, _ in resumed.executed if n.endswith("/packing")]
+    assert len(packings) == 2   # only the two packings the killed run had not finished
+    assert _values(resumed) == _values(full)
+    # a truncated cache entry is detected and recomputed (and nothing else)
+    cache = Cache(tmp_path / "full" / "cache")
+    victim = sorted((cache.root / "moduli").glob("*.pkl"))[0]
+    victim.write_bytes(victim.read_bytes()[:40])
+    tmpfiles = list(cache.root.rglob("*.tmp"))
+    assert tmpfiles == []
+    third = run_scene(_scene(tmp_path, tmp_path / "full"), workers=1, quiet=True)
+    assert [n.rsplit("/", 1)[1] for n, _ in third.executed] == ["system", "moduli"]
+    assert _values(third) == _values(full)
+
+
+def test_local_pool_matches_serial(tmp_path):
+    obs = "moduli = true\nalpha = true"
+    serial = run_scene(_scene(tmp_path, tmp_path / "s", obs=obs, reps=1), workers=1, quiet=True)
+    pool = run_scene(_scene(tmp_path, tmp_path / "p", obs=obs, reps=1), workers=2, quiet=True)
+    assert len(pool.executed) == len(serial.executed)
+    assert _values(pool) == _values(serial)
+
+
+def test_dask_local_cluster_matches_local_pool(tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    obs = "moduli = true\nalpha = true"
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1", processes=True,
+                                  dashboard_address=None) as cluster:
+        dask = run_scene(_scene(tmp_path, tmp_path / "dk", obs=obs, reps=1), scheduler=cluster.scheduler_address,
+                         quiet=True)
+    pool = run_scene(_scene(tmp_path, tmp_path / "pl", obs=obs, reps=1), workers=2, quiet=True)
+    assert _values(dask) == _values(pool)
+    assert "dask" in dask.results["provenance"]["run"]["workers"]
+
+
+def test_cli_run_twice(tmp_path, capsys):
+    f = write(tmp_path, RUN.format(out=tmp_path / "c", obs="delta_z = true", reps=1))
+    assert main(["-q", "run", str(f), "--workers", "1"]) == 0
+    assert capsys.readouterr().out.strip().endswith("report.md")
+    assert main(["-q", "run", str(f), "--workers", "1"]) == 0
+    res = json.loads((tmp_path / "c" / "results.json").read_text())
+    assert res["provenance"]["run"]["executed_stages"] == 0
+    assert main(["plan", str(f)]) == 0
+    assert "cached 2/2" in capsys.readouterr().out
