@@ -116,7 +116,9 @@ def write_results(scene, P, units, arrays, fits, figures, executed, seconds, wor
             solver[u.label] = s["moduli"]["solver_info"]
         for k, v in s.items():
             if k.startswith("coarse:"):
-                row.setdefault("fields", {})[k.split(":")[1]] = Path(v["file"]).relative_to(out).as_posix()
+                rel = Path(v["file"]).relative_to(out).as_posix()
+                row.setdefault("fields", {})[k.split(":")[1]] = rel
+                files[f"fields/{u.label}/{k.split(':')[1]}"] = rel
         values["packings"][u.label] = row
     files = {}
     if "alpha" in obs or "u_perp" in obs:
@@ -149,7 +151,7 @@ def write_results(scene, P, units, arrays, fits, figures, executed, seconds, wor
     for name, v in fits.items():
         values["point_fit"][name.split("/")[0]] = {k: x for k, x in v.items() if k != "files"}
         for f in v.get("files", []):
-            files[f"fits/{Path(f).name}/{name.split('/')[0]}"] = Path(f).relative_to(out).as_posix()
+            files[f"fits/{name.split('/')[0]}/{Path(f).name}"] = Path(f).relative_to(out).as_posix()
     for name, v in figures.items():
         for f in v["files"]:
             files[f"{name}{Path(f).suffix}"] = Path(f).relative_to(out).as_posix()
