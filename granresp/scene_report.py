@@ -105,7 +105,7 @@ def write_results(scene, P, units, arrays, fits, figures, executed, seconds, wor
     obs = scene.observables
     law = scene.packings["law"] if scene.packings["files"] is None else "see packings"
     values = {"packings": {}, "distributions": {}, "rings": {}, "point_fit": {}}
-    solver = {}
+    solver, files = {}, {}
     for u in P.units:
         s = dict(units.get(u.label, {}))
         row = {"pressure_target": u.pressure, "seed": u.seed, "file": u.file}
@@ -120,7 +120,6 @@ def write_results(scene, P, units, arrays, fits, figures, executed, seconds, wor
                 row.setdefault("fields", {})[k.split(":")[1]] = rel
                 files[f"fields/{u.label}/{k.split(':')[1]}"] = rel
         values["packings"][u.label] = row
-    files = {}
     if "alpha" in obs or "u_perp" in obs:
         loads = sorted({ld for a in arrays.values() for ld in a})
         (out / "arrays").mkdir(exist_ok=True)
