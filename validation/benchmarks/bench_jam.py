@@ -37,7 +37,6 @@ def _case_jam(n, p, seed):
 def _case_contacts(n, seed):
     import numpy as np
 
-    from granresp.cell import neighbour_pairs
     from granresp.contacts import find_contacts
     from granresp.jamming import make_radii
     from granresp.laws import make_law
