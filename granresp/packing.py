@@ -322,7 +322,7 @@ class Packing:
             "n_contacts": len(self.backbone), "n_rattlers": self.n_rattlers,
             "z": self.z, "delta_z": self.delta_z, "z_iso_finite": self.z_iso_finite,
             "max_residual_force": self.max_residual_force,
-            "relative_residual": self.relative_residual,
+            "relative_residual": self.relative_residual, "balance_floor": self.balance_floor,
         }
 
 
