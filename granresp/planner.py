@@ -146,7 +146,8 @@ def plan(scene) -> Plan:
             if kind == "contacts":
                 params, deps = {}, ["packing"]
             elif kind == "system":
-                params, deps = dict(phys), ["packing"]
+                served = [scene.load(x.split(":", 1)[1]) for x in need if x.startswith("response:")]
+                params, deps = {**phys, "moduli": "moduli" in need, "loads": served}, ["packing"]
             elif kind == "moduli":
                 params, deps = dict(phys), ["packing", "system"]
             elif kind == "response":

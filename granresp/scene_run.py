@@ -85,7 +85,7 @@ class _Evaluator:
         if st.kind == "contacts":
             return S.run_contacts(self.packing(f"{lab}/packing"))
         if st.kind == "system":
-            return S.run_system(self.packing(f"{lab}/packing"), phys)
+            return S.run_system(self.packing(f"{lab}/packing"), phys, st.params["loads"], st.params["moduli"])
         if st.kind == "moduli":
             self.get(f"{lab}/system")
             return S.run_moduli(self.packing(f"{lab}/packing"), phys)

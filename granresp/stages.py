@@ -86,10 +86,25 @@ def run_contacts(pk) -> dict:
                               "n_contacts", "n_rattlers", "z", "delta_z", "z_iso_finite", "relative_residual")}
 
 
-def run_system(pk, physics: dict):
+def run_system(pk, physics: dict, loads=(), moduli=True):
+    """Factorise once each distinct system the packing's loads need (cached on the packing).
+
+    Global loads and the moduli share the free system; periodic local loads too;
+    a clamped local load holds the particles beyond ``R_c`` and so has its own.
+    """
     from .system import linear_system
 
-    return linear_system(pk, prestress=physics["prestress"], held=None, solver=physics["solver"])
+    helds, out = [], []
+    if moduli or any(ld["type"] not in ("point_force", "inflation") or ld["boundary"] == "periodic" for ld in loads):
+        helds.append(None)
+    for ld in loads:
+        if ld["type"] in ("point_force", "inflation") and ld["boundary"] == "clamped":
+            held = make_load(ld).resolve(pk)[1]
+            if not any(h is not None and np.array_equal(h, held) for h in helds):
+                helds.append(held)
+    for held in helds:
+        out.append(linear_system(pk, prestress=physics["prestress"], held=held, solver=physics["solver"]))
+    return out
 
 
 def run_moduli(pk, physics: dict) -> dict:

@@ -213,3 +213,20 @@ def test_cli_run_twice(tmp_path, capsys):
     assert res["provenance"]["run"]["executed_stages"] == 0
     assert main(["plan", str(f)]) == 0
     assert "cached 2/2" in capsys.readouterr().out
+
+
+def test_system_factorised_once_per_packing_for_all_loads(tmp_path):
+    import granresp
+    from granresp import stages
+
+    sc = _scene(tmp_path, tmp_path / "f", obs="moduli = true\nalpha = true", reps=1)
+    P = plan(sc)
+    st = P.stages["p=1e-01/s0/system"]
+    assert {ld["name"] for ld in st.params["loads"]} == {"simple_shear", "inflation"}
+    pk = granresp.jam(32, 1e-1, seed=0)
+    systems = stages.run_system(pk, sc.physics, st.params["loads"], st.params["moduli"])
+    assert len(systems) == 1   # moduli, shear and periodic inflation share one factorisation
+    stages.run_moduli(pk, sc.physics)
+    for ld in st.params["loads"]:
+        stages.run_response(pk, ld, sc.physics)
+    assert len(pk.__dict__["_linear_systems"]) == 1
