@@ -33,7 +33,7 @@ __all__ = ["jam", "jam_series", "make_radii"]
 PRESSURE_TOL = 1e-6
 BALANCE_TOL = 1e-10
 FLOOR_FACTOR = 5.0
-#: FIRE hands over to Newton at this relative residual
+#: the first-order stage (L-BFGS or FIRE) hands over to Newton at this relative residual
 FIRE_FTOL = 1e-5
 
 
@@ -100,8 +100,8 @@ def _relax(state, law, *, ftol, max_steps, progress, label, minimizer):
 
 def _polish(state, law, target, *, max_steps, progress, label, protocol, minimizer):
     t0 = time.perf_counter()
-    # FIRE hands over to Newton; if Newton is not yet in the basin of a
-    # minimum, FIRE goes on to a 100x tighter residual and Newton tries again.
+    # The first-order stage hands over to Newton; if Newton is not yet in the basin of a
+    # minimum, it goes on to a 100x tighter residual and Newton tries again.
     ftol, steps = FIRE_FTOL, 0
     while True:
         finfo = _relax(state, law, ftol=ftol, max_steps=max_steps - steps, progress=progress, label=label,
@@ -122,12 +122,12 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
     tol = max(BALANCE_TOL, FLOOR_FACTOR * floor) if np.isfinite(floor) else BALANCE_TOL
     if not len(packing.backbone):
         raise JammingError(f"could not jam at p = {target:g}: no rigid backbone formed (all particles "
-                           f"are rattlers; FIRE took {finfo['steps']} steps)", residual=perr)
+                           f"are rattlers; the first-order stage took {finfo['steps']} steps)", residual=perr)
     if not (perr <= PRESSURE_TOL and rel <= tol):
         raise JammingError(
             f"could not balance the packing at p = {target:g}: relative pressure error {perr:.2e} "
             f"(tolerance {PRESSURE_TOL:g}), max net force / mean contact force {rel:.2e} "
-            f"(tolerance {tol:.2g}); FIRE took {finfo['steps']} steps "
+            f"(tolerance {tol:.2g}); {minimizer} took {finfo['steps']} evaluations "
             f"(converged={finfo['converged']}), Newton {ninfo['iterations']} iterations",
             residual=max(perr, rel),
         )
@@ -135,7 +135,7 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
     if rattler_force.size and rattler_force.max() > 0:
         raise JammingError("a rattler still carries force after polishing", residual=float(rattler_force.max()))
     meta = dict(protocol)
-    meta.update(target_pressure=target, fire_steps=finfo["steps"], newton_iterations=ninfo["iterations"],
+    meta.update(target_pressure=target, relax_steps=finfo["steps"], newton_iterations=ninfo["iterations"],
                 relative_residual=rel, balance_floor=packing.balance_floor, seconds=time.perf_counter() - t0)
     return packing.replace(metadata=meta)
 

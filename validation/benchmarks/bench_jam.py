@@ -31,7 +31,7 @@ def _case_jam(n, p, seed):
     dt = time.perf_counter() - t
     return {"case": "jam", "N": n, "p": p, "seconds": dt, "z": pk.z, "n_rattlers": pk.n_rattlers,
             "relative_residual": pk.relative_residual, "balance_floor": pk.balance_floor,
-            "pressure_error": abs(pk.reduced_pressure / p - 1), "fire_steps_last_rung": pk.metadata["fire_steps"]}
+            "pressure_error": abs(pk.reduced_pressure / p - 1), "relax_steps_last_rung": pk.metadata["relax_steps"]}
 
 
 def _case_contacts(n, seed):
