@@ -24,8 +24,13 @@ def test_info_bad_file_exit_code(tmp_path, capsys):
     assert "lacks the required key 'radii'" in capsys.readouterr().err
 
 
-def test_demo_writes_report(tmp_path):
-    report = run_demo(out=tmp_path / "demo", n=48, pressures=(1e-1, 1e-2), seeds=(0,), quiet=True)
-    assert report.exists() and (tmp_path / "demo" / "moduli_and_alpha.png").stat().st_size > 1000
-    res = json.loads((tmp_path / "demo" / "results.json").read_text())
-    assert len(res["rows"]) == 2 and all(r["K"] > r["G"] > 0 for r in res["rows"])
+def test_demo_writes_report_and_second_run_is_cached(tmp_path):
+    out = tmp_path / "demo"
+    report = run_demo(out=out, n=48, pressures=(1e-1, 1e-2), seeds=(0,), quiet=True, workers=1)
+    assert report.exists() and (out / "figures" / "moduli.png").stat().st_size > 1000
+    res = json.loads((out / "results.json").read_text())
+    rows = list(res["values"]["packings"].values())
+    assert len(rows) == 2 and all(r["moduli"]["K"] > r["moduli"]["G"] > 0 for r in rows)
+    assert "Fitted exponents" in report.read_text()
+    run_demo(out=out, n=48, pressures=(1e-1, 1e-2), seeds=(0,), quiet=True, workers=1)
+    assert "executed 0 stage(s)" in report.read_text()
