@@ -1,0 +1,77 @@
+"""Paper Fig. 2a: K and G from point-response fits against the global moduli, across pressures.
+
+    python validation/fig2a_point_fit.py --n 1000 --realisations 4 --pressures 1e-3 1e-2 1e-1 --out validation/out/fig2a
+
+For each pressure: ``realisations`` Hertz packings (cached as .npz in the output folder),
+global moduli from ``elastic_moduli`` (energy convention and stress–strain), and
+``fit_moduli`` on the ensemble (clamped point force, Gaussian CG of one diameter, FE twin).
+Writes ``fig2a.png/pdf`` (K and G vs p, point fits with 95% bootstrap intervals as squares,
+global as diamonds) and ``fig2a.json``. Units: E* <R>.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--n", type=int, default=1000)
+    ap.add_argument("--realisations", type=int, default=4)
+    ap.add_argument("--pressures", type=float, nargs="+", default=[1e-3, 1e-2, 1e-1])
+    ap.add_argument("--bootstrap", type=int, default=100)
+    ap.add_argument("--out", default="validation/out/fig2a")
+    a = ap.parse_args()
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    import granresp
+    from granresp.plots import fit_comparison_figure, save_figure
+
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for p in sorted(a.pressures):
+        pks = []
+        for s in range(a.realisations):
+            f = out / f"hertz_N{a.n}_p{p:.0e}_s{s}.npz"
+            pk = granresp.Packing.load(f) if f.exists() else granresp.jam(a.n, p, law="hertz", seed=s)
+            if not f.exists():
+                pk.save(f)
+            pks.append(pk)
+        unit = pks[0].pressure_unit
+        ms = [granresp.elastic_moduli(pk) for pk in pks]
+        fit = granresp.fit_moduli(pks, n_bootstrap=a.bootstrap)
+        save_figure(fit_comparison_figure(fit), out / f"compare_p{p:.0e}.png")
+        row = dict(pressure=p, delta_z=float(np.mean([pk.delta_z for pk in pks])),
+                   K_global=float(np.mean([m.K for m in ms])) / unit, G_global=float(np.mean([m.G for m in ms])) / unit,
+                   K_phys_global=float(np.mean([m.K_phys for m in ms])) / unit,
+                   G_phys_global=float(np.mean([m.G_phys for m in ms])) / unit,
+                   K_fit=fit.K / unit, G_fit=fit.G / unit, K_ci=(fit.K_ci / unit).tolist(),
+                   G_ci=(fit.G_ci / unit).tolist(), residual=fit.residual, p_over_G=float(pks[0].pressure / np.mean([m.G for m in ms])))
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    P = np.array([r["pressure"] for r in rows])
+    fig, ax = plt.subplots(figsize=(5, 4))
+    for key, mk, col in (("K", "s", "C0"), ("G", "s", "C1")):
+        fitv = np.array([r[f"{key}_fit"] for r in rows])
+        ci = np.array([r[f"{key}_ci"] for r in rows])
+        ax.errorbar(P, fitv, yerr=[fitv - ci[:, 0], ci[:, 1] - fitv], fmt=mk, color=col, label=f"{key} point fit")
+        ax.loglog(P, [r[f"{key}_global"] for r in rows], "D", mfc="none", color=col, label=f"{key} global")
+    ax.set_xlabel("p [E* <R>]")
+    ax.set_ylabel("K, G [E* <R>]")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    save_figure(fig, out / "fig2a.png")
+    (out / "fig2a.json").write_text(json.dumps(dict(N=a.n, realisations=a.realisations, rows=rows), indent=1))
+
+
+if __name__ == "__main__":
+    main()
