@@ -35,7 +35,7 @@ import scipy.sparse.linalg as spla
 from .cell import cell_heights, centred_images, neighbour_pairs
 from .contacts import Contacts, balance_floor, contacts_from_pairs, find_contacts, residual_forces
 from .errors import JammingError
-from .hessian import dof_index, dynamical_matrix
+from .hessian import dof_index, dynamical_matrix, strain_coupling
 from .rattlers import find_rattlers
 
 __all__ = ["EnthalpyState", "fire", "lbfgs", "newton", "free_rattlers"]
@@ -352,13 +352,8 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> 
         dof = dof_index(free_pin)
         H = dynamical_matrix(back, dof)
         area = state.area
-        cvec = np.zeros(H.shape[0])
-        krn = (back.k * back.r)[:, None] * back.n
-        for end, sign in ((back.j, 1.0), (back.i, -1.0)):
-            b = dof[end]
-            ok = b >= 0
-            for a in range(2):
-                cvec += np.bincount(2 * b[ok] + a, sign * krn[ok, a], minlength=H.shape[0])
+        # coupling to the isotropic box strain: K_c d = k r n per contact
+        cvec = strain_coupling(back, dof) @ np.array([1.0, 1.0, 0.0])
         h = float(np.sum(back.k * back.r**2)) + 2.0 * state.pressure * area
         if state.fixed_box:
             A = H.tocsc()
