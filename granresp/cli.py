@@ -1,4 +1,4 @@
-"""Command line: ``granresp demo | run SCENE | plan SCENE | jam | info``."""
+"""Command line: ``granresp demo | run SCENE | plan SCENE | validate | jam | info``."""
 
 from __future__ import annotations
 
@@ -67,6 +67,14 @@ def _cmd_run(a):
     return 0
 
 
+def _cmd_validate(a):
+    from .validate import run_validation
+
+    report = run_validation(mode=a.mode, out=a.out, scheduler=a.scheduler, quiet=a.quiet)
+    print(report.resolve())
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="granresp", description="Linear response of jammed granular packings.")
     ap.add_argument("-q", "--quiet", action="store_true", help="no progress output")
@@ -96,6 +104,14 @@ def main(argv=None) -> int:
     j.add_argument("--seed", type=int, default=0)
     j.add_argument("--polydispersity", default="uniform")
     j.set_defaults(func=_cmd_jam)
+    v = sub.add_parser("validate", help="regenerate the validation report (claims table, figures)")
+    m = v.add_mutually_exclusive_group()
+    m.add_argument("--quick", dest="mode", action="store_const", const="quick", help="N ~ 500, <= 10 min (default)")
+    m.add_argument("--full", dest="mode", action="store_const", const="full", help="paper-sized, resumable")
+    v.set_defaults(mode="quick")
+    v.add_argument("--out", default="granresp-validation", help="report folder (default: ./granresp-validation)")
+    v.add_argument("--scheduler", default=None, help="Dask scheduler address (needs granresp[distributed])")
+    v.set_defaults(func=_cmd_validate)
     i = sub.add_parser("info", help="pressure, z, Δz, rattlers and residual of a packing file")
     i.add_argument("packing")
     i.add_argument("--json", action="store_true")
