@@ -390,7 +390,11 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> 
             lam = 0.0 if state.fixed_box else sol[-1]
             state.x = (1.0 + lam) * x0 + y
             state.scale = s0 * (1.0 + lam)
+            # rattlers stay put in the trial, and a backbone particle may touch one; those
+            # contacts are not part of the enthalpy the step minimises (the rattler moves
+            # out of the way at the next iteration), so they must not veto the step
             c_try = _all_contacts(state)
+            c_try = c_try.select(~(rattler[c_try.i] | rattler[c_try.j]))
             if roundoff:
                 g2, gb2, _ = _gradient(state, c_try)
                 accepted = float(np.vdot(g2[free_pin], g2[free_pin]) + gb2**2) < gnorm0
