@@ -3,6 +3,12 @@
 Protocol: random centres in a square cell at packing fraction ``phi0``,
 enthalpy ``U + pA`` minimised with the cell scale free (L-BFGS or FIRE), then
 Newton–Raphson polishing with the sparse Hessian to round-off force balance.
+With ``box="shear"`` the whole cell shape is free as well (xx, yy and xy of
+an upper-triangular cell), so the packing ends with ``sigma = -p I`` to
+round-off and is stable to every strain of the cell: a *shear-stabilised*
+packing (Dagois-Bohy et al., PRL 109, 095703, 2012). A fixed-shape cell can
+instead leave a packing whose shear modulus is negative (it would shear
+spontaneously if the cell let it).
 Low pressures are reached down a ladder of decades from ``start_pressure``,
 one configuration decompressed rung by rung (each rung relaxed and polished),
 which is both faster and closer to how pressure series are made than
@@ -16,16 +22,21 @@ and reported by these functions are *reduced*, in the law's natural unit
 
 from __future__ import annotations
 
+import numbers
 import time
 
 import numpy as np
 
 from .errors import JammingError
 from .laws import make_law
-from .minimize import EnthalpyState, fire, lbfgs, newton
+from .minimize import EnthalpyState, fire, lbfgs, newton, reduce_cell
 from .packing import Packing
 
-__all__ = ["jam", "jam_series", "make_radii"]
+__all__ = ["jam", "jam_series", "make_radii", "BOX_MODES"]
+
+#: the cell's degrees of freedom during jamming: "isotropic" = the scale of a square
+#: cell (shape fixed), "shear" = the whole shape (shear-stabilised)
+BOX_MODES = ("isotropic", "shear")
 
 #: acceptance: relative pressure error, and max net force / mean contact force; the
 #: latter is raised to ``FLOOR_FACTOR x Packing.balance_floor`` where float64 cannot do
@@ -47,18 +58,28 @@ def make_radii(n: int, polydispersity="uniform", width: float = 0.2, rng=None) -
         (the paper's kind); a float is taken as that ``width``.
         ``"bidisperse"``: 50:50 mixture with radius ratio 1:1.4.
     """
+    width = _check_polydispersity(polydispersity, width)
     rng = np.random.default_rng(rng)
-    if isinstance(polydispersity, (int, float)) and not isinstance(polydispersity, bool):
-        width, polydispersity = float(polydispersity), "uniform"
-    if polydispersity == "uniform":
-        if not 0.0 <= width < 1.0:
-            raise ValueError(f"polydispersity width must be in [0, 1), got {width}")
-        r = rng.uniform(1.0 - width, 1.0 + width, n)
-    elif polydispersity == "bidisperse":
+    if width is None:
         r = np.where(rng.permutation(n) < n // 2, 1.0, 1.4)
     else:
-        raise ValueError(f"polydispersity must be 'uniform', 'bidisperse' or a width, got {polydispersity!r}")
+        r = rng.uniform(1.0 - width, 1.0 + width, n)
     return r * (0.5 / r.mean())
+
+
+def _check_polydispersity(polydispersity, width=0.2):
+    """The uniform width, or None for "bidisperse"; ValueError naming the argument."""
+    if isinstance(polydispersity, numbers.Real) and not isinstance(polydispersity, bool):
+        width, polydispersity = float(polydispersity), "uniform"
+    if isinstance(polydispersity, str) and polydispersity == "bidisperse":
+        return None
+    if not (isinstance(polydispersity, str) and polydispersity == "uniform"):
+        raise ValueError(f"argument 'polydispersity' must be 'uniform', 'bidisperse' or a width in [0, 1), "
+                         f"got {polydispersity!r}")
+    if not (isinstance(width, numbers.Real) and 0.0 <= float(width) < 1.0):
+        raise ValueError(f"argument 'polydispersity': the width of the uniform radius distribution must be "
+                         f"in [0, 1), got {width!r}")
+    return float(width)
 
 
 def _typical_stiffness(law, radii, pressure_abs):
@@ -102,21 +123,30 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
     t0 = time.perf_counter()
     # The first-order stage hands over to Newton; if Newton is not yet in the basin of a
     # minimum, it goes on to a 100x tighter residual and Newton tries again.
-    ftol, steps = FIRE_FTOL, 0
+    # L-BFGS resolves the enthalpy only to round-off and can stall short of a tight
+    # residual; FIRE, driven by forces alone, cannot, so it takes over after a failure.
+    ftol, steps, stage = FIRE_FTOL, 0, minimizer
     while True:
+        if state.shear:
+            reduce_cell(state)
         finfo = _relax(state, law, ftol=ftol, max_steps=max_steps - steps, progress=progress, label=label,
-                       minimizer=minimizer)
+                       minimizer=stage)
         steps += finfo["steps"]
         ninfo = newton(state)
         if ninfo["converged"] or ftol < 1e-13 or steps >= max_steps:
             break
         ftol *= 1e-2
+        stage = "fire"
     finfo["steps"] = steps
     cell = state.cell
     box = np.diag(cell).copy() if cell[0, 1] == 0.0 and cell[1, 0] == 0.0 else cell
     packing = Packing(positions=state.x, radii=state.radii, box=box, law=law.name, alpha=law.alpha,
                       epsilon=law.epsilon)
     perr = abs(packing.reduced_pressure / target - 1.0)
+    if state.shear:
+        # residual shear stress and normal-stress difference, relative to p
+        sig = packing.stress / state.pressure
+        perr = max(perr, abs(sig[0, 1]), abs(sig[1, 0]), 0.5 * abs(sig[0, 0] - sig[1, 1]))
     rel = packing.relative_residual
     floor = packing.balance_floor
     tol = max(BALANCE_TOL, FLOOR_FACTOR * floor) if np.isfinite(floor) else BALANCE_TOL
@@ -124,8 +154,9 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
         raise JammingError(f"could not jam at p = {target:g}: no rigid backbone formed (all particles "
                            f"are rattlers; the first-order stage took {finfo['steps']} steps)", residual=perr)
     if not (perr <= PRESSURE_TOL and rel <= tol):
+        what = "stress error (pressure, shear, normal difference)" if state.shear else "pressure error"
         raise JammingError(
-            f"could not balance the packing at p = {target:g}: relative pressure error {perr:.2e} "
+            f"could not balance the packing at p = {target:g}: relative {what} {perr:.2e} "
             f"(tolerance {PRESSURE_TOL:g}), max net force / mean contact force {rel:.2e} "
             f"(tolerance {tol:.2g}); {minimizer} took {finfo['steps']} evaluations "
             f"(converged={finfo['converged']}), Newton {ninfo['iterations']} iterations",
@@ -140,33 +171,67 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
     return packing.replace(metadata=meta)
 
 
-def _check_args(n, pressures):
-    if int(n) != n or n < 16:
-        raise ValueError(f"n must be an integer >= 16 (periodic cell must hold a neighbourhood), got {n}")
-    p = np.asarray(pressures, dtype=float)
+def _positive(name, value):
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"argument {name!r} must be a finite number > 0, got {value!r}") from None
+    if isinstance(value, bool) or not (np.isfinite(v) and v > 0.0):
+        raise ValueError(f"argument {name!r} must be a finite number > 0, got {value!r}")
+    return v
+
+
+def _check_args(n, pressures, *, law, alpha, epsilon, seed, polydispersity, box, minimizer, phi0, max_steps):
+    """Validate the arguments of jam/jam_series; one ValueError naming the argument.
+
+    Returns ``(n, pressures as a float array, the law object)``.
+    """
+    if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 2:
+        raise ValueError(f"argument 'n' (number of particles) must be an integer >= 2, got {n!r}")
+    try:
+        p = np.asarray(pressures, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise ValueError(f"argument 'pressure' must be finite numbers > 0, got {pressures!r}") from None
     if p.size == 0:
-        raise ValueError("no target pressure given")
+        raise ValueError("argument 'pressure': no target pressure given")
     if not np.all(np.isfinite(p)) or np.any(p <= 0):
-        raise ValueError(f"target pressures must be finite and > 0, got {p.tolist()}")
-    return p
+        raise ValueError(f"argument 'pressure': target pressures must be finite and > 0, got {p.tolist()}")
+    if not isinstance(law, str):
+        raise ValueError(f"argument 'law' must be a law name, got {law!r}")
+    if alpha is not None and (isinstance(alpha, bool) or not isinstance(alpha, numbers.Real)):
+        raise ValueError(f"argument 'alpha' must be a number > 1 (or None for the law's default), got {alpha!r}")
+    lawobj = make_law(law, alpha, epsilon)  # ValueErrors naming law / alpha / epsilon
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise ValueError(f"argument 'seed' must be an integer >= 0, got {seed!r}")
+    _check_polydispersity(polydispersity)
+    if box not in BOX_MODES:
+        raise ValueError(f"argument 'box' must be one of {BOX_MODES}, got {box!r}")
+    if minimizer not in ("lbfgs", "fire"):
+        raise ValueError(f"argument 'minimizer' must be 'lbfgs' or 'fire', got {minimizer!r}")
+    _positive("phi0", phi0)
+    if isinstance(max_steps, bool) or not isinstance(max_steps, numbers.Integral) or max_steps < 1:
+        raise ValueError(f"argument 'max_steps' must be an integer >= 1, got {max_steps!r}")
+    return int(n), p, lawobj
 
 
 def jam_series(n: int, pressures, law: str = "hertz", seed: int = 0, polydispersity="uniform",
                alpha: float | None = None, epsilon: float = 1.0, phi0: float = 0.9,
-               max_steps: int = 200_000, minimizer: str = "lbfgs", progress: bool = False) -> list[Packing]:
+               max_steps: int = 200_000, minimizer: str = "lbfgs", box: str = "isotropic",
+               progress: bool = False) -> list[Packing]:
     """One configuration decompressed down a ladder of pressures, every rung polished.
 
     Parameters
     ----------
     n : int
-        Number of particles (>= 16).
+        Number of particles (>= 2; the cell must be wider than 4 radii, which
+        in practice takes n >= ~8).
     pressures : sequence of float
         Target reduced pressures (any order; they are visited from the highest
         down, and returned in the order given).
     law, alpha, epsilon :
         Contact law (see :mod:`granresp.laws`).
     seed : int
-        Seed of radii and initial positions: the same seed gives the same packings.
+        Seed (>= 0) of radii and initial positions: the same seed gives the same packings.
     polydispersity : {"uniform", "bidisperse"} or float
         See :func:`make_radii`.
     phi0 : float
@@ -175,30 +240,39 @@ def jam_series(n: int, pressures, law: str = "hertz", seed: int = 0, polydispers
         Force-evaluation budget per rung of the first-order stage.
     minimizer : {"lbfgs", "fire"}
         First-order stage before Newton (L-BFGS is ~10x cheaper near jamming).
+    box : {"isotropic", "shear"}
+        ``"isotropic"``: a square cell whose scale is free (shape fixed).
+        ``"shear"``: the whole cell shape is free (shear-stabilised packings:
+        ``sigma = -p I`` to round-off, stable to every strain of the cell); the
+        cell is then a general upper-triangular 2x2 matrix.
 
     Returns
     -------
     list of Packing, one per pressure, each with ``|p/p_target - 1| <= 1e-6``
-    and ``max net force <= 1e-10 x mean contact force``.
+    and ``max net force <= max(1e-10, 5 x float64 floor) x mean contact force``.
 
     Raises
     ------
+    ValueError
+        For a bad argument (the message names it).
     JammingError
         When a rung cannot be balanced (carries the residual reached).
     """
-    p = _check_args(n, pressures)
-    n = int(n)
-    if minimizer not in ("lbfgs", "fire"):
-        raise ValueError(f"minimizer must be 'lbfgs' or 'fire', got {minimizer!r}")
-    lawobj = make_law(law, alpha, epsilon)
+    n, p, lawobj = _check_args(n, pressures, law=law, alpha=alpha, epsilon=epsilon, seed=seed,
+                               polydispersity=polydispersity, box=box, minimizer=minimizer, phi0=phi0,
+                               max_steps=max_steps)
     rng = np.random.default_rng(seed)
     radii = make_radii(n, polydispersity, rng=rng)
     L = np.sqrt(np.pi * np.sum(radii**2) / phi0)
+    if not 2.0 * float(radii.max()) < 0.499 * L:
+        raise ValueError(f"argument 'n': {n} particles make a periodic cell of side {L:.3g} <d>, too small "
+                         f"for every contact to have a unique periodic image (the side must exceed "
+                         f"2 R_max / 0.499 = {2.0 * radii.max() / 0.499:.3g} <d>); use more particles")
     state = EnthalpyState(x=rng.uniform(0.0, L, (n, 2)), scale=L, cell0=np.eye(2), radii=radii,
-                          law=lawobj, pressure=0.0)
+                          law=lawobj, pressure=0.0, shear=box == "shear")
     unit = lawobj.pressure_unit(float(radii.mean()))
     protocol = {"protocol": "granresp.jam_series", "seed": seed, "polydispersity": str(polydispersity),
-                "phi0": phi0, "law": law}
+                "phi0": phi0, "law": law, "box": box}
     order = np.argsort(-p)
     out = [None] * len(p)
     for k in order:
@@ -210,12 +284,14 @@ def jam_series(n: int, pressures, law: str = "hertz", seed: int = 0, polydispers
 
 def jam(n: int, pressure: float, law: str = "hertz", seed: int = 0, polydispersity="uniform",
         alpha: float | None = None, epsilon: float = 1.0, start_pressure: float = 1e-2,
-        phi0: float = 0.9, max_steps: int = 200_000, minimizer: str = "lbfgs", progress: bool = False) -> Packing:
+        phi0: float = 0.9, max_steps: int = 200_000, minimizer: str = "lbfgs", box: str = "isotropic",
+        progress: bool = False) -> Packing:
     """A jammed packing at a target reduced pressure.
 
     Below ``start_pressure`` the packing is made at ``start_pressure`` and
     decompressed by decades (see :func:`jam_series`); only the last rung is
-    returned. Other parameters as for :func:`jam_series`.
+    returned. Other parameters as for :func:`jam_series` (``box="shear"``
+    gives a shear-stabilised packing).
 
     Examples
     --------
@@ -224,11 +300,15 @@ def jam(n: int, pressure: float, law: str = "hertz", seed: int = 0, polydispersi
     >>> abs(p.reduced_pressure / 1e-3 - 1) < 1e-6
     True
     """
-    p = float(_check_args(n, [pressure])[0])
+    if np.ndim(pressure) != 0:
+        raise ValueError(f"argument 'pressure' must be one number (use jam_series for several), got {pressure!r}")
+    p = _positive("pressure", pressure)
+    start_pressure = _positive("start_pressure", start_pressure)
     ladder = [p]
     if p < start_pressure:
         k = int(np.floor(np.log10(start_pressure / p) - 1e-9))
         ladder = [p * 10.0**m for m in range(k, 0, -1)] + [p]
     series = jam_series(n, ladder, law=law, seed=seed, polydispersity=polydispersity, alpha=alpha,
-                        epsilon=epsilon, phi0=phi0, max_steps=max_steps, minimizer=minimizer, progress=progress)
+                        epsilon=epsilon, phi0=phi0, max_steps=max_steps, minimizer=minimizer, box=box,
+                        progress=progress)
     return series[-1]

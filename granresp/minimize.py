@@ -1,21 +1,34 @@
-"""Enthalpy minimisation at fixed pressure: FIRE, then Newton–Raphson polishing.
+"""Enthalpy minimisation at fixed pressure: FIRE or L-BFGS, then Newton–Raphson polishing.
 
-The state is ``(x, scale)``: particle centres and an isotropic scale of a
-fixed reference cell ``cell0`` (cell = scale * cell0). The enthalpy is
-``H = U + p A``; a change ``dlam`` of the box variable scales cell and
-positions affinely, so its generalised force is ``-dH/dlam = 2A (p_cur - p)``.
+The state is ``(x, cell)``: particle centres and the periodic cell, ``cell =
+scale * cell0``. The enthalpy is ``H = U + p A``. Three box modes:
+
+- *fixed* (``fixed_box=True``): energy minimisation in a fixed cell;
+- *isotropic* (default): the scale is free; a change ``dlam`` scales cell and
+  positions affinely, with generalised force ``-dH/dlam = 2A (p_cur - p)``;
+- *shear* (``shear=True``): the whole cell shape is free (3 parameters of an
+  upper-triangular cell: ``xx``, ``yy``, ``xy``); the generalised forces are
+  ``-A (sigma + p I)_ab``, so the minimum has ``sigma = -p I`` exactly (no
+  residual shear stress or normal-stress difference) and is stable to every
+  strain of the cell (shear-stabilised packings).
+
+Box variables act through increments ``x -> (I + e) x`` with ``e`` in a small
+basis (:func:`_box_basis`): ``I`` for the isotropic mode; ``E_xx``, ``E_yy``
+and the upper-triangular ``E_xy' = [[0, 1], [0, 0]]`` for the shear mode. The
+gradient is ``dH/de_m = (p A I - W) : E_m`` with ``W = sum_c f r n n``.
 
 FIRE (Bitzek et al. 2006, with the FIRE 2.0 restart of Guénolé et al. 2020)
-works in mass-weighted coordinates: particles have unit mass and the box
+works in mass-weighted coordinates: particles have unit mass and each box
 variable the mass ``N <d>^2``, which puts the box's vibration frequency
 (stiffness ~ sum k r^2) among the particles' (~ z k). A Verlet list with a
 skin keeps the force evaluation at O(N) without a KD-tree per step.
 
 Newton–Raphson then solves, on the non-rattlers, the bordered system for the
-linear parametrisation ``X = (1 + lam) x + y``::
+linear parametrisation ``X = (I + e) x + y``::
 
-    [ H    c ] [y  ]     [g_y]      c_j = +k r n,  c_i = -k r n
-    [ c^T  h ] [lam] = - [g_l],     h  = sum k r^2 + 2 p A
+    [ H    C ] [y]     [g_y]      C[:, m] = d^2U/dy de_m  (contact blocks K_c E_m d)
+    [ C^T  B ] [e] = - [g_e],     B_mn = sum_c (E_m d)^T K_c (E_n d)
+                                        + p A (tr E_m tr E_n - tr E_m E_n)
 
 with one particle pinned (translations), a sparse LU per step and a
 Levenberg–Marquardt damping; contacts and rattlers are
@@ -35,7 +48,7 @@ import scipy.sparse.linalg as spla
 from .cell import cell_heights, centred_images, neighbour_pairs
 from .contacts import Contacts, balance_floor, contacts_from_pairs, find_contacts, residual_forces
 from .errors import JammingError
-from .hessian import dof_index, dynamical_matrix, strain_coupling
+from .hessian import contact_blocks, dof_index, dynamical_matrix
 from .rattlers import find_rattlers
 
 __all__ = ["EnthalpyState", "fire", "lbfgs", "newton", "free_rattlers"]
@@ -52,6 +65,7 @@ class EnthalpyState:
     law: object
     pressure: float        # target, absolute units (force / length)
     fixed_box: bool = False  # True: energy minimisation in a fixed cell (pressure unused)
+    shear: bool = False    # True: the cell shape is free too (cell0 must be upper triangular)
 
     @property
     def cell(self):
@@ -60,6 +74,57 @@ class EnthalpyState:
     @property
     def area(self):
         return float(np.linalg.det(self.cell))
+
+
+_E_ISO = np.eye(2)[None]
+_E_SHEAR = np.array([[[1.0, 0.0], [0.0, 0.0]], [[0.0, 0.0], [0.0, 1.0]], [[0.0, 1.0], [0.0, 0.0]]])
+
+
+def _box_basis(state) -> np.ndarray:
+    """The box's strain directions ``E_m`` (m, 2, 2): none, ``I``, or xx, yy and upper xy."""
+    if state.fixed_box:
+        return np.zeros((0, 2, 2))
+    return _E_SHEAR if state.shear else _E_ISO
+
+
+def _virial_sum(c) -> np.ndarray:
+    """``W = sum_c f r n n`` (2, 2), force x length; the stress is ``-W / A``."""
+    return np.einsum("c,ca,cb->ab", c.f * c.r, c.n, c.n)
+
+
+def _box_gradient(state, W) -> np.ndarray:
+    """``dH/de_m = (p A I - W) : E_m`` (m,), energy."""
+    M = state.pressure * state.area * np.eye(2) - W
+    return np.einsum("mab,ab->m", _box_basis(state), M)
+
+
+def _stress_error(state, W) -> float:
+    """Relative error of the stress the box mode controls (0 for a fixed box).
+
+    Isotropic: ``|p_cur / p - 1|``; shear: ``max_ab |W_ab / A - p delta_ab| / p``
+    (pressure error, residual shear stress and normal-stress difference).
+    """
+    if state.fixed_box:
+        return 0.0
+    S = W / state.area
+    if state.shear:
+        return float(np.abs(S - state.pressure * np.eye(2)).max() / state.pressure)
+    return abs(0.5 * np.trace(S) / state.pressure - 1.0)
+
+
+def reduce_cell(state) -> None:
+    """Shift the second lattice vector by a whole multiple of the first so the cell
+    stays close to rectangular (the same lattice; positions need no change).
+
+    A shear-stabilised cell drifts in shape; without this a large accumulated
+    shear would shrink the cell height below the neighbour-search cutoff.
+    """
+    c0 = state.cell0
+    m = np.round(c0[0, 1] / c0[0, 0])
+    if m != 0.0:
+        c0 = c0.copy()
+        c0[:, 1] -= m * c0[:, 0]
+        state.cell0 = c0
 
 
 class _VerletList:
@@ -77,11 +142,19 @@ class _VerletList:
         self.cut = cut
         self.x_ref = state.x.copy()
         self.scale_ref = state.scale
+        self.cell_ref = state.cell.copy()
         self.builds = getattr(self, "builds", 0) + 1
 
     def update(self, state):
-        ratio = state.scale / self.scale_ref
-        moved = np.sqrt(((state.x - self.x_ref * ratio) ** 2).sum(axis=1)).max()
+        if state.shear:
+            # affine part F of the deformation since the build; pair distances shrink by
+            # at most its smallest singular value
+            F = state.cell @ np.linalg.inv(self.cell_ref)
+            ratio = float(np.linalg.svd(F, compute_uv=False).min())
+            moved = np.sqrt(((state.x - self.x_ref @ F.T) ** 2).sum(axis=1)).max()
+        else:
+            ratio = state.scale / self.scale_ref
+            moved = np.sqrt(((state.x - self.x_ref * ratio) ** 2).sum(axis=1)).max()
         # a pair's distance changes by at most 2*moved plus the affine change of the cutoff
         margin = self.cut * ratio - 2.0 * self.rmax
         if 2.0 * moved >= margin or ratio < 1.0 and self.cut * ratio < 2.0 * self.rmax:
@@ -92,12 +165,24 @@ class _VerletList:
 
 
 def _forces(state, nl):
-    """Particle forces (N,2), box force on lam, the contacts, current pressure."""
+    """Particle forces (N,2), box forces (m,) on the box variables, the contacts,
+    current pressure and relative stress error (:func:`_stress_error`)."""
     c = nl.contacts(state)
     F = residual_forces(c, len(state.radii))
     area = state.area
+    if state.shear:
+        W = _virial_sum(c)
+        p_cur = 0.5 * float(np.trace(W)) / area
+        return F, -_box_gradient(state, W), c, p_cur, _stress_error(state, W)
     p_cur = float(np.sum(c.f * c.r)) / (2.0 * area)
-    return F, 2.0 * area * (p_cur - state.pressure), c, p_cur
+    return F, np.array([2.0 * area * (p_cur - state.pressure)]), c, p_cur, abs(p_cur / state.pressure - 1.0)
+
+
+def _apply_box(state, E, de):
+    """Deform cell and positions by ``x -> (I + sum_m de_m E_m) x`` (shear mode)."""
+    Finc = np.eye(2) + np.einsum("m,mab->ab", de, E)
+    state.x = state.x @ Finc.T
+    state.cell0 = Finc @ state.cell0
 
 
 def fire(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, dt0: float,
@@ -110,16 +195,17 @@ def fire(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, dt0:
     mbox = n * (2.0 * float(state.radii.mean())) ** 2
     sq = np.sqrt(mbox)
     nl = _VerletList(state, skin)
+    E = _box_basis(state)
     v = np.zeros((n, 2))
-    vb = 0.0  # velocity of zeta = sqrt(mbox) * lam
+    vb = np.zeros(len(E))  # velocities of zeta = sqrt(mbox) * (box variables)
     dt, dtmax, dtmin = dt0, 10.0 * dt0, 0.02 * dt0
     alpha0, alpha = 0.1, 0.1
     n_pos, n_delay = 0, 20
-    F, Fb, c, p_cur = _forces(state, nl)
+    F, Fb, c, p_cur, perr = _forces(state, nl)
     Fb /= sq
     fmax = np.inf
     for step in range(1, max_steps + 1):
-        P = np.vdot(F, v) + Fb * vb
+        P = np.vdot(F, v) + np.vdot(Fb, vb)
         if P > 0.0:
             n_pos += 1
             if n_pos > n_delay:
@@ -131,27 +217,31 @@ def fire(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, dt0:
             alpha = alpha0
             # FIRE 2.0: step back half a step before stopping
             state.x -= 0.5 * dt * v
-            state.scale *= np.exp(-0.5 * dt * vb / sq)
+            if state.shear:
+                _apply_box(state, E, -0.5 * dt * vb / sq)
+            else:
+                state.scale *= float(np.exp(-0.5 * dt * vb[0] / sq))
             v[:] = 0.0
-            vb = 0.0
+            vb[:] = 0.0
         v += dt * F
         vb += dt * Fb
-        vnorm = np.sqrt(np.vdot(v, v) + vb * vb)
-        fnorm = np.sqrt(np.vdot(F, F) + Fb * Fb)
+        vnorm = np.sqrt(np.vdot(v, v) + np.vdot(vb, vb))
+        fnorm = np.sqrt(np.vdot(F, F) + np.vdot(Fb, Fb))
         if fnorm > 0.0:
             v = (1.0 - alpha) * v + alpha * (vnorm / fnorm) * F
             vb = (1.0 - alpha) * vb + alpha * (vnorm / fnorm) * Fb
-        dlam = dt * vb / sq
-        ex = np.exp(dlam)
-        state.x *= ex
+        if state.shear:
+            _apply_box(state, E, dt * vb / sq)
+        else:
+            ex = float(np.exp(dt * vb[0] / sq))
+            state.x *= ex
+            state.scale *= ex
         state.x += dt * v
-        state.scale *= ex
         nl.update(state)
-        F, Fb, c, p_cur = _forces(state, nl)
+        F, Fb, c, p_cur, perr = _forces(state, nl)
         Fb /= sq
         if step % 20 == 0:
             fmax = np.sqrt((F**2).sum(axis=1)).max()
-            perr = abs(p_cur / state.pressure - 1.0)
             if progress is not None:
                 progress(step, fmax, perr)
             if fmax <= ftol and perr <= ptol:
@@ -166,19 +256,23 @@ def lbfgs(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, ski
           progress=None) -> dict:
     """Relax ``state`` in place with scipy's L-BFGS on the enthalpy.
 
-    Variables are the reduced centres ``x e^-lam`` and ``zeta = sqrt(N <d>^2) lam``
-    (the same mass weighting as FIRE). Near jamming this needs ~10-20x fewer
+    Variables are the reduced centres ``X = F^-1 x`` and the box variables times
+    ``sqrt(N <d>^2)`` (the same mass weighting as FIRE): ``F = e^lam I`` in the
+    isotropic mode, ``F = [[e^a, c], [0, e^b]]`` in the shear mode (``F`` is the
+    deformation of the cell since the call). Near jamming this needs ~10-20x fewer
     force evaluations than FIRE for the same residual (measured: N = 1000,
     p = 1e-3 -> 1e-4, 3.6e3 evaluations against 9.1e4 FIRE steps). Stops at
-    ``max |F| <= ftol`` (and the pressure within ``ptol``) or when the
-    enthalpy no longer decreases in float64.
+    ``max |F| <= ftol`` (and the stress error of :func:`_stress_error` within
+    ``ptol``) or when the enthalpy no longer decreases in float64.
     """
     import scipy.optimize as so
 
     n = len(state.radii)
     sq = np.sqrt(n * (2.0 * float(state.radii.mean())) ** 2)
     nl = _VerletList(state, skin)
-    x_ref, L_ref = state.x.copy(), state.scale
+    x_ref, L_ref, cell0_ref = state.x.copy(), state.scale, state.cell0.copy()
+    shear = state.shear
+    area_ref = state.area
     count = [0]
 
     class _Done(Exception):
@@ -186,39 +280,61 @@ def lbfgs(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, ski
 
     def fg(q):
         count[0] += 1
-        ex = np.exp(q[-1] / sq)
-        state.scale = L_ref * ex
-        state.x = q[:-1].reshape(-1, 2) * ex
+        if shear:
+            a, b, cxy = q[-3:] / sq
+            F = np.array([[np.exp(a), cxy], [0.0, np.exp(b)]])
+            state.cell0 = F @ cell0_ref
+            state.x = q[:-3].reshape(-1, 2) @ F.T
+        else:
+            ex = np.exp(q[-1] / sq)
+            state.scale = L_ref * ex
+            state.x = q[:-1].reshape(-1, 2) * ex
         nl.update(state)
         c = nl.contacts(state)
-        F = residual_forces(c, n)
+        force = residual_forces(c, n)
         area = state.area
-        fr = float(np.sum(c.f * c.r))
-        H = float(c.energy.sum()) + state.pressure * area
-        if count[0] % 20 == 0 or count[0] >= max_steps:
-            fmax = np.sqrt((F**2).sum(axis=1)).max()
+        # H - A_ref p as U + p A_ref (A/A_ref - 1): near jamming p A >> U, and H itself
+        # would resolve changes only down to eps p A, stopping L-BFGS early
+        H = float(c.energy.sum()) + state.pressure * area_ref * float(np.expm1(q[-3] / sq + q[-2] / sq if shear
+                                                                               else 2.0 * q[-1] / sq))
+        if shear:
+            W = _virial_sum(c)
+            perr = _stress_error(state, W)
+            # dH/dF = (p A I - W) F^-T, chained through F(a, b, c)
+            G = (state.pressure * area * np.eye(2) - W) @ np.linalg.inv(F).T
+            gbox = np.array([G[0, 0] * F[0, 0], G[1, 1] * F[1, 1], G[0, 1]]) / sq
+            gx = -(force @ F)
+        else:
+            fr = float(np.sum(c.f * c.r))
             perr = abs(fr / (2.0 * area) / state.pressure - 1.0)
+            gbox = np.array([(2.0 * state.pressure * area - fr) / sq])
+            gx = -force * ex
+        if count[0] % 20 == 0 or count[0] >= max_steps:
+            fmax = np.sqrt((force**2).sum(axis=1)).max()
             if progress is not None:
                 progress(count[0], fmax, perr)
             if (fmax <= ftol and perr <= ptol) or count[0] >= max_steps:
                 raise _Done
-        return H, np.r_[(-F * ex).ravel(), (2.0 * state.pressure * area - fr) / sq]
+        return H, np.r_[gx.ravel(), gbox]
 
-    q0 = np.r_[x_ref.ravel(), 0.0]
+    q0 = np.r_[x_ref.ravel(), np.zeros(3 if shear else 1)]
     # L-BFGS-B's small BLAS calls run 20x slower with threads on a busy 2-core
     # machine (measured: 0.14 s vs 0.007 s per iteration at N = 1e4)
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1, user_api="blas"):
         try:
-            so.minimize(fg, q0, jac=True, method="L-BFGS-B",
-                        options=dict(maxiter=max_steps, maxfun=max_steps, gtol=0.0, ftol=0.0, maxcor=20))
+            res = so.minimize(fg, q0, jac=True, method="L-BFGS-B",
+                              options=dict(maxiter=max_steps, maxfun=max_steps, gtol=0.0, ftol=0.0, maxcor=20))
+            # the last evaluation may have been a rejected line-search trial: go back
+            # to the best point
+            count[0] -= 1
+            fg(res.x)
         except _Done:
             pass
     state.x = np.array(state.x)
-    F, Fb, c, p_cur = _forces(state, nl)
+    F, Fb, c, p_cur, perr = _forces(state, nl)
     fmax = np.sqrt((F**2).sum(axis=1)).max()
-    perr = abs(p_cur / state.pressure - 1.0)
     return {"steps": count[0], "converged": bool(fmax <= ftol and perr <= ptol), "max_force": fmax,
             "pressure": p_cur, "neighbour_builds": nl.builds}
 
@@ -283,27 +399,47 @@ def _all_contacts(state):
 
 
 def _gradient(state, c):
-    """Gradient of H: particle part (N,2) and box part (scalar), and the pressure."""
+    """Gradient of H: particle part (N,2), box part (m,), and ``W`` (:func:`_virial_sum`)."""
     n = len(state.radii)
-    area = state.area
-    p_cur = float(np.sum(c.f * c.r)) / (2.0 * area)
-    gb = 0.0 if state.fixed_box else 2.0 * area * (state.pressure - p_cur)
-    return -residual_forces(c, n), gb, p_cur
+    W = _virial_sum(c)
+    return -residual_forces(c, n), _box_gradient(state, W), W
 
 
 def _balance_floor(state, c):
     return balance_floor(c, state.x) if len(c) else 0.0
 
 
-def _relative_residual(state, c, g, gb):
-    """max net force / mean contact force, or the relative pressure error if larger."""
+def _relative_residual(state, c, g, W):
+    """max net force / mean contact force, or the relative stress error if larger."""
     if not len(c) or not len(g):
         return np.inf
     fres = np.sqrt((g**2).sum(axis=1)).max() / float(c.f.mean())
-    if state.fixed_box:
-        return fres
-    p_cur = state.pressure - gb / (2.0 * state.area)
-    return max(fres, abs(p_cur / state.pressure - 1.0))
+    return max(fres, _stress_error(state, W))
+
+
+def _box_hessian(c, dof, E, pA):
+    """Box blocks of the bordered Hessian for strain directions ``E`` (m, 2, 2).
+
+    Returns the coupling ``C`` (2 n_dof, m), ``d^2 U / dy de_m`` (+K_c E_m d at
+    j, -K_c E_m d at i), and ``B`` (m, m), ``sum_c (E_m d)^T K_c (E_n d)`` plus
+    ``p A d^2 det(I + e) / de_m de_n``.
+    """
+    m = len(E)
+    n_dof = int(dof.max()) + 1
+    blocks = contact_blocks(c)
+    Ed = np.einsum("mab,cb->cma", E, c.d)
+    kEd = np.einsum("cab,cmb->cma", blocks, Ed)
+    C = np.zeros((2 * n_dof, m))
+    for end, sign in ((c.j, 1.0), (c.i, -1.0)):
+        b = dof[end]
+        ok = b >= 0
+        for a in range(2):
+            for k in range(m):
+                C[:, k] += np.bincount(2 * b[ok] + a, sign * kEd[ok, k, a], minlength=2 * n_dof)
+    trE = np.trace(E, axis1=1, axis2=2)
+    B = np.einsum("cma,cna->mn", Ed, kEd)
+    B += pA * (trE[:, None] * trE[None, :] - np.einsum("mab,nba->mn", E, E))
+    return C, 0.5 * (B + B.T)
 
 
 def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> dict:
@@ -315,12 +451,13 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> 
     steps are pure Newton); once the predicted decrease falls below the
     enthalpy's round-off, a step is accepted only if it lowers the gradient
     norm, and the iteration ends when that no longer happens (the float64
-    floor) or the relative residual reaches ``rtol``.
+    floor) or the relative residual reaches ``rtol``. The box variables are
+    those of the state's mode (fixed, isotropic scale, or the full shape).
 
     Returns a dict with ``converged`` (False: the step was not a descent
     direction, or the line search failed far from the round-off floor — the
     caller should relax further), ``iterations``, ``residual`` (max net force
-    over mean contact force, or relative pressure error), ``history``,
+    over mean contact force, or relative stress error), ``history``,
     ``seconds``.
     """
     t0 = time.perf_counter()
@@ -332,14 +469,16 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> 
     it = 0
     mbox = n * (2.0 * float(state.radii.mean())) ** 2
     mu, mu0 = 0.0, 1e-8 * float(np.median(c.k)) if len(c) else 0.0
+    E = _box_basis(state)
+    nbox = len(E)
     for it in range(1, max_iter + 1):
         rattler = find_rattlers(c.i, c.j, c.n, n)
         try:
             c = free_rattlers(state, c, rattler)
         except _RattlersStuck:
             break  # not near a minimum yet: the caller relaxes further
-        g, gb, _ = _gradient(state, c)
-        history.append(_relative_residual(state, c, g[~rattler], gb))
+        g, gb, W = _gradient(state, c)
+        history.append(_relative_residual(state, c, g[~rattler], W))
         if history[-1] <= max(rtol, 1.5 * _balance_floor(state, c)):
             converged = True
             break
@@ -352,24 +491,19 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> 
         dof = dof_index(free_pin)
         H = dynamical_matrix(back, dof)
         area = state.area
-        # coupling to the isotropic box strain: K_c d = k r n per contact
-        cvec = strain_coupling(back, dof) @ np.array([1.0, 1.0, 0.0])
-        h = float(np.sum(back.k * back.r**2)) + 2.0 * state.pressure * area
-        if state.fixed_box:
-            A = H.tocsc()
-            grad = g[free_pin].ravel()
+        grad = np.r_[g[free_pin].ravel(), gb]
+        if nbox:
+            Cb, Bb = _box_hessian(back, dof, E, state.pressure * area)
+            A = sp.bmat([[H, sp.csr_matrix(Cb)], [sp.csr_matrix(Cb.T), sp.csr_matrix(Bb)]], format="csc")
         else:
-            A = sp.bmat([[H, sp.csr_matrix(cvec[:, None])], [sp.csr_matrix(cvec[None, :]), sp.csr_matrix([[h]])]],
-                        format="csc")
-            grad = np.r_[g[free_pin].ravel(), gb]
+            A = H.tocsc()
         # Levenberg–Marquardt damping (mass-weighted like FIRE): near jamming the
         # gradient lies mostly in a few soft, anharmonic modes along which the
         # full Newton step overshoots; damping shortens those components while
         # the stiff ones still converge quadratically.
         damp = np.ones(A.shape[0])
-        if not state.fixed_box:
-            damp[-1] = mbox
-        x0, s0 = state.x.copy(), state.scale
+        damp[A.shape[0] - nbox:] = mbox
+        x0, s0, c00 = state.x.copy(), state.scale, state.cell0.copy()
         # enthalpy changes as dU + p dA: the p A term itself (>> U near jamming)
         # would drown the decrease in round-off
         U0, A0 = float(c.energy.sum()), state.area
@@ -387,9 +521,14 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> 
             roundoff = decrease < 1e3 * np.finfo(float).eps * U0
             y = np.zeros((n, 2))
             y[free_pin] = sol[: 2 * int(free_pin.sum())].reshape(-1, 2)
-            lam = 0.0 if state.fixed_box else sol[-1]
-            state.x = (1.0 + lam) * x0 + y
-            state.scale = s0 * (1.0 + lam)
+            e = np.einsum("m,mab->ab", sol[len(sol) - nbox:], E)  # box strain increment
+            if state.shear:
+                state.x = x0 @ (np.eye(2) + e).T + y
+                state.cell0 = (np.eye(2) + e) @ c00
+            else:
+                lam = e[0, 0]
+                state.x = (1.0 + lam) * x0 + y
+                state.scale = s0 * (1.0 + lam)
             # rattlers stay put in the trial, and a backbone particle may touch one; those
             # contacts are not part of the enthalpy the step minimises (the rattler moves
             # out of the way at the next iteration), so they must not veto the step
@@ -397,15 +536,17 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> 
             c_try = c_try.select(~(rattler[c_try.i] | rattler[c_try.j]))
             if roundoff:
                 g2, gb2, _ = _gradient(state, c_try)
-                accepted = float(np.vdot(g2[free_pin], g2[free_pin]) + gb2**2) < gnorm0
+                accepted = float(np.vdot(g2[free_pin], g2[free_pin]) + np.vdot(gb2, gb2)) < gnorm0
             else:
-                dH = float(c_try.energy.sum()) - U0 + state.pressure * A0 * ((1.0 + lam) ** 2 - 1.0)
+                # A/A0 - 1 = det(I + e) - 1 = tr e + det e, free of cancellation
+                dA = A0 * (np.trace(e) + np.linalg.det(e))
+                dH = float(c_try.energy.sum()) - U0 + state.pressure * dA
                 accepted = dH <= -1e-4 * decrease
             if accepted or (roundoff and attempt >= 3):
                 break
             mu = max(4.0 * mu, mu0)
         if not accepted:
-            state.x, state.scale = x0, s0
+            state.x, state.scale, state.cell0 = x0, s0, c00
             break
         c = c_try
         mu = mu / 8.0 if mu > 8.0 * mu0 else 0.0
@@ -415,28 +556,38 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> 
         c = free_rattlers(state, c, rattler)
     except _RattlersStuck:
         converged = False
-    g, gb, _ = _gradient(state, c)
-    res = _relative_residual(state, c, g[~rattler], gb)
-    return {"converged": converged or res <= max(rtol, 10.0 * _balance_floor(state, c)), "iterations": it, "residual": res, "history": history,
-            "seconds": time.perf_counter() - t0}
+    g, gb, W = _gradient(state, c)
+    res = _relative_residual(state, c, g[~rattler], W)
+    return {"converged": converged or res <= max(rtol, 10.0 * _balance_floor(state, c)), "iterations": it,
+            "residual": res, "history": history, "seconds": time.perf_counter() - t0}
 
 
-def polish(packing, *, fixed_box: bool = True, rtol: float = 1e-15):
+def polish(packing, *, fixed_box: bool = True, shear: bool = False, pressure: float | None = None,
+           rtol: float = 1e-15):
     """Newton-polish a packing that is already near a minimum; returns a new Packing.
 
     ``fixed_box=True`` minimises the energy in the packing's own cell (e.g.
-    after applying a finite strain); ``False`` minimises the enthalpy at the
-    packing's current pressure with the cell scale free.
+    after applying a finite strain); ``False`` minimises the enthalpy at
+    ``pressure`` (absolute units; default the packing's current pressure) with
+    the cell scale free, and with ``shear=True`` the whole cell shape free (the
+    cell must then be upper triangular, ``cell[1, 0] == 0``, as rectangular
+    cells and those made by ``jam(..., box="shear")`` are).
     """
     from .packing import Packing
 
-    state = EnthalpyState(x=np.array(packing.positions), scale=1.0, cell0=np.array(packing.cell),
+    cell = np.array(packing.cell)
+    if shear and not fixed_box and cell[1, 0] != 0.0:
+        raise ValueError("polish(shear=True) needs an upper-triangular cell (cell[1, 0] == 0), "
+                         f"got cell {cell.tolist()}")
+    p = float(packing.pressure) if pressure is None else float(pressure)
+    state = EnthalpyState(x=np.array(packing.positions), scale=1.0, cell0=cell,
                           radii=np.array(packing.radii), law=packing.contact_law,
-                          pressure=float(packing.pressure), fixed_box=fixed_box)
+                          pressure=p, fixed_box=fixed_box, shear=bool(shear and not fixed_box))
     info = newton(state, rtol=rtol)
     if not info["converged"]:
         raise JammingError("Newton polishing did not converge (is the packing near a minimum?)",
                            residual=info["residual"])
-    box = state.cell if np.asarray(packing.box).shape == (2, 2) else np.diag(state.cell).copy()
+    rect = state.cell[0, 1] == 0.0 and state.cell[1, 0] == 0.0
+    box = np.diag(state.cell).copy() if np.asarray(packing.box).shape == (2,) and rect else state.cell
     return Packing(positions=state.x, radii=packing.radii, box=box, law=packing.law, alpha=packing.alpha,
                    epsilon=packing.epsilon, metadata=dict(packing.metadata))

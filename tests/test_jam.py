@@ -1,9 +1,12 @@
+import warnings
+
 import numpy as np
 import pytest
 
 import granresp
-from granresp.hessian import dof_index, dynamical_matrix
-from granresp.jamming import BALANCE_TOL, make_radii
+from granresp.hessian import STRAIN_BASIS, dof_index, dynamical_matrix
+from granresp.jamming import BALANCE_TOL, FLOOR_FACTOR, make_radii
+from granresp.minimize import polish
 
 PRESSURES = [1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6]
 
@@ -41,16 +44,141 @@ def test_pressure_ordering_and_delta_z_decreases(hertz_series):
     assert all(a > b for a, b in zip(dz, dz[1:]))
 
 
-@pytest.mark.parametrize("law, alpha", [
-    ("ohern", 2.5), ("ohern", 2.0), ("overlap", 2.5),
-    pytest.param("overlap", 2.0, marks=pytest.mark.xfail(
-        reason="known: Newton stalls at ~1e-6 on harmonic contacts that open at delta -> 0 "
-               "(the energy is only C1 there); tracked in the foundation issue note", strict=False)),
-])
+# ("overlap", 2.0) with seed 1 used to stall at 5e-7: a Newton step that brought a
+# backbone particle into contact with a (not yet moved) rattler was vetoed by that
+# contact's force, which is not part of the enthalpy being minimised
+@pytest.mark.parametrize("law, alpha", [("ohern", 2.5), ("ohern", 2.0), ("overlap", 2.5), ("overlap", 2.0)])
 def test_jam_other_laws(law, alpha):
     p = granresp.jam(64, 1e-3, law=law, alpha=alpha, seed=1)
     assert p.law == law and p.alpha == alpha
-    assert abs(p.reduced_pressure / 1e-3 - 1) <= 1e-6 and p.relative_residual <= BALANCE_TOL
+    assert abs(p.reduced_pressure / 1e-3 - 1) <= 1e-12 and p.relative_residual <= BALANCE_TOL
+
+
+def _acceptable(pk):
+    """The acceptance bound of jam: max(1e-10, 5 x float64 floor)."""
+    return max(BALANCE_TOL, FLOOR_FACTOR * pk.balance_floor)
+
+
+HARMONIC = [1e-3, 1e-5, 1e-7]
+
+
+@pytest.fixture(scope="module")
+def harmonic_series():
+    # seed 1 is the one whose Newton stalled before the rattler fix
+    return granresp.jam_series(64, HARMONIC, law="overlap", alpha=2.0, seed=1)
+
+
+@pytest.mark.parametrize("k", range(len(HARMONIC)))
+def test_harmonic_series_acceptance_down_to_1e_7(harmonic_series, k):
+    pk = harmonic_series[k]
+    # harmonic contacts keep k = 1 as p -> 0 while f ~ p, so the float64 floor rises
+    # as 1/p (~1e-8 at p = 1e-7): the balance is held to the floor, and the pressure,
+    # a sum of overlaps ~1e-7 computed from centres stored to ~4e-16, to that too
+    assert pk.relative_residual <= _acceptable(pk)
+    assert abs(pk.reduced_pressure / HARMONIC[k] - 1) <= max(1e-12, pk.balance_floor)
+    c = pk.contacts
+    assert not np.any(pk.rattlers[c.i] | pk.rattlers[c.j])
+    H = dynamical_matrix(pk.backbone, dof_index(~pk.rattlers)).toarray()
+    w = np.linalg.eigvalsh(H)
+    assert np.all(w > -1e-10 * np.median(np.abs(w))) and np.sum(np.abs(w) < 1e-10 * np.median(np.abs(w))) == 2
+
+
+# --- shear-stabilised jamming: the cell shape is free ----------------------------------
+
+def _voigt(T):
+    """T_abcd -> 3x3 on STRAIN_BASIS (xx, yy, symmetric xy)."""
+    return np.einsum("mab,abcd,ncd->mn", STRAIN_BASIS, T, STRAIN_BASIS)
+
+
+def _moduli(pk):
+    with warnings.catch_warnings():  # fixed-shape packings may be flagged as shear-unstable
+        warnings.simplefilter("ignore")
+        return granresp.elastic_moduli(pk)
+
+
+def _enthalpy_second_difference(pk, F, pressure):
+    """(H(+) + H(-) - 2 H(0)) / A for the cell deformation F(+-gamma), by finite strain:
+    the box is deformed affinely and the particles re-polished in the fixed new cell."""
+    H0 = pk.energy + pressure * pk.area
+    out = 0.0
+    for sign in (1.0, -1.0):
+        Fm = F(sign)
+        q = granresp.Packing(positions=pk.positions @ Fm.T, radii=pk.radii, box=Fm @ pk.cell, law=pk.law,
+                             alpha=pk.alpha, epsilon=pk.epsilon)
+        q = polish(q, fixed_box=True)
+        out += q.energy + pressure * q.area - H0
+    return out / pk.area
+
+
+# compression in a fixed square cell leaves these (N = 256, Hertz, p = 3e-2) with a
+# negative shear modulus: seed 22 in simple shear, seed 37 in pure shear
+UNSTABLE = {22: "G_simple", 37: "G_pure"}
+
+
+@pytest.fixture(scope="module")
+def fixed_and_free_shape():
+    return {s: (granresp.jam(256, 3e-2, seed=s), granresp.jam(256, 3e-2, seed=s, box="shear")) for s in UNSTABLE}
+
+
+@pytest.mark.parametrize("seed", sorted(UNSTABLE))
+def test_shear_stabilised_packing_is_stable_where_fixed_shape_is_not(fixed_and_free_shape, seed):
+    fixed, free = fixed_and_free_shape[seed]
+    mf, ms = _moduli(fixed), _moduli(free)
+    assert getattr(mf, UNSTABLE[seed]) < 0.0 and min(mf.G_pure, mf.G_simple) < -0.05 * mf.K
+    # the fixed square cell carries a residual shear stress; the free one none
+    sf = fixed.stress / fixed.pressure
+    assert abs(sf[0, 1]) > 1e-3
+    assert free.metadata["box"] == "shear" and free.box.shape == (2, 2) and free.cell[1, 0] == 0.0
+    s = free.stress / free.pressure
+    assert abs(s[0, 1]) <= 1e-12 and abs(s[0, 0] - s[1, 1]) <= 1e-12
+    assert abs(free.reduced_pressure / 3e-2 - 1) <= 1e-12 and free.relative_residual <= BALANCE_TOL
+    assert ms.G_pure > 0 and ms.G_simple > 0 and ms.K > 0
+    assert np.all(np.linalg.eigvalsh(_voigt(ms.C)) > 0)
+    # stable at its pressure: the stress-strain (Birch) tensor is positive definite too
+    assert np.all(np.linalg.eigvalsh(_voigt(ms.B)) > 0)
+    assert np.linalg.eigvalsh(_voigt(mf.B)).min() < 0
+
+
+@pytest.mark.parametrize("seed", sorted(UNSTABLE))
+def test_shear_stability_by_finite_strain(fixed_and_free_shape, seed):
+    """Independent of the linear response: the enthalpy H = U + pA under a finite
+    volume-preserving strain rises for the shear-stabilised packing and falls for the
+    fixed-shape one, by the amounts the moduli predict."""
+    g = 1e-5
+    pure = lambda s: np.diag([1.0 + s * g, 1.0 - s * g])          # noqa: E731
+    simple = lambda s: np.array([[1.0, s * g], [0.0, 1.0]])         # noqa: E731
+    fixed, free = fixed_and_free_shape[seed]
+    for pk in (fixed, free):
+        m = _moduli(pk)
+        p = pk.pressure
+        d_pure = _enthalpy_second_difference(pk, pure, p) / g**2
+        d_simple = _enthalpy_second_difference(pk, simple, p) / g**2
+        # H(+)+H(-)-2H(0) = A g^2 (4 G_pure - 2p) and A g^2 (G_simple - p/2 - (s_xx - s_yy)/2):
+        # the stress does work on the second-order parts of the area (pure shear) and of
+        # the stretch U = sqrt(F^T F) = I + g E_xy/2 + g^2 diag(-1/8, 3/8) (simple shear)
+        sig = pk.stress
+        assert d_pure == pytest.approx(4.0 * m.G_pure - 2.0 * p, rel=1e-3, abs=1e-4 * m.K)
+        assert d_simple == pytest.approx(m.G_simple - 0.5 * p - 0.5 * (sig[0, 0] - sig[1, 1]), rel=1e-3,
+                                         abs=1e-4 * m.K)
+        if pk is free:
+            assert d_pure > 0 and d_simple > 0
+        else:
+            assert min(d_pure, d_simple) < 0
+
+
+@pytest.mark.parametrize("law, alpha, minimizer", [("hertz", None, "lbfgs"), ("overlap", 2.0, "lbfgs"),
+                                                   ("hertz", None, "fire")])
+def test_shear_stabilised_ladder_near_jamming(law, alpha, minimizer):
+    ps = [1e-2, 1e-4, 1e-6] if minimizer == "lbfgs" else [1e-2, 1e-4]
+    series = granresp.jam_series(48, ps, law=law, alpha=alpha, seed=2, box="shear", minimizer=minimizer)
+    for pk, target in zip(series, ps):
+        assert pk.relative_residual <= _acceptable(pk)
+        s = pk.stress / (target * pk.pressure_unit)
+        err = max(abs(s[0, 1]), abs(s[0, 0] - s[1, 1]) / 2, abs(np.trace(s) / 2 + 1))
+        assert err <= max(1e-12, pk.balance_floor)
+        assert not np.any(pk.rattlers[pk.contacts.i] | pk.rattlers[pk.contacts.j])
+    again = granresp.jam_series(48, ps[:1], law=law, alpha=alpha, seed=2, box="shear", minimizer=minimizer)
+    assert np.array_equal(again[0].positions, series[0].positions) and np.array_equal(again[0].box, series[0].box)
 
 
 def test_bidisperse_and_reproducible():
@@ -69,16 +197,61 @@ def test_radii_uniform_polydispersity():
 
 
 @pytest.mark.parametrize("kw, match", [
-    (dict(n=64, pressure=0.0), "pressure"),
-    (dict(n=64, pressure=-1e-3), "pressure"),
-    (dict(n=64, pressure=np.nan), "pressure"),
-    (dict(n=4, pressure=1e-3), "n must be"),
+    (dict(n=64, pressure=0.0), "'pressure'"),
+    (dict(n=64, pressure=-1e-3), "'pressure'"),
+    (dict(n=64, pressure=np.nan), "'pressure'"),
+    (dict(n=64, pressure=np.inf), "'pressure'"),
+    (dict(n=64, pressure="high"), "'pressure'"),
+    (dict(n=64, pressure=[1e-3, 1e-4]), "'pressure'"),
+    (dict(n=1, pressure=1e-3), "'n'"),
+    (dict(n=64.5, pressure=1e-3), "'n'"),
+    (dict(n="64", pressure=1e-3), "'n'"),
+    (dict(n=True, pressure=1e-3), "'n'"),
+    (dict(n=4, pressure=1e-3), "'n'.*too small"),
     (dict(n=64, pressure=1e-3, law="nope"), "unknown contact law"),
-    (dict(n=64, pressure=1e-3, polydispersity="tridisperse"), "polydispersity"),
+    (dict(n=64, pressure=1e-3, law=None), "'law'"),
+    (dict(n=64, pressure=1e-3, law="ohern", alpha=1.0), "alpha"),
+    (dict(n=64, pressure=1e-3, law="ohern", alpha=np.nan), "alpha"),
+    (dict(n=64, pressure=1e-3, law="ohern", alpha="two"), "'alpha'"),
+    (dict(n=64, pressure=1e-3, law="hertz", alpha=2.0), "alpha"),
+    (dict(n=64, pressure=1e-3, epsilon=0.0), "epsilon"),
+    (dict(n=64, pressure=1e-3, polydispersity="tridisperse"), "'polydispersity'"),
+    (dict(n=64, pressure=1e-3, polydispersity=1.5), "'polydispersity'"),
+    (dict(n=64, pressure=1e-3, polydispersity=-0.1), "'polydispersity'"),
+    (dict(n=64, pressure=1e-3, polydispersity=np.nan), "'polydispersity'"),
+    (dict(n=64, pressure=1e-3, seed=-1), "'seed'"),
+    (dict(n=64, pressure=1e-3, seed=1.5), "'seed'"),
+    (dict(n=64, pressure=1e-3, seed="0"), "'seed'"),
+    (dict(n=64, pressure=1e-3, box="sheared"), "'box'"),
+    (dict(n=64, pressure=1e-3, box=None), "'box'"),
+    (dict(n=64, pressure=1e-3, minimizer="newton"), "'minimizer'"),
+    (dict(n=64, pressure=1e-3, phi0=0.0), "'phi0'"),
+    (dict(n=64, pressure=1e-3, max_steps=0), "'max_steps'"),
+    (dict(n=64, pressure=1e-3, start_pressure=-1.0), "'start_pressure'"),
 ])
 def test_jam_bad_arguments(kw, match):
     with pytest.raises(ValueError, match=match):
         granresp.jam(**kw)
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(n=64, pressures=[]), "'pressure'"),
+    (dict(n=64, pressures=[1e-2, 0.0]), "'pressure'"),
+    (dict(n=64, pressures=[1e-2, np.nan]), "'pressure'"),
+    (dict(n=0, pressures=[1e-2]), "'n'"),
+    (dict(n=64, pressures=[1e-2], box="square"), "'box'"),
+    (dict(n=64, pressures=[1e-2], seed=None), "'seed'"),
+])
+def test_jam_series_bad_arguments(kw, match):
+    with pytest.raises(ValueError, match=match):
+        granresp.jam_series(**kw)
+
+
+def test_tiny_n_jams():
+    # the smallest cell with unique contact images: Delta z ~ 2/N is the finite-size limit
+    pk = granresp.jam(8, 1e-2, seed=0)
+    assert pk.relative_residual <= BALANCE_TOL and abs(pk.reduced_pressure / 1e-2 - 1) <= 1e-12
+    assert pk.z >= 4.0 - 4.0 / pk.n_nonrattlers
 
 
 def test_budget_exhausted_raises_with_residual():
