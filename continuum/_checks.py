@@ -70,3 +70,20 @@ def order(value) -> int:
     if isinstance(value, (bool, np.bool_)) or value not in (1, 2):
         raise ValueError(f"order must be 1 or 2, got {value!r}")
     return int(value)
+
+
+def count(name: str, value) -> int:
+    """A non-negative integer (bools and floats are refused)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(
+            value, (numbers.Integral, np.integer)) or value < 0:
+        raise ValueError(f"{name} must be a non-negative integer, "
+                         f"got {value!r}")
+    return int(value)
+
+
+def solver(value) -> str:
+    """Linear solver name: 'auto', 'direct' or 'amg'."""
+    if not isinstance(value, str) or value not in ("auto", "direct", "amg"):
+        raise ValueError(f"solver must be 'auto', 'direct' or 'amg', "
+                         f"got {value!r}")
+    return value

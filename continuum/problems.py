@@ -503,6 +503,8 @@ def point_load(K, G, radius, force, mesh_size=None, order=2, smear=None,
     """
     K, G = _checks.moduli(K, G)
     F = _checks.vector2("force", force)
+    solver = _checks.solver(solver)
+    adaptive = _checks.count("adaptive", adaptive)
     if adaptive:
         from .adapt import adaptive_point_load
         return adaptive_point_load(K, G, radius, F, mesh_size, order, smear,
@@ -538,6 +540,7 @@ def inflation(K, G, radius, inner_radius, inner_displacement=None,
     Solution
     """
     K, G = _checks.moduli(K, G)
+    solver = _checks.solver(solver)
     a = _checks.positive("inner_radius", inner_radius)
     U = 0.01 * a if inner_displacement is None else _checks.real(
         "inner_displacement", inner_displacement)
@@ -573,6 +576,7 @@ def periodic_point_load(K, G, box, force, mesh_size=None, order=2,
     """
     K, G = _checks.moduli(K, G)
     F = _checks.vector2("force", force)
+    solver = _checks.solver(solver)
     prob = _periodic_problem(_key(box), _key(mesh_size), _key(order),
                              _key(levels), _key(refine_radius), _key(smear),
                              solver)

@@ -75,6 +75,17 @@ def _cmd_validate(a):
     return 0
 
 
+def _positive_int(text):
+    """argparse type: an integer >= 1 (argparse turns the ValueError into exit code 2)."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return v
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="granresp", description="Linear response of jammed granular packings.")
     ap.add_argument("-q", "--quiet", action="store_true", help="no progress output")
@@ -87,7 +98,7 @@ def main(argv=None) -> int:
     r = sub.add_parser("run", help="run a scene (TOML): only the stages its observables need, cached")
     r.add_argument("scene")
     r.add_argument("--out", default=None, help="output folder (default: the scene's scene.output)")
-    r.add_argument("--workers", type=int, default=None, help="local worker processes (default: cores)")
+    r.add_argument("--workers", type=_positive_int, default=None, help="local worker processes (default: cores)")
     r.add_argument("--scheduler", default=None, help="Dask scheduler address (needs granresp[distributed])")
     r.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS)
     r.set_defaults(func=_cmd_run)
@@ -127,11 +138,20 @@ def main(argv=None) -> int:
             a.polydispersity = float(a.polydispersity)
         except ValueError:
             ap.error(f"--polydispersity must be 'uniform', 'bidisperse' or a width, got {a.polydispersity!r}")
+    from .errors import GranrespError
+
+    # bad input (a file, an argument, a scene) is exit code 2 with one line, never a traceback
     try:
         return a.func(a)
     except (ValueError, OSError) as exc:
         print(f"granresp: error: {exc}", file=sys.stderr)
         return 2
+    except GranrespError as exc:  # a computation that could not be completed (jamming, solver, lost worker)
+        print(f"granresp: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("granresp: interrupted (finished stages are cached: rerun to resume)", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

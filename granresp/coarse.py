@@ -61,12 +61,16 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from . import _checks
 from .coarse_kernels import grid_pairs, make_kernel, periodic_pairs
 
 __all__ = ["Fields", "coarse_grain", "fields_around", "ensemble_average", "DEFAULT_ORDER"]
 
 DEFAULT_ORDER = 6  # see the module docstring and tests/test_coarse.py::test_order_converges
 _CHUNK = 1_000_000  # (contact, point) pairs evaluated at once: bounds the temporaries
+#: largest number of (field point, source image) pairs accepted (~32 bytes each, held at once);
+#: beyond it a kernel far wider than the cell or a huge grid would exhaust memory
+MAX_PAIRS = 50_000_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,6 +171,18 @@ def _check_response(response, packing):
         if not np.all(np.isfinite(a)):
             raise ValueError(f"response.{name} contains NaN or inf")
     return u, c, df, du
+
+
+def _check_cost(kern, npts, packing, c):
+    """Refuse a request whose (point, source) pairs would not fit in memory (see :data:`MAX_PAIRS`)."""
+    r_src = kern.radius + (0.5 * float(c.r.max()) if len(c) else 0.0)
+    est = npts * (len(c) * np.pi * r_src**2 + packing.n * np.pi * kern.radius**2) / packing.area
+    if est > MAX_PAIRS:
+        raise ValueError(
+            f"width {kern.width:.4g} (kernel support radius {kern.radius:.4g}, cell area {packing.area:.4g}) with "
+            f"{npts} field points needs ~{est:.2g} (point, source) pairs, above the limit {MAX_PAIRS:.0e} "
+            f"(~{MAX_PAIRS * 32 / 1e9:.1f} GB): use a narrower kernel or fewer points (a kernel much wider "
+            "than the cell only gives the cell average, packing.stress)")
 
 
 # ------------------------------------------------------------------ kernels on segments
@@ -312,6 +328,7 @@ def coarse_grain(packing, response=None, points=None, grid=None, width=None, ker
     -------
     Fields
     """
+    _checks.packing(packing)
     if points is not None and grid is not None:
         raise ValueError("give either points or grid, not both")
     if width is None:
@@ -339,6 +356,7 @@ def coarse_grain(packing, response=None, points=None, grid=None, width=None, ker
     npts = len(pts)
 
     c = packing.contacts
+    _check_cost(kern, npts, packing, c)
     x_mid = packing.positions[c.i] + 0.5 * c.d
     stress = _contact_sums(kern, pairs, npts, x_mid, c.d, c.r, _stress_values(c), order)
     dstress = u = None

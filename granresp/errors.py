@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["GranrespError", "JammingError", "ConvergenceError", "UnstablePackingError"]
+__all__ = ["GranrespError", "JammingError", "ConvergenceError", "UnstablePackingError", "RunInterruptedError"]
 
 
 class GranrespError(Exception):
@@ -43,3 +43,20 @@ class ConvergenceError(GranrespError, RuntimeError):
 
 class UnstablePackingError(GranrespError, ValueError):
     """A packing is not a mechanically stable, force-balanced solid."""
+
+
+class RunInterruptedError(GranrespError, RuntimeError):
+    """A scene run lost a worker process (killed, or out of memory) before it finished.
+
+    Every stage finished before the loss is in the cache; running the same
+    scene again resumes from there.
+
+    Attributes
+    ----------
+    done, total : int
+        Packings whose stages had all finished, and packings in the scene.
+    """
+
+    def __init__(self, message: str, done: int = 0, total: int = 0):
+        super().__init__(message)
+        self.done, self.total = done, total

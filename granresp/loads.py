@@ -13,6 +13,7 @@ that the energy density of a load of amplitude ``gamma`` is
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,6 +22,8 @@ __all__ = ["StrainLoad", "Compression", "PureShear", "SimpleShear"]
 
 
 def _amplitude(gamma):
+    if isinstance(gamma, (bool, np.bool_)) or not isinstance(gamma, (numbers.Real, np.floating, np.integer)):
+        raise ValueError(f"strain amplitude gamma must be a real number, got {gamma!r}")
     g = float(gamma)
     if not np.isfinite(g):
         raise ValueError(f"strain amplitude gamma must be finite, got {gamma!r}")

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _checks
 from .cell import fractional
 from .response import Response, contact_response
 from .system import linear_system
@@ -55,10 +56,22 @@ def clamp_mask(packing, particle: int, clamp_radius) -> np.ndarray:
     return (r > clamp_radius) & ~packing.rattlers
 
 
-def _check_common(load, packing):
-    if load.boundary not in _BOUNDARIES:
+def _check_fields(load):
+    """Validate the fields common to the local loads (called by ``__post_init__``)."""
+    set_ = lambda k, v: object.__setattr__(load, k, v)  # noqa: E731  (frozen dataclass)
+    if not isinstance(load.boundary, str) or load.boundary not in _BOUNDARIES:
         raise ValueError(f"boundary must be one of {_BOUNDARIES}, got {load.boundary!r}")
-    p = default_particle(packing) if load.particle is None else int(load.particle)
+    if load.particle is not None:
+        set_("particle", _checks.index("particle", load.particle))
+    if load.clamp_radius is not None:
+        if load.boundary != "clamped":
+            raise ValueError(f"clamp_radius applies to boundary='clamped' only, got boundary={load.boundary!r}")
+        set_("clamp_radius", _checks.positive("clamp_radius", load.clamp_radius))
+
+
+def _check_common(load, packing):
+    _checks.packing(packing)
+    p = default_particle(packing) if load.particle is None else load.particle
     if not 0 <= p < packing.n:
         raise ValueError(f"particle {p} is out of range for a packing of N = {packing.n}")
     if packing.rattlers[p]:
@@ -67,9 +80,7 @@ def _check_common(load, packing):
     rc = None
     if load.boundary == "clamped":
         hmin = float(np.min(np.abs(np.linalg.det(packing.cell)) / np.linalg.norm(packing.cell, axis=0)))
-        rc = 0.45 * hmin if load.clamp_radius is None else float(load.clamp_radius)
-        if not np.isfinite(rc) or rc <= 0:
-            raise ValueError(f"clamp_radius must be finite and > 0, got {load.clamp_radius!r}")
+        rc = 0.45 * hmin if load.clamp_radius is None else load.clamp_radius
         if rc >= 0.5 * hmin:
             raise ValueError(f"clamp_radius {rc:.4g} must be below half the smaller cell height {0.5 * hmin:.4g} "
                              "(the clamped disk must not overlap its periodic images)")
@@ -107,16 +118,21 @@ class PointForce:
     clamp_radius: float | None = None
 
     def __post_init__(self):
-        f = np.asarray(self.force, float)
-        if f.shape != (2,) or not np.all(np.isfinite(f)):
-            raise ValueError(f"force must be a finite 2-vector, got {self.force!r}")
-        object.__setattr__(self, "force", tuple(float(v) for v in f))
+        try:
+            f = [_checks.real("force", v) for v in self.force]
+        except TypeError:
+            f = None
+        if f is None or len(f) != 2:
+            raise ValueError(f"force must be a finite 2-vector (fx, fy), got {self.force!r}")
+        object.__setattr__(self, "force", tuple(f))
+        _check_fields(self)
 
     def resolve(self, packing):
         """``(particle, held mask or None, clamp radius or None)`` for this packing."""
         return _check_common(self, packing)
 
     def respond(self, packing, solver="auto", prestress=True, tol=1e-10, raise_on_fail=True) -> Response:
+        solver, tol = _checks.solver_name(solver), _checks.tolerance(tol)
         p, held, _ = self.resolve(packing)
         system = linear_system(packing, prestress=prestress, held=held, solver=solver)
         b = np.zeros((packing.n, 2))
@@ -141,14 +157,14 @@ class Inflation:
     clamp_radius: float | None = None
 
     def __post_init__(self):
-        if not np.isfinite(float(self.dR)):
-            raise ValueError(f"dR must be finite, got {self.dR!r}")
-        object.__setattr__(self, "dR", float(self.dR))
+        object.__setattr__(self, "dR", _checks.real("dR", self.dR))
+        _check_fields(self)
 
     def resolve(self, packing):
         return _check_common(self, packing)
 
     def respond(self, packing, solver="auto", prestress=True, tol=1e-10, raise_on_fail=True) -> Response:
+        solver, tol = _checks.solver_name(solver), _checks.tolerance(tol)
         p, held, _ = self.resolve(packing)
         system = linear_system(packing, prestress=prestress, held=held, solver=solver)
         c = packing.backbone

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _checks
 from .hessian import STRAIN_BASIS, born_matrix, strain_coupling
 from .solvers import SolverInfo
 from .system import linear_system
@@ -121,6 +122,8 @@ def elastic_moduli(packing, prestress: bool = True, solver: str = "auto", tol: f
     >>> m = granresp.elastic_moduli(granresp.jam(256, 1e-3))   # doctest: +SKIP
     >>> m.K, m.G                                               # doctest: +SKIP
     """
+    _checks.packing(packing)
+    solver, tol = _checks.solver_name(solver), _checks.tolerance(tol)
     system = linear_system(packing, prestress=prestress, solver=solver)
     c = packing.backbone
     Xi = strain_coupling(c, system.dof, prestress=prestress)

@@ -9,8 +9,10 @@ Other keys are ignored.
 
 from __future__ import annotations
 
+import io
 import json
 import os
+import zipfile
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -25,6 +27,7 @@ from .rattlers import find_rattlers
 __all__ = ["Packing"]
 
 _REQUIRED = ("positions", "radii", "box")
+_OPTIONAL = ("law", "alpha", "epsilon", "metadata")
 
 
 def _readonly(a):
@@ -78,10 +81,7 @@ class Packing:
         where = f" in {source}" if source else ""
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731  (frozen dataclass)
         for key in _REQUIRED:
-            try:
-                arr = np.asarray(getattr(self, key), dtype=float)
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f"packing key {key!r}{where} is not numeric: {exc}") from None
+            arr = _real_array(getattr(self, key), key, where)
             if not np.all(np.isfinite(arr)):
                 raise ValueError(f"packing key {key!r}{where} contains NaN or inf")
             set_(key, _readonly(arr))
@@ -106,11 +106,14 @@ class Packing:
                 )
         else:
             raise ValueError(f"packing key 'box'{where} must have shape (2,) or (2, 2), got {box.shape}")
-        law = str(self.law)
+        law = self.law
+        if not isinstance(law, str):
+            raise ValueError(f"packing key 'law'{where} must be a string naming a contact law, got {law!r}")
+        alpha = None if self.alpha is None else _real_scalar(self.alpha, "alpha", where)
+        epsilon = _real_scalar(self.epsilon, "epsilon", where)
         try:
             set_("law", law)
-            alpha = None if self.alpha is None else float(self.alpha)
-            set_("contact_law", make_law(law, alpha, float(self.epsilon)))
+            set_("contact_law", make_law(law, alpha, epsilon))
         except (TypeError, ValueError) as exc:
             raise ValueError(f"packing contact law{where}: {exc}") from None
         set_("alpha", self.contact_law.alpha)
@@ -125,29 +128,45 @@ class Packing:
 
     @classmethod
     def load(cls, path) -> "Packing":
-        """Read a packing ``.npz`` file; a bad file raises ``ValueError`` naming key and file."""
+        """Read a packing ``.npz`` file (format: module docstring).
+
+        Raises
+        ------
+        ValueError
+            Naming the file and the problem: unreadable, not an ``.npz``
+            archive, truncated or corrupt, a required key missing, or a key of
+            the wrong type, shape or value (see :class:`Packing`).
+        """
         path = os.fspath(path)
         try:
             data = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as exc:
-            raise ValueError(f"cannot read packing file {path}: {exc}") from None
+        except Exception as exc:  # noqa: BLE001 - the file is untrusted: any failure to parse it means "bad file"
+            raise ValueError(f"cannot read packing file {path}: {_why(exc)}") from None
+        if not isinstance(data, np.lib.npyio.NpzFile):
+            raise ValueError(f"packing file {path} is a single .npy array, not an .npz archive with the keys "
+                             f"{', '.join(_REQUIRED)} (write one with Packing.save or numpy.savez)")
         with data:
             for key in _REQUIRED:
                 if key not in data.files:
-                    raise ValueError(f"packing file {path} lacks the required key {key!r}")
-            kw = {key: data[key] for key in _REQUIRED}
-            kw["law"] = str(data["law"]) if "law" in data.files else "ohern"
-            for key in ("alpha", "epsilon"):
-                if key in data.files:
-                    v = data[key]
-                    if v.size != 1:
-                        raise ValueError(f"packing key {key!r} in {path} must be a scalar, got shape {v.shape}")
-                    kw[key] = float(v.reshape(()))
-            if "metadata" in data.files:
-                try:
-                    kw["metadata"] = json.loads(str(data["metadata"]))
-                except json.JSONDecodeError as exc:
-                    raise ValueError(f"packing key 'metadata' in {path} is not valid JSON: {exc}") from None
+                    raise ValueError(f"packing file {path} lacks the required key {key!r} "
+                                     f"(keys present: {', '.join(data.files) or 'none'})")
+            raw = {key: _read_key(data, key, path) for key in (*_REQUIRED, *_OPTIONAL) if key in data.files}
+        kw = {key: raw[key] for key in _REQUIRED}
+        if "law" in raw:
+            kw["law"] = _string(raw["law"], "law", path)
+        for key in ("alpha", "epsilon"):
+            if key in raw:
+                kw[key] = _real_scalar(raw[key], key, f" in {path}")
+        if "metadata" in raw:
+            text = _string(raw["metadata"], "metadata", path)
+            try:
+                meta = json.loads(text)
+            except json.JSONDecodeError as exc:
+                raise ValueError(f"packing key 'metadata' in {path} is not valid JSON: {exc}") from None
+            if not isinstance(meta, dict):
+                raise ValueError(f"packing key 'metadata' in {path} must be a JSON object, "
+                                 f"got {type(meta).__name__}")
+            kw["metadata"] = meta
         obj = object.__new__(cls)
         defaults = {"law": "ohern", "alpha": None, "epsilon": 1.0, "metadata": {}}
         for name in ("positions", "radii", "box", "law", "alpha", "epsilon", "metadata"):
@@ -156,17 +175,24 @@ class Packing:
         return obj
 
     def save(self, path) -> None:
-        """Write the packing to ``path`` (``.npz``), atomically."""
+        """Write the packing to ``path`` (``.npz`` appended if missing), atomically.
+
+        The archive is written to a unique temporary file in the same folder
+        and renamed into place, so a killed writer never leaves a truncated
+        packing under ``path`` and concurrent writers cannot mix their bytes.
+        """
         path = os.fspath(path)
         if not path.endswith(".npz"):
             path += ".npz"
-        tmp = path + ".tmp.npz"
+        buf = io.BytesIO()
         np.savez(
-            tmp, positions=self.positions, radii=self.radii, box=self.box, law=np.str_(self.law),
+            buf, positions=self.positions, radii=self.radii, box=self.box, law=np.str_(self.law),
             alpha=np.float64(self.alpha), epsilon=np.float64(self.epsilon),
             metadata=np.str_(json.dumps(self.metadata, sort_keys=True, default=_json_default)),
         )
-        os.replace(tmp, path)
+        from .cache import atomic_write_bytes
+
+        atomic_write_bytes(path, buf.getvalue())
 
     def replace(self, **changes) -> "Packing":
         """A copy with some fields changed (validated anew)."""
@@ -324,6 +350,71 @@ class Packing:
             "max_residual_force": self.max_residual_force,
             "relative_residual": self.relative_residual, "balance_floor": self.balance_floor,
         }
+
+
+def _why(exc) -> str:
+    """A short reason for a failed read (numpy's messages assume pickles are the cause)."""
+    if isinstance(exc, EOFError) or (isinstance(exc, ValueError) and "pickle" in str(exc)):
+        return "not an .npz archive (empty, or not written by numpy.savez)"
+    if isinstance(exc, zipfile.BadZipFile):
+        return f"not a valid .npz archive (truncated or corrupt: {exc})"
+    if isinstance(exc, OSError):
+        return str(exc)
+    return f"not a valid .npz archive ({type(exc).__name__}: {exc})"
+
+
+def _read_key(data, key, path) -> np.ndarray:
+    """One array of an open archive; a corrupt member or an object array is a ``ValueError``."""
+    try:
+        return data[key]
+    except Exception as exc:  # noqa: BLE001 - zipfile/zlib/numpy raise many types on corrupt members
+        reason = ("holds Python objects (refused: loading them would run pickled code)"
+                  if "allow_pickle" in str(exc)
+                  else f"cannot be read (truncated or corrupt file: {type(exc).__name__}: {exc})")
+        raise ValueError(f"packing key {key!r} in {path} {reason}") from None
+
+
+def _real_array(value, key, where) -> np.ndarray:
+    """``value`` as a float64 array, refusing bool, complex, string and object data by name."""
+    a = value if isinstance(value, np.ndarray) else None
+    if a is None:
+        try:
+            a = np.asarray(value)
+        except (TypeError, ValueError) as exc:  # ragged nested sequences
+            raise ValueError(f"packing key {key!r}{where} is not a numeric array: {exc}") from None
+    if a.dtype.kind not in "iuf":
+        if a.dtype.kind == "O":
+            try:
+                return np.asarray(a, dtype=float)
+            except (TypeError, ValueError):
+                pass
+        raise ValueError(f"packing key {key!r}{where} must hold real numbers, got dtype {a.dtype}"
+                         + (f" (e.g. {a.flat[0]!r})" if a.size else ""))
+    return np.asarray(a, dtype=float)
+
+
+def _real_scalar(value, key, where) -> float:
+    a = _real_array(value, key, where)
+    if a.size != 1:
+        raise ValueError(f"packing key {key!r}{where} must be a scalar, got shape {a.shape}")
+    x = float(a.reshape(()))
+    if not np.isfinite(x):
+        raise ValueError(f"packing key {key!r}{where} must be finite, got {x}")
+    return x
+
+
+def _string(a: np.ndarray, key, path) -> str:
+    """A scalar string key of an archive (``numpy.str_`` or ASCII bytes)."""
+    if a.shape != () or a.dtype.kind not in "US":
+        raise ValueError(f"packing key {key!r} in {path} must be a single string, "
+                         f"got dtype {a.dtype} and shape {a.shape}")
+    v = a.item()
+    if isinstance(v, bytes):
+        try:
+            v = v.decode("ascii")
+        except UnicodeDecodeError:
+            raise ValueError(f"packing key {key!r} in {path} is not an ASCII string") from None
+    return v
 
 
 def _json_default(o):

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _checks
 from .contacts import Contacts
 from .hessian import strain_coupling
 from .loads import StrainLoad
@@ -107,6 +108,8 @@ def respond(packing, load, solver: str = "auto", prestress: bool = True, tol: fl
         ``False``: return an unconverged solve (see ``solver_info``) instead of
         raising :class:`granresp.ConvergenceError` (for studies).
     """
+    _checks.packing(packing)
+    solver, tol = _checks.solver_name(solver), _checks.tolerance(tol)
     if isinstance(load, StrainLoad):
         return _respond_strain(packing, load, solver, prestress, tol, raise_on_fail)
     apply = getattr(load, "respond", None)

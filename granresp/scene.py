@@ -10,6 +10,7 @@ allowed. ``granresp run``/``plan`` turn it into exit code 2.
 from __future__ import annotations
 
 import copy
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,21 +41,24 @@ _NUM = "number"
 
 
 def _is_number(v):
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
+    # TOML has nan and inf: a number here is always finite
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
 _TYPES = {
     "str": (lambda v: isinstance(v, str), "a string"),
     "bool": (lambda v: isinstance(v, bool), "true or false"),
     "int": (lambda v: isinstance(v, int) and not isinstance(v, bool), "an integer"),
-    _NUM: (_is_number, "a number"),
-    "numbers": (lambda v: isinstance(v, list) and len(v) > 0 and all(map(_is_number, v)), "a non-empty array of numbers"),
+    _NUM: (_is_number, "a finite number"),
+    "numbers": (lambda v: isinstance(v, list) and len(v) > 0 and all(map(_is_number, v)),
+                "a non-empty array of finite numbers"),
     "strs": (lambda v: isinstance(v, list) and len(v) > 0 and all(isinstance(x, str) for x in v),
              "a non-empty array of strings"),
-    "vec2": (lambda v: isinstance(v, list) and len(v) == 2 and all(map(_is_number, v)), "an array of two numbers"),
+    "vec2": (lambda v: isinstance(v, list) and len(v) == 2 and all(map(_is_number, v)),
+             "an array of two finite numbers"),
     "poly": (lambda v: (isinstance(v, str) and v in ("uniform", "bidisperse")) or (_is_number(v) and 0 <= v < 1),
              "\"uniform\", \"bidisperse\" or a relative width 0 <= w < 1"),
-    "num_or_auto": (lambda v: _is_number(v) or v == "auto", "a number or \"auto\""),
+    "num_or_auto": (lambda v: _is_number(v) or v == "auto", "a finite number or \"auto\""),
     "obs": (lambda v: isinstance(v, (bool, dict)), "true/false or a table of options"),
 }
 
@@ -111,6 +115,29 @@ def _check_table(src, path, table, spec, allowed_note=""):
     return out
 
 
+#: (table path, key) -> (predicate, what it must be); checked after the types, on given values only
+_RANGES = {
+    ("packings", "seed"): (lambda v: v >= 0, ">= 0 (a random seed)"),
+    ("packings", "alpha"): (lambda v: v > 1, "> 1 (the energy exponent)"),
+    ("scene", "name"): (lambda v: v.strip() != "", "a non-empty string"),
+    ("scene", "output"): (lambda v: v.strip() != "", "a non-empty folder name"),
+    ("load", "particle"): (lambda v: v >= 0, "a particle index >= 0"),
+    ("load", "name"): (lambda v: v.strip() != "", "a non-empty string"),
+    ("obs", "bins"): (lambda v: v >= 1, ">= 1"),
+    ("obs", "grid"): (lambda v: v >= 1, ">= 1 (grid points per side)"),
+    ("obs", "n_bootstrap"): (lambda v: v >= 0, ">= 0"),
+    ("obs", "width"): (lambda v: v > 0, "> 0 (length)"),
+    ("obs", "r_max"): (lambda v: v > 1, "> 1 (mean diameters; the rings start at 1)"),
+}
+
+
+def _check_ranges(src, path, table, kind, given):
+    for key in given:
+        rule = _RANGES.get((kind, key))
+        if rule is not None and table[key] is not None and not rule[0](table[key]):
+            raise SceneError(src, f"{path}.{key}", f"must be {rule[1]}, got {table[key]!r}")
+
+
 def _choice(src, path, value, allowed):
     if value not in allowed:
         raise SceneError(src, path, f"must be one of {', '.join(map(repr, allowed))}, got {value!r}")
@@ -152,11 +179,15 @@ def parse_scene(data: dict, source="<scene>", root=".") -> Scene:
         if k not in top:
             raise SceneError(src, k, f"unknown top-level key; allowed: {', '.join(sorted(top))}")
     scene = _check_table(src, "scene", data.get("scene", {}), SCHEMA["scene"])
+    _check_ranges(src, "scene", scene, "scene", data.get("scene", {}))
     if "packings" not in data:
         raise SceneError(src, "packings", "is required (n + pressures, or files)")
     pk = _check_table(src, "packings", data["packings"], SCHEMA["packings"])
+    _check_ranges(src, "packings", pk, "packings", data["packings"])
     phys = _check_table(src, "physics", data.get("physics", {}), SCHEMA["physics"])
     _choice(src, "packings.law", pk["law"], LAWS)
+    if pk["law"] == "hertz" and pk["alpha"] is not None and pk["alpha"] != 2.5:
+        raise SceneError(src, "packings.alpha", f"law 'hertz' has alpha = 2.5 by definition, got {pk['alpha']!r}")
     _choice(src, "physics.boundary", phys["boundary"], BOUNDARIES)
     _choice(src, "physics.solver", phys["solver"], SOLVERS)
     if _is_number(phys["clamp_radius"]) and phys["clamp_radius"] <= 0:
@@ -170,8 +201,7 @@ def parse_scene(data: dict, source="<scene>", root=".") -> Scene:
                              "give either files or n + pressures")
         base = Path(root)
         for i, f in enumerate(pk["files"]):
-            if not (Path(f) if Path(f).is_absolute() else base / f).exists():
-                raise SceneError(src, f"packings.files[{i}]", f"no such packing file: {f!r}")
+            _check_packing_file(src, f"packings.files[{i}]", f, base)
     else:
         for k in ("n", "pressures"):
             if pk[k] is None:
@@ -195,11 +225,13 @@ def parse_scene(data: dict, source="<scene>", root=".") -> Scene:
         if ld["type"] not in LOAD_TYPES:
             raise SceneError(src, f"{kp}.type", f"must be one of {', '.join(map(repr, LOAD_TYPES))}, got {ld['type']!r}")
         ld = _check_table(src, kp, ld, LOAD_KEYS[ld["type"]], allowed_note=f" (for type {ld['type']!r})")
+        _check_ranges(src, kp, ld, "load", raw_loads[i])
         if ld["type"] in LOCAL_LOADS:
             if ld["boundary"] is None:
                 ld["boundary"] = phys["boundary"]
             _choice(src, f"{kp}.boundary", ld["boundary"], BOUNDARIES)
-            if ld["clamp_radius"] is None and _is_number(phys["clamp_radius"]):
+            # the scene-wide R_c is the clamped loads' default; a periodic load has none
+            if ld["clamp_radius"] is None and _is_number(phys["clamp_radius"]) and ld["boundary"] == "clamped":
                 ld["clamp_radius"] = float(phys["clamp_radius"])
             if ld["clamp_radius"] is not None and ld["clamp_radius"] <= 0:
                 raise SceneError(src, f"{kp}.clamp_radius", "must be > 0 (length)")
@@ -218,6 +250,7 @@ def parse_scene(data: dict, source="<scene>", root=".") -> Scene:
         if v is False:
             continue
         obs[k] = _check_table(src, f"observables.{k}", {} if v is True else v, OBS_OPTIONS[k])
+        _check_ranges(src, f"observables.{k}", obs[k], "obs", {} if v is True else v)
     if not obs:
         raise SceneError(src, "observables", f"no observable requested; set at least one of {', '.join(OBSERVABLES)}")
     _check_combinations(src, obs, loads, phys, pk)
@@ -256,15 +289,42 @@ def _check_combinations(src, obs, loads, phys, pk):
         raise SceneError(src, "packings.pressures", "required by observables.point_fit")
 
 
+def _check_packing_file(src, kp, f, base):
+    """A ``packings.files`` entry must name a readable, valid packing (read now, before any work)."""
+    from .packing import Packing
+
+    try:
+        p = Path(f) if Path(f).is_absolute() else base / f
+        exists = p.is_file()
+    except (OSError, ValueError) as exc:  # e.g. an embedded NUL byte
+        raise SceneError(src, kp, f"not a usable file name {f!r}: {exc}") from None
+    if not exists:
+        raise SceneError(src, kp, f"no such packing file: {f!r}")
+    try:
+        Packing.load(p)
+    except ValueError as exc:
+        raise SceneError(src, kp, f"not a valid packing file: {exc}") from None
+
+
 def load_scene(path) -> Scene:
     """Read and validate a scene TOML file; raises :class:`SceneError` (a ``ValueError``)."""
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
+        text = path.read_bytes().decode("utf-8")
     except FileNotFoundError:
         raise SceneError(path, "", "no such scene file") from None
+    except IsADirectoryError:
+        raise SceneError(path, "", "is a folder, not a scene file") from None
+    except OSError as exc:
+        raise SceneError(path, "", f"cannot read the scene file: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise SceneError(path, "", f"not a text (UTF-8) file, so not a TOML scene: {exc}") from None
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(path, "", f"not valid TOML: {exc}") from None
+    except RecursionError:
+        raise SceneError(path, "", "not valid TOML: nested too deeply") from None
     return parse_scene(data, source=str(path), root=path.parent)
 
 

@@ -15,12 +15,14 @@ import logging
 import os
 import time
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .cache import Cache, atomic_write_text
+from .errors import RunInterruptedError
 from .planner import plan as make_plan
 from .stages import STAGES
 
@@ -173,11 +175,23 @@ def _executor(workers, scheduler):
     return ProcessPoolExecutor(max_workers=workers), None
 
 
+def _worker_lost(exc) -> bool:
+    """A local pool whose worker died, or Dask giving up on a task whose workers kept dying."""
+    return isinstance(exc, BrokenProcessPool) or type(exc).__name__ == "KilledWorker"
+
+
 def run_scene(scene, workers=None, scheduler=None, quiet=False, _interrupt_after=None) -> RunResult:
     """Run ``scene`` (a validated :class:`granresp.scene.Scene`); returns a :class:`RunResult`.
 
     ``_interrupt_after`` (tests) raises ``KeyboardInterrupt`` after that many
     packings have finished, as a killed run would stop.
+
+    Raises
+    ------
+    RunInterruptedError
+        A worker process died (killed, out of memory). Stages finish and are
+        cached one by one (atomic writes), so rerunning resumes without
+        recomputing anything finished.
     """
     from tqdm.auto import tqdm
 
@@ -190,6 +204,7 @@ def run_scene(scene, workers=None, scheduler=None, quiet=False, _interrupt_after
     scheduler = scheduler or scene.scene["scheduler"] or None
     ex, client = _executor(workers, scheduler)
     executed, units, arrays = [], {}, {}
+    done = 0
     try:
         if isinstance(ex, _Serial):  # one packing after the other, so an interrupt leaves the rest undone
             futs = []
@@ -217,6 +232,13 @@ def run_scene(scene, workers=None, scheduler=None, quiet=False, _interrupt_after
             name, value, exe = f.result()
             fits[name] = value
             executed += exe
+    except Exception as exc:  # noqa: BLE001 - only a lost worker is translated, the rest re-raised
+        if not _worker_lost(exc):
+            raise
+        raise RunInterruptedError(
+            f"a worker process died (killed, or out of memory) after {done} of {len(P.units)} packings had "
+            f"finished ({type(exc).__name__}: {exc}); every finished stage is cached in {out / 'cache'}: "
+            "run the same scene again to resume", done=done, total=len(P.units)) from None
     finally:
         ex.shutdown(wait=True, cancel_futures=True) if not client else None
         if client is not None:
