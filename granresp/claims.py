@@ -1,0 +1,117 @@
+"""Claims of the validation report: a value, its 95% bootstrap interval and a pass/fail verdict.
+
+Every claim is a statistic of an ensemble grouped by pressure: ``groups`` is
+one integer count per pressure (the number of realisations there), and a
+statistic is a function of one index array per pressure (which realisations
+to use). :func:`bootstrap` resamples the realisations of every pressure
+independently, with replacement, and takes percentiles of the statistic —
+the "bootstrap over realisations" of the report. Pure functions; no I/O.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Claim", "bootstrap", "loglog_slope", "check_within", "check_range"]
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One row of the claims table.
+
+    Attributes
+    ----------
+    key : str
+        Short identifier (``"K_exponent_global"``), stable across runs.
+    what : str
+        The claim in words, with its formula.
+    paper : str
+        The paper's value (or theory) as printed.
+    value : float
+        Ours (point estimate on all realisations).
+    ci : (2,) float
+        95% bootstrap interval over realisations (percentiles 2.5, 97.5).
+    tolerance : str
+        The pass criterion in words.
+    passed : bool
+    used : str
+        N, pressures and realisations that entered.
+    note : str
+        Anything the reader must know (fit range, failures, caveats).
+    samples : int
+        Bootstrap resamples with a finite statistic.
+    """
+
+    key: str
+    what: str
+    paper: str
+    value: float
+    ci: tuple
+    tolerance: str
+    passed: bool
+    used: str
+    note: str = ""
+    samples: int = 0
+    figure: str = field(default="")
+
+
+def loglog_slope(x, y) -> float:
+    """Least-squares slope of ``log y`` on ``log x`` (NaN if fewer than two positive, finite points)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y) & (x > 0) & (y > 0)
+    if ok.sum() < 2 or np.ptp(np.log(x[ok])) == 0:
+        return float("nan")
+    return float(np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)[0])
+
+
+def bootstrap(groups, statistic, n_boot: int = 200, seed: int = 0):
+    """Point estimate and 95% percentile interval of ``statistic`` over realisations.
+
+    Parameters
+    ----------
+    groups : sequence of int
+        Realisations per pressure (each >= 1).
+    statistic : callable
+        ``statistic(list of index arrays, one per pressure) -> float``.
+    n_boot : int
+        Resamples; each draws, for every pressure independently, as many
+        realisations as it has, with replacement.
+    seed : int
+        Seed of the resampling (the same seed gives the same interval).
+
+    Returns
+    -------
+    value : float
+        ``statistic`` on all realisations.
+    ci : (float, float)
+        2.5 and 97.5 percentiles of the finite resampled statistics (NaN, NaN
+        if fewer than two are finite — e.g. one realisation per pressure
+        still gives an interval of zero width, which is reported as such).
+    n_finite : int
+        Resamples with a finite statistic.
+    """
+    groups = [int(g) for g in groups]
+    if not groups or min(groups) < 1:
+        raise ValueError(f"every pressure needs at least one realisation, got counts {groups}")
+    if n_boot < 1:
+        raise ValueError(f"n_boot must be >= 1, got {n_boot}")
+    value = float(statistic([np.arange(g) for g in groups]))
+    rng = np.random.default_rng(seed)
+    s = np.array([statistic([rng.integers(0, g, g) for g in groups]) for _ in range(n_boot)], float)
+    s = s[np.isfinite(s)]
+    if len(s) < 2:
+        return value, (float("nan"), float("nan")), len(s)
+    lo, hi = np.percentile(s, [2.5, 97.5])
+    return value, (float(lo), float(hi)), len(s)
+
+
+def check_within(value, ref, tol) -> bool:
+    """``|value - ref| <= tol`` (False for a non-finite value)."""
+    return bool(np.isfinite(value) and abs(value - ref) <= tol)
+
+
+def check_range(value, lo=-np.inf, hi=np.inf) -> bool:
+    """``lo <= value <= hi`` (False for a non-finite value)."""
+    return bool(np.isfinite(value) and lo <= value <= hi)
