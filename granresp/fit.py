@@ -5,9 +5,14 @@ clamped disk of radius ``R_c`` (the same ``R_c`` for every realisation),
 its response is coarse-grained on offsets from the loaded grain (stress
 change ``dsigma`` and displacement), and the fields are ensemble-averaged.
 The continuum twin is :class:`continuum.PointLoadProblem` on the disk of
-radius ``R_c`` with the load smeared by a Gaussian of the coarse-graining
-width (the smeared-load solution is the kernel-smoothed point solution, up
-to boundary effects that the annulus keeps away from).
+radius ``R = R_c + <R_grain>`` with the load smeared by a Gaussian of the
+coarse-graining width (the smeared-load solution is the kernel-smoothed point
+solution, up to boundary effects that the annulus keeps away from). The
+discrete clamp holds every grain whose centre lies beyond ``R_c``; the first
+held grains sit on average half a spacing further out, and that is where the
+displacement actually vanishes: in a triangular crystal clamping the twin at
+``R_c`` itself leaves K 4% and G 2% low (displacement misfit 1.8%), at
+``R_c + <R_grain>`` they come out within 2.7% and 0.6% (misfit 0.7–1.1%).
 
 What is fitted. Under a given force the continuum stress depends only on
 ``rho = K/G`` and the displacement scales as ``1/G``: a 1-D search in
@@ -39,7 +44,7 @@ with :func:`granresp.elastic_moduli` ``.K``, ``.G``.
 Annulus defaults: ``r_min = 3 w`` (inside it the smoothed load and the
 grain-scale structure of the loaded grain's neighbourhood dominate) and
 ``r_edge = 2 w`` (within ~2 kernel widths of ``R_c`` the kernel sees the
-held particles, which the twin replaces by ``u = 0`` exactly at ``R_c``).
+held particles, which the twin replaces by ``u = 0`` on a sharp circle).
 
 Confidence intervals: percentiles of a bootstrap over realisations (mean
 fields of resampled realisations refitted with the same weights); NaN for a
@@ -86,6 +91,7 @@ class PointFit:
     fe_stress, fe_displacement : (M, 2, 2), (M, 2)
         The fitted FE fields at ``offsets``.
     clamp_radius, width, r_min, r_max, pressure : float
+        ``R_c`` of the discrete clamp (the twin's circle is ``fe``'s), kernel width, annulus, mean p.
     realisations : int
     bootstrap : (B, 2)
         Bootstrap samples of ``(K, G)``.
@@ -191,9 +197,41 @@ def _best(model, s_d, u_d, ws, wu, use_s, use_u, p):
     return lr, _chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u, p)[1]
 
 
+def clamp_defaults(packings, width=None, clamp_radius=None, r_min=None, r_edge=None):
+    """Kernel width, clamp radius and fitting annulus of an ensemble (module docstring).
+
+    Returns
+    -------
+    w, R_c, r_min, r_max : float
+        Defaults: ``w`` one mean diameter, ``R_c = 0.45 x`` the smallest cell height,
+        ``r_min = 3 w``, ``r_max = R_c - 2 w`` (length).
+    """
+    w = float(width) if width is not None else 2.0 * float(np.mean([p.mean_radius for p in packings]))
+    if not np.isfinite(w) or w <= 0:
+        raise ValueError(f"width must be finite and > 0, got {width!r}")
+    hmin = min(float(np.min(abs(np.linalg.det(p.cell)) / np.linalg.norm(p.cell, axis=0))) for p in packings)
+    rc = 0.45 * hmin if clamp_radius is None else float(clamp_radius)
+    if not np.isfinite(rc) or rc <= 0:
+        raise ValueError(f"clamp_radius must be finite and > 0, got {clamp_radius!r}")
+    rmin = 3.0 * w if r_min is None else float(r_min)
+    rmax = rc - (2.0 * w if r_edge is None else float(r_edge))
+    if not (np.isfinite(rmin) and np.isfinite(rmax) and rmax > rmin >= 0):
+        raise ValueError(f"empty fitting annulus: r_min = {rmin:.3g} >= R_c - r_edge = {rmax:.3g}; "
+                         "use larger packings, a smaller width or a smaller r_min")
+    return w, rc, rmin, rmax
+
+
+def twin_offset(packings, boundary_offset=None) -> float:
+    """Distance from ``R_c`` to the twin's clamped boundary (length; default the mean radius)."""
+    off = float(np.mean([p.mean_radius for p in packings])) if boundary_offset is None else float(boundary_offset)
+    if not np.isfinite(off) or off < 0:
+        raise ValueError(f"boundary_offset must be finite and >= 0, got {boundary_offset!r}")
+    return off
+
+
 def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_min=None, r_edge=None,
                spacing=None, fields=("stress", "displacement"), ratio_range=(0.5, 1000.0), n_ratio=25,
-               n_bootstrap=200, mesh_size=None, solver="auto", seed=0) -> PointFit:
+               n_bootstrap=200, mesh_size=None, solver="auto", seed=0, boundary_offset=None) -> PointFit:
     """Elastic moduli from fits of coarse-grained point responses to continuum elasticity.
 
     Parameters
@@ -218,6 +256,9 @@ def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_
         Bootstrap resamples for the intervals.
     mesh_size : float, optional
         FE element size at the boundary (default ``R_c / 10``).
+    boundary_offset : float, optional
+        The twin is clamped at ``R_c + boundary_offset`` (length); default the mean grain
+        radius (module docstring).
 
     Returns
     -------
@@ -236,16 +277,7 @@ def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_
     F = np.asarray(force, float)
     if F.shape != (2,) or not np.all(np.isfinite(F)) or not np.any(F):
         raise ValueError(f"force must be a finite, non-zero 2-vector, got {force!r}")
-    w = float(width) if width is not None else 2.0 * float(np.mean([p.mean_radius for p in packings]))
-    if not np.isfinite(w) or w <= 0:
-        raise ValueError(f"width must be finite and > 0, got {width!r}")
-    hmin = min(float(np.min(abs(np.linalg.det(p.cell)) / np.linalg.norm(p.cell, axis=0))) for p in packings)
-    rc = 0.45 * hmin if clamp_radius is None else float(clamp_radius)
-    rmin = 3.0 * w if r_min is None else float(r_min)
-    rmax = rc - (2.0 * w if r_edge is None else float(r_edge))
-    if not rmax > rmin:
-        raise ValueError(f"empty fitting annulus: r_min = {rmin:.3g} >= R_c - r_edge = {rmax:.3g}; "
-                         "use larger packings, a smaller width or a smaller r_min")
+    w, rc, rmin, rmax = clamp_defaults(packings, width, clamp_radius, r_min, r_edge)
     offsets = annulus_offsets(rmin, rmax, 0.5 * w if spacing is None else float(spacing))
 
     per = []
@@ -261,7 +293,8 @@ def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_
 
     # SuperLU's small dense kernels lose ~5x to BLAS threads on a busy machine
     with threadpool_limits(limits=1, user_api="blas"):
-        problem = continuum.PointLoadProblem(rc, mesh_size=mesh_size, smear=w)
+        problem = continuum.PointLoadProblem(rc + twin_offset(packings, boundary_offset), mesh_size=mesh_size,
+                                             smear=w)
         res = fit_fields(S, U, offsets, problem, F, p_mean, fields=fields, ratio_range=ratio_range,
                          n_ratio=n_ratio, n_bootstrap=n_bootstrap, seed=seed)
     return PointFit(mean=mean, stderr=err, offsets=offsets, clamp_radius=rc, width=w, r_min=rmin, r_max=rmax,
@@ -280,7 +313,7 @@ def fit_fields(S, U, offsets, problem, force, pressure, *, fields=("stress", "di
         Coarse-grained displacements (flattened (M, 2)).
     offsets : (M, 2)
     problem : continuum.PointLoadProblem
-        The twin (disk of radius R_c, load smeared like the coarse-graining).
+        The twin (clamped disk, load smeared like the coarse-graining).
     force : (2,)
     pressure : float
         Prestress ``p`` (force/length) for the advection term and the energy/Birch conversion.
