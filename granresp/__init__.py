@@ -10,6 +10,7 @@ from .local import Inflation, PointForce
 from .moduli import ElasticModuli, elastic_moduli
 from .response import Response, respond
 from .solvers import SolverInfo
+from .conditioning import ShearUnstableWarning, StabilityReport, stability
 from .packing import Packing
 from .validate import run_validation
 
@@ -18,3 +19,4 @@ __all__ = ["Packing", "jam", "jam_series", "elastic_moduli", "ElasticModuli", "r
            "Compression", "PureShear", "SimpleShear", "PointForce", "Inflation", "SolverInfo", "Fields", "fit_moduli", "PointFit", "fit_inflation", "InflationFit",
            "coarse_grain", "fields_around", "ensemble_average", "GranrespError", "JammingError", "ConvergenceError",
            "UnstablePackingError", "run_validation"]
+__all__ += ["stability", "StabilityReport", "ShearUnstableWarning"]

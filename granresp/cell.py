@@ -15,7 +15,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-__all__ = ["as_cell", "cell_heights", "centred_images", "fractional", "neighbour_pairs", "pair_vectors"]
+__all__ = ["as_cell", "cell_heights", "centred_images", "fractional", "neighbour_pairs", "pair_vectors",
+           "pair_vectors_dd", "two_sum", "two_square"]
 
 
 def as_cell(box) -> np.ndarray:
@@ -63,6 +64,53 @@ def centred_images(positions, cell) -> np.ndarray:
 def pair_vectors(positions, cell, i, j, shift) -> np.ndarray:
     """Minimum-image vectors ``d = (x_j - cell @ S) - x_i`` (shape (M, 2))."""
     return (positions[j] - shift @ cell.T) - positions[i]
+
+
+def two_sum(a, b):
+    """Error-free sum: ``a + b == s + e`` exactly (Knuth), elementwise."""
+    s = a + b
+    bb = s - a
+    return s, (a - (s - bb)) + (b - bb)
+
+
+def _split(a):
+    c = 134217729.0 * a  # 2^27 + 1 (Dekker)
+    hi = c - (c - a)
+    return hi, a - hi
+
+
+def two_product(a, b):
+    """Error-free product: ``a * b == p + e`` exactly (Dekker), elementwise."""
+    p = a * b
+    ah, al = _split(a)
+    bh, bl = _split(b)
+    return p, ((ah * bh - p) + ah * bl + al * bh) + al * bl
+
+
+def two_square(a):
+    """Error-free square: ``a * a == p + e`` exactly, elementwise."""
+    p = a * a
+    ah, al = _split(a)
+    return p, ((ah * ah - p) + 2.0 * ah * al) + al * al
+
+
+def pair_vectors_dd(positions, cell, i, j, shift):
+    """Minimum-image vectors as unevaluated sums ``d = hi + lo`` (double-double), shape (M, 2) each.
+
+    ``x_j - x_i - cell @ S`` is summed with error-free transformations, so
+    ``hi`` is the correctly rounded branch vector and ``hi + lo`` carries it
+    to ~1e-32 relative: the float64 centres are taken as exact. Overlaps
+    ``R_i + R_j - |d|`` computed from it keep their relative precision however
+    small they are (see :func:`granresp.contacts.overlaps`).
+    """
+    x = np.asarray(positions, float)
+    S = np.asarray(shift, float)
+    hi, lo = two_sum(x[j], -x[i])
+    for m in range(2):  # the two lattice vectors: products exact to 1e-32 via two_product
+        p, e = two_product(-S[:, m:m + 1], cell[:, m][None, :])
+        hi, e2 = two_sum(hi, p)
+        lo = lo + (e + e2)
+    return two_sum(hi, lo)
 
 
 def neighbour_pairs(positions: np.ndarray, cell: np.ndarray, cutoff: float):

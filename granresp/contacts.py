@@ -13,9 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .cell import neighbour_pairs, pair_vectors
+from .cell import neighbour_pairs, pair_vectors, pair_vectors_dd, two_square, two_sum
 
-__all__ = ["Contacts", "find_contacts", "contacts_from_pairs", "residual_forces", "virial_stress", "balance_floor"]
+__all__ = ["Contacts", "find_contacts", "contacts_from_pairs", "residual_forces", "virial_stress", "balance_floor",
+           "overlaps"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -63,15 +64,55 @@ class Contacts:
         return Contacts(**{name: getattr(self, name)[mask] for name in self.__dataclass_fields__})
 
 
-def contacts_from_pairs(positions, radii, cell, law, i, j, shift, *, keep_all=False) -> Contacts:
+def overlaps(d_hi, d_lo, ri, rj):
+    """Overlaps ``R_i + R_j - |d|`` to full relative precision, shape (M,).
+
+    The plain ``s - r`` has an absolute error of a few ``ulp(r)`` (rounding of
+    ``d.d``, of the square root and of ``R_i + R_j``): ~1e-16 for unit
+    diameters, i.e. a relative error of 1e-3 at ``delta = 1e-13``, and
+    ``1e-16 / delta`` in every force and stiffness. Here
+    ``delta = (s^2 - |d|^2) / (s + |d|)`` with ``s^2 - |d|^2`` from error-free
+    squares and sums of the double-double ``d`` and of ``s = R_i + R_j``:
+    the cancellation happens exactly, and ``delta`` is correct to a few eps
+    relative for any size (radii and centres taken as exact).
+
+    Parameters
+    ----------
+    d_hi, d_lo : (M, 2)
+        Branch vectors as ``hi + lo`` (:func:`granresp.cell.pair_vectors_dd`).
+    ri, rj : (M,)
+        Radii.
+    """
+    s, es = two_sum(ri, rj)
+    s2, e0 = two_square(s)
+    x2, ex = two_square(d_hi[:, 0])
+    y2, ey = two_square(d_hi[:, 1])
+    t, et = two_sum(x2, y2)
+    # s^2 - |d|^2, the large parts cancel exactly (Sterbenz: t ~ s2 near contact)
+    big = s2 - t
+    small = (e0 - ex - ey - et) + 2.0 * s * es - 2.0 * (d_hi[:, 0] * d_lo[:, 0] + d_hi[:, 1] * d_lo[:, 1])
+    r = np.sqrt(t)
+    return (big + small) / ((s + es) + r)
+
+
+def contacts_from_pairs(positions, radii, cell, law, i, j, shift, *, keep_all=False,
+                        exact_overlaps=False) -> Contacts:
     """Evaluate candidate pairs and keep the overlapping ones.
 
     ``keep_all=True`` keeps non-overlapping candidates too (zero force), which
-    the minimisers use with a Verlet list.
+    the minimisers use with a Verlet list. ``exact_overlaps=True`` computes
+    branch vectors and overlaps with error-free transformations
+    (:func:`overlaps`; ~3x the cost of the plain kernel), so that overlaps near
+    round-off keep their digits; :func:`find_contacts` always does.
     """
-    d = pair_vectors(positions, cell, i, j, shift)
-    r = np.sqrt(np.einsum("ij,ij->i", d, d))
-    delta = radii[i] + radii[j] - r
+    if exact_overlaps:
+        d, d_lo = pair_vectors_dd(positions, cell, i, j, shift)
+        r = np.sqrt(np.einsum("ij,ij->i", d, d))
+        delta = overlaps(d, d_lo, radii[i], radii[j])
+    else:
+        d = pair_vectors(positions, cell, i, j, shift)
+        r = np.sqrt(np.einsum("ij,ij->i", d, d))
+        delta = radii[i] + radii[j] - r
     if not keep_all:
         sel = delta > 0.0
         i, j, shift, d, r, delta = i[sel], j[sel], shift[sel], d[sel], r[sel], delta[sel]
@@ -85,9 +126,9 @@ def contacts_from_pairs(positions, radii, cell, law, i, j, shift, *, keep_all=Fa
 
 
 def find_contacts(positions, radii, cell, law) -> Contacts:
-    """All contacts (``R_i + R_j > r``) of a configuration."""
+    """All contacts (``R_i + R_j > r``) of a configuration, overlaps to full precision."""
     i, j, shift = neighbour_pairs(positions, cell, 2.0 * float(radii.max()))
-    return contacts_from_pairs(positions, radii, cell, law, i, j, shift)
+    return contacts_from_pairs(positions, radii, cell, law, i, j, shift, exact_overlaps=True)
 
 
 def residual_forces(c: Contacts, n_particles: int) -> np.ndarray:

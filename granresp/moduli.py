@@ -19,10 +19,23 @@ the prestressed solid follow from ``A(e) sigma(e) = dU/de (I + e)^T``:
 which for an isotropic prestress ``sigma = -p I`` gives
 ``K_phys = -A dp/dA = K + p/2`` and ``G_phys = G - p/2`` (both shears).
 Units: force / length (2D moduli), like the pressure.
+
+Stability to strain. At fixed external pressure the enthalpy change under a
+homogeneous strain ``e = sum_m t_m E_m`` is ``(A/2) t^T S t`` with
+``S = c + p D``, ``c`` the Voigt matrix of ``C`` and ``D`` the Hessian of
+``det(I + e)`` (``D_xx,yy = 1``, ``D_xy,xy = -2``); on pure and simple shear
+this is ``4 (G_pure - p/2)`` and ``4 (G_simple - p/2)``. A packing made at
+fixed cell shape can have ``S`` indefinite although ``H`` is positive
+definite: it is unstable to shear. ``G_min`` is the smallest shear modulus
+over all shear directions (stress-strain convention, ``-p/2`` included),
+``stable_to_shear`` says whether ``S`` is positive definite, and
+:func:`elastic_moduli` warns (:class:`granresp.conditioning.ShearUnstableWarning`)
+when it is not.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,9 +43,30 @@ import numpy as np
 from . import _checks
 from .hessian import STRAIN_BASIS, born_matrix, strain_coupling
 from .solvers import SolverInfo
+from .conditioning import ShearUnstableWarning
 from .system import linear_system
 
-__all__ = ["ElasticModuli", "elastic_moduli", "tensor_from_voigt", "stress_strain_tensor"]
+__all__ = ["ElasticModuli", "elastic_moduli", "tensor_from_voigt", "stress_strain_tensor", "strain_stability"]
+
+#: Hessian of det(I + e) on STRAIN_BASIS (the area change at second order)
+_DET_HESSIAN = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -2.0]])
+#: pure and simple shear on STRAIN_BASIS, both of Frobenius norm sqrt(2)
+_SHEARS = np.array([[1.0, -1.0, 0.0], [0.0, 0.0, 1.0]])
+
+
+def strain_stability(c3: np.ndarray, pressure: float):
+    """``(G_min, S_min)``: smallest shear modulus and smallest eigenvalue of ``S`` (see module docstring).
+
+    Parameters
+    ----------
+    c3 : (3, 3)
+        Voigt matrix of ``C`` on ``STRAIN_BASIS`` (force / length).
+    pressure : float
+        External pressure (force / length).
+    """
+    S = c3 + pressure * _DET_HESSIAN
+    G_min = float(np.linalg.eigvalsh(_SHEARS @ S @ _SHEARS.T)[0] / 4.0)
+    return G_min, float(np.linalg.eigvalsh(S)[0])
 
 
 def tensor_from_voigt(c3: np.ndarray) -> np.ndarray:
@@ -75,6 +109,13 @@ class ElasticModuli:
         The packing's pressure (same units).
     prestress : bool
     solver_info : SolverInfo
+    G_min : float
+        Smallest shear modulus over all shear directions, stress-strain
+        convention (``G_phys`` of the softest shear).
+    stable_to_shear : bool
+        The enthalpy at fixed pressure rises under every homogeneous strain
+        (``S`` positive definite, module docstring). ``False`` for packings
+        made at fixed cell shape that would shear spontaneously.
     """
 
     C: np.ndarray
@@ -89,6 +130,8 @@ class ElasticModuli:
     pressure: float
     prestress: bool
     solver_info: SolverInfo
+    G_min: float
+    stable_to_shear: bool
 
     def as_dict(self) -> dict:
         return {k: float(getattr(self, k)) for k in ("K", "G", "G_pure", "G_simple", "K_phys", "G_phys", "pressure")}
@@ -117,6 +160,13 @@ def elastic_moduli(packing, prestress: bool = True, solver: str = "auto", tol: f
     tol : float
         Relative residual of the non-affine solves.
 
+    Warns
+    -----
+    ShearUnstableWarning
+        When the packing is unstable to a homogeneous strain at its pressure
+        (``stable_to_shear`` False, e.g. made by compression in a fixed square
+        cell); the remedy is a packing made with the cell shape free.
+
     Examples
     --------
     >>> m = granresp.elastic_moduli(granresp.jam(256, 1e-3))   # doctest: +SKIP
@@ -137,5 +187,14 @@ def elastic_moduli(packing, prestress: bool = True, solver: str = "auto", tol: f
     Bt = stress_strain_tensor(C, sigma)
     K, Gp, Gs, G = _scalars(C)
     Kb, Gpb, Gsb, Gb = _scalars(Bt)
+    G_min, S_min = strain_stability(c3, packing.pressure)
+    stable = S_min > 0.0
+    if not stable:
+        warnings.warn(
+            f"the packing is unstable to shear at its pressure: the enthalpy falls under a homogeneous strain "
+            f"(smallest shear modulus G_min = {G_min:.4g}, K = {K:.4g}); such packings arise from compression "
+            "at fixed cell shape — make it with the shear-stabilised generator (cell shape free) instead",
+            ShearUnstableWarning, stacklevel=2)
     return ElasticModuli(C=C, C_affine=Ca, B=Bt, K=K, G=G, G_pure=Gp, G_simple=Gs, K_phys=Kb, G_phys=Gb,
-                         pressure=packing.pressure, prestress=bool(prestress), solver_info=info)
+                         pressure=packing.pressure, prestress=bool(prestress), solver_info=info, G_min=G_min,
+                         stable_to_shear=bool(stable))

@@ -434,12 +434,25 @@ class AMGSolver:
         self.setup_seconds = time.perf_counter() - t0
 
     def _krylov(self, b, tol, x0, res):
+        import warnings
+
         import pyamg
 
-        if self.M is None:
-            return self.ml.solve(b, x0=x0, tol=tol, accel=self.accel, maxiter=self.maxiter, residuals=res)
-        solver = getattr(pyamg.krylov, self.accel)
-        x, _ = solver(self.A, b, x0=x0, tol=tol, M=self.M, maxiter=self.maxiter, residuals=res)
+        # pyamg's CG stops with a warning when it meets negative curvature (p.A.p <= 0): for a
+        # dynamical matrix that proves an unstable packing, which must be an error, not a warning
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            if self.M is None:
+                x = self.ml.solve(b, x0=x0, tol=tol, accel=self.accel, maxiter=self.maxiter, residuals=res)
+            else:
+                solver = getattr(pyamg.krylov, self.accel)
+                x, _ = solver(self.A, b, x0=x0, tol=tol, M=self.M, maxiter=self.maxiter, residuals=res)
+        for w in caught:
+            if "Indefinite" in str(w.message):
+                raise UnstablePackingError(
+                    "the dynamical matrix is not positive definite (CG met a direction of negative curvature): "
+                    "the packing is mechanically unstable; granresp.stability(packing) counts the negative modes")
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
         return x
 
     def solve(self, b, tol: float = 1e-10, raise_on_fail: bool = True, x0=None):

@@ -47,10 +47,11 @@ def check_packing(packing) -> None:
     nnr = packing.n_nonrattlers
     if nnr == 0 or len(packing.backbone) == 0:
         raise UnstablePackingError("the packing is not jammed: every particle is a rattler (no rigid backbone)")
-    if 2 * len(packing.backbone) < 2 * nnr - 2:
+    # Maxwell count: 2 nnr - 2 non-trivial degrees of freedom need at least as many contacts
+    if len(packing.backbone) < 2 * nnr - 2:
         raise UnstablePackingError(
             f"the packing is not jammed: {len(packing.backbone)} contacts cannot hold {nnr} non-rattlers "
-            f"(z = {packing.z:.4f} < {packing.z_iso_finite:.4f})")
+            f"(z = {packing.z:.4f} < z_iso = 4 - 4/N = {packing.z_iso_finite:.4f}): it has floppy modes")
     rel = packing.relative_residual
     thr = max(BALANCE_THRESHOLD, 100.0 * packing.balance_floor)
     if not rel <= thr:
