@@ -33,7 +33,7 @@ import numpy as np
 
 RESULTS_MD = Path(__file__).resolve().parents[1] / "validation" / "benchmarks" / "RESULTS.md"
 
-DEFAULTS = {"balance": "Newton polish (1e-10 or 5x float64 floor)", "solver": "auto → direct, tol 1e-10",
+DEFAULTS = {"balance": "Newton to 1e-10 or 5x the float64 floor", "solver": "auto → direct, tol 1e-10",
             "fe": "P2, h = R/10, grading 1", "cg_order": "order 6", "cg_width": "w = <d>",
             "ensemble": "—"}
 
@@ -59,8 +59,17 @@ def _rel(a, b):
 
 
 # ---------------------------------------------------------------- studies
-def balance_study(n, pressure, seed, ftols):
-    """Rows (ftol, relative residual, seconds, err K, err G); error vs the Newton-polished state of each run."""
+def balance_study(n, pressure, seed, ftols, newton_steps=(1, 2, 3)):
+    """Force balance vs error in K, G and time.
+
+    Rows of the first-order stage alone (L-BFGS stopped at each ``ftol``), then of
+    Newton stopped after ``k`` iterations from the L-BFGS state at ``ftols[-1]``;
+    errors against the fully polished state of the same run (``newton`` to its
+    float64 floor). A packing the linear-response check refuses (max net force /
+    mean contact force > 1e-7) gets no error.
+    """
+    import dataclasses
+
     from .errors import GranrespError
     from .jamming import _relax, make_radii
     from .laws import make_law
@@ -69,30 +78,42 @@ def balance_study(n, pressure, seed, ftols):
     from .packing import Packing
 
     law = make_law("hertz")
-    rows = []
-    for ftol in ftols:
+
+    def start():
         rng = np.random.default_rng(seed)  # the start of jam_series(seed)
         radii = make_radii(n, "uniform", rng=rng)
         L = np.sqrt(np.pi * np.sum(radii**2) / 0.9)
-        st = EnthalpyState(x=rng.uniform(0.0, L, (n, 2)), scale=L, cell0=np.eye(2), radii=radii, law=law,
-                           pressure=float(pressure) * law.pressure_unit(float(radii.mean())))
+        return EnthalpyState(x=rng.uniform(0.0, L, (n, 2)), scale=L, cell0=np.eye(2), radii=radii, law=law,
+                             pressure=float(pressure) * law.pressure_unit(float(radii.mean())))
+
+    def packing(st):
+        return Packing(positions=st.x.copy(), radii=st.radii, box=np.diag(st.cell).copy(), law="hertz")
+
+    states = []
+    for ftol in ftols:
+        st = start()
         t0 = time.perf_counter()
         _relax(st, law, ftol=float(ftol), max_steps=200_000, progress=False, label="", minimizer="lbfgs")
-        t_relax = time.perf_counter() - t0
-        pk = Packing(positions=st.x.copy(), radii=radii, box=np.diag(st.cell).copy(), law="hertz")
+        states.append((f"L-BFGS ftol {ftol:.0e}", st, time.perf_counter() - t0))
+    base, t_base = states[-1][1], states[-1][2]
+    ref = dataclasses.replace(base, x=base.x.copy())
+    newton(ref)
+    for k in newton_steps:
+        st = dataclasses.replace(base, x=base.x.copy())
         t0 = time.perf_counter()
-        newton(st)
-        t_newton = time.perf_counter() - t0
-        ref = Packing(positions=st.x.copy(), radii=radii, box=np.diag(st.cell).copy(), law="hertz")
-        mr = elastic_moduli(ref)
+        newton(st, max_iter=int(k))
+        states.append((f"+ Newton {k} it.", st, t_base + time.perf_counter() - t0))
+    mr = elastic_moduli(packing(ref))
+    rows = []
+    for label, st, sec in states:
+        pk = packing(st)
         try:
             m = elastic_moduli(pk)
             eK, eG, note = _rel(m.K, mr.K), _rel(m.G, mr.G), ""
         except GranrespError as exc:
             eK = eG = float("nan")
-            note = f"refused: {str(exc).split(';')[0]}"
-        rows.append(dict(ftol=float(ftol), residual=float(pk.relative_residual), seconds=t_relax,
-                         newton_seconds=t_newton, ref_residual=float(ref.relative_residual), err_K=eK, err_G=eG,
+            note = "refused by the linear-response check"
+        rows.append(dict(stage=label, residual=float(pk.relative_residual), seconds=float(sec), err_K=eK, err_G=eG,
                          note=note))
     return rows
 
@@ -168,6 +189,20 @@ def ensemble_study(pks, K_all, G_all, sizes, n_bootstrap):
     return rows
 
 
+def _main_fit_row(f, K_all, G_all):
+    """The ensemble-size row of the report's own point fit (all realisations; its time is the fe_fit stage's)."""
+    from .claims import bootstrap
+
+    m = len(K_all)
+    hw = {}
+    for key, arr in (("K", np.asarray(K_all)), ("G", np.asarray(G_all))):
+        v, ci, _ = bootstrap([m], lambda idx, a=arr: float(np.mean(a[idx[0]])), 200)
+        hw[key] = float((ci[1] - ci[0]) / 2 / v)
+    return dict(realisations=m, fit_seconds=float("nan"), fit_hw_K=float(np.ptp(f["K_ci"]) / 2 / f["K"]),
+                fit_hw_G=float(np.ptp(f["G_ci"]) / 2 / f["G"]), fit_err_K=_rel(f["K"], np.mean(K_all)),
+                fit_err_G=_rel(f["G"], np.mean(G_all)), glob_hw_K=hw["K"], glob_hw_G=hw["G"])
+
+
 def fe_table(path=RESULTS_MD):
     """Point-load rows of the continuum benchmark table in RESULTS.md ([] if absent)."""
     path = Path(path)
@@ -200,8 +235,9 @@ def accuracy_study(M, glob, loc, folder, runner=None) -> dict:
         out[name] = v
 
     n_bal = 64 if smoke else M.n_global
-    run("balance", dict(n=n_bal, p=1e-2, seed=0, ftols=[1e-6, 1e-8] if smoke else [1e-5, 1e-6, 1e-7, 1e-8, 1e-9]),
-        lambda: balance_study(n_bal, 1e-2, 0, [1e-6, 1e-8] if smoke else [1e-5, 1e-6, 1e-7, 1e-8, 1e-9]))
+    ftols = [1e-3, 1e-4, 1e-5]
+    run("balance", dict(n=n_bal, p=1e-2, seed=0, ftols=ftols, v=2), lambda: balance_study(n_bal, 1e-2, 0, ftols))
+    out["balance_n"] = n_bal
     if glob:
         p = min(glob)
         pk = glob[p]["packings"][0]
@@ -217,12 +253,18 @@ def accuracy_study(M, glob, loc, folder, runner=None) -> dict:
         K, G = float(np.mean(e["K"])), float(np.mean(e["G"]))
         nb = 50
         if not smoke:  # each width or size is one more point fit (FE solves): too slow for the test suite
-            widths = [0.5, 1.0, 1.5]
+            # the default (w = <d>, all realisations) is the main fit of the report, not refitted
+            widths = [0.5, 1.5]
             run("cg_width", dict(p=p, x=[q.positions for q in pks], widths=widths, nb=nb),
                 lambda: cg_width_study(pks, K, G, widths, nb))
-            sizes = sorted({1, len(pks)} | ({2} if len(pks) > 2 else set()))
+            f = e["fit"]
+            out["cg_width"] = sorted(out["cg_width"] + [dict(width=1.0, seconds=float("nan"), err_K=_rel(f["K"], K),
+                                                             err_G=_rel(f["G"], G), K=f["K"], G=f["G"])],
+                                     key=lambda r: r["width"])
+            sizes = sorted({1} | ({2} if len(pks) > 2 else set()))
             run("ensemble", dict(p=p, x=[q.positions for q in pks], sizes=sizes, nb=nb),
                 lambda: ensemble_study(pks, e["K"], e["G"], sizes, nb))
+            out["ensemble"] = out["ensemble"] + [_main_fit_row(f, e["K"], e["G"])]
         out["fit_pressure"] = p
     out["fe"] = fe_table()
     out["executed"] = executed
@@ -245,13 +287,17 @@ def accuracy_figure(acc, path):
 
     def panel(a, x, y, labels, title, xl, yl, default=None):
         x, y = np.asarray(x, float), np.asarray(y, float)
-        ok = np.isfinite(y) & (y > 0)
-        a.loglog(x[ok], y[ok], "o-")
+        ok = np.isfinite(x) & np.isfinite(y) & (y > 0)
+        from matplotlib.ticker import NullFormatter
+
+        a.loglog(x[ok], y[ok], "o")
         for xi, yi, lb in zip(x[ok], y[ok], np.asarray(labels, object)[ok]):
             a.annotate(str(lb), (xi, yi), fontsize=7, xytext=(3, 3), textcoords="offset points")
         if default is not None and ok[default]:
             a.loglog([x[default]], [y[default]], "*", ms=14, color="C3", label="default")
             a.legend(fontsize=7)
+        a.xaxis.set_minor_formatter(NullFormatter())
+        a.yaxis.set_minor_formatter(NullFormatter())
         a.set_title(title, fontsize=9)
         a.set_xlabel(xl)
         a.set_ylabel(yl)
@@ -259,8 +305,9 @@ def accuracy_figure(acc, path):
     if acc.get("balance"):
         b = acc["balance"]
         panel(ax[0], [r["seconds"] for r in b], [max(r["err_G"], 1e-17) if np.isfinite(r["err_G"]) else np.nan
-                                                 for r in b], [f"ftol {r['ftol']:.0e}" for r in b],
-              "packing force balance (L-BFGS ftol)", "relax wall time [s]", "|ΔG/G| vs polished")
+                                                 for r in b], [f"{r['stage']} ({r['residual']:.0e})" for r in b],
+              "packing force balance (label: max net force / <f>)", "jam wall time, one rung [s]",
+              "|ΔG/G| vs polished (1e-17 = exact)")
     if acc.get("solver"):
         s = acc["solver"]
         panel(ax[1], [r["seconds"] for r in s], [max(r["err_G"], 1e-17) for r in s],
@@ -284,8 +331,8 @@ def accuracy_figure(acc, path):
               "|K_fit / K_global − 1|", default=d[0] if d else None)
     if acc.get("ensemble"):
         e = acc["ensemble"]
-        panel(ax[5], [r["fit_seconds"] for r in e], [r["fit_hw_K"] for r in e], [f"{r['realisations']} real." for r in e],
-              "ensemble size (point fit)", "fit wall time [s]", "95% half-width of K_fit / K_fit")
+        panel(ax[5], [r["realisations"] for r in e], [r["fit_err_G"] for r in e], [f"{r['realisations']} real." for r in e],
+              "ensemble size (point fit; cost ∝ realisations)", "realisations", "|G_fit / G_global − 1|")
     fig.tight_layout()
     files = [str(p) for p in save_figure(fig, path)]
     plt.close(fig)

@@ -214,7 +214,8 @@ def hertz_data(P, local: bool, glob: bool) -> dict:
                overlap=np.array([float(np.mean(pk.backbone.delta)) / (2 * pk.mean_radius)
                                  for pk in pks]))
     m = list(stage_values(P, "moduli").values())
-    out.update(K=np.array([x["reduced"]["K"] for x in m]), G=np.array([x["reduced"]["G"] for x in m]))
+    out.update(K=np.array([x["reduced"]["K"] for x in m]), G=np.array([x["reduced"]["G"] for x in m]),
+               stable=np.array([_stable_to_shear(x["C"], cc["pressure"]) for x, cc in zip(m, c)]))
     if glob:
         d = [2 * pk.mean_radius for pk in pks]
         for ld in ("simple_shear", "compression"):
@@ -226,6 +227,15 @@ def hertz_data(P, local: bool, glob: bool) -> dict:
         out["point_response"] = next(iter(stage_values(P, "response:point_force").values()))
         out["fit_folder"] = P.scene.output / "fits" / next(iter(stage_values(P, "fe_fit:point_force"))).replace("=", "")
     return out
+
+
+def _stable_to_shear(C, pressure) -> bool:
+    """Whether the enthalpy rises under every homogeneous strain (``granresp.moduli.strain_stability``)."""
+    from .hessian import STRAIN_BASIS
+    from .moduli import strain_stability
+
+    c3 = np.einsum("mab,abcd,ncd->mn", STRAIN_BASIS, np.asarray(C, float), STRAIN_BASIS)
+    return bool(strain_stability(c3, float(pressure))[1] > 0.0)
 
 
 def triangular_crystal(cells: int, overlap: float):

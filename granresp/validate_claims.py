@@ -236,7 +236,9 @@ def _ring_claims(L, B, n):
         v, ci, ns = bootstrap(groups, stat(which), B)
         res.append(Claim(key, what, paper, v, ci, f"|ours − {ref:g}| ≤ {tol:g}", check_within(v, ref, tol),
                          _used(L, n), "clamped inflation; A from <δf_r> = A/r² + C on 2 ≤ r ≤ 0.7 R_c; plateau "
-                         "median over 0.3–0.7 R_c; ℓ* is quantised by the ring width", ns))
+                         "median over 0.3–0.7 R_c; ℓ* is quantised by the ring width. With few realisations the fitted "
+                         "amplitude A is noise-dominated (the response is not self-averaging; the paper used 216 "
+                         "realisations): A can change sign between realisations", ns))
     return res
 
 

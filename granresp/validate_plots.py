@@ -113,6 +113,10 @@ def alpha_figure(glob, path):
         ins.set_xlabel("p", fontsize=7)
         ins.set_ylabel("median |u∥/u⊥|", fontsize=7)
         ins.tick_params(labelsize=6)
+        from matplotlib.ticker import NullFormatter
+
+        ins.yaxis.set_minor_formatter(NullFormatter())
+        ins.legend(fontsize=6, loc="lower right")
     fig.tight_layout()
     return _save(fig, path)
 
@@ -130,7 +134,7 @@ def uperp_figure(glob, path):
             bins = np.geomspace(np.percentile(u, 0.5), np.percentile(u, 99.9), 40)
             h, b = np.histogram(u, bins=bins, density=True)
             a.loglog(np.sqrt(b[1:] * b[:-1]), h, "-", label=f"p = {p:.0e}")
-        a.set_xlabel(f"|u⊥| p^{{{'1/6' if s < 0.2 else '1/3'}}} / γ  [<d>]")
+        a.set_xlabel(f"|u⊥| p^{'1/6' if s < 0.2 else '1/3'} / γ  [<d>]")
         a.set_ylabel("P")
         a.set_title(f"(Fig. 2b) scaled P(u⊥), {name}")
         a.legend(fontsize=7)
@@ -139,8 +143,12 @@ def uperp_figure(glob, path):
             y = np.array([np.mean([r[comp] for r in e[ld]]) for _, e in G])
             ax[2].loglog(P, y, mk + "-", color=col, mfc="none" if ld == "compression" else col,
                          label=f"{'u⊥' if comp == 'u_perp' else 'u∥'} {name}")
-    for s, lab in ((-1 / 6, "p^−1/6"), (-1 / 3, "p^−1/3"), (1 / 6, "p^1/6")):
-        ax[2].loglog(P, (P / P[0]) ** s * 1.0, ":", lw=0.8, label=lab)
+    # guides through the highest-pressure point of the series they belong to
+    for ld, comp, sl, lab in (("simple_shear", "u_perp", -1 / 6, "p^−1/6"), ("compression", "u_perp", -1 / 3, "p^−1/3"),
+                              ("simple_shear", "u_par", 1 / 6, "p^1/6")):
+        y0 = np.mean([r[comp] for r in G[-1][1][ld]])
+        ax[2].loglog(P, y0 * (P / P[-1]) ** sl, "k:", lw=0.8)
+        ax[2].annotate(lab, (P[0], y0 * (P[0] / P[-1]) ** sl), fontsize=7)
     ax[2].set_xlabel(PU)
     ax[2].set_ylabel("median |u| / γ  [<d>]")
     ax[2].legend(fontsize=6, ncol=2)

@@ -35,9 +35,9 @@ def claims_table(claims) -> list:
 
 def _pressure_table(data) -> list:
     glob, loc = data["glob"], data["loc"]
-    lines = ["| p target [E* <R>] | = paper units | p measured | N | realisations | z | Δz | K global | G global | "
-             "K point fit [95% CI] | G point fit [95% CI] | fit misfit σ, u |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| p target [E* <R>] | = paper units | p measured | N | realisations | shear-unstable | z | Δz | K global | "
+             "G global | K point fit [95% CI] | G point fit [95% CI] | fit misfit σ, u |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for p in sorted(set(glob) | set(loc)):
         g = glob.get(p) or loc[p]
         e = loc.get(p, {})
@@ -63,14 +63,14 @@ def _accuracy_section(acc, figs, out) -> list:
         L += [f"![accuracy vs cost]({_rel(figs['accuracy'][0], out)})", ""]
     b = acc.get("balance") or []
     if b:
-        L += [f"**Packing force balance** (jam's L-BFGS stage stopped at `ftol`, N = see below, p = 1e-2; error "
-              f"against the Newton-polished state of the same run; default: {DEFAULTS['balance']}). Linear response "
-              "refuses packings with max net force / mean contact force above 1e-7 (`system.BALANCE_THRESHOLD`).", "",
-              "| ftol | max net force / <f> | relax [s] | + Newton polish [s] | polished residual | |ΔK/K| | |ΔG/G| | note |",
-              "|---|---|---|---|---|---|---|---|"]
+        L += [f"**Packing force balance** (one jam rung, N = {acc.get('balance_n')}, p = 1e-2: jam's L-BFGS stage "
+              "stopped at `ftol`, then Newton stopped after k iterations; error against the fully polished state of "
+              f"the same run; default: {DEFAULTS['balance']}). The linear response refuses packings whose max net "
+              "force / mean contact force exceeds 1e-7 (`system.BALANCE_THRESHOLD`).", "",
+              "| stage | max net force / <f> | wall [s] | |ΔK/K| | |ΔG/G| | note |", "|---|---|---|---|---|---|"]
         for r in b:
-            L.append(f"| {r['ftol']:.0e} | {r['residual']:.1e} | {r['seconds']:.2f} | {r['newton_seconds']:.2f} | "
-                     f"{r['ref_residual']:.1e} | {_f(r['err_K'], 2)} | {_f(r['err_G'], 2)} | {r['note']} |")
+            L.append(f"| {r['stage']} | {r['residual']:.1e} | {r['seconds']:.2f} | {_f(r['err_K'], 2)} | "
+                     f"{_f(r['err_G'], 2)} | {r['note']} |")
         L.append("")
     s = acc.get("solver") or []
     if s:
@@ -103,21 +103,22 @@ def _accuracy_section(acc, figs, out) -> list:
     w = acc.get("cg_width") or []
     if w:
         L += [f"**Coarse-graining width of the point fit** (p = {acc['fit_pressure']:.0e}; the fit against the global "
-              f"moduli of the same packings; default {DEFAULTS['cg_width']}).", "",
+              f"moduli of the same packings; default {DEFAULTS['cg_width']}: the report's own fit, time in provenance.json).", "",
               "| w [<d>] | fit wall [s] | K_fit | G_fit | |K_fit/K − 1| | |G_fit/G − 1| |", "|---|---|---|---|---|---|"]
         for r in w:
-            row = f"{r['width']:g} | {r['seconds']:.1f} | {r['K']:.4g} | {r['G']:.4g} | {r['err_K']:.3f} | {r['err_G']:.3f}"
+            row = f"{r['width']:g} | {_f(r['seconds'], 3)} | {r['K']:.4g} | {r['G']:.4g} | {r['err_K']:.3f} | {r['err_G']:.3f}"
             L.append(f"| **{row.replace(' | ', '** | **')}** |" if r["width"] == 1.0 else f"| {row} |")
         L.append("")
     e = acc.get("ensemble") or []
     if e:
         L += [f"**Ensemble size** (p = {acc['fit_pressure']:.0e}): relative 95% half-width of the point-fit and of the "
-              "global K, G, and the fit's distance from the global moduli; fit time (jam and moduli cost per "
-              "realisation: provenance.json).", "",
+              "global K, G, and the fit's distance from the global moduli; fit time (the last row is the report's own "
+              "fit: its time is the fe_fit stage's in provenance.json; jam and moduli cost per realisation are there "
+              "too).", "",
               "| realisations | fit wall [s] | K_fit ± | G_fit ± | |K_fit/K − 1| | |G_fit/G − 1| | K global ± | G global ± |",
               "|---|---|---|---|---|---|---|---|"]
         for r in e:
-            L.append(f"| {r['realisations']} | {r['fit_seconds']:.1f} | {_f(r['fit_hw_K'], 2)} | {_f(r['fit_hw_G'], 2)} | "
+            L.append(f"| {r['realisations']} | {_f(r['fit_seconds'], 3)} | {_f(r['fit_hw_K'], 2)} | {_f(r['fit_hw_G'], 2)} | "
                      f"{r['fit_err_K']:.3f} | {r['fit_err_G']:.3f} | {_f(r['glob_hw_K'], 2)} | {_f(r['glob_hw_G'], 2)} |")
         L.append("")
     return L
@@ -160,7 +161,9 @@ def write_report(out, data, claims, figs, prov) -> Path:
           "r Δz (Fig. 3c).", ""]
     if M.name != "full":
         L += [FULL_NOTE, ""]
-    L += ["## Per pressure", ""] + _pressure_table(data) + [""]
+    L += ["## Per pressure", "", "Shear-unstable: packings whose enthalpy falls under some homogeneous strain "
+          "(`granresp.moduli.strain_stability`; jammed at fixed cell shape, they can have a negative shear modulus "
+          "in some direction — they stay in every average).", ""] + _pressure_table(data) + [""]
     cap = {"moduli": "K, G vs p (global: diamonds, mean ± s.e.; point fits: squares with 95% bootstrap CI; Fig. 2a), "
                      "Δz vs p, G/K vs Δz.",
            "alpha": "P(α) for shear and compression across pressures (Fig. 2c, d); insets: median |u∥/u⊥| vs p "
