@@ -11,8 +11,9 @@ and figures (:mod:`granresp.validate_plots`) are then recomputed from the
 cached results (seconds).
 
 Modes (:data:`MODES`): ``smoke`` (the test suite's, < 1 min), ``quick``
-(N = 500, 5 pressures 1e-5 … 1e-1, 4 realisations; ≤ 10 min on 2 cores) and
-``full`` (N = 1e3 global, 1e4 local, 6 pressures 1e-6 … 1e-1, 20 realisations).
+(N = 500, 5 pressures 1e-5 … 1e-1, 4 realisations; ≤ 10 min on 2 cores),
+``full`` (N = 1e3 global, 1e4 local, 6 pressures 1e-6 … 1e-1, 20 realisations) and
+``partial`` (the full mode with N = 1e3 for the local response too; API only).
 
 Units: Hertz packings, pressure and moduli in ``E* <R>`` — the paper's unit
 (``E*`` the effective Young modulus of the contact law
@@ -65,6 +66,11 @@ MODES = {
                   "smoke", 1, 9),
     "quick": Mode("quick", 500, 500, (1e-1, 1e-2, 1e-3, 1e-4, 1e-5), 4, 100, 256, (1e-1, 1e-2, 1e-3, 1e-4), 3,
                   16, (1e-4, 1e-3, 1e-2, 3e-2, 1e-1), 1e-3, "quick", None),
+    # the full mode's pressures and realisations with N = 1e3 for the local response too: what a
+    # session can run (an N = 1e4 jam takes ~10 min and fails at p = 1e-6 on this machine)
+    "partial": Mode("partial", 1000, 1000, (1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6), 20, 100, 500,
+                    (1e-1, 1e-2, 1e-3, 1e-4, 1e-5), 5, 24, (1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1), 1e-3, "quick",
+                    None),
     "full": Mode("full", 1000, 10000, (1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6), 20, 200, 1000,
                  (1e-1, 1e-2, 1e-3, 1e-4, 1e-5), 10, 24, (1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1), 1e-3, "quick",
                  None),
@@ -261,7 +267,7 @@ def run_validation(mode: str = "quick", out="validation/report", scheduler=None,
 
     Parameters
     ----------
-    mode : {"smoke", "quick", "full"}
+    mode : {"smoke", "quick", "partial", "full"}
     out : path
         Output folder (created): ``REPORT.md``, ``figures/*.png|pdf``, ``claims.json``,
         ``provenance.json`` and the caches under ``runs/``.
@@ -350,7 +356,12 @@ def run_validation(mode: str = "quick", out="validation/report", scheduler=None,
         figs = make_figures(data, out / "figures")
         index.write_text(json.dumps(figs, indent=1))
     seconds = time.perf_counter() - t0
-    prov = dict(mode=mode, seconds=seconds, executed=[[n, s] for n, s in R.executed], failures=R.failures,
+    # every run that built this folder: the first one (from scratch) is the cost of the report
+    old = out / "provenance.json"
+    history = json.loads(old.read_text()).get("history", []) if old.exists() else []
+    history.append(dict(date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), seconds=round(seconds, 1),
+                        executed=len(R.executed), mode=mode))
+    prov = dict(mode=mode, seconds=seconds, history=history, executed=[[n, s] for n, s in R.executed], failures=R.failures,
                 scene_seconds=R.seconds, machine=f"{platform.machine()} {platform.python_version()}",
                 scheduler=scheduler, date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()))
     (out / "provenance.json").write_text(json.dumps(prov, indent=1))

@@ -176,6 +176,10 @@ def _alpha_claims(G, B, n):
 
 def _displacement_claims(G, B, n):
     res = []
+    pk = G[0]["packings"][0]
+    L = float(np.sqrt(abs(np.linalg.det(pk.cell)))) / (2 * pk.mean_radius)
+    fs = (f"u in <d>, per unit strain γ. Finite size: at the lowest p 1/Δz = {1 / np.mean(G[0]['delta_z']):.0f} <d> "
+          f"against L = {L:.0f} <d>; u⊥ stops growing once ℓ* ~ 1/Δz reaches L (the paper's crossover)")
     for ld, name, cpar, cperp in (("simple_shear", "shear", 1 / 6, -1 / 6), ("compression", "compression", 0.0, -1 / 3)):
         for comp, c in (("u_perp", cperp), ("u_par", cpar)):
             sym = "u⊥" if comp == "u_perp" else "u∥"
@@ -183,7 +187,7 @@ def _displacement_claims(G, B, n):
                                   f"c = {_frac(c)}", c, 0.1, G, None, None, B, n,
                                   xf=lambda e, i: float(np.mean(e["pressure"][i])),
                                   yf=lambda e, i, ld=ld, comp=comp: float(np.mean([e[ld][j][comp] for j in i])),
-                                  note="u in <d>, per unit strain γ"))
+                                  note=fs))
     return res
 
 
