@@ -366,12 +366,16 @@ def _why(exc) -> str:
 def _read_key(data, key, path) -> np.ndarray:
     """One array of an open archive; a corrupt member or an object array is a ``ValueError``."""
     try:
-        return data[key]
+        a = data[key]
     except Exception as exc:  # noqa: BLE001 - zipfile/zlib/numpy raise many types on corrupt members
         reason = ("holds Python objects (refused: loading them would run pickled code)"
                   if "allow_pickle" in str(exc)
                   else f"cannot be read (truncated or corrupt file: {type(exc).__name__}: {exc})")
         raise ValueError(f"packing key {key!r} in {path} {reason}") from None
+    if not isinstance(a, np.ndarray):  # numpy hands back the raw bytes of a member that is not .npy
+        raise ValueError(f"packing key {key!r} in {path} is not a .npy array (corrupt file, or not written by "
+                         "numpy.savez)")
+    return a
 
 
 def _real_array(value, key, where) -> np.ndarray:
