@@ -416,3 +416,43 @@ def test_replica_of_a_shear_unstable_packing_is_a_saddle(hertz_1e6):
     assert len(long.backbone) < 2 * long.n_nonrattlers - 2
     with pytest.raises(UnstablePackingError, match="negative eigenvalue|floppy"):
         elastic_moduli(long)
+
+
+# -- precision of the contact geometry ---------------------------------------------------------
+
+def test_overlaps_keep_full_relative_precision_down_to_round_off():
+    """Overlaps against 60-digit decimal arithmetic on the same float64 centres, radii and cell
+    (sheared, with image shifts): a few eps relative for |delta| from 1e-2 down to ~1e-15 of a diameter,
+    where the plain ``s - r`` has lost up to all its digits."""
+    from decimal import Decimal, getcontext
+
+    from granresp.cell import pair_vectors, pair_vectors_dd
+    from granresp.contacts import overlaps
+
+    getcontext().prec = 60
+    rng = np.random.default_rng(7)
+    m = 400
+    cell = np.array([[23.7, 9.1], [0.0, 21.3]])
+    ri, rj = rng.uniform(0.4, 0.6, m), rng.uniform(0.4, 0.6, m)
+    delta0 = 10.0 ** rng.uniform(-15, -2, m)
+    ang = rng.uniform(0, 2 * np.pi, m)
+    shift = rng.integers(-2, 3, (m, 2))
+    xi = rng.uniform(0, 1, (m, 2)) @ cell.T
+    xj = xi + (ri + rj - delta0)[:, None] * np.column_stack([np.cos(ang), np.sin(ang)]) + shift @ cell.T
+    pos = np.vstack([xi, xj])
+    i, j = np.arange(m), np.arange(m, 2 * m)
+    hi, lo = pair_vectors_dd(pos, cell, i, j, shift)
+    got = overlaps(hi, lo, ri, rj)
+    D = Decimal
+    exact = np.empty(m)
+    for k in range(m):
+        d = [D(pos[j[k], a]) - D(pos[i[k], a]) - sum(D(int(shift[k, b])) * D(cell[a, b]) for b in range(2))
+             for a in range(2)]
+        exact[k] = float(D(ri[k]) + D(rj[k]) - (d[0] * d[0] + d[1] * d[1]).sqrt())
+        assert abs(float(d[0]) - hi[k, 0]) <= np.spacing(abs(hi[k, 0]))  # hi is d correctly rounded
+    assert np.all(exact != 0)  # (rounding x_j may turn the tiniest overlaps into gaps: also fine)
+    err = np.abs(got / exact - 1)
+    assert err.max() <= 16 * EPS
+    d64 = pair_vectors(pos, cell, i, j, shift)
+    plain = ri + rj - np.sqrt((d64**2).sum(axis=1))
+    assert np.abs(plain / exact - 1).max() > 1e-3  # what the fix buys at delta ~ 1e-15 .. 1e-13
