@@ -139,6 +139,10 @@ class _VerletList:
         cut = 2.0 * self.rmax + self.skin
         cut = min(cut, 0.499 * cell_heights(state.cell).min())
         self.i, self.j, self.shift = neighbour_pairs(state.x, state.cell, cut)
+        self.shift_f = self.shift.astype(float)
+        self.ri, self.rj = state.radii[self.i], state.radii[self.j]
+        s = self.ri + self.rj
+        self.s, self.s2 = s, s * s
         self.cut = cut
         self.x_ref = state.x.copy()
         self.scale_ref = state.scale
@@ -163,19 +167,45 @@ class _VerletList:
     def contacts(self, state) -> Contacts:
         return contacts_from_pairs(state.x, state.radii, state.cell, state.law, self.i, self.j, self.shift)
 
+    def evaluate(self, state):
+        """Net forces (N, 2), energy and ``W = sum f r n n`` (2, 2) of the overlapping pairs.
+
+        The first-order stages' kernel: the same branch vectors as
+        :func:`granresp.cell.pair_vectors` (``(x_j - cell S) - x_i``, so the same
+        round-off), with the image offsets formed from float shifts and without
+        stiffnesses or a :class:`Contacts` record (~2x faster per evaluation).
+        """
+        x, cell = state.x, state.cell
+        if cell[0, 1] == 0.0 and cell[1, 0] == 0.0:
+            off = self.shift_f * np.diag(cell)
+        else:
+            off = self.shift_f[:, :1] * cell[:, 0] + self.shift_f[:, 1:] * cell[:, 1]
+        d = (x[self.j] - off) - x[self.i]
+        r2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
+        sel = np.flatnonzero(r2 < self.s2)
+        d, r = d[sel], np.sqrt(r2[sel])
+        ri, rj = self.ri[sel], self.rj[sel]
+        delta = self.s[sel] - r
+        law = state.law
+        f = law.force(delta, ri, rj)
+        energy = float(law.energy(delta, ri, rj).sum())
+        fd = (f / r)[:, None] * d  # f n
+        n = len(x)
+        i, j = self.i[sel], self.j[sel]
+        force = np.empty((n, 2))
+        for a in range(2):  # two components, not a loop over particles
+            force[:, a] = np.bincount(j, fd[:, a], n) - np.bincount(i, fd[:, a], n)
+        wxy = float(fd[:, 0] @ d[:, 1])
+        W = np.array([[float(fd[:, 0] @ d[:, 0]), wxy], [wxy, float(fd[:, 1] @ d[:, 1])]])
+        return force, energy, W
+
 
 def _forces(state, nl):
-    """Particle forces (N,2), box forces (m,) on the box variables, the contacts,
+    """Particle forces (N,2), box forces (m,) on the box variables, the energy,
     current pressure and relative stress error (:func:`_stress_error`)."""
-    c = nl.contacts(state)
-    F = residual_forces(c, len(state.radii))
-    area = state.area
-    if state.shear:
-        W = _virial_sum(c)
-        p_cur = 0.5 * float(np.trace(W)) / area
-        return F, -_box_gradient(state, W), c, p_cur, _stress_error(state, W)
-    p_cur = float(np.sum(c.f * c.r)) / (2.0 * area)
-    return F, np.array([2.0 * area * (p_cur - state.pressure)]), c, p_cur, abs(p_cur / state.pressure - 1.0)
+    F, energy, W = nl.evaluate(state)
+    p_cur = 0.5 * float(np.trace(W)) / state.area
+    return F, -_box_gradient(state, W), energy, p_cur, _stress_error(state, W)
 
 
 def _apply_box(state, E, de):
@@ -201,7 +231,7 @@ def fire(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, dt0:
     dt, dtmax, dtmin = dt0, 10.0 * dt0, 0.02 * dt0
     alpha0, alpha = 0.1, 0.1
     n_pos, n_delay = 0, 20
-    F, Fb, c, p_cur, perr = _forces(state, nl)
+    F, Fb, _, p_cur, perr = _forces(state, nl)
     Fb /= sq
     fmax = np.inf
     for step in range(1, max_steps + 1):
@@ -238,7 +268,7 @@ def fire(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, dt0:
             state.scale *= ex
         state.x += dt * v
         nl.update(state)
-        F, Fb, c, p_cur, perr = _forces(state, nl)
+        F, Fb, _, p_cur, perr = _forces(state, nl)
         Fb /= sq
         if step % 20 == 0:
             fmax = np.sqrt((F**2).sum(axis=1)).max()
@@ -263,7 +293,11 @@ def lbfgs(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, ski
     force evaluations than FIRE for the same residual (measured: N = 1000,
     p = 1e-3 -> 1e-4, 3.6e3 evaluations against 9.1e4 FIRE steps). Stops at
     ``max |F| <= ftol`` (and the stress error of :func:`_stress_error` within
-    ``ptol``) or when the enthalpy no longer decreases in float64.
+    ``ptol``) or when the enthalpy no longer decreases in float64 (then it is
+    restarted with a fresh memory while that still halves the largest force).
+    A hand-written L-BFGS with an Armijo line search was tried: 3x more
+    evaluations than L-BFGS-B's Wolfe line search at N = 3000, so it lost
+    despite L-BFGS-B's ~1 ms of own work per iteration.
     """
     import scipy.optimize as so
 
@@ -290,22 +324,20 @@ def lbfgs(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, ski
             state.scale = L_ref * ex
             state.x = q[:-1].reshape(-1, 2) * ex
         nl.update(state)
-        c = nl.contacts(state)
-        force = residual_forces(c, n)
+        force, energy, W = nl.evaluate(state)
         area = state.area
         # H - A_ref p as U + p A_ref (A/A_ref - 1): near jamming p A >> U, and H itself
         # would resolve changes only down to eps p A, stopping L-BFGS early
-        H = float(c.energy.sum()) + state.pressure * area_ref * float(np.expm1(q[-3] / sq + q[-2] / sq if shear
+        H = energy + state.pressure * area_ref * float(np.expm1(q[-3] / sq + q[-2] / sq if shear
                                                                                else 2.0 * q[-1] / sq))
         if shear:
-            W = _virial_sum(c)
             perr = _stress_error(state, W)
             # dH/dF = (p A I - W) F^-T, chained through F(a, b, c)
             G = (state.pressure * area * np.eye(2) - W) @ np.linalg.inv(F).T
             gbox = np.array([G[0, 0] * F[0, 0], G[1, 1] * F[1, 1], G[0, 1]]) / sq
             gx = -(force @ F)
         else:
-            fr = float(np.sum(c.f * c.r))
+            fr = float(np.trace(W))
             perr = abs(fr / (2.0 * area) / state.pressure - 1.0)
             gbox = np.array([(2.0 * state.pressure * area - fr) / sq])
             gx = -force * ex
@@ -324,19 +356,38 @@ def lbfgs(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, ski
 
     with threadpool_limits(limits=1, user_api="blas"):
         try:
-            res = so.minimize(fg, q0, jac=True, method="L-BFGS-B",
-                              options=dict(maxiter=max_steps, maxfun=max_steps, gtol=0.0, ftol=0.0, maxcor=20))
-            # the last evaluation may have been a rejected line-search trial: go back
-            # to the best point
-            count[0] -= 1
-            fg(res.x)
+            # L-BFGS-B stops when an iteration leaves H unchanged in float64 or its line
+            # search fails; near jamming (a floppy network collapsing at low p) that can
+            # happen long before the minimum, and a restart with a fresh memory goes on.
+            # Restart while a run still halves the largest force.
+            fstart = np.inf
+            for _ in range(MAX_RESTARTS + 1):
+                res = so.minimize(fg, q0, jac=True, method="L-BFGS-B",
+                                  options=dict(maxiter=max_steps, maxfun=max_steps - count[0], gtol=0.0,
+                                               ftol=0.0, maxcor=20))
+                # the last evaluation may have been a rejected line-search trial: go back
+                # to the best point
+                count[0] -= 1
+                fg(res.x)
+                fnow = float(np.abs(res.jac[:-3 if shear else -1]).max())
+                if not fnow < 0.5 * fstart or count[0] >= max_steps:
+                    break
+                fstart, q0 = fnow, res.x
         except _Done:
             pass
+    return _lbfgs_result(state, nl, count[0], ftol, ptol)
+
+
+def _lbfgs_result(state, nl, steps, ftol, ptol):
     state.x = np.array(state.x)
-    F, Fb, c, p_cur, perr = _forces(state, nl)
+    F, Fb, _, p_cur, perr = _forces(state, nl)
     fmax = np.sqrt((F**2).sum(axis=1)).max()
-    return {"steps": count[0], "converged": bool(fmax <= ftol and perr <= ptol), "max_force": fmax,
+    return {"steps": steps, "converged": bool(fmax <= ftol and perr <= ptol), "max_force": fmax,
             "pressure": p_cur, "neighbour_builds": nl.builds}
+
+
+#: restarts of L-BFGS-B after it stops short of the tolerance (see :func:`lbfgs`)
+MAX_RESTARTS = 5
 
 
 class _RattlersStuck(Exception):
@@ -558,8 +609,9 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> 
         converged = False
     g, gb, W = _gradient(state, c)
     res = _relative_residual(state, c, g[~rattler], W)
-    return {"converged": converged or res <= max(rtol, 10.0 * _balance_floor(state, c)), "iterations": it,
-            "residual": res, "history": history, "seconds": time.perf_counter() - t0}
+    floor = _balance_floor(state, c)
+    return {"converged": converged or res <= max(rtol, 10.0 * floor), "iterations": it,
+            "residual": res, "floor": floor, "history": history, "seconds": time.perf_counter() - t0}
 
 
 def polish(packing, *, fixed_box: bool = True, shear: bool = False, pressure: float | None = None,

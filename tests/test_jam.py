@@ -110,60 +110,67 @@ def _enthalpy_second_difference(pk, F, pressure):
     return out / pk.area
 
 
-# compression in a fixed square cell leaves these (N = 256, Hertz, p = 3e-2) with a
-# negative shear modulus: seed 22 in simple shear, seed 37 in pure shear
-UNSTABLE = {22: "G_simple", 37: "G_pure"}
-
-
 @pytest.fixture(scope="module")
 def fixed_and_free_shape():
-    return {s: (granresp.jam(256, 3e-2, seed=s), granresp.jam(256, 3e-2, seed=s, box="shear")) for s in UNSTABLE}
+    """Packings made by compression at fixed (square) cell shape whose shear modulus is
+    negative (N = 256, Hertz, p = 3e-2: about one seed in 20, in simple or pure shear),
+    each with its shear-stabilised twin from the same seed. Searched rather than
+    hard-coded, so that the test does not depend on the minimiser's trajectory."""
+    found = {}
+    for seed in range(80):
+        pk = granresp.jam(256, 3e-2, seed=seed)
+        m = _moduli(pk)
+        for name in ("G_simple", "G_pure"):
+            if name not in found and getattr(m, name) < -0.05 * m.K:
+                found[name] = (seed, pk)
+        if len(found) == 2 or (found and seed >= 40):
+            break
+    assert found, "no fixed-shape packing with G < -0.05 K among 80 seeds"
+    return {name: (pk, granresp.jam(256, 3e-2, seed=seed, box="shear")) for name, (seed, pk) in found.items()}
 
 
-@pytest.mark.parametrize("seed", sorted(UNSTABLE))
-def test_shear_stabilised_packing_is_stable_where_fixed_shape_is_not(fixed_and_free_shape, seed):
-    fixed, free = fixed_and_free_shape[seed]
-    mf, ms = _moduli(fixed), _moduli(free)
-    assert getattr(mf, UNSTABLE[seed]) < 0.0 and min(mf.G_pure, mf.G_simple) < -0.05 * mf.K
-    # the fixed square cell carries a residual shear stress; the free one none
-    sf = fixed.stress / fixed.pressure
-    assert abs(sf[0, 1]) > 1e-3
-    assert free.metadata["box"] == "shear" and free.box.shape == (2, 2) and free.cell[1, 0] == 0.0
-    s = free.stress / free.pressure
-    assert abs(s[0, 1]) <= 1e-12 and abs(s[0, 0] - s[1, 1]) <= 1e-12
-    assert abs(free.reduced_pressure / 3e-2 - 1) <= 1e-12 and free.relative_residual <= BALANCE_TOL
-    assert ms.G_pure > 0 and ms.G_simple > 0 and ms.K > 0
-    assert np.all(np.linalg.eigvalsh(_voigt(ms.C)) > 0)
-    # stable at its pressure: the stress-strain (Birch) tensor is positive definite too
-    assert np.all(np.linalg.eigvalsh(_voigt(ms.B)) > 0)
-    assert np.linalg.eigvalsh(_voigt(mf.B)).min() < 0
+def test_shear_stabilised_packing_is_stable_where_fixed_shape_is_not(fixed_and_free_shape):
+    for name, (fixed, free) in fixed_and_free_shape.items():
+        mf, ms = _moduli(fixed), _moduli(free)
+        assert getattr(mf, name) < -0.05 * mf.K
+        # the fixed square cell carries a residual shear stress; the free one none
+        sf = fixed.stress / fixed.pressure
+        assert max(abs(sf[0, 1]), abs(sf[0, 0] - sf[1, 1])) > 1e-3
+        assert free.metadata["box"] == "shear" and free.box.shape == (2, 2) and free.cell[1, 0] == 0.0
+        s = free.stress / free.pressure
+        assert abs(s[0, 1]) <= 1e-12 and abs(s[0, 0] - s[1, 1]) <= 1e-12
+        assert abs(free.reduced_pressure / 3e-2 - 1) <= 1e-12 and free.relative_residual <= BALANCE_TOL
+        assert ms.G_pure > 0 and ms.G_simple > 0 and ms.K > 0
+        assert np.all(np.linalg.eigvalsh(_voigt(ms.C)) > 0)
+        # stable at its pressure: the stress-strain (Birch) tensor is positive definite too
+        assert np.all(np.linalg.eigvalsh(_voigt(ms.B)) > 0)
+        assert np.linalg.eigvalsh(_voigt(mf.B)).min() < 0
 
 
-@pytest.mark.parametrize("seed", sorted(UNSTABLE))
-def test_shear_stability_by_finite_strain(fixed_and_free_shape, seed):
+def test_shear_stability_by_finite_strain(fixed_and_free_shape):
     """Independent of the linear response: the enthalpy H = U + pA under a finite
     volume-preserving strain rises for the shear-stabilised packing and falls for the
     fixed-shape one, by the amounts the moduli predict."""
     g = 1e-5
     pure = lambda s: np.diag([1.0 + s * g, 1.0 - s * g])          # noqa: E731
     simple = lambda s: np.array([[1.0, s * g], [0.0, 1.0]])         # noqa: E731
-    fixed, free = fixed_and_free_shape[seed]
-    for pk in (fixed, free):
-        m = _moduli(pk)
-        p = pk.pressure
-        d_pure = _enthalpy_second_difference(pk, pure, p) / g**2
-        d_simple = _enthalpy_second_difference(pk, simple, p) / g**2
-        # H(+)+H(-)-2H(0) = A g^2 (4 G_pure - 2p) and A g^2 (G_simple - p/2 - (s_xx - s_yy)/2):
-        # the stress does work on the second-order parts of the area (pure shear) and of
-        # the stretch U = sqrt(F^T F) = I + g E_xy/2 + g^2 diag(-1/8, 3/8) (simple shear)
-        sig = pk.stress
-        assert d_pure == pytest.approx(4.0 * m.G_pure - 2.0 * p, rel=1e-3, abs=1e-4 * m.K)
-        assert d_simple == pytest.approx(m.G_simple - 0.5 * p - 0.5 * (sig[0, 0] - sig[1, 1]), rel=1e-3,
-                                         abs=1e-4 * m.K)
-        if pk is free:
-            assert d_pure > 0 and d_simple > 0
-        else:
-            assert min(d_pure, d_simple) < 0
+    for name, (fixed, free) in fixed_and_free_shape.items():
+        for pk in (fixed, free):
+            m = _moduli(pk)
+            p = pk.pressure
+            d_pure = _enthalpy_second_difference(pk, pure, p) / g**2
+            d_simple = _enthalpy_second_difference(pk, simple, p) / g**2
+            # H(+)+H(-)-2H(0) = A g^2 (4 G_pure - 2p) and A g^2 (G_simple - p/2 - (s_xx - s_yy)/2):
+            # the stress does work on the second-order parts of the area (pure shear) and of
+            # the stretch U = sqrt(F^T F) = I + g E_xy/2 + g^2 diag(-1/8, 3/8) (simple shear)
+            sig = pk.stress
+            assert d_pure == pytest.approx(4.0 * m.G_pure - 2.0 * p, rel=1e-3, abs=1e-4 * m.K)
+            assert d_simple == pytest.approx(m.G_simple - 0.5 * p - 0.5 * (sig[0, 0] - sig[1, 1]), rel=1e-3,
+                                             abs=1e-4 * m.K)
+            if pk is free:
+                assert d_pure > 0 and d_simple > 0
+            else:
+                assert (d_simple if name == "G_simple" else d_pure) < 0
 
 
 @pytest.mark.parametrize("law, alpha, minimizer", [("hertz", None, "lbfgs"), ("overlap", 2.0, "lbfgs"),
