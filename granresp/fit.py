@@ -57,6 +57,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import _checks
 from .coarse import Fields, ensemble_average, fields_around
 from .local import PointForce, default_particle
 from .response import respond
@@ -268,9 +269,22 @@ def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_
 
     if hasattr(packings, "positions"):
         packings = [packings]
-    packings = list(packings)
+    packings = list(packings) if not isinstance(packings, (str, bytes)) else [packings]
     if not packings:
         raise ValueError("packings must be a Packing or a non-empty sequence of them")
+    for i, pk in enumerate(packings):
+        _checks.packing(pk, f"packings[{i}]")
+    solver = _checks.solver_name(solver)
+    if isinstance(n_bootstrap, bool) or not isinstance(n_bootstrap, (int, np.integer)) or n_bootstrap < 0:
+        raise ValueError(f"n_bootstrap must be an integer >= 0, got {n_bootstrap!r}")
+    if isinstance(n_ratio, bool) or not isinstance(n_ratio, (int, np.integer)) or n_ratio < 4:
+        raise ValueError(f"n_ratio must be an integer >= 4 (the K/G grid is splined), got {n_ratio!r}")
+    try:
+        lo, hi = (_checks.positive("ratio_range", v) for v in ratio_range)
+    except (TypeError, ValueError):
+        lo = hi = None
+    if lo is None or not lo < hi:
+        raise ValueError(f"ratio_range must be two finite ratios 0 < low < high, got {ratio_range!r}")
     fields = tuple(fields)
     if not fields or any(f not in ("stress", "displacement") for f in fields):
         raise ValueError(f"fields must be a non-empty subset of ('stress', 'displacement'), got {fields!r}")
