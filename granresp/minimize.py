@@ -45,7 +45,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .cell import cell_heights, centred_images, neighbour_pairs
+from .cell import cell_heights, centred_images, neighbour_pairs, pair_vectors
 from .contacts import Contacts, balance_floor, contacts_from_pairs, find_contacts, residual_forces
 from .errors import JammingError
 from .hessian import contact_blocks, dof_index, dynamical_matrix
@@ -138,7 +138,12 @@ class _VerletList:
     def build(self, state):
         cut = 2.0 * self.rmax + self.skin
         cut = min(cut, 0.499 * cell_heights(state.cell).min())
-        self.i, self.j, self.shift = neighbour_pairs(state.x, state.cell, cut)
+        i, j, shift = neighbour_pairs(state.x, state.cell, cut)
+        # keep a pair only within R_i + R_j + skin (the search used the largest radii):
+        # fewer candidates, and the rebuild criterion below holds for every pair
+        d = pair_vectors(state.x, state.cell, i, j, shift)
+        keep = np.einsum("ij,ij->i", d, d) < (state.radii[i] + state.radii[j] + self.skin) ** 2
+        self.i, self.j, self.shift = i[keep], j[keep], shift[keep]
         self.shift_f = self.shift.astype(float)
         self.ri, self.rj = state.radii[self.i], state.radii[self.j]
         s = self.ri + self.rj
@@ -159,9 +164,13 @@ class _VerletList:
         else:
             ratio = state.scale / self.scale_ref
             moved = np.sqrt(((state.x - self.x_ref * ratio) ** 2).sum(axis=1)).max()
-        # a pair's distance changes by at most 2*moved plus the affine change of the cutoff
-        margin = self.cut * ratio - 2.0 * self.rmax
-        if 2.0 * moved >= margin or ratio < 1.0 and self.cut * ratio < 2.0 * self.rmax:
+        # a pair left out had r >= min(cut, R_i + R_j + skin) at the build; it now has
+        # r >= ratio * that - 2 * moved, which must stay above R_i + R_j <= 2 R_max
+        # (a shrinking cell hurts the largest pairs, a growing one helps all)
+        rm = 2.0 * self.rmax
+        margin = ratio * (rm + self.skin) - rm if ratio <= 1.0 else self.skin
+        margin = min(margin, ratio * self.cut - rm)
+        if 2.0 * moved >= margin:
             self.build(state)
 
     def contacts(self, state) -> Contacts:
@@ -364,7 +373,7 @@ def lbfgs(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, ski
             for _ in range(MAX_RESTARTS + 1):
                 res = so.minimize(fg, q0, jac=True, method="L-BFGS-B",
                                   options=dict(maxiter=max_steps, maxfun=max_steps - count[0], gtol=0.0,
-                                               ftol=0.0, maxcor=20))
+                                               ftol=0.0, maxcor=LBFGS_MEMORY))
                 # the last evaluation may have been a rejected line-search trial: go back
                 # to the best point
                 count[0] -= 1
@@ -388,6 +397,8 @@ def _lbfgs_result(state, nl, steps, ftol, ptol):
 
 #: restarts of L-BFGS-B after it stops short of the tolerance (see :func:`lbfgs`)
 MAX_RESTARTS = 5
+#: L-BFGS-B memory (correction pairs)
+LBFGS_MEMORY = 20
 
 
 class _RattlersStuck(Exception):
@@ -397,7 +408,8 @@ class _RattlersStuck(Exception):
 def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_passes: int = 200) -> Contacts:
     """Move rattlers (mask) out of every overlap, in place, so they carry no force.
 
-    Raises ``_RattlersStuck`` if they are still overlapping after ``max_passes``.
+    Raises ``_RattlersStuck`` (with the positions restored) if they are still
+    overlapping after ``max_passes``.
     Each pass moves every rattler so as to clear its overlaps plus a margin of
     1e-9 <R> (least squares over its contacts); non-rattlers do not move. Returns the
     contacts after the moves (searched afresh).
@@ -406,7 +418,9 @@ def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_pa
     margin = 1e-9 * float(state.radii.mean())
     law = state.law
     rng = np.random.default_rng(12345)  # fixed: jam stays reproducible
-    for _ in range(max_passes):
+    rmean = float(state.radii.mean())
+    x_start = state.x.copy()
+    for pass_ in range(max_passes):
         touch = rattler[c.i] | rattler[c.j]
         if not touch.any():
             return c
@@ -440,8 +454,16 @@ def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_pa
         stuck[movers] = np.abs(np.linalg.det(A[movers])) < 1e-6 * np.trace(A[movers], axis1=1, axis2=2) ** 2
         stuck &= np.bincount(own, minlength=n) > 1
         dx[stuck] += rng.normal(size=(int(stuck.sum()), 2)) * worst[stuck, None]
+        # one still overlapping after several passes is pinched between a contact and
+        # a neighbour closer than the overlap (the moves then alternate): sideways,
+        # a move s relieves only ~ s^2 / R, so kick it by ~ sqrt(overlap R)
+        if pass_ >= 5:
+            late = np.zeros(n, bool)
+            late[movers] = True
+            dx[late] += rng.normal(size=(int(late.sum()), 2)) * np.sqrt(worst[late] * rmean)[:, None]
         state.x += dx
         c = find_contacts(state.x, state.radii, state.cell, law)
+    state.x = x_start  # leave the state as it was: the caller relaxes further
     raise _RattlersStuck
 
 
@@ -599,7 +621,9 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> 
         if not accepted:
             state.x, state.scale, state.cell0 = x0, s0, c00
             break
-        c = c_try
+        # all contacts again (c_try lacks those touching rattlers, which must be seen
+        # to move the rattlers out, or to notice that one is now held in place)
+        c = _all_contacts(state)
         mu = mu / 8.0 if mu > 8.0 * mu0 else 0.0
     c = _all_contacts(state)
     rattler = find_rattlers(c.i, c.j, c.n, n)
