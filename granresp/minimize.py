@@ -515,6 +515,28 @@ def _box_hessian(c, dof, E, pA):
     return C, 0.5 * (B + B.T)
 
 
+def _bordered_solve(H, C, B, grad, mu, mbox):
+    """Solve ``[[H + mu I, C], [C^T, B + mu mbox I]] [y; e] = -grad`` by the Schur
+    complement on the few box variables.
+
+    The box columns ``C`` are dense (every particle couples to the strain), and
+    bordering ``H`` with them costs a dense row in the LU (14e6 factor entries at
+    N = 1e4, 4 s per factorisation); instead ``H + mu I`` alone is factorised
+    with a symmetric fill-reducing ordering and solved for ``1 + m`` right-hand sides.
+    """
+    nh = H.shape[0]
+    Hd = (H + mu * sp.identity(nh, format="csr")).tocsc() if mu else H.tocsc()
+    lu = spla.splu(Hd, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.01, options=dict(SymmetricMode=True))
+    gy, ge = grad[:nh], grad[nh:]
+    z0 = lu.solve(gy)
+    if not len(ge):
+        return -z0
+    Z = lu.solve(np.ascontiguousarray(C))
+    S = B + mu * mbox * np.eye(len(ge)) - C.T @ Z
+    e = np.linalg.solve(S, C.T @ z0 - ge)
+    return np.r_[-z0 - Z @ e, e]
+
+
 def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> dict:
     """Polish ``state`` in place by Newton–Raphson on the enthalpy.
 
@@ -567,15 +589,12 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> 
         grad = np.r_[g[free_pin].ravel(), gb]
         if nbox:
             Cb, Bb = _box_hessian(back, dof, E, state.pressure * area)
-            A = sp.bmat([[H, sp.csr_matrix(Cb)], [sp.csr_matrix(Cb.T), sp.csr_matrix(Bb)]], format="csc")
         else:
-            A = H.tocsc()
+            Cb, Bb = np.zeros((H.shape[0], 0)), np.zeros((0, 0))
         # Levenberg–Marquardt damping (mass-weighted like FIRE): near jamming the
         # gradient lies mostly in a few soft, anharmonic modes along which the
         # full Newton step overshoots; damping shortens those components while
         # the stiff ones still converge quadratically.
-        damp = np.ones(A.shape[0])
-        damp[A.shape[0] - nbox:] = mbox
         x0, s0, c00 = state.x.copy(), state.scale, state.cell0.copy()
         # enthalpy changes as dU + p dA: the p A term itself (>> U near jamming)
         # would drown the decrease in round-off
@@ -584,7 +603,7 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> 
         accepted = False
         for attempt in range(40):
             try:
-                sol = spla.splu((A + sp.diags(mu * damp)).tocsc()).solve(-grad)
+                sol = _bordered_solve(H, Cb, Bb, grad, mu, mbox)
             except RuntimeError:  # exactly singular: floppy backbone
                 sol = np.full_like(grad, np.nan)
             decrease = -float(grad @ sol)
