@@ -24,6 +24,7 @@ Invariants, for small jammed packings made once per module:
 
 import io
 import math
+import os
 import warnings
 import zipfile
 
@@ -40,8 +41,13 @@ from granresp.scene import SceneError, load_scene, parse_scene
 
 from conftest import triangular_crystal
 
-FAST = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+# Small, derandomised example counts keep the suite fast and reproducible; for a deeper search
+# run e.g. GRANRESP_FUZZ_EXAMPLES=3000 python -m pytest tests/hard/test_properties.py (random seeds).
+_DEEP = int(os.environ.get("GRANRESP_FUZZ_EXAMPLES", "0"))
+_common = dict(deadline=None, database=None, derandomize=not _DEEP,
+               suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+FAST = settings(max_examples=max(12, _DEEP // 50), **_common)
+FUZZ = settings(max_examples=max(60, _DEEP), **_common)
 
 
 @pytest.fixture(scope="module")
