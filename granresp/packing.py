@@ -28,6 +28,7 @@ __all__ = ["Packing"]
 
 _REQUIRED = ("positions", "radii", "box")
 _OPTIONAL = ("law", "alpha", "epsilon", "metadata")
+_MAX_IMAGE = 1e9  # largest accepted |fractional coordinate| (see _validate)
 
 
 def _readonly(a):
@@ -119,7 +120,19 @@ class Packing:
         set_("alpha", self.contact_law.alpha)
         set_("epsilon", self.contact_law.epsilon)
         # coincident centres, modulo the lattice
-        s = fractional(pos, self.cell) % 1.0
+        with np.errstate(over="ignore", under="ignore"):
+            det = np.linalg.det(self.cell)
+        if not (np.isfinite(det) and det > 0):
+            raise ValueError(f"packing key 'box'{where}: the cell area {det:.3g} is not a positive float64 "
+                             f"(box {box.tolist()})")
+        s = fractional(pos, self.cell)
+        far = np.abs(s).max()
+        # beyond ~1e9 cells float64 resolves a centre's place in the cell to worse than 1e-7 of the cell
+        if not far <= _MAX_IMAGE:
+            raise ValueError(f"packing key 'positions'{where}: centres lie up to {far:.3g} cell lengths from the "
+                             "origin, too far for float64 to keep their place in the cell; wrap them into the "
+                             "cell first")
+        s %= 1.0
         s[s >= 1.0] = 0.0  # x % 1 rounds up to 1.0 for tiny negative x
         close = cKDTree(s, boxsize=1.0).query_pairs(1e-12, output_type="ndarray")
         if len(close):
