@@ -268,10 +268,18 @@ class DirectSolver:
         t0 = time.perf_counter()
         b = np.asarray(b, float)
         x = self._lusolve(b)
-        # one step of iterative refinement: cheap, and recovers digits lost to
-        # the conditioning of near-jamming matrices
+        # iterative refinement (one step, up to three while above tol and improving): cheap, and
+        # recovers digits lost to the conditioning of near-jamming matrices
         x += self._lusolve(b - self.A @ x)
         res = _relres(self.A, x, b)
+        for _ in range(2):
+            if res <= tol:
+                break
+            x1 = x + self._lusolve(b - self.A @ x)
+            r1 = _relres(self.A, x1, b)
+            if not r1 < res:
+                break
+            x, res = x1, r1
         info = SolverInfo("direct", 0, res, time.perf_counter() - t0, bool(res <= tol), self.setup_seconds)
         if raise_on_fail and not info.converged:
             raise ConvergenceError(f"direct solve left relative residual {res:.2e} > tol {tol:.1e}",

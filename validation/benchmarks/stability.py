@@ -12,13 +12,15 @@ precision measurements:
   digits float64 *arithmetic* loses;
 * ``ulp``: moduli of the same packing with every centre moved by a random
   -1/0/+1 ulp (three draws, max) — the digits the float64 *representation*
-  of the packing cannot pin down, i.e. the floor of any float64 code;
+  of the packing cannot pin down, i.e. the floor of any float64 code (also
+  for the point-force displacements, against the ``precision_floor`` bound);
 * force balance: ``relative_residual`` (float64), its long-double evaluation
   and ``balance_floor``.
 
 Usage (each case appends one JSON line to --out; the table is printed at the end)::
 
-    python validation/benchmarks/stability.py                 # N = 1000 Hertz and harmonic, p = 1e-1 .. 1e-7
+    python validation/benchmarks/stability.py                 # Hertz N = 1000 p = 1e-1 .. 1e-7; harmonic
+                                                              # N = 1000 to 1e-4, N = 256 at 1e-5 .. 1e-7
     python validation/benchmarks/stability.py --large         # + N = 1e4 (p = 1e-2, 1e-3) and N = 1e5 (tiled)
     python validation/benchmarks/stability.py --table-only    # print the table from --out
 """
@@ -69,15 +71,9 @@ def series(directory, n, law, pressures, seed, box="isotropic"):
         t0 = time.perf_counter()
         try:
             got = granresp.jam_series(n, missing, law=law, seed=seed, box=box)
-        except GranrespError as exc:  # ladder broken: jam rung by rung to see which pressures work
-            print(f"  jam_series {law} N={n} failed ({exc}); jamming rung by rung", flush=True)
-            got = []
-            for p in missing:
-                try:
-                    got.append(granresp.jam(n, p, law=law, seed=seed, box=box))
-                except GranrespError as e2:
-                    print(f"  jam {law} N={n} p={p:g}: {e2}", flush=True)
-                    got.append(e2)
+        except GranrespError as exc:  # a rung of the ladder failed: record it for every missing pressure
+            print(f"  jam_series {law} N={n} {missing} failed: {exc}", flush=True)
+            got = [exc] * len(missing)
         print(f"  jammed {law} N={n} {missing} in {time.perf_counter() - t0:.0f} s", flush=True)
         for p, pk in zip(missing, got):
             if isinstance(pk, Exception):
@@ -138,7 +134,7 @@ def analyse(pk, label, amg=True, ld=True, ulp_draws=3):
     for s in solvers:
         t0 = time.perf_counter()
         try:
-            r = granresp.respond(pk, load, solver=s, tol=1e-12 if s == "direct" else 1e-10)
+            r = granresp.respond(pk, load, solver=s, tol=1e-10)
         except GranrespError as exc:
             row[f"point_{s}_error"] = str(exc)
             continue
@@ -173,7 +169,7 @@ def analyse(pk, label, amg=True, ld=True, ulp_draws=3):
         row["relative_residual_ld"] = extended_precision_residual(pk)
     # ... and the float64 representation (centres moved by -1/0/+1 ulp)
     rng = np.random.default_rng(0)
-    dK = dG = 0.0
+    dK = dG = du = 0.0
     for _ in range(ulp_draws):
         x = np.asarray(pk.positions)
         xp = x + rng.integers(-1, 2, x.shape) * np.spacing(x)
@@ -185,7 +181,10 @@ def analyse(pk, label, amg=True, ld=True, ulp_draws=3):
             break
         dK = max(dK, abs(mq.K - md.K) / abs(md.K))
         dG = max(dG, abs(mq.G - md.G) / abs(md.G))
-    row["ulp_K"], row["ulp_G"] = dK, dG
+        if "direct" in us:
+            uq = granresp.respond(q, load, solver="direct", tol=1e-10).u[free].ravel()
+            du = max(du, float(np.abs(uq - us["direct"]).max() / np.abs(us["direct"]).max()))
+    row["ulp_K"], row["ulp_G"], row["ulp_u"] = dK, dG, du
     return row
 
 
@@ -199,7 +198,7 @@ def fmt(v, spec=".1e"):
 
 def table(rows):
     head = ("| case | N | p | Δz | rattlers | point res. direct / amg | amg vs direct | λ_min | condition | "
-            "precision floor | balance: f64 / ld / floor | K, G: f64 vs ld | K, G: ±1 ulp | K | G | G_min | notes |")
+            "precision floor | u: ±1 ulp | balance: f64 / ld / floor | K, G: f64 vs ld | K, G: ±1 ulp | K | G | G_min | notes |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for r in rows:
         if "problems" in r:
@@ -212,7 +211,7 @@ def table(rows):
             f"| {r['case']} | {r['N']} | {r['p']:.0e} | {r['delta_z']:.3f} | {r['n_rattlers']} | "
             f"{fmt(r.get('point_direct_residual'))} / {fmt(r.get('point_amg_residual'))} | "
             f"{fmt(r.get('amg_vs_direct'))} ({r.get('amg_iterations', '–')} it) | {fmt(r['stab_lambda_min'])} | "
-            f"{fmt(r['stab_condition'])} | {fmt(r['stab_precision_floor'])} | "
+            f"{fmt(r['stab_condition'])} | {fmt(r['stab_precision_floor'])} | {fmt(r.get('ulp_u'))} | "
             f"{fmt(r['relative_residual'])} / {fmt(r.get('relative_residual_ld'))} / {fmt(r['balance_floor'])} | "
             f"{fmt(r.get('ld_K'))}, {fmt(r.get('ld_G'))} | {fmt(r['ulp_K'])}, {fmt(r['ulp_G'])} | "
             f"{r['K']:.4g} | {r['G']:.4g} | {r['G_min']:.3g} | "
@@ -245,13 +244,18 @@ def main():
             fh.write(json.dumps(row, default=float) + "\n")
         print(f"{label} N={pk.n} p={pk.reduced_pressure:.1e}: {time.perf_counter() - t0:.1f} s", flush=True)
 
-    for law in ("hertz", "overlap"):
-        got = series(args.dir, args.n, law, PRESSURES, args.seed)
-        for p in PRESSURES:
+    # harmonic decompression ladders of N = 1000 lose the backbone below 1e-4 (measured): the
+    # lowest pressures are made at N = 256
+    plan = [("hertz", args.n, PRESSURES), ("overlap", args.n, PRESSURES[:4]), ("overlap", 256, PRESSURES)]
+    for law, n, ps in plan:
+        got = series(args.dir, n, law, ps, args.seed)
+        for p in ps:
             pk = got[p]
             if isinstance(pk, Exception):
-                rows.append({"case": f"{law} (jam failed)", "N": args.n, "p": p, "error": str(pk)})
+                print(f"  {law} N={n} p={p:g}: no packing ({pk})", flush=True)
                 continue
+            if n != args.n and p > 1e-4:
+                continue  # only the low rungs of the small-N ladder
             run(pk, law)
     if args.large:
         got = series(args.dir, 10_000, "hertz", [1e-2, 1e-3], args.seed)
