@@ -447,7 +447,7 @@ def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_pa
         np.maximum.at(worst, own, need)
         # a rattler squeezed between opposite neighbours gets a move that clears
         # neither; a sideways kick lets it roll out of the (unstable) pinch
-        lim = 10.0 * worst
+        lim = 100.0 * worst  # clears a pinch up to ~0.6 deg from collinear in one move
         big = np.sqrt((dx**2).sum(axis=1)) > lim
         dx[big] *= (lim[big] / np.sqrt((dx[big] ** 2).sum(axis=1)))[:, None]
         stuck = np.zeros(n, bool)
@@ -457,7 +457,7 @@ def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_pa
         # one still overlapping after several passes is pinched between a contact and
         # a neighbour closer than the overlap (the moves then alternate): sideways,
         # a move s relieves only ~ s^2 / R, so kick it by ~ sqrt(overlap R)
-        if pass_ >= 5:
+        if pass_ >= 20 and pass_ % 10 == 0:  # rarely: the moves settle between kicks
             late = np.zeros(n, bool)
             late[movers] = True
             dx[late] += rng.normal(size=(int(late.sum()), 2)) * np.sqrt(worst[late] * rmean)[:, None]

@@ -3,7 +3,11 @@
 Run by hand (not a test)::
 
     python validation/benchmarks/bench_jam.py --n 1000 10000 --p 1e-2 1e-4 1e-6
+    python validation/benchmarks/bench_jam.py --n 1000 --p 1e-4 --box shear --law overlap
     python validation/benchmarks/bench_jam.py --contacts 100000
+
+``seconds`` is wall time, ``cpu_seconds`` the process CPU time (less sensitive
+to other load on a shared machine).
 
 Each case runs in a fresh subprocess so that peak RSS is its own. One JSON
 line per case is printed and appended to ``bench_jam.jsonl`` beside this file.
@@ -23,15 +27,19 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 
 
-def _case_jam(n, p, seed):
+def _case_jam(n, p, seed, law="hertz", box="isotropic", polydispersity="uniform"):
     import granresp
 
-    t = time.perf_counter()
-    pk = granresp.jam(n, p, law="hertz", seed=seed)
-    dt = time.perf_counter() - t
-    return {"case": "jam", "N": n, "p": p, "seconds": dt, "z": pk.z, "n_rattlers": pk.n_rattlers,
+    t, c0 = time.perf_counter(), time.process_time()
+    pk = granresp.jam(n, p, law=law, seed=seed, box=box, polydispersity=polydispersity)
+    dt, cpu = time.perf_counter() - t, time.process_time() - c0
+    s = pk.stress / pk.pressure
+    return {"case": "jam", "N": n, "p": p, "law": law, "box": box, "polydispersity": polydispersity,
+            "seconds": dt, "cpu_seconds": cpu, "z": pk.z, "n_rattlers": pk.n_rattlers,
             "relative_residual": pk.relative_residual, "balance_floor": pk.balance_floor,
-            "pressure_error": abs(pk.reduced_pressure / p - 1), "relax_steps_last_rung": pk.metadata["relax_steps"]}
+            "pressure_error": abs(pk.reduced_pressure / p - 1), "shear_stress": abs(s[0, 1]),
+            "normal_difference": abs(s[0, 0] - s[1, 1]), "relax_steps_last_rung": pk.metadata["relax_steps"],
+            "newton_iterations_last_rung": pk.metadata["newton_iterations"]}
 
 
 def _case_contacts(n, seed):
@@ -58,18 +66,23 @@ def main():
     ap.add_argument("--p", type=float, nargs="*", default=[1e-2, 1e-4, 1e-6])
     ap.add_argument("--contacts", type=int, nargs="*", default=[])
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--law", default="hertz")
+    ap.add_argument("--box", default="isotropic", choices=["isotropic", "shear"])
+    ap.add_argument("--polydispersity", default="uniform")
     ap.add_argument("--one", nargs="+", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.one:
         kind = a.one[0]
-        out = _case_jam(int(a.one[1]), float(a.one[2]), a.seed) if kind == "jam" else _case_contacts(int(a.one[1]), a.seed)
+        out = (_case_jam(int(a.one[1]), float(a.one[2]), a.seed, a.law, a.box, a.polydispersity) if kind == "jam"
+               else _case_contacts(int(a.one[1]), a.seed))
         out["peak_rss_MB"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         print(json.dumps(out))
         return
     cases = [("jam", n, p) for n in a.n for p in a.p] + [("contacts", n, 0) for n in a.contacts]
     machine = f"{platform.machine()} {platform.processor() or ''} python {platform.python_version()}"
     for kind, n, p in cases:
-        r = subprocess.run([sys.executable, __file__, "--seed", str(a.seed), "--one", kind, str(n), str(p)],
+        r = subprocess.run([sys.executable, __file__, "--seed", str(a.seed), "--law", a.law, "--box", a.box,
+                            "--polydispersity", a.polydispersity, "--one", kind, str(n), str(p)],
                            capture_output=True, text=True)
         line = r.stdout.strip().splitlines()[-1] if r.returncode == 0 else json.dumps(
             {"case": kind, "N": n, "p": p, "error": r.stderr.strip().splitlines()[-1]})
