@@ -294,6 +294,32 @@ def test_loader_survives_garbage_and_foreign_zips(tmp_path_factory, garbage):
     _load_outcome(d / "b.npz")
 
 
+_anything = st.one_of(st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=4),
+                      st.lists(st.floats(), max_size=4), st.lists(st.lists(st.floats(), max_size=3), max_size=4),
+                      st.dictionaries(st.text(max_size=2), st.integers(), max_size=2))
+
+
+@FUZZ
+@given(data=st.data())
+def test_constructor_survives_arbitrary_arguments(hertz, data):
+    """``Packing(...)`` with any field replaced by an arbitrary Python object: a ValueError or a packing."""
+    kw = dict(positions=np.asarray(hertz.positions), radii=np.asarray(hertz.radii), box=np.asarray(hertz.box),
+              law="hertz", alpha=2.5, epsilon=1.0)
+    for k in data.draw(st.lists(st.sampled_from(sorted(kw)), min_size=1, max_size=2, unique=True)):
+        kw[k] = data.draw(st.one_of(_anything, _array(data.draw(st.sampled_from([(2,), (32,), (32, 2)])))))
+    try:
+        pk = Packing(**kw)
+    except ValueError as exc:
+        assert str(exc).strip()
+        event("refused")
+        return
+    event("built")
+    try:
+        assert math.isfinite(pk.pressure)
+    except ValueError as exc:
+        assert "cell" in str(exc)
+
+
 # ------------------------------------------------------------------ the scene parser under mutation
 VALID = {
     "scene": {"name": "fuzz", "output": "fuzz-out"},
