@@ -328,9 +328,15 @@ def test_half_plane_three_contact_rattler_changes_nothing(hertz_1e6):
     assert np.abs(m.C - base.C).max() <= 1e-13 * np.abs(base.C).max()
 
 
-def test_contacts_with_round_off_overlaps(hertz_1e6):
-    """A caged rattler moved to touch three neighbours by 1e-13 joins the backbone, stably."""
-    pk = hertz_1e6
+@pytest.mark.parametrize("law, p", [("hertz", 1e-6), ("overlap", 1e-3)])
+def test_contacts_with_round_off_overlaps(law, p, hertz_1e6):
+    """A caged rattler moved to touch three neighbours by 1e-13 joins the backbone, stably.
+
+    Hertz: stiffness ~ sqrt(delta), the particle is barely held (the softest mode). Harmonic:
+    full stiffness whatever the overlap (at 1e-3, where its 1e-13 forces stay below the balance
+    threshold)."""
+    pk = hertz_1e6 if law == "hertz" else granresp.jam(64, p, law=law, seed=0)
+    assert pk.n_rattlers > 0
     for r in np.flatnonzero(pk.rattlers):
         q, tri = _tangent_disk(pk, r, want_half_plane=False, overlap=1e-13)
         if q is not None:
@@ -342,7 +348,8 @@ def test_contacts_with_round_off_overlaps(hertz_1e6):
     assert mine.sum() == 3 and np.all(np.abs(q.backbone.delta[mine] - 1e-13) < 1e-14)
     rep, m = _full_check(q)
     assert rep.n_marginal >= 3  # float64 decides these contacts with its last digits: flagged
-    assert rep.lambda_min < stability(pk).lambda_min  # the new, barely held particle is the softest mode
+    if law == "hertz":
+        assert rep.lambda_min < stability(pk).lambda_min  # the new, barely held particle is the softest mode
     # three springs more can only stiffen, and by no more than their affine energy
     base = _quiet_moduli(pk, solver="direct")
     c = q.backbone
@@ -456,3 +463,16 @@ def test_overlaps_keep_full_relative_precision_down_to_round_off():
     d64 = pair_vectors(pos, cell, i, j, shift)
     plain = ri + rj - np.sqrt((d64**2).sum(axis=1))
     assert np.abs(plain / exact - 1).max() > 1e-3  # what the fix buys at delta ~ 1e-15 .. 1e-13
+
+
+def test_no_backbone_and_bad_matrices_are_clear_errors():
+    gas = granresp.Packing(positions=np.random.default_rng(0).uniform(0, 20, (30, 2)), radii=np.full(30, 0.1),
+                           box=(20.0, 20.0))
+    with pytest.raises(UnstablePackingError, match="rattler"):
+        stability(gas)
+    with pytest.raises(ValueError, match="square"):
+        spectrum(np.ones((3, 4)))
+    with pytest.raises(ValueError, match="NaN"):
+        spectrum(np.array([[1.0, np.nan], [np.nan, 1.0]]))
+    with pytest.raises(ValueError, match="method"):
+        spectrum(np.eye(3), method="lapack")
