@@ -15,7 +15,12 @@ zero; those with ``|lambda| <= tau`` are zero modes (the two translations of a
 periodic system, plus any floppy mode), the smallest of the rest is
 ``lambda_min``. ``lambda_max`` comes from plain Lanczos, ``condition =
 lambda_max / lambda_min`` (the 2-norm condition number of ``H`` on the
-complement of its zero modes).
+complement of its zero modes). When there are negative modes, shift-invert
+uses a pivoted LU instead (no-pivoting LDL^T gives the right inertia but is
+not a stable inverse of an indefinite matrix), and the most negative
+eigenvalue comes from Lanczos on the low end; every eigenvalue is returned as
+the Rayleigh quotient of its Ritz vector. Up to :data:`DENSE_MAX_DOF`
+unknowns, ``method="auto"`` diagonalises densely instead (LAPACK, exact).
 
 Precision floor. A Packing's centres are float64 numbers: the overlap
 ``delta = R_i + R_j - r`` of every contact is known to ``ulp = spacing(max |x|)``
@@ -29,9 +34,15 @@ Precision floor. A Packing's centres are float64 numbers: the overlap
   the direction ``n`` by ``ulp / r``; the row sums bound the norm of ``H``
   and of its perturbation),
 * ``precision_floor = condition x matrix_floor``: the worst-case relative
-  error of a float64 displacement response (first-order perturbation bound);
-  moduli, being variational, are more accurate (see
-  :func:`extended_precision_moduli` and validation/benchmarks/RESULTS.md).
+  error of a float64 displacement response (first-order perturbation bound,
+  the perturbation aligned with the softest mode). Measured changes under
+  random +-1 ulp moves of the centres are 2.5-6 orders smaller, and moduli
+  keep >= 10 digits down to p = 1e-7 (validation/benchmarks/RESULTS.md,
+  "Stability and precision").
+
+Overlaps themselves are computed without loss (error-free transformations,
+:func:`granresp.contacts.overlaps`), so the arithmetic adds nothing to these
+floors; :func:`extended_precision_moduli` checks that.
 
 :func:`extended_precision_moduli` recomputes contacts, Hessian, strain
 coupling and Born term in ``np.longdouble`` from the same float64 centres and
