@@ -444,14 +444,14 @@ def _cli(args, cwd):
     return p.returncode, p.stderr
 
 
-def test_cli_bad_arguments_exit_2_without_traceback(tmp_path, jammed):
+def _cli_cases(tmp_path):
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"not a packing")
     scene = tmp_path / "s.toml"
     scene.write_text(SCENE_OK.format(out=tmp_path / "o"))
     nan_scene = tmp_path / "nan.toml"
     nan_scene.write_text(SCENE_OK.format(out=tmp_path / "o").replace("[1e-2]", "[nan]"))
-    cases = [
+    return [
         (["info", str(bad)], "bad.npz"),
         (["info", str(tmp_path / "missing.npz")], "missing.npz"),
         (["run", str(scene), "--workers", "0"], "--workers"),
@@ -462,10 +462,27 @@ def test_cli_bad_arguments_exit_2_without_traceback(tmp_path, jammed):
         (["jam", "32", "1e-2", str(tmp_path / "x.npz"), "--law", "lj"], "--law"),
         (["frobnicate"], "invalid choice"),
     ]
-    for args, words in cases:
+
+
+def test_cli_bad_arguments_exit_2_without_traceback(tmp_path):
+    """The real command line, in a subprocess (one case per kind of failure: file, argparse, scene)."""
+    cases = _cli_cases(tmp_path)
+    for args, words in (cases[0], cases[2], cases[4]):
         code, err = _cli(args, tmp_path)
         assert code == 2, (args, code, err)
         assert "Traceback" not in err and words in err, (args, err)
+    assert not (tmp_path / "o").exists()
+
+
+def test_cli_bad_arguments_in_process(tmp_path, capsys):
+    for args, words in _cli_cases(tmp_path):
+        try:
+            code = main(args)
+        except SystemExit as e:   # argparse's own errors
+            code = e.code
+        err = capsys.readouterr().err
+        assert code == 2, (args, code, err)
+        assert words in err and "Traceback" not in err, (args, err)
     assert not (tmp_path / "o").exists()
 
 
@@ -480,6 +497,24 @@ def test_cli_in_process_error_paths(tmp_path, capsys, jammed):
         main(["run", "x.toml", "--workers", "-3"])
     assert e.value.code == 2
     assert "--workers" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("exc, code, words", [
+    (granresp.JammingError("could not reach the target pressure", residual=3e-4), 1, "target pressure"),
+    (granresp.ConvergenceError("AMG-cg missed tol 1e-10"), 1, "missed tol"),
+    (KeyboardInterrupt(), 130, "interrupted"),
+])
+def test_cli_runtime_failures_are_one_line(tmp_path, capsys, monkeypatch, exc, code, words):
+    """A computation that fails (not bad input): exit 1 (130 for Ctrl-C), one line, no traceback."""
+    import granresp.jamming
+
+    def fail(*a, **k):
+        raise exc
+
+    monkeypatch.setattr(granresp.jamming, "jam", fail)
+    assert main(["-q", "jam", "32", "1e-2", str(tmp_path / "x.npz")]) == code
+    err = capsys.readouterr().err
+    assert words in err and len(err.strip().splitlines()) == 1, err
 
 
 def test_scene_text_helper_is_valid(tmp_path):
