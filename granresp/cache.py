@@ -7,7 +7,9 @@ temporary file in the same folder and renamed into place (``os.replace`` is
 atomic on POSIX and Windows), so an interrupted run never leaves a
 half-written entry. Each file starts with a magic tag and the SHA-256 of its
 payload; a truncated or otherwise corrupt entry fails that check, is logged,
-removed and recomputed.
+removed and recomputed. A writer killed between writing and renaming leaves
+only a ``.<name>.*.tmp`` file, which readers never see and :meth:`Cache.sweep`
+removes once it is old.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import logging
 import os
 import pickle
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -119,6 +122,26 @@ class Cache:
             except OSError:
                 pass
             return False, None
+
+    def sweep(self, older_than: float = 3600.0) -> int:
+        """Remove temporaries left by writers killed between write and rename; returns how many.
+
+        Only files older than ``older_than`` seconds go, so a run writing into the same
+        cache at the same time (another process, a Dask worker) keeps its own.
+        """
+        if not self.root.is_dir():
+            return 0
+        now, n = time.time(), 0
+        for p in self.root.glob("*/.*.tmp"):
+            try:
+                if now - p.stat().st_mtime > older_than:
+                    p.unlink()
+                    n += 1
+            except OSError:  # raced with its writer's rename, or with another sweep
+                pass
+        if n:
+            log.info("removed %d stale temporary file(s) from %s", n, self.root)
+        return n
 
     def put(self, kind: str, key: str, value) -> Path:
         payload = pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL)

@@ -200,6 +200,7 @@ def run_scene(scene, workers=None, scheduler=None, quiet=False, _interrupt_after
     t0 = time.perf_counter()
     out = scene.output
     out.mkdir(parents=True, exist_ok=True)
+    Cache(out / "cache").sweep()  # temporaries of writers killed in an earlier run
     P = make_plan(scene)
     scheduler = scheduler or scene.scene["scheduler"] or None
     ex, client = _executor(workers, scheduler)
