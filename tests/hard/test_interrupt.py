@@ -169,3 +169,39 @@ def test_stale_temporaries_of_killed_writers_are_swept(tmp_path):
     assert cache.get("moduli", "k" * 32) == (True, {"K": 1.0})
     assert cache.sweep() == 1
     assert not old.exists() and fresh.exists() and entry.exists()
+
+
+def test_dask_worker_killed_mid_ensemble_is_retried_and_nothing_recomputed(tmp_path, reference):
+    """On a Dask cluster a killed worker's task is rescheduled (the nanny restarts the worker):
+    the run completes, with identical results, and rewrites no entry that existed at the kill."""
+    distributed = pytest.importorskip("dask.distributed")
+    import threading
+
+    f = _scene_file(tmp_path, "dask")
+    root = tmp_path / "dask" / "cache"
+    box = {}
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        pids = list(client.run(os.getpid).values())
+
+        def go():
+            try:
+                box["result"] = run_scene(load_scene(f), scheduler=cluster.scheduler_address, quiet=True)
+            except BaseException as exc:  # noqa: BLE001 - reported below
+                box["error"] = exc
+
+        t = threading.Thread(target=go)
+        t.start()
+        t0 = time.monotonic()
+        while len(list(root.glob("moduli/*.pkl"))) < 1 and time.monotonic() - t0 < 120 and t.is_alive():
+            time.sleep(0.01)
+        snap = _snapshot(root)
+        n_done = len([p for p in snap if p.parent.name == "moduli"])
+        os.kill(pids[0], signal.SIGKILL)
+        t.join(timeout=300)
+    assert not t.is_alive() and "error" not in box, box.get("error")
+    assert 0 < n_done < REPS, "the kill must land in the middle of the ensemble"
+    for p, ident in snap.items():
+        if p.suffix == ".pkl":
+            assert (p.stat().st_ino, p.stat().st_mtime_ns, p.stat().st_size) == ident, p
+    assert json.loads(json.dumps(box["result"].results["values"])) == reference
