@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import platform
 import time
 import tomllib
@@ -89,12 +90,15 @@ def _scene(data: dict, name: str):
 
 
 def hertz_scene(out: Path, n: int, pressure: float, realisations: int, n_bootstrap: int, part: str = "both",
-                n_ratio: int | None = None):
+                n_ratio: int | None = None, files=None):
     """The main ensemble at one pressure. ``part``: "global", "local" or "both" (loads and observables)."""
     d = _template("hertz")
     d["scene"]["output"] = str(Path(out).resolve())
     d["scene"]["name"] = f"validate-hertz-{part}-p{pressure:.0e}"
-    d["packings"].update(n=int(n), pressures=[float(pressure)], realisations=int(realisations))
+    if files is None:
+        d["packings"].update(n=int(n), pressures=[float(pressure)], realisations=int(realisations))
+    else:  # the realisations that could be jammed, of a failed ensemble (Runner._kept)
+        d["packings"] = {"files": [str(Path(f).resolve()) for f in files]}
     obs = d["observables"]
     obs["point_fit"]["n_bootstrap"] = obs["fe_comparison"]["n_bootstrap"] = int(n_bootstrap)
     if part == "global":
@@ -142,8 +146,12 @@ class Runner:
     failures: dict = field(default_factory=dict)
     seconds: dict = field(default_factory=dict)
 
-    def run(self, scene, tag: str):
-        """Run ``scene``; returns its plan, or None if it failed (now or in an earlier run)."""
+    def run(self, scene, tag: str, keep_jammed=None):
+        """Run ``scene``; returns its plan, or None if it failed (now or in an earlier run).
+
+        ``keep_jammed(files) -> scene``: if some packings could not be made, run that scene on
+        the packings that were (read from this scene's cache) instead of losing the pressure.
+        """
         from .errors import GranrespError
         from .planner import plan
         from .scene_run import run_scene
@@ -151,7 +159,7 @@ class Runner:
         marker = scene.output / "FAILED.json"
         if marker.exists():
             self.failures[tag] = json.loads(marker.read_text())["error"]
-            return None
+            return self._kept(scene, tag, keep_jammed)
         t0 = time.perf_counter()
         try:
             res = run_scene(scene, workers=self.workers, scheduler=self.scheduler, quiet=True)
@@ -162,13 +170,72 @@ class Runner:
             marker.write_text(json.dumps({"error": msg}))
             self.failures[tag] = msg
             log.warning("%s failed: %s", tag, msg)
-            return None
+            return self._kept(scene, tag, keep_jammed)
         dt = time.perf_counter() - t0
         self.seconds[tag] = dt
         self.executed += [(f"{tag}:{n}", s) for n, s in res.executed]
         if not self.quiet:
             print(f"  {tag}: {len(res.executed)} stages executed, {dt:.1f} s", flush=True)
         return plan(scene)
+
+
+    def _kept(self, scene, tag, keep_jammed):
+        """The packings of a failed scene that were made (cached), as files, run by ``keep_jammed``."""
+        from .cache import Cache
+        from .planner import plan
+        from .stages import packing_from_state
+
+        if keep_jammed is None:
+            return None
+        P, cache = plan(scene), Cache(scene.output / "cache")
+        stages = [st for st in P.stages.values() if st.kind == "packing"]
+        # the run stopped at the first failure: jam the packings it had not reached, one by one,
+        # keeping each in the scene's cache and recording those that cannot be made (not retried)
+        failed_file = scene.output / "FAILED_packings.json"
+        failed = json.loads(failed_file.read_text()) if failed_file.exists() else {}
+        todo = [st for st in stages if st.label not in failed and not cache.has(st.sub, st.key)]
+        if todo:
+            from concurrent.futures import ProcessPoolExecutor
+
+            workers = self.workers or os.cpu_count() or 1
+            if workers == 1:
+                results = [(st, _try_packing(st.params)) for st in todo]
+            else:
+                with ProcessPoolExecutor(max_workers=workers) as ex:
+                    futs = [(st, ex.submit(_try_packing, st.params)) for st in todo]
+                    results = [(st, fu.result()) for st, fu in futs]
+            for st, (ok, value) in results:
+                if ok:
+                    cache.put(st.sub, st.key, value)
+                    self.executed.append((f"{tag}:{st.name}", 0.0))
+                else:
+                    failed[st.label] = value
+            failed_file.write_text(json.dumps(failed, indent=1))
+        files = []
+        for st in stages:
+            hit, state = cache.get(st.sub, st.key)
+            if hit:
+                f = scene.output / "jammed" / (st.label.replace("/", "_").replace("=", "") + ".npz")
+                if not f.exists():
+                    packing_from_state(state).save(f)
+                files.append(f)
+        self.failures[tag] = (f"{len(failed)} of {len(stages)} packings could not be made "
+                              f"({'; '.join(f'{k}: {v[:160]}' for k, v in failed.items())}); "
+                              f"the report uses the {len(files)} that were")
+        if len(files) < 2:
+            return None
+        return self.run(keep_jammed(files), f"{tag} ({len(files)} jammed)")
+
+
+def _try_packing(params):
+    """``(True, packing state)`` or ``(False, error message)`` (top-level: runs in a worker process)."""
+    from .errors import GranrespError
+    from .stages import run_packing
+
+    try:
+        return True, run_packing(params)
+    except GranrespError as exc:
+        return False, f"{type(exc).__name__}: {exc}"
 
 
 def stage_values(P, sub: str) -> dict:
@@ -298,17 +365,26 @@ def run_validation(mode: str = "quick", out="validation/report", scheduler=None,
     glob, loc = {}, {}
     for p in M.pressures:
         if split:
-            Pg = R.run(hertz_scene(runs / f"hertz_global_N{M.n_global}" / f"p{p:.0e}", M.n_global, p,
-                                   M.realisations, M.n_bootstrap, "global", M.n_ratio), f"hertz-global p={p:.0e}")
-            Pl = R.run(hertz_scene(runs / f"hertz_local_N{M.n_local}" / f"p{p:.0e}", M.n_local, p,
-                                   M.realisations, M.n_bootstrap, "local", M.n_ratio), f"hertz-local p={p:.0e}")
+            fo = runs / f"hertz_global_N{M.n_global}" / f"p{p:.0e}"
+            Pg = R.run(hertz_scene(fo, M.n_global, p, M.realisations, M.n_bootstrap, "global", M.n_ratio),
+                       f"hertz-global p={p:.0e}",
+                       keep_jammed=lambda fs, fo=fo, p=p: hertz_scene(fo / "kept", M.n_global, p, 0, M.n_bootstrap, "global",
+                                                                   M.n_ratio, fs))
+            fo = runs / f"hertz_local_N{M.n_local}" / f"p{p:.0e}"
+            Pl = R.run(hertz_scene(fo, M.n_local, p, M.realisations, M.n_bootstrap, "local", M.n_ratio),
+                       f"hertz-local p={p:.0e}",
+                       keep_jammed=lambda fs, fo=fo, p=p: hertz_scene(fo / "kept", M.n_local, p, 0, M.n_bootstrap, "local",
+                                                                   M.n_ratio, fs))
             if Pg is not None:
                 glob[p] = hertz_data(Pg, local=False, glob=True)
             if Pl is not None:
                 loc[p] = hertz_data(Pl, local=True, glob=False)
         else:
-            Pb = R.run(hertz_scene(runs / f"hertz_N{M.n_global}" / f"p{p:.0e}", M.n_global, p, M.realisations,
-                                   M.n_bootstrap, "both", M.n_ratio), f"hertz p={p:.0e}")
+            folder = runs / f"hertz_N{M.n_global}" / f"p{p:.0e}"
+            Pb = R.run(hertz_scene(folder, M.n_global, p, M.realisations, M.n_bootstrap, "both", M.n_ratio),
+                       f"hertz p={p:.0e}",
+                       keep_jammed=lambda fs, folder=folder, p=p: hertz_scene(folder / "kept", M.n_global, p, 0,
+                                                                           M.n_bootstrap, "both", M.n_ratio, fs))
             if Pb is not None:
                 glob[p] = loc[p] = hertz_data(Pb, local=True, glob=True)
 

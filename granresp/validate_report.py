@@ -154,7 +154,9 @@ def write_report(out, data, claims, figs, prov) -> Path:
          "Runs that built this folder (date, wall s, stages executed): " +
          "; ".join(f"{h['date']}, {h['seconds']:.0f} s, {h['executed']}" for h in prov.get("history", [])) + ".", "",
          "Units: Hertz packings (`f = (4/3) E* sqrt(R*) δ^3/2`), pressure and moduli in `E* <R>` "
-         "(`E*` the effective Young modulus, `<R>` the mean radius) — **the paper's units, conversion factor 1**; "
+         "(`E*` the effective Young modulus, `<R>` the mean radius) — **the paper's units, conversion factor 1** (the "
+         "paper: pressure \"in units of the effective Young modulus\", lengths in \"the characteristic radius of the "
+         "balls\"; were its length unit the diameter, p_paper would be p / 2); "
          "moduli in the energy convention (`granresp.elastic_moduli(...).K, .G`); lengths in mean diameters `<d>`; "
          "displacements per unit strain `u/γ` in `<d>`. Harmonic control: pressure and moduli in units of the "
          "spring constant `k`. Exponents are least-squares slopes of log ensemble means; intervals are 95% "

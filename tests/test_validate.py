@@ -158,3 +158,33 @@ def test_crystal_is_balanced_and_moduli_scale_affinely():
     assert loglog_slope(P, [x.G / x.K for x in m]) == pytest.approx(0.0, abs=0.02)
     with pytest.raises(ValueError, match="even"):
         triangular_crystal(7, 1e-3)
+
+
+def test_a_packing_that_cannot_be_jammed_is_reported_and_the_rest_kept(tmp_path, monkeypatch):
+    """One seed fails to jam: the pressure is kept with the others, the failure named, and not retried."""
+    import granresp.stages as S
+    from granresp.errors import JammingError
+    from granresp.validate import Runner, files_scene, harmonic_scene, stage_values
+
+    real = S.run_packing
+    calls = []
+
+    def flaky(params, progress=False):
+        calls.append(params.get("seed"))
+        if params.get("seed") == 1:
+            raise JammingError("could not balance (test)", residual=1e-3)
+        return real(params, progress)
+
+    monkeypatch.setattr(S, "run_packing", flaky)
+    sc = harmonic_scene(tmp_path / "h", 32, 1e-2, 3)
+    R = Runner(workers=1, scheduler=None, quiet=True)
+    keep = lambda fs: files_scene(tmp_path / "h" / "kept", fs, "kept", True)  # noqa: E731
+    P = R.run(sc, "harmonic p=1e-02", keep_jammed=keep)
+    assert P is not None and len(P.units) == 2                       # seeds 0 and 2
+    assert len(stage_values(P, "moduli")) == 2
+    msg = R.failures["harmonic p=1e-02"]
+    assert "1 of 3 packings could not be made" in msg and "p=1e-02/s1" in msg and "could not balance" in msg
+    n = len(calls)
+    R2 = Runner(workers=1, scheduler=None, quiet=True)
+    P2 = R2.run(sc, "harmonic p=1e-02", keep_jammed=keep)
+    assert len(calls) == n and R2.executed == [] and len(P2.units) == 2  # nothing retried or recomputed
