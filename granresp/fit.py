@@ -41,6 +41,28 @@ fit measures ``K_phys``, ``G_phys`` directly; ``.K`` and ``.G`` are the
 energy-convention moduli ``K_phys - p/2``, ``G_phys + p/2`` that compare
 with :func:`granresp.elastic_moduli` ``.K``, ``.G``.
 
+Geometry (``boundary``). In the clamped disk (the paper's set-up) every grain
+whose centre lies beyond ``R_c`` is pinned. Near jamming that pinned rim
+stiffens the whole disk: measured with 8–16 Hertz realisations per point
+(``validation/point_fit_rim.py``, ``validation/fig2a_point_fit.py``), the
+clamped fit gives ``G_fit/G = 1.24 [1.18, 1.30]`` at p = 1e-2 (N = 2000,
+``R_c`` = 18.8) and 1.84 [1.68, 1.99] at p = 1e-3 (N = 1000, ``R_c`` = 13.7),
+and at p = 1e-3 (N = 4000) the excess falls as ``~ l/R_c`` with ``l ~ 9``
+diameters ``~ 4/Δz`` (1.82, 1.46, 1.32 for ``R_c`` = 12, 18, 27) — the
+rigidity length of the cutting argument, here as the reach of a pinned
+boundary; K comes out within +0…16%. A triangular crystal shows none of
+this. ``boundary="periodic"`` loads the periodic cell (point force balanced
+by a uniform body force) and fits the periodic FE twin with a free uniform
+translation (the discrete zero-mean gauge is over grains, the FE one over
+area): there G agrees with the global modulus (0.98 [0.94, 1.03] at p = 1e-2,
+N = 2000; 1.08 [0.97, 1.22] at p = 1e-3, N = 1000), but K is poorly
+determined — near incompressibility (K/G ~ 5–10) the point-force stress
+depends on K/G only through ``K/(K+G)``, so a 4% change of the stress trace
+moves K by 20% — and comes out 20–30% low (the longitudinal response of
+these packings is also softer at the probed wavelengths than at q -> 0).
+So: K from clamped fits, G from periodic fits, or both with their stated
+biases; N ≳ 2000 and ≳ 16 realisations for ~5% intervals.
+
 Annulus defaults: ``r_min = 3 w`` (inside it the smoothed load and the
 grain-scale structure of the loaded grain's neighbourhood dominate) and
 ``r_edge = 2 w`` (within ~2 kernel widths of ``R_c`` the kernel sees the
@@ -96,6 +118,8 @@ class PointFit:
     realisations : int
     bootstrap : (B, 2)
         Bootstrap samples of ``(K, G)``.
+    boundary : {"clamped", "periodic"}
+        Geometry of the responses and the twin (``clamp_radius`` is NaN for periodic).
     """
 
     K: float
@@ -120,6 +144,7 @@ class PointFit:
     pressure: float
     realisations: int
     bootstrap: np.ndarray = field(repr=False)
+    boundary: str = "clamped"
 
 
 def annulus_offsets(r_min: float, r_max: float, spacing: float) -> np.ndarray:
@@ -161,41 +186,56 @@ class _RatioModel:
         self.tr1 = CubicSpline(self.log_rho, np.array(tr), axis=0)  # tr(eps) I at G = 1
 
 
-def _chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u, p):
+def _chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u, p, translate=False):
     """Misfit at ``log rho = lr`` and the best ``a = 1/G``.
 
-    Model: ``u = a u1``, ``dsigma = sigma1 - p a tr(eps1) I`` (the second
+    Model: ``u = a u1 (+ t)``, ``dsigma = sigma1 - p a tr(eps1) I`` (the second
     term: the coarse-grained stress omits kernel advection, see module docstring).
+    ``a`` (and, for a periodic twin, a uniform translation ``t`` that absorbs the
+    difference between the discrete particle-mean and the FE area-mean gauges)
+    come from linear least squares on both fields.
     """
     u1, s1, t1 = model.u1(lr), model.sig(lr), -p * model.tr1(lr)
-    num = float(np.sum(wu * u_d * u1))
-    den = float(np.sum(wu * u1 * u1))
-    if use_s:
-        num += float(np.sum(ws * (s_d - s1) * t1))
-        den += float(np.sum(ws * t1 * t1))
-    a = num / den
+    cols = [(u1, t1 if use_s else None)]
+    if translate:
+        for k in range(2):
+            e = np.zeros(u1.size)
+            e[k::2] = 1.0
+            cols.append((e, None))
+    ys, yu = s_d - s1, u_d
+
+    def dot(a, b):
+        v = float(np.sum(wu * a[0] * b[0]))
+        if a[1] is not None and b[1] is not None:
+            v += float(np.sum(ws * a[1] * b[1]))
+        return v
+
+    A = np.array([[dot(a, b) for b in cols] for a in cols])
+    rhs = np.array([dot(a, (yu, ys if use_s else None)) for a in cols])
+    theta = np.linalg.solve(A, rhs)
+    a = float(theta[0])
+    u_model = a * u1 + sum(th * c[0] for th, c in zip(theta[1:], cols[1:]))
     chi = 0.0
     if use_s:
-        chi += float(np.sum(ws * (s_d - s1 - a * t1) ** 2))
+        chi += float(np.sum(ws * (ys - a * t1) ** 2))
     if use_u:
-        chi += float(np.sum(wu * (u_d - a * u1) ** 2))
-    return chi, a
+        chi += float(np.sum(wu * (u_d - u_model) ** 2))
+    return chi, a, theta[1:]
 
 
-def _best(model, s_d, u_d, ws, wu, use_s, use_u, p):
+def _best(model, s_d, u_d, ws, wu, use_s, use_u, p, translate=False):
     from scipy.optimize import minimize_scalar
 
+    def chi(lr):
+        return _chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u, p, translate)[0]
+
     grid = model.log_rho
-    vals = [_chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u, p)[0] for lr in grid]
+    vals = [chi(lr) for lr in grid]
     k = int(np.argmin(vals))
     lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
-    if hi > lo:
-        res = minimize_scalar(lambda lr: _chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u, p)[0], bounds=(lo, hi),
-                              method="bounded", options=dict(xatol=1e-6))
-        lr = float(res.x)
-    else:
-        lr = float(grid[k])
-    return lr, _chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u, p)[1]
+    lr = float(minimize_scalar(chi, bounds=(lo, hi), method="bounded", options=dict(xatol=1e-6)).x) \
+        if hi > lo else float(grid[k])
+    return (lr,) + _chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u, p, translate)[1:]
 
 
 def clamp_defaults(packings, width=None, clamp_radius=None, r_min=None, r_edge=None):
@@ -232,7 +272,8 @@ def twin_offset(packings, boundary_offset=None) -> float:
 
 def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_min=None, r_edge=None,
                spacing=None, fields=("stress", "displacement"), ratio_range=(0.5, 1000.0), n_ratio=25,
-               n_bootstrap=200, mesh_size=None, solver="auto", seed=0, boundary_offset=None) -> PointFit:
+               n_bootstrap=200, mesh_size=None, solver="auto", seed=0, boundary="clamped",
+               boundary_offset=None, translate=None) -> PointFit:
     """Elastic moduli from fits of coarse-grained point responses to continuum elasticity.
 
     Parameters
@@ -247,6 +288,7 @@ def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_
         ``R_c`` (length); default ``0.45 x`` the smallest cell height of the ensemble.
     r_min, r_edge : float, optional
         Annulus ``r_min <= r <= R_c - r_edge``; defaults ``3 w`` and ``2 w`` (module docstring).
+        Periodic: ``r <= H/2 - r_edge`` (``H`` the smallest cell height), default ``r_edge = w``.
     spacing : float, optional
         Spacing of the square grid of field points (default ``w / 2``).
     fields : tuple of {"stress", "displacement"}
@@ -257,9 +299,17 @@ def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_
         Bootstrap resamples for the intervals.
     mesh_size : float, optional
         FE element size at the boundary (default ``R_c / 10``).
+    boundary : {"clamped", "periodic"}
+        Clamped disk (the paper's geometry) or the periodic cell with the point force balanced
+        by a uniform body force, fitted to the periodic FE twin (rectangular cells). Near
+        jamming the pinned rim of a clamped disk stiffens the response (module docstring);
+        the periodic fit has no rim.
     boundary_offset : float, optional
         The twin is clamped at ``R_c + boundary_offset`` (length); default the mean grain
         radius (module docstring).
+    translate : bool, optional
+        Fit the displacement up to a uniform translation (default: True for periodic, where
+        the gauges differ; False for clamped).
 
     Returns
     -------
@@ -291,14 +341,33 @@ def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_
     F = np.asarray(force, float)
     if F.shape != (2,) or not np.all(np.isfinite(F)) or not np.any(F):
         raise ValueError(f"force must be a finite, non-zero 2-vector, got {force!r}")
-    w, rc, rmin, rmax = clamp_defaults(packings, width, clamp_radius, r_min, r_edge)
+    if boundary not in ("clamped", "periodic"):
+        raise ValueError(f"boundary must be 'clamped' or 'periodic', got {boundary!r}")
+    periodic = boundary == "periodic"
+    if periodic:
+        cells = np.array([np.asarray(pk.cell, float) for pk in packings])
+        if np.any(cells[:, 0, 1] != 0) or np.any(cells[:, 1, 0] != 0):
+            raise ValueError("boundary='periodic' needs rectangular cells (the periodic twin is a rectangle)")
+        box = cells[:, [0, 1], [0, 1]].mean(axis=0)
+        if np.any(np.abs(cells[:, [0, 1], [0, 1]] / box - 1) > 0.05):
+            raise ValueError("boundary='periodic' fits one twin box: the realisations' cells differ by > 5%")
+        if clamp_radius is not None:
+            raise ValueError("clamp_radius has no meaning for boundary='periodic'")
+        w, _, rmin, _ = clamp_defaults(packings, width, None, r_min, 0.0)
+        rc = float("nan")
+        rmax = 0.5 * float(cells[:, [0, 1], [0, 1]].min()) - (w if r_edge is None else float(r_edge))
+        if not rmax > rmin:
+            raise ValueError(f"empty fitting annulus: r_min = {rmin:.3g} >= H/2 - r_edge = {rmax:.3g}; "
+                             "use larger packings, a smaller width or a smaller r_min")
+    else:
+        w, rc, rmin, rmax = clamp_defaults(packings, width, clamp_radius, r_min, r_edge)
     offsets = annulus_offsets(rmin, rmax, 0.5 * w if spacing is None else float(spacing))
 
     per = []
     for pk in packings:
         c = default_particle(pk)
-        r = respond(pk, PointForce(particle=c, force=tuple(F), boundary="clamped", clamp_radius=rc), solver=solver)
-        per.append(fields_around(pk, r, c, offsets, width=w, kernel="gaussian"))
+        load = PointForce(particle=c, force=tuple(F), boundary=boundary, clamp_radius=None if periodic else rc)
+        per.append(fields_around(pk, respond(pk, load, solver=solver), c, offsets, width=w, kernel="gaussian"))
     mean, err = ensemble_average(per)
     S = np.stack([f.dstress.reshape(-1) for f in per])
     U = np.stack([f.displacement.reshape(-1) for f in per])
@@ -307,16 +376,20 @@ def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_
 
     # SuperLU's small dense kernels lose ~5x to BLAS threads on a busy machine
     with threadpool_limits(limits=1, user_api="blas"):
-        problem = continuum.PointLoadProblem(rc + twin_offset(packings, boundary_offset), mesh_size=mesh_size,
-                                             smear=w)
+        if periodic:
+            problem = continuum.PeriodicPointLoadProblem(tuple(box), mesh_size=mesh_size, smear=w)
+        else:
+            problem = continuum.PointLoadProblem(rc + twin_offset(packings, boundary_offset), mesh_size=mesh_size,
+                                                 smear=w)
         res = fit_fields(S, U, offsets, problem, F, p_mean, fields=fields, ratio_range=ratio_range,
-                         n_ratio=n_ratio, n_bootstrap=n_bootstrap, seed=seed)
+                         n_ratio=n_ratio, n_bootstrap=n_bootstrap, seed=seed,
+                         translate=periodic if translate is None else bool(translate))
     return PointFit(mean=mean, stderr=err, offsets=offsets, clamp_radius=rc, width=w, r_min=rmin, r_max=rmax,
-                    pressure=p_mean, realisations=len(per), fitted=fields, **res)
+                    pressure=p_mean, realisations=len(per), fitted=fields, boundary=boundary, **res)
 
 
 def fit_fields(S, U, offsets, problem, force, pressure, *, fields=("stress", "displacement"),
-               ratio_range=(0.5, 1000.0), n_ratio=25, n_bootstrap=200, seed=0) -> dict:
+               ratio_range=(0.5, 1000.0), n_ratio=25, n_bootstrap=200, seed=0, translate=False) -> dict:
     """The fit itself, on per-realisation fields (see module docstring).
 
     Parameters
@@ -326,11 +399,14 @@ def fit_fields(S, U, offsets, problem, force, pressure, *, fields=("stress", "di
     U : (n, M*2)
         Coarse-grained displacements (flattened (M, 2)).
     offsets : (M, 2)
-    problem : continuum.PointLoadProblem
-        The twin (clamped disk, load smeared like the coarse-graining).
+    problem : continuum.PointLoadProblem or continuum.PeriodicPointLoadProblem
+        The twin (load smeared like the coarse-graining).
     force : (2,)
     pressure : float
         Prestress ``p`` (force/length) for the advection term and the energy/Birch conversion.
+    translate : bool
+        Fit a uniform translation of the displacement too (periodic twins: the discrete and
+        FE zero-mean gauges differ).
 
     Returns
     -------
@@ -344,18 +420,19 @@ def fit_fields(S, U, offsets, problem, force, pressure, *, fields=("stress", "di
     wu = _weights(u_d, U.std(axis=0, ddof=1) / np.sqrt(n) if n > 1 else None, n)
     model = _RatioModel(problem, offsets, F, np.linspace(*np.log(ratio_range), n_ratio))
     use_s, use_u = "stress" in fields, "displacement" in fields
-    lr, a = _best(model, s_d, u_d, ws, wu, use_s, use_u, p_mean)
+    lr, a, t = _best(model, s_d, u_d, ws, wu, use_s, use_u, p_mean, translate)
     rho, G_phys = float(np.exp(lr)), 1.0 / a
     rng = np.random.default_rng(seed)
     boot = np.full((n_bootstrap if n > 1 else 0, 2), np.nan)
     for b in range(len(boot)):
         idx = rng.integers(0, n, n)
-        lrb, ab = _best(model, S[idx].mean(axis=0), U[idx].mean(axis=0), ws, wu, use_s, use_u, p_mean)
+        lrb, ab, _ = _best(model, S[idx].mean(axis=0), U[idx].mean(axis=0), ws, wu, use_s, use_u, p_mean,
+                           translate)
         boot[b] = (np.exp(lrb) / ab - p_mean / 2, 1.0 / ab + p_mean / 2)
     ci = (np.percentile(boot, [2.5, 97.5], axis=0) if len(boot) else np.full((2, 2), np.nan))
 
     fe = problem.solve(rho * G_phys, G_phys, F)
-    fe_u = fe.displacement(offsets)
+    fe_u = fe.displacement(offsets) + (np.asarray(t)[None, :] if translate else 0.0)
     # the FE twin of the coarse-grained stress: Cauchy stress less the advection term
     fe_s = fe.stress(offsets) - p_mean * np.trace(fe.strain(offsets), axis1=1, axis2=2)[:, None, None] * np.eye(2)
     resid = {"stress": float(np.linalg.norm(s_d - fe_s.reshape(-1)) / np.linalg.norm(s_d)),

@@ -36,17 +36,40 @@ def test_crystal_point_fit_matches_analytic_moduli(a, law):
     assert f.residual["displacement"] < 0.05
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "measured: the point-response G of jammed Hertz ensembles at p = 1e-2 comes out ~28% above the global G "
-    "(N = 500 and N = 2000 alike, K within 5%); the crystal and synthetic fits recover their moduli, so this "
-    "is open physics or a coarse-graining subtlety, tracked in the issue note"))
-def test_small_jammed_ensemble_agrees_with_global_moduli():
-    pks = [granresp.jam(500, 1e-2, law="hertz", seed=s) for s in range(4)]
+def test_crystal_periodic_point_fit_matches_analytic_moduli():
+    # harmonic, p/G = 0.5: the prestress terms are large
+    pk = triangular_crystal(30, 30, a=0.9, radius=0.5, law="overlap", alpha=2.0)
+    m = granresp.elastic_moduli(pk)
+    f = fit_moduli(pk, n_bootstrap=0, boundary="periodic", n_ratio=13)
+    assert f.boundary == "periodic" and np.isnan(f.clamp_radius)
+    assert f.K == pytest.approx(m.K, rel=0.02) and f.G == pytest.approx(m.G, rel=0.02)
+    assert f.residual["displacement"] < 0.02
+
+
+@pytest.fixture(scope="module")
+def jammed_ensemble():
+    pks = [granresp.jam(1000, 1e-2, law="hertz", seed=s) for s in range(8)]
     ms = [granresp.elastic_moduli(p) for p in pks]
-    K, G = np.mean([m.K for m in ms]), np.mean([m.G for m in ms])
-    f = fit_moduli(pks, n_bootstrap=100)
+    return pks, np.mean([m.K for m in ms]), np.mean([m.G for m in ms])
+
+
+def test_small_jammed_ensemble_agrees_with_global_moduli(jammed_ensemble):
+    # periodic geometry: no pinned rim (see the next test). N = 500 is too small for
+    # this (measured G +20% [12%, 30%] with 8 realisations: the fitting annulus, r <= 9.4
+    # diameters, is no larger than the range of the grain-scale disorder)
+    pks, K, G = jammed_ensemble
+    f = fit_moduli(pks, n_bootstrap=100, boundary="periodic")
     for val, ref, ci in ((f.K, K, f.K_ci), (f.G, G, f.G_ci)):
         assert (ci[0] <= ref <= ci[1]) or abs(val / ref - 1) <= 0.15
+
+
+def test_clamped_rim_stiffens_the_shear_response_near_jamming(jammed_ensemble):
+    # the pinned grains beyond R_c stiffen the disk (module docstring of granresp.fit);
+    # (significantly above the global G); K, fixed by the clamp's uniform compression, stays within 15%
+    pks, K, G = jammed_ensemble
+    f = fit_moduli(pks, n_bootstrap=100)
+    assert abs(f.K / K - 1) <= 0.15
+    assert f.G_ci[0] > G
 
 
 def test_bad_arguments():
@@ -57,6 +80,10 @@ def test_bad_arguments():
         fit_moduli(pk, force=(0.0, 0.0))
     with pytest.raises(ValueError, match="fields"):
         fit_moduli(pk, fields=("strain",))
+    with pytest.raises(ValueError, match="boundary"):
+        fit_moduli(pk, boundary="free")
+    with pytest.raises(ValueError, match="clamp_radius"):
+        fit_moduli(triangular_crystal(30, 30, a=0.99), boundary="periodic", clamp_radius=5.0)
 
 
 def test_comparison_figure_and_vtu_export(tmp_path):

@@ -1,12 +1,13 @@
 """Paper Fig. 2a: K and G from point-response fits against the global moduli, across pressures.
 
-    python validation/fig2a_point_fit.py --n 1000 --realisations 4 --pressures 1e-3 1e-2 1e-1 --out validation/out/fig2a
+    python validation/fig2a_point_fit.py --n 2000 --realisations 16 --pressures 1e-3 1e-2 1e-1 --out validation/reports/fig2a
 
 For each pressure: ``realisations`` Hertz packings (cached as .npz in the output folder),
 global moduli from ``elastic_moduli`` (energy convention and stress–strain), and
-``fit_moduli`` on the ensemble (clamped point force, Gaussian CG of one diameter, FE twin).
-Writes ``fig2a.png/pdf`` (K and G vs p, point fits with 95% bootstrap intervals as squares,
-global as diamonds) and ``fig2a.json``. Units: E* <R>.
+``fit_moduli`` on the ensemble for each ``--boundary`` (clamped disk, R_c = 0.45 L; periodic
+cell; Gaussian CG of one diameter, FE twin of the same geometry). Writes ``fig2a.png/pdf``
+(K and G vs p: point fits with 95% bootstrap intervals as squares — filled clamped, open
+periodic — global as diamonds), ``compare_<boundary>_p<p>.png`` and ``fig2a.json``. Units: E* <R>.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ def main():
     ap.add_argument("--realisations", type=int, default=4)
     ap.add_argument("--pressures", type=float, nargs="+", default=[1e-3, 1e-2, 1e-1])
     ap.add_argument("--bootstrap", type=int, default=100)
+    ap.add_argument("--boundary", nargs="+", default=["clamped", "periodic"], choices=["clamped", "periodic"])
     ap.add_argument("--out", default="validation/out/fig2a")
     a = ap.parse_args()
 
@@ -48,23 +50,30 @@ def main():
             pks.append(pk)
         unit = pks[0].pressure_unit
         ms = [granresp.elastic_moduli(pk) for pk in pks]
-        fit = granresp.fit_moduli(pks, n_bootstrap=a.bootstrap)
-        save_figure(fit_comparison_figure(fit), out / f"compare_p{p:.0e}.png")
         row = dict(pressure=p, delta_z=float(np.mean([pk.delta_z for pk in pks])),
                    K_global=float(np.mean([m.K for m in ms])) / unit, G_global=float(np.mean([m.G for m in ms])) / unit,
                    K_phys_global=float(np.mean([m.K_phys for m in ms])) / unit,
                    G_phys_global=float(np.mean([m.G_phys for m in ms])) / unit,
-                   K_fit=fit.K / unit, G_fit=fit.G / unit, K_ci=(fit.K_ci / unit).tolist(),
-                   G_ci=(fit.G_ci / unit).tolist(), residual=fit.residual, p_over_G=float(pks[0].pressure / np.mean([m.G for m in ms])))
+                   p_over_G=float(pks[0].pressure / np.mean([m.G for m in ms])), fits={})
+        for b in a.boundary:
+            fit = granresp.fit_moduli(pks, n_bootstrap=a.bootstrap, boundary=b)
+            save_figure(fit_comparison_figure(fit), out / f"compare_{b}_p{p:.0e}.png")
+            row["fits"][b] = dict(K_fit=fit.K / unit, G_fit=fit.G / unit, K_ci=(fit.K_ci / unit).tolist(),
+                                  G_ci=(fit.G_ci / unit).tolist(), residual=fit.residual, r_min=fit.r_min,
+                                  r_max=fit.r_max, clamp_radius=fit.clamp_radius,
+                                  K_ratio=fit.K / unit / row["K_global"], G_ratio=fit.G / unit / row["G_global"])
         rows.append(row)
         print(json.dumps(row), flush=True)
     P = np.array([r["pressure"] for r in rows])
     fig, ax = plt.subplots(figsize=(5, 4))
-    for key, mk, col in (("K", "s", "C0"), ("G", "s", "C1")):
-        fitv = np.array([r[f"{key}_fit"] for r in rows])
-        ci = np.array([r[f"{key}_ci"] for r in rows])
-        ax.errorbar(P, fitv, yerr=[fitv - ci[:, 0], ci[:, 1] - fitv], fmt=mk, color=col, label=f"{key} point fit")
-        ax.loglog(P, [r[f"{key}_global"] for r in rows], "D", mfc="none", color=col, label=f"{key} global")
+    for key, col in (("K", "C0"), ("G", "C1")):
+        for b, dx in zip(a.boundary, (0.93, 1.07)):
+            fitv = np.array([r["fits"][b][f"{key}_fit"] for r in rows])
+            ci = np.array([r["fits"][b][f"{key}_ci"] for r in rows])
+            ax.errorbar(P * dx, fitv, yerr=[fitv - ci[:, 0], ci[:, 1] - fitv], fmt="s", color=col,
+                        mfc=col if b == "clamped" else "none", label=f"{key} point fit ({b})")
+        ax.loglog(P, [r[f"{key}_global"] for r in rows], "D", mfc="none", color="k" if key == "G" else "0.5",
+                  label=f"{key} global")
     ax.set_xlabel("p [E* <R>]")
     ax.set_ylabel("K, G [E* <R>]")
     ax.legend(fontsize=8)
