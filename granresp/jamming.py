@@ -123,20 +123,25 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
     t0 = time.perf_counter()
     # The first-order stage hands over to Newton; if Newton is not yet in the basin of a
     # minimum, it goes on to a 100x tighter residual and Newton tries again.
+    from threadpoolctl import threadpool_limits
+
     ftol, steps = FIRE_FTOL, 0
-    while True:
-        if state.shear:
-            reduce_cell(state)
-        finfo = _relax(state, law, ftol=ftol, max_steps=max_steps - steps, progress=progress, label=label,
-                       minimizer=minimizer)
-        steps += finfo["steps"]
-        ninfo = newton(state)
-        # "converged" by Newton's own (looser) test is not enough: go on until the
-        # acceptance below holds
-        good = ninfo["residual"] <= max(BALANCE_TOL, FLOOR_FACTOR * ninfo["floor"])
-        if (ninfo["converged"] and good) or ftol < 1e-13 or steps >= max_steps:
-            break
-        ftol *= 1e-2
+    # single-threaded BLAS: its small calls (dot products, SuperLU's kernels) ran
+    # 5-20x slower with threads on a busy 2-core machine
+    with threadpool_limits(limits=1, user_api="blas"):
+        while True:
+            if state.shear:
+                reduce_cell(state)
+            finfo = _relax(state, law, ftol=ftol, max_steps=max_steps - steps, progress=progress, label=label,
+                           minimizer=minimizer)
+            steps += finfo["steps"]
+            ninfo = newton(state)
+            # "converged" by Newton's own (looser) test is not enough: go on until the
+            # acceptance below holds
+            good = ninfo["residual"] <= max(BALANCE_TOL, FLOOR_FACTOR * ninfo["floor"])
+            if (ninfo["converged"] and good) or ftol < 1e-13 or steps >= max_steps:
+                break
+            ftol *= 1e-2
     finfo["steps"] = steps
     cell = state.cell
     box = np.diag(cell).copy() if cell[0, 1] == 0.0 and cell[1, 0] == 0.0 else cell

@@ -30,10 +30,13 @@ linear parametrisation ``X = (I + e) x + y``::
     [ C^T  B ] [e] = - [g_e],     B_mn = sum_c (E_m d)^T K_c (E_n d)
                                         + p A (tr E_m tr E_n - tr E_m E_n)
 
-with one particle pinned (translations), a sparse LU per step and a
-Levenberg–Marquardt damping; contacts and rattlers are
-re-detected each step, and rattlers are moved out of their overlaps so that
-they carry no force.
+with one particle pinned (translations), a sparse LU of ``H`` per step (the
+few box variables by Schur complement) and a Levenberg–Marquardt damping;
+contacts and rattlers are re-detected each step, and rattlers are moved out of
+their overlaps so that they carry no force. Contacts that touch a rattler are
+left out of a trial step's enthalpy: the rattler will move out of the way, so
+such a contact must not veto the step (with harmonic contacts, whose stiffness
+does not vanish at zero overlap, it used to stall Newton at ~1e-6).
 """
 
 from __future__ import annotations
@@ -204,8 +207,10 @@ class _VerletList:
         force = np.empty((n, 2))
         for a in range(2):  # two components, not a loop over particles
             force[:, a] = np.bincount(j, fd[:, a], n) - np.bincount(i, fd[:, a], n)
-        wxy = float(fd[:, 0] @ d[:, 1])
-        W = np.array([[float(fd[:, 0] @ d[:, 0]), wxy], [wxy, float(fd[:, 1] @ d[:, 1])]])
+        # einsum, not BLAS dot products: on a busy machine threaded BLAS made this
+        # evaluation 10x slower (measured at N = 1e4: 24 ms against 2 ms)
+        W = np.einsum("ca,cb->ab", fd, d)
+        W = 0.5 * (W + W.T)
         return force, energy, W
 
 
