@@ -104,6 +104,29 @@ class InflationFit:
     realisations: int
     bootstrap: np.ndarray = field(repr=False)
 
+    boundary = "clamped"
+
+    @property
+    def fe_stress(self):
+        """Alias of ``fit_stress`` (the plotting functions of :mod:`granresp.plots` take both fits)."""
+        return self.fit_stress
+
+    @property
+    def fe_displacement(self):
+        return self.fit_displacement
+
+    @property
+    def ratio(self) -> float:
+        """``K_phys / G_phys``."""
+        return self.K_phys / self.G_phys
+
+    @property
+    def fe(self):
+        """The FE twin at the fitted values (:meth:`continuum`, computed on first use)."""
+        if "_fe" not in self.__dict__:
+            object.__setattr__(self, "_fe", self.continuum())
+        return self.__dict__["_fe"]
+
     def continuum(self, **kwargs):
         """The FE twin (:func:`continuum.inflation`) at the fitted moduli and dilation.
 

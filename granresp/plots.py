@@ -123,6 +123,16 @@ def save_figure(fig, path) -> list[Path]:
 _COMPONENTS = {"xx": (0, 0), "yy": (1, 1), "xy": (0, 1)}
 
 
+def _annulus_triangulation(offsets, r_min):
+    """Delaunay triangulation of the field points without the triangles that span the hole."""
+    from matplotlib.tri import Triangulation
+
+    tri = Triangulation(offsets[:, 0], offsets[:, 1])
+    c = offsets[tri.triangles].mean(axis=1)
+    tri.set_mask(np.hypot(c[:, 0], c[:, 1]) < r_min)
+    return tri
+
+
 def fit_comparison_figure(fit, components=("xy", "xx", "yy")):
     """Discrete (ensemble-averaged, coarse-grained) vs FE stress of a :class:`granresp.PointFit`.
 
@@ -134,6 +144,7 @@ def fit_comparison_figure(fit, components=("xy", "xx", "yy")):
     import matplotlib.pyplot as plt
 
     x, y = fit.offsets[:, 0], fit.offsets[:, 1]
+    tri = _annulus_triangulation(fit.offsets, fit.r_min)
     nrow = len(components) + 1
     fig, ax = plt.subplots(nrow, 4, figsize=(14, 3.3 * nrow), squeeze=False)
     for k, comp in enumerate(components):
@@ -144,9 +155,9 @@ def fit_comparison_figure(fit, components=("xy", "xx", "yy")):
         levels = np.linspace(-lim, lim, 21)
         for j, (vals, title) in enumerate(((d, "discrete"), (f, "FE"), (d, "discrete + FE (dashed)"),
                                            (d - f, "residual"))):
-            cs = ax[k, j].tricontourf(x, y, vals, levels=levels, cmap="RdBu_r", extend="both")
+            cs = ax[k, j].tricontourf(tri, vals, levels=levels, cmap="RdBu_r", extend="both")
             if j == 2:
-                ax[k, j].tricontour(x, y, f, levels=levels[::2], colors="k", linestyles="dashed", linewidths=0.7)
+                ax[k, j].tricontour(tri, f, levels=levels[::2], colors="k", linestyles="dashed", linewidths=0.7)
             ax[k, j].set_aspect("equal")
             ax[k, j].set_title(f"δσ_{comp}: {title}", fontsize=9)
         fig.colorbar(cs, ax=ax[k, :].tolist(), shrink=0.8)
@@ -179,19 +190,50 @@ def fit_comparison_figure(fit, components=("xy", "xx", "yy")):
     ax[-1, 3].axis("off")
     ax[-1, 2].text(0, 0.5, f"K = {fit.K:.4g}  [{fit.K_ci[0]:.3g}, {fit.K_ci[1]:.3g}]\n"
                            f"G = {fit.G:.4g}  [{fit.G_ci[0]:.3g}, {fit.G_ci[1]:.3g}]\n"
-                           f"K/G (stress-strain) = {fit.ratio:.3g}\nrealisations = {fit.realisations}\n"
+                           f"K/G (stress-strain) = {fit.ratio:.3g}\nrealisations = {fit.realisations}, "
+                           f"{getattr(fit, 'boundary', 'clamped')}\n"
                            f"residual: stress {fit.residual['stress']:.2f}, displacement {fit.residual['displacement']:.2f}",
                    fontsize=10, va="center")
     return fig
 
 
+def single_vs_ensemble_figure(single, ensemble, component="xy"):
+    """One packing's coarse-grained point response beside the ensemble average and the FE fit.
+
+    The local response is not self-averaging (paper, Fig. 1 and 3): a single packing's
+    ``δσ`` is dominated by its force network, the ensemble average is continuum-like.
+    ``single`` and ``ensemble`` are :class:`granresp.PointFit` (or
+    :class:`granresp.InflationFit`) on the same offsets; maps in force/length per unit load.
+    """
+    import matplotlib.pyplot as plt
+
+    a, b = _COMPONENTS[component]
+    panels = ((single.mean.dstress[:, a, b], single.offsets, f"one packing (K = {single.K:.3g}, G = {single.G:.3g})"),
+              (ensemble.mean.dstress[:, a, b], ensemble.offsets,
+               f"{ensemble.realisations} realisations (K = {ensemble.K:.3g}, G = {ensemble.G:.3g})"),
+              (ensemble.fe_stress[:, a, b], ensemble.offsets, "FE at the ensemble fit"))
+    lim = float(np.nanpercentile(np.abs(panels[1][0]), 98)) or 1.0
+    levels = np.linspace(-lim, lim, 21)
+    fig, ax = plt.subplots(1, 3, figsize=(12, 3.8))
+    for k, (vals, off, title) in enumerate(panels):
+        cs = ax[k].tricontourf(_annulus_triangulation(off, ensemble.r_min), vals, levels=levels, cmap="RdBu_r",
+                               extend="both")
+        ax[k].set_aspect("equal")
+        ax[k].set_title(f"δσ_{component}: {title}", fontsize=8)
+    fig.colorbar(cs, ax=ax.tolist(), shrink=0.8)
+    return fig
+
+
 def save_fit_vtu(fit, folder) -> list[Path]:
-    """FE solution and coarse-grained fields as VTU side by side (open both in ParaView)."""
+    """FE solution and coarse-grained fields as VTU side by side (open both in ParaView).
+
+    ``fit`` is a :class:`granresp.PointFit` or :class:`granresp.InflationFit`.
+    """
     import meshio
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    fe_path = folder / "fe_point_load.vtu"
+    fe_path = folder / ("fe_inflation.vtu" if hasattr(fit, "B") else "fe_point_load.vtu")
     fit.fe.save(fe_path)
     pts = np.column_stack([fit.offsets, np.zeros(len(fit.offsets))])
     data = {"dstress_xx": fit.mean.dstress[:, 0, 0], "dstress_yy": fit.mean.dstress[:, 1, 1],

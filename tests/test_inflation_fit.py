@@ -71,3 +71,20 @@ def test_inflation_fit_bad_arguments():
         fit_lame_fields(np.zeros((2, 5)), np.zeros((2, 3)), off, 8.0, 0.0)
     with pytest.raises(ValueError, match="NaN"):
         fit_lame_fields(np.full((2, 4 * len(off)), np.nan), np.zeros((2, 2 * len(off))), off, 8.0, 0.0)
+
+
+def test_inflation_fit_figures_and_vtu(tmp_path):
+    import meshio
+
+    from granresp.plots import fit_comparison_figure, save_figure, save_fit_vtu, single_vs_ensemble_figure
+
+    f = granresp.fit_inflation(triangular_crystal(30, 30, a=0.99), dR=0.01)
+    assert f.ratio == pytest.approx(f.K_phys / f.G_phys) and f.boundary == "clamped"
+    files = save_figure(fit_comparison_figure(f), tmp_path / "cmp.png")
+    files += save_figure(single_vs_ensemble_figure(f, f), tmp_path / "sve.png")
+    assert all(p.stat().st_size > 0 for p in files)
+    fe_vtu, cg_vtu = save_fit_vtu(f, tmp_path / "vtu")
+    assert fe_vtu.name == "fe_inflation.vtu"
+    m = meshio.read(cg_vtu)
+    np.testing.assert_allclose(m.point_data["dstress_xy"], f.mean.dstress[:, 0, 1])
+    assert len(meshio.read(fe_vtu).points) > 100
