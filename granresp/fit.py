@@ -68,9 +68,10 @@ grain-scale structure of the loaded grain's neighbourhood dominate) and
 ``r_edge = 2 w`` (within ~2 kernel widths of ``R_c`` the kernel sees the
 held particles, which the twin replaces by ``u = 0`` on a sharp circle).
 
-Confidence intervals: percentiles of a bootstrap over realisations (mean
-fields of resampled realisations refitted with the same weights); NaN for a
-single packing.
+Confidence intervals: expanded percentiles (:func:`expanded_percentiles`) of a
+bootstrap over realisations (mean fields of resampled realisations refitted
+with the same weights); NaN for a single packing. They cover realisation
+noise, not model bias (the rim effect, the K conditioning above).
 """
 
 from __future__ import annotations
@@ -156,6 +157,26 @@ def annulus_offsets(r_min: float, r_max: float, spacing: float) -> np.ndarray:
     pts = np.column_stack([X.ravel(), Y.ravel()])
     r = np.sqrt((pts**2).sum(axis=1))
     return pts[(r >= r_min) & (r <= r_max)]
+
+
+def expanded_percentiles(n: int, level: float = 0.95) -> tuple[float, float]:
+    """Percentiles (in %) of the *expanded* percentile bootstrap interval for ``n`` samples.
+
+    The plain percentile interval of a bootstrap over ``n`` realisations is too narrow for
+    small ``n`` (it resamples a spread ``(n-1)/n`` too small and uses normal, not t,
+    quantiles). Hesterberg's expansion (Am. Stat. 69, 371, 2015) takes the percentiles at
+    ``Phi(-sqrt(n/(n-1)) t_{n-1})`` instead of ``alpha/2``: 2.5% -> 0.012% for n = 4, 0.57%
+    for n = 8, 1.4% for n = 16. Measured coverage of the 95% interval of a normal mean
+    (2000 trials, 400 resamples): plain 79%, 88%, 91% and expanded 86%, 94%, 94% for
+    n = 4, 8, 16.
+    """
+    from scipy.stats import norm, t
+
+    if n < 2:
+        return float("nan"), float("nan")
+    a = 0.5 * (1.0 - level)
+    lo = 100.0 * float(norm.cdf(-np.sqrt(n / (n - 1.0)) * t.ppf(1.0 - a, n - 1)))
+    return lo, 100.0 - lo
 
 
 def _weights(mean, err, n):
@@ -429,7 +450,7 @@ def fit_fields(S, U, offsets, problem, force, pressure, *, fields=("stress", "di
         lrb, ab, _ = _best(model, S[idx].mean(axis=0), U[idx].mean(axis=0), ws, wu, use_s, use_u, p_mean,
                            translate)
         boot[b] = (np.exp(lrb) / ab - p_mean / 2, 1.0 / ab + p_mean / 2)
-    ci = (np.percentile(boot, [2.5, 97.5], axis=0) if len(boot) else np.full((2, 2), np.nan))
+    ci = (np.percentile(boot, expanded_percentiles(n), axis=0) if len(boot) else np.full((2, 2), np.nan))
 
     fe = problem.solve(rho * G_phys, G_phys, F)
     fe_u = fe.displacement(offsets) + (np.asarray(t)[None, :] if translate else 0.0)

@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .coarse import Fields, ensemble_average, fields_around
-from .fit import _weights, annulus_offsets, clamp_defaults, twin_offset
+from .fit import _weights, annulus_offsets, clamp_defaults, expanded_percentiles, twin_offset
 from .local import Inflation, default_particle
 from .response import respond
 
@@ -275,7 +275,7 @@ def fit_lame_fields(S, U, offsets, radius, pressure, *, n_bootstrap=200, seed=0)
         Bb, BGb, BKb = _solve(S[idx].mean(axis=0), U[idx].mean(axis=0), ws, wu, basis)
         if Bb > 0:  # a resample with no dilation has no moduli; it drops out of the percentiles
             boot[b] = (BKb / Bb + p / 2, BGb / Bb + p / 2, Bb)
-    ci = np.nanpercentile(boot, [2.5, 97.5], axis=0) if len(boot) else np.full((2, 3), np.nan)
+    ci = np.nanpercentile(boot, expanded_percentiles(n), axis=0) if len(boot) else np.full((2, 3), np.nan)
     u1, sG, sK = basis
     fit_u = B * u1
     # Cauchy stress less the advection term p tr(eps) I; tr(eps) = -2B/R^2

@@ -99,3 +99,18 @@ def test_comparison_figure_and_vtu_export(tmp_path):
     m = meshio.read(cg)
     assert np.allclose(m.point_data["dstress_xy"], f.mean.dstress[:, 0, 1])
     assert len(meshio.read(fe).points) > 100
+
+
+def test_expanded_bootstrap_interval_has_its_coverage():
+    # the plain percentile bootstrap of a mean over n = 8 samples under-covers (~88%)
+    from granresp.fit import expanded_percentiles
+
+    rng = np.random.default_rng(0)
+    n, trials = 8, 1000
+    x = rng.standard_normal((trials, n))
+    idx = rng.integers(0, n, (trials, 400, n))
+    boot = np.take_along_axis(x[:, None, :], idx, axis=2).mean(axis=2)
+    cover = lambda q: np.mean((np.percentile(boot, q[0], axis=1) <= 0) & (np.percentile(boot, q[1], axis=1) >= 0))  # noqa: E731
+    plain, expanded = cover((2.5, 97.5)), cover(expanded_percentiles(n))
+    assert plain < 0.92 and 0.92 <= expanded <= 0.98
+    assert np.all(np.isnan(expanded_percentiles(1)))
