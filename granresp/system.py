@@ -41,8 +41,10 @@ def check_packing(packing) -> None:
     Raises
     ------
     UnstablePackingError
-        No rigid backbone (all rattlers / too few contacts), or not
-        force-balanced to ``BALANCE_THRESHOLD``.
+        No rigid backbone (all rattlers, or fewer backbone contacts than the
+        Maxwell count ``2 N_nr - 2``, which leaves floppy modes), or not
+        force-balanced to ``max(BALANCE_THRESHOLD, 100 balance_floor)``.
+        :func:`granresp.stability` diagnoses such packings without raising.
     """
     nnr = packing.n_nonrattlers
     if nnr == 0 or len(packing.backbone) == 0:
