@@ -43,25 +43,27 @@ with :func:`granresp.elastic_moduli` ``.K``, ``.G``.
 
 Geometry (``boundary``). In the clamped disk (the paper's set-up) every grain
 whose centre lies beyond ``R_c`` is pinned. Near jamming that pinned rim
-stiffens the whole disk: measured with 8–16 Hertz realisations per point
-(``validation/point_fit_rim.py``, ``validation/fig2a_point_fit.py``), the
-clamped fit gives ``G_fit/G = 1.24 [1.18, 1.30]`` at p = 1e-2 (N = 2000,
-``R_c`` = 18.8) and 1.84 [1.68, 1.99] at p = 1e-3 (N = 1000, ``R_c`` = 13.7),
-and at p = 1e-3 (N = 4000) the excess falls as ``~ l/R_c`` with ``l ~ 9``
-diameters ``~ 4/Δz`` (1.82, 1.46, 1.32 for ``R_c`` = 12, 18, 27) — the
-rigidity length of the cutting argument, here as the reach of a pinned
-boundary; K comes out within +0…16%. A triangular crystal shows none of
-this. ``boundary="periodic"`` loads the periodic cell (point force balanced
-by a uniform body force) and fits the periodic FE twin with a free uniform
-translation (the discrete zero-mean gauge is over grains, the FE one over
-area): there G agrees with the global modulus (0.98 [0.94, 1.03] at p = 1e-2,
-N = 2000; 1.08 [0.97, 1.22] at p = 1e-3, N = 1000), but K is poorly
-determined — near incompressibility (K/G ~ 5–10) the point-force stress
-depends on K/G only through ``K/(K+G)``, so a 4% change of the stress trace
-moves K by 20% — and comes out 20–30% low (the longitudinal response of
-these packings is also softer at the probed wavelengths than at q -> 0).
-So: K from clamped fits, G from periodic fits, or both with their stated
-biases; N ≳ 2000 and ≳ 16 realisations for ~5% intervals.
+stiffens the whole disk. Measured (Hertz, 8–16 realisations per point;
+``validation/point_fit_rim.py``, ``validation/fig2a_point_fit.py``):
+clamped ``G_fit/G = 1.11`` [1.06, 1.18] at p = 1e-1 and 1.36 [1.26, 1.48] at
+p = 1e-2 (N = 1000, ``R_c`` = 13.7), 1.24 [1.18, 1.30] at p = 1e-2 (N = 2000,
+``R_c`` = 18.8), 1.84 [1.68, 1.99] at p = 1e-3 (N = 1000); at p = 1e-3, N = 4000
+the excess falls with the disk size, ``G_fit/G = 1.82, 1.46, 1.32`` for
+``R_c = 12, 18, 27``, i.e. ``0.89 + 11/R_c``: an additive rim term whose length
+(11 diameters, ~ 4.7/Δz) is the rigidity length of the cutting argument, here
+as the reach of a pinned boundary. K comes out 5–16% high. A triangular
+crystal shows none of this (K, G within 3%). ``boundary="periodic"`` loads
+the periodic cell (point force balanced by a uniform body force) and fits the
+periodic FE twin with a free uniform translation (the discrete zero-mean
+gauge is over grains, the FE one over area): there is no rim, and G agrees
+with the global modulus — 1.02 [0.98, 1.08] at p = 1e-1 (N = 1000), 0.98
+[0.94, 1.03] at 1e-2 (N = 2000), 1.00 [0.90, 1.08] at 1e-3 (N = 4000) — but K
+is poorly determined: near incompressibility (K/G ~ 5–10) the point-force
+stress depends on K/G only through ``K/(K+G)``, so a 4% change of its trace
+moves K by 20%, and K comes out 20–30% low with wide intervals. So: G from
+periodic fits, K from clamped ones, or either with its stated bias; N ≳ 1000
+and ≳ 8 realisations for ~10% intervals on G. At N = 500 the periodic fitting
+annulus (r <= 9.4) is too small: G +20% [12, 30]% with 8 realisations.
 
 Annulus defaults: ``r_min = 3 w`` (inside it the smoothed load and the
 grain-scale structure of the loaded grain's neighbourhood dominate) and
