@@ -13,7 +13,7 @@ cached results (seconds).
 Modes (:data:`MODES`): ``smoke`` (the test suite's, < 1 min), ``quick``
 (N = 500, 5 pressures 1e-5 … 1e-1, 4 realisations; ≤ 10 min on 2 cores),
 ``full`` (N = 1e3 global, 1e4 local, 6 pressures 1e-6 … 1e-1, 20 realisations) and
-``partial`` (the full mode with N = 1e3 for the local response too; API only).
+``partial`` (20 realisations, N = 1e3 for the local response too, p = 1e-5 … 1e-1; API only).
 
 Units: Hertz packings, pressure and moduli in ``E* <R>`` — the paper's unit
 (``E*`` the effective Young modulus of the contact law
@@ -67,10 +67,11 @@ MODES = {
                   "smoke", 1, 9),
     "quick": Mode("quick", 500, 500, (1e-1, 1e-2, 1e-3, 1e-4, 1e-5), 4, 100, 256, (1e-1, 1e-2, 1e-3, 1e-4), 3,
                   16, (1e-4, 1e-3, 1e-2, 3e-2, 1e-1), 1e-3, "quick", None),
-    # the full mode's pressures and realisations with N = 1e3 for the local response too: what a
-    # session can run (an N = 1e4 jam takes ~10 min and fails at p = 1e-6 on this machine)
-    "partial": Mode("partial", 1000, 1000, (1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6), 20, 100, 500,
-                    (1e-1, 1e-2, 1e-3, 1e-4, 1e-5), 5, 24, (1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1), 1e-3, "quick",
+    # the full mode's realisations with N = 1e3 for the local response too and p >= 1e-5: what a
+    # session can run (an N = 1e4 jam takes ~10 min; at N = 1e3 a jam to 1e-6 took ~6 min on the
+    # loaded 2-core machine, 20 of them an hour)
+    "partial": Mode("partial", 1000, 1000, (1e-1, 1e-2, 1e-3, 1e-4, 1e-5), 20, 100, 500,
+                    (1e-1, 1e-2, 1e-3, 1e-4), 5, 24, (1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1), 1e-3, "quick",
                     None),
     "full": Mode("full", 1000, 10000, (1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6), 20, 200, 1000,
                  (1e-1, 1e-2, 1e-3, 1e-4, 1e-5), 10, 24, (1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1), 1e-3, "quick",
@@ -219,9 +220,14 @@ class Runner:
                 if not f.exists():
                     packing_from_state(state).save(f)
                 files.append(f)
-        self.failures[tag] = (f"{len(failed)} of {len(stages)} packings could not be made "
-                              f"({'; '.join(f'{k}: {v[:160]}' for k, v in failed.items())}); "
-                              f"the report uses the {len(files)} that were")
+        first = self.failures[tag]
+        if failed:
+            self.failures[tag] = (f"{len(failed)} of {len(stages)} packings could not be made "
+                                  f"({'; '.join(f'{k}: {v[:160]}' for k, v in failed.items())}); "
+                                  f"the report uses the {len(files)} that were")
+        else:  # the jam that stopped the ensemble run succeeded when retried alone
+            self.failures[tag] = (f"the ensemble run stopped at: {first[:200]}; retried one by one, all "
+                                  f"{len(files)} packings were made and are used")
         if len(files) < 2:
             return None
         return self.run(keep_jammed(files), f"{tag} ({len(files)} jammed)")

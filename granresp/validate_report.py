@@ -165,8 +165,8 @@ def write_report(out, data, claims, figs, prov) -> Path:
     L += claims_table(claims)
     L.append("")
     if data["failures"]:
-        L += ["**Could not be computed** (recorded, not retried on rerun — delete the run folder's FAILED.json "
-              "to retry):", ""]
+        L += ["**Failures and retries** (recorded in the run folders' FAILED*.json, not retried on rerun — delete "
+              "them to retry):", ""]
         L += [f"- {k}: {v[:300]}" for k, v in data["failures"].items()]
         L.append("")
     notes = [f"- **{c.key}**: {c.note}" for c in claims if c.note]
@@ -176,8 +176,10 @@ def write_report(out, data, claims, figs, prov) -> Path:
           "the collapse of P(u⊥) scaled by p^1/6 (shear) and p^1/3 (compression) (Fig. 2b), the collapse of h against "
           "r Δz (Fig. 3c).", ""]
     if M.name == "partial":
-        L += ["This is a **partial full** run: the full mode's 6 pressures and 20 realisations, but N = 1e3 for the "
-              "local response too (the full mode asks N = 1e4). " + _why_not_full() + ".", ""]
+        L += ["This is a **partial full** run: the full mode's 20 realisations, but N = 1e3 for the local response "
+              "too (the full mode asks N = 1e4) and p = 1e-5 … 1e-1 (the full mode adds 1e-6: at N = 1e3 each jam "
+              "to 1e-6 took ~6 min on this loaded machine — 2 packings per 6 min with 2 workers — so 20 of them "
+              "would have taken an hour; the run was stopped and the pressure dropped). " + _why_not_full() + ".", ""]
     elif M.name != "full":
         L += [FULL_NOTE, ""]
     L += ["## Per pressure", "", "Shear-unstable: packings whose enthalpy falls under some homogeneous strain "
