@@ -18,7 +18,8 @@ lambda_max / lambda_min`` (the 2-norm condition number of ``H`` on the
 complement of its zero modes). When there are negative modes, shift-invert
 uses a pivoted LU instead (no-pivoting LDL^T gives the right inertia but is
 not a stable inverse of an indefinite matrix), and the most negative
-eigenvalue comes from Lanczos on the low end; every eigenvalue is returned as
+eigenvalue is the lowest found, or, when shift-invert did not reach all
+``n_negative`` of them, comes from Lanczos on the low end; every eigenvalue is returned as
 the Rayleigh quotient of its Ritz vector. Up to :data:`DENSE_MAX_DOF`
 unknowns, ``method="auto"`` diagonalises densely instead (LAPACK, exact).
 
@@ -190,9 +191,9 @@ def spectrum(H, n_trivial: int = 0, *, zero_rtol: float = 1e-10, k: int = 6, met
             break
         kk = min(2 * kk, n - 1, 256)
     sp_ = _classify(w, n, n_trivial, tau, lmax, n_neg, "shift-invert")
-    if n_neg:  # the most negative eigenvalue is an extreme one: plain Lanczos
+    if n_neg and np.sum(w < -tau) < n_neg:  # not all negative modes found: the lowest by plain Lanczos
         try:
-            _, V = spla.eigsh(H, k=min(2, n - 1), which="SA", tol=1e-10, ncv=min(n - 1, 40), maxiter=20 * n)
+            _, V = spla.eigsh(H, k=min(2, n - 1), which="SA", tol=1e-10, ncv=min(n - 1, 40), maxiter=2000)
         except spla.ArpackNoConvergence as exc:  # clustered negative modes: keep what converged
             V = exc.eigenvectors
         wneg = _rayleigh(H, V) if V.shape[1] else []

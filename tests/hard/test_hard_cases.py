@@ -159,9 +159,19 @@ def _tangent_disk(pk, rattler, want_half_plane, overlap):
 
 # -- packings ------------------------------------------------------------------------------------
 
+def _jam_first(pred, n, p, law="hertz", seeds=range(12)):
+    """The first of ``jam(n, p, law, seed)`` over ``seeds`` that satisfies ``pred``."""
+    for seed in seeds:
+        pk = granresp.jam(n, p, law=law, seed=seed)
+        if pred(pk):
+            return pk
+    pytest.fail(f"no seed in {seeds} gives the packing this test needs")
+
+
 @pytest.fixture(scope="module")
 def hertz_1e6():
-    return granresp.jam(64, 1e-6, law="hertz", seed=0)
+    """N = 64 Hertz at 1e-6 with rattler cages to play with."""
+    return _jam_first(lambda pk: pk.n_rattlers >= 2, 64, 1e-6)
 
 
 @pytest.fixture(scope="module")
@@ -409,18 +419,29 @@ def test_elongated_and_strongly_sheared_cells_give_the_same_solid():
         assert np.abs(m.C - base.C).max() <= 1e-9 * np.abs(base.C).max()
 
 
-def test_replica_of_a_shear_unstable_packing_is_a_saddle(hertz_1e6):
-    """G_min < 0 at fixed cell means a long-wavelength modulated shear lowers the energy of a
-    larger periodic replica: its Hessian has negative eigenvalues, reported and refused. (Being a
-    replica of an isostatic-plus-one packing, it is also below the Maxwell count, which
-    ``check_packing`` sees first.)"""
-    pk = hertz_1e6
-    assert not _quiet_moduli(pk).stable_to_shear and stability(pk).stable
-    long = _tile(pk, 1, 8)
+def _acoustic_min(m, q):
+    """Smallest eigenvalue of the acoustic tensor ``A_ik = C_ijkl q_j q_l - p delta_ik`` (unit q)."""
+    A = np.einsum("ijkl,j,l->ik", m.C, q, q) - m.pressure * np.eye(2)
+    return float(np.linalg.eigvalsh(A)[0])
+
+
+def test_replica_with_a_negative_acoustic_tensor_is_a_saddle():
+    """A long-wavelength displacement ``u cos(q.x)`` costs ``(A/4) u.A(q).u`` with the acoustic
+    tensor ``A_ik = C_ijkl q_j q_l - p delta_ik`` (prestressed; rotations cost ``-p``). Fixed-cell
+    packings near jamming often have ``A(q)`` indefinite for some q: their 8-fold replica along q
+    then has negative Hessian eigenvalues (reported, refused), although the packing itself is stable."""
+
+    def soft(pk):
+        return min(_acoustic_min(_quiet_moduli(pk), q) for q in np.eye(2)) < 0
+
+    pk = _jam_first(soft, 64, 1e-6)
+    m = _quiet_moduli(pk)
+    assert stability(pk).stable
+    q = min(np.eye(2), key=lambda q: _acoustic_min(m, q))
+    long = _tile(pk, 1, 8) if q[1] == 1 else _tile(pk, 8, 1)
     rep = stability(long)
     assert rep.n_negative > 0 and not rep.stable and 0 < rep.lambda_min < np.inf
     assert -rep.spectrum.lambda_neg < 0.1 * rep.spectrum.lambda_max  # soft, long-wavelength
-    assert len(long.backbone) < 2 * long.n_nonrattlers - 2
     with pytest.raises(UnstablePackingError, match="negative eigenvalue|floppy"):
         elastic_moduli(long)
 
