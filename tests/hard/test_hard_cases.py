@@ -176,7 +176,8 @@ def hertz_1e6():
 
 @pytest.fixture(scope="module")
 def tiny():
-    return granresp.jam(16, 1e-4, law="hertz", seed=0)
+    """N = 16 at the finite-size isostatic limit: one contact above the Maxwell count."""
+    return _jam_first(lambda pk: len(pk.backbone) == 2 * pk.n_nonrattlers - 1, 16, 1e-4)
 
 
 # -- near jamming --------------------------------------------------------------------------------
@@ -345,8 +346,7 @@ def test_contacts_with_round_off_overlaps(law, p, hertz_1e6):
     Hertz: stiffness ~ sqrt(delta), the particle is barely held (the softest mode). Harmonic:
     full stiffness whatever the overlap (at 1e-3, where its 1e-13 forces stay below the balance
     threshold)."""
-    pk = hertz_1e6 if law == "hertz" else granresp.jam(64, p, law=law, seed=0)
-    assert pk.n_rattlers > 0
+    pk = hertz_1e6 if law == "hertz" else _jam_first(lambda pk: pk.n_rattlers >= 2, 64, p, law=law)
     for r in np.flatnonzero(pk.rattlers):
         q, tri = _tangent_disk(pk, r, want_half_plane=False, overlap=1e-13)
         if q is not None:
@@ -406,9 +406,12 @@ def test_elongated_and_strongly_sheared_cells_give_the_same_solid():
     """A 1 x 8 periodic replica (aspect ratio 8), also described by the basis (a1, a2 + 8 a1), a
     45-degree shear: the same infinite packing, so the same elastic tensor. (The base packing must
     be stable to shear, see the next test.)"""
-    pk = granresp.jam(64, 3e-2, law="hertz", seed=1)
+    def solid(pk):
+        m = _quiet_moduli(pk)
+        return m.stable_to_shear and min(_acoustic_min(m, q) for q in np.eye(2)) > 0
+
+    pk = _jam_first(solid, 64, 3e-2, seeds=[1] + list(range(12)))
     base = elastic_moduli(pk, solver="direct")
-    assert base.stable_to_shear
     long = _tile(pk, 1, 8)
     cell = np.asarray(long.cell)
     sheared = long.replace(box=np.column_stack([cell[:, 0], cell[:, 1] + 8 * cell[:, 0]]))
