@@ -43,27 +43,29 @@ with :func:`granresp.elastic_moduli` ``.K``, ``.G``.
 
 Geometry (``boundary``). In the clamped disk (the paper's set-up) every grain
 whose centre lies beyond ``R_c`` is pinned. Near jamming that pinned rim
-stiffens the whole disk. Measured (Hertz, 8–16 realisations per point;
-``validation/point_fit_rim.py``, ``validation/fig2a_point_fit.py``):
-clamped ``G_fit/G = 1.11`` [1.06, 1.18] at p = 1e-1 and 1.36 [1.26, 1.48] at
-p = 1e-2 (N = 1000, ``R_c`` = 13.7), 1.24 [1.18, 1.30] at p = 1e-2 (N = 2000,
-``R_c`` = 18.8), 1.84 [1.68, 1.99] at p = 1e-3 (N = 1000); at p = 1e-3, N = 4000
-the excess falls with the disk size, ``G_fit/G = 1.82, 1.46, 1.32`` for
-``R_c = 12, 18, 27``, i.e. ``0.89 + 11/R_c``: an additive rim term whose length
-(11 diameters, ~ 4.7/Δz) is the rigidity length of the cutting argument, here
-as the reach of a pinned boundary. K comes out 5–16% high. A triangular
-crystal shows none of this (K, G within 3%). ``boundary="periodic"`` loads
-the periodic cell (point force balanced by a uniform body force) and fits the
+stiffens the whole disk. Measured (Hertz; ``validation/fig2a_point_fit.py``
+with N = 1000, 16 realisations, ``R_c`` = 13.7 diameters, and
+``validation/point_fit_rim.py``; committed under ``validation/reports/``):
+clamped ``G_fit/G = 1.09`` [1.04, 1.13], 1.39 [1.30, 1.47] and 1.84 [1.65, 2.00]
+at p = 1e-1, 1e-2, 1e-3. At p = 1e-3, N = 4000 the excess falls with the disk
+size, ``G_fit/G = 1.82, 1.46, 1.32`` for ``R_c = 12, 18, 27``, i.e.
+``0.89 + 11/R_c``: an additive rim term whose length (11 diameters,
+~ 4.7/Δz) is the rigidity length of the cutting argument, here as the reach
+of a pinned boundary. Clamped K comes out 6–13% high. A triangular crystal
+shows none of this (K, G within 3%). ``boundary="periodic"`` loads the
+periodic cell (point force balanced by a uniform body force) and fits the
 periodic FE twin with a free uniform translation (the discrete zero-mean
-gauge is over grains, the FE one over area): there is no rim, and G agrees
-with the global modulus — 1.02 [0.98, 1.08] at p = 1e-1 (N = 1000), 0.98
-[0.94, 1.03] at 1e-2 (N = 2000), 1.00 [0.90, 1.08] at 1e-3 (N = 4000) — but K
-is poorly determined: near incompressibility (K/G ~ 5–10) the point-force
-stress depends on K/G only through ``K/(K+G)``, so a 4% change of its trace
-moves K by 20%, and K comes out 20–30% low with wide intervals. So: G from
-periodic fits, K from clamped ones, or either with its stated bias; N ≳ 1000
-and ≳ 8 realisations for ~10% intervals on G. At N = 500 the periodic fitting
-annulus (r <= 9.4) is too small: G +20% [12, 30]% with 8 realisations.
+gauge is over grains, the FE one over area). There is no rim, and both
+moduli agree with the global ones within their intervals: ``G_fit/G =
+1.00`` [0.95, 1.05], 1.04 [0.91, 1.15], 1.08 [0.97, 1.23] and ``K_fit/K = 0.98``
+[0.86, 1.22], 0.88 [0.69, 1.27], 0.70 [0.50, 1.15] at p = 1e-1, 1e-2, 1e-3
+(N = 4000, p = 1e-3: G 1.00 [0.90, 1.08]). K is poorly determined there: near
+incompressibility (K/G ~ 5–10) the point-force stress depends on K/G only
+through ``K/(K+G)``, so a 4% change of its trace moves K by 20%. So: the
+periodic fit is the unbiased one; the clamped fit pins K more tightly but
+over-estimates G near jamming unless ``R_c`` is many rim lengths. N ≳ 1000
+and ≳ 8 realisations give ~10% intervals on G; at N = 500 the periodic
+fitting annulus (r <= 9.4) is too small (G +20% [12, 30]% with 8).
 
 Annulus defaults: ``r_min = 3 w`` (inside it the smoothed load and the
 grain-scale structure of the loaded grain's neighbourhood dominate) and
