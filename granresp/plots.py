@@ -208,10 +208,10 @@ def single_vs_ensemble_figure(single, ensemble, component="xy"):
     import matplotlib.pyplot as plt
 
     a, b = _COMPONENTS[component]
-    panels = ((single.mean.dstress[:, a, b], single.offsets, f"one packing (K = {single.K:.3g}, G = {single.G:.3g})"),
+    panels = ((single.mean.dstress[:, a, b], single.offsets, f"one packing\nK = {single.K:.3g}, G = {single.G:.3g}"),
               (ensemble.mean.dstress[:, a, b], ensemble.offsets,
-               f"{ensemble.realisations} realisations (K = {ensemble.K:.3g}, G = {ensemble.G:.3g})"),
-              (ensemble.fe_stress[:, a, b], ensemble.offsets, "FE at the ensemble fit"))
+               f"{ensemble.realisations} realisations\nK = {ensemble.K:.3g}, G = {ensemble.G:.3g}"),
+              (ensemble.fe_stress[:, a, b], ensemble.offsets, "FE at the ensemble fit\n(moduli in force/length)"))
     lim = float(np.nanpercentile(np.abs(panels[1][0]), 98)) or 1.0
     levels = np.linspace(-lim, lim, 21)
     fig, ax = plt.subplots(1, 3, figsize=(12, 3.8))
