@@ -128,12 +128,18 @@ def make_law(name: str, alpha: float | None = None, epsilon: float = 1.0):
     """
     try:
         cls = LAWS[name]
-    except KeyError:
+    except (KeyError, TypeError):
         raise ValueError(f"unknown contact law {name!r}; known laws: {sorted(LAWS)}") from None
     if alpha is None:
         alpha = cls.alpha
-    alpha = float(alpha)
-    epsilon = float(epsilon)
+    try:
+        alpha = float(alpha)
+    except (TypeError, ValueError):
+        raise ValueError(f"contact law exponent alpha must be a number > 1, got {alpha!r}") from None
+    try:
+        epsilon = float(epsilon)
+    except (TypeError, ValueError):
+        raise ValueError(f"contact law epsilon must be a number > 0, got {epsilon!r}") from None
     if not np.isfinite(alpha) or alpha <= 1.0:
         raise ValueError(f"contact law exponent alpha must be finite and > 1, got {alpha}")
     if not np.isfinite(epsilon) or epsilon <= 0.0:

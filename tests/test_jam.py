@@ -222,6 +222,7 @@ def test_radii_uniform_polydispersity():
     (dict(n=64, pressure=1e-3, law="ohern", alpha="two"), "'alpha'"),
     (dict(n=64, pressure=1e-3, law="hertz", alpha=2.0), "alpha"),
     (dict(n=64, pressure=1e-3, epsilon=0.0), "epsilon"),
+    (dict(n=64, pressure=1e-3, epsilon="one"), "epsilon"),
     (dict(n=64, pressure=1e-3, polydispersity="tridisperse"), "'polydispersity'"),
     (dict(n=64, pressure=1e-3, polydispersity=1.5), "'polydispersity'"),
     (dict(n=64, pressure=1e-3, polydispersity=-0.1), "'polydispersity'"),
