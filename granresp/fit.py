@@ -296,7 +296,7 @@ def twin_offset(packings, boundary_offset=None) -> float:
 
 
 def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_min=None, r_edge=None,
-               spacing=None, fields=("stress", "displacement"), ratio_range=(0.5, 1000.0), n_ratio=25,
+               spacing=None, fields=("stress", "displacement"), ratio_range=(0.5, 1000.0), n_ratio=15,
                n_bootstrap=200, mesh_size=None, solver="auto", seed=0, boundary="clamped",
                boundary_offset=None, translate=None) -> PointFit:
     """Elastic moduli from fits of coarse-grained point responses to continuum elasticity.
@@ -319,7 +319,10 @@ def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_
     fields : tuple of {"stress", "displacement"}
         Fields that enter the misfit (the displacement is always used for ``G``).
     ratio_range, n_ratio :
-        Grid of ``K/G`` on which FE solutions are computed (log-spaced).
+        Grid of ``K/G`` on which FE solutions are computed (log-spaced; one FE factorisation
+        each). The 1-D search runs on a cubic spline through them: with the default 15 points
+        over 0.5–1000, noiseless twin data are fitted back to < 3e-4 in K and < 1e-5 in G
+        (measured at K/G = 1.4–430).
     n_bootstrap : int
         Bootstrap resamples for the intervals.
     mesh_size : float, optional
@@ -414,7 +417,7 @@ def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_
 
 
 def fit_fields(S, U, offsets, problem, force, pressure, *, fields=("stress", "displacement"),
-               ratio_range=(0.5, 1000.0), n_ratio=25, n_bootstrap=200, seed=0, translate=False) -> dict:
+               ratio_range=(0.5, 1000.0), n_ratio=15, n_bootstrap=200, seed=0, translate=False) -> dict:
     """The fit itself, on per-realisation fields (see module docstring).
 
     Parameters

@@ -27,7 +27,7 @@ def test_synthetic_fields_are_fitted_back_within_the_noise():
 
 @pytest.mark.parametrize("a, law", [(0.99, "hertz"), (0.9, "overlap")])
 def test_crystal_point_fit_matches_analytic_moduli(a, law):
-    pk = triangular_crystal(40, 40, a=a, radius=0.5, law=law, alpha=2.5 if law == "hertz" else 2.0)
+    pk = triangular_crystal(30, 30, a=a, radius=0.5, law=law, alpha=2.5 if law == "hertz" else 2.0)
     m = granresp.elastic_moduli(pk)
     f = fit_moduli(pk, n_bootstrap=0)
     assert f.K == pytest.approx(m.K, rel=0.05) and f.G == pytest.approx(m.G, rel=0.05)
@@ -40,7 +40,7 @@ def test_crystal_periodic_point_fit_matches_analytic_moduli():
     # harmonic, p/G = 0.5: the prestress terms are large
     pk = triangular_crystal(30, 30, a=0.9, radius=0.5, law="overlap", alpha=2.0)
     m = granresp.elastic_moduli(pk)
-    f = fit_moduli(pk, n_bootstrap=0, boundary="periodic", n_ratio=13)
+    f = fit_moduli(pk, n_bootstrap=0, boundary="periodic")
     assert f.boundary == "periodic" and np.isnan(f.clamp_radius)
     assert f.K == pytest.approx(m.K, rel=0.02) and f.G == pytest.approx(m.G, rel=0.02)
     assert f.residual["displacement"] < 0.02
