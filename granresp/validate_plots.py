@@ -106,7 +106,8 @@ def alpha_figure(glob, path):
         ax.set_yscale("log")
         ax.set_title(title)
         ax.legend(fontsize=7, loc="upper left")
-        ins = ax.inset_axes([0.62, 0.6, 0.35, 0.35])
+        # compression: the high-p peak sits at α = π, so the inset goes bottom left
+        ins = ax.inset_axes([0.62, 0.6, 0.35, 0.35] if ld == "simple_shear" else [0.1, 0.12, 0.3, 0.3])
         w = np.array([np.mean([r["ratio"] for r in e[ld]]) for _, e in G])
         ins.loglog(P, w, "o", ms=3)
         _guide(ins, P, w[0], 1 / 3, "p^1/3")

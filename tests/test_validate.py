@@ -101,7 +101,7 @@ def test_second_run_recomputes_nothing(smoke):
 def test_unknown_mode_is_refused(tmp_path):
     from granresp.validate import run_validation
 
-    with pytest.raises(ValueError, match="mode must be one of smoke, quick, full"):
+    with pytest.raises(ValueError, match="mode must be one of smoke, quick, partial, full"):
         run_validation("fast", out=tmp_path)
 
 
