@@ -191,7 +191,7 @@ def run_fe_fit(packings, ld: dict, opts: dict, physics: dict, folder, figure: bo
     fit = fit_moduli(packings, force=tuple(ld["force"]), width=opts["width"], clamp_radius=ld["clamp_radius"],
                      n_bootstrap=int(opts["n_bootstrap"]), solver=physics["solver"],
                      # n_ratio: not a scene option; set only by `granresp validate --smoke` (a coarser K/G grid)
-                     n_ratio=int(opts.get("n_ratio", 25)))
+                     **({"n_ratio": int(opts["n_ratio"])} if "n_ratio" in opts else {}))
     unit = float(np.mean([p.pressure_unit for p in packings]))
     out = {"K": fit.K / unit, "G": fit.G / unit, "K_phys": fit.K_phys / unit, "G_phys": fit.G_phys / unit,
            "K_ci": (np.asarray(fit.K_ci) / unit).tolist(), "G_ci": (np.asarray(fit.G_ci) / unit).tolist(),
