@@ -188,7 +188,10 @@ def run_fe_fit(packings, ld: dict, opts: dict, physics: dict, folder, figure: bo
     from .fit import fit_moduli
     from .plots import fit_comparison_figure, save_figure, save_fit_vtu
 
-    fit = fit_moduli(packings, force=tuple(ld["force"]), width=opts["width"], clamp_radius=ld["clamp_radius"],
+    periodic = ld.get("boundary") == "periodic"
+    fit = fit_moduli(packings, force=tuple(ld["force"]), width=opts["width"],
+                     clamp_radius=None if periodic else ld["clamp_radius"],
+                     boundary="periodic" if periodic else "clamped",
                      n_bootstrap=int(opts["n_bootstrap"]), solver=physics["solver"],
                      # n_ratio: not a scene option; set only by `granresp validate --smoke` (a coarser K/G grid)
                      **({"n_ratio": int(opts["n_ratio"])} if "n_ratio" in opts else {}))
@@ -196,7 +199,8 @@ def run_fe_fit(packings, ld: dict, opts: dict, physics: dict, folder, figure: bo
     out = {"K": fit.K / unit, "G": fit.G / unit, "K_phys": fit.K_phys / unit, "G_phys": fit.G_phys / unit,
            "K_ci": (np.asarray(fit.K_ci) / unit).tolist(), "G_ci": (np.asarray(fit.G_ci) / unit).tolist(),
            "ratio": float(fit.ratio), "residual": {k: float(v) for k, v in fit.residual.items()},
-           "clamp_radius": float(fit.clamp_radius), "width": float(fit.width), "realisations": int(fit.realisations),
+           "boundary": fit.boundary, "clamp_radius": None if periodic else float(fit.clamp_radius),
+           "width": float(fit.width), "realisations": int(fit.realisations),
            # (B, 2) bootstrap samples of (K, G) over realisations, reduced: lets ensemble claims
            # (exponents across pressures) propagate each pressure's interval
            "bootstrap": (np.asarray(fit.bootstrap, float) / unit).tolist()}

@@ -302,6 +302,9 @@ def hertz_data(P, local: bool, glob: bool) -> dict:
             out[ld] = [_strain_scalars(r, di) for r, di in zip(rs, d)]
     if local:
         out["rings"] = list(stage_values(P, "rings:inflation").values())
+        # the inflation's clamp radius in <d> (the rings' range; the point fit may be periodic)
+        out["ring_clamp_radius"] = min(0.45 * float(np.min(np.abs(np.linalg.det(pk.cell)) / np.linalg.norm(pk.cell, axis=0)))
+                                       / (2 * pk.mean_radius) for pk in pks)
         out["fit"] = next(iter(stage_values(P, "fe_fit:point_force").values()))
         out["point_response"] = next(iter(stage_values(P, "response:point_force").values()))
         out["fit_folder"] = P.scene.output / "fits" / next(iter(stage_values(P, "fe_fit:point_force"))).replace("=", "")

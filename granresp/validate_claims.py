@@ -103,7 +103,8 @@ def _point_fit_claims(L, loc, glob, B, n):
         ci = tuple(np.percentile(s, [2.5, 97.5])) if len(s) >= 2 else (np.nan, np.nan)
         res.append(Claim(f"{name}_exp_pointfit", f"{name} ~ p^{'a' if k == 0 else 'b'}, point-response fits",
                          paper + " (fig. 2a squares)", v, ci, f"|ours − {ref:g}| ≤ {tol:g}",
-                         check_within(v, ref, tol), _used(L, n), "fit_moduli, clamped disk, Gaussian CG w = <d>",
+                         check_within(v, ref, tol), _used(L, n),
+                         f"fit_moduli, {fits[0].get('boundary', 'clamped')} geometry, Gaussian CG w = <d>",
                          len(s)))
     # agreement of the two methods: geometric mean over pressures of fit / global
     both = sorted(set(loc) & set(glob))
@@ -221,7 +222,7 @@ def ring_summary(rings, idx, rc):
 
 def _ring_claims(L, B, n):
     res = []
-    rc = [float(e["fit"]["clamp_radius"]) for e in L]
+    rc = [float(e["ring_clamp_radius"]) for e in L]
     groups = [len(e["rings"]) for e in L]
 
     def stat(which):

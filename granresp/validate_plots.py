@@ -187,7 +187,7 @@ def rings_figure(loc, path):
     plt = _plt()
     res, dz, ls = [], [], []
     for p, e in _sorted(loc):
-        rc = float(e["fit"]["clamp_radius"])
+        rc = float(e["ring_clamp_radius"])
         st, A, pl, l_star = ring_summary(e["rings"], range(len(e["rings"])), rc)
         res.append(dict(stats=st, amplitude=A, plateau=pl, label=f"p = {p:.0e}"))
         dz.append(st.delta_z)
