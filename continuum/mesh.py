@@ -15,6 +15,8 @@ Local element size (length) in the rings is
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 from scipy.spatial import Delaunay
 from skfem import MeshTri, MeshTri1DG, MeshTri2
@@ -239,4 +241,12 @@ def _make_periodic(m: MeshTri, L: np.ndarray) -> MeshTri1DG:
         partner[hi] = lo
     partner = partner[partner]  # corner (max, max) -> (min, min)
     ix = np.nonzero(partner != np.arange(p.shape[1]))[0]
-    return MeshTri1DG.periodic(m, ix, partner[ix])
+    # skfem logs a warning about copying its DG dof locations to C order for
+    # every mesh of > 1000 vertices (harmless, and printed on stderr unasked)
+    log = logging.getLogger("skfem.mesh.mesh")
+    level = log.level
+    log.setLevel(logging.ERROR)
+    try:
+        return MeshTri1DG.periodic(m, ix, partner[ix])
+    finally:
+        log.setLevel(level)
