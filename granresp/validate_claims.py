@@ -155,7 +155,7 @@ def _alpha_claims(G, B, n):
         return f
 
     v, ci, ns = bootstrap(groups, at(hi, mode_at(hi)), B)
-    res.append(Claim("alpha_comp_peak_pi_high_p", f"P(α) under compression peaked at π at the highest p: "
+    res.append(Claim("alpha_comp_peak_pi_high_p", "P(α) under compression peaked at π at the highest p: "
                      "position of the maximum / π", "1 (peak at π)", v, ci, "≥ 0.85",
                      check_range(v, lo=0.85), _used(G, n), "", ns))
     for ld, name in (("simple_shear", "shear"), ("compression", "compression")):
@@ -261,7 +261,6 @@ def _groups_by_pressure(d):
 def _control_claims(data, B):
     res = []
     H = _sorted(data["harmonic"])
-    M = data["mode"]
     failed = [t for t in data["failures"] if t.startswith("harmonic")]
     note = "pressures in units of k" + (f"; could not jam: {', '.join(t.split()[-1] for t in failed)}" if failed else "")
     if len(H) >= 2:

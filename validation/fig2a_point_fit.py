@@ -17,6 +17,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+from _ensemble import cached_ensemble
 
 
 def main():
@@ -41,13 +42,7 @@ def main():
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     for p in sorted(a.pressures):
-        pks = []
-        for s in range(a.realisations):
-            f = out / f"hertz_N{a.n}_p{p:.0e}_s{s}.npz"
-            pk = granresp.Packing.load(f) if f.exists() else granresp.jam(a.n, p, law="hertz", seed=s)
-            if not f.exists():
-                pk.save(f)
-            pks.append(pk)
+        pks = cached_ensemble(out, a.n, p, a.realisations)
         unit = pks[0].pressure_unit
         ms = [granresp.elastic_moduli(pk) for pk in pks]
         row = dict(pressure=p, delta_z=float(np.mean([pk.delta_z for pk in pks])),

@@ -17,6 +17,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+from _ensemble import cached_ensemble
 
 
 def main():
@@ -40,13 +41,7 @@ def main():
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     p = a.pressure
-    pks = []
-    for s in range(a.realisations):
-        f = out / f"hertz_N{a.n}_p{p:.0e}_s{s}.npz"
-        pk = granresp.Packing.load(f) if f.exists() else granresp.jam(a.n, p, law="hertz", seed=s)
-        if not f.exists():
-            pk.save(f)
-        pks.append(pk)
+    pks = cached_ensemble(out, a.n, p, a.realisations)
     ms = [granresp.elastic_moduli(pk) for pk in pks]
     K, G = float(np.mean([m.K for m in ms])), float(np.mean([m.G for m in ms]))
     L = min(float(np.min(np.diag(np.asarray(pk.cell)))) for pk in pks)

@@ -15,6 +15,8 @@ import argparse
 import json
 from pathlib import Path
 
+from _ensemble import cached_ensemble
+
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -34,13 +36,7 @@ def main():
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     p = a.pressure
-    pks = []
-    for s in range(a.realisations):
-        f = out / f"hertz_N{a.n}_p{p:.0e}_s{s}.npz"
-        pk = granresp.Packing.load(f) if f.exists() else granresp.jam(a.n, p, law="hertz", seed=s)
-        if not f.exists():
-            pk.save(f)
-        pks.append(pk)
+    pks = cached_ensemble(out, a.n, p, a.realisations)
     unit = pks[0].pressure_unit
     res = dict(N=a.n, realisations=a.realisations, pressure=p)
     for b in ("clamped", "periodic"):
