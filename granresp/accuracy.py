@@ -110,7 +110,7 @@ def balance_study(n, pressure, seed, ftols, newton_steps=(1, 2, 3)):
         try:
             m = elastic_moduli(pk)
             eK, eG, note = _rel(m.K, mr.K), _rel(m.G, mr.G), ""
-        except GranrespError as exc:
+        except GranrespError:
             eK = eG = float("nan")
             note = "refused by the linear-response check"
         rows.append(dict(stage=label, residual=float(pk.relative_residual), seconds=float(sec), err_K=eK, err_G=eG,

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cache import Cache, atomic_write_text
+from .cache import Cache
 from .errors import RunInterruptedError
 from .planner import plan as make_plan
 from .stages import STAGES

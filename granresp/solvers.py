@@ -110,7 +110,7 @@ def _levelset_nd(G, leaf: int = 64):
     planar contact networks here the separators are O(sqrt n), which is what
     gives nested dissection its O(n log n) fill in 2D.
     """
-    from scipy.sparse.csgraph import breadth_first_order, connected_components, shortest_path
+    from scipy.sparse.csgraph import connected_components, shortest_path
 
     def levels(sub, s):
         return shortest_path(sub, method="D", unweighted=True, indices=s)

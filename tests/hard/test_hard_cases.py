@@ -22,7 +22,6 @@ from granresp.moduli import elastic_moduli
 from granresp.response import respond
 from granresp.conditioning import (EPS, ShearUnstableWarning, extended_precision_moduli,
                                 extended_precision_residual, spectrum, stability)
-from granresp.system import check_packing
 
 # -- helpers ---------------------------------------------------------------------------------
 
