@@ -127,8 +127,12 @@ def _point_fit_claims(L, loc, glob, B, n):
         res.append(Claim(f"{name}_fit_over_global", f"{name}(point fit) / {name}(global), geometric mean over p",
                          "1 (\"agree very well quantitatively\")", v, ci, "|ours − 1| ≤ 0.15",
                          check_within(v, 1.0, 0.15), _used([loc[p] for p in both], n),
-                         f"per pressure {per}" + ("; the G excess of the fits is a known open problem (issue 7)"
-                                                 if name == "G" else ""), len(s)))
+                         f"per pressure {per}; {fits[0].get('boundary', 'clamped')} geometry. Point fits need the "
+                         "fitting annulus well beyond the grain-scale disorder: at N = 500 (annulus r ≤ 9.4 <d>) they "
+                         "fail as p → 0 (periodic K is also ill-conditioned near incompressibility), at N = 1000 with "
+                         "16 realisations the periodic fits agree within their intervals at p = 1e-3 … 1e-1 and the "
+                         "clamped ones over-estimate G (pinned rim): granresp.fit, validation/reports/fig2a",
+                         len(s)))
     return res
 
 
