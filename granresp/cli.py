@@ -19,7 +19,7 @@ def _cmd_jam(a):
     from .jamming import jam
 
     pk = jam(a.n, a.pressure, law=a.law, seed=a.seed, polydispersity=a.polydispersity, alpha=a.alpha,
-             progress=not a.quiet)
+             box=a.box, progress=not a.quiet)
     pk.save(a.output)
     if not a.quiet:
         print(json.dumps(pk.summary(), indent=1))
@@ -114,6 +114,8 @@ def main(argv=None) -> int:
     j.add_argument("--alpha", type=float, default=None)
     j.add_argument("--seed", type=int, default=0)
     j.add_argument("--polydispersity", default="uniform")
+    j.add_argument("--box", default="isotropic", choices=["isotropic", "shear"],
+                   help="cell relaxation: isotropic scale only (default) or full shape (shear-stabilised)")
     j.set_defaults(func=_cmd_jam)
     v = sub.add_parser("validate", help="regenerate the validation report (claims table, figures)")
     m = v.add_mutually_exclusive_group()

@@ -193,7 +193,7 @@ def elastic_moduli(packing, prestress: bool = True, solver: str = "auto", tol: f
         warnings.warn(
             f"the packing is unstable to shear at its pressure: the enthalpy falls under a homogeneous strain "
             f"(smallest shear modulus G_min = {G_min:.4g}, K = {K:.4g}); such packings arise from compression "
-            "at fixed cell shape — make it with the shear-stabilised generator (cell shape free) instead",
+            "at fixed cell shape — make it shear-stabilised, granresp.jam(..., box=\"shear\") (cell shape free), instead",
             ShearUnstableWarning, stacklevel=2)
     return ElasticModuli(C=C, C_affine=Ca, B=Bt, K=K, G=G, G_pure=Gp, G_simple=Gs, K_phys=Kb, G_phys=Gb,
                          pressure=packing.pressure, prestress=bool(prestress), solver_info=info, G_min=G_min,

@@ -34,3 +34,17 @@ def test_demo_writes_report_and_second_run_is_cached(tmp_path):
     assert "Fitted exponents" in report.read_text()
     run_demo(out=out, n=48, pressures=(1e-1, 1e-2), seeds=(0,), quiet=True, workers=1)
     assert "executed 0 stage(s)" in report.read_text()
+
+
+def test_jam_shear_stabilised_box(tmp_path):
+    import numpy as np
+
+    import granresp
+
+    out = tmp_path / "s.npz"
+    assert main(["-q", "jam", "32", "1e-2", str(out), "--box", "shear"]) == 0
+    pk = granresp.Packing.load(out)
+    s = np.asarray(pk.stress)
+    # the cell shape relaxes until the shear stress and the normal-stress difference vanish
+    assert abs(s[0, 1]) <= 1e-12 * pk.pressure and abs(s[0, 0] - s[1, 1]) <= 1e-12 * pk.pressure
+    assert granresp.elastic_moduli(pk).stable_to_shear
