@@ -263,6 +263,14 @@ def _best(model, s_d, u_d, ws, wu, use_s, use_u, p, translate=False):
     return (lr,) + _chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u, p, translate)[1:]
 
 
+def kernel_width(packings, width=None) -> float:
+    """Coarse-graining width (length): ``width``, or one mean diameter of the ensemble."""
+    w = float(width) if width is not None else 2.0 * float(np.mean([p.mean_radius for p in packings]))
+    if not np.isfinite(w) or w <= 0:
+        raise ValueError(f"width must be finite and > 0, got {width!r}")
+    return w
+
+
 def clamp_defaults(packings, width=None, clamp_radius=None, r_min=None, r_edge=None):
     """Kernel width, clamp radius and fitting annulus of an ensemble (module docstring).
 
@@ -272,9 +280,7 @@ def clamp_defaults(packings, width=None, clamp_radius=None, r_min=None, r_edge=N
         Defaults: ``w`` one mean diameter, ``R_c = 0.45 x`` the smallest cell height,
         ``r_min = 3 w``, ``r_max = R_c - 2 w`` (length).
     """
-    w = float(width) if width is not None else 2.0 * float(np.mean([p.mean_radius for p in packings]))
-    if not np.isfinite(w) or w <= 0:
-        raise ValueError(f"width must be finite and > 0, got {width!r}")
+    w = kernel_width(packings, width)
     hmin = min(float(np.min(abs(np.linalg.det(p.cell)) / np.linalg.norm(p.cell, axis=0))) for p in packings)
     rc = 0.45 * hmin if clamp_radius is None else float(clamp_radius)
     if not np.isfinite(rc) or rc <= 0:
@@ -329,7 +335,8 @@ def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_
         FE element size at the boundary (default ``R_c / 10``).
     boundary : {"clamped", "periodic"}
         Clamped disk (the paper's geometry) or the periodic cell with the point force balanced
-        by a uniform body force, fitted to the periodic FE twin (rectangular cells). Near
+        by a uniform body force, fitted to the periodic FE twin on the realisations' mean cell
+        (rectangular cells within 5% of it; at fixed N and p they agree to ~0.1%). Near
         jamming the pinned rim of a clamped disk stiffens the response (module docstring);
         the periodic fit has no rim.
     boundary_offset : float, optional
@@ -381,10 +388,11 @@ def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_
             raise ValueError("boundary='periodic' fits one twin box: the realisations' cells differ by > 5%")
         if clamp_radius is not None:
             raise ValueError("clamp_radius has no meaning for boundary='periodic'")
-        w, _, rmin, _ = clamp_defaults(packings, width, None, r_min, 0.0)
+        w = kernel_width(packings, width)
+        rmin = 3.0 * w if r_min is None else float(r_min)
         rc = float("nan")
         rmax = 0.5 * float(cells[:, [0, 1], [0, 1]].min()) - (w if r_edge is None else float(r_edge))
-        if not rmax > rmin:
+        if not (np.isfinite(rmin) and np.isfinite(rmax) and rmax > rmin >= 0):
             raise ValueError(f"empty fitting annulus: r_min = {rmin:.3g} >= H/2 - r_edge = {rmax:.3g}; "
                              "use larger packings, a smaller width or a smaller r_min")
     else:
