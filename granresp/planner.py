@@ -135,6 +135,8 @@ def plan(scene) -> Plan:
         if u.file is None:
             pp = {"n": scene.packings["n"], "pressure": u.pressure, "seed": u.seed, "law": scene.packings["law"],
                   "polydispersity": scene.packings["polydispersity"], "alpha": scene.packings["alpha"]}
+            if scene.packings.get("box", "isotropic") != "isotropic":  # absent by default: keys unchanged
+                pp["box"] = scene.packings["box"]
         else:
             pp = {"file": u.file, "sha256": file_digest(u.file)}
         why_pk = sorted(set(need) | ({f"fe_fit:{fit_load}"} if fit_load else set()))

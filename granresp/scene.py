@@ -20,6 +20,7 @@ LOAD_TYPES = ("compression", "pure_shear", "simple_shear", "point_force", "infla
 GLOBAL_LOADS = ("compression", "pure_shear", "simple_shear")
 LOCAL_LOADS = ("point_force", "inflation")
 BOUNDARIES = ("clamped", "periodic")
+BOXES = ("isotropic", "shear")
 SOLVERS = ("auto", "direct", "amg")
 OBSERVABLES = ("moduli", "point_fit", "alpha", "u_perp", "delta_z", "rings", "fields", "force_network",
                "fe_comparison")
@@ -67,7 +68,7 @@ SCHEMA = {
               "description": ("str", "")},
     "packings": {"n": ("int", None), "pressures": ("numbers", None), "realisations": ("int", 1),
                  "seed": ("int", 0), "law": ("str", "hertz"), "polydispersity": ("poly", "uniform"),
-                 "alpha": (_NUM, None), "files": ("strs", None)},
+                 "alpha": (_NUM, None), "box": ("str", "isotropic"), "files": ("strs", None)},
     "physics": {"prestress": ("bool", True), "boundary": ("str", "clamped"), "clamp_radius": ("num_or_auto", "auto"),
                 "solver": ("str", "auto")},
     "observables": {k: ("obs", False) for k in OBSERVABLES},
@@ -186,6 +187,7 @@ def parse_scene(data: dict, source="<scene>", root=".") -> Scene:
     _check_ranges(src, "packings", pk, "packings", data["packings"])
     phys = _check_table(src, "physics", data.get("physics", {}), SCHEMA["physics"])
     _choice(src, "packings.law", pk["law"], LAWS)
+    _choice(src, "packings.box", pk["box"], BOXES)
     if pk["law"] == "hertz" and pk["alpha"] is not None and pk["alpha"] != 2.5:
         raise SceneError(src, "packings.alpha", f"law 'hertz' has alpha = 2.5 by definition, got {pk['alpha']!r}")
     _choice(src, "physics.boundary", phys["boundary"], BOUNDARIES)
@@ -194,7 +196,7 @@ def parse_scene(data: dict, source="<scene>", root=".") -> Scene:
         raise SceneError(src, "physics.clamp_radius", f"must be > 0 (length) or \"auto\", got {phys['clamp_radius']!r}")
     given = {k for k in data["packings"]}
     if pk["files"] is not None:
-        clash = given & {"n", "pressures", "realisations", "seed", "polydispersity", "alpha", "law"}
+        clash = given & {"n", "pressures", "realisations", "seed", "polydispersity", "alpha", "law", "box"}
         if clash:
             raise SceneError(src, f"packings.{sorted(clash)[0]}",
                              "cannot be combined with packings.files (a file fixes its own packing); "

@@ -76,7 +76,8 @@ def run_packing(params: dict, progress=False):
         pk = Packing.load(params["file"])
     else:
         pk = jam(params["n"], params["pressure"], law=params["law"], seed=params["seed"],
-                 polydispersity=params["polydispersity"], alpha=params["alpha"], progress=progress)
+                 polydispersity=params["polydispersity"], alpha=params["alpha"],
+                 box=params.get("box", "isotropic"), progress=progress)
     return packing_to_state(pk)
 
 

@@ -6,6 +6,7 @@ import textwrap
 import numpy as np
 import pytest
 
+import granresp
 from granresp.cli import main
 from granresp.planner import plan
 from granresp.scene import SceneError, builtin_scenes, load_scene
@@ -228,3 +229,22 @@ def test_system_factorised_once_per_packing_for_all_loads(tmp_path):
     for ld in st.params["loads"]:
         stages.run_response(pk, ld, sc.physics)
     assert len(pk.__dict__["_linear_systems"]) == 1
+
+
+def test_shear_stabilised_packings_from_a_scene(tmp_path):
+    import warnings
+
+    body = RUN.format(out=tmp_path / "s", obs="moduli = true", reps=1).replace("realisations = 1",
+                                                                              "realisations = 1\nbox = \"shear\"")
+    sc = load_scene(write(tmp_path, body, name="s.toml"))
+    assert sc.packings["box"] == "shear"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", granresp.ShearUnstableWarning)  # every packing must be stable to shear
+        r = run_scene(sc, workers=1, quiet=True)
+    for v in r.results["values"]["packings"].values():
+        assert v["moduli"]["G"] > 0
+    # the default keeps the fixed-shape packings (and their cache keys)
+    assert load_scene(write(tmp_path, RUN.format(out=tmp_path / "i", obs="moduli = true", reps=1),
+                            name="i.toml")).packings["box"] == "isotropic"
+    with pytest.raises(SceneError, match="packings.box"):
+        load_scene(write(tmp_path, body.replace('box = "shear"', 'box = "free"'), name="b.toml"))
