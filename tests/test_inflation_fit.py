@@ -66,6 +66,12 @@ def test_inflation_fit_bad_arguments():
         granresp.fit_inflation(big, dR=0.0)
     with pytest.raises(ValueError, match="boundary_offset"):
         granresp.fit_inflation(big, boundary_offset=-1.0)
+    with pytest.raises(ValueError, match="dR"):
+        granresp.fit_inflation(big, dR="big")
+    with pytest.raises(ValueError, match="n_bootstrap"):
+        granresp.fit_inflation(big, n_bootstrap=-1)
+    with pytest.raises(TypeError, match="packings"):
+        granresp.fit_inflation([big, "p.npz"])
     off = annulus_offsets(2.0, 5.0, 0.5)
     with pytest.raises(ValueError, match="offsets"):
         fit_lame_fields(np.zeros((2, 5)), np.zeros((2, 3)), off, 8.0, 0.0)
