@@ -107,7 +107,10 @@ class PointFit:
     ratio : float
         ``K_phys / G_phys``.
     residual : dict
-        Relative RMS misfit of each fitted field, ``|data - fit| / |data|``.
+        Relative RMS misfit of each fitted field, ``|data - fit| / |data|`` (keys ``"stress"``,
+        ``"displacement"``), and the misfit realisation noise alone would leave,
+        ``|standard error of the mean| / |data|`` (``"stress_noise"``, ``"displacement_noise"``; NaN
+        for one packing): a misfit near its noise level is all the data can resolve.
     fitted : tuple of str
         The fields that entered the fit.
     mean, stderr : Fields
@@ -473,6 +476,10 @@ def fit_fields(S, U, offsets, problem, force, pressure, *, fields=("stress", "di
     fe_s = fe.stress(offsets) - p_mean * np.trace(fe.strain(offsets), axis1=1, axis2=2)[:, None, None] * np.eye(2)
     resid = {"stress": float(np.linalg.norm(s_d - fe_s.reshape(-1)) / np.linalg.norm(s_d)),
              "displacement": float(np.linalg.norm(u_d - fe_u.reshape(-1)) / np.linalg.norm(u_d))}
+    # the misfit that realisation noise alone leaves: |standard error of the mean field| / |mean field|
+    for name, X, m in (("stress", S, s_d), ("displacement", U, u_d)):
+        resid[f"{name}_noise"] = (float(np.linalg.norm(X.std(axis=0, ddof=1) / np.sqrt(n)) / np.linalg.norm(m))
+                                  if n > 1 else float("nan"))
     return dict(K=rho * G_phys - p_mean / 2, G=G_phys + p_mean / 2, K_phys=rho * G_phys, G_phys=G_phys,
                 K_ci=ci[:, 0], G_ci=ci[:, 1], ratio=rho, residual=resid, fe=fe, fe_stress=fe_s,
                 fe_displacement=fe_u, bootstrap=boot)

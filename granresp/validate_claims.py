@@ -209,7 +209,9 @@ def _fig3a_claim(loc, p0, n):
                   "of the fitted FE σ (all components, fitting annulus)", "\"fit well\" (no number; 216 realisations)",
                   r, (np.nan, np.nan), "≤ 0.5", check_range(r, hi=0.5),
                   f"N = {n}; p = {p:.0e}; {f['realisations']} realisations",
-                  "noise-dominated: the misfit falls as realisations grow; no bootstrap of it is stored", 0)]
+                  "noise-dominated: the misfit falls as realisations grow; realisation noise alone leaves "
+                  f"{float(f['residual'].get('stress_noise', np.nan)):.2f} (|standard error of the mean σ| / |σ|); "
+                  "no bootstrap of the misfit is stored", 0)]
 
 
 def ring_summary(rings, idx, rc):

@@ -20,6 +20,9 @@ def test_synthetic_fields_are_fitted_back_within_the_noise():
     res = fit_fields(S, U, off, prob, F, pressure=0.0, n_bootstrap=100)
     assert res["K_ci"][0] <= K <= res["K_ci"][1] and res["G_ci"][0] <= G <= res["G_ci"][1]
     assert res["K"] == pytest.approx(K, rel=0.03) and res["G"] == pytest.approx(G, rel=0.03)
+    # a correct model leaves the misfit that the noise of the mean alone leaves
+    for f in ("stress", "displacement"):
+        assert res["residual"][f] == pytest.approx(res["residual"][f"{f}_noise"], rel=0.2)
     # noiseless data: exact recovery up to the ratio spline
     exact = fit_fields(np.stack([s0, s0]), np.stack([u0, u0]), off, prob, F, pressure=0.0, n_bootstrap=0)
     assert exact["K"] == pytest.approx(K, rel=1e-3) and exact["G"] == pytest.approx(G, rel=1e-3)
