@@ -282,6 +282,10 @@ def _check_combinations(src, obs, loads, phys, pk):
         if nm not in cand:
             raise SceneError(src, f"observables.{k}.load", f"must name a {kind} load ({', '.join(cand)}), got {nm!r}")
         obs[k]["load"] = nm
+        ld = next(x for x in loads if x["name"] == nm)
+        if kind == "point_force" and ld["boundary"] == "periodic" and pk.get("box") == "shear":
+            raise SceneError(src, f"observables.{k}", "a periodic point fit needs rectangular cells, but packings.box "
+                             f"= \"shear\" makes sheared ones; give load {nm!r} boundary = \"clamped\"")
     if pk["files"] is None and ("point_fit" in obs or "fe_comparison" in obs) and pk["pressures"] is None:
         raise SceneError(src, "packings.pressures", "required by observables.point_fit")
 

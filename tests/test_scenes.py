@@ -248,3 +248,7 @@ def test_shear_stabilised_packings_from_a_scene(tmp_path):
                             name="i.toml")).packings["box"] == "isotropic"
     with pytest.raises(SceneError, match="packings.box"):
         load_scene(write(tmp_path, body.replace('box = "shear"', 'box = "free"'), name="b.toml"))
+    periodic_fit = body.replace('type = "inflation"', 'type = "point_force"').replace(
+        "moduli = true", "point_fit = true")
+    with pytest.raises(SceneError, match="rectangular"):
+        load_scene(write(tmp_path, periodic_fit, name="f.toml"))
