@@ -304,6 +304,20 @@ def twin_offset(packings, boundary_offset=None) -> float:
     return off
 
 
+def ensemble_arguments(packings, solver, n_bootstrap):
+    """The checked ``(list of Packing, solver name)`` of a fit; ``n_bootstrap`` checked too."""
+    if hasattr(packings, "positions"):
+        packings = [packings]
+    packings = list(packings) if not isinstance(packings, (str, bytes)) else [packings]
+    if not packings:
+        raise ValueError("packings must be a Packing or a non-empty sequence of them")
+    for i, pk in enumerate(packings):
+        _checks.packing(pk, f"packings[{i}]")
+    if isinstance(n_bootstrap, bool) or not isinstance(n_bootstrap, (int, np.integer)) or n_bootstrap < 0:
+        raise ValueError(f"n_bootstrap must be an integer >= 0, got {n_bootstrap!r}")
+    return packings, _checks.solver_name(solver)
+
+
 def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_min=None, r_edge=None,
                spacing=None, fields=("stress", "displacement"), ratio_range=(0.5, 1000.0), n_ratio=15,
                n_bootstrap=200, mesh_size=None, solver="auto", seed=0, boundary="clamped",
@@ -355,16 +369,7 @@ def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_
     """
     import continuum
 
-    if hasattr(packings, "positions"):
-        packings = [packings]
-    packings = list(packings) if not isinstance(packings, (str, bytes)) else [packings]
-    if not packings:
-        raise ValueError("packings must be a Packing or a non-empty sequence of them")
-    for i, pk in enumerate(packings):
-        _checks.packing(pk, f"packings[{i}]")
-    solver = _checks.solver_name(solver)
-    if isinstance(n_bootstrap, bool) or not isinstance(n_bootstrap, (int, np.integer)) or n_bootstrap < 0:
-        raise ValueError(f"n_bootstrap must be an integer >= 0, got {n_bootstrap!r}")
+    packings, solver = ensemble_arguments(packings, solver, n_bootstrap)
     if isinstance(n_ratio, bool) or not isinstance(n_ratio, (int, np.integer)) or n_ratio < 4:
         raise ValueError(f"n_ratio must be an integer >= 4 (the K/G grid is splined), got {n_ratio!r}")
     try:

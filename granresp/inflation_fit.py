@@ -40,7 +40,7 @@ import numpy as np
 
 from . import _checks
 from .coarse import Fields, ensemble_average, fields_around
-from .fit import _weights, annulus_offsets, clamp_defaults, expanded_percentiles, twin_offset
+from .fit import _weights, annulus_offsets, clamp_defaults, ensemble_arguments, expanded_percentiles, twin_offset
 from .local import Inflation, default_particle
 from .response import respond
 
@@ -201,23 +201,10 @@ def fit_inflation(packings, dR=1.0, width=None, clamp_radius=None, *, r_min=None
     -------
     InflationFit
     """
-    if hasattr(packings, "positions"):
-        packings = [packings]
-    packings = list(packings) if not isinstance(packings, (str, bytes)) else [packings]
-    if not packings:
-        raise ValueError("packings must be a Packing or a non-empty sequence of them")
-    for i, pk in enumerate(packings):
-        _checks.packing(pk, f"packings[{i}]")
-    solver = _checks.solver_name(solver)
-    if isinstance(n_bootstrap, bool) or not isinstance(n_bootstrap, (int, np.integer)) or n_bootstrap < 0:
-        raise ValueError(f"n_bootstrap must be an integer >= 0, got {n_bootstrap!r}")
-    given = dR
-    try:
-        dR = float(dR)
-    except (TypeError, ValueError):
-        dR = float("nan")
-    if not np.isfinite(dR) or dR == 0:
-        raise ValueError(f"dR must be a finite, non-zero length, got {given!r}")
+    packings, solver = ensemble_arguments(packings, solver, n_bootstrap)
+    dR = _checks.real("dR", dR)
+    if dR == 0:
+        raise ValueError("dR must be non-zero (the response is per unit dR)")
     w, rc, rmin, rmax = clamp_defaults(packings, width, clamp_radius, r_min, r_edge)
     offsets = annulus_offsets(rmin, rmax, 0.5 * w if spacing is None else float(spacing))
 
