@@ -45,7 +45,7 @@ def _cmd_plan(a):
     from .scene import load_scene
 
     sc = _with_out(load_scene(a.scene), a.out)
-    print(describe(plan(sc), Cache(sc.output / "cache") if (sc.output / "cache").exists() else None))
+    print(describe(plan(sc), Cache(sc.cache_dir) if sc.cache_dir.exists() else None))
     return 0
 
 

@@ -32,7 +32,7 @@ from .laws import make_law
 from .minimize import EnthalpyState, fire, lbfgs, newton, reduce_cell
 from .packing import Packing
 
-__all__ = ["jam", "jam_series", "make_radii", "BOX_MODES"]
+__all__ = ["jam", "jam_series", "decompress", "ladder", "make_radii", "BOX_MODES"]
 
 #: the cell's degrees of freedom during jamming: "isotropic" = the scale of a square
 #: cell (shape fixed), "shear" = the whole shape (shear-stabilised)
@@ -275,10 +275,15 @@ def jam_series(n: int, pressures, law: str = "hertz", seed: int = 0, polydispers
                          f"2 R_max / 0.499 = {2.0 * radii.max() / 0.499:.3g} <d>); use more particles")
     state = EnthalpyState(x=rng.uniform(0.0, L, (n, 2)), scale=L, cell0=np.eye(2), radii=radii,
                           law=lawobj, pressure=0.0, shear=box == "shear")
-    unit = lawobj.pressure_unit(float(radii.mean()))
     protocol = {"protocol": "granresp.jam_series", "seed": seed, "polydispersity": str(polydispersity),
                 "phi0": phi0, "law": law, "box": box}
-    order = np.argsort(-p)
+    return _descend(state, lawobj, p, protocol, max_steps=max_steps, minimizer=minimizer, progress=progress)
+
+
+def _descend(state, lawobj, p, protocol, *, max_steps, minimizer, progress):
+    """Polish ``state`` at each pressure of ``p``, highest first; packings in the order of ``p``."""
+    unit = lawobj.pressure_unit(float(state.radii.mean()))
+    order = np.argsort(-p, kind="stable")
     out = [None] * len(p)
     for k in order:
         state.pressure = float(p[k]) * unit
@@ -287,15 +292,101 @@ def jam_series(n: int, pressures, law: str = "hertz", seed: int = 0, polydispers
     return out
 
 
+def ladder(pressure: float, start_pressure: float = 1e-2) -> list[float]:
+    """The rungs :func:`jam` walks to reach ``pressure``: decades down from below ``start_pressure``.
+
+    Every rung is rounded to 12 significant digits, so a rung is the very
+    pressure a user would type (``1e-4``, not ``9.999999999999999e-05``) and
+    ``ladder(q) == ladder(p)[:k + 1]`` for the k-th rung ``q`` of ``ladder(p)``:
+    ``jam(n, q, seed=s)`` is the packing ``jam(n, p, seed=s)`` passes through
+    (what lets a cache share the rungs between pressures, see :func:`decompress`).
+
+    >>> ladder(1e-6)
+    [0.001, 0.0001, 1e-05, 1e-06]
+    >>> ladder(0.05)
+    [0.05]
+    """
+    p = _positive("pressure", pressure)
+    start_pressure = _positive("start_pressure", start_pressure)
+    if p >= start_pressure:
+        return [p]
+    k = int(np.floor(np.log10(start_pressure / p) - 1e-9))
+    return [float(f"{p * 10.0**m:.12g}") for m in range(k, 0, -1)] + [p]
+
+
+def decompress(packing: Packing, pressures, max_steps: int = 200_000, minimizer: str = "lbfgs",
+               progress: bool = False) -> list[Packing]:
+    """Continue a packing made by :func:`jam` / :func:`jam_series` down to lower pressures.
+
+    The configuration is relaxed and polished at each target, highest first,
+    exactly as the rungs of :func:`jam_series`: for a square-cell (``box =
+    "isotropic"``) packing the result is bit-identical to the rung
+    :func:`jam_series` would have reached from the same seed, e.g.
+    ``decompress(jam(n, 1e-3, seed=s), [1e-4])[0]`` equals
+    ``jam(n, 1e-4, seed=s)`` to the last bit (positions and cell).
+    Shear-stabilised packings are continued with their cell as found (a
+    valid packing, not the bit-identical rung: their working cell scale is
+    not stored).
+
+    Parameters
+    ----------
+    packing : Packing
+        A jammed packing whose ``metadata["protocol"]`` is ``"granresp.jam_series"``.
+    pressures : sequence of float
+        Reduced target pressures, each below the packing's own target.
+    max_steps, minimizer, progress :
+        As for :func:`jam_series`.
+
+    Returns
+    -------
+    list of Packing, in the order of ``pressures``.
+
+    Raises
+    ------
+    ValueError
+        If the packing was not made by ``jam`` (unknown protocol) or a target
+        is not below its pressure.
+    JammingError
+        When a rung cannot be balanced.
+    """
+    if not isinstance(packing, Packing):
+        raise ValueError(f"argument 'packing' must be a Packing, got {type(packing).__name__}")
+    meta = dict(packing.metadata)
+    if meta.get("protocol") != "granresp.jam_series":
+        raise ValueError(f"argument 'packing': decompress continues packings made by granresp.jam "
+                         f"(metadata protocol 'granresp.jam_series'), this one has protocol "
+                         f"{meta.get('protocol')!r}")
+    box = meta.get("box", "isotropic")
+    n, p, lawobj = _check_args(packing.n, pressures, law=packing.law, alpha=packing.alpha,
+                               epsilon=packing.epsilon, seed=int(meta.get("seed", 0)),
+                               polydispersity=meta.get("polydispersity", "uniform"), box=box,
+                               minimizer=minimizer, phi0=float(meta.get("phi0", 0.9)), max_steps=max_steps)
+    top = float(meta.get("target_pressure", packing.reduced_pressure))
+    if np.any(p >= top):
+        raise ValueError(f"argument 'pressures': decompress goes down from the packing's pressure {top:g}, "
+                         f"got {p.tolist()}")
+    cell = np.asarray(packing.box, dtype=float)
+    if box == "shear":
+        scale, cell0 = 1.0, (np.diag(cell) if cell.shape == (2,) else cell.copy())
+    else:
+        scale, cell0 = float(cell[0]), np.eye(2)
+    state = EnthalpyState(x=np.array(packing.positions, dtype=float), scale=scale, cell0=cell0,
+                          radii=np.array(packing.radii, dtype=float), law=lawobj, pressure=0.0,
+                          shear=box == "shear")
+    protocol = {k: meta[k] for k in ("protocol", "seed", "polydispersity", "phi0", "law", "box") if k in meta}
+    return _descend(state, lawobj, p, protocol, max_steps=max_steps, minimizer=minimizer, progress=progress)
+
+
 def jam(n: int, pressure: float, law: str = "hertz", seed: int = 0, polydispersity="uniform",
         alpha: float | None = None, epsilon: float = 1.0, start_pressure: float = 1e-2,
         phi0: float = 0.9, max_steps: int = 200_000, minimizer: str = "lbfgs", box: str = "isotropic",
         progress: bool = False) -> Packing:
     """A jammed packing at a target reduced pressure.
 
-    Below ``start_pressure`` the packing is made at ``start_pressure`` and
-    decompressed by decades (see :func:`jam_series`); only the last rung is
-    returned. Other parameters as for :func:`jam_series` (``box="shear"``
+    Below ``start_pressure`` the packing is made at the highest decade of
+    ``pressure`` under ``start_pressure`` and decompressed by decades (the rungs
+    are :func:`ladder`, see :func:`jam_series`); only the last rung is
+    returned, and :func:`decompress` continues it bit-identically. Other parameters as for :func:`jam_series` (``box="shear"``
     gives a shear-stabilised packing).
 
     Examples
@@ -309,11 +400,8 @@ def jam(n: int, pressure: float, law: str = "hertz", seed: int = 0, polydispersi
         raise ValueError(f"argument 'pressure' must be one number (use jam_series for several), got {pressure!r}")
     p = _positive("pressure", pressure)
     start_pressure = _positive("start_pressure", start_pressure)
-    ladder = [p]
-    if p < start_pressure:
-        k = int(np.floor(np.log10(start_pressure / p) - 1e-9))
-        ladder = [p * 10.0**m for m in range(k, 0, -1)] + [p]
-    series = jam_series(n, ladder, law=law, seed=seed, polydispersity=polydispersity, alpha=alpha,
+    rungs = ladder(p, start_pressure)
+    series = jam_series(n, rungs, law=law, seed=seed, polydispersity=polydispersity, alpha=alpha,
                         epsilon=epsilon, phi0=phi0, max_steps=max_steps, minimizer=minimizer, box=box,
                         progress=progress)
     return series[-1]

@@ -64,8 +64,8 @@ _TYPES = {
 }
 
 SCHEMA = {
-    "scene": {"name": ("str", "scene"), "output": ("str", "granresp-out"), "scheduler": ("str", ""),
-              "description": ("str", "")},
+    "scene": {"name": ("str", "scene"), "output": ("str", "granresp-out"), "cache": ("str", ""),
+              "scheduler": ("str", ""), "description": ("str", "")},
     "packings": {"n": ("int", None), "pressures": ("numbers", None), "realisations": ("int", 1),
                  "seed": ("int", 0), "law": ("str", "hertz"), "polydispersity": ("poly", "uniform"),
                  "alpha": (_NUM, None), "box": ("str", "isotropic"), "files": ("strs", None)},
@@ -160,6 +160,16 @@ class Scene:
     def output(self) -> Path:
         """Output folder (``scene.output``; a relative path is taken from the current folder)."""
         return Path(self.scene["output"])
+
+    @property
+    def cache_dir(self) -> Path:
+        """Stage cache (``scene.cache``, default ``<output>/cache``; relative: from the current folder).
+
+        Entries are keyed by content (stage parameters and inputs), so scenes may
+        share one: a shared cache lets them reuse each other's packings, and the
+        jam ladder's rungs (``jam(n, 1e-5)`` passes through ``jam(n, 1e-4)``).
+        """
+        return Path(self.scene["cache"]) if self.scene["cache"].strip() else self.output / "cache"
 
     def load_names(self, kind=None):
         return [ld["name"] for ld in self.loads if kind is None or ld["type"] in kind]

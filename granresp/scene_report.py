@@ -143,7 +143,7 @@ def write_results(scene, P, units, arrays, fits, figures, executed, seconds, wor
         from .cache import Cache
         from .scene_run import _Evaluator
 
-        ev = _Evaluator(P, Cache(out / "cache"), out)
+        ev = _Evaluator(P, Cache(P.scene.cache_dir), out)
         for g, s in _combined_rings(P, ev.get).items():
             values["rings"][g] = {"r": s.r.tolist(), "mean_df_r": s.mean.tolist(), "h": s.h.tolist(),
                                   "count": s.count.tolist(), "delta_z": s.delta_z, "realisations": s.realisations}

@@ -83,7 +83,7 @@ class _Evaluator:
         phys = {**sc.physics, **{k: st.params[k] for k in ("prestress", "solver") if k in st.params}}
         lab = st.label
         if st.kind == "packing":
-            return S.run_packing(st.params, progress=self.progress)
+            return S.run_packing(st.params, progress=self.progress, cache=self.cache)
         if st.kind == "contacts":
             return S.run_contacts(self.packing(f"{lab}/packing"))
         if st.kind == "system":
@@ -128,7 +128,7 @@ def _summaries(ev, label):
 def run_unit(scene, label, progress=False):
     """Task: every per-packing stage of ``label`` (top-level so it pickles to workers)."""
     P = make_plan(scene)
-    ev = _Evaluator(P, Cache(scene.output / "cache"), scene.output, progress=progress)
+    ev = _Evaluator(P, Cache(scene.cache_dir), scene.output, progress=progress)
     summ = _summaries(ev, label)
     # distributions need the per-contact arrays; ship only alpha and u_perp
     arrays = {}
@@ -141,7 +141,7 @@ def run_unit(scene, label, progress=False):
 
 def run_group(scene, name):
     P = make_plan(scene)
-    ev = _Evaluator(P, Cache(scene.output / "cache"), scene.output)
+    ev = _Evaluator(P, Cache(scene.cache_dir), scene.output)
     return name, ev.get(name), ev.executed
 
 
@@ -200,7 +200,7 @@ def run_scene(scene, workers=None, scheduler=None, quiet=False, _interrupt_after
     t0 = time.perf_counter()
     out = scene.output
     out.mkdir(parents=True, exist_ok=True)
-    Cache(out / "cache").sweep()  # temporaries of writers killed in an earlier run
+    Cache(scene.cache_dir).sweep()  # temporaries of writers killed in an earlier run
     P = make_plan(scene)
     scheduler = scheduler or scene.scene["scheduler"] or None
     ex, client = _executor(workers, scheduler)
@@ -238,13 +238,13 @@ def run_scene(scene, workers=None, scheduler=None, quiet=False, _interrupt_after
             raise
         raise RunInterruptedError(
             f"a worker process died (killed, or out of memory) after {done} of {len(P.units)} packings had "
-            f"finished ({type(exc).__name__}: {exc}); every finished stage is cached in {out / 'cache'}: "
+            f"finished ({type(exc).__name__}: {exc}); every finished stage is cached in {scene.cache_dir}: "
             "run the same scene again to resume", done=done, total=len(P.units)) from None
     finally:
         ex.shutdown(wait=True, cancel_futures=True) if not client else None
         if client is not None:
             client.close()
-    ev = _Evaluator(P, Cache(out / "cache"), out)
+    ev = _Evaluator(P, Cache(P.scene.cache_dir), out)
     figures = {}
     for st in P.stages.values():
         if st.kind == "plot":

@@ -68,17 +68,51 @@ def make_load(ld: dict):
 
 
 # ------------------------------------------------------------------ stage functions
-def run_packing(params: dict, progress=False):
-    from .jamming import jam
+def run_packing(params: dict, progress=False, cache=None):
+    """The packing of ``params`` (a file, or ``jam``), sharing ladder rungs through ``cache``.
+
+    ``jam(n, p)`` walks the rungs :func:`granresp.jamming.ladder` ``(p)``, and
+    each rung is the packing ``jam`` makes at that pressure. With a cache,
+    the deepest rung already cached is continued (:func:`decompress`,
+    bit-identical to jamming from scratch) and the rungs passed on the way
+    are cached under their own keys, so an ensemble over decades of pressure
+    costs one ladder per seed. Square cells only (a shear-stabilised cell's
+    continuation is valid but not bit-identical, so it is not shared).
+    """
+    from .cache import stage_key
+    from .jamming import decompress, jam_series, ladder
     from .packing import Packing
 
     if params.get("file"):
-        pk = Packing.load(params["file"])
+        return packing_to_state(Packing.load(params["file"]))
+    rungs = ladder(params["pressure"])
+    box = params.get("box", "isotropic")
+
+    def key(q):
+        return stage_key("packing", {**params, "pressure": q})
+
+    # a rung is shared only if it is the packing jam makes at its own pressure
+    shared = [j for j in range(len(rungs) - 1) if ladder(rungs[j]) == rungs[:j + 1]] \
+        if cache is not None and box == "isotropic" else []
+    start, found = None, None
+    for j in reversed(shared):
+        hit, found = cache.get("packing", key(rungs[j]))
+        if hit:
+            start = j
+            break
+    if start is not None:
+        series = decompress(packing_from_state(found), rungs[start + 1:], progress=progress)
+        done = rungs[start + 1:]
     else:
-        pk = jam(params["n"], params["pressure"], law=params["law"], seed=params["seed"],
-                 polydispersity=params["polydispersity"], alpha=params["alpha"],
-                 box=params.get("box", "isotropic"), progress=progress)
-    return packing_to_state(pk)
+        series = jam_series(params["n"], rungs, law=params["law"], seed=params["seed"],
+                            polydispersity=params["polydispersity"], alpha=params["alpha"], box=box,
+                            progress=progress)
+        done = rungs
+    for q, pk in zip(done[:-1], series[:-1]):
+        j = rungs.index(q)
+        if j in shared and not cache.has("packing", key(q)):
+            cache.put("packing", key(q), packing_to_state(pk))
+    return packing_to_state(series[-1])
 
 
 def run_contacts(pk) -> dict:

@@ -90,11 +90,20 @@ def _scene(data: dict, name: str):
     return parse_scene(data, source=str(SCENES / f"validate_{name}.toml"), root=SCENES)
 
 
-def hertz_scene(out: Path, n: int, pressure: float, realisations: int, n_bootstrap: int, part: str = "both",
-                n_ratio: int | None = None, files=None):
-    """The main ensemble at one pressure. ``part``: "global", "local" or "both" (loads and observables)."""
-    d = _template("hertz")
+def _place(d: dict, out, cache) -> None:
     d["scene"]["output"] = str(Path(out).resolve())
+    if cache is not None:  # one cache for a whole validation run: packings and ladder rungs are shared
+        d["scene"]["cache"] = str(Path(cache).resolve())
+
+
+def hertz_scene(out: Path, n: int, pressure: float, realisations: int, n_bootstrap: int, part: str = "both",
+                n_ratio: int | None = None, files=None, cache=None):
+    """The main ensemble at one pressure. ``part``: "global", "local" or "both" (loads and observables).
+
+    ``cache``: the stage cache (default ``out/cache``).
+    """
+    d = _template("hertz")
+    _place(d, out, cache)
     d["scene"]["name"] = f"validate-hertz-{part}-p{pressure:.0e}"
     if files is None:
         d["packings"].update(n=int(n), pressures=[float(pressure)], realisations=int(realisations))
@@ -117,18 +126,18 @@ def hertz_scene(out: Path, n: int, pressure: float, realisations: int, n_bootstr
     return sc
 
 
-def harmonic_scene(out: Path, n: int, pressure: float, realisations: int):
+def harmonic_scene(out: Path, n: int, pressure: float, realisations: int, cache=None):
     d = _template("harmonic")
-    d["scene"]["output"] = str(Path(out).resolve())
+    _place(d, out, cache)
     d["scene"]["name"] = f"validate-harmonic-p{pressure:.0e}"
     d["packings"].update(n=int(n), pressures=[float(pressure)], realisations=int(realisations))
     return _scene(d, "harmonic")
 
 
-def files_scene(out: Path, files, name: str, prestress: bool):
+def files_scene(out: Path, files, name: str, prestress: bool, cache=None):
     """Moduli and Δz of given packing files (the unstressed control; the crystal)."""
     d = _template("unstressed")
-    d["scene"]["output"] = str(Path(out).resolve())
+    _place(d, out, cache)
     d["scene"]["name"] = f"validate-{name}"
     d["packings"] = {"files": [str(Path(f).resolve()) for f in files]}
     d["physics"]["prestress"] = bool(prestress)
@@ -188,7 +197,7 @@ class Runner:
 
         if keep_jammed is None:
             return None
-        P, cache = plan(scene), Cache(scene.output / "cache")
+        P, cache = plan(scene), Cache(scene.cache_dir)
         stages = [st for st in P.stages.values() if st.kind == "packing"]
         # the run stopped at the first failure: jam the packings it had not reached, one by one,
         # keeping each in the scene's cache and recording those that cannot be made (not retried)
@@ -200,10 +209,10 @@ class Runner:
 
             workers = self.workers or os.cpu_count() or 1
             if workers == 1:
-                results = [(st, _try_packing(st.params)) for st in todo]
+                results = [(st, _try_packing(st.params, cache.root)) for st in todo]
             else:
                 with ProcessPoolExecutor(max_workers=workers) as ex:
-                    futs = [(st, ex.submit(_try_packing, st.params)) for st in todo]
+                    futs = [(st, ex.submit(_try_packing, st.params, cache.root)) for st in todo]
                     results = [(st, fu.result()) for st, fu in futs]
             for st, (ok, value) in results:
                 if ok:
@@ -233,13 +242,14 @@ class Runner:
         return self.run(keep_jammed(files), f"{tag} ({len(files)} jammed)")
 
 
-def _try_packing(params):
+def _try_packing(params, cache_root=None):
     """``(True, packing state)`` or ``(False, error message)`` (top-level: runs in a worker process)."""
+    from .cache import Cache
     from .errors import GranrespError
     from .stages import run_packing
 
     try:
-        return True, run_packing(params)
+        return True, run_packing(params, cache=Cache(cache_root) if cache_root is not None else None)
     except GranrespError as exc:
         return False, f"{type(exc).__name__}: {exc}"
 
@@ -248,7 +258,7 @@ def stage_values(P, sub: str) -> dict:
     """``{unit label: cached value}`` of the stages ``sub`` (e.g. ``"moduli"``) of plan ``P``."""
     from .cache import Cache
 
-    cache = Cache(P.scene.output / "cache")
+    cache = Cache(P.scene.cache_dir)
     out = {}
     for st in P.stages.values():
         if st.sub == sub:
@@ -365,6 +375,7 @@ def run_validation(mode: str = "quick", out="validation/report", scheduler=None,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     runs = out / "runs"
+    cache = runs / "cache"
     t0 = time.perf_counter()
     R = Runner(workers=workers if workers is not None else M.workers, scheduler=scheduler, quiet=quiet)
     say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
@@ -375,25 +386,25 @@ def run_validation(mode: str = "quick", out="validation/report", scheduler=None,
     for p in M.pressures:
         if split:
             fo = runs / f"hertz_global_N{M.n_global}" / f"p{p:.0e}"
-            Pg = R.run(hertz_scene(fo, M.n_global, p, M.realisations, M.n_bootstrap, "global", M.n_ratio),
+            Pg = R.run(hertz_scene(fo, M.n_global, p, M.realisations, M.n_bootstrap, "global", M.n_ratio, cache=cache),
                        f"hertz-global p={p:.0e}",
                        keep_jammed=lambda fs, fo=fo, p=p: hertz_scene(fo / "kept", M.n_global, p, 0, M.n_bootstrap, "global",
-                                                                   M.n_ratio, fs))
+                                                                   M.n_ratio, fs, cache=cache))
             fo = runs / f"hertz_local_N{M.n_local}" / f"p{p:.0e}"
-            Pl = R.run(hertz_scene(fo, M.n_local, p, M.realisations, M.n_bootstrap, "local", M.n_ratio),
+            Pl = R.run(hertz_scene(fo, M.n_local, p, M.realisations, M.n_bootstrap, "local", M.n_ratio, cache=cache),
                        f"hertz-local p={p:.0e}",
                        keep_jammed=lambda fs, fo=fo, p=p: hertz_scene(fo / "kept", M.n_local, p, 0, M.n_bootstrap, "local",
-                                                                   M.n_ratio, fs))
+                                                                   M.n_ratio, fs, cache=cache))
             if Pg is not None:
                 glob[p] = hertz_data(Pg, local=False, glob=True)
             if Pl is not None:
                 loc[p] = hertz_data(Pl, local=True, glob=False)
         else:
             folder = runs / f"hertz_N{M.n_global}" / f"p{p:.0e}"
-            Pb = R.run(hertz_scene(folder, M.n_global, p, M.realisations, M.n_bootstrap, "both", M.n_ratio),
+            Pb = R.run(hertz_scene(folder, M.n_global, p, M.realisations, M.n_bootstrap, "both", M.n_ratio, cache=cache),
                        f"hertz p={p:.0e}",
                        keep_jammed=lambda fs, folder=folder, p=p: hertz_scene(folder / "kept", M.n_global, p, 0,
-                                                                           M.n_bootstrap, "both", M.n_ratio, fs))
+                                                                           M.n_bootstrap, "both", M.n_ratio, fs, cache=cache))
             if Pb is not None:
                 glob[p] = loc[p] = hertz_data(Pb, local=True, glob=True)
 
@@ -401,7 +412,7 @@ def run_validation(mode: str = "quick", out="validation/report", scheduler=None,
     harm = {}
     for p in M.harmonic_pressures:
         Ph = R.run(harmonic_scene(runs / f"harmonic_N{M.harmonic_n}" / f"p{p:.0e}", M.harmonic_n, p,
-                                  M.harmonic_realisations), f"harmonic p={p:.0e}")
+                                  M.harmonic_realisations, cache=cache), f"harmonic p={p:.0e}")
         if Ph is not None:
             harm[p] = _moduli_data(Ph)
     # unstressed network on the very packings of the global ensemble (as files: one jam, two matrices)
@@ -414,7 +425,7 @@ def run_validation(mode: str = "quick", out="validation/report", scheduler=None,
             files.append(f)
     uns = {}
     if files:
-        Pu = R.run(files_scene(runs / "unstressed", files, "unstressed", prestress=False), "unstressed")
+        Pu = R.run(files_scene(runs / "unstressed", files, "unstressed", prestress=False, cache=cache), "unstressed")
         if Pu is not None:
             uns = _moduli_data(Pu)
     cfiles = []
@@ -423,7 +434,7 @@ def run_validation(mode: str = "quick", out="validation/report", scheduler=None,
         if not f.exists():
             triangular_crystal(M.crystal_cells, ov).save(f)
         cfiles.append(f)
-    Pc = R.run(files_scene(runs / "crystal", cfiles, "crystal", prestress=True), "crystal")
+    Pc = R.run(files_scene(runs / "crystal", cfiles, "crystal", prestress=True, cache=cache), "crystal")
     cry = _moduli_data(Pc) if Pc is not None else {}
 
     say("what accuracy costs in time")

@@ -267,3 +267,36 @@ def test_budget_exhausted_raises_with_residual():
         granresp.jam(64, 1e-2, seed=0, max_steps=20)
     assert np.isfinite(exc.value.residual) and exc.value.residual > BALANCE_TOL
     assert "residual" in str(exc.value)
+
+
+def test_ladder_rungs_are_exact_decades():
+    from granresp.jamming import ladder
+
+    assert ladder(1e-6) == [1e-3, 1e-4, 1e-5, 1e-6]
+    assert ladder(3e-5) == [3e-3, 3e-4, 3e-5]
+    assert ladder(1e-3) == [1e-3] and ladder(0.05) == [0.05]
+    for p in (1e-7, 2.5e-6, 1e-4):  # every rung is the start of its own ladder
+        rungs = ladder(p)
+        assert all(ladder(q) == rungs[:k + 1] for k, q in enumerate(rungs))
+    with pytest.raises(ValueError, match="pressure"):
+        ladder(-1.0)
+
+
+def test_decompress_continues_a_jam_bit_identically():
+    from granresp.jamming import decompress
+
+    hi = granresp.jam(64, 1e-3, seed=5)
+    lo = granresp.jam(64, 1e-5, seed=5)
+    mid, got = decompress(hi, [1e-4, 1e-5])
+    assert np.array_equal(got.positions, lo.positions) and np.array_equal(got.box, lo.box)
+    assert np.array_equal(mid.positions, granresp.jam(64, 1e-4, seed=5).positions)
+    assert abs(got.reduced_pressure / 1e-5 - 1) < 1e-6 and got.metadata["seed"] == 5
+    with pytest.raises(ValueError, match="goes down"):
+        decompress(hi, [1e-2])
+    with pytest.raises(ValueError, match="protocol"):
+        decompress(hi.replace(metadata={}), [1e-4])
+    with pytest.raises(ValueError, match="Packing"):
+        decompress("hi", [1e-4])
+    sheared = granresp.jam(64, 1e-3, seed=5, box="shear")
+    s = decompress(sheared, [1e-4])[0]  # a valid shear-stabilised packing, cell as found
+    assert abs(s.reduced_pressure / 1e-4 - 1) < 1e-6 and s.metadata["box"] == "shear"

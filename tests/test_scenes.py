@@ -252,3 +252,50 @@ def test_shear_stabilised_packings_from_a_scene(tmp_path):
         "moduli = true", "point_fit = true")
     with pytest.raises(SceneError, match="rectangular"):
         load_scene(write(tmp_path, periodic_fit, name="f.toml"))
+
+
+LADDER = """
+[scene]
+name = "ladder-{tag}"
+output = "{out}"
+cache = "{cache}"
+[packings]
+n = 48
+pressures = [{p}]
+realisations = 2
+[observables]
+moduli = true
+"""
+
+
+def test_shared_cache_reuses_ladder_rungs_bit_identically(tmp_path, monkeypatch):
+    """jam(n, 1e-4) passes through jam(n, 1e-3): with one cache, scenes share the rungs."""
+    import granresp.jamming as J
+    from granresp.stages import packing_from_state
+
+    cache = tmp_path / "shared"
+
+    def scene(tag, p):
+        return load_scene(write(tmp_path, LADDER.format(tag=tag, out=tmp_path / tag, cache=cache, p=p),
+                                name=f"{tag}.toml"))
+
+    low = scene("low", "1e-4")
+    assert low.cache_dir == cache
+    run_scene(low, workers=1, quiet=True)
+    # the 1e-3 rungs were cached on the way: a 1e-3 scene jams nothing
+    r = run_scene(scene("high", "1e-3"), workers=1, quiet=True)
+    assert "packing" not in r.executed_kinds and "moduli" in r.executed_kinds
+    # a deeper scene continues the cached 1e-4 rung: no jam from scratch
+    calls = []
+    monkeypatch.setattr(J, "jam_series", lambda *a, **k: calls.append(a) or pytest.fail("jammed from scratch"))
+    deep = run_scene(scene("deep", "1e-5"), workers=1, quiet=True)
+    assert "packing" in deep.executed_kinds and not calls
+    monkeypatch.undo()
+    P = plan(scene("deep", "1e-5"))
+    for st in (s for s in P.stages.values() if s.kind == "packing"):
+        got = packing_from_state(Cache(cache).get("packing", st.key)[1])
+        ref = granresp.jam(48, 1e-5, seed=st.params["seed"])
+        assert np.array_equal(got.positions, ref.positions) and np.array_equal(got.box, ref.box)
+    # without a shared cache each scene keeps its own (default <output>/cache)
+    body = LADDER.format(tag="own", out=tmp_path / "own", cache="", p="1e-3").replace('cache = ""\n', "")
+    assert load_scene(write(tmp_path, body, name="own.toml")).cache_dir == tmp_path / "own" / "cache"

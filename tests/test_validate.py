@@ -169,11 +169,11 @@ def test_a_packing_that_cannot_be_jammed_is_reported_and_the_rest_kept(tmp_path,
     real = S.run_packing
     calls = []
 
-    def flaky(params, progress=False):
+    def flaky(params, progress=False, cache=None):
         calls.append(params.get("seed"))
         if params.get("seed") == 1:
             raise JammingError("could not balance (test)", residual=1e-3)
-        return real(params, progress)
+        return real(params, progress, cache)
 
     monkeypatch.setattr(S, "run_packing", flaky)
     sc = harmonic_scene(tmp_path / "h", 32, 1e-2, 3)
