@@ -110,7 +110,10 @@ class PointFit:
         Relative RMS misfit of each fitted field, ``|data - fit| / |data|`` (keys ``"stress"``,
         ``"displacement"``), and the misfit realisation noise alone would leave,
         ``|standard error of the mean| / |data|`` (``"stress_noise"``, ``"displacement_noise"``; NaN
-        for one packing): a misfit near its noise level is all the data can resolve.
+        for one packing): a misfit near its noise level is all the data can resolve. The
+        bootstrap's 95% interval of each misfit (every resample refitted; the basic interval,
+        which removes the extra noise of resampled means): ``"stress_ci_lo"``, ``"stress_ci_hi"``,
+        ``"displacement_ci_lo"``, ``"displacement_ci_hi"`` (NaN for one packing).
     fitted : tuple of str
         The fields that entered the fit.
     mean, stderr : Fields
@@ -468,12 +471,18 @@ def fit_fields(S, U, offsets, problem, force, pressure, *, fields=("stress", "di
     rho, G_phys = float(np.exp(lr)), 1.0 / a
     rng = np.random.default_rng(seed)
     boot = np.full((n_bootstrap if n > 1 else 0, 2), np.nan)
+    boot_misfit = np.full((len(boot), 2), np.nan)  # stress, displacement
     for b in range(len(boot)):
         idx = rng.integers(0, n, n)
-        lrb, ab, _ = _best(model, S[idx].mean(axis=0), U[idx].mean(axis=0), ws, wu, use_s, use_u, p_mean,
-                           translate)
+        sb, ub = S[idx].mean(axis=0), U[idx].mean(axis=0)
+        lrb, ab, tb = _best(model, sb, ub, ws, wu, use_s, use_u, p_mean, translate)
         boot[b] = (np.exp(lrb) / ab - p_mean / 2, 1.0 / ab + p_mean / 2)
-    ci = (np.percentile(boot, expanded_percentiles(n), axis=0) if len(boot) else np.full((2, 2), np.nan))
+        fs = model.sig(lrb) - p_mean * ab * model.tr1(lrb)
+        fu = ab * model.u1(lrb) + (np.tile(np.asarray(tb, float), len(offsets)) if translate else 0.0)
+        boot_misfit[b] = (np.linalg.norm(sb - fs) / np.linalg.norm(sb), np.linalg.norm(ub - fu) / np.linalg.norm(ub))
+    q = expanded_percentiles(n)
+    ci = (np.percentile(boot, q, axis=0) if len(boot) else np.full((2, 2), np.nan))
+    ci_misfit = (np.percentile(boot_misfit, q, axis=0) if len(boot) else np.full((2, 2), np.nan))
 
     fe = problem.solve(rho * G_phys, G_phys, F)
     fe_u = fe.displacement(offsets) + (np.asarray(t)[None, :] if translate else 0.0)
@@ -485,6 +494,13 @@ def fit_fields(S, U, offsets, problem, force, pressure, *, fields=("stress", "di
     for name, X, m in (("stress", S, s_d), ("displacement", U, u_d)):
         resid[f"{name}_noise"] = (float(np.linalg.norm(X.std(axis=0, ddof=1) / np.sqrt(n)) / np.linalg.norm(m))
                                   if n > 1 else float("nan"))
+    # a misfit of a resampled mean carries more noise than the misfit itself (duplicates): the
+    # percentile interval sits above the estimate, so the *basic* interval (2 m - q_hi, 2 m - q_lo)
+    # is the one that corrects that bias
+    for j, name in enumerate(("stress", "displacement")):
+        m = resid[name]
+        resid[f"{name}_ci_lo"] = float(max(2 * m - ci_misfit[1, j], 0.0))
+        resid[f"{name}_ci_hi"] = float(2 * m - ci_misfit[0, j])
     return dict(K=rho * G_phys - p_mean / 2, G=G_phys + p_mean / 2, K_phys=rho * G_phys, G_phys=G_phys,
                 K_ci=ci[:, 0], G_ci=ci[:, 1], ratio=rho, residual=resid, fe=fe, fe_stress=fe_s,
                 fe_displacement=fe_u, bootstrap=boot)

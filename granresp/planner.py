@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .cache import file_digest, stage_key
-from .stages import STAGES
+from .stages import STAGES, stage_version
 
 
 @dataclass
@@ -189,7 +189,7 @@ def plan(scene) -> Plan:
 
 
 def _add(P: Plan, st: Stage):
-    st.key = stage_key(st.sub, st.params, [P.stages[d].key for d in st.deps])
+    st.key = stage_key(st.sub, st.params, [P.stages[d].key for d in st.deps], stage_version(st.kind))
     P.stages[st.name] = st
 
 

@@ -21,6 +21,9 @@ class StageDef:
     scope: str          # "packing" | "pressure" | "scene"
     cached: bool        # False: in-memory only (e.g. the factorisation)
     does: str
+    #: bump when the stage's result changes for the same inputs: its cached entries (and those
+    #: of the stages that use it) are then recomputed, the rest of a cache is kept
+    revision: int = 1
 
 
 STAGES = {s.kind: s for s in [
@@ -32,10 +35,22 @@ STAGES = {s.kind: s for s in [
     StageDef("response", "packing", True, "linear response u, u∥, u⊥, α, δf to one load"),
     StageDef("rings", "packing", True, "ring statistics of δf_r about the inflated grain"),
     StageDef("coarse", "packing", True, "coarse-grained stress/displacement fields on a grid (VTU)"),
+    # r2: misfit noise level and bootstrap intervals in the residual
     StageDef("fe_fit", "pressure", True, "coarse-grain around the loaded grain, solve FE continuum (meshing), "
-                                         "fit K and G (granresp.fit_moduli)"),
+                                         "fit K and G (granresp.fit_moduli)", revision=2),
     StageDef("plot", "scene", True, "figure as PNG and PDF"),
 ]}
+
+
+def stage_version(kind: str) -> str:
+    """The code version in a stage's cache key: the package version, plus the stage's revision if > 1.
+
+    (Revision 1 adds nothing, so the keys of stages never revised are unchanged.)
+    """
+    from .cache import code_version
+
+    rev = STAGES[kind].revision
+    return code_version() if rev == 1 else f"{code_version()}+{kind}.r{rev}"
 
 
 # ------------------------------------------------------------------ helpers
@@ -88,8 +103,8 @@ def run_packing(params: dict, progress=False, cache=None):
     rungs = ladder(params["pressure"])
     box = params.get("box", "isotropic")
 
-    def key(q):
-        return stage_key("packing", {**params, "pressure": q})
+    def key(q):  # as the planner keys a packing stage
+        return stage_key("packing", {**params, "pressure": q}, [], stage_version("packing"))
 
     # a rung is shared only if it is the packing jam makes at its own pressure
     shared = [j for j in range(len(rungs) - 1) if ladder(rungs[j]) == rungs[:j + 1]] \

@@ -204,14 +204,17 @@ def _frac(c):
 def _fig3a_claim(loc, p0, n):
     p = min(loc, key=lambda q: abs(np.log(q / p0)))
     f = loc[p]["fit"]
-    r = float(f["residual"]["stress"])
+    res = f["residual"]
+    r = float(res["stress"])
+    ci = (float(res.get("stress_ci_lo", np.nan)), float(res.get("stress_ci_hi", np.nan)))
     return [Claim("fig3a_residual", f"ensemble point response continuum-like at p = {p:.0e}: relative RMS misfit "
                   "of the fitted FE σ (all components, fitting annulus)", "\"fit well\" (no number; 216 realisations)",
-                  r, (np.nan, np.nan), "≤ 0.5", check_range(r, hi=0.5),
+                  r, ci, "≤ 0.5", check_range(r, hi=0.5),
                   f"N = {n}; p = {p:.0e}; {f['realisations']} realisations",
-                  "noise-dominated: the misfit falls as realisations grow; realisation noise alone leaves "
-                  f"{float(f['residual'].get('stress_noise', np.nan)):.2f} (|standard error of the mean σ| / |σ|); "
-                  "no bootstrap of the misfit is stored", 0)]
+                  "the misfit falls as realisations grow; realisation noise alone leaves "
+                  f"{float(res.get('stress_noise', np.nan)):.2f} (|standard error of the mean σ| / |σ|); interval: "
+                  "basic bootstrap over realisations (each resample refitted), which removes the extra noise of "
+                  "resampled means", 0)]
 
 
 def ring_summary(rings, idx, rc):

@@ -28,6 +28,32 @@ def test_synthetic_fields_are_fitted_back_within_the_noise():
     assert exact["K"] == pytest.approx(K, rel=1e-3) and exact["G"] == pytest.approx(G, rel=1e-3)
 
 
+def test_misfit_interval_covers_the_model_error_of_an_infinite_ensemble():
+    """A model error of known size plus noise: the misfit's interval covers the noiseless misfit."""
+    K, G, F, rc, w = 3.0, 0.7, np.array([0.0, -1.0]), 8.0, 1.0
+    off = annulus_offsets(2.0, 6.0, 0.5)
+    prob = continuum.PointLoadProblem(rc, smear=w)
+    sol = prob.solve(K, G, F)
+    s0, u0 = sol.stress(off).reshape(-1), sol.displacement(off).reshape(-1)
+    rng = np.random.default_rng(3)
+    # a smooth deviation no (K, G) can absorb: the data of "an infinite ensemble"
+    bump = np.exp(-np.sum((off - [3.0, 1.0]) ** 2, axis=1) / 2.0)
+    s_true = s0 + 0.15 * np.abs(s0).max() * np.repeat(bump, 4)
+    u_true = u0 + 0.15 * np.abs(u0).max() * np.repeat(bump, 2)
+    inf = fit_fields(np.stack([s_true, s_true]), np.stack([u_true, u_true]), off, prob, F, pressure=0.0,
+                     n_bootstrap=0)["residual"]
+    n, noise = 16, 0.15
+    S = s_true + noise * np.abs(s0).mean() * rng.standard_normal((n, s0.size))
+    U = u_true + noise * np.abs(u0).mean() * rng.standard_normal((n, u0.size))
+    r = fit_fields(S, U, off, prob, F, pressure=0.0, n_bootstrap=200)["residual"]
+    for f in ("stress", "displacement"):
+        assert r[f] > inf[f] > 0.05                       # noise raises the misfit of a finite ensemble
+        assert r[f"{f}_ci_lo"] <= inf[f] <= r[f"{f}_ci_hi"], (f, inf[f], r)
+        assert r[f"{f}_ci_hi"] - r[f"{f}_ci_lo"] < inf[f]  # and says something
+    one = fit_fields(S[:1], U[:1], off, prob, F, pressure=0.0, n_bootstrap=50)["residual"]
+    assert np.isnan(one["stress_ci_lo"]) and np.isnan(one["displacement_ci_hi"])
+
+
 @pytest.mark.parametrize("a, law", [(0.99, "hertz"), (0.9, "overlap")])
 def test_crystal_point_fit_matches_analytic_moduli(a, law):
     pk = triangular_crystal(30, 30, a=a, radius=0.5, law=law, alpha=2.5 if law == "hertz" else 2.0)

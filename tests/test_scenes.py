@@ -299,3 +299,19 @@ def test_shared_cache_reuses_ladder_rungs_bit_identically(tmp_path, monkeypatch)
     # without a shared cache each scene keeps its own (default <output>/cache)
     body = LADDER.format(tag="own", out=tmp_path / "own", cache="", p="1e-3").replace('cache = ""\n', "")
     assert load_scene(write(tmp_path, body, name="own.toml")).cache_dir == tmp_path / "own" / "cache"
+
+
+def test_a_stage_revision_invalidates_that_stage_and_its_dependents_only(tmp_path, monkeypatch):
+    import dataclasses
+
+    import granresp.stages as S
+    from granresp.cache import code_version, stage_key
+
+    sc = _scene(tmp_path, tmp_path / "rev")
+    before = {n: s.key for n, s in plan(sc).stages.items()}
+    st = next(s for s in plan(sc).stages.values() if s.kind == "packing")
+    assert st.key == stage_key("packing", st.params, [], code_version())  # revision 1: the 0.1.0 keys
+    monkeypatch.setitem(S.STAGES, "response", dataclasses.replace(S.STAGES["response"], revision=7))
+    after = {n: s.key for n, s in plan(sc).stages.items()}
+    changed = {n.rsplit("/", 1)[-1].split(":")[0] for n in before if before[n] != after[n]}
+    assert changed == {"response", "rings", "coarse", "plot"}
