@@ -542,7 +542,7 @@ def _bordered_solve(H, C, B, grad, mu, mbox):
     return np.r_[-z0 - Z @ e, e]
 
 
-def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> dict:
+def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50, roundoff_test: str = "l2") -> dict:
     """Polish ``state`` in place by Newton–Raphson on the enthalpy.
 
     Each step solves the bordered system on the current non-rattlers, damped
@@ -559,7 +559,17 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> 
     caller should relax further), ``iterations``, ``residual`` (max net force
     over mean contact force, or relative stress error), ``history``,
     ``seconds``.
+
+    ``roundoff_test`` decides the round-off steps: ``"l2"`` accepts a step that
+    lowers the gradient's 2-norm, ``"max"`` one that lowers the relative
+    residual (the max-norm the acceptance of ``jam`` uses). At the float64 floor
+    the 2-norm over 1e4 particles is round-off noise, and a step that fixes the
+    one unbalanced particle near a barely-closed Hertz contact can raise it (a
+    seed of N = 1e4 at p = 1e-3: 2.9e-10 -> 6.9e-12 by the max-norm, +8% by the
+    2-norm); ``jam`` retries with ``"max"`` when the default leaves it unbalanced.
     """
+    if roundoff_test not in ("l2", "max"):
+        raise ValueError(f"roundoff_test must be 'l2' or 'max', got {roundoff_test!r}")
     t0 = time.perf_counter()
     n = len(state.radii)
     state.x = centred_images(state.x, state.cell)  # halves the float64 floor (exact shift)
@@ -632,8 +642,11 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50) -> 
             c_try = _all_contacts(state)
             c_try = c_try.select(~(rattler[c_try.i] | rattler[c_try.j]))
             if roundoff:
-                g2, gb2, _ = _gradient(state, c_try)
-                accepted = float(np.vdot(g2[free_pin], g2[free_pin]) + np.vdot(gb2, gb2)) < gnorm0
+                g2, gb2, W2 = _gradient(state, c_try)
+                if roundoff_test == "max":
+                    accepted = _relative_residual(state, c_try, g2[~rattler], W2) < history[-1]
+                else:
+                    accepted = float(np.vdot(g2[free_pin], g2[free_pin]) + np.vdot(gb2, gb2)) < gnorm0
             else:
                 # A/A0 - 1 = det(I + e) - 1 = tr e + det e, free of cancellation
                 dA = A0 * (np.trace(e) + np.linalg.det(e))

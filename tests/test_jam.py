@@ -300,3 +300,19 @@ def test_decompress_continues_a_jam_bit_identically():
     sheared = granresp.jam(64, 1e-3, seed=5, box="shear")
     s = decompress(sheared, [1e-4])[0]  # a valid shear-stabilised packing, cell as found
     assert abs(s.reduced_pressure / 1e-4 - 1) < 1e-6 and s.metadata["box"] == "shear"
+
+
+def test_newton_roundoff_tests_both_reach_the_floor():
+    """The max-norm round-off test (jam's last resort) polishes as far as the 2-norm one."""
+    from granresp.minimize import EnthalpyState, newton
+
+    pk = granresp.jam(128, 1e-4, seed=2)
+    rng = np.random.default_rng(0)
+    for test in ("l2", "max"):
+        st = EnthalpyState(x=np.array(pk.positions) + 1e-7 * rng.standard_normal((pk.n, 2)), scale=float(pk.box[0]),
+                           cell0=np.eye(2), radii=np.array(pk.radii), law=pk.contact_law, pressure=pk.pressure)
+        info = newton(st, roundoff_test=test)
+        assert info["converged"] and info["residual"] <= 10 * info["floor"], (test, info)
+        assert info["history"][0] > 1e3 * info["residual"]  # it did polish
+    with pytest.raises(ValueError, match="roundoff_test"):
+        newton(st, roundoff_test="l1")
