@@ -155,7 +155,8 @@ def plan(scene) -> Plan:
             elif kind == "response":
                 params, deps = {"load": scene.load(load), **phys}, ["packing", "system"]
             elif kind == "rings":
-                params, deps = {"opts": obs["rings"]}, ["packing", f"response:{load}"]
+                opts = {k: v for k, v in obs["rings"].items() if not (k == "spacing" and v == "linear")}
+                params, deps = {"opts": opts}, ["packing", f"response:{load}"]  # linear: the keys of 0.1.0
             else:  # coarse
                 params, deps = {"opts": obs["fields"]}, ["packing", f"response:{load}"]
             _add(P, Stage(f"{u.label}/{sub}", kind, u.label, params, [f"{u.label}/{d}" for d in deps], need[sub]))

@@ -137,14 +137,25 @@ def plateau(stats: RingStats, amplitude: float, r_min: float, r_max: float) -> f
 
 
 def crossover_length(stats: RingStats, amplitude: float, plateau_value: float) -> float:
-    """Smallest ring radius at which ``h r^2 / A`` reaches half its plateau (length).
+    """Radius at which ``h r^2 / A`` first reaches half its plateau (length).
 
     The fluctuations build up over ``l*``; this half-rise radius is one
-    operational definition of it (expected ``~ 1/Delta z``).
+    operational definition of it (expected ``~ 1/Delta z``). Interpolated
+    linearly in ``log r`` between the last ring below half the plateau and the
+    first at or above it (so it is not quantised by the ring width); the
+    first ring's radius if that one already reaches it, NaN if none does.
     """
-    y = stats.h * stats.r**2 / abs(amplitude)
-    ok = np.flatnonzero((stats.count > 0) & (y >= 0.5 * plateau_value))
-    return float(stats.r[ok[0]]) if len(ok) else float("nan")
+    populated = stats.count > 0
+    r, y = stats.r[populated], (stats.h * stats.r**2 / abs(amplitude))[populated]
+    half = 0.5 * plateau_value
+    ok = np.flatnonzero(y >= half)
+    if not len(ok):
+        return float("nan")
+    k = int(ok[0])
+    if k == 0:
+        return float(r[0])
+    t = (half - y[k - 1]) / (y[k] - y[k - 1])
+    return float(np.exp(np.log(r[k - 1]) + t * (np.log(r[k]) - np.log(r[k - 1]))))
 
 
 def scaling_exponent(x, y) -> tuple[float, float]:

@@ -88,7 +88,7 @@ OBS_OPTIONS = {
     "alpha": {"bins": ("int", 40), "loads": ("strs", None)},
     "u_perp": {"bins": ("int", 40), "loads": ("strs", None)},
     "delta_z": {},
-    "rings": {"bins": ("int", 12), "r_max": (_NUM, None), "load": ("str", None)},
+    "rings": {"bins": ("int", 12), "r_max": (_NUM, None), "spacing": ("str", "linear"), "load": ("str", None)},
     "fields": {"grid": ("int", 24), "width": (_NUM, None), "loads": ("strs", None)},
     "force_network": {"loads": ("strs", None)},
     "fe_comparison": {"n_bootstrap": ("int", 50), "width": (_NUM, None), "load": ("str", None)},
@@ -282,6 +282,8 @@ def _check_combinations(src, obs, loads, phys, pk):
             for j, nm in enumerate(obs[k].get("loads") or []):
                 if nm not in names:
                     raise SceneError(src, f"observables.{k}.loads[{j}]", f"unknown load {nm!r}; loads: {', '.join(names)}")
+    if "rings" in obs:
+        _choice(src, "observables.rings.spacing", obs["rings"]["spacing"], ("linear", "log"))
     for k, kind in (("point_fit", "point_force"), ("fe_comparison", "point_force"), ("rings", "inflation")):
         if k not in obs:
             continue

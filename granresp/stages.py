@@ -182,9 +182,16 @@ def run_response(pk, ld: dict, physics: dict):
 
 
 def ring_edges(n: int, opts: dict) -> np.ndarray:
-    """Ring edges in units of the mean diameter (the same for every realisation)."""
-    r_max = opts.get("r_max") or 0.4 * np.sqrt(n)
-    return np.linspace(1.0, float(r_max), int(opts["bins"]) + 1)
+    """Ring edges in units of the mean diameter (the same for every realisation).
+
+    From 1 to ``r_max`` (default ``0.4 sqrt(N)``), ``bins`` rings equally wide
+    (``spacing = "linear"``) or equally wide in ``log r`` (``"log"``: resolves the
+    rise of ``h r^2`` over the first few diameters, Fig. 3b of the paper is log-log).
+    """
+    r_max = float(opts.get("r_max") or 0.4 * np.sqrt(n))
+    if opts.get("spacing", "linear") == "log":
+        return np.geomspace(1.0, r_max, int(opts["bins"]) + 1)
+    return np.linspace(1.0, r_max, int(opts["bins"]) + 1)
 
 
 def run_rings(pk, resp, opts: dict) -> dict:

@@ -67,9 +67,9 @@ MODES = {
                   "smoke", 1, 9),
     "quick": Mode("quick", 500, 500, (1e-1, 1e-2, 1e-3, 1e-4, 1e-5), 4, 100, 256, (1e-1, 1e-2, 1e-3, 1e-4), 3,
                   16, (1e-4, 1e-3, 1e-2, 3e-2, 1e-1), 1e-3, "quick", None),
-    # the full mode's realisations with N = 1e3 for the local response too and p >= 1e-5: what a
-    # session can run (an N = 1e4 jam takes ~10 min; at N = 1e3 a jam to 1e-6 took ~6 min on the
-    # loaded 2-core machine, 20 of them an hour)
+    # the full mode's realisations with N = 1e3 for the local response too and p >= 1e-5 (made
+    # when each pressure re-jammed the whole ladder; with the rungs shared through the cache
+    # the full mode itself runs in a session, see validation/report/REPORT.md for its time)
     "partial": Mode("partial", 1000, 1000, (1e-1, 1e-2, 1e-3, 1e-4, 1e-5), 20, 100, 500,
                     (1e-1, 1e-2, 1e-3, 1e-4), 5, 24, (1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1), 1e-3, "quick",
                     None),

@@ -144,3 +144,26 @@ def test_force_network_figure(jammed, tmp_path):
     fig = force_network_figure([(jammed, r, "p = 1e-2")])
     files = save_figure(fig, tmp_path / "net.png")
     assert [f.suffix for f in files] == [".png", ".pdf"] and all(f.stat().st_size > 1000 for f in files)
+
+
+def test_crossover_length_interpolates_the_half_rise_in_log_r():
+    """h r^2 / A = 1 - exp(-r / l): the half-rise radius is l ln 2, whatever the ring width."""
+    from granresp.rings import RingStats, crossover_length
+    from granresp.stages import ring_edges
+
+    ell = 3.7
+    for spacing, bins in (("log", 16), ("linear", 40)):
+        edges = ring_edges(10000, {"bins": bins, "spacing": spacing})
+        assert edges[0] == 1.0 and edges[-1] == pytest.approx(40.0)
+        r = 0.5 * (edges[1:] + edges[:-1])
+        y = 1.0 - np.exp(-r / ell)                      # target h r^2 / A with A = 1
+        count = np.full(len(r), 4.0)
+        # two values per ring, +-h about a zero mean: RMS h exactly
+        h = y / r**2
+        st = RingStats(edges=edges, count=count, sum=np.zeros(len(r)), sumsq=count * h**2, delta_z=0.5,
+                       realisations=1)
+        assert np.allclose(st.h, h)
+        got = crossover_length(st, 1.0, 1.0)
+        assert got == pytest.approx(ell * np.log(2.0), rel=0.06 if spacing == "log" else 0.03), spacing
+    assert np.isnan(crossover_length(st, 1.0, 5.0))      # never reaches half of 5
+    assert crossover_length(st, 1.0, 1e-3) == st.r[0]    # already there in the first ring

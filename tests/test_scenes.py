@@ -38,6 +38,10 @@ realisations = 2
     ("[packings]\nn = 32\npressures = [1e-2]\n[[loads]]\ntype = \"twist\"\n[observables]\nalpha = true\n",
      "loads[0].type", "'inflation'"),
     ("[packings]\nn = 32\npressures = [1e-2]\n[observables]\nrings = true\n", "observables.rings", "inflation"),
+    ("[packings]\nn = 32\npressures = [1e-2]\n[[loads]]\ntype = \"inflation\"\n[observables]\n"
+     "rings = { spacing = \"cubic\" }\n", "observables.rings.spacing", "'log'"),
+    ("[scene]\ncache = 3\n[packings]\nn = 32\npressures = [1e-2]\n[observables]\nmoduli = true\n", "scene.cache",
+     "string"),
     ("[packings]\nn = 32\npressures = [1e-2]\nfiles = [\"a.npz\"]\n[observables]\nmoduli = true\n",
      "packings.", "cannot be combined"),
     ("[packings]\nn = 32\npressures = [1e-2]\n[observables]\nmoduli = 3\n", "observables.moduli", "true/false"),
