@@ -158,6 +158,54 @@ def crossover_length(stats: RingStats, amplitude: float, plateau_value: float) -
     return float(np.exp(np.log(r[k - 1]) + t * (np.log(r[k]) - np.log(r[k - 1]))))
 
 
+def collapse_exponent(curves, betas=np.linspace(0.0, 2.0, 81)) -> tuple[float, float]:
+    """The ``beta`` for which curves ``y(r)`` at several ``Delta z`` collapse on ``r Delta z^beta``.
+
+    Each curve is ``log y`` against ``log r + beta log Delta z``; the misfit is
+    the mean (over a common grid of the overlapping abscissae) variance
+    between curves, minimised over ``betas`` and refined by a parabola through
+    the best three. ``beta = 1``: one length ``l* ~ 1/Delta z`` (the paper's
+    Fig. 3c, no vertical rescaling).
+
+    Parameters
+    ----------
+    curves : sequence of (delta_z, r, y)
+        ``r`` increasing (length), ``y > 0`` (e.g. ``h / A``); at least two curves.
+    betas : array
+        The search grid.
+
+    Returns
+    -------
+    (beta, misfit) : float
+        NaN if the curves never overlap by a factor ``e`` in ``r Delta z^beta``.
+    """
+    curves = [(float(dz), np.asarray(r, float), np.asarray(y, float)) for dz, r, y in curves]
+    if len(curves) < 2:
+        raise ValueError("need at least two curves to collapse")
+    curves = [(dz, r[(y > 0) & np.isfinite(y)], y[(y > 0) & np.isfinite(y)]) for dz, r, y in curves]
+
+    def misfit(beta):
+        xs = [np.log(r) + beta * np.log(dz) for dz, r, _ in curves]
+        lo, hi = max(x[0] for x in xs), min(x[-1] for x in xs)
+        if hi - lo < 1.0:
+            return np.inf
+        g = np.linspace(lo, hi, 32)
+        Y = np.array([np.interp(g, x, np.log(y)) for x, (_, _, y) in zip(xs, curves)])
+        return float(np.mean(Y.var(axis=0)))
+
+    betas = np.asarray(betas, float)
+    v = np.array([misfit(b) for b in betas])
+    if not np.isfinite(v).any():
+        return float("nan"), float("nan")
+    k = int(np.argmin(v))
+    if 0 < k < len(betas) - 1 and np.all(np.isfinite(v[k - 1:k + 2])):
+        c = np.polyfit(betas[k - 1:k + 2], v[k - 1:k + 2], 2)
+        if c[0] > 0:
+            b = float(np.clip(-c[1] / (2 * c[0]), betas[k - 1], betas[k + 1]))
+            return b, misfit(b)
+    return float(betas[k]), float(v[k])
+
+
 def scaling_exponent(x, y) -> tuple[float, float]:
     """Least-squares slope of ``log y`` against ``log x`` and its standard error."""
     lx, ly = np.log(np.asarray(x, float)), np.log(np.asarray(y, float))

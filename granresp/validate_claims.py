@@ -244,6 +244,21 @@ def _ring_claims(L, B, n):
             return loglog_slope(dz, y)
         return f
 
+    def collapse(idx):
+        from .rings import collapse_exponent
+
+        curves = []
+        for e, i, r in zip(L, idx, rc):
+            st, A, _, _ = ring_summary(e["rings"], i, r)
+            keep = (st.count > 0) & (st.r <= 0.7 * r)  # the clamp's rim is not part of the scaling
+            curves.append((st.delta_z, st.r[keep], st.h[keep] / abs(A)))
+        return collapse_exponent(curves)[0]
+
+    v, ci, ns = bootstrap(groups, collapse, B)
+    res.append(Claim("ring_collapse_exp", "Fig. 3c collapse: h/A against r Δz^β collapses best at β",
+                     "β = 1 (h collapses against r Δz)", v, ci, "|ours − 1| ≤ 0.3", check_within(v, 1.0, 0.3),
+                     _used(L, n), "β minimises the variance between pressures of log(h/A) on a common grid of "
+                     "log(r Δz^β) (granresp.rings.collapse_exponent), rings up to 0.7 R_c, no vertical rescaling", ns))
     for which, key, what, paper, ref, tol in (
             ("plateau", "ring_plateau_exp", "plateau of h r²/A ~ Δz^c (Fig. 3d)", "c = −2", -2.0, 0.5),
             ("lstar", "lstar_exp", "ℓ* (half-rise radius of h r²) ~ Δz^c", "c = −1 (ℓ* ~ 1/Δz)", -1.0, 0.5)):

@@ -167,3 +167,18 @@ def test_crossover_length_interpolates_the_half_rise_in_log_r():
         assert got == pytest.approx(ell * np.log(2.0), rel=0.06 if spacing == "log" else 0.03), spacing
     assert np.isnan(crossover_length(st, 1.0, 5.0))      # never reaches half of 5
     assert crossover_length(st, 1.0, 1e-3) == st.r[0]    # already there in the first ring
+
+
+@pytest.mark.parametrize("beta", [0.5, 1.0, 1.5])
+def test_collapse_exponent_recovers_a_known_scaling(beta):
+    from granresp.rings import collapse_exponent
+
+    rng = np.random.default_rng(1)
+    r = np.geomspace(1.0, 400.0, 24)  # the curves must overlap after the shift (here 20x at beta = 1.5)
+    F = lambda x: 1.0 / (1.0 + x**2)  # noqa: E731  flat, then 1/x^2
+    curves = [(dz, r, F(r * dz**beta / 3.0) * np.exp(0.02 * rng.standard_normal(r.size)))
+              for dz in (1.5, 0.8, 0.4, 0.2)]
+    b, m = collapse_exponent(curves)
+    assert b == pytest.approx(beta, abs=0.05) and m < 0.01
+    with pytest.raises(ValueError, match="two curves"):
+        collapse_exponent(curves[:1])

@@ -16,7 +16,8 @@ SMOKE_CLAIMS = {
     "dz_exp", "dz_overlap_exp", "GK_dz_exp", "alpha_shear_flat_high_p", "alpha_comp_peak_pi_high_p",
     "alpha_simple_shear_peak_half_pi_low_p", "alpha_compression_peak_half_pi_low_p", "alpha_simple_shear_peak_grows",
     "alpha_compression_peak_grows", "peak_width_simple_shear", "peak_width_compression", "u_perp_simple_shear",
-    "u_par_simple_shear", "u_perp_compression", "u_par_compression", "fig3a_residual", "ring_plateau_exp",
+    "u_par_simple_shear", "u_perp_compression", "u_par_compression", "fig3a_residual", "ring_collapse_exp",
+    "ring_plateau_exp",
     "lstar_exp", "harmonic_K_exp", "harmonic_G_exp", "unstressed_GK_dz", "crystal_K_exp", "crystal_GK_exp",
 }
 
