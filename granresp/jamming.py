@@ -125,11 +125,10 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
     # minimum, it goes on to a 100x tighter residual and Newton tries again.
     from threadpoolctl import threadpool_limits
 
-    def balanced(ninfo):
-        return ninfo["residual"] <= max(BALANCE_TOL, FLOOR_FACTOR * ninfo["floor"])
-
-    def stages(minimizer, steps):
-        ftol = FIRE_FTOL
+    ftol, steps = FIRE_FTOL, 0
+    # single-threaded BLAS: its small calls (dot products, SuperLU's kernels) ran
+    # 5-20x slower with threads on a busy 2-core machine
+    with threadpool_limits(limits=1, user_api="blas"):
         while True:
             if state.shear:
                 reduce_cell(state)
@@ -139,27 +138,14 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
             ninfo = newton(state)
             # "converged" by Newton's own (looser) test is not enough: go on until the
             # acceptance below holds
-            good = balanced(ninfo)
+            good = ninfo["residual"] <= max(BALANCE_TOL, FLOOR_FACTOR * ninfo["floor"])
             if (ninfo["converged"] and good) or ftol < 1e-13 or steps >= max_steps:
-                return finfo, ninfo, good, steps
+                break
             ftol *= 1e-2
-
-    # single-threaded BLAS: its small calls (dot products, SuperLU's kernels) ran
-    # 5-20x slower with threads on a busy 2-core machine
-    with threadpool_limits(limits=1, user_api="blas"):
-        finfo, ninfo, good, steps = stages(minimizer, 0)
-        # last resorts, never taken by a jam that balances without them (so those stay
-        # bit-identical): (1) round-off steps judged by the max-norm residual itself;
-        # (2) when L-BFGS stalled short of Newton's basin (its line search fails on the
-        # soft modes near jamming: N = 1e4, p = 1e-6 left 6.5e-5), FIRE from where it stopped
         if not good:
+            # last resort, never taken by a jam that balances without it (so those stay
+            # bit-identical): round-off steps judged by the max-norm residual itself
             ninfo = newton(state, roundoff_test="max")
-            good = balanced(ninfo)
-        if not good and minimizer == "lbfgs" and steps < max_steps:
-            minimizer = "lbfgs, then fire"
-            finfo, ninfo, good, steps = stages("fire", steps)
-            if not good:
-                ninfo = newton(state, roundoff_test="max")
     finfo["steps"] = steps
     cell = state.cell
     box = np.diag(cell).copy() if cell[0, 1] == 0.0 and cell[1, 0] == 0.0 else cell
