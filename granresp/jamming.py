@@ -144,8 +144,9 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
             ftol *= 1e-2
         if not good:
             # last resort, never taken by a jam that balances without it (so those stay
-            # bit-identical): round-off steps judged by the max-norm residual itself
-            ninfo = newton(state, roundoff_test="max")
+            # bit-identical): round-off steps judged by the max-norm residual itself, and
+            # rattlers pinched in a chain solved with the backbone instead of stopping Newton
+            ninfo = newton(state, roundoff_test="max", pinched="backbone")
     finfo["steps"] = steps
     cell = state.cell
     box = np.diag(cell).copy() if cell[0, 1] == 0.0 and cell[1, 0] == 0.0 else cell

@@ -472,6 +472,14 @@ def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_pa
     raise _RattlersStuck
 
 
+def _unpin(c, rattler, n):
+    """``rattler`` without the rattlers that overlap two or more neighbours (pinched ones)."""
+    touch = rattler[c.i] | rattler[c.j]
+    ends = np.r_[c.i[touch], c.j[touch]]
+    counts = np.bincount(ends, minlength=n)
+    return rattler & ~(counts >= 2)
+
+
 def _all_contacts(state):
     return find_contacts(state.x, state.radii, state.cell, state.law)
 
@@ -542,7 +550,8 @@ def _bordered_solve(H, C, B, grad, mu, mbox):
     return np.r_[-z0 - Z @ e, e]
 
 
-def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50, roundoff_test: str = "l2") -> dict:
+def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50, roundoff_test: str = "l2",
+           pinched: str = "stop") -> dict:
     """Polish ``state`` in place by Newton–Raphson on the enthalpy.
 
     Each step solves the bordered system on the current non-rattlers, damped
@@ -567,9 +576,19 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50, rou
     one unbalanced particle near a barely-closed Hertz contact can raise it (a
     seed of N = 1e4 at p = 1e-3: 2.9e-10 -> 6.9e-12 by the max-norm, +8% by the
     2-norm); ``jam`` retries with ``"max"`` when the default leaves it unbalanced.
+
+    ``pinched`` decides what happens when rattlers cannot be moved out of their
+    overlaps (a rattler pinched between nearly opposite neighbours, or a chain of
+    two such): ``"stop"`` ends the iteration (the caller relaxes further);
+    ``"backbone"`` keeps every rattler with two or more overlaps in the system
+    Newton solves, so the damped steps move it with the rest (the chain buckles
+    out). ``jam`` uses ``"backbone"`` only as a last resort (N = 1e4, p = 1e-6,
+    seed 9: a two-particle chain at 178-181 degrees left L-BFGS at 6.5e-5).
     """
     if roundoff_test not in ("l2", "max"):
         raise ValueError(f"roundoff_test must be 'l2' or 'max', got {roundoff_test!r}")
+    if pinched not in ("stop", "backbone"):
+        raise ValueError(f"pinched must be 'stop' or 'backbone', got {pinched!r}")
     t0 = time.perf_counter()
     n = len(state.radii)
     state.x = centred_images(state.x, state.cell)  # halves the float64 floor (exact shift)
@@ -586,7 +605,13 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50, rou
         try:
             c = free_rattlers(state, c, rattler)
         except _RattlersStuck:
-            break  # not near a minimum yet: the caller relaxes further
+            if pinched == "stop":
+                break  # not near a minimum yet: the caller relaxes further
+            rattler = _unpin(c, rattler, n)
+            try:
+                c = free_rattlers(state, c, rattler)
+            except _RattlersStuck:
+                break
         g, gb, W = _gradient(state, c)
         history.append(_relative_residual(state, c, g[~rattler], W))
         if history[-1] <= max(rtol, 1.5 * _balance_floor(state, c)):
@@ -668,6 +693,8 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50, rou
         c = free_rattlers(state, c, rattler)
     except _RattlersStuck:
         converged = False
+        if pinched == "backbone":
+            rattler = _unpin(c, rattler, n)
     g, gb, W = _gradient(state, c)
     res = _relative_residual(state, c, g[~rattler], W)
     floor = _balance_floor(state, c)

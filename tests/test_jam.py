@@ -316,3 +316,9 @@ def test_newton_roundoff_tests_both_reach_the_floor():
         assert info["history"][0] > 1e3 * info["residual"]  # it did polish
     with pytest.raises(ValueError, match="roundoff_test"):
         newton(st, roundoff_test="l1")
+    with pytest.raises(ValueError, match="pinched"):
+        newton(st, pinched="ignore")
+    st = EnthalpyState(x=np.array(pk.positions) + 1e-7 * rng.standard_normal((pk.n, 2)), scale=float(pk.box[0]),
+                       cell0=np.eye(2), radii=np.array(pk.radii), law=pk.contact_law, pressure=pk.pressure)
+    info = newton(st, roundoff_test="max", pinched="backbone")  # jam's last resort on an ordinary packing
+    assert info["converged"] and info["residual"] <= 10 * info["floor"]
