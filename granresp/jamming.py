@@ -142,9 +142,10 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
             if (ninfo["converged"] and good) or ftol < 1e-13 or steps >= max_steps:
                 break
             ftol *= 1e-2
-        if not good:
+        if not good and steps < max_steps and ninfo["residual"] < 1e-3:
             # last resort, never taken by a jam that balances without it (so those stay
-            # bit-identical): round-off steps judged by the max-norm residual itself, and
+            # bit-identical), nor when the budget is spent or the state is far from a
+            # minimum: round-off steps judged by the max-norm residual itself, and
             # rattlers pinched in a chain solved with the backbone instead of stopping Newton
             ninfo = newton(state, roundoff_test="max", pinched="backbone")
     finfo["steps"] = steps
