@@ -7,12 +7,20 @@ from conftest import triangular_crystal
 from granresp.fit import annulus_offsets, fit_fields, fit_moduli
 
 
-def test_synthetic_fields_are_fitted_back_within_the_noise():
-    K, G, F, rc, w = 3.0, 0.7, np.array([0.0, -1.0]), 8.0, 1.0
+K0, G0, F0 = 3.0, 0.7, np.array([0.0, -1.0])
+
+
+def _clamped_fields():
+    """Exact smeared point-load fields of a clamped disk (R_c = 8, w = 1) on an annulus 2 <= r <= 6."""
     off = annulus_offsets(2.0, 6.0, 0.5)
-    prob = continuum.PointLoadProblem(rc, smear=w)
-    sol = prob.solve(K, G, F)
-    s0, u0 = sol.stress(off).reshape(-1), sol.displacement(off).reshape(-1)
+    prob = continuum.PointLoadProblem(8.0, smear=1.0)
+    sol = prob.solve(K0, G0, F0)
+    return off, prob, sol.stress(off).reshape(-1), sol.displacement(off).reshape(-1)
+
+
+def test_synthetic_fields_are_fitted_back_within_the_noise():
+    K, G, F = K0, G0, F0
+    off, prob, s0, u0 = _clamped_fields()
     rng = np.random.default_rng(0)
     n, noise = 12, 0.05
     S = s0 + noise * np.abs(s0).mean() * rng.standard_normal((n, s0.size))
@@ -30,11 +38,8 @@ def test_synthetic_fields_are_fitted_back_within_the_noise():
 
 def test_misfit_interval_covers_the_model_error_of_an_infinite_ensemble():
     """A model error of known size plus noise: the misfit's interval covers the noiseless misfit."""
-    K, G, F, rc, w = 3.0, 0.7, np.array([0.0, -1.0]), 8.0, 1.0
-    off = annulus_offsets(2.0, 6.0, 0.5)
-    prob = continuum.PointLoadProblem(rc, smear=w)
-    sol = prob.solve(K, G, F)
-    s0, u0 = sol.stress(off).reshape(-1), sol.displacement(off).reshape(-1)
+    K, G, F = K0, G0, F0
+    off, prob, s0, u0 = _clamped_fields()
     rng = np.random.default_rng(3)
     # a smooth deviation no (K, G) can absorb: the data of "an infinite ensemble"
     bump = np.exp(-np.sum((off - [3.0, 1.0]) ** 2, axis=1) / 2.0)
