@@ -392,8 +392,9 @@ def jam(n: int, pressure: float, law: str = "hertz", seed: int = 0, polydispersi
     Below ``start_pressure`` the packing is made at the highest decade of
     ``pressure`` under ``start_pressure`` and decompressed by decades (the rungs
     are :func:`ladder`, see :func:`jam_series`); only the last rung is
-    returned, and :func:`decompress` continues it bit-identically. Other parameters as for :func:`jam_series` (``box="shear"``
-    gives a shear-stabilised packing).
+    returned, and :func:`decompress` continues it bit-identically. Other
+    parameters as for :func:`jam_series` (``box="shear"`` gives a
+    shear-stabilised packing).
 
     Examples
     --------
