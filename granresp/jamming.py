@@ -29,7 +29,7 @@ import numpy as np
 
 from .errors import JammingError
 from .laws import make_law
-from .minimize import EnthalpyState, fire, lbfgs, newton, reduce_cell
+from .minimize import EnthalpyState, escape_saddle, fire, lbfgs, newton, reduce_cell
 from .packing import Packing
 
 __all__ = ["jam", "jam_series", "decompress", "ladder", "make_radii", "BOX_MODES"]
@@ -46,6 +46,8 @@ BALANCE_TOL = 1e-10
 FLOOR_FACTOR = 5.0
 #: the first-order stage (L-BFGS or FIRE) hands over to Newton at this relative residual
 FIRE_FTOL = 1e-5
+#: times a jam that stalls beside a saddle steps down its negative mode (only where it would fail)
+SADDLE_ESCAPES = 3
 
 
 def make_radii(n: int, polydispersity="uniform", width: float = 0.2, rng=None) -> np.ndarray:
@@ -148,6 +150,19 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
             # minimum: round-off steps judged by the max-norm residual itself, and
             # rattlers pinched in a chain solved with the backbone instead of stopping Newton
             ninfo = newton(state, roundoff_test="max", pinched="backbone")
+            good = ninfo["residual"] <= max(BALANCE_TOL, FLOOR_FACTOR * ninfo["floor"])
+        for _ in range(SADDLE_ESCAPES):
+            # L-BFGS came to rest beside a saddle (Newton finds no descent direction):
+            # down its negative mode, then relax and polish as before
+            if good or steps >= max_steps or not escape_saddle(state):
+                break
+            finfo = _relax(state, law, ftol=FIRE_FTOL, max_steps=max_steps - steps, progress=progress,
+                           label=label, minimizer=minimizer)
+            steps += finfo["steps"]
+            ninfo = newton(state)
+            if ninfo["residual"] > max(BALANCE_TOL, FLOOR_FACTOR * ninfo["floor"]):
+                ninfo = newton(state, roundoff_test="max", pinched="backbone")
+            good = ninfo["residual"] <= max(BALANCE_TOL, FLOOR_FACTOR * ninfo["floor"])
     finfo["steps"] = steps
     cell = state.cell
     box = np.diag(cell).copy() if cell[0, 1] == 0.0 and cell[1, 0] == 0.0 else cell
@@ -242,7 +257,8 @@ def jam_series(n: int, pressures, law: str = "hertz", seed: int = 0, polydispers
     law, alpha, epsilon :
         Contact law (see :mod:`granresp.laws`).
     seed : int
-        Seed (>= 0) of radii and initial positions: the same seed gives the same packings.
+        Seed (>= 0) of radii and initial positions: the same seed gives the same packings on the
+        same machine and library build (see :func:`jam`, "Reproducibility").
     polydispersity : {"uniform", "bidisperse"} or float
         See :func:`make_radii`.
     phi0 : float
@@ -395,6 +411,16 @@ def jam(n: int, pressure: float, law: str = "hertz", seed: int = 0, polydispersi
     returned, and :func:`decompress` continues it bit-identically. Other
     parameters as for :func:`jam_series` (``box="shear"`` gives a
     shear-stabilised packing).
+
+    Reproducibility: the same arguments give the same packing, bit for bit,
+    on the same machine with the same numpy, scipy and BLAS build, whatever
+    the number of BLAS or OpenMP threads (minimisation runs single-threaded).
+    They do not give the same bytes on a machine whose BLAS picks other
+    kernels (OpenBLAS's ``DYNAMIC_ARCH`` chooses them by CPU, e.g. Haswell
+    vs SkylakeX), nor under another numpy/scipy/BLAS build: those round
+    differently, and the minimiser's trajectory amplifies the last bit into
+    another packing from the same ensemble (same N, law, pressure and
+    polydispersity). Compare such packings statistically, not by seed.
 
     Examples
     --------

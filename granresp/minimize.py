@@ -550,6 +550,60 @@ def _bordered_solve(H, C, B, grad, mu, mbox):
     return np.r_[-z0 - Z @ e, e]
 
 
+#: largest number of particle unknowns whose lowest mode :func:`escape_saddle` finds densely
+ESCAPE_DENSE_MAX = 4000
+
+
+def escape_saddle(state: EnthalpyState) -> bool:
+    """Step ``state`` (in place) down the negative-curvature mode of a saddle; False if it is none.
+
+    L-BFGS can come to rest next to a saddle of the enthalpy (N = 1000, p = 1e-2: about one
+    seed in 160, the Hessian with one eigenvalue of -4e-4 x its median), where the damped
+    Newton steps of :func:`newton` find no descent direction and the residual stays ~1e-8.
+    The lowest eigenvector of the backbone's dynamical matrix (one particle pinned against
+    the translations; box fixed) is followed downhill, with the sign that does not raise
+    the energy to first order, over the step (largest particle move from 1e-1 down to 1e-5
+    mean radii) that lowers the energy most. At fixed box the enthalpy changes by the
+    energy alone, so the comparison is free of the ``p A`` round-off. Deterministic.
+    """
+    n = len(state.radii)
+    c = _all_contacts(state)
+    rattler = find_rattlers(c.i, c.j, c.n, n)
+    back = c.select(~(rattler[c.i] | rattler[c.j]))
+    if rattler.all() or not len(back):
+        return False
+    free_pin = ~rattler
+    free_pin[np.flatnonzero(free_pin)[0]] = False
+    H = dynamical_matrix(back, dof_index(free_pin))
+    scale = float(np.abs(H.diagonal()).max())
+    try:
+        if H.shape[0] <= ESCAPE_DENSE_MAX:
+            w, V = np.linalg.eigh(H.toarray())
+        else:
+            w, V = spla.eigsh(H.tocsc(), k=4, sigma=0.0, which="LM", v0=np.ones(H.shape[0]))
+    except (RuntimeError, ValueError, np.linalg.LinAlgError, spla.ArpackError):
+        return False
+    k = int(np.argmin(w))
+    if not w[k] < -1e-10 * scale:
+        return False
+    y = np.zeros((n, 2))
+    y[free_pin] = V[:, k].reshape(-1, 2)
+    y /= np.sqrt((y**2).sum(axis=1)).max()
+    g = -residual_forces(c, n)
+    if np.vdot(g, y) > 0.0:
+        y = -y
+    x0 = state.x.copy()
+    U0 = best_u = float(c.energy.sum())
+    best_t = 0.0
+    for t in float(state.radii.mean()) * np.geomspace(1e-1, 1e-5, 17):
+        state.x = x0 + t * y
+        u = float(_all_contacts(state).energy.sum())
+        if u < best_u:
+            best_u, best_t = u, t
+    state.x = x0 + best_t * y
+    return best_u < U0
+
+
 def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50, roundoff_test: str = "l2",
            pinched: str = "stop") -> dict:
     """Polish ``state`` in place by Newton–Raphson on the enthalpy.

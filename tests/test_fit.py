@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 import continuum
+import ensembles as E
 import granresp
 from conftest import triangular_crystal
 from granresp.fit import annulus_offsets, fit_fields, fit_moduli
@@ -80,30 +81,23 @@ def test_crystal_periodic_point_fit_matches_analytic_moduli():
     assert f.residual["displacement"] < 0.02
 
 
-@pytest.fixture(scope="module")
-def jammed_ensemble():
-    pks = [granresp.jam(1000, 1e-2, law="hertz", seed=s) for s in range(8)]
-    ms = [granresp.elastic_moduli(p) for p in pks]
-    return pks, np.mean([m.K for m in ms]), np.mean([m.G for m in ms])
+@pytest.mark.ensemble
+def test_small_jammed_ensemble_agrees_with_global_moduli(seed_set):
+    # periodic geometry: no pinned rim (see the next test). 8 packings, N = 1000, p = 1e-2.
+    # G is pinned; K is not (under prescribed forces K enters through 1 - nu ~ 2G/K, so its
+    # fitted value scatters over a factor of several between seed sets): the K bound is the
+    # measured spread (RESULTS.md, point_fit_periodic) and catches conventions off by 2
+    stat = E.POINT_FIT_PERIODIC
+    stat.check(stat.compute(seed_set))
 
 
-def test_small_jammed_ensemble_agrees_with_global_moduli(jammed_ensemble):
-    # periodic geometry: no pinned rim (see the next test). N = 500 is too small for
-    # this (measured G +20% [12%, 30%] with 8 realisations: the fitting annulus, r <= 9.4
-    # diameters, is no larger than the range of the grain-scale disorder)
-    pks, K, G = jammed_ensemble
-    f = fit_moduli(pks, n_bootstrap=100, boundary="periodic")
-    for val, ref, ci in ((f.K, K, f.K_ci), (f.G, G, f.G_ci)):
-        assert (ci[0] <= ref <= ci[1]) or abs(val / ref - 1) <= 0.15
-
-
-def test_clamped_rim_stiffens_the_shear_response_near_jamming(jammed_ensemble):
-    # the pinned grains beyond R_c stiffen the disk (module docstring of granresp.fit);
-    # (significantly above the global G); K, fixed by the clamp's uniform compression, stays within 15%
-    pks, K, G = jammed_ensemble
-    f = fit_moduli(pks, n_bootstrap=100)
-    assert abs(f.K / K - 1) <= 0.15
-    assert f.G_ci[0] > G
+@pytest.mark.ensemble
+def test_clamped_rim_stiffens_the_shear_response_near_jamming(seed_set):
+    # the pinned grains beyond R_c stiffen the disk (module docstring of granresp.fit): the lower
+    # end of G's interval stays above the global G; K, fixed by the clamp's uniform compression,
+    # stays close to the global K (RESULTS.md, point_fit_clamped)
+    stat = E.POINT_FIT_CLAMPED
+    stat.check(stat.compute(seed_set))
 
 
 def test_bad_arguments():

@@ -3,6 +3,7 @@ import warnings
 import numpy as np
 import pytest
 
+import ensembles as E
 import granresp
 from granresp.hessian import STRAIN_BASIS, dof_index, dynamical_matrix
 from granresp.jamming import BALANCE_TOL, FLOOR_FACTOR, make_radii
@@ -12,10 +13,12 @@ PRESSURES = [1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6]
 
 
 @pytest.fixture(scope="module")
-def hertz_series():
-    return granresp.jam_series(96, PRESSURES, law="hertz", seed=5)
+def hertz_series(seed_set):
+    assert E.HERTZ_LADDER == tuple(PRESSURES)
+    return E.hertz_series(seed_set)
 
 
+@pytest.mark.ensemble
 @pytest.mark.parametrize("k", range(len(PRESSURES)))
 def test_jam_series_acceptance(hertz_series, k):
     p = hertz_series[k]
@@ -29,6 +32,7 @@ def test_jam_series_acceptance(hertz_series, k):
     assert p.z > 4.0 - 4.0 / p.n_nonrattlers  # at least isostatic (finite size)
 
 
+@pytest.mark.ensemble
 @pytest.mark.parametrize("k", [0, 3, 5])
 def test_hessian_psd_with_only_translational_zero_modes(hertz_series, k):
     p = hertz_series[k]
@@ -39,9 +43,13 @@ def test_hessian_psd_with_only_translational_zero_modes(hertz_series, k):
     assert np.sum(np.abs(w) < 1e-10 * scale) == 2  # the two translations only
 
 
-def test_pressure_ordering_and_delta_z_decreases(hertz_series):
-    dz = [p.delta_z for p in hertz_series]
-    assert all(a > b for a, b in zip(dz, dz[1:]))
+@pytest.mark.ensemble
+def test_pressure_ordering_and_delta_z_decreases(seed_set):
+    # each decade down to 1e-4 loses contacts, and so do 1e-3 … 1e-6 together (at N = 96 a single
+    # decade below 1e-4 loses 1-2 contacts, or none); the spectra of the previous test keep their
+    # distance from its 1e-10 cut-off (RESULTS.md, hertz_ladder)
+    stat = E.HERTZ_LADDER_STAT
+    stat.check(stat.compute(seed_set))
 
 
 # ("overlap", 2.0) with seed 1 used to stall at 5e-7: a Newton step that brought a
@@ -63,11 +71,19 @@ HARMONIC = [1e-3, 1e-5, 1e-7]
 
 
 @pytest.fixture(scope="module")
-def harmonic_series():
-    # seed 1 is the one whose Newton stalled before the rattler fix
-    return granresp.jam_series(64, HARMONIC, law="overlap", alpha=2.0, seed=1)
+def harmonic_series(seed_set):
+    # seed 1 (seed set 0) is the one whose Newton stalled before the rattler fix
+    assert E.HARMONIC_LADDER == tuple(HARMONIC)
+    return E.harmonic_series(seed_set)
 
 
+@pytest.mark.ensemble
+def test_harmonic_spectra_keep_their_margin(seed_set):
+    stat = E.HARMONIC_LADDER_STAT
+    stat.check(stat.compute(seed_set))
+
+
+@pytest.mark.ensemble
 @pytest.mark.parametrize("k", range(len(HARMONIC)))
 def test_harmonic_series_acceptance_down_to_1e_7(harmonic_series, k):
     pk = harmonic_series[k]
@@ -111,24 +127,27 @@ def _enthalpy_second_difference(pk, F, pressure):
 
 
 @pytest.fixture(scope="module")
-def fixed_and_free_shape():
+def fixed_and_free_shape(seed_set):
     """Packings made by compression at fixed (square) cell shape whose shear modulus is
-    negative (N = 256, Hertz, p = 3e-2: about one seed in 20, in simple or pure shear),
-    each with its shear-stabilised twin from the same seed. Searched rather than
-    hard-coded, so that the test does not depend on the minimiser's trajectory."""
+    negative (N = 256, Hertz, p = 3e-2), each with its shear-stabilised twin from the same
+    seed. Searched among the seeds of the set rather than hard-coded, so that the test does
+    not depend on the minimiser's trajectory (RESULTS.md, negative_G_256: the hit rate)."""
+    search = E.SEARCHES["negative_G_256"]
     found = {}
-    for seed in range(80):
-        pk = granresp.jam(256, 3e-2, seed=seed)
+    for k, seed in enumerate(E.seeds(range(search.search), seed_set)):
+        pk = granresp.jam(search.n, search.p, seed=seed, **search.jam_kw)
         m = _moduli(pk)
         for name in ("G_simple", "G_pure"):
             if name not in found and getattr(m, name) < -0.05 * m.K:
                 found[name] = (seed, pk)
-        if len(found) == 2 or (found and seed >= 40):
+        if len(found) == 2 or (found and k >= 40):
             break
-    assert found, "no fixed-shape packing with G < -0.05 K among 80 seeds"
-    return {name: (pk, granresp.jam(256, 3e-2, seed=seed, box="shear")) for name, (seed, pk) in found.items()}
+    assert found, f"no fixed-shape packing with G < -0.05 K among {search.search} seeds of seed set {seed_set}"
+    return {name: (pk, granresp.jam(search.n, search.p, seed=seed, box="shear", **search.jam_kw))
+            for name, (seed, pk) in found.items()}
 
 
+@pytest.mark.ensemble
 def test_shear_stabilised_packing_is_stable_where_fixed_shape_is_not(fixed_and_free_shape):
     for name, (fixed, free) in fixed_and_free_shape.items():
         mf, ms = _moduli(fixed), _moduli(free)
@@ -147,6 +166,7 @@ def test_shear_stabilised_packing_is_stable_where_fixed_shape_is_not(fixed_and_f
         assert np.linalg.eigvalsh(_voigt(mf.B)).min() < 0
 
 
+@pytest.mark.ensemble
 def test_shear_stability_by_finite_strain(fixed_and_free_shape):
     """Independent of the linear response: the enthalpy H = U + pA under a finite
     volume-preserving strain rises for the shear-stabilised packing and falls for the
@@ -322,3 +342,45 @@ def test_newton_roundoff_tests_both_reach_the_floor():
                        cell0=np.eye(2), radii=np.array(pk.radii), law=pk.contact_law, pressure=pk.pressure)
     info = newton(st, roundoff_test="max", pinched="backbone")  # jam's last resort on an ordinary packing
     assert info["converged"] and info["residual"] <= 10 * info["floor"]
+
+
+def test_packing_bytes_do_not_depend_on_the_thread_count():
+    """Same machine, same build: 1 and 2 BLAS/OpenMP threads give the same bytes (README, Reproducibility)."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import hashlib, granresp; pk = granresp.jam(500, 1e-2, seed=3); "
+            "s = granresp.jam(64, 1e-4, seed=4, box='shear'); "
+            "print(hashlib.sha256(pk.positions.tobytes() + pk.box.tobytes() + s.positions.tobytes()"
+            " + s.box.tobytes()).hexdigest())")
+    out = {}
+    for threads in ("1", "2"):
+        env = dict(os.environ, OPENBLAS_NUM_THREADS=threads, OMP_NUM_THREADS=threads, MKL_NUM_THREADS=threads)
+        run = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+        assert run.returncode == 0, run.stderr
+        out[threads] = run.stdout.strip().splitlines()[-1]
+    assert len(out["1"]) == 64 and out["1"] == out["2"]
+
+
+def test_escape_saddle_steps_down_the_negative_mode():
+    """A compressed square lattice (harmonic) is balanced by symmetry but a saddle: its exact
+    negative modes (tests/hard, the square lattice) are followed downhill; a stable packing has
+    none, and is left as it was."""
+    from granresp.minimize import EnthalpyState, escape_saddle
+
+    n, a = 6, 0.98
+    ix, iy = np.meshgrid(np.arange(n), np.arange(n))
+    pos = a * np.column_stack([ix.ravel(), iy.ravel()]) + 0.2
+    sq = granresp.Packing(positions=pos, radii=np.full(n * n, 0.5), box=(n * a, n * a), law="overlap", alpha=2)
+    assert sq.relative_residual < 1e-12 and granresp.stability(sq).n_negative > 0
+    for pk, saddle in ((sq, True), (granresp.jam(64, 1e-3, seed=1), False)):
+        st = EnthalpyState(x=np.array(pk.positions), scale=float(pk.box[0]), cell0=np.eye(2),
+                           radii=np.array(pk.radii), law=pk.contact_law, pressure=pk.pressure)
+        x0 = st.x.copy()
+        assert escape_saddle(st) is saddle
+        moved = pk.replace(positions=st.x)
+        if saddle:
+            assert moved.energy < pk.energy and np.abs(st.x - x0).max() > 1e-6
+        else:
+            assert np.array_equal(st.x, x0)

@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+import ensembles as E
 import granresp
 from conftest import triangular_crystal
 from granresp.local import Inflation, PointForce, default_particle, distances_from
@@ -61,22 +62,13 @@ def test_periodic_zero_net_force_and_translation_covariance(jammed):
     assert np.abs(r2.df - r.df).max() <= 1e-9 * np.abs(r.df).max()
 
 
-def test_clamped_and_periodic_agree_near_the_load():
-    pk = granresp.jam(1600, 1e-2, law="hertz", seed=3)
-    p = default_particle(pk)
-    rp = respond(pk, PointForce(particle=p, boundary="periodic"))
-    c = pk.backbone
-    d = np.sqrt((distances_from(pk, p) ** 2).sum(axis=1))
-    near = d[c.i] < 2.0
-    L = float(pk.box[0])
-    err = []
-    for f in (0.1, 0.2, 0.3, 0.45):
-        rc = respond(pk, PointForce(particle=p, boundary="clamped", clamp_radius=f * L))
-        err.append(np.linalg.norm(rc.df[near] - rp.df[near]) / np.linalg.norm(rp.df[near]))
-    # continuum: the clamp changes the near field by O(F / R_c) — the discrepancy must
-    # shrink steadily as R_c grows (measured: 0.56, 0.46, 0.36, 0.27 here)
-    assert all(b < a for a, b in zip(err, err[1:]))
-    assert err[-1] < 0.6 * err[0]
+@pytest.mark.ensemble
+def test_clamped_and_periodic_agree_near_the_load(seed_set):
+    # continuum: the clamp changes the near field by O(F / R_c) — the near-load discrepancy between
+    # clamped disks of R_c = 0.1 … 0.45 L and the periodic cell must shrink steadily as R_c grows
+    # (N = 1600, p = 1e-2; the distribution of both ratios is in RESULTS.md, clamp_convergence)
+    stat = E.CLAMP_CONVERGENCE
+    stat.check(stat.compute(seed_set))
 
 
 def test_default_particle_and_bad_loads(jammed):
@@ -134,7 +126,15 @@ def test_ring_stats_combine_and_plateau(jammed):
     own = (r.contacts.i == p) | (r.contacts.j == p)
     assert s1.count.sum() <= len(r.contacts) - own.sum()
     A, _ = fit_amplitude(s1, 1.5, 7.0)
-    assert A > 0 and plateau(s1, A, 3.0, 7.0) > 0
+    assert plateau(s1, A, 3.0, 7.0) == pytest.approx(plateau(s2, A, 3.0, 7.0), rel=1e-12)
+
+
+@pytest.mark.ensemble
+def test_inflation_pushes_the_rings_outward(seed_set):
+    # the ring amplitude of <df_r> = A / r^2 + C is positive (compressive radial contacts) for
+    # every seed set measured (RESULTS.md, ring_amplitude); a sign error in dR or df flips it
+    stat = E.RING_AMPLITUDE
+    stat.check(stat.compute(seed_set))
 
 
 def test_force_network_figure(jammed, tmp_path):

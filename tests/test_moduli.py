@@ -1,12 +1,13 @@
 import json
+import math
 
 import numpy as np
 import pytest
 
+import ensembles as E
 import granresp
 from conftest import triangular_crystal
 from granresp.loads import Compression, PureShear, SimpleShear
-from granresp.minimize import polish
 from granresp.moduli import elastic_moduli
 from granresp.response import respond
 
@@ -56,28 +57,19 @@ def test_reference_jambashbulk_sheared_cell(reference_dir):
         assert v == pytest.approx(ref[key], abs=1e-12 * scale), key
 
 
-@pytest.mark.parametrize("e", [np.diag([1.0, 1.0]), np.diag([1.0, -1.0]), np.array([[0.0, 1.0], [1.0, 0.0]]),
-                               np.array([[0.3, -0.7], [-0.7, 0.2]])])
-def test_finite_strain_matches_stress_strain_tensor(jammed, e):
-    eps = 1e-6
-    m = elastic_moduli(jammed)
-    sig = []
-    for s in (+eps, -eps):
-        F = np.eye(2) + s * e
-        q = granresp.Packing(positions=jammed.positions @ F.T, radii=jammed.radii, box=F @ jammed.cell,
-                             law=jammed.law, alpha=jammed.alpha, epsilon=jammed.epsilon)
-        sig.append(polish(q).stress)
-    dsig = (sig[0] - sig[1]) / (2 * eps)
-    pred = np.einsum("abcd,cd->ab", m.B, e)
-    assert np.abs(dsig - pred).max() <= 1e-5 * np.abs(pred).max()
+@pytest.mark.ensemble
+@pytest.mark.parametrize("e", E.STRAINS, ids=["compression", "pure", "simple", "mixed"])
+def test_finite_strain_matches_stress_strain_tensor(seed_set, e):
+    # central finite strain 1e-6, re-minimised, against B e: the O(eps^2) remainder and the
+    # polish's round-off stay below the bound for every seed set (RESULTS.md, finite_strain)
+    err = E.finite_strain_error(E.moduli_packing(seed_set), e)
+    assert math.log10(err) <= E.bound("finite_strain", "log_max_rel_error").hi, err
 
 
-def test_amg_agrees_with_direct_near_jamming():
-    p = granresp.jam(400, 1e-6, law="hertz", seed=2)
-    d = elastic_moduli(p, solver="direct")
-    a = elastic_moduli(p, solver="amg", tol=1e-12)
-    assert a.solver_info.method.startswith("amg") and a.solver_info.converged
-    assert a.K == pytest.approx(d.K, rel=1e-8) and a.G == pytest.approx(d.G, rel=1e-8)
+@pytest.mark.ensemble
+def test_amg_agrees_with_direct_near_jamming(seed_set):
+    stat = E.AMG_DIRECT
+    stat.check(stat.compute(seed_set))
 
 
 def test_rotation_covariance_and_translation_invariance(jammed):
@@ -95,8 +87,9 @@ def test_rotation_covariance_and_translation_invariance(jammed):
     assert np.abs(elastic_moduli(moved).C - m.C).max() <= 1e-9 * np.abs(m.C).max()
 
 
-def test_rattlers_removed_by_hand_change_nothing(jammed):
-    assert jammed.n_rattlers > 0
+@pytest.mark.ensemble
+def test_rattlers_removed_by_hand_change_nothing(seed_set):
+    jammed = E.SEARCHES["rattlers_128"].packing(seed_set)
     keep = ~jammed.rattlers
     q = granresp.Packing(positions=jammed.positions[keep], radii=jammed.radii[keep], box=jammed.box,
                          law=jammed.law, alpha=jammed.alpha)

@@ -96,6 +96,17 @@ def test_arrays_are_read_only():
         p.positions[0, 0] = 1.0
 
 
+def test_reference_data_are_the_recorded_bytes(reference_dir):
+    """tests/data/README.md records each reference file's SHA-256; the copies are those bytes."""
+    import hashlib
+    import re
+
+    table = dict(re.findall(r"\| `([^`]+)` \| `([0-9a-f]{64})` \|", (reference_dir / "README.md").read_text()))
+    assert len(table) == 4
+    for name, digest in table.items():
+        assert hashlib.sha256((reference_dir / name).read_bytes()).hexdigest() == digest, name
+
+
 @pytest.mark.parametrize("name", ["jaxmd_ohern_N64_p1e-2", "jambashbulk_overlap_N64_P1e-2"])
 def test_reference_packings_load_unchanged_and_give_their_pressure(reference_dir, name):
     p = granresp.Packing.load(reference_dir / f"{name}.npz")

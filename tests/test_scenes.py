@@ -143,7 +143,14 @@ def test_moduli_only_run_executes_minimal_stages(tmp_path):
     assert r.executed_kinds == {"packing", "contacts", "system", "moduli", "plot"}
     assert all(k not in r.executed_kinds for k in ("coarse", "fe_fit", "response"))
     vals = r.results["values"]["packings"]
-    assert all(v["moduli"]["K"] > v["moduli"]["G"] > 0 for v in vals.values())
+    # the values are those of the API on the same packings (a sign test, K > G > 0, would
+    # depend on the packing a seed gives: fixed-cell N = 32 packings can have G < 0)
+    for v in vals.values():
+        pk = granresp.jam(32, v["pressure_target"], seed=v["seed"])
+        m, got = granresp.elastic_moduli(pk), v["moduli"]
+        # the scene states moduli in the pressure's unit: compare the dimensionless K/p and G/p
+        assert got["K"] / got["pressure"] == pytest.approx(m.K / pk.pressure, rel=1e-9)
+        assert got["G"] / got["pressure"] == pytest.approx(m.G / pk.pressure, rel=1e-9)
     assert r.report.exists() and (tmp_path / "m" / "figures" / "moduli.pdf").exists()
 
 

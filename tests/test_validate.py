@@ -3,10 +3,11 @@
 import json
 import math
 import re
-import time
 
 import numpy as np
 import pytest
+
+import ensembles as E
 
 from granresp.claims import bootstrap, check_range, check_within, loglog_slope
 
@@ -23,13 +24,9 @@ SMOKE_CLAIMS = {
 
 
 @pytest.fixture(scope="module")
-def smoke(tmp_path_factory):
-    from granresp.validate import run_validation
-
+def smoke(tmp_path_factory, seed_set):
     out = tmp_path_factory.mktemp("validate")
-    t0 = time.perf_counter()
-    report = run_validation("smoke", out=out, quiet=True)
-    first = time.perf_counter() - t0
+    report, first = E.smoke_validation(seed_set, out)
     return out, report, first
 
 
@@ -44,6 +41,7 @@ def _table_rows(text):
     return rows
 
 
+@pytest.mark.ensemble
 def test_smoke_report_has_every_claim_with_finite_numbers(smoke):
     out, report, first = smoke
     assert report == out / "REPORT.md" and report.exists()
@@ -63,12 +61,14 @@ def test_smoke_report_has_every_claim_with_finite_numbers(smoke):
         if c["key"] != "fig3a_residual":                # the only row without a bootstrap
             lo, hi = c["ci"]
             assert math.isfinite(lo) and math.isfinite(hi) and lo <= hi, c
+    assert E.smoke_defects(out)["nonfinite_values"] == [] and E.smoke_defects(out)["bad_intervals"] == []
     assert "E* <R>" in text and "conversion factor 1" in text
     assert "## What accuracy costs in time" in text
     # the smoke run itself stays within the suite's budget (~1 min; slack for a loaded machine)
     assert first < 180, first
 
 
+@pytest.mark.ensemble
 def test_smoke_figures_exist_as_png_and_pdf(smoke):
     out, report, _ = smoke
     figs = json.loads((out / "figures" / "figures.json").read_text())
@@ -85,14 +85,13 @@ def test_smoke_figures_exist_as_png_and_pdf(smoke):
             assert "figures/moduli.png" in text
 
 
-def test_second_run_recomputes_nothing(smoke):
-    from granresp.validate import run_validation
-
+@pytest.mark.ensemble
+def test_second_run_recomputes_nothing(smoke, seed_set):
     out, report, _ = smoke
     first = json.loads((out / "provenance.json").read_text())
     assert len(first["executed"]) > 0
     before = report.read_text().split("## Claims")[1]
-    run_validation("smoke", out=out, quiet=True)
+    E.smoke_validation(seed_set, out)
     prov = json.loads((out / "provenance.json").read_text())
     assert prov["executed"] == []
     # the same numbers from the cache

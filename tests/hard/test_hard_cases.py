@@ -9,11 +9,13 @@ centres. Cases that have no linear response (floppy, unstable, unbalanced)
 must be reported, never "solved".
 """
 
+import math
 import warnings
 
 import numpy as np
 import pytest
 
+import ensembles as E
 import granresp
 from granresp.errors import UnstablePackingError
 from granresp.hessian import dof_index, dynamical_matrix
@@ -158,41 +160,35 @@ def _tangent_disk(pk, rattler, want_half_plane, overlap):
 
 # -- packings ------------------------------------------------------------------------------------
 
-def _jam_first(pred, n, p, law="hertz", seeds=range(12)):
-    """The first of ``jam(n, p, law, seed)`` over ``seeds`` that satisfies ``pred``."""
-    for seed in seeds:
-        pk = granresp.jam(n, p, law=law, seed=seed)
-        if pred(pk):
-            return pk
-    pytest.fail(f"no seed in {seeds} gives the packing this test needs")
+@pytest.fixture(scope="module")
+def hertz_1e6(seed_set):
+    """N = 64 Hertz at 1e-6 with rattler cages to play with (the first such seed of the set)."""
+    return E.SEARCHES["two_rattlers_hertz_1e-6"].packing(seed_set)
 
 
 @pytest.fixture(scope="module")
-def hertz_1e6():
-    """N = 64 Hertz at 1e-6 with rattler cages to play with."""
-    return _jam_first(lambda pk: pk.n_rattlers >= 2, 64, 1e-6)
-
-
-@pytest.fixture(scope="module")
-def tiny():
+def tiny(seed_set):
     """N = 16 at the finite-size isostatic limit: one contact above the Maxwell count."""
-    return _jam_first(lambda pk: len(pk.backbone) == 2 * pk.n_nonrattlers - 1, 16, 1e-4)
+    return E.SEARCHES["isostatic_plus_one_16"].packing(seed_set)
 
 
 # -- near jamming --------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("law, p, n, seed", [("hertz", 1e-6, 64, 0), ("hertz", 1e-7, 128, 0),
-                                             ("overlap", 1e-7, 64, 0)])
-def test_near_jamming_is_solved_to_the_float64_floor(law, p, n, seed, hertz_1e6):
-    pk = hertz_1e6 if (law, p, n, seed) == ("hertz", 1e-6, 64, 0) else granresp.jam(n, p, law=law, seed=seed)
+@pytest.mark.ensemble
+@pytest.mark.parametrize("law, p, n", E.NEAR_JAMMING)
+def test_near_jamming_is_solved_to_the_float64_floor(law, p, n, seed_set):
+    pk = E.near_jamming_packing(law, p, n, seed_set)
     assert pk.reduced_pressure == pytest.approx(p, rel=1e-6)
     rep, m = _full_check(pk)
-    # the stated floors are those of the data: smallest overlap ~ p^(1/(alpha-1)) resolved to ulp
-    assert rep.min_overlap > 1e3 * rep.ulp
-    assert rep.precision_floor < 1e-3  # float64 still resolves the response of these packings
+    # the stated floors are those of the data: smallest overlap ~ p^(1/(alpha-1)) resolved to ulp,
+    # and float64 still resolves the response (RESULTS.md, near_jamming_floors: their spread)
+    tag = f"{law}_{p:.0e}_{n}"
+    assert math.log10(rep.min_overlap / rep.ulp) >= E.bound("near_jamming_floors", f"log_overlap_ulps_{tag}").lo
+    assert math.log10(rep.precision_floor) <= E.bound("near_jamming_floors", f"log_precision_floor_{tag}").hi
     assert m.K > 0
 
 
+@pytest.mark.ensemble
 def test_tiny_n_is_isostatic_plus_one(tiny):
     """N = 16: one contact above the Maxwell count 2 N_nr - 2, i.e. z - z_iso(N) = 2 / N_nr."""
     nnr = tiny.n_nonrattlers
@@ -201,6 +197,7 @@ def test_tiny_n_is_isostatic_plus_one(tiny):
     _full_check(tiny)
 
 
+@pytest.mark.ensemble
 def test_one_contact_removed_is_refused_and_two_make_a_floppy_mode(tiny):
     c = tiny.backbone
     free = ~np.asarray(tiny.rattlers)
@@ -269,17 +266,15 @@ def test_unstable_square_lattice_reports_the_exact_negative_modes():
         elastic_moduli(pk, solver="amg")
 
 
-def test_shear_unstable_fixed_box_packing_is_flagged():
-    """Compression in a fixed square cell can leave G < 0 (2 of 20 seeds at N = 64, p = 3e-2)."""
-    for seed in [6, 7] + list(range(20)):
-        pk = granresp.jam(64, 3e-2, law="hertz", seed=seed)
-        with warnings.catch_warnings(record=True) as w:
-            warnings.simplefilter("always")
-            m = elastic_moduli(pk)
-        if not m.stable_to_shear:
-            break
-    else:
-        pytest.fail("no shear-unstable fixed-box packing among 20 seeds")
+@pytest.mark.ensemble
+def test_shear_unstable_fixed_box_packing_is_flagged(seed_set):
+    """Compression in a fixed square cell can leave G < 0 (N = 64, p = 3e-2: RESULTS.md gives the
+    rate, shear_unstable_64); the first such seed of the set."""
+    pk = E.SEARCHES["shear_unstable_64"].packing(seed_set)
+    seed = pk.metadata["seed"]
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        m = elastic_moduli(pk)
     assert any(issubclass(x.category, ShearUnstableWarning) and "shear-stabilised" in str(x.message) for x in w)
     assert m.G_min < 0 and stability(pk).stable  # stable to particle motion, not to the cell shape
     # independent check: finite pure or simple shear along the softest direction, re-minimised
@@ -322,6 +317,7 @@ def test_G_min_of_the_triangular_crystal_is_analytic():
 
 # -- rattlers and contacts at round-off ----------------------------------------------------------------
 
+@pytest.mark.ensemble
 def test_half_plane_three_contact_rattler_changes_nothing(hertz_1e6):
     pk = hertz_1e6
     base = _quiet_moduli(pk, solver="direct")
@@ -338,14 +334,15 @@ def test_half_plane_three_contact_rattler_changes_nothing(hertz_1e6):
     assert np.abs(m.C - base.C).max() <= 1e-13 * np.abs(base.C).max()
 
 
+@pytest.mark.ensemble
 @pytest.mark.parametrize("law, p", [("hertz", 1e-6), ("overlap", 1e-3)])
-def test_contacts_with_round_off_overlaps(law, p, hertz_1e6):
+def test_contacts_with_round_off_overlaps(law, p, hertz_1e6, seed_set):
     """A caged rattler moved to touch three neighbours by 1e-13 joins the backbone, stably.
 
     Hertz: stiffness ~ sqrt(delta), the particle is barely held (the softest mode). Harmonic:
     full stiffness whatever the overlap (at 1e-3, where its 1e-13 forces stay below the balance
     threshold)."""
-    pk = hertz_1e6 if law == "hertz" else _jam_first(lambda pk: pk.n_rattlers >= 2, 64, p, law=law)
+    pk = hertz_1e6 if law == "hertz" else E.SEARCHES["two_rattlers_overlap_1e-3"].packing(seed_set)
     for r in np.flatnonzero(pk.rattlers):
         q, tri = _tangent_disk(pk, r, want_half_plane=False, overlap=1e-13)
         if q is not None:
@@ -366,6 +363,7 @@ def test_contacts_with_round_off_overlaps(law, p, hertz_1e6):
     assert 0 < m.K - base.K <= bound
 
 
+@pytest.mark.ensemble
 def test_many_rattlers_change_nothing(hertz_1e6):
     """Small disks dropped into the voids (half as many again) are rattlers and leave C unchanged."""
     pk = hertz_1e6
@@ -401,15 +399,12 @@ def _min_image_vec(pk, v):
 
 # -- cells -------------------------------------------------------------------------------------
 
-def test_elongated_and_strongly_sheared_cells_give_the_same_solid():
+@pytest.mark.ensemble
+def test_elongated_and_strongly_sheared_cells_give_the_same_solid(seed_set):
     """A 1 x 8 periodic replica (aspect ratio 8), also described by the basis (a1, a2 + 8 a1), a
     45-degree shear: the same infinite packing, so the same elastic tensor. (The base packing must
     be stable to shear, see the next test.)"""
-    def solid(pk):
-        m = _quiet_moduli(pk)
-        return m.stable_to_shear and min(_acoustic_min(m, q) for q in np.eye(2)) > 0
-
-    pk = _jam_first(solid, 64, 3e-2, seeds=[1] + list(range(12)))
+    pk = E.SEARCHES["solid_64"].packing(seed_set)
     base = elastic_moduli(pk, solver="direct")
     long = _tile(pk, 1, 8)
     cell = np.asarray(long.cell)
@@ -421,22 +416,17 @@ def test_elongated_and_strongly_sheared_cells_give_the_same_solid():
         assert np.abs(m.C - base.C).max() <= 1e-9 * np.abs(base.C).max()
 
 
-def _acoustic_min(m, q):
-    """Smallest eigenvalue of the acoustic tensor ``A_ik = C_ijkl q_j q_l - p delta_ik`` (unit q)."""
-    A = np.einsum("ijkl,j,l->ik", m.C, q, q) - m.pressure * np.eye(2)
-    return float(np.linalg.eigvalsh(A)[0])
+_acoustic_min = E.acoustic_min
 
 
-def test_replica_with_a_negative_acoustic_tensor_is_a_saddle():
+@pytest.mark.ensemble
+def test_replica_with_a_negative_acoustic_tensor_is_a_saddle(seed_set):
     """A long-wavelength displacement ``u cos(q.x)`` costs ``(A/4) u.A(q).u`` with the acoustic
     tensor ``A_ik = C_ijkl q_j q_l - p delta_ik`` (prestressed; rotations cost ``-p``). Fixed-cell
     packings near jamming often have ``A(q)`` indefinite for some q: their 8-fold replica along q
     then has negative Hessian eigenvalues (reported, refused), although the packing itself is stable."""
 
-    def soft(pk):
-        return min(_acoustic_min(_quiet_moduli(pk), q) for q in np.eye(2)) < 0
-
-    pk = _jam_first(soft, 64, 1e-6)
+    pk = E.SEARCHES["acoustically_soft_64"].packing(seed_set)
     m = _quiet_moduli(pk)
     assert stability(pk).stable
     q = min(np.eye(2), key=lambda q: _acoustic_min(m, q))

@@ -34,6 +34,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
+import ensembles as E
 import granresp
 from granresp import Inflation, Packing, PointForce, SimpleShear, elastic_moduli, respond
 from granresp.planner import plan
@@ -51,8 +52,9 @@ FUZZ = settings(max_examples=max(60, _DEEP), **_common)
 
 
 @pytest.fixture(scope="module")
-def hertz():
-    pk = granresp.jam(32, 1e-2, law="hertz", seed=0)
+def hertz(seed_set):
+    # the first rattler-free packing of the seed set (RESULTS.md, no_rattlers_32: the hit rate)
+    pk = E.SEARCHES["no_rattlers_32"].packing(seed_set)
     assert pk.is_rectangular and pk.box[0] == pk.box[1] and pk.n_rattlers == 0
     return pk
 

@@ -1,0 +1,523 @@
+"""The statistics behind the ``ensemble`` tests, each a function of a *seed set*.
+
+A seed's packing is a function of the machine's BLAS kernel as well as of the seed
+(README, "Reproducibility"), so on another machine every test that draws on jammed
+packings sees another sample of the statistic it thresholds. The tests therefore do
+not threshold "the numbers of seed 3": each statistic here is computed from seed set
+``k`` — the seeds ``base + SEED_STRIDE * k`` — and its bounds sit where the measured
+distribution over many seed sets puts them (``validation/ensemble_thresholds.py``
+measures it over seed sets 0 … 24 and writes the quantiles, the mean, σ and each
+bound's margin in σ to ``validation/benchmarks/RESULTS.md``).
+
+``python -m pytest -m ensemble --seed-set K`` runs the ensemble tests on seed set K:
+what a machine with other kernels sees (seed set 0 is the default).
+
+Two kinds of statistic:
+
+* a *value* (a fitted modulus ratio, a convergence ratio, a floor): the bounds sit
+  ≥ 3.5 σ and beyond the measured extremes from the distribution;
+* a *search* (the first seed whose packing has a property, e.g. a shear-unstable
+  fixed cell): the test scans ``search`` seeds, set from the measured hit rate so
+  that no seed set comes up empty (the miss probability is in RESULTS.md).
+
+Each statistic names its *injections*: a wrong piece of physics (prestress dropped,
+the clamp removed, a wrong modulus convention) under which its bounds must fail;
+the validation script runs them and reports that they do.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import warnings
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Callable
+
+import numpy as np
+
+import granresp
+
+SEED_STRIDE = 1000
+
+
+def seeds(base, seed_set: int) -> list[int]:
+    """The seeds of ``base`` moved to seed set ``seed_set`` (disjoint for every set below 1000/len)."""
+    return [int(s) + SEED_STRIDE * int(seed_set) for s in base]
+
+
+@dataclass(frozen=True)
+class Bound:
+    """``lo <= values[key] <= hi`` (either side may be open)."""
+
+    key: str
+    lo: float = -math.inf
+    hi: float = math.inf
+
+    def holds(self, value: float) -> bool:
+        return bool(np.isfinite(value) and self.lo <= value <= self.hi)
+
+    def __str__(self):
+        if math.isinf(self.lo):
+            return f"{self.key} <= {self.hi:g}"
+        if math.isinf(self.hi):
+            return f"{self.key} >= {self.lo:g}"
+        return f"{self.lo:g} <= {self.key} <= {self.hi:g}"
+
+
+@dataclass(frozen=True)
+class Statistic:
+    """A statistic of the packings of one seed set, with the bounds a test puts on it.
+
+    ``compute(seed_set, **knobs) -> dict[str, float]``; ``injections`` maps the name of a
+    wrong piece of physics to the knobs under which ``compute`` commits it.
+    """
+
+    name: str
+    test: str
+    compute: Callable[..., dict]
+    bounds: tuple[Bound, ...]
+    injections: dict = field(default_factory=dict)
+    search: int | None = None        # for searches: how many seeds the test scans
+
+    def failures(self, values: dict) -> list[str]:
+        return [f"{b} fails: {b.key} = {values.get(b.key)!r}" for b in self.bounds
+                if not b.holds(values.get(b.key, math.nan))]
+
+    def check(self, values: dict):
+        bad = self.failures(values)
+        assert not bad, f"{self.name}: " + "; ".join(bad) + f" (values {values})"
+
+
+REGISTRY: dict[str, Statistic] = {}
+
+
+def register(stat: Statistic) -> Statistic:
+    REGISTRY[stat.name] = stat
+    return stat
+
+
+def quiet_moduli(pk, **kw):
+    with warnings.catch_warnings():  # fixed-shape packings may be flagged as shear-unstable
+        warnings.simplefilter("ignore")
+        return granresp.elastic_moduli(pk, **kw)
+
+
+def first_seed(pred, base: int, seed_set: int, search: int, jam) -> tuple[int, object]:
+    """(index, packing) of the first of ``search`` seeds of the set whose packing has ``pred``; (-1, None)."""
+    for k, s in enumerate(seeds(range(base, base + search), seed_set)):
+        pk = jam(s)
+        if pred(pk):
+            return k, pk
+    return -1, None
+
+
+# -------------------------------------------------------------------------------- point fits
+
+FIT_N, FIT_P, FIT_REALISATIONS = 1000, 1e-2, 16
+
+
+@lru_cache(maxsize=1)
+def fit_ensemble(seed_set: int):
+    """16 Hertzian packings, N = 1000, p = 1e-2, with their mean global K and G."""
+    pks = [granresp.jam(FIT_N, FIT_P, law="hertz", seed=s) for s in seeds(range(FIT_REALISATIONS), seed_set)]
+    ms = [granresp.elastic_moduli(p) for p in pks]
+    return pks, float(np.mean([m.K for m in ms])), float(np.mean([m.G for m in ms]))
+
+
+@contextlib.contextmanager
+def _patched(obj, name, value):
+    orig = getattr(obj, name)
+    setattr(obj, name, value)
+    try:
+        yield
+    finally:
+        setattr(obj, name, orig)
+
+
+def _point_fit(seed_set, boundary, twin_factor=1.0):
+    """Point fit of the seed set's ensemble over global K, G; ``twin_factor`` != 1 scales the
+    twin's moduli (2: the factor-2 energy convention U = C e e instead of C e e / 2)."""
+    from continuum.problems import PeriodicPointLoadProblem, PointLoadProblem
+
+    pks, K, G = fit_ensemble(seed_set)
+    with contextlib.ExitStack() as stack:
+        for cls in (PointLoadProblem, PeriodicPointLoadProblem):
+            orig = cls.solve
+            stack.enter_context(_patched(cls, "solve", lambda self, k, g, f, _o=orig:
+                                         _o(self, twin_factor * k, twin_factor * g, f)))
+        f = granresp.fit_moduli(pks, n_bootstrap=100, boundary=boundary)
+    return {"K_ratio": f.K / K, "G_ratio": f.G / G, "K_lo_ratio": f.K_ci[0] / K, "K_hi_ratio": f.K_ci[1] / K,
+            "G_lo_ratio": f.G_ci[0] / G, "G_hi_ratio": f.G_ci[1] / G}
+
+
+POINT_FIT_PERIODIC = register(Statistic(
+    "point_fit_periodic", "tests/test_fit.py::test_small_jammed_ensemble_agrees_with_global_moduli",
+    lambda k, **kw: _point_fit(k, "periodic", **kw),
+    (Bound("K_ratio", 0.25, 4.0), Bound("G_ratio", 0.8, 1.25)),
+    {"twin stiffness with the factor-2 energy convention": dict(twin_factor=2.0)}))
+
+POINT_FIT_CLAMPED = register(Statistic(
+    "point_fit_clamped", "tests/test_fit.py::test_clamped_rim_stiffens_the_shear_response_near_jamming",
+    lambda k, boundary="clamped": _point_fit(k, boundary),
+    (Bound("K_ratio", 0.9, 1.3), Bound("G_ratio", lo=1.0)),
+    {"the clamp removed (the load balanced periodically)": dict(boundary="periodic")}))
+
+
+# ------------------------------------------------------------------------ local response
+
+def _clamp_errors(seed_set, ignore_clamp_radius=False):
+    """Near-load contact-force change of clamped disks of growing R_c against the periodic cell."""
+    from granresp.local import PointForce, default_particle, distances_from
+
+    pk = granresp.jam(1600, 1e-2, law="hertz", seed=seeds([3], seed_set)[0])
+    p = default_particle(pk)
+    rp = granresp.respond(pk, PointForce(particle=p, boundary="periodic"))
+    c = pk.backbone
+    d = np.sqrt((distances_from(pk, p) ** 2).sum(axis=1))
+    near = d[c.i] < 2.0
+    L = float(pk.box[0])
+    err = []
+    for f in (0.1, 0.2, 0.3, 0.45):
+        rc = None if ignore_clamp_radius else f * L
+        r = granresp.respond(pk, PointForce(particle=p, boundary="clamped", clamp_radius=rc))
+        err.append(np.linalg.norm(r.df[near] - rp.df[near]) / np.linalg.norm(rp.df[near]))
+    return {"max_step_ratio": max(b / a for a, b in zip(err, err[1:])), "last_over_first": err[-1] / err[0],
+            "err_first": err[0]}
+
+
+CLAMP_CONVERGENCE = register(Statistic(
+    "clamp_convergence", "tests/test_local.py::test_clamped_and_periodic_agree_near_the_load",
+    _clamp_errors, (Bound("max_step_ratio", hi=1.0), Bound("last_over_first", hi=0.6)),
+    {"clamp radius ignored (the default R_c every time)": dict(ignore_clamp_radius=True)}))
+
+
+def _ring_values(seed_set, dR=1.0):
+    """Inflation of the default grain of one N = 400 packing: ring amplitude A and plateau of h r^2 / A."""
+    from granresp.local import Inflation, default_particle
+    from granresp.rings import fit_amplitude, plateau, ring_stats
+
+    pk = granresp.jam(400, 1e-2, law="hertz", seed=seeds([7], seed_set)[0])
+    p = default_particle(pk)
+    r = granresp.respond(pk, Inflation(particle=p, dR=dR))
+    s = ring_stats(pk, r, p, np.linspace(0.5, 8.0, 16))
+    A, _ = fit_amplitude(s, 1.5, 7.0)
+    return {"amplitude": A, "plateau": plateau(s, A, 3.0, 7.0)}
+
+
+# ------------------------------------------------------------------------------- jamming
+
+HERTZ_LADDER = (1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6)
+
+
+@lru_cache(maxsize=1)
+def hertz_series(seed_set: int):
+    """jam_series(96, 1e-1 … 1e-6, Hertz) of the seed set (seed 5 in set 0)."""
+    return tuple(granresp.jam_series(96, list(HERTZ_LADDER), law="hertz", seed=seeds([5], seed_set)[0]))
+
+
+def spectrum_margins(pk, keep_rattlers=False):
+    """log10(lowest non-trivial |w| / median |w|) and log10(largest trivial |w| / median |w|) of H.
+
+    ``keep_rattlers`` (an injected error): H over every particle and contact, rattlers not removed."""
+    from granresp.hessian import dof_index, dynamical_matrix
+
+    if keep_rattlers:
+        H = dynamical_matrix(pk.contacts, dof_index(np.ones(pk.n, bool)))
+    else:
+        H = dynamical_matrix(pk.backbone, dof_index(~pk.rattlers))
+    w = np.linalg.eigvalsh(H.toarray())
+    scale = np.median(np.abs(w))
+    return math.log10(abs(w[2]) / scale), math.log10(max(abs(w[0]), abs(w[1]), 1e-300) / scale)
+
+
+def _series_values(seed_set, stop_at=None):
+    """Δz down the ladder, as contacts lost (N Δ(Δz) / 2), and the spectra's margins.
+
+    At N = 96 a decade below 1e-4 loses only a few contacts (1e-5 → 1e-6: 1.6 ± 1.3, and
+    Δz can rise as rattlers rejoin), so single decades are tested down to 1e-4 and the
+    rest as 1e-3 → 1e-6. ``stop_at`` (an injected error): the ladder stops at that pressure
+    and every lower target is the packing jammed there."""
+    series = hertz_series(seed_set)
+    if stop_at is not None:
+        k = HERTZ_LADDER.index(stop_at)
+        series = series[:k + 1] + (series[k],) * (len(series) - k - 1)
+    dz = [p.delta_z * p.n / 2 for p in series]
+    lo, triv = zip(*(spectrum_margins(series[k]) for k in (0, 3, 5)))
+    return {"lost_per_decade_to_1e-4": min(a - b for a, b in zip(dz[:4], dz[1:4])),
+            "lost_1e-3_to_1e-6": dz[2] - dz[5], "log_lowest_mode": min(lo), "log_trivial_mode": max(triv)}
+
+
+HERTZ_LADDER_STAT = register(Statistic(
+    "hertz_ladder", "tests/test_jam.py::test_pressure_ordering_and_delta_z_decreases",
+    _series_values, (Bound("lost_per_decade_to_1e-4", lo=0.5), Bound("lost_1e-3_to_1e-6", lo=0.5),
+                     Bound("log_lowest_mode", lo=-10.0), Bound("log_trivial_mode", hi=-10.0)),
+    {"the ladder stops at 1e-2 (lower targets not reached)": dict(stop_at=1e-2)}))
+
+
+RING_AMPLITUDE = register(Statistic(
+    "ring_amplitude", "tests/test_local.py::test_ring_stats_combine_and_plateau",
+    lambda k, dR=1.0: _ring_values(k, dR=dR), (Bound("amplitude", lo=0.0), Bound("plateau", lo=0.0)),
+    {"the inflation's sign flipped (dR < 0 read as growth)": dict(dR=-1.0)}))
+
+
+HARMONIC_LADDER = (1e-3, 1e-5, 1e-7)
+
+
+@lru_cache(maxsize=1)
+def harmonic_series(seed_set: int):
+    """jam_series(64, 1e-3 … 1e-7, absolute-overlap harmonic) of the seed set (seed 1 in set 0)."""
+    return tuple(granresp.jam_series(64, list(HARMONIC_LADDER), law="overlap", alpha=2.0,
+                                     seed=seeds([1], seed_set)[0]))
+
+
+def _harmonic_values(seed_set, keep_rattlers=False):
+    lo, triv = zip(*(spectrum_margins(p, keep_rattlers) for p in harmonic_series(seed_set)))
+    return {"log_lowest_mode": min(lo), "log_trivial_mode": max(triv)}
+
+
+HARMONIC_LADDER_STAT = register(Statistic(
+    "harmonic_ladder", "tests/test_jam.py::test_harmonic_series_acceptance_down_to_1e_7",
+    _harmonic_values, (Bound("log_lowest_mode", lo=-10.0), Bound("log_trivial_mode", hi=-10.0)),
+    {"rattlers kept in the linear system": dict(keep_rattlers=True)}))
+
+
+# ------------------------------------------------------------------------- global moduli
+
+def _amg_direct(seed_set, tol=1e-12):
+    p = granresp.jam(400, 1e-6, law="hertz", seed=seeds([2], seed_set)[0])
+    d = quiet_moduli(p, solver="direct")
+    a = quiet_moduli(p, solver="amg", tol=tol)
+    return {"log_rel_diff": math.log10(max(abs(a.K / d.K - 1), abs(a.G / d.G - 1), 1e-17)),
+            "converged": float(a.solver_info.converged)}
+
+
+AMG_DIRECT = register(Statistic(
+    "amg_direct", "tests/test_moduli.py::test_amg_agrees_with_direct_near_jamming",
+    _amg_direct, (Bound("log_rel_diff", hi=-8.0), Bound("converged", lo=1.0)),
+    {"AMG stopped at tol = 1e-6": dict(tol=1e-6)}))
+
+
+@lru_cache(maxsize=1)
+def moduli_packing(seed_set: int):
+    """jam(128, 1e-3, Hertz) of the seed set (seed 11 in set 0): the packing of tests/test_moduli.py."""
+    return granresp.jam(128, 1e-3, law="hertz", seed=seeds([11], seed_set)[0])
+
+
+STRAINS = (np.diag([1.0, 1.0]), np.diag([1.0, -1.0]), np.array([[0.0, 1.0], [1.0, 0.0]]),
+           np.array([[0.3, -0.7], [-0.7, 0.2]]))
+
+
+def finite_strain_error(pk, e, prestress=True, eps=1e-6):
+    """max |d sigma/d e (central finite strain, re-minimised) - B e| / max |B e|."""
+    from granresp.minimize import polish
+
+    m = granresp.elastic_moduli(pk, prestress=prestress)
+    sig = []
+    for s in (+eps, -eps):
+        F = np.eye(2) + s * e
+        q = granresp.Packing(positions=pk.positions @ F.T, radii=pk.radii, box=F @ pk.cell, law=pk.law,
+                             alpha=pk.alpha, epsilon=pk.epsilon)
+        sig.append(polish(q).stress)
+    dsig = (sig[0] - sig[1]) / (2 * eps)
+    pred = np.einsum("abcd,cd->ab", m.B, e)
+    return float(np.abs(dsig - pred).max() / np.abs(pred).max())
+
+
+def _finite_strain(seed_set, prestress=True):
+    pk = moduli_packing(seed_set)
+    return {"log_max_rel_error": math.log10(max(finite_strain_error(pk, e, prestress) for e in STRAINS))}
+
+
+FINITE_STRAIN = register(Statistic(
+    "finite_strain", "tests/test_moduli.py::test_finite_strain_matches_stress_strain_tensor",
+    _finite_strain, (Bound("log_max_rel_error", hi=-5.0),),
+    {"prestress dropped from the linear response": dict(prestress=False)}))
+
+
+# -------------------------------------------------------------------- near jamming (hard)
+
+NEAR_JAMMING = (("hertz", 1e-6, 64), ("hertz", 1e-7, 128), ("overlap", 1e-7, 64))
+
+
+def near_jamming_packing(law, p, n, seed_set):
+    return granresp.jam(n, p, law=law, seed=seeds([0], seed_set)[0])
+
+
+def _floors(seed_set, float32=False):
+    from granresp.conditioning import stability
+
+    out = {}
+    for law, p, n in NEAR_JAMMING:
+        pk = near_jamming_packing(law, p, n, seed_set)
+        if float32:  # centres stored in single precision: the overlaps lose their digits
+            pk = pk.replace(positions=np.asarray(pk.positions, np.float32).astype(np.float64))
+        rep = stability(pk)
+        tag = f"{law}_{p:.0e}_{n}"
+        out[f"log_overlap_ulps_{tag}"] = math.log10(rep.min_overlap / rep.ulp) if rep.min_overlap > 0 else -math.inf
+        out[f"log_precision_floor_{tag}"] = math.log10(rep.precision_floor)
+    return out
+
+
+NEAR_JAMMING_FLOORS = register(Statistic(
+    "near_jamming_floors", "tests/hard/test_hard_cases.py::test_near_jamming_is_solved_to_the_float64_floor",
+    _floors,
+    tuple(b for law, p, n in NEAR_JAMMING for b in (Bound(f"log_overlap_ulps_{law}_{p:.0e}_{n}", lo=3.0),
+                                                    Bound(f"log_precision_floor_{law}_{p:.0e}_{n}", hi=-3.0))),
+    {"centres stored in float32": dict(float32=True)}))
+
+
+# ------------------------------------------------------------------------------ searches
+# Tests that need a packing with a property scan the seeds of their set for the first
+# that has it; "search" is how many they scan (RESULTS.md: the hit rate per seed).
+
+@dataclass(frozen=True)
+class Search:
+    """The first seed of a set whose ``jam(n, p, seed, **jam_kw)`` satisfies ``pred``, among ``search``."""
+
+    pred: Callable
+    n: int
+    p: float
+    search: int
+    jam_kw: dict = field(default_factory=dict)
+
+    def find(self, seed_set: int):
+        """(index in the set, packing); (-1, None) if no seed of the ``search`` has the property."""
+        return first_seed(self.pred, 0, seed_set, self.search,
+                          lambda s: granresp.jam(self.n, self.p, seed=s, **self.jam_kw))
+
+    def packing(self, seed_set: int):
+        """The packing the test needs; AssertionError (naming the hit rate's source) if none."""
+        k, pk = self.find(seed_set)
+        assert pk is not None, (f"no seed among the {self.search} of seed set {seed_set} gives "
+                                f"jam({self.n}, {self.p:g}, {self.jam_kw}) with {self.pred.__name__} "
+                                "(RESULTS.md gives the measured hit rate)")
+        return pk
+
+
+SEARCHES: dict[str, Search] = {}
+
+
+def search_statistic(name, test, search: Search):
+    SEARCHES[name] = search
+    return register(Statistic(name, test, lambda k: {"first_hit": float(search.find(k)[0])},
+                              (Bound("first_hit", lo=0.0),), search=search.search))
+
+
+def acoustic_min(m, q):
+    """Smallest eigenvalue of ``A_ik = C_ijkl q_j q_l - p delta_ik`` (unit q)."""
+    A = np.einsum("ijkl,j,l->ik", m.C, q, q) - m.pressure * np.eye(2)
+    return float(np.linalg.eigvalsh(A)[0])
+
+
+def shear_unstable(pk):
+    return not quiet_moduli(pk).stable_to_shear
+
+
+def negative_fixed_shape_G(pk):
+    m = quiet_moduli(pk)
+    return min(m.G_simple, m.G_pure) < -0.05 * m.K
+
+
+def solid(pk):
+    m = quiet_moduli(pk)
+    return m.stable_to_shear and min(acoustic_min(m, q) for q in np.eye(2)) > 0
+
+
+def acoustically_soft(pk):
+    return min(acoustic_min(quiet_moduli(pk), q) for q in np.eye(2)) < 0
+
+
+def isostatic_plus_one(pk):
+    return len(pk.backbone) == 2 * pk.n_nonrattlers - 1
+
+
+def two_rattlers(pk):
+    return pk.n_rattlers >= 2
+
+
+def has_rattlers(pk):
+    return pk.n_rattlers > 0
+
+
+def no_rattlers(pk):
+    return pk.n_rattlers == 0
+
+
+HARD = "tests/hard/test_hard_cases.py::"
+search_statistic("shear_unstable_64", HARD + "test_shear_unstable_fixed_box_packing_is_flagged",
+                 Search(shear_unstable, 64, 3e-2, 60, dict(law="hertz")))
+search_statistic("negative_G_256", "tests/test_jam.py::fixed_and_free_shape",
+                 Search(negative_fixed_shape_G, 256, 3e-2, 80))
+search_statistic("two_rattlers_hertz_1e-6", HARD + "hertz_1e6", Search(two_rattlers, 64, 1e-6, 12, dict(law="hertz")))
+search_statistic("two_rattlers_overlap_1e-3", HARD + "test_contacts_with_round_off_overlaps",
+                 Search(two_rattlers, 64, 1e-3, 12, dict(law="overlap")))
+search_statistic("isostatic_plus_one_16", HARD + "tiny", Search(isostatic_plus_one, 16, 1e-4, 12, dict(law="hertz")))
+search_statistic("solid_64", HARD + "test_elongated_and_strongly_sheared_cells_give_the_same_solid",
+                 Search(solid, 64, 3e-2, 12, dict(law="hertz")))
+search_statistic("acoustically_soft_64", HARD + "test_replica_with_a_negative_acoustic_tensor_is_a_saddle",
+                 Search(acoustically_soft, 64, 1e-6, 12, dict(law="hertz")))
+search_statistic("rattlers_128", "tests/test_moduli.py::test_rattlers_removed_by_hand_change_nothing",
+                 Search(has_rattlers, 128, 1e-3, 12, dict(law="hertz")))
+search_statistic("no_rattlers_32", "tests/hard/test_properties.py::hertz",
+                 Search(no_rattlers, 32, 1e-2, 12, dict(law="hertz")))
+
+
+def bound(stat: str, key: str) -> Bound:
+    """The bound that statistic ``stat`` puts on ``key``."""
+    return next(b for b in REGISTRY[stat].bounds if b.key == key)
+
+
+# ---------------------------------------------------------------------- validation smoke
+
+def smoke_validation(seed_set: int, out):
+    """``granresp validate --smoke`` into ``out`` with every jammed ensemble drawn from seed set ``seed_set``.
+
+    Returns (report path, wall seconds). Seed set 0 is the mode's own seeds (0, 1, …)."""
+    import time
+
+    import granresp.validate as V
+
+    orig = V._scene
+
+    def seeded(data, name):
+        if "files" not in data.get("packings", {}):
+            data["packings"]["seed"] = seeds([0], seed_set)[0]
+        return orig(data, name)
+
+    t0 = time.perf_counter()
+    with _patched(V, "_scene", seeded):
+        report = V.run_validation("smoke", out=out, quiet=True)
+    return report, time.perf_counter() - t0
+
+
+def smoke_defects(out) -> dict:
+    """Claims of a smoke report whose value is not finite, or whose interval is not a finite [lo, hi]."""
+    import json
+    from pathlib import Path
+
+    claims = json.loads((Path(out) / "claims.json").read_text())
+    bad_value = [c["key"] for c in claims if not math.isfinite(c["value"])]
+    bad_ci = [c["key"] for c in claims if c["key"] != "fig3a_residual"
+              and not (math.isfinite(c["ci"][0]) and math.isfinite(c["ci"][1]) and c["ci"][0] <= c["ci"][1])]
+    return {"nonfinite_values": bad_value, "bad_intervals": bad_ci, "claims": [c["key"] for c in claims]}
+
+
+def _smoke_values(seed_set, lose_crossover=False):
+    """``lose_crossover`` (an injected error): the ring crossover length is never found (NaN)."""
+    import tempfile
+
+    import granresp.rings as R
+
+    nan = (lambda *a, **k: math.nan) if lose_crossover else R.crossover_length
+    with tempfile.TemporaryDirectory() as tmp, _patched(R, "crossover_length", nan):
+        _, wall = smoke_validation(seed_set, tmp)
+        d = smoke_defects(tmp)
+    return {"defects": float(len(d["nonfinite_values"]) + len(d["bad_intervals"])), "claims": float(len(d["claims"])),
+            "wall_seconds": wall}
+
+
+SMOKE = register(Statistic(
+    "validation_smoke", "tests/test_validate.py::test_smoke_report_has_every_claim_with_finite_numbers",
+    _smoke_values, (Bound("defects", hi=0.0), Bound("claims", lo=30.0, hi=30.0), Bound("wall_seconds", hi=180.0)),
+    {"the ring crossover length lost (NaN)": dict(lose_crossover=True)}))
