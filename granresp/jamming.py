@@ -2,7 +2,9 @@
 
 Protocol: random centres in a square cell at packing fraction ``phi0``,
 enthalpy ``U + pA`` minimised with the cell scale free (L-BFGS or FIRE), then
-Newton–Raphson polishing with the sparse Hessian to round-off force balance.
+Newton–Raphson polishing with the sparse Hessian to round-off force balance
+(where that stalls beside a saddle of the enthalpy, a step down its negative
+mode and a new relaxation; taken only where the jam would otherwise fail).
 With ``box="shear"`` the whole cell shape is free as well (xx, yy and xy of
 an upper-triangular cell), so the packing ends with ``sigma = -p I`` to
 round-off and is stable to every strain of the cell: a *shear-stabilised*

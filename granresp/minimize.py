@@ -37,6 +37,10 @@ their overlaps so that they carry no force. Contacts that touch a rattler are
 left out of a trial step's enthalpy: the rattler will move out of the way, so
 such a contact must not veto the step (with harmonic contacts, whose stiffness
 does not vanish at zero overlap, it used to stall Newton at ~1e-6).
+
+Where the first-order stage comes to rest beside a saddle, the damped Newton
+steps find no descent direction; :func:`escape_saddle` then steps down the
+lowest (negative) mode of the dynamical matrix, and the caller relaxes again.
 """
 
 from __future__ import annotations

@@ -54,6 +54,18 @@ def _peak_weight(pdf):
     return float(pdf[np.abs(c - np.pi / 2) < ALPHA_PEAK_HALF_WIDTH].sum())
 
 
+def _peak_growth(e_lo, e_hi, ld, i_lo, i_hi):
+    """Weight of P(α) within π/2 ± π/20 at the lowest p over that at the highest p.
+
+    Where no contact of the highest-p realisations falls in the window (compression at
+    high p, few realisations: its P(α) sits near π), that weight counts as half a
+    contact's (a continuity correction): the ratio stays finite, and is then a lower
+    bound of the growth."""
+    h_hi = sum(e_hi[ld][j]["alpha_counts"] for j in i_hi)
+    w_hi = max(_peak_weight(h_hi / h_hi.sum()), 0.5 / h_hi.sum())
+    return _peak_weight(_pooled_alpha(e_lo, ld, i_lo)) / w_hi
+
+
 def compute_claims(data) -> list:
     """All claims (list of :class:`granresp.claims.Claim`), in report order."""
     M = data["mode"]
@@ -168,8 +180,7 @@ def _alpha_claims(G, B, n):
         res.append(Claim(f"alpha_{ld}_peak_half_pi_low_p", f"P(α), {name}, lowest p ({G[lo]['pressure'].mean():.0e}): "
                          "|position of the maximum / π − 1/2|", "0 (peak at π/2)", v, ci, "≤ 0.05",
                          check_range(v, hi=0.05), _used(G, n), "", ns))
-        v, ci, ns = bootstrap(groups, lambda idx, ld=ld: _peak_weight(_pooled_alpha(G[lo], ld, idx[lo])) /
-                              _peak_weight(_pooled_alpha(G[hi], ld, idx[hi])), B)
+        v, ci, ns = bootstrap(groups, lambda idx, ld=ld: _peak_growth(G[lo], G[hi], ld, idx[lo], idx[hi]), B)
         res.append(Claim(f"alpha_{ld}_peak_grows", f"P(α), {name}: weight within π/2 ± π/20 at lowest / highest p",
                          "> 1 (peak grows as p → 0)", v, ci, "lower CI bound > 1",
                          bool(np.isfinite(ci[0]) and ci[0] > 1), _used(G, n), "uniform P(α) puts 0.1 there", ns))

@@ -135,6 +135,7 @@ def _patched(obj, name, value):
         setattr(obj, name, orig)
 
 
+@lru_cache(maxsize=4)
 def _point_fit(seed_set, boundary, twin_factor=1.0):
     """Point fit of the seed set's ensemble over global K, G; ``twin_factor`` != 1 scales the
     twin's moduli (2: the factor-2 energy convention U = C e e instead of C e e / 2)."""
@@ -154,13 +155,22 @@ def _point_fit(seed_set, boundary, twin_factor=1.0):
 POINT_FIT_PERIODIC = register(Statistic(
     "point_fit_periodic", "tests/test_fit.py::test_small_jammed_ensemble_agrees_with_global_moduli",
     lambda k, **kw: _point_fit(k, "periodic", **kw),
-    (Bound("K_ratio", 0.25, 4.0), Bound("G_ratio", 0.8, 1.25)),
+    (Bound("K_ratio", 0.15, 2.0), Bound("G_ratio", 0.75, 1.35)),
     {"twin stiffness with the factor-2 energy convention": dict(twin_factor=2.0)}))
+
+def _clamped_fit(seed_set, boundary="clamped"):
+    """The clamped fit of the ensemble, and ``rim_ratio``: its G over the periodic fit's G on the
+    same packings (paired, so the realisation noise common to both cancels: the ratio scatters
+    by 0.08 over seed sets where G_fit / G does by 0.10). ``boundary`` (an injected error):
+    "periodic" removes the clamp."""
+    out = dict(_point_fit(seed_set, boundary))
+    out["rim_ratio"] = out["G_ratio"] / _point_fit(seed_set, "periodic")["G_ratio"]
+    return out
+
 
 POINT_FIT_CLAMPED = register(Statistic(
     "point_fit_clamped", "tests/test_fit.py::test_clamped_rim_stiffens_the_shear_response_near_jamming",
-    lambda k, boundary="clamped": _point_fit(k, boundary),
-    (Bound("K_ratio", 0.9, 1.3), Bound("G_ratio", lo=1.0)),
+    _clamped_fit, (Bound("K_ratio", 0.9, 1.3), Bound("rim_ratio", lo=1.005)),
     {"the clamp removed (the load balanced periodically)": dict(boundary="periodic")}))
 
 
@@ -192,17 +202,33 @@ CLAMP_CONVERGENCE = register(Statistic(
     {"clamp radius ignored (the default R_c every time)": dict(ignore_clamp_radius=True)}))
 
 
-def _ring_values(seed_set, dR=1.0):
-    """Inflation of the default grain of one N = 400 packing: ring amplitude A and plateau of h r^2 / A."""
-    from granresp.local import Inflation, default_particle
-    from granresp.rings import fit_amplitude, plateau, ring_stats
+RING_REALISATIONS = 16
 
-    pk = granresp.jam(400, 1e-2, law="hertz", seed=seeds([7], seed_set)[0])
-    p = default_particle(pk)
-    r = granresp.respond(pk, Inflation(particle=p, dR=dR))
-    s = ring_stats(pk, r, p, np.linspace(0.5, 8.0, 16))
-    A, _ = fit_amplitude(s, 1.5, 7.0)
-    return {"amplitude": A, "plateau": plateau(s, A, 3.0, 7.0)}
+
+def _ring_values(seed_set, dR=1.0):
+    """Inflation of the default grain of 16 packings (N = 400, p = 1e-2), rings combined:
+    the amplitude A of ``<df_r> = A / r^2 + C`` and the plateau of ``h r^2 / A``.
+
+    The sign of A is an ensemble property: one packing's A is negative for one seed in six
+    (its mean is ~1 σ of the packing-to-packing spread), 8 combined sit 2.7 σ above zero,
+    16 combined ~3.9 σ (RESULTS.md, ring_amplitude)."""
+    from granresp.local import Inflation, default_particle
+    from granresp.rings import combine, fit_amplitude, plateau, ring_stats
+
+    stats = []
+    for s in seeds(range(7, 7 + RING_REALISATIONS), seed_set):
+        pk = granresp.jam(400, 1e-2, law="hertz", seed=s)
+        p = default_particle(pk)
+        stats.append(ring_stats(pk, granresp.respond(pk, Inflation(particle=p, dR=dR)), p, np.linspace(0.5, 8.0, 16)))
+    st = combine(stats)
+    A, _ = fit_amplitude(st, 1.5, 7.0)
+    return {"amplitude": A, "plateau": plateau(st, A, 3.0, 7.0)}
+
+
+RING_AMPLITUDE = register(Statistic(
+    "ring_amplitude", "tests/test_local.py::test_inflation_pushes_the_rings_outward",
+    lambda k, dR=1.0: _ring_values(k, dR=dR), (Bound("amplitude", lo=0.0), Bound("plateau", lo=0.0)),
+    {"the inflation's sign flipped (dR < 0 read as growth)": dict(dR=-1.0)}))
 
 
 # ------------------------------------------------------------------------------- jamming
@@ -216,16 +242,15 @@ def hertz_series(seed_set: int):
     return tuple(granresp.jam_series(96, list(HERTZ_LADDER), law="hertz", seed=seeds([5], seed_set)[0]))
 
 
-def spectrum_margins(pk, keep_rattlers=False):
+def spectrum_margins(pk, overlap_cutoff=0.0):
     """log10(lowest non-trivial |w| / median |w|) and log10(largest trivial |w| / median |w|) of H.
 
-    ``keep_rattlers`` (an injected error): H over every particle and contact, rattlers not removed."""
+    ``overlap_cutoff`` (an injected error): contacts whose overlap is below it (length) are
+    missed, as by a contact search with an absolute tolerance."""
     from granresp.hessian import dof_index, dynamical_matrix
 
-    if keep_rattlers:
-        H = dynamical_matrix(pk.contacts, dof_index(np.ones(pk.n, bool)))
-    else:
-        H = dynamical_matrix(pk.backbone, dof_index(~pk.rattlers))
+    c = pk.backbone
+    H = dynamical_matrix(c.select(c.delta > overlap_cutoff), dof_index(~pk.rattlers))
     w = np.linalg.eigvalsh(H.toarray())
     scale = np.median(np.abs(w))
     return math.log10(abs(w[2]) / scale), math.log10(max(abs(w[0]), abs(w[1]), 1e-300) / scale)
@@ -255,12 +280,6 @@ HERTZ_LADDER_STAT = register(Statistic(
     {"the ladder stops at 1e-2 (lower targets not reached)": dict(stop_at=1e-2)}))
 
 
-RING_AMPLITUDE = register(Statistic(
-    "ring_amplitude", "tests/test_local.py::test_ring_stats_combine_and_plateau",
-    lambda k, dR=1.0: _ring_values(k, dR=dR), (Bound("amplitude", lo=0.0), Bound("plateau", lo=0.0)),
-    {"the inflation's sign flipped (dR < 0 read as growth)": dict(dR=-1.0)}))
-
-
 HARMONIC_LADDER = (1e-3, 1e-5, 1e-7)
 
 
@@ -271,15 +290,15 @@ def harmonic_series(seed_set: int):
                                      seed=seeds([1], seed_set)[0]))
 
 
-def _harmonic_values(seed_set, keep_rattlers=False):
-    lo, triv = zip(*(spectrum_margins(p, keep_rattlers) for p in harmonic_series(seed_set)))
+def _harmonic_values(seed_set, overlap_cutoff=0.0):
+    lo, triv = zip(*(spectrum_margins(p, overlap_cutoff) for p in harmonic_series(seed_set)))
     return {"log_lowest_mode": min(lo), "log_trivial_mode": max(triv)}
 
 
 HARMONIC_LADDER_STAT = register(Statistic(
     "harmonic_ladder", "tests/test_jam.py::test_harmonic_series_acceptance_down_to_1e_7",
     _harmonic_values, (Bound("log_lowest_mode", lo=-10.0), Bound("log_trivial_mode", hi=-10.0)),
-    {"rattlers kept in the linear system": dict(keep_rattlers=True)}))
+    {"contacts with overlaps below 1e-6 <d> missed": dict(overlap_cutoff=1e-6)}))
 
 
 # ------------------------------------------------------------------------- global moduli
@@ -308,10 +327,23 @@ STRAINS = (np.diag([1.0, 1.0]), np.diag([1.0, -1.0]), np.array([[0.0, 1.0], [1.0
            np.array([[0.3, -0.7], [-0.7, 0.2]]))
 
 
-def finite_strain_error(pk, e, prestress=True, eps=1e-6):
+def finite_strain_amplitude(pk) -> float:
+    """The strain of the finite-strain check: 1e-6, or less where a contact is barely closed.
+
+    The strain moves contacts by ~ strain x L; once that is a fair fraction of the
+    smallest overlap, the Hertz force of that contact (~ delta^3/2) is no longer
+    linear over the step (N = 128, p = 1e-3, one seed set in 25: delta_min = 2.7e-5 <d>
+    against 1e-6 L = 1.1e-5 <d> gave a 1e-4 error in simple shear). So the strain stays
+    below 1e-2 delta_min / L."""
+    L = math.sqrt(pk.area)
+    return min(1e-6, 1e-2 * float(pk.backbone.delta.min()) / L)
+
+
+def finite_strain_error(pk, e, prestress=True, eps=None):
     """max |d sigma/d e (central finite strain, re-minimised) - B e| / max |B e|."""
     from granresp.minimize import polish
 
+    eps = finite_strain_amplitude(pk) if eps is None else eps
     m = granresp.elastic_moduli(pk, prestress=prestress)
     sig = []
     for s in (+eps, -eps):
@@ -447,8 +479,8 @@ def no_rattlers(pk):
 HARD = "tests/hard/test_hard_cases.py::"
 search_statistic("shear_unstable_64", HARD + "test_shear_unstable_fixed_box_packing_is_flagged",
                  Search(shear_unstable, 64, 3e-2, 60, dict(law="hertz")))
-search_statistic("negative_G_256", "tests/test_jam.py::fixed_and_free_shape",
-                 Search(negative_fixed_shape_G, 256, 3e-2, 80))
+search_statistic("negative_G_64", "tests/test_jam.py::fixed_and_free_shape",
+                 Search(negative_fixed_shape_G, 64, 3e-2, 200))
 search_statistic("two_rattlers_hertz_1e-6", HARD + "hertz_1e6", Search(two_rattlers, 64, 1e-6, 12, dict(law="hertz")))
 search_statistic("two_rattlers_overlap_1e-3", HARD + "test_contacts_with_round_off_overlaps",
                  Search(two_rattlers, 64, 1e-3, 12, dict(law="overlap")))

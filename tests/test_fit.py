@@ -83,19 +83,21 @@ def test_crystal_periodic_point_fit_matches_analytic_moduli():
 
 @pytest.mark.ensemble
 def test_small_jammed_ensemble_agrees_with_global_moduli(seed_set):
-    # periodic geometry: no pinned rim (see the next test). 8 packings, N = 1000, p = 1e-2.
-    # G is pinned; K is not (under prescribed forces K enters through 1 - nu ~ 2G/K, so its
-    # fitted value scatters over a factor of several between seed sets): the K bound is the
-    # measured spread (RESULTS.md, point_fit_periodic) and catches conventions off by 2
+    # periodic geometry: no pinned rim (see the next test). 16 packings, N = 1000, p = 1e-2.
+    # Over seed sets G_fit / G = 1.04 ± 0.08 and K_fit / K = 1.0 ± 0.24 (under prescribed forces
+    # K enters only through 1 - nu ~ 2G/K, so it is weakly determined); the bounds sit >= 3.5 σ
+    # out (RESULTS.md, point_fit_periodic). With 8 packings G's spread was 0.054 and the old
+    # 15% bound sat 2 σ from the mean: the test failed on a machine whose BLAS made other packings.
     stat = E.POINT_FIT_PERIODIC
     stat.check(stat.compute(seed_set))
 
 
 @pytest.mark.ensemble
 def test_clamped_rim_stiffens_the_shear_response_near_jamming(seed_set):
-    # the pinned grains beyond R_c stiffen the disk (module docstring of granresp.fit): the lower
-    # end of G's interval stays above the global G; K, fixed by the clamp's uniform compression,
-    # stays close to the global K (RESULTS.md, point_fit_clamped)
+    # the pinned grains beyond R_c stiffen the disk (module docstring of granresp.fit): on the same
+    # packings the clamped fit's G exceeds the periodic fit's (the previous test's, cached), by
+    # 29% ± 8% over seed sets; K, fixed by the clamp's uniform compression, comes out 11% ± 3%
+    # above the global K (RESULTS.md, point_fit_clamped)
     stat = E.POINT_FIT_CLAMPED
     stat.check(stat.compute(seed_set))
 

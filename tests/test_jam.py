@@ -129,10 +129,11 @@ def _enthalpy_second_difference(pk, F, pressure):
 @pytest.fixture(scope="module")
 def fixed_and_free_shape(seed_set):
     """Packings made by compression at fixed (square) cell shape whose shear modulus is
-    negative (N = 256, Hertz, p = 3e-2), each with its shear-stabilised twin from the same
+    negative (N = 64, Hertz, p = 3e-2), each with its shear-stabilised twin from the same
     seed. Searched among the seeds of the set rather than hard-coded, so that the test does
-    not depend on the minimiser's trajectory (RESULTS.md, negative_G_256: the hit rate)."""
-    search = E.SEARCHES["negative_G_256"]
+    not depend on the minimiser's trajectory (RESULTS.md, negative_G_64: the hit rate; at
+    N = 256 it was one seed in 45, too rare to find in every set)."""
+    search = E.SEARCHES["negative_G_64"]
     found = {}
     for k, seed in enumerate(E.seeds(range(search.search), seed_set)):
         pk = granresp.jam(search.n, search.p, seed=seed, **search.jam_kw)

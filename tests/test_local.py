@@ -131,8 +131,9 @@ def test_ring_stats_combine_and_plateau(jammed):
 
 @pytest.mark.ensemble
 def test_inflation_pushes_the_rings_outward(seed_set):
-    # the ring amplitude of <df_r> = A / r^2 + C is positive (compressive radial contacts) for
-    # every seed set measured (RESULTS.md, ring_amplitude); a sign error in dR or df flips it
+    # the ring amplitude of <df_r> = A / r^2 + C, over 16 packings, is positive (compressive radial
+    # contacts) for every seed set measured (RESULTS.md, ring_amplitude: one packing's is not, one
+    # seed in six); a sign error in dR or df flips it
     stat = E.RING_AMPLITUDE
     stat.check(stat.compute(seed_set))
 

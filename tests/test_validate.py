@@ -188,3 +188,20 @@ def test_a_packing_that_cannot_be_jammed_is_reported_and_the_rest_kept(tmp_path,
     R2 = Runner(workers=1, scheduler=None, quiet=True)
     P2 = R2.run(sc, "harmonic p=1e-02", keep_jammed=keep)
     assert len(calls) == n and R2.executed == [] and len(P2.units) == 2  # nothing retried or recomputed
+
+
+def test_peak_growth_is_finite_when_the_high_pressure_window_is_empty():
+    """P(α) at high p can put no contact within π/2 ± π/20: that weight counts as half a contact's."""
+    from granresp.validate_claims import _peak_growth
+
+    nb = 20
+    mid = np.zeros(nb)
+    mid[nb // 2] = 30.0
+    mid[0] = 70.0                                  # 30% of 100 contacts at π/2 (bin centre 0.525 π)
+    edge = np.zeros(nb)
+    edge[-1] = 50.0                                # all 50 contacts near π
+    lo = {"compression": [{"alpha_counts": mid}]}
+    hi = {"compression": [{"alpha_counts": edge}, {"alpha_counts": mid}]}
+    assert _peak_growth(lo, hi, "compression", [0], [0]) == pytest.approx(0.3 / (0.5 / 50))
+    # with contacts in the window the plain ratio of weights
+    assert _peak_growth(lo, hi, "compression", [0], [0, 1]) == pytest.approx(0.3 / (30.0 / 150))

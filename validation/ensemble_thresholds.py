@@ -94,6 +94,18 @@ def compute(names, sets, workers):
                   f"{rec['cpu_seconds']:.0f} s {'FAILS ' + '; '.join(bad) if bad else 'ok'}", flush=True)
 
 
+#: the largest probability a search of the tests may come up empty on a machine
+MISS = 1e-6
+
+
+def _wilson_lower(k, n, z=1.96):
+    """Lower end of the Wilson score interval of a binomial proportion k/n."""
+    if n == 0:
+        return 0.0
+    p = k / n
+    return max(0.0, (p + z * z / (2 * n) - z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))) / (1 + z * z / n))
+
+
 def _fmt(x):
     return "nan" if not np.isfinite(x) else f"{x:.4g}"
 
@@ -123,6 +135,7 @@ def summary(records):
         keys = sorted({k for r in ok for k in r["values"]})
         lines += ["| quantity | mean | σ | min | 5% | 50% | 95% | max | bound | margin (σ) | beyond extremes |",
                   "|---|---|---|---|---|---|---|---|---|---|---|"]
+        rule_met = True
         bounds = {b.key: b for b in stat.bounds}
         for key in keys:
             x = np.array([r["values"][key] for r in ok if key in r["values"]])
@@ -134,20 +147,31 @@ def summary(records):
                 bcol, marg, ext = "—", "—", "—"
             else:
                 gap = min(m - b.lo, b.hi - m)
-                marg = _fmt(gap / s) if s > 0 else ("∞" if gap > 0 else "0")
+                marg = _fmt(gap / s) if s > 0 else "σ = 0"
                 ext = "yes" if all(b.holds(v) for v in x) else f"**no** ({sum(not b.holds(v) for v in x)} of {len(x)})"
-                bcol = str(b).replace(f"{key} ", "").replace(f" {key}", "")
+                rule_met &= bool(stat.search) or (ext == "yes" and (s == 0 or gap / s >= 3.5))
+                bcol = (f"≥ {b.lo:g}" if math.isinf(b.hi) else f"≤ {b.hi:g}" if math.isinf(b.lo)
+                        else f"[{b.lo:g}, {b.hi:g}]")
+                if stat.search:
+                    marg = "—"
             lines.append(f"| {key} | {_fmt(m)} | {_fmt(s)} | {_fmt(fin.min() if len(fin) else math.nan)} | "
                          f"{_fmt(q[0])} | {_fmt(q[1])} | {_fmt(q[2])} | {_fmt(fin.max() if len(fin) else math.nan)} | "
                          f"{bcol} | {marg} | {ext} |")
+        if not stat.search:
+            lines += ["", "Every bound ≥ 3.5 σ from the mean and beyond the measured extremes: "
+                          + ("**yes**." if rule_met else "**no**.")]
         if stat.search:
             idx = np.array([r["values"]["first_hit"] for r in ok])
-            hits = np.sum(idx >= 0)
-            scanned = np.sum(np.where(idx >= 0, idx + 1, stat.search))
+            hits = int(np.sum(idx >= 0))
+            scanned = int(np.sum(np.where(idx >= 0, idx + 1, stat.search)))
             rate = hits / scanned
-            miss = (1 - rate) ** stat.search if rate < 1 else 0.0
+            lo = _wilson_lower(hits, scanned)
+            miss = (1 - lo) ** stat.search if lo < 1 else 0.0
+            need = math.ceil(math.log(MISS) / math.log(1 - lo)) if 0 < lo < 1 else 1
             lines += ["", f"Search over {stat.search} seeds: hit rate {rate:.3g} per seed ({hits} hits in {scanned} "
-                          f"seeds scanned), P(no hit among {stat.search}) = {miss:.2g}."]
+                          f"seeds scanned; 95% lower bound {lo:.3g}), so P(no hit among {stat.search}) ≤ {miss:.2g}; "
+                          f"P < {MISS:g} needs {need} seeds — "
+                          + ("met." if stat.search >= need else "**not met**.")]
         inj = [r for r in records if r["stat"] == name and r["injection"] is not None]
         for label in stat.injections:
             rs = [r for r in inj if r["injection"] == label]
