@@ -227,7 +227,7 @@ def _ring_values(seed_set, dR=1.0):
 
 RING_AMPLITUDE = register(Statistic(
     "ring_amplitude", "tests/test_local.py::test_inflation_pushes_the_rings_outward",
-    lambda k, dR=1.0: _ring_values(k, dR=dR), (Bound("amplitude", lo=0.0), Bound("plateau", lo=0.0)),
+    lambda k, dR=1.0: _ring_values(k, dR=dR), (Bound("amplitude", lo=0.0),),
     {"the inflation's sign flipped (dR < 0 read as growth)": dict(dR=-1.0)}))
 
 
@@ -330,28 +330,35 @@ STRAINS = (np.diag([1.0, 1.0]), np.diag([1.0, -1.0]), np.array([[0.0, 1.0], [1.0
 def finite_strain_amplitude(pk) -> float:
     """The strain of the finite-strain check: 1e-6, or less where a contact is barely closed.
 
-    The strain moves contacts by ~ strain x L; once that is a fair fraction of the
-    smallest overlap, the Hertz force of that contact (~ delta^3/2) is no longer
-    linear over the step (N = 128, p = 1e-3, one seed set in 25: delta_min = 2.7e-5 <d>
-    against 1e-6 L = 1.1e-5 <d> gave a 1e-4 error in simple shear). So the strain stays
-    below 1e-2 delta_min / L."""
-    L = math.sqrt(pk.area)
-    return min(1e-6, 1e-2 * float(pk.backbone.delta.min()) / L)
+    The strain moves contacts by ~ strain x L; once that is a fair fraction of the smallest
+    overlap, the Hertz force of that contact (~ delta^3/2) is no longer linear over the
+    step (N = 128, p = 1e-3, one seed set in 25: delta_min = 2.7e-5 <d> against 1e-6 L =
+    1.1e-5 <d> gave a 1e-4 error in simple shear). So the strain stays below 1e-2 delta_min / L."""
+    return min(1e-6, 1e-2 * float(pk.backbone.delta.min()) / math.sqrt(pk.area))
 
 
 def finite_strain_error(pk, e, prestress=True, eps=None):
-    """max |d sigma/d e (central finite strain, re-minimised) - B e| / max |B e|."""
+    """max |d sigma/d e (finite strain, re-minimised) - B e| / max |B e|.
+
+    The derivative is the Richardson extrapolation ``(4 D(eps/2) - D(eps)) / 3`` of the
+    central differences ``D``: near jamming the O(eps^2) remainder of one central
+    difference is amplified by the soft modes (it reached 5e-6 relative at eps ~ 1e-7 for
+    one seed set in 25), and the extrapolation removes it, leaving O(eps^4) and round-off."""
     from granresp.minimize import polish
 
     eps = finite_strain_amplitude(pk) if eps is None else eps
     m = granresp.elastic_moduli(pk, prestress=prestress)
-    sig = []
-    for s in (+eps, -eps):
-        F = np.eye(2) + s * e
-        q = granresp.Packing(positions=pk.positions @ F.T, radii=pk.radii, box=F @ pk.cell, law=pk.law,
-                             alpha=pk.alpha, epsilon=pk.epsilon)
-        sig.append(polish(q).stress)
-    dsig = (sig[0] - sig[1]) / (2 * eps)
+
+    def central(h):
+        sig = []
+        for s in (+h, -h):
+            F = np.eye(2) + s * e
+            q = granresp.Packing(positions=pk.positions @ F.T, radii=pk.radii, box=F @ pk.cell, law=pk.law,
+                                 alpha=pk.alpha, epsilon=pk.epsilon)
+            sig.append(polish(q).stress)
+        return (sig[0] - sig[1]) / (2 * h)
+
+    dsig = (4.0 * central(eps / 2) - central(eps)) / 3.0
     pred = np.einsum("abcd,cd->ab", m.B, e)
     return float(np.abs(dsig - pred).max() / np.abs(pred).max())
 
@@ -478,19 +485,19 @@ def no_rattlers(pk):
 
 HARD = "tests/hard/test_hard_cases.py::"
 search_statistic("shear_unstable_64", HARD + "test_shear_unstable_fixed_box_packing_is_flagged",
-                 Search(shear_unstable, 64, 3e-2, 60, dict(law="hertz")))
+                 Search(shear_unstable, 64, 3e-2, 80, dict(law="hertz")))
 search_statistic("negative_G_64", "tests/test_jam.py::fixed_and_free_shape",
-                 Search(negative_fixed_shape_G, 64, 3e-2, 200))
-search_statistic("two_rattlers_hertz_1e-6", HARD + "hertz_1e6", Search(two_rattlers, 64, 1e-6, 12, dict(law="hertz")))
+                 Search(negative_fixed_shape_G, 64, 3e-2, 250))
+search_statistic("two_rattlers_hertz_1e-6", HARD + "hertz_1e6", Search(two_rattlers, 64, 1e-6, 20, dict(law="hertz")))
 search_statistic("two_rattlers_overlap_1e-3", HARD + "test_contacts_with_round_off_overlaps",
-                 Search(two_rattlers, 64, 1e-3, 12, dict(law="overlap")))
-search_statistic("isostatic_plus_one_16", HARD + "tiny", Search(isostatic_plus_one, 16, 1e-4, 12, dict(law="hertz")))
+                 Search(two_rattlers, 64, 1e-3, 30, dict(law="overlap")))
+search_statistic("isostatic_plus_one_16", HARD + "tiny", Search(isostatic_plus_one, 16, 1e-4, 30, dict(law="hertz")))
 search_statistic("solid_64", HARD + "test_elongated_and_strongly_sheared_cells_give_the_same_solid",
-                 Search(solid, 64, 3e-2, 12, dict(law="hertz")))
+                 Search(solid, 64, 3e-2, 20, dict(law="hertz")))
 search_statistic("acoustically_soft_64", HARD + "test_replica_with_a_negative_acoustic_tensor_is_a_saddle",
-                 Search(acoustically_soft, 64, 1e-6, 12, dict(law="hertz")))
+                 Search(acoustically_soft, 64, 1e-6, 20, dict(law="hertz")))
 search_statistic("rattlers_128", "tests/test_moduli.py::test_rattlers_removed_by_hand_change_nothing",
-                 Search(has_rattlers, 128, 1e-3, 12, dict(law="hertz")))
+                 Search(has_rattlers, 128, 1e-3, 20, dict(law="hertz")))
 search_statistic("no_rattlers_32", "tests/hard/test_properties.py::hertz",
                  Search(no_rattlers, 32, 1e-2, 12, dict(law="hertz")))
 

@@ -60,8 +60,8 @@ def test_reference_jambashbulk_sheared_cell(reference_dir):
 @pytest.mark.ensemble
 @pytest.mark.parametrize("e", E.STRAINS, ids=["compression", "pure", "simple", "mixed"])
 def test_finite_strain_matches_stress_strain_tensor(seed_set, e):
-    # central finite strain 1e-6, re-minimised, against B e: the O(eps^2) remainder and the
-    # polish's round-off stay below the bound for every seed set (RESULTS.md, finite_strain)
+    # finite strain (<= 1e-6, below the smallest overlap's scale; Richardson-extrapolated central
+    # differences), re-minimised, against B e: ~1e-8 for every seed set (RESULTS.md, finite_strain)
     err = E.finite_strain_error(E.moduli_packing(seed_set), e)
     assert math.log10(err) <= E.bound("finite_strain", "log_max_rel_error").hi, err
 
