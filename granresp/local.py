@@ -25,6 +25,7 @@ import numpy as np
 
 from . import _checks
 from .cell import fractional
+from .errors import UnstablePackingError
 from .response import Response, contact_response
 from .system import linear_system
 
@@ -42,7 +43,12 @@ def distances_from(packing, particle: int) -> np.ndarray:
 
 
 def default_particle(packing) -> int:
-    """The non-rattler nearest the cell centre ``cell @ (1/2, 1/2)`` (minimum image)."""
+    """The non-rattler nearest the cell centre ``cell @ (1/2, 1/2)`` (minimum image).
+
+    Raises :class:`~granresp.errors.UnstablePackingError` if every particle is a rattler."""
+    if np.all(packing.rattlers):
+        raise UnstablePackingError("the packing is not jammed: every particle is a rattler, so no grain "
+                                   "can carry a local load")
     cell = packing.cell
     d = packing.positions - cell @ np.array([0.5, 0.5])
     d -= np.round(fractional(d, cell)) @ cell.T

@@ -82,6 +82,9 @@ def test_default_particle_and_bad_loads(jammed):
         respond(jammed, PointForce(clamp_radius=-1.0))
     with pytest.raises(ValueError, match="out of range"):
         respond(jammed, Inflation(particle=10**6))
+    gas = jammed.replace(box=jammed.box * 1.5, positions=jammed.positions * 1.5)  # every grain a rattler
+    with pytest.raises(granresp.UnstablePackingError, match="not jammed"):
+        respond(gas, PointForce(boundary="periodic"))
     if jammed.n_rattlers:
         with pytest.raises(ValueError, match="rattler"):
             respond(jammed, PointForce(particle=int(np.flatnonzero(jammed.rattlers)[0])))

@@ -15,6 +15,7 @@ flight).
 
     python validation/ensemble_thresholds.py                 # everything, 2 workers
     python validation/ensemble_thresholds.py --stats hertz_ladder --sets 1-40
+    python validation/ensemble_thresholds.py --sweep --sets 1-40   # the ensemble tests on other seed sets
     python validation/ensemble_thresholds.py --report-only   # rewrite RESULTS.md from the records
 """
 
@@ -58,6 +59,50 @@ def _run(name, seed_set, injection):
     return {"stat": name, "seed_set": seed_set, "injection": injection,
             "values": {k: float(v) for k, v in values.items()}, "error": error,
             "cpu_seconds": time.process_time() - t0}
+
+
+#: ensemble tests whose statistic is computed above (the sweep leaves them out: they cost ~1 min a set)
+SWEEP_SKIP = ("tests/test_fit.py::test_small_jammed_ensemble_agrees_with_global_moduli",
+              "tests/test_fit.py::test_clamped_rim_stiffens_the_shear_response_near_jamming",
+              "tests/test_validate.py")
+
+
+def _sweep(seed_set):
+    """``pytest -m ensemble --seed-set K`` (less SWEEP_SKIP) in a subprocess: the failed test ids."""
+    import subprocess
+    import tempfile
+    import xml.etree.ElementTree as ET
+
+    root = HERE.parent
+    with tempfile.TemporaryDirectory() as tmp:
+        xml = Path(tmp) / "junit.xml"
+        cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", "ensemble",
+               "--seed-set", str(seed_set), f"--junitxml={xml}"]
+        cmd += [f"--deselect={s}" for s in SWEEP_SKIP if "::" in s]
+        cmd += [f"--ignore={s}" for s in SWEEP_SKIP if "::" not in s]
+        t0 = time.perf_counter()
+        subprocess.run(cmd, cwd=root, capture_output=True, text=True)
+        cases = ET.parse(xml).getroot().iter("testcase")
+        ran, failed = 0, []
+        for c in cases:
+            ran += 1
+            if c.find("failure") is not None or c.find("error") is not None:
+                failed.append(f"{c.get('classname')}::{c.get('name')}")
+    return {"stat": "suite_sweep", "seed_set": seed_set, "injection": None,
+            "values": {"tests": float(ran), "failed": float(len(failed))}, "failed": failed, "error": None,
+            "cpu_seconds": time.perf_counter() - t0}
+
+
+def sweep(sets, workers):
+    done = {r["seed_set"] for r in load_records() if r["stat"] == "suite_sweep"}
+    todo = [k for k in sets if k not in done]
+    print(f"sweep: {len(todo)} seed sets", flush=True)
+    with ProcessPoolExecutor(workers) as pool, RECORDS.open("a") as fh:
+        for rec in pool.map(_sweep, todo):
+            fh.write(json.dumps(rec) + "\n")
+            fh.flush()
+            print(f"sweep set {rec['seed_set']}: {int(rec['values']['tests'])} tests, failed {rec['failed']}",
+                  flush=True)
 
 
 def load_records():
@@ -182,6 +227,16 @@ def summary(records):
                 lines += ["", f"Injected error *{label}*: the bounds fail on {sum(caught)} of {len(rs)} seed sets "
                               f"({detail})."]
         lines.append("")
+    sw = sorted((r for r in records if r["stat"] == "suite_sweep"), key=lambda r: r["seed_set"])
+    if sw:
+        bad = [r for r in sw if r["failed"]]
+        lines += ["### The ensemble tests themselves on other seed sets", "",
+                  f"`python validation/ensemble_thresholds.py --sweep` runs `pytest -m ensemble --seed-set K` (less "
+                  f"the point-fit and smoke-report tests, whose statistics are above) for seed sets "
+                  f"{sw[0]['seed_set']} … {sw[-1]['seed_set']}: {len(sw) - len(bad)} of {len(sw)} seed sets pass "
+                  f"all {int(sw[0]['values']['tests'])} tests."]
+        lines += [f"- seed set {r['seed_set']}: failed {', '.join(r['failed'])}" for r in bad]
+        lines.append("")
     lines.append(END)
     return "\n".join(lines) + "\n"
 
@@ -202,12 +257,15 @@ def main(argv=None):
     ap.add_argument("--sets", default="0-24", help="seed sets, e.g. 0-24 or 0,3,5-9")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("--sweep", action="store_true", help="run the ensemble tests themselves on --sets")
     a = ap.parse_args(argv)
     names = [n for n in a.stats.split(",") if n]
     unknown = set(names) - set(E.REGISTRY)
     if unknown:
         ap.error(f"unknown statistics {sorted(unknown)}; known: {sorted(E.REGISTRY)}")
-    if not a.report_only:
+    if a.sweep:
+        sweep(_sets(a.sets), a.workers)
+    elif not a.report_only:
         compute(names, _sets(a.sets), a.workers)
     write_results(load_records())
     print(f"wrote {RESULTS}")

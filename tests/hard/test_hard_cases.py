@@ -222,6 +222,11 @@ def test_one_contact_removed_is_refused_and_two_make_a_floppy_mode(tiny):
         elastic_moduli(broken)
     with pytest.raises(UnstablePackingError):
         respond(broken, granresp.PointForce(boundary="periodic"))
+    if broken.rattlers.all():
+        # the rattler cascade can take every grain of N = 16 (one seed set in ~10): nothing to diagnose
+        with pytest.raises(UnstablePackingError, match="no rigid backbone"):
+            stability(broken)
+        return
     rep = stability(broken)
     assert not rep.stable and rep.problems() and np.isfinite(rep.relative_residual)
 
@@ -285,15 +290,21 @@ def test_shear_unstable_fixed_box_packing_is_flagged(seed_set):
     w2, V = np.linalg.eigh(sh @ S @ sh.T)
     t = V[:, 0] @ sh  # unit direction among the shears
     e = np.einsum("m,mab->ab", t, granresp.hessian.STRAIN_BASIS)
-    gam = 1e-5
     H0 = pk.energy + pk.pressure * pk.area
-    dH = []
-    for s in (gam, -gam):
-        F = np.eye(2) + s * e
-        q = polish(granresp.Packing(positions=pk.positions @ F.T, radii=pk.radii, box=F @ pk.cell, law=pk.law,
-                                    alpha=pk.alpha, epsilon=pk.epsilon))
-        dH.append(q.energy + pk.pressure * q.area - H0)
-    G_fs = (dH[0] + dH[1]) / (4 * pk.area * gam**2)
+
+    def second_difference(gam):
+        dH = []
+        for s in (gam, -gam):
+            F = np.eye(2) + s * e
+            q = polish(granresp.Packing(positions=pk.positions @ F.T, radii=pk.radii, box=F @ pk.cell, law=pk.law,
+                                        alpha=pk.alpha, epsilon=pk.epsilon))
+            dH.append(q.energy + pk.pressure * q.area - H0)
+        return (dH[0] + dH[1]) / (4 * pk.area * gam**2)
+
+    # Richardson-extrapolated: the O(gamma^2) remainder at gamma = 1e-5 reached 2e-3 of G_min
+    # for one seed set in 12 (a soft packing), the extrapolation leaves O(gamma^4)
+    gam = 1e-5
+    G_fs = (4.0 * second_difference(gam / 2) - second_difference(gam)) / 3.0
     assert G_fs == pytest.approx(m.G_min, rel=1e-3)
     # the remedy named in the warning: the same seed made with the cell shape free
     with warnings.catch_warnings():
@@ -356,11 +367,26 @@ def test_contacts_with_round_off_overlaps(law, p, hertz_1e6, seed_set):
     assert rep.n_marginal >= 3  # float64 decides these contacts with its last digits: flagged
     if law == "hertz":
         assert rep.lambda_min < stability(pk).lambda_min  # the new, barely held particle is the softest mode
-    # three springs more can only stiffen, and by no more than their affine energy
+    # three unstressed springs more can only stiffen, and (Rayleigh-Ritz) by no more than their
+    # energy in a trial field: the old packing's compression response, with the new grain
+    # placed where its three springs are least stretched. (Their affine energy is no bound:
+    # the neighbours' non-affine motion stretches them more, e.g. by 1.6x for one seed set.)
     base = _quiet_moduli(pk, solver="direct")
     c = q.backbone
-    bound = np.sum(c.k[mine] * c.r[mine] ** 2) / q.area
-    assert 0 < m.K - base.K <= bound
+    gamma = 1e-6
+    load = granresp.Compression(gamma)
+    una = respond(pk, load, solver="direct").u_nonaffine  # rattler r: zero row
+    nb = np.where(c.i[mine] == r, c.j[mine], c.i[mine])
+    n = c.n[mine] * np.where(c.i[mine] == r, 1.0, -1.0)[:, None]      # from r towards each neighbour
+    k = c.k[mine]
+    # stretch of each new spring: affine e.d (d = r n, minimum image) plus the relative non-affine
+    # move, with r's own non-affine move w the least-squares best for its three springs
+    s_aff = np.einsum("ca,ab,cb->c", n, load.strain(), n) * c.r[mine]
+    A = np.einsum("c,ca,cb->ab", k, n, n)
+    w = np.linalg.solve(A, np.einsum("c,ca,c->a", k, n, s_aff + np.einsum("ca,ca->c", una[nb], n)))
+    stretch = s_aff + np.einsum("ca,ca->c", una[nb] - w, n)
+    bound = np.sum(k * stretch**2) / (q.area * gamma**2)   # K = 2 dE / (A gamma^2), dE = sum k s^2 / 2
+    assert 0 < m.K - base.K <= bound * (1 + 1e-6)
 
 
 @pytest.mark.ensemble
