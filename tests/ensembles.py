@@ -450,7 +450,9 @@ def acoustic_min(m, q):
 
 
 def shear_unstable(pk):
-    return not quiet_moduli(pk).stable_to_shear
+    # G_min < 0, not just "not stable_to_shear" (which a bulk-shear coupling can make False
+    # with every shear modulus positive: one seed set in 40)
+    return quiet_moduli(pk).G_min < 0
 
 
 def negative_fixed_shape_G(pk):

@@ -109,12 +109,17 @@ def _min_image(pk, x0):
 
 
 def _tangent_disk(pk, rattler, want_half_plane, overlap):
-    """Move rattler ``rattler`` to touch three cage neighbours with overlap ``overlap`` each.
+    """Move rattler ``rattler`` to touch three cage neighbours with overlaps of order ``overlap``.
 
     Solves the Apollonius problem (disk tangent to three disks) by Newton from
     the rattler's own position, over triples of its nearest neighbours, and
     keeps the first solution that overlaps exactly those three and whose
-    contacts do (``want_half_plane``) or do not lie in a half-plane.
+    contacts do (``want_half_plane``) or do not lie in a half-plane. In a
+    half-plane every overlap is ``overlap``; otherwise the overlaps are
+    ``overlap * w_c / max w`` with ``sum_c w_c u_c = 0`` (u_c the unit vectors
+    to the neighbours), so that harmonic forces ``k delta_c`` balance exactly
+    (equal overlaps leave a net force ~ overlap, which at p = 1e-3 is at the
+    balance threshold, 1e-10 of <f>). Returns ``(packing, triple, overlaps)``.
     """
     d = _min_image(pk, pk.positions[rattler])
     gap = np.sqrt((d**2).sum(axis=1)) - pk.radii
@@ -140,7 +145,15 @@ def _tangent_disk(pk, rattler, want_half_plane, overlap):
                 break
         if not (np.all(np.isfinite(q)) and 0.1 < q[2] < 0.8 and np.hypot(*q[:2]) < 1.0):
             continue
-        R = q[2] + overlap
+        u = (y - q[:2]) / np.sqrt(((y - q[:2]) ** 2).sum(axis=1))[:, None]   # towards the neighbours
+        M = np.vstack([u.T, np.ones(3)])
+        w = np.linalg.solve(M, [0.0, 0.0, 3.0]) if np.linalg.cond(M) < 1e8 else np.full(3, -1.0)
+        want = overlap * w / w.max() if np.all(w > 0) else np.full(3, overlap)
+        # overlaps delta_c = e + s.u_c: radius grown by e, centre moved by s (to first order, exact here
+        # to O(overlap^2 / R))
+        sol = np.linalg.solve(np.column_stack([u, np.ones(3)]), want)
+        q = np.r_[q[:2] + sol[:2], q[2]]
+        R = q[2] + sol[2]
         centre = pk.positions[rattler] + q[:2]
         g = np.sqrt(((d - q[:2]) ** 2).sum(axis=1)) - pk.radii - R
         g[rattler] = np.inf
@@ -154,8 +167,8 @@ def _tangent_disk(pk, rattler, want_half_plane, overlap):
         pos = np.array(pk.positions)
         rad = np.array(pk.radii)
         pos[rattler], rad[rattler] = centre, R
-        return pk.replace(positions=pos, radii=rad), tri
-    return None, None
+        return pk.replace(positions=pos, radii=rad), tri, want
+    return None, None, None
 
 
 # -- packings ------------------------------------------------------------------------------------
@@ -274,7 +287,7 @@ def test_unstable_square_lattice_reports_the_exact_negative_modes():
 @pytest.mark.ensemble
 def test_shear_unstable_fixed_box_packing_is_flagged(seed_set):
     """Compression in a fixed square cell can leave G < 0 (N = 64, p = 3e-2: RESULTS.md gives the
-    rate, shear_unstable_64); the first such seed of the set."""
+    rate, shear_unstable_64); the first seed of the set with G_min < 0."""
     pk = E.SEARCHES["shear_unstable_64"].packing(seed_set)
     seed = pk.metadata["seed"]
     with warnings.catch_warnings(record=True) as w:
@@ -333,7 +346,7 @@ def test_half_plane_three_contact_rattler_changes_nothing(hertz_1e6):
     pk = hertz_1e6
     base = _quiet_moduli(pk, solver="direct")
     for r in np.flatnonzero(pk.rattlers):
-        q, tri = _tangent_disk(pk, r, want_half_plane=True, overlap=1e-13)
+        q, tri, _ = _tangent_disk(pk, r, want_half_plane=True, overlap=1e-13)
         if q is not None:
             break
     else:
@@ -348,21 +361,26 @@ def test_half_plane_three_contact_rattler_changes_nothing(hertz_1e6):
 @pytest.mark.ensemble
 @pytest.mark.parametrize("law, p", [("hertz", 1e-6), ("overlap", 1e-3)])
 def test_contacts_with_round_off_overlaps(law, p, hertz_1e6, seed_set):
-    """A caged rattler moved to touch three neighbours by 1e-13 joins the backbone, stably.
+    """A caged rattler moved to touch three neighbours by round-off overlaps joins the backbone, stably.
 
-    Hertz: stiffness ~ sqrt(delta), the particle is barely held (the softest mode). Harmonic:
-    full stiffness whatever the overlap (at 1e-3, where its 1e-13 forces stay below the balance
-    threshold)."""
+    Hertz: stiffness ~ sqrt(delta), the particle is barely held (the softest mode). Harmonic
+    (overlaps <= 1e-14, see below): full stiffness whatever the overlap."""
     pk = hertz_1e6 if law == "hertz" else E.SEARCHES["two_rattlers_overlap_1e-3"].packing(seed_set)
+    # harmonic: k = 1 whatever the overlap, so the new contacts push the three neighbours by ~delta,
+    # 1e-10 of <f> ~ 1e-3 at delta = 1e-13 -- the balance threshold; 1e-14 stays 10x below it
+    overlap = 1e-13 if law == "hertz" else 1e-14
     for r in np.flatnonzero(pk.rattlers):
-        q, tri = _tangent_disk(pk, r, want_half_plane=False, overlap=1e-13)
+        q, tri, want = _tangent_disk(pk, r, want_half_plane=False, overlap=overlap)
         if q is not None:
             break
     else:
         pytest.skip("no rattler cage admits a three-contact disk")
     assert not q.rattlers[r] and q.n_rattlers == pk.n_rattlers - 1
     mine = (q.backbone.i == r) | (q.backbone.j == r)
-    assert mine.sum() == 3 and np.all(np.abs(q.backbone.delta[mine] - 1e-13) < 1e-14)
+    nb = np.where(q.backbone.i[mine] == r, q.backbone.j[mine], q.backbone.i[mine])
+    target = np.array([want[list(tri).index(j)] for j in nb])
+    assert mine.sum() == 3 and target.max() == pytest.approx(overlap, rel=1e-12)
+    assert np.all(np.abs(q.backbone.delta[mine] - target) < 0.1 * overlap)
     rep, m = _full_check(q)
     assert rep.n_marginal >= 3  # float64 decides these contacts with its last digits: flagged
     if law == "hertz":
