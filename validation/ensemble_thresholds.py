@@ -83,14 +83,17 @@ def _sweep(seed_set):
         t0 = time.perf_counter()
         subprocess.run(cmd, cwd=root, capture_output=True, text=True)
         cases = ET.parse(xml).getroot().iter("testcase")
-        ran, failed = 0, []
+        ran, failed, skipped = 0, [], []
         for c in cases:
             ran += 1
+            name = f"{c.get('classname')}::{c.get('name')}"
             if c.find("failure") is not None or c.find("error") is not None:
-                failed.append(f"{c.get('classname')}::{c.get('name')}")
+                failed.append(name)
+            elif c.find("skipped") is not None:
+                skipped.append(name)
     return {"stat": "suite_sweep", "seed_set": seed_set, "injection": None,
-            "values": {"tests": float(ran), "failed": float(len(failed))}, "failed": failed, "error": None,
-            "cpu_seconds": time.perf_counter() - t0}
+            "values": {"tests": float(ran), "failed": float(len(failed)), "skipped": float(len(skipped))},
+            "failed": failed, "skipped": skipped, "error": None, "cpu_seconds": time.perf_counter() - t0}
 
 
 def sweep(sets, workers):
@@ -101,8 +104,8 @@ def sweep(sets, workers):
         for rec in pool.map(_sweep, todo):
             fh.write(json.dumps(rec) + "\n")
             fh.flush()
-            print(f"sweep set {rec['seed_set']}: {int(rec['values']['tests'])} tests, failed {rec['failed']}",
-                  flush=True)
+            print(f"sweep set {rec['seed_set']}: {int(rec['values']['tests'])} tests, failed {rec['failed']}, "
+                  f"skipped {rec['skipped']}", flush=True)
 
 
 def load_records():
@@ -236,6 +239,10 @@ def summary(records):
                   f"{sw[0]['seed_set']} … {sw[-1]['seed_set']}: {len(sw) - len(bad)} of {len(sw)} seed sets pass "
                   f"all {int(sw[0]['values']['tests'])} tests."]
         lines += [f"- seed set {r['seed_set']}: failed {', '.join(r['failed'])}" for r in bad]
+        skips = sum(len(r.get("skipped", [])) for r in sw)
+        lines.append(f"Skipped tests over all these runs: {skips}"
+                     + (" (" + "; ".join(f"set {r['seed_set']}: {', '.join(r['skipped'])}" for r in sw
+                                         if r.get("skipped")) + ")." if skips else "."))
         lines.append("")
     lines.append(END)
     return "\n".join(lines) + "\n"

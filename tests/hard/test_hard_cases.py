@@ -109,17 +109,13 @@ def _min_image(pk, x0):
 
 
 def _tangent_disk(pk, rattler, want_half_plane, overlap):
-    """Move rattler ``rattler`` to touch three cage neighbours with overlaps of order ``overlap``.
+    """Move rattler ``rattler`` to touch three cage neighbours with overlap ``overlap`` each.
 
     Solves the Apollonius problem (disk tangent to three disks) by Newton from
     the rattler's own position, over triples of its nearest neighbours, and
     keeps the first solution that overlaps exactly those three and whose
-    contacts do (``want_half_plane``) or do not lie in a half-plane. In a
-    half-plane every overlap is ``overlap``; otherwise the overlaps are
-    ``overlap * w_c / max w`` with ``sum_c w_c u_c = 0`` (u_c the unit vectors
-    to the neighbours), so that harmonic forces ``k delta_c`` balance exactly
-    (equal overlaps leave a net force ~ overlap, which at p = 1e-3 is at the
-    balance threshold, 1e-10 of <f>). Returns ``(packing, triple, overlaps)``.
+    contacts do (``want_half_plane``) or do not lie in a half-plane.
+    Returns ``(packing, triple, overlaps)``.
     """
     d = _min_image(pk, pk.positions[rattler])
     gap = np.sqrt((d**2).sum(axis=1)) - pk.radii
@@ -145,15 +141,8 @@ def _tangent_disk(pk, rattler, want_half_plane, overlap):
                 break
         if not (np.all(np.isfinite(q)) and 0.1 < q[2] < 0.8 and np.hypot(*q[:2]) < 1.0):
             continue
-        u = (y - q[:2]) / np.sqrt(((y - q[:2]) ** 2).sum(axis=1))[:, None]   # towards the neighbours
-        M = np.vstack([u.T, np.ones(3)])
-        w = np.linalg.solve(M, [0.0, 0.0, 3.0]) if np.linalg.cond(M) < 1e8 else np.full(3, -1.0)
-        want = overlap * w / w.max() if np.all(w > 0) else np.full(3, overlap)
-        # overlaps delta_c = e + s.u_c: radius grown by e, centre moved by s (to first order, exact here
-        # to O(overlap^2 / R))
-        sol = np.linalg.solve(np.column_stack([u, np.ones(3)]), want)
-        q = np.r_[q[:2] + sol[:2], q[2]]
-        R = q[2] + sol[2]
+        want = np.full(3, overlap)
+        R = q[2] + overlap
         centre = pk.positions[rattler] + q[:2]
         g = np.sqrt(((d - q[:2]) ** 2).sum(axis=1)) - pk.radii - R
         g[rattler] = np.inf
