@@ -443,6 +443,16 @@ def search_statistic(name, test, search: Search):
                               (Bound("first_hit", lo=0.0),), search=search.search))
 
 
+def tile(pk, kx, ky):
+    """The ``kx x ky`` periodic replica of ``pk`` (the same infinite packing)."""
+    cell = np.asarray(pk.cell)
+    sh = [a * cell[:, 0] + b * cell[:, 1] for a in range(kx) for b in range(ky)]
+    pos = np.concatenate([pk.positions + s for s in sh])
+    box = np.column_stack([kx * cell[:, 0], ky * cell[:, 1]])
+    return granresp.Packing(positions=pos, radii=np.tile(pk.radii, kx * ky), box=box, law=pk.law,
+                            alpha=pk.alpha, epsilon=pk.epsilon)
+
+
 def acoustic_min(m, q):
     """Smallest eigenvalue of ``A_ik = C_ijkl q_j q_l - p delta_ik`` (unit q)."""
     A = np.einsum("ijkl,j,l->ik", m.C, q, q) - m.pressure * np.eye(2)
@@ -461,12 +471,20 @@ def negative_fixed_shape_G(pk):
 
 
 def solid(pk):
+    """Stable to shear, positive acoustic tensor along x and y, and its 1 x 8 replica stable
+    (a positive A(q) at k -> 0 does not keep the replica's finite wavelengths stable: 1 seed set in 40)."""
     m = quiet_moduli(pk)
-    return m.stable_to_shear and min(acoustic_min(m, q) for q in np.eye(2)) > 0
+    return (m.stable_to_shear and min(acoustic_min(m, q) for q in np.eye(2)) > 0
+            and granresp.stability(tile(pk, 1, 8)).stable)
 
 
 def acoustically_soft(pk):
-    return min(acoustic_min(quiet_moduli(pk), q) for q in np.eye(2)) < 0
+    """A(q) indefinite along x or y, and the 8-fold replica along the softer one a saddle."""
+    m = quiet_moduli(pk)
+    q = min(np.eye(2), key=lambda q: acoustic_min(m, q))
+    if acoustic_min(m, q) >= 0:
+        return False
+    return granresp.stability(tile(pk, 1, 8) if q[1] == 1 else tile(pk, 8, 1)).n_negative > 0
 
 
 def isostatic_plus_one(pk):

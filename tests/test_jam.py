@@ -172,7 +172,10 @@ def test_shear_stability_by_finite_strain(fixed_and_free_shape):
     """Independent of the linear response: the enthalpy H = U + pA under a finite
     volume-preserving strain rises for the shear-stabilised packing and falls for the
     fixed-shape one, by the amounts the moduli predict."""
-    g = 1e-5
+    # 1e-6: the enthalpy along the unstable direction is anharmonic on a strain scale of a few 1e-6
+    # (one seed set in 20: -0.113 at 1e-5, -0.1441 at 1e-6 against 4 G_pure - 2p = -0.1441); the
+    # round-off of H(+) + H(-) - 2 H(0) is then ~3e-5 of it
+    g = 1e-6
     pure = lambda s: np.diag([1.0 + s * g, 1.0 - s * g])          # noqa: E731
     simple = lambda s: np.array([[1.0, s * g], [0.0, 1.0]])         # noqa: E731
     for name, (fixed, free) in fixed_and_free_shape.items():

@@ -93,13 +93,7 @@ def _full_check(pk, amg=True):
     return rep, md
 
 
-def _tile(pk, kx, ky):
-    cell = np.asarray(pk.cell)
-    sh = [a * cell[:, 0] + b * cell[:, 1] for a in range(kx) for b in range(ky)]
-    pos = np.concatenate([pk.positions + s for s in sh])
-    box = np.column_stack([kx * cell[:, 0], ky * cell[:, 1]])
-    return granresp.Packing(positions=pos, radii=np.tile(pk.radii, kx * ky), box=box, law=pk.law,
-                            alpha=pk.alpha, epsilon=pk.epsilon)
+_tile = E.tile
 
 
 def _min_image(pk, x0):
@@ -120,7 +114,8 @@ def _tangent_disk(pk, rattler, want_half_plane, overlap):
     d = _min_image(pk, pk.positions[rattler])
     gap = np.sqrt((d**2).sum(axis=1)) - pk.radii
     gap[rattler] = np.inf
-    near = np.argsort(gap)[:7]
+    # the three must be backbone grains: touching another rattler would leave this one a rattler
+    near = [j for j in np.argsort(gap) if not pk.rattlers[j]][:7]
     import itertools
 
     for tri in itertools.combinations(near, 3):
@@ -457,7 +452,9 @@ def test_replica_with_a_negative_acoustic_tensor_is_a_saddle(seed_set):
     """A long-wavelength displacement ``u cos(q.x)`` costs ``(A/4) u.A(q).u`` with the acoustic
     tensor ``A_ik = C_ijkl q_j q_l - p delta_ik`` (prestressed; rotations cost ``-p``). Fixed-cell
     packings near jamming often have ``A(q)`` indefinite for some q: their 8-fold replica along q
-    then has negative Hessian eigenvalues (reported, refused), although the packing itself is stable."""
+    then has negative Hessian eigenvalues (reported, refused), although the packing itself is stable.
+    (At the replica's finite wavelength not always: 39 of 40 seed sets; the search takes the first
+    seed whose replica is a saddle, RESULTS.md acoustically_soft_64.)"""
 
     pk = E.SEARCHES["acoustically_soft_64"].packing(seed_set)
     m = _quiet_moduli(pk)
