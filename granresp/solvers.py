@@ -480,8 +480,17 @@ class AMGSolver:
         if nb == 0:
             return np.zeros_like(b), SolverInfo(self.method, 0, 0.0, 0.0, True, self.setup_seconds)
         x = self._krylov(b, tol, x0, res)
-        hist = tuple(float(r) / nb for r in res)
         rel = _relres(self.A, x, b)
+        for _ in range(AMG_RESTARTS):
+            # CG's recursive residual drifts from the true one near tol ~ 1e-12 (N = 400, p = 1e-6: the
+            # recursion met 1e-12, the true residual was 1.0000003e-12); restarting from x recomputes it
+            if rel <= tol * 1.0000001:
+                break
+            more = []
+            x = self._krylov(b, tol, x, more)
+            res += more[1:]
+            rel = _relres(self.A, x, b)
+        hist = tuple(float(r) / nb for r in res)
         info = SolverInfo(self.method, max(len(res) - 1, 0), rel, time.perf_counter() - t0,
                           bool(rel <= tol * 1.0000001), self.setup_seconds, hist)
         if raise_on_fail and not info.converged:
@@ -489,6 +498,10 @@ class AMGSolver:
                 f"AMG-{self.accel} missed tol {tol:.1e}: relative residual {rel:.2e} after "
                 f"{info.iterations} iterations", history=hist, info=info)
         return x, info
+
+
+#: restarts of the Krylov iteration from its own result while the true residual misses ``tol``
+AMG_RESTARTS = 2
 
 
 def make_solver(A, method: str = "auto", B=None, **options):

@@ -103,6 +103,25 @@ def test_amg_missed_tolerance_raises_with_history(matrices):
     assert not info.converged and info.residual > 1e-12
 
 
+def test_amg_restarts_while_the_true_residual_misses_tol(matrices, monkeypatch):
+    """A Krylov result whose true residual misses tol (recursive-residual drift, simulated here by
+    spoiling the first result) is improved by restarting from it, not reported as a failure."""
+    A, b, B = matrices["Hk"], matrices["rhs"][:, 0], matrices["B"]
+    s = AMGSolver(A, B, max_coarse=20)
+    exact, _ = s.solve(b, tol=1e-12)
+    calls = []
+    orig = s._krylov
+
+    def drifting(b_, tol, x0, res):
+        x = orig(b_, tol, x0, res)
+        calls.append(x0 is None)
+        return x + 1e-9 * np.abs(x).max() if len(calls) == 1 else x
+    monkeypatch.setattr(s, "_krylov", drifting)
+    x, info = s.solve(b, tol=1e-12)
+    assert info.converged and info.residual <= 1e-12 and calls == [True, False]
+    assert np.abs(x - exact).max() <= 1e-6 * np.abs(exact).max()
+
+
 def test_make_solver_auto_and_bad_input(matrices):
     assert isinstance(make_solver(matrices["Hk"], "auto", B=matrices["B"]), DirectSolver)
     with pytest.raises(ValueError, match="solver must be"):
