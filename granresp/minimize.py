@@ -561,9 +561,10 @@ ESCAPE_DENSE_MAX = 4000
 def escape_saddle(state: EnthalpyState) -> bool:
     """Step ``state`` (in place) down the negative-curvature mode of a saddle; False if it is none.
 
-    L-BFGS can come to rest next to a saddle of the enthalpy (N = 1000, p = 1e-2: about one
-    seed in 160, the Hessian with one eigenvalue of -4e-4 x its median), where the damped
-    Newton steps of :func:`newton` find no descent direction and the residual stays ~1e-8.
+    L-BFGS can come to rest next to a saddle of the enthalpy (a Hessian with one small
+    negative eigenvalue; validation/benchmarks/RESULTS.md, jamming robustness), where the damped
+    Newton steps of :func:`newton` find no descent direction and the residual stalls far above
+    the float64 floor.
     The lowest eigenvector of the backbone's dynamical matrix (one particle pinned against
     the translations; box fixed) is followed downhill, with the sign that does not raise
     the energy to first order, over the step (largest particle move from 1e-1 down to 1e-5

@@ -483,7 +483,8 @@ class AMGSolver:
         rel = _relres(self.A, x, b)
         for _ in range(AMG_RESTARTS):
             # CG's recursive residual drifts from the true one near tol ~ 1e-12 (N = 400, p = 1e-6: the
-            # recursion met 1e-12, the true residual was 1.0000003e-12); restarting from x recomputes it
+            # recursion met 1e-12, the true residual came out at 1.00e-12, just above); a restart from x
+            # iterates on the true residual
             if rel <= tol * 1.0000001:
                 break
             more = []
