@@ -422,7 +422,8 @@ def ensemble_average(fields) -> tuple[Fields, Fields]:
         if f.points.shape != f0.points.shape or not np.allclose(f.points, f0.points, rtol=0, atol=1e-12 * (
                 1 + np.abs(f0.points).max())):
             raise ValueError("fields must share the same points (align them with fields_around)")
-        if (f.kernel, f.width, f.order) != (f0.kernel, f0.width, f0.order):
+        # widths by default one mean diameter of each packing: equal up to its rounding
+        if (f.kernel, f.order) != (f0.kernel, f0.order) or not np.isclose(f.width, f0.width, rtol=1e-12, atol=0):
             raise ValueError("fields must share kernel, width and order")
     n = len(fields)
     mean, err = {}, {}

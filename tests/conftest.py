@@ -32,6 +32,14 @@ def pytest_addoption(parser):
                           "BLAS kernel gives other packings sees")
 
 
+def pytest_collection_modifyitems(config, items):
+    # a test that draws on the packings of a seed set is an ensemble test, whether it asks for
+    # ``seed_set`` itself or through a fixture
+    for item in items:
+        if "seed_set" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.ensemble)
+
+
 @pytest.fixture(scope="session")
 def seed_set(request):
     """The seed set the ``ensemble`` tests draw their packings from (``--seed-set``, default 0)."""

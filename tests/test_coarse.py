@@ -8,14 +8,15 @@ from conftest import triangular_crystal
 from scipy.integrate import quad
 from scipy.special import erf
 
+import ensembles as E
 import granresp
 from granresp.coarse import DEFAULT_ORDER, coarse_grain, ensemble_average, fields_around
 from granresp.coarse_kernels import make_kernel
 
 
 @pytest.fixture(scope="module")
-def rect():
-    return granresp.jam(64, 1e-2, law="hertz", seed=0)
+def rect(seed_set):
+    return granresp.jam(64, 1e-2, law="hertz", seed=E.seeds([0], seed_set)[0])
 
 
 @pytest.fixture(scope="module")
@@ -36,6 +37,13 @@ def _integral(F):
 # truncation jump (exp(-c^2/2) of the peak) would spoil that, so the exactness check uses
 # c = 8 (jump 1e-14). The C^2 Lucy field converges algebraically: the grids below suffice
 # for the (line-smoothed) stress; its density converges more slowly and is checked loosely.
+# The Lucy stress's quadrature error depends on where the grains sit on the grid: over 25 seed
+# sets of the N = 64 packing log10 of it is -10.29 +- 0.39 (max -9.55) at width 1, grid 96, and
+# -10.73 +- 0.29 (max -10.25) at width 2, grid 64; 3e-9 sits >= 4.6 sigma above both (1e-10, the
+# old bound, failed for about one seed set in three)
+LUCY_TOL = 3e-9
+
+
 @pytest.mark.parametrize("which", ["rect", "sheared"])
 @pytest.mark.parametrize("kernel,width,grid", [("gaussian", 0.5, 24), ("gaussian", 1.0, 16), ("gaussian", 2.0, 12),
                                                ("lucy", 2.0, 64)])
@@ -43,14 +51,14 @@ def test_cell_integral_equals_virial(request, which, kernel, width, grid):
     pk = request.getfixturevalue(which)
     cutoff = 8.0 if kernel == "gaussian" else None
     F = coarse_grain(pk, grid=grid, width=width * 2 * pk.mean_radius, kernel=kernel, cutoff=cutoff, order=10)
-    assert _rel(_integral(F), pk.area * pk.stress) < 1e-10
+    assert _rel(_integral(F), pk.area * pk.stress) < (1e-10 if kernel == "gaussian" else LUCY_TOL)
     tol = 1e-12 if kernel == "gaussian" else 1e-7
     assert abs((F.density * F.dA).sum() - pk.n) < tol * pk.n
 
 
 def test_cell_integral_lucy_narrow(rect):
     F = coarse_grain(rect, grid=96, kernel="lucy", order=10)
-    assert _rel(_integral(F), rect.area * rect.stress) < 1e-10
+    assert _rel(_integral(F), rect.area * rect.stress) < LUCY_TOL
 
 
 def test_cell_integral_default_cutoff(rect):

@@ -10,8 +10,8 @@ from granresp.rings import combine, fit_amplitude, plateau, ring_stats
 
 
 @pytest.fixture(scope="module")
-def jammed():
-    return granresp.jam(400, 1e-2, law="hertz", seed=7)
+def jammed(seed_set):
+    return granresp.jam(400, 1e-2, law="hertz", seed=E.seeds([7], seed_set)[0])
 
 
 def _linear_force_change(packing, r):

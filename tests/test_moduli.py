@@ -13,8 +13,8 @@ from granresp.response import respond
 
 
 @pytest.fixture(scope="module")
-def jammed():
-    return granresp.jam(128, 1e-3, law="hertz", seed=11)
+def jammed(seed_set):
+    return E.moduli_packing(seed_set)
 
 
 @pytest.mark.parametrize("law, alpha", [("overlap", 2.0), ("hertz", 2.5)])

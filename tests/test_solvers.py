@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
+import ensembles as E
 import granresp
 from granresp.errors import ConvergenceError, UnstablePackingError
 from granresp.hessian import dof_index, dynamical_matrix
@@ -12,8 +13,8 @@ from granresp.system import _translations
 
 
 @pytest.fixture(scope="module")
-def matrices():
-    pk = granresp.jam(128, 1e-3, law="hertz", seed=5)
+def matrices(seed_set):
+    pk = granresp.jam(128, 1e-3, law="hertz", seed=E.seeds([5], seed_set)[0])
     free = ~np.asarray(pk.rattlers)
     dof = dof_index(free)
     H = dynamical_matrix(pk.backbone, dof, prestress=True)
