@@ -195,12 +195,22 @@ def test_dstress_cell_integral_matches_finite_difference(rect):
     F = coarse_grain(rect, resp, grid=16, cutoff=8.0, order=10)
     got = (F.dstress * F.dA).sum(axis=(0, 1))
 
+    # the backbone alone: a rattler sits 1e-9 <R> from its cage, and a strain of 1e-6 closes that
+    # gap on one side (a kink the linear response rightly leaves out: 6e-6 off, 2 seed sets in 40)
+    keep = ~np.asarray(rect.rattlers)
+    core = rect.replace(positions=rect.positions[keep], radii=rect.radii[keep])
+
     def virial(h):
         m = np.eye(2) + h * eps
-        pk = rect.replace(positions=rect.positions @ m.T, box=m @ rect.cell)
+        pk = core.replace(positions=core.positions @ m.T, box=m @ core.cell)
         return pk.area * pk.stress
-    h = 1e-6
-    want = (virial(h) - virial(-h)) / (2 * h)
+    # Richardson-extrapolated central differences, the step below the smallest overlap's scale
+    # (over 40 seed sets the error is then 10^(-9.3 +- 0.2), max 10^-9.0)
+    h = min(1e-6, 1e-2 * float(c.delta.min()))
+
+    def central(s):
+        return (virial(s) - virial(-s)) / (2 * s)
+    want = (4.0 * central(h / 2) - central(h)) / 3.0
     assert _rel(got, want) < 1e-6
 
 

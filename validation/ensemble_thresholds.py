@@ -239,10 +239,13 @@ def summary(records):
                   f"{sw[0]['seed_set']} … {sw[-1]['seed_set']}: {len(sw) - len(bad)} of {len(sw)} seed sets pass "
                   f"all {int(sw[0]['values']['tests'])} tests."]
         lines += [f"- seed set {r['seed_set']}: failed {', '.join(r['failed'])}" for r in bad]
-        skips = sum(len(r.get("skipped", [])) for r in sw)
-        lines.append(f"Skipped tests over all these runs: {skips}"
-                     + (" (" + "; ".join(f"set {r['seed_set']}: {', '.join(r['skipped'])}" for r in sw
-                                         if r.get("skipped")) + ")." if skips else "."))
+        # a skip every seed set shares is the machine's (an optional package), not the seed set's
+        common = set.intersection(*(set(r.get("skipped", [])) for r in sw))
+        own = [(r["seed_set"], [s for s in r.get("skipped", []) if s not in common]) for r in sw]
+        n_own = sum(len(s) for _, s in own)
+        lines.append(f"Skipped on every seed set (the machine's, not the seeds'): {', '.join(sorted(common)) or 'none'}; "
+                     f"skipped on some seed sets only: {n_own}"
+                     + (" (" + "; ".join(f"set {k}: {', '.join(s)}" for k, s in own if s) + ")." if n_own else "."))
         lines.append("")
     lines.append(END)
     return "\n".join(lines) + "\n"
