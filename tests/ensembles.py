@@ -103,9 +103,9 @@ def quiet_moduli(pk, **kw):
         return granresp.elastic_moduli(pk, **kw)
 
 
-def first_seed(pred, base: int, seed_set: int, search: int, jam) -> tuple[int, object]:
+def first_seed(pred, seed_set: int, search: int, jam) -> tuple[int, object]:
     """(index, packing) of the first of ``search`` seeds of the set whose packing has ``pred``; (-1, None)."""
-    for k, s in enumerate(seeds(range(base, base + search), seed_set)):
+    for k, s in enumerate(seeds(range(search), seed_set)):
         pk = jam(s)
         if pred(pk):
             return k, pk
@@ -157,6 +157,7 @@ POINT_FIT_PERIODIC = register(Statistic(
     lambda k, **kw: _point_fit(k, "periodic", **kw),
     (Bound("K_ratio", 0.15, 2.0), Bound("G_ratio", 0.75, 1.35)),
     {"twin stiffness with the factor-2 energy convention": dict(twin_factor=2.0)}))
+
 
 def _clamped_fit(seed_set, boundary="clamped"):
     """The clamped fit of the ensemble, and ``rim_ratio``: its G over the periodic fit's G on the
@@ -211,7 +212,7 @@ def _ring_values(seed_set, dR=1.0):
 
     The sign of A is an ensemble property: one packing's A is negative for one seed in six
     (its mean is ~1 σ of the packing-to-packing spread), 8 combined sit 2.7 σ above zero,
-    16 combined ~3.9 σ (RESULTS.md, ring_amplitude)."""
+    16 combined 3.7 σ (RESULTS.md, ring_amplitude)."""
     from granresp.local import Inflation, default_particle
     from granresp.rings import combine, fit_amplitude, plateau, ring_stats
 
@@ -422,7 +423,7 @@ class Search:
 
     def find(self, seed_set: int):
         """(index in the set, packing); (-1, None) if no seed of the ``search`` has the property."""
-        return first_seed(self.pred, 0, seed_set, self.search,
+        return first_seed(self.pred, seed_set, self.search,
                           lambda s: granresp.jam(self.n, self.p, seed=s, **self.jam_kw))
 
     def packing(self, seed_set: int):

@@ -1,5 +1,3 @@
-import warnings
-
 import numpy as np
 import pytest
 
@@ -9,12 +7,11 @@ from granresp.hessian import STRAIN_BASIS, dof_index, dynamical_matrix
 from granresp.jamming import BALANCE_TOL, FLOOR_FACTOR, make_radii
 from granresp.minimize import polish
 
-PRESSURES = [1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6]
+PRESSURES = list(E.HERTZ_LADDER)
 
 
 @pytest.fixture(scope="module")
 def hertz_series(seed_set):
-    assert E.HERTZ_LADDER == tuple(PRESSURES)
     return E.hertz_series(seed_set)
 
 
@@ -67,13 +64,12 @@ def _acceptable(pk):
     return max(BALANCE_TOL, FLOOR_FACTOR * pk.balance_floor)
 
 
-HARMONIC = [1e-3, 1e-5, 1e-7]
+HARMONIC = list(E.HARMONIC_LADDER)
 
 
 @pytest.fixture(scope="module")
 def harmonic_series(seed_set):
     # seed 1 (seed set 0) is the one whose Newton stalled before the rattler fix
-    assert E.HARMONIC_LADDER == tuple(HARMONIC)
     return E.harmonic_series(seed_set)
 
 
@@ -106,10 +102,7 @@ def _voigt(T):
     return np.einsum("mab,abcd,ncd->mn", STRAIN_BASIS, T, STRAIN_BASIS)
 
 
-def _moduli(pk):
-    with warnings.catch_warnings():  # fixed-shape packings may be flagged as shear-unstable
-        warnings.simplefilter("ignore")
-        return granresp.elastic_moduli(pk)
+_moduli = E.quiet_moduli  # fixed-shape packings may be flagged as shear-unstable
 
 
 def _enthalpy_second_difference(pk, F, pressure):

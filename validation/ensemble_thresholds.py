@@ -126,7 +126,6 @@ def compute(names, sets, workers):
     done = {(r["stat"], r["seed_set"], r["injection"]) for r in load_records()}
     tasks = [(n, k, None) for k in sets for n in names]
     tasks += [(n, k, inj) for n in names for inj in E.REGISTRY[n].injections for k in INJECTION_SETS]
-    # the two point fits share one ensemble: keep them in one worker's cache
     tasks = [t for t in tasks if t not in done]
     tasks.sort(key=lambda t: (t[2] is not None, t[1], t[0]))
     RECORDS.parent.mkdir(parents=True, exist_ok=True)
@@ -243,7 +242,8 @@ def summary(records):
         common = set.intersection(*(set(r.get("skipped", [])) for r in sw))
         own = [(r["seed_set"], [s for s in r.get("skipped", []) if s not in common]) for r in sw]
         n_own = sum(len(s) for _, s in own)
-        lines.append(f"Skipped on every seed set (the machine's, not the seeds'): {', '.join(sorted(common)) or 'none'}; "
+        lines.append("Skipped on every seed set (the machine's, not the seeds'): "
+                     f"{', '.join(sorted(common)) or 'none'}; "
                      f"skipped on some seed sets only: {n_own}"
                      + (" (" + "; ".join(f"set {k}: {', '.join(s)}" for k, s in own if s) + ")." if n_own else "."))
         lines.append("")

@@ -109,7 +109,6 @@ def _tangent_disk(pk, rattler, want_half_plane, overlap):
     the rattler's own position, over triples of its nearest neighbours, and
     keeps the first solution that overlaps exactly those three and whose
     contacts do (``want_half_plane``) or do not lie in a half-plane.
-    Returns ``(packing, triple, overlaps)``.
     """
     d = _min_image(pk, pk.positions[rattler])
     gap = np.sqrt((d**2).sum(axis=1)) - pk.radii
@@ -136,7 +135,6 @@ def _tangent_disk(pk, rattler, want_half_plane, overlap):
                 break
         if not (np.all(np.isfinite(q)) and 0.1 < q[2] < 0.8 and np.hypot(*q[:2]) < 1.0):
             continue
-        want = np.full(3, overlap)
         R = q[2] + overlap
         centre = pk.positions[rattler] + q[:2]
         g = np.sqrt(((d - q[:2]) ** 2).sum(axis=1)) - pk.radii - R
@@ -151,8 +149,8 @@ def _tangent_disk(pk, rattler, want_half_plane, overlap):
         pos = np.array(pk.positions)
         rad = np.array(pk.radii)
         pos[rattler], rad[rattler] = centre, R
-        return pk.replace(positions=pos, radii=rad), tri, want
-    return None, None, None
+        return pk.replace(positions=pos, radii=rad), tri
+    return None, None
 
 
 # -- packings ------------------------------------------------------------------------------------
@@ -330,7 +328,7 @@ def test_half_plane_three_contact_rattler_changes_nothing(hertz_1e6):
     pk = hertz_1e6
     base = _quiet_moduli(pk, solver="direct")
     for r in np.flatnonzero(pk.rattlers):
-        q, tri, _ = _tangent_disk(pk, r, want_half_plane=True, overlap=1e-13)
+        q, tri = _tangent_disk(pk, r, want_half_plane=True, overlap=1e-13)
         if q is not None:
             break
     else:
@@ -354,17 +352,14 @@ def test_contacts_with_round_off_overlaps(law, p, hertz_1e6, seed_set):
     # 1e-10 of <f> ~ 1e-3 at delta = 1e-13 -- the balance threshold; 1e-14 stays 10x below it
     overlap = 1e-13 if law == "hertz" else 1e-14
     for r in np.flatnonzero(pk.rattlers):
-        q, tri, want = _tangent_disk(pk, r, want_half_plane=False, overlap=overlap)
+        q, tri = _tangent_disk(pk, r, want_half_plane=False, overlap=overlap)
         if q is not None:
             break
     else:
         pytest.skip("no rattler cage admits a three-contact disk")
     assert not q.rattlers[r] and q.n_rattlers == pk.n_rattlers - 1
     mine = (q.backbone.i == r) | (q.backbone.j == r)
-    nb = np.where(q.backbone.i[mine] == r, q.backbone.j[mine], q.backbone.i[mine])
-    target = np.array([want[list(tri).index(j)] for j in nb])
-    assert mine.sum() == 3 and target.max() == pytest.approx(overlap, rel=1e-12)
-    assert np.all(np.abs(q.backbone.delta[mine] - target) < 0.1 * overlap)
+    assert mine.sum() == 3 and np.all(np.abs(q.backbone.delta[mine] - overlap) < 0.1 * overlap)
     rep, m = _full_check(q)
     assert rep.n_marginal >= 3  # float64 decides these contacts with its last digits: flagged
     if law == "hertz":
