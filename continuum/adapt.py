@@ -25,6 +25,8 @@ from skfem import Functional, InteriorFacetBasis, MeshTri
 from skfem.helpers import sym_grad
 
 from . import _checks
+from .mesh import disk_mesh
+from .problems import PointLoadProblem
 
 __all__ = ["traction_jump_indicator", "adaptive_point_load"]
 
@@ -73,8 +75,6 @@ def adaptive_point_load(K, G, radius, force, mesh_size=None, order=2,
     grading itself).  ``solution.problem`` is a :class:`PointLoadProblem`
     on the final mesh and can be reused for other (K, G, force).
     """
-    from .mesh import disk_mesh
-    from .problems import PointLoadProblem
     R = _checks.positive("radius", radius)
     theta = _checks.real("adaptive_theta", theta)
     if not 0.0 <= theta < 1.0:

@@ -24,7 +24,7 @@ Clamped disk with a point force (:func:`clamped_disk_displacement`)
     for :math:`c = (3\lambda+5\mu)/(2(\lambda+3\mu))`) and a constant,
     chosen so that :math:`u(R) = 0`.  The regular part carries no net force,
     so the traction on every circle balances ``F``.  The formula is checked
-    numerically in ``tests/test_continuum_analytic.py`` (Navier residual,
+    numerically in ``tests/continuum/test_continuum_analytic.py`` (Navier residual,
     boundary value, traction balance).
 
 Kelvin solution (:func:`kelvin_displacement`)

@@ -19,8 +19,15 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.sparse import csr_matrix
-from skfem import (Basis, BilinearForm, ElementTriP1, ElementTriP2,
-                   ElementVector, LinearForm, MeshTri2)
+from skfem import (
+    Basis,
+    BilinearForm,
+    ElementTriP1,
+    ElementTriP2,
+    ElementVector,
+    LinearForm,
+    MeshTri2,
+)
 from skfem.helpers import ddot, div, sym_grad
 
 __all__ = ["vector_basis", "StiffnessParts", "assemble_parts",

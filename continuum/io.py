@@ -14,7 +14,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import meshio
 import numpy as np
+
+from .analytic import stress_from_gradient
+from .mesh import is_periodic, unfolded, vertex_index
 
 __all__ = ["to_meshio", "save"]
 
@@ -23,13 +27,13 @@ def _nodes_and_values(sol):
     """Output node coordinates (2, n), cells (nloc, nel) and dof indices
     (2, n) of the displacement at each node."""
     mesh, basis = sol.mesh, sol.basis
-    periodic = hasattr(mesh, "_orig")
-    geo = mesh._orig if periodic else mesh
+    periodic = is_periodic(mesh)
+    geo = unfolded(mesh)
     nv = geo.nvertices
     p = geo.doflocs[:, :nv]  # MeshTri2.p also holds the edge midpoints
     if periodic:
         vdofs = np.empty((2, nv), dtype=np.int64)
-        vdofs[:, :] = basis.nodal_dofs[:, mesh._ix]
+        vdofs[:, :] = basis.nodal_dofs[:, vertex_index(mesh)]
     else:
         vdofs = basis.nodal_dofs
     if sol.problem.order == 1:
@@ -51,7 +55,6 @@ def _nodes_and_values(sol):
 
 def _centroid_stress(sol):
     """Cauchy stress at each element's reference centroid, (nel, 2, 2)."""
-    from .analytic import stress_from_gradient
     b = sol.basis
     X = np.full((2, 1), 1.0 / 3.0)
     grad = np.zeros((2, 2, b.mesh.nelements))
@@ -63,7 +66,6 @@ def _centroid_stress(sol):
 
 def to_meshio(sol):
     """Convert a :class:`~continuum.problems.Solution` to ``meshio.Mesh``."""
-    import meshio
     x, cells, dofs, kind = _nodes_and_values(sol)
     u = sol.dofs[dofs].T                                  # (n, 2)
     s = _centroid_stress(sol)
@@ -81,7 +83,6 @@ def save(sol, path) -> None:
     """Write ``sol`` to ``path``; the format follows the suffix (``.vtu``,
     ``.xdmf``/``.xmf`` with inline XML data -- meshio needs h5py for
     it --, anything meshio knows)."""
-    import meshio
     path = Path(path)
     m = to_meshio(sol)
     if path.suffix.lower() in (".xdmf", ".xmf"):

@@ -201,8 +201,9 @@ def periodic_box_mesh(box, mesh_size: float | None = None,
     Returns
     -------
     skfem.MeshTri1DG
-        Periodic in both directions; ``mesh._orig`` is the underlying
-        non-periodic mesh (same elements).
+        Periodic in both directions; :func:`unfolded` gives the underlying
+        non-periodic mesh (same elements) and :func:`vertex_index` the
+        periodic vertex of each of its vertices.
     """
     L = _checks.vector2("box", box)
     if not np.all(L > 0):
@@ -250,3 +251,19 @@ def _make_periodic(m: MeshTri, L: np.ndarray) -> MeshTri1DG:
         return MeshTri1DG.periodic(m, ix, partner[ix])
     finally:
         log.setLevel(level)
+
+
+def is_periodic(mesh) -> bool:
+    """Whether ``mesh`` identifies opposite sides (a :func:`periodic_box_mesh`)."""
+    return isinstance(mesh, MeshTri1DG)
+
+
+def unfolded(mesh):
+    """The non-periodic mesh underneath a periodic one (same elements); ``mesh`` itself otherwise."""
+    # scikit-fem keeps the unfolded mesh of MeshTri1DG.periodic() in a private attribute
+    return mesh._orig if is_periodic(mesh) else mesh
+
+
+def vertex_index(mesh) -> np.ndarray:
+    """Periodic vertex of each vertex of :func:`unfolded` ``(mesh)``, shape ``(nvertices,)``."""
+    return mesh._ix if is_periodic(mesh) else np.arange(mesh.nvertices)

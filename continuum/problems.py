@@ -14,12 +14,9 @@ elasticity makes every further solve cheap:
   solutions at the same points (e.g. the grain positions) is a sparse
   mat-vec.
 
-:func:`point_load`, :func:`inflation` and :func:`periodic_point_load` keep
-the problem objects in a :func:`functools.lru_cache` keyed by the geometry
-and discretisation arguments, so calling them repeatedly with the same
-geometry re-uses everything above.  A fit over many ``(K, G)`` should
-therefore either call :func:`point_load` in a loop or hold one
-:class:`PointLoadProblem` and call its :meth:`~PointLoadProblem.solve`.
+The functions :func:`continuum.point_load`, :func:`continuum.inflation` and
+:func:`continuum.periodic_point_load` (:mod:`continuum.api`) keep these
+objects in an LRU cache keyed by geometry and discretisation.
 
 Sign convention: stresses are Cauchy stresses, tension positive
 (``sigma = lambda tr(eps) I + 2 mu eps``, ``lambda = K - G``, ``mu = G``),
@@ -29,7 +26,6 @@ negative in compression.
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import time
 from collections import OrderedDict
@@ -39,17 +35,21 @@ import numpy as np
 from scipy.sparse import bmat, csr_matrix
 from skfem import MeshTri2
 
-from . import _checks
+from . import _checks, io
 from .analytic import stress_from_gradient
-from .elasticity import (assemble_parts, gaussian_load, rigid_body_modes,
-                         uniform_load, vector_basis)
+from .elasticity import (
+    assemble_parts,
+    gaussian_load,
+    rigid_body_modes,
+    uniform_load,
+    vector_basis,
+)
 from .evaluate import PointLocator, PointOperators
-from .mesh import (annulus_mesh, curved, disk_mesh, periodic_box_mesh)
-from .solve import SolverInfo, solve_spd
+from .mesh import annulus_mesh, curved, disk_mesh, periodic_box_mesh, unfolded
+from .solve import DIRECT_LIMIT, SolverInfo, solve_spd
 
 __all__ = ["Solution", "PointLoadProblem", "InflationProblem",
-           "PeriodicPointLoadProblem", "point_load", "inflation",
-           "periodic_point_load"]
+           "PeriodicPointLoadProblem"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -119,13 +119,11 @@ class Solution:
 
     def to_meshio(self):
         """The solution as a ``meshio.Mesh`` (see :func:`continuum.io`)."""
-        from .io import to_meshio
-        return to_meshio(self)
+        return io.to_meshio(self)
 
     def save(self, path) -> None:
         """Write the solution with meshio (``.vtu``, ``.xdmf``, ...)."""
-        from .io import save
-        save(self, path)
+        io.save(self, path)
 
 
 class _Problem:
@@ -395,7 +393,7 @@ class PeriodicPointLoadProblem(_Problem):
         self.smear = None if smear is None else _checks.positive("smear",
                                                                  smear)
         mesh = periodic_box_mesh(self.box, mesh_size, levels, refine_radius)
-        orig = mesh._orig
+        orig = unfolded(mesh)
         geometry = (orig.p[:, orig.t], orig.elem())
         self._setup(mesh, order, [], solver, geometry)
         self.area = float(np.prod(self.box))
@@ -412,7 +410,6 @@ class PeriodicPointLoadProblem(_Problem):
         A = self._matrix(ratio)
         method = self.solver
         if method == "auto":
-            from .solve import DIRECT_LIMIT
             method = "direct" if A.shape[0] <= DIRECT_LIMIT else "amg"
         if method == "direct":
             C = csr_matrix(self._mean.T)
@@ -442,142 +439,3 @@ class PeriodicPointLoadProblem(_Problem):
         F = _checks.vector2("force", force)
         U, info = self._unit(K / G)
         return Solution(self, K, G, U @ F / G, self._info(info, t0))
-
-
-@functools.lru_cache(maxsize=8)
-def _point_load_problem(*args):
-    return PointLoadProblem(*args)
-
-
-@functools.lru_cache(maxsize=8)
-def _inflation_problem(*args):
-    return InflationProblem(*args)
-
-
-@functools.lru_cache(maxsize=4)
-def _periodic_problem(*args):
-    return PeriodicPointLoadProblem(*args)
-
-
-def _key(x):
-    """Hashable, validated-later version of an argument."""
-    try:
-        hash(x)
-        return x
-    except TypeError:
-        return tuple(np.asarray(x, dtype=float).ravel().tolist())
-
-
-def point_load(K, G, radius, force, mesh_size=None, order=2, smear=None,
-               grading=1.0, min_size=None, solver="auto", adaptive=0,
-               adaptive_theta=0.5) -> Solution:
-    """Clamped disk with a point force at its centre.
-
-    Parameters
-    ----------
-    K, G : float
-        2D bulk and shear moduli (force/length), both > 0 (``K - G`` may be
-        negative).
-    radius : float
-        Disk radius R (length); ``u = 0`` at ``r = R``.
-    force : array_like, shape (2,)
-        Force per unit thickness on the material at the origin.
-    mesh_size, order, smear, grading, min_size, solver :
-        See :class:`PointLoadProblem`.  Defaults give a relative L2 error of
-        about 1e-4 over ``0.2R <= r <= 0.9R``.
-    adaptive : int
-        Number of adaptive refinement steps driven by the (L2-weighted)
-        traction-jump error estimator (:mod:`continuum.adapt`), starting
-        from the mesh given by the size arguments; 0 (default) disables
-        adaptivity.  Adaptive meshes depend on K/G and are not cached.
-    adaptive_theta : float
-        Dörfler fraction: refine the elements carrying this fraction of the
-        estimated error.
-
-    Returns
-    -------
-    Solution
-        ``.displacement(points)``, ``.stress(points)`` (Cauchy, tension
-        positive), ``.mesh``, ``.info``, ``.to_meshio()``, ``.save(path)``.
-        ``.problem`` can be reused for other (K, G, force).
-    """
-    K, G = _checks.moduli(K, G)
-    F = _checks.vector2("force", force)
-    solver = _checks.solver(solver)
-    adaptive = _checks.count("adaptive", adaptive)
-    if adaptive:
-        from .adapt import adaptive_point_load
-        return adaptive_point_load(K, G, radius, F, mesh_size, order, smear,
-                                   grading, min_size, solver, int(adaptive),
-                                   adaptive_theta)
-    prob = _point_load_problem(_key(radius), _key(mesh_size), _key(order),
-                               _key(smear), _key(grading), _key(min_size),
-                               solver)
-    return prob.solve(K, G, F)
-
-
-def inflation(K, G, radius, inner_radius, inner_displacement=None,
-              mesh_size=None, order=2, grading=1.0, min_size=None,
-              solver="auto") -> Solution:
-    """Clamped disk with an expanding hole: the Lamé problem.
-
-    Parameters
-    ----------
-    K, G : float
-        2D bulk and shear moduli (force/length), both > 0.
-    radius : float
-        Outer radius R (length), where ``u = 0``.
-    inner_radius : float
-        Hole radius a < R (length), the inflated grain.
-    inner_displacement : float, optional
-        Prescribed radial displacement of the hole boundary (length,
-        positive outward); default ``0.01 * inner_radius``.
-    mesh_size, order, grading, min_size, solver :
-        See :class:`InflationProblem`.
-
-    Returns
-    -------
-    Solution
-    """
-    K, G = _checks.moduli(K, G)
-    solver = _checks.solver(solver)
-    a = _checks.positive("inner_radius", inner_radius)
-    U = 0.01 * a if inner_displacement is None else _checks.real(
-        "inner_displacement", inner_displacement)
-    prob = _inflation_problem(_key(radius), _key(inner_radius),
-                              _key(mesh_size), _key(order), _key(grading),
-                              _key(min_size), solver)
-    return prob.solve(K, G, U)
-
-
-def periodic_point_load(K, G, box, force, mesh_size=None, order=2,
-                        levels=4, refine_radius=6.0, smear=None,
-                        solver="auto") -> Solution:
-    """Periodic rectangle with a point force at the origin balanced by a
-    uniform body force; zero mean displacement.
-
-    Parameters
-    ----------
-    K, G : float
-        2D bulk and shear moduli (force/length), both > 0.
-    box : (Lx, Ly)
-        Periodic cell ``[-Lx/2, Lx/2] x [-Ly/2, Ly/2]`` (length).
-    force : array_like, shape (2,)
-        Point force per unit thickness at the origin; a body force
-        ``-force/(Lx Ly)`` acts everywhere.
-    mesh_size, order, levels, refine_radius, smear, solver :
-        See :class:`PeriodicPointLoadProblem`.
-
-    Returns
-    -------
-    Solution
-        Points given to ``.displacement``/``.stress`` are wrapped into the
-        cell.
-    """
-    K, G = _checks.moduli(K, G)
-    F = _checks.vector2("force", force)
-    solver = _checks.solver(solver)
-    prob = _periodic_problem(_key(box), _key(mesh_size), _key(order),
-                             _key(levels), _key(refine_radius), _key(smear),
-                             solver)
-    return prob.solve(K, G, F)

@@ -20,6 +20,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import pyamg
 from scipy.sparse import csr_matrix
 from scipy.sparse.linalg import splu
 
@@ -104,7 +105,6 @@ def solve_spd(A: csr_matrix, b: np.ndarray, method: str = "auto",
         # than the default COLAMD on P2 disks)
         X = splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A").solve(B)
     else:
-        import pyamg
         Ab = A.tobsr(blocksize=(2, 2))
         ml = pyamg.smoothed_aggregation_solver(
             Ab, B=near_nullspace, symmetry="symmetric",

@@ -1,22 +1,56 @@
-"""granresp: linear response of jammed packings of frictionless soft disks."""
+"""granresp: linear response of jammed packings of frictionless soft disks.
+
+The names below are the public API; the subpackages, one per layer, hold the
+rest (imports point one way, top to bottom):
+
+``core``      cell, contact laws, contacts, rattlers, :class:`Packing` and its files
+``linalg``    dynamical matrix, linear systems, direct and AMG solvers, conditioning
+``jamming``   :func:`jam`, :func:`jam_series`, :func:`decompress` and their minimisers
+``response``  loads, :func:`respond`, :func:`elastic_moduli`, ring statistics
+``coarse``    coarse-grained fields (:func:`coarse_grain`)
+``fit``       K and G fitted to the continuum twin (:func:`fit_moduli`, :func:`fit_inflation`)
+``plot``      figures (take an ``ax`` or return a figure; never choose a backend)
+``workflow``  scenes, planner, stages, runner, cache, scene report, demo
+``validate``  the validation report (:func:`granresp.validate.run_validation`)
+
+Conventions (signs, units, strain basis, the file format) are in
+:mod:`granresp.conventions`.
+"""
 
 from .coarse import Fields, coarse_grain, ensemble_average, fields_around
-from .errors import ConvergenceError, GranrespError, JammingError, UnstablePackingError
-from .fit import PointFit, fit_moduli
-from .inflation_fit import InflationFit, fit_inflation
+from .core import (
+    ConvergenceError,
+    GranrespError,
+    JammingError,
+    Packing,
+    UnstablePackingError,
+)
+from .core.version import __version__
+from .fit import InflationFit, PointFit, fit_inflation, fit_moduli
 from .jamming import decompress, jam, jam_series
-from .loads import Compression, PureShear, SimpleShear
-from .local import Inflation, PointForce
-from .moduli import ElasticModuli, elastic_moduli
-from .response import Response, respond
-from .solvers import SolverInfo
-from .conditioning import ShearUnstableWarning, StabilityReport, stability
-from .packing import Packing
-from .validate import run_validation
+from .linalg import ShearUnstableWarning, SolverInfo, StabilityReport, stability
+from .response import (
+    Compression,
+    ElasticModuli,
+    Inflation,
+    PointForce,
+    PureShear,
+    Response,
+    SimpleShear,
+    elastic_moduli,
+    respond,
+)
 
-__version__ = "0.1.0"
-__all__ = ["Packing", "jam", "jam_series", "decompress", "elastic_moduli", "ElasticModuli", "respond", "Response",
-           "Compression", "PureShear", "SimpleShear", "PointForce", "Inflation", "SolverInfo", "Fields", "fit_moduli", "PointFit", "fit_inflation", "InflationFit",
-           "coarse_grain", "fields_around", "ensemble_average", "GranrespError", "JammingError", "ConvergenceError",
-           "UnstablePackingError", "run_validation"]
-__all__ += ["stability", "StabilityReport", "ShearUnstableWarning"]
+__all__ = [
+    "__version__",
+    # packings
+    "Packing", "jam", "jam_series", "decompress",
+    # response
+    "elastic_moduli", "ElasticModuli", "respond", "Response", "Compression", "PureShear", "SimpleShear",
+    "PointForce", "Inflation", "SolverInfo", "stability", "StabilityReport", "ShearUnstableWarning",
+    # fields and fits
+    "coarse_grain", "fields_around", "ensemble_average", "Fields", "fit_moduli", "PointFit", "fit_inflation",
+    "InflationFit",
+    # errors
+    "GranrespError", "JammingError", "ConvergenceError", "UnstablePackingError",
+]

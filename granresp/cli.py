@@ -3,12 +3,23 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import logging
 import sys
+
+from .core.errors import GranrespError
+from .core.packing import Packing
+from .jamming.protocol import jam
+from .validate.runner import run_validation
+from .workflow.cache import Cache
+from .workflow.demo import run_demo
+from .workflow.planner import describe, plan
+from .workflow.runner import run_scene
+from .workflow.scene import load_scene
 
 
 def _cmd_demo(a):
-    from .demo import run_demo
 
     report = run_demo(out=a.out, n=a.n, quiet=a.quiet)
     print(report.resolve())
@@ -16,7 +27,6 @@ def _cmd_demo(a):
 
 
 def _cmd_jam(a):
-    from .jamming import jam
 
     pk = jam(a.n, a.pressure, law=a.law, seed=a.seed, polydispersity=a.polydispersity, alpha=a.alpha,
              box=a.box, progress=not a.quiet)
@@ -27,7 +37,6 @@ def _cmd_jam(a):
 
 
 def _cmd_info(a):
-    from .packing import Packing
 
     s = Packing.load(a.packing).summary()
     if a.json:
@@ -40,9 +49,6 @@ def _cmd_info(a):
 
 
 def _cmd_plan(a):
-    from .cache import Cache
-    from .planner import describe, plan
-    from .scene import load_scene
 
     sc = _with_out(load_scene(a.scene), a.out)
     print(describe(plan(sc), Cache(sc.cache_dir) if sc.cache_dir.exists() else None))
@@ -51,15 +57,12 @@ def _cmd_plan(a):
 
 def _with_out(sc, out):
     if out:
-        import dataclasses
 
         sc = dataclasses.replace(sc, scene={**sc.scene, "output": str(out)})
     return sc
 
 
 def _cmd_run(a):
-    from .scene import load_scene
-    from .scene_run import run_scene
 
     sc = _with_out(load_scene(a.scene), a.out)  # validated before any work starts
     res = run_scene(sc, workers=a.workers, scheduler=a.scheduler, quiet=a.quiet)
@@ -68,7 +71,6 @@ def _cmd_run(a):
 
 
 def _cmd_validate(a):
-    from .validate import run_validation
 
     report = run_validation(mode=a.mode, out=a.out, scheduler=a.scheduler, quiet=a.quiet)
     print(report.resolve())
@@ -131,7 +133,6 @@ def main(argv=None) -> int:
     i.set_defaults(func=_cmd_info)
     a = ap.parse_args(argv)
     if a.verbose:
-        import logging
 
         logging.basicConfig(level=logging.INFO if a.verbose == 1 else logging.DEBUG,
                             format="%(asctime)s %(name)s %(levelname)s %(message)s")
@@ -140,7 +141,6 @@ def main(argv=None) -> int:
             a.polydispersity = float(a.polydispersity)
         except ValueError:
             ap.error(f"--polydispersity must be 'uniform', 'bidisperse' or a width, got {a.polydispersity!r}")
-    from .errors import GranrespError
 
     # bad input (a file, an argument, a scene) is exit code 2 with one line, never a traceback
     try:

@@ -1,7 +1,6 @@
 from pathlib import Path
 
 import matplotlib
-import numpy as np
 import pytest
 
 matplotlib.use("Agg")
@@ -9,21 +8,6 @@ matplotlib.use("Agg")
 # the independent-code reference packings travel with the project (tests/data/README.md)
 REFERENCE = Path(__file__).resolve().parent / "data"
 REFERENCE_FILES = ("jaxmd_ohern_N64_p1e-2", "jambashbulk_overlap_N64_P1e-2")
-
-
-def triangular_crystal(nx=6, ny=6, a=0.98, radius=0.5, law="overlap", alpha=2.0, jitter=0.0, seed=0):
-    """Triangular crystal of spacing ``a`` in a commensurate rectangular cell."""
-    assert ny % 2 == 0
-    ix, iy = np.meshgrid(np.arange(nx), np.arange(ny))
-    x = a * (ix + 0.5 * (iy % 2)) + 0.25 * a
-    y = a * np.sqrt(3) / 2 * iy + 0.1 * a
-    pos = np.column_stack([x.ravel(), y.ravel()])
-    if jitter:
-        pos = pos + jitter * np.random.default_rng(seed).standard_normal(pos.shape)
-    import granresp
-
-    return granresp.Packing(positions=pos, radii=np.full(len(pos), radius), box=(nx * a, ny * a * np.sqrt(3) / 2),
-                            law=law, alpha=alpha)
 
 
 def pytest_addoption(parser):

@@ -153,7 +153,7 @@ def _point_fit(seed_set, boundary, twin_factor=1.0):
 
 
 POINT_FIT_PERIODIC = register(Statistic(
-    "point_fit_periodic", "tests/test_fit.py::test_small_jammed_ensemble_agrees_with_global_moduli",
+    "point_fit_periodic", "tests/fit/test_point_fit.py::test_small_jammed_ensemble_agrees_with_global_moduli",
     lambda k, **kw: _point_fit(k, "periodic", **kw),
     (Bound("K_ratio", 0.15, 2.0), Bound("G_ratio", 0.75, 1.35)),
     {"twin stiffness with the factor-2 energy convention": dict(twin_factor=2.0)}))
@@ -170,7 +170,7 @@ def _clamped_fit(seed_set, boundary="clamped"):
 
 
 POINT_FIT_CLAMPED = register(Statistic(
-    "point_fit_clamped", "tests/test_fit.py::test_clamped_rim_stiffens_the_shear_response_near_jamming",
+    "point_fit_clamped", "tests/fit/test_point_fit.py::test_clamped_rim_stiffens_the_shear_response_near_jamming",
     _clamped_fit, (Bound("K_ratio", 0.9, 1.3), Bound("rim_ratio", lo=1.005)),
     {"the clamp removed (the load balanced periodically)": dict(boundary="periodic")}))
 
@@ -179,7 +179,7 @@ POINT_FIT_CLAMPED = register(Statistic(
 
 def _clamp_errors(seed_set, ignore_clamp_radius=False):
     """Near-load contact-force change of clamped disks of growing R_c against the periodic cell."""
-    from granresp.local import PointForce, default_particle, distances_from
+    from granresp.response.local import PointForce, default_particle, distances_from
 
     pk = granresp.jam(1600, 1e-2, law="hertz", seed=seeds([3], seed_set)[0])
     p = default_particle(pk)
@@ -198,7 +198,7 @@ def _clamp_errors(seed_set, ignore_clamp_radius=False):
 
 
 CLAMP_CONVERGENCE = register(Statistic(
-    "clamp_convergence", "tests/test_local.py::test_clamped_and_periodic_agree_near_the_load",
+    "clamp_convergence", "tests/response/test_local.py::test_clamped_and_periodic_agree_near_the_load",
     _clamp_errors, (Bound("max_step_ratio", hi=1.0), Bound("last_over_first", hi=0.6)),
     {"clamp radius ignored (the default R_c every time)": dict(ignore_clamp_radius=True)}))
 
@@ -213,8 +213,8 @@ def _ring_values(seed_set, dR=1.0):
     The sign of A is an ensemble property: one packing's A is negative for one seed in six
     (its mean is ~1 σ of the packing-to-packing spread), 8 combined sit 2.7 σ above zero,
     16 combined 3.7 σ (RESULTS.md, ring_amplitude)."""
-    from granresp.local import Inflation, default_particle
-    from granresp.rings import combine, fit_amplitude, plateau, ring_stats
+    from granresp.response.local import Inflation, default_particle
+    from granresp.response.rings import combine, fit_amplitude, plateau, ring_stats
 
     stats = []
     for s in seeds(range(7, 7 + RING_REALISATIONS), seed_set):
@@ -227,7 +227,7 @@ def _ring_values(seed_set, dR=1.0):
 
 
 RING_AMPLITUDE = register(Statistic(
-    "ring_amplitude", "tests/test_local.py::test_inflation_pushes_the_rings_outward",
+    "ring_amplitude", "tests/response/test_local.py::test_inflation_pushes_the_rings_outward",
     lambda k, dR=1.0: _ring_values(k, dR=dR), (Bound("amplitude", lo=0.0),),
     {"the inflation's sign flipped (dR < 0 read as growth)": dict(dR=-1.0)}))
 
@@ -248,7 +248,7 @@ def spectrum_margins(pk, overlap_cutoff=0.0):
 
     ``overlap_cutoff`` (an injected error): contacts whose overlap is below it (length) are
     missed, as by a contact search with an absolute tolerance."""
-    from granresp.hessian import dof_index, dynamical_matrix
+    from granresp.linalg.hessian import dof_index, dynamical_matrix
 
     c = pk.backbone
     H = dynamical_matrix(c.select(c.delta > overlap_cutoff), dof_index(~pk.rattlers))
@@ -275,7 +275,7 @@ def _series_values(seed_set, stop_at=None):
 
 
 HERTZ_LADDER_STAT = register(Statistic(
-    "hertz_ladder", "tests/test_jam.py::test_pressure_ordering_and_delta_z_decreases",
+    "hertz_ladder", "tests/jamming/test_jam.py::test_pressure_ordering_and_delta_z_decreases",
     _series_values, (Bound("lost_per_decade_to_1e-4", lo=0.5), Bound("lost_1e-3_to_1e-6", lo=0.5),
                      Bound("log_lowest_mode", lo=-10.0), Bound("log_trivial_mode", hi=-10.0)),
     {"the ladder stops at 1e-2 (lower targets not reached)": dict(stop_at=1e-2)}))
@@ -297,7 +297,7 @@ def _harmonic_values(seed_set, overlap_cutoff=0.0):
 
 
 HARMONIC_LADDER_STAT = register(Statistic(
-    "harmonic_ladder", "tests/test_jam.py::test_harmonic_series_acceptance_down_to_1e_7",
+    "harmonic_ladder", "tests/jamming/test_jam.py::test_harmonic_series_acceptance_down_to_1e_7",
     _harmonic_values, (Bound("log_lowest_mode", lo=-10.0), Bound("log_trivial_mode", hi=-10.0)),
     {"contacts with overlaps below 1e-6 <d> missed": dict(overlap_cutoff=1e-6)}))
 
@@ -313,14 +313,14 @@ def _amg_direct(seed_set, tol=1e-12):
 
 
 AMG_DIRECT = register(Statistic(
-    "amg_direct", "tests/test_moduli.py::test_amg_agrees_with_direct_near_jamming",
+    "amg_direct", "tests/response/test_moduli.py::test_amg_agrees_with_direct_near_jamming",
     _amg_direct, (Bound("log_rel_diff", hi=-8.0), Bound("converged", lo=1.0)),
     {"AMG stopped at tol = 1e-6": dict(tol=1e-6)}))
 
 
 @lru_cache(maxsize=1)
 def moduli_packing(seed_set: int):
-    """jam(128, 1e-3, Hertz) of the seed set (seed 11 in set 0): the packing of tests/test_moduli.py."""
+    """jam(128, 1e-3, Hertz) of the seed set (seed 11 in set 0): the packing of tests/response/test_moduli.py."""
     return granresp.jam(128, 1e-3, law="hertz", seed=seeds([11], seed_set)[0])
 
 
@@ -345,7 +345,7 @@ def finite_strain_error(pk, e, prestress=True, eps=None):
     central differences ``D``: near jamming the O(eps^2) remainder of one central
     difference is amplified by the soft modes (it reached 5e-6 relative at eps ~ 1e-7 for
     one seed set in 25), and the extrapolation removes it, leaving O(eps^4) and round-off."""
-    from granresp.minimize import polish
+    from granresp.jamming.minimize import polish
 
     eps = finite_strain_amplitude(pk) if eps is None else eps
     m = granresp.elastic_moduli(pk, prestress=prestress)
@@ -370,7 +370,7 @@ def _finite_strain(seed_set, prestress=True):
 
 
 FINITE_STRAIN = register(Statistic(
-    "finite_strain", "tests/test_moduli.py::test_finite_strain_matches_stress_strain_tensor",
+    "finite_strain", "tests/response/test_moduli.py::test_finite_strain_matches_stress_strain_tensor",
     _finite_strain, (Bound("log_max_rel_error", hi=-5.0),),
     {"prestress dropped from the linear response": dict(prestress=False)}))
 
@@ -385,7 +385,7 @@ def near_jamming_packing(law, p, n, seed_set):
 
 
 def _floors(seed_set, float32=False):
-    from granresp.conditioning import stability
+    from granresp.linalg.conditioning import stability
 
     out = {}
     for law, p, n in NEAR_JAMMING:
@@ -400,7 +400,7 @@ def _floors(seed_set, float32=False):
 
 
 NEAR_JAMMING_FLOORS = register(Statistic(
-    "near_jamming_floors", "tests/hard/test_hard_cases.py::test_near_jamming_is_solved_to_the_float64_floor",
+    "near_jamming_floors", "tests/linalg/test_hard_cases.py::test_near_jamming_is_solved_to_the_float64_floor",
     _floors,
     tuple(b for law, p, n in NEAR_JAMMING for b in (Bound(f"log_overlap_ulps_{law}_{p:.0e}_{n}", lo=3.0),
                                                     Bound(f"log_precision_floor_{law}_{p:.0e}_{n}", hi=-3.0))),
@@ -504,10 +504,10 @@ def no_rattlers(pk):
     return pk.n_rattlers == 0
 
 
-HARD = "tests/hard/test_hard_cases.py::"
+HARD = "tests/linalg/test_hard_cases.py::"
 search_statistic("shear_unstable_64", HARD + "test_shear_unstable_fixed_box_packing_is_flagged",
                  Search(shear_unstable, 64, 3e-2, 80, dict(law="hertz")))
-search_statistic("negative_G_64", "tests/test_jam.py::fixed_and_free_shape",
+search_statistic("negative_G_64", "tests/jamming/test_jam.py::fixed_and_free_shape",
                  Search(negative_fixed_shape_G, 64, 3e-2, 250))
 search_statistic("two_rattlers_hertz_1e-6", HARD + "hertz_1e6", Search(two_rattlers, 64, 1e-6, 20, dict(law="hertz")))
 search_statistic("two_rattlers_overlap_1e-3", HARD + "test_contacts_with_round_off_overlaps",
@@ -517,9 +517,9 @@ search_statistic("solid_64", HARD + "test_elongated_and_strongly_sheared_cells_g
                  Search(solid, 64, 3e-2, 20, dict(law="hertz")))
 search_statistic("acoustically_soft_64", HARD + "test_replica_with_a_negative_acoustic_tensor_is_a_saddle",
                  Search(acoustically_soft, 64, 1e-6, 20, dict(law="hertz")))
-search_statistic("rattlers_128", "tests/test_moduli.py::test_rattlers_removed_by_hand_change_nothing",
+search_statistic("rattlers_128", "tests/response/test_moduli.py::test_rattlers_removed_by_hand_change_nothing",
                  Search(has_rattlers, 128, 1e-3, 20, dict(law="hertz")))
-search_statistic("no_rattlers_32", "tests/hard/test_properties.py::hertz",
+search_statistic("no_rattlers_32", "tests/test_properties.py::hertz",
                  Search(no_rattlers, 32, 1e-2, 12, dict(law="hertz")))
 
 
@@ -536,7 +536,7 @@ def smoke_validation(seed_set: int, out):
     Returns (report path, wall seconds). Seed set 0 is the mode's own seeds (0, 1, …)."""
     import time
 
-    import granresp.validate as V
+    import granresp.validate.runner as V
 
     orig = V._scene
 
@@ -567,7 +567,7 @@ def _smoke_values(seed_set, lose_crossover=False):
     """``lose_crossover`` (an injected error): the ring crossover length is never found (NaN)."""
     import tempfile
 
-    import granresp.rings as R
+    import granresp.response.rings as R
 
     nan = (lambda *a, **k: math.nan) if lose_crossover else R.crossover_length
     with tempfile.TemporaryDirectory() as tmp, _patched(R, "crossover_length", nan):
@@ -578,6 +578,6 @@ def _smoke_values(seed_set, lose_crossover=False):
 
 
 SMOKE = register(Statistic(
-    "validation_smoke", "tests/test_validate.py::test_smoke_report_has_every_claim_with_finite_numbers",
+    "validation_smoke", "tests/validate/test_validate.py::test_smoke_report_has_every_claim_with_finite_numbers",
     _smoke_values, (Bound("defects", hi=0.0), Bound("claims", lo=30.0, hi=30.0), Bound("wall_seconds", hi=180.0)),
     {"the ring crossover length lost (NaN)": dict(lose_crossover=True)}))

@@ -4,7 +4,7 @@ import numpy as np
 
 import granresp
 from granresp.cli import main
-from granresp.demo import run_demo
+from granresp.workflow.demo import run_demo
 
 
 def test_jam_and_info(tmp_path, capsys):

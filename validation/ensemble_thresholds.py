@@ -62,9 +62,9 @@ def _run(name, seed_set, injection):
 
 
 #: ensemble tests whose statistic is computed above (the sweep leaves them out: they cost ~1 min a set)
-SWEEP_SKIP = ("tests/test_fit.py::test_small_jammed_ensemble_agrees_with_global_moduli",
-              "tests/test_fit.py::test_clamped_rim_stiffens_the_shear_response_near_jamming",
-              "tests/test_validate.py")
+SWEEP_SKIP = ("tests/fit/test_point_fit.py::test_small_jammed_ensemble_agrees_with_global_moduli",
+              "tests/fit/test_point_fit.py::test_clamped_rim_stiffens_the_shear_response_near_jamming",
+              "tests/validate/test_validate.py")
 
 
 def _sweep(seed_set):

@@ -35,9 +35,9 @@ def main():
 
     matplotlib.use("Agg")
     import granresp
-    from granresp.local import Inflation, PointForce, default_particle
-    from granresp.plots import force_network_figure, ring_scaling_figure, save_figure
-    from granresp.rings import combine, crossover_length, fit_amplitude, plateau, ring_stats, scaling_exponent
+    from granresp.response.local import Inflation, PointForce, default_particle
+    from granresp.plot.figures import force_network_figure, ring_scaling_figure, save_figure
+    from granresp.response.rings import combine, crossover_length, fit_amplitude, plateau, ring_stats, scaling_exponent
 
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -36,7 +36,7 @@ def main():
     import matplotlib.pyplot as plt
 
     import granresp
-    from granresp.plots import save_figure
+    from granresp.plot.figures import save_figure
 
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)

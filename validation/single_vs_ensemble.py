@@ -31,7 +31,7 @@ def main():
     matplotlib.use("Agg")
 
     import granresp
-    from granresp.plots import save_figure, single_vs_ensemble_figure
+    from granresp.plot.figures import save_figure, single_vs_ensemble_figure
 
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -21,8 +21,8 @@ import types
 import numpy as np
 
 import granresp
-from granresp.coarse import coarse_grain
-from granresp.jamming import make_radii
+from granresp.coarse.fields import coarse_grain
+from granresp.jamming.protocol import make_radii
 
 
 def random_packing(n, phi=0.88, seed=0):

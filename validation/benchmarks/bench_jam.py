@@ -45,9 +45,9 @@ def _case_jam(n, p, seed, law="hertz", box="isotropic", polydispersity="uniform"
 def _case_contacts(n, seed):
     import numpy as np
 
-    from granresp.contacts import find_contacts
-    from granresp.jamming import make_radii
-    from granresp.laws import make_law
+    from granresp.core.contacts import find_contacts
+    from granresp.jamming.protocol import make_radii
+    from granresp.core.laws import make_law
 
     rng = np.random.default_rng(seed)
     r = make_radii(n, rng=rng)

@@ -28,7 +28,7 @@ def main(argv=None):
     ap.add_argument("--p", type=float, nargs="+", default=[1e-3, 1e-4, 1e-5, 1e-6])
     a = ap.parse_args(argv)
     import granresp
-    from granresp.jamming import decompress
+    from granresp.jamming.protocol import decompress
 
     ps = sorted(a.p, reverse=True)
     indep = {"seconds": 0.0, "cpu_seconds": 0.0}

@@ -27,7 +27,7 @@ peak RSS is its own. In it:
 The error in K and G is taken against the direct solve at the tightest
 tolerance (the reference, run first for each packing). A method may carry
 solver options after a colon (``amg:deflate=16,precond=unstressed``); they
-are passed to :func:`granresp.system.linear_system` (``rotations=1``: the
+are passed to :func:`granresp.linalg.system.linear_system` (``rotations=1``: the
 local rotation field of the particles is added to the AMG near-nullspace,
 which needs positions, so that solver is built here) and the resulting system
 is put in the packing's cache under the plain ``"amg"`` key so that the
@@ -123,7 +123,7 @@ def run_case(case):
     import numpy as np  # noqa: F401
 
     import granresp
-    from granresp.system import linear_system
+    from granresp.linalg.system import linear_system
 
     rss0 = _rss_mb()
     t = time.perf_counter()
@@ -137,10 +137,10 @@ def run_case(case):
     if opts.pop("rotations", False):  # local rotations as extra AMG candidates (needs positions)
         import numpy as np
 
-        from granresp.solvers import AMGSolver
+        from granresp.linalg.solvers import AMGSolver
 
-        from granresp.hessian import dof_index, dynamical_matrix
-        from granresp.system import LinearSystem, check_packing
+        from granresp.linalg.hessian import dof_index, dynamical_matrix
+        from granresp.linalg.system import LinearSystem, check_packing
 
         t = time.perf_counter()
         check_packing(pk)

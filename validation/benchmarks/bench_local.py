@@ -16,9 +16,9 @@ import numpy as np
 
 def main(paths):
     import granresp
-    from granresp.local import Inflation, PointForce, default_particle
-    from granresp.rings import ring_stats
-    from granresp.system import linear_system
+    from granresp.response.local import Inflation, PointForce, default_particle
+    from granresp.response.rings import ring_stats
+    from granresp.linalg.system import linear_system
 
     for path in paths:
         pk = granresp.Packing.load(path)

@@ -31,10 +31,10 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
-from numpy.polynomial.legendre import leggauss  # noqa: E402
 
 import continuum  # noqa: E402
 from continuum import analytic as an  # noqa: E402
+from granresp.validate.accuracy import annulus_quadrature, relative_l2  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 K, G, R = 3.0, 1.0, 1.0
@@ -42,22 +42,11 @@ F = np.array([1.0, 0.5])
 INNER, U0 = 0.1, 0.002
 
 
-def annulus_quadrature(r0, r1, nr=40, nt=256):
-    x, w = leggauss(nr)
-    r = 0.5 * (r1 - r0) * x + 0.5 * (r1 + r0)
-    th = 2 * np.pi * np.arange(nt) / nt
-    pts = np.stack([np.outer(r, np.cos(th)), np.outer(r, np.sin(th))],
-                   -1).reshape(-1, 2)
-    return pts, np.repeat(0.5 * (r1 - r0) * w * r, nt) * 2 * np.pi / nt
-
-
 PTS, WTS = annulus_quadrature(0.2 * R, 0.9 * R)
 
 
 def rel_l2(a, b):
-    d = (a - b).reshape(len(WTS), -1)
-    return float(np.sqrt(WTS @ (d ** 2).sum(1)
-                         / (WTS @ (b.reshape(len(WTS), -1) ** 2).sum(1))))
+    return relative_l2(a, b, WTS)
 
 
 def timed(f, *a, **kw):

@@ -8,7 +8,7 @@ independently assembled ``H``, finiteness of every output, and three
 precision measurements:
 
 * ``ld``: float64 moduli against a long-double recomputation from the same
-  centres (:func:`granresp.conditioning.extended_precision_moduli`) — the
+  centres (:func:`granresp.linalg.conditioning.extended_precision_moduli`) — the
   digits float64 *arithmetic* loses;
 * ``ulp``: moduli of the same packing with every centre moved by a random
   -1/0/+1 ulp (three draws, max) — the digits the float64 *representation*
@@ -41,10 +41,10 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 import granresp  # noqa: E402
-from granresp.conditioning import (ShearUnstableWarning, extended_precision_moduli,  # noqa: E402
+from granresp.linalg.conditioning import (ShearUnstableWarning, extended_precision_moduli,  # noqa: E402
                                    extended_precision_residual)
-from granresp.errors import GranrespError  # noqa: E402
-from granresp.hessian import dof_index, dynamical_matrix  # noqa: E402
+from granresp.core.errors import GranrespError  # noqa: E402
+from granresp.linalg.hessian import dof_index, dynamical_matrix  # noqa: E402
 
 PRESSURES = [1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7]
 
@@ -126,7 +126,7 @@ def analyse(pk, label, amg=True, ld=True, ulp_draws=3):
     H = dynamical_matrix(pk.backbone, dof_index(free))
     load = granresp.PointForce(force=(0.3, -1.0), boundary="periodic")
     b = np.zeros((pk.n, 2))
-    b[granresp.local.default_particle(pk)] = load.force
+    b[granresp.response.local.default_particle(pk)] = load.force
     b[free] -= np.asarray(load.force) / free.sum()
     b = b[free].ravel()
     solvers = ("direct", "amg") if amg else ("direct",)

@@ -1,0 +1,91 @@
+"""The conventions every module, test and report of granresp relies on.
+
+This module holds no code: it is the package's own statement of its signs,
+units, bases and file format, so that an installed granresp documents itself.
+
+Cell and particles
+------------------
+2D periodic cell: rectangular ``(Lx, Ly)`` or a general 2x2 matrix whose
+columns are the lattice vectors; particle centres ``x_i`` (N, 2), radii
+``R_i`` (N,). The branch vector of contact ``(i, j)`` is the minimum image
+``d = x_j - x_i``, ``r = |d|``, ``n = d / r`` points from ``i`` to ``j`` and
+``t`` is ``n`` rotated by +90 degrees.
+
+Contact laws (``law``)
+----------------------
+``"ohern"`` (O'Hern et al. 2003; jax-md): ``V = eps/alpha (1 - r/s)^alpha``
+for ``r < s = R_i + R_j``, ``alpha = 5/2`` Hertz-like, ``2`` harmonic.
+``"overlap"``: ``V = eps/alpha delta^alpha`` with the absolute overlap
+``delta = s - r`` (the van Hecke lab's harmonic packings, ``eps = k = 1``).
+``"hertz"`` (the paper's law): ``f = (4/3) E* sqrt(R*) delta^(3/2)``,
+``R* = R_i R_j / (R_i + R_j)``, ``eps = E*``. Force ``f = -V'(r)`` (> 0 in
+compression), stiffness ``k = V''(r)``.
+
+Stress, pressure and units
+--------------------------
+Energy convention: ``sigma_ab = (1/A) sum_contacts V'(r) r n_a n_b``, negative
+in compression; pressure ``p = -tr(sigma)/2 > 0``, a 2D pressure (force per
+length). Moduli, stresses and pressures share one unit per law, so ``K/p``
+is dimensionless wherever both are printed: ``eps / <d>^2`` for ``"ohern"``
+(``<d>`` the mean diameter), ``E* <R>`` for ``"hertz"`` (``<R>`` the mean
+radius; the paper's "units of the elastic constants and characteristic
+radius"), ``eps <d>^(alpha - 2)`` for ``"overlap"``
+(:attr:`granresp.Packing.pressure_unit`).
+
+Rattlers and coordination
+-------------------------
+Particles with fewer than 3 contacts, or all contacts in a closed half-plane,
+are removed iteratively; they and their contacts leave ``z`` and the linear
+system. ``z = 2 N_contacts / N_nonrattlers``, ``delta_z = z - 4`` (the
+finite-size ``z_iso = 4 - 4/N_nr`` is reported too).
+
+Dynamical matrix and moduli
+---------------------------
+Per contact ``k u_par^2 - (f/r) u_perp^2`` (paper Eq. 1); ``prestress=False``
+drops the second term (the unstressed spring network). The elastic tensor
+``C_abcd = (1/A) d^2U / de_ab de_cd`` for the linear symmetric strain ``e``
+applied to cell and positions (``x -> (I + e) x``), after the non-affine
+relaxation ``u_na = -H^+ Xi e``; the strain basis is ``(e_xx, e_yy, 2 e_xy)``
+(:data:`granresp.linalg.hessian.STRAIN_BASIS`). ``K = (C_xxxx + C_yyyy +
+2 C_xxyy)/4``, ``G_pure = (C_xxxx + C_yyyy - 2 C_xxyy)/4``, ``G_simple =
+C_xyxy``, ``G = (G_pure + G_simple)/2``; the stress-strain (Birch) moduli
+``K_phys = -A dp/dA`` and ``G_phys`` include the O(p) prestress corrections.
+
+Response to a load
+------------------
+``u`` (N, 2) in particle order, zero for rattlers and held particles;
+``u_ij = u_j - u_i`` (minimum image), ``u_par = u_ij . n``,
+``u_perp = u_ij . t``, ``alpha = atan2(|u_perp|, u_par)`` in ``[0, pi]``
+(pi for pure compression, pi/2 for a floppy mode). ``df = k (-u_par)`` plus
+any imposed overlap change (inflation). Local loads (a point force ``F`` on
+one grain, an inflation ``dR`` of one grain) run *clamped* (grains farther
+than ``R_c`` from the loaded one held fixed; the twin is a disk with
+``u = 0`` at ``R_c``) or *periodic* (the load balanced by a uniform opposite
+force on all non-rattlers; the twin is a periodic cell with a uniform body
+force). Inflation observable: ``df_r = df (n . r_hat)^2`` per contact, its
+mean and RMS fluctuation ``h(r)`` over rings about the inflated grain.
+
+Coarse-graining
+---------------
+Goldhirsch & Goldenberg (2002): ``sigma(x) = -sum_contacts f_ij (x) r_ij
+int_0^1 phi(x - x_i + s r_ij) ds`` with ``f_ij`` the force on ``i`` from
+``j`` and ``r_ij = x_i - x_j`` (the sign of the virial stress above);
+Gaussian (default) or Lucy kernel of width ``w`` (default one mean
+diameter). The integral of the static field over the cell is ``A sigma``.
+
+Continuum twin
+--------------
+Isotropic 2D elasticity (:mod:`continuum`): Lame ``lambda = K - G``,
+``mu = G``, Cauchy stress, tension positive (the sign of the virial stress).
+
+Packing file (``.npz``)
+-----------------------
+``positions`` (N, 2) float64, ``radii`` (N,) float64, ``box`` (2,) for a
+rectangular cell or (2, 2) whose columns are the lattice vectors, ``law``
+(string, default ``"ohern"``), ``alpha`` (scalar), ``epsilon`` (scalar),
+optional ``metadata`` (JSON string: protocol, seed, target pressure,
+version). Other keys are ignored; a missing, non-finite or misshapen key,
+non-positive radii or a degenerate cell is refused with a ``ValueError``
+naming the key. Files of other codes (jax-md, jambashbulk) in this format
+load and give their pressure and moduli (``tests/data/``).
+"""

@@ -1,0 +1,448 @@
+"""The packing: particles in a periodic cell with a contact law, and its file format.
+
+File format (``.npz``, :mod:`granresp.conventions`): ``positions`` (N,2) · ``radii`` (N,) ·
+``box`` (2,) ``[Lx, Ly]`` or (2,2) cell matrix with the lattice vectors as
+columns · ``law`` (str, default ``"ohern"``) · ``alpha`` (scalar, default the
+law's) · ``epsilon`` (scalar, default 1) · ``metadata`` (optional JSON string).
+Other keys are ignored.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import zipfile
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .cell import as_cell, fractional
+from .contacts import (
+    Contacts,
+    balance_floor,
+    find_contacts,
+    residual_forces,
+    virial_stress,
+)
+from .files import atomic_write_bytes
+from .laws import make_law
+from .rattlers import find_rattlers
+
+__all__ = ["Packing"]
+
+_REQUIRED = ("positions", "radii", "box")
+_OPTIONAL = ("law", "alpha", "epsilon", "metadata")
+_MAX_IMAGE = 1e9  # largest accepted |fractional coordinate| (see _validate)
+
+
+def _readonly(a):
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class Packing:
+    """Disks in a periodic cell interacting through a contact law.
+
+    Parameters
+    ----------
+    positions : (N, 2) float
+        Particle centres (length). Any periodic image is accepted.
+    radii : (N,) float
+        Radii (length), > 0.
+    box : (2,) or (2, 2) float
+        ``(Lx, Ly)`` of a rectangular cell, or the cell matrix whose columns are
+        the lattice vectors of a general (sheared) cell.
+    law : {"ohern", "overlap", "hertz"}
+        Contact law (see :mod:`granresp.core.laws`).
+    alpha : float, optional
+        Energy exponent of the power laws (default: the law's own — 2.5 for
+        ``"ohern"`` and ``"hertz"``, 2 for ``"overlap"``).
+    epsilon : float
+        Energy scale (``E*`` for ``"hertz"``).
+    metadata : dict
+        Free-form provenance (protocol, seed, target pressure, version).
+
+    Notes
+    -----
+    Derived quantities are computed on first use and cached; the arrays are
+    read-only so the cache can never go stale.
+    """
+
+    positions: np.ndarray
+    radii: np.ndarray
+    box: np.ndarray
+    law: str = "ohern"
+    alpha: float | None = None
+    epsilon: float = 1.0
+    metadata: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self._validate(source="")
+
+    # -- construction and validation -------------------------------------------------
+    def _validate(self, source: str):
+        where = f" in {source}" if source else ""
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731  (frozen dataclass)
+        for key in _REQUIRED:
+            arr = _real_array(getattr(self, key), key, where)
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"packing key {key!r}{where} contains NaN or inf")
+            set_(key, _readonly(arr))
+        pos, rad, box = self.positions, self.radii, self.box
+        if pos.ndim != 2 or pos.shape[1] != 2:
+            raise ValueError(f"packing key 'positions'{where} must have shape (N, 2), got {pos.shape}")
+        n = pos.shape[0]
+        if n < 3:
+            raise ValueError(f"packing{where} has N = {n} particles; at least 3 are needed")
+        if rad.shape != (n,):
+            raise ValueError(f"packing key 'radii'{where} must have shape ({n},), got {rad.shape}")
+        if np.any(rad <= 0):
+            raise ValueError(f"packing key 'radii'{where} has {np.sum(rad <= 0)} non-positive values")
+        if box.shape == (2,):
+            if np.any(box <= 0):
+                raise ValueError(f"packing key 'box'{where} must be positive, got {box.tolist()}")
+        elif box.shape == (2, 2):
+            if not np.linalg.det(box) > 0:
+                raise ValueError(
+                    f"packing key 'box'{where}: the cell matrix must have a positive determinant "
+                    f"(columns = lattice vectors, right-handed), got det = {np.linalg.det(box):.6g}"
+                )
+        else:
+            raise ValueError(f"packing key 'box'{where} must have shape (2,) or (2, 2), got {box.shape}")
+        law = self.law
+        if not isinstance(law, str):
+            raise ValueError(f"packing key 'law'{where} must be a string naming a contact law, got {law!r}")
+        alpha = None if self.alpha is None else _real_scalar(self.alpha, "alpha", where)
+        epsilon = _real_scalar(self.epsilon, "epsilon", where)
+        try:
+            set_("law", law)
+            set_("contact_law", make_law(law, alpha, epsilon))
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"packing contact law{where}: {exc}") from None
+        set_("alpha", self.contact_law.alpha)
+        set_("epsilon", self.contact_law.epsilon)
+        # coincident centres, modulo the lattice
+        with np.errstate(over="ignore", under="ignore"):
+            det = np.linalg.det(self.cell)
+        if not (np.isfinite(det) and det > 0):
+            raise ValueError(f"packing key 'box'{where}: the cell area {det:.3g} is not a positive float64 "
+                             f"(box {box.tolist()})")
+        s = fractional(pos, self.cell)
+        far = np.abs(s).max()
+        # beyond ~1e9 cells float64 resolves a centre's place in the cell to worse than 1e-7 of the cell
+        if not far <= _MAX_IMAGE:
+            raise ValueError(f"packing key 'positions'{where}: centres lie up to {far:.3g} cell lengths from the "
+                             "origin, too far for float64 to keep their place in the cell; wrap them into the "
+                             "cell first")
+        s %= 1.0
+        s[s >= 1.0] = 0.0  # x % 1 rounds up to 1.0 for tiny negative x
+        close = cKDTree(s, boxsize=1.0).query_pairs(1e-12, output_type="ndarray")
+        if len(close):
+            a, b = close[0]
+            raise ValueError(f"packing{where} has coincident centres (particles {a} and {b})")
+
+    @classmethod
+    def load(cls, path) -> "Packing":
+        """Read a packing ``.npz`` file (format: module docstring).
+
+        Raises
+        ------
+        ValueError
+            Naming the file and the problem: unreadable, not an ``.npz``
+            archive, truncated or corrupt, a required key missing, or a key of
+            the wrong type, shape or value (see :class:`Packing`).
+        """
+        path = os.fspath(path)
+        try:
+            data = np.load(path, allow_pickle=False)
+        except Exception as exc:  # noqa: BLE001 - the file is untrusted: any failure to parse it means "bad file"
+            raise ValueError(f"cannot read packing file {path}: {_why(exc)}") from None
+        if not isinstance(data, np.lib.npyio.NpzFile):
+            raise ValueError(f"packing file {path} is a single .npy array, not an .npz archive with the keys "
+                             f"{', '.join(_REQUIRED)} (write one with Packing.save or numpy.savez)")
+        with data:
+            for key in _REQUIRED:
+                if key not in data.files:
+                    raise ValueError(f"packing file {path} lacks the required key {key!r} "
+                                     f"(keys present: {', '.join(data.files) or 'none'})")
+            raw = {key: _read_key(data, key, path) for key in (*_REQUIRED, *_OPTIONAL) if key in data.files}
+        kw = {key: raw[key] for key in _REQUIRED}
+        if "law" in raw:
+            kw["law"] = _string(raw["law"], "law", path)
+        for key in ("alpha", "epsilon"):
+            if key in raw:
+                kw[key] = _real_scalar(raw[key], key, f" in {path}")
+        if "metadata" in raw:
+            text = _string(raw["metadata"], "metadata", path)
+            try:
+                meta = json.loads(text)
+            except json.JSONDecodeError as exc:
+                raise ValueError(f"packing key 'metadata' in {path} is not valid JSON: {exc}") from None
+            if not isinstance(meta, dict):
+                raise ValueError(f"packing key 'metadata' in {path} must be a JSON object, "
+                                 f"got {type(meta).__name__}")
+            kw["metadata"] = meta
+        obj = object.__new__(cls)
+        defaults = {"law": "ohern", "alpha": None, "epsilon": 1.0, "metadata": {}}
+        for name in ("positions", "radii", "box", "law", "alpha", "epsilon", "metadata"):
+            object.__setattr__(obj, name, kw.get(name, defaults.get(name)))
+        obj._validate(source=path)
+        return obj
+
+    def save(self, path) -> None:
+        """Write the packing to ``path`` (``.npz`` appended if missing), atomically.
+
+        The archive is written to a unique temporary file in the same folder
+        and renamed into place, so a killed writer never leaves a truncated
+        packing under ``path`` and concurrent writers cannot mix their bytes.
+        """
+        path = os.fspath(path)
+        if not path.endswith(".npz"):
+            path += ".npz"
+        buf = io.BytesIO()
+        np.savez(
+            buf, positions=self.positions, radii=self.radii, box=self.box, law=np.str_(self.law),
+            alpha=np.float64(self.alpha), epsilon=np.float64(self.epsilon),
+            metadata=np.str_(json.dumps(self.metadata, sort_keys=True, default=_json_default)),
+        )
+
+        atomic_write_bytes(path, buf.getvalue())
+
+    def replace(self, **changes) -> "Packing":
+        """A copy with some fields changed (validated anew)."""
+        kw = {name: getattr(self, name) for name in self.__dataclass_fields__}
+        kw.update(changes)
+        return Packing(**kw)
+
+    # -- geometry ---------------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        """Number of particles N."""
+        return len(self.radii)
+
+    @cached_property
+    def cell(self) -> np.ndarray:
+        """(2, 2) cell matrix, columns = lattice vectors."""
+        c = as_cell(self.box)
+        c.setflags(write=False)
+        return c
+
+    @property
+    def is_rectangular(self) -> bool:
+        return self.cell[0, 1] == 0.0 and self.cell[1, 0] == 0.0
+
+    @cached_property
+    def area(self) -> float:
+        """Cell area A (length^2)."""
+        return float(np.linalg.det(self.cell))
+
+    @cached_property
+    def packing_fraction(self) -> float:
+        """Disk area over cell area (overlaps not subtracted)."""
+        return float(np.pi * np.sum(self.radii**2) / self.area)
+
+    @cached_property
+    def mean_radius(self) -> float:
+        return float(np.mean(self.radii))
+
+    # -- contacts and mechanics -------------------------------------------------------
+    @cached_property
+    def contacts(self) -> Contacts:
+        """All contacts, rattlers' included (see :class:`granresp.core.contacts.Contacts`)."""
+        return find_contacts(self.positions, self.radii, self.cell, self.contact_law)
+
+    @cached_property
+    def rattlers(self) -> np.ndarray:
+        """Boolean mask (N,) of rattlers (removed iteratively, see :mod:`granresp.core.rattlers`)."""
+        c = self.contacts
+        r = find_rattlers(c.i, c.j, c.n, self.n)
+        r.setflags(write=False)
+        return r
+
+    @cached_property
+    def backbone(self) -> Contacts:
+        """Contacts between non-rattlers: those that enter z and the linear system."""
+        c = self.contacts
+        return c.select(~(self.rattlers[c.i] | self.rattlers[c.j]))
+
+    @property
+    def n_rattlers(self) -> int:
+        return int(self.rattlers.sum())
+
+    @property
+    def n_nonrattlers(self) -> int:
+        return self.n - self.n_rattlers
+
+    @cached_property
+    def energy(self) -> float:
+        """Total elastic energy U (energy)."""
+        return float(self.contacts.energy.sum())
+
+    @cached_property
+    def stress(self) -> np.ndarray:
+        """Virial stress (2, 2), energy convention: negative in compression (force/length)."""
+        s = virial_stress(self.contacts, self.area)
+        s.setflags(write=False)
+        return s
+
+    @cached_property
+    def pressure(self) -> float:
+        """2D pressure ``p = -tr(sigma)/2`` in the packing's own units (force/length)."""
+        return float(-0.5 * np.trace(self.stress))
+
+    @cached_property
+    def pressure_unit(self) -> float:
+        """The law's natural pressure unit: ``eps/<d>^2`` (ohern), ``E* <R>`` (hertz),
+        ``eps <d>^(alpha-2)`` (overlap)."""
+        return float(self.contact_law.pressure_unit(self.mean_radius))
+
+    @property
+    def reduced_pressure(self) -> float:
+        """Pressure in the law's natural unit (:attr:`pressure_unit`)."""
+        return self.pressure / self.pressure_unit
+
+    @cached_property
+    def forces(self) -> np.ndarray:
+        """Net contact force on each particle, (N, 2) (force)."""
+        f = residual_forces(self.contacts, self.n)
+        f.setflags(write=False)
+        return f
+
+    @property
+    def mean_contact_force(self) -> float:
+        c = self.backbone if len(self.backbone) else self.contacts
+        return float(c.f.mean()) if len(c) else 0.0
+
+    @property
+    def max_residual_force(self) -> float:
+        """Largest net force on any particle (force); zero at exact balance."""
+        return float(np.sqrt((self.forces**2).sum(axis=1)).max())
+
+    @property
+    def relative_residual(self) -> float:
+        """``max_residual_force / mean_contact_force`` (inf without contacts)."""
+        m = self.mean_contact_force
+        return self.max_residual_force / m if m > 0 else np.inf
+
+    @cached_property
+    def balance_floor(self) -> float:
+        """Round-off floor of :attr:`relative_residual` in float64 (see
+        :func:`granresp.core.contacts.balance_floor`); near jamming it can exceed 1e-10."""
+        return balance_floor(self.backbone if len(self.backbone) else self.contacts, self.positions)
+
+    @property
+    def z(self) -> float:
+        """Contact number ``2 N_contacts / N_nonrattlers`` over the backbone."""
+        nnr = self.n_nonrattlers
+        return 2.0 * len(self.backbone) / nnr if nnr else 0.0
+
+    @property
+    def z_iso(self) -> float:
+        """Isostatic value 4 (2d)."""
+        return 4.0
+
+    @property
+    def z_iso_finite(self) -> float:
+        """Finite-size isostatic value ``4 - 4/N_nr`` (two translations are free)."""
+        return 4.0 - 4.0 / max(self.n_nonrattlers, 1)
+
+    @property
+    def delta_z(self) -> float:
+        """Excess contact number ``z - 4``."""
+        return self.z - self.z_iso
+
+    def summary(self) -> dict:
+        """Scalar state in plain Python types (for reports and ``granresp info``)."""
+        return {
+            "N": self.n, "law": self.law, "alpha": self.alpha, "epsilon": self.epsilon,
+            "box": np.asarray(self.box).tolist(), "area": self.area,
+            "packing_fraction": self.packing_fraction,
+            "pressure": self.pressure, "pressure_unit": self.pressure_unit,
+            "reduced_pressure": self.reduced_pressure, "energy": self.energy,
+            "n_contacts": len(self.backbone), "n_rattlers": self.n_rattlers,
+            "z": self.z, "delta_z": self.delta_z, "z_iso_finite": self.z_iso_finite,
+            "max_residual_force": self.max_residual_force,
+            "relative_residual": self.relative_residual, "balance_floor": self.balance_floor,
+        }
+
+
+def _why(exc) -> str:
+    """A short reason for a failed read (numpy's messages assume pickles are the cause)."""
+    if isinstance(exc, EOFError) or (isinstance(exc, ValueError) and "pickle" in str(exc)):
+        return "not an .npz archive (empty, or not written by numpy.savez)"
+    if isinstance(exc, zipfile.BadZipFile):
+        return f"not a valid .npz archive (truncated or corrupt: {exc})"
+    if isinstance(exc, OSError):
+        return str(exc)
+    return f"not a valid .npz archive ({type(exc).__name__}: {exc})"
+
+
+def _read_key(data, key, path) -> np.ndarray:
+    """One array of an open archive; a corrupt member or an object array is a ``ValueError``."""
+    try:
+        a = data[key]
+    except Exception as exc:  # noqa: BLE001 - zipfile/zlib/numpy raise many types on corrupt members
+        reason = ("holds Python objects (refused: loading them would run pickled code)"
+                  if "allow_pickle" in str(exc)
+                  else f"cannot be read (truncated or corrupt file: {type(exc).__name__}: {exc})")
+        raise ValueError(f"packing key {key!r} in {path} {reason}") from None
+    if not isinstance(a, np.ndarray):  # numpy hands back the raw bytes of a member that is not .npy
+        raise ValueError(f"packing key {key!r} in {path} is not a .npy array (corrupt file, or not written by "
+                         "numpy.savez)")
+    return a
+
+
+def _real_array(value, key, where) -> np.ndarray:
+    """``value`` as a float64 array, refusing bool, complex, string and object data by name."""
+    a = value if isinstance(value, np.ndarray) else None
+    if a is None:
+        try:
+            a = np.asarray(value)
+        except (TypeError, ValueError) as exc:  # ragged nested sequences
+            raise ValueError(f"packing key {key!r}{where} is not a numeric array: {exc}") from None
+    if a.dtype.kind not in "iuf":
+        if a.dtype.kind == "O":
+            try:
+                return np.asarray(a, dtype=float)
+            except (TypeError, ValueError):
+                pass
+        raise ValueError(f"packing key {key!r}{where} must hold real numbers, got dtype {a.dtype}"
+                         + (f" (e.g. {a.flat[0]!r})" if a.size else ""))
+    return np.asarray(a, dtype=float)
+
+
+def _real_scalar(value, key, where) -> float:
+    a = _real_array(value, key, where)
+    if a.size != 1:
+        raise ValueError(f"packing key {key!r}{where} must be a scalar, got shape {a.shape}")
+    x = float(a.reshape(()))
+    if not np.isfinite(x):
+        raise ValueError(f"packing key {key!r}{where} must be finite, got {x}")
+    return x
+
+
+def _string(a: np.ndarray, key, path) -> str:
+    """A scalar string key of an archive (``numpy.str_`` or ASCII bytes)."""
+    if a.shape != () or a.dtype.kind not in "US":
+        raise ValueError(f"packing key {key!r} in {path} must be a single string, "
+                         f"got dtype {a.dtype} and shape {a.shape}")
+    v = a.item()
+    if isinstance(v, bytes):
+        try:
+            v = v.decode("ascii")
+        except UnicodeDecodeError:
+            raise ValueError(f"packing key {key!r} in {path} is not an ASCII string") from None
+    return v
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"metadata value of type {type(o).__name__} is not JSON-serialisable")

@@ -1,0 +1,425 @@
+"""Fit coarse-grained point responses to the continuum twin: ``fit_moduli``.
+
+Each realisation is loaded by a point force on its central grain inside a
+clamped disk of radius ``R_c`` (the same ``R_c`` for every realisation),
+its response is coarse-grained on offsets from the loaded grain (stress
+change ``dsigma`` and displacement), and the fields are ensemble-averaged.
+The continuum twin is :class:`continuum.PointLoadProblem` on the disk of
+radius ``R = R_c + <R_grain>`` with the load smeared by a Gaussian of the
+coarse-graining width (the smeared-load solution is the kernel-smoothed point
+solution, up to boundary effects that the annulus keeps away from). The
+discrete clamp holds every grain whose centre lies beyond ``R_c``; the first
+held grains sit on average half a spacing further out, and that is where the
+displacement actually vanishes: in a triangular crystal clamping the twin at
+``R_c`` itself leaves K 4% and G 2% low (displacement misfit 1.8%), at
+``R_c + <R_grain>`` they come out within 2.7% and 0.6% (misfit 0.7–1.1%).
+
+What is fitted. Under a given force the continuum stress depends only on
+``rho = K/G`` and the displacement scales as ``1/G``: a 1-D search in
+``log rho`` (over a spline through FE solutions on a grid of ratios), with
+``1/G`` from linear least squares at every ``rho``, minimises
+
+    chi2 = sum w_s (dsigma - sigma_FE(rho))^2 + sum w_u (u - u_FE(rho)/G)^2
+
+with inverse-variance weights (the ensemble standard errors; uniform,
+scaled by each field's mean square, for one packing).
+
+The coarse-grained stress change (:func:`granresp.coarse_grain`) is taken at
+fixed kernel positions without the kernel-advection term, i.e. it omits
+``-div(u (x) sigma_0)``, which for the (on average uniform) prestress
+``sigma_0 = -p I`` is ``p tr(eps) I``. The model of the data is therefore the
+FE Cauchy stress minus ``p tr(eps_FE) I`` — linear in ``1/G`` like the
+displacement, so ``1/G`` stays a linear least-squares unknown. (Without it, a
+strongly prestressed crystal, p/G = 0.5, fits K 20% low.)
+
+Which moduli. The long-wavelength response of the prestressed network obeys
+isotropic elasticity with the stress–strain (Birch) moduli, not the energy
+ones: the quadratic energy of a displacement field is
+``(1/2) e:C:e - (p/2) |omega|^2`` (rotation ``omega``), whose Navier
+equation has bulk modulus ``K + p/2`` and shear modulus ``G - p/2``. So the
+fit measures ``K_phys``, ``G_phys`` directly; ``.K`` and ``.G`` are the
+energy-convention moduli ``K_phys - p/2``, ``G_phys + p/2`` that compare
+with :func:`granresp.elastic_moduli` ``.K``, ``.G``.
+
+Geometry (``boundary``). In the clamped disk (the paper's set-up) every grain
+whose centre lies beyond ``R_c`` is pinned. Near jamming that pinned rim
+stiffens the whole disk. Measured (Hertz; ``validation/fig2a_point_fit.py``
+with N = 1000, 16 realisations, ``R_c`` = 13.7 diameters, and
+``validation/point_fit_rim.py``; committed under ``validation/reports/``):
+clamped ``G_fit/G = 1.09`` [1.04, 1.13], 1.39 [1.30, 1.47] and 1.84 [1.65, 2.00]
+at p = 1e-1, 1e-2, 1e-3. At p = 1e-3, N = 4000 the excess falls with the disk
+size, ``G_fit/G = 1.82, 1.46, 1.32`` for ``R_c = 12, 18, 27``, i.e.
+``0.89 + 11/R_c``: an additive rim term whose length (11 diameters,
+~ 4.7/Δz) is the rigidity length of the cutting argument, here as the reach
+of a pinned boundary. Clamped K comes out 6–13% high. A triangular crystal
+shows none of this (K, G within 3%). ``boundary="periodic"`` loads the
+periodic cell (point force balanced by a uniform body force) and fits the
+periodic FE twin with a free uniform translation (the discrete zero-mean
+gauge is over grains, the FE one over area). There is no rim, and both
+moduli agree with the global ones within their intervals: ``G_fit/G =
+1.00`` [0.95, 1.05], 1.04 [0.91, 1.15], 1.08 [0.97, 1.23] and ``K_fit/K = 0.98``
+[0.86, 1.22], 0.88 [0.69, 1.27], 0.70 [0.50, 1.15] at p = 1e-1, 1e-2, 1e-3
+(N = 4000, p = 1e-3: G 1.00 [0.90, 1.08]). K is poorly determined there: near
+incompressibility (K/G ~ 5–10) the point-force stress depends on K/G only
+through ``K/(K+G)``, so a 4% change of its trace moves K by 20%. So: the
+periodic fit is the unbiased one; the clamped fit pins K more tightly but
+over-estimates G near jamming unless ``R_c`` is many rim lengths. N ≳ 1000
+and ≳ 8 realisations give ~10% intervals on G; at N = 500 the periodic
+fitting annulus (r <= 9.4) is too small (G +20% [12, 30]% with 8).
+
+Annulus defaults: ``r_min = 3 w`` (inside it the smoothed load and the
+grain-scale structure of the loaded grain's neighbourhood dominate) and
+``r_edge = 2 w`` (within ~2 kernel widths of ``R_c`` the kernel sees the
+held particles, which the twin replaces by ``u = 0`` on a sharp circle).
+
+Confidence intervals: expanded percentiles (:func:`expanded_percentiles`) of a
+bootstrap over realisations (mean fields of resampled realisations refitted
+with the same weights); NaN for a single packing. They cover realisation
+noise, not model bias (the rim effect, the K conditioning above).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.optimize import minimize_scalar
+from threadpoolctl import threadpool_limits
+
+import continuum
+
+from ..coarse.fields import Fields, ensemble_average, fields_around
+from ..core import checks
+from ..response.local import PointForce, default_particle
+from ..response.quasistatic import respond
+from .common import (
+    annulus_offsets,
+    clamp_defaults,
+    ensemble_arguments,
+    expanded_percentiles,
+    kernel_width,
+    twin_offset,
+    weights,
+)
+
+__all__ = ["PointFit", "fit_moduli", "annulus_offsets"]
+
+
+@dataclass(frozen=True, eq=False)
+class PointFit:
+    """Moduli fitted to an (ensemble-averaged) point response.
+
+    Attributes
+    ----------
+    K, G : float
+        Energy-convention moduli (compare ``elastic_moduli(...).K, .G``), force/length.
+    K_phys, G_phys : float
+        Stress–strain moduli, fitted directly.
+    K_ci, G_ci : (2,) float
+        95% bootstrap intervals of ``K`` and ``G`` (NaN for one packing).
+    ratio : float
+        ``K_phys / G_phys``.
+    residual : dict
+        Relative RMS misfit of each fitted field, ``|data - fit| / |data|`` (keys ``"stress"``,
+        ``"displacement"``), and the misfit realisation noise alone would leave,
+        ``|standard error of the mean| / |data|`` (``"stress_noise"``, ``"displacement_noise"``; NaN
+        for one packing): a misfit near its noise level is all the data can resolve. The
+        bootstrap's 95% interval of each misfit (every resample refitted; the basic interval,
+        which removes the extra noise of resampled means): ``"stress_ci_lo"``, ``"stress_ci_hi"``,
+        ``"displacement_ci_lo"``, ``"displacement_ci_hi"`` (NaN for one packing).
+    fitted : tuple of str
+        The fields that entered the fit.
+    mean, stderr : Fields
+        Ensemble-averaged coarse-grained fields at ``offsets`` and their standard errors.
+    offsets : (M, 2)
+        Field points relative to the loaded grain (length).
+    fe : continuum.Solution
+        The FE solution at the fitted moduli.
+    fe_stress, fe_displacement : (M, 2, 2), (M, 2)
+        The fitted FE fields at ``offsets``.
+    clamp_radius, width, r_min, r_max, pressure : float
+        ``R_c`` of the discrete clamp (the twin's circle is ``fe``'s), kernel width, annulus, mean p.
+    realisations : int
+    bootstrap : (B, 2)
+        Bootstrap samples of ``(K, G)``.
+    boundary : {"clamped", "periodic"}
+        Geometry of the responses and the twin (``clamp_radius`` is NaN for periodic).
+    """
+
+    K: float
+    G: float
+    K_phys: float
+    G_phys: float
+    K_ci: np.ndarray
+    G_ci: np.ndarray
+    ratio: float
+    residual: dict
+    fitted: tuple
+    mean: Fields
+    stderr: Fields
+    offsets: np.ndarray
+    fe: object
+    fe_stress: np.ndarray
+    fe_displacement: np.ndarray
+    clamp_radius: float
+    width: float
+    r_min: float
+    r_max: float
+    pressure: float
+    realisations: int
+    bootstrap: np.ndarray = field(repr=False)
+    boundary: str = "clamped"
+
+
+class _RatioModel:
+    """FE fields at the offsets on a grid of ``log rho``, splined for the 1-D search."""
+
+    def __init__(self, problem, offsets, force, log_rho):
+
+        self.problem, self.offsets, self.force = problem, offsets, np.asarray(force, float)
+        sig, disp, tr = [], [], []
+        for lr in log_rho:
+            s = problem.solve(np.exp(lr), 1.0, self.force)
+            sig.append(s.stress(offsets).reshape(-1))
+            disp.append(s.displacement(offsets).reshape(-1))
+            t = np.trace(s.strain(offsets), axis1=1, axis2=2)
+            tr.append((t[:, None, None] * np.eye(2)[None]).reshape(-1))
+        self.log_rho = np.asarray(log_rho)
+        self.sig = CubicSpline(self.log_rho, np.array(sig), axis=0)
+        self.u1 = CubicSpline(self.log_rho, np.array(disp), axis=0)  # at G = 1
+        self.tr1 = CubicSpline(self.log_rho, np.array(tr), axis=0)  # tr(eps) I at G = 1
+
+
+def _chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u, p, translate=False):
+    """Misfit at ``log rho = lr`` and the best ``a = 1/G``.
+
+    Model: ``u = a u1 (+ t)``, ``dsigma = sigma1 - p a tr(eps1) I`` (the second
+    term: the coarse-grained stress omits kernel advection, see module docstring).
+    ``a`` (and, for a periodic twin, a uniform translation ``t`` that absorbs the
+    difference between the discrete particle-mean and the FE area-mean gauges)
+    come from linear least squares on both fields.
+    """
+    u1, s1, t1 = model.u1(lr), model.sig(lr), -p * model.tr1(lr)
+    cols = [(u1, t1 if use_s else None)]
+    if translate:
+        for k in range(2):
+            e = np.zeros(u1.size)
+            e[k::2] = 1.0
+            cols.append((e, None))
+    ys, yu = s_d - s1, u_d
+
+    def dot(a, b):
+        v = float(np.sum(wu * a[0] * b[0]))
+        if a[1] is not None and b[1] is not None:
+            v += float(np.sum(ws * a[1] * b[1]))
+        return v
+
+    A = np.array([[dot(a, b) for b in cols] for a in cols])
+    rhs = np.array([dot(a, (yu, ys if use_s else None)) for a in cols])
+    theta = np.linalg.solve(A, rhs)
+    a = float(theta[0])
+    u_model = a * u1 + sum(th * c[0] for th, c in zip(theta[1:], cols[1:]))
+    chi = 0.0
+    if use_s:
+        chi += float(np.sum(ws * (ys - a * t1) ** 2))
+    if use_u:
+        chi += float(np.sum(wu * (u_d - u_model) ** 2))
+    return chi, a, theta[1:]
+
+
+def _best(model, s_d, u_d, ws, wu, use_s, use_u, p, translate=False):
+
+    def chi(lr):
+        return _chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u, p, translate)[0]
+
+    grid = model.log_rho
+    vals = [chi(lr) for lr in grid]
+    k = int(np.argmin(vals))
+    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
+    lr = float(minimize_scalar(chi, bounds=(lo, hi), method="bounded", options=dict(xatol=1e-6)).x) \
+        if hi > lo else float(grid[k])
+    return (lr,) + _chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u, p, translate)[1:]
+
+
+def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_min=None, r_edge=None,
+               spacing=None, fields=("stress", "displacement"), ratio_range=(0.5, 1000.0), n_ratio=15,
+               n_bootstrap=200, mesh_size=None, solver="auto", seed=0, boundary="clamped",
+               boundary_offset=None, translate=None) -> PointFit:
+    """Elastic moduli from fits of coarse-grained point responses to continuum elasticity.
+
+    Parameters
+    ----------
+    packings : Packing or sequence of Packing
+        Realisations at one pressure (force-balanced, jammed).
+    force : (2,)
+        Point force on the central grain (force units).
+    width : float, optional
+        Gaussian coarse-graining width (length); default one mean diameter.
+    clamp_radius : float, optional
+        ``R_c`` (length); default ``0.45 x`` the smallest cell height of the ensemble.
+    r_min, r_edge : float, optional
+        Annulus ``r_min <= r <= R_c - r_edge``; defaults ``3 w`` and ``2 w`` (module docstring).
+        Periodic: ``r <= H/2 - r_edge`` (``H`` the smallest cell height), default ``r_edge = w``.
+    spacing : float, optional
+        Spacing of the square grid of field points (default ``w / 2``).
+    fields : tuple of {"stress", "displacement"}
+        Fields that enter the misfit (the displacement is always used for ``G``).
+    ratio_range, n_ratio :
+        Grid of ``K/G`` on which FE solutions are computed (log-spaced; one FE factorisation
+        each). The 1-D search runs on a cubic spline through them: with the default 15 points
+        over 0.5–1000, noiseless twin data are fitted back to < 3e-4 in K and < 1e-5 in G
+        (measured at K/G = 1.4–430).
+    n_bootstrap : int
+        Bootstrap resamples for the intervals.
+    mesh_size : float, optional
+        FE element size at the boundary (default ``R_c / 10``).
+    boundary : {"clamped", "periodic"}
+        Clamped disk (the paper's geometry) or the periodic cell with the point force balanced
+        by a uniform body force, fitted to the periodic FE twin on the realisations' mean cell
+        (rectangular cells within 5% of it; at fixed N and p they agree to ~0.1%). Near
+        jamming the pinned rim of a clamped disk stiffens the response (module docstring);
+        the periodic fit has no rim.
+    boundary_offset : float, optional
+        The twin is clamped at ``R_c + boundary_offset`` (length); default the mean grain
+        radius (module docstring).
+    translate : bool, optional
+        Fit the displacement up to a uniform translation (default: True for periodic, where
+        the gauges differ; False for clamped).
+
+    Returns
+    -------
+    PointFit
+    """
+
+    packings, solver = ensemble_arguments(packings, solver, n_bootstrap)
+    if isinstance(n_ratio, bool) or not isinstance(n_ratio, (int, np.integer)) or n_ratio < 4:
+        raise ValueError(f"n_ratio must be an integer >= 4 (the K/G grid is splined), got {n_ratio!r}")
+    try:
+        lo, hi = (checks.positive("ratio_range", v) for v in ratio_range)
+    except (TypeError, ValueError):
+        lo = hi = None
+    if lo is None or not lo < hi:
+        raise ValueError(f"ratio_range must be two finite ratios 0 < low < high, got {ratio_range!r}")
+    fields = tuple(fields)
+    if not fields or any(f not in ("stress", "displacement") for f in fields):
+        raise ValueError(f"fields must be a non-empty subset of ('stress', 'displacement'), got {fields!r}")
+    F = np.asarray(force, float)
+    if F.shape != (2,) or not np.all(np.isfinite(F)) or not np.any(F):
+        raise ValueError(f"force must be a finite, non-zero 2-vector, got {force!r}")
+    if boundary not in ("clamped", "periodic"):
+        raise ValueError(f"boundary must be 'clamped' or 'periodic', got {boundary!r}")
+    periodic = boundary == "periodic"
+    if periodic:
+        cells = np.array([np.asarray(pk.cell, float) for pk in packings])
+        if np.any(cells[:, 0, 1] != 0) or np.any(cells[:, 1, 0] != 0):
+            raise ValueError("boundary='periodic' needs rectangular cells (the periodic twin is a rectangle)")
+        box = cells[:, [0, 1], [0, 1]].mean(axis=0)
+        if np.any(np.abs(cells[:, [0, 1], [0, 1]] / box - 1) > 0.05):
+            raise ValueError("boundary='periodic' fits one twin box: the realisations' cells differ by > 5%")
+        if clamp_radius is not None:
+            raise ValueError("clamp_radius has no meaning for boundary='periodic'")
+        w = kernel_width(packings, width)
+        rmin = 3.0 * w if r_min is None else float(r_min)
+        rc = float("nan")
+        rmax = 0.5 * float(cells[:, [0, 1], [0, 1]].min()) - (w if r_edge is None else float(r_edge))
+        if not (np.isfinite(rmin) and np.isfinite(rmax) and rmax > rmin >= 0):
+            raise ValueError(f"empty fitting annulus: r_min = {rmin:.3g} >= H/2 - r_edge = {rmax:.3g}; "
+                             "use larger packings, a smaller width or a smaller r_min")
+    else:
+        w, rc, rmin, rmax = clamp_defaults(packings, width, clamp_radius, r_min, r_edge)
+    offsets = annulus_offsets(rmin, rmax, 0.5 * w if spacing is None else float(spacing))
+
+    per = []
+    for pk in packings:
+        c = default_particle(pk)
+        load = PointForce(particle=c, force=tuple(F), boundary=boundary, clamp_radius=None if periodic else rc)
+        per.append(fields_around(pk, respond(pk, load, solver=solver), c, offsets, width=w, kernel="gaussian"))
+    mean, err = ensemble_average(per)
+    S = np.stack([f.dstress.reshape(-1) for f in per])
+    U = np.stack([f.displacement.reshape(-1) for f in per])
+    p_mean = float(np.mean([pk.pressure for pk in packings]))
+
+    # SuperLU's small dense kernels lose ~5x to BLAS threads on a busy machine
+    with threadpool_limits(limits=1, user_api="blas"):
+        if periodic:
+            problem = continuum.PeriodicPointLoadProblem(tuple(box), mesh_size=mesh_size, smear=w)
+        else:
+            problem = continuum.PointLoadProblem(rc + twin_offset(packings, boundary_offset), mesh_size=mesh_size,
+                                                 smear=w)
+        res = fit_fields(S, U, offsets, problem, F, p_mean, fields=fields, ratio_range=ratio_range,
+                         n_ratio=n_ratio, n_bootstrap=n_bootstrap, seed=seed,
+                         translate=periodic if translate is None else bool(translate))
+    return PointFit(mean=mean, stderr=err, offsets=offsets, clamp_radius=rc, width=w, r_min=rmin, r_max=rmax,
+                    pressure=p_mean, realisations=len(per), fitted=fields, boundary=boundary, **res)
+
+
+def fit_fields(S, U, offsets, problem, force, pressure, *, fields=("stress", "displacement"),
+               ratio_range=(0.5, 1000.0), n_ratio=15, n_bootstrap=200, seed=0, translate=False) -> dict:
+    """The fit itself, on per-realisation fields (see module docstring).
+
+    Parameters
+    ----------
+    S : (n, M*4)
+        Coarse-grained stress changes of ``n`` realisations at ``offsets`` (flattened (M, 2, 2)).
+    U : (n, M*2)
+        Coarse-grained displacements (flattened (M, 2)).
+    offsets : (M, 2)
+    problem : continuum.PointLoadProblem or continuum.PeriodicPointLoadProblem
+        The twin (load smeared like the coarse-graining).
+    force : (2,)
+    pressure : float
+        Prestress ``p`` (force/length) for the advection term and the energy/Birch conversion.
+    translate : bool
+        Fit a uniform translation of the displacement too (periodic twins: the discrete and
+        FE zero-mean gauges differ).
+
+    Returns
+    -------
+    dict with K, G, K_phys, G_phys, K_ci, G_ci, ratio, residual, fe, fe_stress, fe_displacement, bootstrap.
+    """
+    F = np.asarray(force, float)
+    p_mean = float(pressure)
+    n = len(S)
+    s_d, u_d = S.mean(axis=0), U.mean(axis=0)
+    ws = weights(s_d, S.std(axis=0, ddof=1) / np.sqrt(n) if n > 1 else None, n)
+    wu = weights(u_d, U.std(axis=0, ddof=1) / np.sqrt(n) if n > 1 else None, n)
+    model = _RatioModel(problem, offsets, F, np.linspace(*np.log(ratio_range), n_ratio))
+    use_s, use_u = "stress" in fields, "displacement" in fields
+    lr, a, t = _best(model, s_d, u_d, ws, wu, use_s, use_u, p_mean, translate)
+    rho, G_phys = float(np.exp(lr)), 1.0 / a
+    rng = np.random.default_rng(seed)
+    boot = np.full((n_bootstrap if n > 1 else 0, 2), np.nan)
+    boot_misfit = np.full((len(boot), 2), np.nan)  # stress, displacement
+    for b in range(len(boot)):
+        idx = rng.integers(0, n, n)
+        sb, ub = S[idx].mean(axis=0), U[idx].mean(axis=0)
+        lrb, ab, tb = _best(model, sb, ub, ws, wu, use_s, use_u, p_mean, translate)
+        boot[b] = (np.exp(lrb) / ab - p_mean / 2, 1.0 / ab + p_mean / 2)
+        fs = model.sig(lrb) - p_mean * ab * model.tr1(lrb)
+        fu = ab * model.u1(lrb) + (np.tile(np.asarray(tb, float), len(offsets)) if translate else 0.0)
+        boot_misfit[b] = (np.linalg.norm(sb - fs) / np.linalg.norm(sb), np.linalg.norm(ub - fu) / np.linalg.norm(ub))
+    q = expanded_percentiles(n)
+    ci = (np.percentile(boot, q, axis=0) if len(boot) else np.full((2, 2), np.nan))
+    ci_misfit = (np.percentile(boot_misfit, q, axis=0) if len(boot) else np.full((2, 2), np.nan))
+
+    fe = problem.solve(rho * G_phys, G_phys, F)
+    fe_u = fe.displacement(offsets) + (np.asarray(t)[None, :] if translate else 0.0)
+    # the FE twin of the coarse-grained stress: Cauchy stress less the advection term
+    fe_s = fe.stress(offsets) - p_mean * np.trace(fe.strain(offsets), axis1=1, axis2=2)[:, None, None] * np.eye(2)
+    resid = {"stress": float(np.linalg.norm(s_d - fe_s.reshape(-1)) / np.linalg.norm(s_d)),
+             "displacement": float(np.linalg.norm(u_d - fe_u.reshape(-1)) / np.linalg.norm(u_d))}
+    # the misfit that realisation noise alone leaves: |standard error of the mean field| / |mean field|
+    for name, X, m in (("stress", S, s_d), ("displacement", U, u_d)):
+        resid[f"{name}_noise"] = (float(np.linalg.norm(X.std(axis=0, ddof=1) / np.sqrt(n)) / np.linalg.norm(m))
+                                  if n > 1 else float("nan"))
+    # a misfit of a resampled mean carries more noise than the misfit itself (duplicates): the
+    # percentile interval sits above the estimate, so the *basic* interval (2 m - q_hi, 2 m - q_lo)
+    # is the one that corrects that bias
+    for j, name in enumerate(("stress", "displacement")):
+        m = resid[name]
+        resid[f"{name}_ci_lo"] = float(max(2 * m - ci_misfit[1, j], 0.0))
+        resid[f"{name}_ci_hi"] = float(2 * m - ci_misfit[0, j])
+    return dict(K=rho * G_phys - p_mean / 2, G=G_phys + p_mean / 2, K_phys=rho * G_phys, G_phys=G_phys,
+                K_ci=ci[:, 0], G_ci=ci[:, 1], ratio=rho, residual=resid, fe=fe, fe_stress=fe_s,
+                fe_displacement=fe_u, bootstrap=boot)

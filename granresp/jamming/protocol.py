@@ -1,0 +1,448 @@
+"""Jammed packings at a target pressure: ``jam`` and ``jam_series``.
+
+Protocol: random centres in a square cell at packing fraction ``phi0``,
+enthalpy ``U + pA`` minimised with the cell scale free (L-BFGS or FIRE), then
+Newton–Raphson polishing with the sparse Hessian to round-off force balance
+(where that stalls beside a saddle of the enthalpy, a step down its negative
+mode and a new relaxation; taken only where the jam would otherwise fail).
+With ``box="shear"`` the whole cell shape is free as well (xx, yy and xy of
+an upper-triangular cell), so the packing ends with ``sigma = -p I`` to
+round-off and is stable to every strain of the cell: a *shear-stabilised*
+packing (Dagois-Bohy et al., PRL 109, 095703, 2012). A fixed-shape cell can
+instead leave a packing whose shear modulus is negative (it would shear
+spontaneously if the cell let it).
+Low pressures are reached down a ladder of decades from ``start_pressure``,
+one configuration decompressed rung by rung (each rung relaxed and polished),
+which is both faster and closer to how pressure series are made than
+compressing a gas directly to a tiny pressure.
+
+Units: radii are normalised to mean diameter ``<d> = 1``; pressures given to
+and reported by these functions are *reduced*, in the law's natural unit
+(``E* <R>`` for ``"hertz"``, ``eps/<d>^2`` for ``"ohern"``,
+``eps <d>^(alpha-2)`` for ``"overlap"``) — see ``Packing.reduced_pressure``.
+"""
+
+from __future__ import annotations
+
+import numbers
+import time
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+from tqdm.auto import tqdm
+
+from ..core.errors import JammingError
+from ..core.laws import make_law
+from ..core.packing import Packing
+from .minimize import EnthalpyState, escape_saddle, fire, lbfgs, newton, reduce_cell
+
+__all__ = ["jam", "jam_series", "decompress", "ladder", "make_radii", "relax", "BOX_MODES"]
+
+#: the cell's degrees of freedom during jamming: "isotropic" = the scale of a square
+#: cell (shape fixed), "shear" = the whole shape (shear-stabilised)
+BOX_MODES = ("isotropic", "shear")
+
+#: acceptance: relative pressure error, and max net force / mean contact force; the
+#: latter is raised to ``FLOOR_FACTOR x Packing.balance_floor`` where float64 cannot do
+#: better (small overlaps in large cells, e.g. N = 1e4 at p = 1e-6)
+PRESSURE_TOL = 1e-6
+BALANCE_TOL = 1e-10
+FLOOR_FACTOR = 5.0
+#: the first-order stage (L-BFGS or FIRE) hands over to Newton at this relative residual
+FIRE_FTOL = 1e-5
+#: times a jam that stalls beside a saddle steps down its negative mode (only where it would fail)
+SADDLE_ESCAPES = 3
+
+
+def make_radii(n: int, polydispersity="uniform", width: float = 0.2, rng=None) -> np.ndarray:
+    """Radii normalised to mean diameter 1.
+
+    Parameters
+    ----------
+    polydispersity : {"uniform", "bidisperse"} or float
+        ``"uniform"``: radii uniform in ``[1 - width, 1 + width]`` times the mean
+        (the paper's kind); a float is taken as that ``width``.
+        ``"bidisperse"``: 50:50 mixture with radius ratio 1:1.4.
+    """
+    width = _check_polydispersity(polydispersity, width)
+    rng = np.random.default_rng(rng)
+    if width is None:
+        r = np.where(rng.permutation(n) < n // 2, 1.0, 1.4)
+    else:
+        r = rng.uniform(1.0 - width, 1.0 + width, n)
+    return r * (0.5 / r.mean())
+
+
+def _check_polydispersity(polydispersity, width=0.2):
+    """The uniform width, or None for "bidisperse"; ValueError naming the argument."""
+    if isinstance(polydispersity, numbers.Real) and not isinstance(polydispersity, bool):
+        width, polydispersity = float(polydispersity), "uniform"
+    if isinstance(polydispersity, str) and polydispersity == "bidisperse":
+        return None
+    if not (isinstance(polydispersity, str) and polydispersity == "uniform"):
+        raise ValueError(f"argument 'polydispersity' must be 'uniform', 'bidisperse' or a width in [0, 1), "
+                         f"got {polydispersity!r}")
+    if not (isinstance(width, numbers.Real) and 0.0 <= float(width) < 1.0):
+        raise ValueError(f"argument 'polydispersity': the width of the uniform radius distribution must be "
+                         f"in [0, 1), got {width!r}")
+    return float(width)
+
+
+def _typical_stiffness(law, radii, pressure_abs):
+    """Stiffness of a contact carrying the typical force at this pressure (sets FIRE's dt)."""
+    R = float(radii.mean())
+    f = 0.75 * pressure_abs * 2.0 * R  # f ~ p <d> in 2D at phi ~ 0.85, z ~ 4
+    d1 = 1e-2 * R
+    delta = d1 * (f / float(law.force(d1, R, R))) ** (1.0 / (law.alpha - 1.0))
+    return float(law.stiffness(delta, R, R))
+
+
+def relax(state, law, *, ftol, max_steps, progress, label, minimizer):
+    """First-order relaxation of ``state`` in place (FIRE or L-BFGS) to ``ftol`` × the typical contact force.
+
+    ``ftol`` is relative: forces to ``ftol`` times ``(3/4) p <d>`` and the
+    pressure to a relative ``ftol``; ``progress`` shows a bar labelled ``label``.
+    Returns the minimiser's result.
+    """
+    kt = _typical_stiffness(law, state.radii, state.pressure)
+    ftyp = 0.75 * state.pressure * 2.0 * float(state.radii.mean())
+    bar = None
+    if progress:
+
+        bar = tqdm(total=max_steps, desc=label, leave=False, unit="step")
+
+        def cb(step, fmax, perr):
+            bar.n = step
+            bar.set_postfix(F=f"{fmax / ftyp:.1e}", dp=f"{perr:.1e}", refresh=False)
+            bar.update(0)
+    else:
+        cb = None
+    try:
+        skin = 0.3 * float(state.radii.mean())
+        if minimizer == "lbfgs":
+            info = lbfgs(state, ftol=ftol * ftyp, ptol=ftol, max_steps=max_steps, skin=skin, progress=cb)
+        else:
+            info = fire(state, ftol=ftol * ftyp, ptol=ftol, max_steps=max_steps, dt0=0.1 / np.sqrt(kt),
+                        skin=skin, progress=cb)
+    finally:
+        if bar is not None:
+            bar.close()
+    return info
+
+
+def _polish(state, law, target, *, max_steps, progress, label, protocol, minimizer):
+    t0 = time.perf_counter()
+    # The first-order stage hands over to Newton; if Newton is not yet in the basin of a
+    # minimum, it goes on to a 100x tighter residual and Newton tries again.
+
+    ftol, steps = FIRE_FTOL, 0
+    # single-threaded BLAS: its small calls (dot products, SuperLU's kernels) ran
+    # 5-20x slower with threads on a busy 2-core machine
+    with threadpool_limits(limits=1, user_api="blas"):
+        while True:
+            if state.shear:
+                reduce_cell(state)
+            finfo = relax(state, law, ftol=ftol, max_steps=max_steps - steps, progress=progress, label=label,
+                           minimizer=minimizer)
+            steps += finfo["steps"]
+            ninfo = newton(state)
+            # "converged" by Newton's own (looser) test is not enough: go on until the
+            # acceptance below holds
+            good = ninfo["residual"] <= max(BALANCE_TOL, FLOOR_FACTOR * ninfo["floor"])
+            if (ninfo["converged"] and good) or ftol < 1e-13 or steps >= max_steps:
+                break
+            ftol *= 1e-2
+        if not good and steps < max_steps and ninfo["residual"] < 1e-3:
+            # last resort, never taken by a jam that balances without it (so those stay
+            # bit-identical), nor when the budget is spent or the state is far from a
+            # minimum: round-off steps judged by the max-norm residual itself, and
+            # rattlers pinched in a chain solved with the backbone instead of stopping Newton
+            ninfo = newton(state, roundoff_test="max", pinched="backbone")
+            good = ninfo["residual"] <= max(BALANCE_TOL, FLOOR_FACTOR * ninfo["floor"])
+        for _ in range(SADDLE_ESCAPES):
+            # L-BFGS came to rest beside a saddle (Newton finds no descent direction):
+            # down its negative mode, then relax and polish as before
+            if good or steps >= max_steps or not escape_saddle(state):
+                break
+            finfo = relax(state, law, ftol=FIRE_FTOL, max_steps=max_steps - steps, progress=progress,
+                           label=label, minimizer=minimizer)
+            steps += finfo["steps"]
+            ninfo = newton(state)
+            if ninfo["residual"] > max(BALANCE_TOL, FLOOR_FACTOR * ninfo["floor"]):
+                ninfo = newton(state, roundoff_test="max", pinched="backbone")
+            good = ninfo["residual"] <= max(BALANCE_TOL, FLOOR_FACTOR * ninfo["floor"])
+    finfo["steps"] = steps
+    cell = state.cell
+    box = np.diag(cell).copy() if cell[0, 1] == 0.0 and cell[1, 0] == 0.0 else cell
+    packing = Packing(positions=state.x, radii=state.radii, box=box, law=law.name, alpha=law.alpha,
+                      epsilon=law.epsilon)
+    perr = abs(packing.reduced_pressure / target - 1.0)
+    if state.shear:
+        # residual shear stress and normal-stress difference, relative to p
+        sig = packing.stress / state.pressure
+        perr = max(perr, abs(sig[0, 1]), abs(sig[1, 0]), 0.5 * abs(sig[0, 0] - sig[1, 1]))
+    rel = packing.relative_residual
+    floor = packing.balance_floor
+    tol = max(BALANCE_TOL, FLOOR_FACTOR * floor) if np.isfinite(floor) else BALANCE_TOL
+    if not len(packing.backbone):
+        raise JammingError(f"could not jam at p = {target:g}: no rigid backbone formed (all particles "
+                           f"are rattlers; the first-order stage took {finfo['steps']} steps)", residual=perr)
+    if not (perr <= PRESSURE_TOL and rel <= tol):
+        what = "stress error (pressure, shear, normal difference)" if state.shear else "pressure error"
+        raise JammingError(
+            f"could not balance the packing at p = {target:g}: relative {what} {perr:.2e} "
+            f"(tolerance {PRESSURE_TOL:g}), max net force / mean contact force {rel:.2e} "
+            f"(tolerance {tol:.2g}); {minimizer} took {finfo['steps']} evaluations "
+            f"(converged={finfo['converged']}), Newton {ninfo['iterations']} iterations",
+            residual=max(perr, rel),
+        )
+    rattler_force = packing.contacts.f[packing.rattlers[packing.contacts.i] | packing.rattlers[packing.contacts.j]]
+    if rattler_force.size and rattler_force.max() > 0:
+        raise JammingError("a rattler still carries force after polishing", residual=float(rattler_force.max()))
+    meta = dict(protocol)
+    meta.update(target_pressure=target, relax_steps=finfo["steps"], newton_iterations=ninfo["iterations"],
+                relative_residual=rel, balance_floor=packing.balance_floor, seconds=time.perf_counter() - t0)
+    return packing.replace(metadata=meta)
+
+
+def _positive(name, value):
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"argument {name!r} must be a finite number > 0, got {value!r}") from None
+    if isinstance(value, bool) or not (np.isfinite(v) and v > 0.0):
+        raise ValueError(f"argument {name!r} must be a finite number > 0, got {value!r}")
+    return v
+
+
+def _check_args(n, pressures, *, law, alpha, epsilon, seed, polydispersity, box, minimizer, phi0, max_steps):
+    """Validate the arguments of jam/jam_series; one ValueError naming the argument.
+
+    Returns ``(n, pressures as a float array, the law object)``.
+    """
+    if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 2:
+        raise ValueError(f"argument 'n' (number of particles) must be an integer >= 2, got {n!r}")
+    try:
+        p = np.asarray(pressures, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise ValueError(f"argument 'pressure' must be finite numbers > 0, got {pressures!r}") from None
+    if p.size == 0:
+        raise ValueError("argument 'pressure': no target pressure given")
+    if not np.all(np.isfinite(p)) or np.any(p <= 0):
+        raise ValueError(f"argument 'pressure': target pressures must be finite and > 0, got {p.tolist()}")
+    if not isinstance(law, str):
+        raise ValueError(f"argument 'law' must be a law name, got {law!r}")
+    if alpha is not None and (isinstance(alpha, bool) or not isinstance(alpha, numbers.Real)):
+        raise ValueError(f"argument 'alpha' must be a number > 1 (or None for the law's default), got {alpha!r}")
+    lawobj = make_law(law, alpha, epsilon)  # ValueErrors naming law / alpha / epsilon
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise ValueError(f"argument 'seed' must be an integer >= 0, got {seed!r}")
+    _check_polydispersity(polydispersity)
+    if box not in BOX_MODES:
+        raise ValueError(f"argument 'box' must be one of {BOX_MODES}, got {box!r}")
+    if minimizer not in ("lbfgs", "fire"):
+        raise ValueError(f"argument 'minimizer' must be 'lbfgs' or 'fire', got {minimizer!r}")
+    _positive("phi0", phi0)
+    if isinstance(max_steps, bool) or not isinstance(max_steps, numbers.Integral) or max_steps < 1:
+        raise ValueError(f"argument 'max_steps' must be an integer >= 1, got {max_steps!r}")
+    return int(n), p, lawobj
+
+
+def jam_series(n: int, pressures, law: str = "hertz", seed: int = 0, polydispersity="uniform",
+               alpha: float | None = None, epsilon: float = 1.0, phi0: float = 0.9,
+               max_steps: int = 200_000, minimizer: str = "lbfgs", box: str = "isotropic",
+               progress: bool = False) -> list[Packing]:
+    """One configuration decompressed down a ladder of pressures, every rung polished.
+
+    Parameters
+    ----------
+    n : int
+        Number of particles (>= 2; the cell must be wider than 4 radii, which
+        in practice takes n >= ~8).
+    pressures : sequence of float
+        Target reduced pressures (any order; they are visited from the highest
+        down, and returned in the order given).
+    law, alpha, epsilon :
+        Contact law (see :mod:`granresp.core.laws`).
+    seed : int
+        Seed (>= 0) of radii and initial positions: the same seed gives the same packings on the
+        same machine and library build (see :func:`jam`, "Reproducibility").
+    polydispersity : {"uniform", "bidisperse"} or float
+        See :func:`make_radii`.
+    phi0 : float
+        Packing fraction of the random start.
+    max_steps : int
+        Force-evaluation budget per rung of the first-order stage.
+    minimizer : {"lbfgs", "fire"}
+        First-order stage before Newton (L-BFGS is ~10x cheaper near jamming).
+    box : {"isotropic", "shear"}
+        ``"isotropic"``: a square cell whose scale is free (shape fixed).
+        ``"shear"``: the whole cell shape is free (shear-stabilised packings:
+        ``sigma = -p I`` to round-off, stable to every strain of the cell); the
+        cell is then a general upper-triangular 2x2 matrix.
+
+    Returns
+    -------
+    list of Packing, one per pressure, each with ``|p/p_target - 1| <= 1e-6``
+    and ``max net force <= max(1e-10, 5 x float64 floor) x mean contact force``.
+
+    Raises
+    ------
+    ValueError
+        For a bad argument (the message names it).
+    JammingError
+        When a rung cannot be balanced (carries the residual reached).
+    """
+    n, p, lawobj = _check_args(n, pressures, law=law, alpha=alpha, epsilon=epsilon, seed=seed,
+                               polydispersity=polydispersity, box=box, minimizer=minimizer, phi0=phi0,
+                               max_steps=max_steps)
+    rng = np.random.default_rng(seed)
+    radii = make_radii(n, polydispersity, rng=rng)
+    L = np.sqrt(np.pi * np.sum(radii**2) / phi0)
+    if not 2.0 * float(radii.max()) < 0.499 * L:
+        raise ValueError(f"argument 'n': {n} particles make a periodic cell of side {L:.3g} <d>, too small "
+                         f"for every contact to have a unique periodic image (the side must exceed "
+                         f"2 R_max / 0.499 = {2.0 * radii.max() / 0.499:.3g} <d>); use more particles")
+    state = EnthalpyState(x=rng.uniform(0.0, L, (n, 2)), scale=L, cell0=np.eye(2), radii=radii,
+                          law=lawobj, pressure=0.0, shear=box == "shear")
+    protocol = {"protocol": "granresp.jam_series", "seed": seed, "polydispersity": str(polydispersity),
+                "phi0": phi0, "law": law, "box": box}
+    return _descend(state, lawobj, p, protocol, max_steps=max_steps, minimizer=minimizer, progress=progress)
+
+
+def _descend(state, lawobj, p, protocol, *, max_steps, minimizer, progress):
+    """Polish ``state`` at each pressure of ``p``, highest first; packings in the order of ``p``."""
+    unit = lawobj.pressure_unit(float(state.radii.mean()))
+    order = np.argsort(-p, kind="stable")
+    out = [None] * len(p)
+    for k in order:
+        state.pressure = float(p[k]) * unit
+        out[k] = _polish(state, lawobj, float(p[k]), max_steps=max_steps, progress=progress,
+                         label=f"jam p={p[k]:.1e}", protocol=protocol, minimizer=minimizer)
+    return out
+
+
+def ladder(pressure: float, start_pressure: float = 1e-2) -> list[float]:
+    """The rungs :func:`jam` walks to reach ``pressure``: decades down from below ``start_pressure``.
+
+    Every rung is rounded to 12 significant digits, so a rung is the very
+    pressure a user would type (``1e-4``, not ``9.999999999999999e-05``) and
+    ``ladder(q) == ladder(p)[:k + 1]`` for the k-th rung ``q`` of ``ladder(p)``:
+    ``jam(n, q, seed=s)`` is the packing ``jam(n, p, seed=s)`` passes through
+    (what lets a cache share the rungs between pressures, see :func:`decompress`).
+
+    >>> ladder(1e-6)
+    [0.001, 0.0001, 1e-05, 1e-06]
+    >>> ladder(0.05)
+    [0.05]
+    """
+    p = _positive("pressure", pressure)
+    start_pressure = _positive("start_pressure", start_pressure)
+    if p >= start_pressure:
+        return [p]
+    k = int(np.floor(np.log10(start_pressure / p) - 1e-9))
+    return [float(f"{p * 10.0**m:.12g}") for m in range(k, 0, -1)] + [p]
+
+
+def decompress(packing: Packing, pressures, max_steps: int = 200_000, minimizer: str = "lbfgs",
+               progress: bool = False) -> list[Packing]:
+    """Continue a packing made by :func:`jam` / :func:`jam_series` down to lower pressures.
+
+    The configuration is relaxed and polished at each target, highest first,
+    exactly as the rungs of :func:`jam_series`: for a square-cell (``box =
+    "isotropic"``) packing the result is bit-identical to the rung
+    :func:`jam_series` would have reached from the same seed, e.g.
+    ``decompress(jam(n, 1e-3, seed=s), [1e-4])[0]`` equals
+    ``jam(n, 1e-4, seed=s)`` to the last bit (positions and cell).
+    Shear-stabilised packings are continued with their cell as found (a
+    valid packing, not the bit-identical rung: their working cell scale is
+    not stored).
+
+    Parameters
+    ----------
+    packing : Packing
+        A jammed packing whose ``metadata["protocol"]`` is ``"granresp.jam_series"``.
+    pressures : sequence of float
+        Reduced target pressures, each below the packing's own target.
+    max_steps, minimizer, progress :
+        As for :func:`jam_series`.
+
+    Returns
+    -------
+    list of Packing, in the order of ``pressures``.
+
+    Raises
+    ------
+    ValueError
+        If the packing was not made by ``jam`` (unknown protocol) or a target
+        is not below its pressure.
+    JammingError
+        When a rung cannot be balanced.
+    """
+    if not isinstance(packing, Packing):
+        raise ValueError(f"argument 'packing' must be a Packing, got {type(packing).__name__}")
+    meta = dict(packing.metadata)
+    if meta.get("protocol") != "granresp.jam_series":
+        raise ValueError(f"argument 'packing': decompress continues packings made by granresp.jam "
+                         f"(metadata protocol 'granresp.jam_series'), this one has protocol "
+                         f"{meta.get('protocol')!r}")
+    box = meta.get("box", "isotropic")
+    n, p, lawobj = _check_args(packing.n, pressures, law=packing.law, alpha=packing.alpha,
+                               epsilon=packing.epsilon, seed=int(meta.get("seed", 0)),
+                               polydispersity=meta.get("polydispersity", "uniform"), box=box,
+                               minimizer=minimizer, phi0=float(meta.get("phi0", 0.9)), max_steps=max_steps)
+    top = float(meta.get("target_pressure", packing.reduced_pressure))
+    if np.any(p >= top):
+        raise ValueError(f"argument 'pressures': decompress goes down from the packing's pressure {top:g}, "
+                         f"got {p.tolist()}")
+    cell = np.asarray(packing.box, dtype=float)
+    if box == "shear":
+        scale, cell0 = 1.0, (np.diag(cell) if cell.shape == (2,) else cell.copy())
+    else:
+        scale, cell0 = float(cell[0]), np.eye(2)
+    state = EnthalpyState(x=np.array(packing.positions, dtype=float), scale=scale, cell0=cell0,
+                          radii=np.array(packing.radii, dtype=float), law=lawobj, pressure=0.0,
+                          shear=box == "shear")
+    protocol = {k: meta[k] for k in ("protocol", "seed", "polydispersity", "phi0", "law", "box") if k in meta}
+    return _descend(state, lawobj, p, protocol, max_steps=max_steps, minimizer=minimizer, progress=progress)
+
+
+def jam(n: int, pressure: float, law: str = "hertz", seed: int = 0, polydispersity="uniform",
+        alpha: float | None = None, epsilon: float = 1.0, start_pressure: float = 1e-2,
+        phi0: float = 0.9, max_steps: int = 200_000, minimizer: str = "lbfgs", box: str = "isotropic",
+        progress: bool = False) -> Packing:
+    """A jammed packing at a target reduced pressure.
+
+    Below ``start_pressure`` the packing is made at the highest decade of
+    ``pressure`` under ``start_pressure`` and decompressed by decades (the rungs
+    are :func:`ladder`, see :func:`jam_series`); only the last rung is
+    returned, and :func:`decompress` continues it bit-identically. Other
+    parameters as for :func:`jam_series` (``box="shear"`` gives a
+    shear-stabilised packing).
+
+    Reproducibility: the same arguments give the same packing, bit for bit,
+    on the same machine with the same numpy, scipy and BLAS build, whatever
+    the number of BLAS or OpenMP threads (minimisation runs single-threaded).
+    They do not give the same bytes on a machine whose BLAS picks other
+    kernels (OpenBLAS's ``DYNAMIC_ARCH`` chooses them by CPU, e.g. Haswell
+    vs SkylakeX), nor under another numpy/scipy/BLAS build: those round
+    differently, and the minimiser's trajectory amplifies the last bit into
+    another packing from the same ensemble (same N, law, pressure and
+    polydispersity). Compare such packings statistically, not by seed.
+
+    Examples
+    --------
+    >>> import granresp
+    >>> p = granresp.jam(64, 1e-3, law="hertz", seed=1)
+    >>> abs(p.reduced_pressure / 1e-3 - 1) < 1e-6
+    True
+    """
+    if np.ndim(pressure) != 0:
+        raise ValueError(f"argument 'pressure' must be one number (use jam_series for several), got {pressure!r}")
+    p = _positive("pressure", pressure)
+    start_pressure = _positive("start_pressure", start_pressure)
+    rungs = ladder(p, start_pressure)
+    series = jam_series(n, rungs, law=law, seed=seed, polydispersity=polydispersity, alpha=alpha,
+                        epsilon=epsilon, phi0=phi0, max_steps=max_steps, minimizer=minimizer, box=box,
+                        progress=progress)
+    return series[-1]

@@ -1,0 +1,136 @@
+"""Quasistatic linear response of a packing to a load: ``respond``.
+
+Per-contact conventions (:mod:`granresp.conventions`): ``du = u_j - u_i`` (minimum image,
+including the affine part ``e d`` of a global strain), ``u_par = du . n``,
+``u_perp = du . t`` with ``t`` = ``n`` rotated by +90 degrees,
+``alpha = atan2(|u_perp|, u_par)`` in ``[0, pi]`` (pi: pure compression of
+the bond, pi/2: sliding as in a floppy mode), ``df = -k u_par`` plus any
+imposed overlap change (inflation).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core import checks
+from ..core.contacts import Contacts
+from ..linalg.hessian import strain_coupling
+from ..linalg.solvers import SolverInfo
+from ..linalg.system import linear_system
+from .loads import StrainLoad
+
+__all__ = ["Response", "respond", "strain_vector", "contact_response"]
+
+
+def strain_vector(e) -> np.ndarray:
+    """Amplitudes ``(e_xx, e_yy, e_xy)`` of a symmetric 2x2 strain on ``STRAIN_BASIS``."""
+    e = np.asarray(e, float)
+    if e.shape != (2, 2) or not np.allclose(e, e.T, rtol=0, atol=1e-15 * (1 + np.abs(e).max())):
+        raise ValueError(f"strain must be a symmetric 2x2 matrix, got {e.tolist()}")
+    return np.array([e[0, 0], e[1, 1], 0.5 * (e[0, 1] + e[1, 0])])
+
+
+@dataclass(frozen=True, eq=False)
+class Response:
+    """Linear response of a packing.
+
+    Attributes
+    ----------
+    u : (N, 2)
+        Particle displacements in the packing's particle order (length);
+        zero rows for rattlers and held particles. For a global strain this
+        is ``e x_i + u_na_i`` (affine part about the origin plus non-affine
+        relaxation, zero mean over the free particles).
+    u_nonaffine : (N, 2)
+        The non-affine part alone (equal to ``u`` for local loads).
+    contacts : Contacts
+        The backbone contacts the per-contact arrays refer to.
+    du : (M, 2)
+        ``u_j - u_i`` per contact (minimum image, affine part included).
+    u_par, u_perp : (M,)
+        Components along ``n`` and ``t = rot90(n)``.
+    alpha : (M,)
+        ``atan2(|u_perp|, u_par)`` in [0, pi].
+    df : (M,)
+        Change of the contact force magnitude (force); positive = more compressed.
+    load : object
+        The load.
+    strain : (2, 2) or None
+        Applied affine strain (global loads).
+    solver_info : SolverInfo
+    prestress : bool
+    """
+
+    u: np.ndarray
+    u_nonaffine: np.ndarray
+    contacts: Contacts
+    du: np.ndarray
+    u_par: np.ndarray
+    u_perp: np.ndarray
+    alpha: np.ndarray
+    df: np.ndarray
+    load: object
+    strain: np.ndarray | None
+    solver_info: SolverInfo
+    prestress: bool
+
+
+def contact_response(c: Contacts, du: np.ndarray, d_overlap=None):
+    """``u_par, u_perp, alpha, df`` from per-contact relative displacements.
+
+    ``d_overlap`` (M,) is an imposed change of overlap (e.g. inflation ``dR``).
+    """
+    t = np.column_stack([-c.n[:, 1], c.n[:, 0]])
+    u_par = np.einsum("ca,ca->c", du, c.n)
+    u_perp = np.einsum("ca,ca->c", du, t)
+    alpha = np.arctan2(np.abs(u_perp), u_par)
+    ddelta = -u_par if d_overlap is None else d_overlap - u_par
+    return u_par, u_perp, alpha, c.k * ddelta
+
+
+def respond(packing, load, solver: str = "auto", prestress: bool = True, tol: float = 1e-10,
+            raise_on_fail: bool = True) -> Response:
+    """Quasistatic linear response of ``packing`` to ``load``.
+
+    Parameters
+    ----------
+    packing : Packing
+        Force-balanced, jammed (checked; see :func:`granresp.linalg.system.check_packing`).
+    load : Compression, PureShear, SimpleShear (or local loads, see ``granresp.response.local``)
+    solver : {"auto", "direct", "amg"}
+    prestress : bool
+        Keep the ``-(f/r) u_perp^2`` term of the dynamical matrix.
+    tol : float
+        Relative residual required of the solve.
+    raise_on_fail : bool
+        ``False``: return an unconverged solve (see ``solver_info``) instead of
+        raising :class:`granresp.ConvergenceError` (for studies).
+    """
+    checks.packing(packing)
+    solver, tol = checks.solver_name(solver), checks.tolerance(tol)
+    if isinstance(load, StrainLoad):
+        return _respond_strain(packing, load, solver, prestress, tol, raise_on_fail)
+    apply = getattr(load, "respond", None)
+    if apply is None:
+        raise TypeError(f"unknown load {load!r}: expected Compression, PureShear, SimpleShear, PointForce "
+                        "or Inflation")
+    return apply(packing, solver=solver, prestress=prestress, tol=tol, raise_on_fail=raise_on_fail)
+
+
+def _respond_strain(packing, load, solver, prestress, tol, raise_on_fail):
+    system = linear_system(packing, prestress=prestress, solver=solver)
+    e = load.strain()
+    tvec = strain_vector(e)
+    c = packing.backbone
+    Xi = strain_coupling(c, system.dof, prestress=prestress)
+    sol, info = system.solve(-(Xi @ tvec), tol=tol, raise_on_fail=raise_on_fail)
+    una = np.zeros((packing.n, 2))
+    una[system.free] = sol.reshape(-1, 2)
+    u = una.copy()
+    u[system.free] += packing.positions[system.free] @ e.T
+    du = c.d @ e.T + una[c.j] - una[c.i]
+    u_par, u_perp, alpha, df = contact_response(c, du)
+    return Response(u=u, u_nonaffine=una, contacts=c, du=du, u_par=u_par, u_perp=u_perp, alpha=alpha, df=df,
+                    load=load, strain=e, solver_info=info, prestress=bool(prestress))

@@ -1,0 +1,18 @@
+"""Scenes: declarative runs that compute only what they ask for.
+
+A scene (:mod:`.scene`, TOML) names packings, loads and observables; the
+planner (:mod:`.planner`) derives the minimal graph of stages
+(:data:`STAGES`, each entry holding its function), the runner
+(:mod:`.runner`) executes it through the content-addressed cache
+(:mod:`.cache`) on a process pool or a Dask cluster, and :mod:`.report`
+writes ``results.json``, ``report.md`` and the figures.
+"""
+
+from .cache import Cache
+from .demo import demo_scene, run_demo
+from .planner import Plan, describe, plan
+from .runner import RunResult, run_scene
+from .scene import SCENES, Scene, SceneError, builtin_scenes, load_scene, parse_scene
+from .stages import STAGES, StageDef
+
+__all__ = ['Scene', 'SceneError', 'parse_scene', 'load_scene', 'builtin_scenes', 'SCENES', 'Plan', 'plan', 'describe', 'STAGES', 'StageDef', 'RunResult', 'run_scene', 'Cache', 'run_demo', 'demo_scene']

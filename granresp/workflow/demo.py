@@ -1,0 +1,53 @@
+"""``granresp demo``: the README's main job, the built-in scene ``granresp/scenes/demo.toml``.
+
+Jams Hertzian packings down a pressure ladder, computes their elastic
+moduli, Δz and the distribution of the displacement angle α under shear and
+compression, and writes ``report.md``, ``results.json`` and figures into the
+output folder. Every stage is cached there, so a second run is served from
+the cache. Appends the fitted scaling exponents to the report.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from .runner import run_scene
+from .scene import SCENES, parse_scene
+
+DEMO_SCENE = SCENES / "demo.toml"
+
+
+def demo_scene(out="granresp-demo", n=None, pressures=None, seeds=None):
+    """The demo scene with optional overrides (a validated :class:`granresp.workflow.scene.Scene`)."""
+    data = tomllib.loads(DEMO_SCENE.read_text())
+    data["scene"]["output"] = str(Path(out).resolve())
+    if n is not None:
+        data["packings"]["n"] = int(n)
+    if pressures is not None:
+        data["packings"]["pressures"] = [float(p) for p in pressures]
+    if seeds is not None:
+        seeds = [int(s) for s in seeds]
+        if seeds != list(range(seeds[0], seeds[0] + len(seeds))):
+            raise ValueError(f"demo seeds must be consecutive, got {seeds}")
+        data["packings"]["seed"], data["packings"]["realisations"] = seeds[0], len(seeds)
+    return parse_scene(data, source=str(DEMO_SCENE), root=DEMO_SCENE.parent)
+
+
+def run_demo(out="granresp-demo", n=None, pressures=None, seeds=None, quiet=False, workers=None) -> Path:
+    """Run the demo scene; returns the path of its ``report.md``."""
+
+    res = run_scene(demo_scene(out, n, pressures, seeds), workers=workers, quiet=quiet)
+    rows = list(res.results["values"]["packings"].values())
+    P = np.array([r["reduced_pressure"] for r in rows])
+    lines = []
+    if len(set(np.round(np.log10(P), 6))) >= 2:
+        fit = {k: float(np.polyfit(np.log(P), np.log([r["moduli"][k] if k in ("K", "G") else r[k] for r in rows]),
+                                   1)[0]) for k in ("K", "G", "delta_z")}
+        lines = ["", f"Fitted exponents over this range: K ~ p^{fit['K']:.2f}, G ~ p^{fit['G']:.2f}, "
+                     f"Δz ~ p^{fit['delta_z']:.2f} (paper: 0.38 ± 0.03, 0.70 ± 0.08, and Δz ~ p^1/3)."]
+    with open(res.report, "a") as fh:
+        fh.write("\n".join(lines) + "\n")
+    return res.report

@@ -1,0 +1,198 @@
+"""Figures, ``results.json``, arrays (.npz) and ``report.md`` of a scene run."""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..core.files import atomic_write_bytes, atomic_write_text
+from ..core.version import __version__
+from ..plot.figures import force_network_figure, save_figure, subplots
+from ..response.rings import RingStats, combine
+
+UNITS = {"hertz": "E* <R>", "ohern": "eps / <d>^2", "overlap": "eps / <d>^2"}
+
+
+def _group_of(P, label):
+    for g, _p, labels in P.groups():
+        if label in labels:
+            return g
+    return "files"
+
+
+def _combined_rings(P, values):
+
+    per = {}
+    for st in P.stages.values():
+        if st.kind == "rings":
+            v = values(st.name)
+            per.setdefault(_group_of(P, st.label), []).append(
+                RingStats(edges=np.asarray(v["edges"]), count=v["count"], sum=v["sum"], sumsq=v["sumsq"],
+                          delta_z=v["delta_z"], realisations=1))
+    return {g: combine(s) for g, s in per.items()}
+
+
+def make_figure(ev, st) -> dict:
+
+    P, name = ev.P, st.params["figure"]
+    path = ev.out / "figures" / name.split(":")[1]
+    if name == "plot:moduli":
+        rows = []
+        for u in P.units:
+            c = ev.get(f"{u.label}/contacts") if f"{u.label}/contacts" in P.stages else None
+            m = ev.get(f"{u.label}/moduli") if f"{u.label}/moduli" in P.stages else None
+            rows.append((c, m))
+        fig, ax = subplots(figsize=(5, 4))
+        p = np.array([c["reduced_pressure"] for c, _ in rows])
+        ax.loglog(p, [c["delta_z"] if c["delta_z"] > 0 else np.nan for c, _ in rows], "o", label="Δz")
+        if rows[0][1] is not None:
+            ax.loglog(p, [m["reduced"]["K"] for _, m in rows], "s", label="K")
+            ax.loglog(p, [m["reduced"]["G"] for _, m in rows], "D", label="G")
+        ax.set_xlabel(f"p  [{UNITS.get(P.scene.packings['law'], '')}]")
+        ax.legend()
+    elif name == "plot:distributions":
+        loads = sorted({s.sub.split(":")[1] for s in P.stages.values() if s.kind == "response"})
+        fig, axes = subplots(1, 2, figsize=(10, 4))
+        for ld in loads:
+            for g, _p, labels in P.groups():
+                resp = [ev.get(f"{lb}/response:{ld}") for lb in labels]
+                a = np.concatenate([r.alpha for r in resp])
+                up = np.concatenate([r.u_perp for r in resp])
+                axes[0].hist(a, bins=40, range=(0, np.pi), density=True, histtype="step", label=f"{ld} {g}")
+                axes[1].hist(up / (np.abs(up).mean() or 1), bins=40, density=True, histtype="step",
+                             label=f"{ld} {g}")
+        axes[0].set_xlabel("α = atan2(|u⊥|, u∥)")
+        axes[1].set_xlabel("u⊥ / <|u⊥|>")
+        axes[0].legend(fontsize=7)
+    elif name == "plot:rings":
+        rings = _combined_rings(P, ev.get)
+        fig, ax = subplots(figsize=(5, 4))
+        for g, s in rings.items():
+            ax.loglog(s.r, s.h, "o-", label=f"h(r) {g} (Δz={s.delta_z:.3f})")
+        ax.set_xlabel("r  [<d>]")
+        ax.set_ylabel("h(r)")
+        ax.legend(fontsize=7)
+    elif name == "plot:force_network":
+        panels = []
+        for d in st.deps:
+            if "/response:" in d:
+                lb = d.split("/response:")[0]
+                panels.append((ev.packing(f"{lb}/packing"), ev.get(d), f"{d.split(':')[-1]} {lb}"))
+        fig = force_network_figure(panels)
+    else:
+        raise KeyError(name)
+    files = [str(p) for p in save_figure(fig, path)]
+    return {"files": files}
+
+
+def _hist(x, bins, rng):
+    h, e = np.histogram(x, bins=bins, range=rng, density=True)
+    return {"edges": e.tolist(), "density": h.tolist()}
+
+
+def write_results(scene, P, units, arrays, fits, figures, executed, seconds, workers, get):
+
+    out = scene.output
+    obs = scene.observables
+    law = scene.packings["law"] if scene.packings["files"] is None else "see packings"
+    values = {"packings": {}, "distributions": {}, "rings": {}, "point_fit": {}}
+    solver, files = {}, {}
+    for u in P.units:
+        s = dict(units.get(u.label, {}))
+        row = {"pressure_target": u.pressure, "seed": u.seed, "file": u.file}
+        if "contacts" in s:
+            row.update(s["contacts"])
+        if "moduli" in s:
+            row["moduli"] = s["moduli"]["reduced"]
+            solver[u.label] = s["moduli"]["solver_info"]
+        for k, v in s.items():
+            if k.startswith("coarse:"):
+                rel = Path(v["file"]).relative_to(out).as_posix()
+                row.setdefault("fields", {})[k.split(":")[1]] = rel
+                files[f"fields/{u.label}/{k.split(':')[1]}"] = rel
+        values["packings"][u.label] = row
+    if "alpha" in obs or "u_perp" in obs:
+        loads = sorted({ld for a in arrays.values() for ld in a})
+        (out / "arrays").mkdir(exist_ok=True)
+        for ld in loads:
+            for g, _p, labels in P.groups():
+                a = np.concatenate([arrays[lb][ld][0] for lb in labels])
+                up = np.concatenate([arrays[lb][ld][1] for lb in labels])
+                d = {"n_contacts": int(len(a))}
+                if "alpha" in obs:
+                    d["alpha"] = _hist(a, obs["alpha"]["bins"], (0, np.pi))
+                if "u_perp" in obs:
+                    scale = float(np.abs(up).mean()) or 1.0
+                    d["u_perp"] = {"mean_abs": scale, **_hist(up / scale, obs["u_perp"]["bins"], None)}
+                values["distributions"][f"{ld}/{g}"] = d
+                buf = io.BytesIO()
+                np.savez(buf, alpha=a, u_perp=up)
+                f = out / "arrays" / f"{ld}_{g.replace('=', '')}.npz"
+                atomic_write_bytes(f, buf.getvalue())
+                files[f"arrays/{ld}/{g}"] = f.relative_to(out).as_posix()
+    if "rings" in obs:
+
+        for g, s in _combined_rings(P, get).items():
+            values["rings"][g] = {"r": s.r.tolist(), "mean_df_r": s.mean.tolist(), "h": s.h.tolist(),
+                                  "count": s.count.tolist(), "delta_z": s.delta_z, "realisations": s.realisations}
+    for name, v in fits.items():
+        values["point_fit"][name.split("/")[0]] = {k: x for k, x in v.items() if k != "files"}
+        for f in v.get("files", []):
+            files[f"fits/{name.split('/')[0]}/{Path(f).name}"] = Path(f).relative_to(out).as_posix()
+    for name, v in figures.items():
+        for f in v["files"]:
+            files[f"{name}{Path(f).suffix}"] = Path(f).relative_to(out).as_posix()
+    values = {k: v for k, v in values.items() if v}
+    results = {
+        "values": values,
+        "units": {"pressure": UNITS.get(law, law), "K": UNITS.get(law, law), "G": UNITS.get(law, law),
+                  "length": "particle radii units of the packing", "alpha": "rad"},
+        "conventions": "energy-convention moduli C = (1/A) d2U/de de; K_phys, G_phys the stress-strain "
+                       "moduli (granresp.conventions)",
+        "files": files,
+        "provenance": {"version": __version__, "scene": scene.as_dict(), "scene_file": scene.source,
+                       "seeds": [u.seed for u in P.units], "solver": solver,
+                       "run": {"seconds": seconds, "workers": str(workers), "executed_stages": len(executed),
+                               "stage_seconds": {n: t for n, t in executed}}},
+    }
+    atomic_write_text(out / "results.json", json.dumps(results, indent=1, default=_default))
+    report = out / "report.md"
+    atomic_write_text(report, _report(scene, P, values, files, len(executed), seconds))
+    return results, report
+
+
+def _default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
+
+
+def _report(scene, P, values, files, n_exec, seconds):
+
+    law = scene.packings["law"]
+    L = [f"# granresp scene report: {scene.scene['name']}", "", scene.scene["description"] or "",
+         f"Scene file `{scene.source}`; {len(P.units)} packing(s); pressures in {UNITS.get(law, law)}.", ""]
+    if "packings" in values:
+        L += ["| packing | p | z | Δz | rattlers | K | G |", "|---|---|---|---|---|---|---|"]
+        for lb, r in values["packings"].items():
+            m = r.get("moduli", {})
+            L.append(f"| {lb} | {r.get('reduced_pressure', float('nan')):.3e} | {r.get('z', float('nan')):.4f} | "
+                     f"{r.get('delta_z', float('nan')):.4f} | {r.get('n_rattlers', '')} | "
+                     f"{m.get('K', float('nan')):.5g} | {m.get('G', float('nan')):.5g} |")
+        L.append("")
+    for g, f in values.get("point_fit", {}).items():
+        L.append(f"Point fit {g}: K = {f['K']:.4g} {f['K_ci']}, G = {f['G']:.4g} {f['G_ci']} "
+                 f"({f['realisations']} realisations)")
+    L.append("")
+    for k, f in files.items():
+        if f.endswith(".png"):
+            L += [f"![{k}]({f})", ""]
+    L += ["Files:", ""] + [f"- [{k}]({f})" for k, f in files.items()]
+    L += ["", f"Numbers: [results.json](results.json). granresp {__version__}; this run executed {n_exec} "
+              f"stage(s) in {seconds:.1f} s (the rest from the cache)."]
+    return "\n".join(L) + "\n"

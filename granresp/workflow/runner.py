@@ -1,0 +1,255 @@
+"""Execute a planned scene through the cache, on a local pool or a Dask cluster.
+
+Per-packing stages run as one task per packing (``concurrent.futures``
+process pool by default; ``dask.distributed`` via ``Client.get_executor()``
+when a scheduler address is given). Within a task stages are evaluated lazily:
+a stage whose cache entry is valid is read, not run, and its inputs are not
+even computed. Ensemble stages (per pressure) and figures follow. Every run
+records the stages it executed (:attr:`RunResult.executed`) — the hook the
+tests use to check the planner and the cache.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from ..core.errors import RunInterruptedError
+from . import stages as S
+from .cache import Cache
+from .planner import plan as make_plan
+from .report import make_figure, write_results
+from .stages import STAGES, packing_from_state
+
+log = logging.getLogger("granresp.workflow.scene")
+
+
+@dataclass
+class RunResult:
+    output: Path
+    report: Path
+    results: dict
+    executed: list = field(default_factory=list)   # [(stage name, seconds)]
+
+    @property
+    def executed_kinds(self) -> set:
+        return {n.rsplit("/", 1)[-1].split(":")[0] for n, _ in self.executed}
+
+
+class _Evaluator:
+    """Lazy, cached evaluation of the stages of one label (packing or group)."""
+
+    def __init__(self, P, cache: Cache, out: Path, progress=False):
+        self.P, self.cache, self.out, self.progress = P, cache, out, progress
+        self.mem, self.executed = {}, []
+
+    def get(self, name):
+        if name in self.mem:
+            return self.mem[name]
+        st = self.P.stages[name]
+        cached = STAGES[st.kind].cached
+        if cached:
+            hit, value = self.cache.get(st.sub, st.key)
+            if hit and all(Path(f).exists() for f in (value.get("files", []) if isinstance(value, dict) else [])):
+                self.mem[name] = value
+                return value
+        t0 = time.perf_counter()
+        value = self._compute(st)
+        dt = time.perf_counter() - t0
+        self.executed.append((name, dt))
+        log.info("stage %s: %.2f s", name, dt)
+        if cached:
+            self.cache.put(st.sub, st.key, value)
+        self.mem[name] = value
+        return value
+
+    def packing(self, name):
+
+        obj = "obj:" + name
+        if obj not in self.mem:
+            self.mem[obj] = packing_from_state(self.get(name))
+        return self.mem[obj]
+
+    def _compute(self, st):
+
+        sc = self.P.scene
+        phys = {**sc.physics, **{k: st.params[k] for k in ("prestress", "solver") if k in st.params}}
+        lab = st.label
+        if st.kind == "packing":
+            return S.run_packing(st.params, progress=self.progress, cache=self.cache)
+        if st.kind == "contacts":
+            return S.run_contacts(self.packing(f"{lab}/packing"))
+        if st.kind == "system":
+            return S.run_system(self.packing(f"{lab}/packing"), phys, st.params["loads"], st.params["moduli"])
+        if st.kind == "moduli":
+            self.get(f"{lab}/system")
+            return S.run_moduli(self.packing(f"{lab}/packing"), phys)
+        if st.kind == "response":
+            self.get(f"{lab}/system")
+            return S.run_response(self.packing(f"{lab}/packing"), st.params["load"], phys)
+        if st.kind == "rings":
+            return S.run_rings(self.packing(f"{lab}/packing"), self.get(st.deps[1]), st.params["opts"])
+        if st.kind == "coarse":
+            safe = lab.replace("/", "_").replace(":", "_").replace("=", "")
+            return S.run_coarse(self.packing(f"{lab}/packing"), self.get(st.deps[1]), st.params["opts"],
+                                self.out / "fields" / f"{safe}_{st.sub.split(':')[1]}.vtu")
+        if st.kind == "fe_fit":
+            pks = [self.packing(d) for d in st.deps]
+            return S.run_fe_fit(pks, st.params["load"], st.params["opts"], phys,
+                                self.out / "fits" / lab.replace("=", ""), st.params["figure"])
+        if st.kind == "plot":
+
+            return make_figure(self, st)
+        raise KeyError(st.kind)
+
+
+def _summaries(ev, label):
+    """Small JSON-able results of one packing (read back through the cache)."""
+    P = ev.P
+    out = {}
+    for st in P.for_label(label):
+        if st.kind in ("contacts", "moduli", "rings", "coarse"):
+            out[st.sub] = ev.get(st.name)
+        elif st.kind == "response":
+            ev.get(st.name)
+        elif st.kind == "packing" and len(P.for_label(label)) == 1:
+            ev.get(st.name)
+    return out
+
+
+def run_unit(scene, label, progress=False):
+    """Task: every per-packing stage of ``label`` (top-level so it pickles to workers)."""
+    P = make_plan(scene)
+    ev = _Evaluator(P, Cache(scene.cache_dir), scene.output, progress=progress)
+    summ = _summaries(ev, label)
+    # distributions need the per-contact arrays; ship only alpha and u_perp
+    arrays = {}
+    for st in P.for_label(label):
+        if st.kind == "response":
+            r = ev.get(st.name)
+            arrays[st.sub.split(":")[1]] = (np.asarray(r.alpha), np.asarray(r.u_perp))
+    return label, summ, arrays, ev.executed
+
+
+def run_group(scene, name):
+    P = make_plan(scene)
+    ev = _Evaluator(P, Cache(scene.cache_dir), scene.output)
+    return name, ev.get(name), ev.executed
+
+
+class _Serial:
+    """In-process executor (``--workers 1``)."""
+
+    def submit(self, fn, *a, **k):
+        f = Future()
+        try:
+            f.set_result(fn(*a, **k))
+        except BaseException as exc:  # noqa: BLE001
+            f.set_exception(exc)
+        return f
+
+    def shutdown(self, wait=True, cancel_futures=False):
+        pass
+
+
+def _executor(workers, scheduler):
+    if scheduler:
+        try:
+            from dask.distributed import Client
+        except ImportError:
+            raise ValueError("a Dask scheduler was given but dask.distributed is not installed; "
+                             "pip install 'granresp[distributed]'") from None
+        client = Client(scheduler) if isinstance(scheduler, str) else Client(scheduler)
+        return client.get_executor(), client
+    workers = workers or os.cpu_count() or 1
+    if workers == 1:
+        return _Serial(), None
+    return ProcessPoolExecutor(max_workers=workers), None
+
+
+def _worker_lost(exc) -> bool:
+    """A local pool whose worker died, or Dask giving up on a task whose workers kept dying."""
+    return isinstance(exc, BrokenProcessPool) or type(exc).__name__ == "KilledWorker"
+
+
+def run_scene(scene, workers=None, scheduler=None, quiet=False, _interrupt_after=None) -> RunResult:
+    """Run ``scene`` (a validated :class:`granresp.workflow.scene.Scene`); returns a :class:`RunResult`.
+
+    ``_interrupt_after`` (tests) raises ``KeyboardInterrupt`` after that many
+    packings have finished, as a killed run would stop.
+
+    Raises
+    ------
+    RunInterruptedError
+        A worker process died (killed, out of memory). Stages finish and are
+        cached one by one (atomic writes), so rerunning resumes without
+        recomputing anything finished.
+    """
+
+
+    t0 = time.perf_counter()
+    out = scene.output
+    out.mkdir(parents=True, exist_ok=True)
+    Cache(scene.cache_dir).sweep()  # temporaries of writers killed in an earlier run
+    P = make_plan(scene)
+    scheduler = scheduler or scene.scene["scheduler"] or None
+    ex, client = _executor(workers, scheduler)
+    executed, units, arrays = [], {}, {}
+    done = 0
+    try:
+        if isinstance(ex, _Serial):  # one packing after the other, so an interrupt leaves the rest undone
+            futs = []
+            results = (run_unit(scene, u.label, not quiet) for u in P.units)
+        else:
+            futs = [ex.submit(run_unit, scene, u.label, False) for u in P.units]
+            results = (f.result() for f in as_completed(futs))
+        bar = tqdm(total=len(P.units), desc=f"{scene.scene['name']}: packings", disable=quiet, unit="packing")
+        done = 0
+        try:
+            for label, summ, arr, exe in results:
+                units[label], arrays[label] = summ, arr
+                executed += exe
+                bar.update()
+                done += 1
+                if _interrupt_after is not None and done >= _interrupt_after:
+                    for g in futs:
+                        g.cancel()
+                    raise KeyboardInterrupt(f"interrupted after {done} packings")
+        finally:
+            bar.close()
+        groups = [s.name for s in P.stages.values() if STAGES[s.kind].scope == "pressure"]
+        fits = {}
+        for f in as_completed([ex.submit(run_group, scene, g) for g in groups]):
+            name, value, exe = f.result()
+            fits[name] = value
+            executed += exe
+    except Exception as exc:  # noqa: BLE001 - only a lost worker is translated, the rest re-raised
+        if not _worker_lost(exc):
+            raise
+        raise RunInterruptedError(
+            f"a worker process died (killed, or out of memory) after {done} of {len(P.units)} packings had "
+            f"finished ({type(exc).__name__}: {exc}); every finished stage is cached in {scene.cache_dir}: "
+            "run the same scene again to resume", done=done, total=len(P.units)) from None
+    finally:
+        ex.shutdown(wait=True, cancel_futures=True) if not client else None
+        if client is not None:
+            client.close()
+    ev = _Evaluator(P, Cache(P.scene.cache_dir), out)
+    figures = {}
+    for st in P.stages.values():
+        if st.kind == "plot":
+            figures[st.sub] = ev.get(st.name)
+    executed += ev.executed
+    results, report = write_results(scene, P, units, arrays, fits, figures, executed,
+                                    seconds=time.perf_counter() - t0,
+                                    workers=("dask " + str(scheduler)) if scheduler else (workers or os.cpu_count()),
+                                    get=ev.get)
+    return RunResult(output=out, report=report, results=results, executed=executed)

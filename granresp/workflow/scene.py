@@ -1,0 +1,351 @@
+"""Declarative scenes: a TOML file naming packings, physics, loads and observables.
+
+The schema is documented in ``granresp/scenes/README.md``; commented examples
+ship beside it. :func:`load_scene` reads and validates a file *before any work
+starts*: an unknown key, a wrong type or an impossible combination raises
+:class:`SceneError` naming the file, the key path (``loads[1].dR``) and what is
+allowed. ``granresp run``/``plan`` turn it into exit code 2.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..core.packing import Packing
+
+LAWS = ("hertz", "ohern", "overlap")
+LOAD_TYPES = ("compression", "pure_shear", "simple_shear", "point_force", "inflation")
+GLOBAL_LOADS = ("compression", "pure_shear", "simple_shear")
+LOCAL_LOADS = ("point_force", "inflation")
+BOUNDARIES = ("clamped", "periodic")
+BOXES = ("isotropic", "shear")
+SOLVERS = ("auto", "direct", "amg")
+OBSERVABLES = ("moduli", "point_fit", "alpha", "u_perp", "delta_z", "rings", "fields", "force_network",
+               "fe_comparison")
+
+
+class SceneError(ValueError):
+    """A scene file that cannot run: ``file: key.path: what is wrong; allowed: ...``."""
+
+    def __init__(self, source, path, message):
+        self.source, self.path, self.message = str(source), path, message
+        super().__init__(f"{source}: {path or '<top level>'}: {message}")
+
+
+# ---------------------------------------------------------------- schema
+# Each table: key -> (type checker name, default).  ``REQ`` marks a required key.
+REQ = object()
+
+_NUM = "number"
+
+
+def _is_number(v):
+    # TOML has nan and inf: a number here is always finite
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+_TYPES = {
+    "str": (lambda v: isinstance(v, str), "a string"),
+    "bool": (lambda v: isinstance(v, bool), "true or false"),
+    "int": (lambda v: isinstance(v, int) and not isinstance(v, bool), "an integer"),
+    _NUM: (_is_number, "a finite number"),
+    "numbers": (lambda v: isinstance(v, list) and len(v) > 0 and all(map(_is_number, v)),
+                "a non-empty array of finite numbers"),
+    "strs": (lambda v: isinstance(v, list) and len(v) > 0 and all(isinstance(x, str) for x in v),
+             "a non-empty array of strings"),
+    "vec2": (lambda v: isinstance(v, list) and len(v) == 2 and all(map(_is_number, v)),
+             "an array of two finite numbers"),
+    "poly": (lambda v: (isinstance(v, str) and v in ("uniform", "bidisperse")) or (_is_number(v) and 0 <= v < 1),
+             "\"uniform\", \"bidisperse\" or a relative width 0 <= w < 1"),
+    "num_or_auto": (lambda v: _is_number(v) or v == "auto", "a finite number or \"auto\""),
+    "obs": (lambda v: isinstance(v, (bool, dict)), "true/false or a table of options"),
+}
+
+SCHEMA = {
+    "scene": {"name": ("str", "scene"), "output": ("str", "granresp-out"), "cache": ("str", ""),
+              "scheduler": ("str", ""), "description": ("str", "")},
+    "packings": {"n": ("int", None), "pressures": ("numbers", None), "realisations": ("int", 1),
+                 "seed": ("int", 0), "law": ("str", "hertz"), "polydispersity": ("poly", "uniform"),
+                 "alpha": (_NUM, None), "box": ("str", "isotropic"), "files": ("strs", None)},
+    "physics": {"prestress": ("bool", True), "boundary": ("str", "clamped"), "clamp_radius": ("num_or_auto", "auto"),
+                "solver": ("str", "auto")},
+    "observables": {k: ("obs", False) for k in OBSERVABLES},
+}
+LOAD_KEYS = {
+    "compression": {"type": ("str", REQ), "name": ("str", None), "gamma": (_NUM, 1e-6)},
+    "pure_shear": {"type": ("str", REQ), "name": ("str", None), "gamma": (_NUM, 1e-6)},
+    "simple_shear": {"type": ("str", REQ), "name": ("str", None), "gamma": (_NUM, 1e-6)},
+    "point_force": {"type": ("str", REQ), "name": ("str", None), "force": ("vec2", [0.0, -1.0]),
+                    "particle": ("int", None), "boundary": ("str", None), "clamp_radius": (_NUM, None)},
+    "inflation": {"type": ("str", REQ), "name": ("str", None), "dR": (_NUM, 1.0), "particle": ("int", None),
+                  "boundary": ("str", None), "clamp_radius": (_NUM, None)},
+}
+OBS_OPTIONS = {
+    "moduli": {"prestress_off": ("bool", False)},
+    "point_fit": {"n_bootstrap": ("int", 50), "width": (_NUM, None), "load": ("str", None)},
+    "alpha": {"bins": ("int", 40), "loads": ("strs", None)},
+    "u_perp": {"bins": ("int", 40), "loads": ("strs", None)},
+    "delta_z": {},
+    "rings": {"bins": ("int", 12), "r_max": (_NUM, None), "spacing": ("str", "linear"), "load": ("str", None)},
+    "fields": {"grid": ("int", 24), "width": (_NUM, None), "loads": ("strs", None)},
+    "force_network": {"loads": ("strs", None)},
+    "fe_comparison": {"n_bootstrap": ("int", 50), "width": (_NUM, None), "load": ("str", None)},
+}
+
+
+def _check_table(src, path, table, spec, allowed_note=""):
+    if not isinstance(table, dict):
+        raise SceneError(src, path, f"must be a table, got {type(table).__name__}")
+    out = {}
+    for key, value in table.items():
+        kp = f"{path}.{key}" if path else key
+        if key not in spec:
+            raise SceneError(src, kp, f"unknown key; allowed: {', '.join(sorted(spec))}{allowed_note}")
+        kind = spec[key][0]
+        ok, what = _TYPES[kind]
+        if not ok(value):
+            raise SceneError(src, kp, f"must be {what}, got {value!r} ({type(value).__name__})")
+        out[key] = value
+    for key, (kind, default) in spec.items():
+        if key not in out:
+            if default is REQ:
+                raise SceneError(src, f"{path}.{key}" if path else key, "is required")
+            out[key] = copy.deepcopy(default)
+    return out
+
+
+#: (table path, key) -> (predicate, what it must be); checked after the types, on given values only
+_RANGES = {
+    ("packings", "seed"): (lambda v: v >= 0, ">= 0 (a random seed)"),
+    ("packings", "alpha"): (lambda v: v > 1, "> 1 (the energy exponent)"),
+    ("scene", "name"): (lambda v: v.strip() != "", "a non-empty string"),
+    ("scene", "output"): (lambda v: v.strip() != "", "a non-empty folder name"),
+    ("load", "particle"): (lambda v: v >= 0, "a particle index >= 0"),
+    ("load", "name"): (lambda v: v.strip() != "", "a non-empty string"),
+    ("obs", "bins"): (lambda v: v >= 1, ">= 1"),
+    ("obs", "grid"): (lambda v: v >= 1, ">= 1 (grid points per side)"),
+    ("obs", "n_bootstrap"): (lambda v: v >= 0, ">= 0"),
+    ("obs", "width"): (lambda v: v > 0, "> 0 (length)"),
+    ("obs", "r_max"): (lambda v: v > 1, "> 1 (mean diameters; the rings start at 1)"),
+}
+
+
+def _check_ranges(src, path, table, kind, given):
+    for key in given:
+        rule = _RANGES.get((kind, key))
+        if rule is not None and table[key] is not None and not rule[0](table[key]):
+            raise SceneError(src, f"{path}.{key}", f"must be {rule[1]}, got {table[key]!r}")
+
+
+def _choice(src, path, value, allowed):
+    if value not in allowed:
+        raise SceneError(src, path, f"must be one of {', '.join(map(repr, allowed))}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A validated scene (plain dicts with every default filled in)."""
+
+    source: str
+    root: Path
+    scene: dict
+    packings: dict
+    physics: dict
+    loads: tuple
+    observables: dict = field(default_factory=dict)
+
+    @property
+    def output(self) -> Path:
+        """Output folder (``scene.output``; a relative path is taken from the current folder)."""
+        return Path(self.scene["output"])
+
+    @property
+    def cache_dir(self) -> Path:
+        """Stage cache (``scene.cache``, default ``<output>/cache``; relative: from the current folder).
+
+        Entries are keyed by content (stage parameters and inputs), so scenes may
+        share one: a shared cache lets them reuse each other's packings, and the
+        jam ladder's rungs (``jam(n, 1e-5)`` passes through ``jam(n, 1e-4)``).
+        """
+        return Path(self.scene["cache"]) if self.scene["cache"].strip() else self.output / "cache"
+
+    def load_names(self, kind=None):
+        return [ld["name"] for ld in self.loads if kind is None or ld["type"] in kind]
+
+    def load(self, name) -> dict:
+        return next(ld for ld in self.loads if ld["name"] == name)
+
+    def as_dict(self) -> dict:
+        return {"scene": self.scene, "packings": self.packings, "physics": self.physics,
+                "loads": list(self.loads), "observables": self.observables}
+
+
+def parse_scene(data: dict, source="<scene>", root=".") -> Scene:
+    """Validate a scene given as a dict (the parsed TOML); see :func:`load_scene`."""
+    src = source
+    top = {"scene", "packings", "physics", "loads", "observables"}
+    for k in data:
+        if k not in top:
+            raise SceneError(src, k, f"unknown top-level key; allowed: {', '.join(sorted(top))}")
+    scene = _check_table(src, "scene", data.get("scene", {}), SCHEMA["scene"])
+    _check_ranges(src, "scene", scene, "scene", data.get("scene", {}))
+    if "packings" not in data:
+        raise SceneError(src, "packings", "is required (n + pressures, or files)")
+    pk = _check_table(src, "packings", data["packings"], SCHEMA["packings"])
+    _check_ranges(src, "packings", pk, "packings", data["packings"])
+    phys = _check_table(src, "physics", data.get("physics", {}), SCHEMA["physics"])
+    _choice(src, "packings.law", pk["law"], LAWS)
+    _choice(src, "packings.box", pk["box"], BOXES)
+    if pk["law"] == "hertz" and pk["alpha"] is not None and pk["alpha"] != 2.5:
+        raise SceneError(src, "packings.alpha", f"law 'hertz' has alpha = 2.5 by definition, got {pk['alpha']!r}")
+    _choice(src, "physics.boundary", phys["boundary"], BOUNDARIES)
+    _choice(src, "physics.solver", phys["solver"], SOLVERS)
+    if _is_number(phys["clamp_radius"]) and phys["clamp_radius"] <= 0:
+        raise SceneError(src, "physics.clamp_radius", f"must be > 0 (length) or \"auto\", got {phys['clamp_radius']!r}")
+    given = {k for k in data["packings"]}
+    if pk["files"] is not None:
+        clash = given & {"n", "pressures", "realisations", "seed", "polydispersity", "alpha", "law", "box"}
+        if clash:
+            raise SceneError(src, f"packings.{sorted(clash)[0]}",
+                             "cannot be combined with packings.files (a file fixes its own packing); "
+                             "give either files or n + pressures")
+        base = Path(root)
+        for i, f in enumerate(pk["files"]):
+            _check_packing_file(src, f"packings.files[{i}]", f, base)
+    else:
+        for k in ("n", "pressures"):
+            if pk[k] is None:
+                raise SceneError(src, f"packings.{k}", "is required unless packings.files is given")
+        if pk["n"] < 16:
+            raise SceneError(src, "packings.n", f"must be >= 16, got {pk['n']}")
+        if any(p <= 0 for p in pk["pressures"]):
+            raise SceneError(src, "packings.pressures", f"must all be > 0, got {pk['pressures']}")
+        if pk["realisations"] < 1:
+            raise SceneError(src, "packings.realisations", f"must be >= 1, got {pk['realisations']}")
+        pk["pressures"] = [float(p) for p in pk["pressures"]]
+
+    raw_loads = data.get("loads", [])
+    if not isinstance(raw_loads, list) or not all(isinstance(x, dict) for x in raw_loads):
+        raise SceneError(src, "loads", "must be an array of tables ([[loads]] entries)")
+    loads, names = [], set()
+    for i, ld in enumerate(raw_loads):
+        kp = f"loads[{i}]"
+        if "type" not in ld:
+            raise SceneError(src, f"{kp}.type", f"is required; allowed: {', '.join(LOAD_TYPES)}")
+        if ld["type"] not in LOAD_TYPES:
+            raise SceneError(src, f"{kp}.type", f"must be one of {', '.join(map(repr, LOAD_TYPES))}, got {ld['type']!r}")
+        ld = _check_table(src, kp, ld, LOAD_KEYS[ld["type"]], allowed_note=f" (for type {ld['type']!r})")
+        _check_ranges(src, kp, ld, "load", raw_loads[i])
+        if ld["type"] in LOCAL_LOADS:
+            if ld["boundary"] is None:
+                ld["boundary"] = phys["boundary"]
+            _choice(src, f"{kp}.boundary", ld["boundary"], BOUNDARIES)
+            # the scene-wide R_c is the clamped loads' default; a periodic load has none
+            if ld["clamp_radius"] is None and _is_number(phys["clamp_radius"]) and ld["boundary"] == "clamped":
+                ld["clamp_radius"] = float(phys["clamp_radius"])
+            if ld["clamp_radius"] is not None and ld["clamp_radius"] <= 0:
+                raise SceneError(src, f"{kp}.clamp_radius", "must be > 0 (length)")
+            if ld["boundary"] == "periodic" and "clamp_radius" in raw_loads[i]:
+                raise SceneError(src, f"{kp}.clamp_radius", "only applies with boundary = \"clamped\"")
+        if ld["name"] is None:
+            ld["name"] = ld["type"] if ld["type"] not in names else f"{ld['type']}_{i}"
+        if ld["name"] in names:
+            raise SceneError(src, f"{kp}.name", f"duplicate load name {ld['name']!r}; load names must be unique")
+        names.add(ld["name"])
+        loads.append(ld)
+
+    obs_raw = _check_table(src, "observables", data.get("observables", {}), SCHEMA["observables"])
+    obs = {}
+    for k, v in obs_raw.items():
+        if v is False:
+            continue
+        obs[k] = _check_table(src, f"observables.{k}", {} if v is True else v, OBS_OPTIONS[k])
+        _check_ranges(src, f"observables.{k}", obs[k], "obs", {} if v is True else v)
+    if not obs:
+        raise SceneError(src, "observables", f"no observable requested; set at least one of {', '.join(OBSERVABLES)}")
+    _check_combinations(src, obs, loads, phys, pk)
+    return Scene(source=str(source), root=Path(root), scene=scene, packings=pk, physics=phys, loads=tuple(loads),
+                 observables=obs)
+
+
+def _check_combinations(src, obs, loads, phys, pk):
+    by_type = {}
+    for ld in loads:
+        by_type.setdefault(ld["type"], []).append(ld["name"])
+    names = [ld["name"] for ld in loads]
+    for k in ("alpha", "u_perp", "fields", "force_network"):
+        if k in obs:
+            if not loads:
+                raise SceneError(src, f"observables.{k}", "needs at least one [[loads]] entry to respond to")
+            for j, nm in enumerate(obs[k].get("loads") or []):
+                if nm not in names:
+                    raise SceneError(src, f"observables.{k}.loads[{j}]", f"unknown load {nm!r}; loads: {', '.join(names)}")
+    if "rings" in obs:
+        _choice(src, "observables.rings.spacing", obs["rings"]["spacing"], ("linear", "log"))
+    for k, kind in (("point_fit", "point_force"), ("fe_comparison", "point_force"), ("rings", "inflation")):
+        if k not in obs:
+            continue
+        cand = by_type.get(kind, [])
+        if not cand:
+            raise SceneError(src, f"observables.{k}", f"needs a [[loads]] entry of type {kind!r}")
+        nm = obs[k]["load"] or cand[0]
+        if nm not in cand:
+            raise SceneError(src, f"observables.{k}.load", f"must name a {kind} load ({', '.join(cand)}), got {nm!r}")
+        obs[k]["load"] = nm
+        ld = next(x for x in loads if x["name"] == nm)
+        if kind == "point_force" and ld["boundary"] == "periodic" and pk.get("box") == "shear":
+            raise SceneError(src, f"observables.{k}", "a periodic point fit needs rectangular cells, but packings.box "
+                             f"= \"shear\" makes sheared ones; give load {nm!r} boundary = \"clamped\"")
+    if pk["files"] is None and ("point_fit" in obs or "fe_comparison" in obs) and pk["pressures"] is None:
+        raise SceneError(src, "packings.pressures", "required by observables.point_fit")
+
+
+def _check_packing_file(src, kp, f, base):
+    """A ``packings.files`` entry must name a readable, valid packing (read now, before any work)."""
+
+    try:
+        p = Path(f) if Path(f).is_absolute() else base / f
+        exists = p.is_file()
+    except (OSError, ValueError) as exc:  # e.g. an embedded NUL byte
+        raise SceneError(src, kp, f"not a usable file name {f!r}: {exc}") from None
+    if not exists:
+        raise SceneError(src, kp, f"no such packing file: {f!r}")
+    try:
+        Packing.load(p)
+    except ValueError as exc:
+        raise SceneError(src, kp, f"not a valid packing file: {exc}") from None
+
+
+def load_scene(path) -> Scene:
+    """Read and validate a scene TOML file; raises :class:`SceneError` (a ``ValueError``)."""
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise SceneError(path, "", "no such scene file") from None
+    except IsADirectoryError:
+        raise SceneError(path, "", "is a folder, not a scene file") from None
+    except OSError as exc:
+        raise SceneError(path, "", f"cannot read the scene file: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise SceneError(path, "", f"not a text (UTF-8) file, so not a TOML scene: {exc}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(path, "", f"not valid TOML: {exc}") from None
+    except RecursionError:
+        raise SceneError(path, "", "not valid TOML: nested too deeply") from None
+    return parse_scene(data, source=str(path), root=path.parent)
+
+
+#: the example and validation scenes shipped with the package (``granresp/scenes/``)
+SCENES = Path(__file__).resolve().parents[1] / "scenes"
+
+
+def builtin_scenes() -> list[Path]:
+    """The example scenes shipped in ``granresp/scenes/``."""
+    return sorted(SCENES.glob("*.toml"))

@@ -1,0 +1,267 @@
+"""Stage functions of a scene: each a plain function of its inputs' results.
+
+The registry :data:`STAGES` names every stage kind, its scope (``packing``:
+once per packing; ``pressure``: once per pressure over its realisations;
+``scene``: once), whether its result is cached on disk, and what it does. The
+planner (:mod:`granresp.workflow.planner`) picks the stages a scene's observables need;
+the runner (:mod:`granresp.workflow.runner`) executes them lazily through the cache.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import meshio
+import numpy as np
+
+from ..coarse.fields import coarse_grain
+from ..core.packing import Packing
+from ..fit.point import fit_moduli
+from ..jamming.protocol import decompress, jam_series, ladder
+from ..linalg.system import linear_system
+from ..plot.figures import fit_comparison_figure, save_figure, save_fit_vtu
+from ..response.loads import Compression, PureShear, SimpleShear
+from ..response.local import Inflation, PointForce, default_particle
+from ..response.moduli import elastic_moduli
+from ..response.quasistatic import respond
+from ..response.rings import ring_stats
+from .cache import code_version, stage_key
+
+
+@dataclass(frozen=True)
+class StageDef:
+    kind: str
+    scope: str          # "packing" | "pressure" | "scene"
+    cached: bool        # False: in-memory only (e.g. the factorisation)
+    does: str
+    #: bump when the stage's result changes for the same inputs: its cached entries (and those
+    #: of the stages that use it) are then recomputed, the rest of a cache is kept
+    revision: int = 1
+
+
+STAGES = {s.kind: s for s in [
+    StageDef("packing", "packing", True, "jam to the target pressure (or read the packing file)"),
+    StageDef("contacts", "packing", True, "contacts, rattlers, z and Δz"),
+    StageDef("system", "packing", False, "assemble and factorise the dynamical matrix once (direct or AMG); "
+                                         "serves every load on this packing"),
+    StageDef("moduli", "packing", True, "global elastic tensor C, K, G (energy and stress-strain)"),
+    StageDef("response", "packing", True, "linear response u, u∥, u⊥, α, δf to one load"),
+    StageDef("rings", "packing", True, "ring statistics of δf_r about the inflated grain"),
+    StageDef("coarse", "packing", True, "coarse-grained stress/displacement fields on a grid (VTU)"),
+    # r2: misfit noise level and bootstrap intervals in the residual
+    StageDef("fe_fit", "pressure", True, "coarse-grain around the loaded grain, solve FE continuum (meshing), "
+                                         "fit K and G (granresp.fit_moduli)", revision=2),
+    StageDef("plot", "scene", True, "figure as PNG and PDF"),
+]}
+
+
+def stage_version(kind: str) -> str:
+    """The code version in a stage's cache key: the package version, plus the stage's revision if > 1.
+
+    (Revision 1 adds nothing, so the keys of stages never revised are unchanged.)
+    """
+
+    rev = STAGES[kind].revision
+    return code_version() if rev == 1 else f"{code_version()}+{kind}.r{rev}"
+
+
+# ------------------------------------------------------------------ helpers
+def packing_to_state(pk) -> dict:
+    return dict(positions=np.asarray(pk.positions), radii=np.asarray(pk.radii), box=np.asarray(pk.box),
+                law=pk.law, alpha=pk.alpha, epsilon=pk.epsilon, metadata=dict(pk.metadata))
+
+
+def packing_from_state(state: dict):
+
+    return Packing(**state)
+
+
+def make_load(ld: dict):
+
+    t = ld["type"]
+    if t == "compression":
+        return Compression(ld["gamma"])
+    if t == "pure_shear":
+        return PureShear(ld["gamma"])
+    if t == "simple_shear":
+        return SimpleShear(ld["gamma"])
+    if t == "point_force":
+        return PointForce(particle=ld["particle"], force=tuple(ld["force"]), boundary=ld["boundary"],
+                          clamp_radius=ld["clamp_radius"])
+    return Inflation(particle=ld["particle"], dR=ld["dR"], boundary=ld["boundary"], clamp_radius=ld["clamp_radius"])
+
+
+# ------------------------------------------------------------------ stage functions
+def run_packing(params: dict, progress=False, cache=None):
+    """The packing of ``params`` (a file, or ``jam``), sharing ladder rungs through ``cache``.
+
+    ``jam(n, p)`` walks the rungs :func:`granresp.jamming.protocol.ladder` ``(p)``, and
+    each rung is the packing ``jam`` makes at that pressure. With a cache,
+    the deepest rung already cached is continued (:func:`decompress`,
+    bit-identical to jamming from scratch) and the rungs passed on the way
+    are cached under their own keys, so an ensemble over decades of pressure
+    costs one ladder per seed. Square cells only (a shear-stabilised cell's
+    continuation is valid but not bit-identical, so it is not shared).
+    """
+
+    if params.get("file"):
+        return packing_to_state(Packing.load(params["file"]))
+    rungs = ladder(params["pressure"])
+    box = params.get("box", "isotropic")
+
+    def key(q):  # as the planner keys a packing stage
+        return stage_key("packing", {**params, "pressure": q}, [], stage_version("packing"))
+
+    # a rung is shared only if it is the packing jam makes at its own pressure
+    shared = [j for j in range(len(rungs) - 1) if ladder(rungs[j]) == rungs[:j + 1]] \
+        if cache is not None and box == "isotropic" else []
+    start, found = None, None
+    for j in reversed(shared):
+        hit, found = cache.get("packing", key(rungs[j]))
+        if hit:
+            start = j
+            break
+    if start is not None:
+        series = decompress(packing_from_state(found), rungs[start + 1:], progress=progress)
+        done = rungs[start + 1:]
+    else:
+        series = jam_series(params["n"], rungs, law=params["law"], seed=params["seed"],
+                            polydispersity=params["polydispersity"], alpha=params["alpha"], box=box,
+                            progress=progress)
+        done = rungs
+    for q, pk in zip(done[:-1], series[:-1]):
+        j = rungs.index(q)
+        if j in shared and not cache.has("packing", key(q)):
+            cache.put("packing", key(q), packing_to_state(pk))
+    return packing_to_state(series[-1])
+
+
+def run_contacts(pk) -> dict:
+    s = pk.summary()
+    return {k: s[k] for k in ("N", "law", "pressure", "pressure_unit", "reduced_pressure", "packing_fraction",
+                              "n_contacts", "n_rattlers", "z", "delta_z", "z_iso_finite", "relative_residual")}
+
+
+def run_system(pk, physics: dict, loads=(), moduli=True):
+    """Factorise once each distinct system the packing's loads need (cached on the packing).
+
+    Global loads and the moduli share the free system; periodic local loads too;
+    a clamped local load holds the particles beyond ``R_c`` and so has its own.
+    """
+
+    helds, out = [], []
+    if moduli or any(ld["type"] not in ("point_force", "inflation") or ld["boundary"] == "periodic" for ld in loads):
+        helds.append(None)
+    for ld in loads:
+        if ld["type"] in ("point_force", "inflation") and ld["boundary"] == "clamped":
+            held = make_load(ld).resolve(pk)[1]
+            if not any(h is not None and np.array_equal(h, held) for h in helds):
+                helds.append(held)
+    for held in helds:
+        out.append(linear_system(pk, prestress=physics["prestress"], held=held, solver=physics["solver"]))
+    return out
+
+
+def run_moduli(pk, physics: dict) -> dict:
+
+    m = elastic_moduli(pk, prestress=physics["prestress"], solver=physics["solver"])
+    u = pk.pressure_unit
+    d = {k: v / u for k, v in m.as_dict().items()}
+    info = m.solver_info
+    return {"reduced": d, "C": np.asarray(m.C).tolist(), "solver_info": _info(info)}
+
+
+def _info(info) -> dict:
+    out = {}
+    for k in ("method", "iterations", "residual", "seconds", "converged", "setup_seconds"):
+        v = getattr(info, k, None)
+        out[k] = v.item() if isinstance(v, np.generic) else v
+    return out
+
+
+def run_response(pk, ld: dict, physics: dict):
+
+    return respond(pk, make_load(ld), solver=physics["solver"], prestress=physics["prestress"])
+
+
+def ring_edges(n: int, opts: dict) -> np.ndarray:
+    """Ring edges in units of the mean diameter (the same for every realisation).
+
+    From 1 to ``r_max`` (default ``0.4 sqrt(N)``), ``bins`` rings equally wide
+    (``spacing = "linear"``) or equally wide in ``log r`` (``"log"``: resolves the
+    rise of ``h r^2`` over the first few diameters, Fig. 3b of the paper is log-log).
+    """
+    r_max = float(opts.get("r_max") or 0.4 * np.sqrt(n))
+    if opts.get("spacing", "linear") == "log":
+        return np.geomspace(1.0, r_max, int(opts["bins"]) + 1)
+    return np.linspace(1.0, r_max, int(opts["bins"]) + 1)
+
+
+def run_rings(pk, resp, opts: dict) -> dict:
+
+    edges_d = ring_edges(pk.n, opts)
+    particle = _loaded_particle(pk, resp)
+    s = ring_stats(pk, resp, particle, edges_d * 2 * pk.mean_radius)
+    return dict(edges=edges_d, count=s.count, sum=s.sum, sumsq=s.sumsq, delta_z=s.delta_z, realisations=1)
+
+
+def _loaded_particle(pk, resp):
+
+    p = getattr(resp.load, "particle", None)
+    return default_particle(pk) if p is None else p
+
+
+def run_coarse(pk, resp, opts: dict, path) -> dict:
+
+
+    f = coarse_grain(pk, resp, grid=int(opts["grid"]), width=opts["width"])
+    ny, nx = f.shape[:2]
+    pts = np.column_stack([np.asarray(f.points).reshape(-1, 2), np.zeros(nx * ny)]) if hasattr(f, "points") else None
+    if pts is None:
+        X, Y = np.meshgrid(f.x, f.y)
+        pts = np.column_stack([X.ravel(), Y.ravel(), np.zeros(X.size)])
+    data = {}
+    for name in ("stress", "dstress"):
+        a = getattr(f, name, None)
+        if a is not None:
+            a = np.asarray(a).reshape(-1, 2, 2)
+            for c, (i, j) in {"xx": (0, 0), "yy": (1, 1), "xy": (0, 1)}.items():
+                data[f"{name}_{c}"] = a[:, i, j]
+    if getattr(f, "displacement", None) is not None:
+        u = np.asarray(f.displacement).reshape(-1, 2)
+        data["displacement"] = np.column_stack([u, np.zeros(len(u))])
+    if getattr(f, "density", None) is not None:
+        data["density"] = np.asarray(f.density).ravel()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp.vtu")
+    meshio.Mesh(pts, [("vertex", np.arange(len(pts))[:, None])], point_data=data).write(tmp)
+    tmp.replace(path)
+    return {"file": str(path), "shape": [ny, nx]}
+
+
+def run_fe_fit(packings, ld: dict, opts: dict, physics: dict, folder, figure: bool) -> dict:
+
+    periodic = ld.get("boundary") == "periodic"
+    fit = fit_moduli(packings, force=tuple(ld["force"]), width=opts["width"],
+                     clamp_radius=None if periodic else ld["clamp_radius"],
+                     boundary="periodic" if periodic else "clamped",
+                     n_bootstrap=int(opts["n_bootstrap"]), solver=physics["solver"],
+                     # n_ratio: not a scene option; set only by `granresp validate --smoke` (a coarser K/G grid)
+                     **({"n_ratio": int(opts["n_ratio"])} if "n_ratio" in opts else {}))
+    unit = float(np.mean([p.pressure_unit for p in packings]))
+    out = {"K": fit.K / unit, "G": fit.G / unit, "K_phys": fit.K_phys / unit, "G_phys": fit.G_phys / unit,
+           "K_ci": (np.asarray(fit.K_ci) / unit).tolist(), "G_ci": (np.asarray(fit.G_ci) / unit).tolist(),
+           "ratio": float(fit.ratio), "residual": {k: float(v) for k, v in fit.residual.items()},
+           "boundary": fit.boundary, "clamp_radius": None if periodic else float(fit.clamp_radius),
+           "width": float(fit.width), "realisations": int(fit.realisations),
+           # (B, 2) bootstrap samples of (K, G) over realisations, reduced: lets ensemble claims
+           # (exponents across pressures) propagate each pressure's interval
+           "bootstrap": (np.asarray(fit.bootstrap, float) / unit).tolist()}
+    files = [str(p) for p in save_fit_vtu(fit, folder)]
+    if figure:
+        fig = fit_comparison_figure(fit)
+        files += [str(p) for p in save_figure(fig, Path(folder) / "fe_comparison")]
+    out["files"] = files
+    return out

@@ -1,0 +1,207 @@
+"""`granresp validate`: the smoke mode end to end, the rerun that recomputes nothing, and the claim statistics."""
+
+import json
+import math
+import re
+
+import numpy as np
+import pytest
+
+import ensembles as E
+
+from granresp.validate.statistics import bootstrap, check_range, check_within, loglog_slope
+
+# every claim the smoke mode must produce (its ensemble is large enough for each of them)
+SMOKE_CLAIMS = {
+    "K_exp_global", "G_exp_global", "K_exp_pointfit", "G_exp_pointfit", "K_fit_over_global", "G_fit_over_global",
+    "dz_exp", "dz_overlap_exp", "GK_dz_exp", "alpha_shear_flat_high_p", "alpha_comp_peak_pi_high_p",
+    "alpha_simple_shear_peak_half_pi_low_p", "alpha_compression_peak_half_pi_low_p", "alpha_simple_shear_peak_grows",
+    "alpha_compression_peak_grows", "peak_width_simple_shear", "peak_width_compression", "u_perp_simple_shear",
+    "u_par_simple_shear", "u_perp_compression", "u_par_compression", "fig3a_residual", "ring_collapse_exp",
+    "ring_plateau_exp",
+    "lstar_exp", "harmonic_K_exp", "harmonic_G_exp", "unstressed_GK_dz", "crystal_K_exp", "crystal_GK_exp",
+}
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory, seed_set):
+    out = tmp_path_factory.mktemp("validate")
+    report, first = E.smoke_validation(seed_set, out)
+    return out, report, first
+
+
+def _table_rows(text):
+    lines = text.splitlines()
+    start = next(k for k, ln in enumerate(lines) if ln.startswith("| # | claim"))
+    rows = []
+    for ln in lines[start + 2:]:
+        if not ln.startswith("|"):
+            break
+        rows.append([c.strip() for c in ln.strip("|").split(" | ")])
+    return rows
+
+
+@pytest.mark.ensemble
+def test_smoke_report_has_every_claim_with_finite_numbers(smoke):
+    out, report, first = smoke
+    assert report == out / "REPORT.md" and report.exists()
+    text = report.read_text()
+    # the claims table comes first
+    assert text.index("| # | claim") < text.index("## Figures")
+    rows = _table_rows(text)
+    claims = json.loads((out / "claims.json").read_text())
+    assert {c["key"] for c in claims} == SMOKE_CLAIMS
+    assert len(rows) == len(claims)
+    for row, c in zip(rows, claims):
+        assert len(row) == 8, row
+        assert math.isfinite(float(row[3])), row       # ours
+        assert row[7] in ("**pass**", "**FAIL**"), row
+        assert re.search(r"N = \d+", row[5]), row       # N, pressures, realisations stated
+        assert math.isfinite(c["value"])
+        if c["key"] != "fig3a_residual":                # the only row without a bootstrap
+            lo, hi = c["ci"]
+            assert math.isfinite(lo) and math.isfinite(hi) and lo <= hi, c
+    assert E.smoke_defects(out)["nonfinite_values"] == [] and E.smoke_defects(out)["bad_intervals"] == []
+    assert "E* <R>" in text and "conversion factor 1" in text
+    assert "## What accuracy costs in time" in text
+    # the smoke run itself stays within the suite's budget (~1 min; slack for a loaded machine)
+    assert first < 180, first
+
+
+@pytest.mark.ensemble
+def test_smoke_figures_exist_as_png_and_pdf(smoke):
+    out, report, _ = smoke
+    figs = json.loads((out / "figures" / "figures.json").read_text())
+    for name in ("moduli", "alpha", "u_perp", "networks", "fig3a", "rings", "controls", "accuracy"):
+        files = figs[name]
+        assert any(f.endswith(".png") for f in files) and any(f.endswith(".pdf") for f in files), name
+        for f in files:
+            from pathlib import Path
+
+            assert Path(f).stat().st_size > 1000, f
+    text = report.read_text()
+    for f in figs["moduli"]:
+        if f.endswith(".png"):
+            assert "figures/moduli.png" in text
+
+
+@pytest.mark.ensemble
+def test_second_run_recomputes_nothing(smoke, seed_set):
+    out, report, _ = smoke
+    first = json.loads((out / "provenance.json").read_text())
+    assert len(first["executed"]) > 0
+    before = report.read_text().split("## Claims")[1]
+    E.smoke_validation(seed_set, out)
+    prov = json.loads((out / "provenance.json").read_text())
+    assert prov["executed"] == []
+    # the same numbers from the cache
+    assert report.read_text().split("## Claims")[1] == before
+
+
+def test_unknown_mode_is_refused(tmp_path):
+    from granresp.validate.runner import run_validation
+
+    with pytest.raises(ValueError, match="mode must be one of smoke, quick, partial, full"):
+        run_validation("fast", out=tmp_path)
+
+
+# ---------------------------------------------------------------- claim statistics
+def test_loglog_slope_exact_and_degenerate():
+    p = np.geomspace(1e-5, 1e-1, 5)
+    assert loglog_slope(p, 3.0 * p ** (1 / 3)) == pytest.approx(1 / 3, abs=1e-12)
+    assert math.isnan(loglog_slope([1e-3], [2.0]))
+    assert math.isnan(loglog_slope([1e-3, 1e-2], [-1.0, 2.0]))  # a non-positive value has no log
+
+
+def test_bootstrap_interval_covers_the_true_exponent():
+    """Synthetic ensemble y = p^b (1 + noise): the interval covers b and shrinks with more realisations."""
+    rng = np.random.default_rng(3)
+    p = np.geomspace(1e-5, 1e-1, 5)
+    widths = []
+    for n in (4, 64):
+        y = [pk ** 0.7 * (1 + 0.2 * rng.standard_normal(n)) for pk in p]
+
+        def stat(idx):
+            return loglog_slope(p, [yk[i].mean() for yk, i in zip(y, idx)])
+
+        v, (lo, hi), ns = bootstrap([n] * len(p), stat, n_boot=300, seed=1)
+        assert ns == 300
+        assert lo <= 0.7 <= hi, (n, lo, hi)
+        assert lo <= v <= hi
+        widths.append(hi - lo)
+    assert widths[1] < 0.5 * widths[0]
+
+
+def test_bootstrap_refuses_empty_groups_and_is_reproducible():
+    with pytest.raises(ValueError, match="at least one realisation"):
+        bootstrap([3, 0], lambda idx: 0.0)
+    f = lambda idx: float(np.mean(np.r_[1.0, 2.0, 4.0][idx[0]]))  # noqa: E731
+    assert bootstrap([3], f, 50, seed=5) == bootstrap([3], f, 50, seed=5)
+
+
+def test_checks():
+    assert check_within(0.36, 0.38, 0.06) and not check_within(0.30, 0.38, 0.06)
+    assert not check_within(float("nan"), 0.0, 1.0)
+    assert check_range(0.1, hi=0.2) and not check_range(0.3, hi=0.2) and not check_range(float("nan"), lo=0)
+
+
+def test_crystal_is_balanced_and_moduli_scale_affinely():
+    """The crystal control: force-balanced by symmetry; K and G both ~ p^1/3 (no anomalous G)."""
+    import granresp
+    from granresp.validate.runner import hertz_crystal
+
+    pks = [hertz_crystal(8, ov) for ov in (1e-3, 1e-2)]
+    assert all(pk.relative_residual < 1e-10 and pk.n_rattlers == 0 for pk in pks)
+    m = [granresp.elastic_moduli(pk) for pk in pks]
+    P = [pk.reduced_pressure for pk in pks]
+    assert loglog_slope(P, [x.K / pk.pressure_unit for x, pk in zip(m, pks)]) == pytest.approx(1 / 3, abs=0.02)
+    assert loglog_slope(P, [x.G / x.K for x in m]) == pytest.approx(0.0, abs=0.02)
+    with pytest.raises(ValueError, match="even"):
+        hertz_crystal(7, 1e-3)
+
+
+def test_a_packing_that_cannot_be_jammed_is_reported_and_the_rest_kept(tmp_path, monkeypatch):
+    """One seed fails to jam: the pressure is kept with the others, the failure named, and not retried."""
+    import granresp.workflow.stages as S
+    from granresp.core.errors import JammingError
+    from granresp.validate.runner import Runner, files_scene, harmonic_scene, stage_values
+
+    real = S.run_packing
+    calls = []
+
+    def flaky(params, progress=False, cache=None):
+        calls.append(params.get("seed"))
+        if params.get("seed") == 1:
+            raise JammingError("could not balance (test)", residual=1e-3)
+        return real(params, progress, cache)
+
+    monkeypatch.setattr(S, "run_packing", flaky)
+    sc = harmonic_scene(tmp_path / "h", 32, 1e-2, 3)
+    R = Runner(workers=1, scheduler=None, quiet=True)
+    keep = lambda fs: files_scene(tmp_path / "h" / "kept", fs, "kept", True)  # noqa: E731
+    P = R.run(sc, "harmonic p=1e-02", keep_jammed=keep)
+    assert P is not None and len(P.units) == 2                       # seeds 0 and 2
+    assert len(stage_values(P, "moduli")) == 2
+    msg = R.failures["harmonic p=1e-02"]
+    assert "1 of 3 packings could not be made" in msg and "p=1e-02/s1" in msg and "could not balance" in msg
+    n = len(calls)
+    R2 = Runner(workers=1, scheduler=None, quiet=True)
+    P2 = R2.run(sc, "harmonic p=1e-02", keep_jammed=keep)
+    assert len(calls) == n and R2.executed == [] and len(P2.units) == 2  # nothing retried or recomputed
+
+
+def test_peak_growth_is_finite_when_the_high_pressure_window_is_empty():
+    """P(α) at high p can put no contact within π/2 ± π/20: that weight counts as half a contact's."""
+    from granresp.validate.claims import _peak_growth
+
+    nb = 20
+    mid = np.zeros(nb)
+    mid[nb // 2] = 30.0
+    mid[0] = 70.0                                  # 30% of 100 contacts at π/2 (bin centre 0.525 π)
+    edge = np.zeros(nb)
+    edge[-1] = 50.0                                # all 50 contacts near π
+    lo = {"compression": [{"alpha_counts": mid}]}
+    hi = {"compression": [{"alpha_counts": edge}, {"alpha_counts": mid}]}
+    assert _peak_growth(lo, hi, "compression", [0], [0]) == pytest.approx(0.3 / (0.5 / 50))
+    # with contacts in the window the plain ratio of weights
+    assert _peak_growth(lo, hi, "compression", [0], [0, 1]) == pytest.approx(0.3 / (30.0 / 150))
