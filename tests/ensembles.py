@@ -345,7 +345,7 @@ def finite_strain_error(pk, e, prestress=True, eps=None):
     central differences ``D``: near jamming the O(eps^2) remainder of one central
     difference is amplified by the soft modes (it reached 5e-6 relative at eps ~ 1e-7 for
     one seed set in 25), and the extrapolation removes it, leaving O(eps^4) and round-off."""
-    from granresp.jamming.minimize import polish
+    from granresp.jamming.newton import polish
 
     eps = finite_strain_amplitude(pk) if eps is None else eps
     m = granresp.elastic_moduli(pk, prestress=prestress)

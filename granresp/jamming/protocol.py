@@ -34,9 +34,12 @@ from tqdm.auto import tqdm
 from ..core.errors import JammingError
 from ..core.laws import make_law
 from ..core.packing import Packing
-from .minimize import EnthalpyState, escape_saddle, fire, lbfgs, newton, reduce_cell
+from .fire import fire
+from .lbfgs import lbfgs
+from .newton import escape_saddle, newton
+from .state import EnthalpyState, reduce_cell
 
-__all__ = ["jam", "jam_series", "decompress", "ladder", "make_radii", "relax", "BOX_MODES"]
+__all__ = ["jam", "jam_series", "decompress", "ladder", "make_radii", "relax", "BOX_MODES", "MINIMIZERS"]
 
 #: the cell's degrees of freedom during jamming: "isotropic" = the scale of a square
 #: cell (shape fixed), "shear" = the whole shape (shear-stabilised)
@@ -97,6 +100,20 @@ def _typical_stiffness(law, radii, pressure_abs):
     return float(law.stiffness(delta, R, R))
 
 
+def _lbfgs(state, law, **kw):
+    return lbfgs(state, **kw)
+
+
+def _fire(state, law, **kw):
+    # time step from the stiffest typical contact: 1/10 of its period
+    return fire(state, dt0=0.1 / np.sqrt(_typical_stiffness(law, state.radii, state.pressure)), **kw)
+
+
+#: the first-order minimisers of ``jam(..., minimizer=...)``: ``(state, law, *, ftol, ptol, max_steps, skin,
+#: progress) -> RelaxResult``
+MINIMIZERS = {"lbfgs": _lbfgs, "fire": _fire}
+
+
 def relax(state, law, *, ftol, max_steps, progress, label, minimizer):
     """First-order relaxation of ``state`` in place (FIRE or L-BFGS) to ``ftol`` × the typical contact force.
 
@@ -104,11 +121,9 @@ def relax(state, law, *, ftol, max_steps, progress, label, minimizer):
     pressure to a relative ``ftol``; ``progress`` shows a bar labelled ``label``.
     Returns the minimiser's result.
     """
-    kt = _typical_stiffness(law, state.radii, state.pressure)
     ftyp = 0.75 * state.pressure * 2.0 * float(state.radii.mean())
     bar = None
     if progress:
-
         bar = tqdm(total=max_steps, desc=label, leave=False, unit="step")
 
         def cb(step, fmax, perr):
@@ -119,11 +134,8 @@ def relax(state, law, *, ftol, max_steps, progress, label, minimizer):
         cb = None
     try:
         skin = 0.3 * float(state.radii.mean())
-        if minimizer == "lbfgs":
-            info = lbfgs(state, ftol=ftol * ftyp, ptol=ftol, max_steps=max_steps, skin=skin, progress=cb)
-        else:
-            info = fire(state, ftol=ftol * ftyp, ptol=ftol, max_steps=max_steps, dt0=0.1 / np.sqrt(kt),
-                        skin=skin, progress=cb)
+        info = MINIMIZERS[minimizer](state, law, ftol=ftol * ftyp, ptol=ftol, max_steps=max_steps, skin=skin,
+                                     progress=cb)
     finally:
         if bar is not None:
             bar.close()
@@ -144,21 +156,21 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
                 reduce_cell(state)
             finfo = relax(state, law, ftol=ftol, max_steps=max_steps - steps, progress=progress, label=label,
                            minimizer=minimizer)
-            steps += finfo["steps"]
+            steps += finfo.steps
             ninfo = newton(state)
             # "converged" by Newton's own (looser) test is not enough: go on until the
             # acceptance below holds
-            good = ninfo["residual"] <= max(BALANCE_TOL, FLOOR_FACTOR * ninfo["floor"])
-            if (ninfo["converged"] and good) or ftol < 1e-13 or steps >= max_steps:
+            good = ninfo.residual <= max(BALANCE_TOL, FLOOR_FACTOR * ninfo.floor)
+            if (ninfo.converged and good) or ftol < 1e-13 or steps >= max_steps:
                 break
             ftol *= 1e-2
-        if not good and steps < max_steps and ninfo["residual"] < 1e-3:
+        if not good and steps < max_steps and ninfo.residual < 1e-3:
             # last resort, never taken by a jam that balances without it (so those stay
             # bit-identical), nor when the budget is spent or the state is far from a
             # minimum: round-off steps judged by the max-norm residual itself, and
             # rattlers pinched in a chain solved with the backbone instead of stopping Newton
             ninfo = newton(state, roundoff_test="max", pinched="backbone")
-            good = ninfo["residual"] <= max(BALANCE_TOL, FLOOR_FACTOR * ninfo["floor"])
+            good = ninfo.residual <= max(BALANCE_TOL, FLOOR_FACTOR * ninfo.floor)
         for _ in range(SADDLE_ESCAPES):
             # L-BFGS came to rest beside a saddle (Newton finds no descent direction):
             # down its negative mode, then relax and polish as before
@@ -166,12 +178,11 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
                 break
             finfo = relax(state, law, ftol=FIRE_FTOL, max_steps=max_steps - steps, progress=progress,
                            label=label, minimizer=minimizer)
-            steps += finfo["steps"]
+            steps += finfo.steps
             ninfo = newton(state)
-            if ninfo["residual"] > max(BALANCE_TOL, FLOOR_FACTOR * ninfo["floor"]):
+            if ninfo.residual > max(BALANCE_TOL, FLOOR_FACTOR * ninfo.floor):
                 ninfo = newton(state, roundoff_test="max", pinched="backbone")
-            good = ninfo["residual"] <= max(BALANCE_TOL, FLOOR_FACTOR * ninfo["floor"])
-    finfo["steps"] = steps
+            good = ninfo.residual <= max(BALANCE_TOL, FLOOR_FACTOR * ninfo.floor)
     cell = state.cell
     box = np.diag(cell).copy() if cell[0, 1] == 0.0 and cell[1, 0] == 0.0 else cell
     packing = Packing(positions=state.x, radii=state.radii, box=box, law=law.name, alpha=law.alpha,
@@ -186,21 +197,21 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
     tol = max(BALANCE_TOL, FLOOR_FACTOR * floor) if np.isfinite(floor) else BALANCE_TOL
     if not len(packing.backbone):
         raise JammingError(f"could not jam at p = {target:g}: no rigid backbone formed (all particles "
-                           f"are rattlers; the first-order stage took {finfo['steps']} steps)", residual=perr)
+                           f"are rattlers; the first-order stage took {steps} steps)", residual=perr)
     if not (perr <= PRESSURE_TOL and rel <= tol):
         what = "stress error (pressure, shear, normal difference)" if state.shear else "pressure error"
         raise JammingError(
             f"could not balance the packing at p = {target:g}: relative {what} {perr:.2e} "
             f"(tolerance {PRESSURE_TOL:g}), max net force / mean contact force {rel:.2e} "
-            f"(tolerance {tol:.2g}); {minimizer} took {finfo['steps']} evaluations "
-            f"(converged={finfo['converged']}), Newton {ninfo['iterations']} iterations",
+            f"(tolerance {tol:.2g}); {minimizer} took {steps} evaluations "
+            f"(converged={finfo.converged}), Newton {ninfo.iterations} iterations",
             residual=max(perr, rel),
         )
     rattler_force = packing.contacts.f[packing.rattlers[packing.contacts.i] | packing.rattlers[packing.contacts.j]]
     if rattler_force.size and rattler_force.max() > 0:
         raise JammingError("a rattler still carries force after polishing", residual=float(rattler_force.max()))
     meta = dict(protocol)
-    meta.update(target_pressure=target, relax_steps=finfo["steps"], newton_iterations=ninfo["iterations"],
+    meta.update(target_pressure=target, relax_steps=steps, newton_iterations=ninfo.iterations,
                 relative_residual=rel, balance_floor=packing.balance_floor, seconds=time.perf_counter() - t0)
     return packing.replace(metadata=meta)
 
@@ -240,8 +251,8 @@ def _check_args(n, pressures, *, law, alpha, epsilon, seed, polydispersity, box,
     _check_polydispersity(polydispersity)
     if box not in BOX_MODES:
         raise ValueError(f"argument 'box' must be one of {BOX_MODES}, got {box!r}")
-    if minimizer not in ("lbfgs", "fire"):
-        raise ValueError(f"argument 'minimizer' must be 'lbfgs' or 'fire', got {minimizer!r}")
+    if minimizer not in MINIMIZERS:
+        raise ValueError(f"argument 'minimizer' must be one of {', '.join(map(repr, MINIMIZERS))}, got {minimizer!r}")
     _positive("phi0", phi0)
     if isinstance(max_steps, bool) or not isinstance(max_steps, numbers.Integral) or max_steps < 1:
         raise ValueError(f"argument 'max_steps' must be an integer >= 1, got {max_steps!r}")

@@ -16,10 +16,7 @@ import numpy as np
 
 from ..core import checks
 from ..core.contacts import Contacts
-from ..linalg.hessian import strain_coupling
 from ..linalg.solvers import SolverInfo
-from ..linalg.system import linear_system
-from .loads import StrainLoad
 
 __all__ = ["Response", "respond", "strain_vector", "contact_response"]
 
@@ -98,7 +95,9 @@ def respond(packing, load, solver: str = "auto", prestress: bool = True, tol: fl
     ----------
     packing : Packing
         Force-balanced, jammed (checked; see :func:`granresp.linalg.system.check_packing`).
-    load : Compression, PureShear, SimpleShear (or local loads, see ``granresp.response.local``)
+    load : Compression, PureShear, SimpleShear, PointForce, Inflation
+        Any object with ``respond(packing, solver=, prestress=, tol=, raise_on_fail=) -> Response``
+        (the loads of :data:`granresp.response.loads.LOADS`).
     solver : {"auto", "direct", "amg"}
     prestress : bool
         Keep the ``-(f/r) u_perp^2`` term of the dynamical matrix.
@@ -110,27 +109,8 @@ def respond(packing, load, solver: str = "auto", prestress: bool = True, tol: fl
     """
     checks.packing(packing)
     solver, tol = checks.solver_name(solver), checks.tolerance(tol)
-    if isinstance(load, StrainLoad):
-        return _respond_strain(packing, load, solver, prestress, tol, raise_on_fail)
     apply = getattr(load, "respond", None)
     if apply is None:
         raise TypeError(f"unknown load {load!r}: expected Compression, PureShear, SimpleShear, PointForce "
                         "or Inflation")
     return apply(packing, solver=solver, prestress=prestress, tol=tol, raise_on_fail=raise_on_fail)
-
-
-def _respond_strain(packing, load, solver, prestress, tol, raise_on_fail):
-    system = linear_system(packing, prestress=prestress, solver=solver)
-    e = load.strain()
-    tvec = strain_vector(e)
-    c = packing.backbone
-    Xi = strain_coupling(c, system.dof, prestress=prestress)
-    sol, info = system.solve(-(Xi @ tvec), tol=tol, raise_on_fail=raise_on_fail)
-    una = np.zeros((packing.n, 2))
-    una[system.free] = sol.reshape(-1, 2)
-    u = una.copy()
-    u[system.free] += packing.positions[system.free] @ e.T
-    du = c.d @ e.T + una[c.j] - una[c.i]
-    u_par, u_perp, alpha, df = contact_response(c, du)
-    return Response(u=u, u_nonaffine=una, contacts=c, du=du, u_par=u_par, u_perp=u_perp, alpha=alpha, df=df,
-                    load=load, strain=e, solver_info=info, prestress=bool(prestress))

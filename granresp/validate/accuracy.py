@@ -39,8 +39,9 @@ from ..core.errors import GranrespError
 from ..core.laws import make_law
 from ..core.packing import Packing
 from ..fit.point import annulus_offsets, fit_moduli
-from ..jamming.minimize import EnthalpyState, newton
+from ..jamming.newton import newton
 from ..jamming.protocol import make_radii, relax
+from ..jamming.state import EnthalpyState
 from ..plot.figures import save_figure, subplots
 from ..response.local import PointForce, default_particle
 from ..response.moduli import elastic_moduli

@@ -43,11 +43,11 @@ from ..core.lattices import triangular_crystal
 from ..linalg.hessian import STRAIN_BASIS
 from ..response.local import default_clamp_radius
 from ..response.moduli import strain_stability
+from ..workflow import stages as workflow_stages
 from ..workflow.cache import Cache
 from ..workflow.planner import plan
 from ..workflow.runner import run_scene
 from ..workflow.scene import SCENES, parse_scene
-from ..workflow import stages as workflow_stages
 from ..workflow.stages import packing_from_state
 from .accuracy import accuracy_study
 from .claims import compute_claims

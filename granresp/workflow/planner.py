@@ -92,6 +92,39 @@ def _physics_params(scene):
     return {"prestress": scene.physics["prestress"], "solver": scene.physics["solver"]}
 
 
+# ``(scene, needed sub-stages, physics, load name) -> (params, dependency subs)`` of each per-packing stage
+# kind after ``packing``: the params are what its cache key hashes
+def _contacts_params(scene, need, phys, load):
+    return {}, ["packing"]
+
+
+def _system_params(scene, need, phys, load):
+    served = [scene.load(x.split(":", 1)[1]) for x in need if x.startswith("response:")]
+    return {**phys, "moduli": "moduli" in need, "loads": served}, ["packing"]
+
+
+def _moduli_params(scene, need, phys, load):
+    return dict(phys), ["packing", "system"]
+
+
+def _response_params(scene, need, phys, load):
+    return {"load": scene.load(load), **phys}, ["packing", "system"]
+
+
+def _rings_params(scene, need, phys, load):
+    # "linear" spacing is the default and left out, so the keys of scenes without it are unchanged
+    opts = {k: v for k, v in scene.observables["rings"].items() if not (k == "spacing" and v == "linear")}
+    return {"opts": opts}, ["packing", f"response:{load}"]
+
+
+def _coarse_params(scene, need, phys, load):
+    return {"opts": scene.observables["fields"]}, ["packing", f"response:{load}"]
+
+
+PER_PACKING = {"contacts": _contacts_params, "system": _system_params, "moduli": _moduli_params,
+               "response": _response_params, "rings": _rings_params, "coarse": _coarse_params}
+
+
 def plan(scene) -> Plan:
     """The minimal stage graph for ``scene`` (see module docstring)."""
     P = Plan(scene=scene, units=make_units(scene))
@@ -145,20 +178,7 @@ def plan(scene) -> Plan:
             if sub not in need:
                 continue
             kind, _, load = sub.partition(":")
-            if kind == "contacts":
-                params, deps = {}, ["packing"]
-            elif kind == "system":
-                served = [scene.load(x.split(":", 1)[1]) for x in need if x.startswith("response:")]
-                params, deps = {**phys, "moduli": "moduli" in need, "loads": served}, ["packing"]
-            elif kind == "moduli":
-                params, deps = dict(phys), ["packing", "system"]
-            elif kind == "response":
-                params, deps = {"load": scene.load(load), **phys}, ["packing", "system"]
-            elif kind == "rings":
-                opts = {k: v for k, v in obs["rings"].items() if not (k == "spacing" and v == "linear")}
-                params, deps = {"opts": opts}, ["packing", f"response:{load}"]  # linear: the keys of 0.1.0
-            else:  # coarse
-                params, deps = {"opts": obs["fields"]}, ["packing", f"response:{load}"]
+            params, deps = PER_PACKING[kind](scene, need, phys, load)
             _add(P, Stage(f"{u.label}/{sub}", kind, u.label, params, [f"{u.label}/{d}" for d in deps], need[sub]))
     # ensemble (per pressure) stages
     if fit_load:

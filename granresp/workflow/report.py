@@ -35,57 +35,71 @@ def _combined_rings(P, values):
     return {g: combine(s) for g, s in per.items()}
 
 
-def make_figure(ev, st) -> dict:
+def _figure_files(fig, ev, st) -> dict:
+    return {"files": [str(p) for p in save_figure(fig, ev.out / "figures" / st.params["figure"].split(":")[1])]}
 
-    P, name = ev.P, st.params["figure"]
-    path = ev.out / "figures" / name.split(":")[1]
-    if name == "plot:moduli":
-        rows = []
-        for u in P.units:
-            c = ev.get(f"{u.label}/contacts") if f"{u.label}/contacts" in P.stages else None
-            m = ev.get(f"{u.label}/moduli") if f"{u.label}/moduli" in P.stages else None
-            rows.append((c, m))
-        fig, ax = subplots(figsize=(5, 4))
-        p = np.array([c["reduced_pressure"] for c, _ in rows])
-        ax.loglog(p, [c["delta_z"] if c["delta_z"] > 0 else np.nan for c, _ in rows], "o", label="Δz")
-        if rows[0][1] is not None:
-            ax.loglog(p, [m["reduced"]["K"] for _, m in rows], "s", label="K")
-            ax.loglog(p, [m["reduced"]["G"] for _, m in rows], "D", label="G")
-        ax.set_xlabel(f"p  [{UNITS.get(P.scene.packings['law'], '')}]")
-        ax.legend()
-    elif name == "plot:distributions":
-        loads = sorted({s.sub.split(":")[1] for s in P.stages.values() if s.kind == "response"})
-        fig, axes = subplots(1, 2, figsize=(10, 4))
-        for ld in loads:
-            for g, _p, labels in P.groups():
-                resp = [ev.get(f"{lb}/response:{ld}") for lb in labels]
-                a = np.concatenate([r.alpha for r in resp])
-                up = np.concatenate([r.u_perp for r in resp])
-                axes[0].hist(a, bins=40, range=(0, np.pi), density=True, histtype="step", label=f"{ld} {g}")
-                axes[1].hist(up / (np.abs(up).mean() or 1), bins=40, density=True, histtype="step",
-                             label=f"{ld} {g}")
-        axes[0].set_xlabel("α = atan2(|u⊥|, u∥)")
-        axes[1].set_xlabel("u⊥ / <|u⊥|>")
-        axes[0].legend(fontsize=7)
-    elif name == "plot:rings":
-        rings = _combined_rings(P, ev.get)
-        fig, ax = subplots(figsize=(5, 4))
-        for g, s in rings.items():
-            ax.loglog(s.r, s.h, "o-", label=f"h(r) {g} (Δz={s.delta_z:.3f})")
-        ax.set_xlabel("r  [<d>]")
-        ax.set_ylabel("h(r)")
-        ax.legend(fontsize=7)
-    elif name == "plot:force_network":
-        panels = []
-        for d in st.deps:
-            if "/response:" in d:
-                lb = d.split("/response:")[0]
-                panels.append((ev.packing(f"{lb}/packing"), ev.get(d), f"{d.split(':')[-1]} {lb}"))
-        fig = force_network_figure(panels)
-    else:
-        raise KeyError(name)
-    files = [str(p) for p in save_figure(fig, path)]
-    return {"files": files}
+
+def moduli_figure(ev, st) -> dict:
+    """Δz, K and G against pressure, one point per packing (``plot:moduli``)."""
+    P = ev.P
+    rows = []
+    for u in P.units:
+        c = ev.get(f"{u.label}/contacts") if f"{u.label}/contacts" in P.stages else None
+        m = ev.get(f"{u.label}/moduli") if f"{u.label}/moduli" in P.stages else None
+        rows.append((c, m))
+    fig, ax = subplots(figsize=(5, 4))
+    p = np.array([c["reduced_pressure"] for c, _ in rows])
+    ax.loglog(p, [c["delta_z"] if c["delta_z"] > 0 else np.nan for c, _ in rows], "o", label="Δz")
+    if rows[0][1] is not None:
+        ax.loglog(p, [m["reduced"]["K"] for _, m in rows], "s", label="K")
+        ax.loglog(p, [m["reduced"]["G"] for _, m in rows], "D", label="G")
+    ax.set_xlabel(f"p  [{UNITS.get(P.scene.packings['law'], '')}]")
+    ax.legend()
+    return _figure_files(fig, ev, st)
+
+
+def distributions_figure(ev, st) -> dict:
+    """P(α) and P(u⊥) per load and pressure group (``plot:distributions``)."""
+    P = ev.P
+    loads = sorted({s.sub.split(":")[1] for s in P.stages.values() if s.kind == "response"})
+    fig, axes = subplots(1, 2, figsize=(10, 4))
+    for ld in loads:
+        for g, _p, labels in P.groups():
+            resp = [ev.get(f"{lb}/response:{ld}") for lb in labels]
+            a = np.concatenate([r.alpha for r in resp])
+            up = np.concatenate([r.u_perp for r in resp])
+            axes[0].hist(a, bins=40, range=(0, np.pi), density=True, histtype="step", label=f"{ld} {g}")
+            axes[1].hist(up / (np.abs(up).mean() or 1), bins=40, density=True, histtype="step", label=f"{ld} {g}")
+    axes[0].set_xlabel("α = atan2(|u⊥|, u∥)")
+    axes[1].set_xlabel("u⊥ / <|u⊥|>")
+    axes[0].legend(fontsize=7)
+    return _figure_files(fig, ev, st)
+
+
+def rings_figure(ev, st) -> dict:
+    """h(r) per pressure group, combined over realisations (``plot:rings``)."""
+    fig, ax = subplots(figsize=(5, 4))
+    for g, s in _combined_rings(ev.P, ev.get).items():
+        ax.loglog(s.r, s.h, "o-", label=f"h(r) {g} (Δz={s.delta_z:.3f})")
+    ax.set_xlabel("r  [<d>]")
+    ax.set_ylabel("h(r)")
+    ax.legend(fontsize=7)
+    return _figure_files(fig, ev, st)
+
+
+def force_network_figure_of(ev, st) -> dict:
+    """Force networks of the first realisation per pressure, one panel per load (``plot:force_network``)."""
+    panels = []
+    for d in st.deps:
+        if "/response:" in d:
+            lb = d.split("/response:")[0]
+            panels.append((ev.packing(f"{lb}/packing"), ev.get(d), f"{d.split(':')[-1]} {lb}"))
+    return _figure_files(force_network_figure(panels), ev, st)
+
+
+#: the scene figures by stage name: ``(ev, stage) -> {"files": [...]}``
+FIGURES = {"plot:moduli": moduli_figure, "plot:distributions": distributions_figure, "plot:rings": rings_figure,
+           "plot:force_network": force_network_figure_of}
 
 
 def _hist(x, bins, rng):
@@ -94,6 +108,10 @@ def _hist(x, bins, rng):
 
 
 def write_results(scene, P, units, arrays, fits, figures, executed, seconds, workers, get):
+    """Write ``results.json``, the per-group arrays and ``report.md``; returns ``(results, report path)``.
+
+    ``get(name)`` reads a stage's (cached) result, as the runner's evaluator does.
+    """
 
     out = scene.output
     obs = scene.observables

@@ -23,10 +23,9 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from ..core.errors import RunInterruptedError
-from . import stages as S
 from .cache import Cache
 from .planner import plan as make_plan
-from .report import make_figure, write_results
+from .report import write_results
 from .stages import STAGES, packing_from_state
 
 log = logging.getLogger("granresp.workflow.scene")
@@ -78,49 +77,24 @@ class _Evaluator:
             self.mem[obj] = packing_from_state(self.get(name))
         return self.mem[obj]
 
+    def physics(self, st) -> dict:
+        """The scene's physics with the stage's own ``prestress`` and ``solver``, where it has them."""
+        return {**self.P.scene.physics, **{k: st.params[k] for k in ("prestress", "solver") if k in st.params}}
+
     def _compute(self, st):
-
-        sc = self.P.scene
-        phys = {**sc.physics, **{k: st.params[k] for k in ("prestress", "solver") if k in st.params}}
-        lab = st.label
-        if st.kind == "packing":
-            return S.run_packing(st.params, progress=self.progress, cache=self.cache)
-        if st.kind == "contacts":
-            return S.run_contacts(self.packing(f"{lab}/packing"))
-        if st.kind == "system":
-            return S.run_system(self.packing(f"{lab}/packing"), phys, st.params["loads"], st.params["moduli"])
-        if st.kind == "moduli":
-            self.get(f"{lab}/system")
-            return S.run_moduli(self.packing(f"{lab}/packing"), phys)
-        if st.kind == "response":
-            self.get(f"{lab}/system")
-            return S.run_response(self.packing(f"{lab}/packing"), st.params["load"], phys)
-        if st.kind == "rings":
-            return S.run_rings(self.packing(f"{lab}/packing"), self.get(st.deps[1]), st.params["opts"])
-        if st.kind == "coarse":
-            safe = lab.replace("/", "_").replace(":", "_").replace("=", "")
-            return S.run_coarse(self.packing(f"{lab}/packing"), self.get(st.deps[1]), st.params["opts"],
-                                self.out / "fields" / f"{safe}_{st.sub.split(':')[1]}.vtu")
-        if st.kind == "fe_fit":
-            pks = [self.packing(d) for d in st.deps]
-            return S.run_fe_fit(pks, st.params["load"], st.params["opts"], phys,
-                                self.out / "fits" / lab.replace("=", ""), st.params["figure"])
-        if st.kind == "plot":
-
-            return make_figure(self, st)
-        raise KeyError(st.kind)
+        return STAGES[st.kind].evaluate(self, st)
 
 
 def _summaries(ev, label):
     """Small JSON-able results of one packing (read back through the cache)."""
     P = ev.P
     out = {}
-    for st in P.for_label(label):
-        if st.kind in ("contacts", "moduli", "rings", "coarse"):
+    stages = P.for_label(label)
+    for st in stages:
+        ships = STAGES[st.kind].ships
+        if ships == "summary":
             out[st.sub] = ev.get(st.name)
-        elif st.kind == "response":
-            ev.get(st.name)
-        elif st.kind == "packing" and len(P.for_label(label)) == 1:
+        elif ships is not None or len(stages) == 1:  # shipped otherwise, or a packing-only scene
             ev.get(st.name)
     return out
 
@@ -133,7 +107,7 @@ def run_unit(scene, label, progress=False):
     # distributions need the per-contact arrays; ship only alpha and u_perp
     arrays = {}
     for st in P.for_label(label):
-        if st.kind == "response":
+        if STAGES[st.kind].ships == "arrays":
             r = ev.get(st.name)
             arrays[st.sub.split(":")[1]] = (np.asarray(r.alpha), np.asarray(r.u_perp))
     return label, summ, arrays, ev.executed
@@ -245,7 +219,7 @@ def run_scene(scene, workers=None, scheduler=None, quiet=False, _interrupt_after
     ev = _Evaluator(P, Cache(P.scene.cache_dir), out)
     figures = {}
     for st in P.stages.values():
-        if st.kind == "plot":
+        if STAGES[st.kind].scope == "scene":
             figures[st.sub] = ev.get(st.name)
     executed += ev.executed
     results, report = write_results(scene, P, units, arrays, fits, figures, executed,

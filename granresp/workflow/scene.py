@@ -15,15 +15,16 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..core.checks import SOLVERS
 from ..core.packing import Packing
+from ..response.loads import LOADS, StrainLoad
 
 LAWS = ("hertz", "ohern", "overlap")
-LOAD_TYPES = ("compression", "pure_shear", "simple_shear", "point_force", "inflation")
-GLOBAL_LOADS = ("compression", "pure_shear", "simple_shear")
-LOCAL_LOADS = ("point_force", "inflation")
+LOAD_TYPES = tuple(LOADS)
+GLOBAL_LOADS = tuple(k for k, cls in LOADS.items() if issubclass(cls, StrainLoad))
+LOCAL_LOADS = tuple(k for k in LOADS if k not in GLOBAL_LOADS)
 BOUNDARIES = ("clamped", "periodic")
 BOXES = ("isotropic", "shear")
-SOLVERS = ("auto", "direct", "amg")
 OBSERVABLES = ("moduli", "point_fit", "alpha", "u_perp", "delta_z", "rings", "fields", "force_network",
                "fe_comparison")
 

@@ -1,14 +1,20 @@
 """Stage functions of a scene: each a plain function of its inputs' results.
 
-The registry :data:`STAGES` names every stage kind, its scope (``packing``:
+The registry :data:`STAGES` holds every stage kind: its scope (``packing``:
 once per packing; ``pressure``: once per pressure over its realisations;
-``scene``: once), whether its result is cached on disk, and what it does. The
+``scene``: once), whether its result is cached on disk, what it does, what
+the runner ships of it, and the function that evaluates it. An evaluator
+``(ev, stage) -> result`` reads its inputs through the runner's lazy
+evaluator ``ev`` (``ev.get(name)``, ``ev.packing(name)``,
+``ev.physics(stage)``, ``ev.out``, ``ev.cache``) and calls the plain
+``run_*`` function of those inputs. The
 planner (:mod:`granresp.workflow.planner`) picks the stages a scene's observables need;
 the runner (:mod:`granresp.workflow.runner`) executes them lazily through the cache.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,39 +27,13 @@ from ..fit.point import fit_moduli
 from ..jamming.protocol import decompress, jam_series, ladder
 from ..linalg.system import linear_system
 from ..plot.figures import fit_comparison_figure, save_figure, save_fit_vtu
-from ..response.loads import Compression, PureShear, SimpleShear
-from ..response.local import Inflation, PointForce, default_particle
+from ..response.loads import make_load
+from ..response.local import default_particle
 from ..response.moduli import elastic_moduli
 from ..response.quasistatic import respond
 from ..response.rings import ring_stats
 from .cache import code_version, stage_key
-
-
-@dataclass(frozen=True)
-class StageDef:
-    kind: str
-    scope: str          # "packing" | "pressure" | "scene"
-    cached: bool        # False: in-memory only (e.g. the factorisation)
-    does: str
-    #: bump when the stage's result changes for the same inputs: its cached entries (and those
-    #: of the stages that use it) are then recomputed, the rest of a cache is kept
-    revision: int = 1
-
-
-STAGES = {s.kind: s for s in [
-    StageDef("packing", "packing", True, "jam to the target pressure (or read the packing file)"),
-    StageDef("contacts", "packing", True, "contacts, rattlers, z and Δz"),
-    StageDef("system", "packing", False, "assemble and factorise the dynamical matrix once (direct or AMG); "
-                                         "serves every load on this packing"),
-    StageDef("moduli", "packing", True, "global elastic tensor C, K, G (energy and stress-strain)"),
-    StageDef("response", "packing", True, "linear response u, u∥, u⊥, α, δf to one load"),
-    StageDef("rings", "packing", True, "ring statistics of δf_r about the inflated grain"),
-    StageDef("coarse", "packing", True, "coarse-grained stress/displacement fields on a grid (VTU)"),
-    # r2: misfit noise level and bootstrap intervals in the residual
-    StageDef("fe_fit", "pressure", True, "coarse-grain around the loaded grain, solve FE continuum (meshing), "
-                                         "fit K and G (granresp.fit_moduli)", revision=2),
-    StageDef("plot", "scene", True, "figure as PNG and PDF"),
-]}
+from .report import FIGURES
 
 
 def stage_version(kind: str) -> str:
@@ -75,21 +55,6 @@ def packing_to_state(pk) -> dict:
 def packing_from_state(state: dict):
 
     return Packing(**state)
-
-
-def make_load(ld: dict):
-
-    t = ld["type"]
-    if t == "compression":
-        return Compression(ld["gamma"])
-    if t == "pure_shear":
-        return PureShear(ld["gamma"])
-    if t == "simple_shear":
-        return SimpleShear(ld["gamma"])
-    if t == "point_force":
-        return PointForce(particle=ld["particle"], force=tuple(ld["force"]), boundary=ld["boundary"],
-                          clamp_radius=ld["clamp_radius"])
-    return Inflation(particle=ld["particle"], dR=ld["dR"], boundary=ld["boundary"], clamp_radius=ld["clamp_radius"])
 
 
 # ------------------------------------------------------------------ stage functions
@@ -151,10 +116,11 @@ def run_system(pk, physics: dict, loads=(), moduli=True):
     """
 
     helds, out = [], []
-    if moduli or any(ld["type"] not in ("point_force", "inflation") or ld["boundary"] == "periodic" for ld in loads):
+    # only clamped local loads have a boundary "clamped"; global loads have none
+    if moduli or any(ld.get("boundary") != "clamped" for ld in loads):
         helds.append(None)
     for ld in loads:
-        if ld["type"] in ("point_force", "inflation") and ld["boundary"] == "clamped":
+        if ld.get("boundary") == "clamped":
             held = make_load(ld).resolve(pk)[1]
             if not any(h is not None and np.array_equal(h, held) for h in helds):
                 helds.append(held)
@@ -265,3 +231,86 @@ def run_fe_fit(packings, ld: dict, opts: dict, physics: dict, folder, figure: bo
         files += [str(p) for p in save_figure(fig, Path(folder) / "fe_comparison")]
     out["files"] = files
     return out
+
+
+# ------------------------------------------------------------------ evaluators and the registry
+def _packing_of(ev, st):
+    return ev.packing(f"{st.label}/packing")
+
+
+def evaluate_packing(ev, st):
+    return run_packing(st.params, progress=ev.progress, cache=ev.cache)
+
+
+def evaluate_contacts(ev, st):
+    return run_contacts(_packing_of(ev, st))
+
+
+def evaluate_system(ev, st):
+    return run_system(_packing_of(ev, st), ev.physics(st), st.params["loads"], st.params["moduli"])
+
+
+def evaluate_moduli(ev, st):
+    ev.get(f"{st.label}/system")  # the factorisation, cached on the packing for every load
+    return run_moduli(_packing_of(ev, st), ev.physics(st))
+
+
+def evaluate_response(ev, st):
+    ev.get(f"{st.label}/system")
+    return run_response(_packing_of(ev, st), st.params["load"], ev.physics(st))
+
+
+def evaluate_rings(ev, st):
+    return run_rings(_packing_of(ev, st), ev.get(st.deps[1]), st.params["opts"])
+
+
+def evaluate_coarse(ev, st):
+    safe = st.label.replace("/", "_").replace(":", "_").replace("=", "")
+    return run_coarse(_packing_of(ev, st), ev.get(st.deps[1]), st.params["opts"],
+                      ev.out / "fields" / f"{safe}_{st.sub.split(':')[1]}.vtu")
+
+
+def evaluate_fe_fit(ev, st):
+    return run_fe_fit([ev.packing(d) for d in st.deps], st.params["load"], st.params["opts"], ev.physics(st),
+                      ev.out / "fits" / st.label.replace("=", ""), st.params["figure"])
+
+
+def evaluate_plot(ev, st):
+    return FIGURES[st.params["figure"]](ev, st)
+
+
+@dataclass(frozen=True)
+class StageDef:
+    """One stage kind of the registry."""
+
+    kind: str
+    scope: str          #: "packing" | "pressure" | "scene"
+    cached: bool        #: False: in-memory only (e.g. the factorisation)
+    does: str
+    evaluate: Callable  #: ``(ev, stage) -> result``
+    #: what a per-packing task ships of it: "summary" (into results.json), "arrays" (α and u⊥ per contact,
+    #: for the ensemble distributions) or None (an input of other stages only)
+    ships: str | None = None
+    #: bump when the stage's result changes for the same inputs: its cached entries (and those
+    #: of the stages that use it) are then recomputed, the rest of a cache is kept
+    revision: int = 1
+
+
+STAGES = {s.kind: s for s in [
+    StageDef("packing", "packing", True, "jam to the target pressure (or read the packing file)", evaluate_packing),
+    StageDef("contacts", "packing", True, "contacts, rattlers, z and Δz", evaluate_contacts, ships="summary"),
+    StageDef("system", "packing", False, "assemble and factorise the dynamical matrix once (direct or AMG); "
+                                         "serves every load on this packing", evaluate_system),
+    StageDef("moduli", "packing", True, "global elastic tensor C, K, G (energy and stress-strain)", evaluate_moduli,
+             ships="summary"),
+    StageDef("response", "packing", True, "linear response u, u∥, u⊥, α, δf to one load", evaluate_response,
+             ships="arrays"),
+    StageDef("rings", "packing", True, "ring statistics of δf_r about the inflated grain", evaluate_rings,
+             ships="summary"),
+    StageDef("coarse", "packing", True, "coarse-grained stress/displacement fields on a grid (VTU)", evaluate_coarse,
+             ships="summary"),
+    # r2: misfit noise level and bootstrap intervals in the residual
+    StageDef("fe_fit", "pressure", True, "coarse-grain around the loaded grain, solve FE continuum (meshing), "
+                                         "fit K and G (granresp.fit_moduli)", evaluate_fe_fit, revision=2),
+    StageDef("plot", "scene", True, "figure as PNG and PDF", evaluate_plot),
+]}

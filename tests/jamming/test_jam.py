@@ -5,7 +5,7 @@ import ensembles as E
 import granresp
 from granresp.linalg.hessian import STRAIN_BASIS, dof_index, dynamical_matrix
 from granresp.jamming.protocol import BALANCE_TOL, FLOOR_FACTOR, make_radii
-from granresp.jamming.minimize import polish
+from granresp.jamming.newton import polish
 
 PRESSURES = list(E.HERTZ_LADDER)
 
@@ -321,7 +321,8 @@ def test_decompress_continues_a_jam_bit_identically():
 
 def test_newton_roundoff_tests_both_reach_the_floor():
     """The max-norm round-off test (jam's last resort) polishes as far as the 2-norm one."""
-    from granresp.jamming.minimize import EnthalpyState, newton
+    from granresp.jamming.newton import newton
+    from granresp.jamming.state import EnthalpyState
 
     pk = granresp.jam(128, 1e-4, seed=2)
     rng = np.random.default_rng(0)
@@ -329,8 +330,8 @@ def test_newton_roundoff_tests_both_reach_the_floor():
         st = EnthalpyState(x=np.array(pk.positions) + 1e-7 * rng.standard_normal((pk.n, 2)), scale=float(pk.box[0]),
                            cell0=np.eye(2), radii=np.array(pk.radii), law=pk.contact_law, pressure=pk.pressure)
         info = newton(st, roundoff_test=test)
-        assert info["converged"] and info["residual"] <= 10 * info["floor"], (test, info)
-        assert info["history"][0] > 1e3 * info["residual"]  # it did polish
+        assert info.converged and info.residual <= 10 * info.floor, (test, info)
+        assert info.history[0] > 1e3 * info.residual  # it did polish
     with pytest.raises(ValueError, match="roundoff_test"):
         newton(st, roundoff_test="l1")
     with pytest.raises(ValueError, match="pinched"):
@@ -338,7 +339,7 @@ def test_newton_roundoff_tests_both_reach_the_floor():
     st = EnthalpyState(x=np.array(pk.positions) + 1e-7 * rng.standard_normal((pk.n, 2)), scale=float(pk.box[0]),
                        cell0=np.eye(2), radii=np.array(pk.radii), law=pk.contact_law, pressure=pk.pressure)
     info = newton(st, roundoff_test="max", pinched="backbone")  # jam's last resort on an ordinary packing
-    assert info["converged"] and info["residual"] <= 10 * info["floor"]
+    assert info.converged and info.residual <= 10 * info.floor
 
 
 def test_packing_bytes_do_not_depend_on_the_thread_count():
@@ -364,7 +365,8 @@ def test_escape_saddle_steps_down_the_negative_mode():
     """A compressed square lattice (harmonic) is balanced by symmetry but a saddle: its exact
     negative modes (tests/hard, the square lattice) are followed downhill; a stable packing has
     none, and is left as it was."""
-    from granresp.jamming.minimize import EnthalpyState, escape_saddle
+    from granresp.jamming.newton import escape_saddle
+    from granresp.jamming.state import EnthalpyState
 
     n, a = 6, 0.98
     ix, iy = np.meshgrid(np.arange(n), np.arange(n))

@@ -19,7 +19,7 @@ import ensembles as E
 import granresp
 from granresp.core.errors import UnstablePackingError
 from granresp.linalg.hessian import dof_index, dynamical_matrix
-from granresp.jamming.minimize import polish
+from granresp.jamming.newton import polish
 from granresp.response.moduli import elastic_moduli
 from granresp.response.quasistatic import respond
 from granresp.linalg.conditioning import (EPS, ShearUnstableWarning, extended_precision_moduli,

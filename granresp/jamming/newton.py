@@ -1,29 +1,6 @@
-"""Enthalpy minimisation at fixed pressure: FIRE or L-BFGS, then Newton–Raphson polishing.
+"""Newton–Raphson polishing of an enthalpy state to the float64 floor, and the escape from saddles.
 
-The state is ``(x, cell)``: particle centres and the periodic cell, ``cell =
-scale * cell0``. The enthalpy is ``H = U + p A``. Three box modes:
-
-- *fixed* (``fixed_box=True``): energy minimisation in a fixed cell;
-- *isotropic* (default): the scale is free; a change ``dlam`` scales cell and
-  positions affinely, with generalised force ``-dH/dlam = 2A (p_cur - p)``;
-- *shear* (``shear=True``): the whole cell shape is free (3 parameters of an
-  upper-triangular cell: ``xx``, ``yy``, ``xy``); the generalised forces are
-  ``-A (sigma + p I)_ab``, so the minimum has ``sigma = -p I`` exactly (no
-  residual shear stress or normal-stress difference) and is stable to every
-  strain of the cell (shear-stabilised packings).
-
-Box variables act through increments ``x -> (I + e) x`` with ``e`` in a small
-basis (:func:`_box_basis`): ``I`` for the isotropic mode; ``E_xx``, ``E_yy``
-and the upper-triangular ``E_xy' = [[0, 1], [0, 0]]`` for the shear mode. The
-gradient is ``dH/de_m = (p A I - W) : E_m`` with ``W = sum_c f r n n``.
-
-FIRE (Bitzek et al. 2006, with the FIRE 2.0 restart of Guénolé et al. 2020)
-works in mass-weighted coordinates: particles have unit mass and each box
-variable the mass ``N <d>^2``, which puts the box's vibration frequency
-(stiffness ~ sum k r^2) among the particles' (~ z k). A Verlet list with a
-skin keeps the force evaluation at O(N) without a KD-tree per step.
-
-Newton–Raphson then solves, on the non-rattlers, the bordered system for the
+Newton–Raphson solves, on the non-rattlers, the bordered system for the
 linear parametrisation ``X = (I + e) x + y``::
 
     [ H    C ] [y]     [g_y]      C[:, m] = d^2U/dy de_m  (contact blocks K_c E_m d)
@@ -36,7 +13,8 @@ contacts and rattlers are re-detected each step, and rattlers are moved out of
 their overlaps so that they carry no force. Contacts that touch a rattler are
 left out of a trial step's enthalpy: the rattler will move out of the way, so
 such a contact must not veto the step (with harmonic contacts, whose stiffness
-does not vanish at zero overlap, it used to stall Newton at ~1e-6).
+does not vanish at zero overlap, Newton would otherwise stall far above the
+float64 floor).
 
 Where the first-order stage comes to rest beside a saddle, the damped Newton
 steps find no descent direction; :func:`escape_saddle` then steps down the
@@ -46,375 +24,27 @@ lowest (negative) mode of the dynamical matrix, and the caller relaxes again.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import numpy as np
-import scipy.optimize as so
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from threadpoolctl import threadpool_limits
 
-from ..core.cell import cell_heights, centred_images, neighbour_pairs, pair_vectors
-from ..core.contacts import (
-    Contacts,
-    balance_floor,
-    contacts_from_pairs,
-    find_contacts,
-    residual_forces,
-)
+from ..core.cell import centred_images
+from ..core.contacts import Contacts, balance_floor, find_contacts, residual_forces
 from ..core.errors import JammingError
 from ..core.packing import Packing
 from ..core.rattlers import find_rattlers
 from ..linalg.hessian import contact_blocks, dof_index, dynamical_matrix
+from .state import (
+    EnthalpyState,
+    NewtonResult,
+    box_basis,
+    box_gradient,
+    stress_error,
+    virial_sum,
+)
 
-__all__ = ["EnthalpyState", "fire", "lbfgs", "newton", "free_rattlers"]
-
-
-@dataclass
-class EnthalpyState:
-    """Mutable working state of a minimisation (not part of the public data model)."""
-
-    x: np.ndarray          # (N, 2) centres
-    scale: float           # cell = scale * cell0
-    cell0: np.ndarray      # (2, 2)
-    radii: np.ndarray      # (N,)
-    law: object
-    pressure: float        # target, absolute units (force / length)
-    fixed_box: bool = False  # True: energy minimisation in a fixed cell (pressure unused)
-    shear: bool = False    # True: the cell shape is free too (cell0 must be upper triangular)
-
-    @property
-    def cell(self):
-        return self.scale * self.cell0
-
-    @property
-    def area(self):
-        return float(np.linalg.det(self.cell))
-
-
-_E_ISO = np.eye(2)[None]
-_E_SHEAR = np.array([[[1.0, 0.0], [0.0, 0.0]], [[0.0, 0.0], [0.0, 1.0]], [[0.0, 1.0], [0.0, 0.0]]])
-
-
-def _box_basis(state) -> np.ndarray:
-    """The box's strain directions ``E_m`` (m, 2, 2): none, ``I``, or xx, yy and upper xy."""
-    if state.fixed_box:
-        return np.zeros((0, 2, 2))
-    return _E_SHEAR if state.shear else _E_ISO
-
-
-def _virial_sum(c) -> np.ndarray:
-    """``W = sum_c f r n n`` (2, 2), force x length; the stress is ``-W / A``."""
-    return np.einsum("c,ca,cb->ab", c.f * c.r, c.n, c.n)
-
-
-def _box_gradient(state, W) -> np.ndarray:
-    """``dH/de_m = (p A I - W) : E_m`` (m,), energy."""
-    M = state.pressure * state.area * np.eye(2) - W
-    return np.einsum("mab,ab->m", _box_basis(state), M)
-
-
-def _stress_error(state, W) -> float:
-    """Relative error of the stress the box mode controls (0 for a fixed box).
-
-    Isotropic: ``|p_cur / p - 1|``; shear: ``max_ab |W_ab / A - p delta_ab| / p``
-    (pressure error, residual shear stress and normal-stress difference).
-    """
-    if state.fixed_box:
-        return 0.0
-    S = W / state.area
-    if state.shear:
-        return float(np.abs(S - state.pressure * np.eye(2)).max() / state.pressure)
-    return abs(0.5 * np.trace(S) / state.pressure - 1.0)
-
-
-def reduce_cell(state) -> None:
-    """Shift the second lattice vector by a whole multiple of the first so the cell
-    stays close to rectangular (the same lattice; positions need no change).
-
-    A shear-stabilised cell drifts in shape; without this a large accumulated
-    shear would shrink the cell height below the neighbour-search cutoff.
-    """
-    c0 = state.cell0
-    m = np.round(c0[0, 1] / c0[0, 0])
-    if m != 0.0:
-        c0 = c0.copy()
-        c0[:, 1] -= m * c0[:, 0]
-        state.cell0 = c0
-
-
-class _VerletList:
-    """Candidate pairs within ``2 R_max + skin``, rebuilt when particles have moved."""
-
-    def __init__(self, state: EnthalpyState, skin: float):
-        self.skin = skin
-        self.rmax = float(state.radii.max())
-        self.build(state)
-
-    def build(self, state):
-        cut = 2.0 * self.rmax + self.skin
-        cut = min(cut, 0.499 * cell_heights(state.cell).min())
-        i, j, shift = neighbour_pairs(state.x, state.cell, cut)
-        # keep a pair only within R_i + R_j + skin (the search used the largest radii):
-        # fewer candidates, and the rebuild criterion below holds for every pair
-        d = pair_vectors(state.x, state.cell, i, j, shift)
-        keep = np.einsum("ij,ij->i", d, d) < (state.radii[i] + state.radii[j] + self.skin) ** 2
-        self.i, self.j, self.shift = i[keep], j[keep], shift[keep]
-        self.shift_f = self.shift.astype(float)
-        self.ri, self.rj = state.radii[self.i], state.radii[self.j]
-        s = self.ri + self.rj
-        self.s, self.s2 = s, s * s
-        self.cut = cut
-        self.x_ref = state.x.copy()
-        self.scale_ref = state.scale
-        self.cell_ref = state.cell.copy()
-        self.builds = getattr(self, "builds", 0) + 1
-
-    def update(self, state):
-        if state.shear:
-            # affine part F of the deformation since the build; pair distances shrink by
-            # at most its smallest singular value
-            F = state.cell @ np.linalg.inv(self.cell_ref)
-            ratio = float(np.linalg.svd(F, compute_uv=False).min())
-            moved = np.sqrt(((state.x - self.x_ref @ F.T) ** 2).sum(axis=1)).max()
-        else:
-            ratio = state.scale / self.scale_ref
-            moved = np.sqrt(((state.x - self.x_ref * ratio) ** 2).sum(axis=1)).max()
-        # a pair left out had r >= min(cut, R_i + R_j + skin) at the build; it now has
-        # r >= ratio * that - 2 * moved, which must stay above R_i + R_j <= 2 R_max
-        # (a shrinking cell hurts the largest pairs, a growing one helps all)
-        rm = 2.0 * self.rmax
-        margin = ratio * (rm + self.skin) - rm if ratio <= 1.0 else self.skin
-        margin = min(margin, ratio * self.cut - rm)
-        if 2.0 * moved >= margin:
-            self.build(state)
-
-    def contacts(self, state) -> Contacts:
-        return contacts_from_pairs(state.x, state.radii, state.cell, state.law, self.i, self.j, self.shift)
-
-    def evaluate(self, state):
-        """Net forces (N, 2), energy and ``W = sum f r n n`` (2, 2) of the overlapping pairs.
-
-        The first-order stages' kernel: the same branch vectors as
-        :func:`granresp.core.cell.pair_vectors` (``(x_j - cell S) - x_i``, so the same
-        round-off), with the image offsets formed from float shifts and without
-        stiffnesses or a :class:`Contacts` record (~2x faster per evaluation).
-        """
-        x, cell = state.x, state.cell
-        if cell[0, 1] == 0.0 and cell[1, 0] == 0.0:
-            off = self.shift_f * np.diag(cell)
-        else:
-            off = self.shift_f[:, :1] * cell[:, 0] + self.shift_f[:, 1:] * cell[:, 1]
-        d = (x[self.j] - off) - x[self.i]
-        r2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
-        sel = np.flatnonzero(r2 < self.s2)
-        d, r = d[sel], np.sqrt(r2[sel])
-        ri, rj = self.ri[sel], self.rj[sel]
-        delta = self.s[sel] - r
-        law = state.law
-        f = law.force(delta, ri, rj)
-        energy = float(law.energy(delta, ri, rj).sum())
-        fd = (f / r)[:, None] * d  # f n
-        n = len(x)
-        i, j = self.i[sel], self.j[sel]
-        force = np.empty((n, 2))
-        for a in range(2):  # two components, not a loop over particles
-            force[:, a] = np.bincount(j, fd[:, a], n) - np.bincount(i, fd[:, a], n)
-        # einsum, not BLAS dot products: on a busy machine threaded BLAS made this
-        # evaluation 10x slower (measured at N = 1e4: 24 ms against 2 ms)
-        W = np.einsum("ca,cb->ab", fd, d)
-        W = 0.5 * (W + W.T)
-        return force, energy, W
-
-
-def _forces(state, nl):
-    """Particle forces (N,2), box forces (m,) on the box variables, the energy,
-    current pressure and relative stress error (:func:`_stress_error`)."""
-    F, energy, W = nl.evaluate(state)
-    p_cur = 0.5 * float(np.trace(W)) / state.area
-    return F, -_box_gradient(state, W), energy, p_cur, _stress_error(state, W)
-
-
-def _apply_box(state, E, de):
-    """Deform cell and positions by ``x -> (I + sum_m de_m E_m) x`` (shear mode)."""
-    Finc = np.eye(2) + np.einsum("m,mab->ab", de, E)
-    state.x = state.x @ Finc.T
-    state.cell0 = Finc @ state.cell0
-
-
-def fire(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, dt0: float,
-         skin: float, progress=None) -> dict:
-    """Relax ``state`` in place with FIRE until ``max |F| <= ftol`` and ``|p/p0 - 1| <= ptol``.
-
-    Returns a dict with ``steps``, ``converged``, ``max_force``, ``pressure``.
-    """
-    n = len(state.radii)
-    mbox = n * (2.0 * float(state.radii.mean())) ** 2
-    sq = np.sqrt(mbox)
-    nl = _VerletList(state, skin)
-    E = _box_basis(state)
-    v = np.zeros((n, 2))
-    vb = np.zeros(len(E))  # velocities of zeta = sqrt(mbox) * (box variables)
-    dt, dtmax, dtmin = dt0, 10.0 * dt0, 0.02 * dt0
-    alpha0, alpha = 0.1, 0.1
-    n_pos, n_delay = 0, 20
-    F, Fb, _, p_cur, perr = _forces(state, nl)
-    Fb /= sq
-    fmax = np.inf
-    for step in range(1, max_steps + 1):
-        P = np.vdot(F, v) + np.vdot(Fb, vb)
-        if P > 0.0:
-            n_pos += 1
-            if n_pos > n_delay:
-                dt = min(dt * 1.1, dtmax)
-                alpha *= 0.99
-        else:
-            n_pos = 0
-            dt = max(dt * 0.5, dtmin)
-            alpha = alpha0
-            # FIRE 2.0: step back half a step before stopping
-            state.x -= 0.5 * dt * v
-            if state.shear:
-                _apply_box(state, E, -0.5 * dt * vb / sq)
-            else:
-                state.scale *= float(np.exp(-0.5 * dt * vb[0] / sq))
-            v[:] = 0.0
-            vb[:] = 0.0
-        v += dt * F
-        vb += dt * Fb
-        vnorm = np.sqrt(np.vdot(v, v) + np.vdot(vb, vb))
-        fnorm = np.sqrt(np.vdot(F, F) + np.vdot(Fb, Fb))
-        if fnorm > 0.0:
-            v = (1.0 - alpha) * v + alpha * (vnorm / fnorm) * F
-            vb = (1.0 - alpha) * vb + alpha * (vnorm / fnorm) * Fb
-        if state.shear:
-            _apply_box(state, E, dt * vb / sq)
-        else:
-            ex = float(np.exp(dt * vb[0] / sq))
-            state.x *= ex
-            state.scale *= ex
-        state.x += dt * v
-        nl.update(state)
-        F, Fb, _, p_cur, perr = _forces(state, nl)
-        Fb /= sq
-        if step % 20 == 0:
-            fmax = np.sqrt((F**2).sum(axis=1)).max()
-            if progress is not None:
-                progress(step, fmax, perr)
-            if fmax <= ftol and perr <= ptol:
-                return {"steps": step, "converged": True, "max_force": fmax, "pressure": p_cur,
-                        "neighbour_builds": nl.builds}
-    fmax = np.sqrt((F**2).sum(axis=1)).max()
-    return {"steps": max_steps, "converged": False, "max_force": fmax, "pressure": p_cur,
-            "neighbour_builds": nl.builds}
-
-
-def lbfgs(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, skin: float,
-          progress=None) -> dict:
-    """Relax ``state`` in place with scipy's L-BFGS on the enthalpy.
-
-    Variables are the reduced centres ``X = F^-1 x`` and the box variables times
-    ``sqrt(N <d>^2)`` (the same mass weighting as FIRE): ``F = e^lam I`` in the
-    isotropic mode, ``F = [[e^a, c], [0, e^b]]`` in the shear mode (``F`` is the
-    deformation of the cell since the call). Near jamming this needs ~10-20x fewer
-    force evaluations than FIRE for the same residual (measured: N = 1000,
-    p = 1e-3 -> 1e-4, 3.6e3 evaluations against 9.1e4 FIRE steps). Stops at
-    ``max |F| <= ftol`` (and the stress error of :func:`_stress_error` within
-    ``ptol``) or when the enthalpy no longer decreases in float64 (then it is
-    restarted with a fresh memory while that still halves the largest force).
-    A hand-written L-BFGS with an Armijo line search was tried: 3x more
-    evaluations than L-BFGS-B's Wolfe line search at N = 3000, so it lost
-    despite L-BFGS-B's ~1 ms of own work per iteration.
-    """
-
-    n = len(state.radii)
-    sq = np.sqrt(n * (2.0 * float(state.radii.mean())) ** 2)
-    nl = _VerletList(state, skin)
-    x_ref, L_ref, cell0_ref = state.x.copy(), state.scale, state.cell0.copy()
-    shear = state.shear
-    area_ref = state.area
-    count = [0]
-
-    class _Done(Exception):
-        pass
-
-    def fg(q):
-        count[0] += 1
-        if shear:
-            a, b, cxy = q[-3:] / sq
-            F = np.array([[np.exp(a), cxy], [0.0, np.exp(b)]])
-            state.cell0 = F @ cell0_ref
-            state.x = q[:-3].reshape(-1, 2) @ F.T
-        else:
-            ex = np.exp(q[-1] / sq)
-            state.scale = L_ref * ex
-            state.x = q[:-1].reshape(-1, 2) * ex
-        nl.update(state)
-        force, energy, W = nl.evaluate(state)
-        area = state.area
-        # H - A_ref p as U + p A_ref (A/A_ref - 1): near jamming p A >> U, and H itself
-        # would resolve changes only down to eps p A, stopping L-BFGS early
-        H = energy + state.pressure * area_ref * float(np.expm1(q[-3] / sq + q[-2] / sq if shear
-                                                                               else 2.0 * q[-1] / sq))
-        if shear:
-            perr = _stress_error(state, W)
-            # dH/dF = (p A I - W) F^-T, chained through F(a, b, c)
-            G = (state.pressure * area * np.eye(2) - W) @ np.linalg.inv(F).T
-            gbox = np.array([G[0, 0] * F[0, 0], G[1, 1] * F[1, 1], G[0, 1]]) / sq
-            gx = -(force @ F)
-        else:
-            fr = float(np.trace(W))
-            perr = abs(fr / (2.0 * area) / state.pressure - 1.0)
-            gbox = np.array([(2.0 * state.pressure * area - fr) / sq])
-            gx = -force * ex
-        if count[0] % 20 == 0 or count[0] >= max_steps:
-            fmax = np.sqrt((force**2).sum(axis=1)).max()
-            if progress is not None:
-                progress(count[0], fmax, perr)
-            if (fmax <= ftol and perr <= ptol) or count[0] >= max_steps:
-                raise _Done
-        return H, np.r_[gx.ravel(), gbox]
-
-    q0 = np.r_[x_ref.ravel(), np.zeros(3 if shear else 1)]
-    # L-BFGS-B's small BLAS calls run 20x slower with threads on a busy 2-core
-    # machine (measured: 0.14 s vs 0.007 s per iteration at N = 1e4)
-
-    with threadpool_limits(limits=1, user_api="blas"):
-        try:
-            # L-BFGS-B stops when an iteration leaves H unchanged in float64 or its line
-            # search fails; near jamming (a floppy network collapsing at low p) that can
-            # happen long before the minimum, and a restart with a fresh memory goes on.
-            # Restart while a run still halves the largest force.
-            fstart = np.inf
-            for _ in range(MAX_RESTARTS + 1):
-                res = so.minimize(fg, q0, jac=True, method="L-BFGS-B",
-                                  options=dict(maxiter=max_steps, maxfun=max_steps - count[0], gtol=0.0,
-                                               ftol=0.0, maxcor=LBFGS_MEMORY))
-                # the last evaluation may have been a rejected line-search trial: go back
-                # to the best point
-                count[0] -= 1
-                fg(res.x)
-                fnow = float(np.abs(res.jac[:-3 if shear else -1]).max())
-                if not fnow < 0.5 * fstart or count[0] >= max_steps:
-                    break
-                fstart, q0 = fnow, res.x
-        except _Done:
-            pass
-    return _lbfgs_result(state, nl, count[0], ftol, ptol)
-
-
-def _lbfgs_result(state, nl, steps, ftol, ptol):
-    state.x = np.array(state.x)
-    F, Fb, _, p_cur, perr = _forces(state, nl)
-    fmax = np.sqrt((F**2).sum(axis=1)).max()
-    return {"steps": steps, "converged": bool(fmax <= ftol and perr <= ptol), "max_force": fmax,
-            "pressure": p_cur, "neighbour_builds": nl.builds}
-
-
-#: restarts of L-BFGS-B after it stops short of the tolerance (see :func:`lbfgs`)
-MAX_RESTARTS = 5
-#: L-BFGS-B memory (correction pairs)
-LBFGS_MEMORY = 20
+__all__ = ["newton", "polish", "free_rattlers", "escape_saddle", "ESCAPE_DENSE_MAX"]
 
 
 class _RattlersStuck(Exception):
@@ -496,10 +126,10 @@ def _all_contacts(state):
 
 
 def _gradient(state, c):
-    """Gradient of H: particle part (N,2), box part (m,), and ``W`` (:func:`_virial_sum`)."""
+    """Gradient of H: particle part (N,2), box part (m,), and ``W`` (:func:`virial_sum`)."""
     n = len(state.radii)
-    W = _virial_sum(c)
-    return -residual_forces(c, n), _box_gradient(state, W), W
+    W = virial_sum(c)
+    return -residual_forces(c, n), box_gradient(state, W), W
 
 
 def _balance_floor(state, c):
@@ -511,7 +141,7 @@ def _relative_residual(state, c, g, W):
     if not len(c) or not len(g):
         return np.inf
     fres = np.sqrt((g**2).sum(axis=1)).max() / float(c.f.mean())
-    return max(fres, _stress_error(state, W))
+    return max(fres, stress_error(state, W))
 
 
 def _box_hessian(c, dof, E, pA):
@@ -617,7 +247,7 @@ def escape_saddle(state: EnthalpyState) -> bool:
 
 
 def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50, roundoff_test: str = "l2",
-           pinched: str = "stop") -> dict:
+           pinched: str = "stop") -> NewtonResult:
     """Polish ``state`` in place by Newton–Raphson on the enthalpy.
 
     Each step solves the bordered system on the current non-rattlers, damped
@@ -664,7 +294,7 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50, rou
     it = 0
     mbox = n * (2.0 * float(state.radii.mean())) ** 2
     mu, mu0 = 0.0, 1e-8 * float(np.median(c.k)) if len(c) else 0.0
-    E = _box_basis(state)
+    E = box_basis(state)
     nbox = len(E)
     for it in range(1, max_iter + 1):
         rattler = find_rattlers(c.i, c.j, c.n, n)
@@ -764,8 +394,8 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50, rou
     g, gb, W = _gradient(state, c)
     res = _relative_residual(state, c, g[~rattler], W)
     floor = _balance_floor(state, c)
-    return {"converged": converged or res <= max(rtol, 10.0 * floor), "iterations": it,
-            "residual": res, "floor": floor, "history": history, "seconds": time.perf_counter() - t0}
+    return NewtonResult(converged=bool(converged or res <= max(rtol, 10.0 * floor)), iterations=it, residual=res,
+                        floor=floor, history=history, seconds=time.perf_counter() - t0)
 
 
 def polish(packing, *, fixed_box: bool = True, shear: bool = False, pressure: float | None = None,
@@ -789,9 +419,9 @@ def polish(packing, *, fixed_box: bool = True, shear: bool = False, pressure: fl
                           radii=np.array(packing.radii), law=packing.contact_law,
                           pressure=p, fixed_box=fixed_box, shear=bool(shear and not fixed_box))
     info = newton(state, rtol=rtol)
-    if not info["converged"]:
+    if not info.converged:
         raise JammingError("Newton polishing did not converge (is the packing near a minimum?)",
-                           residual=info["residual"])
+                           residual=info.residual)
     rect = state.cell[0, 1] == 0.0 and state.cell[1, 0] == 0.0
     box = np.diag(state.cell).copy() if np.asarray(packing.box).shape == (2,) and rect else state.cell
     return Packing(positions=state.x, radii=packing.radii, box=box, law=packing.law, alpha=packing.alpha,
