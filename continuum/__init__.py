@@ -16,13 +16,21 @@ the virial stress is negative in compression).  This package never imports
 from . import analytic
 from .api import inflation, periodic_point_load, point_load
 from .problems import (
-                       InflationProblem,
-                       PeriodicPointLoadProblem,
-                       PointLoadProblem,
-                       Solution,
+    InflationProblem,
+    PeriodicPointLoadProblem,
+    PointLoadProblem,
+    Solution,
 )
 from .solve import SolverInfo
 
-__all__ = ["analytic", "point_load", "inflation", "periodic_point_load",
-           "PointLoadProblem", "InflationProblem", "PeriodicPointLoadProblem",
-           "Solution", "SolverInfo"]
+__all__ = [
+    "analytic",
+    "point_load",
+    "inflation",
+    "periodic_point_load",
+    "PointLoadProblem",
+    "InflationProblem",
+    "PeriodicPointLoadProblem",
+    "Solution",
+    "SolverInfo",
+]

@@ -21,8 +21,7 @@ def positive(name: str, value) -> float:
 
 def real(name: str, value) -> float:
     """Return ``value`` as a finite float (bools and strings are refused)."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(
-            value, (numbers.Real, np.floating, np.integer)):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
         raise ValueError(f"{name} must be a real number, got {value!r}")
     x = float(value)
     if not np.isfinite(x):
@@ -40,8 +39,7 @@ def vector2(name: str, value) -> np.ndarray:
     try:
         v = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a 2-vector of real numbers, "
-                         f"got {value!r}") from None
+        raise ValueError(f"{name} must be a 2-vector of real numbers, got {value!r}") from None
     if v.shape != (2,):
         raise ValueError(f"{name} must be a 2-vector, got shape {v.shape}")
     if not np.all(np.isfinite(v)):
@@ -54,8 +52,7 @@ def points(name: str, value) -> np.ndarray:
     try:
         p = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be an (M, 2) array of coordinates")\
-            from None
+        raise ValueError(f"{name} must be an (M, 2) array of coordinates") from None
     if p.ndim == 1 and p.shape == (2,):
         p = p[None, :]
     if p.ndim != 2 or p.shape[1] != 2:
@@ -74,16 +71,13 @@ def order(value) -> int:
 
 def count(name: str, value) -> int:
     """A non-negative integer (bools and floats are refused)."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(
-            value, (numbers.Integral, np.integer)) or value < 0:
-        raise ValueError(f"{name} must be a non-negative integer, "
-                         f"got {value!r}")
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Integral, np.integer)) or value < 0:
+        raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
     return int(value)
 
 
 def solver(value) -> str:
     """Linear solver name: 'auto', 'direct' or 'amg'."""
     if not isinstance(value, str) or value not in ("auto", "direct", "amg"):
-        raise ValueError(f"solver must be 'auto', 'direct' or 'amg', "
-                         f"got {value!r}")
+        raise ValueError(f"solver must be 'auto', 'direct' or 'amg', got {value!r}")
     return value

@@ -37,15 +37,12 @@ def traction_jump_indicator(sol) -> np.ndarray:
     basis = sol.basis
     mesh = basis.mesh
     lam, mu = sol.K - sol.G, sol.G
-    fb = [InteriorFacetBasis(mesh, basis.elem, side=i,
-                             intorder=2 * sol.problem.order)
-          for i in (0, 1)]
+    fb = [InteriorFacetBasis(mesh, basis.elem, side=i, intorder=2 * sol.problem.order) for i in (0, 1)]
     w = {f"u{i}": fb[i].interpolate(sol.dofs) for i in (0, 1)}
 
     def sigma(u):
         e = sym_grad(u)
-        return lam * (e[0, 0] + e[1, 1]) * np.eye(2)[:, :, None, None] \
-            + 2.0 * mu * e
+        return lam * (e[0, 0] + e[1, 1]) * np.eye(2)[:, :, None, None] + 2.0 * mu * e
 
     @Functional
     def jump(w):
@@ -65,9 +62,20 @@ def _straight(mesh) -> MeshTri:
     return MeshTri(np.ascontiguousarray(mesh.doflocs[:, :nv]), mesh.t)
 
 
-def adaptive_point_load(K, G, radius, force, mesh_size=None, order=2,
-                        smear=None, grading=1.0, min_size=None,
-                        solver="auto", steps=3, theta=0.5):
+def adaptive_point_load(
+    K,
+    G,
+    radius,
+    force,
+    mesh_size=None,
+    order=2,
+    smear=None,
+    grading=1.0,
+    min_size=None,
+    solver="auto",
+    steps=3,
+    theta=0.5,
+):
     """Solve, estimate, refine ``steps`` times; return the last Solution.
 
     Starts from :func:`continuum.mesh.disk_mesh` with the given sizes (a
@@ -79,20 +87,17 @@ def adaptive_point_load(K, G, radius, force, mesh_size=None, order=2,
     theta = _checks.real("adaptive_theta", theta)
     if not 0.0 <= theta < 1.0:
         raise ValueError(f"adaptive_theta must be in [0, 1), got {theta!r}")
-    h = R / 10 if mesh_size is None else _checks.positive("mesh_size",
-                                                          mesh_size)
+    h = R / 10 if mesh_size is None else _checks.positive("mesh_size", mesh_size)
     mesh = disk_mesh(R, h, grading, h / 5 if min_size is None else min_size)
     for step in range(steps + 1):
-        prob = PointLoadProblem(R, order=order, smear=smear, solver=solver,
-                                mesh=mesh)
+        prob = PointLoadProblem(R, order=order, smear=smear, solver=solver, mesh=mesh)
         sol = prob.solve(K, G, force)
         if step == steps:
             return sol
         m = prob.mesh
         x = m.doflocs[:, m.t[:3]]
-        area = 0.5 * np.abs((x[0, 1] - x[0, 0]) * (x[1, 2] - x[1, 0])
-                            - (x[0, 2] - x[0, 0]) * (x[1, 1] - x[1, 0]))
-        eta = area * traction_jump_indicator(sol)   # h_T^2 ~ area
+        area = 0.5 * np.abs((x[0, 1] - x[0, 0]) * (x[1, 2] - x[1, 0]) - (x[0, 2] - x[0, 0]) * (x[1, 1] - x[1, 0]))
+        eta = area * traction_jump_indicator(sol)  # h_T^2 ~ area
         # Doerfler (bulk) marking: the largest indicators carrying a
         # fraction theta of the total
         order_ = np.argsort(eta)[::-1]

@@ -46,9 +46,13 @@ import numpy as np
 from . import _checks
 
 __all__ = [
-    "clamped_disk_displacement", "clamped_disk_stress",
-    "kelvin_displacement", "kelvin_stress",
-    "lame_displacement", "lame_stress", "lame_coefficient",
+    "clamped_disk_displacement",
+    "clamped_disk_stress",
+    "kelvin_displacement",
+    "kelvin_stress",
+    "lame_displacement",
+    "lame_stress",
+    "lame_coefficient",
     "stress_from_gradient",
 ]
 
@@ -81,8 +85,7 @@ def _prepare(K, G, points, force):
     lam, mu = K - G, G
     r2 = np.einsum("mi,mi->m", x, x)
     if np.any(r2 == 0.0):
-        raise ValueError("points must not contain the load point (origin), "
-                         "where the solution is singular")
+        raise ValueError("points must not contain the load point (origin), where the solution is singular")
     return lam, mu, x, F, r2
 
 
@@ -92,16 +95,18 @@ def _kelvin_parts(lam, mu, x, F, r2):
     C = 1.0 / (4.0 * np.pi * mu * (lam + 2.0 * mu))
     a, b = lam + 3.0 * mu, lam + mu
     xF = x @ F
-    u = C * (-0.5 * a * np.log(r2)[:, None] * F
-             + b * x * (xF / r2)[:, None])
+    u = C * (-0.5 * a * np.log(r2)[:, None] * F + b * x * (xF / r2)[:, None])
     eye = np.eye(2)
     # d/dx_k [x_i (x.F)/r^2]
     #     = (delta_ik x.F + x_i F_k)/r^2 - 2 x_i x_k x.F/r^4
-    grad = C * (-a * F[None, :, None] * x[:, None, :] / r2[:, None, None]
-                + b * ((eye * xF[:, None, None]
-                        + x[:, :, None] * F[None, None, :]) / r2[:, None, None]
-                       - 2.0 * x[:, :, None] * x[:, None, :]
-                       * (xF / r2 ** 2)[:, None, None]))
+    grad = C * (
+        -a * F[None, :, None] * x[:, None, :] / r2[:, None, None]
+        + b
+        * (
+            (eye * xF[:, None, None] + x[:, :, None] * F[None, None, :]) / r2[:, None, None]
+            - 2.0 * x[:, :, None] * x[:, None, :] * (xF / r2**2)[:, None, None]
+        )
+    )
     return u, grad, C
 
 
@@ -146,13 +151,14 @@ def _clamped(K, G, radius, points, force):
     xF = x @ F
     # Regular part C b [-x (x.F)/R^2 - c F + c r^2 F/R^2] plus the constant
     # C a ln R F that makes u(R) = 0.
-    u = u + C * ((lam + 3.0 * mu) * np.log(R) * F
-                 + b * (-x * xF[:, None] / R ** 2 - c * F
-                        + c * (r2 / R ** 2)[:, None] * F))
+    u = u + C * (
+        (lam + 3.0 * mu) * np.log(R) * F + b * (-x * xF[:, None] / R**2 - c * F + c * (r2 / R**2)[:, None] * F)
+    )
     eye = np.eye(2)
     grad = grad + C * b * (
-        -(eye * xF[:, None, None] + x[:, :, None] * F[None, None, :]) / R ** 2
-        + 2.0 * c * F[None, :, None] * x[:, None, :] / R ** 2)
+        -(eye * xF[:, None, None] + x[:, :, None] * F[None, None, :]) / R**2
+        + 2.0 * c * F[None, :, None] * x[:, None, :] / R**2
+    )
     return u, grad
 
 
@@ -192,7 +198,7 @@ def lame_coefficient(radius, inner_radius, inner_displacement) -> float:
     U = _checks.real("inner_displacement", inner_displacement)
     if not a < R:
         raise ValueError(f"inner_radius must be < radius, got {a} >= {R}")
-    return U * a * R ** 2 / (R ** 2 - a ** 2)
+    return U * a * R**2 / (R**2 - a**2)
 
 
 def _lame(K, G, radius, inner_radius, points, inner_displacement):
@@ -205,25 +211,21 @@ def _lame(K, G, radius, inner_radius, points, inner_displacement):
     return B, float(radius), x, r2
 
 
-def lame_displacement(K, G, radius, inner_radius, points,
-                      inner_displacement) -> np.ndarray:
+def lame_displacement(K, G, radius, inner_radius, points, inner_displacement) -> np.ndarray:
     """Displacement of the clamped annulus with a prescribed radial
     displacement ``inner_displacement`` (length, > 0 inflates) at
     ``r = inner_radius``; shape (M, 2).  Independent of K and G."""
-    B, R, x, r2 = _lame(K, G, radius, inner_radius, points,
-                        inner_displacement)
+    B, R, x, r2 = _lame(K, G, radius, inner_radius, points, inner_displacement)
     # u = B (1/r - r/R^2) x/r = B x (1/r^2 - 1/R^2)
-    return B * x * (1.0 / r2 - 1.0 / R ** 2)[:, None]
+    return B * x * (1.0 / r2 - 1.0 / R**2)[:, None]
 
 
-def lame_stress(K, G, radius, inner_radius, points,
-                inner_displacement) -> np.ndarray:
+def lame_stress(K, G, radius, inner_radius, points, inner_displacement) -> np.ndarray:
     """Cauchy stress (tension positive) of :func:`lame_displacement`,
     shape (M, 2, 2), force/length."""
-    B, R, x, r2 = _lame(K, G, radius, inner_radius, points,
-                        inner_displacement)
+    B, R, x, r2 = _lame(K, G, radius, inner_radius, points, inner_displacement)
     nn = x[:, :, None] * x[:, None, :] / r2[:, None, None]
     eye = np.eye(2)
-    srr = -2.0 * B * (K / R ** 2 + G / r2)
-    stt = -2.0 * B * (K / R ** 2 - G / r2)
+    srr = -2.0 * B * (K / R**2 + G / r2)
+    stt = -2.0 * B * (K / R**2 - G / r2)
     return srr[:, None, None] * nn + stt[:, None, None] * (eye - nn)

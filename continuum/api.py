@@ -53,9 +53,20 @@ def _key(x):
         return tuple(np.asarray(x, dtype=float).ravel().tolist())
 
 
-def point_load(K, G, radius, force, mesh_size=None, order=2, smear=None,
-               grading=1.0, min_size=None, solver="auto", adaptive=0,
-               adaptive_theta=0.5) -> Solution:
+def point_load(
+    K,
+    G,
+    radius,
+    force,
+    mesh_size=None,
+    order=2,
+    smear=None,
+    grading=1.0,
+    min_size=None,
+    solver="auto",
+    adaptive=0,
+    adaptive_theta=0.5,
+) -> Solution:
     """Clamped disk with a point force at its centre.
 
     Parameters
@@ -91,18 +102,27 @@ def point_load(K, G, radius, force, mesh_size=None, order=2, smear=None,
     solver = _checks.solver(solver)
     adaptive = _checks.count("adaptive", adaptive)
     if adaptive:
-        return adaptive_point_load(K, G, radius, F, mesh_size, order, smear,
-                                   grading, min_size, solver, int(adaptive),
-                                   adaptive_theta)
-    prob = _point_load_problem(_key(radius), _key(mesh_size), _key(order),
-                               _key(smear), _key(grading), _key(min_size),
-                               solver)
+        return adaptive_point_load(
+            K, G, radius, F, mesh_size, order, smear, grading, min_size, solver, int(adaptive), adaptive_theta
+        )
+    prob = _point_load_problem(
+        _key(radius), _key(mesh_size), _key(order), _key(smear), _key(grading), _key(min_size), solver
+    )
     return prob.solve(K, G, F)
 
 
-def inflation(K, G, radius, inner_radius, inner_displacement=None,
-              mesh_size=None, order=2, grading=1.0, min_size=None,
-              solver="auto") -> Solution:
+def inflation(
+    K,
+    G,
+    radius,
+    inner_radius,
+    inner_displacement=None,
+    mesh_size=None,
+    order=2,
+    grading=1.0,
+    min_size=None,
+    solver="auto",
+) -> Solution:
     """Clamped disk with an expanding hole: the Lamé problem.
 
     Parameters
@@ -126,17 +146,16 @@ def inflation(K, G, radius, inner_radius, inner_displacement=None,
     K, G = _checks.moduli(K, G)
     solver = _checks.solver(solver)
     a = _checks.positive("inner_radius", inner_radius)
-    U = 0.01 * a if inner_displacement is None else _checks.real(
-        "inner_displacement", inner_displacement)
-    prob = _inflation_problem(_key(radius), _key(inner_radius),
-                              _key(mesh_size), _key(order), _key(grading),
-                              _key(min_size), solver)
+    U = 0.01 * a if inner_displacement is None else _checks.real("inner_displacement", inner_displacement)
+    prob = _inflation_problem(
+        _key(radius), _key(inner_radius), _key(mesh_size), _key(order), _key(grading), _key(min_size), solver
+    )
     return prob.solve(K, G, U)
 
 
-def periodic_point_load(K, G, box, force, mesh_size=None, order=2,
-                        levels=4, refine_radius=6.0, smear=None,
-                        solver="auto") -> Solution:
+def periodic_point_load(
+    K, G, box, force, mesh_size=None, order=2, levels=4, refine_radius=6.0, smear=None, solver="auto"
+) -> Solution:
     """Periodic rectangle with a point force at the origin balanced by a
     uniform body force; zero mean displacement.
 
@@ -161,7 +180,7 @@ def periodic_point_load(K, G, box, force, mesh_size=None, order=2,
     K, G = _checks.moduli(K, G)
     F = _checks.vector2("force", force)
     solver = _checks.solver(solver)
-    prob = _periodic_problem(_key(box), _key(mesh_size), _key(order),
-                             _key(levels), _key(refine_radius), _key(smear),
-                             solver)
+    prob = _periodic_problem(
+        _key(box), _key(mesh_size), _key(order), _key(levels), _key(refine_radius), _key(smear), solver
+    )
     return prob.solve(K, G, F)

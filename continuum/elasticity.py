@@ -30,8 +30,7 @@ from skfem import (
 )
 from skfem.helpers import ddot, div, sym_grad
 
-__all__ = ["vector_basis", "StiffnessParts", "assemble_parts",
-           "gaussian_load", "uniform_load", "rigid_body_modes"]
+__all__ = ["vector_basis", "StiffnessParts", "assemble_parts", "gaussian_load", "uniform_load", "rigid_body_modes"]
 
 
 def vector_basis(mesh, order: int) -> Basis:
@@ -69,12 +68,10 @@ class StiffnessParts:
 
 def assemble_parts(basis: Basis) -> StiffnessParts:
     """Assemble the two modulus-free parts of the stiffness."""
-    return StiffnessParts(_div_div.assemble(basis).tocsr(),
-                          _eps_eps.assemble(basis).tocsr())
+    return StiffnessParts(_div_div.assemble(basis).tocsr(), _eps_eps.assemble(basis).tocsr())
 
 
-def gaussian_load(basis: Basis, smear: float, norm: float = 1.0
-                  ) -> np.ndarray:
+def gaussian_load(basis: Basis, smear: float, norm: float = 1.0) -> np.ndarray:
     """Load vectors of a unit Gaussian body force centred at the origin.
 
     The density is ``exp(-r^2 / (2 smear^2)) / (2 pi smear^2 norm)``:
@@ -87,13 +84,14 @@ def gaussian_load(basis: Basis, smear: float, norm: float = 1.0
     ndarray, shape (N, 2)
         Columns: unit force along x and along y.
     """
-    c = 1.0 / (2.0 * np.pi * smear ** 2 * norm)
+    c = 1.0 / (2.0 * np.pi * smear**2 * norm)
 
     def form(e):
         @LinearForm
         def f(v, w):
             r2 = w.x[0] ** 2 + w.x[1] ** 2
-            return c * np.exp(-0.5 * r2 / smear ** 2) * v[e]
+            return c * np.exp(-0.5 * r2 / smear**2) * v[e]
+
         return f.assemble(basis)
 
     return np.column_stack([form(0), form(1)])
@@ -117,7 +115,7 @@ def uniform_load(basis: Basis) -> np.ndarray:
 def rigid_body_modes(basis: Basis, rotation: bool = True) -> np.ndarray:
     """Near-nullspace for AMG: translations (and the infinitesimal rotation
     ``(-y, x)``) sampled at the dof locations; shape (N, 3) or (N, 2)."""
-    x = basis.doflocs            # (2, N): location of each dof
+    x = basis.doflocs  # (2, N): location of each dof
     comp = np.zeros(basis.N, dtype=int)
     comp[basis.nodal_dofs[1]] = 1
     if basis.facet_dofs.size:

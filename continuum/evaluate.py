@@ -76,8 +76,7 @@ class PointLocator:
         v = self.nodes[:, :3, cells]
         e1, e2, r = v[:, 1] - v[:, 0], v[:, 2] - v[:, 0], x - v[:, 0]
         det = e1[0] * e2[1] - e1[1] * e2[0]
-        return np.array([r[0] * e2[1] - r[1] * e2[0],
-                         e1[0] * r[1] - e1[1] * r[0]]) / det
+        return np.array([r[0] * e2[1] - r[1] * e2[0], e1[0] * r[1] - e1[1] * r[0]]) / det
 
     def _reference(self, x: np.ndarray, cells: np.ndarray, iters: int = 20):
         """Reference coordinates of x (2, n) in cells: exact for affine
@@ -85,19 +84,18 @@ class PointLocator:
         X = self._affine(x, cells)
         if self._nloc == 3:
             return X
-        G = self.nodes[:, :, cells]                      # (2, nloc, n)
+        G = self.nodes[:, :, cells]  # (2, nloc, n)
         with np.errstate(all="ignore"):
             for _ in range(iters):
                 F = np.zeros_like(x)
-                J = np.zeros((2, 2, x.shape[1]))         # dx_d / dX_k
+                J = np.zeros((2, 2, x.shape[1]))  # dx_d / dX_k
                 for j in range(self._nloc):
                     phi, dphi = self.gelem.lbasis(X, j)
                     F += G[:, j] * phi
                     J += G[:, j][:, None] * dphi[None]
                 det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
                 r = x - F
-                dX = np.array([J[1, 1] * r[0] - J[0, 1] * r[1],
-                               -J[1, 0] * r[0] + J[0, 0] * r[1]]) / det
+                dX = np.array([J[1, 1] * r[0] - J[0, 1] * r[1], -J[1, 0] * r[0] + J[0, 0] * r[1]]) / det
                 X = X + dX
                 if not np.any(np.abs(dX) > 1e-14):
                     break
@@ -109,8 +107,7 @@ class PointLocator:
         v = -np.minimum(np.minimum(X[0], X[1]), 1.0 - X[0] - X[1])
         return np.where(np.isfinite(v), np.maximum(v, 0.0), np.inf)
 
-    def locate(self, points: np.ndarray, tol: float = 1e-9,
-               snap: float = 1e-2):
+    def locate(self, points: np.ndarray, tol: float = 1e-9, snap: float = 1e-2):
         """Return the element index and reference coordinates of each point.
 
         Parameters
@@ -138,7 +135,7 @@ class PointLocator:
         M = points.shape[0]
         cells = np.full(M, -1)
         X = np.zeros((2, M))
-        best = np.full(M, np.inf)          # smallest violation seen so far
+        best = np.full(M, np.inf)  # smallest violation seen so far
         todo = np.arange(M)
         for k in (8, 40, 200):
             k = min(k, self.nelems)
@@ -168,8 +165,7 @@ class PointLocator:
         bad = best > snap
         if bad.any():
             i = np.nonzero(bad)[0]
-            raise ValueError(f"points outside the domain: {len(i)} of {M},"
-                             f" e.g. {points[i[0]].tolist()}")
+            raise ValueError(f"points outside the domain: {len(i)} of {M}, e.g. {points[i[0]].tolist()}")
         # round-off inside the element: clip; snapped points: extrapolate
         inside = best <= tol
         X[:, inside] = np.clip(X[:, inside], 0.0, 1.0)
@@ -184,20 +180,20 @@ class PointLocator:
         vals, grads = [], []
         for j in range(b.Nbfun):
             f = b.elem.gbasis(b.mapping, Xr, j, tind=cells)[0]
-            vals.append(np.asarray(f)[..., 0])   # values, (2, M)
-            grads.append(f.grad[..., 0])         # (2, 2, M)
-        vals = np.array(vals)                    # (nb, 2, M)
-        grads = np.array(grads)                  # (nb, 2, 2, M)
-        cols = b.element_dofs[:, cells]          # (nb, M)
+            vals.append(np.asarray(f)[..., 0])  # values, (2, M)
+            grads.append(f.grad[..., 0])  # (2, 2, M)
+        vals = np.array(vals)  # (nb, 2, M)
+        grads = np.array(grads)  # (nb, 2, 2, M)
+        cols = b.element_dofs[:, cells]  # (nb, M)
         m = np.arange(M)
         rows_v = 2 * m[None, None, :] + np.arange(2)[None, :, None]
         cols_v = np.broadcast_to(cols[:, None, :], vals.shape)
-        value = csr_matrix((vals.ravel(), (np.broadcast_to(
-            rows_v, vals.shape).ravel(), cols_v.ravel())), shape=(2 * M, N))
-        rows_g = (4 * m[None, None, None, :]
-                  + 2 * np.arange(2)[None, :, None, None]
-                  + np.arange(2)[None, None, :, None])
+        value = csr_matrix(
+            (vals.ravel(), (np.broadcast_to(rows_v, vals.shape).ravel(), cols_v.ravel())), shape=(2 * M, N)
+        )
+        rows_g = 4 * m[None, None, None, :] + 2 * np.arange(2)[None, :, None, None] + np.arange(2)[None, None, :, None]
         cols_g = np.broadcast_to(cols[:, None, None, :], grads.shape)
-        gradient = csr_matrix((grads.ravel(), (np.broadcast_to(
-            rows_g, grads.shape).ravel(), cols_g.ravel())), shape=(4 * M, N))
+        gradient = csr_matrix(
+            (grads.ravel(), (np.broadcast_to(rows_g, grads.shape).ravel(), cols_g.ravel())), shape=(4 * M, N)
+        )
         return PointOperators(value, gradient, cells)

@@ -40,12 +40,12 @@ def _nodes_and_values(sol):
         return p, geo.t, vdofs, "triangle"
     # P2: one node per (unfolded) edge
     if type(geo).__name__ == "MeshTri2":
-        mid = geo.doflocs[:, nv:nv + geo.facets.shape[1]]
+        mid = geo.doflocs[:, nv : nv + geo.facets.shape[1]]
     else:
         mid = p[:, geo.facets].mean(axis=1)
     if periodic:
         fmap = np.empty(geo.facets.shape[1], dtype=np.int64)
-        fmap[geo.t2f] = mesh.t2f          # same elements, same local edges
+        fmap[geo.t2f] = mesh.t2f  # same elements, same local edges
         fdofs = basis.facet_dofs[:, fmap]
     else:
         fdofs = basis.facet_dofs
@@ -67,15 +67,14 @@ def _centroid_stress(sol):
 def to_meshio(sol):
     """Convert a :class:`~continuum.problems.Solution` to ``meshio.Mesh``."""
     x, cells, dofs, kind = _nodes_and_values(sol)
-    u = sol.dofs[dofs].T                                  # (n, 2)
+    u = sol.dofs[dofs].T  # (n, 2)
     s = _centroid_stress(sol)
     zeros = np.zeros((x.shape[1], 1))
     return meshio.Mesh(
         points=np.hstack([x.T, zeros]),
         cells=[(kind, np.ascontiguousarray(cells.T))],
         point_data={"displacement": np.hstack([u, zeros])},
-        cell_data={"sigma_xx": [s[:, 0, 0]], "sigma_xy": [s[:, 0, 1]],
-                   "sigma_yy": [s[:, 1, 1]]},
+        cell_data={"sigma_xx": [s[:, 0, 0]], "sigma_xy": [s[:, 0, 1]], "sigma_yy": [s[:, 1, 1]]},
     )
 
 
@@ -90,8 +89,6 @@ def save(sol, path) -> None:
         try:
             meshio.xdmf.write(path, m, data_format="XML")
         except ModuleNotFoundError as err:
-            raise ModuleNotFoundError(
-                "writing XDMF with meshio needs h5py (not installed); "
-                "use .vtu") from err
+            raise ModuleNotFoundError("writing XDMF with meshio needs h5py (not installed); use .vtu") from err
     else:
         meshio.write(path, m)

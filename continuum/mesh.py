@@ -23,16 +23,15 @@ from skfem import MeshTri, MeshTri1DG, MeshTri2
 
 from . import _checks
 
-__all__ = ["disk_mesh", "annulus_mesh", "curved", "periodic_box_mesh",
-           "size_function"]
+__all__ = ["disk_mesh", "annulus_mesh", "curved", "periodic_box_mesh", "size_function"]
 
 
-def size_function(mesh_size: float, radius: float, grading: float,
-                  min_size: float):
+def size_function(mesh_size: float, radius: float, grading: float, min_size: float):
     """Return ``h(r) = max(min_size, mesh_size * (r/radius)**grading)``."""
+
     def h(r):
-        return np.maximum(min_size, mesh_size * (np.asarray(r) / radius)
-                          ** grading)
+        return np.maximum(min_size, mesh_size * (np.asarray(r) / radius) ** grading)
+
     return h
 
 
@@ -42,8 +41,7 @@ def _ring_radii(h, r_in: float, r_out: float) -> np.ndarray:
     s = np.linspace(r_in, r_out, 4001)
     # number of rows between r and r_out: integral of dr / (h sqrt(3)/2)
     dens = 1.0 / (h(s) * np.sqrt(3.0) / 2.0)
-    cum = np.concatenate([[0.0], np.cumsum(0.5 * (dens[1:] + dens[:-1])
-                                           * np.diff(s))])
+    cum = np.concatenate([[0.0], np.cumsum(0.5 * (dens[1:] + dens[:-1]) * np.diff(s))])
     n = max(1, int(round(cum[-1])))
     return np.interp(np.linspace(cum[-1], 0.0, n + 1), cum, s)
 
@@ -60,18 +58,17 @@ def _ring_points(radii: np.ndarray, h) -> np.ndarray:
 
 def _defaults(radius, mesh_size, grading, min_size):
     R = _checks.positive("radius", radius)
-    h = R / 10.0 if mesh_size is None else _checks.positive("mesh_size",
-                                                            mesh_size)
+    h = R / 10.0 if mesh_size is None else _checks.positive("mesh_size", mesh_size)
     g = _checks.real("grading", grading)
     if not 0.0 <= g <= 1.0:
         raise ValueError(f"grading must be in [0, 1], got {grading!r}")
-    hmin = h / 5.0 if min_size is None else _checks.positive("min_size",
-                                                               min_size)
+    hmin = h / 5.0 if min_size is None else _checks.positive("min_size", min_size)
     return R, h, g, min(hmin, h)
 
 
-def disk_mesh(radius: float, mesh_size: float | None = None,
-              grading: float = 1.0, min_size: float | None = None) -> MeshTri:
+def disk_mesh(
+    radius: float, mesh_size: float | None = None, grading: float = 1.0, min_size: float | None = None
+) -> MeshTri:
     """Triangulated disk centred at the origin, with a node at the origin.
 
     Parameters
@@ -99,9 +96,13 @@ def disk_mesh(radius: float, mesh_size: float | None = None,
     return _triangulate(pts)
 
 
-def annulus_mesh(radius: float, inner_radius: float,
-                 mesh_size: float | None = None, grading: float = 1.0,
-                 min_size: float | None = None) -> MeshTri:
+def annulus_mesh(
+    radius: float,
+    inner_radius: float,
+    mesh_size: float | None = None,
+    grading: float = 1.0,
+    min_size: float | None = None,
+) -> MeshTri:
     """Triangulated annulus ``inner_radius <= r <= radius``.
 
     Parameters as :func:`disk_mesh`; the grading refines toward the hole.
@@ -126,8 +127,7 @@ def _triangulate(pts: np.ndarray) -> MeshTri:
     p = pts.T
     # Co-circular ring nodes may give (near) zero-area slivers on the hull.
     x = p[:, t]
-    area = 0.5 * ((x[0, 1] - x[0, 0]) * (x[1, 2] - x[1, 0])
-                  - (x[0, 2] - x[0, 0]) * (x[1, 1] - x[1, 0]))
+    area = 0.5 * ((x[0, 1] - x[0, 0]) * (x[1, 2] - x[1, 0]) - (x[0, 2] - x[0, 0]) * (x[1, 1] - x[1, 0]))
     scale = np.max(np.abs(p)) ** 2
     t = t[:, np.abs(area) > 1e-12 * scale]
     return MeshTri(np.ascontiguousarray(p), np.ascontiguousarray(t))
@@ -153,8 +153,7 @@ def curved(mesh: MeshTri, circles=((0.0, 0.0, None),)) -> MeshTri2:
         c = np.array([[cx], [cy]])
         dist = np.linalg.norm(mesh.p - c, axis=0)
         rad = dist.max() if rad is None else rad
-        on = np.all(np.isclose(dist[mesh.facets[:, facets]], rad,
-                               rtol=1e-9), axis=0)
+        on = np.all(np.isclose(dist[mesh.facets[:, facets]], rad, rtol=1e-9), axis=0)
         d = doflocs[:, mid[on]] - c
         doflocs[:, mid[on]] = c + rad * d / np.linalg.norm(d, axis=0)
     return MeshTri2(doflocs, m2.t)
@@ -174,15 +173,13 @@ def _crossed_grid(x: np.ndarray, y: np.ndarray) -> MeshTri:
     n00, n10 = i * ny + j, (i + 1) * ny + j
     n01, n11 = i * ny + j + 1, (i + 1) * ny + j + 1
     c = nx * ny + i * (ny - 1) + j
-    t = np.hstack([np.vstack([n00, n10, c]), np.vstack([n10, n11, c]),
-                   np.vstack([n11, n01, c]), np.vstack([n01, n00, c])])
-    return MeshTri(np.ascontiguousarray(np.vstack([corners, centres]).T),
-                   np.ascontiguousarray(t))
+    t = np.hstack(
+        [np.vstack([n00, n10, c]), np.vstack([n10, n11, c]), np.vstack([n11, n01, c]), np.vstack([n01, n00, c])]
+    )
+    return MeshTri(np.ascontiguousarray(np.vstack([corners, centres]).T), np.ascontiguousarray(t))
 
 
-def periodic_box_mesh(box, mesh_size: float | None = None,
-                      levels: int = 4, refine_radius: float = 6.0
-                      ) -> MeshTri1DG:
+def periodic_box_mesh(box, mesh_size: float | None = None, levels: int = 4, refine_radius: float = 6.0) -> MeshTri1DG:
     """Periodic rectangle ``[-Lx/2, Lx/2] x [-Ly/2, Ly/2]`` refined toward the
     origin (a node).
 
@@ -208,12 +205,10 @@ def periodic_box_mesh(box, mesh_size: float | None = None,
     L = _checks.vector2("box", box)
     if not np.all(L > 0):
         raise ValueError(f"box must have positive sides, got {box!r}")
-    h = L.min() / 16 if mesh_size is None else _checks.positive("mesh_size",
-                                                                 mesh_size)
+    h = L.min() / 16 if mesh_size is None else _checks.positive("mesh_size", mesh_size)
     # an even number of cells puts a grid node at the origin
     n = 2 * np.maximum(1, np.round(L / (2 * h))).astype(int)
-    m = _crossed_grid(np.linspace(-L[0] / 2, L[0] / 2, n[0] + 1),
-                      np.linspace(-L[1] / 2, L[1] / 2, n[1] + 1))
+    m = _crossed_grid(np.linspace(-L[0] / 2, L[0] / 2, n[0] + 1), np.linspace(-L[1] / 2, L[1] / 2, n[1] + 1))
     hl = L / n
     for _ in range(int(levels)):
         hl = hl / 2
@@ -237,8 +232,7 @@ def _make_periodic(m: MeshTri, L: np.ndarray) -> MeshTri1DG:
         hi = np.nonzero(np.abs(p[d] - L[d] / 2) < tol)[0]
         lo, hi = lo[np.argsort(p[o, lo])], hi[np.argsort(p[o, hi])]
         if len(lo) != len(hi) or np.any(np.abs(p[o, lo] - p[o, hi]) > tol):
-            raise ValueError("opposite sides of the box are not matched; "
-                             "reduce levels or refine_radius")
+            raise ValueError("opposite sides of the box are not matched; reduce levels or refine_radius")
         partner[hi] = lo
     partner = partner[partner]  # corner (max, max) -> (min, min)
     ix = np.nonzero(partner != np.arange(p.shape[1]))[0]

@@ -48,8 +48,7 @@ from .evaluate import PointLocator, PointOperators
 from .mesh import annulus_mesh, curved, disk_mesh, periodic_box_mesh, unfolded
 from .solve import DIRECT_LIMIT, SolverInfo, solve_spd
 
-__all__ = ["Solution", "PointLoadProblem", "InflationProblem",
-           "PeriodicPointLoadProblem"]
+__all__ = ["Solution", "PointLoadProblem", "InflationProblem", "PeriodicPointLoadProblem"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -183,11 +182,9 @@ class _Problem:
         return X, info
 
     def _info(self, info, t_start):
-        if info is None:   # rescaled from the cache
-            return SolverInfo("cached", self.ndofs, len(self.free), 0, 0.0,
-                              time.perf_counter() - t_start, 0.0)
-        return replace(info, ndofs=self.ndofs, nfree=len(self.free),
-                       assembly_seconds=self._assembly_charge())
+        if info is None:  # rescaled from the cache
+            return SolverInfo("cached", self.ndofs, len(self.free), 0, 0.0, time.perf_counter() - t_start, 0.0)
+        return replace(info, ndofs=self.ndofs, nfree=len(self.free), assembly_seconds=self._assembly_charge())
 
     def _check_points(self, p: np.ndarray) -> np.ndarray:
         return p
@@ -216,8 +213,7 @@ def _rtol_check(name, r, lo=None, hi=None):
         bad |= rr < lo * (1 - 1e-9)
     if bad.any():
         i = np.nonzero(bad)[0][0]
-        raise ValueError(f"{name}: {bad.sum()} point(s) outside the domain, "
-                         f"e.g. {r[i].tolist()} (|x| = {rr[i]:.6g})")
+        raise ValueError(f"{name}: {bad.sum()} point(s) outside the domain, e.g. {r[i].tolist()} (|x| = {rr[i]:.6g})")
 
 
 class PointLoadProblem(_Problem):
@@ -249,13 +245,13 @@ class PointLoadProblem(_Problem):
         one; ``mesh_size``, ``grading`` and ``min_size`` are then ignored.
     """
 
-    def __init__(self, radius, mesh_size=None, order=2, smear=None,
-                 grading=1.0, min_size=None, solver="auto", mesh=None):
+    def __init__(
+        self, radius, mesh_size=None, order=2, smear=None, grading=1.0, min_size=None, solver="auto", mesh=None
+    ):
         t_init = time.perf_counter()
         self.radius = _checks.positive("radius", radius)
         order = _checks.order(order)
-        self.smear = None if smear is None else _checks.positive("smear",
-                                                                 smear)
+        self.smear = None if smear is None else _checks.positive("smear", smear)
         if mesh is None:
             h = self.radius / 10 if mesh_size is None else mesh_size
             h = _checks.positive("mesh_size", h)
@@ -268,8 +264,7 @@ class PointLoadProblem(_Problem):
             mesh = curved(mesh, ((0.0, 0.0, self.radius),))
         self._setup(mesh, order, lambda b: b.get_dofs().all(), solver)
         if self.smear is None:
-            self.load = self.locator.operators(
-                np.zeros((1, 2))).value.toarray().T
+            self.load = self.locator.operators(np.zeros((1, 2))).value.toarray().T
         else:
             frac = -np.expm1(-0.5 * (self.radius / self.smear) ** 2)
             self.load = gaussian_load(self.basis, self.smear, frac)
@@ -278,8 +273,8 @@ class PointLoadProblem(_Problem):
     def _compute_unit(self, ratio):
         X = np.zeros((self.ndofs, 2))
         X[self.free], info = solve_spd(
-            self._matrix(ratio), self.load[self.free], self.solver,
-            rigid_body_modes(self.basis)[self.free])
+            self._matrix(ratio), self.load[self.free], self.solver, rigid_body_modes(self.basis)[self.free]
+        )
         return X, info
 
     def _check_points(self, p):
@@ -307,22 +302,18 @@ class InflationProblem(_Problem):
     hole); ``inner_radius`` (length) is the hole radius.
     """
 
-    def __init__(self, radius, inner_radius, mesh_size=None, order=2,
-                 grading=1.0, min_size=None, solver="auto"):
+    def __init__(self, radius, inner_radius, mesh_size=None, order=2, grading=1.0, min_size=None, solver="auto"):
         t_init = time.perf_counter()
         self.radius = _checks.positive("radius", radius)
         self.inner_radius = _checks.positive("inner_radius", inner_radius)
         if not self.inner_radius < self.radius:
-            raise ValueError(f"inner_radius must be < radius, got "
-                             f"{inner_radius!r} >= {radius!r}")
+            raise ValueError(f"inner_radius must be < radius, got {inner_radius!r} >= {radius!r}")
         order = _checks.order(order)
         h = self.radius / 10 if mesh_size is None else mesh_size
         h = _checks.positive("mesh_size", h)
-        mesh = annulus_mesh(self.radius, self.inner_radius, h, grading,
-                            h / 5 if min_size is None else min_size)
+        mesh = annulus_mesh(self.radius, self.inner_radius, h, grading, h / 5 if min_size is None else min_size)
         if order == 2:
-            mesh = curved(mesh, ((0.0, 0.0, self.radius),
-                                 (0.0, 0.0, self.inner_radius)))
+            mesh = curved(mesh, ((0.0, 0.0, self.radius), (0.0, 0.0, self.inner_radius)))
         self._setup(mesh, order, lambda b: b.get_dofs().all(), solver)
         r = np.hypot(*self.basis.doflocs)
         bnd = self.fixed
@@ -342,9 +333,7 @@ class InflationProblem(_Problem):
         D = self.fixed
         b = -(((ratio - 1.0) * self._div_ID + self._eps_ID) @ self._uD[D])
         X = self._uD.copy()
-        X[self.free], info = solve_spd(
-            self._matrix(ratio), b, self.solver,
-            rigid_body_modes(self.basis)[self.free])
+        X[self.free], info = solve_spd(self._matrix(ratio), b, self.solver, rigid_body_modes(self.basis)[self.free])
         return X, info
 
     def _check_points(self, p):
@@ -383,21 +372,19 @@ class PeriodicPointLoadProblem(_Problem):
         the singular (consistent) system and removes the mean afterwards.
     """
 
-    def __init__(self, box, mesh_size=None, order=2, levels=4,
-                 refine_radius=6.0, smear=None, solver="auto"):
+    def __init__(self, box, mesh_size=None, order=2, levels=4, refine_radius=6.0, smear=None, solver="auto"):
         t_init = time.perf_counter()
         self.box = _checks.vector2("box", box)
         if not np.all(self.box > 0):
             raise ValueError(f"box must have positive sides, got {box!r}")
         order = _checks.order(order)
-        self.smear = None if smear is None else _checks.positive("smear",
-                                                                 smear)
+        self.smear = None if smear is None else _checks.positive("smear", smear)
         mesh = periodic_box_mesh(self.box, mesh_size, levels, refine_radius)
         orig = unfolded(mesh)
         geometry = (orig.p[:, orig.t], orig.elem())
         self._setup(mesh, order, [], solver, geometry)
         self.area = float(np.prod(self.box))
-        self._mean = uniform_load(self.basis)          # (N, 2)
+        self._mean = uniform_load(self.basis)  # (N, 2)
         if self.smear is None:
             point = self.locator.operators(np.zeros((1, 2))).value.toarray().T
         else:
@@ -418,11 +405,9 @@ class PeriodicPointLoadProblem(_Problem):
             X, info = solve_spd(S, rhs, "direct")
             X = X[: self.ndofs]
         else:
-            X, info = solve_spd(A, self.load, "amg",
-                                rigid_body_modes(self.basis, rotation=False),
-                                singular=True)
+            X, info = solve_spd(A, self.load, "amg", rigid_body_modes(self.basis, rotation=False), singular=True)
             # remove the mean: a constant field has all x (y) dofs equal
-            m = self._mean.T @ X / self.area                 # (2, 2)
+            m = self._mean.T @ X / self.area  # (2, 2)
             B = rigid_body_modes(self.basis, rotation=False)
             X = X - B @ m
         return X, info

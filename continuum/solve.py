@@ -63,9 +63,15 @@ class SolverInfo:
     assembly_seconds: float = 0.0
 
 
-def solve_spd(A: csr_matrix, b: np.ndarray, method: str = "auto",
-              near_nullspace: np.ndarray | None = None, tol: float = 1e-10,
-              maxiter: int = 500, singular: bool = False) -> tuple[np.ndarray, SolverInfo]:
+def solve_spd(
+    A: csr_matrix,
+    b: np.ndarray,
+    method: str = "auto",
+    near_nullspace: np.ndarray | None = None,
+    tol: float = 1e-10,
+    maxiter: int = 500,
+    singular: bool = False,
+) -> tuple[np.ndarray, SolverInfo]:
     """Solve ``A x = b`` for symmetric positive (semi)definite ``A``.
 
     Parameters
@@ -92,8 +98,7 @@ def solve_spd(A: csr_matrix, b: np.ndarray, method: str = "auto",
     info : SolverInfo (``ndofs`` is set to ``n``; callers may replace it)
     """
     if method not in ("auto", "direct", "amg"):
-        raise ValueError(f"method must be 'auto', 'direct' or 'amg', "
-                         f"got {method!r}")
+        raise ValueError(f"method must be 'auto', 'direct' or 'amg', got {method!r}")
     n = A.shape[0]
     if method == "auto":
         method = "direct" if n <= DIRECT_LIMIT else "amg"
@@ -107,25 +112,32 @@ def solve_spd(A: csr_matrix, b: np.ndarray, method: str = "auto",
     else:
         Ab = A.tobsr(blocksize=(2, 2))
         ml = pyamg.smoothed_aggregation_solver(
-            Ab, B=near_nullspace, symmetry="symmetric",
-            strength=("symmetric", {"theta": 0.02}), improve_candidates=None,
-            max_coarse=500, coarse_solver="pinv" if singular else "splu")
+            Ab,
+            B=near_nullspace,
+            symmetry="symmetric",
+            strength=("symmetric", {"theta": 0.02}),
+            improve_candidates=None,
+            max_coarse=500,
+            coarse_solver="pinv" if singular else "splu",
+        )
         X = np.zeros_like(B)
         for j in range(B.shape[1]):
             if not np.any(B[:, j]):
                 continue
             res: list[float] = []
-            X[:, j] = ml.solve(B[:, j], tol=tol, accel="cg",
-                               maxiter=maxiter, residuals=res)
+            X[:, j] = ml.solve(B[:, j], tol=tol, accel="cg", maxiter=maxiter, residuals=res)
             iters = max(iters, len(res) - 1)
             if res[-1] > tol * res[0] * 10:
-                raise RuntimeError(
-                    f"AMG-CG did not converge in {maxiter} iterations "
-                    f"(residual {res[-1] / res[0]:.1e})")
+                raise RuntimeError(f"AMG-CG did not converge in {maxiter} iterations (residual {res[-1] / res[0]:.1e})")
     seconds = time.perf_counter() - t0
     nb = np.linalg.norm(B, axis=0)
     rr = np.linalg.norm(B - A @ X, axis=0) / np.where(nb > 0, nb, 1.0)
-    info = SolverInfo(method="direct" if method == "direct" else "amg-cg",
-                      ndofs=n, nfree=n, iterations=iters,
-                      residual=float(rr.max()), seconds=seconds)
+    info = SolverInfo(
+        method="direct" if method == "direct" else "amg-cg",
+        ndofs=n,
+        nfree=n,
+        iterations=iters,
+        residual=float(rr.max()),
+        seconds=seconds,
+    )
     return X.reshape(b.shape), info

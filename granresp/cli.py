@@ -28,8 +28,16 @@ def _cmd_demo(a):
 
 def _cmd_jam(a):
 
-    pk = jam(a.n, a.pressure, law=a.law, seed=a.seed, polydispersity=a.polydispersity, alpha=a.alpha,
-             box=a.box, progress=not a.quiet)
+    pk = jam(
+        a.n,
+        a.pressure,
+        law=a.law,
+        seed=a.seed,
+        polydispersity=a.polydispersity,
+        alpha=a.alpha,
+        box=a.box,
+        progress=not a.quiet,
+    )
     pk.save(a.output)
     if not a.quiet:
         print(json.dumps(pk.summary(), indent=1))
@@ -57,7 +65,6 @@ def _cmd_plan(a):
 
 def _with_out(sc, out):
     if out:
-
         sc = dataclasses.replace(sc, scene={**sc.scene, "output": str(out)})
     return sc
 
@@ -116,8 +123,12 @@ def main(argv=None) -> int:
     j.add_argument("--alpha", type=float, default=None)
     j.add_argument("--seed", type=int, default=0)
     j.add_argument("--polydispersity", default="uniform")
-    j.add_argument("--box", default="isotropic", choices=["isotropic", "shear"],
-                   help="cell relaxation: isotropic scale only (default) or full shape (shear-stabilised)")
+    j.add_argument(
+        "--box",
+        default="isotropic",
+        choices=["isotropic", "shear"],
+        help="cell relaxation: isotropic scale only (default) or full shape (shear-stabilised)",
+    )
     j.set_defaults(func=_cmd_jam)
     v = sub.add_parser("validate", help="regenerate the validation report (claims table, figures)")
     m = v.add_mutually_exclusive_group()
@@ -133,9 +144,10 @@ def main(argv=None) -> int:
     i.set_defaults(func=_cmd_info)
     a = ap.parse_args(argv)
     if a.verbose:
-
-        logging.basicConfig(level=logging.INFO if a.verbose == 1 else logging.DEBUG,
-                            format="%(asctime)s %(name)s %(levelname)s %(message)s")
+        logging.basicConfig(
+            level=logging.INFO if a.verbose == 1 else logging.DEBUG,
+            format="%(asctime)s %(name)s %(levelname)s %(message)s",
+        )
     if getattr(a, "polydispersity", None) not in (None, "uniform", "bidisperse"):
         try:
             a.polydispersity = float(a.polydispersity)

@@ -11,9 +11,14 @@ REFERENCE_FILES = ("jaxmd_ohern_N64_p1e-2", "jambashbulk_overlap_N64_P1e-2")
 
 
 def pytest_addoption(parser):
-    parser.addoption("--seed-set", type=int, default=0, metavar="K",
-                     help="run the ensemble tests on seed set K (tests/ensembles.py): what a machine whose "
-                          "BLAS kernel gives other packings sees")
+    parser.addoption(
+        "--seed-set",
+        type=int,
+        default=0,
+        metavar="K",
+        help="run the ensemble tests on seed set K (tests/ensembles.py): what a machine whose "
+        "BLAS kernel gives other packings sees",
+    )
 
 
 def pytest_collection_modifyitems(config, items):
@@ -36,8 +41,12 @@ def seed_set(request):
 @pytest.fixture(scope="session")
 def reference_dir():
     """tests/data/, holding every reference file; a missing one fails the test (never a skip)."""
-    missing = [f"{name}{ext}" for name in REFERENCE_FILES for ext in (".npz", ".json")
-               if not (REFERENCE / f"{name}{ext}").is_file()]
+    missing = [
+        f"{name}{ext}"
+        for name in REFERENCE_FILES
+        for ext in (".npz", ".json")
+        if not (REFERENCE / f"{name}{ext}").is_file()
+    ]
     if missing:
         pytest.fail(f"reference data missing from {REFERENCE}: {', '.join(missing)}")
     return REFERENCE

@@ -30,9 +30,9 @@ from __future__ import annotations
 import contextlib
 import math
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Callable
 
 import numpy as np
 
@@ -78,11 +78,14 @@ class Statistic:
     compute: Callable[..., dict]
     bounds: tuple[Bound, ...]
     injections: dict = field(default_factory=dict)
-    search: int | None = None        # for searches: how many seeds the test scans
+    search: int | None = None  # for searches: how many seeds the test scans
 
     def failures(self, values: dict) -> list[str]:
-        return [f"{b} fails: {b.key} = {values.get(b.key)!r}" for b in self.bounds
-                if not b.holds(values.get(b.key, math.nan))]
+        return [
+            f"{b} fails: {b.key} = {values.get(b.key)!r}"
+            for b in self.bounds
+            if not b.holds(values.get(b.key, math.nan))
+        ]
 
     def check(self, values: dict):
         bad = self.failures(values)
@@ -145,18 +148,29 @@ def _point_fit(seed_set, boundary, twin_factor=1.0):
     with contextlib.ExitStack() as stack:
         for cls in (PointLoadProblem, PeriodicPointLoadProblem):
             orig = cls.solve
-            stack.enter_context(_patched(cls, "solve", lambda self, k, g, f, _o=orig:
-                                         _o(self, twin_factor * k, twin_factor * g, f)))
+            stack.enter_context(
+                _patched(cls, "solve", lambda self, k, g, f, _o=orig: _o(self, twin_factor * k, twin_factor * g, f))
+            )
         f = granresp.fit_moduli(pks, n_bootstrap=100, boundary=boundary)
-    return {"K_ratio": f.K / K, "G_ratio": f.G / G, "K_lo_ratio": f.K_ci[0] / K, "K_hi_ratio": f.K_ci[1] / K,
-            "G_lo_ratio": f.G_ci[0] / G, "G_hi_ratio": f.G_ci[1] / G}
+    return {
+        "K_ratio": f.K / K,
+        "G_ratio": f.G / G,
+        "K_lo_ratio": f.K_ci[0] / K,
+        "K_hi_ratio": f.K_ci[1] / K,
+        "G_lo_ratio": f.G_ci[0] / G,
+        "G_hi_ratio": f.G_ci[1] / G,
+    }
 
 
-POINT_FIT_PERIODIC = register(Statistic(
-    "point_fit_periodic", "tests/fit/test_point_fit.py::test_small_jammed_ensemble_agrees_with_global_moduli",
-    lambda k, **kw: _point_fit(k, "periodic", **kw),
-    (Bound("K_ratio", 0.15, 2.0), Bound("G_ratio", 0.75, 1.35)),
-    {"twin stiffness with the factor-2 energy convention": dict(twin_factor=2.0)}))
+POINT_FIT_PERIODIC = register(
+    Statistic(
+        "point_fit_periodic",
+        "tests/fit/test_point_fit.py::test_small_jammed_ensemble_agrees_with_global_moduli",
+        lambda k, **kw: _point_fit(k, "periodic", **kw),
+        (Bound("K_ratio", 0.15, 2.0), Bound("G_ratio", 0.75, 1.35)),
+        {"twin stiffness with the factor-2 energy convention": dict(twin_factor=2.0)},
+    )
+)
 
 
 def _clamped_fit(seed_set, boundary="clamped"):
@@ -169,13 +183,19 @@ def _clamped_fit(seed_set, boundary="clamped"):
     return out
 
 
-POINT_FIT_CLAMPED = register(Statistic(
-    "point_fit_clamped", "tests/fit/test_point_fit.py::test_clamped_rim_stiffens_the_shear_response_near_jamming",
-    _clamped_fit, (Bound("K_ratio", 0.9, 1.3), Bound("rim_ratio", lo=1.005)),
-    {"the clamp removed (the load balanced periodically)": dict(boundary="periodic")}))
+POINT_FIT_CLAMPED = register(
+    Statistic(
+        "point_fit_clamped",
+        "tests/fit/test_point_fit.py::test_clamped_rim_stiffens_the_shear_response_near_jamming",
+        _clamped_fit,
+        (Bound("K_ratio", 0.9, 1.3), Bound("rim_ratio", lo=1.005)),
+        {"the clamp removed (the load balanced periodically)": dict(boundary="periodic")},
+    )
+)
 
 
 # ------------------------------------------------------------------------ local response
+
 
 def _clamp_errors(seed_set, ignore_clamp_radius=False):
     """Near-load contact-force change of clamped disks of growing R_c against the periodic cell."""
@@ -193,14 +213,22 @@ def _clamp_errors(seed_set, ignore_clamp_radius=False):
         rc = None if ignore_clamp_radius else f * L
         r = granresp.respond(pk, PointForce(particle=p, boundary="clamped", clamp_radius=rc))
         err.append(np.linalg.norm(r.df[near] - rp.df[near]) / np.linalg.norm(rp.df[near]))
-    return {"max_step_ratio": max(b / a for a, b in zip(err, err[1:])), "last_over_first": err[-1] / err[0],
-            "err_first": err[0]}
+    return {
+        "max_step_ratio": max(b / a for a, b in zip(err, err[1:])),
+        "last_over_first": err[-1] / err[0],
+        "err_first": err[0],
+    }
 
 
-CLAMP_CONVERGENCE = register(Statistic(
-    "clamp_convergence", "tests/response/test_local.py::test_clamped_and_periodic_agree_near_the_load",
-    _clamp_errors, (Bound("max_step_ratio", hi=1.0), Bound("last_over_first", hi=0.6)),
-    {"clamp radius ignored (the default R_c every time)": dict(ignore_clamp_radius=True)}))
+CLAMP_CONVERGENCE = register(
+    Statistic(
+        "clamp_convergence",
+        "tests/response/test_local.py::test_clamped_and_periodic_agree_near_the_load",
+        _clamp_errors,
+        (Bound("max_step_ratio", hi=1.0), Bound("last_over_first", hi=0.6)),
+        {"clamp radius ignored (the default R_c every time)": dict(ignore_clamp_radius=True)},
+    )
+)
 
 
 RING_REALISATIONS = 16
@@ -226,10 +254,15 @@ def _ring_values(seed_set, dR=1.0):
     return {"amplitude": A, "plateau": plateau(st, A, 3.0, 7.0)}
 
 
-RING_AMPLITUDE = register(Statistic(
-    "ring_amplitude", "tests/response/test_local.py::test_inflation_pushes_the_rings_outward",
-    lambda k, dR=1.0: _ring_values(k, dR=dR), (Bound("amplitude", lo=0.0),),
-    {"the inflation's sign flipped (dR < 0 read as growth)": dict(dR=-1.0)}))
+RING_AMPLITUDE = register(
+    Statistic(
+        "ring_amplitude",
+        "tests/response/test_local.py::test_inflation_pushes_the_rings_outward",
+        lambda k, dR=1.0: _ring_values(k, dR=dR),
+        (Bound("amplitude", lo=0.0),),
+        {"the inflation's sign flipped (dR < 0 read as growth)": dict(dR=-1.0)},
+    )
+)
 
 
 # ------------------------------------------------------------------------------- jamming
@@ -267,18 +300,31 @@ def _series_values(seed_set, stop_at=None):
     series = hertz_series(seed_set)
     if stop_at is not None:
         k = HERTZ_LADDER.index(stop_at)
-        series = series[:k + 1] + (series[k],) * (len(series) - k - 1)
+        series = series[: k + 1] + (series[k],) * (len(series) - k - 1)
     dz = [p.delta_z * p.n / 2 for p in series]
     lo, triv = zip(*(spectrum_margins(series[k]) for k in (0, 3, 5)))
-    return {"lost_per_decade_to_1e-4": min(a - b for a, b in zip(dz[:4], dz[1:4])),
-            "lost_1e-3_to_1e-6": dz[2] - dz[5], "log_lowest_mode": min(lo), "log_trivial_mode": max(triv)}
+    return {
+        "lost_per_decade_to_1e-4": min(a - b for a, b in zip(dz[:4], dz[1:4])),
+        "lost_1e-3_to_1e-6": dz[2] - dz[5],
+        "log_lowest_mode": min(lo),
+        "log_trivial_mode": max(triv),
+    }
 
 
-HERTZ_LADDER_STAT = register(Statistic(
-    "hertz_ladder", "tests/jamming/test_jam.py::test_pressure_ordering_and_delta_z_decreases",
-    _series_values, (Bound("lost_per_decade_to_1e-4", lo=0.5), Bound("lost_1e-3_to_1e-6", lo=0.5),
-                     Bound("log_lowest_mode", lo=-10.0), Bound("log_trivial_mode", hi=-10.0)),
-    {"the ladder stops at 1e-2 (lower targets not reached)": dict(stop_at=1e-2)}))
+HERTZ_LADDER_STAT = register(
+    Statistic(
+        "hertz_ladder",
+        "tests/jamming/test_jam.py::test_pressure_ordering_and_delta_z_decreases",
+        _series_values,
+        (
+            Bound("lost_per_decade_to_1e-4", lo=0.5),
+            Bound("lost_1e-3_to_1e-6", lo=0.5),
+            Bound("log_lowest_mode", lo=-10.0),
+            Bound("log_trivial_mode", hi=-10.0),
+        ),
+        {"the ladder stops at 1e-2 (lower targets not reached)": dict(stop_at=1e-2)},
+    )
+)
 
 
 HARMONIC_LADDER = (1e-3, 1e-5, 1e-7)
@@ -287,8 +333,7 @@ HARMONIC_LADDER = (1e-3, 1e-5, 1e-7)
 @lru_cache(maxsize=1)
 def harmonic_series(seed_set: int):
     """jam_series(64, 1e-3 … 1e-7, absolute-overlap harmonic) of the seed set (seed 1 in set 0)."""
-    return tuple(granresp.jam_series(64, list(HARMONIC_LADDER), law="overlap", alpha=2.0,
-                                     seed=seeds([1], seed_set)[0]))
+    return tuple(granresp.jam_series(64, list(HARMONIC_LADDER), law="overlap", alpha=2.0, seed=seeds([1], seed_set)[0]))
 
 
 def _harmonic_values(seed_set, overlap_cutoff=0.0):
@@ -296,26 +341,39 @@ def _harmonic_values(seed_set, overlap_cutoff=0.0):
     return {"log_lowest_mode": min(lo), "log_trivial_mode": max(triv)}
 
 
-HARMONIC_LADDER_STAT = register(Statistic(
-    "harmonic_ladder", "tests/jamming/test_jam.py::test_harmonic_series_acceptance_down_to_1e_7",
-    _harmonic_values, (Bound("log_lowest_mode", lo=-10.0), Bound("log_trivial_mode", hi=-10.0)),
-    {"contacts with overlaps below 1e-6 <d> missed": dict(overlap_cutoff=1e-6)}))
+HARMONIC_LADDER_STAT = register(
+    Statistic(
+        "harmonic_ladder",
+        "tests/jamming/test_jam.py::test_harmonic_series_acceptance_down_to_1e_7",
+        _harmonic_values,
+        (Bound("log_lowest_mode", lo=-10.0), Bound("log_trivial_mode", hi=-10.0)),
+        {"contacts with overlaps below 1e-6 <d> missed": dict(overlap_cutoff=1e-6)},
+    )
+)
 
 
 # ------------------------------------------------------------------------- global moduli
+
 
 def _amg_direct(seed_set, tol=1e-12):
     p = granresp.jam(400, 1e-6, law="hertz", seed=seeds([2], seed_set)[0])
     d = quiet_moduli(p, solver="direct")
     a = quiet_moduli(p, solver="amg", tol=tol)
-    return {"log_rel_diff": math.log10(max(abs(a.K / d.K - 1), abs(a.G / d.G - 1), 1e-17)),
-            "converged": float(a.solver_info.converged)}
+    return {
+        "log_rel_diff": math.log10(max(abs(a.K / d.K - 1), abs(a.G / d.G - 1), 1e-17)),
+        "converged": float(a.solver_info.converged),
+    }
 
 
-AMG_DIRECT = register(Statistic(
-    "amg_direct", "tests/response/test_moduli.py::test_amg_agrees_with_direct_near_jamming",
-    _amg_direct, (Bound("log_rel_diff", hi=-8.0), Bound("converged", lo=1.0)),
-    {"AMG stopped at tol = 1e-6": dict(tol=1e-6)}))
+AMG_DIRECT = register(
+    Statistic(
+        "amg_direct",
+        "tests/response/test_moduli.py::test_amg_agrees_with_direct_near_jamming",
+        _amg_direct,
+        (Bound("log_rel_diff", hi=-8.0), Bound("converged", lo=1.0)),
+        {"AMG stopped at tol = 1e-6": dict(tol=1e-6)},
+    )
+)
 
 
 @lru_cache(maxsize=1)
@@ -324,8 +382,12 @@ def moduli_packing(seed_set: int):
     return granresp.jam(128, 1e-3, law="hertz", seed=seeds([11], seed_set)[0])
 
 
-STRAINS = (np.diag([1.0, 1.0]), np.diag([1.0, -1.0]), np.array([[0.0, 1.0], [1.0, 0.0]]),
-           np.array([[0.3, -0.7], [-0.7, 0.2]]))
+STRAINS = (
+    np.diag([1.0, 1.0]),
+    np.diag([1.0, -1.0]),
+    np.array([[0.0, 1.0], [1.0, 0.0]]),
+    np.array([[0.3, -0.7], [-0.7, 0.2]]),
+)
 
 
 def finite_strain_amplitude(pk) -> float:
@@ -354,8 +416,14 @@ def finite_strain_error(pk, e, prestress=True, eps=None):
         sig = []
         for s in (+h, -h):
             F = np.eye(2) + s * e
-            q = granresp.Packing(positions=pk.positions @ F.T, radii=pk.radii, box=F @ pk.cell, law=pk.law,
-                                 alpha=pk.alpha, epsilon=pk.epsilon)
+            q = granresp.Packing(
+                positions=pk.positions @ F.T,
+                radii=pk.radii,
+                box=F @ pk.cell,
+                law=pk.law,
+                alpha=pk.alpha,
+                epsilon=pk.epsilon,
+            )
             sig.append(polish(q).stress)
         return (sig[0] - sig[1]) / (2 * h)
 
@@ -369,10 +437,15 @@ def _finite_strain(seed_set, prestress=True):
     return {"log_max_rel_error": math.log10(max(finite_strain_error(pk, e, prestress) for e in STRAINS))}
 
 
-FINITE_STRAIN = register(Statistic(
-    "finite_strain", "tests/response/test_moduli.py::test_finite_strain_matches_stress_strain_tensor",
-    _finite_strain, (Bound("log_max_rel_error", hi=-5.0),),
-    {"prestress dropped from the linear response": dict(prestress=False)}))
+FINITE_STRAIN = register(
+    Statistic(
+        "finite_strain",
+        "tests/response/test_moduli.py::test_finite_strain_matches_stress_strain_tensor",
+        _finite_strain,
+        (Bound("log_max_rel_error", hi=-5.0),),
+        {"prestress dropped from the linear response": dict(prestress=False)},
+    )
+)
 
 
 # -------------------------------------------------------------------- near jamming (hard)
@@ -399,17 +472,28 @@ def _floors(seed_set, float32=False):
     return out
 
 
-NEAR_JAMMING_FLOORS = register(Statistic(
-    "near_jamming_floors", "tests/linalg/test_hard_cases.py::test_near_jamming_is_solved_to_the_float64_floor",
-    _floors,
-    tuple(b for law, p, n in NEAR_JAMMING for b in (Bound(f"log_overlap_ulps_{law}_{p:.0e}_{n}", lo=3.0),
-                                                    Bound(f"log_precision_floor_{law}_{p:.0e}_{n}", hi=-3.0))),
-    {"centres stored in float32": dict(float32=True)}))
+NEAR_JAMMING_FLOORS = register(
+    Statistic(
+        "near_jamming_floors",
+        "tests/linalg/test_hard_cases.py::test_near_jamming_is_solved_to_the_float64_floor",
+        _floors,
+        tuple(
+            b
+            for law, p, n in NEAR_JAMMING
+            for b in (
+                Bound(f"log_overlap_ulps_{law}_{p:.0e}_{n}", lo=3.0),
+                Bound(f"log_precision_floor_{law}_{p:.0e}_{n}", hi=-3.0),
+            )
+        ),
+        {"centres stored in float32": dict(float32=True)},
+    )
+)
 
 
 # ------------------------------------------------------------------------------ searches
 # Tests that need a packing with a property scan the seeds of their set for the first
 # that has it; "search" is how many they scan (RESULTS.md: the hit rate per seed).
+
 
 @dataclass(frozen=True)
 class Search:
@@ -423,15 +507,18 @@ class Search:
 
     def find(self, seed_set: int):
         """(index in the set, packing); (-1, None) if no seed of the ``search`` has the property."""
-        return first_seed(self.pred, seed_set, self.search,
-                          lambda s: granresp.jam(self.n, self.p, seed=s, **self.jam_kw))
+        return first_seed(
+            self.pred, seed_set, self.search, lambda s: granresp.jam(self.n, self.p, seed=s, **self.jam_kw)
+        )
 
     def packing(self, seed_set: int):
         """The packing the test needs; AssertionError (naming the hit rate's source) if none."""
         k, pk = self.find(seed_set)
-        assert pk is not None, (f"no seed among the {self.search} of seed set {seed_set} gives "
-                                f"jam({self.n}, {self.p:g}, {self.jam_kw}) with {self.pred.__name__} "
-                                "(RESULTS.md gives the measured hit rate)")
+        assert pk is not None, (
+            f"no seed among the {self.search} of seed set {seed_set} gives "
+            f"jam({self.n}, {self.p:g}, {self.jam_kw}) with {self.pred.__name__} "
+            "(RESULTS.md gives the measured hit rate)"
+        )
         return pk
 
 
@@ -440,8 +527,15 @@ SEARCHES: dict[str, Search] = {}
 
 def search_statistic(name, test, search: Search):
     SEARCHES[name] = search
-    return register(Statistic(name, test, lambda k: {"first_hit": float(search.find(k)[0])},
-                              (Bound("first_hit", lo=0.0),), search=search.search))
+    return register(
+        Statistic(
+            name,
+            test,
+            lambda k: {"first_hit": float(search.find(k)[0])},
+            (Bound("first_hit", lo=0.0),),
+            search=search.search,
+        )
+    )
 
 
 def tile(pk, kx, ky):
@@ -450,8 +544,9 @@ def tile(pk, kx, ky):
     sh = [a * cell[:, 0] + b * cell[:, 1] for a in range(kx) for b in range(ky)]
     pos = np.concatenate([pk.positions + s for s in sh])
     box = np.column_stack([kx * cell[:, 0], ky * cell[:, 1]])
-    return granresp.Packing(positions=pos, radii=np.tile(pk.radii, kx * ky), box=box, law=pk.law,
-                            alpha=pk.alpha, epsilon=pk.epsilon)
+    return granresp.Packing(
+        positions=pos, radii=np.tile(pk.radii, kx * ky), box=box, law=pk.law, alpha=pk.alpha, epsilon=pk.epsilon
+    )
 
 
 def acoustic_min(m, q):
@@ -475,8 +570,11 @@ def solid(pk):
     """Stable to shear, positive acoustic tensor along x and y, and its 1 x 8 replica stable
     (a positive A(q) at k -> 0 does not keep the replica's finite wavelengths stable: 1 seed set in 40)."""
     m = quiet_moduli(pk)
-    return (m.stable_to_shear and min(acoustic_min(m, q) for q in np.eye(2)) > 0
-            and granresp.stability(tile(pk, 1, 8)).stable)
+    return (
+        m.stable_to_shear
+        and min(acoustic_min(m, q) for q in np.eye(2)) > 0
+        and granresp.stability(tile(pk, 1, 8)).stable
+    )
 
 
 def acoustically_soft(pk):
@@ -505,22 +603,39 @@ def no_rattlers(pk):
 
 
 HARD = "tests/linalg/test_hard_cases.py::"
-search_statistic("shear_unstable_64", HARD + "test_shear_unstable_fixed_box_packing_is_flagged",
-                 Search(shear_unstable, 64, 3e-2, 80, dict(law="hertz")))
-search_statistic("negative_G_64", "tests/jamming/test_jam.py::fixed_and_free_shape",
-                 Search(negative_fixed_shape_G, 64, 3e-2, 250))
+search_statistic(
+    "shear_unstable_64",
+    HARD + "test_shear_unstable_fixed_box_packing_is_flagged",
+    Search(shear_unstable, 64, 3e-2, 80, dict(law="hertz")),
+)
+search_statistic(
+    "negative_G_64", "tests/jamming/test_jam.py::fixed_and_free_shape", Search(negative_fixed_shape_G, 64, 3e-2, 250)
+)
 search_statistic("two_rattlers_hertz_1e-6", HARD + "hertz_1e6", Search(two_rattlers, 64, 1e-6, 20, dict(law="hertz")))
-search_statistic("two_rattlers_overlap_1e-3", HARD + "test_contacts_with_round_off_overlaps",
-                 Search(two_rattlers, 64, 1e-3, 30, dict(law="overlap")))
+search_statistic(
+    "two_rattlers_overlap_1e-3",
+    HARD + "test_contacts_with_round_off_overlaps",
+    Search(two_rattlers, 64, 1e-3, 30, dict(law="overlap")),
+)
 search_statistic("isostatic_plus_one_16", HARD + "tiny", Search(isostatic_plus_one, 16, 1e-4, 30, dict(law="hertz")))
-search_statistic("solid_64", HARD + "test_elongated_and_strongly_sheared_cells_give_the_same_solid",
-                 Search(solid, 64, 3e-2, 20, dict(law="hertz")))
-search_statistic("acoustically_soft_64", HARD + "test_replica_with_a_negative_acoustic_tensor_is_a_saddle",
-                 Search(acoustically_soft, 64, 1e-6, 20, dict(law="hertz")))
-search_statistic("rattlers_128", "tests/response/test_moduli.py::test_rattlers_removed_by_hand_change_nothing",
-                 Search(has_rattlers, 128, 1e-3, 20, dict(law="hertz")))
-search_statistic("no_rattlers_32", "tests/test_properties.py::hertz",
-                 Search(no_rattlers, 32, 1e-2, 12, dict(law="hertz")))
+search_statistic(
+    "solid_64",
+    HARD + "test_elongated_and_strongly_sheared_cells_give_the_same_solid",
+    Search(solid, 64, 3e-2, 20, dict(law="hertz")),
+)
+search_statistic(
+    "acoustically_soft_64",
+    HARD + "test_replica_with_a_negative_acoustic_tensor_is_a_saddle",
+    Search(acoustically_soft, 64, 1e-6, 20, dict(law="hertz")),
+)
+search_statistic(
+    "rattlers_128",
+    "tests/response/test_moduli.py::test_rattlers_removed_by_hand_change_nothing",
+    Search(has_rattlers, 128, 1e-3, 20, dict(law="hertz")),
+)
+search_statistic(
+    "no_rattlers_32", "tests/test_properties.py::hertz", Search(no_rattlers, 32, 1e-2, 12, dict(law="hertz"))
+)
 
 
 def bound(stat: str, key: str) -> Bound:
@@ -529,6 +644,7 @@ def bound(stat: str, key: str) -> Bound:
 
 
 # ---------------------------------------------------------------------- validation smoke
+
 
 def smoke_validation(seed_set: int, out):
     """``granresp validate --smoke`` into ``out`` with every jammed ensemble drawn from seed set ``seed_set``.
@@ -558,8 +674,12 @@ def smoke_defects(out) -> dict:
 
     claims = json.loads((Path(out) / "claims.json").read_text())
     bad_value = [c["key"] for c in claims if not math.isfinite(c["value"])]
-    bad_ci = [c["key"] for c in claims if c["key"] != "fig3a_residual"
-              and not (math.isfinite(c["ci"][0]) and math.isfinite(c["ci"][1]) and c["ci"][0] <= c["ci"][1])]
+    bad_ci = [
+        c["key"]
+        for c in claims
+        if c["key"] != "fig3a_residual"
+        and not (math.isfinite(c["ci"][0]) and math.isfinite(c["ci"][1]) and c["ci"][0] <= c["ci"][1])
+    ]
     return {"nonfinite_values": bad_value, "bad_intervals": bad_ci, "claims": [c["key"] for c in claims]}
 
 
@@ -573,11 +693,19 @@ def _smoke_values(seed_set, lose_crossover=False):
     with tempfile.TemporaryDirectory() as tmp, _patched(R, "crossover_length", nan):
         _, wall = smoke_validation(seed_set, tmp)
         d = smoke_defects(tmp)
-    return {"defects": float(len(d["nonfinite_values"]) + len(d["bad_intervals"])), "claims": float(len(d["claims"])),
-            "wall_seconds": wall}
+    return {
+        "defects": float(len(d["nonfinite_values"]) + len(d["bad_intervals"])),
+        "claims": float(len(d["claims"])),
+        "wall_seconds": wall,
+    }
 
 
-SMOKE = register(Statistic(
-    "validation_smoke", "tests/validate/test_validate.py::test_smoke_report_has_every_claim_with_finite_numbers",
-    _smoke_values, (Bound("defects", hi=0.0), Bound("claims", lo=30.0, hi=30.0), Bound("wall_seconds", hi=180.0)),
-    {"the ring crossover length lost (NaN)": dict(lose_crossover=True)}))
+SMOKE = register(
+    Statistic(
+        "validation_smoke",
+        "tests/validate/test_validate.py::test_smoke_report_has_every_claim_with_finite_numbers",
+        _smoke_values,
+        (Bound("defects", hi=0.0), Bound("claims", lo=30.0, hi=30.0), Bound("wall_seconds", hi=180.0)),
+        {"the ring crossover length lost (NaN)": dict(lose_crossover=True)},
+    )
+)

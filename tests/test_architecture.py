@@ -13,7 +13,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("granresp", "continuum")
 
@@ -61,8 +60,12 @@ def _violations():
                     continue
                 for a in node.names:
                     target = f"{src}.{a.name}"
-                    owner = _subpackage(target if (ROOT / Path(*target.split("."))).is_dir()
-                                        or (ROOT / Path(*target.split("."))).with_suffix(".py").exists() else src)
+                    owner = _subpackage(
+                        target
+                        if (ROOT / Path(*target.split("."))).is_dir()
+                        or (ROOT / Path(*target.split("."))).with_suffix(".py").exists()
+                        else src
+                    )
                     if owner != here and (_private(a.name) or any(map(_private, src.split(".")))):
                         out.append(f"{where}: {module} imports {target}, private to {owner}")
                     if owner != here:
@@ -74,10 +77,16 @@ def _violations():
                             out.append(f"{where}: {module} imports {a.name}, private to {_subpackage(a.name)}")
                         aliases[a.asname or a.name.split(".")[0]] = _subpackage(a.name)
         for node in ast.walk(tree):
-            if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
-                    and node.value.id in aliases and _private(node.attr)):
-                out.append(f"{path.relative_to(ROOT)}:{node.lineno}: {module} uses {node.value.id}.{node.attr}, "
-                           f"private to {aliases[node.value.id]}")
+            if (
+                isinstance(node, ast.Attribute)
+                and isinstance(node.value, ast.Name)
+                and node.value.id in aliases
+                and _private(node.attr)
+            ):
+                out.append(
+                    f"{path.relative_to(ROOT)}:{node.lineno}: {module} uses {node.value.id}.{node.attr}, "
+                    f"private to {aliases[node.value.id]}"
+                )
     return out
 
 
@@ -101,9 +110,13 @@ def test_the_library_never_chooses_a_matplotlib_backend():
     calls = []
     for path, module, _ in _modules():
         for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr in (
-                    "use", "switch_backend") and isinstance(node.func.value, ast.Name) and node.func.value.id in (
-                    "matplotlib", "plt", "mpl"):
+            if (
+                isinstance(node, ast.Call)
+                and isinstance(node.func, ast.Attribute)
+                and node.func.attr in ("use", "switch_backend")
+                and isinstance(node.func.value, ast.Name)
+                and node.func.value.id in ("matplotlib", "plt", "mpl")
+            ):
                 calls.append(f"{path.relative_to(ROOT)}:{node.lineno}")
     assert calls == []
 
@@ -114,8 +127,13 @@ def test_continuum_never_imports_granresp():
         if not module.startswith("continuum"):
             continue
         for node in ast.walk(ast.parse(path.read_text())):
-            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
-                     [_absolute(module, is_package, node)] if isinstance(node, ast.ImportFrom) else [])
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else [_absolute(module, is_package, node)]
+                if isinstance(node, ast.ImportFrom)
+                else []
+            )
             found += [f"{path.relative_to(ROOT)}:{node.lineno}" for n in names if n.split(".")[0] == "granresp"]
     assert found == []
 

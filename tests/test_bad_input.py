@@ -18,8 +18,18 @@ import pytest
 
 import continuum
 import granresp
-from granresp import (Compression, Inflation, Packing, PointForce, PureShear, SimpleShear, coarse_grain,
-                      elastic_moduli, fit_moduli, respond)
+from granresp import (
+    Compression,
+    Inflation,
+    Packing,
+    PointForce,
+    PureShear,
+    SimpleShear,
+    coarse_grain,
+    elastic_moduli,
+    fit_moduli,
+    respond,
+)
 from granresp.cli import main
 from granresp.workflow.scene import SceneError, load_scene
 
@@ -37,8 +47,15 @@ def jammed():
 
 @pytest.fixture(scope="module")
 def good_keys(jammed):
-    return dict(positions=np.asarray(jammed.positions), radii=np.asarray(jammed.radii), box=np.asarray(jammed.box),
-                law=np.str_("hertz"), alpha=np.float64(2.5), epsilon=np.float64(1.0), metadata=np.str_("{}"))
+    return dict(
+        positions=np.asarray(jammed.positions),
+        radii=np.asarray(jammed.radii),
+        box=np.asarray(jammed.box),
+        law=np.str_("hertz"),
+        alpha=np.float64(2.5),
+        epsilon=np.float64(1.0),
+        metadata=np.str_("{}"),
+    )
 
 
 def _moduli(pk):
@@ -78,8 +95,11 @@ KEY_CASES = [
     ("box string", {"box": np.str_("5.3")}, ["'box'", "real numbers"]),
     ("box area underflows", {"box": np.array([1e-200, 1e-200])}, ["'box'", "area"]),
     ("box area overflows", {"box": np.array([1e200, 1e200])}, ["'box'", "area"]),
-    ("positions 1e16 cells away", {"positions": lambda g: np.where(_mask, 1e17, g["positions"])},
-     ["'positions'", "too far", "wrap them"]),
+    (
+        "positions 1e16 cells away",
+        {"positions": lambda g: np.where(_mask, 1e17, g["positions"])},
+        ["'positions'", "too far", "wrap them"],
+    ),
     ("law unknown", {"law": np.str_("lennard-jones")}, ["law", "'lennard-jones'", "hertz"]),
     ("law number", {"law": np.int64(3)}, ["'law'", "string"]),
     ("law array", {"law": np.array(["hertz", "ohern"])}, ["'law'", "string"]),
@@ -97,8 +117,11 @@ KEY_CASES = [
     ("metadata a number", {"metadata": np.int64(3)}, ["'metadata'", "string"]),
     ("two particles", {"positions": lambda g: g["positions"][:2], "radii": lambda g: g["radii"][:2]}, ["N = 2"]),
     ("no particles", {"positions": np.zeros((0, 2)), "radii": np.zeros(0)}, ["N = 0"]),
-    ("coincident centres", {"positions": lambda g: np.vstack([g["positions"][:-1], g["positions"][:1] + g["box"]])},
-     ["coincident", "0 and 31"]),
+    (
+        "coincident centres",
+        {"positions": lambda g: np.vstack([g["positions"][:-1], g["positions"][:1] + g["box"]])},
+        ["coincident", "0 and 31"],
+    ),
 ]
 
 
@@ -129,9 +152,14 @@ def test_good_keys_load_and_extra_keys_are_ignored(tmp_path, good_keys, jammed):
     np.savez(f, **good_keys, comment=np.str_("made by hand"), velocities=np.zeros((N, 2)))
     pk = Packing.load(f)
     assert pk.pressure == jammed.pressure and pk.law == "hertz"
-    np.savez(f, positions=good_keys["positions"].astype(np.float32).astype(float) * 0 + good_keys["positions"],
-             radii=good_keys["radii"], box=good_keys["box"], law=np.bytes_(b"hertz"))
-    assert Packing.load(f).law == "hertz"   # an ASCII bytes law is a string too
+    np.savez(
+        f,
+        positions=good_keys["positions"].astype(np.float32).astype(float) * 0 + good_keys["positions"],
+        radii=good_keys["radii"],
+        box=good_keys["box"],
+        law=np.bytes_(b"hertz"),
+    )
+    assert Packing.load(f).law == "hertz"  # an ASCII bytes law is a string too
 
 
 def _raw_cases(good_file):
@@ -149,8 +177,9 @@ def _raw_cases(good_file):
     }
 
 
-@pytest.mark.parametrize("case", ["empty", "text", "bad npy header", "truncated 10%", "truncated 50%",
-                                  "truncated 99%", "one byte flipped"])
+@pytest.mark.parametrize(
+    "case", ["empty", "text", "bad npy header", "truncated 10%", "truncated 50%", "truncated 99%", "one byte flipped"]
+)
 def test_unreadable_packing_files(tmp_path, jammed, case):
     good = tmp_path / "good.npz"
     jammed.save(good)
@@ -164,8 +193,11 @@ def test_unreadable_packing_files(tmp_path, jammed, case):
 
 def test_not_a_packing_file(tmp_path, jammed):
     np.save(tmp_path / "pos.npy", np.asarray(jammed.positions))
-    for path, words in [(tmp_path / "pos.npy", "single .npy array"), (tmp_path / "missing.npz", "No such file"),
-                        (tmp_path, "directory")]:
+    for path, words in [
+        (tmp_path / "pos.npy", "single .npy array"),
+        (tmp_path / "missing.npz", "No such file"),
+        (tmp_path, "directory"),
+    ]:
         with pytest.raises(ValueError) as e:
             Packing.load(path)
         assert str(path) in str(e.value) and words in str(e.value), str(e.value)
@@ -190,9 +222,9 @@ def _dyadic(pk, side=8.0, grid=2.0**-30):
 
 def test_positions_outside_the_cell_give_identical_results(tmp_path, jammed):
     base = _dyadic(jammed)
-    assert base.relative_residual < 1e-6   # still balanced after the rounding to the grid
+    assert base.relative_residual < 1e-6  # still balanced after the rounding to the grid
     k = np.random.default_rng(3).integers(-4, 5, size=(base.n, 2))
-    k[0] = (40, -17)   # far outside
+    k[0] = (40, -17)  # far outside
     moved = base.replace(positions=base.positions + 8.0 * k)
     assert np.any(np.abs(moved.positions) > 8.0)
     f = tmp_path / "moved.npz"
@@ -206,7 +238,7 @@ def test_positions_outside_the_cell_give_identical_results(tmp_path, jammed):
         r0, r1 = respond(base, load), respond(moved, load)
         assert np.array_equal(r0.u, r1.u) and np.array_equal(r0.df, r1.df)
     r0, r1 = respond(base, SimpleShear(1e-6)), respond(moved, SimpleShear(1e-6))
-    assert np.array_equal(r0.u_nonaffine, r1.u_nonaffine)   # the affine part e x_i depends on the image
+    assert np.array_equal(r0.u_nonaffine, r1.u_nonaffine)  # the affine part e x_i depends on the image
     f0, f1 = coarse_grain(base, grid=6), coarse_grain(moved, grid=6)
     np.testing.assert_allclose(f1.stress, f0.stress, rtol=0, atol=1e-14 * np.abs(f0.stress).max())
 
@@ -239,27 +271,47 @@ API_CASES = [
     ("PointForce float particle", lambda pk: PointForce(particle=1.5), ValueError, ["particle", "integer"]),
     ("PointForce bool particle", lambda pk: PointForce(particle=True), ValueError, ["particle", "integer"]),
     ("PointForce negative particle", lambda pk: PointForce(particle=-1), ValueError, ["particle", ">= 0"]),
-    ("PointForce particle out of range", lambda pk: respond(pk, PointForce(particle=32)), ValueError,
-     ["particle 32", "out of range", "N = 32"]),
+    (
+        "PointForce particle out of range",
+        lambda pk: respond(pk, PointForce(particle=32)),
+        ValueError,
+        ["particle 32", "out of range", "N = 32"],
+    ),
     ("PointForce unknown boundary", lambda pk: PointForce(boundary="open"), ValueError, ["boundary", "'open'"]),
     ("PointForce NaN clamp", lambda pk: PointForce(clamp_radius=NAN), ValueError, ["clamp_radius", "finite"]),
     ("PointForce negative clamp", lambda pk: PointForce(clamp_radius=-1.0), ValueError, ["clamp_radius", "> 0"]),
-    ("PointForce clamp too big", lambda pk: respond(pk, PointForce(clamp_radius=100.0)), ValueError,
-     ["clamp_radius", "half the smaller cell height"]),
-    ("PointForce clamp with periodic", lambda pk: PointForce(boundary="periodic", clamp_radius=2.0), ValueError,
-     ["clamp_radius", "clamped"]),
+    (
+        "PointForce clamp too big",
+        lambda pk: respond(pk, PointForce(clamp_radius=100.0)),
+        ValueError,
+        ["clamp_radius", "half the smaller cell height"],
+    ),
+    (
+        "PointForce clamp with periodic",
+        lambda pk: PointForce(boundary="periodic", clamp_radius=2.0),
+        ValueError,
+        ["clamp_radius", "clamped"],
+    ),
     ("Inflation NaN dR", lambda pk: Inflation(dR=NAN), ValueError, ["dR", "finite"]),
     ("Inflation string dR", lambda pk: Inflation(dR="1"), ValueError, ["dR", "real number"]),
     ("Inflation None dR", lambda pk: Inflation(dR=None), ValueError, ["dR"]),
     ("Inflation out of range", lambda pk: respond(pk, Inflation(particle=10**6)), ValueError, ["out of range"]),
     ("respond unknown load", lambda pk: respond(pk, "shear"), TypeError, ["unknown load", "'shear'"]),
-    ("respond unknown solver", lambda pk: respond(pk, SimpleShear(), solver="cg"), ValueError,
-     ["solver", "'cg'", "'amg'"]),
+    (
+        "respond unknown solver",
+        lambda pk: respond(pk, SimpleShear(), solver="cg"),
+        ValueError,
+        ["solver", "'cg'", "'amg'"],
+    ),
     ("respond local unknown solver", lambda pk: respond(pk, PointForce(), solver="lu"), ValueError, ["solver"]),
     ("respond NaN tol", lambda pk: respond(pk, SimpleShear(), tol=NAN), ValueError, ["tol", "finite"]),
     ("respond negative tol", lambda pk: respond(pk, PointForce(), tol=-1e-8), ValueError, ["tol", "(0, 1)"]),
-    ("respond a file name", lambda pk: respond("p.npz", SimpleShear()), TypeError,
-     ["packing", "granresp.Packing", "Packing.load"]),
+    (
+        "respond a file name",
+        lambda pk: respond("p.npz", SimpleShear()),
+        TypeError,
+        ["packing", "granresp.Packing", "Packing.load"],
+    ),
     ("moduli unknown solver", lambda pk: elastic_moduli(pk, solver="cholesky"), ValueError, ["solver", "'cholesky'"]),
     ("moduli solver None", lambda pk: elastic_moduli(pk, solver=None), ValueError, ["solver", "None"]),
     ("moduli zero tol", lambda pk: elastic_moduli(pk, tol=0.0), ValueError, ["tol"]),
@@ -267,8 +319,12 @@ API_CASES = [
     ("coarse negative width", lambda pk: coarse_grain(pk, grid=4, width=-1.0), ValueError, ["width"]),
     ("coarse NaN width", lambda pk: coarse_grain(pk, grid=4, width=NAN), ValueError, ["width"]),
     ("coarse zero width", lambda pk: coarse_grain(pk, grid=4, width=0.0), ValueError, ["width"]),
-    ("coarse width far beyond the cell", lambda pk: coarse_grain(pk, grid=8, width=1e3), ValueError,
-     ["width", "pairs", "narrower kernel"]),
+    (
+        "coarse width far beyond the cell",
+        lambda pk: coarse_grain(pk, grid=8, width=1e3),
+        ValueError,
+        ["width", "pairs", "narrower kernel"],
+    ),
     ("coarse unknown kernel", lambda pk: coarse_grain(pk, grid=4, kernel="box"), ValueError, ["kernel", "'box'"]),
     ("coarse zero grid", lambda pk: coarse_grain(pk, grid=0), ValueError, ["grid"]),
     ("coarse fractional grid", lambda pk: coarse_grain(pk, grid=2.5), ValueError, ["grid"]),
@@ -295,32 +351,84 @@ API_CASES = [
     ("fit tiny ratio grid", lambda pk: fit_moduli(pk, n_ratio=1), ValueError, ["n_ratio"]),
     ("fit bad ratio range", lambda pk: fit_moduli(pk, ratio_range=(-1.0, 2.0)), ValueError, ["ratio_range"]),
     ("fit reversed ratio range", lambda pk: fit_moduli(pk, ratio_range=(10.0, 2.0)), ValueError, ["ratio_range"]),
-    ("FE NaN K", lambda pk: continuum.point_load(K=NAN, G=1.0, radius=10.0, force=(0, -1)), ValueError,
-     ["K", "finite"]),
-    ("FE negative G", lambda pk: continuum.point_load(K=1.0, G=-1.0, radius=10.0, force=(0, -1)), ValueError,
-     ["G", "> 0"]),
-    ("FE zero radius", lambda pk: continuum.point_load(K=1.0, G=1.0, radius=0.0, force=(0, -1)), ValueError,
-     ["radius", "> 0"]),
-    ("FE NaN force", lambda pk: continuum.point_load(K=1.0, G=1.0, radius=10.0, force=(NAN, -1)), ValueError,
-     ["force", "finite"]),
-    ("FE 3-vector force", lambda pk: continuum.point_load(K=1.0, G=1.0, radius=10.0, force=(1, 2, 3)), ValueError,
-     ["force", "2-vector"]),
-    ("FE negative mesh size", lambda pk: continuum.point_load(K=1.0, G=1.0, radius=10.0, force=(0, -1),
-                                                              mesh_size=-1.0), ValueError, ["mesh_size"]),
-    ("FE negative smear", lambda pk: continuum.point_load(K=1.0, G=1.0, radius=10.0, force=(0, -1), smear=-1.0),
-     ValueError, ["smear"]),
-    ("FE order 3", lambda pk: continuum.point_load(K=1.0, G=1.0, radius=10.0, force=(0, -1), order=3), ValueError,
-     ["order"]),
-    ("FE unknown solver", lambda pk: continuum.point_load(K=1.0, G=1.0, radius=10.0, force=(0, -1), solver="cg"),
-     ValueError, ["solver", "'cg'"]),
-    ("FE negative adaptive steps", lambda pk: continuum.point_load(K=1.0, G=1.0, radius=10.0, force=(0, -1),
-                                                                   adaptive=-1), ValueError, ["adaptive"]),
-    ("FE fractional adaptive steps", lambda pk: continuum.point_load(K=1.0, G=1.0, radius=10.0, force=(0, -1),
-                                                                     adaptive=1.5), ValueError, ["adaptive"]),
-    ("FE inflation unknown solver", lambda pk: continuum.inflation(K=1.0, G=1.0, radius=10.0, inner_radius=1.0,
-                                                                   solver="x"), ValueError, ["solver"]),
-    ("FE inner radius NaN", lambda pk: continuum.inflation(K=1.0, G=1.0, radius=10.0, inner_radius=NAN), ValueError,
-     ["inner_radius"]),
+    (
+        "FE NaN K",
+        lambda pk: continuum.point_load(K=NAN, G=1.0, radius=10.0, force=(0, -1)),
+        ValueError,
+        ["K", "finite"],
+    ),
+    (
+        "FE negative G",
+        lambda pk: continuum.point_load(K=1.0, G=-1.0, radius=10.0, force=(0, -1)),
+        ValueError,
+        ["G", "> 0"],
+    ),
+    (
+        "FE zero radius",
+        lambda pk: continuum.point_load(K=1.0, G=1.0, radius=0.0, force=(0, -1)),
+        ValueError,
+        ["radius", "> 0"],
+    ),
+    (
+        "FE NaN force",
+        lambda pk: continuum.point_load(K=1.0, G=1.0, radius=10.0, force=(NAN, -1)),
+        ValueError,
+        ["force", "finite"],
+    ),
+    (
+        "FE 3-vector force",
+        lambda pk: continuum.point_load(K=1.0, G=1.0, radius=10.0, force=(1, 2, 3)),
+        ValueError,
+        ["force", "2-vector"],
+    ),
+    (
+        "FE negative mesh size",
+        lambda pk: continuum.point_load(K=1.0, G=1.0, radius=10.0, force=(0, -1), mesh_size=-1.0),
+        ValueError,
+        ["mesh_size"],
+    ),
+    (
+        "FE negative smear",
+        lambda pk: continuum.point_load(K=1.0, G=1.0, radius=10.0, force=(0, -1), smear=-1.0),
+        ValueError,
+        ["smear"],
+    ),
+    (
+        "FE order 3",
+        lambda pk: continuum.point_load(K=1.0, G=1.0, radius=10.0, force=(0, -1), order=3),
+        ValueError,
+        ["order"],
+    ),
+    (
+        "FE unknown solver",
+        lambda pk: continuum.point_load(K=1.0, G=1.0, radius=10.0, force=(0, -1), solver="cg"),
+        ValueError,
+        ["solver", "'cg'"],
+    ),
+    (
+        "FE negative adaptive steps",
+        lambda pk: continuum.point_load(K=1.0, G=1.0, radius=10.0, force=(0, -1), adaptive=-1),
+        ValueError,
+        ["adaptive"],
+    ),
+    (
+        "FE fractional adaptive steps",
+        lambda pk: continuum.point_load(K=1.0, G=1.0, radius=10.0, force=(0, -1), adaptive=1.5),
+        ValueError,
+        ["adaptive"],
+    ),
+    (
+        "FE inflation unknown solver",
+        lambda pk: continuum.inflation(K=1.0, G=1.0, radius=10.0, inner_radius=1.0, solver="x"),
+        ValueError,
+        ["solver"],
+    ),
+    (
+        "FE inner radius NaN",
+        lambda pk: continuum.inflation(K=1.0, G=1.0, radius=10.0, inner_radius=NAN),
+        ValueError,
+        ["inner_radius"],
+    ),
 ]
 
 
@@ -329,7 +437,7 @@ def test_bad_api_arguments(jammed, case, call, exc, words):
     with pytest.raises(exc) as e:
         call(jammed)
     msg = str(e.value)
-    assert "\n" not in msg.strip(), msg   # one message, one line
+    assert "\n" not in msg.strip(), msg  # one message, one line
     for w in words:
         assert w in msg, (w, msg)
 
@@ -343,8 +451,12 @@ def test_fe_solution_points(tmp_path):
 
 def test_good_edge_arguments_are_accepted_and_finite(jammed):
     """Legitimate corner values are not errors: a zero force, a tiny clamp, zero strain."""
-    for load in (PointForce(force=(0.0, 0.0)), PointForce(clamp_radius=1e-3), Compression(0.0),
-                 PointForce(particle=np.int64(3))):
+    for load in (
+        PointForce(force=(0.0, 0.0)),
+        PointForce(clamp_radius=1e-3),
+        Compression(0.0),
+        PointForce(particle=np.int64(3)),
+    ):
         r = respond(jammed, load)
         for a in (r.u, r.u_par, r.u_perp, r.df):
             assert np.all(np.isfinite(a))
@@ -369,25 +481,26 @@ SCENE_CASES = [
     ("inf pressure", ("pressures = [1e-2]", "pressures = [1e-2, inf]"), "packings.pressures", "finite"),
     ("negative seed", ("n = 32", "n = 32\nseed = -1"), "packings.seed", ">= 0"),
     ("alpha for hertz", ("n = 32", "n = 32\nalpha = 2.0"), "packings.alpha", "2.5"),
-    ("alpha <= 1", ("n = 32", "n = 32\nlaw = \"ohern\"\nalpha = 0.5"), "packings.alpha", "> 1"),
-    ("NaN alpha", ("n = 32", "n = 32\nlaw = \"ohern\"\nalpha = nan"), "packings.alpha", "finite"),
+    ("alpha <= 1", ("n = 32", 'n = 32\nlaw = "ohern"\nalpha = 0.5'), "packings.alpha", "> 1"),
+    ("NaN alpha", ("n = 32", 'n = 32\nlaw = "ohern"\nalpha = nan'), "packings.alpha", "finite"),
     ("zero realisations", ("n = 32", "n = 32\nrealisations = 0"), "packings.realisations", ">= 1"),
     ("tiny n", ("n = 32", "n = 3"), "packings.n", ">= 16"),
     ("n a float", ("n = 32", "n = 32.5"), "packings.n", "integer"),
-    ("NaN gamma", ("type = \"point_force\"", "type = \"simple_shear\"\ngamma = nan"), "loads[0].gamma", "finite"),
-    ("inf dR", ("type = \"point_force\"", "type = \"inflation\"\ndR = inf"), "loads[0].dR", "finite"),
-    ("NaN force", ("type = \"point_force\"", "type = \"point_force\"\nforce = [nan, 1.0]"), "loads[0].force",
-     "finite"),
-    ("NaN clamp", ("type = \"point_force\"", "type = \"point_force\"\nclamp_radius = nan"), "loads[0].clamp_radius",
-     "finite"),
-    ("negative particle", ("type = \"point_force\"", "type = \"point_force\"\nparticle = -2"), "loads[0].particle",
-     ">= 0"),
+    ("NaN gamma", ('type = "point_force"', 'type = "simple_shear"\ngamma = nan'), "loads[0].gamma", "finite"),
+    ("inf dR", ('type = "point_force"', 'type = "inflation"\ndR = inf'), "loads[0].dR", "finite"),
+    ("NaN force", ('type = "point_force"', 'type = "point_force"\nforce = [nan, 1.0]'), "loads[0].force", "finite"),
+    (
+        "NaN clamp",
+        ('type = "point_force"', 'type = "point_force"\nclamp_radius = nan'),
+        "loads[0].clamp_radius",
+        "finite",
+    ),
+    ("negative particle", ('type = "point_force"', 'type = "point_force"\nparticle = -2'), "loads[0].particle", ">= 0"),
     ("zero bins", ("alpha = true", "alpha = { bins = 0 }"), "observables.alpha.bins", ">= 1"),
     ("negative width", ("alpha = true", "fields = { width = -1.0 }"), "observables.fields.width", "> 0"),
-    ("empty output", ("output = \"{out}\"", "output = \"\""), "scene.output", "non-empty"),
-    ("unknown solver", ("[[loads]]", "[physics]\nsolver = \"cg\"\n[[loads]]"), "physics.solver", "'amg'"),
-    ("NaN physics clamp", ("[[loads]]", "[physics]\nclamp_radius = nan\n[[loads]]"), "physics.clamp_radius",
-     "finite"),
+    ("empty output", ('output = "{out}"', 'output = ""'), "scene.output", "non-empty"),
+    ("unknown solver", ("[[loads]]", '[physics]\nsolver = "cg"\n[[loads]]'), "physics.solver", "'amg'"),
+    ("NaN physics clamp", ("[[loads]]", "[physics]\nclamp_radius = nan\n[[loads]]"), "physics.clamp_radius", "finite"),
     ("not TOML", ("[[loads]]", "[[loads]"), "<top level>", "not valid TOML"),
 ]
 
@@ -410,7 +523,7 @@ def test_bad_scene_values(tmp_path, capsys, case, change, path, words):
 
 
 def test_unreadable_scene_files(tmp_path):
-    cases = {"binary": b"\x89PNG\r\n\x1a\n\x00\xff\xfe", "latin-1": "name = \"caf\xe9\"".encode("latin-1")}
+    cases = {"binary": b"\x89PNG\r\n\x1a\n\x00\xff\xfe", "latin-1": 'name = "caf\xe9"'.encode("latin-1")}
     for name, data in cases.items():
         f = tmp_path / f"{name}.toml"
         f.write_bytes(data)
@@ -427,7 +540,7 @@ def test_scene_packing_files_are_validated_before_any_work(tmp_path, jammed):
     jammed.save(good)
     bad = tmp_path / "bad.npz"
     bad.write_bytes(good.read_bytes()[:100])
-    body = "[scene]\noutput = \"{o}\"\n[packings]\nfiles = [\"good.npz\", \"{f}\"]\n[observables]\ndelta_z = true\n"
+    body = '[scene]\noutput = "{o}"\n[packings]\nfiles = ["good.npz", "{f}"]\n[observables]\ndelta_z = true\n'
     for f, words in [("bad.npz", "not a valid packing file"), ("none.npz", "no such packing file")]:
         s = tmp_path / "s.toml"
         s.write_text(body.format(o=tmp_path / "o", f=f))
@@ -441,8 +554,9 @@ def test_scene_packing_files_are_validated_before_any_work(tmp_path, jammed):
 def _cli(args, cwd):
     """Run the real command line in a subprocess: exit code and stderr."""
     env = {**os.environ, "MPLBACKEND": "Agg"}
-    p = subprocess.run([sys.executable, "-m", "granresp.cli", *args], cwd=cwd, capture_output=True, text=True,
-                       env=env, timeout=120)
+    p = subprocess.run(
+        [sys.executable, "-m", "granresp.cli", *args], cwd=cwd, capture_output=True, text=True, env=env, timeout=120
+    )
     return p.returncode, p.stderr
 
 
@@ -480,7 +594,7 @@ def test_cli_bad_arguments_in_process(tmp_path, capsys):
     for args, words in _cli_cases(tmp_path):
         try:
             code = main(args)
-        except SystemExit as e:   # argparse's own errors
+        except SystemExit as e:  # argparse's own errors
             code = e.code
         err = capsys.readouterr().err
         assert code == 2, (args, code, err)
@@ -501,11 +615,14 @@ def test_cli_in_process_error_paths(tmp_path, capsys, jammed):
     assert "--workers" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("exc, code, words", [
-    (granresp.JammingError("could not reach the target pressure", residual=3e-4), 1, "target pressure"),
-    (granresp.ConvergenceError("AMG-cg missed tol 1e-10"), 1, "missed tol"),
-    (KeyboardInterrupt(), 130, "interrupted"),
-])
+@pytest.mark.parametrize(
+    "exc, code, words",
+    [
+        (granresp.JammingError("could not reach the target pressure", residual=3e-4), 1, "target pressure"),
+        (granresp.ConvergenceError("AMG-cg missed tol 1e-10"), 1, "missed tol"),
+        (KeyboardInterrupt(), 130, "interrupted"),
+    ],
+)
 def test_cli_runtime_failures_are_one_line(tmp_path, capsys, monkeypatch, exc, code, words):
     """A computation that fails (not bad input): exit 1 (130 for Ctrl-C), one line, no traceback."""
     import granresp.cli

@@ -28,27 +28,30 @@ import os
 import warnings
 import zipfile
 
+import ensembles as E
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-import ensembles as E
 import granresp
 from granresp import Inflation, Packing, PointForce, SimpleShear, elastic_moduli, respond
+from granresp.core.lattices import triangular_crystal
 from granresp.workflow.planner import plan
 from granresp.workflow.scene import SceneError, load_scene, parse_scene
-
-from granresp.core.lattices import triangular_crystal
 
 pytestmark = pytest.mark.hard
 
 # Small, derandomised example counts keep the suite fast and reproducible; for a deeper search
 # run e.g. GRANRESP_FUZZ_EXAMPLES=3000 python -m pytest tests/test_properties.py (random seeds).
 _DEEP = int(os.environ.get("GRANRESP_FUZZ_EXAMPLES", "0"))
-_common = dict(deadline=None, database=None, derandomize=not _DEEP,
-               suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+_common = dict(
+    deadline=None,
+    database=None,
+    derandomize=not _DEEP,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 FAST = settings(max_examples=max(12, _DEEP // 50), **_common)
 FUZZ = settings(max_examples=max(60, _DEEP), **_common)
 
@@ -146,8 +149,14 @@ def test_relabelling(hertz, perm):
 
 
 def _scaled(pk, s, e):
-    return Packing(positions=np.asarray(pk.positions) * s, radii=np.asarray(pk.radii) * s,
-                   box=np.asarray(pk.box) * s, law=pk.law, alpha=pk.alpha, epsilon=pk.epsilon * e)
+    return Packing(
+        positions=np.asarray(pk.positions) * s,
+        radii=np.asarray(pk.radii) * s,
+        box=np.asarray(pk.box) * s,
+        law=pk.law,
+        alpha=pk.alpha,
+        epsilon=pk.epsilon * e,
+    )
 
 
 def _modulus_scale(law, alpha, s, e):
@@ -189,8 +198,15 @@ def test_hertz_scaling_is_not_epsilon_alone(hertz):
 @pytest.fixture(scope="module")
 def good_npz(hertz):
     buf = io.BytesIO()
-    np.savez(buf, positions=np.asarray(hertz.positions), radii=np.asarray(hertz.radii), box=np.asarray(hertz.box),
-             law=np.str_("hertz"), epsilon=np.float64(1.0), metadata=np.str_('{"seed": 0}'))
+    np.savez(
+        buf,
+        positions=np.asarray(hertz.positions),
+        radii=np.asarray(hertz.radii),
+        box=np.asarray(hertz.box),
+        law=np.str_("hertz"),
+        epsilon=np.float64(1.0),
+        metadata=np.str_('{"seed": 0}'),
+    )
     return buf.getvalue()
 
 
@@ -205,11 +221,11 @@ def _load_outcome(path):
         return None
     try:
         s = pk.summary()
-    except ValueError as exc:   # e.g. radii too large for the cell: refused when contacts are sought
+    except ValueError as exc:  # e.g. radii too large for the cell: refused when contacts are sought
         assert "cell" in str(exc), str(exc)
         return None
     for k, v in s.items():
-        if isinstance(v, float) and k != "relative_residual":   # inf without contacts, by definition
+        if isinstance(v, float) and k != "relative_residual":  # inf without contacts, by definition
             assert math.isfinite(v), (k, v)
     event("loaded")
     return pk
@@ -227,7 +243,7 @@ def test_loader_survives_byte_mutations(tmp_path_factory, good_npz, data):
         name = data.draw(st.sampled_from(sorted(members)))
         m = members[name]
         for _ in range(data.draw(st.integers(1, 4))):
-            i = data.draw(st.integers(0, min(len(m), 128) - 1))   # mostly the header
+            i = data.draw(st.integers(0, min(len(m), 128) - 1))  # mostly the header
             m[i] = data.draw(st.integers(0, 255))
         buf = io.BytesIO()
         with zipfile.ZipFile(buf, "w") as z:
@@ -245,7 +261,7 @@ def test_loader_survives_byte_mutations(tmp_path_factory, good_npz, data):
         raw[i:i] = data.draw(st.binary(min_size=1, max_size=64))
     else:
         i = data.draw(st.integers(0, len(raw) - 1))
-        raw[i:i + data.draw(st.integers(1, 256))] = b"\x00" * 256
+        raw[i : i + data.draw(st.integers(1, 256))] = b"\x00" * 256
     f = tmp_path_factory.mktemp("mut") / "p.npz"
     f.write_bytes(bytes(raw))
     _load_outcome(f)
@@ -270,8 +286,15 @@ def _array(shape):
 @FUZZ
 @given(data=st.data())
 def test_loader_survives_wrong_arrays(tmp_path_factory, hertz, data):
-    keys = dict(positions=np.asarray(hertz.positions), radii=np.asarray(hertz.radii), box=np.asarray(hertz.box),
-                law=np.str_("hertz"), alpha=np.float64(2.5), epsilon=np.float64(1.0), metadata=np.str_("{}"))
+    keys = dict(
+        positions=np.asarray(hertz.positions),
+        radii=np.asarray(hertz.radii),
+        box=np.asarray(hertz.box),
+        law=np.str_("hertz"),
+        alpha=np.float64(2.5),
+        epsilon=np.float64(1.0),
+        metadata=np.str_("{}"),
+    )
     victims = data.draw(st.lists(st.sampled_from(sorted(keys)), min_size=1, max_size=3, unique=True))
     for k in victims:
         if data.draw(st.booleans()):
@@ -290,7 +313,7 @@ def test_loader_survives_garbage_and_foreign_zips(tmp_path_factory, garbage):
     d = tmp_path_factory.mktemp("g")
     (d / "a.npz").write_bytes(garbage)
     _load_outcome(d / "a.npz")
-    buf = io.BytesIO()   # a zip that is not an npz: members that are not .npy arrays
+    buf = io.BytesIO()  # a zip that is not an npz: members that are not .npy arrays
     with zipfile.ZipFile(buf, "w") as z:
         z.writestr("positions.npy", garbage)
         z.writestr("radii.npy", b"\x93NUMPY" + garbage)
@@ -298,17 +321,30 @@ def test_loader_survives_garbage_and_foreign_zips(tmp_path_factory, garbage):
     _load_outcome(d / "b.npz")
 
 
-_anything = st.one_of(st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=4),
-                      st.lists(st.floats(), max_size=4), st.lists(st.lists(st.floats(), max_size=3), max_size=4),
-                      st.dictionaries(st.text(max_size=2), st.integers(), max_size=2))
+_anything = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(),
+    st.floats(),
+    st.text(max_size=4),
+    st.lists(st.floats(), max_size=4),
+    st.lists(st.lists(st.floats(), max_size=3), max_size=4),
+    st.dictionaries(st.text(max_size=2), st.integers(), max_size=2),
+)
 
 
 @FUZZ
 @given(data=st.data())
 def test_constructor_survives_arbitrary_arguments(hertz, data):
     """``Packing(...)`` with any field replaced by an arbitrary Python object: a ValueError or a packing."""
-    kw = dict(positions=np.asarray(hertz.positions), radii=np.asarray(hertz.radii), box=np.asarray(hertz.box),
-              law="hertz", alpha=2.5, epsilon=1.0)
+    kw = dict(
+        positions=np.asarray(hertz.positions),
+        radii=np.asarray(hertz.radii),
+        box=np.asarray(hertz.box),
+        law="hertz",
+        alpha=2.5,
+        epsilon=1.0,
+    )
     for k in data.draw(st.lists(st.sampled_from(sorted(kw)), min_size=1, max_size=2, unique=True)):
         kw[k] = data.draw(st.one_of(_anything, _array(data.draw(st.sampled_from([(2,), (32,), (32, 2)])))))
     try:
@@ -329,17 +365,33 @@ VALID = {
     "scene": {"name": "fuzz", "output": "fuzz-out"},
     "packings": {"n": 32, "pressures": [1e-2, 1e-3], "realisations": 2, "law": "hertz"},
     "physics": {"prestress": True, "boundary": "clamped", "solver": "auto"},
-    "loads": [{"type": "point_force", "force": [0.0, -1.0]}, {"type": "inflation", "dR": 1.0},
-              {"type": "simple_shear", "gamma": 1e-6}],
+    "loads": [
+        {"type": "point_force", "force": [0.0, -1.0]},
+        {"type": "inflation", "dR": 1.0},
+        {"type": "simple_shear", "gamma": 1e-6},
+    ],
     "observables": {"moduli": True, "alpha": {"bins": 10}, "rings": {"bins": 6}, "fields": {"grid": 8}},
 }
 
-_leaf = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6), st.integers(), st.floats(),
-                  st.text(max_size=12), st.sampled_from(["auto", "clamped", "periodic", "hertz", "ohern", "amg",
-                                                         "point_force", "inflation", "compression", ""]),
-                  st.datetimes(), st.dates(), st.times())
-_toml_value = st.recursive(_leaf, lambda kids: st.lists(kids, max_size=3) | st.dictionaries(
-    st.text(max_size=8), kids, max_size=3), max_leaves=6)
+_leaf = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**6), 10**6),
+    st.integers(),
+    st.floats(),
+    st.text(max_size=12),
+    st.sampled_from(
+        ["auto", "clamped", "periodic", "hertz", "ohern", "amg", "point_force", "inflation", "compression", ""]
+    ),
+    st.datetimes(),
+    st.dates(),
+    st.times(),
+)
+_toml_value = st.recursive(
+    _leaf,
+    lambda kids: st.lists(kids, max_size=3) | st.dictionaries(st.text(max_size=8), kids, max_size=3),
+    max_leaves=6,
+)
 
 
 def _paths(d, prefix=()):
@@ -372,6 +424,7 @@ def _mutate(data):
             else:
                 parent[key] = draw(_toml_value)
         return d
+
     return strat()
 
 
@@ -386,24 +439,27 @@ def test_scene_parser_survives_value_mutations(tmp_path_factory, scene):
         event("refused")
         return
     event("parsed")
-    plan(sc)   # a scene that parses can be planned: all checks happen before any work
+    plan(sc)  # a scene that parses can be planned: all checks happen before any work
 
 
 def test_scene_valid_base_parses(tmp_path):
     plan(parse_scene(VALID, source="v.toml", root=tmp_path))
 
 
-_toml_chars = st.sampled_from(list("[]{}=\"'.,#\n \t0123456789eE+-_abcdefghijklmnopqrstuvwxyz") + ["nan", "inf",
-                              "true", "[[loads]]", "[packings]", "n = ", "pressures = ", "type = "])
+_toml_chars = st.sampled_from(
+    list("[]{}=\"'.,#\n \t0123456789eE+-_abcdefghijklmnopqrstuvwxyz")
+    + ["nan", "inf", "true", "[[loads]]", "[packings]", "n = ", "pressures = ", "type = "]
+)
 
 
 @FUZZ
-@given(text=st.one_of(st.text(max_size=200), st.lists(_toml_chars, max_size=60).map("".join)),
-       keep=st.integers(0, 400))
+@given(text=st.one_of(st.text(max_size=200), st.lists(_toml_chars, max_size=60).map("".join)), keep=st.integers(0, 400))
 def test_scene_loader_survives_garbage_text(tmp_path_factory, text, keep):
     d = tmp_path_factory.mktemp("txt")
-    base = ('[scene]\noutput = "o"\n[packings]\nn = 32\npressures = [1e-2]\n[[loads]]\ntype = "point_force"\n'
-            "[observables]\nalpha = true\n")
+    base = (
+        '[scene]\noutput = "o"\n[packings]\nn = 32\npressures = [1e-2]\n[[loads]]\ntype = "point_force"\n'
+        "[observables]\nalpha = true\n"
+    )
     for body in (text, base[:keep] + text + base[keep:]):
         f = d / "s.toml"
         f.write_bytes(body.encode("utf-8", "surrogatepass"))  # lone surrogates: invalid UTF-8 on purpose

@@ -56,15 +56,22 @@ def _run(name, seed_set, injection):
         values, error = stat.compute(seed_set, **knobs), None
     except Exception as exc:  # a seed set the statistic cannot be computed on is a datum too
         values, error = {}, f"{type(exc).__name__}: {exc}"
-    return {"stat": name, "seed_set": seed_set, "injection": injection,
-            "values": {k: float(v) for k, v in values.items()}, "error": error,
-            "cpu_seconds": time.process_time() - t0}
+    return {
+        "stat": name,
+        "seed_set": seed_set,
+        "injection": injection,
+        "values": {k: float(v) for k, v in values.items()},
+        "error": error,
+        "cpu_seconds": time.process_time() - t0,
+    }
 
 
 #: ensemble tests whose statistic is computed above (the sweep leaves them out: they cost ~1 min a set)
-SWEEP_SKIP = ("tests/fit/test_point_fit.py::test_small_jammed_ensemble_agrees_with_global_moduli",
-              "tests/fit/test_point_fit.py::test_clamped_rim_stiffens_the_shear_response_near_jamming",
-              "tests/validate/test_validate.py")
+SWEEP_SKIP = (
+    "tests/fit/test_point_fit.py::test_small_jammed_ensemble_agrees_with_global_moduli",
+    "tests/fit/test_point_fit.py::test_clamped_rim_stiffens_the_shear_response_near_jamming",
+    "tests/validate/test_validate.py",
+)
 
 
 def _sweep(seed_set):
@@ -76,8 +83,19 @@ def _sweep(seed_set):
     root = HERE.parent
     with tempfile.TemporaryDirectory() as tmp:
         xml = Path(tmp) / "junit.xml"
-        cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", "ensemble",
-               "--seed-set", str(seed_set), f"--junitxml={xml}"]
+        cmd = [
+            sys.executable,
+            "-m",
+            "pytest",
+            "-q",
+            "-p",
+            "no:cacheprovider",
+            "-m",
+            "ensemble",
+            "--seed-set",
+            str(seed_set),
+            f"--junitxml={xml}",
+        ]
         cmd += [f"--deselect={s}" for s in SWEEP_SKIP if "::" in s]
         cmd += [f"--ignore={s}" for s in SWEEP_SKIP if "::" not in s]
         t0 = time.perf_counter()
@@ -91,9 +109,16 @@ def _sweep(seed_set):
                 failed.append(name)
             elif c.find("skipped") is not None:
                 skipped.append(name)
-    return {"stat": "suite_sweep", "seed_set": seed_set, "injection": None,
-            "values": {"tests": float(ran), "failed": float(len(failed)), "skipped": float(len(skipped))},
-            "failed": failed, "skipped": skipped, "error": None, "cpu_seconds": time.perf_counter() - t0}
+    return {
+        "stat": "suite_sweep",
+        "seed_set": seed_set,
+        "injection": None,
+        "values": {"tests": float(ran), "failed": float(len(failed)), "skipped": float(len(skipped))},
+        "failed": failed,
+        "skipped": skipped,
+        "error": None,
+        "cpu_seconds": time.perf_counter() - t0,
+    }
 
 
 def sweep(sets, workers):
@@ -104,8 +129,11 @@ def sweep(sets, workers):
         for rec in pool.map(_sweep, todo):
             fh.write(json.dumps(rec) + "\n")
             fh.flush()
-            print(f"sweep set {rec['seed_set']}: {int(rec['values']['tests'])} tests, failed {rec['failed']}, "
-                  f"skipped {rec['skipped']}", flush=True)
+            print(
+                f"sweep set {rec['seed_set']}: {int(rec['values']['tests'])} tests, failed {rec['failed']}, "
+                f"skipped {rec['skipped']}",
+                flush=True,
+            )
 
 
 def load_records():
@@ -137,8 +165,11 @@ def compute(names, sets, workers):
             fh.write(json.dumps(rec) + "\n")
             fh.flush()
             bad = E.REGISTRY[rec["stat"]].failures(rec["values"]) if not rec["error"] else [rec["error"]]
-            print(f"[{k}/{len(tasks)}] {rec['stat']} set {rec['seed_set']} {rec['injection'] or ''} "
-                  f"{rec['cpu_seconds']:.0f} s {'FAILS ' + '; '.join(bad) if bad else 'ok'}", flush=True)
+            print(
+                f"[{k}/{len(tasks)}] {rec['stat']} set {rec['seed_set']} {rec['injection'] or ''} "
+                f"{rec['cpu_seconds']:.0f} s {'FAILS ' + '; '.join(bad) if bad else 'ok'}",
+                flush=True,
+            )
 
 
 #: the largest probability a search of the tests may come up empty on a machine
@@ -159,13 +190,19 @@ def _fmt(x):
 
 def summary(records):
     """The RESULTS.md section: one table per statistic."""
-    lines = [BEGIN, "", "## Ensemble tests: the distributions behind their thresholds", "",
-             "Made by `python validation/ensemble_thresholds.py` (statistics defined in `tests/ensembles.py`; "
-             "seed set k = the test's seeds + 1000 k). A seed's packing depends on the machine's BLAS kernel, so the "
-             "spread over seed sets is the spread over machines. *margin* is the distance from the mean to the bound "
-             "in σ; *beyond extremes* says whether every measured seed set satisfies the bound. Searches give the "
-             "first seed of the set with the property the test needs (index from 0), the hit rate per seed "
-             "(fraction of seeds scanned that had it) and the probability that all the test's seeds miss.", ""]
+    lines = [
+        BEGIN,
+        "",
+        "## Ensemble tests: the distributions behind their thresholds",
+        "",
+        "Made by `python validation/ensemble_thresholds.py` (statistics defined in `tests/ensembles.py`; "
+        "seed set k = the test's seeds + 1000 k). A seed's packing depends on the machine's BLAS kernel, so the "
+        "spread over seed sets is the spread over machines. *margin* is the distance from the mean to the bound "
+        "in σ; *beyond extremes* says whether every measured seed set satisfies the bound. Searches give the "
+        "first seed of the set with the property the test needs (index from 0), the hit rate per seed "
+        "(fraction of seeds scanned that had it) and the probability that all the test's seeds miss.",
+        "",
+    ]
     for name, stat in E.REGISTRY.items():
         base = [r for r in records if r["stat"] == name and r["injection"] is None]
         if not base:
@@ -173,15 +210,21 @@ def summary(records):
         ok = [r for r in base if not r["error"]]
         sets = sorted(r["seed_set"] for r in base)
         cpu = np.mean([r["cpu_seconds"] for r in base])
-        lines += [f"### `{name}` — `{stat.test}`", "",
-                  f"{len(base)} seed sets ({min(sets)} … {max(sets)}), {len(base) - len(ok)} failed to compute; "
-                  f"{cpu:.1f} s CPU per seed set.", ""]
+        lines += [
+            f"### `{name}` — `{stat.test}`",
+            "",
+            f"{len(base)} seed sets ({min(sets)} … {max(sets)}), {len(base) - len(ok)} failed to compute; "
+            f"{cpu:.1f} s CPU per seed set.",
+            "",
+        ]
         for r in base:
             if r["error"]:
                 lines.append(f"- seed set {r['seed_set']}: {r['error']}")
         keys = sorted({k for r in ok for k in r["values"]})
-        lines += ["| quantity | mean | σ | min | 5% | 50% | 95% | max | bound | margin (σ) | beyond extremes |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+        lines += [
+            "| quantity | mean | σ | min | 5% | 50% | 95% | max | bound | margin (σ) | beyond extremes |",
+            "|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
         rule_met = True
         bounds = {b.key: b for b in stat.bounds}
         for key in keys:
@@ -197,16 +240,26 @@ def summary(records):
                 marg = _fmt(gap / s) if s > 0 else "σ = 0"
                 ext = "yes" if all(b.holds(v) for v in x) else f"**no** ({sum(not b.holds(v) for v in x)} of {len(x)})"
                 rule_met &= bool(stat.search) or (ext == "yes" and (s == 0 or gap / s >= 3.5))
-                bcol = (f"≥ {b.lo:g}" if math.isinf(b.hi) else f"≤ {b.hi:g}" if math.isinf(b.lo)
-                        else f"[{b.lo:g}, {b.hi:g}]")
+                bcol = (
+                    f"≥ {b.lo:g}"
+                    if math.isinf(b.hi)
+                    else f"≤ {b.hi:g}"
+                    if math.isinf(b.lo)
+                    else f"[{b.lo:g}, {b.hi:g}]"
+                )
                 if stat.search:
                     marg = "—"
-            lines.append(f"| {key} | {_fmt(m)} | {_fmt(s)} | {_fmt(fin.min() if len(fin) else math.nan)} | "
-                         f"{_fmt(q[0])} | {_fmt(q[1])} | {_fmt(q[2])} | {_fmt(fin.max() if len(fin) else math.nan)} | "
-                         f"{bcol} | {marg} | {ext} |")
+            lines.append(
+                f"| {key} | {_fmt(m)} | {_fmt(s)} | {_fmt(fin.min() if len(fin) else math.nan)} | "
+                f"{_fmt(q[0])} | {_fmt(q[1])} | {_fmt(q[2])} | {_fmt(fin.max() if len(fin) else math.nan)} | "
+                f"{bcol} | {marg} | {ext} |"
+            )
         if not stat.search:
-            lines += ["", "Every bound ≥ 3.5 σ from the mean and beyond the measured extremes: "
-                          + ("**yes**." if rule_met else "**no**.")]
+            lines += [
+                "",
+                "Every bound ≥ 3.5 σ from the mean and beyond the measured extremes: "
+                + ("**yes**." if rule_met else "**no**."),
+            ]
         if stat.search:
             idx = np.array([r["values"]["first_hit"] for r in ok])
             hits = int(np.sum(idx >= 0))
@@ -215,37 +268,49 @@ def summary(records):
             lo = _wilson_lower(hits, scanned)
             miss = (1 - lo) ** stat.search if lo < 1 else 0.0
             need = math.ceil(math.log(MISS) / math.log(1 - lo)) if 0 < lo < 1 else 1
-            lines += ["", f"Search over {stat.search} seeds: hit rate {rate:.3g} per seed ({hits} hits in {scanned} "
-                          f"seeds scanned; 95% lower bound {lo:.3g}), so P(no hit among {stat.search}) ≤ {miss:.2g}; "
-                          f"P < {MISS:g} needs {need} seeds — "
-                          + ("met." if stat.search >= need else "**not met**.")]
+            lines += [
+                "",
+                f"Search over {stat.search} seeds: hit rate {rate:.3g} per seed ({hits} hits in {scanned} "
+                f"seeds scanned; 95% lower bound {lo:.3g}), so P(no hit among {stat.search}) ≤ {miss:.2g}; "
+                f"P < {MISS:g} needs {need} seeds — " + ("met." if stat.search >= need else "**not met**."),
+            ]
         inj = [r for r in records if r["stat"] == name and r["injection"] is not None]
         for label in stat.injections:
             rs = [r for r in inj if r["injection"] == label]
             if rs:
                 caught = [bool(r["error"]) or bool(stat.failures(r["values"])) for r in rs]
-                detail = "; ".join(f"set {r['seed_set']}: " + (r["error"] or ", ".join(
-                    f"{k} = {_fmt(r['values'][k])}" for k in bounds if k in r["values"])) for r in rs)
-                lines += ["", f"Injected error *{label}*: the bounds fail on {sum(caught)} of {len(rs)} seed sets "
-                              f"({detail})."]
+                detail = "; ".join(
+                    f"set {r['seed_set']}: "
+                    + (r["error"] or ", ".join(f"{k} = {_fmt(r['values'][k])}" for k in bounds if k in r["values"]))
+                    for r in rs
+                )
+                lines += [
+                    "",
+                    f"Injected error *{label}*: the bounds fail on {sum(caught)} of {len(rs)} seed sets ({detail}).",
+                ]
         lines.append("")
     sw = sorted((r for r in records if r["stat"] == "suite_sweep"), key=lambda r: r["seed_set"])
     if sw:
         bad = [r for r in sw if r["failed"]]
-        lines += ["### The ensemble tests themselves on other seed sets", "",
-                  f"`python validation/ensemble_thresholds.py --sweep` runs `pytest -m ensemble --seed-set K` (less "
-                  f"the point-fit and smoke-report tests, whose statistics are above) for seed sets "
-                  f"{sw[0]['seed_set']} … {sw[-1]['seed_set']}: {len(sw) - len(bad)} of {len(sw)} seed sets pass "
-                  f"all {int(sw[0]['values']['tests'])} tests."]
+        lines += [
+            "### The ensemble tests themselves on other seed sets",
+            "",
+            f"`python validation/ensemble_thresholds.py --sweep` runs `pytest -m ensemble --seed-set K` (less "
+            f"the point-fit and smoke-report tests, whose statistics are above) for seed sets "
+            f"{sw[0]['seed_set']} … {sw[-1]['seed_set']}: {len(sw) - len(bad)} of {len(sw)} seed sets pass "
+            f"all {int(sw[0]['values']['tests'])} tests.",
+        ]
         lines += [f"- seed set {r['seed_set']}: failed {', '.join(r['failed'])}" for r in bad]
         # a skip every seed set shares is the machine's (an optional package), not the seed set's
         common = set.intersection(*(set(r.get("skipped", [])) for r in sw))
         own = [(r["seed_set"], [s for s in r.get("skipped", []) if s not in common]) for r in sw]
         n_own = sum(len(s) for _, s in own)
-        lines.append("Skipped on every seed set (the machine's, not the seeds'): "
-                     f"{', '.join(sorted(common)) or 'none'}; "
-                     f"skipped on some seed sets only: {n_own}"
-                     + (" (" + "; ".join(f"set {k}: {', '.join(s)}" for k, s in own if s) + ")." if n_own else "."))
+        lines.append(
+            "Skipped on every seed set (the machine's, not the seeds'): "
+            f"{', '.join(sorted(common)) or 'none'}; "
+            f"skipped on some seed sets only: {n_own}"
+            + (" (" + "; ".join(f"set {k}: {', '.join(s)}" for k, s in own if s) + ")." if n_own else ".")
+        )
         lines.append("")
     lines.append(END)
     return "\n".join(lines) + "\n"
@@ -255,7 +320,7 @@ def write_results(records):
     text = RESULTS.read_text() if RESULTS.exists() else ""
     new = summary(records)
     if BEGIN in text:
-        text = text[:text.index(BEGIN)] + new + text[text.index(END) + len(END) + 1:]
+        text = text[: text.index(BEGIN)] + new + text[text.index(END) + len(END) + 1 :]
     else:
         text = text.rstrip("\n") + "\n\n" + new
     RESULTS.write_text(text)

@@ -45,18 +45,31 @@ def main():
         pks = cached_ensemble(out, a.n, p, a.realisations)
         unit = pks[0].pressure_unit
         ms = [granresp.elastic_moduli(pk) for pk in pks]
-        row = dict(pressure=p, delta_z=float(np.mean([pk.delta_z for pk in pks])),
-                   K_global=float(np.mean([m.K for m in ms])) / unit, G_global=float(np.mean([m.G for m in ms])) / unit,
-                   K_phys_global=float(np.mean([m.K_phys for m in ms])) / unit,
-                   G_phys_global=float(np.mean([m.G_phys for m in ms])) / unit,
-                   p_over_G=float(pks[0].pressure / np.mean([m.G for m in ms])), fits={})
+        row = dict(
+            pressure=p,
+            delta_z=float(np.mean([pk.delta_z for pk in pks])),
+            K_global=float(np.mean([m.K for m in ms])) / unit,
+            G_global=float(np.mean([m.G for m in ms])) / unit,
+            K_phys_global=float(np.mean([m.K_phys for m in ms])) / unit,
+            G_phys_global=float(np.mean([m.G_phys for m in ms])) / unit,
+            p_over_G=float(pks[0].pressure / np.mean([m.G for m in ms])),
+            fits={},
+        )
         for b in a.boundary:
             fit = granresp.fit_moduli(pks, n_bootstrap=a.bootstrap, boundary=b)
             save_figure(fit_comparison_figure(fit), out / f"compare_{b}_p{p:.0e}.png")
-            row["fits"][b] = dict(K_fit=fit.K / unit, G_fit=fit.G / unit, K_ci=(fit.K_ci / unit).tolist(),
-                                  G_ci=(fit.G_ci / unit).tolist(), residual=fit.residual, r_min=fit.r_min,
-                                  r_max=fit.r_max, clamp_radius=fit.clamp_radius,
-                                  K_ratio=fit.K / unit / row["K_global"], G_ratio=fit.G / unit / row["G_global"])
+            row["fits"][b] = dict(
+                K_fit=fit.K / unit,
+                G_fit=fit.G / unit,
+                K_ci=(fit.K_ci / unit).tolist(),
+                G_ci=(fit.G_ci / unit).tolist(),
+                residual=fit.residual,
+                r_min=fit.r_min,
+                r_max=fit.r_max,
+                clamp_radius=fit.clamp_radius,
+                K_ratio=fit.K / unit / row["K_global"],
+                G_ratio=fit.G / unit / row["G_global"],
+            )
         rows.append(row)
         print(json.dumps(row), flush=True)
     P = np.array([r["pressure"] for r in rows])
@@ -65,10 +78,23 @@ def main():
         for b, dx in zip(a.boundary, (0.93, 1.07)):
             fitv = np.array([r["fits"][b][f"{key}_fit"] for r in rows])
             ci = np.array([r["fits"][b][f"{key}_ci"] for r in rows])
-            ax.errorbar(P * dx, fitv, yerr=[fitv - ci[:, 0], ci[:, 1] - fitv], fmt="s", color=col,
-                        mfc=col if b == "clamped" else "none", label=f"{key} point fit ({b})")
-        ax.loglog(P, [r[f"{key}_global"] for r in rows], "D", mfc="none", color="k" if key == "G" else "0.5",
-                  label=f"{key} global")
+            ax.errorbar(
+                P * dx,
+                fitv,
+                yerr=[fitv - ci[:, 0], ci[:, 1] - fitv],
+                fmt="s",
+                color=col,
+                mfc=col if b == "clamped" else "none",
+                label=f"{key} point fit ({b})",
+            )
+        ax.loglog(
+            P,
+            [r[f"{key}_global"] for r in rows],
+            "D",
+            mfc="none",
+            color="k" if key == "G" else "0.5",
+            label=f"{key} global",
+        )
     ax.set_xlabel("p [E* <R>]")
     ax.set_ylabel("K, G [E* <R>]")
     ax.legend(fontsize=8)

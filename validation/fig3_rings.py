@@ -35,8 +35,8 @@ def main():
 
     matplotlib.use("Agg")
     import granresp
-    from granresp.response.local import Inflation, PointForce, default_particle
     from granresp.plot.figures import force_network_figure, ring_scaling_figure, save_figure
+    from granresp.response.local import Inflation, PointForce, default_particle
     from granresp.response.rings import combine, crossover_length, fit_amplitude, plateau, ring_stats, scaling_exponent
 
     out = Path(a.out)
@@ -65,11 +65,25 @@ def main():
         pl = plateau(st, A, 0.3 * rc, 0.7 * rc)
         ls = crossover_length(st, A, pl)
         results.append(dict(stats=st, amplitude=A, plateau=pl, label=f"p = {p:.0e}"))
-        summary.append(dict(pressure=p, delta_z=st.delta_z, amplitude=A, C=C, plateau=pl, l_star=ls,
-                            realisations=st.realisations, r=st.r.tolist(), h_over_A=(st.h / abs(A)).tolist(),
-                            mean_over_A=(st.mean / A).tolist()))
-        print(f"p = {p:.0e}: Δz = {st.delta_z:.4f}, A = {A:.4g}, plateau h r^2/A = {pl:.4g}, l* = {ls:.3g} "
-              f"(1/Δz = {1 / st.delta_z:.3g})", flush=True)
+        summary.append(
+            dict(
+                pressure=p,
+                delta_z=st.delta_z,
+                amplitude=A,
+                C=C,
+                plateau=pl,
+                l_star=ls,
+                realisations=st.realisations,
+                r=st.r.tolist(),
+                h_over_A=(st.h / abs(A)).tolist(),
+                mean_over_A=(st.mean / A).tolist(),
+            )
+        )
+        print(
+            f"p = {p:.0e}: Δz = {st.delta_z:.4f}, A = {A:.4g}, plateau h r^2/A = {pl:.4g}, l* = {ls:.3g} "
+            f"(1/Δz = {1 / st.delta_z:.3g})",
+            flush=True,
+        )
     dz = [s["delta_z"] for s in summary]
     fit = {}
     if len(summary) >= 2:
@@ -80,9 +94,20 @@ def main():
         print("exponents (value, standard error):", fit)
     save_figure(force_network_figure(panels), out / "fig1_networks.png")
     save_figure(ring_scaling_figure(results), out / "fig3_rings.png")
-    (out / "fig3.json").write_text(json.dumps(dict(N=a.n, law="hertz", pressure_unit="E* <R>",
-                                                   length_unit="<d> (mean diameter)", rows=summary,
-                                                   exponents=fit, seconds=time.perf_counter() - t0), indent=1))
+    (out / "fig3.json").write_text(
+        json.dumps(
+            dict(
+                N=a.n,
+                law="hertz",
+                pressure_unit="E* <R>",
+                length_unit="<d> (mean diameter)",
+                rows=summary,
+                exponents=fit,
+                seconds=time.perf_counter() - t0,
+            ),
+            indent=1,
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -48,18 +48,42 @@ def main():
     rows = []
     for frac in sorted(a.fractions):
         fit = granresp.fit_moduli(pks, clamp_radius=frac * L, n_bootstrap=a.bootstrap)
-        rows.append(dict(clamp_radius=fit.clamp_radius, r_max=fit.r_max, K_ratio=fit.K / K, G_ratio=fit.G / G,
-                         K_ci=(fit.K_ci / K).tolist(), G_ci=(fit.G_ci / G).tolist(), residual=fit.residual))
+        rows.append(
+            dict(
+                clamp_radius=fit.clamp_radius,
+                r_max=fit.r_max,
+                K_ratio=fit.K / K,
+                G_ratio=fit.G / G,
+                K_ci=(fit.K_ci / K).tolist(),
+                G_ci=(fit.G_ci / G).tolist(),
+                residual=fit.residual,
+            )
+        )
         print(json.dumps(rows[-1]), flush=True)
     per = granresp.fit_moduli(pks, boundary="periodic", n_bootstrap=a.bootstrap)
-    periodic = dict(r_max=per.r_max, K_ratio=per.K / K, G_ratio=per.G / G, K_ci=(per.K_ci / K).tolist(),
-                    G_ci=(per.G_ci / G).tolist(), residual=per.residual)
+    periodic = dict(
+        r_max=per.r_max,
+        K_ratio=per.K / K,
+        G_ratio=per.G / G,
+        K_ci=(per.K_ci / K).tolist(),
+        G_ci=(per.G_ci / G).tolist(),
+        residual=per.residual,
+    )
     x = np.array([1.0 / r["clamp_radius"] for r in rows])
     y = np.array([r["G_ratio"] for r in rows])
     slope, icpt = np.polyfit(x, y, 1)
-    res = dict(N=a.n, realisations=a.realisations, pressure=p, delta_z=float(np.mean([pk.delta_z for pk in pks])),
-               K_global=K, G_global=G, clamped=rows, periodic=periodic,
-               G_ratio_extrapolated=float(icpt), l_rim=float(slope / icpt))
+    res = dict(
+        N=a.n,
+        realisations=a.realisations,
+        pressure=p,
+        delta_z=float(np.mean([pk.delta_z for pk in pks])),
+        K_global=K,
+        G_global=G,
+        clamped=rows,
+        periodic=periodic,
+        G_ratio_extrapolated=float(icpt),
+        l_rim=float(slope / icpt),
+    )
     (out / f"rim_p{p:.0e}.json").write_text(json.dumps(res, indent=1))
     print(json.dumps({k: v for k, v in res.items() if k not in ("clamped", "periodic")}))
 
@@ -68,9 +92,14 @@ def main():
     ax.errorbar(x, y, yerr=[y - ci[:, 0], ci[:, 1] - y], fmt="s", label="clamped disk")
     xx = np.linspace(0, x.max() * 1.05, 20)
     ax.plot(xx, icpt + slope * xx, "--", label=f"1 + l/R_c fit: l = {slope / icpt:.1f}, R_c->inf: {icpt:.2f}")
-    ax.errorbar([0], [periodic["G_ratio"]], yerr=[[periodic["G_ratio"] - periodic["G_ci"][0]],
-                                                 [periodic["G_ci"][1] - periodic["G_ratio"]]],
-                fmt="o", mfc="none", label="periodic")
+    ax.errorbar(
+        [0],
+        [periodic["G_ratio"]],
+        yerr=[[periodic["G_ratio"] - periodic["G_ci"][0]], [periodic["G_ci"][1] - periodic["G_ratio"]]],
+        fmt="o",
+        mfc="none",
+        label="periodic",
+    )
     ax.axhline(1.0, color="k", lw=0.5)
     ax.set_xlabel("1 / R_c  [1/<d>]")
     ax.set_ylabel("G_fit / G_global")

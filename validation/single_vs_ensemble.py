@@ -43,9 +43,16 @@ def main():
         one = granresp.fit_moduli(pks[0], boundary=b, n_bootstrap=0)
         ens = granresp.fit_moduli(pks, boundary=b, n_bootstrap=100)
         save_figure(single_vs_ensemble_figure(one, ens), out / f"single_vs_ensemble_{b}_p{p:.0e}.png")
-        res[b] = dict(single=dict(K=one.K / unit, G=one.G / unit, residual=one.residual),
-                      ensemble=dict(K=ens.K / unit, G=ens.G / unit, K_ci=(ens.K_ci / unit).tolist(),
-                                    G_ci=(ens.G_ci / unit).tolist(), residual=ens.residual))
+        res[b] = dict(
+            single=dict(K=one.K / unit, G=one.G / unit, residual=one.residual),
+            ensemble=dict(
+                K=ens.K / unit,
+                G=ens.G / unit,
+                K_ci=(ens.K_ci / unit).tolist(),
+                G_ci=(ens.G_ci / unit).tolist(),
+                residual=ens.residual,
+            ),
+        )
         print(b, json.dumps(res[b]), flush=True)
     (out / f"single_vs_ensemble_p{p:.0e}.json").write_text(json.dumps(res, indent=1))
 

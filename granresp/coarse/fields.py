@@ -182,7 +182,8 @@ def _check_cost(kern, npts, packing, c):
             f"width {kern.width:.4g} (kernel support radius {kern.radius:.4g}, cell area {packing.area:.4g}) with "
             f"{npts} field points needs ~{est:.2g} (point, source) pairs, above the limit {MAX_PAIRS:.0e} "
             f"(~{MAX_PAIRS * 32 / 1e9:.1f} GB): use a narrower kernel or fewer points (a kernel much wider "
-            "than the cell only gives the cell average, packing.stress)")
+            "than the cell only gives the cell average, packing.stress)"
+        )
 
 
 # ------------------------------------------------------------------ kernels on segments
@@ -298,8 +299,18 @@ def _particle_fields(kern, pairs, m, positions, radii, u, use, mode):
 
 
 # ------------------------------------------------------------------ public API
-def coarse_grain(packing, response=None, points=None, grid=None, width=None, kernel="gaussian", *,
-                 order=None, cutoff=None, displacement="linear") -> Fields:
+def coarse_grain(
+    packing,
+    response=None,
+    points=None,
+    grid=None,
+    width=None,
+    kernel="gaussian",
+    *,
+    order=None,
+    cutoff=None,
+    displacement="linear",
+) -> Fields:
     """Coarse-grain a packing (and optionally its linear response) into fields.
 
     Parameters
@@ -364,12 +375,23 @@ def coarse_grain(packing, response=None, points=None, grid=None, width=None, ker
         u, rc, df, du = _check_response(response, packing)
         xm = packing.positions[rc.i] + 0.5 * rc.d
         dstress = _contact_sums(kern, pairs, npts, xm, rc.d, rc.r, _dstress_values(rc, df, du), order)
-    dens, area, disp = _particle_fields(kern, pairs, npts, packing.positions, packing.radii, u,
-                                        ~np.asarray(packing.rattlers), displacement)
+    dens, area, disp = _particle_fields(
+        kern, pairs, npts, packing.positions, packing.radii, u, ~np.asarray(packing.rattlers), displacement
+    )
     rs = lambda a, tail: None if a is None else a.reshape(shape + tail)  # noqa: E731
-    return Fields(points=pts.reshape(shape + (2,)), stress=rs(stress, (2, 2)), dstress=rs(dstress, (2, 2)),
-                  displacement=rs(disp, (2,)), density=rs(dens, ()), area_fraction=rs(area, ()),
-                  kernel=kern.name, width=kern.width, order=int(order), origin=np.zeros(2), dA=dA)
+    return Fields(
+        points=pts.reshape(shape + (2,)),
+        stress=rs(stress, (2, 2)),
+        dstress=rs(dstress, (2, 2)),
+        displacement=rs(disp, (2,)),
+        density=rs(dens, ()),
+        area_fraction=rs(area, ()),
+        kernel=kern.name,
+        width=kern.width,
+        order=int(order),
+        origin=np.zeros(2),
+        dA=dA,
+    )
 
 
 def fields_around(packing, response, centre_particle, offsets, **kwargs) -> Fields:
@@ -391,9 +413,16 @@ def fields_around(packing, response, centre_particle, offsets, **kwargs) -> Fiel
     f = coarse_grain(packing, response, points=off.reshape(-1, 2) + centre, **kwargs)
     shape = off.shape[:-1]
     rs = lambda a, tail: None if a is None else a.reshape(shape + tail)  # noqa: E731
-    return replace(f, points=off.copy(), stress=rs(f.stress, (2, 2)), dstress=rs(f.dstress, (2, 2)),
-                   displacement=rs(f.displacement, (2,)), density=rs(f.density, ()),
-                   area_fraction=rs(f.area_fraction, ()), origin=centre.copy())
+    return replace(
+        f,
+        points=off.copy(),
+        stress=rs(f.stress, (2, 2)),
+        dstress=rs(f.dstress, (2, 2)),
+        displacement=rs(f.displacement, (2,)),
+        density=rs(f.density, ()),
+        area_fraction=rs(f.area_fraction, ()),
+        origin=centre.copy(),
+    )
 
 
 _FIELD_NAMES = ("stress", "dstress", "displacement", "density", "area_fraction")
@@ -419,8 +448,9 @@ def ensemble_average(fields) -> tuple[Fields, Fields]:
         raise ValueError("fields must be a non-empty sequence of Fields")
     f0 = fields[0]
     for f in fields[1:]:
-        if f.points.shape != f0.points.shape or not np.allclose(f.points, f0.points, rtol=0, atol=1e-12 * (
-                1 + np.abs(f0.points).max())):
+        if f.points.shape != f0.points.shape or not np.allclose(
+            f.points, f0.points, rtol=0, atol=1e-12 * (1 + np.abs(f0.points).max())
+        ):
             raise ValueError("fields must share the same points (align them with fields_around)")
         # widths by default one mean diameter of each packing: equal up to its rounding
         if (f.kernel, f.order) != (f0.kernel, f0.order) or not np.isclose(f.width, f0.width, rtol=1e-12, atol=0):

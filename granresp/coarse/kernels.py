@@ -113,8 +113,7 @@ def wrap_into_cell(positions: np.ndarray, cell: np.ndarray) -> np.ndarray:
     return s
 
 
-def periodic_pairs(points: np.ndarray, sources: np.ndarray, cell: np.ndarray, radius: float,
-                   chunk: int = 4_000_000):
+def periodic_pairs(points: np.ndarray, sources: np.ndarray, cell: np.ndarray, radius: float, chunk: int = 4_000_000):
     """All (point, source image) pairs closer than ``radius``, periodic in ``cell``.
 
     Field points are wrapped into the cell; sources are wrapped too and
@@ -153,8 +152,7 @@ def periodic_pairs(points: np.ndarray, sources: np.ndarray, cell: np.ndarray, ra
     return pidx, gi[gidx], delta
 
 
-def grid_pairs(nx: int, ny: int, sources: np.ndarray, cell: np.ndarray, radius: float,
-               chunk: int = 4_000_000):
+def grid_pairs(nx: int, ny: int, sources: np.ndarray, cell: np.ndarray, radius: float, chunk: int = 4_000_000):
     """As :func:`periodic_pairs`, for the regular grid of ``coarse_grain(grid=(nx, ny))``.
 
     The grid (points at fractional ``((ix+½)/nx, (iy+½)/ny)``, flattened row-major
@@ -168,7 +166,7 @@ def grid_pairs(nx: int, ny: int, sources: np.ndarray, cell: np.ndarray, radius: 
     b = radius / h
     n = np.array([nx, ny])
     s = wrap_into_cell(sources, cell)
-    kx, ky = (np.ceil(2 * b * n).astype(int) + 2)
+    kx, ky = np.ceil(2 * b * n).astype(int) + 2
     ox, oy = np.meshgrid(np.arange(kx), np.arange(ky), indexing="ij")
     ox, oy = ox.ravel(), oy.ravel()
     base = np.floor((s - b) * n - 0.5).astype(np.int64)  # (S, 2)

@@ -36,4 +36,33 @@ from .laws import LAWS, Hertz, OHern, Overlap, make_law
 from .packing import Packing
 from .rattlers import find_rattlers
 
-__all__ = ['as_cell', 'cell_heights', 'centred_images', 'fractional', 'neighbour_pairs', 'pair_vectors', 'pair_vectors_dd', 'two_sum', 'two_square', 'OHern', 'Overlap', 'Hertz', 'LAWS', 'make_law', 'Contacts', 'find_contacts', 'contacts_from_pairs', 'residual_forces', 'virial_stress', 'balance_floor', 'overlaps', 'find_rattlers', 'Packing', 'GranrespError', 'JammingError', 'ConvergenceError', 'UnstablePackingError', 'RunInterruptedError']
+__all__ = [
+    "as_cell",
+    "cell_heights",
+    "centred_images",
+    "fractional",
+    "neighbour_pairs",
+    "pair_vectors",
+    "pair_vectors_dd",
+    "two_sum",
+    "two_square",
+    "OHern",
+    "Overlap",
+    "Hertz",
+    "LAWS",
+    "make_law",
+    "Contacts",
+    "find_contacts",
+    "contacts_from_pairs",
+    "residual_forces",
+    "virial_stress",
+    "balance_floor",
+    "overlaps",
+    "find_rattlers",
+    "Packing",
+    "GranrespError",
+    "JammingError",
+    "ConvergenceError",
+    "UnstablePackingError",
+    "RunInterruptedError",
+]

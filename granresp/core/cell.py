@@ -15,8 +15,17 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-__all__ = ["as_cell", "cell_heights", "centred_images", "fractional", "neighbour_pairs", "pair_vectors",
-           "pair_vectors_dd", "two_sum", "two_square"]
+__all__ = [
+    "as_cell",
+    "cell_heights",
+    "centred_images",
+    "fractional",
+    "neighbour_pairs",
+    "pair_vectors",
+    "pair_vectors_dd",
+    "two_sum",
+    "two_square",
+]
 
 
 def as_cell(box) -> np.ndarray:
@@ -107,7 +116,7 @@ def pair_vectors_dd(positions, cell, i, j, shift):
     S = np.asarray(shift, float)
     hi, lo = two_sum(x[j], -x[i])
     for m in range(2):  # the two lattice vectors: products exact to 1e-32 via two_product
-        p, e = two_product(-S[:, m:m + 1], cell[:, m][None, :])
+        p, e = two_product(-S[:, m : m + 1], cell[:, m][None, :])
         hi, e2 = two_sum(hi, p)
         lo = lo + (e + e2)
     return two_sum(hi, lo)

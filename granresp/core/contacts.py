@@ -15,8 +15,15 @@ import numpy as np
 
 from .cell import neighbour_pairs, pair_vectors, pair_vectors_dd, two_square, two_sum
 
-__all__ = ["Contacts", "find_contacts", "contacts_from_pairs", "residual_forces", "virial_stress", "balance_floor",
-           "overlaps"]
+__all__ = [
+    "Contacts",
+    "find_contacts",
+    "contacts_from_pairs",
+    "residual_forces",
+    "virial_stress",
+    "balance_floor",
+    "overlaps",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,7 +66,7 @@ class Contacts:
     def __len__(self):
         return len(self.i)
 
-    def select(self, mask) -> "Contacts":
+    def select(self, mask) -> Contacts:
         """The subset of contacts where ``mask`` is true."""
         return Contacts(**{name: getattr(self, name)[mask] for name in self.__dataclass_fields__})
 
@@ -95,8 +102,7 @@ def overlaps(d_hi, d_lo, ri, rj):
     return (big + small) / ((s + es) + r)
 
 
-def contacts_from_pairs(positions, radii, cell, law, i, j, shift, *, keep_all=False,
-                        exact_overlaps=False) -> Contacts:
+def contacts_from_pairs(positions, radii, cell, law, i, j, shift, *, keep_all=False, exact_overlaps=False) -> Contacts:
     """Evaluate candidate pairs and keep the overlapping ones.
 
     ``keep_all=True`` keeps non-overlapping candidates too (zero force), which
@@ -120,8 +126,16 @@ def contacts_from_pairs(positions, radii, cell, law, i, j, shift, *, keep_all=Fa
     with np.errstate(divide="ignore", invalid="ignore"):
         n = d / r[:, None]
     return Contacts(
-        i=i, j=j, shift=shift, d=d, r=r, n=n, delta=delta,
-        f=law.force(delta, ri, rj), k=law.stiffness(delta, ri, rj), energy=law.energy(delta, ri, rj),
+        i=i,
+        j=j,
+        shift=shift,
+        d=d,
+        r=r,
+        n=n,
+        delta=delta,
+        f=law.force(delta, ri, rj),
+        k=law.stiffness(delta, ri, rj),
+        energy=law.energy(delta, ri, rj),
     )
 
 

@@ -15,9 +15,18 @@ from .packing import Packing
 __all__ = ["triangular_crystal"]
 
 
-def triangular_crystal(nx: int = 6, ny: int | None = None, a: float = 0.98, radius: float = 0.5, law: str = "overlap",
-                       alpha: float | None = 2.0, epsilon: float = 1.0, jitter: float = 0.0, seed: int = 0,
-                       metadata: dict | None = None) -> Packing:
+def triangular_crystal(
+    nx: int = 6,
+    ny: int | None = None,
+    a: float = 0.98,
+    radius: float = 0.5,
+    law: str = "overlap",
+    alpha: float | None = 2.0,
+    epsilon: float = 1.0,
+    jitter: float = 0.0,
+    seed: int = 0,
+    metadata: dict | None = None,
+) -> Packing:
     """Triangular crystal of ``nx x ny`` equal disks with lattice spacing ``a`` (length).
 
     Parameters
@@ -44,6 +53,12 @@ def triangular_crystal(nx: int = 6, ny: int | None = None, a: float = 0.98, radi
     pos = np.column_stack([x.ravel(), y.ravel()])
     if jitter:
         pos = pos + jitter * np.random.default_rng(seed).standard_normal(pos.shape)
-    return Packing(positions=pos, radii=np.full(len(pos), radius), box=(nx * a, ny * a * np.sqrt(3) / 2), law=law,
-                   alpha=alpha, epsilon=epsilon, metadata={"protocol": "triangular crystal"} if metadata is None
-                   else metadata)
+    return Packing(
+        positions=pos,
+        radii=np.full(len(pos), radius),
+        box=(nx * a, ny * a * np.sqrt(3) / 2),
+        law=law,
+        alpha=alpha,
+        epsilon=epsilon,
+        metadata={"protocol": "triangular crystal"} if metadata is None else metadata,
+    )

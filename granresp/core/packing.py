@@ -130,15 +130,18 @@ class Packing:
         with np.errstate(over="ignore", under="ignore"):
             det = np.linalg.det(self.cell)
         if not (np.isfinite(det) and det > 0):
-            raise ValueError(f"packing key 'box'{where}: the cell area {det:.3g} is not a positive float64 "
-                             f"(box {box.tolist()})")
+            raise ValueError(
+                f"packing key 'box'{where}: the cell area {det:.3g} is not a positive float64 (box {box.tolist()})"
+            )
         s = fractional(pos, self.cell)
         far = np.abs(s).max()
         # beyond ~1e9 cells float64 resolves a centre's place in the cell to worse than 1e-7 of the cell
         if not far <= _MAX_IMAGE:
-            raise ValueError(f"packing key 'positions'{where}: centres lie up to {far:.3g} cell lengths from the "
-                             "origin, too far for float64 to keep their place in the cell; wrap them into the "
-                             "cell first")
+            raise ValueError(
+                f"packing key 'positions'{where}: centres lie up to {far:.3g} cell lengths from the "
+                "origin, too far for float64 to keep their place in the cell; wrap them into the "
+                "cell first"
+            )
         s %= 1.0
         s[s >= 1.0] = 0.0  # x % 1 rounds up to 1.0 for tiny negative x
         close = cKDTree(s, boxsize=1.0).query_pairs(1e-12, output_type="ndarray")
@@ -147,7 +150,7 @@ class Packing:
             raise ValueError(f"packing{where} has coincident centres (particles {a} and {b})")
 
     @classmethod
-    def load(cls, path) -> "Packing":
+    def load(cls, path) -> Packing:
         """Read a packing ``.npz`` file (format: module docstring).
 
         Raises
@@ -163,13 +166,17 @@ class Packing:
         except Exception as exc:  # noqa: BLE001 - the file is untrusted: any failure to parse it means "bad file"
             raise ValueError(f"cannot read packing file {path}: {_why(exc)}") from None
         if not isinstance(data, np.lib.npyio.NpzFile):
-            raise ValueError(f"packing file {path} is a single .npy array, not an .npz archive with the keys "
-                             f"{', '.join(_REQUIRED)} (write one with Packing.save or numpy.savez)")
+            raise ValueError(
+                f"packing file {path} is a single .npy array, not an .npz archive with the keys "
+                f"{', '.join(_REQUIRED)} (write one with Packing.save or numpy.savez)"
+            )
         with data:
             for key in _REQUIRED:
                 if key not in data.files:
-                    raise ValueError(f"packing file {path} lacks the required key {key!r} "
-                                     f"(keys present: {', '.join(data.files) or 'none'})")
+                    raise ValueError(
+                        f"packing file {path} lacks the required key {key!r} "
+                        f"(keys present: {', '.join(data.files) or 'none'})"
+                    )
             raw = {key: _read_key(data, key, path) for key in (*_REQUIRED, *_OPTIONAL) if key in data.files}
         kw = {key: raw[key] for key in _REQUIRED}
         if "law" in raw:
@@ -184,8 +191,7 @@ class Packing:
             except json.JSONDecodeError as exc:
                 raise ValueError(f"packing key 'metadata' in {path} is not valid JSON: {exc}") from None
             if not isinstance(meta, dict):
-                raise ValueError(f"packing key 'metadata' in {path} must be a JSON object, "
-                                 f"got {type(meta).__name__}")
+                raise ValueError(f"packing key 'metadata' in {path} must be a JSON object, got {type(meta).__name__}")
             kw["metadata"] = meta
         obj = object.__new__(cls)
         defaults = {"law": "ohern", "alpha": None, "epsilon": 1.0, "metadata": {}}
@@ -206,14 +212,19 @@ class Packing:
             path += ".npz"
         buf = io.BytesIO()
         np.savez(
-            buf, positions=self.positions, radii=self.radii, box=self.box, law=np.str_(self.law),
-            alpha=np.float64(self.alpha), epsilon=np.float64(self.epsilon),
+            buf,
+            positions=self.positions,
+            radii=self.radii,
+            box=self.box,
+            law=np.str_(self.law),
+            alpha=np.float64(self.alpha),
+            epsilon=np.float64(self.epsilon),
             metadata=np.str_(json.dumps(self.metadata, sort_keys=True, default=_json_default)),
         )
 
         atomic_write_bytes(path, buf.getvalue())
 
-    def replace(self, **changes) -> "Packing":
+    def replace(self, **changes) -> Packing:
         """A copy with some fields changed (validated anew)."""
         kw = {name: getattr(self, name) for name in self.__dataclass_fields__}
         kw.update(changes)
@@ -359,15 +370,25 @@ class Packing:
     def summary(self) -> dict:
         """Scalar state in plain Python types (for reports and ``granresp info``)."""
         return {
-            "N": self.n, "law": self.law, "alpha": self.alpha, "epsilon": self.epsilon,
-            "box": np.asarray(self.box).tolist(), "area": self.area,
+            "N": self.n,
+            "law": self.law,
+            "alpha": self.alpha,
+            "epsilon": self.epsilon,
+            "box": np.asarray(self.box).tolist(),
+            "area": self.area,
             "packing_fraction": self.packing_fraction,
-            "pressure": self.pressure, "pressure_unit": self.pressure_unit,
-            "reduced_pressure": self.reduced_pressure, "energy": self.energy,
-            "n_contacts": len(self.backbone), "n_rattlers": self.n_rattlers,
-            "z": self.z, "delta_z": self.delta_z, "z_iso_finite": self.z_iso_finite,
+            "pressure": self.pressure,
+            "pressure_unit": self.pressure_unit,
+            "reduced_pressure": self.reduced_pressure,
+            "energy": self.energy,
+            "n_contacts": len(self.backbone),
+            "n_rattlers": self.n_rattlers,
+            "z": self.z,
+            "delta_z": self.delta_z,
+            "z_iso_finite": self.z_iso_finite,
             "max_residual_force": self.max_residual_force,
-            "relative_residual": self.relative_residual, "balance_floor": self.balance_floor,
+            "relative_residual": self.relative_residual,
+            "balance_floor": self.balance_floor,
         }
 
 
@@ -387,13 +408,16 @@ def _read_key(data, key, path) -> np.ndarray:
     try:
         a = data[key]
     except Exception as exc:  # noqa: BLE001 - zipfile/zlib/numpy raise many types on corrupt members
-        reason = ("holds Python objects (refused: loading them would run pickled code)"
-                  if "allow_pickle" in str(exc)
-                  else f"cannot be read (truncated or corrupt file: {type(exc).__name__}: {exc})")
+        reason = (
+            "holds Python objects (refused: loading them would run pickled code)"
+            if "allow_pickle" in str(exc)
+            else f"cannot be read (truncated or corrupt file: {type(exc).__name__}: {exc})"
+        )
         raise ValueError(f"packing key {key!r} in {path} {reason}") from None
     if not isinstance(a, np.ndarray):  # numpy hands back the raw bytes of a member that is not .npy
-        raise ValueError(f"packing key {key!r} in {path} is not a .npy array (corrupt file, or not written by "
-                         "numpy.savez)")
+        raise ValueError(
+            f"packing key {key!r} in {path} is not a .npy array (corrupt file, or not written by numpy.savez)"
+        )
     return a
 
 
@@ -411,8 +435,10 @@ def _real_array(value, key, where) -> np.ndarray:
                 return np.asarray(a, dtype=float)
             except (TypeError, ValueError):
                 pass
-        raise ValueError(f"packing key {key!r}{where} must hold real numbers, got dtype {a.dtype}"
-                         + (f" (e.g. {a.flat[0]!r})" if a.size else ""))
+        raise ValueError(
+            f"packing key {key!r}{where} must hold real numbers, got dtype {a.dtype}"
+            + (f" (e.g. {a.flat[0]!r})" if a.size else "")
+        )
     return np.asarray(a, dtype=float)
 
 
@@ -429,8 +455,9 @@ def _real_scalar(value, key, where) -> float:
 def _string(a: np.ndarray, key, path) -> str:
     """A scalar string key of an archive (``numpy.str_`` or ASCII bytes)."""
     if a.shape != () or a.dtype.kind not in "US":
-        raise ValueError(f"packing key {key!r} in {path} must be a single string, "
-                         f"got dtype {a.dtype} and shape {a.shape}")
+        raise ValueError(
+            f"packing key {key!r} in {path} must be a single string, got dtype {a.dtype} and shape {a.shape}"
+        )
     v = a.item()
     if isinstance(v, bytes):
         try:

@@ -9,4 +9,4 @@ what the two share (annulus, weights, clamp and twin geometry, bootstrap).
 from .inflation import InflationFit, fit_inflation
 from .point import PointFit, fit_moduli
 
-__all__ = ['PointFit', 'fit_moduli', 'InflationFit', 'fit_inflation']
+__all__ = ["PointFit", "fit_moduli", "InflationFit", "fit_inflation"]

@@ -13,8 +13,15 @@ from scipy.stats import norm, t
 from ..core import checks
 from ..response.local import default_clamp_radius
 
-__all__ = ["annulus_offsets", "expanded_percentiles", "weights", "kernel_width", "clamp_defaults", "twin_offset",
-           "ensemble_arguments"]
+__all__ = [
+    "annulus_offsets",
+    "expanded_percentiles",
+    "weights",
+    "kernel_width",
+    "clamp_defaults",
+    "twin_offset",
+    "ensemble_arguments",
+]
 
 
 def annulus_offsets(r_min: float, r_max: float, spacing: float) -> np.ndarray:
@@ -85,8 +92,10 @@ def clamp_defaults(packings, width=None, clamp_radius=None, r_min=None, r_edge=N
     rmin = 3.0 * w if r_min is None else float(r_min)
     rmax = rc - (2.0 * w if r_edge is None else float(r_edge))
     if not (np.isfinite(rmin) and np.isfinite(rmax) and rmax > rmin >= 0):
-        raise ValueError(f"empty fitting annulus: r_min = {rmin:.3g} >= R_c - r_edge = {rmax:.3g}; "
-                         "use larger packings, a smaller width or a smaller r_min")
+        raise ValueError(
+            f"empty fitting annulus: r_min = {rmin:.3g} >= R_c - r_edge = {rmax:.3g}; "
+            "use larger packings, a smaller width or a smaller r_min"
+        )
     return w, rc, rmin, rmax
 
 

@@ -185,8 +185,20 @@ def _solve(s_d, u_d, ws, wu, basis):
     return coef
 
 
-def fit_inflation(packings, dR=1.0, width=None, clamp_radius=None, *, r_min=None, r_edge=None, spacing=None,
-                  n_bootstrap=200, solver="auto", seed=0, boundary_offset=None) -> InflationFit:
+def fit_inflation(
+    packings,
+    dR=1.0,
+    width=None,
+    clamp_radius=None,
+    *,
+    r_min=None,
+    r_edge=None,
+    spacing=None,
+    n_bootstrap=200,
+    solver="auto",
+    seed=0,
+    boundary_offset=None,
+) -> InflationFit:
     """K, G and the dilation strength from fits of coarse-grained inflation responses.
 
     Parameters
@@ -228,8 +240,20 @@ def fit_inflation(packings, dR=1.0, width=None, clamp_radius=None, *, r_min=None
     R = rc + twin_offset(packings, boundary_offset)
     res = fit_lame_fields(S, U, offsets, R, p, n_bootstrap=n_bootstrap, seed=seed)
     res["fit_stress"], res["fit_displacement"] = dR * res["fit_stress"], dR * res["fit_displacement"]
-    return InflationFit(mean=mean, stderr=err, offsets=offsets, clamp_radius=rc, twin_radius=R, width=w,
-                        r_min=rmin, r_max=rmax, pressure=p, dR=dR, realisations=len(per), **res)
+    return InflationFit(
+        mean=mean,
+        stderr=err,
+        offsets=offsets,
+        clamp_radius=rc,
+        twin_radius=R,
+        width=w,
+        r_min=rmin,
+        r_max=rmax,
+        pressure=p,
+        dR=dR,
+        realisations=len(per),
+        **res,
+    )
 
 
 def fit_lame_fields(S, U, offsets, radius, pressure, *, n_bootstrap=200, seed=0) -> dict:
@@ -269,9 +293,11 @@ def fit_lame_fields(S, U, offsets, radius, pressure, *, n_bootstrap=200, seed=0)
     basis = lame_basis(offsets, radius)
     B, BG, BKp = _solve(s_d, u_d, ws, wu, basis)
     if not B > 0:
-        raise ValueError(f"the fitted dilation B = {B:.3g} is not positive: the inflation response is not "
-                         "Lamé-like on this annulus (too few realisations, or the annulus lies inside the "
-                         "inflated grain's neighbourhood)")
+        raise ValueError(
+            f"the fitted dilation B = {B:.3g} is not positive: the inflation response is not "
+            "Lamé-like on this annulus (too few realisations, or the annulus lies inside the "
+            "inflated grain's neighbourhood)"
+        )
     G_phys, K_phys = BG / B, BKp / B + p
     rng = np.random.default_rng(seed)
     boot = np.full((n_bootstrap if n > 1 else 0, 3), np.nan)
@@ -285,8 +311,22 @@ def fit_lame_fields(S, U, offsets, radius, pressure, *, n_bootstrap=200, seed=0)
     fit_u = B * u1
     # Cauchy stress less the advection term p tr(eps) I; tr(eps) = -2B/R^2
     fit_s = B * G_phys * sG + B * (K_phys - p) * sK
-    resid = {"stress": float(np.linalg.norm(s_d - fit_s.reshape(-1)) / np.linalg.norm(s_d)),
-             "displacement": float(np.linalg.norm(u_d - fit_u.reshape(-1)) / np.linalg.norm(u_d))}
-    return dict(K=K_phys - p / 2, G=G_phys + p / 2, K_phys=K_phys, G_phys=G_phys, B=float(B),
-                stress_amplitude=float(-2.0 * B * G_phys), K_ci=ci[:, 0], G_ci=ci[:, 1], B_ci=ci[:, 2],
-                residual=resid, fit_stress=fit_s, fit_displacement=fit_u, bootstrap=boot)
+    resid = {
+        "stress": float(np.linalg.norm(s_d - fit_s.reshape(-1)) / np.linalg.norm(s_d)),
+        "displacement": float(np.linalg.norm(u_d - fit_u.reshape(-1)) / np.linalg.norm(u_d)),
+    }
+    return dict(
+        K=K_phys - p / 2,
+        G=G_phys + p / 2,
+        K_phys=K_phys,
+        G_phys=G_phys,
+        B=float(B),
+        stress_amplitude=float(-2.0 * B * G_phys),
+        K_ci=ci[:, 0],
+        G_ci=ci[:, 1],
+        B_ci=ci[:, 2],
+        residual=resid,
+        fit_stress=fit_s,
+        fit_displacement=fit_u,
+        bootstrap=boot,
+    )

@@ -237,15 +237,34 @@ def _best(model, s_d, u_d, ws, wu, use_s, use_u, p, translate=False):
     vals = [chi(lr) for lr in grid]
     k = int(np.argmin(vals))
     lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
-    lr = float(minimize_scalar(chi, bounds=(lo, hi), method="bounded", options=dict(xatol=1e-6)).x) \
-        if hi > lo else float(grid[k])
+    lr = (
+        float(minimize_scalar(chi, bounds=(lo, hi), method="bounded", options=dict(xatol=1e-6)).x)
+        if hi > lo
+        else float(grid[k])
+    )
     return (lr,) + _chi2(model, lr, s_d, u_d, ws, wu, use_s, use_u, p, translate)[1:]
 
 
-def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_min=None, r_edge=None,
-               spacing=None, fields=("stress", "displacement"), ratio_range=(0.5, 1000.0), n_ratio=15,
-               n_bootstrap=200, mesh_size=None, solver="auto", seed=0, boundary="clamped",
-               boundary_offset=None, translate=None) -> PointFit:
+def fit_moduli(
+    packings,
+    force=(0.0, -1.0),
+    width=None,
+    clamp_radius=None,
+    *,
+    r_min=None,
+    r_edge=None,
+    spacing=None,
+    fields=("stress", "displacement"),
+    ratio_range=(0.5, 1000.0),
+    n_ratio=15,
+    n_bootstrap=200,
+    mesh_size=None,
+    solver="auto",
+    seed=0,
+    boundary="clamped",
+    boundary_offset=None,
+    translate=None,
+) -> PointFit:
     """Elastic moduli from fits of coarse-grained point responses to continuum elasticity.
 
     Parameters
@@ -324,8 +343,10 @@ def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_
         rc = float("nan")
         rmax = 0.5 * float(cells[:, [0, 1], [0, 1]].min()) - (w if r_edge is None else float(r_edge))
         if not (np.isfinite(rmin) and np.isfinite(rmax) and rmax > rmin >= 0):
-            raise ValueError(f"empty fitting annulus: r_min = {rmin:.3g} >= H/2 - r_edge = {rmax:.3g}; "
-                             "use larger packings, a smaller width or a smaller r_min")
+            raise ValueError(
+                f"empty fitting annulus: r_min = {rmin:.3g} >= H/2 - r_edge = {rmax:.3g}; "
+                "use larger packings, a smaller width or a smaller r_min"
+            )
     else:
         w, rc, rmin, rmax = clamp_defaults(packings, width, clamp_radius, r_min, r_edge)
     offsets = annulus_offsets(rmin, rmax, 0.5 * w if spacing is None else float(spacing))
@@ -345,17 +366,54 @@ def fit_moduli(packings, force=(0.0, -1.0), width=None, clamp_radius=None, *, r_
         if periodic:
             problem = continuum.PeriodicPointLoadProblem(tuple(box), mesh_size=mesh_size, smear=w)
         else:
-            problem = continuum.PointLoadProblem(rc + twin_offset(packings, boundary_offset), mesh_size=mesh_size,
-                                                 smear=w)
-        res = fit_fields(S, U, offsets, problem, F, p_mean, fields=fields, ratio_range=ratio_range,
-                         n_ratio=n_ratio, n_bootstrap=n_bootstrap, seed=seed,
-                         translate=periodic if translate is None else bool(translate))
-    return PointFit(mean=mean, stderr=err, offsets=offsets, clamp_radius=rc, width=w, r_min=rmin, r_max=rmax,
-                    pressure=p_mean, realisations=len(per), fitted=fields, boundary=boundary, **res)
+            problem = continuum.PointLoadProblem(
+                rc + twin_offset(packings, boundary_offset), mesh_size=mesh_size, smear=w
+            )
+        res = fit_fields(
+            S,
+            U,
+            offsets,
+            problem,
+            F,
+            p_mean,
+            fields=fields,
+            ratio_range=ratio_range,
+            n_ratio=n_ratio,
+            n_bootstrap=n_bootstrap,
+            seed=seed,
+            translate=periodic if translate is None else bool(translate),
+        )
+    return PointFit(
+        mean=mean,
+        stderr=err,
+        offsets=offsets,
+        clamp_radius=rc,
+        width=w,
+        r_min=rmin,
+        r_max=rmax,
+        pressure=p_mean,
+        realisations=len(per),
+        fitted=fields,
+        boundary=boundary,
+        **res,
+    )
 
 
-def fit_fields(S, U, offsets, problem, force, pressure, *, fields=("stress", "displacement"),
-               ratio_range=(0.5, 1000.0), n_ratio=15, n_bootstrap=200, seed=0, translate=False) -> dict:
+def fit_fields(
+    S,
+    U,
+    offsets,
+    problem,
+    force,
+    pressure,
+    *,
+    fields=("stress", "displacement"),
+    ratio_range=(0.5, 1000.0),
+    n_ratio=15,
+    n_bootstrap=200,
+    seed=0,
+    translate=False,
+) -> dict:
     """The fit itself, on per-realisation fields (see module docstring).
 
     Parameters
@@ -400,19 +458,22 @@ def fit_fields(S, U, offsets, problem, force, pressure, *, fields=("stress", "di
         fu = ab * model.u1(lrb) + (np.tile(np.asarray(tb, float), len(offsets)) if translate else 0.0)
         boot_misfit[b] = (np.linalg.norm(sb - fs) / np.linalg.norm(sb), np.linalg.norm(ub - fu) / np.linalg.norm(ub))
     q = expanded_percentiles(n)
-    ci = (np.percentile(boot, q, axis=0) if len(boot) else np.full((2, 2), np.nan))
-    ci_misfit = (np.percentile(boot_misfit, q, axis=0) if len(boot) else np.full((2, 2), np.nan))
+    ci = np.percentile(boot, q, axis=0) if len(boot) else np.full((2, 2), np.nan)
+    ci_misfit = np.percentile(boot_misfit, q, axis=0) if len(boot) else np.full((2, 2), np.nan)
 
     fe = problem.solve(rho * G_phys, G_phys, F)
     fe_u = fe.displacement(offsets) + (np.asarray(t)[None, :] if translate else 0.0)
     # the FE twin of the coarse-grained stress: Cauchy stress less the advection term
     fe_s = fe.stress(offsets) - p_mean * np.trace(fe.strain(offsets), axis1=1, axis2=2)[:, None, None] * np.eye(2)
-    resid = {"stress": float(np.linalg.norm(s_d - fe_s.reshape(-1)) / np.linalg.norm(s_d)),
-             "displacement": float(np.linalg.norm(u_d - fe_u.reshape(-1)) / np.linalg.norm(u_d))}
+    resid = {
+        "stress": float(np.linalg.norm(s_d - fe_s.reshape(-1)) / np.linalg.norm(s_d)),
+        "displacement": float(np.linalg.norm(u_d - fe_u.reshape(-1)) / np.linalg.norm(u_d)),
+    }
     # the misfit that realisation noise alone leaves: |standard error of the mean field| / |mean field|
     for name, X, m in (("stress", S, s_d), ("displacement", U, u_d)):
-        resid[f"{name}_noise"] = (float(np.linalg.norm(X.std(axis=0, ddof=1) / np.sqrt(n)) / np.linalg.norm(m))
-                                  if n > 1 else float("nan"))
+        resid[f"{name}_noise"] = (
+            float(np.linalg.norm(X.std(axis=0, ddof=1) / np.sqrt(n)) / np.linalg.norm(m)) if n > 1 else float("nan")
+        )
     # a misfit of a resampled mean carries more noise than the misfit itself (duplicates): the
     # percentile interval sits above the estimate, so the *basic* interval (2 m - q_hi, 2 m - q_lo)
     # is the one that corrects that bias
@@ -420,6 +481,17 @@ def fit_fields(S, U, offsets, problem, force, pressure, *, fields=("stress", "di
         m = resid[name]
         resid[f"{name}_ci_lo"] = float(max(2 * m - ci_misfit[1, j], 0.0))
         resid[f"{name}_ci_hi"] = float(2 * m - ci_misfit[0, j])
-    return dict(K=rho * G_phys - p_mean / 2, G=G_phys + p_mean / 2, K_phys=rho * G_phys, G_phys=G_phys,
-                K_ci=ci[:, 0], G_ci=ci[:, 1], ratio=rho, residual=resid, fe=fe, fe_stress=fe_s,
-                fe_displacement=fe_u, bootstrap=boot)
+    return dict(
+        K=rho * G_phys - p_mean / 2,
+        G=G_phys + p_mean / 2,
+        K_phys=rho * G_phys,
+        G_phys=G_phys,
+        K_ci=ci[:, 0],
+        G_ci=ci[:, 1],
+        ratio=rho,
+        residual=resid,
+        fe=fe,
+        fe_stress=fe_s,
+        fe_displacement=fe_u,
+        bootstrap=boot,
+    )

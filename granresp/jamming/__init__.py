@@ -21,4 +21,22 @@ from .protocol import (
 )
 from .state import EnthalpyState, NewtonResult, RelaxResult
 
-__all__ = ['jam', 'jam_series', 'decompress', 'ladder', 'make_radii', 'relax', 'BOX_MODES', 'MINIMIZERS', 'EnthalpyState', 'RelaxResult', 'NewtonResult', 'fire', 'lbfgs', 'newton', 'polish', 'free_rattlers', 'escape_saddle']
+__all__ = [
+    "jam",
+    "jam_series",
+    "decompress",
+    "ladder",
+    "make_radii",
+    "relax",
+    "BOX_MODES",
+    "MINIMIZERS",
+    "EnthalpyState",
+    "RelaxResult",
+    "NewtonResult",
+    "fire",
+    "lbfgs",
+    "newton",
+    "polish",
+    "free_rattlers",
+    "escape_saddle",
+]

@@ -14,8 +14,9 @@ from .state import EnthalpyState, RelaxResult, VerletList, apply_box, box_basis,
 __all__ = ["fire"]
 
 
-def fire(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, dt0: float,
-         skin: float, progress=None) -> RelaxResult:
+def fire(
+    state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, dt0: float, skin: float, progress=None
+) -> RelaxResult:
     """Relax ``state`` in place with FIRE until ``max |F| <= ftol`` and ``|p/p0 - 1| <= ptol``.
 
     Returns a dict with ``steps``, ``converged``, ``max_force``, ``pressure``.
@@ -74,7 +75,8 @@ def fire(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, dt0:
             if progress is not None:
                 progress(step, fmax, perr)
             if fmax <= ftol and perr <= ptol:
-                return RelaxResult(steps=step, converged=True, max_force=fmax, pressure=p_cur,
-                                   neighbour_builds=nl.builds)
+                return RelaxResult(
+                    steps=step, converged=True, max_force=fmax, pressure=p_cur, neighbour_builds=nl.builds
+                )
     fmax = np.sqrt((F**2).sum(axis=1)).max()
     return RelaxResult(steps=max_steps, converged=False, max_force=fmax, pressure=p_cur, neighbour_builds=nl.builds)

@@ -11,8 +11,7 @@ from .state import EnthalpyState, RelaxResult, VerletList, forces, stress_error
 __all__ = ["lbfgs", "MAX_RESTARTS", "LBFGS_MEMORY"]
 
 
-def lbfgs(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, skin: float,
-          progress=None) -> RelaxResult:
+def lbfgs(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, skin: float, progress=None) -> RelaxResult:
     """Relax ``state`` in place with scipy's L-BFGS on the enthalpy.
 
     Variables are the reduced centres ``X = F^-1 x`` and the box variables times
@@ -56,8 +55,7 @@ def lbfgs(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, ski
         area = state.area
         # H - A_ref p as U + p A_ref (A/A_ref - 1): near jamming p A >> U, and H itself
         # would resolve changes only down to eps p A, stopping L-BFGS early
-        H = energy + state.pressure * area_ref * float(np.expm1(q[-3] / sq + q[-2] / sq if shear
-                                                                               else 2.0 * q[-1] / sq))
+        H = energy + state.pressure * area_ref * float(np.expm1(q[-3] / sq + q[-2] / sq if shear else 2.0 * q[-1] / sq))
         if shear:
             perr = stress_error(state, W)
             # dH/dF = (p A I - W) F^-T, chained through F(a, b, c)
@@ -89,14 +87,20 @@ def lbfgs(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, ski
             # Restart while a run still halves the largest force.
             fstart = np.inf
             for _ in range(MAX_RESTARTS + 1):
-                res = so.minimize(fg, q0, jac=True, method="L-BFGS-B",
-                                  options=dict(maxiter=max_steps, maxfun=max_steps - count[0], gtol=0.0,
-                                               ftol=0.0, maxcor=LBFGS_MEMORY))
+                res = so.minimize(
+                    fg,
+                    q0,
+                    jac=True,
+                    method="L-BFGS-B",
+                    options=dict(
+                        maxiter=max_steps, maxfun=max_steps - count[0], gtol=0.0, ftol=0.0, maxcor=LBFGS_MEMORY
+                    ),
+                )
                 # the last evaluation may have been a rejected line-search trial: go back
                 # to the best point
                 count[0] -= 1
                 fg(res.x)
-                fnow = float(np.abs(res.jac[:-3 if shear else -1]).max())
+                fnow = float(np.abs(res.jac[: -3 if shear else -1]).max())
                 if not fnow < 0.5 * fstart or count[0] >= max_steps:
                     break
                 fstart, q0 = fnow, res.x
@@ -109,8 +113,13 @@ def _lbfgs_result(state, nl, steps, ftol, ptol):
     state.x = np.array(state.x)
     F, Fb, _, p_cur, perr = forces(state, nl)
     fmax = np.sqrt((F**2).sum(axis=1)).max()
-    return RelaxResult(steps=steps, converged=bool(fmax <= ftol and perr <= ptol), max_force=fmax, pressure=p_cur,
-                       neighbour_builds=nl.builds)
+    return RelaxResult(
+        steps=steps,
+        converged=bool(fmax <= ftol and perr <= ptol),
+        max_force=fmax,
+        pressure=p_cur,
+        neighbour_builds=nl.builds,
+    )
 
 
 #: restarts of L-BFGS-B after it stops short of the tolerance (see :func:`lbfgs`)

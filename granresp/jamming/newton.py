@@ -246,8 +246,9 @@ def escape_saddle(state: EnthalpyState) -> bool:
     return best_u < U0
 
 
-def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50, roundoff_test: str = "l2",
-           pinched: str = "stop") -> NewtonResult:
+def newton(
+    state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50, roundoff_test: str = "l2", pinched: str = "stop"
+) -> NewtonResult:
     """Polish ``state`` in place by Newton–Raphson on the enthalpy.
 
     Each step solves the bordered system on the current non-rattlers, damped
@@ -349,7 +350,7 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50, rou
             roundoff = decrease < 1e3 * np.finfo(float).eps * U0
             y = np.zeros((n, 2))
             y[free_pin] = sol[: 2 * int(free_pin.sum())].reshape(-1, 2)
-            e = np.einsum("m,mab->ab", sol[len(sol) - nbox:], E)  # box strain increment
+            e = np.einsum("m,mab->ab", sol[len(sol) - nbox :], E)  # box strain increment
             if state.shear:
                 state.x = x0 @ (np.eye(2) + e).T + y
                 state.cell0 = (np.eye(2) + e) @ c00
@@ -394,12 +395,17 @@ def newton(state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50, rou
     g, gb, W = _gradient(state, c)
     res = _relative_residual(state, c, g[~rattler], W)
     floor = _balance_floor(state, c)
-    return NewtonResult(converged=bool(converged or res <= max(rtol, 10.0 * floor)), iterations=it, residual=res,
-                        floor=floor, history=history, seconds=time.perf_counter() - t0)
+    return NewtonResult(
+        converged=bool(converged or res <= max(rtol, 10.0 * floor)),
+        iterations=it,
+        residual=res,
+        floor=floor,
+        history=history,
+        seconds=time.perf_counter() - t0,
+    )
 
 
-def polish(packing, *, fixed_box: bool = True, shear: bool = False, pressure: float | None = None,
-           rtol: float = 1e-15):
+def polish(packing, *, fixed_box: bool = True, shear: bool = False, pressure: float | None = None, rtol: float = 1e-15):
     """Newton-polish a packing that is already near a minimum; returns a new Packing.
 
     ``fixed_box=True`` minimises the energy in the packing's own cell (e.g.
@@ -412,17 +418,31 @@ def polish(packing, *, fixed_box: bool = True, shear: bool = False, pressure: fl
 
     cell = np.array(packing.cell)
     if shear and not fixed_box and cell[1, 0] != 0.0:
-        raise ValueError("polish(shear=True) needs an upper-triangular cell (cell[1, 0] == 0), "
-                         f"got cell {cell.tolist()}")
+        raise ValueError(
+            f"polish(shear=True) needs an upper-triangular cell (cell[1, 0] == 0), got cell {cell.tolist()}"
+        )
     p = float(packing.pressure) if pressure is None else float(pressure)
-    state = EnthalpyState(x=np.array(packing.positions), scale=1.0, cell0=cell,
-                          radii=np.array(packing.radii), law=packing.contact_law,
-                          pressure=p, fixed_box=fixed_box, shear=bool(shear and not fixed_box))
+    state = EnthalpyState(
+        x=np.array(packing.positions),
+        scale=1.0,
+        cell0=cell,
+        radii=np.array(packing.radii),
+        law=packing.contact_law,
+        pressure=p,
+        fixed_box=fixed_box,
+        shear=bool(shear and not fixed_box),
+    )
     info = newton(state, rtol=rtol)
     if not info.converged:
-        raise JammingError("Newton polishing did not converge (is the packing near a minimum?)",
-                           residual=info.residual)
+        raise JammingError("Newton polishing did not converge (is the packing near a minimum?)", residual=info.residual)
     rect = state.cell[0, 1] == 0.0 and state.cell[1, 0] == 0.0
     box = np.diag(state.cell).copy() if np.asarray(packing.box).shape == (2,) and rect else state.cell
-    return Packing(positions=state.x, radii=packing.radii, box=box, law=packing.law, alpha=packing.alpha,
-                   epsilon=packing.epsilon, metadata=dict(packing.metadata))
+    return Packing(
+        positions=state.x,
+        radii=packing.radii,
+        box=box,
+        law=packing.law,
+        alpha=packing.alpha,
+        epsilon=packing.epsilon,
+        metadata=dict(packing.metadata),
+    )

@@ -83,11 +83,13 @@ def _check_polydispersity(polydispersity, width=0.2):
     if isinstance(polydispersity, str) and polydispersity == "bidisperse":
         return None
     if not (isinstance(polydispersity, str) and polydispersity == "uniform"):
-        raise ValueError(f"argument 'polydispersity' must be 'uniform', 'bidisperse' or a width in [0, 1), "
-                         f"got {polydispersity!r}")
+        raise ValueError(
+            f"argument 'polydispersity' must be 'uniform', 'bidisperse' or a width in [0, 1), got {polydispersity!r}"
+        )
     if not (isinstance(width, numbers.Real) and 0.0 <= float(width) < 1.0):
-        raise ValueError(f"argument 'polydispersity': the width of the uniform radius distribution must be "
-                         f"in [0, 1), got {width!r}")
+        raise ValueError(
+            f"argument 'polydispersity': the width of the uniform radius distribution must be in [0, 1), got {width!r}"
+        )
     return float(width)
 
 
@@ -134,8 +136,9 @@ def relax(state, law, *, ftol, max_steps, progress, label, minimizer):
         cb = None
     try:
         skin = 0.3 * float(state.radii.mean())
-        info = MINIMIZERS[minimizer](state, law, ftol=ftol * ftyp, ptol=ftol, max_steps=max_steps, skin=skin,
-                                     progress=cb)
+        info = MINIMIZERS[minimizer](
+            state, law, ftol=ftol * ftyp, ptol=ftol, max_steps=max_steps, skin=skin, progress=cb
+        )
     finally:
         if bar is not None:
             bar.close()
@@ -154,8 +157,9 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
         while True:
             if state.shear:
                 reduce_cell(state)
-            finfo = relax(state, law, ftol=ftol, max_steps=max_steps - steps, progress=progress, label=label,
-                           minimizer=minimizer)
+            finfo = relax(
+                state, law, ftol=ftol, max_steps=max_steps - steps, progress=progress, label=label, minimizer=minimizer
+            )
             steps += finfo.steps
             ninfo = newton(state)
             # "converged" by Newton's own (looser) test is not enough: go on until the
@@ -176,8 +180,15 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
             # down its negative mode, then relax and polish as before
             if good or steps >= max_steps or not escape_saddle(state):
                 break
-            finfo = relax(state, law, ftol=FIRE_FTOL, max_steps=max_steps - steps, progress=progress,
-                           label=label, minimizer=minimizer)
+            finfo = relax(
+                state,
+                law,
+                ftol=FIRE_FTOL,
+                max_steps=max_steps - steps,
+                progress=progress,
+                label=label,
+                minimizer=minimizer,
+            )
             steps += finfo.steps
             ninfo = newton(state)
             if ninfo.residual > max(BALANCE_TOL, FLOOR_FACTOR * ninfo.floor):
@@ -185,8 +196,7 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
             good = ninfo.residual <= max(BALANCE_TOL, FLOOR_FACTOR * ninfo.floor)
     cell = state.cell
     box = np.diag(cell).copy() if cell[0, 1] == 0.0 and cell[1, 0] == 0.0 else cell
-    packing = Packing(positions=state.x, radii=state.radii, box=box, law=law.name, alpha=law.alpha,
-                      epsilon=law.epsilon)
+    packing = Packing(positions=state.x, radii=state.radii, box=box, law=law.name, alpha=law.alpha, epsilon=law.epsilon)
     perr = abs(packing.reduced_pressure / target - 1.0)
     if state.shear:
         # residual shear stress and normal-stress difference, relative to p
@@ -196,8 +206,11 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
     floor = packing.balance_floor
     tol = max(BALANCE_TOL, FLOOR_FACTOR * floor) if np.isfinite(floor) else BALANCE_TOL
     if not len(packing.backbone):
-        raise JammingError(f"could not jam at p = {target:g}: no rigid backbone formed (all particles "
-                           f"are rattlers; the first-order stage took {steps} steps)", residual=perr)
+        raise JammingError(
+            f"could not jam at p = {target:g}: no rigid backbone formed (all particles "
+            f"are rattlers; the first-order stage took {steps} steps)",
+            residual=perr,
+        )
     if not (perr <= PRESSURE_TOL and rel <= tol):
         what = "stress error (pressure, shear, normal difference)" if state.shear else "pressure error"
         raise JammingError(
@@ -211,8 +224,14 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
     if rattler_force.size and rattler_force.max() > 0:
         raise JammingError("a rattler still carries force after polishing", residual=float(rattler_force.max()))
     meta = dict(protocol)
-    meta.update(target_pressure=target, relax_steps=steps, newton_iterations=ninfo.iterations,
-                relative_residual=rel, balance_floor=packing.balance_floor, seconds=time.perf_counter() - t0)
+    meta.update(
+        target_pressure=target,
+        relax_steps=steps,
+        newton_iterations=ninfo.iterations,
+        relative_residual=rel,
+        balance_floor=packing.balance_floor,
+        seconds=time.perf_counter() - t0,
+    )
     return packing.replace(metadata=meta)
 
 
@@ -259,10 +278,20 @@ def _check_args(n, pressures, *, law, alpha, epsilon, seed, polydispersity, box,
     return int(n), p, lawobj
 
 
-def jam_series(n: int, pressures, law: str = "hertz", seed: int = 0, polydispersity="uniform",
-               alpha: float | None = None, epsilon: float = 1.0, phi0: float = 0.9,
-               max_steps: int = 200_000, minimizer: str = "lbfgs", box: str = "isotropic",
-               progress: bool = False) -> list[Packing]:
+def jam_series(
+    n: int,
+    pressures,
+    law: str = "hertz",
+    seed: int = 0,
+    polydispersity="uniform",
+    alpha: float | None = None,
+    epsilon: float = 1.0,
+    phi0: float = 0.9,
+    max_steps: int = 200_000,
+    minimizer: str = "lbfgs",
+    box: str = "isotropic",
+    progress: bool = False,
+) -> list[Packing]:
     """One configuration decompressed down a ladder of pressures, every rung polished.
 
     Parameters
@@ -304,20 +333,45 @@ def jam_series(n: int, pressures, law: str = "hertz", seed: int = 0, polydispers
     JammingError
         When a rung cannot be balanced (carries the residual reached).
     """
-    n, p, lawobj = _check_args(n, pressures, law=law, alpha=alpha, epsilon=epsilon, seed=seed,
-                               polydispersity=polydispersity, box=box, minimizer=minimizer, phi0=phi0,
-                               max_steps=max_steps)
+    n, p, lawobj = _check_args(
+        n,
+        pressures,
+        law=law,
+        alpha=alpha,
+        epsilon=epsilon,
+        seed=seed,
+        polydispersity=polydispersity,
+        box=box,
+        minimizer=minimizer,
+        phi0=phi0,
+        max_steps=max_steps,
+    )
     rng = np.random.default_rng(seed)
     radii = make_radii(n, polydispersity, rng=rng)
     L = np.sqrt(np.pi * np.sum(radii**2) / phi0)
     if not 2.0 * float(radii.max()) < 0.499 * L:
-        raise ValueError(f"argument 'n': {n} particles make a periodic cell of side {L:.3g} <d>, too small "
-                         f"for every contact to have a unique periodic image (the side must exceed "
-                         f"2 R_max / 0.499 = {2.0 * radii.max() / 0.499:.3g} <d>); use more particles")
-    state = EnthalpyState(x=rng.uniform(0.0, L, (n, 2)), scale=L, cell0=np.eye(2), radii=radii,
-                          law=lawobj, pressure=0.0, shear=box == "shear")
-    protocol = {"protocol": "granresp.jam_series", "seed": seed, "polydispersity": str(polydispersity),
-                "phi0": phi0, "law": law, "box": box}
+        raise ValueError(
+            f"argument 'n': {n} particles make a periodic cell of side {L:.3g} <d>, too small "
+            f"for every contact to have a unique periodic image (the side must exceed "
+            f"2 R_max / 0.499 = {2.0 * radii.max() / 0.499:.3g} <d>); use more particles"
+        )
+    state = EnthalpyState(
+        x=rng.uniform(0.0, L, (n, 2)),
+        scale=L,
+        cell0=np.eye(2),
+        radii=radii,
+        law=lawobj,
+        pressure=0.0,
+        shear=box == "shear",
+    )
+    protocol = {
+        "protocol": "granresp.jam_series",
+        "seed": seed,
+        "polydispersity": str(polydispersity),
+        "phi0": phi0,
+        "law": law,
+        "box": box,
+    }
     return _descend(state, lawobj, p, protocol, max_steps=max_steps, minimizer=minimizer, progress=progress)
 
 
@@ -328,8 +382,16 @@ def _descend(state, lawobj, p, protocol, *, max_steps, minimizer, progress):
     out = [None] * len(p)
     for k in order:
         state.pressure = float(p[k]) * unit
-        out[k] = _polish(state, lawobj, float(p[k]), max_steps=max_steps, progress=progress,
-                         label=f"jam p={p[k]:.1e}", protocol=protocol, minimizer=minimizer)
+        out[k] = _polish(
+            state,
+            lawobj,
+            float(p[k]),
+            max_steps=max_steps,
+            progress=progress,
+            label=f"jam p={p[k]:.1e}",
+            protocol=protocol,
+            minimizer=minimizer,
+        )
     return out
 
 
@@ -355,8 +417,9 @@ def ladder(pressure: float, start_pressure: float = 1e-2) -> list[float]:
     return [float(f"{p * 10.0**m:.12g}") for m in range(k, 0, -1)] + [p]
 
 
-def decompress(packing: Packing, pressures, max_steps: int = 200_000, minimizer: str = "lbfgs",
-               progress: bool = False) -> list[Packing]:
+def decompress(
+    packing: Packing, pressures, max_steps: int = 200_000, minimizer: str = "lbfgs", progress: bool = False
+) -> list[Packing]:
     """Continue a packing made by :func:`jam` / :func:`jam_series` down to lower pressures.
 
     The configuration is relaxed and polished at each target, highest first,
@@ -394,34 +457,63 @@ def decompress(packing: Packing, pressures, max_steps: int = 200_000, minimizer:
         raise ValueError(f"argument 'packing' must be a Packing, got {type(packing).__name__}")
     meta = dict(packing.metadata)
     if meta.get("protocol") != "granresp.jam_series":
-        raise ValueError(f"argument 'packing': decompress continues packings made by granresp.jam "
-                         f"(metadata protocol 'granresp.jam_series'), this one has protocol "
-                         f"{meta.get('protocol')!r}")
+        raise ValueError(
+            f"argument 'packing': decompress continues packings made by granresp.jam "
+            f"(metadata protocol 'granresp.jam_series'), this one has protocol "
+            f"{meta.get('protocol')!r}"
+        )
     box = meta.get("box", "isotropic")
-    n, p, lawobj = _check_args(packing.n, pressures, law=packing.law, alpha=packing.alpha,
-                               epsilon=packing.epsilon, seed=int(meta.get("seed", 0)),
-                               polydispersity=meta.get("polydispersity", "uniform"), box=box,
-                               minimizer=minimizer, phi0=float(meta.get("phi0", 0.9)), max_steps=max_steps)
+    n, p, lawobj = _check_args(
+        packing.n,
+        pressures,
+        law=packing.law,
+        alpha=packing.alpha,
+        epsilon=packing.epsilon,
+        seed=int(meta.get("seed", 0)),
+        polydispersity=meta.get("polydispersity", "uniform"),
+        box=box,
+        minimizer=minimizer,
+        phi0=float(meta.get("phi0", 0.9)),
+        max_steps=max_steps,
+    )
     top = float(meta.get("target_pressure", packing.reduced_pressure))
     if np.any(p >= top):
-        raise ValueError(f"argument 'pressures': decompress goes down from the packing's pressure {top:g}, "
-                         f"got {p.tolist()}")
+        raise ValueError(
+            f"argument 'pressures': decompress goes down from the packing's pressure {top:g}, got {p.tolist()}"
+        )
     cell = np.asarray(packing.box, dtype=float)
     if box == "shear":
         scale, cell0 = 1.0, (np.diag(cell) if cell.shape == (2,) else cell.copy())
     else:
         scale, cell0 = float(cell[0]), np.eye(2)
-    state = EnthalpyState(x=np.array(packing.positions, dtype=float), scale=scale, cell0=cell0,
-                          radii=np.array(packing.radii, dtype=float), law=lawobj, pressure=0.0,
-                          shear=box == "shear")
+    state = EnthalpyState(
+        x=np.array(packing.positions, dtype=float),
+        scale=scale,
+        cell0=cell0,
+        radii=np.array(packing.radii, dtype=float),
+        law=lawobj,
+        pressure=0.0,
+        shear=box == "shear",
+    )
     protocol = {k: meta[k] for k in ("protocol", "seed", "polydispersity", "phi0", "law", "box") if k in meta}
     return _descend(state, lawobj, p, protocol, max_steps=max_steps, minimizer=minimizer, progress=progress)
 
 
-def jam(n: int, pressure: float, law: str = "hertz", seed: int = 0, polydispersity="uniform",
-        alpha: float | None = None, epsilon: float = 1.0, start_pressure: float = 1e-2,
-        phi0: float = 0.9, max_steps: int = 200_000, minimizer: str = "lbfgs", box: str = "isotropic",
-        progress: bool = False) -> Packing:
+def jam(
+    n: int,
+    pressure: float,
+    law: str = "hertz",
+    seed: int = 0,
+    polydispersity="uniform",
+    alpha: float | None = None,
+    epsilon: float = 1.0,
+    start_pressure: float = 1e-2,
+    phi0: float = 0.9,
+    max_steps: int = 200_000,
+    minimizer: str = "lbfgs",
+    box: str = "isotropic",
+    progress: bool = False,
+) -> Packing:
     """A jammed packing at a target reduced pressure.
 
     Below ``start_pressure`` the packing is made at the highest decade of
@@ -453,7 +545,18 @@ def jam(n: int, pressure: float, law: str = "hertz", seed: int = 0, polydispersi
     p = _positive("pressure", pressure)
     start_pressure = _positive("start_pressure", start_pressure)
     rungs = ladder(p, start_pressure)
-    series = jam_series(n, rungs, law=law, seed=seed, polydispersity=polydispersity, alpha=alpha,
-                        epsilon=epsilon, phi0=phi0, max_steps=max_steps, minimizer=minimizer, box=box,
-                        progress=progress)
+    series = jam_series(
+        n,
+        rungs,
+        law=law,
+        seed=seed,
+        polydispersity=polydispersity,
+        alpha=alpha,
+        epsilon=epsilon,
+        phi0=phi0,
+        max_steps=max_steps,
+        minimizer=minimizer,
+        box=box,
+        progress=progress,
+    )
     return series[-1]

@@ -36,14 +36,14 @@ __all__ = ["EnthalpyState", "RelaxResult", "NewtonResult", "reduce_cell", "box_b
 class EnthalpyState:
     """Mutable working state of a minimisation (not part of the public data model)."""
 
-    x: np.ndarray          # (N, 2) centres
-    scale: float           # cell = scale * cell0
-    cell0: np.ndarray      # (2, 2)
-    radii: np.ndarray      # (N,)
+    x: np.ndarray  # (N, 2) centres
+    scale: float  # cell = scale * cell0
+    cell0: np.ndarray  # (2, 2)
+    radii: np.ndarray  # (N,)
     law: object
-    pressure: float        # target, absolute units (force / length)
+    pressure: float  # target, absolute units (force / length)
     fixed_box: bool = False  # True: energy minimisation in a fixed cell (pressure unused)
-    shear: bool = False    # True: the cell shape is free too (cell0 must be upper triangular)
+    shear: bool = False  # True: the cell shape is free too (cell0 must be upper triangular)
 
     @property
     def cell(self):
@@ -208,20 +208,20 @@ def apply_box(state, E, de):
 class RelaxResult:
     """What a first-order minimiser (:func:`~granresp.jamming.fire.fire`, :func:`~granresp.jamming.lbfgs.lbfgs`) reports."""
 
-    steps: int              #: MD steps (FIRE) or enthalpy evaluations (L-BFGS)
-    converged: bool         #: max force <= ftol and relative pressure (stress) error <= ptol
-    max_force: float        #: largest net force on a particle (force)
-    pressure: float         #: pressure of the final state (absolute units)
-    neighbour_builds: int   #: Verlet-list rebuilds
+    steps: int  #: MD steps (FIRE) or enthalpy evaluations (L-BFGS)
+    converged: bool  #: max force <= ftol and relative pressure (stress) error <= ptol
+    max_force: float  #: largest net force on a particle (force)
+    pressure: float  #: pressure of the final state (absolute units)
+    neighbour_builds: int  #: Verlet-list rebuilds
 
 
 @dataclass(frozen=True)
 class NewtonResult:
     """What :func:`~granresp.jamming.newton.newton` reports."""
 
-    converged: bool         #: Newton's own test (residual <= max(rtol, 10 x floor), or no further descent)
+    converged: bool  #: Newton's own test (residual <= max(rtol, 10 x floor), or no further descent)
     iterations: int
-    residual: float         #: max net force on a non-rattler / mean contact force
-    floor: float            #: float64 round-off floor of that residual
-    history: list           #: residual after each iteration
-    seconds: float          #: wall time
+    residual: float  #: max net force on a non-rattler / mean contact force
+    floor: float  #: float64 round-off floor of that residual
+    history: list  #: residual after each iteration
+    seconds: float  #: wall time

@@ -36,4 +36,30 @@ from .solvers import (
 )
 from .system import BALANCE_THRESHOLD, LinearSystem, check_packing, linear_system
 
-__all__ = ['STRAIN_BASIS', 'contact_blocks', 'dynamical_matrix', 'strain_coupling', 'born_matrix', 'dof_index', 'LinearSystem', 'linear_system', 'check_packing', 'BALANCE_THRESHOLD', 'SolverInfo', 'DirectSolver', 'AMGSolver', 'make_solver', 'AUTO_DIRECT_MAX_DOF', 'nested_dissection', 'unstressed_part', 'Spectrum', 'StabilityReport', 'spectrum', 'stability', 'ShearUnstableWarning', 'extended_precision_moduli', 'extended_precision_residual', 'DENSE_MAX_DOF']
+__all__ = [
+    "STRAIN_BASIS",
+    "contact_blocks",
+    "dynamical_matrix",
+    "strain_coupling",
+    "born_matrix",
+    "dof_index",
+    "LinearSystem",
+    "linear_system",
+    "check_packing",
+    "BALANCE_THRESHOLD",
+    "SolverInfo",
+    "DirectSolver",
+    "AMGSolver",
+    "make_solver",
+    "AUTO_DIRECT_MAX_DOF",
+    "nested_dissection",
+    "unstressed_part",
+    "Spectrum",
+    "StabilityReport",
+    "spectrum",
+    "stability",
+    "ShearUnstableWarning",
+    "extended_precision_moduli",
+    "extended_precision_residual",
+    "DENSE_MAX_DOF",
+]

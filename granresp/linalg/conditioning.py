@@ -65,8 +65,16 @@ from .hessian import STRAIN_BASIS, dof_index, dynamical_matrix
 from .solvers import DirectSolver
 from .system import BALANCE_THRESHOLD, linear_system
 
-__all__ = ["Spectrum", "StabilityReport", "spectrum", "stability", "ShearUnstableWarning",
-           "extended_precision_moduli", "extended_precision_residual", "DENSE_MAX_DOF"]
+__all__ = [
+    "Spectrum",
+    "StabilityReport",
+    "spectrum",
+    "stability",
+    "ShearUnstableWarning",
+    "extended_precision_moduli",
+    "extended_precision_residual",
+    "DENSE_MAX_DOF",
+]
 
 EPS = float(np.finfo(float).eps)
 
@@ -212,10 +220,19 @@ def _classify(w, n, n_trivial, tau, lmax, n_neg, method):
     pos = w[w > tau]
     lmin = float(pos.min()) if len(pos) else float("inf")
     neg = w[w < -tau]
-    return Spectrum(eigenvalues=np.asarray(w, float), n_dof=int(n), n_trivial=int(n_trivial),
-                    n_zero=int(np.sum(np.abs(w) <= tau)), n_negative=int(n_neg), lambda_min=lmin,
-                    lambda_neg=float(neg.min()) if len(neg) else 0.0, lambda_max=float(lmax),
-                    condition=float(lmax / lmin) if len(pos) else float("inf"), zero_tol=float(tau), method=method)
+    return Spectrum(
+        eigenvalues=np.asarray(w, float),
+        n_dof=int(n),
+        n_trivial=int(n_trivial),
+        n_zero=int(np.sum(np.abs(w) <= tau)),
+        n_negative=int(n_neg),
+        lambda_min=lmin,
+        lambda_neg=float(neg.min()) if len(neg) else 0.0,
+        lambda_max=float(lmax),
+        condition=float(lmax / lmin) if len(pos) else float("inf"),
+        zero_tol=float(tau),
+        method=method,
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -279,30 +296,48 @@ class StabilityReport:
         """What is wrong, one sentence each (empty for a stable packing)."""
         out = []
         if not self.balanced:
-            out.append(f"not force-balanced: max net force / mean contact force {self.relative_residual:.2e} "
-                       f"(float64 floor {self.balance_floor:.1e})")
+            out.append(
+                f"not force-balanced: max net force / mean contact force {self.relative_residual:.2e} "
+                f"(float64 floor {self.balance_floor:.1e})"
+            )
         if self.spectrum.n_negative:
-            out.append(f"{self.spectrum.n_negative} negative Hessian eigenvalue(s), the lowest "
-                       f"{self.spectrum.lambda_neg:.3e}: mechanically unstable (a saddle, not a minimum)")
+            out.append(
+                f"{self.spectrum.n_negative} negative Hessian eigenvalue(s), the lowest "
+                f"{self.spectrum.lambda_neg:.3e}: mechanically unstable (a saddle, not a minimum)"
+            )
         if self.spectrum.n_floppy > 0:
-            out.append(f"{self.spectrum.n_floppy} floppy mode(s) (zero eigenvalues beyond the translations): "
-                       "not rigid")
+            out.append(f"{self.spectrum.n_floppy} floppy mode(s) (zero eigenvalues beyond the translations): not rigid")
         return out
 
     def summary(self) -> dict:
         """Plain-Python scalars, for reports."""
         s = self.spectrum
-        return {"n_dof": s.n_dof, "n_zero": s.n_zero, "n_floppy": s.n_floppy, "n_negative": s.n_negative,
-                "lambda_min": s.lambda_min, "lambda_neg": s.lambda_neg, "lambda_max": s.lambda_max,
-                "condition": s.condition, "n_rattlers": self.n_rattlers, "n_contacts": self.n_contacts,
-                "relative_residual": self.relative_residual, "balance_floor": self.balance_floor,
-                "balanced": self.balanced, "min_overlap": self.min_overlap, "ulp": self.ulp,
-                "n_marginal": self.n_marginal, "matrix_floor": self.matrix_floor,
-                "precision_floor": self.precision_floor, "stable": self.stable}
+        return {
+            "n_dof": s.n_dof,
+            "n_zero": s.n_zero,
+            "n_floppy": s.n_floppy,
+            "n_negative": s.n_negative,
+            "lambda_min": s.lambda_min,
+            "lambda_neg": s.lambda_neg,
+            "lambda_max": s.lambda_max,
+            "condition": s.condition,
+            "n_rattlers": self.n_rattlers,
+            "n_contacts": self.n_contacts,
+            "relative_residual": self.relative_residual,
+            "balance_floor": self.balance_floor,
+            "balanced": self.balanced,
+            "min_overlap": self.min_overlap,
+            "ulp": self.ulp,
+            "n_marginal": self.n_marginal,
+            "matrix_floor": self.matrix_floor,
+            "precision_floor": self.precision_floor,
+            "stable": self.stable,
+        }
 
 
-def stability(packing, prestress: bool = True, *, zero_rtol: float = 1e-10, k: int = 6,
-              method: str = "auto") -> StabilityReport:
+def stability(
+    packing, prestress: bool = True, *, zero_rtol: float = 1e-10, k: int = 6, method: str = "auto"
+) -> StabilityReport:
     """Diagnose a packing's linear system without solving it; never raises on instability.
 
     Parameters
@@ -341,10 +376,20 @@ def stability(packing, prestress: bool = True, *, zero_rtol: float = 1e-10, k: i
     rel = float(packing.relative_residual)
     floor = float(packing.balance_floor)
     balanced = bool(rel <= max(BALANCE_THRESHOLD, 100.0 * floor))
-    return StabilityReport(spectrum=spec, prestress=bool(prestress), n_rattlers=packing.n_rattlers,
-                           n_contacts=len(c), relative_residual=rel, balance_floor=floor, balanced=balanced,
-                           min_overlap=dmin, ulp=ulp, n_marginal=_n_marginal(packing, 1e4 * ulp),
-                           matrix_floor=float(mfloor), precision_floor=float(spec.condition * mfloor))
+    return StabilityReport(
+        spectrum=spec,
+        prestress=bool(prestress),
+        n_rattlers=packing.n_rattlers,
+        n_contacts=len(c),
+        relative_residual=rel,
+        balance_floor=floor,
+        balanced=balanced,
+        min_overlap=dmin,
+        ulp=ulp,
+        n_marginal=_n_marginal(packing, 1e4 * ulp),
+        matrix_floor=float(mfloor),
+        precision_floor=float(spec.condition * mfloor),
+    )
 
 
 def _n_marginal(packing, tol):
@@ -358,6 +403,7 @@ def _n_marginal(packing, tol):
 
 
 # -- extended precision reference -------------------------------------------------------------
+
 
 def _power_law_prefactor(packing, c):
     """``a`` with ``f = a delta^(alpha-1)``, ``k = a (alpha-1) delta^(alpha-2)`` for the backbone."""
@@ -464,5 +510,13 @@ def extended_precision_moduli(packing, prestress: bool = True, max_refine: int =
     K = (c3[0, 0] + c3[1, 1] + 2 * c3[0, 1]) / 4
     Gp = (c3[0, 0] + c3[1, 1] - 2 * c3[0, 1]) / 4
     Gs = c3[2, 2] / 4
-    return {"c3": c3, "K": float(K), "G_pure": float(Gp), "G_simple": float(Gs), "G": float((Gp + Gs) / 2),
-            "refine_steps": steps, "residual": res, "eps": float(np.finfo(ld).eps)}
+    return {
+        "c3": c3,
+        "K": float(K),
+        "G_pure": float(Gp),
+        "G_simple": float(Gs),
+        "G": float((Gp + Gs) / 2),
+        "refine_steps": steps,
+        "residual": res,
+        "eps": float(np.finfo(ld).eps),
+    }

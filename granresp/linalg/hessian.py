@@ -31,8 +31,7 @@ import scipy.sparse as sp
 
 from ..core.contacts import Contacts
 
-__all__ = ["STRAIN_BASIS", "contact_blocks", "dynamical_matrix", "strain_coupling", "born_matrix",
-           "dof_index"]
+__all__ = ["STRAIN_BASIS", "contact_blocks", "dynamical_matrix", "strain_coupling", "born_matrix", "dof_index"]
 
 STRAIN_BASIS = np.array([[[1.0, 0.0], [0.0, 0.0]], [[0.0, 0.0], [0.0, 1.0]], [[0.0, 1.0], [1.0, 0.0]]])
 

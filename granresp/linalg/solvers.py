@@ -38,8 +38,15 @@ from scipy.sparse.csgraph import connected_components, shortest_path
 
 from ..core.errors import ConvergenceError, UnstablePackingError
 
-__all__ = ["SolverInfo", "DirectSolver", "AMGSolver", "make_solver", "AUTO_DIRECT_MAX_DOF", "nested_dissection",
-           "unstressed_part"]
+__all__ = [
+    "SolverInfo",
+    "DirectSolver",
+    "AMGSolver",
+    "make_solver",
+    "AUTO_DIRECT_MAX_DOF",
+    "nested_dissection",
+    "unstressed_part",
+]
 
 #: ``solver="auto"`` factorises up to this many unknowns (N ~ 1.25e6 particles)
 #: and uses AMG above. Measured (validation/benchmarks/bench_linear.py,
@@ -143,7 +150,6 @@ def _levelset_nd(G, leaf: int = 64):
         rec(nodes[d > L])
         out.append(nodes[d == L])
 
-
     lim = sys.getrecursionlimit()
     sys.setrecursionlimit(max(lim, 10_000))
     try:
@@ -227,8 +233,9 @@ class DirectSolver:
 
     method = "direct"
 
-    def __init__(self, A, *, check_definite: bool = True, rcond_tol: float = 1e-13, ordering: str = "auto",
-                 block: int = 2):
+    def __init__(
+        self, A, *, check_definite: bool = True, rcond_tol: float = 1e-13, ordering: str = "auto", block: int = 2
+    ):
         t0 = time.perf_counter()
         self.A = sp.csc_matrix(A)
         n = self.A.shape[0]
@@ -248,21 +255,25 @@ class DirectSolver:
             self.lu = spla.splu(Af, permc_spec=spec, diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
         except RuntimeError as exc:  # exactly singular pivot
             raise UnstablePackingError(
-                f"the dynamical matrix is singular ({exc}): the packing has a floppy mode "
-                "(not rigid, or unjammed)") from None
+                f"the dynamical matrix is singular ({exc}): the packing has a floppy mode (not rigid, or unjammed)"
+            ) from None
         piv = self.lu.U.diagonal()
         self.n_negative = int(np.sum(piv < 0))
         diag = np.abs(Af.diagonal())
-        self.min_pivot_ratio = float(np.min(np.abs(piv) / np.maximum(diag[self.lu.perm_c], 1e-300))) if len(piv) else 1.0
+        self.min_pivot_ratio = (
+            float(np.min(np.abs(piv) / np.maximum(diag[self.lu.perm_c], 1e-300))) if len(piv) else 1.0
+        )
         if check_definite:
             if self.n_negative:
                 raise UnstablePackingError(
                     f"the dynamical matrix has {self.n_negative} negative eigenvalue(s): the packing is "
-                    "mechanically unstable (not at an energy minimum)")
+                    "mechanically unstable (not at an energy minimum)"
+                )
             if self.min_pivot_ratio < rcond_tol:
                 raise UnstablePackingError(
                     f"the dynamical matrix is numerically singular (smallest pivot / diagonal = "
-                    f"{self.min_pivot_ratio:.2e}): the packing has a floppy mode")
+                    f"{self.min_pivot_ratio:.2e}): the packing has a floppy mode"
+                )
         self.setup_seconds = time.perf_counter() - t0
 
     def solve(self, b, tol: float = 1e-10, raise_on_fail: bool = True):
@@ -284,8 +295,9 @@ class DirectSolver:
             x, res = x1, r1
         info = SolverInfo("direct", 0, res, time.perf_counter() - t0, bool(res <= tol), self.setup_seconds)
         if raise_on_fail and not info.converged:
-            raise ConvergenceError(f"direct solve left relative residual {res:.2e} > tol {tol:.1e}",
-                                   history=[res], info=info)
+            raise ConvergenceError(
+                f"direct solve left relative residual {res:.2e} > tol {tol:.1e}", history=[res], info=info
+            )
         return x, info
 
     def apply_inverse(self, b):
@@ -396,9 +408,20 @@ class AMGSolver:
     The options are kept for studies.
     """
 
-    def __init__(self, A, B=None, *, accel: str = "cg", maxiter: int = 2000, precond_matrix=None,
-                 deflate: int = 0, deflate_maxiter: int = 20, blocksize=None, extra_candidates=None,
-                 **sa_options):
+    def __init__(
+        self,
+        A,
+        B=None,
+        *,
+        accel: str = "cg",
+        maxiter: int = 2000,
+        precond_matrix=None,
+        deflate: int = 0,
+        deflate_maxiter: int = 20,
+        blocksize=None,
+        extra_candidates=None,
+        **sa_options,
+    ):
 
         t0 = time.perf_counter()
         self.A = sp.csr_matrix(A)
@@ -443,7 +466,6 @@ class AMGSolver:
 
     def _krylov(self, b, tol, x0, res):
 
-
         # pyamg's CG stops with a warning when it meets negative curvature (p.A.p <= 0): for a
         # dynamical matrix that proves an unstable packing, which must be an error, not a warning
         with warnings.catch_warnings(record=True) as caught:
@@ -457,7 +479,8 @@ class AMGSolver:
             if "Indefinite" in str(w.message):
                 raise UnstablePackingError(
                     "the dynamical matrix is not positive definite (CG met a direction of negative curvature): "
-                    "the packing is mechanically unstable; granresp.stability(packing) counts the negative modes")
+                    "the packing is mechanically unstable; granresp.stability(packing) counts the negative modes"
+                )
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
         return x
 
@@ -468,9 +491,15 @@ class AMGSolver:
             out = [self.solve(b[:, k], tol, raise_on_fail) for k in range(b.shape[1])]
             x = np.column_stack([o[0] for o in out])
             infos = [o[1] for o in out]
-            info = SolverInfo(self.method, max(i.iterations for i in infos), max(i.residual for i in infos),
-                              sum(i.seconds for i in infos), all(i.converged for i in infos), self.setup_seconds,
-                              tuple(h for i in infos for h in i.history))
+            info = SolverInfo(
+                self.method,
+                max(i.iterations for i in infos),
+                max(i.residual for i in infos),
+                sum(i.seconds for i in infos),
+                all(i.converged for i in infos),
+                self.setup_seconds,
+                tuple(h for i in infos for h in i.history),
+            )
             return x, info
         t0 = time.perf_counter()
         res = []
@@ -490,12 +519,22 @@ class AMGSolver:
             res += more[1:]
             rel = _relres(self.A, x, b)
         hist = tuple(float(r) / nb for r in res)
-        info = SolverInfo(self.method, max(len(res) - 1, 0), rel, time.perf_counter() - t0,
-                          bool(rel <= tol * 1.0000001), self.setup_seconds, hist)
+        info = SolverInfo(
+            self.method,
+            max(len(res) - 1, 0),
+            rel,
+            time.perf_counter() - t0,
+            bool(rel <= tol * 1.0000001),
+            self.setup_seconds,
+            hist,
+        )
         if raise_on_fail and not info.converged:
             raise ConvergenceError(
                 f"AMG-{self.accel} missed tol {tol:.1e}: relative residual {rel:.2e} after "
-                f"{info.iterations} iterations", history=hist, info=info)
+                f"{info.iterations} iterations",
+                history=hist,
+                info=info,
+            )
         return x, info
 
 

@@ -53,13 +53,15 @@ def check_packing(packing) -> None:
     if len(packing.backbone) < 2 * nnr - 2:
         raise UnstablePackingError(
             f"the packing is not jammed: {len(packing.backbone)} contacts cannot hold {nnr} non-rattlers "
-            f"(z = {packing.z:.4f} < z_iso = 4 - 4/N = {packing.z_iso_finite:.4f}): it has floppy modes")
+            f"(z = {packing.z:.4f} < z_iso = 4 - 4/N = {packing.z_iso_finite:.4f}): it has floppy modes"
+        )
     rel = packing.relative_residual
     thr = max(BALANCE_THRESHOLD, 100.0 * packing.balance_floor)
     if not rel <= thr:
         raise UnstablePackingError(
             f"the packing is not force-balanced: max net force / mean contact force = {rel:.2e} exceeds "
-            f"{thr:.1e}; relax it first (e.g. granresp.jam) — linear response is only defined at a minimum")
+            f"{thr:.1e}; relax it first (e.g. granresp.jam) — linear response is only defined at a minimum"
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -119,16 +121,24 @@ class LinearSystem:
         # b.u = u.H.u must be positive for a definite H (AMG cannot see the inertia)
         work = np.einsum("ik,ik->k", bk, x)
         if np.any(work < -1e-12 * np.linalg.norm(bk, axis=0) * np.linalg.norm(x, axis=0)):
-            raise UnstablePackingError("the dynamical matrix is not positive definite (u.H.u < 0): the "
-                                       "packing is mechanically unstable")
+            raise UnstablePackingError(
+                "the dynamical matrix is not positive definite (u.H.u < 0): the packing is mechanically unstable"
+            )
         u = np.zeros_like(b)
         u[self.keep] = x
         if self.pinned is not None:
             ub = u.reshape(-1, 2, b.shape[1])
             u = (ub - ub.mean(axis=0)[None]).reshape(b.shape)
         if self.pinned is not None or not one:
-            info = SolverInfo(info.method, info.iterations, _relres_full(self.H, u, b), info.seconds,
-                              info.converged, info.setup_seconds, info.history)
+            info = SolverInfo(
+                info.method,
+                info.iterations,
+                _relres_full(self.H, u, b),
+                info.seconds,
+                info.converged,
+                info.setup_seconds,
+                info.history,
+            )
         return (u[:, 0] if one else u), info
 
 
@@ -178,7 +188,7 @@ def linear_system(packing, prestress: bool = True, held=None, solver: str = "aut
     pinned = 0 if held is None or not (held & ~packing.rattlers).any() else None
     keep = np.ones(2 * nf, bool)
     if pinned is not None:
-        keep[2 * pinned: 2 * pinned + 2] = False
+        keep[2 * pinned : 2 * pinned + 2] = False
     Hk = H[keep][:, keep]
     B = _translations(nf)[keep]
     s = make_solver(Hk, solver, B=B, **solver_options)

@@ -14,4 +14,12 @@ from .figures import (
     subplots,
 )
 
-__all__ = ['subplots', 'draw_force_network', 'force_network_figure', 'ring_scaling_figure', 'save_figure', 'fit_comparison_figure', 'save_fit_vtu']
+__all__ = [
+    "subplots",
+    "draw_force_network",
+    "force_network_figure",
+    "ring_scaling_figure",
+    "save_figure",
+    "fit_comparison_figure",
+    "save_fit_vtu",
+]

@@ -21,8 +21,15 @@ from matplotlib.tri import Triangulation
 from ..response.local import default_particle, distances_from
 from ..response.rings import scaling_exponent
 
-__all__ = ["subplots", "draw_force_network", "force_network_figure", "ring_scaling_figure", "save_figure",
-           "fit_comparison_figure", "save_fit_vtu"]
+__all__ = [
+    "subplots",
+    "draw_force_network",
+    "force_network_figure",
+    "ring_scaling_figure",
+    "save_figure",
+    "fit_comparison_figure",
+    "save_fit_vtu",
+]
 
 
 def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, **kw):
@@ -31,8 +38,16 @@ def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, **kw):
     return fig, fig.subplots(nrows, ncols, **kw)
 
 
-def draw_force_network(ax, packing, response, *, width_max: float = 4.0, centre: int | None = None,
-                       window: float | None = None, title: str | None = None):
+def draw_force_network(
+    ax,
+    packing,
+    response,
+    *,
+    width_max: float = 4.0,
+    centre: int | None = None,
+    window: float | None = None,
+    title: str | None = None,
+):
     """Draw contacts as segments between centres, width ∝ |df|, blue df > 0, red df < 0.
 
     Particles are not drawn. Segments run from ``x_i`` to ``x_i + d`` (the
@@ -53,8 +68,9 @@ def draw_force_network(ax, packing, response, *, width_max: float = 4.0, centre:
     lw = width_max * np.abs(df) / scale
     colors = np.where(df[:, None] > 0, [[0.1, 0.25, 0.85, 1.0]], [[0.85, 0.1, 0.1, 1.0]])
     keep = lw > 0.02  # invisible segments only slow the renderer down
-    ax.add_collection(LineCollection(np.stack([a, b], axis=1)[keep], linewidths=lw[keep], colors=colors[keep],
-                                     capstyle="round"))
+    ax.add_collection(
+        LineCollection(np.stack([a, b], axis=1)[keep], linewidths=lw[keep], colors=colors[keep], capstyle="round")
+    )
     half = window if window is not None else 0.5 * float(np.min(np.abs(np.diag(packing.cell))))
     ax.set_xlim(-half, half)
     ax.set_ylim(-half, half)
@@ -74,7 +90,7 @@ def force_network_figure(panels, *, ncols: int | None = None, panel_size: float 
     fig, axes = subplots(nrows, ncols, figsize=(panel_size * ncols, panel_size * nrows), squeeze=False)
     for ax, (packing, response, title) in zip(axes.ravel(), panels):
         draw_force_network(ax, packing, response, title=title, **kw)
-    for ax in axes.ravel()[len(panels):]:
+    for ax in axes.ravel()[len(panels) :]:
         ax.axis("off")
     fig.tight_layout()
     return fig
@@ -106,8 +122,12 @@ def ring_scaling_figure(results):
     if len(results) >= 2:
         slope, se = scaling_exponent(dz, pl)
         xx = np.geomspace(dz.min(), dz.max(), 20)
-        ax[2].loglog(xx, np.exp(np.polyfit(np.log(dz), np.log(pl), 1)[1]) * xx**slope, "k--",
-                     label=f"slope {slope:.2f} ± {se:.2f} (paper: −2)")
+        ax[2].loglog(
+            xx,
+            np.exp(np.polyfit(np.log(dz), np.log(pl), 1)[1]) * xx**slope,
+            "k--",
+            label=f"slope {slope:.2f} ± {se:.2f} (paper: −2)",
+        )
         ax[2].legend(fontsize=8)
     ax[2].set_xlabel("Δz")
     ax[2].set_ylabel("plateau of h r² / A")
@@ -157,8 +177,9 @@ def fit_comparison_figure(fit, components=("xy", "xx", "yy")):
         f = fit.fe_stress[:, a, b]
         lim = float(np.nanpercentile(np.abs(np.r_[d, f]), 98)) or 1.0
         levels = np.linspace(-lim, lim, 21)
-        for j, (vals, title) in enumerate(((d, "discrete"), (f, "FE"), (d, "discrete + FE (dashed)"),
-                                           (d - f, "residual"))):
+        for j, (vals, title) in enumerate(
+            ((d, "discrete"), (f, "FE"), (d, "discrete + FE (dashed)"), (d - f, "residual"))
+        ):
             cs = ax[k, j].tricontourf(tri, vals, levels=levels, cmap="RdBu_r", extend="both")
             if j == 2:
                 ax[k, j].tricontour(tri, f, levels=levels[::2], colors="k", linestyles="dashed", linewidths=0.7)
@@ -192,12 +213,17 @@ def fit_comparison_figure(fit, components=("xy", "xx", "yy")):
     ax[-1, 1].legend(fontsize=8)
     ax[-1, 2].axis("off")
     ax[-1, 3].axis("off")
-    ax[-1, 2].text(0, 0.5, f"K = {fit.K:.4g}  [{fit.K_ci[0]:.3g}, {fit.K_ci[1]:.3g}]\n"
-                           f"G = {fit.G:.4g}  [{fit.G_ci[0]:.3g}, {fit.G_ci[1]:.3g}]\n"
-                           f"K/G (stress-strain) = {fit.ratio:.3g}\nrealisations = {fit.realisations}, "
-                           f"{getattr(fit, 'boundary', 'clamped')}\n"
-                           f"residual: stress {fit.residual['stress']:.2f}, displacement {fit.residual['displacement']:.2f}",
-                   fontsize=10, va="center")
+    ax[-1, 2].text(
+        0,
+        0.5,
+        f"K = {fit.K:.4g}  [{fit.K_ci[0]:.3g}, {fit.K_ci[1]:.3g}]\n"
+        f"G = {fit.G:.4g}  [{fit.G_ci[0]:.3g}, {fit.G_ci[1]:.3g}]\n"
+        f"K/G (stress-strain) = {fit.ratio:.3g}\nrealisations = {fit.realisations}, "
+        f"{getattr(fit, 'boundary', 'clamped')}\n"
+        f"residual: stress {fit.residual['stress']:.2f}, displacement {fit.residual['displacement']:.2f}",
+        fontsize=10,
+        va="center",
+    )
     return fig
 
 
@@ -210,16 +236,22 @@ def single_vs_ensemble_figure(single, ensemble, component="xy"):
     :class:`granresp.InflationFit`) on the same offsets; maps in force/length per unit load.
     """
     a, b = _COMPONENTS[component]
-    panels = ((single.mean.dstress[:, a, b], single.offsets, f"one packing\nK = {single.K:.3g}, G = {single.G:.3g}"),
-              (ensemble.mean.dstress[:, a, b], ensemble.offsets,
-               f"{ensemble.realisations} realisations\nK = {ensemble.K:.3g}, G = {ensemble.G:.3g}"),
-              (ensemble.fe_stress[:, a, b], ensemble.offsets, "FE at the ensemble fit\n(moduli in force/length)"))
+    panels = (
+        (single.mean.dstress[:, a, b], single.offsets, f"one packing\nK = {single.K:.3g}, G = {single.G:.3g}"),
+        (
+            ensemble.mean.dstress[:, a, b],
+            ensemble.offsets,
+            f"{ensemble.realisations} realisations\nK = {ensemble.K:.3g}, G = {ensemble.G:.3g}",
+        ),
+        (ensemble.fe_stress[:, a, b], ensemble.offsets, "FE at the ensemble fit\n(moduli in force/length)"),
+    )
     lim = float(np.nanpercentile(np.abs(panels[1][0]), 98)) or 1.0
     levels = np.linspace(-lim, lim, 21)
     fig, ax = subplots(1, 3, figsize=(12, 3.8))
     for k, (vals, off, title) in enumerate(panels):
-        cs = ax[k].tricontourf(_annulus_triangulation(off, ensemble.r_min), vals, levels=levels, cmap="RdBu_r",
-                               extend="both")
+        cs = ax[k].tricontourf(
+            _annulus_triangulation(off, ensemble.r_min), vals, levels=levels, cmap="RdBu_r", extend="both"
+        )
         ax[k].set_aspect("equal")
         ax[k].set_title(f"δσ_{component}: {title}", fontsize=8)
     fig.colorbar(cs, ax=ax.tolist(), shrink=0.8)
@@ -237,10 +269,13 @@ def save_fit_vtu(fit, folder) -> list[Path]:
     fe_path = folder / ("fe_inflation.vtu" if hasattr(fit, "B") else "fe_point_load.vtu")
     fit.fe.save(fe_path)
     pts = np.column_stack([fit.offsets, np.zeros(len(fit.offsets))])
-    data = {"dstress_xx": fit.mean.dstress[:, 0, 0], "dstress_yy": fit.mean.dstress[:, 1, 1],
-            "dstress_xy": fit.mean.dstress[:, 0, 1],
-            "displacement": np.column_stack([fit.mean.displacement, np.zeros(len(pts))]),
-            "fe_dstress_xy": fit.fe_stress[:, 0, 1]}
+    data = {
+        "dstress_xx": fit.mean.dstress[:, 0, 0],
+        "dstress_yy": fit.mean.dstress[:, 1, 1],
+        "dstress_xy": fit.mean.dstress[:, 0, 1],
+        "displacement": np.column_stack([fit.mean.displacement, np.zeros(len(pts))]),
+        "fe_dstress_xy": fit.fe_stress[:, 0, 1],
+    }
     cg_path = folder / "coarse_grained.vtu"
     meshio.write(cg_path, meshio.Mesh(pts, [("vertex", np.arange(len(pts))[:, None])], point_data=data))
     return [fe_path, cg_path]

@@ -28,4 +28,31 @@ from .rings import (
     scaling_exponent,
 )
 
-__all__ = ['StrainLoad', 'Compression', 'PureShear', 'SimpleShear', 'Response', 'respond', 'strain_vector', 'contact_response', 'PointForce', 'Inflation', 'default_particle', 'distances_from', 'clamp_mask', 'ElasticModuli', 'elastic_moduli', 'tensor_from_voigt', 'stress_strain_tensor', 'strain_stability', 'RingStats', 'ring_stats', 'contact_radial', 'combine', 'fit_amplitude', 'plateau', 'crossover_length', 'scaling_exponent']
+__all__ = [
+    "StrainLoad",
+    "Compression",
+    "PureShear",
+    "SimpleShear",
+    "Response",
+    "respond",
+    "strain_vector",
+    "contact_response",
+    "PointForce",
+    "Inflation",
+    "default_particle",
+    "distances_from",
+    "clamp_mask",
+    "ElasticModuli",
+    "elastic_moduli",
+    "tensor_from_voigt",
+    "stress_strain_tensor",
+    "strain_stability",
+    "RingStats",
+    "ring_stats",
+    "contact_radial",
+    "combine",
+    "fit_amplitude",
+    "plateau",
+    "crossover_length",
+    "scaling_exponent",
+]

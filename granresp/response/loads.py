@@ -97,13 +97,30 @@ def _respond_strain(packing, load, solver, prestress, tol, raise_on_fail):
     u[system.free] += packing.positions[system.free] @ e.T
     du = c.d @ e.T + una[c.j] - una[c.i]
     u_par, u_perp, alpha, df = contact_response(c, du)
-    return Response(u=u, u_nonaffine=una, contacts=c, du=du, u_par=u_par, u_perp=u_perp, alpha=alpha, df=df,
-                    load=load, strain=e, solver_info=info, prestress=bool(prestress))
+    return Response(
+        u=u,
+        u_nonaffine=una,
+        contacts=c,
+        du=du,
+        u_par=u_par,
+        u_perp=u_perp,
+        alpha=alpha,
+        df=df,
+        load=load,
+        strain=e,
+        solver_info=info,
+        prestress=bool(prestress),
+    )
 
 
 #: the load types of a scene (``[[loads]] type = ...``) and their classes
-LOADS = {"compression": Compression, "pure_shear": PureShear, "simple_shear": SimpleShear,
-         "point_force": PointForce, "inflation": Inflation}
+LOADS = {
+    "compression": Compression,
+    "pure_shear": PureShear,
+    "simple_shear": SimpleShear,
+    "point_force": PointForce,
+    "inflation": Inflation,
+}
 
 
 def make_load(spec: dict):

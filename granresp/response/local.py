@@ -29,8 +29,15 @@ from ..core.errors import UnstablePackingError
 from ..linalg.system import linear_system
 from .quasistatic import Response, contact_response
 
-__all__ = ["PointForce", "Inflation", "default_particle", "default_clamp_radius", "distances_from", "clamp_mask",
-           "CLAMP_FRACTION"]
+__all__ = [
+    "PointForce",
+    "Inflation",
+    "default_particle",
+    "default_clamp_radius",
+    "distances_from",
+    "clamp_mask",
+    "CLAMP_FRACTION",
+]
 
 _BOUNDARIES = ("clamped", "periodic")
 
@@ -48,8 +55,9 @@ def default_particle(packing) -> int:
 
     Raises :class:`~granresp.core.errors.UnstablePackingError` if every particle is a rattler."""
     if np.all(packing.rattlers):
-        raise UnstablePackingError("the packing is not jammed: every particle is a rattler, so no grain "
-                                   "can carry a local load")
+        raise UnstablePackingError(
+            "the packing is not jammed: every particle is a rattler, so no grain can carry a local load"
+        )
     cell = packing.cell
     d = packing.positions - cell @ np.array([0.5, 0.5])
     d -= np.round(fractional(d, cell)) @ cell.T
@@ -103,8 +111,10 @@ def _check_common(load, packing):
         hmin = float(cell_heights(packing.cell).min())
         rc = default_clamp_radius(packing) if load.clamp_radius is None else load.clamp_radius
         if rc >= 0.5 * hmin:
-            raise ValueError(f"clamp_radius {rc:.4g} must be below half the smaller cell height {0.5 * hmin:.4g} "
-                             "(the clamped disk must not overlap its periodic images)")
+            raise ValueError(
+                f"clamp_radius {rc:.4g} must be below half the smaller cell height {0.5 * hmin:.4g} "
+                "(the clamped disk must not overlap its periodic images)"
+            )
         held = clamp_mask(packing, p, rc)
     return p, held, rc
 
@@ -115,8 +125,20 @@ def _finish(packing, system, sol, info, load, d_overlap, prestress):
     c = packing.backbone
     du = u[c.j] - u[c.i]
     u_par, u_perp, alpha, df = contact_response(c, du, d_overlap)
-    return Response(u=u, u_nonaffine=u, contacts=c, du=du, u_par=u_par, u_perp=u_perp, alpha=alpha, df=df,
-                    load=load, strain=None, solver_info=info, prestress=bool(prestress))
+    return Response(
+        u=u,
+        u_nonaffine=u,
+        contacts=c,
+        du=du,
+        u_par=u_par,
+        u_perp=u_perp,
+        alpha=alpha,
+        df=df,
+        load=load,
+        strain=None,
+        solver_info=info,
+        prestress=bool(prestress),
+    )
 
 
 @dataclass(frozen=True)

@@ -84,8 +84,12 @@ def stress_strain_tensor(C: np.ndarray, sigma: np.ndarray) -> np.ndarray:
     ``d sigma = C:e + (sigma e + e sigma)/2 - tr(e) sigma``.
     """
     I = np.eye(2)
-    t = (np.einsum("ac,bd->abcd", sigma, I) + np.einsum("ad,bc->abcd", sigma, I)
-         + np.einsum("bd,ac->abcd", sigma, I) + np.einsum("bc,ad->abcd", sigma, I)) / 4.0
+    t = (
+        np.einsum("ac,bd->abcd", sigma, I)
+        + np.einsum("ad,bc->abcd", sigma, I)
+        + np.einsum("bd,ac->abcd", sigma, I)
+        + np.einsum("bc,ad->abcd", sigma, I)
+    ) / 4.0
     return C + t - np.einsum("ab,cd->abcd", sigma, I)
 
 
@@ -144,8 +148,9 @@ def _scalars(C):
     return float(K), float(Gp), float(Gs), float((Gp + Gs) / 2)
 
 
-def elastic_moduli(packing, prestress: bool = True, solver: str = "auto", tol: float = 1e-10,
-                   raise_on_fail: bool = True) -> ElasticModuli:
+def elastic_moduli(
+    packing, prestress: bool = True, solver: str = "auto", tol: float = 1e-10, raise_on_fail: bool = True
+) -> ElasticModuli:
     """Elastic tensor and moduli of a jammed, force-balanced packing.
 
     Parameters
@@ -193,8 +198,23 @@ def elastic_moduli(packing, prestress: bool = True, solver: str = "auto", tol: f
         warnings.warn(
             f"the packing is unstable to shear at its pressure: the enthalpy falls under a homogeneous strain "
             f"(smallest shear modulus G_min = {G_min:.4g}, K = {K:.4g}); such packings arise from compression "
-            "at fixed cell shape — make it shear-stabilised, granresp.jam(..., box=\"shear\") (cell shape free), instead",
-            ShearUnstableWarning, stacklevel=2)
-    return ElasticModuli(C=C, C_affine=Ca, B=Bt, K=K, G=G, G_pure=Gp, G_simple=Gs, K_phys=Kb, G_phys=Gb,
-                         pressure=packing.pressure, prestress=bool(prestress), solver_info=info, G_min=G_min,
-                         stable_to_shear=bool(stable))
+            'at fixed cell shape — make it shear-stabilised, granresp.jam(..., box="shear") (cell shape free), instead',
+            ShearUnstableWarning,
+            stacklevel=2,
+        )
+    return ElasticModuli(
+        C=C,
+        C_affine=Ca,
+        B=Bt,
+        K=K,
+        G=G,
+        G_pure=Gp,
+        G_simple=Gs,
+        K_phys=Kb,
+        G_phys=Gb,
+        pressure=packing.pressure,
+        prestress=bool(prestress),
+        solver_info=info,
+        G_min=G_min,
+        stable_to_shear=bool(stable),
+    )

@@ -87,8 +87,9 @@ def contact_response(c: Contacts, du: np.ndarray, d_overlap=None):
     return u_par, u_perp, alpha, c.k * ddelta
 
 
-def respond(packing, load, solver: str = "auto", prestress: bool = True, tol: float = 1e-10,
-            raise_on_fail: bool = True) -> Response:
+def respond(
+    packing, load, solver: str = "auto", prestress: bool = True, tol: float = 1e-10, raise_on_fail: bool = True
+) -> Response:
     """Quasistatic linear response of ``packing`` to ``load``.
 
     Parameters
@@ -111,6 +112,5 @@ def respond(packing, load, solver: str = "auto", prestress: bool = True, tol: fl
     solver, tol = checks.solver_name(solver), checks.tolerance(tol)
     apply = getattr(load, "respond", None)
     if apply is None:
-        raise TypeError(f"unknown load {load!r}: expected Compression, PureShear, SimpleShear, PointForce "
-                        "or Inflation")
+        raise TypeError(f"unknown load {load!r}: expected Compression, PureShear, SimpleShear, PointForce or Inflation")
     return apply(packing, solver=solver, prestress=prestress, tol=tol, raise_on_fail=raise_on_fail)

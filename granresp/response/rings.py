@@ -23,8 +23,16 @@ import numpy as np
 
 from .local import distances_from
 
-__all__ = ["RingStats", "ring_stats", "contact_radial", "combine", "fit_amplitude", "plateau", "crossover_length",
-           "scaling_exponent"]
+__all__ = [
+    "RingStats",
+    "ring_stats",
+    "contact_radial",
+    "combine",
+    "fit_amplitude",
+    "plateau",
+    "crossover_length",
+    "scaling_exponent",
+]
 
 
 @dataclass(frozen=True)
@@ -83,9 +91,14 @@ def ring_stats(packing, response, particle: int, edges) -> RingStats:
     sel = (r >= edges[0]) & (r < edges[-1])
     b = np.searchsorted(edges, r[sel], side="right") - 1
     nb = len(edges) - 1
-    return RingStats(edges=edges, count=np.bincount(b, minlength=nb).astype(float),
-                     sum=np.bincount(b, dfr[sel], nb), sumsq=np.bincount(b, dfr[sel] ** 2, nb),
-                     delta_z=float(packing.delta_z), realisations=1)
+    return RingStats(
+        edges=edges,
+        count=np.bincount(b, minlength=nb).astype(float),
+        sum=np.bincount(b, dfr[sel], nb),
+        sumsq=np.bincount(b, dfr[sel] ** 2, nb),
+        delta_z=float(packing.delta_z),
+        realisations=1,
+    )
 
 
 def contact_radial(packing, response, particle: int):
@@ -112,9 +125,14 @@ def combine(stats) -> RingStats:
     if any(not np.array_equal(s.edges, e) for s in stats):
         raise ValueError("ring statistics with different edges cannot be combined")
     n = sum(s.realisations for s in stats)
-    return RingStats(edges=e, count=sum(s.count for s in stats), sum=sum(s.sum for s in stats),
-                     sumsq=sum(s.sumsq for s in stats),
-                     delta_z=float(sum(s.delta_z * s.realisations for s in stats) / n), realisations=n)
+    return RingStats(
+        edges=e,
+        count=sum(s.count for s in stats),
+        sum=sum(s.sum for s in stats),
+        sumsq=sum(s.sumsq for s in stats),
+        delta_z=float(sum(s.delta_z * s.realisations for s in stats) / n),
+        realisations=n,
+    )
 
 
 def fit_amplitude(stats: RingStats, r_min: float, r_max: float) -> tuple[float, float]:
@@ -198,8 +216,8 @@ def collapse_exponent(curves, betas=np.linspace(0.0, 2.0, 81)) -> tuple[float, f
     if not np.isfinite(v).any():
         return float("nan"), float("nan")
     k = int(np.argmin(v))
-    if 0 < k < len(betas) - 1 and np.all(np.isfinite(v[k - 1:k + 2])):
-        c = np.polyfit(betas[k - 1:k + 2], v[k - 1:k + 2], 2)
+    if 0 < k < len(betas) - 1 and np.all(np.isfinite(v[k - 1 : k + 2])):
+        c = np.polyfit(betas[k - 1 : k + 2], v[k - 1 : k + 2], 2)
         if c[0] > 0:
             b = float(np.clip(-c[1] / (2 * c[0]), betas[k - 1], betas[k + 1]))
             return b, misfit(b)

@@ -12,4 +12,4 @@ from .report import write_report
 from .runner import run_validation
 from .statistics import Claim, bootstrap, loglog_slope
 
-__all__ = ['run_validation', 'compute_claims', 'Claim', 'bootstrap', 'loglog_slope', 'write_report', 'accuracy_study']
+__all__ = ["run_validation", "compute_claims", "Claim", "bootstrap", "loglog_slope", "write_report", "accuracy_study"]

@@ -49,9 +49,14 @@ from ..response.quasistatic import respond
 from ..workflow.cache import Cache, stage_key
 from .statistics import bootstrap
 
-DEFAULTS = {"balance": "Newton to 1e-10 or 5x the float64 floor", "solver": "auto → direct, tol 1e-10",
-            "fe": "P2, h = R/10, grading 1", "cg_order": "order 6", "cg_width": "w = <d>",
-            "ensemble": "—"}
+DEFAULTS = {
+    "balance": "Newton to 1e-10 or 5x the float64 floor",
+    "solver": "auto → direct, tol 1e-10",
+    "fe": "P2, h = R/10, grading 1",
+    "cg_order": "order 6",
+    "cg_width": "w = <d>",
+    "ensemble": "—",
+}
 
 
 def _cached(cache, name, params, fn):
@@ -84,15 +89,20 @@ def balance_study(n, pressure, seed, ftols, newton_steps=(1, 2, 3)):
     mean contact force > 1e-7) gets no error.
     """
 
-
     law = make_law("hertz")
 
     def start():
         rng = np.random.default_rng(seed)  # the start of jam_series(seed)
         radii = make_radii(n, "uniform", rng=rng)
         L = np.sqrt(np.pi * np.sum(radii**2) / 0.9)
-        return EnthalpyState(x=rng.uniform(0.0, L, (n, 2)), scale=L, cell0=np.eye(2), radii=radii, law=law,
-                             pressure=float(pressure) * law.pressure_unit(float(radii.mean())))
+        return EnthalpyState(
+            x=rng.uniform(0.0, L, (n, 2)),
+            scale=L,
+            cell0=np.eye(2),
+            radii=radii,
+            law=law,
+            pressure=float(pressure) * law.pressure_unit(float(radii.mean())),
+        )
 
     def packing(st):
         return Packing(positions=st.x.copy(), radii=st.radii, box=np.diag(st.cell).copy(), law="hertz")
@@ -121,8 +131,9 @@ def balance_study(n, pressure, seed, ftols, newton_steps=(1, 2, 3)):
         except GranrespError:
             eK = eG = float("nan")
             note = "refused by the linear-response check"
-        rows.append(dict(stage=label, residual=float(pk.relative_residual), seconds=float(sec), err_K=eK, err_G=eG,
-                         note=note))
+        rows.append(
+            dict(stage=label, residual=float(pk.relative_residual), seconds=float(sec), err_K=eK, err_G=eG, note=note)
+        )
     return rows
 
 
@@ -131,12 +142,20 @@ def solver_study(pk, tols):
     ref = elastic_moduli(pk, solver="direct", tol=1e-12)
     rows = []
     for method in ("direct", "amg"):
-        for tol in (tols if method == "amg" else [1e-10]):
+        for tol in tols if method == "amg" else [1e-10]:
             t0 = time.perf_counter()
             m = elastic_moduli(pk, solver=method, tol=tol)
             dt = time.perf_counter() - t0
-            rows.append(dict(method=method, tol=float(tol), seconds=dt, err_K=_rel(m.K, ref.K), err_G=_rel(m.G, ref.G),
-                             iterations=int(getattr(m.solver_info, "iterations", 0) or 0)))
+            rows.append(
+                dict(
+                    method=method,
+                    tol=float(tol),
+                    seconds=dt,
+                    err_K=_rel(m.K, ref.K),
+                    err_G=_rel(m.G, ref.G),
+                    iterations=int(getattr(m.solver_info, "iterations", 0) or 0),
+                )
+            )
     return rows
 
 
@@ -163,8 +182,16 @@ def cg_width_study(pks, K, G, widths, n_bootstrap, n_ratio=25):
         t0 = time.perf_counter()
         f = fit_moduli(pks, width=float(w), n_bootstrap=n_bootstrap, n_ratio=n_ratio)
         dt = time.perf_counter() - t0
-        rows.append(dict(width=float(w), seconds=dt, err_K=_rel(f.K / unit, K), err_G=_rel(f.G / unit, G),
-                         K=f.K / unit, G=f.G / unit))
+        rows.append(
+            dict(
+                width=float(w),
+                seconds=dt,
+                err_K=_rel(f.K / unit, K),
+                err_G=_rel(f.G / unit, G),
+                K=f.K / unit,
+                G=f.G / unit,
+            )
+        )
     return rows
 
 
@@ -181,11 +208,18 @@ def ensemble_study(pks, K_all, G_all, sizes, n_bootstrap):
         for key, arr in (("K", np.asarray(K_all[:m])), ("G", np.asarray(G_all[:m]))):
             v, ci, _ = bootstrap([m], lambda idx, a=arr: float(np.mean(a[idx[0]])), 200)
             hw[key] = float((ci[1] - ci[0]) / 2 / v) if m > 1 else float("nan")
-        rows.append(dict(realisations=int(m), fit_seconds=dt,
-                         fit_hw_K=float(np.ptp(f.K_ci) / 2 / f.K) if m > 1 else float("nan"),
-                         fit_hw_G=float(np.ptp(f.G_ci) / 2 / f.G) if m > 1 else float("nan"),
-                         fit_err_K=_rel(f.K / unit, np.mean(K_all)), fit_err_G=_rel(f.G / unit, np.mean(G_all)),
-                         glob_hw_K=hw["K"], glob_hw_G=hw["G"]))
+        rows.append(
+            dict(
+                realisations=int(m),
+                fit_seconds=dt,
+                fit_hw_K=float(np.ptp(f.K_ci) / 2 / f.K) if m > 1 else float("nan"),
+                fit_hw_G=float(np.ptp(f.G_ci) / 2 / f.G) if m > 1 else float("nan"),
+                fit_err_K=_rel(f.K / unit, np.mean(K_all)),
+                fit_err_G=_rel(f.G / unit, np.mean(G_all)),
+                glob_hw_K=hw["K"],
+                glob_hw_G=hw["G"],
+            )
+        )
     return rows
 
 
@@ -197,9 +231,16 @@ def _main_fit_row(f, K_all, G_all):
     for key, arr in (("K", np.asarray(K_all)), ("G", np.asarray(G_all))):
         v, ci, _ = bootstrap([m], lambda idx, a=arr: float(np.mean(a[idx[0]])), 200)
         hw[key] = float((ci[1] - ci[0]) / 2 / v)
-    return dict(realisations=m, fit_seconds=float("nan"), fit_hw_K=float(np.ptp(f["K_ci"]) / 2 / f["K"]),
-                fit_hw_G=float(np.ptp(f["G_ci"]) / 2 / f["G"]), fit_err_K=_rel(f["K"], np.mean(K_all)),
-                fit_err_G=_rel(f["G"], np.mean(G_all)), glob_hw_K=hw["K"], glob_hw_G=hw["G"])
+    return dict(
+        realisations=m,
+        fit_seconds=float("nan"),
+        fit_hw_K=float(np.ptp(f["K_ci"]) / 2 / f["K"]),
+        fit_hw_G=float(np.ptp(f["G_ci"]) / 2 / f["G"]),
+        fit_err_K=_rel(f["K"], np.mean(K_all)),
+        fit_err_G=_rel(f["G"], np.mean(G_all)),
+        glob_hw_K=hw["K"],
+        glob_hw_G=hw["G"],
+    )
 
 
 def annulus_quadrature(r0: float, r1: float, nr: int = 40, nt: int = 256):
@@ -241,10 +282,20 @@ def fe_study(series=FE_SERIES) -> list[dict]:
             t0 = time.perf_counter()
             sol = continuum.PointLoadProblem(1.0, mesh_size=1.0 / n, order=order, grading=1.0).solve(K, G, F)
             seconds = time.perf_counter() - t0
-            rows.append(dict(order=f"P{order}", grading=1.0, h=f"R/{n}", dofs=int(sol.info.ndofs),
-                             err_u=relative_l2(sol.displacement(pts), analytic.clamped_disk_displacement(K, G, 1.0, pts, F), wts),
-                             err_sigma=relative_l2(sol.stress(pts), analytic.clamped_disk_stress(K, G, 1.0, pts, F), wts),
-                             seconds=seconds, default=(order == 2 and n == 10)))
+            rows.append(
+                dict(
+                    order=f"P{order}",
+                    grading=1.0,
+                    h=f"R/{n}",
+                    dofs=int(sol.info.ndofs),
+                    err_u=relative_l2(
+                        sol.displacement(pts), analytic.clamped_disk_displacement(K, G, 1.0, pts, F), wts
+                    ),
+                    err_sigma=relative_l2(sol.stress(pts), analytic.clamped_disk_stress(K, G, 1.0, pts, F), wts),
+                    seconds=seconds,
+                    default=(order == 2 and n == 10),
+                )
+            )
     return rows
 
 
@@ -283,19 +334,39 @@ def accuracy_study(M, glob, loc, folder, runner=None) -> dict:
         if not smoke:  # each width or size is one more point fit (FE solves): too slow for the test suite
             # the default (w = <d>, all realisations) is the main fit of the report, not refitted
             widths = [0.5, 1.5]
-            run("cg_width", dict(p=p, x=[q.positions for q in pks], widths=widths, nb=nb),
-                lambda: cg_width_study(pks, K, G, widths, nb))
+            run(
+                "cg_width",
+                dict(p=p, x=[q.positions for q in pks], widths=widths, nb=nb),
+                lambda: cg_width_study(pks, K, G, widths, nb),
+            )
             f = e["fit"]
-            out["cg_width"] = sorted(out["cg_width"] + [dict(width=1.0, seconds=float("nan"), err_K=_rel(f["K"], K),
-                                                             err_G=_rel(f["G"], G), K=f["K"], G=f["G"])],
-                                     key=lambda r: r["width"])
+            out["cg_width"] = sorted(
+                out["cg_width"]
+                + [
+                    dict(
+                        width=1.0,
+                        seconds=float("nan"),
+                        err_K=_rel(f["K"], K),
+                        err_G=_rel(f["G"], G),
+                        K=f["K"],
+                        G=f["G"],
+                    )
+                ],
+                key=lambda r: r["width"],
+            )
             sizes = sorted({1} | ({2} if len(pks) > 2 else set()))
-            run("ensemble", dict(p=p, x=[q.positions for q in pks], sizes=sizes, nb=nb),
-                lambda: ensemble_study(pks, e["K"], e["G"], sizes, nb))
+            run(
+                "ensemble",
+                dict(p=p, x=[q.positions for q in pks], sizes=sizes, nb=nb),
+                lambda: ensemble_study(pks, e["K"], e["G"], sizes, nb),
+            )
             out["ensemble"] = out["ensemble"] + [_main_fit_row(f, e["K"], e["G"])]
         out["fit_pressure"] = p
-    run("fe", dict(series={str(k): v for k, v in (FE_SMOKE if smoke else FE_SERIES).items()}),
-        lambda: fe_study(FE_SMOKE if smoke else FE_SERIES))
+    run(
+        "fe",
+        dict(series={str(k): v for k, v in (FE_SMOKE if smoke else FE_SERIES).items()}),
+        lambda: fe_study(FE_SMOKE if smoke else FE_SERIES),
+    )
     out["executed"] = executed
     if runner is not None:
         runner.executed += [(f"accuracy:{n}", 0.0) for n in executed]
@@ -326,35 +397,77 @@ def accuracy_figure(acc, path):
 
     if acc.get("balance"):
         b = acc["balance"]
-        panel(ax[0], [r["seconds"] for r in b], [max(r["err_G"], 1e-17) if np.isfinite(r["err_G"]) else np.nan
-                                                 for r in b], [f"{r['stage']} ({r['residual']:.0e})" for r in b],
-              "packing force balance (label: max net force / <f>)", "jam wall time, one rung [s]",
-              "|ΔG/G| vs polished (1e-17 = exact)")
+        panel(
+            ax[0],
+            [r["seconds"] for r in b],
+            [max(r["err_G"], 1e-17) if np.isfinite(r["err_G"]) else np.nan for r in b],
+            [f"{r['stage']} ({r['residual']:.0e})" for r in b],
+            "packing force balance (label: max net force / <f>)",
+            "jam wall time, one rung [s]",
+            "|ΔG/G| vs polished (1e-17 = exact)",
+        )
     if acc.get("solver"):
         s = acc["solver"]
-        panel(ax[1], [r["seconds"] for r in s], [max(r["err_G"], 1e-17) for r in s],
-              [f"{r['method']} {r['tol']:.0e}" for r in s], f"solver & tolerance (p = {acc['solver_pressure']:.0e})",
-              "moduli wall time [s]", "|ΔG/G| vs direct 1e-12 (1e-17 = exact)", default=0)
+        panel(
+            ax[1],
+            [r["seconds"] for r in s],
+            [max(r["err_G"], 1e-17) for r in s],
+            [f"{r['method']} {r['tol']:.0e}" for r in s],
+            f"solver & tolerance (p = {acc['solver_pressure']:.0e})",
+            "moduli wall time [s]",
+            "|ΔG/G| vs direct 1e-12 (1e-17 = exact)",
+            default=0,
+        )
     if acc.get("fe"):
         f = [r for r in acc["fe"] if r["grading"] == 1.0]
         d = [k for k, r in enumerate(f) if r["default"]]
-        panel(ax[2], [r["seconds"] for r in f], [r["err_sigma"] for r in f], [f"{r['order']} {r['h']}" for r in f],
-              "FE mesh & order", "FE solve, fresh [s]", "rel. L2 error of σ", default=d[0] if d else None)
+        panel(
+            ax[2],
+            [r["seconds"] for r in f],
+            [r["err_sigma"] for r in f],
+            [f"{r['order']} {r['h']}" for r in f],
+            "FE mesh & order",
+            "FE solve, fresh [s]",
+            "rel. L2 error of σ",
+            default=d[0] if d else None,
+        )
     if acc.get("cg_order"):
         c = acc["cg_order"]
         d = [k for k, r in enumerate(c) if r["order"] == 6]
-        panel(ax[3], [r["seconds"] for r in c], [max(r["err"], 1e-17) for r in c], [f"order {r['order']}" for r in c],
-              "CG quadrature order", "CG wall time [s]", "rel. error of δσ vs order 12", default=d[0] if d else None)
+        panel(
+            ax[3],
+            [r["seconds"] for r in c],
+            [max(r["err"], 1e-17) for r in c],
+            [f"order {r['order']}" for r in c],
+            "CG quadrature order",
+            "CG wall time [s]",
+            "rel. error of δσ vs order 12",
+            default=d[0] if d else None,
+        )
     if acc.get("cg_width"):
         w = acc["cg_width"]
         d = [k for k, r in enumerate(w) if r["width"] == 1.0]
-        panel(ax[4], [r["seconds"] for r in w], [r["err_K"] for r in w], [f"w {r['width']:g}" for r in w],
-              f"CG width of the point fit (p = {acc['fit_pressure']:.0e})", "fit wall time [s]",
-              "|K_fit / K_global − 1|", default=d[0] if d else None)
+        panel(
+            ax[4],
+            [r["seconds"] for r in w],
+            [r["err_K"] for r in w],
+            [f"w {r['width']:g}" for r in w],
+            f"CG width of the point fit (p = {acc['fit_pressure']:.0e})",
+            "fit wall time [s]",
+            "|K_fit / K_global − 1|",
+            default=d[0] if d else None,
+        )
     if acc.get("ensemble"):
         e = acc["ensemble"]
-        panel(ax[5], [r["realisations"] for r in e], [r["fit_err_G"] for r in e], [f"{r['realisations']} real." for r in e],
-              "ensemble size (point fit; cost ∝ realisations)", "realisations", "|G_fit / G_global − 1|")
+        panel(
+            ax[5],
+            [r["realisations"] for r in e],
+            [r["fit_err_G"] for r in e],
+            [f"{r['realisations']} real." for r in e],
+            "ensemble size (point fit; cost ∝ realisations)",
+            "realisations",
+            "|G_fit / G_global − 1|",
+        )
     fig.tight_layout()
     files = [str(p) for p in save_figure(fig, path)]
     return files

@@ -25,14 +25,13 @@ from ..response.rings import (
 )
 from .statistics import Claim, bootstrap, check_range, check_within, loglog_slope
 
-ALPHA_PEAK_HALF_WIDTH = np.pi / 20   # |α - π/2| < π/20: the peak window (uniform P(α) puts 10% there)
+ALPHA_PEAK_HALF_WIDTH = np.pi / 20  # |α - π/2| < π/20: the peak window (uniform P(α) puts 10% there)
 
 
 def _used(ens, n, what="realisations"):
     ps = [float(np.mean(e["pressure"])) for e in ens]
     r = sorted({len(e["pressure"]) for e in ens})
-    return (f"N = {n}; p = {min(ps):.0e} … {max(ps):.0e} ({len(ps)} pressures); "
-            f"{'/'.join(map(str, r))} {what} each")
+    return f"N = {n}; p = {min(ps):.0e} … {max(ps):.0e} ({len(ps)} pressures); {'/'.join(map(str, r))} {what} each"
 
 
 def _exp_claim(key, what, paper, ref, tol, ens, xkey, ykey, n_boot, n, note="", xf=None, yf=None):
@@ -44,8 +43,9 @@ def _exp_claim(key, what, paper, ref, tol, ens, xkey, ykey, n_boot, n, note="", 
         return loglog_slope([xf(e, i) for e, i in zip(ens, idx)], [yf(e, i) for e, i in zip(ens, idx)])
 
     v, ci, ns = bootstrap([len(e["pressure"]) for e in ens], stat, n_boot)
-    return Claim(key, what, paper, v, ci, f"|ours − {ref:g}| ≤ {tol:g}", check_within(v, ref, tol),
-                 _used(ens, n), note, ns)
+    return Claim(
+        key, what, paper, v, ci, f"|ours − {ref:g}| ≤ {tol:g}", check_within(v, ref, tol), _used(ens, n), note, ns
+    )
 
 
 def _sorted(d):
@@ -84,20 +84,84 @@ def compute_claims(data) -> list:
     ng = G[0]["n"] if G else 0
     nl = L[0]["n"] if L else 0
     if len(G) >= 2:
-        out.append(_exp_claim("K_exp_global", "K ~ p^a, global compression", "a = 0.38 ± 0.03 (theory 1/3)", 0.38,
-                              0.06, G, "pressure", "K", B, ng, "tolerance: twice the paper's error bar"))
-        out.append(_exp_claim("G_exp_global", "G ~ p^b, global shear", "b = 0.70 ± 0.08 (theory 2/3)", 0.70, 0.16,
-                              G, "pressure", "G", B, ng, "tolerance: twice the paper's error bar"))
+        out.append(
+            _exp_claim(
+                "K_exp_global",
+                "K ~ p^a, global compression",
+                "a = 0.38 ± 0.03 (theory 1/3)",
+                0.38,
+                0.06,
+                G,
+                "pressure",
+                "K",
+                B,
+                ng,
+                "tolerance: twice the paper's error bar",
+            )
+        )
+        out.append(
+            _exp_claim(
+                "G_exp_global",
+                "G ~ p^b, global shear",
+                "b = 0.70 ± 0.08 (theory 2/3)",
+                0.70,
+                0.16,
+                G,
+                "pressure",
+                "G",
+                B,
+                ng,
+                "tolerance: twice the paper's error bar",
+            )
+        )
     if len(L) >= 2:
         out += _point_fit_claims(L, data["loc"], data["glob"], B, nl)
     if len(G) >= 2:
-        out.append(_exp_claim("dz_exp", "Δz ~ p^c (Hertz)", "c = 1/3", 1 / 3, 0.05, G, "pressure", "delta_z", B, ng,
-                              "Δz = z − 4 over non-rattlers"))
-        out.append(_exp_claim("dz_overlap_exp", "Δz ~ δ^c (δ: mean overlap / <d>)", "c = 1/2", 0.5, 0.07, G,
-                              "overlap", "delta_z", B, ng))
-        out.append(_exp_claim("GK_dz_exp", "G/K ~ Δz^c", "c = 1", 1.0, 0.15, G, None, None, B, ng,
-                              xf=lambda e, i: float(np.mean(e["delta_z"][i])),
-                              yf=lambda e, i: float(np.mean(e["G"][i]) / np.mean(e["K"][i]))))
+        out.append(
+            _exp_claim(
+                "dz_exp",
+                "Δz ~ p^c (Hertz)",
+                "c = 1/3",
+                1 / 3,
+                0.05,
+                G,
+                "pressure",
+                "delta_z",
+                B,
+                ng,
+                "Δz = z − 4 over non-rattlers",
+            )
+        )
+        out.append(
+            _exp_claim(
+                "dz_overlap_exp",
+                "Δz ~ δ^c (δ: mean overlap / <d>)",
+                "c = 1/2",
+                0.5,
+                0.07,
+                G,
+                "overlap",
+                "delta_z",
+                B,
+                ng,
+            )
+        )
+        out.append(
+            _exp_claim(
+                "GK_dz_exp",
+                "G/K ~ Δz^c",
+                "c = 1",
+                1.0,
+                0.15,
+                G,
+                None,
+                None,
+                B,
+                ng,
+                xf=lambda e, i: float(np.mean(e["delta_z"][i])),
+                yf=lambda e, i: float(np.mean(e["G"][i]) / np.mean(e["K"][i])),
+            )
+        )
         out += _alpha_claims(G, B, ng)
         out += _displacement_claims(G, B, ng)
     if len(L) >= 1:
@@ -114,18 +178,28 @@ def _point_fit_claims(L, loc, glob, B, n):
     P = np.array([float(np.mean(e["pressure"])) for e in L])
     rng = np.random.default_rng(1)
     res = []
-    for k, (name, paper, ref, tol) in enumerate((("K", "a = 0.38 ± 0.03", 0.38, 0.06),
-                                                 ("G", "b = 0.70 ± 0.08", 0.70, 0.16))):
+    for k, (name, paper, ref, tol) in enumerate(
+        (("K", "a = 0.38 ± 0.03", 0.38, 0.06), ("G", "b = 0.70 ± 0.08", 0.70, 0.16))
+    ):
         v = loglog_slope(P, [f[name] for f in fits])
         boots = [np.asarray(f["bootstrap"], float) for f in fits]
         s = np.array([loglog_slope(P, [b[rng.integers(len(b)), k] for b in boots]) for _ in range(B)])
         s = s[np.isfinite(s)]
         ci = tuple(np.percentile(s, [2.5, 97.5])) if len(s) >= 2 else (np.nan, np.nan)
-        res.append(Claim(f"{name}_exp_pointfit", f"{name} ~ p^{'a' if k == 0 else 'b'}, point-response fits",
-                         paper + " (fig. 2a squares)", v, ci, f"|ours − {ref:g}| ≤ {tol:g}",
-                         check_within(v, ref, tol), _used(L, n),
-                         f"fit_moduli, {fits[0].get('boundary', 'clamped')} geometry, Gaussian CG w = <d>",
-                         len(s)))
+        res.append(
+            Claim(
+                f"{name}_exp_pointfit",
+                f"{name} ~ p^{'a' if k == 0 else 'b'}, point-response fits",
+                paper + " (fig. 2a squares)",
+                v,
+                ci,
+                f"|ours − {ref:g}| ≤ {tol:g}",
+                check_within(v, ref, tol),
+                _used(L, n),
+                f"fit_moduli, {fits[0].get('boundary', 'clamped')} geometry, Gaussian CG w = <d>",
+                len(s),
+            )
+        )
     # agreement of the two methods: geometric mean over pressures of fit / global
     both = sorted(set(loc) & set(glob))
     for k, name in enumerate(("K", "G")):
@@ -144,15 +218,24 @@ def _point_fit_claims(L, loc, glob, B, n):
         s = s[np.isfinite(s)]  # a resampled non-positive G (shear-unstable packing) has no log
         ci = tuple(np.percentile(s, [2.5, 97.5])) if len(s) >= 2 else (np.nan, np.nan)
         per = ", ".join(f"{p:.0e}: {r:.2f}" for p, r in zip(both, ratios))
-        res.append(Claim(f"{name}_fit_over_global", f"{name}(point fit) / {name}(global), geometric mean over p",
-                         "1 (\"agree very well quantitatively\")", v, ci, "|ours − 1| ≤ 0.15",
-                         check_within(v, 1.0, 0.15), _used([loc[p] for p in both], n),
-                         f"per pressure {per}; {fits[0].get('boundary', 'clamped')} geometry. Point fits need the "
-                         "fitting annulus well beyond the grain-scale disorder: at N = 500 (annulus r ≤ 9.4 <d>) they "
-                         "fail as p → 0 (periodic K is also ill-conditioned near incompressibility), at N = 1000 with "
-                         "16 realisations the periodic fits agree within their intervals at p = 1e-3 … 1e-1 and the "
-                         "clamped ones over-estimate G (pinned rim): granresp.fit.point, validation/reports/fig2a",
-                         len(s)))
+        res.append(
+            Claim(
+                f"{name}_fit_over_global",
+                f"{name}(point fit) / {name}(global), geometric mean over p",
+                '1 ("agree very well quantitatively")',
+                v,
+                ci,
+                "|ours − 1| ≤ 0.15",
+                check_within(v, 1.0, 0.15),
+                _used([loc[p] for p in both], n),
+                f"per pressure {per}; {fits[0].get('boundary', 'clamped')} geometry. Point fits need the "
+                "fitting annulus well beyond the grain-scale disorder: at N = 500 (annulus r ≤ 9.4 <d>) they "
+                "fail as p → 0 (periodic K is also ill-conditioned near incompressibility), at N = 1000 with "
+                "16 realisations the periodic fits agree within their intervals at p = 1e-3 … 1e-1 and the "
+                "clamped ones over-estimate G (pinned rim): granresp.fit.point, validation/reports/fig2a",
+                len(s),
+            )
+        )
     return res
 
 
@@ -168,33 +251,93 @@ def _alpha_claims(G, B, n):
     nb = len(G[0]["simple_shear"][0]["alpha_counts"])
     tv = at(hi, lambda i: 0.5 * float(np.abs(_pooled_alpha(G[hi], "simple_shear", i) - 1 / nb).sum()))
     v, ci, ns = bootstrap(groups, tv, B)
-    res.append(Claim("alpha_shear_flat_high_p", f"P(α) under shear flat at the highest p ({G[hi]['pressure'].mean():.0e}):"
-                     " total-variation distance from 1/π", "flat (0)", v, ci, "≤ 0.2 (compression at high p: ≫)",
-                     check_range(v, hi=0.2), _used(G, n), f"{nb} bins on [0, π]", ns))
+    res.append(
+        Claim(
+            "alpha_shear_flat_high_p",
+            f"P(α) under shear flat at the highest p ({G[hi]['pressure'].mean():.0e}):"
+            " total-variation distance from 1/π",
+            "flat (0)",
+            v,
+            ci,
+            "≤ 0.2 (compression at high p: ≫)",
+            check_range(v, hi=0.2),
+            _used(G, n),
+            f"{nb} bins on [0, π]",
+            ns,
+        )
+    )
 
     def mode_at(k):
         def f(i):
             pdf = _pooled_alpha(G[k], "compression", i)
             return (np.argmax(pdf) + 0.5) / len(pdf)
+
         return f
 
     v, ci, ns = bootstrap(groups, at(hi, mode_at(hi)), B)
-    res.append(Claim("alpha_comp_peak_pi_high_p", "P(α) under compression peaked at π at the highest p: "
-                     "position of the maximum / π", "1 (peak at π)", v, ci, "≥ 0.85",
-                     check_range(v, lo=0.85), _used(G, n), "", ns))
+    res.append(
+        Claim(
+            "alpha_comp_peak_pi_high_p",
+            "P(α) under compression peaked at π at the highest p: position of the maximum / π",
+            "1 (peak at π)",
+            v,
+            ci,
+            "≥ 0.85",
+            check_range(v, lo=0.85),
+            _used(G, n),
+            "",
+            ns,
+        )
+    )
     for ld, name in (("simple_shear", "shear"), ("compression", "compression")):
-        v, ci, ns = bootstrap(groups, at(lo, lambda i, ld=ld: abs((np.argmax(_pooled_alpha(G[lo], ld, i)) + 0.5)
-                                                                  / nb - 0.5)), B)
-        res.append(Claim(f"alpha_{ld}_peak_half_pi_low_p", f"P(α), {name}, lowest p ({G[lo]['pressure'].mean():.0e}): "
-                         "|position of the maximum / π − 1/2|", "0 (peak at π/2)", v, ci, "≤ 0.05",
-                         check_range(v, hi=0.05), _used(G, n), "", ns))
+        v, ci, ns = bootstrap(
+            groups, at(lo, lambda i, ld=ld: abs((np.argmax(_pooled_alpha(G[lo], ld, i)) + 0.5) / nb - 0.5)), B
+        )
+        res.append(
+            Claim(
+                f"alpha_{ld}_peak_half_pi_low_p",
+                f"P(α), {name}, lowest p ({G[lo]['pressure'].mean():.0e}): |position of the maximum / π − 1/2|",
+                "0 (peak at π/2)",
+                v,
+                ci,
+                "≤ 0.05",
+                check_range(v, hi=0.05),
+                _used(G, n),
+                "",
+                ns,
+            )
+        )
         v, ci, ns = bootstrap(groups, lambda idx, ld=ld: _peak_growth(G[lo], G[hi], ld, idx[lo], idx[hi]), B)
-        res.append(Claim(f"alpha_{ld}_peak_grows", f"P(α), {name}: weight within π/2 ± π/20 at lowest / highest p",
-                         "> 1 (peak grows as p → 0)", v, ci, "lower CI bound > 1",
-                         bool(np.isfinite(ci[0]) and ci[0] > 1), _used(G, n), "uniform P(α) puts 0.1 there", ns))
-        res.append(_exp_claim(f"peak_width_{ld}", f"peak width: median |u∥/u⊥| ~ p^c ({name})", "c = 1/3 (insets)",
-                              1 / 3, 0.1, G, None, None, B, n, xf=lambda e, i: float(np.mean(e["pressure"][i])),
-                              yf=lambda e, i, ld=ld: float(np.mean([e[ld][j]["ratio"] for j in i]))))
+        res.append(
+            Claim(
+                f"alpha_{ld}_peak_grows",
+                f"P(α), {name}: weight within π/2 ± π/20 at lowest / highest p",
+                "> 1 (peak grows as p → 0)",
+                v,
+                ci,
+                "lower CI bound > 1",
+                bool(np.isfinite(ci[0]) and ci[0] > 1),
+                _used(G, n),
+                "uniform P(α) puts 0.1 there",
+                ns,
+            )
+        )
+        res.append(
+            _exp_claim(
+                f"peak_width_{ld}",
+                f"peak width: median |u∥/u⊥| ~ p^c ({name})",
+                "c = 1/3 (insets)",
+                1 / 3,
+                0.1,
+                G,
+                None,
+                None,
+                B,
+                n,
+                xf=lambda e, i: float(np.mean(e["pressure"][i])),
+                yf=lambda e, i, ld=ld: float(np.mean([e[ld][j]["ratio"] for j in i])),
+            )
+        )
     return res
 
 
@@ -202,16 +345,33 @@ def _displacement_claims(G, B, n):
     res = []
     pk = G[0]["packings"][0]
     L = float(np.sqrt(abs(np.linalg.det(pk.cell)))) / (2 * pk.mean_radius)
-    fs = (f"u in <d>, per unit strain γ. Finite size: at the lowest p 1/Δz = {1 / np.mean(G[0]['delta_z']):.0f} <d> "
-          f"against L = {L:.0f} <d>; u⊥ stops growing once ℓ* ~ 1/Δz reaches L (the paper's crossover)")
-    for ld, name, cpar, cperp in (("simple_shear", "shear", 1 / 6, -1 / 6), ("compression", "compression", 0.0, -1 / 3)):
+    fs = (
+        f"u in <d>, per unit strain γ. Finite size: at the lowest p 1/Δz = {1 / np.mean(G[0]['delta_z']):.0f} <d> "
+        f"against L = {L:.0f} <d>; u⊥ stops growing once ℓ* ~ 1/Δz reaches L (the paper's crossover)"
+    )
+    for ld, name, cpar, cperp in (
+        ("simple_shear", "shear", 1 / 6, -1 / 6),
+        ("compression", "compression", 0.0, -1 / 3),
+    ):
         for comp, c in (("u_perp", cperp), ("u_par", cpar)):
             sym = "u⊥" if comp == "u_perp" else "u∥"
-            res.append(_exp_claim(f"{comp}_{ld}", f"median |{sym}|/γ ~ p^c ({name}; Fig. 2b scaling)",
-                                  f"c = {_frac(c)}", c, 0.1, G, None, None, B, n,
-                                  xf=lambda e, i: float(np.mean(e["pressure"][i])),
-                                  yf=lambda e, i, ld=ld, comp=comp: float(np.mean([e[ld][j][comp] for j in i])),
-                                  note=fs))
+            res.append(
+                _exp_claim(
+                    f"{comp}_{ld}",
+                    f"median |{sym}|/γ ~ p^c ({name}; Fig. 2b scaling)",
+                    f"c = {_frac(c)}",
+                    c,
+                    0.1,
+                    G,
+                    None,
+                    None,
+                    B,
+                    n,
+                    xf=lambda e, i: float(np.mean(e["pressure"][i])),
+                    yf=lambda e, i, ld=ld, comp=comp: float(np.mean([e[ld][j][comp] for j in i])),
+                    note=fs,
+                )
+            )
     return res
 
 
@@ -226,22 +386,42 @@ def _fig3a_claim(loc, p0, n):
     res = f["residual"]
     r = float(res["stress"])
     ci = (float(res.get("stress_ci_lo", np.nan)), float(res.get("stress_ci_hi", np.nan)))
-    return [Claim("fig3a_residual", f"ensemble point response continuum-like at p = {p:.0e}: relative RMS misfit "
-                  "of the fitted FE σ (all components, fitting annulus)", "\"fit well\" (no number; 216 realisations)",
-                  r, ci, "≤ 0.5", check_range(r, hi=0.5),
-                  f"N = {n}; p = {p:.0e}; {f['realisations']} realisations",
-                  "the misfit falls as realisations grow; realisation noise alone leaves "
-                  f"{float(res.get('stress_noise', np.nan)):.2f} (|standard error of the mean σ| / |σ|); interval: "
-                  "basic bootstrap over realisations (each resample refitted), which removes the extra noise of "
-                  "resampled means", 0)]
+    return [
+        Claim(
+            "fig3a_residual",
+            f"ensemble point response continuum-like at p = {p:.0e}: relative RMS misfit "
+            "of the fitted FE σ (all components, fitting annulus)",
+            '"fit well" (no number; 216 realisations)',
+            r,
+            ci,
+            "≤ 0.5",
+            check_range(r, hi=0.5),
+            f"N = {n}; p = {p:.0e}; {f['realisations']} realisations",
+            "the misfit falls as realisations grow; realisation noise alone leaves "
+            f"{float(res.get('stress_noise', np.nan)):.2f} (|standard error of the mean σ| / |σ|); interval: "
+            "basic bootstrap over realisations (each resample refitted), which removes the extra noise of "
+            "resampled means",
+            0,
+        )
+    ]
 
 
 def ring_summary(rings, idx, rc):
     """Combined ring statistics of realisations ``idx``; amplitude, plateau, crossover length (lengths in <d>)."""
 
-    st = combine([RingStats(edges=np.asarray(rings[j]["edges"]), count=np.asarray(rings[j]["count"]),
-                            sum=np.asarray(rings[j]["sum"]), sumsq=np.asarray(rings[j]["sumsq"]),
-                            delta_z=rings[j]["delta_z"], realisations=1) for j in idx])
+    st = combine(
+        [
+            RingStats(
+                edges=np.asarray(rings[j]["edges"]),
+                count=np.asarray(rings[j]["count"]),
+                sum=np.asarray(rings[j]["sum"]),
+                sumsq=np.asarray(rings[j]["sumsq"]),
+                delta_z=rings[j]["delta_z"],
+                realisations=1,
+            )
+            for j in idx
+        ]
+    )
     A, _ = fit_amplitude(st, 2.0, 0.7 * rc)
     pl = plateau(st, A, 0.3 * rc, 0.7 * rc)
     return st, A, pl, crossover_length(st, A, pl)
@@ -260,6 +440,7 @@ def _ring_claims(L, B, n):
                 dz.append(st.delta_z)
                 y.append(pl if which == "plateau" else ls)
             return loglog_slope(dz, y)
+
         return f
 
     def collapse(idx):
@@ -272,19 +453,43 @@ def _ring_claims(L, B, n):
         return collapse_exponent(curves)[0]
 
     v, ci, ns = bootstrap(groups, collapse, B)
-    res.append(Claim("ring_collapse_exp", "Fig. 3c collapse: h/A against r Δz^β collapses best at β",
-                     "β = 1 (h collapses against r Δz)", v, ci, "|ours − 1| ≤ 0.3", check_within(v, 1.0, 0.3),
-                     _used(L, n), "β minimises the variance between pressures of log(h/A) on a common grid of "
-                     "log(r Δz^β) (granresp.response.rings.collapse_exponent), rings up to 0.7 R_c, no vertical rescaling", ns))
+    res.append(
+        Claim(
+            "ring_collapse_exp",
+            "Fig. 3c collapse: h/A against r Δz^β collapses best at β",
+            "β = 1 (h collapses against r Δz)",
+            v,
+            ci,
+            "|ours − 1| ≤ 0.3",
+            check_within(v, 1.0, 0.3),
+            _used(L, n),
+            "β minimises the variance between pressures of log(h/A) on a common grid of "
+            "log(r Δz^β) (granresp.response.rings.collapse_exponent), rings up to 0.7 R_c, no vertical rescaling",
+            ns,
+        )
+    )
     for which, key, what, paper, ref, tol in (
-            ("plateau", "ring_plateau_exp", "plateau of h r²/A ~ Δz^c (Fig. 3d)", "c = −2", -2.0, 0.5),
-            ("lstar", "lstar_exp", "ℓ* (half-rise radius of h r²) ~ Δz^c", "c = −1 (ℓ* ~ 1/Δz)", -1.0, 0.5)):
+        ("plateau", "ring_plateau_exp", "plateau of h r²/A ~ Δz^c (Fig. 3d)", "c = −2", -2.0, 0.5),
+        ("lstar", "lstar_exp", "ℓ* (half-rise radius of h r²) ~ Δz^c", "c = −1 (ℓ* ~ 1/Δz)", -1.0, 0.5),
+    ):
         v, ci, ns = bootstrap(groups, stat(which), B)
-        res.append(Claim(key, what, paper, v, ci, f"|ours − {ref:g}| ≤ {tol:g}", check_within(v, ref, tol),
-                         _used(L, n), "clamped inflation; A from <δf_r> = A/r² + C on 2 ≤ r ≤ 0.7 R_c; plateau "
-                         "median over 0.3–0.7 R_c; ℓ* is quantised by the ring width. With few realisations the fitted "
-                         "amplitude A is noise-dominated (the response is not self-averaging; the paper used 216 "
-                         "realisations): A can change sign between realisations", ns))
+        res.append(
+            Claim(
+                key,
+                what,
+                paper,
+                v,
+                ci,
+                f"|ours − {ref:g}| ≤ {tol:g}",
+                check_within(v, ref, tol),
+                _used(L, n),
+                "clamped inflation; A from <δf_r> = A/r² + C on 2 ≤ r ≤ 0.7 R_c; plateau "
+                "median over 0.3–0.7 R_c; ℓ* is quantised by the ring width. With few realisations the fitted "
+                "amplitude A is noise-dominated (the response is not self-averaging; the paper used 216 "
+                "realisations): A can change sign between realisations",
+                ns,
+            )
+        )
     return res
 
 
@@ -303,32 +508,77 @@ def _control_claims(data, B):
     res = []
     H = _sorted(data["harmonic"])
     failed = [t for t in data["failures"] if t.startswith("harmonic")]
-    note = "pressures in units of k" + (f"; could not jam: {', '.join(t.split()[-1] for t in failed)}" if failed else "")
+    note = "pressures in units of k" + (
+        f"; could not jam: {', '.join(t.split()[-1] for t in failed)}" if failed else ""
+    )
     if len(H) >= 2:
         nh = H[0]["n"]
-        res.append(_exp_claim("harmonic_K_exp", "control, harmonic law: K ~ p^a", "a = 0", 0.0, 0.1, H, "pressure", "K",
-                              B, nh, note))
-        res.append(_exp_claim("harmonic_G_exp", "control, harmonic law: G ~ p^b", "b = 1/2", 0.5, 0.1, H, "pressure",
-                              "G", B, nh, note))
+        res.append(
+            _exp_claim(
+                "harmonic_K_exp", "control, harmonic law: K ~ p^a", "a = 0", 0.0, 0.1, H, "pressure", "K", B, nh, note
+            )
+        )
+        res.append(
+            _exp_claim(
+                "harmonic_G_exp", "control, harmonic law: G ~ p^b", "b = 1/2", 0.5, 0.1, H, "pressure", "G", B, nh, note
+            )
+        )
     U = data["unstressed"]
     if U:
         Ug = _groups_by_pressure(U)
         if len(Ug) >= 2:
-            res.append(_exp_claim("unstressed_GK_dz", "control, unstressed network (prestress off): G/K ~ Δz^c",
-                                  "c = 1 (geometry, not prestress)", 1.0, 0.15, Ug, None, None, B, U["n"],
-                                  xf=lambda e, i: float(np.mean(e["delta_z"][i])),
-                                  yf=lambda e, i: float(np.mean(e["G"][i]) / np.mean(e["K"][i])),
-                                  note="the same packings as the main ensemble"))
+            res.append(
+                _exp_claim(
+                    "unstressed_GK_dz",
+                    "control, unstressed network (prestress off): G/K ~ Δz^c",
+                    "c = 1 (geometry, not prestress)",
+                    1.0,
+                    0.15,
+                    Ug,
+                    None,
+                    None,
+                    B,
+                    U["n"],
+                    xf=lambda e, i: float(np.mean(e["delta_z"][i])),
+                    yf=lambda e, i: float(np.mean(e["G"][i]) / np.mean(e["K"][i])),
+                    note="the same packings as the main ensemble",
+                )
+            )
     C = data["crystal"]
     if C:
         Cg = _groups_by_pressure(C)
         if len(Cg) >= 2:
             nc = C["n"]
-            res.append(_exp_claim("crystal_K_exp", "control, triangular crystal (Hertz): K ~ p^a", "a = 1/3 (affine)",
-                                  1 / 3, 0.05, Cg, "pressure", "K", B, nc, "deterministic: zero-width interval",
-                                  ))
-            res.append(_exp_claim("crystal_GK_exp", "control, crystal: G/K ~ p^c (no anomalous G)", "c = 0", 0.0,
-                                  0.05, Cg, None, None, B, nc, xf=lambda e, i: float(np.mean(e["pressure"][i])),
-                                  yf=lambda e, i: float(np.mean(e["G"][i]) / np.mean(e["K"][i])),
-                                  note="deterministic: zero-width interval"))
+            res.append(
+                _exp_claim(
+                    "crystal_K_exp",
+                    "control, triangular crystal (Hertz): K ~ p^a",
+                    "a = 1/3 (affine)",
+                    1 / 3,
+                    0.05,
+                    Cg,
+                    "pressure",
+                    "K",
+                    B,
+                    nc,
+                    "deterministic: zero-width interval",
+                )
+            )
+            res.append(
+                _exp_claim(
+                    "crystal_GK_exp",
+                    "control, crystal: G/K ~ p^c (no anomalous G)",
+                    "c = 0",
+                    0.0,
+                    0.05,
+                    Cg,
+                    None,
+                    None,
+                    B,
+                    nc,
+                    xf=lambda e, i: float(np.mean(e["pressure"][i])),
+                    yf=lambda e, i: float(np.mean(e["G"][i]) / np.mean(e["K"][i])),
+                    note="deterministic: zero-width interval",
+                )
+            )
     return res

@@ -59,8 +59,9 @@ def moduli_figure(glob, loc, path):
             pl = np.array([e["pressure"].mean() for _, e in L])
             v = np.array([e["fit"][key] for _, e in L])
             ci = np.array([e["fit"][f"{key}_ci"] for _, e in L])
-            ax[0].errorbar(pl, v, yerr=[v - ci[:, 0], ci[:, 1] - v], fmt="s", color=col, ms=5,
-                           label=f"{key} point fit (95% CI)")
+            ax[0].errorbar(
+                pl, v, yerr=[v - ci[:, 0], ci[:, 1] - v], fmt="s", color=col, ms=5, label=f"{key} point fit (95% CI)"
+            )
     _guide(ax[0], P, np.mean(glob[min(glob)]["K"]), 1 / 3, "p^1/3", P[0])
     _guide(ax[0], P, np.mean(glob[min(glob)]["G"]), 2 / 3, "p^2/3", P[0])
     ax[0].set_xscale("log")
@@ -125,7 +126,7 @@ def uperp_figure(glob, path):
     P = np.array([e["pressure"].mean() for _, e in G])
     for a, ld, s, name in ((ax[0], "simple_shear", 1 / 6, "shear"), (ax[1], "compression", 1 / 3, "compression")):
         for p, e in G:
-            u = np.concatenate([r["u_perp_all"] for r in e[ld]]) * p ** s
+            u = np.concatenate([r["u_perp_all"] for r in e[ld]]) * p**s
             u = u[u > 0]
             bins = np.geomspace(np.percentile(u, 0.5), np.percentile(u, 99.9), 40)
             h, b = np.histogram(u, bins=bins, density=True)
@@ -137,11 +138,20 @@ def uperp_figure(glob, path):
     for ld, mk, name in (("simple_shear", "o", "shear"), ("compression", "s", "compression")):
         for comp, col in (("u_perp", "C0"), ("u_par", "C1")):
             y = np.array([np.mean([r[comp] for r in e[ld]]) for _, e in G])
-            ax[2].loglog(P, y, mk + "-", color=col, mfc="none" if ld == "compression" else col,
-                         label=f"{'u⊥' if comp == 'u_perp' else 'u∥'} {name}")
+            ax[2].loglog(
+                P,
+                y,
+                mk + "-",
+                color=col,
+                mfc="none" if ld == "compression" else col,
+                label=f"{'u⊥' if comp == 'u_perp' else 'u∥'} {name}",
+            )
     # guides through the highest-pressure point of the series they belong to
-    for ld, comp, sl, lab in (("simple_shear", "u_perp", -1 / 6, "p^−1/6"), ("compression", "u_perp", -1 / 3, "p^−1/3"),
-                              ("simple_shear", "u_par", 1 / 6, "p^1/6")):
+    for ld, comp, sl, lab in (
+        ("simple_shear", "u_perp", -1 / 6, "p^−1/6"),
+        ("compression", "u_perp", -1 / 3, "p^−1/3"),
+        ("simple_shear", "u_par", 1 / 6, "p^1/6"),
+    ):
         y0 = np.mean([r[comp] for r in G[-1][1][ld]])
         ax[2].loglog(P, y0 * (P / P[-1]) ** sl, "k:", lw=0.8)
         ax[2].annotate(lab, (P[0], y0 * (P[0] / P[-1]) ** sl), fontsize=7)
@@ -209,12 +219,21 @@ def controls_figure(data, path):
         ax[0].set_title("harmonic law")
         ax[0].legend(fontsize=7)
     G = _sorted(data["glob"])
-    ax[1].loglog([np.mean(e["delta_z"]) for _, e in G], [np.mean(e["G"]) / np.mean(e["K"]) for _, e in G], "o-",
-                 label="prestressed")
+    ax[1].loglog(
+        [np.mean(e["delta_z"]) for _, e in G],
+        [np.mean(e["G"]) / np.mean(e["K"]) for _, e in G],
+        "o-",
+        label="prestressed",
+    )
     if data["unstressed"]:
         U = _groups_by_pressure(data["unstressed"])
-        ax[1].loglog([np.mean(e["delta_z"]) for e in U], [np.mean(e["G"]) / np.mean(e["K"]) for e in U], "s--",
-                     mfc="none", label="unstressed network")
+        ax[1].loglog(
+            [np.mean(e["delta_z"]) for e in U],
+            [np.mean(e["G"]) / np.mean(e["K"]) for e in U],
+            "s--",
+            mfc="none",
+            label="unstressed network",
+        )
     ax[1].set_xlabel("Δz")
     ax[1].set_ylabel("G / K")
     ax[1].set_title("prestress on / off")
@@ -250,6 +269,5 @@ def make_figures(data, folder) -> dict:
     if len(loc) >= 2:
         figs["rings"] = rings_figure(loc, folder / "fig3_rings")
     if data.get("accuracy"):
-
         figs["accuracy"] = accuracy_figure(data["accuracy"], folder / "accuracy_cost")
     return figs

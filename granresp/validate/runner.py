@@ -57,7 +57,6 @@ from .report import write_report
 log = logging.getLogger("granresp.validate.runner")
 
 
-
 @dataclass(frozen=True)
 class Mode:
     """Sizes of one validation mode (see module docstring)."""
@@ -67,32 +66,71 @@ class Mode:
     n_local: int
     pressures: tuple
     realisations: int
-    n_bootstrap: int                 # bootstrap resamples of the point fits and of the claims
+    n_bootstrap: int  # bootstrap resamples of the point fits and of the claims
     harmonic_n: int
     harmonic_pressures: tuple
     harmonic_realisations: int
-    crystal_cells: int               # crystal of crystal_cells x crystal_cells particles
-    crystal_overlaps: tuple          # relative overlaps delta/<d> of the compressed crystal
+    crystal_cells: int  # crystal of crystal_cells x crystal_cells particles
+    crystal_overlaps: tuple  # relative overlaps delta/<d> of the compressed crystal
     fig3a_pressure: float = 1e-3
-    accuracy: str = "quick"          # "smoke" | "quick": size of the cost/accuracy measurements
+    accuracy: str = "quick"  # "smoke" | "quick": size of the cost/accuracy measurements
     workers: int | None = None
-    n_ratio: int | None = None       # K/G grid of the point fit (None: fit_moduli's default, 25)
+    n_ratio: int | None = None  # K/G grid of the point fit (None: fit_moduli's default, 25)
 
 
 MODES = {
-    "smoke": Mode("smoke", 256, 256, (1e-1, 1e-2), 2, 20, 64, (1e-1, 1e-2), 2, 8, (1e-3, 1e-2), 1e-2,
-                  "smoke", 1, 9),
-    "quick": Mode("quick", 500, 500, (1e-1, 1e-2, 1e-3, 1e-4, 1e-5), 4, 100, 256, (1e-1, 1e-2, 1e-3, 1e-4), 3,
-                  16, (1e-4, 1e-3, 1e-2, 3e-2, 1e-1), 1e-3, "quick", None),
+    "smoke": Mode("smoke", 256, 256, (1e-1, 1e-2), 2, 20, 64, (1e-1, 1e-2), 2, 8, (1e-3, 1e-2), 1e-2, "smoke", 1, 9),
+    "quick": Mode(
+        "quick",
+        500,
+        500,
+        (1e-1, 1e-2, 1e-3, 1e-4, 1e-5),
+        4,
+        100,
+        256,
+        (1e-1, 1e-2, 1e-3, 1e-4),
+        3,
+        16,
+        (1e-4, 1e-3, 1e-2, 3e-2, 1e-1),
+        1e-3,
+        "quick",
+        None,
+    ),
     # the full mode's realisations with N = 1e3 for the local response too and p >= 1e-5 (made
     # when each pressure re-jammed the whole ladder; with the rungs shared through the cache
     # the full mode itself runs in a session, see validation/report/REPORT.md for its time)
-    "partial": Mode("partial", 1000, 1000, (1e-1, 1e-2, 1e-3, 1e-4, 1e-5), 20, 100, 500,
-                    (1e-1, 1e-2, 1e-3, 1e-4), 5, 24, (1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1), 1e-3, "quick",
-                    None),
-    "full": Mode("full", 1000, 10000, (1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6), 20, 200, 1000,
-                 (1e-1, 1e-2, 1e-3, 1e-4, 1e-5), 10, 24, (1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1), 1e-3, "quick",
-                 None),
+    "partial": Mode(
+        "partial",
+        1000,
+        1000,
+        (1e-1, 1e-2, 1e-3, 1e-4, 1e-5),
+        20,
+        100,
+        500,
+        (1e-1, 1e-2, 1e-3, 1e-4),
+        5,
+        24,
+        (1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1),
+        1e-3,
+        "quick",
+        None,
+    ),
+    "full": Mode(
+        "full",
+        1000,
+        10000,
+        (1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6),
+        20,
+        200,
+        1000,
+        (1e-1, 1e-2, 1e-3, 1e-4, 1e-5),
+        10,
+        24,
+        (1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1),
+        1e-3,
+        "quick",
+        None,
+    ),
 }
 
 
@@ -112,8 +150,17 @@ def _place(d: dict, out, cache) -> None:
         d["scene"]["cache"] = str(Path(cache).resolve())
 
 
-def hertz_scene(out: Path, n: int, pressure: float, realisations: int, n_bootstrap: int, part: str = "both",
-                n_ratio: int | None = None, files=None, cache=None):
+def hertz_scene(
+    out: Path,
+    n: int,
+    pressure: float,
+    realisations: int,
+    n_bootstrap: int,
+    part: str = "both",
+    n_ratio: int | None = None,
+    files=None,
+    cache=None,
+):
     """The main ensemble at one pressure. ``part``: "global", "local" or "both" (loads and observables).
 
     ``cache``: the stage cache (default ``out/cache``).
@@ -201,7 +248,6 @@ class Runner:
             print(f"  {tag}: {len(res.executed)} stages executed, {dt:.1f} s", flush=True)
         return plan(scene)
 
-
     def _kept(self, scene, tag, keep_jammed):
         """The packings of a failed scene that were made (cached), as files, run by ``keep_jammed``."""
 
@@ -215,7 +261,6 @@ class Runner:
         failed = json.loads(failed_file.read_text()) if failed_file.exists() else {}
         todo = [st for st in stages if st.label not in failed and not cache.has(st.sub, st.key)]
         if todo:
-
             workers = self.workers or os.cpu_count() or 1
             if workers == 1:
                 results = [(st, _try_packing(st.params, cache.root)) for st in todo]
@@ -240,12 +285,16 @@ class Runner:
                 files.append(f)
         first = self.failures[tag]
         if failed:
-            self.failures[tag] = (f"{len(failed)} of {len(stages)} packings could not be made "
-                                  f"({'; '.join(f'{k}: {v[:160]}' for k, v in failed.items())}); "
-                                  f"the report uses the {len(files)} that were")
+            self.failures[tag] = (
+                f"{len(failed)} of {len(stages)} packings could not be made "
+                f"({'; '.join(f'{k}: {v[:160]}' for k, v in failed.items())}); "
+                f"the report uses the {len(files)} that were"
+            )
         else:  # the jam that stopped the ensemble run succeeded when retried alone
-            self.failures[tag] = (f"the ensemble run stopped at: {first[:200]}; retried one by one, all "
-                                  f"{len(files)} packings were made and are used")
+            self.failures[tag] = (
+                f"the ensemble run stopped at: {first[:200]}; retried one by one, all "
+                f"{len(files)} packings were made and are used"
+            )
         if len(files) < 2:
             return None
         return self.run(keep_jammed(files), f"{tag} ({len(files)} jammed)")
@@ -287,10 +336,14 @@ def _strain_scalars(resp, d: float) -> dict:
     a = np.asarray(resp.alpha)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = upar / uperp
-    return dict(u_par=float(np.median(upar)), u_perp=float(np.median(uperp)),
-                ratio=float(np.median(ratio[np.isfinite(ratio)])),
-                alpha_counts=np.histogram(a, bins=ALPHA_BINS, range=(0, np.pi))[0].astype(float),
-                u_perp_all=uperp, u_par_all=upar)
+    return dict(
+        u_par=float(np.median(upar)),
+        u_perp=float(np.median(uperp)),
+        ratio=float(np.median(ratio[np.isfinite(ratio)])),
+        alpha_counts=np.histogram(a, bins=ALPHA_BINS, range=(0, np.pi))[0].astype(float),
+        u_perp_all=uperp,
+        u_par_all=upar,
+    )
 
 
 ALPHA_BINS = 40
@@ -301,13 +354,20 @@ def hertz_data(P, local: bool, glob: bool) -> dict:
 
     pks = [packing_from_state(v) for v in stage_values(P, "packing").values()]
     c = list(stage_values(P, "contacts").values())
-    out = dict(pressure=np.array([x["reduced_pressure"] for x in c]), delta_z=np.array([x["delta_z"] for x in c]),
-               z=np.array([x["z"] for x in c]), n=pks[0].n, packings=pks,
-               overlap=np.array([float(np.mean(pk.backbone.delta)) / (2 * pk.mean_radius)
-                                 for pk in pks]))
+    out = dict(
+        pressure=np.array([x["reduced_pressure"] for x in c]),
+        delta_z=np.array([x["delta_z"] for x in c]),
+        z=np.array([x["z"] for x in c]),
+        n=pks[0].n,
+        packings=pks,
+        overlap=np.array([float(np.mean(pk.backbone.delta)) / (2 * pk.mean_radius) for pk in pks]),
+    )
     m = list(stage_values(P, "moduli").values())
-    out.update(K=np.array([x["reduced"]["K"] for x in m]), G=np.array([x["reduced"]["G"] for x in m]),
-               stable=np.array([_stable_to_shear(x["C"], cc["pressure"]) for x, cc in zip(m, c)]))
+    out.update(
+        K=np.array([x["reduced"]["K"] for x in m]),
+        G=np.array([x["reduced"]["G"] for x in m]),
+        stable=np.array([_stable_to_shear(x["C"], cc["pressure"]) for x, cc in zip(m, c)]),
+    )
     if glob:
         d = [2 * pk.mean_radius for pk in pks]
         for ld in ("simple_shear", "compression"):
@@ -335,13 +395,19 @@ def hertz_crystal(cells: int, overlap: float):
 
     The control of the validation: force-balanced by symmetry, ``K ~ p^(1/3)`` and ``G/K`` constant.
     """
-    return triangular_crystal(cells, cells, a=1.0 - float(overlap), radius=0.5, law="hertz", alpha=None,
-                              metadata={"protocol": "triangular crystal", "overlap": float(overlap)})
+    return triangular_crystal(
+        cells,
+        cells,
+        a=1.0 - float(overlap),
+        radius=0.5,
+        law="hertz",
+        alpha=None,
+        metadata={"protocol": "triangular crystal", "overlap": float(overlap)},
+    )
 
 
 # ---------------------------------------------------------------- entry point
-def run_validation(mode: str = "quick", out="validation/report", scheduler=None, quiet=False,
-                   workers=None) -> Path:
+def run_validation(mode: str = "quick", out="validation/report", scheduler=None, quiet=False, workers=None) -> Path:
     """Run the validation studies of ``mode`` and write ``out/REPORT.md``; returns its path.
 
     Parameters
@@ -375,33 +441,46 @@ def run_validation(mode: str = "quick", out="validation/report", scheduler=None,
     for p in M.pressures:
         if split:
             fo = runs / f"hertz_global_N{M.n_global}" / f"p{p:.0e}"
-            Pg = R.run(hertz_scene(fo, M.n_global, p, M.realisations, M.n_bootstrap, "global", M.n_ratio, cache=cache),
-                       f"hertz-global p={p:.0e}",
-                       keep_jammed=lambda fs, fo=fo, p=p: hertz_scene(fo / "kept", M.n_global, p, 0, M.n_bootstrap, "global",
-                                                                   M.n_ratio, fs, cache=cache))
+            Pg = R.run(
+                hertz_scene(fo, M.n_global, p, M.realisations, M.n_bootstrap, "global", M.n_ratio, cache=cache),
+                f"hertz-global p={p:.0e}",
+                keep_jammed=lambda fs, fo=fo, p=p: hertz_scene(
+                    fo / "kept", M.n_global, p, 0, M.n_bootstrap, "global", M.n_ratio, fs, cache=cache
+                ),
+            )
             fo = runs / f"hertz_local_N{M.n_local}" / f"p{p:.0e}"
-            Pl = R.run(hertz_scene(fo, M.n_local, p, M.realisations, M.n_bootstrap, "local", M.n_ratio, cache=cache),
-                       f"hertz-local p={p:.0e}",
-                       keep_jammed=lambda fs, fo=fo, p=p: hertz_scene(fo / "kept", M.n_local, p, 0, M.n_bootstrap, "local",
-                                                                   M.n_ratio, fs, cache=cache))
+            Pl = R.run(
+                hertz_scene(fo, M.n_local, p, M.realisations, M.n_bootstrap, "local", M.n_ratio, cache=cache),
+                f"hertz-local p={p:.0e}",
+                keep_jammed=lambda fs, fo=fo, p=p: hertz_scene(
+                    fo / "kept", M.n_local, p, 0, M.n_bootstrap, "local", M.n_ratio, fs, cache=cache
+                ),
+            )
             if Pg is not None:
                 glob[p] = hertz_data(Pg, local=False, glob=True)
             if Pl is not None:
                 loc[p] = hertz_data(Pl, local=True, glob=False)
         else:
             folder = runs / f"hertz_N{M.n_global}" / f"p{p:.0e}"
-            Pb = R.run(hertz_scene(folder, M.n_global, p, M.realisations, M.n_bootstrap, "both", M.n_ratio, cache=cache),
-                       f"hertz p={p:.0e}",
-                       keep_jammed=lambda fs, folder=folder, p=p: hertz_scene(folder / "kept", M.n_global, p, 0,
-                                                                           M.n_bootstrap, "both", M.n_ratio, fs, cache=cache))
+            Pb = R.run(
+                hertz_scene(folder, M.n_global, p, M.realisations, M.n_bootstrap, "both", M.n_ratio, cache=cache),
+                f"hertz p={p:.0e}",
+                keep_jammed=lambda fs, folder=folder, p=p: hertz_scene(
+                    folder / "kept", M.n_global, p, 0, M.n_bootstrap, "both", M.n_ratio, fs, cache=cache
+                ),
+            )
             if Pb is not None:
                 glob[p] = loc[p] = hertz_data(Pb, local=True, glob=True)
 
     say("controls: harmonic law, unstressed network, crystal")
     harm = {}
     for p in M.harmonic_pressures:
-        Ph = R.run(harmonic_scene(runs / f"harmonic_N{M.harmonic_n}" / f"p{p:.0e}", M.harmonic_n, p,
-                                  M.harmonic_realisations, cache=cache), f"harmonic p={p:.0e}")
+        Ph = R.run(
+            harmonic_scene(
+                runs / f"harmonic_N{M.harmonic_n}" / f"p{p:.0e}", M.harmonic_n, p, M.harmonic_realisations, cache=cache
+            ),
+            f"harmonic p={p:.0e}",
+        )
         if Ph is not None:
             harm[p] = _moduli_data(Ph)
     # unstressed network on the very packings of the global ensemble (as files: one jam, two matrices)
@@ -430,8 +509,9 @@ def run_validation(mode: str = "quick", out="validation/report", scheduler=None,
     acc = accuracy_study(M, glob, loc, out / "runs" / "accuracy", R)
 
     say("claims, figures, report")
-    data = dict(mode=M, glob=glob, loc=loc, harmonic=harm, unstressed=uns, crystal=cry, accuracy=acc,
-                failures=R.failures)
+    data = dict(
+        mode=M, glob=glob, loc=loc, harmonic=harm, unstressed=uns, crystal=cry, accuracy=acc, failures=R.failures
+    )
     claims = compute_claims(data)
     # figures are a pure function of the cached results: redraw them only when a stage ran
     # (matplotlib takes ~10-20 s for the set), so a rerun recomputes nothing
@@ -444,11 +524,25 @@ def run_validation(mode: str = "quick", out="validation/report", scheduler=None,
     # every run that built this folder: the first one (from scratch) is the cost of the report
     old = out / "provenance.json"
     history = json.loads(old.read_text()).get("history", []) if old.exists() else []
-    history.append(dict(date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), seconds=round(seconds, 1),
-                        executed=len(R.executed), mode=mode))
-    prov = dict(mode=mode, seconds=seconds, history=history, executed=[[n, s] for n, s in R.executed], failures=R.failures,
-                scene_seconds=R.seconds, machine=f"{platform.machine()} {platform.python_version()}",
-                scheduler=scheduler, date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()))
+    history.append(
+        dict(
+            date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+            seconds=round(seconds, 1),
+            executed=len(R.executed),
+            mode=mode,
+        )
+    )
+    prov = dict(
+        mode=mode,
+        seconds=seconds,
+        history=history,
+        executed=[[n, s] for n, s in R.executed],
+        failures=R.failures,
+        scene_seconds=R.seconds,
+        machine=f"{platform.machine()} {platform.python_version()}",
+        scheduler=scheduler,
+        date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+    )
     (out / "provenance.json").write_text(json.dumps(prov, indent=1))
     report = write_report(out, data, claims, figs, prov)
     say(f"wrote {report} ({seconds:.0f} s, {len(R.executed)} stages executed)")
@@ -459,9 +553,14 @@ def _moduli_data(P) -> dict:
     """Per-packing pressure, Δz, K, G of a moduli scene (arrays in unit order)."""
     c = list(stage_values(P, "contacts").values())
     m = list(stage_values(P, "moduli").values())
-    return dict(pressure=np.array([x["reduced_pressure"] for x in c]), delta_z=np.array([x["delta_z"] for x in c]),
-                K=np.array([x["reduced"]["K"] for x in m]), G=np.array([x["reduced"]["G"] for x in m]),
-                n=int(c[0]["N"]), labels=[u.label for u in P.units])
+    return dict(
+        pressure=np.array([x["reduced_pressure"] for x in c]),
+        delta_z=np.array([x["delta_z"] for x in c]),
+        K=np.array([x["reduced"]["K"] for x in m]),
+        G=np.array([x["reduced"]["G"] for x in m]),
+        n=int(c[0]["N"]),
+        labels=[u.label for u in P.units],
+    )
 
 
 def script_main(keys, figures, argv=None, doc=""):
@@ -481,8 +580,10 @@ def script_main(keys, figures, argv=None, doc=""):
     for c in claims:
         if any(c["key"].startswith(k) for k in keys):
             lo, hi = c["ci"]
-            print(f"{'PASS' if c['passed'] else 'FAIL'}  {c['what']}: {c['value']:.4g} [{lo:.3g}, {hi:.3g}]  "
-                  f"(paper {c['paper']}; {c['tolerance']}; {c['used']})")
+            print(
+                f"{'PASS' if c['passed'] else 'FAIL'}  {c['what']}: {c['value']:.4g} [{lo:.3g}, {hi:.3g}]  "
+                f"(paper {c['paper']}; {c['tolerance']}; {c['used']})"
+            )
     figs = json.loads((report.parent / "figures" / "figures.json").read_text())
     for f in figures:
         for path in figs.get(f, []):

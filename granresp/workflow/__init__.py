@@ -15,4 +15,21 @@ from .runner import RunResult, run_scene
 from .scene import SCENES, Scene, SceneError, builtin_scenes, load_scene, parse_scene
 from .stages import STAGES, StageDef
 
-__all__ = ['Scene', 'SceneError', 'parse_scene', 'load_scene', 'builtin_scenes', 'SCENES', 'Plan', 'plan', 'describe', 'STAGES', 'StageDef', 'RunResult', 'run_scene', 'Cache', 'run_demo', 'demo_scene']
+__all__ = [
+    "Scene",
+    "SceneError",
+    "parse_scene",
+    "load_scene",
+    "builtin_scenes",
+    "SCENES",
+    "Plan",
+    "plan",
+    "describe",
+    "STAGES",
+    "StageDef",
+    "RunResult",
+    "run_scene",
+    "Cache",
+    "run_demo",
+    "demo_scene",
+]

@@ -37,8 +37,11 @@ def _canon(o):
     if isinstance(o, (list, tuple)):
         return [_canon(v) for v in o]
     if isinstance(o, np.ndarray):
-        return {"__array__": hashlib.sha256(np.ascontiguousarray(o).tobytes()).hexdigest(), "shape": list(o.shape),
-                "dtype": str(o.dtype)}
+        return {
+            "__array__": hashlib.sha256(np.ascontiguousarray(o).tobytes()).hexdigest(),
+            "shape": list(o.shape),
+            "dtype": str(o.dtype),
+        }
     if isinstance(o, np.generic):
         return o.item()
     if isinstance(o, Path):
@@ -53,8 +56,11 @@ def code_version() -> str:
 
 def stage_key(kind: str, params: dict, deps=(), version: str | None = None) -> str:
     """Content hash (hex) of a stage's inputs and the code version."""
-    blob = json.dumps({"kind": kind, "params": _canon(params), "deps": list(deps),
-                       "version": version or code_version()}, sort_keys=True, default=str)
+    blob = json.dumps(
+        {"kind": kind, "params": _canon(params), "deps": list(deps), "version": version or code_version()},
+        sort_keys=True,
+        default=str,
+    )
     return hashlib.sha256(blob.encode()).hexdigest()[:32]
 
 
@@ -86,9 +92,9 @@ class Cache:
         except FileNotFoundError:
             return False, None
         try:
-            if raw[:len(MAGIC)] != MAGIC:
+            if raw[: len(MAGIC)] != MAGIC:
                 raise ValueError("bad magic")
-            digest, payload = raw[len(MAGIC):len(MAGIC) + 32], raw[len(MAGIC) + 32:]
+            digest, payload = raw[len(MAGIC) : len(MAGIC) + 32], raw[len(MAGIC) + 32 :]
             if hashlib.sha256(payload).digest() != digest:
                 raise ValueError("checksum mismatch (truncated or corrupt)")
             return True, pickle.loads(payload)

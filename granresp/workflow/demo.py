@@ -44,10 +44,15 @@ def run_demo(out="granresp-demo", n=None, pressures=None, seeds=None, quiet=Fals
     P = np.array([r["reduced_pressure"] for r in rows])
     lines = []
     if len(set(np.round(np.log10(P), 6))) >= 2:
-        fit = {k: float(np.polyfit(np.log(P), np.log([r["moduli"][k] if k in ("K", "G") else r[k] for r in rows]),
-                                   1)[0]) for k in ("K", "G", "delta_z")}
-        lines = ["", f"Fitted exponents over this range: K ~ p^{fit['K']:.2f}, G ~ p^{fit['G']:.2f}, "
-                     f"Δz ~ p^{fit['delta_z']:.2f} (paper: 0.38 ± 0.03, 0.70 ± 0.08, and Δz ~ p^1/3)."]
+        fit = {
+            k: float(np.polyfit(np.log(P), np.log([r["moduli"][k] if k in ("K", "G") else r[k] for r in rows]), 1)[0])
+            for k in ("K", "G", "delta_z")
+        }
+        lines = [
+            "",
+            f"Fitted exponents over this range: K ~ p^{fit['K']:.2f}, G ~ p^{fit['G']:.2f}, "
+            f"Δz ~ p^{fit['delta_z']:.2f} (paper: 0.38 ± 0.03, 0.70 ± 0.08, and Δz ~ p^1/3).",
+        ]
     with open(res.report, "a") as fh:
         fh.write("\n".join(lines) + "\n")
     return res.report

@@ -24,12 +24,12 @@ from .stages import STAGES, stage_version
 class Stage:
     """One planned stage execution."""
 
-    name: str            # unique, e.g. "p=1e-02/s0/response:simple_shear"
-    kind: str            # registry kind (STAGES)
-    label: str           # unit label ("p=1e-02/s0", "p=1e-02" or "scene")
+    name: str  # unique, e.g. "p=1e-02/s0/response:simple_shear"
+    kind: str  # registry kind (STAGES)
+    label: str  # unit label ("p=1e-02/s0", "p=1e-02" or "scene")
     params: dict
-    deps: list           # names of stages this one needs
-    why: list            # observables / stages that need it
+    deps: list  # names of stages this one needs
+    why: list  # observables / stages that need it
     key: str = ""
 
     @property
@@ -52,7 +52,7 @@ class Unit:
 class Plan:
     scene: object
     units: list
-    stages: dict = field(default_factory=dict)   # name -> Stage, in topological order
+    stages: dict = field(default_factory=dict)  # name -> Stage, in topological order
 
     def kinds(self) -> set:
         return {s.kind for s in self.stages.values()}
@@ -84,8 +84,11 @@ def make_units(scene) -> list:
             p = Path(f) if Path(f).is_absolute() else scene.root / f
             out.append(Unit(label=f"file{i}:{p.stem}", pressure=None, seed=None, file=str(p.resolve())))
         return out
-    return [Unit(label=f"p={p:.0e}/s{pk['seed'] + r}", pressure=p, seed=pk["seed"] + r, file=None)
-            for p in pk["pressures"] for r in range(pk["realisations"])]
+    return [
+        Unit(label=f"p={p:.0e}/s{pk['seed'] + r}", pressure=p, seed=pk["seed"] + r, file=None)
+        for p in pk["pressures"]
+        for r in range(pk["realisations"])
+    ]
 
 
 def _physics_params(scene):
@@ -121,8 +124,14 @@ def _coarse_params(scene, need, phys, load):
     return {"opts": scene.observables["fields"]}, ["packing", f"response:{load}"]
 
 
-PER_PACKING = {"contacts": _contacts_params, "system": _system_params, "moduli": _moduli_params,
-               "response": _response_params, "rings": _rings_params, "coarse": _coarse_params}
+PER_PACKING = {
+    "contacts": _contacts_params,
+    "system": _system_params,
+    "moduli": _moduli_params,
+    "response": _response_params,
+    "rings": _rings_params,
+    "coarse": _coarse_params,
+}
 
 
 def plan(scene) -> Plan:
@@ -162,12 +171,22 @@ def plan(scene) -> Plan:
         want(f"rings:{ld}", "observables.rings")
     fit_load = (obs.get("point_fit") or obs.get("fe_comparison") or {}).get("load")
 
-    order = ["contacts", "system", "moduli"] + [f"response:{n}" for n in scene.load_names()] + \
-            [f"rings:{n}" for n in scene.load_names()] + [f"coarse:{n}" for n in scene.load_names()]
+    order = (
+        ["contacts", "system", "moduli"]
+        + [f"response:{n}" for n in scene.load_names()]
+        + [f"rings:{n}" for n in scene.load_names()]
+        + [f"coarse:{n}" for n in scene.load_names()]
+    )
     for u in P.units:
         if u.file is None:
-            pp = {"n": scene.packings["n"], "pressure": u.pressure, "seed": u.seed, "law": scene.packings["law"],
-                  "polydispersity": scene.packings["polydispersity"], "alpha": scene.packings["alpha"]}
+            pp = {
+                "n": scene.packings["n"],
+                "pressure": u.pressure,
+                "seed": u.seed,
+                "law": scene.packings["law"],
+                "polydispersity": scene.packings["polydispersity"],
+                "alpha": scene.packings["alpha"],
+            }
             if scene.packings.get("box", "isotropic") != "isotropic":  # absent by default: keys unchanged
                 pp["box"] = scene.packings["box"]
         else:
@@ -185,25 +204,41 @@ def plan(scene) -> Plan:
         opts = dict(obs.get("point_fit") or obs["fe_comparison"])
         for g, _p, labels in P.groups():
             why = [f"observables.{k}" for k in ("point_fit", "fe_comparison") if k in obs]
-            _add(P, Stage(f"{g}/fe_fit:{fit_load}", "fe_fit", g,
-                          {"load": scene.load(fit_load), "opts": opts, **phys,
-                           "figure": "fe_comparison" in obs},
-                          [f"{lb}/packing" for lb in labels], why))
+            _add(
+                P,
+                Stage(
+                    f"{g}/fe_fit:{fit_load}",
+                    "fe_fit",
+                    g,
+                    {"load": scene.load(fit_load), "opts": opts, **phys, "figure": "fe_comparison" in obs},
+                    [f"{lb}/packing" for lb in labels],
+                    why,
+                ),
+            )
     # scene-level figures (the fe_comparison figure is written by fe_fit, which holds the fit)
     figs = []
     if "moduli" in obs or "delta_z" in obs:
-        figs.append(("plot:moduli", [s for s in P.stages if s.endswith(("/moduli", "/contacts"))],
-                     "observables.moduli" if "moduli" in obs else "observables.delta_z"))
+        figs.append(
+            (
+                "plot:moduli",
+                [s for s in P.stages if s.endswith(("/moduli", "/contacts"))],
+                "observables.moduli" if "moduli" in obs else "observables.delta_z",
+            )
+        )
     if "alpha" in obs or "u_perp" in obs:
-        figs.append(("plot:distributions", [s for s in P.stages if "/response:" in s],
-                     "observables.alpha/u_perp"))
+        figs.append(("plot:distributions", [s for s in P.stages if "/response:" in s], "observables.alpha/u_perp"))
     if "rings" in obs:
         figs.append(("plot:rings", [s for s in P.stages if "/rings:" in s], "observables.rings"))
     if "force_network" in obs:
         first = [lbs[0] for _g, _p, lbs in P.groups()]
         loads = obs["force_network"].get("loads") or scene.load_names()
-        figs.append(("plot:force_network", [f"{lb}/response:{ld}" for lb in first for ld in loads] +
-                     [f"{lb}/packing" for lb in first], "observables.force_network"))
+        figs.append(
+            (
+                "plot:force_network",
+                [f"{lb}/response:{ld}" for lb in first for ld in loads] + [f"{lb}/packing" for lb in first],
+                "observables.force_network",
+            )
+        )
     for name, deps, why in figs:
         _add(P, Stage(f"scene/{name}", "plot", "scene", {"figure": name, "obs": obs}, deps, [why]))
     return P
@@ -217,9 +252,10 @@ def _add(P: Plan, st: Stage):
 def describe(P: Plan, cache=None) -> str:
     """Human-readable plan: the stages that would run and why (``granresp plan``)."""
     sc = P.scene
-    lines = [f"scene {sc.scene['name']!r} ({sc.source}) -> {sc.output}",
-             f"{len(P.units)} packing(s): " + ", ".join(u.label for u in P.units[:6]) +
-             (" ..." if len(P.units) > 6 else "")]
+    lines = [
+        f"scene {sc.scene['name']!r} ({sc.source}) -> {sc.output}",
+        f"{len(P.units)} packing(s): " + ", ".join(u.label for u in P.units[:6]) + (" ..." if len(P.units) > 6 else ""),
+    ]
     done = total = 0
     seen = {}
     for st in P.stages.values():

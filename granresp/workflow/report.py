@@ -30,8 +30,15 @@ def _combined_rings(P, values):
         if st.kind == "rings":
             v = values(st.name)
             per.setdefault(_group_of(P, st.label), []).append(
-                RingStats(edges=np.asarray(v["edges"]), count=v["count"], sum=v["sum"], sumsq=v["sumsq"],
-                          delta_z=v["delta_z"], realisations=1))
+                RingStats(
+                    edges=np.asarray(v["edges"]),
+                    count=v["count"],
+                    sum=v["sum"],
+                    sumsq=v["sumsq"],
+                    delta_z=v["delta_z"],
+                    realisations=1,
+                )
+            )
     return {g: combine(s) for g, s in per.items()}
 
 
@@ -98,8 +105,12 @@ def force_network_figure_of(ev, st) -> dict:
 
 
 #: the scene figures by stage name: ``(ev, stage) -> {"files": [...]}``
-FIGURES = {"plot:moduli": moduli_figure, "plot:distributions": distributions_figure, "plot:rings": rings_figure,
-           "plot:force_network": force_network_figure_of}
+FIGURES = {
+    "plot:moduli": moduli_figure,
+    "plot:distributions": distributions_figure,
+    "plot:rings": rings_figure,
+    "plot:force_network": force_network_figure_of,
+}
 
 
 def _hist(x, bins, rng):
@@ -152,10 +163,15 @@ def write_results(scene, P, units, arrays, fits, figures, executed, seconds, wor
                 atomic_write_bytes(f, buf.getvalue())
                 files[f"arrays/{ld}/{g}"] = f.relative_to(out).as_posix()
     if "rings" in obs:
-
         for g, s in _combined_rings(P, get).items():
-            values["rings"][g] = {"r": s.r.tolist(), "mean_df_r": s.mean.tolist(), "h": s.h.tolist(),
-                                  "count": s.count.tolist(), "delta_z": s.delta_z, "realisations": s.realisations}
+            values["rings"][g] = {
+                "r": s.r.tolist(),
+                "mean_df_r": s.mean.tolist(),
+                "h": s.h.tolist(),
+                "count": s.count.tolist(),
+                "delta_z": s.delta_z,
+                "realisations": s.realisations,
+            }
     for name, v in fits.items():
         values["point_fit"][name.split("/")[0]] = {k: x for k, x in v.items() if k != "files"}
         for f in v.get("files", []):
@@ -166,15 +182,29 @@ def write_results(scene, P, units, arrays, fits, figures, executed, seconds, wor
     values = {k: v for k, v in values.items() if v}
     results = {
         "values": values,
-        "units": {"pressure": UNITS.get(law, law), "K": UNITS.get(law, law), "G": UNITS.get(law, law),
-                  "length": "particle radii units of the packing", "alpha": "rad"},
+        "units": {
+            "pressure": UNITS.get(law, law),
+            "K": UNITS.get(law, law),
+            "G": UNITS.get(law, law),
+            "length": "particle radii units of the packing",
+            "alpha": "rad",
+        },
         "conventions": "energy-convention moduli C = (1/A) d2U/de de; K_phys, G_phys the stress-strain "
-                       "moduli (granresp.conventions)",
+        "moduli (granresp.conventions)",
         "files": files,
-        "provenance": {"version": __version__, "scene": scene.as_dict(), "scene_file": scene.source,
-                       "seeds": [u.seed for u in P.units], "solver": solver,
-                       "run": {"seconds": seconds, "workers": str(workers), "executed_stages": len(executed),
-                               "stage_seconds": {n: t for n, t in executed}}},
+        "provenance": {
+            "version": __version__,
+            "scene": scene.as_dict(),
+            "scene_file": scene.source,
+            "seeds": [u.seed for u in P.units],
+            "solver": solver,
+            "run": {
+                "seconds": seconds,
+                "workers": str(workers),
+                "executed_stages": len(executed),
+                "stage_seconds": {n: t for n, t in executed},
+            },
+        },
     }
     atomic_write_text(out / "results.json", json.dumps(results, indent=1, default=_default))
     report = out / "report.md"
@@ -193,24 +223,36 @@ def _default(o):
 def _report(scene, P, values, files, n_exec, seconds):
 
     law = scene.packings["law"]
-    L = [f"# granresp scene report: {scene.scene['name']}", "", scene.scene["description"] or "",
-         f"Scene file `{scene.source}`; {len(P.units)} packing(s); pressures in {UNITS.get(law, law)}.", ""]
+    L = [
+        f"# granresp scene report: {scene.scene['name']}",
+        "",
+        scene.scene["description"] or "",
+        f"Scene file `{scene.source}`; {len(P.units)} packing(s); pressures in {UNITS.get(law, law)}.",
+        "",
+    ]
     if "packings" in values:
         L += ["| packing | p | z | Δz | rattlers | K | G |", "|---|---|---|---|---|---|---|"]
         for lb, r in values["packings"].items():
             m = r.get("moduli", {})
-            L.append(f"| {lb} | {r.get('reduced_pressure', float('nan')):.3e} | {r.get('z', float('nan')):.4f} | "
-                     f"{r.get('delta_z', float('nan')):.4f} | {r.get('n_rattlers', '')} | "
-                     f"{m.get('K', float('nan')):.5g} | {m.get('G', float('nan')):.5g} |")
+            L.append(
+                f"| {lb} | {r.get('reduced_pressure', float('nan')):.3e} | {r.get('z', float('nan')):.4f} | "
+                f"{r.get('delta_z', float('nan')):.4f} | {r.get('n_rattlers', '')} | "
+                f"{m.get('K', float('nan')):.5g} | {m.get('G', float('nan')):.5g} |"
+            )
         L.append("")
     for g, f in values.get("point_fit", {}).items():
-        L.append(f"Point fit {g}: K = {f['K']:.4g} {f['K_ci']}, G = {f['G']:.4g} {f['G_ci']} "
-                 f"({f['realisations']} realisations)")
+        L.append(
+            f"Point fit {g}: K = {f['K']:.4g} {f['K_ci']}, G = {f['G']:.4g} {f['G_ci']} "
+            f"({f['realisations']} realisations)"
+        )
     L.append("")
     for k, f in files.items():
         if f.endswith(".png"):
             L += [f"![{k}]({f})", ""]
     L += ["Files:", ""] + [f"- [{k}]({f})" for k, f in files.items()]
-    L += ["", f"Numbers: [results.json](results.json). granresp {__version__}; this run executed {n_exec} "
-              f"stage(s) in {seconds:.1f} s (the rest from the cache)."]
+    L += [
+        "",
+        f"Numbers: [results.json](results.json). granresp {__version__}; this run executed {n_exec} "
+        f"stage(s) in {seconds:.1f} s (the rest from the cache).",
+    ]
     return "\n".join(L) + "\n"

@@ -36,7 +36,7 @@ class RunResult:
     output: Path
     report: Path
     results: dict
-    executed: list = field(default_factory=list)   # [(stage name, seconds)]
+    executed: list = field(default_factory=list)  # [(stage name, seconds)]
 
     @property
     def executed_kinds(self) -> set:
@@ -139,8 +139,9 @@ def _executor(workers, scheduler):
         try:
             from dask.distributed import Client
         except ImportError:
-            raise ValueError("a Dask scheduler was given but dask.distributed is not installed; "
-                             "pip install 'granresp[distributed]'") from None
+            raise ValueError(
+                "a Dask scheduler was given but dask.distributed is not installed; pip install 'granresp[distributed]'"
+            ) from None
         client = Client(scheduler) if isinstance(scheduler, str) else Client(scheduler)
         return client.get_executor(), client
     workers = workers or os.cpu_count() or 1
@@ -167,7 +168,6 @@ def run_scene(scene, workers=None, scheduler=None, quiet=False, _interrupt_after
         cached one by one (atomic writes), so rerunning resumes without
         recomputing anything finished.
     """
-
 
     t0 = time.perf_counter()
     out = scene.output
@@ -211,7 +211,10 @@ def run_scene(scene, workers=None, scheduler=None, quiet=False, _interrupt_after
         raise RunInterruptedError(
             f"a worker process died (killed, or out of memory) after {done} of {len(P.units)} packings had "
             f"finished ({type(exc).__name__}: {exc}); every finished stage is cached in {scene.cache_dir}: "
-            "run the same scene again to resume", done=done, total=len(P.units)) from None
+            "run the same scene again to resume",
+            done=done,
+            total=len(P.units),
+        ) from None
     finally:
         ex.shutdown(wait=True, cancel_futures=True) if not client else None
         if client is not None:
@@ -222,8 +225,16 @@ def run_scene(scene, workers=None, scheduler=None, quiet=False, _interrupt_after
         if STAGES[st.kind].scope == "scene":
             figures[st.sub] = ev.get(st.name)
     executed += ev.executed
-    results, report = write_results(scene, P, units, arrays, fits, figures, executed,
-                                    seconds=time.perf_counter() - t0,
-                                    workers=("dask " + str(scheduler)) if scheduler else (workers or os.cpu_count()),
-                                    get=ev.get)
+    results, report = write_results(
+        scene,
+        P,
+        units,
+        arrays,
+        fits,
+        figures,
+        executed,
+        seconds=time.perf_counter() - t0,
+        workers=("dask " + str(scheduler)) if scheduler else (workers or os.cpu_count()),
+        get=ev.get,
+    )
     return RunResult(output=out, report=report, results=results, executed=executed)

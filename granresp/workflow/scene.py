@@ -25,8 +25,7 @@ GLOBAL_LOADS = tuple(k for k, cls in LOADS.items() if issubclass(cls, StrainLoad
 LOCAL_LOADS = tuple(k for k in LOADS if k not in GLOBAL_LOADS)
 BOUNDARIES = ("clamped", "periodic")
 BOXES = ("isotropic", "shear")
-OBSERVABLES = ("moduli", "point_fit", "alpha", "u_perp", "delta_z", "rings", "fields", "force_network",
-               "fe_comparison")
+OBSERVABLES = ("moduli", "point_fit", "alpha", "u_perp", "delta_z", "rings", "fields", "force_network", "fe_comparison")
 
 
 class SceneError(ValueError):
@@ -54,36 +53,73 @@ _TYPES = {
     "bool": (lambda v: isinstance(v, bool), "true or false"),
     "int": (lambda v: isinstance(v, int) and not isinstance(v, bool), "an integer"),
     _NUM: (_is_number, "a finite number"),
-    "numbers": (lambda v: isinstance(v, list) and len(v) > 0 and all(map(_is_number, v)),
-                "a non-empty array of finite numbers"),
-    "strs": (lambda v: isinstance(v, list) and len(v) > 0 and all(isinstance(x, str) for x in v),
-             "a non-empty array of strings"),
-    "vec2": (lambda v: isinstance(v, list) and len(v) == 2 and all(map(_is_number, v)),
-             "an array of two finite numbers"),
-    "poly": (lambda v: (isinstance(v, str) and v in ("uniform", "bidisperse")) or (_is_number(v) and 0 <= v < 1),
-             "\"uniform\", \"bidisperse\" or a relative width 0 <= w < 1"),
-    "num_or_auto": (lambda v: _is_number(v) or v == "auto", "a finite number or \"auto\""),
+    "numbers": (
+        lambda v: isinstance(v, list) and len(v) > 0 and all(map(_is_number, v)),
+        "a non-empty array of finite numbers",
+    ),
+    "strs": (
+        lambda v: isinstance(v, list) and len(v) > 0 and all(isinstance(x, str) for x in v),
+        "a non-empty array of strings",
+    ),
+    "vec2": (
+        lambda v: isinstance(v, list) and len(v) == 2 and all(map(_is_number, v)),
+        "an array of two finite numbers",
+    ),
+    "poly": (
+        lambda v: (isinstance(v, str) and v in ("uniform", "bidisperse")) or (_is_number(v) and 0 <= v < 1),
+        '"uniform", "bidisperse" or a relative width 0 <= w < 1',
+    ),
+    "num_or_auto": (lambda v: _is_number(v) or v == "auto", 'a finite number or "auto"'),
     "obs": (lambda v: isinstance(v, (bool, dict)), "true/false or a table of options"),
 }
 
 SCHEMA = {
-    "scene": {"name": ("str", "scene"), "output": ("str", "granresp-out"), "cache": ("str", ""),
-              "scheduler": ("str", ""), "description": ("str", "")},
-    "packings": {"n": ("int", None), "pressures": ("numbers", None), "realisations": ("int", 1),
-                 "seed": ("int", 0), "law": ("str", "hertz"), "polydispersity": ("poly", "uniform"),
-                 "alpha": (_NUM, None), "box": ("str", "isotropic"), "files": ("strs", None)},
-    "physics": {"prestress": ("bool", True), "boundary": ("str", "clamped"), "clamp_radius": ("num_or_auto", "auto"),
-                "solver": ("str", "auto")},
+    "scene": {
+        "name": ("str", "scene"),
+        "output": ("str", "granresp-out"),
+        "cache": ("str", ""),
+        "scheduler": ("str", ""),
+        "description": ("str", ""),
+    },
+    "packings": {
+        "n": ("int", None),
+        "pressures": ("numbers", None),
+        "realisations": ("int", 1),
+        "seed": ("int", 0),
+        "law": ("str", "hertz"),
+        "polydispersity": ("poly", "uniform"),
+        "alpha": (_NUM, None),
+        "box": ("str", "isotropic"),
+        "files": ("strs", None),
+    },
+    "physics": {
+        "prestress": ("bool", True),
+        "boundary": ("str", "clamped"),
+        "clamp_radius": ("num_or_auto", "auto"),
+        "solver": ("str", "auto"),
+    },
     "observables": {k: ("obs", False) for k in OBSERVABLES},
 }
 LOAD_KEYS = {
     "compression": {"type": ("str", REQ), "name": ("str", None), "gamma": (_NUM, 1e-6)},
     "pure_shear": {"type": ("str", REQ), "name": ("str", None), "gamma": (_NUM, 1e-6)},
     "simple_shear": {"type": ("str", REQ), "name": ("str", None), "gamma": (_NUM, 1e-6)},
-    "point_force": {"type": ("str", REQ), "name": ("str", None), "force": ("vec2", [0.0, -1.0]),
-                    "particle": ("int", None), "boundary": ("str", None), "clamp_radius": (_NUM, None)},
-    "inflation": {"type": ("str", REQ), "name": ("str", None), "dR": (_NUM, 1.0), "particle": ("int", None),
-                  "boundary": ("str", None), "clamp_radius": (_NUM, None)},
+    "point_force": {
+        "type": ("str", REQ),
+        "name": ("str", None),
+        "force": ("vec2", [0.0, -1.0]),
+        "particle": ("int", None),
+        "boundary": ("str", None),
+        "clamp_radius": (_NUM, None),
+    },
+    "inflation": {
+        "type": ("str", REQ),
+        "name": ("str", None),
+        "dR": (_NUM, 1.0),
+        "particle": ("int", None),
+        "boundary": ("str", None),
+        "clamp_radius": (_NUM, None),
+    },
 }
 OBS_OPTIONS = {
     "moduli": {"prestress_off": ("bool", False)},
@@ -181,8 +217,13 @@ class Scene:
         return next(ld for ld in self.loads if ld["name"] == name)
 
     def as_dict(self) -> dict:
-        return {"scene": self.scene, "packings": self.packings, "physics": self.physics,
-                "loads": list(self.loads), "observables": self.observables}
+        return {
+            "scene": self.scene,
+            "packings": self.packings,
+            "physics": self.physics,
+            "loads": list(self.loads),
+            "observables": self.observables,
+        }
 
 
 def parse_scene(data: dict, source="<scene>", root=".") -> Scene:
@@ -206,14 +247,17 @@ def parse_scene(data: dict, source="<scene>", root=".") -> Scene:
     _choice(src, "physics.boundary", phys["boundary"], BOUNDARIES)
     _choice(src, "physics.solver", phys["solver"], SOLVERS)
     if _is_number(phys["clamp_radius"]) and phys["clamp_radius"] <= 0:
-        raise SceneError(src, "physics.clamp_radius", f"must be > 0 (length) or \"auto\", got {phys['clamp_radius']!r}")
+        raise SceneError(src, "physics.clamp_radius", f'must be > 0 (length) or "auto", got {phys["clamp_radius"]!r}')
     given = {k for k in data["packings"]}
     if pk["files"] is not None:
         clash = given & {"n", "pressures", "realisations", "seed", "polydispersity", "alpha", "law", "box"}
         if clash:
-            raise SceneError(src, f"packings.{sorted(clash)[0]}",
-                             "cannot be combined with packings.files (a file fixes its own packing); "
-                             "give either files or n + pressures")
+            raise SceneError(
+                src,
+                f"packings.{sorted(clash)[0]}",
+                "cannot be combined with packings.files (a file fixes its own packing); "
+                "give either files or n + pressures",
+            )
         base = Path(root)
         for i, f in enumerate(pk["files"]):
             _check_packing_file(src, f"packings.files[{i}]", f, base)
@@ -238,7 +282,9 @@ def parse_scene(data: dict, source="<scene>", root=".") -> Scene:
         if "type" not in ld:
             raise SceneError(src, f"{kp}.type", f"is required; allowed: {', '.join(LOAD_TYPES)}")
         if ld["type"] not in LOAD_TYPES:
-            raise SceneError(src, f"{kp}.type", f"must be one of {', '.join(map(repr, LOAD_TYPES))}, got {ld['type']!r}")
+            raise SceneError(
+                src, f"{kp}.type", f"must be one of {', '.join(map(repr, LOAD_TYPES))}, got {ld['type']!r}"
+            )
         ld = _check_table(src, kp, ld, LOAD_KEYS[ld["type"]], allowed_note=f" (for type {ld['type']!r})")
         _check_ranges(src, kp, ld, "load", raw_loads[i])
         if ld["type"] in LOCAL_LOADS:
@@ -251,7 +297,7 @@ def parse_scene(data: dict, source="<scene>", root=".") -> Scene:
             if ld["clamp_radius"] is not None and ld["clamp_radius"] <= 0:
                 raise SceneError(src, f"{kp}.clamp_radius", "must be > 0 (length)")
             if ld["boundary"] == "periodic" and "clamp_radius" in raw_loads[i]:
-                raise SceneError(src, f"{kp}.clamp_radius", "only applies with boundary = \"clamped\"")
+                raise SceneError(src, f"{kp}.clamp_radius", 'only applies with boundary = "clamped"')
         if ld["name"] is None:
             ld["name"] = ld["type"] if ld["type"] not in names else f"{ld['type']}_{i}"
         if ld["name"] in names:
@@ -269,8 +315,9 @@ def parse_scene(data: dict, source="<scene>", root=".") -> Scene:
     if not obs:
         raise SceneError(src, "observables", f"no observable requested; set at least one of {', '.join(OBSERVABLES)}")
     _check_combinations(src, obs, loads, phys, pk)
-    return Scene(source=str(source), root=Path(root), scene=scene, packings=pk, physics=phys, loads=tuple(loads),
-                 observables=obs)
+    return Scene(
+        source=str(source), root=Path(root), scene=scene, packings=pk, physics=phys, loads=tuple(loads), observables=obs
+    )
 
 
 def _check_combinations(src, obs, loads, phys, pk):
@@ -284,7 +331,9 @@ def _check_combinations(src, obs, loads, phys, pk):
                 raise SceneError(src, f"observables.{k}", "needs at least one [[loads]] entry to respond to")
             for j, nm in enumerate(obs[k].get("loads") or []):
                 if nm not in names:
-                    raise SceneError(src, f"observables.{k}.loads[{j}]", f"unknown load {nm!r}; loads: {', '.join(names)}")
+                    raise SceneError(
+                        src, f"observables.{k}.loads[{j}]", f"unknown load {nm!r}; loads: {', '.join(names)}"
+                    )
     if "rings" in obs:
         _choice(src, "observables.rings.spacing", obs["rings"]["spacing"], ("linear", "log"))
     for k, kind in (("point_fit", "point_force"), ("fe_comparison", "point_force"), ("rings", "inflation")):
@@ -299,8 +348,12 @@ def _check_combinations(src, obs, loads, phys, pk):
         obs[k]["load"] = nm
         ld = next(x for x in loads if x["name"] == nm)
         if kind == "point_force" and ld["boundary"] == "periodic" and pk.get("box") == "shear":
-            raise SceneError(src, f"observables.{k}", "a periodic point fit needs rectangular cells, but packings.box "
-                             f"= \"shear\" makes sheared ones; give load {nm!r} boundary = \"clamped\"")
+            raise SceneError(
+                src,
+                f"observables.{k}",
+                "a periodic point fit needs rectangular cells, but packings.box "
+                f'= "shear" makes sheared ones; give load {nm!r} boundary = "clamped"',
+            )
     if pk["files"] is None and ("point_fit" in obs or "fe_comparison" in obs) and pk["pressures"] is None:
         raise SceneError(src, "packings.pressures", "required by observables.point_fit")
 

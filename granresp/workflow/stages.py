@@ -48,8 +48,15 @@ def stage_version(kind: str) -> str:
 
 # ------------------------------------------------------------------ helpers
 def packing_to_state(pk) -> dict:
-    return dict(positions=np.asarray(pk.positions), radii=np.asarray(pk.radii), box=np.asarray(pk.box),
-                law=pk.law, alpha=pk.alpha, epsilon=pk.epsilon, metadata=dict(pk.metadata))
+    return dict(
+        positions=np.asarray(pk.positions),
+        radii=np.asarray(pk.radii),
+        box=np.asarray(pk.box),
+        law=pk.law,
+        alpha=pk.alpha,
+        epsilon=pk.epsilon,
+        metadata=dict(pk.metadata),
+    )
 
 
 def packing_from_state(state: dict):
@@ -79,8 +86,11 @@ def run_packing(params: dict, progress=False, cache=None):
         return stage_key("packing", {**params, "pressure": q}, [], stage_version("packing"))
 
     # a rung is shared only if it is the packing jam makes at its own pressure
-    shared = [j for j in range(len(rungs) - 1) if ladder(rungs[j]) == rungs[:j + 1]] \
-        if cache is not None and box == "isotropic" else []
+    shared = (
+        [j for j in range(len(rungs) - 1) if ladder(rungs[j]) == rungs[: j + 1]]
+        if cache is not None and box == "isotropic"
+        else []
+    )
     start, found = None, None
     for j in reversed(shared):
         hit, found = cache.get("packing", key(rungs[j]))
@@ -88,12 +98,19 @@ def run_packing(params: dict, progress=False, cache=None):
             start = j
             break
     if start is not None:
-        series = decompress(packing_from_state(found), rungs[start + 1:], progress=progress)
-        done = rungs[start + 1:]
+        series = decompress(packing_from_state(found), rungs[start + 1 :], progress=progress)
+        done = rungs[start + 1 :]
     else:
-        series = jam_series(params["n"], rungs, law=params["law"], seed=params["seed"],
-                            polydispersity=params["polydispersity"], alpha=params["alpha"], box=box,
-                            progress=progress)
+        series = jam_series(
+            params["n"],
+            rungs,
+            law=params["law"],
+            seed=params["seed"],
+            polydispersity=params["polydispersity"],
+            alpha=params["alpha"],
+            box=box,
+            progress=progress,
+        )
         done = rungs
     for q, pk in zip(done[:-1], series[:-1]):
         j = rungs.index(q)
@@ -104,8 +121,23 @@ def run_packing(params: dict, progress=False, cache=None):
 
 def run_contacts(pk) -> dict:
     s = pk.summary()
-    return {k: s[k] for k in ("N", "law", "pressure", "pressure_unit", "reduced_pressure", "packing_fraction",
-                              "n_contacts", "n_rattlers", "z", "delta_z", "z_iso_finite", "relative_residual")}
+    return {
+        k: s[k]
+        for k in (
+            "N",
+            "law",
+            "pressure",
+            "pressure_unit",
+            "reduced_pressure",
+            "packing_fraction",
+            "n_contacts",
+            "n_rattlers",
+            "z",
+            "delta_z",
+            "z_iso_finite",
+            "relative_residual",
+        )
+    }
 
 
 def run_system(pk, physics: dict, loads=(), moduli=True):
@@ -180,7 +212,6 @@ def _loaded_particle(pk, resp):
 
 def run_coarse(pk, resp, opts: dict, path) -> dict:
 
-
     f = coarse_grain(pk, resp, grid=int(opts["grid"]), width=opts["width"])
     ny, nx = f.shape[:2]
     pts = np.column_stack([np.asarray(f.points).reshape(-1, 2), np.zeros(nx * ny)]) if hasattr(f, "points") else None
@@ -210,21 +241,35 @@ def run_coarse(pk, resp, opts: dict, path) -> dict:
 def run_fe_fit(packings, ld: dict, opts: dict, physics: dict, folder, figure: bool) -> dict:
 
     periodic = ld.get("boundary") == "periodic"
-    fit = fit_moduli(packings, force=tuple(ld["force"]), width=opts["width"],
-                     clamp_radius=None if periodic else ld["clamp_radius"],
-                     boundary="periodic" if periodic else "clamped",
-                     n_bootstrap=int(opts["n_bootstrap"]), solver=physics["solver"],
-                     # n_ratio: not a scene option; set only by `granresp validate --smoke` (a coarser K/G grid)
-                     **({"n_ratio": int(opts["n_ratio"])} if "n_ratio" in opts else {}))
+    fit = fit_moduli(
+        packings,
+        force=tuple(ld["force"]),
+        width=opts["width"],
+        clamp_radius=None if periodic else ld["clamp_radius"],
+        boundary="periodic" if periodic else "clamped",
+        n_bootstrap=int(opts["n_bootstrap"]),
+        solver=physics["solver"],
+        # n_ratio: not a scene option; set only by `granresp validate --smoke` (a coarser K/G grid)
+        **({"n_ratio": int(opts["n_ratio"])} if "n_ratio" in opts else {}),
+    )
     unit = float(np.mean([p.pressure_unit for p in packings]))
-    out = {"K": fit.K / unit, "G": fit.G / unit, "K_phys": fit.K_phys / unit, "G_phys": fit.G_phys / unit,
-           "K_ci": (np.asarray(fit.K_ci) / unit).tolist(), "G_ci": (np.asarray(fit.G_ci) / unit).tolist(),
-           "ratio": float(fit.ratio), "residual": {k: float(v) for k, v in fit.residual.items()},
-           "boundary": fit.boundary, "clamp_radius": None if periodic else float(fit.clamp_radius),
-           "width": float(fit.width), "realisations": int(fit.realisations),
-           # (B, 2) bootstrap samples of (K, G) over realisations, reduced: lets ensemble claims
-           # (exponents across pressures) propagate each pressure's interval
-           "bootstrap": (np.asarray(fit.bootstrap, float) / unit).tolist()}
+    out = {
+        "K": fit.K / unit,
+        "G": fit.G / unit,
+        "K_phys": fit.K_phys / unit,
+        "G_phys": fit.G_phys / unit,
+        "K_ci": (np.asarray(fit.K_ci) / unit).tolist(),
+        "G_ci": (np.asarray(fit.G_ci) / unit).tolist(),
+        "ratio": float(fit.ratio),
+        "residual": {k: float(v) for k, v in fit.residual.items()},
+        "boundary": fit.boundary,
+        "clamp_radius": None if periodic else float(fit.clamp_radius),
+        "width": float(fit.width),
+        "realisations": int(fit.realisations),
+        # (B, 2) bootstrap samples of (K, G) over realisations, reduced: lets ensemble claims
+        # (exponents across pressures) propagate each pressure's interval
+        "bootstrap": (np.asarray(fit.bootstrap, float) / unit).tolist(),
+    }
     files = [str(p) for p in save_fit_vtu(fit, folder)]
     if figure:
         fig = fit_comparison_figure(fit)
@@ -266,13 +311,23 @@ def evaluate_rings(ev, st):
 
 def evaluate_coarse(ev, st):
     safe = st.label.replace("/", "_").replace(":", "_").replace("=", "")
-    return run_coarse(_packing_of(ev, st), ev.get(st.deps[1]), st.params["opts"],
-                      ev.out / "fields" / f"{safe}_{st.sub.split(':')[1]}.vtu")
+    return run_coarse(
+        _packing_of(ev, st),
+        ev.get(st.deps[1]),
+        st.params["opts"],
+        ev.out / "fields" / f"{safe}_{st.sub.split(':')[1]}.vtu",
+    )
 
 
 def evaluate_fe_fit(ev, st):
-    return run_fe_fit([ev.packing(d) for d in st.deps], st.params["load"], st.params["opts"], ev.physics(st),
-                      ev.out / "fits" / st.label.replace("=", ""), st.params["figure"])
+    return run_fe_fit(
+        [ev.packing(d) for d in st.deps],
+        st.params["load"],
+        st.params["opts"],
+        ev.physics(st),
+        ev.out / "fits" / st.label.replace("=", ""),
+        st.params["figure"],
+    )
 
 
 def evaluate_plot(ev, st):
@@ -284,8 +339,8 @@ class StageDef:
     """One stage kind of the registry."""
 
     kind: str
-    scope: str          #: "packing" | "pressure" | "scene"
-    cached: bool        #: False: in-memory only (e.g. the factorisation)
+    scope: str  #: "packing" | "pressure" | "scene"
+    cached: bool  #: False: in-memory only (e.g. the factorisation)
     does: str
     evaluate: Callable  #: ``(ev, stage) -> result``
     #: what a per-packing task ships of it: "summary" (into results.json), "arrays" (α and u⊥ per contact,
@@ -296,21 +351,59 @@ class StageDef:
     revision: int = 1
 
 
-STAGES = {s.kind: s for s in [
-    StageDef("packing", "packing", True, "jam to the target pressure (or read the packing file)", evaluate_packing),
-    StageDef("contacts", "packing", True, "contacts, rattlers, z and Δz", evaluate_contacts, ships="summary"),
-    StageDef("system", "packing", False, "assemble and factorise the dynamical matrix once (direct or AMG); "
-                                         "serves every load on this packing", evaluate_system),
-    StageDef("moduli", "packing", True, "global elastic tensor C, K, G (energy and stress-strain)", evaluate_moduli,
-             ships="summary"),
-    StageDef("response", "packing", True, "linear response u, u∥, u⊥, α, δf to one load", evaluate_response,
-             ships="arrays"),
-    StageDef("rings", "packing", True, "ring statistics of δf_r about the inflated grain", evaluate_rings,
-             ships="summary"),
-    StageDef("coarse", "packing", True, "coarse-grained stress/displacement fields on a grid (VTU)", evaluate_coarse,
-             ships="summary"),
-    # r2: misfit noise level and bootstrap intervals in the residual
-    StageDef("fe_fit", "pressure", True, "coarse-grain around the loaded grain, solve FE continuum (meshing), "
-                                         "fit K and G (granresp.fit_moduli)", evaluate_fe_fit, revision=2),
-    StageDef("plot", "scene", True, "figure as PNG and PDF", evaluate_plot),
-]}
+STAGES = {
+    s.kind: s
+    for s in [
+        StageDef("packing", "packing", True, "jam to the target pressure (or read the packing file)", evaluate_packing),
+        StageDef("contacts", "packing", True, "contacts, rattlers, z and Δz", evaluate_contacts, ships="summary"),
+        StageDef(
+            "system",
+            "packing",
+            False,
+            "assemble and factorise the dynamical matrix once (direct or AMG); serves every load on this packing",
+            evaluate_system,
+        ),
+        StageDef(
+            "moduli",
+            "packing",
+            True,
+            "global elastic tensor C, K, G (energy and stress-strain)",
+            evaluate_moduli,
+            ships="summary",
+        ),
+        StageDef(
+            "response",
+            "packing",
+            True,
+            "linear response u, u∥, u⊥, α, δf to one load",
+            evaluate_response,
+            ships="arrays",
+        ),
+        StageDef(
+            "rings",
+            "packing",
+            True,
+            "ring statistics of δf_r about the inflated grain",
+            evaluate_rings,
+            ships="summary",
+        ),
+        StageDef(
+            "coarse",
+            "packing",
+            True,
+            "coarse-grained stress/displacement fields on a grid (VTU)",
+            evaluate_coarse,
+            ships="summary",
+        ),
+        # r2: misfit noise level and bootstrap intervals in the residual
+        StageDef(
+            "fe_fit",
+            "pressure",
+            True,
+            "coarse-grain around the loaded grain, solve FE continuum (meshing), fit K and G (granresp.fit_moduli)",
+            evaluate_fe_fit,
+            revision=2,
+        ),
+        StageDef("plot", "scene", True, "figure as PNG and PDF", evaluate_plot),
+    ]
+}

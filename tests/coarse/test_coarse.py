@@ -2,16 +2,16 @@
 
 import types
 
+import ensembles as E
 import numpy as np
 import pytest
-from granresp.core.lattices import triangular_crystal
 from scipy.integrate import quad
 from scipy.special import erf
 
-import ensembles as E
 import granresp
 from granresp.coarse.fields import DEFAULT_ORDER, coarse_grain, ensemble_average, fields_around
 from granresp.coarse.kernels import make_kernel
+from granresp.core.lattices import triangular_crystal
 
 
 @pytest.fixture(scope="module")
@@ -45,8 +45,9 @@ LUCY_TOL = 3e-9
 
 
 @pytest.mark.parametrize("which", ["rect", "sheared"])
-@pytest.mark.parametrize("kernel,width,grid", [("gaussian", 0.5, 24), ("gaussian", 1.0, 16), ("gaussian", 2.0, 12),
-                                               ("lucy", 2.0, 64)])
+@pytest.mark.parametrize(
+    "kernel,width,grid", [("gaussian", 0.5, 24), ("gaussian", 1.0, 16), ("gaussian", 2.0, 12), ("lucy", 2.0, 64)]
+)
 def test_cell_integral_equals_virial(request, which, kernel, width, grid):
     pk = request.getfixturevalue(which)
     cutoff = 8.0 if kernel == "gaussian" else None
@@ -95,8 +96,11 @@ def test_gaussian_line_integral_closed_form(rect):
     c = np.sqrt(np.maximum(kern.radius**2 - h2, 0))
     t0, t1 = np.maximum(-r / 2, a - c), np.minimum(r / 2, a + c)
     s2w = np.sqrt(2) * kern.width
-    exact = np.where(t1 > t0, kern.norm * np.exp(-h2 / s2w**2) * np.sqrt(np.pi) / 2 * s2w
-                     * (erf((t1 - a) / s2w) - erf((t0 - a) / s2w)) / r, 0)
+    exact = np.where(
+        t1 > t0,
+        kern.norm * np.exp(-h2 / s2w**2) * np.sqrt(np.pi) / 2 * s2w * (erf((t1 - a) / s2w) - erf((t0 - a) / s2w)) / r,
+        0,
+    )
     assert np.abs(g - exact).max() < 1e-12 * kern.norm
 
 
@@ -204,12 +208,14 @@ def test_dstress_cell_integral_matches_finite_difference(rect):
         m = np.eye(2) + h * eps
         pk = core.replace(positions=core.positions @ m.T, box=m @ core.cell)
         return pk.area * pk.stress
+
     # Richardson-extrapolated central differences, the step below the smallest overlap's scale
     # (over 40 seed sets the error is then 10^(-9.3 +- 0.2), max 10^-9.0)
     h = min(1e-6, 1e-2 * float(c.delta.min()))
 
     def central(s):
         return (virial(s) - virial(-s)) / (2 * s)
+
     want = (4.0 * central(h / 2) - central(h)) / 3.0
     assert _rel(got, want) < 1e-6
 
@@ -252,14 +258,24 @@ def test_fields_around_and_ensemble(rect, crystal):
 
 
 # ---------------------------------------------------------------- bad input
-@pytest.mark.parametrize("kw,match", [
-    (dict(kernel="tophat"), "kernel"), (dict(width=0.0), "width"), (dict(width=-1.0), "width"),
-    (dict(width=np.nan), "width"), (dict(points=np.zeros((3, 3))), "points"),
-    (dict(points=np.array([[0.0, np.nan]])), "points"), (dict(order=0), "order"), (dict(order=2.5), "order"),
-    (dict(grid=(0, 4)), "grid"), (dict(grid=4, points=np.zeros((2, 2))), "points or grid"),
-    (dict(cutoff=-1.0), "cutoff"), (dict(kernel="lucy", cutoff=3.0), "cutoff"),
-    (dict(displacement="cubic"), "displacement"),
-])
+@pytest.mark.parametrize(
+    "kw,match",
+    [
+        (dict(kernel="tophat"), "kernel"),
+        (dict(width=0.0), "width"),
+        (dict(width=-1.0), "width"),
+        (dict(width=np.nan), "width"),
+        (dict(points=np.zeros((3, 3))), "points"),
+        (dict(points=np.array([[0.0, np.nan]])), "points"),
+        (dict(order=0), "order"),
+        (dict(order=2.5), "order"),
+        (dict(grid=(0, 4)), "grid"),
+        (dict(grid=4, points=np.zeros((2, 2))), "points or grid"),
+        (dict(cutoff=-1.0), "cutoff"),
+        (dict(kernel="lucy", cutoff=3.0), "cutoff"),
+        (dict(displacement="cubic"), "displacement"),
+    ],
+)
 def test_bad_input(rect, kw, match):
     with pytest.raises(ValueError, match=match):
         coarse_grain(rect, **{"grid": 4, **kw} if "points" not in kw else kw)
@@ -270,8 +286,9 @@ def test_bad_response(rect):
     bad = types.SimpleNamespace(u=np.zeros((rect.n, 3)), contacts=c, df=np.zeros(len(c)), du=np.zeros((len(c), 2)))
     with pytest.raises(ValueError, match="response.u"):
         coarse_grain(rect, bad, grid=4)
-    bad = types.SimpleNamespace(u=np.zeros((rect.n, 2)), contacts=c, df=np.full(len(c), np.nan),
-                                du=np.zeros((len(c), 2)))
+    bad = types.SimpleNamespace(
+        u=np.zeros((rect.n, 2)), contacts=c, df=np.full(len(c), np.nan), du=np.zeros((len(c), 2))
+    )
     with pytest.raises(ValueError, match="response.df"):
         coarse_grain(rect, bad, grid=4)
     with pytest.raises(ValueError, match="response must have"):

@@ -15,18 +15,14 @@ F = np.array([0.7, -0.3])
 PTS = np.array([[0.5, 0.4], [-1.1, 0.3], [0.2, -1.5], [-0.6, -0.9]])
 
 CASES = {
-    "clamped": (lambda p: an.clamped_disk_displacement(K, G, R, p, F),
-                lambda p: an.clamped_disk_stress(K, G, R, p, F)),
-    "kelvin": (lambda p: an.kelvin_displacement(K, G, p, F),
-               lambda p: an.kelvin_stress(K, G, p, F)),
-    "lame": (lambda p: an.lame_displacement(K, G, R, A, p, 0.01),
-             lambda p: an.lame_stress(K, G, R, A, p, 0.01)),
+    "clamped": (lambda p: an.clamped_disk_displacement(K, G, R, p, F), lambda p: an.clamped_disk_stress(K, G, R, p, F)),
+    "kelvin": (lambda p: an.kelvin_displacement(K, G, p, F), lambda p: an.kelvin_stress(K, G, p, F)),
+    "lame": (lambda p: an.lame_displacement(K, G, R, A, p, 0.01), lambda p: an.lame_stress(K, G, R, A, p, 0.01)),
 }
 
 
 def _fd_grad(f, p, h=1e-5):
-    return np.stack([(f(p + h * e) - f(p - h * e)) / (2 * h)
-                     for e in np.eye(2)], axis=-1)
+    return np.stack([(f(p + h * e) - f(p - h * e)) / (2 * h) for e in np.eye(2)], axis=-1)
 
 
 def _circle(rho, n=2000):
@@ -45,8 +41,7 @@ def test_stress_is_hooke_of_displacement(name):
 @pytest.mark.parametrize("name", CASES)
 def test_navier_equations(name):
     _, s = CASES[name]
-    div = sum((s(PTS + 1e-5 * e)[:, :, k] - s(PTS - 1e-5 * e)[:, :, k])
-              / 2e-5 for k, e in enumerate(np.eye(2)))
+    div = sum((s(PTS + 1e-5 * e)[:, :, k] - s(PTS - 1e-5 * e)[:, :, k]) / 2e-5 for k, e in enumerate(np.eye(2)))
     assert np.abs(div).max() < 1e-7 * np.abs(s(PTS)).max()
 
 
@@ -68,8 +63,7 @@ def test_clamped_disk_vanishes_on_boundary():
 def test_clamped_disk_is_kelvin_near_the_load():
     """The regular correction is O(1): far smaller than ln r at tiny r."""
     x = np.array([[1e-6, 0.0]])
-    d = (an.clamped_disk_displacement(K, G, R, x, F)
-         - an.kelvin_displacement(K, G, x, F, r0=R))
+    d = an.clamped_disk_displacement(K, G, R, x, F) - an.kelvin_displacement(K, G, x, F, r0=R)
     c = 1 / (4 * np.pi * G * (K + G))
     # constant: C (lambda+mu)[-c F] with c = (3 lam + 5 mu)/(2(lam + 3 mu))
     lam, mu = K - G, G
@@ -81,11 +75,9 @@ def test_lame_boundary_values_and_traction_free_of_net_force():
     x, nrm, ds = _circle(A, 64)
     u = an.lame_displacement(K, G, R, A, x, 0.01)
     assert np.allclose(u, 0.01 * nrm, atol=1e-15)
-    assert np.abs(an.lame_displacement(K, G, R, A, R * nrm, 0.01)).max() \
-        < 1e-16
+    assert np.abs(an.lame_displacement(K, G, R, A, R * nrm, 0.01)).max() < 1e-16
     # radial stress on the hole: sigma_rr = -2B(K/R^2 + G/a^2) < 0 (pushes)
-    srr = np.einsum("mi,mij,mj->m", nrm, an.lame_stress(K, G, R, A, x, 0.01),
-                    nrm)
+    srr = np.einsum("mi,mij,mj->m", nrm, an.lame_stress(K, G, R, A, x, 0.01), nrm)
     assert np.all(srr < 0)
 
 
@@ -95,14 +87,21 @@ def test_negative_lambda_is_allowed():
     assert np.all(np.isfinite(s))
 
 
-@pytest.mark.parametrize("bad", [dict(K=0.0), dict(G=-1.0), dict(K=np.nan),
-                                 dict(G=np.inf), dict(radius=0.0),
-                                 dict(force=[1.0, 2.0, 3.0]),
-                                 dict(force=[np.nan, 0.0])])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        dict(K=0.0),
+        dict(G=-1.0),
+        dict(K=np.nan),
+        dict(G=np.inf),
+        dict(radius=0.0),
+        dict(force=[1.0, 2.0, 3.0]),
+        dict(force=[np.nan, 0.0]),
+    ],
+)
 def test_analytic_bad_parameters(bad):
     args = dict(K=K, G=G, radius=R, force=F)
     args.update(bad)
     name = next(iter(bad))
     with pytest.raises(ValueError, match=name):
-        an.clamped_disk_displacement(args["K"], args["G"], args["radius"],
-                                     PTS, args["force"])
+        an.clamped_disk_displacement(args["K"], args["G"], args["radius"], PTS, args["force"])

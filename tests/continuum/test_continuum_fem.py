@@ -17,8 +17,7 @@ def annulus_quadrature(r0, r1, nr=24, nt=128):
     x, w = leggauss(nr)
     r = 0.5 * (r1 - r0) * x + 0.5 * (r1 + r0)
     th = 2 * np.pi * np.arange(nt) / nt
-    pts = np.stack([np.outer(r, np.cos(th)), np.outer(r, np.sin(th))],
-                   -1).reshape(-1, 2)
+    pts = np.stack([np.outer(r, np.cos(th)), np.outer(r, np.sin(th))], -1).reshape(-1, 2)
     wts = np.repeat(0.5 * (r1 - r0) * w * r, nt) * 2 * np.pi / nt
     return pts, wts
 
@@ -28,17 +27,16 @@ PTS, WTS = annulus_quadrature(0.2 * R, 0.9 * R)
 
 def rel_l2(a, b):
     d = (a - b).reshape(len(WTS), -1)
-    return np.sqrt(WTS @ (d ** 2).sum(1) / (WTS @ (b.reshape(len(WTS), -1)
-                                                   ** 2).sum(1)))
+    return np.sqrt(WTS @ (d**2).sum(1) / (WTS @ (b.reshape(len(WTS), -1) ** 2).sum(1)))
 
 
 def point_load_error(**kw):
     s = continuum.point_load(K, G, R, F, **kw)
-    return rel_l2(s.displacement(PTS),
-                  an.clamped_disk_displacement(K, G, R, PTS, F)), s
+    return rel_l2(s.displacement(PTS), an.clamped_disk_displacement(K, G, R, PTS, F)), s
 
 
 # ---------------------------------------------------------------- accuracy
+
 
 def test_point_load_default_matches_exact():
     err, s = point_load_error()
@@ -65,21 +63,18 @@ def test_inflation_default_matches_exact():
     assert rel_l2(s.stress(PTS), se) <= 1e-2
 
 
-@pytest.mark.parametrize("order,expected,hs", [(1, 2.0, (0.2, 0.1)),
-                                               (2, 3.0, (0.25, 0.125))])
+@pytest.mark.parametrize("order,expected,hs", [(1, 2.0, (0.2, 0.1)), (2, 3.0, (0.25, 0.125))])
 def test_point_load_convergence_rate(order, expected, hs):
     e = [point_load_error(mesh_size=h, order=order)[0] for h in hs]
     rate = np.log(e[0] / e[1]) / np.log(hs[0] / hs[1])
     assert abs(rate - expected) < 0.4, (e, rate)
 
 
-@pytest.mark.parametrize("order,expected,hs", [(1, 2.0, (0.2, 0.1)),
-                                               (2, 3.0, (0.25, 0.125))])
+@pytest.mark.parametrize("order,expected,hs", [(1, 2.0, (0.2, 0.1)), (2, 3.0, (0.25, 0.125))])
 def test_inflation_convergence_rate(order, expected, hs):
     a, U = 0.1, 0.002
     ue = an.lame_displacement(K, G, R, a, PTS, U)
-    e = [rel_l2(continuum.inflation(K, G, R, a, U, mesh_size=h, order=order)
-                .displacement(PTS), ue) for h in hs]
+    e = [rel_l2(continuum.inflation(K, G, R, a, U, mesh_size=h, order=order).displacement(PTS), ue) for h in hs]
     rate = np.log(e[0] / e[1]) / np.log(hs[0] / hs[1])
     assert abs(rate - expected) < 0.4, (e, rate)
 
@@ -93,8 +88,7 @@ def test_smeared_load_approaches_point_load():
     comp = np.zeros(s.basis.N, dtype=int)
     comp[s.basis.nodal_dofs[1]] = 1
     comp[s.basis.facet_dofs[1]] = 1
-    assert np.allclose([load[comp == 0, 0].sum(), load[comp == 1, 1].sum()],
-                       1.0, rtol=1e-6)
+    assert np.allclose([load[comp == 0, 0].sum(), load[comp == 1, 1].sum()], 1.0, rtol=1e-6)
 
 
 def test_adaptive_refinement_reduces_error():
@@ -109,21 +103,20 @@ def test_amg_matches_direct():
     q = continuum.PointLoadProblem(R, mesh_size=0.2, solver="direct")
     a, b = p.solve(K, G, F), q.solve(K, G, F)
     assert a.info.method == "amg-cg" and 0 < a.info.iterations < 100
-    assert np.allclose(a.dofs, b.dofs, rtol=0,
-                       atol=1e-7 * np.abs(b.dofs).max())
+    assert np.allclose(a.dofs, b.dofs, rtol=0, atol=1e-7 * np.abs(b.dofs).max())
 
 
 # ---------------------------------------------------------------- reuse
 
+
 def test_rescaling_by_G_and_cache():
     p = continuum.PointLoadProblem(R, mesh_size=0.2)
     s1 = p.solve(3.0, 1.0, F)
-    s2 = p.solve(6.0, 2.0, 2 * F)     # same K/G: cached, scaled by F/G
+    s2 = p.solve(6.0, 2.0, 2 * F)  # same K/G: cached, scaled by F/G
     assert s2.info.method == "cached"
     assert np.allclose(s2.dofs, s1.dofs)
     s3 = p.solve(6.0, 2.0, [0.0, 1.0])
-    assert np.allclose(s3.dofs, (s1.dofs - p.solve(3.0, 1.0, [1.0, 0.0]).dofs
-                                 ) / 0.5 / 2.0)
+    assert np.allclose(s3.dofs, (s1.dofs - p.solve(3.0, 1.0, [1.0, 0.0]).dofs) / 0.5 / 2.0)
     # the module-level function re-uses the problem object
     a = continuum.point_load(K, G, R, F, mesh_size=0.3)
     b = continuum.point_load(2 * K, 2 * G, R, F, mesh_size=0.3)
@@ -132,6 +125,7 @@ def test_rescaling_by_G_and_cache():
 
 
 # ---------------------------------------------------------------- periodic
+
 
 @pytest.fixture(scope="module")
 def periodic():
@@ -177,19 +171,34 @@ def test_periodic_is_periodic_and_kelvin_near_load(periodic):
     # between two near points match Kelvin
     p, q = np.array([[0.02, 0.0]]), np.array([[0.06, 0.03]])
     d = periodic.displacement(p) - periodic.displacement(q)
-    dk = an.kelvin_displacement(K, G, p, (1, 0)) - an.kelvin_displacement(
-        K, G, q, (1, 0))
+    dk = an.kelvin_displacement(K, G, p, (1, 0)) - an.kelvin_displacement(K, G, q, (1, 0))
     assert np.allclose(d, dk, rtol=0.03, atol=0.03 * np.abs(dk).max())
 
 
 # ---------------------------------------------------------------- errors
 
-@pytest.mark.parametrize("name,value", [
-    ("K", 0.0), ("K", -1.0), ("K", np.nan), ("G", 0.0), ("G", -2.0),
-    ("G", np.inf), ("radius", 0.0), ("radius", -1.0), ("radius", np.nan),
-    ("force", [1.0]), ("force", [1.0, 2.0, 3.0]), ("force", "up"),
-    ("force", [np.inf, 0.0]), ("mesh_size", -0.1), ("order", 3),
-    ("smear", 0.0)])
+
+@pytest.mark.parametrize(
+    "name,value",
+    [
+        ("K", 0.0),
+        ("K", -1.0),
+        ("K", np.nan),
+        ("G", 0.0),
+        ("G", -2.0),
+        ("G", np.inf),
+        ("radius", 0.0),
+        ("radius", -1.0),
+        ("radius", np.nan),
+        ("force", [1.0]),
+        ("force", [1.0, 2.0, 3.0]),
+        ("force", "up"),
+        ("force", [np.inf, 0.0]),
+        ("mesh_size", -0.1),
+        ("order", 3),
+        ("smear", 0.0),
+    ],
+)
 def test_point_load_bad_parameters(name, value):
     args = dict(K=K, G=G, radius=R, force=F)
     args[name] = value
@@ -197,20 +206,27 @@ def test_point_load_bad_parameters(name, value):
         continuum.point_load(**args)
 
 
-@pytest.mark.parametrize("name,value", [
-    ("K", -1.0), ("G", np.nan), ("radius", 0.0), ("inner_radius", 0.0),
-    ("inner_radius", 2.0), ("inner_displacement", np.nan)])
+@pytest.mark.parametrize(
+    "name,value",
+    [
+        ("K", -1.0),
+        ("G", np.nan),
+        ("radius", 0.0),
+        ("inner_radius", 0.0),
+        ("inner_radius", 2.0),
+        ("inner_displacement", np.nan),
+    ],
+)
 def test_inflation_bad_parameters(name, value):
-    args = dict(K=K, G=G, radius=R, inner_radius=0.1,
-                inner_displacement=0.001)
+    args = dict(K=K, G=G, radius=R, inner_radius=0.1, inner_displacement=0.001)
     args[name] = value
     with pytest.raises(ValueError, match=name):
         continuum.inflation(**args)
 
 
-@pytest.mark.parametrize("name,value", [
-    ("K", 0.0), ("G", -1.0), ("box", (1.0, -1.0)), ("box", 1.0),
-    ("force", (1.0, 2.0, 0.0))])
+@pytest.mark.parametrize(
+    "name,value", [("K", 0.0), ("G", -1.0), ("box", (1.0, -1.0)), ("box", 1.0), ("force", (1.0, 2.0, 0.0))]
+)
 def test_periodic_bad_parameters(name, value):
     args = dict(K=K, G=G, box=(1.0, 1.0), force=(1.0, 0.0))
     args[name] = value
@@ -234,9 +250,11 @@ def test_points_outside_raise():
 
 # ---------------------------------------------------------------- io
 
+
 @pytest.mark.parametrize("order", [1, 2])
 def test_meshio_round_trip(tmp_path, order):
     import meshio
+
     s = continuum.point_load(K, G, R, F, mesh_size=0.3, order=order)
     path = tmp_path / "sol.vtu"
     s.save(path)
@@ -253,8 +271,8 @@ def test_meshio_round_trip(tmp_path, order):
 
 def test_meshio_periodic_export(tmp_path):
     import meshio
-    s = continuum.periodic_point_load(K, G, (1.0, 1.0), (0.0, 1.0),
-                                      mesh_size=0.25, levels=1)
+
+    s = continuum.periodic_point_load(K, G, (1.0, 1.0), (0.0, 1.0), mesh_size=0.25, levels=1)
     s.save(tmp_path / "p.vtu")
     m = meshio.read(tmp_path / "p.vtu")
     u = m.point_data["displacement"][:, :2]
@@ -263,17 +281,13 @@ def test_meshio_periodic_export(tmp_path):
 
 def test_periodic_amg_matches_direct():
     args = (K, G, (1.0, 1.0), (0.3, 1.0))
-    a = continuum.periodic_point_load(*args, mesh_size=0.125, levels=2,
-                                      solver="amg")
-    b = continuum.periodic_point_load(*args, mesh_size=0.125, levels=2,
-                                      solver="direct")
+    a = continuum.periodic_point_load(*args, mesh_size=0.125, levels=2, solver="amg")
+    b = continuum.periodic_point_load(*args, mesh_size=0.125, levels=2, solver="direct")
     assert a.info.method == "amg-cg"
-    assert np.allclose(a.dofs, b.dofs, rtol=0,
-                       atol=1e-7 * np.abs(b.dofs).max())
+    assert np.allclose(a.dofs, b.dofs, rtol=0, atol=1e-7 * np.abs(b.dofs).max())
 
 
 def test_inflation_amg_matches_direct():
     a = continuum.inflation(K, G, R, 0.2, 0.01, mesh_size=0.25, solver="amg")
-    b = continuum.inflation(K, G, R, 0.2, 0.01, mesh_size=0.25,
-                            solver="direct")
+    b = continuum.inflation(K, G, R, 0.2, 0.01, mesh_size=0.25, solver="direct")
     assert np.allclose(a.dofs, b.dofs, rtol=0, atol=1e-9)

@@ -9,15 +9,27 @@ from granresp.core.lattices import triangular_crystal
 
 def _good():
     rng = np.random.default_rng(3)
-    return dict(positions=rng.uniform(0, 5, (10, 2)), radii=np.full(10, 0.4), box=np.array([5.0, 5.0]),
-                law=np.str_("ohern"), alpha=np.float64(2.5), epsilon=np.float64(1.0))
+    return dict(
+        positions=rng.uniform(0, 5, (10, 2)),
+        radii=np.full(10, 0.4),
+        box=np.array([5.0, 5.0]),
+        law=np.str_("ohern"),
+        alpha=np.float64(2.5),
+        epsilon=np.float64(1.0),
+    )
 
 
 @pytest.mark.parametrize("box", [(5.0, 4.0), [[5.0, 0.7], [0.0, 4.0]]])
 def test_round_trip(tmp_path, box):
     rng = np.random.default_rng(0)
-    p = granresp.Packing(positions=rng.uniform(0, 4, (20, 2)), radii=rng.uniform(0.3, 0.5, 20), box=box,
-                         law="hertz", epsilon=2.0, metadata={"seed": 4})
+    p = granresp.Packing(
+        positions=rng.uniform(0, 4, (20, 2)),
+        radii=rng.uniform(0.3, 0.5, 20),
+        box=box,
+        law="hertz",
+        epsilon=2.0,
+        metadata={"seed": 4},
+    )
     p.save(tmp_path / "p.npz")
     q = granresp.Packing.load(tmp_path / "p.npz")
     assert np.array_equal(p.positions, q.positions) and np.array_equal(p.radii, q.radii)
@@ -51,8 +63,7 @@ def test_defaults_when_optional_keys_missing(tmp_path):
         (lambda d: d.__setitem__("box", np.array([5.0, -5.0])), ["box", "positive"]),
         (lambda d: d.__setitem__("box", np.array([[5.0, 0.0], [0.0, -5.0]])), ["box", "determinant"]),
         (lambda d: d.__setitem__("box", np.ones(3)), ["box", "shape"]),
-        (lambda d: (d.__setitem__("positions", d["positions"][:2]), d.__setitem__("radii", d["radii"][:2])),
-         ["N = 2"]),
+        (lambda d: (d.__setitem__("positions", d["positions"][:2]), d.__setitem__("radii", d["radii"][:2])), ["N = 2"]),
         (lambda d: d["positions"].__setitem__(3, d["positions"][5]), ["coincident"]),
         (lambda d: d["positions"].__setitem__(3, d["positions"][5] + [5.0, -5.0]), ["coincident"]),
         (lambda d: d.__setitem__("law", np.str_("lennard-jones")), ["unknown contact law"]),
@@ -124,8 +135,7 @@ def test_three_particle_stress_by_hand():
     # harmonic overlap law, eps = 2: V' = -eps * delta.  Particles 0-1 overlap by 0.1 along x,
     # 1-2 by 0.05 along y; everything else far apart in a 10 x 8 cell.
     pos = np.array([[1.0, 1.0], [1.9, 1.0], [1.9, 1.95]])
-    p = granresp.Packing(positions=pos, radii=np.full(3, 0.5), box=(10.0, 8.0), law="overlap", alpha=2.0,
-                         epsilon=2.0)
+    p = granresp.Packing(positions=pos, radii=np.full(3, 0.5), box=(10.0, 8.0), law="overlap", alpha=2.0, epsilon=2.0)
     A = 80.0
     sxx = -(2.0 * 0.1) * 0.9 / A
     syy = -(2.0 * 0.05) * 0.95 / A

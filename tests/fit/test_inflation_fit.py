@@ -4,8 +4,8 @@ import pytest
 import continuum
 import granresp
 from granresp.core.lattices import triangular_crystal
-from granresp.fit.point import annulus_offsets
 from granresp.fit.inflation import fit_lame_fields, lame_basis
+from granresp.fit.point import annulus_offsets
 
 
 def test_lame_basis_is_the_continuum_lame_solution():
@@ -14,8 +14,9 @@ def test_lame_basis_is_the_continuum_lame_solution():
     B = continuum.analytic.lame_coefficient(R, a, U)
     u1, sG, sK = lame_basis(off, R)
     np.testing.assert_allclose(B * u1, continuum.analytic.lame_displacement(K, G, R, a, off, U), rtol=1e-12)
-    np.testing.assert_allclose(B * G * sG + B * K * sK, continuum.analytic.lame_stress(K, G, R, a, off, U),
-                               rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(
+        B * G * sG + B * K * sK, continuum.analytic.lame_stress(K, G, R, a, off, U), rtol=1e-12, atol=1e-15
+    )
 
 
 def test_synthetic_lame_fields_are_fitted_back_within_the_noise():

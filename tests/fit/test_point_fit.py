@@ -1,12 +1,11 @@
+import ensembles as E
 import numpy as np
 import pytest
 
 import continuum
-import ensembles as E
 import granresp
 from granresp.core.lattices import triangular_crystal
 from granresp.fit.point import annulus_offsets, fit_fields, fit_moduli
-
 
 K0, G0, F0 = 3.0, 0.7, np.array([0.0, -1.0])
 
@@ -46,14 +45,15 @@ def test_misfit_interval_covers_the_model_error_of_an_infinite_ensemble():
     bump = np.exp(-np.sum((off - [3.0, 1.0]) ** 2, axis=1) / 2.0)
     s_true = s0 + 0.15 * np.abs(s0).max() * np.repeat(bump, 4)
     u_true = u0 + 0.15 * np.abs(u0).max() * np.repeat(bump, 2)
-    inf = fit_fields(np.stack([s_true, s_true]), np.stack([u_true, u_true]), off, prob, F, pressure=0.0,
-                     n_bootstrap=0)["residual"]
+    inf = fit_fields(np.stack([s_true, s_true]), np.stack([u_true, u_true]), off, prob, F, pressure=0.0, n_bootstrap=0)[
+        "residual"
+    ]
     n, noise = 16, 0.15
     S = s_true + noise * np.abs(s0).mean() * rng.standard_normal((n, s0.size))
     U = u_true + noise * np.abs(u0).mean() * rng.standard_normal((n, u0.size))
     r = fit_fields(S, U, off, prob, F, pressure=0.0, n_bootstrap=200)["residual"]
     for f in ("stress", "displacement"):
-        assert r[f] > inf[f] > 0.05                       # noise raises the misfit of a finite ensemble
+        assert r[f] > inf[f] > 0.05  # noise raises the misfit of a finite ensemble
         assert r[f"{f}_ci_lo"] <= inf[f] <= r[f"{f}_ci_hi"], (f, inf[f], r)
         assert r[f"{f}_ci_hi"] - r[f"{f}_ci_lo"] < inf[f]  # and says something
     one = fit_fields(S[:1], U[:1], off, prob, F, pressure=0.0, n_bootstrap=50)["residual"]

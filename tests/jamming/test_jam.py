@@ -1,11 +1,11 @@
+import ensembles as E
 import numpy as np
 import pytest
 
-import ensembles as E
 import granresp
-from granresp.linalg.hessian import STRAIN_BASIS, dof_index, dynamical_matrix
-from granresp.jamming.protocol import BALANCE_TOL, FLOOR_FACTOR, make_radii
 from granresp.jamming.newton import polish
+from granresp.jamming.protocol import BALANCE_TOL, FLOOR_FACTOR, make_radii
+from granresp.linalg.hessian import STRAIN_BASIS, dof_index, dynamical_matrix
 
 PRESSURES = list(E.HERTZ_LADDER)
 
@@ -97,6 +97,7 @@ def test_harmonic_series_acceptance_down_to_1e_7(harmonic_series, k):
 
 # --- shear-stabilised jamming: the cell shape is free ----------------------------------
 
+
 def _voigt(T):
     """T_abcd -> 3x3 on STRAIN_BASIS (xx, yy, symmetric xy)."""
     return np.einsum("mab,abcd,ncd->mn", STRAIN_BASIS, T, STRAIN_BASIS)
@@ -112,8 +113,14 @@ def _enthalpy_second_difference(pk, F, pressure):
     out = 0.0
     for sign in (1.0, -1.0):
         Fm = F(sign)
-        q = granresp.Packing(positions=pk.positions @ Fm.T, radii=pk.radii, box=Fm @ pk.cell, law=pk.law,
-                             alpha=pk.alpha, epsilon=pk.epsilon)
+        q = granresp.Packing(
+            positions=pk.positions @ Fm.T,
+            radii=pk.radii,
+            box=Fm @ pk.cell,
+            law=pk.law,
+            alpha=pk.alpha,
+            epsilon=pk.epsilon,
+        )
         q = polish(q, fixed_box=True)
         out += q.energy + pressure * q.area - H0
     return out / pk.area
@@ -137,8 +144,10 @@ def fixed_and_free_shape(seed_set):
         if len(found) == 2 or (found and k >= 40):
             break
     assert found, f"no fixed-shape packing with G < -0.05 K among {search.search} seeds of seed set {seed_set}"
-    return {name: (pk, granresp.jam(search.n, search.p, seed=seed, box="shear", **search.jam_kw))
-            for name, (seed, pk) in found.items()}
+    return {
+        name: (pk, granresp.jam(search.n, search.p, seed=seed, box="shear", **search.jam_kw))
+        for name, (seed, pk) in found.items()
+    }
 
 
 @pytest.mark.ensemble
@@ -169,8 +178,8 @@ def test_shear_stability_by_finite_strain(fixed_and_free_shape):
     # (one seed set in 20: -0.113 at 1e-5, -0.1441 at 1e-6 against 4 G_pure - 2p = -0.1441); the
     # round-off of H(+) + H(-) - 2 H(0) is then ~3e-5 of it
     g = 1e-6
-    pure = lambda s: np.diag([1.0 + s * g, 1.0 - s * g])          # noqa: E731
-    simple = lambda s: np.array([[1.0, s * g], [0.0, 1.0]])         # noqa: E731
+    pure = lambda s: np.diag([1.0 + s * g, 1.0 - s * g])  # noqa: E731
+    simple = lambda s: np.array([[1.0, s * g], [0.0, 1.0]])  # noqa: E731
     for name, (fixed, free) in fixed_and_free_shape.items():
         for pk in (fixed, free):
             m = _moduli(pk)
@@ -182,16 +191,18 @@ def test_shear_stability_by_finite_strain(fixed_and_free_shape):
             # the stretch U = sqrt(F^T F) = I + g E_xy/2 + g^2 diag(-1/8, 3/8) (simple shear)
             sig = pk.stress
             assert d_pure == pytest.approx(4.0 * m.G_pure - 2.0 * p, rel=1e-3, abs=1e-4 * m.K)
-            assert d_simple == pytest.approx(m.G_simple - 0.5 * p - 0.5 * (sig[0, 0] - sig[1, 1]), rel=1e-3,
-                                             abs=1e-4 * m.K)
+            assert d_simple == pytest.approx(
+                m.G_simple - 0.5 * p - 0.5 * (sig[0, 0] - sig[1, 1]), rel=1e-3, abs=1e-4 * m.K
+            )
             if pk is free:
                 assert d_pure > 0 and d_simple > 0
             else:
                 assert (d_simple if name == "G_simple" else d_pure) < 0
 
 
-@pytest.mark.parametrize("law, alpha, minimizer", [("hertz", None, "lbfgs"), ("overlap", 2.0, "lbfgs"),
-                                                   ("hertz", None, "fire")])
+@pytest.mark.parametrize(
+    "law, alpha, minimizer", [("hertz", None, "lbfgs"), ("overlap", 2.0, "lbfgs"), ("hertz", None, "fire")]
+)
 def test_shear_stabilised_ladder_near_jamming(law, alpha, minimizer):
     ps = [1e-2, 1e-4, 1e-6] if minimizer == "lbfgs" else [1e-2, 1e-4]
     series = granresp.jam_series(48, ps, law=law, alpha=alpha, seed=2, box="shear", minimizer=minimizer)
@@ -220,53 +231,59 @@ def test_radii_uniform_polydispersity():
     assert r.min() >= 0.8 * 0.5 * 0.99 and r.max() <= 1.2 * 0.5 * 1.01
 
 
-@pytest.mark.parametrize("kw, match", [
-    (dict(n=64, pressure=0.0), "'pressure'"),
-    (dict(n=64, pressure=-1e-3), "'pressure'"),
-    (dict(n=64, pressure=np.nan), "'pressure'"),
-    (dict(n=64, pressure=np.inf), "'pressure'"),
-    (dict(n=64, pressure="high"), "'pressure'"),
-    (dict(n=64, pressure=[1e-3, 1e-4]), "'pressure'"),
-    (dict(n=1, pressure=1e-3), "'n'"),
-    (dict(n=64.5, pressure=1e-3), "'n'"),
-    (dict(n="64", pressure=1e-3), "'n'"),
-    (dict(n=True, pressure=1e-3), "'n'"),
-    (dict(n=4, pressure=1e-3), "'n'.*too small"),
-    (dict(n=64, pressure=1e-3, law="nope"), "unknown contact law"),
-    (dict(n=64, pressure=1e-3, law=None), "'law'"),
-    (dict(n=64, pressure=1e-3, law="ohern", alpha=1.0), "alpha"),
-    (dict(n=64, pressure=1e-3, law="ohern", alpha=np.nan), "alpha"),
-    (dict(n=64, pressure=1e-3, law="ohern", alpha="two"), "'alpha'"),
-    (dict(n=64, pressure=1e-3, law="hertz", alpha=2.0), "alpha"),
-    (dict(n=64, pressure=1e-3, epsilon=0.0), "epsilon"),
-    (dict(n=64, pressure=1e-3, epsilon="one"), "epsilon"),
-    (dict(n=64, pressure=1e-3, polydispersity="tridisperse"), "'polydispersity'"),
-    (dict(n=64, pressure=1e-3, polydispersity=1.5), "'polydispersity'"),
-    (dict(n=64, pressure=1e-3, polydispersity=-0.1), "'polydispersity'"),
-    (dict(n=64, pressure=1e-3, polydispersity=np.nan), "'polydispersity'"),
-    (dict(n=64, pressure=1e-3, seed=-1), "'seed'"),
-    (dict(n=64, pressure=1e-3, seed=1.5), "'seed'"),
-    (dict(n=64, pressure=1e-3, seed="0"), "'seed'"),
-    (dict(n=64, pressure=1e-3, box="sheared"), "'box'"),
-    (dict(n=64, pressure=1e-3, box=None), "'box'"),
-    (dict(n=64, pressure=1e-3, minimizer="newton"), "'minimizer'"),
-    (dict(n=64, pressure=1e-3, phi0=0.0), "'phi0'"),
-    (dict(n=64, pressure=1e-3, max_steps=0), "'max_steps'"),
-    (dict(n=64, pressure=1e-3, start_pressure=-1.0), "'start_pressure'"),
-])
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        (dict(n=64, pressure=0.0), "'pressure'"),
+        (dict(n=64, pressure=-1e-3), "'pressure'"),
+        (dict(n=64, pressure=np.nan), "'pressure'"),
+        (dict(n=64, pressure=np.inf), "'pressure'"),
+        (dict(n=64, pressure="high"), "'pressure'"),
+        (dict(n=64, pressure=[1e-3, 1e-4]), "'pressure'"),
+        (dict(n=1, pressure=1e-3), "'n'"),
+        (dict(n=64.5, pressure=1e-3), "'n'"),
+        (dict(n="64", pressure=1e-3), "'n'"),
+        (dict(n=True, pressure=1e-3), "'n'"),
+        (dict(n=4, pressure=1e-3), "'n'.*too small"),
+        (dict(n=64, pressure=1e-3, law="nope"), "unknown contact law"),
+        (dict(n=64, pressure=1e-3, law=None), "'law'"),
+        (dict(n=64, pressure=1e-3, law="ohern", alpha=1.0), "alpha"),
+        (dict(n=64, pressure=1e-3, law="ohern", alpha=np.nan), "alpha"),
+        (dict(n=64, pressure=1e-3, law="ohern", alpha="two"), "'alpha'"),
+        (dict(n=64, pressure=1e-3, law="hertz", alpha=2.0), "alpha"),
+        (dict(n=64, pressure=1e-3, epsilon=0.0), "epsilon"),
+        (dict(n=64, pressure=1e-3, epsilon="one"), "epsilon"),
+        (dict(n=64, pressure=1e-3, polydispersity="tridisperse"), "'polydispersity'"),
+        (dict(n=64, pressure=1e-3, polydispersity=1.5), "'polydispersity'"),
+        (dict(n=64, pressure=1e-3, polydispersity=-0.1), "'polydispersity'"),
+        (dict(n=64, pressure=1e-3, polydispersity=np.nan), "'polydispersity'"),
+        (dict(n=64, pressure=1e-3, seed=-1), "'seed'"),
+        (dict(n=64, pressure=1e-3, seed=1.5), "'seed'"),
+        (dict(n=64, pressure=1e-3, seed="0"), "'seed'"),
+        (dict(n=64, pressure=1e-3, box="sheared"), "'box'"),
+        (dict(n=64, pressure=1e-3, box=None), "'box'"),
+        (dict(n=64, pressure=1e-3, minimizer="newton"), "'minimizer'"),
+        (dict(n=64, pressure=1e-3, phi0=0.0), "'phi0'"),
+        (dict(n=64, pressure=1e-3, max_steps=0), "'max_steps'"),
+        (dict(n=64, pressure=1e-3, start_pressure=-1.0), "'start_pressure'"),
+    ],
+)
 def test_jam_bad_arguments(kw, match):
     with pytest.raises(ValueError, match=match):
         granresp.jam(**kw)
 
 
-@pytest.mark.parametrize("kw, match", [
-    (dict(n=64, pressures=[]), "'pressure'"),
-    (dict(n=64, pressures=[1e-2, 0.0]), "'pressure'"),
-    (dict(n=64, pressures=[1e-2, np.nan]), "'pressure'"),
-    (dict(n=0, pressures=[1e-2]), "'n'"),
-    (dict(n=64, pressures=[1e-2], box="square"), "'box'"),
-    (dict(n=64, pressures=[1e-2], seed=None), "'seed'"),
-])
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        (dict(n=64, pressures=[]), "'pressure'"),
+        (dict(n=64, pressures=[1e-2, 0.0]), "'pressure'"),
+        (dict(n=64, pressures=[1e-2, np.nan]), "'pressure'"),
+        (dict(n=0, pressures=[1e-2]), "'n'"),
+        (dict(n=64, pressures=[1e-2], box="square"), "'box'"),
+        (dict(n=64, pressures=[1e-2], seed=None), "'seed'"),
+    ],
+)
 def test_jam_series_bad_arguments(kw, match):
     with pytest.raises(ValueError, match=match):
         granresp.jam_series(**kw)
@@ -294,7 +311,7 @@ def test_ladder_rungs_are_exact_decades():
     assert ladder(1e-3) == [1e-3] and ladder(0.05) == [0.05]
     for p in (1e-7, 2.5e-6, 1e-4):  # every rung is the start of its own ladder
         rungs = ladder(p)
-        assert all(ladder(q) == rungs[:k + 1] for k, q in enumerate(rungs))
+        assert all(ladder(q) == rungs[: k + 1] for k, q in enumerate(rungs))
     with pytest.raises(ValueError, match="pressure"):
         ladder(-1.0)
 
@@ -327,8 +344,14 @@ def test_newton_roundoff_tests_both_reach_the_floor():
     pk = granresp.jam(128, 1e-4, seed=2)
     rng = np.random.default_rng(0)
     for test in ("l2", "max"):
-        st = EnthalpyState(x=np.array(pk.positions) + 1e-7 * rng.standard_normal((pk.n, 2)), scale=float(pk.box[0]),
-                           cell0=np.eye(2), radii=np.array(pk.radii), law=pk.contact_law, pressure=pk.pressure)
+        st = EnthalpyState(
+            x=np.array(pk.positions) + 1e-7 * rng.standard_normal((pk.n, 2)),
+            scale=float(pk.box[0]),
+            cell0=np.eye(2),
+            radii=np.array(pk.radii),
+            law=pk.contact_law,
+            pressure=pk.pressure,
+        )
         info = newton(st, roundoff_test=test)
         assert info.converged and info.residual <= 10 * info.floor, (test, info)
         assert info.history[0] > 1e3 * info.residual  # it did polish
@@ -336,8 +359,14 @@ def test_newton_roundoff_tests_both_reach_the_floor():
         newton(st, roundoff_test="l1")
     with pytest.raises(ValueError, match="pinched"):
         newton(st, pinched="ignore")
-    st = EnthalpyState(x=np.array(pk.positions) + 1e-7 * rng.standard_normal((pk.n, 2)), scale=float(pk.box[0]),
-                       cell0=np.eye(2), radii=np.array(pk.radii), law=pk.contact_law, pressure=pk.pressure)
+    st = EnthalpyState(
+        x=np.array(pk.positions) + 1e-7 * rng.standard_normal((pk.n, 2)),
+        scale=float(pk.box[0]),
+        cell0=np.eye(2),
+        radii=np.array(pk.radii),
+        law=pk.contact_law,
+        pressure=pk.pressure,
+    )
     info = newton(st, roundoff_test="max", pinched="backbone")  # jam's last resort on an ordinary packing
     assert info.converged and info.residual <= 10 * info.floor
 
@@ -348,10 +377,12 @@ def test_packing_bytes_do_not_depend_on_the_thread_count():
     import subprocess
     import sys
 
-    code = ("import hashlib, granresp; pk = granresp.jam(500, 1e-2, seed=3); "
-            "s = granresp.jam(64, 1e-4, seed=4, box='shear'); "
-            "print(hashlib.sha256(pk.positions.tobytes() + pk.box.tobytes() + s.positions.tobytes()"
-            " + s.box.tobytes()).hexdigest())")
+    code = (
+        "import hashlib, granresp; pk = granresp.jam(500, 1e-2, seed=3); "
+        "s = granresp.jam(64, 1e-4, seed=4, box='shear'); "
+        "print(hashlib.sha256(pk.positions.tobytes() + pk.box.tobytes() + s.positions.tobytes()"
+        " + s.box.tobytes()).hexdigest())"
+    )
     out = {}
     for threads in ("1", "2"):
         env = dict(os.environ, OPENBLAS_NUM_THREADS=threads, OMP_NUM_THREADS=threads, MKL_NUM_THREADS=threads)
@@ -374,8 +405,14 @@ def test_escape_saddle_steps_down_the_negative_mode():
     sq = granresp.Packing(positions=pos, radii=np.full(n * n, 0.5), box=(n * a, n * a), law="overlap", alpha=2)
     assert sq.relative_residual < 1e-12 and granresp.stability(sq).n_negative > 0
     for pk, saddle in ((sq, True), (granresp.jam(64, 1e-3, seed=1), False)):
-        st = EnthalpyState(x=np.array(pk.positions), scale=float(pk.box[0]), cell0=np.eye(2),
-                           radii=np.array(pk.radii), law=pk.contact_law, pressure=pk.pressure)
+        st = EnthalpyState(
+            x=np.array(pk.positions),
+            scale=float(pk.box[0]),
+            cell0=np.eye(2),
+            radii=np.array(pk.radii),
+            law=pk.contact_law,
+            pressure=pk.pressure,
+        )
         x0 = st.x.copy()
         assert escape_saddle(st) is saddle
         moved = pk.replace(positions=st.x)

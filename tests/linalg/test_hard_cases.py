@@ -12,19 +12,24 @@ must be reported, never "solved".
 import math
 import warnings
 
+import ensembles as E
 import numpy as np
 import pytest
 
-import ensembles as E
 import granresp
 from granresp.core.errors import UnstablePackingError
-from granresp.linalg.hessian import dof_index, dynamical_matrix
 from granresp.jamming.newton import polish
+from granresp.linalg.conditioning import (
+    EPS,
+    ShearUnstableWarning,
+    extended_precision_moduli,
+    extended_precision_residual,
+    spectrum,
+    stability,
+)
+from granresp.linalg.hessian import dof_index, dynamical_matrix
 from granresp.response.moduli import elastic_moduli
 from granresp.response.quasistatic import respond
-from granresp.linalg.conditioning import (EPS, ShearUnstableWarning, extended_precision_moduli,
-                                extended_precision_residual, spectrum, stability)
-
 
 pytestmark = pytest.mark.hard
 # -- helpers ---------------------------------------------------------------------------------
@@ -73,7 +78,7 @@ def _full_check(pk, amg=True):
     H = dynamical_matrix(pk.backbone, dof_index(free))
     load = granresp.PointForce(force=(0.3, -1.0), boundary="periodic")
     resp = {}
-    for solver in (("direct", "amg") if amg else ("direct",)):
+    for solver in ("direct", "amg") if amg else ("direct",):
         r = respond(pk, load, solver=solver, tol=1e-12)
         _finite(r)
         u = r.u[free].ravel()
@@ -157,6 +162,7 @@ def _tangent_disk(pk, rattler, want_half_plane, overlap):
 
 # -- packings ------------------------------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def hertz_1e6(seed_set):
     """N = 64 Hertz at 1e-6 with rattler cages to play with (the first such seed of the set)."""
@@ -170,6 +176,7 @@ def tiny(seed_set):
 
 
 # -- near jamming --------------------------------------------------------------------------------
+
 
 @pytest.mark.ensemble
 @pytest.mark.parametrize("law, p, n", E.NEAR_JAMMING)
@@ -293,8 +300,16 @@ def test_shear_unstable_fixed_box_packing_is_flagged(seed_set):
         dH = []
         for s in (gam, -gam):
             F = np.eye(2) + s * e
-            q = polish(granresp.Packing(positions=pk.positions @ F.T, radii=pk.radii, box=F @ pk.cell, law=pk.law,
-                                        alpha=pk.alpha, epsilon=pk.epsilon))
+            q = polish(
+                granresp.Packing(
+                    positions=pk.positions @ F.T,
+                    radii=pk.radii,
+                    box=F @ pk.cell,
+                    law=pk.law,
+                    alpha=pk.alpha,
+                    epsilon=pk.epsilon,
+                )
+            )
             dH.append(q.energy + pk.pressure * q.area - H0)
         return (dH[0] + dH[1]) / (4 * pk.area * gam**2)
 
@@ -324,6 +339,7 @@ def test_G_min_of_the_triangular_crystal_is_analytic():
 
 
 # -- rattlers and contacts at round-off ----------------------------------------------------------------
+
 
 @pytest.mark.ensemble
 def test_half_plane_three_contact_rattler_changes_nothing(hertz_1e6):
@@ -376,7 +392,7 @@ def test_contacts_with_round_off_overlaps(law, p, hertz_1e6, seed_set):
     load = granresp.Compression(gamma)
     una = respond(pk, load, solver="direct").u_nonaffine  # rattler r: zero row
     nb = np.where(c.i[mine] == r, c.j[mine], c.i[mine])
-    n = c.n[mine] * np.where(c.i[mine] == r, 1.0, -1.0)[:, None]      # from r towards each neighbour
+    n = c.n[mine] * np.where(c.i[mine] == r, 1.0, -1.0)[:, None]  # from r towards each neighbour
     k = c.k[mine]
     # stretch of each new spring: affine e.d (d = r n, minimum image) plus the relative non-affine
     # move, with r's own non-affine move w the least-squares best for its three springs
@@ -384,7 +400,7 @@ def test_contacts_with_round_off_overlaps(law, p, hertz_1e6, seed_set):
     A = np.einsum("c,ca,cb->ab", k, n, n)
     w = np.linalg.solve(A, np.einsum("c,ca,c->a", k, n, s_aff + np.einsum("ca,ca->c", una[nb], n)))
     stretch = s_aff + np.einsum("ca,ca->c", una[nb] - w, n)
-    bound = np.sum(k * stretch**2) / (q.area * gamma**2)   # K = 2 dE / (A gamma^2), dE = sum k s^2 / 2
+    bound = np.sum(k * stretch**2) / (q.area * gamma**2)  # K = 2 dE / (A gamma^2), dE = sum k s^2 / 2
     assert 0 < m.K - base.K <= bound * (1 + 1e-6)
 
 
@@ -407,9 +423,14 @@ def test_many_rattlers_change_nothing(hertz_1e6):
         if len(extra) >= pk.n // 2:
             break
     assert len(extra) >= 10
-    q = granresp.Packing(positions=np.vstack(pos + [np.array([e[0] for e in extra])]),
-                         radii=np.concatenate(rad + [np.array([e[1] for e in extra])]), box=pk.box, law=pk.law,
-                         alpha=pk.alpha, epsilon=pk.epsilon)
+    q = granresp.Packing(
+        positions=np.vstack(pos + [np.array([e[0] for e in extra])]),
+        radii=np.concatenate(rad + [np.array([e[1] for e in extra])]),
+        box=pk.box,
+        law=pk.law,
+        alpha=pk.alpha,
+        epsilon=pk.epsilon,
+    )
     assert q.n_rattlers == pk.n_rattlers + len(extra)
     assert q.n_rattlers / q.n > 0.1
     a, b = _quiet_moduli(pk, solver="direct"), _quiet_moduli(q, solver="direct")
@@ -423,6 +444,7 @@ def _min_image_vec(pk, v):
 
 
 # -- cells -------------------------------------------------------------------------------------
+
 
 @pytest.mark.ensemble
 def test_elongated_and_strongly_sheared_cells_give_the_same_solid(seed_set):
@@ -467,6 +489,7 @@ def test_replica_with_a_negative_acoustic_tensor_is_a_saddle(seed_set):
 
 # -- precision of the contact geometry ---------------------------------------------------------
 
+
 def test_overlaps_keep_full_relative_precision_down_to_round_off():
     """Overlaps against 60-digit decimal arithmetic on the same float64 centres, radii and cell
     (sheared, with image shifts): a few eps relative for |delta| from 1e-2 down to ~1e-15 of a diameter,
@@ -493,8 +516,10 @@ def test_overlaps_keep_full_relative_precision_down_to_round_off():
     D = Decimal
     exact = np.empty(m)
     for k in range(m):
-        d = [D(pos[j[k], a]) - D(pos[i[k], a]) - sum(D(int(shift[k, b])) * D(cell[a, b]) for b in range(2))
-             for a in range(2)]
+        d = [
+            D(pos[j[k], a]) - D(pos[i[k], a]) - sum(D(int(shift[k, b])) * D(cell[a, b]) for b in range(2))
+            for a in range(2)
+        ]
         exact[k] = float(D(ri[k]) + D(rj[k]) - (d[0] * d[0] + d[1] * d[1]).sqrt())
         assert abs(float(d[0]) - hi[k, 0]) <= np.spacing(abs(hi[k, 0]))  # hi is d correctly rounded
     assert np.all(exact != 0)  # (rounding x_j may turn the tiniest overlaps into gaps: also fine)
@@ -506,8 +531,9 @@ def test_overlaps_keep_full_relative_precision_down_to_round_off():
 
 
 def test_no_backbone_and_bad_matrices_are_clear_errors():
-    gas = granresp.Packing(positions=np.random.default_rng(0).uniform(0, 20, (30, 2)), radii=np.full(30, 0.1),
-                           box=(20.0, 20.0))
+    gas = granresp.Packing(
+        positions=np.random.default_rng(0).uniform(0, 20, (30, 2)), radii=np.full(30, 0.1), box=(20.0, 20.0)
+    )
     with pytest.raises(UnstablePackingError, match="rattler"):
         stability(gas)
     with pytest.raises(ValueError, match="square"):

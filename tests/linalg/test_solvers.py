@@ -1,10 +1,10 @@
 """The solver layer: orderings, inertia check, AMG options, convergence errors (fast)."""
 
+import ensembles as E
 import numpy as np
 import pytest
 import scipy.sparse as sp
 
-import ensembles as E
 import granresp
 from granresp.core.errors import ConvergenceError, UnstablePackingError
 from granresp.linalg.hessian import dof_index, dynamical_matrix
@@ -34,9 +34,15 @@ def _have_pymetis():
     return True
 
 
-@pytest.mark.parametrize("ordering", ["auto", "mmd", "levelset",
-                                      pytest.param("metis", marks=pytest.mark.skipif(not _have_pymetis(),
-                                                                                     reason="pymetis not installed"))])
+@pytest.mark.parametrize(
+    "ordering",
+    [
+        "auto",
+        "mmd",
+        "levelset",
+        pytest.param("metis", marks=pytest.mark.skipif(not _have_pymetis(), reason="pymetis not installed")),
+    ],
+)
 def test_direct_orderings_agree(matrices, ordering):
     A, b = matrices["Hk"], matrices["rhs"]
     ref = np.linalg.solve(A.toarray(), b)
@@ -55,7 +61,9 @@ def test_nested_dissection_is_a_block_permutation(matrices):
 
 @pytest.mark.parametrize("ordering", ["mmd", "levelset"])
 def test_direct_detects_indefinite(matrices, ordering):
-    A = matrices["Hk"] - 2 * sp.eye(matrices["Hk"].shape[0]) * float(np.sort(np.linalg.eigvalsh(matrices["Hk"].toarray()))[0])
+    A = matrices["Hk"] - 2 * sp.eye(matrices["Hk"].shape[0]) * float(
+        np.sort(np.linalg.eigvalsh(matrices["Hk"].toarray()))[0]
+    )
     with pytest.raises(UnstablePackingError, match="negative"):
         DirectSolver(A.tocsr(), ordering=ordering)
 
@@ -65,8 +73,9 @@ def test_unstressed_part_recovers_spring_network(matrices):
     assert abs(unstressed_part(H) - H0).max() <= 1e-12 * abs(H0).max()
 
 
-@pytest.mark.parametrize("opts", [{}, {"precond_matrix": "unstressed"}, {"deflate": 4}, {"blocksize": 2},
-                                  {"smooth": "jacobi"}])
+@pytest.mark.parametrize(
+    "opts", [{}, {"precond_matrix": "unstressed"}, {"deflate": 4}, {"blocksize": 2}, {"smooth": "jacobi"}]
+)
 def test_amg_variants_agree_with_direct(matrices, opts):
     A, b, B = matrices["Hk"], matrices["rhs"], matrices["B"]
     ref, _ = DirectSolver(A).solve(b)
@@ -117,6 +126,7 @@ def test_amg_restarts_while_the_true_residual_misses_tol(matrices, monkeypatch):
         x = orig(b_, tol, x0, res)
         calls.append(x0 is None)
         return x + 1e-9 * np.abs(x).max() if len(calls) == 1 else x
+
     monkeypatch.setattr(s, "_krylov", drifting)
     x, info = s.solve(b, tol=1e-12)
     assert info.converged and info.residual <= 1e-12 and calls == [True, False]

@@ -1,7 +1,7 @@
+import ensembles as E
 import numpy as np
 import pytest
 
-import ensembles as E
 import granresp
 from granresp.core.lattices import triangular_crystal
 from granresp.response.local import Inflation, PointForce, default_particle, distances_from
@@ -160,17 +160,16 @@ def test_crossover_length_interpolates_the_half_rise_in_log_r():
         edges = ring_edges(10000, {"bins": bins, "spacing": spacing})
         assert edges[0] == 1.0 and edges[-1] == pytest.approx(40.0)
         r = 0.5 * (edges[1:] + edges[:-1])
-        y = 1.0 - np.exp(-r / ell)                      # target h r^2 / A with A = 1
+        y = 1.0 - np.exp(-r / ell)  # target h r^2 / A with A = 1
         count = np.full(len(r), 4.0)
         # two values per ring, +-h about a zero mean: RMS h exactly
         h = y / r**2
-        st = RingStats(edges=edges, count=count, sum=np.zeros(len(r)), sumsq=count * h**2, delta_z=0.5,
-                       realisations=1)
+        st = RingStats(edges=edges, count=count, sum=np.zeros(len(r)), sumsq=count * h**2, delta_z=0.5, realisations=1)
         assert np.allclose(st.h, h)
         got = crossover_length(st, 1.0, 1.0)
         assert got == pytest.approx(ell * np.log(2.0), rel=0.06 if spacing == "log" else 0.03), spacing
-    assert np.isnan(crossover_length(st, 1.0, 5.0))      # never reaches half of 5
-    assert crossover_length(st, 1.0, 1e-3) == st.r[0]    # already there in the first ring
+    assert np.isnan(crossover_length(st, 1.0, 5.0))  # never reaches half of 5
+    assert crossover_length(st, 1.0, 1e-3) == st.r[0]  # already there in the first ring
 
 
 @pytest.mark.parametrize("beta", [0.5, 1.0, 1.5])
@@ -180,8 +179,9 @@ def test_collapse_exponent_recovers_a_known_scaling(beta):
     rng = np.random.default_rng(1)
     r = np.geomspace(1.0, 400.0, 24)  # the curves must overlap after the shift (here 20x at beta = 1.5)
     F = lambda x: 1.0 / (1.0 + x**2)  # noqa: E731  flat, then 1/x^2
-    curves = [(dz, r, F(r * dz**beta / 3.0) * np.exp(0.02 * rng.standard_normal(r.size)))
-              for dz in (1.5, 0.8, 0.4, 0.2)]
+    curves = [
+        (dz, r, F(r * dz**beta / 3.0) * np.exp(0.02 * rng.standard_normal(r.size))) for dz in (1.5, 0.8, 0.4, 0.2)
+    ]
     b, m = collapse_exponent(curves)
     assert b == pytest.approx(beta, abs=0.05) and m < 0.01
     with pytest.raises(ValueError, match="two curves"):

@@ -1,10 +1,10 @@
 import json
 import math
 
+import ensembles as E
 import numpy as np
 import pytest
 
-import ensembles as E
 import granresp
 from granresp.core.lattices import triangular_crystal
 from granresp.response.loads import Compression, PureShear, SimpleShear
@@ -50,8 +50,9 @@ def test_reference_jambashbulk_sheared_cell(reference_dir):
     p = granresp.Packing.load(reference_dir / "jambashbulk_overlap_N64_P1e-2.npz")
     ref = json.loads((reference_dir / "jambashbulk_overlap_N64_P1e-2.json").read_text())["jambashbulk_c_pure_energy"]
     C = elastic_moduli(p).C
-    mine = dict(c1=C[0, 0, 0, 0], c2=C[1, 1, 1, 1], c3=C[0, 1, 0, 1], c4=C[0, 0, 1, 1], c5=C[0, 0, 0, 1],
-                c6=C[1, 1, 0, 1])
+    mine = dict(
+        c1=C[0, 0, 0, 0], c2=C[1, 1, 1, 1], c3=C[0, 1, 0, 1], c4=C[0, 0, 1, 1], c5=C[0, 0, 0, 1], c6=C[1, 1, 0, 1]
+    )
     scale = max(abs(v) for v in ref.values())
     for key, v in mine.items():
         assert v == pytest.approx(ref[key], abs=1e-12 * scale), key
@@ -76,14 +77,16 @@ def test_rotation_covariance_and_translation_invariance(jammed):
     m = elastic_moduli(jammed)
     th = 0.37
     Q = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
-    rot = granresp.Packing(positions=jammed.positions @ Q.T, radii=jammed.radii, box=Q @ jammed.cell,
-                           law=jammed.law, alpha=jammed.alpha)
+    rot = granresp.Packing(
+        positions=jammed.positions @ Q.T, radii=jammed.radii, box=Q @ jammed.cell, law=jammed.law, alpha=jammed.alpha
+    )
     mr = elastic_moduli(rot)
     Crot = np.einsum("ai,bj,ck,dl,ijkl->abcd", Q, Q, Q, Q, m.C)
     assert np.abs(mr.C - Crot).max() <= 1e-9 * np.abs(m.C).max()
     assert mr.K == pytest.approx(m.K, rel=1e-10)
-    moved = granresp.Packing(positions=jammed.positions + [3.3, -1.7], radii=jammed.radii, box=jammed.box,
-                             law=jammed.law, alpha=jammed.alpha)
+    moved = granresp.Packing(
+        positions=jammed.positions + [3.3, -1.7], radii=jammed.radii, box=jammed.box, law=jammed.law, alpha=jammed.alpha
+    )
     assert np.abs(elastic_moduli(moved).C - m.C).max() <= 1e-9 * np.abs(m.C).max()
 
 
@@ -91,8 +94,9 @@ def test_rotation_covariance_and_translation_invariance(jammed):
 def test_rattlers_removed_by_hand_change_nothing(seed_set):
     jammed = E.SEARCHES["rattlers_128"].packing(seed_set)
     keep = ~jammed.rattlers
-    q = granresp.Packing(positions=jammed.positions[keep], radii=jammed.radii[keep], box=jammed.box,
-                         law=jammed.law, alpha=jammed.alpha)
+    q = granresp.Packing(
+        positions=jammed.positions[keep], radii=jammed.radii[keep], box=jammed.box, law=jammed.law, alpha=jammed.alpha
+    )
     assert q.n_rattlers == 0
     a, b = elastic_moduli(jammed), elastic_moduli(q)
     assert np.abs(a.C - b.C).max() <= 1e-10 * np.abs(a.C).max()

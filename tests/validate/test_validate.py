@@ -4,22 +4,44 @@ import json
 import math
 import re
 
+import ensembles as E
 import numpy as np
 import pytest
-
-import ensembles as E
 
 from granresp.validate.statistics import bootstrap, check_range, check_within, loglog_slope
 
 # every claim the smoke mode must produce (its ensemble is large enough for each of them)
 SMOKE_CLAIMS = {
-    "K_exp_global", "G_exp_global", "K_exp_pointfit", "G_exp_pointfit", "K_fit_over_global", "G_fit_over_global",
-    "dz_exp", "dz_overlap_exp", "GK_dz_exp", "alpha_shear_flat_high_p", "alpha_comp_peak_pi_high_p",
-    "alpha_simple_shear_peak_half_pi_low_p", "alpha_compression_peak_half_pi_low_p", "alpha_simple_shear_peak_grows",
-    "alpha_compression_peak_grows", "peak_width_simple_shear", "peak_width_compression", "u_perp_simple_shear",
-    "u_par_simple_shear", "u_perp_compression", "u_par_compression", "fig3a_residual", "ring_collapse_exp",
+    "K_exp_global",
+    "G_exp_global",
+    "K_exp_pointfit",
+    "G_exp_pointfit",
+    "K_fit_over_global",
+    "G_fit_over_global",
+    "dz_exp",
+    "dz_overlap_exp",
+    "GK_dz_exp",
+    "alpha_shear_flat_high_p",
+    "alpha_comp_peak_pi_high_p",
+    "alpha_simple_shear_peak_half_pi_low_p",
+    "alpha_compression_peak_half_pi_low_p",
+    "alpha_simple_shear_peak_grows",
+    "alpha_compression_peak_grows",
+    "peak_width_simple_shear",
+    "peak_width_compression",
+    "u_perp_simple_shear",
+    "u_par_simple_shear",
+    "u_perp_compression",
+    "u_par_compression",
+    "fig3a_residual",
+    "ring_collapse_exp",
     "ring_plateau_exp",
-    "lstar_exp", "harmonic_K_exp", "harmonic_G_exp", "unstressed_GK_dz", "crystal_K_exp", "crystal_GK_exp",
+    "lstar_exp",
+    "harmonic_K_exp",
+    "harmonic_G_exp",
+    "unstressed_GK_dz",
+    "crystal_K_exp",
+    "crystal_GK_exp",
 }
 
 
@@ -34,7 +56,7 @@ def _table_rows(text):
     lines = text.splitlines()
     start = next(k for k, ln in enumerate(lines) if ln.startswith("| # | claim"))
     rows = []
-    for ln in lines[start + 2:]:
+    for ln in lines[start + 2 :]:
         if not ln.startswith("|"):
             break
         rows.append([c.strip() for c in ln.strip("|").split(" | ")])
@@ -54,11 +76,11 @@ def test_smoke_report_has_every_claim_with_finite_numbers(smoke):
     assert len(rows) == len(claims)
     for row, c in zip(rows, claims):
         assert len(row) == 8, row
-        assert math.isfinite(float(row[3])), row       # ours
+        assert math.isfinite(float(row[3])), row  # ours
         assert row[7] in ("**pass**", "**FAIL**"), row
-        assert re.search(r"N = \d+", row[5]), row       # N, pressures, realisations stated
+        assert re.search(r"N = \d+", row[5]), row  # N, pressures, realisations stated
         assert math.isfinite(c["value"])
-        if c["key"] != "fig3a_residual":                # the only row without a bootstrap
+        if c["key"] != "fig3a_residual":  # the only row without a bootstrap
             lo, hi = c["ci"]
             assert math.isfinite(lo) and math.isfinite(hi) and lo <= hi, c
     assert E.smoke_defects(out)["nonfinite_values"] == [] and E.smoke_defects(out)["bad_intervals"] == []
@@ -119,7 +141,7 @@ def test_bootstrap_interval_covers_the_true_exponent():
     p = np.geomspace(1e-5, 1e-1, 5)
     widths = []
     for n in (4, 64):
-        y = [pk ** 0.7 * (1 + 0.2 * rng.standard_normal(n)) for pk in p]
+        y = [pk**0.7 * (1 + 0.2 * rng.standard_normal(n)) for pk in p]
 
         def stat(idx):
             return loglog_slope(p, [yk[i].mean() for yk, i in zip(y, idx)])
@@ -180,7 +202,7 @@ def test_a_packing_that_cannot_be_jammed_is_reported_and_the_rest_kept(tmp_path,
     R = Runner(workers=1, scheduler=None, quiet=True)
     keep = lambda fs: files_scene(tmp_path / "h" / "kept", fs, "kept", True)  # noqa: E731
     P = R.run(sc, "harmonic p=1e-02", keep_jammed=keep)
-    assert P is not None and len(P.units) == 2                       # seeds 0 and 2
+    assert P is not None and len(P.units) == 2  # seeds 0 and 2
     assert len(stage_values(P, "moduli")) == 2
     msg = R.failures["harmonic p=1e-02"]
     assert "1 of 3 packings could not be made" in msg and "p=1e-02/s1" in msg and "could not balance" in msg
@@ -197,9 +219,9 @@ def test_peak_growth_is_finite_when_the_high_pressure_window_is_empty():
     nb = 20
     mid = np.zeros(nb)
     mid[nb // 2] = 30.0
-    mid[0] = 70.0                                  # 30% of 100 contacts at π/2 (bin centre 0.525 π)
+    mid[0] = 70.0  # 30% of 100 contacts at π/2 (bin centre 0.525 π)
     edge = np.zeros(nb)
-    edge[-1] = 50.0                                # all 50 contacts near π
+    edge[-1] = 50.0  # all 50 contacts near π
     lo = {"compression": [{"alpha_counts": mid}]}
     hi = {"compression": [{"alpha_counts": edge}, {"alpha_counts": mid}]}
     assert _peak_growth(lo, hi, "compression", [0], [0]) == pytest.approx(0.3 / (0.5 / 50))

@@ -22,8 +22,8 @@ import pytest
 
 from granresp.workflow.cache import Cache
 from granresp.workflow.planner import plan
-from granresp.workflow.scene import load_scene
 from granresp.workflow.runner import run_scene
+from granresp.workflow.scene import load_scene
 from granresp.workflow.stages import STAGES
 
 pytestmark = pytest.mark.hard
@@ -64,8 +64,13 @@ def reference(tmp_path_factory):
 
 def _start(scene_file, workers):
     env = {**os.environ, "MPLBACKEND": "Agg", "OMP_NUM_THREADS": "1"}
-    return subprocess.Popen([sys.executable, "-m", "granresp.cli", "-q", "run", str(scene_file), "--workers",
-                             str(workers)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    return subprocess.Popen(
+        [sys.executable, "-m", "granresp.cli", "-q", "run", str(scene_file), "--workers", str(workers)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
 
 
 def _wait_for(proc, cache_root, n_done, timeout=120.0):
@@ -166,7 +171,7 @@ def test_stale_temporaries_of_killed_writers_are_swept(tmp_path):
     old = entry.parent / f".{entry.name}.dead.tmp"
     old.write_bytes(b"half an entry")
     os.utime(old, (time.time() - 7200, time.time() - 7200))
-    fresh = entry.parent / f".{entry.name}.live.tmp"   # a concurrent writer's, still in progress
+    fresh = entry.parent / f".{entry.name}.live.tmp"  # a concurrent writer's, still in progress
     fresh.write_bytes(b"being written")
     assert cache.get("moduli", "k" * 32) == (True, {"K": 1.0})
     assert cache.sweep() == 1
@@ -182,8 +187,12 @@ def test_dask_worker_killed_mid_ensemble_is_retried_and_nothing_recomputed(tmp_p
     f = _scene_file(tmp_path, "dask")
     root = tmp_path / "dask" / "cache"
     box = {}
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
         pids = list(client.run(os.getpid).values())
 
         def go():

@@ -28,28 +28,55 @@ realisations = 2
 """
 
 
-@pytest.mark.parametrize("body, path, allowed", [
-    ("[packings]\nn = 32\npressures = [1e-2]\nsize = 3\n[observables]\nmoduli = true\n", "packings.size", "allowed:"),
-    ("[packings]\nn = \"many\"\npressures = [1e-2]\n[observables]\nmoduli = true\n", "packings.n", "an integer"),
-    ("[packings]\nn = 32\npressures = [1e-2]\nlaw = \"lj\"\n[observables]\nmoduli = true\n", "packings.law",
-     "'hertz'"),
-    ("[packings]\nn = 32\npressures = [1e-2]\n[[loads]]\ntype = \"point_force\"\ndR = 1.0\n[observables]\n"
-     "alpha = true\n", "loads[0].dR", "force"),
-    ("[packings]\nn = 32\npressures = [1e-2]\n[[loads]]\ntype = \"twist\"\n[observables]\nalpha = true\n",
-     "loads[0].type", "'inflation'"),
-    ("[packings]\nn = 32\npressures = [1e-2]\n[observables]\nrings = true\n", "observables.rings", "inflation"),
-    ("[packings]\nn = 32\npressures = [1e-2]\n[[loads]]\ntype = \"inflation\"\n[observables]\n"
-     "rings = { spacing = \"cubic\" }\n", "observables.rings.spacing", "'log'"),
-    ("[scene]\ncache = 3\n[packings]\nn = 32\npressures = [1e-2]\n[observables]\nmoduli = true\n", "scene.cache",
-     "string"),
-    ("[packings]\nn = 32\npressures = [1e-2]\nfiles = [\"a.npz\"]\n[observables]\nmoduli = true\n",
-     "packings.", "cannot be combined"),
-    ("[packings]\nn = 32\npressures = [1e-2]\n[observables]\nmoduli = 3\n", "observables.moduli", "true/false"),
-    ("[packings]\nn = 32\npressures = [1e-2]\n[observables]\n", "observables", "at least one"),
-    ("[packings]\nn = 32\npressures = [1e-2]\n[observables]\nalpha = true\n", "observables.alpha", "loads"),
-    ("[packings]\nn = 32\npressures = [-1e-2]\n[observables]\nmoduli = true\n", "packings.pressures", "> 0"),
-    ("[packing]\nn = 32\n", "packing", "allowed"),
-])
+@pytest.mark.parametrize(
+    "body, path, allowed",
+    [
+        (
+            "[packings]\nn = 32\npressures = [1e-2]\nsize = 3\n[observables]\nmoduli = true\n",
+            "packings.size",
+            "allowed:",
+        ),
+        ('[packings]\nn = "many"\npressures = [1e-2]\n[observables]\nmoduli = true\n', "packings.n", "an integer"),
+        (
+            '[packings]\nn = 32\npressures = [1e-2]\nlaw = "lj"\n[observables]\nmoduli = true\n',
+            "packings.law",
+            "'hertz'",
+        ),
+        (
+            '[packings]\nn = 32\npressures = [1e-2]\n[[loads]]\ntype = "point_force"\ndR = 1.0\n[observables]\n'
+            "alpha = true\n",
+            "loads[0].dR",
+            "force",
+        ),
+        (
+            '[packings]\nn = 32\npressures = [1e-2]\n[[loads]]\ntype = "twist"\n[observables]\nalpha = true\n',
+            "loads[0].type",
+            "'inflation'",
+        ),
+        ("[packings]\nn = 32\npressures = [1e-2]\n[observables]\nrings = true\n", "observables.rings", "inflation"),
+        (
+            '[packings]\nn = 32\npressures = [1e-2]\n[[loads]]\ntype = "inflation"\n[observables]\n'
+            'rings = { spacing = "cubic" }\n',
+            "observables.rings.spacing",
+            "'log'",
+        ),
+        (
+            "[scene]\ncache = 3\n[packings]\nn = 32\npressures = [1e-2]\n[observables]\nmoduli = true\n",
+            "scene.cache",
+            "string",
+        ),
+        (
+            '[packings]\nn = 32\npressures = [1e-2]\nfiles = ["a.npz"]\n[observables]\nmoduli = true\n',
+            "packings.",
+            "cannot be combined",
+        ),
+        ("[packings]\nn = 32\npressures = [1e-2]\n[observables]\nmoduli = 3\n", "observables.moduli", "true/false"),
+        ("[packings]\nn = 32\npressures = [1e-2]\n[observables]\n", "observables", "at least one"),
+        ("[packings]\nn = 32\npressures = [1e-2]\n[observables]\nalpha = true\n", "observables.alpha", "loads"),
+        ("[packings]\nn = 32\npressures = [-1e-2]\n[observables]\nmoduli = true\n", "packings.pressures", "> 0"),
+        ("[packing]\nn = 32\n", "packing", "allowed"),
+    ],
+)
 def test_validation_errors(tmp_path, capsys, body, path, allowed):
     f = write(tmp_path, body)
     with pytest.raises(SceneError) as e:
@@ -76,21 +103,31 @@ def _kinds(body, tmp_path):
 def test_minimal_stage_sets(tmp_path):
     assert _kinds("[observables]\nmoduli = true\n", tmp_path) == {"packing", "contacts", "system", "moduli", "plot"}
     assert _kinds("[observables]\ndelta_z = true\n", tmp_path) == {"packing", "contacts", "plot"}
-    dist = _kinds("[[loads]]\ntype = \"simple_shear\"\n[[loads]]\ntype = \"compression\"\n"
-                  "[observables]\nalpha = true\nu_perp = true\n", tmp_path)
+    dist = _kinds(
+        '[[loads]]\ntype = "simple_shear"\n[[loads]]\ntype = "compression"\n'
+        "[observables]\nalpha = true\nu_perp = true\n",
+        tmp_path,
+    )
     assert dist == {"packing", "contacts", "system", "response", "plot"}
-    rings = _kinds("[[loads]]\ntype = \"inflation\"\n[observables]\nrings = true\n", tmp_path)
+    rings = _kinds('[[loads]]\ntype = "inflation"\n[observables]\nrings = true\n', tmp_path)
     assert rings == {"packing", "contacts", "system", "response", "rings", "plot"}
-    fields = _kinds("[[loads]]\ntype = \"point_force\"\n[observables]\nfields = true\n", tmp_path)
+    fields = _kinds('[[loads]]\ntype = "point_force"\n[observables]\nfields = true\n', tmp_path)
     assert fields == {"packing", "contacts", "system", "response", "coarse"}
-    fit = _kinds("[[loads]]\ntype = \"point_force\"\n[observables]\npoint_fit = true\n", tmp_path)
+    fit = _kinds('[[loads]]\ntype = "point_force"\n[observables]\npoint_fit = true\n', tmp_path)
     assert fit == {"packing", "fe_fit"}
 
 
 def test_one_system_per_packing_serves_all_loads(tmp_path):
-    P = plan(load_scene(write(tmp_path, BASE.format(out=tmp_path / "o") + "[[loads]]\ntype = \"simple_shear\"\n"
-                              "[[loads]]\ntype = \"compression\"\n[[loads]]\ntype = \"pure_shear\"\n"
-                              "[observables]\nalpha = true\nmoduli = true\n")))
+    P = plan(
+        load_scene(
+            write(
+                tmp_path,
+                BASE.format(out=tmp_path / "o") + '[[loads]]\ntype = "simple_shear"\n'
+                '[[loads]]\ntype = "compression"\n[[loads]]\ntype = "pure_shear"\n'
+                "[observables]\nalpha = true\nmoduli = true\n",
+            )
+        )
+    )
     systems = [s for s in P.stages.values() if s.kind == "system"]
     assert len(systems) == len(P.units) == 2
     for s in P.stages.values():
@@ -126,8 +163,10 @@ boundary = "periodic"
 [observables]
 {obs}
 """
-OBS_ALL = "moduli = true\ndelta_z = true\nalpha = true\nu_perp = true\nrings = { bins = 6 }\n" \
-          "fields = { grid = 6, loads = [\"simple_shear\"] }"
+OBS_ALL = (
+    "moduli = true\ndelta_z = true\nalpha = true\nu_perp = true\nrings = { bins = 6 }\n"
+    'fields = { grid = 6, loads = ["simple_shear"] }'
+)
 
 
 def _scene(tmp_path, out, obs=OBS_ALL, reps=2):
@@ -181,7 +220,7 @@ def test_rerun_executes_nothing_and_resume_after_kill(tmp_path):
     assert not (tmp_path / "killed" / "results.json").exists()
     resumed = run_scene(sc, workers=1, quiet=True)
     packings = [n for n, _ in resumed.executed if n.endswith("/packing")]
-    assert len(packings) == 2   # only the two packings the killed run had not finished
+    assert len(packings) == 2  # only the two packings the killed run had not finished
     assert _values(resumed) == _values(full)
     # a truncated cache entry is detected and recomputed (and nothing else)
     cache = Cache(tmp_path / "full" / "cache")
@@ -205,10 +244,12 @@ def test_local_pool_matches_serial(tmp_path):
 def test_dask_local_cluster_matches_local_pool(tmp_path):
     distributed = pytest.importorskip("dask.distributed")
     obs = "moduli = true\nalpha = true"
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1", processes=True,
-                                  dashboard_address=None) as cluster:
-        dask = run_scene(_scene(tmp_path, tmp_path / "dk", obs=obs, reps=1), scheduler=cluster.scheduler_address,
-                         quiet=True)
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, host="127.0.0.1", processes=True, dashboard_address=None
+    ) as cluster:
+        dask = run_scene(
+            _scene(tmp_path, tmp_path / "dk", obs=obs, reps=1), scheduler=cluster.scheduler_address, quiet=True
+        )
     pool = run_scene(_scene(tmp_path, tmp_path / "pl", obs=obs, reps=1), workers=2, quiet=True)
     assert _values(dask) == _values(pool)
     assert "dask" in dask.results["provenance"]["run"]["workers"]
@@ -235,7 +276,7 @@ def test_system_factorised_once_per_packing_for_all_loads(tmp_path):
     assert {ld["name"] for ld in st.params["loads"]} == {"simple_shear", "inflation"}
     pk = granresp.jam(32, 1e-1, seed=0)
     systems = stages.run_system(pk, sc.physics, st.params["loads"], st.params["moduli"])
-    assert len(systems) == 1   # moduli, shear and periodic inflation share one factorisation
+    assert len(systems) == 1  # moduli, shear and periodic inflation share one factorisation
     stages.run_moduli(pk, sc.physics)
     for ld in st.params["loads"]:
         stages.run_response(pk, ld, sc.physics)
@@ -245,8 +286,9 @@ def test_system_factorised_once_per_packing_for_all_loads(tmp_path):
 def test_shear_stabilised_packings_from_a_scene(tmp_path):
     import warnings
 
-    body = RUN.format(out=tmp_path / "s", obs="moduli = true", reps=1).replace("realisations = 1",
-                                                                              "realisations = 1\nbox = \"shear\"")
+    body = RUN.format(out=tmp_path / "s", obs="moduli = true", reps=1).replace(
+        "realisations = 1", 'realisations = 1\nbox = "shear"'
+    )
     sc = load_scene(write(tmp_path, body, name="s.toml"))
     assert sc.packings["box"] == "shear"
     with warnings.catch_warnings():
@@ -255,12 +297,17 @@ def test_shear_stabilised_packings_from_a_scene(tmp_path):
     for v in r.results["values"]["packings"].values():
         assert v["moduli"]["G"] > 0
     # the default keeps the fixed-shape packings (and their cache keys)
-    assert load_scene(write(tmp_path, RUN.format(out=tmp_path / "i", obs="moduli = true", reps=1),
-                            name="i.toml")).packings["box"] == "isotropic"
+    assert (
+        load_scene(
+            write(tmp_path, RUN.format(out=tmp_path / "i", obs="moduli = true", reps=1), name="i.toml")
+        ).packings["box"]
+        == "isotropic"
+    )
     with pytest.raises(SceneError, match="packings.box"):
         load_scene(write(tmp_path, body.replace('box = "shear"', 'box = "free"'), name="b.toml"))
     periodic_fit = body.replace('type = "inflation"', 'type = "point_force"').replace(
-        "moduli = true", "point_fit = true")
+        "moduli = true", "point_fit = true"
+    )
     with pytest.raises(SceneError, match="rectangular"):
         load_scene(write(tmp_path, periodic_fit, name="f.toml"))
 
@@ -287,8 +334,9 @@ def test_shared_cache_reuses_ladder_rungs_bit_identically(tmp_path, monkeypatch)
     cache = tmp_path / "shared"
 
     def scene(tag, p):
-        return load_scene(write(tmp_path, LADDER.format(tag=tag, out=tmp_path / tag, cache=cache, p=p),
-                                name=f"{tag}.toml"))
+        return load_scene(
+            write(tmp_path, LADDER.format(tag=tag, out=tmp_path / tag, cache=cache, p=p), name=f"{tag}.toml")
+        )
 
     low = scene("low", "1e-4")
     assert low.cache_dir == cache

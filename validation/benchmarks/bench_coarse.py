@@ -44,10 +44,13 @@ def main():
     c = pk.backbone if len(pk.backbone) else pk.contacts  # random centres: all rattlers
     _ = pk.contacts, pk.rattlers  # contact search is the packing's cost, not coarse-graining's
     rng = np.random.default_rng(1)
-    resp = types.SimpleNamespace(u=rng.normal(size=(pk.n, 2)), contacts=c, df=rng.normal(size=len(c)),
-                                 du=rng.normal(size=(len(c), 2)))
-    print(f"N = {pk.n}, contacts = {len(pk.contacts)} (response contacts {len(c)}), grid = {a.grid}^2, "
-          f"kernel = {a.kernel}, width = 1 mean diameter, box = {pk.cell[0, 0]:.1f}")
+    resp = types.SimpleNamespace(
+        u=rng.normal(size=(pk.n, 2)), contacts=c, df=rng.normal(size=len(c)), du=rng.normal(size=(len(c), 2))
+    )
+    print(
+        f"N = {pk.n}, contacts = {len(pk.contacts)} (response contacts {len(c)}), grid = {a.grid}^2, "
+        f"kernel = {a.kernel}, width = 1 mean diameter, box = {pk.cell[0, 0]:.1f}"
+    )
     for label, r in (("static (stress, density)", None), ("static + response", resp)):
         best = np.inf
         for _ in range(a.repeat):

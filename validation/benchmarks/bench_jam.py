@@ -34,20 +34,33 @@ def _case_jam(n, p, seed, law="hertz", box="isotropic", polydispersity="uniform"
     pk = granresp.jam(n, p, law=law, seed=seed, box=box, polydispersity=polydispersity)
     dt, cpu = time.perf_counter() - t, time.process_time() - c0
     s = pk.stress / pk.pressure
-    return {"case": "jam", "N": n, "p": p, "law": law, "box": box, "polydispersity": polydispersity,
-            "seconds": dt, "cpu_seconds": cpu, "z": pk.z, "n_rattlers": pk.n_rattlers,
-            "relative_residual": pk.relative_residual, "balance_floor": pk.balance_floor,
-            "pressure_error": abs(pk.reduced_pressure / p - 1), "shear_stress": abs(s[0, 1]),
-            "normal_difference": abs(s[0, 0] - s[1, 1]), "relax_steps_last_rung": pk.metadata["relax_steps"],
-            "newton_iterations_last_rung": pk.metadata["newton_iterations"]}
+    return {
+        "case": "jam",
+        "N": n,
+        "p": p,
+        "law": law,
+        "box": box,
+        "polydispersity": polydispersity,
+        "seconds": dt,
+        "cpu_seconds": cpu,
+        "z": pk.z,
+        "n_rattlers": pk.n_rattlers,
+        "relative_residual": pk.relative_residual,
+        "balance_floor": pk.balance_floor,
+        "pressure_error": abs(pk.reduced_pressure / p - 1),
+        "shear_stress": abs(s[0, 1]),
+        "normal_difference": abs(s[0, 0] - s[1, 1]),
+        "relax_steps_last_rung": pk.metadata["relax_steps"],
+        "newton_iterations_last_rung": pk.metadata["newton_iterations"],
+    }
 
 
 def _case_contacts(n, seed):
     import numpy as np
 
     from granresp.core.contacts import find_contacts
-    from granresp.jamming.protocol import make_radii
     from granresp.core.laws import make_law
+    from granresp.jamming.protocol import make_radii
 
     rng = np.random.default_rng(seed)
     r = make_radii(n, rng=rng)
@@ -73,19 +86,42 @@ def main():
     a = ap.parse_args()
     if a.one:
         kind = a.one[0]
-        out = (_case_jam(int(a.one[1]), float(a.one[2]), a.seed, a.law, a.box, a.polydispersity) if kind == "jam"
-               else _case_contacts(int(a.one[1]), a.seed))
+        out = (
+            _case_jam(int(a.one[1]), float(a.one[2]), a.seed, a.law, a.box, a.polydispersity)
+            if kind == "jam"
+            else _case_contacts(int(a.one[1]), a.seed)
+        )
         out["peak_rss_MB"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         print(json.dumps(out))
         return
     cases = [("jam", n, p) for n in a.n for p in a.p] + [("contacts", n, 0) for n in a.contacts]
     machine = f"{platform.machine()} {platform.processor() or ''} python {platform.python_version()}"
     for kind, n, p in cases:
-        r = subprocess.run([sys.executable, __file__, "--seed", str(a.seed), "--law", a.law, "--box", a.box,
-                            "--polydispersity", a.polydispersity, "--one", kind, str(n), str(p)],
-                           capture_output=True, text=True)
-        line = r.stdout.strip().splitlines()[-1] if r.returncode == 0 else json.dumps(
-            {"case": kind, "N": n, "p": p, "error": r.stderr.strip().splitlines()[-1]})
+        r = subprocess.run(
+            [
+                sys.executable,
+                __file__,
+                "--seed",
+                str(a.seed),
+                "--law",
+                a.law,
+                "--box",
+                a.box,
+                "--polydispersity",
+                a.polydispersity,
+                "--one",
+                kind,
+                str(n),
+                str(p),
+            ],
+            capture_output=True,
+            text=True,
+        )
+        line = (
+            r.stdout.strip().splitlines()[-1]
+            if r.returncode == 0
+            else json.dumps({"case": kind, "N": n, "p": p, "error": r.stderr.strip().splitlines()[-1]})
+        )
         rec = json.loads(line)
         rec["machine"] = machine
         print(json.dumps(rec), flush=True)

@@ -44,10 +44,22 @@ def main(argv=None):
         got = [top] + decompress(top, ps[1:])
         shared["seconds"] += time.perf_counter() - t
         shared["cpu_seconds"] += time.process_time() - c
-        identical &= all(np.array_equal(x.positions, y.positions) and np.array_equal(x.box, y.box)
-                         for x, y in zip(ref, got))
-    print(json.dumps({"N": a.n, "pressures": ps, "seeds": a.seeds, "independent": indep, "shared": shared,
-                      "cpu_speedup": indep["cpu_seconds"] / shared["cpu_seconds"], "bit_identical": identical}))
+        identical &= all(
+            np.array_equal(x.positions, y.positions) and np.array_equal(x.box, y.box) for x, y in zip(ref, got)
+        )
+    print(
+        json.dumps(
+            {
+                "N": a.n,
+                "pressures": ps,
+                "seeds": a.seeds,
+                "independent": indep,
+                "shared": shared,
+                "cpu_speedup": indep["cpu_seconds"] / shared["cpu_seconds"],
+                "bit_identical": identical,
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

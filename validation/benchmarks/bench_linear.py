@@ -78,8 +78,15 @@ def tile(packing, k):
     pos = np.concatenate([x + s[None] for s in shifts])
     md = dict(packing.metadata)
     md["tiled"] = f"{k}x{k} periodic replica of an N={packing.n} packing"
-    return granresp.Packing(positions=pos, radii=np.tile(packing.radii, k * k), box=k * cell, law=packing.law,
-                            alpha=packing.alpha, epsilon=packing.epsilon, metadata=md)
+    return granresp.Packing(
+        positions=pos,
+        radii=np.tile(packing.radii, k * k),
+        box=k * cell,
+        law=packing.law,
+        alpha=packing.alpha,
+        epsilon=packing.epsilon,
+        metadata=md,
+    )
 
 
 def packing_path(directory, n, p, seed):
@@ -137,9 +144,8 @@ def run_case(case):
     if opts.pop("rotations", False):  # local rotations as extra AMG candidates (needs positions)
         import numpy as np
 
-        from granresp.linalg.solvers import AMGSolver
-
         from granresp.linalg.hessian import dof_index, dynamical_matrix
+        from granresp.linalg.solvers import AMGSolver
         from granresp.linalg.system import LinearSystem, check_packing
 
         t = time.perf_counter()
@@ -158,7 +164,8 @@ def run_case(case):
         B[0::2, 0] = B[1::2, 1] = 1.0
         solver = AMGSolver(H[keep][:, keep], B[keep], extra_candidates=(rot / np.abs(rot).max())[keep], **opts)
         pk.__dict__.setdefault("_linear_systems", {})[(True, None, method, ())] = LinearSystem(
-            free=free, dof=dof, H=H, pinned=0, keep=keep, solver=solver, prestress=True)
+            free=free, dof=dof, H=H, pinned=0, keep=keep, solver=solver, prestress=True
+        )
         pre_s = time.perf_counter() - t
     elif opts:
         sysobj = linear_system(pk, prestress=True, solver=method, **opts)
@@ -169,19 +176,49 @@ def run_case(case):
     info0 = m.solver_info
     ordering = getattr(pk.__dict__["_linear_systems"][(True, None, method, ())].solver, "ordering", None)
     setup_s = info0.setup_seconds  # the solver's own (factorisation / hierarchy / deflation)
-    base = dict(N=pk.n, N_base=case["n"], tile=case["tile"], p=case["p"], p_actual=pk.reduced_pressure, z=pk.z,
-                n_rattlers=pk.n_rattlers, seed=case["seed"], method=case["method"], method_used=info0.method, ordering=ordering,
-                load_s=load_s, moduli_s=moduli_s, moduli_tol=1e-8, moduli_iterations=info0.iterations,
-                moduli_converged=info0.converged, setup_s=setup_s, packing=os.path.basename(path))
+    base = dict(
+        N=pk.n,
+        N_base=case["n"],
+        tile=case["tile"],
+        p=case["p"],
+        p_actual=pk.reduced_pressure,
+        z=pk.z,
+        n_rattlers=pk.n_rattlers,
+        seed=case["seed"],
+        method=case["method"],
+        method_used=info0.method,
+        ordering=ordering,
+        load_s=load_s,
+        moduli_s=moduli_s,
+        moduli_tol=1e-8,
+        moduli_iterations=info0.iterations,
+        moduli_converged=info0.converged,
+        setup_s=setup_s,
+        packing=os.path.basename(path),
+    )
     for tol in case["tols"]:
         m = granresp.elastic_moduli(pk, solver=method, tol=tol, raise_on_fail=False)
         i = m.solver_info
-        out.append(dict(base, tol=tol, solve_s=i.seconds, iterations=i.iterations, residual=i.residual,
-                        converged=i.converged, K=m.K, G=m.G))
+        out.append(
+            dict(
+                base,
+                tol=tol,
+                solve_s=i.seconds,
+                iterations=i.iterations,
+                residual=i.residual,
+                converged=i.converged,
+                K=m.K,
+                G=m.G,
+            )
+        )
     peak = _rss_mb("VmHWM")
     for o in out:
-        o.update(peak_rss_MB=peak, rss_import_MB=rss0, rss_loaded_MB=rss_loaded,
-                 kB_per_particle=1024.0 * (peak - rss0) / pk.n)
+        o.update(
+            peak_rss_MB=peak,
+            rss_import_MB=rss0,
+            rss_loaded_MB=rss_loaded,
+            kB_per_particle=1024.0 * (peak - rss0) / pk.n,
+        )
     return out
 
 
@@ -190,17 +227,24 @@ def main():
     ap.add_argument("--n", type=int, nargs="+", default=[1000, 10000])
     ap.add_argument("--p", type=float, nargs="+", default=[1e-2, 1e-4, 1e-6])
     ap.add_argument("--tol", type=float, nargs="+", default=[1e-4, 1e-6, 1e-8, 1e-10, 1e-12])
-    ap.add_argument("--methods", nargs="+", default=["direct", "amg"],
-                    help="direct, amg, auto, or NAME:opt=value,... (solver options)")
+    ap.add_argument(
+        "--methods",
+        nargs="+",
+        default=["direct", "amg"],
+        help="direct, amg, auto, or NAME:opt=value,... (solver options)",
+    )
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--tile", type=int, default=1, help="replicate each packing k x k")
     ap.add_argument("--packings", default=DEFAULT_PACKINGS)
     ap.add_argument("--jam", action="store_true", help="make (and cache) missing packings")
     ap.add_argument("--timeout", type=float, default=1800.0, help="seconds per case")
     ap.add_argument("--jsonl", default=str(HERE / "bench_linear.jsonl"))
-    ap.add_argument("--blas-threads", default="1",
-                    help="OPENBLAS/OMP/MKL_NUM_THREADS of the cases (default 1: on a loaded 2-core machine "
-                         "threaded BLAS turns AMG's tiny dots and coarse solves into 10-20 ms waits)")
+    ap.add_argument(
+        "--blas-threads",
+        default="1",
+        help="OPENBLAS/OMP/MKL_NUM_THREADS of the cases (default 1: on a loaded 2-core machine "
+        "threaded BLAS turns AMG's tiny dots and coarse solves into 10-20 ms waits)",
+    )
     ap.add_argument("--one", help=argparse.SUPPRESS)
     args = ap.parse_args()
 
@@ -234,37 +278,72 @@ def main():
                     load = os.getloadavg()[0]
                 except OSError:
                     pass
-                case = dict(n=n, p=p, seed=args.seed, tile=args.tile, packings=args.packings, method=spec,
-                            tols=sorted(args.tol, reverse=True))
+                case = dict(
+                    n=n,
+                    p=p,
+                    seed=args.seed,
+                    tile=args.tile,
+                    packings=args.packings,
+                    method=spec,
+                    tols=sorted(args.tol, reverse=True),
+                )
                 t = time.perf_counter()
                 try:
                     env = dict(os.environ)
                     if args.blas_threads:
                         for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
                             env[var] = str(args.blas_threads)
-                    r = subprocess.run([sys.executable, __file__, "--one", json.dumps(case)], capture_output=True,
-                                       text=True, timeout=args.timeout, env=env)
+                    r = subprocess.run(
+                        [sys.executable, __file__, "--one", json.dumps(case)],
+                        capture_output=True,
+                        text=True,
+                        timeout=args.timeout,
+                        env=env,
+                    )
                     if r.returncode != 0:
-                        raise RuntimeError(r.stderr.strip().splitlines()[-1] if r.stderr.strip() else f"rc {r.returncode}")
+                        raise RuntimeError(
+                            r.stderr.strip().splitlines()[-1] if r.stderr.strip() else f"rc {r.returncode}"
+                        )
                     res = json.loads(r.stdout.strip().splitlines()[-1])
                 except Exception as exc:  # noqa: BLE001 (recorded, the sweep goes on)
-                    res = [dict(N=n * args.tile**2, N_base=n, tile=args.tile, p=p, method=spec,
-                                error=f"{type(exc).__name__}: {exc}", wall_s=time.perf_counter() - t)]
+                    res = [
+                        dict(
+                            N=n * args.tile**2,
+                            N_base=n,
+                            tile=args.tile,
+                            p=p,
+                            method=spec,
+                            error=f"{type(exc).__name__}: {exc}",
+                            wall_s=time.perf_counter() - t,
+                        )
+                    ]
                 if spec == "direct" and "K" in res[-1]:
                     ref = (res[-1]["K"], res[-1]["G"], res[-1]["tol"])
                 for o in res:
                     if ref and "K" in o:
-                        o.update(K_ref=ref[0], G_ref=ref[1], ref=f"direct tol {ref[2]:.0e}",
-                                 err_K=abs(o["K"] / ref[0] - 1), err_G=abs(o["G"] / ref[1] - 1))
-                    o.update(machine=machine, loadavg_1min=load, blas_threads=args.blas_threads, date=time.strftime("%Y-%m-%d %H:%M"))
+                        o.update(
+                            K_ref=ref[0],
+                            G_ref=ref[1],
+                            ref=f"direct tol {ref[2]:.0e}",
+                            err_K=abs(o["K"] / ref[0] - 1),
+                            err_G=abs(o["G"] / ref[1] - 1),
+                        )
+                    o.update(
+                        machine=machine,
+                        loadavg_1min=load,
+                        blas_threads=args.blas_threads,
+                        date=time.strftime("%Y-%m-%d %H:%M"),
+                    )
                     print(json.dumps(o), flush=True)
                     with open(args.jsonl, "a") as fh:
                         fh.write(json.dumps(o) + "\n")
                 rows.extend(res)
 
     print()
-    hdr = ("| N | p | z | method | tol | setup [s] | solve 3 rhs [s] | its | residual | err K | err G "
-           "| moduli fresh [s] (its @1e-8) | peak RSS [MB] | kB/particle |")
+    hdr = (
+        "| N | p | z | method | tol | setup [s] | solve 3 rhs [s] | its | residual | err K | err G "
+        "| moduli fresh [s] (its @1e-8) | peak RSS [MB] | kB/particle |"
+    )
     print(hdr)
     print("|" + "---|" * hdr.count("|")[:-1] if False else "|" + "---|" * (hdr.count("|") - 1))
     for o in rows:
@@ -273,10 +352,12 @@ def main():
             continue
         ek = f"{o['err_K']:.1e}" if "err_K" in o else ""
         eg = f"{o['err_G']:.1e}" if "err_G" in o else ""
-        print(f"| {o['N']}{' (tiled)' if o['tile'] > 1 else ''} | {o['p']:.0e} | {o['z']:.3f} | {o['method']} "
-              f"| {o['tol']:.0e} | {o['setup_s']:.3f} | {o['solve_s']:.3f} | {o['iterations']} | {o['residual']:.1e} "
-              f"| {ek} | {eg} | {o['moduli_s']:.2f} ({o['moduli_iterations']}) | {o['peak_rss_MB']:.0f} "
-              f"| {o['kB_per_particle']:.2f} |")
+        print(
+            f"| {o['N']}{' (tiled)' if o['tile'] > 1 else ''} | {o['p']:.0e} | {o['z']:.3f} | {o['method']} "
+            f"| {o['tol']:.0e} | {o['setup_s']:.3f} | {o['solve_s']:.3f} | {o['iterations']} | {o['residual']:.1e} "
+            f"| {ek} | {eg} | {o['moduli_s']:.2f} ({o['moduli_iterations']}) | {o['peak_rss_MB']:.0f} "
+            f"| {o['kB_per_particle']:.2f} |"
+        )
 
 
 if __name__ == "__main__":

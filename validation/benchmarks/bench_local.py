@@ -16,9 +16,9 @@ import numpy as np
 
 def main(paths):
     import granresp
+    from granresp.linalg.system import linear_system
     from granresp.response.local import Inflation, PointForce, default_particle
     from granresp.response.rings import ring_stats
-    from granresp.linalg.system import linear_system
 
     for path in paths:
         pk = granresp.Packing.load(path)
@@ -35,8 +35,11 @@ def main(paths):
             edges = np.arange(0.5, rc if rc else 0.45 * float(np.min(np.diag(pk.cell))), 1.0)
             ring_stats(pk, r, p, edges)
             t_resp = time.perf_counter() - t0
-            print(f"{path}: N = {pk.n}, {boundary}: linear system {t_sys:.2f} s; point force + inflation + "
-                  f"rings {t_resp:.3f} s ({r.solver_info.method})", flush=True)
+            print(
+                f"{path}: N = {pk.n}, {boundary}: linear system {t_sys:.2f} s; point force + inflation + "
+                f"rings {t_resp:.3f} s ({r.solver_info.method})",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -41,9 +41,12 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 import granresp  # noqa: E402
-from granresp.linalg.conditioning import (ShearUnstableWarning, extended_precision_moduli,  # noqa: E402
-                                   extended_precision_residual)
 from granresp.core.errors import GranrespError  # noqa: E402
+from granresp.linalg.conditioning import (
+    ShearUnstableWarning,
+    extended_precision_moduli,  # noqa: E402
+    extended_precision_residual,
+)
 from granresp.linalg.hessian import dof_index, dynamical_matrix  # noqa: E402
 
 PRESSURES = [1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7]
@@ -54,8 +57,15 @@ def tile(pk, k):
     cell = np.asarray(pk.cell)
     sh = [a * cell[:, 0] + b * cell[:, 1] for a in range(k) for b in range(k)]
     pos = np.concatenate([pk.positions + s for s in sh])
-    return granresp.Packing(positions=pos, radii=np.tile(pk.radii, k * k), box=k * cell, law=pk.law,
-                            alpha=pk.alpha, epsilon=pk.epsilon, metadata={"tiled": f"{k}x{k} of N={pk.n}"})
+    return granresp.Packing(
+        positions=pos,
+        radii=np.tile(pk.radii, k * k),
+        box=k * cell,
+        law=pk.law,
+        alpha=pk.alpha,
+        epsilon=pk.epsilon,
+        metadata={"tiled": f"{k}x{k} of N={pk.n}"},
+    )
 
 
 def series(directory, n, law, pressures, seed, box="isotropic"):
@@ -103,8 +113,15 @@ def _finite(*objs):
 
 
 def analyse(pk, label, amg=True, ld=True, ulp_draws=3):
-    row = {"case": label, "N": pk.n, "law": pk.law, "p": pk.reduced_pressure, "n_rattlers": pk.n_rattlers,
-           "z": pk.z, "delta_z": pk.delta_z}
+    row = {
+        "case": label,
+        "N": pk.n,
+        "law": pk.law,
+        "p": pk.reduced_pressure,
+        "n_rattlers": pk.n_rattlers,
+        "z": pk.z,
+        "delta_z": pk.delta_z,
+    }
     t0 = time.perf_counter()
     rep = granresp.stability(pk)
     row.update({f"stab_{k}": v for k, v in rep.summary().items()})
@@ -119,8 +136,15 @@ def analyse(pk, label, amg=True, ld=True, ulp_draws=3):
     t0 = time.perf_counter()
     md = _moduli(pk, solver="direct", tol=1e-12)
     row["direct_seconds"] = time.perf_counter() - t0
-    row.update(K=md.K, G=md.G, G_pure=md.G_pure, G_simple=md.G_simple, G_min=md.G_min,
-               stable_to_shear=md.stable_to_shear, direct_residual=md.solver_info.residual)
+    row.update(
+        K=md.K,
+        G=md.G,
+        G_pure=md.G_pure,
+        G_simple=md.G_simple,
+        G_min=md.G_min,
+        stable_to_shear=md.stable_to_shear,
+        direct_residual=md.solver_info.residual,
+    )
     scale = max(abs(md.K), abs(md.G_pure), abs(md.G_simple))
     free = ~np.asarray(pk.rattlers)
     H = dynamical_matrix(pk.backbone, dof_index(free))
@@ -148,7 +172,9 @@ def analyse(pk, label, amg=True, ld=True, ulp_draws=3):
             ma = _moduli(pk, solver="amg", tol=1e-10)
             row["amg_seconds"] = time.perf_counter() - t0
             row["amg_iterations"] = ma.solver_info.iterations
-            row["amg_vs_direct"] = max(abs(getattr(ma, k) - getattr(md, k)) for k in ("K", "G_pure", "G_simple")) / scale
+            row["amg_vs_direct"] = (
+                max(abs(getattr(ma, k) - getattr(md, k)) for k in ("K", "G_pure", "G_simple")) / scale
+            )
             row["finite"] = _finite(md, ma)
         except GranrespError as exc:
             row["amg_error"] = str(exc)
@@ -197,15 +223,19 @@ def fmt(v, spec=".1e"):
 
 
 def table(rows):
-    head = ("| case | N | p | Δz | rattlers | point res. direct / amg | amg vs direct | λ_min | condition | "
-            "precision floor | u: ±1 ulp | balance: f64 / ld / floor | K, G: f64 vs ld | K, G: ±1 ulp | K | G | G_min | notes |")
+    head = (
+        "| case | N | p | Δz | rattlers | point res. direct / amg | amg vs direct | λ_min | condition | "
+        "precision floor | u: ±1 ulp | balance: f64 / ld / floor | K, G: f64 vs ld | K, G: ±1 ulp | K | G | G_min | notes |"
+    )
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for r in rows:
         if "problems" in r:
-            lines.append(f"| {r['case']} | {r['N']} | {r['p']:.0e} | {r['delta_z']:.3f} | {r['n_rattlers']} | – | – | "
-                         f"{fmt(r['stab_lambda_min'])} | {fmt(r['stab_condition'])} | – | "
-                         f"{fmt(r['stab_relative_residual'])} / – / {fmt(r['stab_balance_floor'])} | – | – | – | – | – | "
-                         f"{'; '.join(r['problems'])}; refused: {r.get('refused', '–')[:80]} |")
+            lines.append(
+                f"| {r['case']} | {r['N']} | {r['p']:.0e} | {r['delta_z']:.3f} | {r['n_rattlers']} | – | – | "
+                f"{fmt(r['stab_lambda_min'])} | {fmt(r['stab_condition'])} | – | "
+                f"{fmt(r['stab_relative_residual'])} / – / {fmt(r['stab_balance_floor'])} | – | – | – | – | – | "
+                f"{'; '.join(r['problems'])}; refused: {r.get('refused', '–')[:80]} |"
+            )
             continue
         lines.append(
             f"| {r['case']} | {r['N']} | {r['p']:.0e} | {r['delta_z']:.3f} | {r['n_rattlers']} | "
@@ -215,7 +245,8 @@ def table(rows):
             f"{fmt(r['relative_residual'])} / {fmt(r.get('relative_residual_ld'))} / {fmt(r['balance_floor'])} | "
             f"{fmt(r.get('ld_K'))}, {fmt(r.get('ld_G'))} | {fmt(r['ulp_K'])}, {fmt(r['ulp_G'])} | "
             f"{r['K']:.4g} | {r['G']:.4g} | {r['G_min']:.3g} | "
-            f"{'finite' if r['finite'] else 'NON-FINITE'}{'' if r['stable_to_shear'] else ', unstable to shear'} |")
+            f"{'finite' if r['finite'] else 'NON-FINITE'}{'' if r['stable_to_shear'] else ', unstable to shear'} |"
+        )
     return "\n".join(lines)
 
 
