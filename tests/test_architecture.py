@@ -34,7 +34,10 @@ def _absolute(module: str, is_package: bool, node: ast.ImportFrom) -> str:
 
 
 def _subpackage(module: str) -> str:
-    """``granresp.fit.point`` -> ``granresp.fit``; ``granresp.cli`` -> ``granresp``; ``continuum.mesh`` -> ``continuum``."""
+    """The subpackage a module belongs to: ``granresp.fit.point`` -> ``granresp.fit``.
+
+    Top-level modules (``granresp.cli``) belong to ``granresp``, continuum's to ``continuum``.
+    """
     parts = module.split(".")
     if parts[0] == "continuum":
         return "continuum"
@@ -108,7 +111,7 @@ def test_the_private_name_check_sees_a_violation():
 
 def test_the_library_never_chooses_a_matplotlib_backend():
     calls = []
-    for path, module, _ in _modules():
+    for path, _module, _ in _modules():
         for node in ast.walk(ast.parse(path.read_text())):
             if (
                 isinstance(node, ast.Call)

@@ -1,4 +1,7 @@
-"""What accuracy costs in time: force-balance tolerance, solver and tolerance, FE mesh and order, coarse-graining quadrature and width, ensemble size vs the error left and the wall time.
+"""What accuracy costs in time: the error each knob leaves and its wall time.
+
+The knobs: force-balance tolerance, solver and tolerance, FE mesh and order, coarse-graining quadrature and width,
+ensemble size.
 
     python validation/accuracy_cost.py [--mode quick|full|smoke] [--out validation/report] [--scheduler ADDR]
 

@@ -1,4 +1,4 @@
-"""Controls: the harmonic law (K ~ p^0, G ~ p^1/2), the unstressed network (prestress=False) and a triangular crystal (K, G ~ p^1/3).
+"""Controls: the harmonic law (K ~ p^0, G ~ p^1/2), the unstressed network and a triangular crystal (K, G ~ p^1/3).
 
     python validation/claims_controls.py [--mode quick|full|smoke] [--out validation/report] [--scheduler ADDR]
 

@@ -1,4 +1,4 @@
-"""Paper Fig. 2a and the Δz claims: K ~ p^a, G ~ p^b from global moduli and point fits, the two methods agreeing, Δz ~ p^1/3 ~ sqrt(δ), G/K ~ Δz.
+"""Paper Fig. 2a and the Δz claims: K ~ p^a, G ~ p^b (global and point fits agreeing), Δz ~ p^1/3, G/K ~ Δz.
 
     python validation/claims_moduli.py [--mode quick|full|smoke] [--out validation/report] [--scheduler ADDR]
 

@@ -1,4 +1,6 @@
-"""Paper Fig. 1 and 3a: force networks of point loading at three pressures; ensemble-averaged discrete vs FE σ_xy (granresp.fit_moduli + granresp.plot.figures.fit_comparison_figure).
+"""Paper Fig. 1 and 3a: force networks of point loading at three pressures; ensemble-averaged discrete vs FE σ_xy.
+
+The fits are granresp.fit_moduli, the maps granresp.plot.figures.fit_comparison_figure.
 
     python validation/claims_point_response.py [--mode quick|full|smoke] [--out validation/report] [--scheduler ADDR]
 

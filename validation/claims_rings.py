@@ -1,4 +1,4 @@
-"""Paper Fig. 3b-d: ring fluctuations h(r) of the inflation response, the collapse with r Δz, h r² ~ Δz^-2 and ℓ* ~ 1/Δz.
+"""Paper Fig. 3b-d: ring fluctuations h(r) of the inflation response, collapse with r Δz, h r² ~ Δz^-2, ℓ* ~ 1/Δz.
 
     python validation/claims_rings.py [--mode quick|full|smoke] [--out validation/report] [--scheduler ADDR]
 

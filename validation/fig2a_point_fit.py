@@ -1,6 +1,7 @@
 """Paper Fig. 2a: K and G from point-response fits against the global moduli, across pressures.
 
-    python validation/fig2a_point_fit.py --n 2000 --realisations 16 --pressures 1e-3 1e-2 1e-1 --out validation/reports/fig2a
+    python validation/fig2a_point_fit.py --n 2000 --realisations 16 --pressures 1e-3 1e-2 1e-1 \
+        --out validation/reports/fig2a
 
 For each pressure: ``realisations`` Hertz packings (cached as .npz in the output folder),
 global moduli from ``elastic_moduli`` (energy convention and stress–strain), and

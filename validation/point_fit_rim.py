@@ -1,6 +1,7 @@
 """The pinned rim of a clamped disk stiffens point-response fits near jamming: G_fit vs R_c.
 
-    python validation/point_fit_rim.py --n 4000 --realisations 8 --pressure 1e-3 --fractions 0.2 0.3 0.45 --out validation/reports/rim
+    python validation/point_fit_rim.py --n 4000 --realisations 8 --pressure 1e-3 --fractions 0.2 0.3 0.45 \
+        --out validation/reports/rim
 
 For one pressure: ``realisations`` Hertz packings (cached as .npz), the global moduli, and
 ``fit_moduli`` with the clamped disk at ``R_c = fraction x L`` for each fraction, plus the

@@ -38,7 +38,7 @@ def test_synthetic_fields_are_fitted_back_within_the_noise():
 
 def test_misfit_interval_covers_the_model_error_of_an_infinite_ensemble():
     """A model error of known size plus noise: the misfit's interval covers the noiseless misfit."""
-    K, G, F = K0, G0, F0
+    F = F0
     off, prob, s0, u0 = _clamped_fields()
     rng = np.random.default_rng(3)
     # a smooth deviation no (K, G) can absorb: the data of "an infinite ensemble"

@@ -143,7 +143,7 @@ def test_bootstrap_interval_covers_the_true_exponent():
     for n in (4, 64):
         y = [pk**0.7 * (1 + 0.2 * rng.standard_normal(n)) for pk in p]
 
-        def stat(idx):
+        def stat(idx, y=y):
             return loglog_slope(p, [yk[i].mean() for yk, i in zip(y, idx)])
 
         v, (lo, hi), ns = bootstrap([n] * len(p), stat, n_boot=300, seed=1)

@@ -140,7 +140,6 @@ def run_case(case):
     method, opts = parse_method(case["method"])
     out = []
     t = time.perf_counter()
-    pre_s = 0.0
     if opts.pop("rotations", False):  # local rotations as extra AMG candidates (needs positions)
         import numpy as np
 
@@ -166,11 +165,9 @@ def run_case(case):
         pk.__dict__.setdefault("_linear_systems", {})[(True, None, method, ())] = LinearSystem(
             free=free, dof=dof, H=H, pinned=0, keep=keep, solver=solver, prestress=True
         )
-        pre_s = time.perf_counter() - t
     elif opts:
         sysobj = linear_system(pk, prestress=True, solver=method, **opts)
         pk.__dict__["_linear_systems"][(True, None, method, ())] = sysobj
-        pre_s = time.perf_counter() - t
     m = granresp.elastic_moduli(pk, solver=method, tol=1e-8, raise_on_fail=False)
     moduli_s = time.perf_counter() - t
     info0 = m.solver_info

@@ -42,7 +42,7 @@ sys.path.insert(0, str(ROOT))
 
 import granresp  # noqa: E402
 from granresp.core.errors import GranrespError  # noqa: E402
-from granresp.linalg.conditioning import (
+from granresp.linalg.conditioning import (  # noqa: E402
     ShearUnstableWarning,
     extended_precision_moduli,  # noqa: E402
     extended_precision_residual,
@@ -225,7 +225,8 @@ def fmt(v, spec=".1e"):
 def table(rows):
     head = (
         "| case | N | p | Δz | rattlers | point res. direct / amg | amg vs direct | λ_min | condition | "
-        "precision floor | u: ±1 ulp | balance: f64 / ld / floor | K, G: f64 vs ld | K, G: ±1 ulp | K | G | G_min | notes |"
+        "precision floor | u: ±1 ulp | balance: f64 / ld / floor | K, G: f64 vs ld | K, G: ±1 ulp | K | G | G_min | "
+        "notes |"
     )
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for r in rows:
@@ -290,7 +291,7 @@ def main():
             run(pk, law)
     if args.large:
         got = series(args.dir, 10_000, "hertz", [1e-2, 1e-3], args.seed)
-        for p, pk in got.items():
+        for pk in got.values():
             if not isinstance(pk, Exception):
                 run(pk, "hertz", ulp_draws=1)
         base = series(args.dir, args.n, "hertz", [1e-2], args.seed, box="shear")[1e-2]
