@@ -82,6 +82,21 @@ def adaptive_point_load(
     coarse ``mesh_size`` and ``grading=0`` let the estimator find the
     grading itself).  ``solution.problem`` is a :class:`PointLoadProblem`
     on the final mesh and can be reused for other (K, G, force).
+
+    Parameters
+    ----------
+    K, G, radius, force, mesh_size, order, smear, grading, min_size, solver :
+        As :func:`continuum.point_load`; the size arguments give the starting mesh.
+    steps : int
+        Refinement steps (default 3): ``steps + 1`` solves.
+    theta : float
+        Dörfler fraction in ``[0, 1)`` (default 0.5): the elements with the
+        largest indicators that together carry this fraction are refined.
+
+    Returns
+    -------
+    Solution
+        The solution on the last mesh.
     """
     R = _checks.positive("radius", radius)
     theta = _checks.real("adaptive_theta", theta)

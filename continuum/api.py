@@ -79,8 +79,10 @@ def point_load(
     force : array_like, shape (2,)
         Force per unit thickness on the material at the origin.
     mesh_size, order, smear, grading, min_size, solver :
-        See :class:`PointLoadProblem`.  Defaults give a relative L2 error of
-        about 1e-4 over ``0.2R <= r <= 0.9R``.
+        See :class:`PointLoadProblem`.  The defaults (P2, ``mesh_size = R/10``,
+        ``grading = 1``, ``min_size = mesh_size/5``) resolve the field away
+        from the load and the rim to a small relative L2 error.
+        (measured: validation/benchmarks/RESULTS.md, section 'Continuum: accuracy of the point_load defaults')
     adaptive : int
         Number of adaptive refinement steps driven by the (L2-weighted)
         traction-jump error estimator (:mod:`continuum.adapt`), starting

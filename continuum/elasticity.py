@@ -36,8 +36,9 @@ __all__ = ["vector_basis", "StiffnessParts", "assemble_parts", "gaussian_load", 
 def vector_basis(mesh, order: int) -> Basis:
     """Vector Lagrange basis of polynomial ``order`` (1 or 2) on ``mesh``.
 
-    The quadrature is exact for the stiffness on straight elements (and one
-    order higher than that on isoparametric ones).
+    Quadrature degree ``max(2, 2 (order - 1) + c)``: ``c = 0`` on straight
+    elements, where it is exact for the stiffness, and ``c = 2`` on
+    isoparametric (``MeshTri2``) meshes, where the integrand is rational.
     """
     elem = ElementTriP1() if order == 1 else ElementTriP2()
     intorder = 2 * (order - 1) + (2 if isinstance(mesh, MeshTri2) else 0)

@@ -117,7 +117,7 @@ class Solution:
         return stress_from_gradient(self.gradient(points), self.K, self.G)
 
     def to_meshio(self):
-        """The solution as a ``meshio.Mesh`` (see :func:`continuum.io`)."""
+        """The solution as a ``meshio.Mesh`` (see :func:`continuum.io.to_meshio`)."""
         return io.to_meshio(self)
 
     def save(self, path) -> None:
@@ -298,8 +298,9 @@ class InflationProblem(_Problem):
     """Clamped annulus ``inner_radius <= r <= radius`` whose hole boundary is
     displaced radially (the Lamé problem; twin of inflating one grain).
 
-    Parameters as :class:`PointLoadProblem` (the grading refines toward the
-    hole); ``inner_radius`` (length) is the hole radius.
+    Parameters as :class:`PointLoadProblem` without ``smear`` and ``mesh``
+    (the grading refines toward the hole); ``inner_radius`` (length) is the
+    hole radius, ``u = 0`` on the outer circle ``r = radius``.
     """
 
     def __init__(self, radius, inner_radius, mesh_size=None, order=2, grading=1.0, min_size=None, solver="auto"):

@@ -2,16 +2,14 @@
 for large ones.
 
 For elasticity, plain (scalar) smoothed aggregation converges poorly; with
-the 2x2 block structure (BSR) and the rigid-body modes as near-nullspace it
-is mesh-independent.
+the 2x2 block structure (BSR) and the rigid-body modes (translations and the
+infinitesimal rotation) as near-nullspace it is mesh-independent.
 
-Timings: OpenBLAS threads can slow small dense/vector kernels badly on a
-busy machine (seen here: a 561x561 SVD took 2.7 s with 2 threads against
-0.08 s with one); set ``OPENBLAS_NUM_THREADS=1`` when timing.  The coarse
-level is solved by sparse LU rather than pyamg's dense pseudo-inverse for
-the same reason.  On a 263k-dof P2 disk this took 45 CG iterations
-(about 4.6 s against about 21 s for sparse LU); without the near-nullspace CG
-did not converge in 500 iterations.
+Timings: OpenBLAS threads can slow small dense/vector kernels badly; set
+``OPENBLAS_NUM_THREADS=1`` when timing.  The coarse level of a definite
+system is solved by sparse LU rather than pyamg's dense pseudo-inverse for
+the same reason (a singular, periodic system needs the pseudo-inverse).
+(measured: validation/benchmarks/RESULTS.md, section 'Continuum: direct and AMG-CG solves')
 """
 
 from __future__ import annotations
@@ -82,11 +80,13 @@ def solve_spd(
     method : {"auto", "direct", "amg"}
         ``"auto"`` factorises when ``n <= DIRECT_LIMIT``.
     near_nullspace : ndarray, shape (n, m), optional
-        Rigid-body modes for smoothed aggregation (AMG only).
+        Rigid-body modes for smoothed aggregation (AMG only; default: pyamg's,
+        the two translations of the 2x2 blocks).
     tol : float
-        Relative residual for CG.
+        Relative residual for CG (default 1e-10).
     maxiter : int
-        CG iteration limit; not converging raises ``RuntimeError``.
+        CG iteration limit (default 500); a residual above ``10 tol`` at the
+        end raises ``RuntimeError``.
     singular : bool
         ``A`` is only semidefinite (periodic cell: translations are in the
         kernel) and ``b`` is consistent.  AMG then solves the coarsest level
@@ -106,8 +106,8 @@ def solve_spd(
     t0 = time.perf_counter()
     iters = 0
     if method == "direct":
-        # minimum degree on A^T + A suits the symmetric pattern (2x faster
-        # than the default COLAMD on P2 disks)
+        # minimum degree on A^T + A suits the symmetric pattern (faster than the default COLAMD on P2 disks)
+        # (measured: validation/benchmarks/RESULTS.md, section 'Continuum: direct and AMG-CG solves')
         X = splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A").solve(B)
     else:
         Ab = A.tobsr(blocksize=(2, 2))

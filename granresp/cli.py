@@ -117,7 +117,7 @@ def main(argv=None) -> int:
     pl.set_defaults(func=_cmd_plan)
     j = sub.add_parser("jam", help="make a jammed packing and write it as .npz")
     j.add_argument("n", type=int)
-    j.add_argument("pressure", type=float, help="reduced pressure (E* <R> for hertz, eps/<d>^2 for ohern)")
+    j.add_argument("pressure", type=float, help="reduced pressure (E* <R> for hertz, eps/<d>^2 for ohern and overlap)")
     j.add_argument("output", help="packing file to write (.npz)")
     j.add_argument("--law", default="hertz", choices=["hertz", "ohern", "overlap"])
     j.add_argument("--alpha", type=float, default=None)
@@ -132,8 +132,20 @@ def main(argv=None) -> int:
     j.set_defaults(func=_cmd_jam)
     v = sub.add_parser("validate", help="regenerate the validation report (claims table, figures)")
     m = v.add_mutually_exclusive_group()
-    m.add_argument("--quick", dest="mode", action="store_const", const="quick", help="N ~ 500, <= 10 min (default)")
-    m.add_argument("--full", dest="mode", action="store_const", const="full", help="paper-sized, resumable")
+    m.add_argument(
+        "--quick",
+        dest="mode",
+        action="store_const",
+        const="quick",
+        help="N = 500, 5 pressures, 4 realisations (default)",
+    )
+    m.add_argument(
+        "--full",
+        dest="mode",
+        action="store_const",
+        const="full",
+        help="paper-sized: N = 1e3 global, 1e4 local, 6 pressures, 20 realisations; resumable",
+    )
     v.set_defaults(mode="quick")
     v.add_argument("--out", default="granresp-validation", help="report folder (default: ./granresp-validation)")
     v.add_argument("--scheduler", default=None, help="Dask scheduler address (needs granresp[distributed])")

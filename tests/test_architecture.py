@@ -8,6 +8,7 @@ chooses a matplotlib backend, and ``continuum`` never imports ``granresp``.
 
 import ast
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -147,3 +148,20 @@ def test_layers_import_one_way():
     assert exe, "import-linter is a test dependency: pip install -e '.[test]'"
     run = subprocess.run([exe, str(ROOT / "pyproject.toml")], cwd=ROOT, capture_output=True, text=True)
     assert run.returncode == 0, run.stdout[-4000:] + run.stderr[-2000:]
+
+
+def _cited_sections(text: str) -> set:
+    flat = re.sub(r"\s+", " ", re.sub(r"\n\s*#:?", " ", text))
+    return set(re.findall(r"RESULTS\.md,? (?:section )?'([^']+)'", flat))
+
+
+def test_every_results_section_the_code_cites_exists():
+    """Docstrings cite measurements by their RESULTS.md heading: each cited heading is there."""
+    results = (ROOT / "validation" / "benchmarks" / "RESULTS.md").read_text()
+    headings = [h.strip() for h in re.findall(r"^#+ (.+)$", results, flags=re.M)]
+    cited = set()
+    for path, _module, _ in _modules():
+        cited |= {(str(path.relative_to(ROOT)), c) for c in _cited_sections(path.read_text())}
+    assert len(cited) > 10  # the check sees the citations
+    missing = sorted((p, c) for p, c in cited if not any(h == c or h.startswith(c + " (") for h in headings))
+    assert missing == []

@@ -4,18 +4,8 @@
 and density fields on points or a grid with the kernels of :mod:`.kernels`.
 """
 
-from .fields import DEFAULT_ORDER, Fields, coarse_grain, ensemble_average, fields_around
-from .kernels import KERNELS, Kernel, make_kernel, periodic_pairs, wrap_into_cell
+from . import fields, kernels
+from .fields import *  # noqa: F403
+from .kernels import *  # noqa: F403
 
-__all__ = [
-    "Fields",
-    "coarse_grain",
-    "fields_around",
-    "ensemble_average",
-    "DEFAULT_ORDER",
-    "Kernel",
-    "make_kernel",
-    "KERNELS",
-    "periodic_pairs",
-    "wrap_into_cell",
-]
+__all__ = [*fields.__all__, *kernels.__all__]

@@ -21,13 +21,17 @@ and repulsive force magnitude ``f > 0``:
   with ``df`` the change of the force magnitude (> 0: more compressive) and
   ``dd = u_j - u_i`` the change of the branch vector (its second part is the
   rotation/stretch of ``f r n⊗n``: ``δ(f d⊗d/r)``). The *kernel-advection* term
-  ``-Σ f r n⊗n ∫ ∇phi · (u_i + s dd) ds`` (the kernel's line moving with
-  the grains) is **not** included: ``dsigma`` is the stress increment at a
-  fixed material point of the reference configuration (Lagrangian), which is
-  what the linear continuum ``C : eps`` it is compared with describes. The
-  advection term is ``-u · ∇sigma_0``, the grain-scale static stress pattern
-  carried along by the displacement; it is not an elastic stress and near a
-  point load (large ``u``) it would add noise of order ``|u| p / w``.
+  ``+Σ f r n⊗n ∫ ∇phi · (u_i + s dd) ds`` (the kernel's line moving with
+  the grains; ``∇phi`` the gradient of ``phi`` at its argument) is **not**
+  included: ``dsigma`` is the stress increment at a fixed material point of
+  the reference configuration (Lagrangian), which is what the linear continuum
+  ``C : eps`` it is compared with describes. In the continuum limit the
+  advection term is ``-div(u ⊗ sigma_0) = -u · ∇sigma_0 - tr(eps) sigma_0``.
+  Its first part is the grain-scale static stress pattern carried along by
+  the displacement; it is not an elastic stress and near a point load (large
+  ``u``) it would add noise of order ``|u| p / w``. Its second part is, for the
+  mean prestress ``-p I``, the systematic ``p tr(eps) I`` that the fits of
+  :mod:`granresp.fit` add to their continuum model (:mod:`granresp.fit.point`).
 * displacement: kernel average of the non-rattlers' displacements with
   area weights ``V_i = pi R_i^2``. ``displacement="linear"`` (default) is the
   first-order (moving-least-squares) average: the value at ``x`` of the
@@ -48,11 +52,13 @@ Line integral: composite Gauss–Legendre of order ``order`` on the part of the
 segment inside the kernel's support, cut into equal pieces no longer than one
 width (so accuracy does not degrade for narrow kernels). The Gaussian is
 analytic on that chord; for Lucy the chord is also split at the point nearest
-to ``x``, where its odd ``|x|^3`` term is not smooth. Raising the default
-order 6 changes the stress by < 1e-13 relative (Gaussian; also checked against
-the closed form with erf) and < 5e-9 (Lucy) for widths of 0.5-2 mean diameters
-(tests/coarse/test_coarse.py::test_order_converges). Regular grids find their
-(source, point) pairs by index arithmetic, explicit points with a KD-tree.
+to ``x``, where its odd ``|x|^3`` term is not smooth. The default order 6 is
+converged: raising it changes the stress negligibly for widths of 0.5-2 mean
+diameters (tests/coarse/test_coarse.py::test_order_converges; measured:
+validation/benchmarks/RESULTS.md,
+section 'Coarse-graining: convergence in the Gauss–Legendre order'). Regular
+grids find their (source, point) pairs by index arithmetic, explicit points
+with a KD-tree.
 """
 
 from __future__ import annotations
@@ -329,7 +335,8 @@ def coarse_grain(
         Kernel width: component standard deviation (length); default one mean diameter.
     kernel : {"gaussian", "lucy"}
     order : int, optional
-        Gauss–Legendre order per half-segment (default :data:`DEFAULT_ORDER`).
+        Gauss–Legendre nodes per piece of the composite line rule (module docstring; default
+        :data:`DEFAULT_ORDER`).
     cutoff : float, optional
         Gaussian truncation in widths (default 3).
     displacement : {"linear", "shepard"}
@@ -347,8 +354,7 @@ def coarse_grain(
     kern = make_kernel(kernel, width, cutoff)
     if order is None:
         order = DEFAULT_ORDER
-    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 1:
-        raise ValueError(f"order must be a positive integer, got {order!r}")
+    checks.integer("order", order, 1)
     if displacement not in ("linear", "shepard"):
         raise ValueError(f"displacement must be 'linear' or 'shepard', got {displacement!r}")
     cell = np.asarray(packing.cell, dtype=float)

@@ -5,64 +5,23 @@ other layers build on it and it imports none of them. Conventions (signs,
 units, the ``.npz`` file format) are in :mod:`granresp.conventions`.
 """
 
-from .cell import (
-    as_cell,
-    cell_heights,
-    centred_images,
-    fractional,
-    neighbour_pairs,
-    pair_vectors,
-    pair_vectors_dd,
-    two_square,
-    two_sum,
-)
-from .contacts import (
-    Contacts,
-    balance_floor,
-    contacts_from_pairs,
-    find_contacts,
-    overlaps,
-    residual_forces,
-    virial_stress,
-)
-from .errors import (
-    ConvergenceError,
-    GranrespError,
-    JammingError,
-    RunInterruptedError,
-    UnstablePackingError,
-)
-from .laws import LAWS, Hertz, OHern, Overlap, make_law
-from .packing import Packing
-from .rattlers import find_rattlers
+from . import cell, contacts, errors, files, lattices, laws, packing, rattlers
+from .cell import *  # noqa: F403
+from .contacts import *  # noqa: F403
+from .errors import *  # noqa: F403
+from .files import *  # noqa: F403
+from .lattices import *  # noqa: F403
+from .laws import *  # noqa: F403
+from .packing import *  # noqa: F403
+from .rattlers import *  # noqa: F403
 
 __all__ = [
-    "as_cell",
-    "cell_heights",
-    "centred_images",
-    "fractional",
-    "neighbour_pairs",
-    "pair_vectors",
-    "pair_vectors_dd",
-    "two_sum",
-    "two_square",
-    "OHern",
-    "Overlap",
-    "Hertz",
-    "LAWS",
-    "make_law",
-    "Contacts",
-    "find_contacts",
-    "contacts_from_pairs",
-    "residual_forces",
-    "virial_stress",
-    "balance_floor",
-    "overlaps",
-    "find_rattlers",
-    "Packing",
-    "GranrespError",
-    "JammingError",
-    "ConvergenceError",
-    "UnstablePackingError",
-    "RunInterruptedError",
+    *cell.__all__,
+    *laws.__all__,
+    *contacts.__all__,
+    *rattlers.__all__,
+    *packing.__all__,
+    *errors.__all__,
+    *files.__all__,
+    *lattices.__all__,
 ]

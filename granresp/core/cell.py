@@ -6,8 +6,10 @@ search carries an integer image shift ``S`` such that the minimum-image vector
 from ``i`` to ``j`` is ``d = (x_j - cell @ S) - x_i``. Evaluating it in that
 order keeps the subtraction exact in float64 when ``x_j`` and ``cell @ S`` are
 of similar size (Sterbenz), so branch vectors carry round-off of order
-``eps * |d|`` rather than ``eps * L`` — which is what makes force balance to
-~1e-13 possible in large cells.
+``eps * |d|`` rather than ``eps * L`` — which is what lets large cells reach
+force balance at the float64 floor of their stored centres
+(:func:`granresp.core.contacts.balance_floor`).
+(measured: validation/benchmarks/RESULTS.md, section 'Float64 force balance of jammed packings')
 """
 
 from __future__ import annotations
@@ -186,7 +188,8 @@ def neighbour_pairs(positions: np.ndarray, cell: np.ndarray, cutoff: float):
     i, j = np.where(flip, j, i), np.where(flip, i, j)
     shift[flip] *= -1
     # the same pair is found from both ends when both lie near a face: dedupe on
-    # one int64 key per row (a 1-D sort, ~10x faster than np.unique(axis=0))
+    # one int64 key per row: a 1-D sort, much faster than np.unique(axis=0)
+    # (measured: validation/benchmarks/RESULTS.md, section 'Neighbour search: de-duplicating pairs')
     lo = shift.min(axis=0)
     span = shift.max(axis=0) - lo + 1
     key = ((i * n + j) * span[0] + (shift[:, 0] - lo[0])) * span[1] + (shift[:, 1] - lo[1])

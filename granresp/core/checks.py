@@ -44,6 +44,13 @@ def positive(name: str, value) -> float:
     return x
 
 
+def integer(name: str, value, minimum: int) -> int:
+    """``value`` as a Python int ``>= minimum`` (integral types only: 1.5, True and "3" are refused)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Integral, np.integer)) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
 def index(name: str, value) -> int:
     """``value`` as a non-negative Python int (integral types only: 1.5 and True are refused)."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Integral, np.integer)):

@@ -108,8 +108,9 @@ def contacts_from_pairs(positions, radii, cell, law, i, j, shift, *, keep_all=Fa
     ``keep_all=True`` keeps non-overlapping candidates too (zero force), which
     the minimisers use with a Verlet list. ``exact_overlaps=True`` computes
     branch vectors and overlaps with error-free transformations
-    (:func:`overlaps`; ~3x the cost of the plain kernel), so that overlaps near
-    round-off keep their digits; :func:`find_contacts` always does.
+    (:func:`overlaps`, a few times the cost of the plain kernel), so that
+    overlaps near round-off keep their digits; :func:`find_contacts` always does.
+    (measured: validation/benchmarks/RESULTS.md, section 'Error-free overlaps: cost')
     """
     if exact_overlaps:
         d, d_lo = pair_vectors_dd(positions, cell, i, j, shift)
@@ -159,8 +160,21 @@ def balance_floor(c: Contacts, positions: np.ndarray) -> float:
 
     Centres are stored to ``ulp(max |x|)``; that quantisation alone moves each
     contact force by ``k ulp``, so no float64 configuration balances better
-    than ``max_i sqrt(sum_c (k_c ulp)^2) / <f>``. Near jamming (small overlaps,
-    large cells) this can exceed 1e-10.
+    than ``max_i sqrt(sum_c (k_c ulp)^2) / <f>``. It grows near jamming (small
+    overlaps, ``k / f ~ 1 / delta``) and in large cells (larger ``ulp``).
+    (measured: validation/benchmarks/RESULTS.md, section 'Float64 force balance of jammed packings')
+
+    Parameters
+    ----------
+    c : Contacts
+        The contacts whose forces are balanced (usually the backbone).
+    positions : (N, 2) float
+        Centres as stored (their largest magnitude sets ``ulp``).
+
+    Returns
+    -------
+    float
+        ``inf`` when there are no contacts.
     """
     if not len(c):
         return float("inf")

@@ -342,8 +342,8 @@ class Packing:
 
     @cached_property
     def balance_floor(self) -> float:
-        """Round-off floor of :attr:`relative_residual` in float64 (see
-        :func:`granresp.core.contacts.balance_floor`); near jamming it can exceed 1e-10."""
+        """Round-off floor of :attr:`relative_residual` in float64, over the backbone (all
+        contacts if there is none; see :func:`granresp.core.contacts.balance_floor`); it grows near jamming."""
         return balance_floor(self.backbone if len(self.backbone) else self.contacts, self.positions)
 
     @property

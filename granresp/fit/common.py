@@ -42,9 +42,22 @@ def expanded_percentiles(n: int, level: float = 0.95) -> tuple[float, float]:
     small ``n`` (it resamples a spread ``(n-1)/n`` too small and uses normal, not t,
     quantiles). Hesterberg's expansion (Am. Stat. 69, 371, 2015) takes the percentiles at
     ``Phi(-sqrt(n/(n-1)) t_{n-1})`` instead of ``alpha/2``: 2.5% -> 0.012% for n = 4, 0.57%
-    for n = 8, 1.4% for n = 16. Measured coverage of the 95% interval of a normal mean
-    (2000 trials, 400 resamples): plain 79%, 88%, 91% and expanded 86%, 94%, 94% for
-    n = 4, 8, 16.
+    for n = 8, 1.4% for n = 16. For small ``n`` it brings the coverage of the interval of a
+    normal mean much closer to ``level`` than the plain interval (measured:
+    validation/benchmarks/RESULTS.md,
+    section 'Bootstrap: coverage of the expanded percentile interval').
+
+    Parameters
+    ----------
+    n : int
+        Number of samples (realisations) resampled.
+    level : float
+        Nominal two-sided coverage (default 0.95).
+
+    Returns
+    -------
+    lo, hi : float
+        Lower and upper percentiles in %, ``hi = 100 - lo``; ``(nan, nan)`` for ``n < 2``.
     """
 
     if n < 2:
@@ -55,7 +68,7 @@ def expanded_percentiles(n: int, level: float = 0.95) -> tuple[float, float]:
 
 
 def weights(mean, err, n):
-    """Least-squares weights of an ensemble-averaged field: ``1/stderr²``, floored, or ``1/<mean²>`` for one realisation.
+    """Least-squares weights of an ensemble-averaged field: ``1/stderr²``, floored; ``1/<mean²>`` for one realisation.
 
     The floor (a tenth of the median variance) keeps points where the
     realisations happen to agree from dominating the fit.
@@ -116,6 +129,5 @@ def ensemble_arguments(packings, solver, n_bootstrap):
         raise ValueError("packings must be a Packing or a non-empty sequence of them")
     for i, pk in enumerate(packings):
         checks.packing(pk, f"packings[{i}]")
-    if isinstance(n_bootstrap, bool) or not isinstance(n_bootstrap, (int, np.integer)) or n_bootstrap < 0:
-        raise ValueError(f"n_bootstrap must be an integer >= 0, got {n_bootstrap!r}")
+    checks.integer("n_bootstrap", n_bootstrap, 0)
     return packings, checks.solver_name(solver)

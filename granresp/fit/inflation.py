@@ -69,7 +69,8 @@ class InflationFit:
     B : float
         Lamé coefficient of ``u_r = B (1/r - r/R^2)`` per unit ``dR`` (length^2 per length).
     stress_amplitude : float
-        ``-2 B G_phys``: ``sigma_rr`` falls off as ``stress_amplitude / r^2`` (force·length).
+        ``-2 B G_phys``: ``sigma_rr`` falls off as ``stress_amplitude / r^2`` (force·length per
+        unit ``dR``, like ``B``).
     K_ci, G_ci, B_ci : (2,) float
         95% bootstrap intervals over realisations (NaN for one packing).
     residual : dict

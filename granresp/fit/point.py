@@ -10,9 +10,10 @@ coarse-graining width (the smeared-load solution is the kernel-smoothed point
 solution, up to boundary effects that the annulus keeps away from). The
 discrete clamp holds every grain whose centre lies beyond ``R_c``; the first
 held grains sit on average half a spacing further out, and that is where the
-displacement actually vanishes: in a triangular crystal clamping the twin at
-``R_c`` itself leaves K 4% and G 2% low (displacement misfit 1.8%), at
-``R_c + <R_grain>`` they come out within 2.7% and 0.6% (misfit 0.7–1.1%).
+displacement actually vanishes: in a triangular crystal a twin clamped at
+``R_c`` itself fits K and G low, one clamped at ``R_c + <R_grain>`` fits them
+closely (measured: validation/benchmarks/RESULTS.md, section
+'Point fit: radius of the clamped twin (triangular crystal)').
 
 What is fitted. Under a given force the continuum stress depends only on
 ``rho = K/G`` and the displacement scales as ``1/G``: a 1-D search in
@@ -29,8 +30,9 @@ fixed kernel positions without the kernel-advection term, i.e. it omits
 ``-div(u (x) sigma_0)``, which for the (on average uniform) prestress
 ``sigma_0 = -p I`` is ``p tr(eps) I``. The model of the data is therefore the
 FE Cauchy stress minus ``p tr(eps_FE) I`` — linear in ``1/G`` like the
-displacement, so ``1/G`` stays a linear least-squares unknown. (Without it, a
-strongly prestressed crystal, p/G = 0.5, fits K 20% low.)
+displacement, so ``1/G`` stays a linear least-squares unknown. Without this
+term a strongly prestressed crystal fits K markedly low (measured:
+validation/benchmarks/RESULTS.md, section 'Point fit: kernel-advection term').
 
 Which moduli. The long-wavelength response of the prestressed network obeys
 isotropic elasticity with the stress–strain (Birch) moduli, not the energy
@@ -43,34 +45,29 @@ with :func:`granresp.elastic_moduli` ``.K``, ``.G``.
 
 Geometry (``boundary``). In the clamped disk (the paper's set-up) every grain
 whose centre lies beyond ``R_c`` is pinned. Near jamming that pinned rim
-stiffens the whole disk. Measured (Hertz; ``validation/fig2a_point_fit.py``
-with N = 1000, 16 realisations, ``R_c`` = 13.7 diameters, and
-``validation/point_fit_rim.py``; committed under ``validation/reports/``):
-clamped ``G_fit/G = 1.09`` [1.04, 1.13], 1.39 [1.30, 1.47] and 1.84 [1.65, 2.00]
-at p = 1e-1, 1e-2, 1e-3. At p = 1e-3, N = 4000 the excess falls with the disk
-size, ``G_fit/G = 1.82, 1.46, 1.32`` for ``R_c = 12, 18, 27``, i.e.
-``0.89 + 11/R_c``: an additive rim term whose length (11 diameters,
-~ 4.7/Δz) is the rigidity length of the cutting argument, here as the reach
-of a pinned boundary. Clamped K comes out 6–13% high. A triangular crystal
-shows none of this (K, G within 3%). ``boundary="periodic"`` loads the
-periodic cell (point force balanced by a uniform body force) and fits the
-periodic FE twin with a free uniform translation (the discrete zero-mean
-gauge is over grains, the FE one over area). There is no rim, and both
-moduli agree with the global ones within their intervals: ``G_fit/G =
-1.00`` [0.95, 1.05], 1.04 [0.91, 1.15], 1.08 [0.97, 1.23] and ``K_fit/K = 0.98``
-[0.86, 1.22], 0.88 [0.69, 1.27], 0.70 [0.50, 1.15] at p = 1e-1, 1e-2, 1e-3
-(N = 4000, p = 1e-3: G 1.00 [0.90, 1.08]). K is poorly determined there: near
-incompressibility (K/G ~ 5–10) the point-force stress depends on K/G only
-through ``K/(K+G)``, so a 4% change of its trace moves K by 20%. So: the
-periodic fit is the unbiased one; the clamped fit pins K more tightly but
-over-estimates G near jamming unless ``R_c`` is many rim lengths. N ≳ 1000
-and ≳ 8 realisations give ~10% intervals on G; at N = 500 the periodic
-fitting annulus (r <= 9.4) is too small (G +20% [12, 30]% with 8).
+stiffens the whole disk: the clamped fit over-estimates G, and K too. The
+excess falls with the disk size like an additive rim term whose length is of
+the order of the rigidity length ``~ 1/Δz`` of the cutting argument, here as
+the reach of a pinned boundary; a triangular crystal shows no rim effect.
+``boundary="periodic"`` loads the periodic cell (point force balanced by a
+uniform body force) and fits the periodic FE twin with a free uniform
+translation (the discrete zero-mean gauge is over grains, the FE one over
+area). There is no rim, and both moduli agree with the global ones within
+their intervals. K is poorly determined there: near incompressibility
+(``K/G >> 1``) the point-force stress depends on K/G only through
+``K/(K+G)``, so a small change of its trace moves K by several times as much.
+So: the periodic fit is the unbiased one; the clamped fit pins K more tightly
+but over-estimates G near jamming unless ``R_c`` is many rim lengths. The
+periodic fitting annulus (``r <= H/2 - w``) is too small in small cells, and
+the intervals on G narrow with the number of realisations (measured:
+validation/benchmarks/RESULTS.md, section
+'Point fit: clamped rim and periodic boundary (Hertz)').
 
 Annulus defaults: ``r_min = 3 w`` (inside it the smoothed load and the
 grain-scale structure of the loaded grain's neighbourhood dominate) and
 ``r_edge = 2 w`` (within ~2 kernel widths of ``R_c`` the kernel sees the
-held particles, which the twin replaces by ``u = 0`` on a sharp circle).
+held particles, which the twin replaces by ``u = 0`` on a sharp circle);
+for ``boundary="periodic"`` ``r_edge = w`` below half the smallest cell height.
 
 Confidence intervals: expanded percentiles (:func:`expanded_percentiles`) of a
 bootstrap over realisations (mean fields of resampled realisations refitted
@@ -286,19 +283,22 @@ def fit_moduli(
         Fields that enter the misfit (the displacement is always used for ``G``).
     ratio_range, n_ratio :
         Grid of ``K/G`` on which FE solutions are computed (log-spaced; one FE factorisation
-        each). The 1-D search runs on a cubic spline through them: with the default 15 points
-        over 0.5–1000, noiseless twin data are fitted back to < 3e-4 in K and < 1e-5 in G
-        (measured at K/G = 1.4–430).
+        each). The 1-D search runs on a cubic spline through them; the default 15 points over
+        0.5–1000 fit noiseless twin data back accurately (measured: validation/benchmarks/RESULTS.md,
+        section 'Point fit: accuracy of the K/G spline').
     n_bootstrap : int
         Bootstrap resamples for the intervals.
     mesh_size : float, optional
-        FE element size at the boundary (default ``R_c / 10``).
+        FE element size. Clamped: at the boundary, default a tenth of the twin's radius
+        ``R_c + boundary_offset``; periodic: away from the load, default ``min(box) / 16``
+        (:func:`continuum.mesh.periodic_box_mesh`).
     boundary : {"clamped", "periodic"}
         Clamped disk (the paper's geometry) or the periodic cell with the point force balanced
         by a uniform body force, fitted to the periodic FE twin on the realisations' mean cell
-        (rectangular cells within 5% of it; at fixed N and p they agree to ~0.1%). Near
-        jamming the pinned rim of a clamped disk stiffens the response (module docstring);
-        the periodic fit has no rim.
+        (the cells must be rectangular and within 5% of it; at fixed N and p they agree closely,
+        measured: validation/benchmarks/RESULTS.md,
+        section 'Point fit: periodic cells of an ensemble'). Near jamming the pinned rim of a
+        clamped disk stiffens the response (module docstring); the periodic fit has no rim.
     boundary_offset : float, optional
         The twin is clamped at ``R_c + boundary_offset`` (length); default the mean grain
         radius (module docstring).
@@ -312,8 +312,7 @@ def fit_moduli(
     """
 
     packings, solver = ensemble_arguments(packings, solver, n_bootstrap)
-    if isinstance(n_ratio, bool) or not isinstance(n_ratio, (int, np.integer)) or n_ratio < 4:
-        raise ValueError(f"n_ratio must be an integer >= 4 (the K/G grid is splined), got {n_ratio!r}")
+    checks.integer("n_ratio (points of the splined K/G grid)", n_ratio, 4)
     try:
         lo, hi = (checks.positive("ratio_range", v) for v in ratio_range)
     except (TypeError, ValueError):
@@ -361,7 +360,7 @@ def fit_moduli(
     U = np.stack([f.displacement.reshape(-1) for f in per])
     p_mean = float(np.mean([pk.pressure for pk in packings]))
 
-    # SuperLU's small dense kernels lose ~5x to BLAS threads on a busy machine
+    # single-threaded BLAS: SuperLU's small dense calls run slower with threads
     with threadpool_limits(limits=1, user_api="blas"):
         if periodic:
             problem = continuum.PeriodicPointLoadProblem(tuple(box), mesh_size=mesh_size, smear=w)

@@ -17,9 +17,32 @@ __all__ = ["fire"]
 def fire(
     state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, dt0: float, skin: float, progress=None
 ) -> RelaxResult:
-    """Relax ``state`` in place with FIRE until ``max |F| <= ftol`` and ``|p/p0 - 1| <= ptol``.
+    """Relax ``state`` in place with FIRE until ``max |F| <= ftol`` and the stress error is within ``ptol``.
 
-    Returns a dict with ``steps``, ``converged``, ``max_force``, ``pressure``.
+    Parameters
+    ----------
+    state : EnthalpyState
+        Relaxed in place (centres, and the box variables of its mode).
+    ftol : float
+        Largest net force on a particle (absolute, force).
+    ptol : float
+        Relative stress error (:func:`~granresp.jamming.state.stress_error`):
+        ``|p/p0 - 1|`` in the isotropic mode.
+    max_steps : int
+        MD step budget.
+    dt0 : float
+        Initial time step; FIRE keeps it within ``[0.02 dt0, 10 dt0]``
+        (x 1.1 per step after more than 20 consecutive downhill steps, halved on an uphill one).
+    skin : float
+        Verlet-list skin (length).
+    progress : callable, optional
+        Called as ``progress(step, max_force, stress_error)`` every 20 steps.
+
+    Returns
+    -------
+    RelaxResult
+        ``steps``, ``converged``, ``max_force``, ``pressure``, ``neighbour_builds``.
+        Convergence is tested every 20 steps.
     """
     n = len(state.radii)
     mbox = n * (2.0 * float(state.radii.mean())) ** 2

@@ -17,15 +17,26 @@ def lbfgs(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, ski
     Variables are the reduced centres ``X = F^-1 x`` and the box variables times
     ``sqrt(N <d>^2)`` (the same mass weighting as FIRE): ``F = e^lam I`` in the
     isotropic mode, ``F = [[e^a, c], [0, e^b]]`` in the shear mode (``F`` is the
-    deformation of the cell since the call). Near jamming this needs ~10-20x fewer
-    force evaluations than FIRE for the same residual (measured: N = 1000,
-    p = 1e-3 -> 1e-4, 3.6e3 evaluations against 9.1e4 FIRE steps). Stops at
-    ``max |F| <= ftol`` (and the stress error of :func:`stress_error` within
-    ``ptol``) or when the enthalpy no longer decreases in float64 (then it is
-    restarted with a fresh memory while that still halves the largest force).
-    A hand-written L-BFGS with an Armijo line search was tried: 3x more
-    evaluations than L-BFGS-B's Wolfe line search at N = 3000, so it lost
-    despite L-BFGS-B's ~1 ms of own work per iteration.
+    deformation of the cell since the call). The minimised function is
+    ``U + p A_ref (A/A_ref - 1)``, the enthalpy less a constant, which keeps
+    its changes resolvable in float64 where ``p A >> U``. Near jamming this
+    needs far fewer force evaluations than FIRE for the same residual, and
+    L-BFGS-B's Wolfe line search fewer than an L-BFGS with Armijo
+    backtracking, which outweighs L-BFGS-B's own work per iteration.
+    (measured: validation/benchmarks/RESULTS.md, section 'L-BFGS, FIRE and line searches')
+
+    Stops at ``max |F| <= ftol`` (and the stress error of :func:`stress_error`
+    within ``ptol``), after ``max_steps`` evaluations, or when the enthalpy no
+    longer decreases in float64 (then it is restarted with a fresh memory,
+    at most ``MAX_RESTARTS`` times, while a run still halves the largest
+    force). Memory: ``LBFGS_MEMORY`` correction pairs. Parameters as
+    :func:`~granresp.jamming.fire.fire` (without ``dt0``; ``max_steps``
+    counts enthalpy evaluations).
+
+    Returns
+    -------
+    RelaxResult
+        ``steps`` counts enthalpy evaluations.
     """
 
     n = len(state.radii)
@@ -76,8 +87,8 @@ def lbfgs(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, ski
         return H, np.r_[gx.ravel(), gbox]
 
     q0 = np.r_[x_ref.ravel(), np.zeros(3 if shear else 1)]
-    # L-BFGS-B's small BLAS calls run 20x slower with threads on a busy 2-core
-    # machine (measured: 0.14 s vs 0.007 s per iteration at N = 1e4)
+    # single-threaded BLAS: L-BFGS-B's small BLAS calls run slower with threads
+    # (measured: validation/benchmarks/RESULTS.md, section 'Single-threaded BLAS in the minimisers')
 
     with threadpool_limits(limits=1, user_api="blas"):
         try:

@@ -174,9 +174,10 @@ def _bordered_solve(H, C, B, grad, mu, mbox):
     complement on the few box variables.
 
     The box columns ``C`` are dense (every particle couples to the strain), and
-    bordering ``H`` with them costs a dense row in the LU (14e6 factor entries at
-    N = 1e4, 4 s per factorisation); instead ``H + mu I`` alone is factorised
-    with a symmetric fill-reducing ordering and solved for ``1 + m`` right-hand sides.
+    bordering ``H`` with them costs a dense row and column in the LU; instead
+    ``H + mu I`` alone is factorised (SuperLU, symmetric mode, MMD on
+    ``A^T + A``) and solved for ``1 + m`` right-hand sides.
+    (measured: validation/benchmarks/RESULTS.md, section 'Newton: bordered LU and Schur complement')
     """
     nh = H.shape[0]
     Hd = (H + mu * sp.identity(nh, format="csr")).tocsc() if mu else H.tocsc()
@@ -199,14 +200,22 @@ def escape_saddle(state: EnthalpyState) -> bool:
     """Step ``state`` (in place) down the negative-curvature mode of a saddle; False if it is none.
 
     L-BFGS can come to rest next to a saddle of the enthalpy (a Hessian with one small
-    negative eigenvalue; validation/benchmarks/RESULTS.md, jamming robustness), where the damped
-    Newton steps of :func:`newton` find no descent direction and the residual stalls far above
-    the float64 floor.
+    negative eigenvalue; validation/benchmarks/RESULTS.md, 'Jamming and contact detection'), where
+    the damped Newton steps of :func:`newton` find no descent direction and the residual stalls far
+    above the float64 floor.
     The lowest eigenvector of the backbone's dynamical matrix (one particle pinned against
     the translations; box fixed) is followed downhill, with the sign that does not raise
     the energy to first order, over the step (largest particle move from 1e-1 down to 1e-5
-    mean radii) that lowers the energy most. At fixed box the enthalpy changes by the
-    energy alone, so the comparison is free of the ``p A`` round-off. Deterministic.
+    mean radii, 17 steps evenly spaced in log) that lowers the energy most. At fixed box the
+    enthalpy changes by the energy alone, so the comparison is free of the ``p A`` round-off.
+    Deterministic. Up to ``ESCAPE_DENSE_MAX`` unknowns the lowest mode is found densely
+    (LAPACK), above by shift-invert Lanczos (ARPACK).
+
+    Returns
+    -------
+    bool
+        True if the state was moved to a lower energy; False (state unchanged) when
+        there is no backbone, no negative mode, or no step lowers the energy.
     """
     n = len(state.radii)
     c = _all_contacts(state)
@@ -255,32 +264,46 @@ def newton(
     Levenberg–Marquardt style until the step satisfies Armijo's condition on
     the enthalpy (the damping relaxes again after each success, so the final
     steps are pure Newton); once the predicted decrease falls below the
-    enthalpy's round-off, a step is accepted only if it lowers the gradient
-    norm, and the iteration ends when that no longer happens (the float64
-    floor) or the relative residual reaches ``rtol``. The box variables are
-    those of the state's mode (fixed, isotropic scale, or the full shape).
+    enthalpy's round-off, a step is accepted only if it passes
+    ``roundoff_test``, and the iteration ends when that no longer happens
+    (the float64 floor) or the relative residual reaches
+    ``max(rtol, 1.5 x balance floor)``. The box variables are those of the
+    state's mode (fixed, isotropic scale, or the full shape).
 
-    Returns a dict with ``converged`` (False: the step was not a descent
-    direction, or the line search failed far from the round-off floor — the
-    caller should relax further), ``iterations``, ``residual`` (max net force
-    over mean contact force, or relative stress error), ``history``,
-    ``seconds``.
+    Parameters
+    ----------
+    state : EnthalpyState
+        Polished in place.
+    rtol : float
+        Target relative residual (default 1e-15, i.e. the float64 floor decides).
+    max_iter : int
+        Newton iterations at most (default 50).
+    roundoff_test : {"l2", "max"}
+        How round-off steps are judged: ``"l2"`` (default) accepts a step that
+        lowers the gradient's 2-norm, ``"max"`` one that lowers the relative
+        residual (the max-norm the acceptance of ``jam`` uses). At the float64
+        floor the 2-norm over many particles is round-off noise, and a step
+        that fixes the one unbalanced particle near a barely-closed Hertz
+        contact can raise it; ``jam`` retries with ``"max"`` when the default
+        leaves the packing unbalanced.
+        (measured: validation/benchmarks/RESULTS.md, section 'Newton: round-off steps judged by the max-norm')
+    pinched : {"stop", "backbone"}
+        What happens when rattlers cannot be moved out of their overlaps (a
+        rattler pinched between nearly opposite neighbours, or a chain of two
+        such): ``"stop"`` (default) ends the iteration (the caller relaxes
+        further); ``"backbone"`` keeps every rattler with two or more overlaps
+        in the system Newton solves, so the damped steps move it with the rest
+        (the chain buckles out). ``jam`` uses ``"backbone"`` only as a last resort.
+        (measured: validation/benchmarks/RESULTS.md, section 'Newton: pinched rattler chains')
 
-    ``roundoff_test`` decides the round-off steps: ``"l2"`` accepts a step that
-    lowers the gradient's 2-norm, ``"max"`` one that lowers the relative
-    residual (the max-norm the acceptance of ``jam`` uses). At the float64 floor
-    the 2-norm over 1e4 particles is round-off noise, and a step that fixes the
-    one unbalanced particle near a barely-closed Hertz contact can raise it (a
-    seed of N = 1e4 at p = 1e-3: 2.9e-10 -> 6.9e-12 by the max-norm, +8% by the
-    2-norm); ``jam`` retries with ``"max"`` when the default leaves it unbalanced.
-
-    ``pinched`` decides what happens when rattlers cannot be moved out of their
-    overlaps (a rattler pinched between nearly opposite neighbours, or a chain of
-    two such): ``"stop"`` ends the iteration (the caller relaxes further);
-    ``"backbone"`` keeps every rattler with two or more overlaps in the system
-    Newton solves, so the damped steps move it with the rest (the chain buckles
-    out). ``jam`` uses ``"backbone"`` only as a last resort (N = 1e4, p = 1e-6,
-    seed 9: a two-particle chain at 178-181 degrees left L-BFGS at 6.5e-5).
+    Returns
+    -------
+    NewtonResult
+        ``converged`` (False: the step was not a descent direction, or the line
+        search failed far from the round-off floor — the caller should relax
+        further), ``iterations``, ``residual`` (max net force on a non-rattler
+        over mean contact force, or the relative stress error if larger),
+        ``floor`` (its float64 floor), ``history``, ``seconds``.
     """
     if roundoff_test not in ("l2", "max"):
         raise ValueError(f"roundoff_test must be 'l2' or 'max', got {roundoff_test!r}")
@@ -297,7 +320,7 @@ def newton(
     mu, mu0 = 0.0, 1e-8 * float(np.median(c.k)) if len(c) else 0.0
     E = box_basis(state)
     nbox = len(E)
-    for it in range(1, max_iter + 1):
+    for it in range(1, max_iter + 1):  # noqa: B007 - the count is reported after the loop
         rattler = find_rattlers(c.i, c.j, c.n, n)
         try:
             c = free_rattlers(state, c, rattler)
@@ -381,7 +404,7 @@ def newton(
             state.x, state.scale, state.cell0 = x0, s0, c00
             break
         # all contacts again (c_try lacks those touching rattlers, which must be seen
-        # to move the rattlers out, or to notice that one is now held in place)
+        # to move the rattlers out, or to notice a rattler that the step has caged)
         c = _all_contacts(state)
         mu = mu / 8.0 if mu > 8.0 * mu0 else 0.0
     c = _all_contacts(state)

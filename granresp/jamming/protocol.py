@@ -11,10 +11,11 @@ round-off and is stable to every strain of the cell: a *shear-stabilised*
 packing (Dagois-Bohy et al., PRL 109, 095703, 2012). A fixed-shape cell can
 instead leave a packing whose shear modulus is negative (it would shear
 spontaneously if the cell let it).
-Low pressures are reached down a ladder of decades from ``start_pressure``,
-one configuration decompressed rung by rung (each rung relaxed and polished),
-which is both faster and closer to how pressure series are made than
-compressing a gas directly to a tiny pressure.
+Low pressures are reached down a ladder of decades (:func:`ladder`: from the
+highest decade of the target below ``start_pressure``), one configuration
+decompressed rung by rung (each rung relaxed and polished), which is both
+faster and closer to how pressure series are made than compressing a gas
+directly to a tiny pressure.
 
 Units: radii are normalised to mean diameter ``<d> = 1``; pressures given to
 and reported by these functions are *reduced*, in the law's natural unit
@@ -31,6 +32,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
+from ..core import checks
 from ..core.errors import JammingError
 from ..core.laws import make_law
 from ..core.packing import Packing
@@ -47,7 +49,8 @@ BOX_MODES = ("isotropic", "shear")
 
 #: acceptance: relative pressure error, and max net force / mean contact force; the
 #: latter is raised to ``FLOOR_FACTOR x Packing.balance_floor`` where float64 cannot do
-#: better (small overlaps in large cells, e.g. N = 1e4 at p = 1e-6)
+#: better (small overlaps in large cells)
+#: (measured: validation/benchmarks/RESULTS.md, section 'Float64 force balance of jammed packings')
 PRESSURE_TOL = 1e-6
 BALANCE_TOL = 1e-10
 FLOOR_FACTOR = 5.0
@@ -62,10 +65,21 @@ def make_radii(n: int, polydispersity="uniform", width: float = 0.2, rng=None) -
 
     Parameters
     ----------
+    n : int
+        Number of particles.
     polydispersity : {"uniform", "bidisperse"} or float
-        ``"uniform"``: radii uniform in ``[1 - width, 1 + width]`` times the mean
-        (the paper's kind); a float is taken as that ``width``.
-        ``"bidisperse"``: 50:50 mixture with radius ratio 1:1.4.
+        ``"uniform"`` (default): radii uniform in ``[1 - width, 1 + width]``
+        times the mean (the paper's kind); a float is taken as that ``width``.
+        ``"bidisperse"``: 50:50 mixture (``n // 2`` small) with radius ratio 1:1.4.
+    width : float
+        Half-width of the uniform distribution, in ``[0, 1)`` (default 0.2).
+    rng : numpy Generator, int or None
+        Passed to :func:`numpy.random.default_rng`.
+
+    Returns
+    -------
+    (n,) float
+        Radii with mean 0.5.
     """
     width = _check_polydispersity(polydispersity, width)
     rng = np.random.default_rng(rng)
@@ -151,8 +165,8 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
     # minimum, it goes on to a 100x tighter residual and Newton tries again.
 
     ftol, steps = FIRE_FTOL, 0
-    # single-threaded BLAS: its small calls (dot products, SuperLU's kernels) ran
-    # 5-20x slower with threads on a busy 2-core machine
+    # single-threaded BLAS: its small calls (dot products, SuperLU's kernels) run slower with threads
+    # (measured: validation/benchmarks/RESULTS.md, section 'Single-threaded BLAS in the minimisers')
     with threadpool_limits(limits=1, user_api="blas"):
         while True:
             if state.shear:
@@ -250,8 +264,7 @@ def _check_args(n, pressures, *, law, alpha, epsilon, seed, polydispersity, box,
 
     Returns ``(n, pressures as a float array, the law object)``.
     """
-    if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 2:
-        raise ValueError(f"argument 'n' (number of particles) must be an integer >= 2, got {n!r}")
+    checks.integer("argument 'n' (number of particles)", n, 2)
     try:
         p = np.asarray(pressures, dtype=float).ravel()
     except (TypeError, ValueError):
@@ -265,16 +278,14 @@ def _check_args(n, pressures, *, law, alpha, epsilon, seed, polydispersity, box,
     if alpha is not None and (isinstance(alpha, bool) or not isinstance(alpha, numbers.Real)):
         raise ValueError(f"argument 'alpha' must be a number > 1 (or None for the law's default), got {alpha!r}")
     lawobj = make_law(law, alpha, epsilon)  # ValueErrors naming law / alpha / epsilon
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-        raise ValueError(f"argument 'seed' must be an integer >= 0, got {seed!r}")
+    checks.integer("argument 'seed'", seed, 0)
     _check_polydispersity(polydispersity)
     if box not in BOX_MODES:
         raise ValueError(f"argument 'box' must be one of {BOX_MODES}, got {box!r}")
     if minimizer not in MINIMIZERS:
         raise ValueError(f"argument 'minimizer' must be one of {', '.join(map(repr, MINIMIZERS))}, got {minimizer!r}")
     _positive("phi0", phi0)
-    if isinstance(max_steps, bool) or not isinstance(max_steps, numbers.Integral) or max_steps < 1:
-        raise ValueError(f"argument 'max_steps' must be an integer >= 1, got {max_steps!r}")
+    checks.integer("argument 'max_steps'", max_steps, 1)
     return int(n), p, lawobj
 
 
@@ -303,23 +314,27 @@ def jam_series(
         Target reduced pressures (any order; they are visited from the highest
         down, and returned in the order given).
     law, alpha, epsilon :
-        Contact law (see :mod:`granresp.core.laws`).
+        Contact law (see :mod:`granresp.core.laws`; default ``"hertz"`` with
+        its own ``alpha``, ``epsilon = 1``).
     seed : int
         Seed (>= 0) of radii and initial positions: the same seed gives the same packings on the
         same machine and library build (see :func:`jam`, "Reproducibility").
     polydispersity : {"uniform", "bidisperse"} or float
         See :func:`make_radii`.
     phi0 : float
-        Packing fraction of the random start.
+        Packing fraction of the random start (default 0.9).
     max_steps : int
-        Force-evaluation budget per rung of the first-order stage.
+        Force-evaluation budget per rung of the first-order stage (default 200 000).
     minimizer : {"lbfgs", "fire"}
-        First-order stage before Newton (L-BFGS is ~10x cheaper near jamming).
+        First-order stage before Newton (default ``"lbfgs"``: far fewer force evaluations near jamming).
+        (measured: validation/benchmarks/RESULTS.md, section 'L-BFGS, FIRE and line searches')
     box : {"isotropic", "shear"}
         ``"isotropic"``: a square cell whose scale is free (shape fixed).
         ``"shear"``: the whole cell shape is free (shear-stabilised packings:
         ``sigma = -p I`` to round-off, stable to every strain of the cell); the
-        cell is then a general upper-triangular 2x2 matrix.
+        cell is then a general upper-triangular 2x2 matrix. Default ``"isotropic"``.
+    progress : bool
+        Show a progress bar per rung (tqdm).
 
     Returns
     -------

@@ -142,8 +142,8 @@ class VerletList:
         else:
             ratio = state.scale / self.scale_ref
             moved = np.sqrt(((state.x - self.x_ref * ratio) ** 2).sum(axis=1)).max()
-        # a pair left out had r >= min(cut, R_i + R_j + skin) at the build; it now has
-        # r >= ratio * that - 2 * moved, which must stay above R_i + R_j <= 2 R_max
+        # a pair left out had r >= min(cut, R_i + R_j + skin) at the build; at this update
+        # it has r >= ratio * that - 2 * moved, which must stay above R_i + R_j <= 2 R_max
         # (a shrinking cell hurts the largest pairs, a growing one helps all)
         rm = 2.0 * self.rmax
         margin = ratio * (rm + self.skin) - rm if ratio <= 1.0 else self.skin
@@ -160,7 +160,9 @@ class VerletList:
         The first-order stages' kernel: the same branch vectors as
         :func:`granresp.core.cell.pair_vectors` (``(x_j - cell S) - x_i``, so the same
         round-off), with the image offsets formed from float shifts and without
-        stiffnesses or a :class:`Contacts` record (~2x faster per evaluation).
+        stiffnesses or a :class:`Contacts` record, which makes it cheaper than
+        :meth:`contacts`.
+        (measured: validation/benchmarks/RESULTS.md, section 'First-order force kernel')
         """
         x, cell = state.x, state.cell
         if cell[0, 1] == 0.0 and cell[1, 0] == 0.0:
@@ -182,8 +184,8 @@ class VerletList:
         force = np.empty((n, 2))
         for a in range(2):  # two components, not a loop over particles
             force[:, a] = np.bincount(j, fd[:, a], n) - np.bincount(i, fd[:, a], n)
-        # einsum, not BLAS dot products: on a busy machine threaded BLAS made this
-        # evaluation 10x slower (measured at N = 1e4: 24 ms against 2 ms)
+        # einsum, not BLAS dot products: threaded BLAS makes this small product slow
+        # (measured: validation/benchmarks/RESULTS.md, section 'Single-threaded BLAS in the minimisers')
         W = np.einsum("ca,cb->ab", fd, d)
         W = 0.5 * (W + W.T)
         return force, energy, W
@@ -206,7 +208,10 @@ def apply_box(state, E, de):
 
 @dataclass(frozen=True)
 class RelaxResult:
-    """What a first-order minimiser (:func:`~granresp.jamming.fire.fire`, :func:`~granresp.jamming.lbfgs.lbfgs`) reports."""
+    """What a first-order minimiser reports.
+
+    Returned by :func:`~granresp.jamming.fire.fire` and :func:`~granresp.jamming.lbfgs.lbfgs`.
+    """
 
     steps: int  #: MD steps (FIRE) or enthalpy evaluations (L-BFGS)
     converged: bool  #: max force <= ftol and relative pressure (stress) error <= ptol
@@ -219,7 +224,9 @@ class RelaxResult:
 class NewtonResult:
     """What :func:`~granresp.jamming.newton.newton` reports."""
 
-    converged: bool  #: Newton's own test (residual <= max(rtol, 10 x floor), or no further descent)
+    #: Newton's own test: residual <= max(rtol, 1.5 x floor) during the iteration (and the
+    #: rattlers freed at its end), or residual <= max(rtol, 10 x floor) at its end
+    converged: bool
     iterations: int
     residual: float  #: max net force on a non-rattler / mean contact force
     floor: float  #: float64 round-off floor of that residual

@@ -36,10 +36,9 @@ Precision floor. A Packing's centres are float64 numbers: the overlap
   and of its perturbation),
 * ``precision_floor = condition x matrix_floor``: the worst-case relative
   error of a float64 displacement response (first-order perturbation bound,
-  the perturbation aligned with the softest mode). Measured changes under
-  random +-1 ulp moves of the centres are 2.5-6 orders smaller, and moduli
-  keep >= 10 digits down to p = 1e-7 (validation/benchmarks/RESULTS.md,
-  "Stability and precision").
+  the perturbation aligned with the softest mode). The changes under random
+  +-1 ulp moves of the centres are orders of magnitude smaller than this bound.
+  (measured: validation/benchmarks/RESULTS.md, section 'Precision floor: bound and measured changes')
 
 Overlaps themselves are computed without loss (error-free transformations,
 :func:`granresp.core.contacts.overlaps`), so the arithmetic adds nothing to these
@@ -496,7 +495,7 @@ def extended_precision_moduli(packing, prestress: bool = True, max_refine: int =
     rhs_norm = np.sqrt((Xi**2).sum(axis=0))
     res = np.inf
     steps = 0
-    for steps in range(1, max_refine + 1):
+    for steps in range(1, max_refine + 1):  # noqa: B007 - the count is reported after the loop
         R = Xi - Hmul(X)
         Rm = R.reshape(-1, 2, 3)
         R = (Rm - Rm.mean(axis=0)[None]).reshape(nd, 3)  # net force has no solution (translations)

@@ -15,12 +15,14 @@ translational zero modes by pinning one particle, or the system is clamped.
   law): a negative pivot proves the matrix is not positive definite, which is
   how an unstable packing is detected — for free, during the factorisation.
   The fill-reducing ordering is METIS nested dissection of the particle
-  graph when :mod:`pymetis` is installed (13 % less fill than MMD at N = 1e5),
-  SuperLU's MMD otherwise.
+  graph when :mod:`pymetis` is installed (less fill than MMD on large
+  packings), SuperLU's MMD otherwise.
+  (measured: validation/benchmarks/RESULTS.md, section 'Direct solver: fill-reducing orderings')
 * ``AMGSolver``: pyamg smoothed aggregation with the translations as
   near-nullspace, as preconditioner for conjugate gradients; options for the
   unstressed-network hierarchy as preconditioner and for deflating the
-  lowest modes (neither pays on these matrices, see RESULTS.md).
+  lowest modes (neither pays on these matrices).
+  (measured: validation/benchmarks/RESULTS.md, section 'AMG: unstressed hierarchy and deflation')
 """
 
 from __future__ import annotations
@@ -46,18 +48,16 @@ __all__ = [
     "AUTO_DIRECT_MAX_DOF",
     "nested_dissection",
     "unstressed_part",
+    "relative_residual",
 ]
 
 #: ``solver="auto"`` factorises up to this many unknowns (N ~ 1.25e6 particles)
-#: and uses AMG above. Measured (validation/benchmarks/bench_linear.py,
-#: RESULTS.md issue 3): the LU beats AMG-CG at every N and p measured
-#: (N = 1e3 at p = 1e-2 .. 1e-6, 1e4 at 1e-2 .. 1e-4, tiled 9e4 at 1e-2 and
-#: 1e-4, tiled 1e5 at 1e-2), by 2.3-4x at N = 9e4 .. 1e5 and p = 1e-2 and by
-#: 13x at N = 9e4, p = 1e-4: AMG gets relatively worse as p falls
-#: (iterations grow near jamming; the factorisation does not care). The
-#: cut-off is therefore set by memory, not speed: SuperLU peaks at ~8 kB per
-#: particle at N = 1e5 (growing like log N), i.e. ~10 GB at N = 1e6 and ~12 GB
-#: at this cut-off, on a 24 GB machine.
+#: and uses AMG above. The LU beats AMG-CG at every N and p measured, and AMG
+#: gets relatively worse as p falls (iterations grow near jamming; the
+#: factorisation does not care), so the cut-off is set by memory, not speed:
+#: the largest system whose SuperLU factor (its memory per particle growing
+#: like log N) fits in the memory of a workstation.
+#: (measured: validation/benchmarks/RESULTS.md, section 'Direct vs AMG: the solver="auto" cut-off')
 AUTO_DIRECT_MAX_DOF = 2_500_000
 
 
@@ -92,7 +92,8 @@ class SolverInfo:
     history: tuple = field(default=(), repr=False)
 
 
-def _relres(A, x, b):
+def relative_residual(A, x, b) -> float:
+    """``max_k ||b_k - A x_k|| / ||b_k||`` over the columns of ``b`` (the absolute residual where ``b_k = 0``)."""
     nb = np.linalg.norm(b, axis=0)
     r = np.linalg.norm(b - A @ x, axis=0)
     return float(np.max(np.where(nb > 0, r / np.where(nb > 0, nb, 1.0), r)))
@@ -170,8 +171,9 @@ def nested_dissection(A, block: int = 2, method: str = "auto"):
     method : {"auto", "metis", "levelset"}
         ``"metis"`` needs :mod:`pymetis` (optional dependency; ``"auto"`` is
         the same). ``"levelset"``: the pure-scipy level-set dissection — kept
-        for studies only: on a tiled N = 1e5 packing it gives 1.5x the fill of
-        SuperLU's MMD, so the direct solver never picks it by itself.
+        for studies only: it gives more fill than SuperLU's MMD, so the direct
+        solver never picks it by itself.
+        (measured: validation/benchmarks/RESULTS.md, section 'Direct solver: fill-reducing orderings')
 
     Returns
     -------
@@ -215,20 +217,31 @@ class DirectSolver:
     A : sparse matrix, symmetric
     check_definite : bool
         Raise :class:`UnstablePackingError` when a pivot is negative or
-        vanishes relative to the diagonal (``rcond_tol``).
+        vanishes relative to the diagonal (``rcond_tol``). Default True.
+    rcond_tol : float
+        Smallest accepted ``|pivot| / |diagonal entry|`` (default 1e-13).
     ordering : {"auto", "metis", "levelset", "mmd"}
         Fill-reducing ordering. ``"metis"`` / ``"levelset"``: nested
         dissection of the particle graph (:func:`nested_dissection`, the
         matrix is permuted symmetrically and factorised in natural order);
-        ``"mmd"``: SuperLU's own minimum degree on ``A + A^T``. ``"auto"``:
-        METIS nested dissection from ``ND_MIN_DOF`` unknowns when
-        :mod:`pymetis` is installed, MMD otherwise. On a tiled N = 1e5 Hertz packing
-        METIS ND has 13 % less fill than MMD (126 vs 145 nonzeros per
-        unknown) and factorised 1.1-1.6x faster (timings on a loaded machine)
-        (validation/benchmarks/RESULTS.md, issue 3). A symmetric permutation
-        leaves the inertia, hence the definiteness check, unchanged.
+        ``"mmd"``: SuperLU's own minimum degree on ``A + A^T``. ``"auto"`` (the
+        default): METIS nested dissection from ``ND_MIN_DOF`` unknowns when
+        :mod:`pymetis` is installed, MMD otherwise. On large
+        packings METIS ND has less fill than MMD and is not slower to factorise.
+        (measured: validation/benchmarks/RESULTS.md, section 'Direct solver: fill-reducing orderings')
+        A symmetric permutation leaves the inertia, hence the definiteness
+        check, unchanged.
     block : int
-        Unknowns per particle (keeps x, y together in the ordering).
+        Unknowns per particle (keeps x, y together in the ordering; default 2).
+
+    Attributes
+    ----------
+    n_negative : int
+        Negative pivots, i.e. negative eigenvalues (Sylvester's law of inertia).
+    min_pivot_ratio : float
+        Smallest ``|pivot| / |diagonal entry|``.
+    setup_seconds : float
+        Ordering and factorisation time.
     """
 
     method = "direct"
@@ -284,12 +297,12 @@ class DirectSolver:
         # iterative refinement (one step, up to three while above tol and improving): cheap, and
         # recovers digits lost to the conditioning of near-jamming matrices
         x += self.apply_inverse(b - self.A @ x)
-        res = _relres(self.A, x, b)
+        res = relative_residual(self.A, x, b)
         for _ in range(2):
             if res <= tol:
                 break
             x1 = x + self.apply_inverse(b - self.A @ x)
-            r1 = _relres(self.A, x1, b)
+            r1 = relative_residual(self.A, x1, b)
             if not r1 < res:
                 break
             x, res = x1, r1
@@ -369,8 +382,9 @@ class AMGSolver:
     B : (n, m) array
         Near-nullspace candidates (the translations for a packing).
     accel : {"cg", "minres", "gmres"}
-        Krylov accelerator.
+        Krylov accelerator (default ``"cg"``).
     maxiter : int
+        Iteration limit of each Krylov run (default 2000).
     precond_matrix : None, "unstressed" or sparse matrix
         Build the hierarchy on this matrix instead of ``A`` (CG still solves
         ``A``). ``"unstressed"``: :func:`unstressed_part` of ``A`` (the spring
@@ -383,29 +397,37 @@ class AMGSolver:
         cache key must be hashable; a matrix needs ``AMGSolver`` built
         directly (e.g. ``dataclasses.replace(system, solver=AMGSolver(...))``).
     deflate : int
-        Number of lowest modes of ``A`` to deflate in CG (0: none). They are
-        found by LOBPCG preconditioned by the hierarchy (``deflate_maxiter``
-        iterations, paid once per matrix, in ``setup_seconds``).
+        Number of lowest modes of ``A`` to deflate in CG (0, the default:
+        none). They are found by LOBPCG preconditioned by the hierarchy
+        (``deflate_maxiter`` iterations, default 20, paid once per matrix, in
+        ``setup_seconds``) and enter a balancing (A-DEF2) preconditioner.
     blocksize : int or None
         Build the hierarchy on the 2x2-block (BSR) form of the matrix.
     extra_candidates : (n, k) array, optional
         More near-nullspace candidates appended to ``B``, e.g. the local
         rotation field ``(-y_i, x_i)`` of the free particles (which only the
-        caller knows: it needs positions). Measured at N = 1e4, p = 1e-3:
-        137 -> 112 iterations to 1e-8, 15 % less time (operator complexity
-        1.29 -> 1.66). Arrays are not hashable, so this cannot go through
+        caller knows: it needs positions). They lower the iteration count
+        somewhat, at a higher operator complexity.
+        (measured: validation/benchmarks/RESULTS.md, section 'AMG: local rotations as near-nullspace candidates')
+        Arrays are not hashable, so this cannot go through
         ``linear_system``'s cache key either (see ``precond_matrix``).
     **sa_options :
         Passed on to ``pyamg.smoothed_aggregation_solver`` (``smooth``,
-        ``strength``, ``presmoother``, ``improve_candidates``, ...).
+        ``strength``, ``presmoother``, ``improve_candidates``, ...); the
+        defaults here are ``strength="symmetric"``, ``smooth="energy"``,
+        ``max_coarse=500``.
 
     Notes
     -----
-    Measured (validation/benchmarks/RESULTS.md, issue 3): neither the
-    unstressed hierarchy nor deflation of up to 60 exact lowest modes brings
-    the iteration count near jamming down enough to pay for itself; the
-    low end of the spectrum is a continuum of soft modes, not a few outliers.
-    The options are kept for studies.
+    Neither the unstressed hierarchy nor deflation of the exact lowest modes
+    brings the iteration count near jamming down enough to pay for itself;
+    the low end of the spectrum is a continuum of soft modes, not a few
+    outliers. The options are kept for studies.
+    (measured: validation/benchmarks/RESULTS.md, section 'AMG: unstressed hierarchy and deflation')
+
+    The Krylov run is restarted from its own result (``AMG_RESTARTS`` times
+    at most) while the true residual misses ``tol``; CG meeting negative
+    curvature raises :class:`UnstablePackingError`.
     """
 
     def __init__(
@@ -507,17 +529,17 @@ class AMGSolver:
         if nb == 0:
             return np.zeros_like(b), SolverInfo(self.method, 0, 0.0, 0.0, True, self.setup_seconds)
         x = self._krylov(b, tol, x0, res)
-        rel = _relres(self.A, x, b)
+        rel = relative_residual(self.A, x, b)
         for _ in range(AMG_RESTARTS):
-            # CG's recursive residual drifts from the true one near tol ~ 1e-12 (N = 400, p = 1e-6: the
-            # recursion met 1e-12, the true residual came out at 1.00e-12, just above); a restart from x
-            # iterates on the true residual
+            # CG's recursive residual drifts from the true one at tight tolerances, so the true
+            # residual can end just above tol; a restart from x iterates on the true residual
+            # (measured: validation/benchmarks/RESULTS.md, section 'AMG-CG: recursive and true residual')
             if rel <= tol * 1.0000001:
                 break
             more = []
             x = self._krylov(b, tol, x, more)
             res += more[1:]
-            rel = _relres(self.A, x, b)
+            rel = relative_residual(self.A, x, b)
         hist = tuple(float(r) / nb for r in res)
         info = SolverInfo(
             self.method,

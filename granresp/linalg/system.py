@@ -11,12 +11,15 @@ with zero mean displacement over the free particles (the translational
 gauge), and right-hand sides must carry no net force. In a clamped system
 (some particles held) the matrix is definite and nothing is pinned.
 
-Before anything is solved the packing is checked: it must have a rigid
-backbone and be force-balanced to ``BALANCE_THRESHOLD`` (relative to the mean
-contact force), since the linear response of an unbalanced packing is not
-that of a minimum. The threshold sits far above float64 round-off (packings
-made here sit at ~1e-13..1e-10; packings from long-double codes rounded to
-float64 at ~1e-11) and far below residuals of order the contact forces.
+Before anything is solved the packing is checked (:func:`check_packing`): it
+must have a rigid backbone (at least the Maxwell count of contacts) and be
+force-balanced to ``max(BALANCE_THRESHOLD, 100 x balance_floor)`` (max net
+force relative to the mean contact force), since the linear response of an
+unbalanced packing is not that of a minimum. The threshold sits far above
+float64 round-off, both of the packings made by :func:`granresp.jam` and of
+packings from long-double codes rounded to float64, and far below residuals
+of order the contact forces.
+(measured: validation/benchmarks/RESULTS.md, section 'Float64 force balance of jammed packings')
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ import numpy as np
 
 from ..core.errors import UnstablePackingError
 from .hessian import dof_index, dynamical_matrix
-from .solvers import SolverInfo, make_solver
+from .solvers import SolverInfo, make_solver, relative_residual
 
 __all__ = ["LinearSystem", "linear_system", "check_packing", "BALANCE_THRESHOLD"]
 
@@ -77,10 +80,14 @@ class LinearSystem:
     H : sparse (2 n_free, 2 n_free)
         Dynamical matrix (force / length).
     pinned : int or None
-        Block index pinned to fix the translations (periodic systems).
+        Block index pinned to fix the translations (periodic systems), None
+        when some non-rattler is held.
+    keep : (2 n_free,) bool
+        Degrees of freedom handed to the solver (all but the pinned block).
     solver : DirectSolver or AMGSolver
         Built on ``H`` with the pinned block removed.
     prestress : bool
+        Whether ``H`` includes the ``-(f/r) u_perp^2`` term.
     """
 
     free: np.ndarray
@@ -103,12 +110,25 @@ class LinearSystem:
         rhs : (2 n_free,) or (2 n_free, k)
             Forces on the free particles (x, y interleaved). In a periodic
             system their net force is removed first (it has no solution).
+        tol : float
+            Relative residual asked of the solver (default 1e-10).
+        raise_on_fail : bool
+            Raise :class:`~granresp.core.errors.ConvergenceError` when ``tol``
+            is missed (else return the solution and its ``info``).
 
         Returns
         -------
         u : like ``rhs``
             Displacements; periodic systems in the zero-mean gauge.
         info : SolverInfo
+            Its ``residual`` is recomputed on the full system (pinned block
+            included) for a periodic system or several right-hand sides.
+
+        Raises
+        ------
+        UnstablePackingError
+            When ``rhs . u < 0`` for some right-hand side: ``H`` is not
+            positive definite (the check AMG needs, as it cannot see the inertia).
         """
         rhs = np.asarray(rhs, float)
         one = rhs.ndim == 1
@@ -133,19 +153,13 @@ class LinearSystem:
             info = SolverInfo(
                 info.method,
                 info.iterations,
-                _relres_full(self.H, u, b),
+                relative_residual(self.H, u, b),
                 info.seconds,
                 info.converged,
                 info.setup_seconds,
                 info.history,
             )
         return (u[:, 0] if one else u), info
-
-
-def _relres_full(H, u, b):
-    nb = np.linalg.norm(b, axis=0)
-    r = np.linalg.norm(b - H @ u, axis=0)
-    return float(np.max(np.where(nb > 0, r / np.where(nb > 0, nb, 1.0), r)))
 
 
 def _translations(n_free):
@@ -164,8 +178,19 @@ def linear_system(packing, prestress: bool = True, held=None, solver: str = "aut
     prestress : bool
         Include the ``-(f/r) u_perp^2`` term (paper Eq. 1).
     held : (N,) bool, optional
-        Particles held fixed (clamped boundary). ``None``: periodic.
+        Particles held fixed (clamped boundary). ``None`` (or a mask holding
+        only rattlers): periodic, one particle pinned.
     solver : {"auto", "direct", "amg"}
+        See :func:`granresp.linalg.solvers.make_solver`.
+    **solver_options
+        Passed to the solver; they are part of the cache key, so their values
+        must be hashable.
+
+    Raises
+    ------
+    UnstablePackingError
+        From :func:`check_packing`, or from the factorisation when ``H`` is
+        not positive definite.
     """
     check_packing(packing)
     free = ~np.asarray(packing.rattlers)

@@ -4,22 +4,7 @@ Functions take an ``ax`` or return a :class:`matplotlib.figure.Figure` made
 without pyplot, so the library never chooses a backend.
 """
 
-from .figures import (
-    draw_force_network,
-    fit_comparison_figure,
-    force_network_figure,
-    ring_scaling_figure,
-    save_figure,
-    save_fit_vtu,
-    subplots,
-)
+from . import figures
+from .figures import *  # noqa: F403
 
-__all__ = [
-    "subplots",
-    "draw_force_network",
-    "force_network_figure",
-    "ring_scaling_figure",
-    "save_figure",
-    "fit_comparison_figure",
-    "save_fit_vtu",
-]
+__all__ = [*figures.__all__]

@@ -1,11 +1,12 @@
 """Figures: force-response networks (paper Fig. 1) and ring-fluctuation scaling (Fig. 3b-d).
 
-Every function takes a matplotlib Axes (or makes a figure) and returns the
-figure; ``save_figure`` writes PNG and PDF side by side. Figures are
+:func:`draw_force_network` draws on a given matplotlib Axes and returns it;
+the ``*_figure`` functions make a figure and return it; ``save_figure``
+writes PNG and PDF side by side and ``save_fit_vtu`` VTU files. Figures are
 :class:`matplotlib.figure.Figure` objects made without pyplot
 (:func:`subplots`): no backend is chosen or needed, nothing is registered
-with pyplot's figure manager (so nothing needs closing), and a Jupyter
-session displays them as usual.
+with pyplot's figure manager (so nothing needs closing), and Jupyter
+displays them as usual.
 """
 
 from __future__ import annotations
@@ -162,10 +163,12 @@ def _annulus_triangulation(offsets, r_min):
 def fit_comparison_figure(fit, components=("xy", "xx", "yy")):
     """Discrete (ensemble-averaged, coarse-grained) vs FE stress of a :class:`granresp.PointFit`.
 
-    One row per stress component: discrete map, FE map, discrete map with
-    dashed FE contours over it (paper Fig. 3a), and the residual map; a last
-    row has radial and angular profiles of the displacement magnitude with
-    standard-error bands. Stresses in force/length, lengths in the packing's.
+    Also takes a :class:`granresp.InflationFit`. One row per stress component:
+    discrete map, FE map, discrete map with dashed FE contours over it (paper
+    Fig. 3a), and the residual map; a last row has the radial profile of the
+    displacement magnitude (with a band of two standard errors), the angular
+    profile of ``δσ_xy`` over the annulus, and the fitted moduli, intervals and
+    misfits. Stresses in force/length, lengths in the packing's.
     """
     x, y = fit.offsets[:, 0], fit.offsets[:, 1]
     tri = _annulus_triangulation(fit.offsets, fit.r_min)

@@ -7,52 +7,11 @@ Global strain loads (:class:`Compression`, :class:`PureShear`,
 statistics of the inflation response over rings (:mod:`.rings`).
 """
 
-from .loads import Compression, PureShear, SimpleShear, StrainLoad
-from .local import Inflation, PointForce, clamp_mask, default_particle, distances_from
-from .moduli import (
-    ElasticModuli,
-    elastic_moduli,
-    strain_stability,
-    stress_strain_tensor,
-    tensor_from_voigt,
-)
-from .quasistatic import Response, contact_response, respond, strain_vector
-from .rings import (
-    RingStats,
-    combine,
-    contact_radial,
-    crossover_length,
-    fit_amplitude,
-    plateau,
-    ring_stats,
-    scaling_exponent,
-)
+from . import loads, local, moduli, quasistatic, rings
+from .loads import *  # noqa: F403
+from .local import *  # noqa: F403
+from .moduli import *  # noqa: F403
+from .quasistatic import *  # noqa: F403
+from .rings import *  # noqa: F403
 
-__all__ = [
-    "StrainLoad",
-    "Compression",
-    "PureShear",
-    "SimpleShear",
-    "Response",
-    "respond",
-    "strain_vector",
-    "contact_response",
-    "PointForce",
-    "Inflation",
-    "default_particle",
-    "distances_from",
-    "clamp_mask",
-    "ElasticModuli",
-    "elastic_moduli",
-    "tensor_from_voigt",
-    "stress_strain_tensor",
-    "strain_stability",
-    "RingStats",
-    "ring_stats",
-    "contact_radial",
-    "combine",
-    "fit_amplitude",
-    "plateau",
-    "crossover_length",
-    "scaling_exponent",
-]
+__all__ = [*loads.__all__, *quasistatic.__all__, *local.__all__, *moduli.__all__, *rings.__all__]

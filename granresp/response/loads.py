@@ -19,7 +19,6 @@ to its class and :func:`make_load` builds one from a scene's load table.
 from __future__ import annotations
 
 import dataclasses
-import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,15 +32,6 @@ from .quasistatic import Response, contact_response, strain_vector
 __all__ = ["StrainLoad", "Compression", "PureShear", "SimpleShear", "LOADS", "make_load"]
 
 
-def _amplitude(gamma):
-    if isinstance(gamma, (bool, np.bool_)) or not isinstance(gamma, (numbers.Real, np.floating, np.integer)):
-        raise ValueError(f"strain amplitude gamma must be a real number, got {gamma!r}")
-    g = float(gamma)
-    if not np.isfinite(g):
-        raise ValueError(f"strain amplitude gamma must be finite, got {gamma!r}")
-    return g
-
-
 @dataclass(frozen=True)
 class StrainLoad:
     """A global affine strain; subclasses define :meth:`strain`."""
@@ -49,7 +39,7 @@ class StrainLoad:
     gamma: float = 1e-6
 
     def __post_init__(self):
-        object.__setattr__(self, "gamma", _amplitude(self.gamma))
+        object.__setattr__(self, "gamma", checks.real("strain amplitude gamma", self.gamma))
 
     def strain(self) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError

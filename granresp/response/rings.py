@@ -9,10 +9,11 @@ and the RMS fluctuation about it ``h(r)``.
 Amplitude normalisation: the continuum twin (Lamé, clamped disk of radius
 ``R_c``) has radial stress ``sigma_rr = -2B (mu/r^2 + K/R_c^2)``, so
 ``<df_r>(r) = A (1/r^2 + c)``; ``A`` is fitted by linear least squares of
-``<df_r>`` on ``(1/r^2, 1)`` over ``r_min <= r <= r_max`` and the normalised
-fluctuation is ``h / A`` — the paper's "we normalise the forces by fitting the
-radial stress to the elastic response". ``h r^2 / A`` then tends to a plateau
-(the relative fluctuations do not decay), which grows as ``Delta z^-2``.
+``<df_r>`` on ``(1/r^2, 1)`` over ``r_min <= r <= r_max`` (each ring weighted
+by its number of contacts) and the normalised fluctuation is ``h / A`` — the
+paper's "we normalise the forces by fitting the radial stress to the elastic
+response". ``h r^2 / A`` then tends to a plateau (the relative fluctuations do
+not decay), which the paper finds to grow as ``Delta z^-2``.
 """
 
 from __future__ import annotations
@@ -136,7 +137,10 @@ def combine(stats) -> RingStats:
 
 
 def fit_amplitude(stats: RingStats, r_min: float, r_max: float) -> tuple[float, float]:
-    """Fit ``<df_r> = A (1/r^2) + C`` over ``r_min <= r <= r_max``; returns ``(A, C)``."""
+    """Fit ``<df_r> = A (1/r^2) + C`` over ``r_min <= r <= r_max``; returns ``(A, C)``.
+
+    Least squares over the populated rings, each weighted by its number of contacts.
+    """
     r, m = stats.r, stats.mean
     sel = (r >= r_min) & (r <= r_max) & (stats.count > 0)
     if sel.sum() < 2:
@@ -176,7 +180,7 @@ def crossover_length(stats: RingStats, amplitude: float, plateau_value: float) -
     return float(np.exp(np.log(r[k - 1]) + t * (np.log(r[k]) - np.log(r[k - 1]))))
 
 
-def collapse_exponent(curves, betas=np.linspace(0.0, 2.0, 81)) -> tuple[float, float]:
+def collapse_exponent(curves, betas=np.linspace(0.0, 2.0, 81)) -> tuple[float, float]:  # noqa: B008 (read only)
     """The ``beta`` for which curves ``y(r)`` at several ``Delta z`` collapse on ``r Delta z^beta``.
 
     Each curve is ``log y`` against ``log r + beta log Delta z``; the misfit is

@@ -1,4 +1,4 @@
-"""The validation report: the paper's claims measured, with figures and the cost study.
+"""The validation report: the paper's claims computed with intervals, with figures and the cost study.
 
 :func:`run_validation` runs the validation scenes (:mod:`.runner`), measures
 each claim with its interval (:mod:`.claims`, :mod:`.statistics`), draws the

@@ -1,4 +1,4 @@
-"""What accuracy costs in time: small measurements for the validation report, cached.
+"""What accuracy costs in time: small studies for the validation report, cached.
 
 Each study varies one knob, holds the rest at their defaults, and records the
 error it leaves against a tighter reference and the wall time:
@@ -18,8 +18,8 @@ error it leaves against a tighter reference and the wall time:
   95% interval half-width relative to the value.
 
 Results are cached in ``folder/cache`` (keyed by the packing and the knob), so a
-rerun of ``granresp validate`` measures nothing again (the times are those of the
-first run). Times are wall seconds on the machine of that run.
+rerun of ``granresp validate`` recomputes nothing (the times are those of the run
+that computed each row). Times are wall seconds of that run.
 """
 
 from __future__ import annotations

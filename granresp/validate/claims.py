@@ -229,10 +229,10 @@ def _point_fit_claims(L, loc, glob, B, n):
                 check_within(v, 1.0, 0.15),
                 _used([loc[p] for p in both], n),
                 f"per pressure {per}; {fits[0].get('boundary', 'clamped')} geometry. Point fits need the "
-                "fitting annulus well beyond the grain-scale disorder: at N = 500 (annulus r ≤ 9.4 <d>) they "
-                "fail as p → 0 (periodic K is also ill-conditioned near incompressibility), at N = 1000 with "
-                "16 realisations the periodic fits agree within their intervals at p = 1e-3 … 1e-1 and the "
-                "clamped ones over-estimate G (pinned rim): granresp.fit.point, validation/reports/fig2a",
+                "fitting annulus well beyond the grain-scale disorder; near jamming the periodic K is "
+                "ill-conditioned (near incompressibility) and a clamped disk's pinned rim over-estimates G "
+                "(granresp.fit.point; system sizes and realisations at which the fits agree: "
+                "validation/benchmarks/RESULTS.md, section 'Point fits against the global moduli')",
                 len(s),
             )
         )

@@ -47,8 +47,8 @@ def claims_table(claims) -> list:
 def _pressure_table(data) -> list:
     glob, loc = data["glob"], data["loc"]
     lines = [
-        "| p target [E* <R>] | = paper units | p measured | N | realisations | shear-unstable | z | Δz | K global | "
-        "G global | K point fit [95% CI] | G point fit [95% CI] | fit misfit σ, u |",
+        "| p target [E* <R>] | = paper units | p reached (mean) | N | realisations | shear-unstable | z | Δz | "
+        "K global | G global | K point fit [95% CI] | G point fit [95% CI] | fit misfit σ, u |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for p in sorted(set(glob) | set(loc)):
@@ -66,8 +66,8 @@ def _pressure_table(data) -> list:
         )
         lines.append(
             f"| {p:.0e} | {p:.0e} | {np.mean(g['pressure']):.4g} | {g['n']} | {len(g['pressure'])} | "
-            f"{np.mean(g['z']):.4f} | {np.mean(g['delta_z']):.4f} | {np.mean(g['K']):.4g} | "
-            f"{np.mean(g['G']):.4g} | {fit[0]} | {fit[1]} | {fit[2]} |"
+            f"{int(np.sum(~np.asarray(g['stable'], bool)))} | {np.mean(g['z']):.4f} | {np.mean(g['delta_z']):.4f} | "
+            f"{np.mean(g['K']):.4g} | {np.mean(g['G']):.4g} | {fit[0]} | {fit[1]} | {fit[2]} |"
         )
     return lines
 
@@ -78,8 +78,9 @@ def _accuracy_section(acc, figs, out) -> list:
         "## What accuracy costs in time",
         "",
         "Each knob varied alone, the others at their defaults; the error it leaves and the wall time "
-        "(measured by this run on the packings above, cached; FE rows from `validation/benchmarks/RESULTS.md`). "
-        "**Defaults in bold**. The machine is shared (2 cores, other sessions running): times are noisy, ±30 %.",
+        "(computed on the packings above and cached; the FE rows by `granresp.validate.accuracy.fe_study` "
+        "against the exact clamped-disk solution). **Defaults in bold**. Times are wall seconds of this run "
+        "(a row served from the cache keeps the time of the run that computed it).",
         "",
     ]
     if "accuracy" in figs:
@@ -104,14 +105,18 @@ def _accuracy_section(acc, figs, out) -> list:
     s = acc.get("solver") or []
     if s:
         L += [
-            f"**Linear solver and tolerance** (moduli of one packing at p = {acc['solver_pressure']:.0e}; error against "
-            f"the direct solve at 1e-12; default {DEFAULTS['solver']}; N = 1e3–1e6 in RESULTS.md, issue 3).",
+            f"**Linear solver and tolerance** (moduli of one packing at p = {acc['solver_pressure']:.0e}; "
+            f"error against the direct solve at 1e-12; default {DEFAULTS['solver']}; N = 1e3–1e6: "
+            "validation/benchmarks/RESULTS.md, 'Linear solvers and moduli').",
             "",
             "| method | tol | iterations | wall [s] | \\|ΔK/K\\| | \\|ΔG/G\\| |",
             "|---|---|---|---|---|---|",
         ]
         for k, r in enumerate(s):
-            row = f"{r['method']} | {r['tol']:.0e} | {r['iterations']} | {r['seconds']:.3f} | {r['err_K']:.1e} | {r['err_G']:.1e}"
+            row = (
+                f"{r['method']} | {r['tol']:.0e} | {r['iterations']} | {r['seconds']:.3f} | "
+                f"{r['err_K']:.1e} | {r['err_G']:.1e}"
+            )
             L.append(f"| **{row.replace(' | ', '** | **')}** |" if k == 0 else f"| {row} |")
         L.append("")
     fe = acc.get("fe") or []
@@ -124,7 +129,10 @@ def _accuracy_section(acc, figs, out) -> list:
             "|---|---|---|---|---|---|---|",
         ]
         for r in fe:
-            row = f"{r['order']} | {r['grading']:g} | {r['h']} | {r['dofs']} | {r['err_u']:.2e} | {r['err_sigma']:.2e} | {r['seconds']:.3f}"
+            row = (
+                f"{r['order']} | {r['grading']:g} | {r['h']} | {r['dofs']} | {r['err_u']:.2e} | "
+                f"{r['err_sigma']:.2e} | {r['seconds']:.3f}"
+            )
             L.append(f"| **{row.replace(' | ', '** | **')}** |" if r["default"] else f"| {row} |")
         L.append("")
     c = acc.get("cg_order") or []
@@ -145,13 +153,17 @@ def _accuracy_section(acc, figs, out) -> list:
     if w:
         L += [
             f"**Coarse-graining width of the point fit** (p = {acc['fit_pressure']:.0e}; the fit against the global "
-            f"moduli of the same packings; default {DEFAULTS['cg_width']}: the report's own fit, time in provenance.json).",
+            f"moduli of the same packings; default {DEFAULTS['cg_width']}: the report's own fit, time in "
+            "provenance.json).",
             "",
             "| w [<d>] | fit wall [s] | K_fit | G_fit | \\|K_fit/K − 1\\| | \\|G_fit/G − 1\\| |",
             "|---|---|---|---|---|---|",
         ]
         for r in w:
-            row = f"{r['width']:g} | {_f(r['seconds'], 3)} | {r['K']:.4g} | {r['G']:.4g} | {r['err_K']:.3f} | {r['err_G']:.3f}"
+            row = (
+                f"{r['width']:g} | {_f(r['seconds'], 3)} | {r['K']:.4g} | {r['G']:.4g} | "
+                f"{r['err_K']:.3f} | {r['err_G']:.3f}"
+            )
             L.append(f"| **{row.replace(' | ', '** | **')}** |" if r["width"] == 1.0 else f"| {row} |")
         L.append("")
     e = acc.get("ensemble") or []
@@ -162,12 +174,14 @@ def _accuracy_section(acc, figs, out) -> list:
             "fit: its time is the fe_fit stage's in provenance.json; jam and moduli cost per realisation are there "
             "too).",
             "",
-            "| realisations | fit wall [s] | K_fit ± | G_fit ± | \\|K_fit/K − 1\\| | \\|G_fit/G − 1\\| | K global ± | G global ± |",
+            "| realisations | fit wall [s] | K_fit ± | G_fit ± | \\|K_fit/K − 1\\| | \\|G_fit/G − 1\\| | "
+            "K global ± | G global ± |",
             "|---|---|---|---|---|---|---|---|",
         ]
         for r in e:
             L.append(
-                f"| {r['realisations']} | {_f(r['fit_seconds'], 3)} | {_f(r['fit_hw_K'], 2)} | {_f(r['fit_hw_G'], 2)} | "
+                f"| {r['realisations']} | {_f(r['fit_seconds'], 3)} | {_f(r['fit_hw_K'], 2)} | "
+                f"{_f(r['fit_hw_G'], 2)} | "
                 f"{r['fit_err_K']:.3f} | {r['fit_err_G']:.3f} | {_f(r['glob_hw_K'], 2)} | {_f(r['glob_hw_G'], 2)} |"
             )
         L.append("")
@@ -176,9 +190,9 @@ def _accuracy_section(acc, figs, out) -> list:
 
 FULL_NOTE = (
     "The **full** mode (N = 1e3 for the global response, N = 1e4 for the local response, 6 pressures "
-    "1e-6 … 1e-1, 20 realisations each) was **not run** for this report: an N = 1e4 Hertz jam takes "
-    "~10 min at p = 1e-4 on this (shared, 2-core) machine and could not be balanced at p = 1e-6 "
-    "(validation/benchmarks/RESULTS.md), so its 120 local packings alone need ~20 h. "
+    "1e-6 … 1e-1, 20 realisations each) is not part of this report: its 120 local packings of N = 1e4, "
+    "jammed down to p = 1e-6, cost far more than this mode (wall times: validation/benchmarks/RESULTS.md, "
+    "'Validation modes: wall time'). "
     "`granresp validate --full --out DIR [--scheduler ADDR]` runs it resumably (every packing is cached the "
     "moment it is done)."
 )
@@ -241,9 +255,7 @@ def write_report(out, data, claims, figs, prov) -> Path:
     if M.name == "partial":
         L += [
             "This is a **partial full** run: the full mode's 20 realisations, but N = 1e3 for the local response "
-            "too (the full mode asks N = 1e4) and p = 1e-5 … 1e-1 (the full mode adds 1e-6: at N = 1e3 each jam "
-            "to 1e-6 took ~6 min on this loaded machine — 2 packings per 6 min with 2 workers — so 20 of them "
-            "would have taken an hour; the run was stopped and the pressure dropped). " + _why_not_full() + ".",
+            "too (the full mode asks N = 1e4) and p = 1e-5 … 1e-1 (the full mode adds 1e-6). " + _why_not_full() + ".",
             "",
         ]
     elif M.name != "full":
@@ -253,8 +265,8 @@ def write_report(out, data, claims, figs, prov) -> Path:
             "## Per pressure",
             "",
             "Shear-unstable: packings whose enthalpy falls under some homogeneous strain "
-            "(`granresp.response.moduli.strain_stability`; jammed at fixed cell shape, they can have a negative shear modulus "
-            "in some direction — they stay in every average).",
+            "(`granresp.response.moduli.strain_stability`; jammed at fixed cell shape, they can have a negative "
+            "shear modulus in some direction — they stay in every average).",
             "",
         ]
         + _pressure_table(data)

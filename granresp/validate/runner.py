@@ -3,17 +3,21 @@
 The studies are scenes (``granresp/scenes/validate_*.toml`` with N, pressures
 and realisations set by the mode), run through :func:`granresp.workflow.runner.run_scene`
 — one scene per pressure, so a pressure that cannot be jammed is recorded and
-reported rather than fatal — each with its own cache under ``DIR/runs/``. A
-rerun therefore recomputes nothing: every jam, factorisation-dependent result,
-fit and figure is served from the cache; the cost-of-accuracy measurements
-(:mod:`granresp.validate.accuracy`) use the same cache. The claims (:mod:`granresp.validate.statistics`)
-and figures (:mod:`granresp.validate.figures`) are then recomputed from the
-cached results (seconds).
+reported rather than fatal — each with its output folder under ``DIR/runs/`` and
+all with one stage cache, ``DIR/runs/cache``, so packings and ladder rungs are
+shared between pressures. A rerun therefore recomputes nothing: every jam,
+factorisation-dependent result, fit and figure is served from the cache; the
+cost-of-accuracy studies (:mod:`granresp.validate.accuracy`) keep theirs in
+``DIR/runs/accuracy/cache``. The claims (:mod:`granresp.validate.claims`,
+:mod:`granresp.validate.statistics`) and figures (:mod:`granresp.validate.figures`) are then
+recomputed from the cached results.
 
-Modes (:data:`MODES`): ``smoke`` (the test suite's, < 1 min), ``quick``
-(N = 500, 5 pressures 1e-5 … 1e-1, 4 realisations; ≤ 10 min on 2 cores),
-``full`` (N = 1e3 global, 1e4 local, 6 pressures 1e-6 … 1e-1, 20 realisations) and
-``partial`` (20 realisations, N = 1e3 for the local response too, p = 1e-5 … 1e-1; API only).
+Modes (:data:`MODES`): ``smoke`` (N = 256, 2 pressures 1e-2 and 1e-1, 2 realisations:
+the test suite's; API only), ``quick`` (N = 500, 5 pressures 1e-5 … 1e-1, 4 realisations;
+the default), ``full`` (N = 1e3 global, 1e4 local, 6 pressures 1e-6 … 1e-1,
+20 realisations) and ``partial`` (20 realisations, N = 1e3 for the local response too,
+p = 1e-5 … 1e-1; API only). Wall times of each mode: validation/benchmarks/RESULTS.md,
+section 'Validation modes: wall time'.
 
 Units: Hertz packings, pressure and moduli in ``E* <R>`` — the paper's unit
 (``E*`` the effective Young modulus of the contact law
@@ -59,14 +63,18 @@ log = logging.getLogger("granresp.validate.runner")
 
 @dataclass(frozen=True)
 class Mode:
-    """Sizes of one validation mode (see module docstring)."""
+    """Sizes of one validation mode (see module docstring).
+
+    Pressures are reduced, in ``E* <R>`` (Hertz) or ``k`` (harmonic control); ``n_*`` are
+    particles per packing, ``*realisations`` packings (seeds) per pressure.
+    """
 
     name: str
     n_global: int
     n_local: int
     pressures: tuple
     realisations: int
-    n_bootstrap: int  # bootstrap resamples of the point fits and of the claims
+    n_bootstrap: int  # bootstrap resamples of the point fits (the claims draw their own: claims.compute_claims)
     harmonic_n: int
     harmonic_pressures: tuple
     harmonic_realisations: int
@@ -75,7 +83,7 @@ class Mode:
     fig3a_pressure: float = 1e-3
     accuracy: str = "quick"  # "smoke" | "quick": size of the cost/accuracy measurements
     workers: int | None = None
-    n_ratio: int | None = None  # K/G grid of the point fit (None: fit_moduli's default, 25)
+    n_ratio: int | None = None  # K/G grid of the point fit (None: fit_moduli's default, 15)
 
 
 MODES = {
@@ -96,9 +104,8 @@ MODES = {
         "quick",
         None,
     ),
-    # the full mode's realisations with N = 1e3 for the local response too and p >= 1e-5 (made
-    # when each pressure re-jammed the whole ladder; with the rungs shared through the cache
-    # the full mode itself runs in a session, see validation/report/REPORT.md for its time)
+    # the full mode's realisations with N = 1e3 for the local response too and p >= 1e-5: a
+    # smaller subset of the full study (API only)
     "partial": Mode(
         "partial",
         1000,
@@ -513,8 +520,9 @@ def run_validation(mode: str = "quick", out="validation/report", scheduler=None,
         mode=M, glob=glob, loc=loc, harmonic=harm, unstressed=uns, crystal=cry, accuracy=acc, failures=R.failures
     )
     claims = compute_claims(data)
-    # figures are a pure function of the cached results: redraw them only when a stage ran
-    # (matplotlib takes ~10-20 s for the set), so a rerun recomputes nothing
+    # figures are a pure function of the cached results: redraw them only when a stage ran,
+    # so a rerun recomputes nothing (drawing time: validation/benchmarks/RESULTS.md,
+    # section 'Validation modes: wall time')
     index = out / "figures" / "figures.json"
     figs = json.loads(index.read_text()) if index.exists() and not R.executed else None
     if figs is None or not all(Path(f).exists() for fs in figs.values() for f in fs):

@@ -24,7 +24,7 @@ class Claim:
     Attributes
     ----------
     key : str
-        Short identifier (``"K_exponent_global"``), stable across runs.
+        Short identifier (``"K_exp_global"``), stable across runs.
     what : str
         The claim in words, with its formula.
     paper : str
@@ -42,6 +42,8 @@ class Claim:
         Anything the reader must know (fit range, failures, caveats).
     samples : int
         Bootstrap resamples with a finite statistic.
+    figure : str
+        Optional figure name attached to the claim (default ``""``; not written to ``claims.json``).
     """
 
     key: str

@@ -115,7 +115,7 @@ def _response_params(scene, need, phys, load):
 
 
 def _rings_params(scene, need, phys, load):
-    # "linear" spacing is the default and left out, so the keys of scenes without it are unchanged
+    # "linear" spacing is the default and left out of the key: giving it or not shares the entries
     opts = {k: v for k, v in scene.observables["rings"].items() if not (k == "spacing" and v == "linear")}
     return {"opts": opts}, ["packing", f"response:{load}"]
 
@@ -187,7 +187,7 @@ def plan(scene) -> Plan:
                 "polydispersity": scene.packings["polydispersity"],
                 "alpha": scene.packings["alpha"],
             }
-            if scene.packings.get("box", "isotropic") != "isotropic":  # absent by default: keys unchanged
+            if scene.packings.get("box", "isotropic") != "isotropic":  # the default is left out of the key
                 pp["box"] = scene.packings["box"]
         else:
             pp = {"file": u.file, "sha256": file_digest(u.file)}

@@ -158,8 +158,18 @@ def _worker_lost(exc) -> bool:
 def run_scene(scene, workers=None, scheduler=None, quiet=False, _interrupt_after=None) -> RunResult:
     """Run ``scene`` (a validated :class:`granresp.workflow.scene.Scene`); returns a :class:`RunResult`.
 
-    ``_interrupt_after`` (tests) raises ``KeyboardInterrupt`` after that many
-    packings have finished, as a killed run would stop.
+    Parameters
+    ----------
+    scene : Scene
+    workers : int, optional
+        Local worker processes (default: all cores; 1 runs in-process).
+    scheduler : str, optional
+        Dask scheduler address (default: the scene's ``scene.scheduler``; empty: local pool).
+    quiet : bool
+        No progress output.
+    _interrupt_after : int, optional
+        (Tests.) Raise ``KeyboardInterrupt`` after that many packings have finished,
+        as a killed run would stop.
 
     Raises
     ------

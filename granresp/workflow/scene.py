@@ -147,7 +147,7 @@ def _check_table(src, path, table, spec, allowed_note=""):
         if not ok(value):
             raise SceneError(src, kp, f"must be {what}, got {value!r} ({type(value).__name__})")
         out[key] = value
-    for key, (kind, default) in spec.items():
+    for key, (_kind, default) in spec.items():
         if key not in out:
             if default is REQ:
                 raise SceneError(src, f"{path}.{key}" if path else key, "is required")

@@ -39,7 +39,7 @@ from .report import FIGURES
 def stage_version(kind: str) -> str:
     """The code version in a stage's cache key: the package version, plus the stage's revision if > 1.
 
-    (Revision 1 adds nothing, so the keys of stages never revised are unchanged.)
+    Revision 1 adds nothing to the version string.
     """
 
     rev = STAGES[kind].revision
@@ -249,7 +249,8 @@ def run_fe_fit(packings, ld: dict, opts: dict, physics: dict, folder, figure: bo
         boundary="periodic" if periodic else "clamped",
         n_bootstrap=int(opts["n_bootstrap"]),
         solver=physics["solver"],
-        # n_ratio: not a scene option; set only by `granresp validate --smoke` (a coarser K/G grid)
+        # n_ratio: not a scene option; set only by the validation's smoke mode (a coarser K/G grid,
+        # granresp.validate.runner.hertz_scene)
         **({"n_ratio": int(opts["n_ratio"])} if "n_ratio" in opts else {}),
     )
     unit = float(np.mean([p.pressure_unit for p in packings]))
@@ -395,7 +396,7 @@ STAGES = {
             evaluate_coarse,
             ships="summary",
         ),
-        # r2: misfit noise level and bootstrap intervals in the residual
+        # revision 2: the residual holds the misfit noise level and its bootstrap intervals
         StageDef(
             "fe_fit",
             "pressure",
