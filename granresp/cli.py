@@ -1,4 +1,4 @@
-"""Command line: ``granresp demo | run SCENE | plan SCENE | validate | jam | info``."""
+"""Command line: ``granresp demo | run SCENE | plan SCENE | validate | jam | info | cache``."""
 
 from __future__ import annotations
 
@@ -11,7 +11,9 @@ import sys
 from .core.errors import GranrespError
 from .core.packing import Packing
 from .jamming.protocol import jam
+from .validate.accuracy import STUDIES, study_fingerprint
 from .validate.runner import run_validation
+from .workflow import maintenance
 from .workflow.cache import Cache
 from .workflow.demo import run_demo
 from .workflow.planner import describe, plan
@@ -84,6 +86,40 @@ def _cmd_validate(a):
     return 0
 
 
+def _current_versions():
+    return maintenance.current_versions({f"accuracy:{name}": study_fingerprint(name) for name in STUDIES})
+
+
+def _cmd_cache(a):
+    cache = maintenance.open_cache(a.cache)
+    if a.action == "ls":
+        print(maintenance.summary(cache, _current_versions()))
+        return 0
+    if a.action == "du":
+        sizes = {}
+        for e in cache.entries():
+            sizes[e.kind] = sizes.get(e.kind, 0) + e.size
+        for kind in sorted(sizes):
+            print(f"{maintenance.human_size(sizes[kind]):>10}  {kind}")
+        print(f"{maintenance.human_size(sum(sizes.values())):>10}  total ({cache.root})")
+        return 0
+    if a.action == "verify":
+        n = sum(1 for _ in cache.entries())
+        bad = maintenance.verify(cache)
+        for path, why in bad:
+            print(f"bad entry {path}: {why}")
+        print(f"{n - len(bad)} of {n} entries valid in {cache.root}")
+        return 1 if bad else 0
+    older = maintenance.parse_date(a.older_than) if a.older_than else None
+    gone = maintenance.prune(cache, _current_versions(), older_than=older, dry_run=a.dry_run)
+    for path, why in gone:
+        print(f"{'would remove' if a.dry_run else 'removed'} {path}: {why}")
+    freed = sum(p.stat().st_size for p, _ in gone if p.exists()) if a.dry_run else None
+    tail = f" ({maintenance.human_size(freed)})" if freed is not None else ""
+    print(f"{len(gone)} file(s) {'to remove' if a.dry_run else 'removed'}{tail} from {cache.root}")
+    return 0
+
+
 def _positive_int(text):
     """argparse type: an integer >= 1 (argparse turns the ValueError into exit code 2)."""
     try:
@@ -150,6 +186,20 @@ def main(argv=None) -> int:
     v.add_argument("--out", default="granresp-validation", help="report folder (default: ./granresp-validation)")
     v.add_argument("--scheduler", default=None, help="Dask scheduler address (needs granresp[distributed])")
     v.set_defaults(func=_cmd_validate)
+    c = sub.add_parser("cache", help="inspect and clean a result cache: ls | verify | prune | du")
+    cs = c.add_subparsers(dest="action", required=True)
+    for name, what in (
+        ("ls", "entries per stage kind: count, size, code versions, age"),
+        ("verify", "read every entry and check its format and checksum (exit code 1 on a bad one)"),
+        ("prune", "remove the entries no current code can use (and files that are not entries)"),
+        ("du", "size per stage kind"),
+    ):
+        q = cs.add_parser(name, help=what)
+        q.add_argument("cache", help="the cache folder (a scene's scene.cache, default OUTPUT/cache)")
+        if name == "prune":
+            q.add_argument("--older-than", default=None, metavar="DATE", help="also remove entries made before DATE")
+            q.add_argument("--dry-run", action="store_true", help="list what would go, remove nothing")
+    c.set_defaults(func=_cmd_cache)
     i = sub.add_parser("info", help="pressure, z, Δz, rattlers and residual of a packing file")
     i.add_argument("packing")
     i.add_argument("--json", action="store_true")

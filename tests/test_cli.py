@@ -34,6 +34,11 @@ def test_demo_writes_report_and_second_run_is_cached(tmp_path):
     assert "Fitted exponents" in report.read_text()
     run_demo(out=out, n=48, pressures=(1e-1, 1e-2), seeds=(0,), quiet=True, workers=1)
     assert "executed 0 stage(s)" in report.read_text()
+    # the demo's cache: every entry valid, and nothing for prune to remove
+    assert main(["cache", "verify", str(out / "cache")]) == 0
+    assert main(["cache", "prune", str(out / "cache")]) == 0
+    run_demo(out=out, n=48, pressures=(1e-1, 1e-2), seeds=(0,), quiet=True, workers=1)
+    assert "executed 0 stage(s)" in report.read_text()
 
 
 def test_jam_shear_stabilised_box(tmp_path):

@@ -11,6 +11,9 @@ displays them as usual.
 
 from __future__ import annotations
 
+import io
+import os
+import tempfile
 from pathlib import Path
 
 import meshio
@@ -19,6 +22,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.tri import Triangulation
 
+from ..core.files import atomic_write_bytes
 from ..response.local import default_particle, distances_from
 from ..response.rings import scaling_exponent
 
@@ -138,15 +142,31 @@ def ring_scaling_figure(results):
 
 
 def save_figure(fig, path) -> list[Path]:
-    """Write ``path`` as PNG and PDF (the suffix of ``path`` is replaced)."""
+    """Write ``path`` as PNG and PDF (the suffix of ``path`` is replaced), each atomically.
+
+    A reader, or a second run writing the same figure at the same time, sees a whole file.
+    """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     out = []
     for ext in (".png", ".pdf"):
         p = path.with_suffix(ext)
-        fig.savefig(p, dpi=150)
+        buf = io.BytesIO()
+        fig.savefig(buf, format=ext[1:], dpi=150)
+        atomic_write_bytes(p, buf.getvalue())
         out.append(p)
     return out
+
+
+def _atomic_vtu(path: Path, write) -> None:
+    """``write(temporary path)``, then rename it to ``path`` (meshio picks the format by the suffix)."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".tmp.vtu")
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 _COMPONENTS = {"xx": (0, 0), "yy": (1, 1), "xy": (0, 1)}
@@ -270,7 +290,7 @@ def save_fit_vtu(fit, folder) -> list[Path]:
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     fe_path = folder / ("fe_inflation.vtu" if hasattr(fit, "B") else "fe_point_load.vtu")
-    fit.fe.save(fe_path)
+    _atomic_vtu(fe_path, fit.fe.save)
     pts = np.column_stack([fit.offsets, np.zeros(len(fit.offsets))])
     data = {
         "dstress_xx": fit.mean.dstress[:, 0, 0],
@@ -280,5 +300,6 @@ def save_fit_vtu(fit, folder) -> list[Path]:
         "fe_dstress_xy": fit.fe_stress[:, 0, 1],
     }
     cg_path = folder / "coarse_grained.vtu"
-    meshio.write(cg_path, meshio.Mesh(pts, [("vertex", np.arange(len(pts))[:, None])], point_data=data))
+    mesh = meshio.Mesh(pts, [("vertex", np.arange(len(pts))[:, None])], point_data=data)
+    _atomic_vtu(cg_path, lambda tmp: meshio.write(tmp, mesh))
     return [fe_path, cg_path]

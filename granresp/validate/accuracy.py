@@ -47,6 +47,7 @@ from ..response.local import PointForce, default_particle
 from ..response.moduli import elastic_moduli
 from ..response.quasistatic import respond
 from ..workflow.cache import Cache, stage_key
+from ..workflow.fingerprint import function_fingerprint
 from .statistics import bootstrap
 
 DEFAULTS = {
@@ -59,14 +60,18 @@ DEFAULTS = {
 }
 
 
-def _cached(cache, name, params, fn):
+def study_fingerprint(name: str) -> str:
+    """Code fingerprint of the study ``name`` (:data:`STUDIES`), as in a stage's cache key."""
+    return function_fingerprint(STUDIES[name])
 
-    key = stage_key(f"accuracy:{name}", params)
+
+def _cached(cache, name, params, fn):
+    key = stage_key(f"accuracy:{name}", params, version=study_fingerprint(name))
     hit, v = cache.get(f"accuracy_{name}", key)
     if hit:
         return v, False
     v = fn()
-    cache.put(f"accuracy_{name}", key, v)
+    cache.put(f"accuracy_{name}", key, v, lineage={f"accuracy:{name}": study_fingerprint(name)})
     return v, True
 
 
@@ -297,6 +302,17 @@ def fe_study(series=FE_SERIES) -> list[dict]:
                 )
             )
     return rows
+
+
+#: the studies by name (their code is in their cache keys)
+STUDIES = {
+    "balance": balance_study,
+    "solver": solver_study,
+    "cg_order": cg_order_study,
+    "cg_width": cg_width_study,
+    "ensemble": ensemble_study,
+    "fe": fe_study,
+}
 
 
 # ---------------------------------------------------------------- driver

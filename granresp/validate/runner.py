@@ -277,7 +277,7 @@ class Runner:
                     results = [(st, fu.result()) for st, fu in futs]
             for st, (ok, value) in results:
                 if ok:
-                    cache.put(st.sub, st.key, value)
+                    cache.put(st.sub, st.key, value, lineage=st.lineage)
                     self.executed.append((f"{tag}:{st.name}", 0.0))
                 else:
                     failed[st.label] = value

@@ -1,34 +1,50 @@
-"""Resumable on-disk cache of stage results.
+"""Resumable on-disk cache of stage results: data, never code.
 
-Every entry lives at ``<output>/cache/<kind>/<key>.pkl`` where ``key`` is the
-SHA-256 of the stage kind, its parameters, the keys of the stages it depends
-on and the granresp version (:func:`stage_key`). An entry is written to a
-temporary file in the same folder and renamed into place (``os.replace`` is
-atomic on POSIX and Windows), so an interrupted run never leaves a
-half-written entry. Each file starts with a magic tag and the SHA-256 of its
-payload; a truncated or otherwise corrupt entry fails that check, is logged,
-removed and recomputed. A writer killed between writing and renaming leaves
-only a ``.<name>.*.tmp`` file, which readers never see and :meth:`Cache.sweep`
-removes once it is old.
+Every entry lives at ``<cache>/<kind>/<key>.npz``. ``key`` is the SHA-256 of
+the stage kind, its parameters, the keys of the stages it depends on and the
+fingerprint of the code that computes it (:func:`stage_key`;
+:mod:`granresp.workflow.fingerprint`), so changed code is recomputed
+without anyone bumping a number and an edited docstring recomputes nothing.
+An entry is a numpy ``.npz`` file: the result's arrays (:mod:`.codec`) and,
+under ``__entry__``, JSON with the result's tree, the stage kind, its key,
+the *lineage* (the code fingerprint of the stage and of every stage kind
+upstream of it: what :meth:`Cache.prune` checks against the current code),
+the platform it was made on, its creation time and a SHA-256 of tree and
+arrays. It is read with ``allow_pickle=False``: a pickle, or anything that is
+not such an entry, is refused and recomputed, so a shared cache folder cannot
+make a reader run code.
+
+An entry is written to a temporary file in the same folder and renamed into
+place (``os.replace`` is atomic on POSIX and Windows): an interrupted run
+never leaves a half-written entry, and two runs writing the same entry at
+once (two processes, Dask workers) each leave a complete one. A corrupt or
+truncated entry fails its checksum, is logged, removed and recomputed. A
+writer killed between writing and renaming leaves only a ``.<name>.*.tmp``
+file, which readers never see and :meth:`Cache.sweep` removes once it is old.
 """
 
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import logging
-import pickle
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..core.files import atomic_write_bytes
 from ..core.version import __version__
+from .codec import decode, encode
+from .fingerprint import platform_tag
 
 log = logging.getLogger("granresp.workflow.cache")
 
-MAGIC = b"GRCACHE1"
+#: the entry format; a reader refuses any other
+FORMAT = "granresp-cache-2"
+SUFFIX = ".npz"
 
 
 def _canon(o):
@@ -49,15 +65,13 @@ def _canon(o):
     return o
 
 
-def code_version() -> str:
+def stage_key(kind: str, params: dict, deps=(), version: str = "") -> str:
+    """Content hash (hex) of a stage's inputs: kind, parameters, dependency keys and code ``version``.
 
-    return __version__
-
-
-def stage_key(kind: str, params: dict, deps=(), version: str | None = None) -> str:
-    """Content hash (hex) of a stage's inputs and the code version."""
+    ``version`` is the stage's code fingerprint (:func:`granresp.workflow.stages.stage_version`).
+    """
     blob = json.dumps(
-        {"kind": kind, "params": _canon(params), "deps": list(deps), "version": version or code_version()},
+        {"kind": kind, "params": _canon(params), "deps": list(deps), "version": version},
         sort_keys=True,
         default=str,
     )
@@ -72,6 +86,55 @@ def file_digest(path) -> str:
     return h.hexdigest()
 
 
+def _checksum(tree: str, arrays: dict) -> str:
+    h = hashlib.sha256(tree.encode())
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(f"{name}:{a.dtype.str}:{a.shape}".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+class EntryError(ValueError):
+    """A cache file that is not a valid entry (corrupt, truncated, another format, a pickle)."""
+
+
+@dataclass(frozen=True)
+class Entry:
+    """What a cache file says about itself (:meth:`Cache.entries`)."""
+
+    path: Path
+    kind: str  #: stage kind (the folder), e.g. ``"moduli"``
+    key: str
+    size: int  #: bytes on disk
+    mtime: float  #: seconds since the epoch
+    meta: dict | None  #: the entry's JSON header; None when unreadable
+    error: str | None  #: why it is not a valid entry, or None
+
+
+def read_entry(raw: bytes):
+    """``(value, meta)`` of an entry's bytes; raises :class:`EntryError` for anything else."""
+    try:
+        with np.load(io.BytesIO(raw), allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except Exception as exc:  # noqa: BLE001 - what numpy raises on a non-npz, a pickle, a bad zip
+        if "pickle" in str(exc):
+            raise EntryError("a pickle, refused: reading it would run the code it names") from None
+        raise EntryError(f"not an entry ({type(exc).__name__}: {exc})") from None
+    try:
+        meta = json.loads(str(arrays.pop("__entry__")[()]))
+    except Exception as exc:  # noqa: BLE001
+        raise EntryError(f"no entry header ({type(exc).__name__})") from None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise EntryError(f"format {meta.get('format') if isinstance(meta, dict) else None!r}, not {FORMAT!r}")
+    if _checksum(meta.get("tree", ""), arrays) != meta.get("checksum"):
+        raise EntryError("checksum mismatch (truncated or corrupt)")
+    try:
+        return decode(meta["tree"], arrays), meta
+    except Exception as exc:  # noqa: BLE001
+        raise EntryError(f"undecodable ({type(exc).__name__}: {exc})") from None
+
+
 class Cache:
     """Stage results under ``root`` (normally ``<output>/cache``)."""
 
@@ -79,7 +142,7 @@ class Cache:
         self.root = Path(root)
 
     def path(self, kind: str, key: str) -> Path:
-        return self.root / kind.split(":")[0] / f"{key}.pkl"
+        return self.root / kind.split(":")[0] / f"{key}{SUFFIX}"
 
     def has(self, kind: str, key: str) -> bool:
         return self.get(kind, key)[0]
@@ -92,42 +155,85 @@ class Cache:
         except FileNotFoundError:
             return False, None
         try:
-            if raw[: len(MAGIC)] != MAGIC:
-                raise ValueError("bad magic")
-            digest, payload = raw[len(MAGIC) : len(MAGIC) + 32], raw[len(MAGIC) + 32 :]
-            if hashlib.sha256(payload).digest() != digest:
-                raise ValueError("checksum mismatch (truncated or corrupt)")
-            return True, pickle.loads(payload)
-        except Exception as exc:  # noqa: BLE001 - any unreadable entry is recomputed
-            log.warning("corrupt cache entry %s (%s): recomputing", p, exc)
+            return True, read_entry(raw)[0]
+        except EntryError as exc:
+            log.warning("bad cache entry %s (%s): recomputing", p, exc)
             try:
                 p.unlink()
             except OSError:
                 pass
             return False, None
 
-    def sweep(self, older_than: float = 3600.0) -> int:
-        """Remove temporaries left by writers killed between write and rename; returns how many.
+    def stale_temporaries(self, older_than: float = 3600.0) -> list:
+        """Temporaries (``.<name>.*.tmp``) older than ``older_than`` seconds: left by killed writers.
 
-        Only files older than ``older_than`` seconds go, so a run writing into the same
-        cache at the same time (another process, a Dask worker) keeps its own.
+        Younger ones may belong to a run writing into the same cache right now (another
+        process, a Dask worker) and are left alone.
         """
         if not self.root.is_dir():
-            return 0
-        now, n = time.time(), 0
+            return []
+        now, out = time.time(), []
         for p in self.root.glob("*/.*.tmp"):
             try:
                 if now - p.stat().st_mtime > older_than:
-                    p.unlink()
-                    n += 1
-            except OSError:  # raced with its writer's rename, or with another sweep
+                    out.append(p)
+            except OSError:  # raced with its writer's rename
+                pass
+        return out
+
+    def sweep(self, older_than: float = 3600.0) -> int:
+        """Remove the :meth:`stale_temporaries`; returns how many went."""
+        n = 0
+        for p in self.stale_temporaries(older_than):
+            try:
+                p.unlink()
+                n += 1
+            except OSError:  # raced with another sweep
                 pass
         if n:
             log.info("removed %d stale temporary file(s) from %s", n, self.root)
         return n
 
-    def put(self, kind: str, key: str, value) -> Path:
-        payload = pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL)
+    def put(self, kind: str, key: str, value, lineage: dict | None = None) -> Path:
+        """Store ``value`` (data: see :mod:`.codec`) as the entry ``(kind, key)``; returns its path.
+
+        ``lineage``: ``{stage kind: code fingerprint}`` of the stage and its upstream kinds.
+        """
+        tree, arrays = encode(value)
+        meta = {
+            "format": FORMAT,
+            "kind": kind,
+            "key": key,
+            "lineage": dict(lineage or {}),
+            "platform": platform_tag(),
+            "granresp": __version__,
+            "created": time.time(),
+            "tree": tree,
+            "checksum": _checksum(tree, arrays),
+        }
+        buf = io.BytesIO()
+        np.savez(buf, __entry__=np.array(json.dumps(meta)), **arrays)
         p = self.path(kind, key)
-        atomic_write_bytes(p, MAGIC + hashlib.sha256(payload).digest() + payload)
+        atomic_write_bytes(p, buf.getvalue())
         return p
+
+    def entries(self):
+        """Every file in the stage folders of the cache, as :class:`Entry` (temporaries left out)."""
+        if not self.root.is_dir():
+            return
+        for folder in sorted(q for q in self.root.iterdir() if q.is_dir()):
+            for p in sorted(folder.iterdir()):
+                if not p.is_file() or p.name.startswith("."):
+                    continue
+                st = p.stat()
+                meta, error = None, None
+                if p.suffix != SUFFIX:
+                    error = f"not an entry (a {p.suffix or 'suffix-less'} file)"
+                else:
+                    try:
+                        meta = read_entry(p.read_bytes())[1]
+                    except EntryError as exc:
+                        error = str(exc)
+                yield Entry(
+                    path=p, kind=folder.name, key=p.stem, size=st.st_size, mtime=st.st_mtime, meta=meta, error=error
+                )

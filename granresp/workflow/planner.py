@@ -246,6 +246,9 @@ def plan(scene) -> Plan:
 
 def _add(P: Plan, st: Stage):
     st.key = stage_key(st.sub, st.params, [P.stages[d].key for d in st.deps], stage_version(st.kind))
+    st.lineage = {st.kind: stage_version(st.kind)}  # its own kind first
+    for d in st.deps:
+        st.lineage.update(P.stages[d].lineage)
     P.stages[st.name] = st
 
 

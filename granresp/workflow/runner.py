@@ -24,9 +24,10 @@ from tqdm.auto import tqdm
 
 from ..core.errors import RunInterruptedError
 from .cache import Cache
+from .fingerprint import platform_tag
 from .planner import plan as make_plan
 from .report import write_results
-from .stages import STAGES, packing_from_state
+from .stages import STAGES, packing_from_state, stage_version
 
 log = logging.getLogger("granresp.workflow.scene")
 
@@ -66,7 +67,7 @@ class _Evaluator:
         self.executed.append((name, dt))
         log.info("stage %s: %.2f s", name, dt)
         if cached:
-            self.cache.put(st.sub, st.key, value)
+            self.cache.put(st.sub, st.key, value, lineage=st.lineage)
         self.mem[name] = value
         return value
 
@@ -143,11 +144,45 @@ def _executor(workers, scheduler):
                 "a Dask scheduler was given but dask.distributed is not installed; pip install 'granresp[distributed]'"
             ) from None
         client = Client(scheduler) if isinstance(scheduler, str) else Client(scheduler)
+        try:
+            check_cluster(client)
+        except BaseException:
+            client.close()
+            raise
         return client.get_executor(), client
     workers = workers or os.cpu_count() or 1
     if workers == 1:
         return _Serial(), None
     return ProcessPoolExecutor(max_workers=workers), None
+
+
+def worker_identity() -> dict:
+    """What a process's results and cache keys depend on: its BLAS platform and its stages' code versions."""
+    return {"platform": platform_tag(), "code": {k: stage_version(k) for k in STAGES}}
+
+
+def check_cluster(client) -> None:
+    """Refuse a Dask cluster whose workers would compute other keys or other packings than the client.
+
+    Workers plan the scene and key their results themselves, and a packing
+    depends on the BLAS kernel: a worker with other code or another kernel would
+    write entries the client's plan never finds, or mix packings that are not
+    the same. ``client`` needs only ``run(fn) -> {worker address: fn()}``.
+    """
+    mine = worker_identity()
+    odd = []
+    for worker, theirs in sorted(client.run(worker_identity).items()):
+        if theirs["platform"] != mine["platform"]:
+            odd.append(f"{worker} runs on {theirs['platform']!r}")
+        elif theirs["code"] != mine["code"]:
+            kinds = sorted(k for k in mine["code"] if theirs["code"].get(k) != mine["code"][k])
+            odd.append(f"{worker} has other code for {', '.join(kinds) or 'its stages'}")
+    if odd:
+        raise ValueError(
+            f"the Dask cluster is not uniform with this client ({mine['platform']!r}): {'; '.join(odd)}. "
+            "Its packings and cache keys would differ; run on workers with the same granresp and BLAS "
+            "(e.g. the same OPENBLAS_CORETYPE everywhere)"
+        )
 
 
 def _worker_lost(exc) -> bool:

@@ -14,6 +14,8 @@ the runner (:mod:`granresp.workflow.runner`) executes them lazily through the ca
 
 from __future__ import annotations
 
+import functools
+import hashlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,18 +34,32 @@ from ..response.local import default_particle
 from ..response.moduli import elastic_moduli
 from ..response.quasistatic import respond
 from ..response.rings import ring_stats
-from .cache import code_version, stage_key
+from .cache import stage_key
+from .fingerprint import function_fingerprint
 from .report import FIGURES
+
+#: module-level names of this module that are the cache's machinery, not a stage's computation
+_NOT_CODE = frozenset({"STAGES", "StageDef", "stage_version", "stage_fingerprint", "stage_lineage"})
+
+
+@functools.cache
+def stage_fingerprint(kind: str) -> str:
+    """Fingerprint of the code a stage kind runs (:mod:`granresp.workflow.fingerprint`).
+
+    Its evaluator and everything that names, plus the rebuilding of the packing
+    from its stored state, which every stage reads.
+    """
+    parts = (function_fingerprint(STAGES[kind].evaluate, _NOT_CODE), function_fingerprint(packing_from_state))
+    return hashlib.sha256(" ".join(parts).encode()).hexdigest()[:24]
 
 
 def stage_version(kind: str) -> str:
-    """The code version in a stage's cache key: the package version, plus the stage's revision if > 1.
+    """The code version in a stage's cache key: its fingerprint, plus the stage's revision if > 1.
 
-    Revision 1 adds nothing to the version string.
+    A revision forces a recomputation that no code change shows (e.g. a changed external input).
     """
-
     rev = STAGES[kind].revision
-    return code_version() if rev == 1 else f"{code_version()}+{kind}.r{rev}"
+    return stage_fingerprint(kind) if rev == 1 else f"{stage_fingerprint(kind)}+r{rev}"
 
 
 # ------------------------------------------------------------------ helpers
@@ -115,7 +131,7 @@ def run_packing(params: dict, progress=False, cache=None):
     for q, pk in zip(done[:-1], series[:-1]):
         j = rungs.index(q)
         if j in shared and not cache.has("packing", key(q)):
-            cache.put("packing", key(q), packing_to_state(pk))
+            cache.put("packing", key(q), packing_to_state(pk), lineage={"packing": stage_version("packing")})
     return packing_to_state(series[-1])
 
 
@@ -347,8 +363,8 @@ class StageDef:
     #: what a per-packing task ships of it: "summary" (into results.json), "arrays" (α and u⊥ per contact,
     #: for the ensemble distributions) or None (an input of other stages only)
     ships: str | None = None
-    #: bump when the stage's result changes for the same inputs: its cached entries (and those
-    #: of the stages that use it) are then recomputed, the rest of a cache is kept
+    #: an override, not needed for correctness (the code fingerprint is in the key): bump it to
+    #: recompute this stage and its dependents when something no code shows has changed
     revision: int = 1
 
 
@@ -396,14 +412,12 @@ STAGES = {
             evaluate_coarse,
             ships="summary",
         ),
-        # revision 2: the residual holds the misfit noise level and its bootstrap intervals
         StageDef(
             "fe_fit",
             "pressure",
             True,
             "coarse-grain around the loaded grain, solve FE continuum (meshing), fit K and G (granresp.fit_moduli)",
             evaluate_fe_fit,
-            revision=2,
         ),
         StageDef("plot", "scene", True, "figure as PNG and PDF", evaluate_plot),
     ]

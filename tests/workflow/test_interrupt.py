@@ -77,7 +77,7 @@ def _wait_for(proc, cache_root, n_done, timeout=120.0):
     """Poll until ``n_done`` moduli entries exist (packings fully finished); return how many there were."""
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
-        done = len(list((cache_root / "moduli").glob("*.pkl"))) if (cache_root / "moduli").is_dir() else 0
+        done = len(list((cache_root / "moduli").glob("*.npz"))) if (cache_root / "moduli").is_dir() else 0
         if done >= n_done:
             return done
         assert proc.poll() is None, f"run ended before it could be killed: {proc.communicate()}"
@@ -95,7 +95,7 @@ def _check_resume(scene_file, snap, reference, rerun_stages):
     sc = load_scene(scene_file)
     P, cache = plan(sc), Cache(sc.output / "cache")
     # what the killed run left is either a valid entry or an ignored temporary, never half an entry
-    entries = [p for p in snap if p.suffix == ".pkl"]
+    entries = [p for p in snap if p.suffix == ".npz"]
     assert entries, "nothing was cached before the kill"
     for p in entries:
         kind = p.parent.name
@@ -114,7 +114,7 @@ def _check_resume(scene_file, snap, reference, rerun_stages):
     assert sum(1 for n in recomputed if n.endswith("/moduli")) == REPS - n_finished_packings
     # ... did not rewrite what was there ...
     for p, ident in snap.items():
-        if p.suffix == ".pkl":
+        if p.suffix == ".npz":
             assert p.exists() and (p.stat().st_ino, p.stat().st_mtime_ns, p.stat().st_size) == ident, p
     # ... and every planned entry now exists
     for st in P.stages.values():
@@ -204,7 +204,7 @@ def test_dask_worker_killed_mid_ensemble_is_retried_and_nothing_recomputed(tmp_p
         t = threading.Thread(target=go)
         t.start()
         t0 = time.monotonic()
-        while len(list(root.glob("moduli/*.pkl"))) < 1 and time.monotonic() - t0 < 120 and t.is_alive():
+        while len(list(root.glob("moduli/*.npz"))) < 1 and time.monotonic() - t0 < 120 and t.is_alive():
             time.sleep(0.01)
         snap = _snapshot(root)
         n_done = len([p for p in snap if p.parent.name == "moduli"])
@@ -213,6 +213,6 @@ def test_dask_worker_killed_mid_ensemble_is_retried_and_nothing_recomputed(tmp_p
     assert not t.is_alive() and "error" not in box, box.get("error")
     assert 0 < n_done < REPS, "the kill must land in the middle of the ensemble"
     for p, ident in snap.items():
-        if p.suffix == ".pkl":
+        if p.suffix == ".npz":
             assert (p.stat().st_ino, p.stat().st_mtime_ns, p.stat().st_size) == ident, p
     assert json.loads(json.dumps(box["result"].results["values"])) == reference

@@ -224,7 +224,7 @@ def test_rerun_executes_nothing_and_resume_after_kill(tmp_path):
     assert _values(resumed) == _values(full)
     # a truncated cache entry is detected and recomputed (and nothing else)
     cache = Cache(tmp_path / "full" / "cache")
-    victim = sorted((cache.root / "moduli").glob("*.pkl"))[0]
+    victim = sorted((cache.root / "moduli").glob("*.npz"))[0]
     victim.write_bytes(victim.read_bytes()[:40])
     tmpfiles = list(cache.root.rglob("*.tmp"))
     assert tmpfiles == []
@@ -364,12 +364,12 @@ def test_a_stage_revision_invalidates_that_stage_and_its_dependents_only(tmp_pat
     import dataclasses
 
     import granresp.workflow.stages as S
-    from granresp.workflow.cache import code_version, stage_key
+    from granresp.workflow.cache import stage_key
 
     sc = _scene(tmp_path, tmp_path / "rev")
     before = {n: s.key for n, s in plan(sc).stages.items()}
     st = next(s for s in plan(sc).stages.values() if s.kind == "packing")
-    assert st.key == stage_key("packing", st.params, [], code_version())  # revision 1: the 0.1.0 keys
+    assert st.key == stage_key("packing", st.params, [], S.stage_fingerprint("packing"))  # revision 1 adds nothing
     monkeypatch.setitem(S.STAGES, "response", dataclasses.replace(S.STAGES["response"], revision=7))
     after = {n: s.key for n, s in plan(sc).stages.items()}
     changed = {n.rsplit("/", 1)[-1].split(":")[0] for n in before if before[n] != after[n]}
