@@ -151,6 +151,7 @@ class Cache:
         """``(True, value)`` for a valid entry, ``(False, None)`` if missing or corrupt (then removed)."""
         p = self.path(kind, key)
         try:
+            before = p.stat()
             raw = p.read_bytes()
         except FileNotFoundError:
             return False, None
@@ -159,7 +160,10 @@ class Cache:
         except EntryError as exc:
             log.warning("bad cache entry %s (%s): recomputing", p, exc)
             try:
-                p.unlink()
+                now = p.stat()
+                # only the file that was read: a concurrent writer may have renamed a good one into place
+                if (now.st_ino, now.st_mtime_ns) == (before.st_ino, before.st_mtime_ns):
+                    p.unlink()
             except OSError:
                 pass
             return False, None

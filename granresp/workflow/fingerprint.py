@@ -46,7 +46,7 @@ EXCLUDED = ("granresp.workflow.cache", "granresp.workflow.codec", "granresp.work
 @functools.cache
 def _origin(modname: str) -> str | None:
     spec = importlib.util.find_spec(modname)
-    return spec.origin if spec is not None and spec.origin and spec.origin.endswith(".py") else None
+    return spec.origin if spec is not None and spec.has_location and spec.origin else None
 
 
 def _is_package(modname: str) -> bool:
@@ -116,7 +116,8 @@ def _imports(modname: str, node) -> tuple[dict, dict]:
 
 @functools.cache
 def _module_imports(modname: str) -> tuple[dict, dict]:
-    return _imports(modname, _tree(modname))
+    # a module without source (compiled only) is hashed by its bytes; its imports are not seen
+    return _imports(modname, _tree(modname)) if _origin(modname).endswith(".py") else ({}, {})
 
 
 @functools.cache
@@ -136,6 +137,9 @@ def module_closure(modname: str) -> tuple[frozenset, frozenset]:
 
 @functools.cache
 def _module_digest(modname: str) -> str:
+    if not _origin(modname).endswith(".py"):
+        with open(_origin(modname), "rb") as f:
+            return hashlib.sha256(f.read()).hexdigest()
     return hashlib.sha256(_dump(_tree(modname)).encode()).hexdigest()
 
 

@@ -5,7 +5,10 @@ The functions behind ``granresp cache ls | verify | prune | du``. An entry is
 upstream of it, :attr:`granresp.workflow.planner.Stage.lineage`) has the code
 version the current code gives it (:func:`current_versions`); an entry made by
 other code can never be a cache hit again, since the code version is part of
-every key.
+every key. The code version includes the platform's BLAS kernel
+(:func:`granresp.workflow.fingerprint.platform_tag`): a cache shared by
+machines of different kinds keeps each kind's entries apart, and ``prune``
+run on one kind removes the others'.
 """
 
 from __future__ import annotations
