@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .report import loglog_exponent
 from .runner import run_scene
 from .scene import SCENES, parse_scene
 
@@ -43,11 +44,11 @@ def run_demo(out="granresp-demo", n=None, pressures=None, seeds=None, quiet=Fals
     rows = list(res.results["values"]["packings"].values())
     P = np.array([r["reduced_pressure"] for r in rows])
     lines = []
-    if len(set(np.round(np.log10(P), 6))) >= 2:
-        fit = {
-            k: float(np.polyfit(np.log(P), np.log([r["moduli"][k] if k in ("K", "G") else r[k] for r in rows]), 1)[0])
-            for k in ("K", "G", "delta_z")
-        }
+    fit = {
+        k: loglog_exponent(P, [r["moduli"][k] if k in ("K", "G") else r[k] for r in rows])
+        for k in ("K", "G", "delta_z")
+    }
+    if all(np.isfinite(list(fit.values()))):
         lines = [
             "",
             f"Fitted exponents over this range: K ~ p^{fit['K']:.2f}, G ~ p^{fit['G']:.2f}, "

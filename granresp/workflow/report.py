@@ -46,6 +46,15 @@ def _figure_files(fig, ev, st) -> dict:
     return {"files": [str(p) for p in save_figure(fig, ev.out / "figures" / st.params["figure"].split(":")[1])]}
 
 
+def loglog_exponent(x, y) -> float:
+    """Least-squares slope of ``log y`` against ``log x`` over the points with ``x, y > 0`` (NaN if < 2 pressures)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = (x > 0) & (y > 0) & np.isfinite(y)
+    if len(np.unique(np.round(np.log10(x[ok]), 6))) < 2:
+        return float("nan")
+    return float(np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)[0])
+
+
 def moduli_figure(ev, st) -> dict:
     """Δz, K and G against pressure, one point per packing (``plot:moduli``)."""
     P = ev.P
@@ -56,10 +65,12 @@ def moduli_figure(ev, st) -> dict:
         rows.append((c, m))
     fig, ax = subplots(figsize=(5, 4))
     p = np.array([c["reduced_pressure"] for c, _ in rows])
-    ax.loglog(p, [c["delta_z"] if c["delta_z"] > 0 else np.nan for c, _ in rows], "o", label="Δz")
+    series = [("Δz", "o", [c["delta_z"] for c, _ in rows])]
     if rows[0][1] is not None:
-        ax.loglog(p, [m["reduced"]["K"] for _, m in rows], "s", label="K")
-        ax.loglog(p, [m["reduced"]["G"] for _, m in rows], "D", label="G")
+        series += [(k, mk, [m["reduced"][k] for _, m in rows]) for k, mk in (("K", "s"), ("G", "D"))]
+    for name, mk, y in series:
+        y = np.asarray(y, float)
+        ax.loglog(p, np.where(y > 0, y, np.nan), mk, label=f"{name} ~ p^{loglog_exponent(p, y):.2f} (fit)")
     ax.set_xlabel(f"p  [{UNITS.get(P.scene.packings['law'], '')}]")
     ax.legend()
     return _figure_files(fig, ev, st)
@@ -136,6 +147,8 @@ def write_results(scene, P, units, arrays, fits, figures, executed, seconds, wor
             row.update(s["contacts"])
         if "moduli" in s:
             row["moduli"] = s["moduli"]["reduced"]
+            row["stable_to_shear"] = s["moduli"]["stable_to_shear"]
+            row["G_min"] = s["moduli"]["G_min"]
             solver[u.label] = s["moduli"]["solver_info"]
         for k, v in s.items():
             if k.startswith("coarse:"):
@@ -220,6 +233,21 @@ def _default(o):
     return str(o)
 
 
+def unstable_summary(values) -> str:
+    """One line: how many packings are unstable to shear (``""`` when none were checked)."""
+    rows = [r for r in values.get("packings", {}).values() if "stable_to_shear" in r]
+    n = sum(not r["stable_to_shear"] for r in rows)
+    if not rows:
+        return ""
+    if not n:
+        return f"All {len(rows)} packings are stable to shear."
+    return (
+        f"{n} of {len(rows)} packings are unstable to shear at their pressure (the enthalpy falls under a "
+        "homogeneous strain: jammed at fixed cell shape); see the table, or make them shear-stabilised "
+        '(`[packings] box = "shear"`).'
+    )
+
+
 def _report(scene, P, values, files, n_exec, seconds):
 
     law = scene.packings["law"]
@@ -231,19 +259,22 @@ def _report(scene, P, values, files, n_exec, seconds):
         "",
     ]
     if "packings" in values:
-        L += ["| packing | p | z | Δz | rattlers | K | G |", "|---|---|---|---|---|---|---|"]
+        L += ["| packing | p | z | Δz | rattlers | K | G | stable to shear |", "|---|---|---|---|---|---|---|---|"]
+        nan = float("nan")
         for lb, r in values["packings"].items():
             m = r.get("moduli", {})
+            stable = {True: "yes", False: f"no (G_min = {r.get('G_min', nan):.3g})"}.get(r.get("stable_to_shear"), "")
             L.append(
-                f"| {lb} | {r.get('reduced_pressure', float('nan')):.3e} | {r.get('z', float('nan')):.4f} | "
-                f"{r.get('delta_z', float('nan')):.4f} | {r.get('n_rattlers', '')} | "
-                f"{m.get('K', float('nan')):.5g} | {m.get('G', float('nan')):.5g} |"
+                f"| {lb} | {r.get('reduced_pressure', nan):.4g} | {r.get('z', nan):.4g} | "
+                f"{r.get('delta_z', nan):.3g} | {r.get('n_rattlers', '')} | {m.get('K', nan):.4g} | "
+                f"{m.get('G', nan):.4g} | {stable} |"
             )
-        L.append("")
+        L += ["", unstable_summary(values), ""]
     for g, f in values.get("point_fit", {}).items():
+        ci = {k: "[" + ", ".join(f"{x:.3g}" for x in f[k]) + "]" for k in ("K_ci", "G_ci")}
         L.append(
-            f"Point fit {g}: K = {f['K']:.4g} {f['K_ci']}, G = {f['G']:.4g} {f['G_ci']} "
-            f"({f['realisations']} realisations)"
+            f"Point fit {g} ({f['boundary']} boundary): K = {f['K']:.4g} {ci['K_ci']}, G = {f['G']:.4g} "
+            f"{ci['G_ci']} (95% intervals over {f['realisations']} realisations)"
         )
     L.append("")
     for k, f in files.items():

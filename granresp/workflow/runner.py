@@ -26,7 +26,7 @@ from ..core.errors import RunInterruptedError
 from .cache import Cache
 from .fingerprint import platform_tag
 from .planner import plan as make_plan
-from .report import write_results
+from .report import unstable_summary, write_results
 from .stages import STAGES, packing_from_state, stage_version
 
 log = logging.getLogger("granresp.workflow.scene")
@@ -282,4 +282,7 @@ def run_scene(scene, workers=None, scheduler=None, quiet=False, _interrupt_after
         workers=("dask " + str(scheduler)) if scheduler else (workers or os.cpu_count()),
         get=ev.get,
     )
+    line = unstable_summary(results["values"])
+    if not quiet and line and not line.startswith("All"):
+        print(line, flush=True)
     return RunResult(output=out, report=report, results=results, executed=executed)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +28,7 @@ from ..coarse.fields import coarse_grain
 from ..core.packing import Packing
 from ..fit.point import fit_moduli
 from ..jamming.protocol import decompress, jam_series, ladder
+from ..linalg.conditioning import ShearUnstableWarning
 from ..linalg.system import linear_system
 from ..plot.figures import fit_comparison_figure, save_figure, save_fit_vtu
 from ..response.loads import make_load
@@ -178,12 +180,20 @@ def run_system(pk, physics: dict, loads=(), moduli=True):
 
 
 def run_moduli(pk, physics: dict) -> dict:
-
-    m = elastic_moduli(pk, prestress=physics["prestress"], solver=physics["solver"])
+    """Moduli in the law's unit; a packing unstable to shear is recorded (``stable_to_shear``), not warned about."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ShearUnstableWarning)  # the report counts them in one line
+        m = elastic_moduli(pk, prestress=physics["prestress"], solver=physics["solver"])
     u = pk.pressure_unit
     d = {k: v / u for k, v in m.as_dict().items()}
     info = m.solver_info
-    return {"reduced": d, "C": np.asarray(m.C).tolist(), "solver_info": _info(info)}
+    return {
+        "reduced": d,
+        "C": np.asarray(m.C).tolist(),
+        "solver_info": _info(info),
+        "stable_to_shear": bool(m.stable_to_shear),
+        "G_min": float(m.G_min) / u,
+    }
 
 
 def _info(info) -> dict:
