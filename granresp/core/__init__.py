@@ -5,11 +5,12 @@ other layers build on it and it imports none of them. Conventions (signs,
 units, the ``.npz`` file format) are in :mod:`granresp.conventions`.
 """
 
-from . import cell, contacts, errors, files, lattices, laws, packing, rattlers
+from . import cell, contacts, errors, files, lammps, lattices, laws, packing, rattlers
 from .cell import *  # noqa: F403
 from .contacts import *  # noqa: F403
 from .errors import *  # noqa: F403
 from .files import *  # noqa: F403
+from .lammps import *  # noqa: F403
 from .lattices import *  # noqa: F403
 from .laws import *  # noqa: F403
 from .packing import *  # noqa: F403
@@ -24,4 +25,5 @@ __all__ = [
     *errors.__all__,
     *files.__all__,
     *lattices.__all__,
+    *lammps.__all__,
 ]

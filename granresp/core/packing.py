@@ -153,6 +153,10 @@ class Packing:
     def load(cls, path) -> Packing:
         """Read a packing ``.npz`` file (format: module docstring).
 
+        Files ending ``.data``, ``.lmp``, ``.dump`` or ``.lammpstrj`` are LAMMPS data or dump
+        files, read by :func:`granresp.core.lammps.read_lammps` with its default contact law
+        (call it directly to give the law).
+
         Raises
         ------
         ValueError
@@ -161,6 +165,11 @@ class Packing:
             the wrong type, shape or value (see :class:`Packing`).
         """
         path = os.fspath(path)
+        if path.lower().endswith((".data", ".lmp", ".dump", ".lammpstrj")):  # = lammps.LAMMPS_SUFFIXES
+            # imported here, not at the top: granresp.core.lammps imports Packing from this module
+            from .lammps import read_lammps
+
+            return read_lammps(path)
         try:
             data = np.load(path, allow_pickle=False)
         except Exception as exc:  # noqa: BLE001 - the file is untrusted: any failure to parse it means "bad file"

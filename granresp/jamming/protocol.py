@@ -134,29 +134,22 @@ def relax(state, law, *, ftol, max_steps, progress, label, minimizer):
     """First-order relaxation of ``state`` in place (FIRE or L-BFGS) to ``ftol`` × the typical contact force.
 
     ``ftol`` is relative: forces to ``ftol`` times ``(3/4) p <d>`` and the
-    pressure to a relative ``ftol``; ``progress`` shows a bar labelled ``label``.
-    Returns the minimiser's result.
+    pressure to a relative ``ftol``. ``progress``: None/False, or a tqdm bar
+    (the caller's bar over the rungs) whose postfix shows ``label``, the
+    largest net force relative to the typical contact force against its
+    tolerance, and the relative pressure error. Returns the minimiser's result.
     """
     ftyp = 0.75 * state.pressure * 2.0 * float(state.radii.mean())
-    bar = None
+    cb = None
     if progress:
-        bar = tqdm(total=max_steps, desc=label, leave=False, unit="step")
+        bar = progress
 
         def cb(step, fmax, perr):
-            bar.n = step
-            bar.set_postfix(F=f"{fmax / ftyp:.1e}", dp=f"{perr:.1e}", refresh=False)
-            bar.update(0)
-    else:
-        cb = None
-    try:
-        skin = 0.3 * float(state.radii.mean())
-        info = MINIMIZERS[minimizer](
-            state, law, ftol=ftol * ftyp, ptol=ftol, max_steps=max_steps, skin=skin, progress=cb
-        )
-    finally:
-        if bar is not None:
-            bar.close()
-    return info
+            bar.set_postfix_str(f"{label}: force {fmax / ftyp:.1e} -> {ftol:.0e}, pressure {perr:.1e}", refresh=False)
+            bar.update(0)  # redraws at tqdm's own rate
+
+    skin = 0.3 * float(state.radii.mean())
+    return MINIMIZERS[minimizer](state, law, ftol=ftol * ftyp, ptol=ftol, max_steps=max_steps, skin=skin, progress=cb)
 
 
 def _polish(state, law, target, *, max_steps, progress, label, protocol, minimizer):
@@ -334,7 +327,8 @@ def jam_series(
         ``sigma = -p I`` to round-off, stable to every strain of the cell); the
         cell is then a general upper-triangular 2x2 matrix. Default ``"isotropic"``.
     progress : bool
-        Show a progress bar per rung (tqdm).
+        Show one progress bar over the rungs (tqdm), with the current rung's pressure and its force
+        residual against the tolerance.
 
     Returns
     -------
@@ -391,22 +385,32 @@ def jam_series(
 
 
 def _descend(state, lawobj, p, protocol, *, max_steps, minimizer, progress):
-    """Polish ``state`` at each pressure of ``p``, highest first; packings in the order of ``p``."""
+    """Polish ``state`` at each pressure of ``p``, highest first; packings in the order of ``p``.
+
+    ``progress``: one bar over the rungs, its postfix the current rung's residual against its tolerance.
+    """
     unit = lawobj.pressure_unit(float(state.radii.mean()))
     order = np.argsort(-p, kind="stable")
     out = [None] * len(p)
-    for k in order:
-        state.pressure = float(p[k]) * unit
-        out[k] = _polish(
-            state,
-            lawobj,
-            float(p[k]),
-            max_steps=max_steps,
-            progress=progress,
-            label=f"jam p={p[k]:.1e}",
-            protocol=protocol,
-            minimizer=minimizer,
-        )
+    bar = tqdm(total=len(p), desc=f"jam N={len(state.radii)}", unit="rung", leave=False) if progress else None
+    try:
+        for k in order:
+            state.pressure = float(p[k]) * unit
+            out[k] = _polish(
+                state,
+                lawobj,
+                float(p[k]),
+                max_steps=max_steps,
+                progress=bar,
+                label=f"p={p[k]:.1e}",
+                protocol=protocol,
+                minimizer=minimizer,
+            )
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
     return out
 
 

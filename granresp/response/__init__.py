@@ -7,11 +7,12 @@ Global strain loads (:class:`Compression`, :class:`PureShear`,
 statistics of the inflation response over rings (:mod:`.rings`).
 """
 
-from . import loads, local, moduli, quasistatic, rings
+from . import lammps, loads, local, moduli, quasistatic, rings
+from .lammps import *  # noqa: F403
 from .loads import *  # noqa: F403
 from .local import *  # noqa: F403
 from .moduli import *  # noqa: F403
 from .quasistatic import *  # noqa: F403
 from .rings import *  # noqa: F403
 
-__all__ = [*loads.__all__, *quasistatic.__all__, *local.__all__, *moduli.__all__, *rings.__all__]
+__all__ = [*loads.__all__, *quasistatic.__all__, *local.__all__, *moduli.__all__, *rings.__all__, *lammps.__all__]

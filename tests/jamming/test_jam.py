@@ -420,3 +420,11 @@ def test_escape_saddle_steps_down_the_negative_mode():
             assert moved.energy < pk.energy and np.abs(st.x - x0).max() > 1e-6
         else:
             assert np.array_equal(st.x, x0)
+
+
+def test_progress_counts_rungs_not_the_step_budget(capsys):
+    """The bar's total is the ladder (2 rungs to 1e-4), not the step budget (its postfix redraws at tqdm's rate)."""
+    granresp.jam(32, 1e-4, seed=0, progress=True)
+    err = capsys.readouterr().err
+    assert "0/2 [" in err and "rung" in err
+    assert "200000" not in err
