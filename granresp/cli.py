@@ -97,15 +97,14 @@ def _cmd_cache(a):
         return 0
     if a.action == "du":
         sizes = {}
-        for e in cache.entries():
+        for e in cache.entries(read=False):
             sizes[e.kind] = sizes.get(e.kind, 0) + e.size
         for kind in sorted(sizes):
             print(f"{maintenance.human_size(sizes[kind]):>10}  {kind}")
         print(f"{maintenance.human_size(sum(sizes.values())):>10}  total ({cache.root})")
         return 0
     if a.action == "verify":
-        n = sum(1 for _ in cache.entries())
-        bad = maintenance.verify(cache)
+        n, bad = maintenance.verify(cache)
         for path, why in bad:
             print(f"bad entry {path}: {why}")
         print(f"{n - len(bad)} of {n} entries valid in {cache.root}")

@@ -25,6 +25,7 @@ import numpy as np
 from .local import distances_from
 
 __all__ = [
+    "loglog_slope",
     "RingStats",
     "ring_stats",
     "contact_radial",
@@ -226,6 +227,15 @@ def collapse_exponent(curves, betas=np.linspace(0.0, 2.0, 81)) -> tuple[float, f
             b = float(np.clip(-c[1] / (2 * c[0]), betas[k - 1], betas[k + 1]))
             return b, misfit(b)
     return float(betas[k]), float(v[k])
+
+
+def loglog_slope(x, y) -> float:
+    """Least-squares slope of ``log y`` on ``log x`` (NaN if fewer than two positive, finite points)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y) & (x > 0) & (y > 0)
+    if ok.sum() < 2 or np.ptp(np.log(x[ok])) == 0:
+        return float("nan")
+    return float(np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)[0])
 
 
 def scaling_exponent(x, y) -> tuple[float, float]:

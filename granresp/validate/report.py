@@ -72,6 +72,11 @@ def _pressure_table(data) -> list:
     return lines
 
 
+def _table_row(row: str, bold: bool) -> str:
+    """A markdown table row from ``"a | b | c"``, every cell in bold for the default's row."""
+    return f"| **{row.replace(' | ', '** | **')}** |" if bold else f"| {row} |"
+
+
 def _accuracy_section(acc, figs, out) -> list:
 
     L = [
@@ -117,7 +122,7 @@ def _accuracy_section(acc, figs, out) -> list:
                 f"{r['method']} | {r['tol']:.0e} | {r['iterations']} | {r['seconds']:.3f} | "
                 f"{r['err_K']:.1e} | {r['err_G']:.1e}"
             )
-            L.append(f"| **{row.replace(' | ', '** | **')}** |" if k == 0 else f"| {row} |")
+            L.append(_table_row(row, bold=k == 0))
         L.append("")
     fe = acc.get("fe") or []
     if fe:
@@ -133,7 +138,7 @@ def _accuracy_section(acc, figs, out) -> list:
                 f"{r['order']} | {r['grading']:g} | {r['h']} | {r['dofs']} | {r['err_u']:.2e} | "
                 f"{r['err_sigma']:.2e} | {r['seconds']:.3f}"
             )
-            L.append(f"| **{row.replace(' | ', '** | **')}** |" if r["default"] else f"| {row} |")
+            L.append(_table_row(row, bold=r["default"]))
         L.append("")
     c = acc.get("cg_order") or []
     if c:
@@ -147,7 +152,7 @@ def _accuracy_section(acc, figs, out) -> list:
         ]
         for r in c:
             row = f"{r['order']} | {r['seconds']:.3f} | {r['err']:.1e}"
-            L.append(f"| **{row.replace(' | ', '** | **')}** |" if r["order"] == 6 else f"| {row} |")
+            L.append(_table_row(row, bold=r["order"] == 6))
         L.append("")
     w = acc.get("cg_width") or []
     if w:
@@ -164,7 +169,7 @@ def _accuracy_section(acc, figs, out) -> list:
                 f"{r['width']:g} | {_f(r['seconds'], 3)} | {r['K']:.4g} | {r['G']:.4g} | "
                 f"{r['err_K']:.3f} | {r['err_G']:.3f}"
             )
-            L.append(f"| **{row.replace(' | ', '** | **')}** |" if r["width"] == 1.0 else f"| {row} |")
+            L.append(_table_row(row, bold=r["width"] == 1.0))
         L.append("")
     e = acc.get("ensemble") or []
     if e:

@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..response.rings import loglog_slope
+
 __all__ = ["Claim", "bootstrap", "loglog_slope", "check_within", "check_range"]
 
 
@@ -57,15 +59,6 @@ class Claim:
     note: str = ""
     samples: int = 0
     figure: str = field(default="")
-
-
-def loglog_slope(x, y) -> float:
-    """Least-squares slope of ``log y`` on ``log x`` (NaN if fewer than two positive, finite points)."""
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    ok = np.isfinite(x) & np.isfinite(y) & (x > 0) & (y > 0)
-    if ok.sum() < 2 or np.ptp(np.log(x[ok])) == 0:
-        return float("nan")
-    return float(np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)[0])
 
 
 def bootstrap(groups, statistic, n_boot: int = 200, seed: int = 0):

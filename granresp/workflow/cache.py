@@ -221,8 +221,11 @@ class Cache:
         atomic_write_bytes(p, buf.getvalue())
         return p
 
-    def entries(self):
-        """Every file in the stage folders of the cache, as :class:`Entry` (temporaries left out)."""
+    def entries(self, read: bool = True):
+        """Every file in the stage folders of the cache, as :class:`Entry` (temporaries left out).
+
+        ``read=False``: sizes and times only (no entry is opened; ``meta`` is None).
+        """
         if not self.root.is_dir():
             return
         for folder in sorted(q for q in self.root.iterdir() if q.is_dir()):
@@ -233,7 +236,7 @@ class Cache:
                 meta, error = None, None
                 if p.suffix != SUFFIX:
                     error = f"not an entry (a {p.suffix or 'suffix-less'} file)"
-                else:
+                elif read:
                     try:
                         meta = read_entry(p.read_bytes())[1]
                     except EntryError as exc:

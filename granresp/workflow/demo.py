@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .report import loglog_exponent
+from ..response.rings import loglog_slope
 from .runner import run_scene
 from .scene import SCENES, parse_scene
 
@@ -45,8 +45,7 @@ def run_demo(out="granresp-demo", n=None, pressures=None, seeds=None, quiet=Fals
     P = np.array([r["reduced_pressure"] for r in rows])
     lines = []
     fit = {
-        k: loglog_exponent(P, [r["moduli"][k] if k in ("K", "G") else r[k] for r in rows])
-        for k in ("K", "G", "delta_z")
+        k: loglog_slope(P, [r["moduli"][k] if k in ("K", "G") else r[k] for r in rows]) for k in ("K", "G", "delta_z")
     }
     if all(np.isfinite(list(fit.values()))):
         lines = [

@@ -28,7 +28,6 @@ import functools
 import hashlib
 import importlib.metadata
 import importlib.util
-import inspect
 import platform
 import sys
 
@@ -229,5 +228,5 @@ def function_fingerprint(fn, exclude: frozenset = frozenset()) -> str:
         h.update(f"{m}:{_module_digest(m)}".encode())
     h.update(repr(_versions(frozenset(external))).encode())
     h.update(platform_tag().encode())
-    h.update(inspect.getmodule(fn).__name__.encode())
+    h.update(modname.encode())
     return h.hexdigest()[:24]

@@ -99,9 +99,10 @@ def summary(cache: Cache, current: dict) -> str:
     return "\n".join(lines)
 
 
-def verify(cache: Cache) -> list:
-    """``[(path, reason)]`` of every file in the stage folders that is not a valid entry."""
-    return [(e.path, e.error) for e in cache.entries() if e.error]
+def verify(cache: Cache) -> tuple[int, list]:
+    """``(number of files, [(path, reason)])``: every file in the stage folders that is not a valid entry."""
+    entries = list(cache.entries())
+    return len(entries), [(e.path, e.error) for e in entries if e.error]
 
 
 def parse_date(text: str) -> float:

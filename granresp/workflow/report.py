@@ -11,7 +11,7 @@ import numpy as np
 from ..core.files import atomic_write_bytes, atomic_write_text
 from ..core.version import __version__
 from ..plot.figures import force_network_figure, save_figure, subplots
-from ..response.rings import RingStats, combine
+from ..response.rings import RingStats, combine, loglog_slope
 
 UNITS = {"hertz": "E* <R>", "ohern": "eps / <d>^2", "overlap": "eps / <d>^2"}
 
@@ -46,15 +46,6 @@ def _figure_files(fig, ev, st) -> dict:
     return {"files": [str(p) for p in save_figure(fig, ev.out / "figures" / st.params["figure"].split(":")[1])]}
 
 
-def loglog_exponent(x, y) -> float:
-    """Least-squares slope of ``log y`` against ``log x`` over the points with ``x, y > 0`` (NaN if < 2 pressures)."""
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    ok = (x > 0) & (y > 0) & np.isfinite(y)
-    if len(np.unique(np.round(np.log10(x[ok]), 6))) < 2:
-        return float("nan")
-    return float(np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)[0])
-
-
 def moduli_figure(ev, st) -> dict:
     """Δz, K and G against pressure, one point per packing (``plot:moduli``)."""
     P = ev.P
@@ -70,7 +61,7 @@ def moduli_figure(ev, st) -> dict:
         series += [(k, mk, [m["reduced"][k] for _, m in rows]) for k, mk in (("K", "s"), ("G", "D"))]
     for name, mk, y in series:
         y = np.asarray(y, float)
-        ax.loglog(p, np.where(y > 0, y, np.nan), mk, label=f"{name} ~ p^{loglog_exponent(p, y):.2f} (fit)")
+        ax.loglog(p, np.where(y > 0, y, np.nan), mk, label=f"{name} ~ p^{loglog_slope(p, y):.2f} (fit)")
     ax.set_xlabel(f"p  [{UNITS.get(P.scene.packings['law'], '')}]")
     ax.legend()
     return _figure_files(fig, ev, st)
@@ -233,14 +224,15 @@ def _default(o):
     return str(o)
 
 
-def unstable_summary(values) -> str:
-    """One line: how many packings are unstable to shear (``""`` when none were checked)."""
+def unstable_summary(values, say_all_stable: bool = True) -> str:
+    """One line: how many packings are unstable to shear (``""`` when none were checked, or none is
+    unstable and not ``say_all_stable``)."""
     rows = [r for r in values.get("packings", {}).values() if "stable_to_shear" in r]
     n = sum(not r["stable_to_shear"] for r in rows)
     if not rows:
         return ""
     if not n:
-        return f"All {len(rows)} packings are stable to shear."
+        return f"All {len(rows)} packings are stable to shear." if say_all_stable else ""
     return (
         f"{n} of {len(rows)} packings are unstable to shear at their pressure (the enthalpy falls under a "
         "homogeneous strain: jammed at fixed cell shape); see the table, or make them shear-stabilised "

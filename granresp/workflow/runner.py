@@ -282,7 +282,7 @@ def run_scene(scene, workers=None, scheduler=None, quiet=False, _interrupt_after
         workers=("dask " + str(scheduler)) if scheduler else (workers or os.cpu_count()),
         get=ev.get,
     )
-    line = unstable_summary(results["values"])
-    if not quiet and line and not line.startswith("All"):
+    line = unstable_summary(results["values"], say_all_stable=False)
+    if line and not quiet:
         print(line, flush=True)
     return RunResult(output=out, report=report, results=results, executed=executed)

@@ -41,7 +41,7 @@ from .fingerprint import function_fingerprint
 from .report import FIGURES
 
 #: module-level names of this module that are the cache's machinery, not a stage's computation
-_NOT_CODE = frozenset({"STAGES", "StageDef", "stage_version", "stage_fingerprint", "stage_lineage"})
+_NOT_CODE = frozenset({"STAGES", "StageDef", "stage_version", "stage_fingerprint"})
 
 
 @functools.cache
