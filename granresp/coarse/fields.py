@@ -68,7 +68,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..core import checks
-from .kernels import grid_pairs, make_kernel, periodic_pairs
+from . import compiled
+from .kernels import grid_pairs, make_kernel, periodic_pairs, wrap_into_cell
 
 __all__ = ["Fields", "coarse_grain", "fields_around", "ensemble_average", "DEFAULT_ORDER"]
 
@@ -193,12 +194,24 @@ def _check_cost(kern, npts, packing, c):
 
 
 # ------------------------------------------------------------------ kernels on segments
-def _segment_weights(kern, delta, d, r, order):
+def _nsub(kern, r):
+    """Pieces per side of the composite rule: each no longer than one width for the longest contact."""
+    return max(1, int(np.ceil(min(float(r.max()), 2.0 * kern.radius) / kern.width - 1e-9)))
+
+
+def _nodes(order, nsub):
+    """Composite Gauss–Legendre nodes on [0, 1] and their weights, both (nsub * order,)."""
+    xi, wi = np.polynomial.legendre.leggauss(order)
+    xs = ((np.arange(nsub)[:, None] + 0.5 * (xi[None, :] + 1.0)) / nsub).ravel()
+    return xs, np.tile(wi, nsub) / (2.0 * nsub)
+
+
+def _segment_weights(kern, delta, d, r, order, nsub=None):
     """``∫_0^1 phi(x - x_i - s d) ds`` for pairs, Gauss–Legendre on the clipped, split segment.
 
-    ``delta`` (P, 2) is ``x - y_mid`` (``y_mid = x_i + d/2``), ``d`` (P, 2), ``r`` (P,).
+    ``delta`` (P, 2) is ``x - y_mid`` (``y_mid = x_i + d/2``), ``d`` (P, 2), ``r`` (P,);
+    ``nsub`` pieces per side (default :func:`_nsub` of these pairs' ``r``). Returns (P,), 1/length^2.
     """
-    xi, wi = np.polynomial.legendre.leggauss(order)
     t_half = 0.5 * r
     a = np.einsum("pa,pa->p", delta, d) / r  # along-line coordinate of x from the midpoint
     h2 = np.maximum(np.einsum("pa,pa->p", delta, delta) - a * a, 0.0)
@@ -210,9 +223,7 @@ def _segment_weights(kern, delta, d, r, order):
     tm = np.clip(a, t0, t1)
     # composite rule: each side of the nearest point cut into nsub equal pieces no longer
     # than one width, so the error per piece is that of GL on <= 1 w of a Gaussian
-    nsub = max(1, int(np.ceil(min(r.max(), 2.0 * kern.radius) / kern.width - 1e-9)))
-    xs = ((np.arange(nsub)[:, None] + 0.5 * (xi[None, :] + 1.0)) / nsub).ravel()  # nodes in [0, 1]
-    ws = np.tile(wi, nsub) / (2.0 * nsub)
+    xs, ws = _nodes(order, _nsub(kern, r) if nsub is None else nsub)
     out = np.zeros(len(r))
     if kern.name == "gaussian":
         # analytic on the whole clipped chord: no split needed; exp(-rho^2/2w^2) factorises
@@ -241,11 +252,12 @@ def _contact_sums(kern, pairs, npts, x_mid, d, r, values, order):
     if len(r) == 0:
         return out
     radius = kern.radius + 0.5 * r.max()
+    nsub = _nsub(kern, r)  # one rule for all contacts: the sums do not depend on _CHUNK
     p, s, delta = pairs(x_mid, radius)
     for lo in range(0, len(p), _CHUNK):
         sl = slice(lo, lo + _CHUNK)
         ps, ss = p[sl], s[sl]
-        g = _segment_weights(kern, delta[sl], d[ss], r[ss], order)
+        g = _segment_weights(kern, delta[sl], d[ss], r[ss], order, nsub)
         for k in range(values.shape[1]):  # a few components, not a loop over contacts
             out[:, k] += np.bincount(ps, g * values[ss, k], npts)
     return out
@@ -304,6 +316,92 @@ def _particle_fields(kern, pairs, m, positions, radii, u, use, mode):
     return density, area, disp
 
 
+# ------------------------------------------------------------------ compiled path
+def _kernel_args(kern):
+    """``(kind, radius, kk, norm)`` of a kernel for :mod:`.compiled`."""
+    kind = compiled.GAUSSIAN if kern.name == "gaussian" else compiled.LUCY
+    return kind, float(kern.radius), -0.5 / kern.width**2, float(kern.norm)
+
+
+def _same_contacts(c, rc, n):
+    """Rows of ``c`` that are the response's contacts ``rc`` (same pair, branch vector, length), or None.
+
+    A response's contacts are usually ``packing.backbone``, a subset of ``packing.contacts``: then one
+    pass over ``c`` evaluates each segment weight once for both the static stress and its change.
+    """
+    if rc is c:
+        return np.arange(len(c))
+    if len(c) == 0 or len(rc) == 0 or len(rc) > len(c):
+        return None
+    kc = np.asarray(c.i, np.int64) * n + np.asarray(c.j, np.int64)
+    kr = np.asarray(rc.i, np.int64) * n + np.asarray(rc.j, np.int64)
+    order = np.argsort(kc, kind="stable")
+    sk = kc[order]
+    if np.any(sk[1:] == sk[:-1]):  # a pair in contact through two images: keys are ambiguous
+        return None
+    idx = order[np.minimum(np.searchsorted(sk, kr), len(sk) - 1)]
+    if not (np.array_equal(kc[idx], kr) and np.array_equal(c.d[idx], rc.d) and np.array_equal(c.r[idx], rc.r)):
+        return None
+    if len(np.unique(idx)) != len(idx):
+        return None
+    return idx
+
+
+def _compiled_contact_sums(kern, where, npts, x_mid, d, r, values, order):
+    """As :func:`_contact_sums`, by the kernels of :mod:`.compiled`; ``where`` is ``(cell, grid or None, pts)``."""
+    if len(r) == 0:
+        return np.zeros((npts, values.shape[1]))
+    cell, grid, pts = where
+    xs, ws = _nodes(order, _nsub(kern, r))
+    d = np.ascontiguousarray(d, dtype=float)
+    r = np.ascontiguousarray(r, dtype=float)
+    values = np.ascontiguousarray(values, dtype=float)
+    kargs = _kernel_args(kern)
+    if grid is not None:
+        frac = wrap_into_cell(x_mid, cell)
+        return compiled.grid_contact_sums(grid[0], grid[1], cell, frac, d, r, values, *kargs, xs, ws)
+    p, s, delta = periodic_pairs(pts, x_mid, cell, kern.radius + 0.5 * r.max())
+    return compiled.pair_contact_sums(npts, p, s, delta, d, r, values, *kargs, xs, ws)
+
+
+def _compiled_stress(kern, where, npts, packing, c, response_terms, order):
+    """Static stress and (if ``response_terms = (rc, values)``) its change, each (npts, 4)."""
+    static = _stress_values(c)
+    x_mid = packing.positions[c.i] + 0.5 * c.d
+    if response_terms is None:
+        return _compiled_contact_sums(kern, where, npts, x_mid, c.d, c.r, static, order), None
+    rc, dvals = response_terms
+    idx = _same_contacts(c, rc, packing.n)
+    if idx is not None and _nsub(kern, c.r) == _nsub(kern, rc.r):  # same quadrature: fuse
+        both = np.zeros((len(c), 8))
+        both[:, :4] = static
+        both[idx, 4:] = dvals  # contacts outside the response add exact zeros
+        out = _compiled_contact_sums(kern, where, npts, x_mid, c.d, c.r, both, order)
+        return out[:, :4], out[:, 4:]
+    xm = packing.positions[rc.i] + 0.5 * rc.d
+    return (
+        _compiled_contact_sums(kern, where, npts, x_mid, c.d, c.r, static, order),
+        _compiled_contact_sums(kern, where, npts, xm, rc.d, rc.r, dvals, order),
+    )
+
+
+def _compiled_particle_fields(kern, where, m, positions, radii, u, use, mode):
+    """As :func:`_particle_fields`, by the kernels of :mod:`.compiled`."""
+    cell, grid, pts = where
+    vol = np.pi * radii**2
+    uu = np.zeros((0, 2)) if u is None else np.ascontiguousarray(u, dtype=float)
+    use = np.ascontiguousarray(use, dtype=bool)
+    kargs = _kernel_args(kern)
+    if grid is not None:
+        frac = wrap_into_cell(positions, cell)
+        sums = compiled.grid_particle_sums(grid[0], grid[1], cell, frac, vol, uu, use, *kargs)
+    else:
+        p, s, delta = periodic_pairs(pts, positions, cell, kern.radius)
+        sums = compiled.pair_particle_sums(m, p, s, delta, vol, uu, use, *kargs)
+    disp = None if u is None else compiled.finish_displacement(sums, mode == "linear")
+    return sums[:, 0].copy(), sums[:, 1].copy(), disp
+
+
 # ------------------------------------------------------------------ public API
 def coarse_grain(
     packing,
@@ -346,7 +444,18 @@ def coarse_grain(
     -------
     Fields
     """
+    return _coarse_grain(
+        packing, response, points, grid, width, kernel, order=order, cutoff=cutoff, displacement=displacement
+    )
+
+
+def _coarse_grain(
+    packing, response, points, grid, width, kernel, *, order, cutoff, displacement, engine="compiled"
+) -> Fields:
+    """:func:`coarse_grain`, by the compiled kernels (``engine="compiled"``) or the numpy reference (``"numpy"``)."""
     checks.packing(packing)
+    if engine not in ("compiled", "numpy"):
+        raise ValueError(f"engine must be 'compiled' or 'numpy', got {engine!r}")
     if points is not None and grid is not None:
         raise ValueError("give either points or grid, not both")
     if width is None:
@@ -361,6 +470,7 @@ def coarse_grain(
     if points is not None:
         pts = _check_points(points)
         shape, dA = (len(pts),), None
+        where = (cell, None, pts)
         pairs = lambda src, radius: periodic_pairs(pts, src, cell, radius)  # noqa: E731
     else:
         if grid is None:
@@ -369,21 +479,30 @@ def coarse_grain(
         pts, shape = _grid_points(grid, cell)
         pts = pts.reshape(-1, 2)
         dA = packing.area / (shape[0] * shape[1])
+        where = (cell, (shape[1], shape[0]), pts)
         pairs = lambda src, radius: grid_pairs(shape[1], shape[0], src, cell, radius)  # noqa: E731
     npts = len(pts)
 
     c = packing.contacts
     _check_cost(kern, npts, packing, c)
-    x_mid = packing.positions[c.i] + 0.5 * c.d
-    stress = _contact_sums(kern, pairs, npts, x_mid, c.d, c.r, _stress_values(c), order)
-    dstress = u = None
+    u = terms = None
     if response is not None:
         u, rc, df, du = _check_response(response, packing)
-        xm = packing.positions[rc.i] + 0.5 * rc.d
-        dstress = _contact_sums(kern, pairs, npts, xm, rc.d, rc.r, _dstress_values(rc, df, du), order)
-    dens, area, disp = _particle_fields(
-        kern, pairs, npts, packing.positions, packing.radii, u, ~np.asarray(packing.rattlers), displacement
-    )
+        terms = (rc, _dstress_values(rc, df, du))
+    use = ~np.asarray(packing.rattlers)
+    if engine == "compiled":
+        stress, dstress = _compiled_stress(kern, where, npts, packing, c, terms, order)
+        dens, area, disp = _compiled_particle_fields(
+            kern, where, npts, packing.positions, packing.radii, u, use, displacement
+        )
+    else:
+        x_mid = packing.positions[c.i] + 0.5 * c.d
+        stress = _contact_sums(kern, pairs, npts, x_mid, c.d, c.r, _stress_values(c), order)
+        dstress = None
+        if terms is not None:
+            xm = packing.positions[rc.i] + 0.5 * rc.d
+            dstress = _contact_sums(kern, pairs, npts, xm, rc.d, rc.r, terms[1], order)
+        dens, area, disp = _particle_fields(kern, pairs, npts, packing.positions, packing.radii, u, use, displacement)
     rs = lambda a, tail: None if a is None else a.reshape(shape + tail)  # noqa: E731
     return Fields(
         points=pts.reshape(shape + (2,)),

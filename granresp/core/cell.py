@@ -17,6 +17,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from . import compiled as _compiled
+
 __all__ = [
     "as_cell",
     "cell_heights",
@@ -124,12 +126,16 @@ def pair_vectors_dd(positions, cell, i, j, shift):
     return two_sum(hi, lo)
 
 
-def neighbour_pairs(positions: np.ndarray, cell: np.ndarray, cutoff: float):
+def neighbour_pairs(positions: np.ndarray, cell: np.ndarray, cutoff: float, *, compiled: bool = True):
     """All pairs of centres closer than ``cutoff`` under periodic boundaries.
 
-    Uses a KD-tree over the particles wrapped into the cell plus the ghost
-    images that lie within ``cutoff`` of a face, so rectangular and sheared
-    cells take the same path. Memory and time are linear in N.
+    With ``compiled`` (default) a cell list in fractional coordinates
+    (:func:`granresp.core.compiled.cell_list_pairs`) where the cell is at
+    least 3 cutoffs high in both directions; otherwise, and as the reference,
+    a KD-tree over the particles wrapped into the cell plus the ghost images
+    that lie within ``cutoff`` of a face. Both take rectangular and sheared
+    cells alike and return the same pairs in the same order. Memory and time
+    are linear in N.
 
     Parameters
     ----------
@@ -155,6 +161,10 @@ def neighbour_pairs(positions: np.ndarray, cell: np.ndarray, cutoff: float):
             f"cell too small for the neighbour search: cutoff {cutoff:.6g} must be below half "
             f"the smaller cell height {heights.min():.6g} (use more particles or a larger cell)"
         )
+    if compiled:
+        found = _compiled.cell_list_pairs(positions, cell, cutoff)
+        if found is not None:
+            return found
     s = fractional(positions, cell)
     n0 = np.floor(s)
     w = s - n0

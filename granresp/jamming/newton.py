@@ -88,7 +88,11 @@ def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_pa
         movers = np.unique(own)
         Am = A[movers] + 1e-9 * np.eye(2)[None]
         dx = np.zeros((n, 2))
-        dx[movers] = np.linalg.solve(Am, b[movers][..., None])[..., 0]
+        # 2x2 solves written out (Cramer), not LAPACK: the same bits on every machine
+        det = Am[:, 0, 0] * Am[:, 1, 1] - Am[:, 0, 1] * Am[:, 1, 0]
+        bm = b[movers]
+        dx[movers, 0] = (Am[:, 1, 1] * bm[:, 0] - Am[:, 0, 1] * bm[:, 1]) / det
+        dx[movers, 1] = (Am[:, 0, 0] * bm[:, 1] - Am[:, 1, 0] * bm[:, 0]) / det
         worst = np.zeros(n)
         np.maximum.at(worst, own, need)
         # a rattler squeezed between opposite neighbours gets a move that clears
@@ -97,7 +101,10 @@ def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_pa
         big = np.sqrt((dx**2).sum(axis=1)) > lim
         dx[big] *= (lim[big] / np.sqrt((dx[big] ** 2).sum(axis=1)))[:, None]
         stuck = np.zeros(n, bool)
-        stuck[movers] = np.abs(np.linalg.det(A[movers])) < 1e-6 * np.trace(A[movers], axis1=1, axis2=2) ** 2
+        Ar = A[movers]
+        stuck[movers] = np.abs(Ar[:, 0, 0] * Ar[:, 1, 1] - Ar[:, 0, 1] * Ar[:, 1, 0]) < 1e-6 * (
+            Ar[:, 0, 0] + Ar[:, 1, 1]
+        ) ** 2
         stuck &= np.bincount(own, minlength=n) > 1
         dx[stuck] += rng.normal(size=(int(stuck.sum()), 2)) * worst[stuck, None]
         # one still overlapping after several passes is pinched between a contact and

@@ -41,7 +41,7 @@ from .lbfgs import lbfgs
 from .newton import escape_saddle, newton
 from .state import EnthalpyState, reduce_cell
 
-__all__ = ["jam", "jam_series", "decompress", "ladder", "make_radii", "relax", "BOX_MODES", "MINIMIZERS"]
+__all__ = ["jam", "jam_series", "decompress", "ladder", "make_radii", "relax", "snap", "BOX_MODES", "MINIMIZERS"]
 
 #: the cell's degrees of freedom during jamming: "isotropic" = the scale of a square
 #: cell (shape fixed), "shear" = the whole shape (shear-stabilised)
@@ -55,9 +55,35 @@ PRESSURE_TOL = 1e-6
 BALANCE_TOL = 1e-10
 FLOOR_FACTOR = 5.0
 #: the first-order stage (L-BFGS or FIRE) hands over to Newton at this relative residual
-FIRE_FTOL = 1e-5
+FIRE_FTOL = 1e-4
 #: times a jam that stalls beside a saddle steps down its negative mode (only where it would fail)
 SADDLE_ESCAPES = 3
+#: every rung starts from its configuration rounded to this grid (length, in <d>; a power of 2, so
+#: the rounding is exact): see :func:`snap`
+SNAP_GRID = 2.0**-20
+
+
+def snap(state) -> None:
+    """Round the centres and the cell of ``state`` to multiples of :data:`SNAP_GRID` (in place).
+
+    What decides *which* minimum a rung reaches (the first-order stage) is
+    compiled code summing in a fixed order, the same bits on every machine;
+    Newton's polish, whose sparse LU calls BLAS, is not: its result differs
+    between BLAS kernels in the last bits (~1e-15 <d>). A rung that started
+    from those bits would amplify them into another packing down the ladder.
+    Rounded to the grid, the polished packings of two machines give the same
+    start unless a coordinate lies within their difference of a rounding
+    boundary (a chance of ~ 2N x 1e-15 / 1e-6 per rung). The move, <= 5e-7
+    <d>, is far below the change of the overlaps over a decade of pressure
+    that the rung relaxes anyway.
+    """
+    q = 1.0 / SNAP_GRID
+    state.x = np.round(state.x * q) / q
+    if state.shear:
+        state.cell0 = np.round(state.cell0 * state.scale * q) / q
+        state.scale = 1.0
+    else:
+        state.scale = float(np.round(state.scale * q) / q)
 
 
 def make_radii(n: int, polydispersity="uniform", width: float = 0.2, rng=None) -> np.ndarray:
@@ -396,6 +422,7 @@ def _descend(state, lawobj, p, protocol, *, max_steps, minimizer, progress):
     try:
         for k in order:
             state.pressure = float(p[k]) * unit
+            snap(state)
             out[k] = _polish(
                 state,
                 lawobj,

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core import compiled
 from ..core.cell import cell_heights, neighbour_pairs, pair_vectors
 from ..core.contacts import Contacts, contacts_from_pairs
 
@@ -51,7 +52,8 @@ class EnthalpyState:
 
     @property
     def area(self):
-        return float(np.linalg.det(self.cell))
+        c = self.cell  # explicitly, not LAPACK: the same bits on every machine
+        return float(c[0, 0] * c[1, 1] - c[0, 1] * c[1, 0])
 
 
 _E_ISO = np.eye(2)[None]
@@ -116,16 +118,20 @@ class VerletList:
     def build(self, state):
         cut = 2.0 * self.rmax + self.skin
         cut = min(cut, 0.499 * cell_heights(state.cell).min())
-        i, j, shift = neighbour_pairs(state.x, state.cell, cut)
-        # keep a pair only within R_i + R_j + skin (the search used the largest radii):
+        # a pair is kept only within R_i + R_j + skin (the search used the largest radii):
         # fewer candidates, and the rebuild criterion below holds for every pair
-        d = pair_vectors(state.x, state.cell, i, j, shift)
-        keep = np.einsum("ij,ij->i", d, d) < (state.radii[i] + state.radii[j] + self.skin) ** 2
-        self.i, self.j, self.shift = i[keep], j[keep], shift[keep]
+        found = compiled.cell_list_pairs(state.x, state.cell, cut, state.radii, self.skin)
+        if found is None:  # fewer than 3 cell-list bins across: the KD-tree search
+            i, j, shift = neighbour_pairs(state.x, state.cell, cut)
+            d = pair_vectors(state.x, state.cell, i, j, shift)
+            keep = np.einsum("ij,ij->i", d, d) < (state.radii[i] + state.radii[j] + self.skin) ** 2
+            found = i[keep], j[keep], shift[keep]
+        self.i, self.j, self.shift = found
         self.shift_f = self.shift.astype(float)
         self.ri, self.rj = state.radii[self.i], state.radii[self.j]
         s = self.ri + self.rj
         self.s, self.s2 = s, s * s
+        self.cp = compiled.hertz_prefactors(self.ri, self.rj, float(state.law.epsilon))
         self.cut = cut
         self.x_ref = state.x.copy()
         self.scale_ref = state.scale
@@ -138,10 +144,10 @@ class VerletList:
             # at most its smallest singular value
             F = state.cell @ np.linalg.inv(self.cell_ref)
             ratio = float(np.linalg.svd(F, compute_uv=False).min())
-            moved = np.sqrt(((state.x - self.x_ref @ F.T) ** 2).sum(axis=1)).max()
         else:
             ratio = state.scale / self.scale_ref
-            moved = np.sqrt(((state.x - self.x_ref * ratio) ** 2).sum(axis=1)).max()
+            F = np.diag([ratio, ratio])
+        moved = np.sqrt(compiled.max_displacement2(state.x, self.x_ref, F[0, 0], F[0, 1], F[1, 0], F[1, 1]))
         # a pair left out had r >= min(cut, R_i + R_j + skin) at the build; at this update
         # it has r >= ratio * that - 2 * moved, which must stay above R_i + R_j <= 2 R_max
         # (a shrinking cell hurts the largest pairs, a growing one helps all)
@@ -157,11 +163,30 @@ class VerletList:
     def evaluate(self, state):
         """Net forces (N, 2), energy and ``W = sum f r n n`` (2, 2) of the overlapping pairs.
 
-        The first-order stages' kernel: the same branch vectors as
-        :func:`granresp.core.cell.pair_vectors` (``(x_j - cell S) - x_i``, so the same
-        round-off), with the image offsets formed from float shifts and without
-        stiffnesses or a :class:`Contacts` record, which makes it cheaper than
-        :meth:`contacts`.
+        The first-order stages' kernel, compiled
+        (:func:`granresp.core.compiled.pair_forces`): the same branch vectors as
+        :func:`granresp.core.cell.pair_vectors` (``(x_j - cell S) - x_i``, so the
+        same round-off), summed in the pairs' order, so the result is the same on
+        every machine. :meth:`evaluate_reference` is the numpy version.
+        """
+        law = state.law
+        return compiled.pair_forces(
+            np.ascontiguousarray(state.x),
+            np.ascontiguousarray(state.cell),
+            self.i,
+            self.j,
+            self.shift,
+            self.ri,
+            self.rj,
+            self.cp,
+            compiled.LAW_CODES[law.name],
+            float(law.alpha),
+            float(law.epsilon),
+        )
+
+    def evaluate_reference(self, state):
+        """:meth:`evaluate` in numpy (bincount sums; agrees with it to round-off).
+
         (measured: validation/benchmarks/RESULTS.md, section 'First-order force kernel')
         """
         x, cell = state.x, state.cell
