@@ -32,6 +32,9 @@ __all__ = ["LAW_CODES", "cell_list_pairs", "pair_forces", "fractional2", "dot", 
 LAW_CODES = {"hertz": 0, "ohern": 1, "overlap": 2}
 
 _jit = numba.njit(cache=True, nogil=True)
+# numpy's error model: division by zero gives inf instead of raising, which keeps the
+# loop free of checks and vectorisable (no division here can be by zero)
+_jit_numpy_errors = numba.njit(cache=True, nogil=True, error_model="numpy")
 
 
 @_jit
@@ -229,20 +232,13 @@ def hertz_prefactors(ri, rj, eps):
     return eps * np.sqrt(ri * rj / (ri + rj))
 
 
-@_jit
-def pair_forces(x, cell, pi, pj, shift, ri, rj, cp, code, alpha, eps):
-    """Net forces (N, 2), energy and ``W = sum_c f r n n`` (2, 2) over the overlapping candidate pairs.
+@_jit_numpy_errors
+def _pair_terms(x, cell, pi, pj, shift, ri, rj, cp, code, alpha, eps, fx, fy, en):
+    """Per pair: the force on ``j`` (``fx, fy``) and the energy ``en``; zero for pairs not in contact.
 
-    The branch vectors are those of :func:`granresp.core.cell.pair_vectors`,
-    ``(x_j - cell S) - x_i`` (the same round-off); the force on ``j`` is ``+f n``.
-    Sums run over the pairs in their order.
+    No branches and no scatter, so LLVM vectorises it (``sqrt`` and ``/`` are
+    correctly rounded in every vector width: the bits do not change).
     """
-    n = x.shape[0]
-    force = np.zeros((n, 2))
-    energy = 0.0
-    w00 = 0.0
-    w01 = 0.0
-    w11 = 0.0
     c00, c01, c10, c11 = cell[0, 0], cell[0, 1], cell[1, 0], cell[1, 1]
     for k in range(pi.shape[0]):
         i = pi[k]
@@ -251,20 +247,54 @@ def pair_forces(x, cell, pi, pj, shift, ri, rj, cp, code, alpha, eps):
         s1 = shift[k, 1]
         d0 = (x[j, 0] - (s0 * c00 + s1 * c01)) - x[i, 0]
         d1 = (x[j, 1] - (s0 * c10 + s1 * c11)) - x[i, 1]
-        r2 = d0 * d0 + d1 * d1
-        s = ri[k] + rj[k]
-        if r2 >= s * s:
-            continue
-        r = np.sqrt(r2)
-        f, e = _law(code, alpha, eps, s - r, ri[k], rj[k], cp[k])
-        energy += e
+        r = np.sqrt(d0 * d0 + d1 * d1)
+        delta = max(ri[k] + rj[k] - r, 0.0)
+        if code == 0:  # hertz
+            sd = np.sqrt(delta)
+            f = (4.0 / 3.0) * cp[k] * (delta * sd)
+            e = (8.0 / 15.0) * cp[k] * (delta * delta * sd)
+        else:
+            f, e = _law(code, alpha, eps, delta, ri[k], rj[k], cp[k])
         g = f / r
-        f0 = g * d0
-        f1 = g * d1
+        fx[k] = g * d0
+        fy[k] = g * d1
+        en[k] = e
+
+
+@_jit
+def pair_forces(x, cell, pi, pj, shift, ri, rj, cp, code, alpha, eps):
+    """Net forces (N, 2), energy and ``W = sum_c f r n n`` (2, 2) over the overlapping candidate pairs.
+
+    The branch vectors are those of :func:`granresp.core.cell.pair_vectors`,
+    ``(x_j - cell S) - x_i`` (the same round-off); the force on ``j`` is ``+f n``.
+    Sums run over the pairs in their order (pairs out of contact add zeros).
+    """
+    n = x.shape[0]
+    m = pi.shape[0]
+    fx = np.empty(m)
+    fy = np.empty(m)
+    en = np.empty(m)
+    _pair_terms(x, cell, pi, pj, shift, ri, rj, cp, code, alpha, eps, fx, fy, en)
+    force = np.zeros((n, 2))
+    energy = 0.0
+    w00 = 0.0
+    w01 = 0.0
+    w11 = 0.0
+    c00, c01, c10, c11 = cell[0, 0], cell[0, 1], cell[1, 0], cell[1, 1]
+    for k in range(m):
+        i = pi[k]
+        j = pj[k]
+        f0 = fx[k]
+        f1 = fy[k]
         force[j, 0] += f0
         force[j, 1] += f1
         force[i, 0] -= f0
         force[i, 1] -= f1
+        energy += en[k]
+        s0 = shift[k, 0]
+        s1 = shift[k, 1]
+        d0 = (x[j, 0] - (s0 * c00 + s1 * c01)) - x[i, 0]
+        d1 = (x[j, 1] - (s0 * c10 + s1 * c11)) - x[i, 1]
         w00 += f0 * d0
         w01 += 0.5 * (f0 * d1 + f1 * d0)
         w11 += f1 * d1

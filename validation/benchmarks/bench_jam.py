@@ -7,7 +7,8 @@ Run by hand (not a test)::
     python validation/benchmarks/bench_jam.py --contacts 100000
 
 ``seconds`` is wall time, ``cpu_seconds`` the process CPU time (less sensitive
-to other load on a shared machine).
+to other load on a shared machine); ``load_during`` the 1-minute load average
+sampled every 5 s while the case ran (mean and max), ``load_before`` at its start.
 
 Each case runs in a fresh subprocess so that peak RSS is its own. One JSON
 line per case is printed and appended to ``bench_jam.jsonl`` beside this file.
@@ -19,12 +20,33 @@ import argparse
 import json
 import platform
 import resource
+import os
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+
+
+class _LoadSampler:
+    """The 1-minute load average every ``every`` seconds, in a daemon thread."""
+
+    def __init__(self, every=5.0):
+        self.samples, self._stop = [], threading.Event()
+        self.before = os.getloadavg()[0]
+        self._t = threading.Thread(target=self._run, args=(every,), daemon=True)
+        self._t.start()
+
+    def _run(self, every):
+        while not self._stop.wait(every):
+            self.samples.append(os.getloadavg()[0])
+
+    def stop(self):
+        self._stop.set()
+        s = self.samples or [os.getloadavg()[0]]
+        return {"load_before": self.before, "load_during_mean": sum(s) / len(s), "load_during_max": max(s)}
 
 
 def _case_jam(n, p, seed, law="hertz", box="isotropic", polydispersity="uniform"):
@@ -86,16 +108,19 @@ def main():
     a = ap.parse_args()
     if a.one:
         kind = a.one[0]
+        sampler = _LoadSampler()
         out = (
             _case_jam(int(a.one[1]), float(a.one[2]), a.seed, a.law, a.box, a.polydispersity)
             if kind == "jam"
             else _case_contacts(int(a.one[1]), a.seed)
         )
+        out.update(sampler.stop())
         out["peak_rss_MB"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         print(json.dumps(out))
         return
     cases = [("jam", n, p) for n in a.n for p in a.p] + [("contacts", n, 0) for n in a.contacts]
     machine = f"{platform.machine()} {platform.processor() or ''} python {platform.python_version()}"
+    rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=HERE).stdout.strip()
     for kind, n, p in cases:
         r = subprocess.run(
             [
@@ -124,6 +149,7 @@ def main():
         )
         rec = json.loads(line)
         rec["machine"] = machine
+        rec["commit"] = rev
         print(json.dumps(rec), flush=True)
         with open(HERE / "bench_jam.jsonl", "a") as fh:
             fh.write(json.dumps(rec) + "\n")
