@@ -26,7 +26,18 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["LAW_CODES", "cell_list_pairs", "pair_forces", "fractional2", "dot", "axpy", "hertz_prefactors", "max_row_norm2", "max_displacement2", "lbfgs_direction"]
+__all__ = [
+    "LAW_CODES",
+    "cell_list_pairs",
+    "pair_forces",
+    "fractional2",
+    "dot",
+    "axpy",
+    "hertz_prefactors",
+    "max_row_norm2",
+    "max_displacement2",
+    "lbfgs_direction",
+]
 
 #: law name -> the integer the kernels branch on
 LAW_CODES = {"hertz": 0, "ohern": 1, "overlap": 2}

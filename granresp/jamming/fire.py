@@ -1,5 +1,8 @@
 """FIRE relaxation of an enthalpy state (Bitzek et al. 2006, with the FIRE 2.0 restart of Guénolé et al. 2020).
 
+Its dot products are the compiled fixed-order sums of :mod:`granresp.core.compiled`, not BLAS,
+so the trajectory is the same on every machine.
+
 FIRE works in mass-weighted coordinates: particles have unit mass and each box
 variable the mass ``N <d>^2``, which puts the box's vibration frequency
 (stiffness ~ sum k r^2) among the particles' (~ z k).
@@ -9,9 +12,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core import compiled
 from .state import EnthalpyState, RelaxResult, VerletList, apply_box, box_basis, forces
 
 __all__ = ["fire"]
+
+
+def _dot(a, b):
+    return compiled.dot(np.ravel(a), np.ravel(b))
 
 
 def fire(
@@ -58,7 +66,7 @@ def fire(
     Fb /= sq
     fmax = np.inf
     for step in range(1, max_steps + 1):
-        P = np.vdot(F, v) + np.vdot(Fb, vb)
+        P = _dot(F, v) + _dot(Fb, vb)
         if P > 0.0:
             n_pos += 1
             if n_pos > n_delay:
@@ -78,8 +86,8 @@ def fire(
             vb[:] = 0.0
         v += dt * F
         vb += dt * Fb
-        vnorm = np.sqrt(np.vdot(v, v) + np.vdot(vb, vb))
-        fnorm = np.sqrt(np.vdot(F, F) + np.vdot(Fb, Fb))
+        vnorm = np.sqrt(_dot(v, v) + _dot(vb, vb))
+        fnorm = np.sqrt(_dot(F, F) + _dot(Fb, Fb))
         if fnorm > 0.0:
             v = (1.0 - alpha) * v + alpha * (vnorm / fnorm) * F
             vb = (1.0 - alpha) * vb + alpha * (vnorm / fnorm) * Fb
@@ -94,12 +102,12 @@ def fire(
         F, Fb, _, p_cur, perr = forces(state, nl)
         Fb /= sq
         if step % 20 == 0:
-            fmax = np.sqrt((F**2).sum(axis=1)).max()
+            fmax = float(np.sqrt(compiled.max_row_norm2(F)))
             if progress is not None:
                 progress(step, fmax, perr)
             if fmax <= ftol and perr <= ptol:
                 return RelaxResult(
                     steps=step, converged=True, max_force=fmax, pressure=p_cur, neighbour_builds=nl.builds
                 )
-    fmax = np.sqrt((F**2).sum(axis=1)).max()
+    fmax = float(np.sqrt(compiled.max_row_norm2(F)))
     return RelaxResult(steps=max_steps, converged=False, max_force=fmax, pressure=p_cur, neighbour_builds=nl.builds)

@@ -102,9 +102,9 @@ def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_pa
         dx[big] *= (lim[big] / np.sqrt((dx[big] ** 2).sum(axis=1)))[:, None]
         stuck = np.zeros(n, bool)
         Ar = A[movers]
-        stuck[movers] = np.abs(Ar[:, 0, 0] * Ar[:, 1, 1] - Ar[:, 0, 1] * Ar[:, 1, 0]) < 1e-6 * (
-            Ar[:, 0, 0] + Ar[:, 1, 1]
-        ) ** 2
+        stuck[movers] = (
+            np.abs(Ar[:, 0, 0] * Ar[:, 1, 1] - Ar[:, 0, 1] * Ar[:, 1, 0]) < 1e-6 * (Ar[:, 0, 0] + Ar[:, 1, 1]) ** 2
+        )
         stuck &= np.bincount(own, minlength=n) > 1
         dx[stuck] += rng.normal(size=(int(stuck.sum()), 2)) * worst[stuck, None]
         # one still overlapping after several passes is pinched between a contact and

@@ -1,7 +1,8 @@
 """Jammed packings at a target pressure: ``jam`` and ``jam_series``.
 
 Protocol: random centres in a square cell at packing fraction ``phi0``,
-enthalpy ``U + pA`` minimised with the cell scale free (L-BFGS or FIRE), then
+enthalpy ``U + pA`` minimised with the cell scale free (L-BFGS or FIRE, on
+the compiled kernels of :mod:`granresp.core.compiled`), then
 Newton–Raphson polishing with the sparse Hessian to round-off force balance
 (where that stalls beside a saddle of the enthalpy, a step down its negative
 mode and a new relaxation; taken only where the jam would otherwise fail).
@@ -55,6 +56,7 @@ PRESSURE_TOL = 1e-6
 BALANCE_TOL = 1e-10
 FLOOR_FACTOR = 5.0
 #: the first-order stage (L-BFGS or FIRE) hands over to Newton at this relative residual
+#: (measured: validation/benchmarks/RESULTS.md, section 'Jamming: compiled kernels and machine independence')
 FIRE_FTOL = 1e-4
 #: times a jam that stalls beside a saddle steps down its negative mode (only where it would fail)
 SADDLE_ESCAPES = 3
@@ -336,8 +338,8 @@ def jam_series(
         Contact law (see :mod:`granresp.core.laws`; default ``"hertz"`` with
         its own ``alpha``, ``epsilon = 1``).
     seed : int
-        Seed (>= 0) of radii and initial positions: the same seed gives the same packings on the
-        same machine and library build (see :func:`jam`, "Reproducibility").
+        Seed (>= 0) of radii and initial positions: the same seed gives the same packings
+        (see :func:`jam`, "Reproducibility").
     polydispersity : {"uniform", "bidisperse"} or float
         See :func:`make_radii`.
     phi0 : float
@@ -570,14 +572,20 @@ def jam(
     shear-stabilised packing).
 
     Reproducibility: the same arguments give the same packing, bit for bit,
-    on the same machine with the same numpy, scipy and BLAS build, whatever
-    the number of BLAS or OpenMP threads (minimisation runs single-threaded).
-    They do not give the same bytes on a machine whose BLAS picks other
-    kernels (OpenBLAS's ``DYNAMIC_ARCH`` chooses them by CPU, e.g. Haswell
-    vs SkylakeX), nor under another numpy/scipy/BLAS build: those round
-    differently, and the minimiser's trajectory amplifies the last bit into
-    another packing from the same ensemble (same N, law, pressure and
-    polydispersity). Compare such packings statistically, not by seed.
+    on the same machine and library build, whatever the number of BLAS,
+    OpenMP or numba threads. On another machine (another BLAS kernel, e.g.
+    OpenBLAS's Haswell vs SkylakeX, or another CPU) they give the same
+    minimum: what decides it — the first-order stage's trajectory — is
+    compiled code summing in a fixed order without BLAS
+    (:mod:`granresp.core.compiled`), and every rung starts from its
+    configuration rounded to a grid (:func:`snap`), which absorbs the
+    last-bit differences of Newton's BLAS-based polish. The polish itself
+    then differs by round-off: for Hertz packings the backbone's centres
+    agree to ~1e-14 <d> with the same contacts and rattlers; harmonic
+    (``"overlap"``) packings near jamming have modes so soft that float64
+    force balance fixes the centres only to ~1e-8 <d> along them, and a
+    later rung may start from another rounding of such a coordinate.
+    (measured: validation/benchmarks/RESULTS.md, section 'Jamming: compiled kernels and machine independence')
 
     Examples
     --------

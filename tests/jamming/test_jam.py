@@ -428,3 +428,27 @@ def test_progress_counts_rungs_not_the_step_budget(capsys):
     err = capsys.readouterr().err
     assert "0/2 [" in err and "rung" in err
     assert "200000" not in err
+
+
+def test_a_rung_does_not_depend_on_the_last_bits_of_the_polish():
+    """Newton's polish may differ in the last bits between BLAS kernels; the next rung must not.
+
+    One ulp on every centre and on the cell (what another machine's sparse LU leaves) changes
+    nothing after the rounding every rung starts from (``snap``): the continuation is the same
+    bytes. Without it the first-order trajectory amplifies the ulp into another packing.
+    """
+    from granresp.jamming.protocol import SNAP_GRID, decompress
+
+    hi = granresp.jam(200, 1e-3, seed=11)
+    rng = np.random.default_rng(0)
+    x = hi.positions
+    nudged = hi.replace(
+        positions=x + rng.choice([-1.0, 1.0], x.shape) * np.spacing(np.abs(x)), box=hi.box * (1 + 2**-52)
+    )
+    # a straddle of a rounding boundary is possible but has probability ~ 400 ulp / grid ~ 1e-7
+    assert np.abs(np.round(x / SNAP_GRID) - x / SNAP_GRID).max() < 0.5 - 1e-6
+    a = decompress(hi, [1e-4, 1e-5])
+    b = decompress(nudged, [1e-4, 1e-5])
+    for p, q in zip(a, b):
+        assert np.array_equal(p.positions, q.positions) and np.array_equal(p.box, q.box)
+    assert not np.array_equal(a[0].positions, hi.positions)
