@@ -94,7 +94,7 @@ class _Enthalpy:
             H = energy + p * self.area_ref * float(np.expm1(a + b))
             # dH/dF = (p A I - W) F^-T, chained through F(a, b, c); F^-T = [[1/ea, 0], [-c/(ea eb), 1/eb]]
             M00, M01 = p * area - W[0, 0], -W[0, 1]
-            M10, M11 = -W[1, 0], p * area - W[1, 1]
+            M11 = p * area - W[1, 1]
             G00 = M00 / ea - M01 * c / (ea * eb)
             G11 = M11 / eb
             G01 = M01 / eb

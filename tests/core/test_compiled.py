@@ -101,7 +101,8 @@ _SCRIPT = """
 import hashlib, granresp
 pk = granresp.jam(200, 1e-4, seed=7)
 sh = granresp.jam(64, 1e-3, seed=2, box="shear", law="ohern")
-print(hashlib.sha256(pk.positions.tobytes() + pk.cell.tobytes() + sh.positions.tobytes() + sh.cell.tobytes()).hexdigest())
+h = hashlib.sha256(pk.positions.tobytes() + pk.cell.tobytes() + sh.positions.tobytes() + sh.cell.tobytes())
+print(h.hexdigest())
 """
 
 
