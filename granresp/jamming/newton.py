@@ -31,10 +31,11 @@ import scipy.sparse.linalg as spla
 
 from ..core.cell import centred_images
 from ..core.contacts import Contacts, balance_floor, find_contacts, residual_forces
-from ..core.errors import JammingError
+from ..core.errors import JammingError, UnstablePackingError
 from ..core.packing import Packing
 from ..core.rattlers import find_rattlers
 from ..linalg.hessian import contact_blocks, dof_index, dynamical_matrix
+from ..linalg.solvers import AMGSolver
 from .state import (
     EnthalpyState,
     NewtonResult,
@@ -44,7 +45,7 @@ from .state import (
     virial_sum,
 )
 
-__all__ = ["newton", "polish", "free_rattlers", "escape_saddle", "ESCAPE_DENSE_MAX"]
+__all__ = ["newton", "polish", "free_rattlers", "escape_saddle", "ESCAPE_DENSE_MAX", "NEWTON_DIRECT_MAX"]
 
 
 class _RattlersStuck(Exception):
@@ -176,6 +177,37 @@ def _box_hessian(c, dof, E, pA):
     return C, 0.5 * (B + B.T)
 
 
+#: above this many particle unknowns Newton's steps are solved by AMG-preconditioned CG instead of a
+#: sparse LU (whose fill at N = 1e6 particles would need ~9 GB)
+NEWTON_DIRECT_MAX = 400_000
+#: relative residual of Newton's AMG-CG solves
+NEWTON_AMG_TOL = 1e-10
+
+
+def _factorise(Hd):
+    """``solve(b)`` for ``b`` of shape (n,) or (n, k): SuperLU, or pyamg-preconditioned CG above ``NEWTON_DIRECT_MAX``.
+
+    Raises RuntimeError where the matrix is singular (LU) or CG meets negative curvature, which the
+    caller answers with more damping.
+    """
+    if Hd.shape[0] <= NEWTON_DIRECT_MAX:
+        lu = spla.splu(Hd.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.01, options=dict(SymmetricMode=True))
+        return lu.solve
+    nb = Hd.shape[0] // 2
+    translations = np.zeros((2 * nb, 2))
+    translations[0::2, 0] = translations[1::2, 1] = 1.0
+    amg = AMGSolver(Hd.tocsr(), B=translations)
+
+    def solve(b):
+        try:
+            x, _ = amg.solve(b, tol=NEWTON_AMG_TOL, raise_on_fail=False)
+        except UnstablePackingError as exc:  # negative curvature: not a descent step
+            raise RuntimeError(str(exc)) from None
+        return x
+
+    return solve
+
+
 def _bordered_solve(H, C, B, grad, mu, mbox):
     """Solve ``[[H + mu I, C], [C^T, B + mu mbox I]] [y; e] = -grad`` by the Schur
     complement on the few box variables.
@@ -183,17 +215,18 @@ def _bordered_solve(H, C, B, grad, mu, mbox):
     The box columns ``C`` are dense (every particle couples to the strain), and
     bordering ``H`` with them costs a dense row and column in the LU; instead
     ``H + mu I`` alone is factorised (SuperLU, symmetric mode, MMD on
-    ``A^T + A``) and solved for ``1 + m`` right-hand sides.
+    ``A^T + A``; AMG-CG above ``NEWTON_DIRECT_MAX`` unknowns) and solved for
+    ``1 + m`` right-hand sides.
     (measured: validation/benchmarks/RESULTS.md, section 'Newton: bordered LU and Schur complement')
     """
     nh = H.shape[0]
-    Hd = (H + mu * sp.identity(nh, format="csr")).tocsc() if mu else H.tocsc()
-    lu = spla.splu(Hd, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.01, options=dict(SymmetricMode=True))
+    Hd = (H + mu * sp.identity(nh, format="csr")) if mu else H
+    solve = _factorise(Hd)
     gy, ge = grad[:nh], grad[nh:]
-    z0 = lu.solve(gy)
+    z0 = solve(gy)
     if not len(ge):
         return -z0
-    Z = lu.solve(np.ascontiguousarray(C))
+    Z = solve(np.ascontiguousarray(C))
     S = B + mu * mbox * np.eye(len(ge)) - C.T @ Z
     e = np.linalg.solve(S, C.T @ z0 - ge)
     return np.r_[-z0 - Z @ e, e]

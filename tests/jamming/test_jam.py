@@ -452,3 +452,18 @@ def test_a_rung_does_not_depend_on_the_last_bits_of_the_polish():
     for p, q in zip(a, b):
         assert np.array_equal(p.positions, q.positions) and np.array_equal(p.box, q.box)
     assert not np.array_equal(a[0].positions, hi.positions)
+
+
+def test_newton_by_amg_cg_reaches_the_minimum_the_sparse_lu_reaches(monkeypatch):
+    """Large jams (above NEWTON_DIRECT_MAX unknowns) polish by AMG-preconditioned CG: same minimum, same acceptance."""
+    import sys
+
+    newton_mod = sys.modules["granresp.jamming.newton"]
+    direct = granresp.jam(400, 1e-3, seed=3)
+    monkeypatch.setattr(newton_mod, "NEWTON_DIRECT_MAX", 0)
+    amg = granresp.jam(400, 1e-3, seed=3)
+    assert amg.relative_residual <= max(1e-10, 5 * amg.balance_floor)
+    assert abs(amg.reduced_pressure / 1e-3 - 1) < 1e-6
+    back = ~direct.rattlers
+    assert np.array_equal(back, ~amg.rattlers)
+    assert np.abs(direct.positions - amg.positions)[back].max() < 1e-12
