@@ -33,7 +33,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
-from ..core import checks
+from ..core import checks, compiled
 from ..core.errors import JammingError
 from ..core.laws import make_law
 from ..core.packing import Packing
@@ -42,7 +42,7 @@ from .lbfgs import lbfgs
 from .newton import escape_saddle, newton
 from .state import EnthalpyState, reduce_cell
 
-__all__ = ["jam", "jam_series", "decompress", "ladder", "make_radii", "relax", "snap", "BOX_MODES", "MINIMIZERS"]
+__all__ = ["jam", "jam_series", "decompress", "ladder", "make_radii", "relax", "snap", "spatial_order", "BOX_MODES", "MINIMIZERS"]
 
 #: the cell's degrees of freedom during jamming: "isotropic" = the scale of a square
 #: cell (shape fixed), "shear" = the whole shape (shear-stabilised)
@@ -63,6 +63,25 @@ SADDLE_ESCAPES = 3
 #: every rung starts from its configuration rounded to this grid (length, in <d>; a power of 2, so
 #: the rounding is exact): see :func:`snap`
 SNAP_GRID = 2.0**-20
+
+
+def spatial_order(x, cell) -> np.ndarray:
+    """A permutation (N,) putting the centres in boustrophedon order over bins of ~4 particles.
+
+    Neighbours in space become neighbours in memory, which halves the pair
+    loops' time at N = 1e5 and cuts it 3.5x at N = 1e6 (the centres of random
+    order miss the caches). Computed from fractional coordinates formed
+    explicitly (no BLAS), so it is the same on every machine; ties keep the
+    index order.
+    (measured: validation/benchmarks/RESULTS.md, section 'Jamming: compiled kernels and machine independence')
+    """
+    n = len(x)
+    s = compiled.fractional2(np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(cell, dtype=float))
+    s = s - np.floor(s)
+    nb = max(int(np.sqrt(n / 4.0)), 1)
+    b0 = np.minimum((s[:, 0] * nb).astype(np.int64), nb - 1)
+    b1 = np.minimum((s[:, 1] * nb).astype(np.int64), nb - 1)
+    return np.argsort(b1 * nb + np.where(b1 % 2 == 1, nb - 1 - b0, b0), kind="stable")
 
 
 def snap(state) -> None:
@@ -425,7 +444,12 @@ def _descend(state, lawobj, p, protocol, *, max_steps, minimizer, progress):
         for k in order:
             state.pressure = float(p[k]) * unit
             snap(state)
-            out[k] = _polish(
+            # the rung works on the particles in space-filling order (cache locality of the
+            # pair loops); the packing and the state between rungs keep the seed's order
+            perm = spatial_order(state.x, state.cell)
+            inv = np.argsort(perm)
+            state.x, state.radii = state.x[perm], state.radii[perm]
+            pk = _polish(
                 state,
                 lawobj,
                 float(p[k]),
@@ -435,6 +459,8 @@ def _descend(state, lawobj, p, protocol, *, max_steps, minimizer, progress):
                 protocol=protocol,
                 minimizer=minimizer,
             )
+            state.x, state.radii = state.x[inv], state.radii[inv]
+            out[k] = pk.replace(positions=pk.positions[inv], radii=pk.radii[inv])
             if bar is not None:
                 bar.update(1)
     finally:
