@@ -98,18 +98,20 @@ class _Enthalpy:
             G00 = M00 / ea - M01 * c / (ea * eb)
             G11 = M11 / eb
             G01 = M01 / eb
-            gbox = np.array([G00 * ea, G11 * eb, G01]) / sq
-            gx = np.empty_like(force)
+            g = np.empty(len(q))
+            gx = g[:-3].reshape(-1, 2)
             gx[:, 0] = -force[:, 0] * ea
             gx[:, 1] = -(force[:, 0] * c + force[:, 1] * eb)
+            g[-3:] = np.array([G00 * ea, G11 * eb, G01]) / sq
             S00, S01, S11 = W[0, 0] / area, W[0, 1] / area, W[1, 1] / area
             perr = max(abs(S00 - p), abs(S11 - p), abs(S01)) / p
         else:
             H = energy + p * self.area_ref * float(np.expm1(2.0 * q[-1] / sq))
             fr = W[0, 0] + W[1, 1]
             perr = abs(fr / (2.0 * area) / p - 1.0)
-            gbox = np.array([(2.0 * p * area - fr) / sq])
-            gx = -force * ex
+            g = np.empty(len(q))
+            np.multiply(force.ravel(), -ex, out=g[:-1])
+            g[-1] = (2.0 * p * area - fr) / sq
         self.fmax = float(np.sqrt(compiled.max_row_norm2(force)))
         self.perr = perr
         if self.progress is not None and self.count % 20 == 0:
@@ -117,7 +119,7 @@ class _Enthalpy:
         self.converged = self.fmax <= self.ftol and perr <= self.ptol
         if check and (self.converged or self.count >= self.max_steps):
             raise _Done
-        return H, np.concatenate((gx.ravel(), gbox))
+        return H, g
 
 
 def _cubic_min(a, fa, ga, b, fb, gb):
@@ -243,7 +245,7 @@ def lbfgs(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, ski
                 g0d = compiled.dot(g, d)
                 if not g0d < 0.0:
                     break
-            dmax = float(np.abs(d).max())
+            dmax = compiled.max_abs(d)
             # a fresh memory starts with a move of 1e-2 mean radii; afterwards the unit quasi-Newton step
             step = 1.0 if count else 1e-2 * step_cap / dmax
             found = _line_search(fun, q, d, H, g0d, step, step_cap / dmax)
