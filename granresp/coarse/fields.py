@@ -49,8 +49,10 @@ and repulsive force magnitude ``f > 0``:
   ``Σ_i pi R_i^2 phi(x - x_i)`` (all particles, rattlers included).
 
 Line integral: composite Gauss–Legendre of order ``order`` on the part of the
-segment inside the kernel's support, cut into equal pieces no longer than one
-width (so accuracy does not degrade for narrow kernels). The Gaussian is
+segment inside the kernel's support, cut into ``nsub`` equal pieces, one number
+for all contacts of a call: the chord of the longest contact (at most ``2 R``)
+in pieces no longer than one width (so accuracy does not degrade for narrow
+kernels). The Gaussian is
 analytic on that chord; for Lucy the chord is also split at the point nearest
 to ``x``, where its odd ``|x|^3`` term is not smooth. The default order 6 is
 converged: raising it changes the stress negligibly for widths of 0.5-2 mean
@@ -59,6 +61,14 @@ validation/benchmarks/RESULTS.md,
 section 'Coarse-graining: convergence in the Gauss–Legendre order'). Regular
 grids find their (source, point) pairs by index arithmetic, explicit points
 with a KD-tree.
+
+Two implementations: :func:`coarse_grain` runs the numba kernels of
+:mod:`granresp.coarse.compiled`, which evaluate these formulas pair by pair
+without materialising the pairs; the numpy functions of this module
+(``_contact_sums``, ``_particle_fields``, chosen by
+``_coarse_grain(..., engine="numpy")``) are the reference, and
+tests/coarse/test_coarse_compiled.py checks that the two agree to round-off.
+(measured: validation/benchmarks/RESULTS.md, section 'Coarse-graining: compiled kernels')
 """
 
 from __future__ import annotations
@@ -323,6 +333,14 @@ def _kernel_args(kern):
     return kind, float(kern.radius), -0.5 / kern.width**2, float(kern.norm)
 
 
+def _f64(a, dtype=np.float64):
+    """``a`` as a C-contiguous, writable array of ``dtype``: the one signature the kernels are compiled for.
+
+    (A read-only or strided array is another numba type, and another compilation of ~10 s.)
+    """
+    return np.require(a, dtype, ["C", "W"])
+
+
 def _same_contacts(c, rc, n):
     """Rows of ``c`` that are the response's contacts ``rc`` (same pair, branch vector, length), or None.
 
@@ -352,15 +370,14 @@ def _compiled_contact_sums(kern, where, npts, x_mid, d, r, values, order):
     if len(r) == 0:
         return np.zeros((npts, values.shape[1]))
     cell, grid, pts = where
-    xs, ws = _nodes(order, _nsub(kern, r))
-    d = np.ascontiguousarray(d, dtype=float)
-    r = np.ascontiguousarray(r, dtype=float)
-    values = np.ascontiguousarray(values, dtype=float)
+    xs, ws = (_f64(a) for a in _nodes(order, _nsub(kern, r)))
+    d, r, values = _f64(d), _f64(r), _f64(values)
     kargs = _kernel_args(kern)
     if grid is not None:
-        frac = wrap_into_cell(x_mid, cell)
-        return compiled.grid_contact_sums(grid[0], grid[1], cell, frac, d, r, values, *kargs, xs, ws)
+        frac = _f64(wrap_into_cell(x_mid, cell))
+        return compiled.grid_contact_sums(grid[0], grid[1], _f64(cell), frac, d, r, values, *kargs, xs, ws)
     p, s, delta = periodic_pairs(pts, x_mid, cell, kern.radius + 0.5 * r.max())
+    p, s, delta = _f64(p, np.int64), _f64(s, np.int64), _f64(delta)
     return compiled.pair_contact_sums(npts, p, s, delta, d, r, values, *kargs, xs, ws)
 
 
@@ -388,15 +405,16 @@ def _compiled_stress(kern, where, npts, packing, c, response_terms, order):
 def _compiled_particle_fields(kern, where, m, positions, radii, u, use, mode):
     """As :func:`_particle_fields`, by the kernels of :mod:`.compiled`."""
     cell, grid, pts = where
-    vol = np.pi * radii**2
-    uu = np.zeros((0, 2)) if u is None else np.ascontiguousarray(u, dtype=float)
-    use = np.ascontiguousarray(use, dtype=bool)
+    vol = _f64(np.pi * radii**2)
+    uu = np.zeros((0, 2)) if u is None else _f64(u)
+    use = _f64(use, np.bool_)
     kargs = _kernel_args(kern)
     if grid is not None:
-        frac = wrap_into_cell(positions, cell)
-        sums = compiled.grid_particle_sums(grid[0], grid[1], cell, frac, vol, uu, use, *kargs)
+        frac = _f64(wrap_into_cell(positions, cell))
+        sums = compiled.grid_particle_sums(grid[0], grid[1], _f64(cell), frac, vol, uu, use, *kargs)
     else:
         p, s, delta = periodic_pairs(pts, positions, cell, kern.radius)
+        p, s, delta = _f64(p, np.int64), _f64(s, np.int64), _f64(delta)
         sums = compiled.pair_particle_sums(m, p, s, delta, vol, uu, use, *kargs)
     disp = None if u is None else compiled.finish_displacement(sums, mode == "linear")
     return sums[:, 0].copy(), sums[:, 1].copy(), disp
