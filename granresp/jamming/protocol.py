@@ -42,7 +42,18 @@ from .lbfgs import lbfgs
 from .newton import escape_saddle, newton
 from .state import EnthalpyState, reduce_cell
 
-__all__ = ["jam", "jam_series", "decompress", "ladder", "make_radii", "relax", "snap", "spatial_order", "BOX_MODES", "MINIMIZERS"]
+__all__ = [
+    "jam",
+    "jam_series",
+    "decompress",
+    "ladder",
+    "make_radii",
+    "relax",
+    "snap",
+    "spatial_order",
+    "BOX_MODES",
+    "MINIMIZERS",
+]
 
 #: the cell's degrees of freedom during jamming: "isotropic" = the scale of a square
 #: cell (shape fixed), "shear" = the whole shape (shear-stabilised)

@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import resource
-import os
 import subprocess
 import sys
 import threading
@@ -120,7 +120,9 @@ def main():
         return
     cases = [("jam", n, p) for n in a.n for p in a.p] + [("contacts", n, 0) for n in a.contacts]
     machine = f"{platform.machine()} {platform.processor() or ''} python {platform.python_version()}"
-    rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=HERE).stdout.strip()
+    rev = subprocess.run(
+        ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=HERE
+    ).stdout.strip()
     for kind, n, p in cases:
         r = subprocess.run(
             [
