@@ -227,7 +227,7 @@ def lbfgs(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, ski
     S = np.zeros((m, len(q)))
     Y = np.zeros((m, len(q)))
     rho = np.zeros(m)
-    diag = _jacobi(state, nl) if PRECONDITION else np.ones(len(q))
+    diag = np.ones(len(q))  # no preconditioner (a Jacobi one raised the evaluation counts)
     head, count, gamma = -1, 0, 1.0
     # no particle (or box variable) moves by more than ~ a mean radius in one step
     step_cap = 0.5 * float(state.radii.mean())
@@ -238,10 +238,10 @@ def lbfgs(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, ski
             if count:
                 d = compiled.lbfgs_direction(g, S, Y, rho, head, count, gamma, diag)
             else:
-                d = -g * diag
+                d = -g
             g0d = compiled.dot(g, d)
             if not g0d < 0.0:  # not a descent direction (round-off): start afresh
-                count, d = 0, -g * diag
+                count, d = 0, -g
                 g0d = compiled.dot(g, d)
                 if not g0d < 0.0:
                     break
@@ -264,7 +264,7 @@ def lbfgs(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, ski
                 head = (head + 1) % m
                 S[head], Y[head], rho[head] = s, y, 1.0 / sy
                 count = min(count + 1, m)
-                gamma = sy / compiled.dot(y, y * diag)
+                gamma = sy / compiled.dot(y, y)
             q, H, g = q_new, H_new, g_new
     except _Done:
         if not fun.converged:  # budget spent at a trial point: back to the last iterate
@@ -275,21 +275,6 @@ def lbfgs(state: EnthalpyState, *, ftol: float, ptol: float, max_steps: int, ski
         fun.count -= 1
         fun(q, check=False)
     return _result(state, nl, fun.count, ftol, ptol)
-
-
-PRECONDITION = False
-
-
-def _jacobi(state, nl):
-    """Inverse contact stiffness per variable, normalised to mean 1: the initial inverse Hessian's shape."""
-    c = nl.contacts(state)
-    n = len(state.radii)
-    kk = np.bincount(c.i, c.k, n) + np.bincount(c.j, c.k, n)
-    kt = float(np.mean(kk[kk > 0])) if np.any(kk > 0) else 1.0
-    kk = np.where(kk > 0, kk, kt)
-    inv = kt / kk
-    nb = 3 if state.shear else 1
-    return np.concatenate((np.repeat(inv, 2), np.ones(nb)))
 
 
 def _result(state, nl, steps, ftol, ptol):
