@@ -410,7 +410,7 @@ def finite_strain_error(pk, e, prestress=True, eps=None):
     from granresp.jamming.newton import polish
 
     eps = finite_strain_amplitude(pk) if eps is None else eps
-    m = granresp.elastic_moduli(pk, prestress=prestress)
+    m = granresp.elastic_moduli(pk, prestress=prestress).absolute()  # the stresses below are in internal units
 
     def central(h):
         sig = []

@@ -173,7 +173,8 @@ def test_scaling_lengths_and_epsilon(hertz, ohern, crystal, s, e, law):
     pk = {"hertz": hertz, "ohern": ohern, "overlap": crystal}[law]
     sc = _scaled(pk, s, e)
     lam = _modulus_scale(law, pk.alpha, s, e)
-    m0, m1 = _moduli(pk), _moduli(sc)
+    r0, r1 = _moduli(pk), _moduli(sc)
+    m0, m1 = r0.absolute(), r1.absolute()  # internal units: they scale like a modulus
     _close(m1.C, lam * m0.C)
     for name in ("K", "G", "K_phys", "G_phys"):
         assert getattr(m1, name) == pytest.approx(lam * getattr(m0, name), rel=1e-9, abs=1e-12 * lam * m0.K)
@@ -181,6 +182,9 @@ def test_scaling_lengths_and_epsilon(hertz, ohern, crystal, s, e, law):
     # pressures and moduli in the law's natural unit are invariant
     assert sc.reduced_pressure == pytest.approx(pk.reduced_pressure, rel=1e-11)
     assert m1.K / sc.pressure_unit == pytest.approx(m0.K / pk.pressure_unit, rel=1e-9)
+    # ... and they are what elastic_moduli reports (the packing's unit system)
+    for name in ("K", "G", "K_phys", "G_phys"):
+        assert getattr(r1, name) == pytest.approx(getattr(r0, name), rel=1e-9, abs=1e-12 * r0.K)
     # a fixed force moves the grains 1/lambda as far (u = H^-1 F, H scales as lambda)
     p = granresp.response.local.default_particle(pk)
     r0, r1 = respond(pk, PointForce(particle=p)), respond(sc, PointForce(particle=p))
@@ -190,7 +194,7 @@ def test_scaling_lengths_and_epsilon(hertz, ohern, crystal, s, e, law):
 def test_hertz_scaling_is_not_epsilon_alone(hertz):
     """The issue's "epsilon for hertz" holds only in reduced units: at fixed E* a Hertz packing
     scaled 2x in size has 2x the (2D) moduli. Guards the exponent used above against a sign slip."""
-    m0, m1 = _moduli(hertz), _moduli(_scaled(hertz, 2.0, 1.0))
+    m0, m1 = _moduli(hertz).absolute(), _moduli(_scaled(hertz, 2.0, 1.0)).absolute()
     assert m1.K / m0.K == pytest.approx(2.0, rel=1e-9)
 
 

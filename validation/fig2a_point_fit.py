@@ -44,32 +44,31 @@ def main():
     rows = []
     for p in sorted(a.pressures):
         pks = cached_ensemble(out, a.n, p, a.realisations)
-        unit = pks[0].pressure_unit
         ms = [granresp.elastic_moduli(pk) for pk in pks]
         row = dict(
             pressure=p,
             delta_z=float(np.mean([pk.delta_z for pk in pks])),
-            K_global=float(np.mean([m.K for m in ms])) / unit,
-            G_global=float(np.mean([m.G for m in ms])) / unit,
-            K_phys_global=float(np.mean([m.K_phys for m in ms])) / unit,
-            G_phys_global=float(np.mean([m.G_phys for m in ms])) / unit,
-            p_over_G=float(pks[0].pressure / np.mean([m.G for m in ms])),
+            K_global=float(np.mean([m.K for m in ms])),
+            G_global=float(np.mean([m.G for m in ms])),
+            K_phys_global=float(np.mean([m.K_phys for m in ms])),
+            G_phys_global=float(np.mean([m.G_phys for m in ms])),
+            p_over_G=float(pks[0].reduced_pressure / np.mean([m.G for m in ms])),
             fits={},
         )
         for b in a.boundary:
             fit = granresp.fit_moduli(pks, n_bootstrap=a.bootstrap, boundary=b)
             save_figure(fit_comparison_figure(fit), out / f"compare_{b}_p{p:.0e}.png")
             row["fits"][b] = dict(
-                K_fit=fit.K / unit,
-                G_fit=fit.G / unit,
-                K_ci=(fit.K_ci / unit).tolist(),
-                G_ci=(fit.G_ci / unit).tolist(),
+                K_fit=fit.K,
+                G_fit=fit.G,
+                K_ci=np.asarray(fit.K_ci).tolist(),
+                G_ci=np.asarray(fit.G_ci).tolist(),
                 residual=fit.residual,
                 r_min=fit.r_min,
                 r_max=fit.r_max,
                 clamp_radius=fit.clamp_radius,
-                K_ratio=fit.K / unit / row["K_global"],
-                G_ratio=fit.G / unit / row["G_global"],
+                K_ratio=fit.K / row["K_global"],
+                G_ratio=fit.G / row["G_global"],
             )
         rows.append(row)
         print(json.dumps(row), flush=True)

@@ -37,19 +37,18 @@ def main():
     out.mkdir(parents=True, exist_ok=True)
     p = a.pressure
     pks = cached_ensemble(out, a.n, p, a.realisations)
-    unit = pks[0].pressure_unit
     res = dict(N=a.n, realisations=a.realisations, pressure=p)
     for b in ("clamped", "periodic"):
         one = granresp.fit_moduli(pks[0], boundary=b, n_bootstrap=0)
         ens = granresp.fit_moduli(pks, boundary=b, n_bootstrap=100)
         save_figure(single_vs_ensemble_figure(one, ens), out / f"single_vs_ensemble_{b}_p{p:.0e}.png")
         res[b] = dict(
-            single=dict(K=one.K / unit, G=one.G / unit, residual=one.residual),
+            single=dict(K=one.K, G=one.G, residual=one.residual),
             ensemble=dict(
-                K=ens.K / unit,
-                G=ens.G / unit,
-                K_ci=(ens.K_ci / unit).tolist(),
-                G_ci=(ens.G_ci / unit).tolist(),
+                K=ens.K,
+                G=ens.G,
+                K_ci=[float(x) for x in ens.K_ci],
+                G_ci=[float(x) for x in ens.G_ci],
                 residual=ens.residual,
             ),
         )

@@ -5,7 +5,7 @@ other layers build on it and it imports none of them. Conventions (signs,
 units, the ``.npz`` file format) are in :mod:`granresp.conventions`.
 """
 
-from . import cell, contacts, errors, files, lammps, lattices, laws, packing, rattlers
+from . import cell, contacts, errors, files, lammps, lattices, laws, packing, rattlers, units
 from .cell import *  # noqa: F403
 from .contacts import *  # noqa: F403
 from .errors import *  # noqa: F403
@@ -15,6 +15,7 @@ from .lattices import *  # noqa: F403
 from .laws import *  # noqa: F403
 from .packing import *  # noqa: F403
 from .rattlers import *  # noqa: F403
+from .units import *  # noqa: F403
 
 __all__ = [
     *cell.__all__,
@@ -26,4 +27,5 @@ __all__ = [
     *files.__all__,
     *lattices.__all__,
     *lammps.__all__,
+    *units.__all__,
 ]

@@ -30,6 +30,7 @@ from .contacts import (
 from .files import atomic_write_bytes
 from .laws import make_law
 from .rattlers import find_rattlers
+from .units import UnitSystem
 
 __all__ = ["Packing"]
 
@@ -316,14 +317,21 @@ class Packing:
         return float(-0.5 * np.trace(self.stress))
 
     @cached_property
+    def units(self) -> UnitSystem:
+        """The packing's unit system (:mod:`granresp.core.units`): length ``<d>``, stress (= pressure =
+        modulus) the law's pressure unit, force = stress x ``<d>``; each unit's size in internal units."""
+        return UnitSystem.of(self.contact_law, self.mean_radius)
+
+    @cached_property
     def pressure_unit(self) -> float:
-        """The law's natural pressure unit: ``eps/<d>^2`` (ohern), ``E* <R>`` (hertz),
-        ``eps <d>^(alpha-2)`` (overlap)."""
-        return float(self.contact_law.pressure_unit(self.mean_radius))
+        """The law's natural pressure unit in internal units (``units.stress``): ``eps/<d>^2`` (ohern),
+        ``E* <R>`` (hertz), ``eps <d>^(alpha-2)`` (overlap)."""
+        return self.units.stress
 
     @property
     def reduced_pressure(self) -> float:
-        """Pressure in the law's natural unit (:attr:`pressure_unit`)."""
+        """Pressure in the packing's unit system (:attr:`units`, ``units.labels["pressure"]``): the unit
+        the moduli of :func:`granresp.elastic_moduli` are in too."""
         return self.pressure / self.pressure_unit
 
     @cached_property
@@ -388,6 +396,7 @@ class Packing:
             "packing_fraction": self.packing_fraction,
             "pressure": self.pressure,
             "pressure_unit": self.pressure_unit,
+            "reduced_pressure_unit": self.units.labels["pressure"],
             "reduced_pressure": self.reduced_pressure,
             "energy": self.energy,
             "n_contacts": len(self.backbone),

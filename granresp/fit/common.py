@@ -11,6 +11,7 @@ import numpy as np
 from scipy.stats import norm, t
 
 from ..core import checks
+from ..core.units import UnitSystem
 from ..response.local import default_clamp_radius
 
 __all__ = [
@@ -21,6 +22,8 @@ __all__ = [
     "clamp_defaults",
     "twin_offset",
     "ensemble_arguments",
+    "ensemble_units",
+    "reduce_moduli",
 ]
 
 
@@ -131,3 +134,33 @@ def ensemble_arguments(packings, solver, n_bootstrap):
         checks.packing(pk, f"packings[{i}]")
     checks.integer("n_bootstrap", n_bootstrap, 0)
     return packings, checks.solver_name(solver)
+
+
+def ensemble_units(packings) -> UnitSystem:
+    """The unit system of an ensemble: that of its first packing, if every packing's agrees to 1e-9.
+
+    Realisations of one pressure from :func:`granresp.jam` share ``<d> = 1`` and the law; an
+    ensemble of other units would average moduli of different units, which is refused.
+    """
+    units = [pk.units for pk in packings]
+    u0 = units[0]
+    for i, u in enumerate(units):
+        same = u.law == u0.law and all(
+            abs(getattr(u, k) / getattr(u0, k) - 1.0) <= 1e-9 for k in ("length", "stress", "force")
+        )
+        if not same:
+            raise ValueError(
+                f"packings[{i}] has another unit system than packings[0] ({u} at sizes "
+                f"{u.length:.6g}, {u.stress:.6g} against {u0.length:.6g}, {u0.stress:.6g}): "
+                "fit an ensemble of one law and one mean radius"
+            )
+    return u0
+
+
+def reduce_moduli(res: dict, stress_unit: float, keys) -> dict:
+    """``res`` with the values under ``keys`` (moduli in internal units) divided by ``stress_unit``."""
+    out = dict(res)
+    for k in keys:
+        v = res[k]
+        out[k] = np.asarray(v, float) / stress_unit if isinstance(v, np.ndarray) else float(v) / stress_unit
+    return out

@@ -42,13 +42,16 @@ import continuum
 
 from ..coarse.fields import Fields, ensemble_average, fields_around
 from ..core import checks
+from ..core.units import UnitSystem
 from ..response.local import Inflation, default_particle
 from ..response.quasistatic import respond
 from .common import (
     annulus_offsets,
     clamp_defaults,
     ensemble_arguments,
+    ensemble_units,
     expanded_percentiles,
+    reduce_moduli,
     twin_offset,
     weights,
 )
@@ -63,16 +66,18 @@ class InflationFit:
     Attributes
     ----------
     K, G : float
-        Energy-convention moduli (compare ``elastic_moduli(...).K, .G``), force/length.
+        Energy-convention moduli (compare ``elastic_moduli(...).K, .G``), in the stress unit of
+        ``units`` (the unit of ``Packing.reduced_pressure``; :mod:`granresp.core.units`).
     K_phys, G_phys : float
-        Stress–strain moduli, fitted directly.
+        Stress–strain moduli, fitted directly (same unit).
     B : float
         Lamé coefficient of ``u_r = B (1/r - r/R^2)`` per unit ``dR`` (length^2 per length).
     stress_amplitude : float
-        ``-2 B G_phys``: ``sigma_rr`` falls off as ``stress_amplitude / r^2`` (force·length per
-        unit ``dR``, like ``B``).
+        ``-2 B G_phys``: ``sigma_rr`` falls off as ``stress_amplitude / r^2`` (internal
+        force·length per unit ``dR``, like ``fit_stress``).
     K_ci, G_ci, B_ci : (2,) float
-        95% bootstrap intervals over realisations (NaN for one packing).
+        95% bootstrap intervals over realisations (NaN for one packing); ``K_ci``, ``G_ci`` in
+        the stress unit of ``units``.
     residual : dict
         Relative RMS misfit ``|data - fit| / |data|`` of ``"stress"`` and ``"displacement"``.
     mean, stderr : Fields
@@ -84,10 +89,16 @@ class InflationFit:
         stress less the advection term).
     clamp_radius, twin_radius : float
         ``R_c`` of the discrete clamp and ``R`` of the twin's clamped circle (length).
-    width, r_min, r_max, pressure, dR : float
+    width, r_min, r_max, dR : float
+        Internal lengths.
+    pressure : float
+        Mean pressure of the realisations (stress unit of ``units``).
     realisations : int
     bootstrap : (n_bootstrap, 3)
-        Bootstrap samples of ``(K, G, B)``.
+        Bootstrap samples of ``(K, G, B)`` (``K``, ``G`` in the stress unit of ``units``).
+    units : UnitSystem
+        The packings' unit system. ``mean``, ``stderr``, ``offsets``, ``fit_stress`` and
+        ``fit_displacement`` are in internal units.
     """
 
     K: float
@@ -114,8 +125,22 @@ class InflationFit:
     dR: float
     realisations: int
     bootstrap: np.ndarray = field(repr=False)
+    units: UnitSystem | None = None
 
     boundary = "clamped"
+
+    @property
+    def unit(self) -> str:
+        """Name of the unit of ``K``, ``G`` and ``pressure``."""
+        return self.units.labels["modulus"] if self.units is not None else "internal force/length"
+
+    def __repr__(self) -> str:
+        return (
+            f"InflationFit(K={self.K:.6g} {list(np.round(self.K_ci, 6))}, "
+            f"G={self.G:.6g} {list(np.round(self.G_ci, 6))}, "
+            f"K_phys={self.K_phys:.6g}, G_phys={self.G_phys:.6g}, B={self.B:.6g}, pressure={self.pressure:.6g}, "
+            f"realisations={self.realisations}, unit={self.unit!r})"
+        )
 
     @property
     def fe_stress(self):
@@ -142,12 +167,16 @@ class InflationFit:
         """The FE twin (:func:`continuum.inflation`) at the fitted moduli and dilation.
 
         Hole radius ``r_min / 3`` (any radius inside the annulus' inner edge gives the
-        same field outside it); keyword arguments go to :func:`continuum.inflation`.
+        same field outside it); keyword arguments go to :func:`continuum.inflation`. In internal
+        units, like ``mean`` (the moduli times ``units.stress``).
         """
 
         a = self.r_min / 3.0
         U = self.dR * self.B * (1.0 / a - a / self.twin_radius**2)
-        return continuum.inflation(self.K_phys, self.G_phys, self.twin_radius, a, inner_displacement=U, **kwargs)
+        s = self.units.stress if self.units is not None else 1.0
+        return continuum.inflation(
+            self.K_phys * s, self.G_phys * s, self.twin_radius, a, inner_displacement=U, **kwargs
+        )
 
 
 def lame_basis(offsets, clamp_radius):
@@ -221,6 +250,7 @@ def fit_inflation(
     Returns
     -------
     InflationFit
+        Moduli in the packings' unit system (``InflationFit.units``); fields in internal units.
     """
     packings, solver = ensemble_arguments(packings, solver, n_bootstrap)
     dR = checks.real("dR", dR)
@@ -241,6 +271,11 @@ def fit_inflation(
     R = rc + twin_offset(packings, boundary_offset)
     res = fit_lame_fields(S, U, offsets, R, p, n_bootstrap=n_bootstrap, seed=seed)
     res["fit_stress"], res["fit_displacement"] = dR * res["fit_stress"], dR * res["fit_displacement"]
+    units = ensemble_units(packings)
+    res = reduce_moduli(res, units.stress, ("K", "G", "K_phys", "G_phys", "K_ci", "G_ci"))
+    boot = np.array(res["bootstrap"], float)
+    boot[:, :2] /= units.stress
+    res["bootstrap"] = boot
     return InflationFit(
         mean=mean,
         stderr=err,
@@ -250,9 +285,10 @@ def fit_inflation(
         width=w,
         r_min=rmin,
         r_max=rmax,
-        pressure=p,
+        pressure=p / units.stress,
         dR=dR,
         realisations=len(per),
+        units=units,
         **res,
     )
 

@@ -88,14 +88,17 @@ import continuum
 
 from ..coarse.fields import Fields, ensemble_average, fields_around
 from ..core import checks
+from ..core.units import UnitSystem
 from ..response.local import PointForce, default_particle
 from ..response.quasistatic import respond
 from .common import (
     annulus_offsets,
     clamp_defaults,
     ensemble_arguments,
+    ensemble_units,
     expanded_percentiles,
     kernel_width,
+    reduce_moduli,
     twin_offset,
     weights,
 )
@@ -110,11 +113,12 @@ class PointFit:
     Attributes
     ----------
     K, G : float
-        Energy-convention moduli (compare ``elastic_moduli(...).K, .G``), force/length.
+        Energy-convention moduli (compare ``elastic_moduli(...).K, .G``), in the stress unit of
+        ``units`` (the unit of ``Packing.reduced_pressure``; :mod:`granresp.core.units`).
     K_phys, G_phys : float
-        Stress–strain moduli, fitted directly.
+        Stress–strain moduli, fitted directly (same unit).
     K_ci, G_ci : (2,) float
-        95% bootstrap intervals of ``K`` and ``G`` (NaN for one packing).
+        95% bootstrap intervals of ``K`` and ``G`` (same unit; NaN for one packing).
     ratio : float
         ``K_phys / G_phys``.
     residual : dict
@@ -128,18 +132,26 @@ class PointFit:
     fitted : tuple of str
         The fields that entered the fit.
     mean, stderr : Fields
-        Ensemble-averaged coarse-grained fields at ``offsets`` and their standard errors.
+        Ensemble-averaged coarse-grained fields at ``offsets`` and their standard errors, for the
+        force as given (internal units: the packings' own lengths, stresses and forces).
     offsets : (M, 2)
-        Field points relative to the loaded grain (length).
+        Field points relative to the loaded grain (internal length; ``<d>`` for packings of
+        :func:`granresp.jam`).
     fe : continuum.Solution
-        The FE solution at the fitted moduli.
+        The FE solution at the fitted moduli, in internal units like ``mean`` (solved at
+        ``K_phys * units.stress``, ``G_phys * units.stress`` and the force as given); the same
+        twin in the unit system is ``continuum`` at ``K_phys``, ``G_phys`` with the force
+        divided by ``units.force`` and lengths by ``units.length``.
     fe_stress, fe_displacement : (M, 2, 2), (M, 2)
-        The fitted FE fields at ``offsets``.
-    clamp_radius, width, r_min, r_max, pressure : float
-        ``R_c`` of the discrete clamp (the twin's circle is ``fe``'s), kernel width, annulus, mean p.
+        The fitted FE fields at ``offsets`` (internal units, like ``mean``).
+    clamp_radius, width, r_min, r_max : float
+        ``R_c`` of the discrete clamp (the twin's circle is ``fe``'s), kernel width, annulus
+        (internal length).
+    pressure : float
+        Mean pressure of the realisations (stress unit of ``units``).
     realisations : int
     bootstrap : (B, 2)
-        Bootstrap samples of ``(K, G)``.
+        Bootstrap samples of ``(K, G)`` (stress unit of ``units``).
     boundary : {"clamped", "periodic"}
         Geometry of the responses and the twin (``clamp_radius`` is NaN for periodic).
     """
@@ -167,6 +179,20 @@ class PointFit:
     realisations: int
     bootstrap: np.ndarray = field(repr=False)
     boundary: str = "clamped"
+    units: UnitSystem | None = None
+
+    @property
+    def unit(self) -> str:
+        """Name of the unit of ``K``, ``G`` and ``pressure``."""
+        return self.units.labels["modulus"] if self.units is not None else "internal force/length"
+
+    def __repr__(self) -> str:
+        return (
+            f"PointFit(K={self.K:.6g} {list(np.round(self.K_ci, 6))}, G={self.G:.6g} {list(np.round(self.G_ci, 6))}, "
+            f"K_phys={self.K_phys:.6g}, G_phys={self.G_phys:.6g}, ratio={self.ratio:.6g}, "
+            f"pressure={self.pressure:.6g}, realisations={self.realisations}, boundary={self.boundary!r}, "
+            f"unit={self.unit!r})"
+        )
 
 
 class _RatioModel:
@@ -269,7 +295,7 @@ def fit_moduli(
     packings : Packing or sequence of Packing
         Realisations at one pressure (force-balanced, jammed).
     force : (2,)
-        Point force on the central grain (force units).
+        Point force on the central grain (internal force units, as :class:`granresp.PointForce`).
     width : float, optional
         Gaussian coarse-graining width (length); default one mean diameter.
     clamp_radius : float, optional
@@ -309,6 +335,8 @@ def fit_moduli(
     Returns
     -------
     PointFit
+        Moduli in the packings' unit system (``PointFit.units``: the unit of
+        ``Packing.reduced_pressure``); fields in internal units.
     """
 
     packings, solver = ensemble_arguments(packings, solver, n_bootstrap)
@@ -382,6 +410,7 @@ def fit_moduli(
             seed=seed,
             translate=periodic if translate is None else bool(translate),
         )
+    units = ensemble_units(packings)
     return PointFit(
         mean=mean,
         stderr=err,
@@ -390,11 +419,12 @@ def fit_moduli(
         width=w,
         r_min=rmin,
         r_max=rmax,
-        pressure=p_mean,
+        pressure=p_mean / units.stress,
         realisations=len(per),
         fitted=fields,
         boundary=boundary,
-        **res,
+        units=units,
+        **reduce_moduli(res, units.stress, ("K", "G", "K_phys", "G_phys", "K_ci", "G_ci", "bootstrap")),
     )
 
 

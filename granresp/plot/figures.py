@@ -188,9 +188,14 @@ def fit_comparison_figure(fit, components=("xy", "xx", "yy")):
     Fig. 3a), and the residual map; a last row has the radial profile of the
     displacement magnitude (with a band of two standard errors), the angular
     profile of ``δσ_xy`` over the annulus, and the fitted moduli, intervals and
-    misfits. Stresses in force/length, lengths in the packing's.
+    misfits. The moduli are printed in the fit's unit system (``fit.units``, the unit of
+    ``Packing.reduced_pressure``) with its name; lengths and displacements are plotted in ``<d>``;
+    the stress maps are the fields for the load as given (internal units).
     """
     x, y = fit.offsets[:, 0], fit.offsets[:, 1]
+    units = getattr(fit, "units", None)
+    ell = units.length if units is not None else 1.0
+    lab = units.labels if units is not None else {"modulus": "internal units", "length": "internal length"}
     tri = _annulus_triangulation(fit.offsets, fit.r_min)
     nrow = len(components) + 1
     fig, ax = subplots(nrow, 4, figsize=(14, 3.3 * nrow), squeeze=False)
@@ -217,11 +222,13 @@ def fit_comparison_figure(fit, components=("xy", "xx", "yy")):
     idx = np.digitize(r, edges) - 1
     rc = 0.5 * (edges[1:] + edges[:-1])
     prof = lambda v: np.array([np.mean(v[idx == i]) if np.any(idx == i) else np.nan for i in range(len(rc))])  # noqa: E731
-    ax[-1, 0].fill_between(rc, prof(um - 2 * ue), prof(um + 2 * ue), alpha=0.3, label="discrete ± 2 s.e.")
-    ax[-1, 0].plot(rc, prof(um), "o-", label="discrete")
-    ax[-1, 0].plot(rc, prof(uf), "k--", label="FE")
-    ax[-1, 0].set_xlabel("r")
-    ax[-1, 0].set_ylabel("|u| (ring mean)")
+    ax[-1, 0].fill_between(
+        rc / ell, prof(um - 2 * ue) / ell, prof(um + 2 * ue) / ell, alpha=0.3, label="discrete ± 2 s.e."
+    )
+    ax[-1, 0].plot(rc / ell, prof(um) / ell, "o-", label="discrete")
+    ax[-1, 0].plot(rc / ell, prof(uf) / ell, "k--", label="FE")
+    ax[-1, 0].set_xlabel(f"r  [{lab['length']}]")
+    ax[-1, 0].set_ylabel(f"|u|  [{lab['length']}]  (ring mean, load as given)")
     ax[-1, 0].legend(fontsize=8)
     th = np.arctan2(y, x)
     tb = np.linspace(-np.pi, np.pi, 17)
@@ -239,8 +246,9 @@ def fit_comparison_figure(fit, components=("xy", "xx", "yy")):
     ax[-1, 2].text(
         0,
         0.5,
-        f"K = {fit.K:.4g}  [{fit.K_ci[0]:.3g}, {fit.K_ci[1]:.3g}]\n"
-        f"G = {fit.G:.4g}  [{fit.G_ci[0]:.3g}, {fit.G_ci[1]:.3g}]\n"
+        f"K = {fit.K:.4g}  [{fit.K_ci[0]:.3g}, {fit.K_ci[1]:.3g}]  {lab['modulus']}\n"
+        f"G = {fit.G:.4g}  [{fit.G_ci[0]:.3g}, {fit.G_ci[1]:.3g}]  {lab['modulus']}\n"
+        f"p = {fit.pressure:.4g}  {lab['modulus']}\n"
         f"K/G (stress-strain) = {fit.ratio:.3g}\nrealisations = {fit.realisations}, "
         f"{getattr(fit, 'boundary', 'clamped')}\n"
         f"residual: stress {fit.residual['stress']:.2f}, displacement {fit.residual['displacement']:.2f}",
@@ -256,17 +264,23 @@ def single_vs_ensemble_figure(single, ensemble, component="xy"):
     The local response is not self-averaging (paper, Fig. 1 and 3): a single packing's
     ``δσ`` is dominated by its force network, the ensemble average is continuum-like.
     ``single`` and ``ensemble`` are :class:`granresp.PointFit` (or
-    :class:`granresp.InflationFit`) on the same offsets; maps in force/length per unit load.
+    :class:`granresp.InflationFit`) on the same offsets; maps in internal stress units for the load
+    as given, moduli in the fits' unit system (``fit.units``), named.
     """
     a, b = _COMPONENTS[component]
+    unit = getattr(ensemble, "unit", "internal units")
     panels = (
-        (single.mean.dstress[:, a, b], single.offsets, f"one packing\nK = {single.K:.3g}, G = {single.G:.3g}"),
+        (
+            single.mean.dstress[:, a, b],
+            single.offsets,
+            f"one packing\nK = {single.K:.3g}, G = {single.G:.3g} {getattr(single, 'unit', unit)}",
+        ),
         (
             ensemble.mean.dstress[:, a, b],
             ensemble.offsets,
-            f"{ensemble.realisations} realisations\nK = {ensemble.K:.3g}, G = {ensemble.G:.3g}",
+            f"{ensemble.realisations} realisations\nK = {ensemble.K:.3g}, G = {ensemble.G:.3g} {unit}",
         ),
-        (ensemble.fe_stress[:, a, b], ensemble.offsets, "FE at the ensemble fit\n(moduli in force/length)"),
+        (ensemble.fe_stress[:, a, b], ensemble.offsets, f"FE at the ensemble fit\n(moduli in {unit})"),
     )
     lim = float(np.nanpercentile(np.abs(panels[1][0]), 98)) or 1.0
     levels = np.linspace(-lim, lim, 21)

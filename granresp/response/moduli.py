@@ -18,7 +18,11 @@ the prestressed solid follow from ``A(e) sigma(e) = dU/de (I + e)^T``:
 
 which for an isotropic prestress ``sigma = -p I`` gives
 ``K_phys = -A dp/dA = K + p/2`` and ``G_phys = G - p/2`` (both shears).
-Units: force / length (2D moduli), like the pressure.
+Units: the packing's unit system (:attr:`granresp.Packing.units`, :mod:`granresp.core.units`):
+``K``, ``G``, the tensors and ``pressure`` are in its stress unit (``E* <R>`` for Hertz,
+``eps / <d>^2`` for ohern, ``eps <d>^(alpha-2)`` for overlap), the unit of
+:attr:`granresp.Packing.reduced_pressure`, so ``m.K / pk.reduced_pressure`` is dimensionless
+and right; :meth:`ElasticModuli.absolute` gives them in internal units (force / length).
 
 Stability to strain. At fixed external pressure the enthalpy change under a
 homogeneous strain ``e = sum_m t_m E_m`` is ``(A/2) t^T S t`` with
@@ -36,11 +40,12 @@ when it is not.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..core import checks
+from ..core.units import UnitSystem
 from ..linalg.conditioning import ShearUnstableWarning
 from ..linalg.hessian import STRAIN_BASIS, born_matrix, strain_coupling
 from ..linalg.solvers import SolverInfo
@@ -95,7 +100,11 @@ def stress_strain_tensor(C: np.ndarray, sigma: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class ElasticModuli:
-    """Elastic constants of a packing (force / length).
+    """Elastic constants of a packing, in the stress unit of ``units`` (module docstring).
+
+    Every modulus, tensor entry and ``pressure`` is in ``units.stress`` (``units.labels["modulus"]``:
+    ``E* <R>``, ``eps / <d>^2`` or ``eps <d>^(alpha-2)``), the unit of
+    :attr:`granresp.Packing.reduced_pressure`; :meth:`absolute` converts to internal units.
 
     Attributes
     ----------
@@ -110,7 +119,7 @@ class ElasticModuli:
     K_phys, G_phys : float
         From ``B``: ``K + p/2`` and ``G - p/2`` for isotropic prestress.
     pressure : float
-        The packing's pressure (same units).
+        The packing's pressure (same unit: ``packing.reduced_pressure``).
     prestress : bool
     solver_info : SolverInfo
     G_min : float
@@ -120,6 +129,8 @@ class ElasticModuli:
         The enthalpy at fixed pressure rises under every homogeneous strain
         (``S`` positive definite, module docstring). ``False`` for packings
         made at fixed cell shape that would shear spontaneously.
+    units : UnitSystem or None
+        The unit system of the values (the packing's); ``None`` for internal units (:meth:`absolute`).
     """
 
     C: np.ndarray
@@ -136,9 +147,40 @@ class ElasticModuli:
     solver_info: SolverInfo
     G_min: float
     stable_to_shear: bool
+    units: UnitSystem | None = None
+
+    _SCALARS = ("K", "G", "G_pure", "G_simple", "K_phys", "G_phys", "pressure")
 
     def as_dict(self) -> dict:
-        return {k: float(getattr(self, k)) for k in ("K", "G", "G_pure", "G_simple", "K_phys", "G_phys", "pressure")}
+        """The scalar moduli and the pressure (in :attr:`unit`)."""
+        return {k: float(getattr(self, k)) for k in self._SCALARS}
+
+    @property
+    def unit(self) -> str:
+        """Name of the unit of the moduli (``"internal"`` for :meth:`absolute` values)."""
+        return self.units.labels["modulus"] if self.units is not None else "internal force/length"
+
+    def scaled(self, factor: float, units: UnitSystem | None) -> ElasticModuli:
+        """Every modulus, tensor and the pressure multiplied by ``factor``, labelled ``units``."""
+        f = float(factor)
+        arrays = {k: np.asarray(getattr(self, k)) * f for k in ("C", "C_affine", "B")}
+        scalars = {k: float(getattr(self, k)) * f for k in (*self._SCALARS, "G_min")}
+        return replace(self, **arrays, **scalars, units=units)
+
+    def absolute(self) -> ElasticModuli:
+        """The same moduli in internal units (force / length of the packing's own numbers; ``units=None``).
+
+        ``m.absolute().K / pk.pressure == m.K / pk.reduced_pressure``.
+        """
+        return self if self.units is None else self.scaled(self.units.stress, None)
+
+    def __repr__(self) -> str:
+        return (
+            f"ElasticModuli(K={self.K:.6g}, G={self.G:.6g}, G_pure={self.G_pure:.6g}, G_simple={self.G_simple:.6g}, "
+            f"K_phys={self.K_phys:.6g}, G_phys={self.G_phys:.6g}, pressure={self.pressure:.6g}, "
+            f"G_min={self.G_min:.6g}, stable_to_shear={self.stable_to_shear}, prestress={self.prestress}, "
+            f"unit={self.unit!r})"
+        )
 
 
 def _scalars(C):
@@ -175,7 +217,7 @@ def elastic_moduli(
     Examples
     --------
     >>> m = granresp.elastic_moduli(granresp.jam(256, 1e-3))   # doctest: +SKIP
-    >>> m.K, m.G                                               # doctest: +SKIP
+    >>> m.K, m.G, m.unit            # in the unit of pk.reduced_pressure   # doctest: +SKIP
     """
     checks.packing(packing)
     solver, tol = checks.solver_name(solver), checks.tolerance(tol)
@@ -197,12 +239,14 @@ def elastic_moduli(
     if not stable:
         warnings.warn(
             f"the packing is unstable to shear at its pressure: the enthalpy falls under a homogeneous strain "
-            f"(smallest shear modulus G_min = {G_min:.4g}, K = {K:.4g}); such packings arise from compression "
-            'at fixed cell shape — make it shear-stabilised, granresp.jam(..., box="shear") (cell shape free), instead',
+            f"(smallest shear modulus G_min = {G_min / packing.units.stress:.4g}, "
+            f"K = {K / packing.units.stress:.4g} {packing.units.labels['modulus']}); such packings arise from "
+            'compression at fixed cell shape — make it shear-stabilised, granresp.jam(..., box="shear") '
+            "(cell shape free), instead",
             ShearUnstableWarning,
             stacklevel=2,
         )
-    return ElasticModuli(
+    internal = ElasticModuli(
         C=C,
         C_affine=Ca,
         B=Bt,
@@ -218,3 +262,5 @@ def elastic_moduli(
         G_min=G_min,
         stable_to_shear=bool(stable),
     )
+    units = packing.units
+    return internal.scaled(1.0 / units.stress, units)

@@ -181,8 +181,7 @@ def cg_order_study(pk, orders):
 
 def cg_width_study(pks, K, G, widths, n_bootstrap, n_ratio=25):
 
-    unit = pks[0].pressure_unit
-    rows = []
+    rows = []  # fit_moduli reports K, G in the packings' unit system, that of K, G here
     for w in widths:
         t0 = time.perf_counter()
         f = fit_moduli(pks, width=float(w), n_bootstrap=n_bootstrap, n_ratio=n_ratio)
@@ -191,10 +190,10 @@ def cg_width_study(pks, K, G, widths, n_bootstrap, n_ratio=25):
             dict(
                 width=float(w),
                 seconds=dt,
-                err_K=_rel(f.K / unit, K),
-                err_G=_rel(f.G / unit, G),
-                K=f.K / unit,
-                G=f.G / unit,
+                err_K=_rel(f.K, K),
+                err_G=_rel(f.G, G),
+                K=f.K,
+                G=f.G,
             )
         )
     return rows
@@ -203,8 +202,7 @@ def cg_width_study(pks, K, G, widths, n_bootstrap, n_ratio=25):
 def ensemble_study(pks, K_all, G_all, sizes, n_bootstrap):
     """Point-fit and global-moduli 95% half-widths (relative) against the number of realisations."""
 
-    unit = pks[0].pressure_unit
-    rows = []
+    rows = []  # fit_moduli reports K, G in the packings' unit system, that of K_all, G_all
     for m in sizes:
         t0 = time.perf_counter()
         f = fit_moduli(pks[:m], n_bootstrap=n_bootstrap)
@@ -219,8 +217,8 @@ def ensemble_study(pks, K_all, G_all, sizes, n_bootstrap):
                 fit_seconds=dt,
                 fit_hw_K=float(np.ptp(f.K_ci) / 2 / f.K) if m > 1 else float("nan"),
                 fit_hw_G=float(np.ptp(f.G_ci) / 2 / f.G) if m > 1 else float("nan"),
-                fit_err_K=_rel(f.K / unit, np.mean(K_all)),
-                fit_err_G=_rel(f.G / unit, np.mean(G_all)),
+                fit_err_K=_rel(f.K, np.mean(K_all)),
+                fit_err_G=_rel(f.G, np.mean(G_all)),
                 glob_hw_K=hw["K"],
                 glob_hw_G=hw["G"],
             )

@@ -9,11 +9,18 @@ from pathlib import Path
 import numpy as np
 
 from ..core.files import atomic_write_bytes, atomic_write_text
+from ..core.units import unit_labels
 from ..core.version import __version__
 from ..plot.figures import force_network_figure, save_figure, subplots
 from ..response.rings import RingStats, combine, loglog_slope
 
-UNITS = {"hertz": "E* <R>", "ohern": "eps / <d>^2", "overlap": "eps / <d>^2"}
+#: the stress unit (of pressures and moduli) of each law: the one definition, granresp.core.units
+UNITS = {law: unit_labels(law)["stress"] for law in ("hertz", "ohern", "overlap")}
+
+
+def _unit(law) -> str:
+    """The stress unit of a scene's law (``"the unit of each packing's law"`` for a scene of files)."""
+    return UNITS.get(law, "the unit of each packing's law (see its pressure_unit)")
 
 
 def _group_of(P, label):
@@ -62,7 +69,9 @@ def moduli_figure(ev, st) -> dict:
     for name, mk, y in series:
         y = np.asarray(y, float)
         ax.loglog(p, np.where(y > 0, y, np.nan), mk, label=f"{name} ~ p^{loglog_slope(p, y):.2f} (fit)")
-    ax.set_xlabel(f"p  [{UNITS.get(P.scene.packings['law'], '')}]")
+    law = P.scene.packings["law"] if P.scene.packings["files"] is None else None
+    ax.set_xlabel(f"p  [{_unit(law)}]")
+    ax.set_ylabel(f"Δz;  K, G  [{_unit(law)}]")
     ax.legend()
     return _figure_files(fig, ev, st)
 
@@ -186,13 +195,7 @@ def write_results(scene, P, units, arrays, fits, figures, executed, seconds, wor
     values = {k: v for k, v in values.items() if v}
     results = {
         "values": values,
-        "units": {
-            "pressure": UNITS.get(law, law),
-            "K": UNITS.get(law, law),
-            "G": UNITS.get(law, law),
-            "length": "particle radii units of the packing",
-            "alpha": "rad",
-        },
+        "units": _units_block(law),
         "conventions": "energy-convention moduli C = (1/A) d2U/de de; K_phys, G_phys the stress-strain "
         "moduli (granresp.conventions)",
         "files": files,
@@ -214,6 +217,32 @@ def write_results(scene, P, units, arrays, fits, figures, executed, seconds, wor
     report = out / "report.md"
     atomic_write_text(report, _report(scene, P, values, files, len(executed), seconds))
     return results, report
+
+
+def _units_block(law) -> dict:
+    """The ``units`` block of ``results.json``: every number's unit (:mod:`granresp.core.units`)."""
+    lab = unit_labels(law)
+    s = _unit(law)
+    return {
+        "law": law,
+        "system": "granresp.core.units: length <d>, stress (= pressure = 2D modulus) the law's pressure unit, "
+        "force = stress x <d>",
+        **{k: (v if v != "?" else s) for k, v in lab.items()},
+        "reduced_pressure": s,
+        "K": s,
+        "G": s,
+        "G_pure": s,
+        "G_simple": s,
+        "K_phys": s,
+        "G_phys": s,
+        "G_min": s,
+        "K_ci": s,
+        "G_ci": s,
+        "bootstrap": s,
+        "pressure_unit": "size of the stress unit in the packing's internal units",
+        "pressure_target": s,
+        "alpha": "rad",
+    }
 
 
 def _default(o):
@@ -242,16 +271,21 @@ def unstable_summary(values, say_all_stable: bool = True) -> str:
 
 def _report(scene, P, values, files, n_exec, seconds):
 
-    law = scene.packings["law"]
+    law = scene.packings["law"] if scene.packings["files"] is None else None
+    u = _unit(law)
     L = [
         f"# granresp scene report: {scene.scene['name']}",
         "",
         scene.scene["description"] or "",
-        f"Scene file `{scene.source}`; {len(P.units)} packing(s); pressures in {UNITS.get(law, law)}.",
+        f"Scene file `{scene.source}`; {len(P.units)} packing(s); pressures and moduli in {u} "
+        "(granresp.core.units; lengths in <d>).",
         "",
     ]
     if "packings" in values:
-        L += ["| packing | p | z | Δz | rattlers | K | G | stable to shear |", "|---|---|---|---|---|---|---|---|"]
+        L += [
+            f"| packing | p [{u}] | z | Δz | rattlers | K [{u}] | G [{u}] | stable to shear |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
         nan = float("nan")
         for lb, r in values["packings"].items():
             m = r.get("moduli", {})
@@ -266,7 +300,7 @@ def _report(scene, P, values, files, n_exec, seconds):
         ci = {k: "[" + ", ".join(f"{x:.3g}" for x in f[k]) + "]" for k in ("K_ci", "G_ci")}
         L.append(
             f"Point fit {g} ({f['boundary']} boundary): K = {f['K']:.4g} {ci['K_ci']}, G = {f['G']:.4g} "
-            f"{ci['G_ci']} (95% intervals over {f['realisations']} realisations)"
+            f"{ci['G_ci']} {f.get('unit', u)} (95% intervals over {f['realisations']} realisations)"
         )
     L.append("")
     for k, f in files.items():

@@ -184,15 +184,15 @@ def run_moduli(pk, physics: dict) -> dict:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ShearUnstableWarning)  # the report counts them in one line
         m = elastic_moduli(pk, prestress=physics["prestress"], solver=physics["solver"])
-    u = pk.pressure_unit
-    d = {k: v / u for k, v in m.as_dict().items()}
     info = m.solver_info
+    # elastic_moduli already reports in the packing's unit system (pk.units), the unit of reduced_pressure
     return {
-        "reduced": d,
+        "reduced": m.as_dict(),
         "C": np.asarray(m.C).tolist(),
         "solver_info": _info(info),
         "stable_to_shear": bool(m.stable_to_shear),
-        "G_min": float(m.G_min) / u,
+        "G_min": float(m.G_min),
+        "unit": m.unit,
     }
 
 
@@ -279,14 +279,15 @@ def run_fe_fit(packings, ld: dict, opts: dict, physics: dict, folder, figure: bo
         # granresp.validate.runner.hertz_scene)
         **({"n_ratio": int(opts["n_ratio"])} if "n_ratio" in opts else {}),
     )
-    unit = float(np.mean([p.pressure_unit for p in packings]))
+    # fit_moduli reports the moduli in the packings' unit system (fit.units), like elastic_moduli
     out = {
-        "K": fit.K / unit,
-        "G": fit.G / unit,
-        "K_phys": fit.K_phys / unit,
-        "G_phys": fit.G_phys / unit,
-        "K_ci": (np.asarray(fit.K_ci) / unit).tolist(),
-        "G_ci": (np.asarray(fit.G_ci) / unit).tolist(),
+        "K": float(fit.K),
+        "G": float(fit.G),
+        "K_phys": float(fit.K_phys),
+        "G_phys": float(fit.G_phys),
+        "K_ci": np.asarray(fit.K_ci, float).tolist(),
+        "G_ci": np.asarray(fit.G_ci, float).tolist(),
+        "unit": fit.unit,
         "ratio": float(fit.ratio),
         "residual": {k: float(v) for k, v in fit.residual.items()},
         "boundary": fit.boundary,
@@ -295,7 +296,7 @@ def run_fe_fit(packings, ld: dict, opts: dict, physics: dict, folder, figure: bo
         "realisations": int(fit.realisations),
         # (B, 2) bootstrap samples of (K, G) over realisations, reduced: lets ensemble claims
         # (exponents across pressures) propagate each pressure's interval
-        "bootstrap": (np.asarray(fit.bootstrap, float) / unit).tolist(),
+        "bootstrap": np.asarray(fit.bootstrap, float).tolist(),
     }
     files = [str(p) for p in save_fit_vtu(fit, folder)]
     if figure:

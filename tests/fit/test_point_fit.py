@@ -66,7 +66,8 @@ def test_crystal_point_fit_matches_analytic_moduli(a, law):
     m = granresp.elastic_moduli(pk)
     f = fit_moduli(pk, n_bootstrap=0)
     assert f.K == pytest.approx(m.K, rel=0.05) and f.G == pytest.approx(m.G, rel=0.05)
-    assert f.K_phys == pytest.approx(f.K + pk.pressure / 2) and f.realisations == 1
+    assert f.pressure == pytest.approx(pk.reduced_pressure) and f.units == pk.units
+    assert f.K_phys == pytest.approx(f.K + f.pressure / 2) and f.realisations == 1
     assert np.all(np.isnan(f.K_ci))
     assert f.residual["displacement"] < 0.05
 

@@ -25,7 +25,10 @@ def test_triangular_crystal_moduli(law, alpha, prestress):
     delta = 2 * R - a
     k = float(p.contact_law.stiffness(delta, R, R))
     t = -float(p.contact_law.force(delta, R, R))  # V'(a) < 0 in compression
-    m = elastic_moduli(p, prestress=prestress, solver="direct")
+    reduced = elastic_moduli(p, prestress=prestress, solver="direct")
+    # k, t are in internal units: compare the internal-unit moduli; the reported ones are in the law's unit
+    m = reduced.absolute()
+    assert reduced.K == pytest.approx(m.K / p.pressure_unit, rel=1e-14) and reduced.units == p.units
     assert m.K == pytest.approx(np.sqrt(3) / 2 * k, rel=1e-10)
     G = np.sqrt(3) / 4 * (k + t / a) if prestress else np.sqrt(3) / 4 * k
     assert m.G_pure == pytest.approx(G, rel=1e-10) and m.G_simple == pytest.approx(G, rel=1e-10)
@@ -39,7 +42,9 @@ def test_triangular_crystal_moduli(law, alpha, prestress):
 def test_reference_jaxmd(reference_dir):
     p = granresp.Packing.load(reference_dir / "jaxmd_ohern_N64_p1e-2.npz")
     ref = json.loads((reference_dir / "jaxmd_ohern_N64_p1e-2.json").read_text())
-    m = elastic_moduli(p)
+    reduced = elastic_moduli(p)
+    m = reduced.absolute()  # jax-md's constants are in the file's own (internal) units, <d> != 1 here
+    assert reduced.K == pytest.approx(ref["B"] / p.pressure_unit, rel=1e-7)
     C = np.array(ref["C"])
     # jax-md's own C carries a ~1e-8 relative bias from its tether
     assert np.abs(m.C - C).max() <= 1e-7 * np.abs(C).max()
@@ -98,14 +103,15 @@ def test_rattlers_removed_by_hand_change_nothing(seed_set):
         positions=jammed.positions[keep], radii=jammed.radii[keep], box=jammed.box, law=jammed.law, alpha=jammed.alpha
     )
     assert q.n_rattlers == 0
-    a, b = elastic_moduli(jammed), elastic_moduli(q)
+    # internal units: without its rattlers the packing's mean radius, and so its unit system, differs
+    a, b = elastic_moduli(jammed).absolute(), elastic_moduli(q).absolute()
     assert np.abs(a.C - b.C).max() <= 1e-10 * np.abs(a.C).max()
 
 
 @pytest.mark.parametrize("Load, name", [(Compression, "K"), (PureShear, "G_pure"), (SimpleShear, "G_simple")])
 def test_response_energy_equals_modulus(jammed, Load, name):
     gamma = 1e-3
-    m = elastic_moduli(jammed)
+    m = elastic_moduli(jammed).absolute()  # the energy below is in internal units
     r = respond(jammed, Load(gamma))
     c = r.contacts
     # second-order energy of the response (paper Eq. 1) per area = M gamma^2 / 2

@@ -187,9 +187,10 @@ def test_moduli_only_run_executes_minimal_stages(tmp_path):
     for v in vals.values():
         pk = granresp.jam(32, v["pressure_target"], seed=v["seed"])
         m, got = granresp.elastic_moduli(pk), v["moduli"]
-        # the scene states moduli in the pressure's unit: compare the dimensionless K/p and G/p
-        assert got["K"] / got["pressure"] == pytest.approx(m.K / pk.pressure, rel=1e-9)
-        assert got["G"] / got["pressure"] == pytest.approx(m.G / pk.pressure, rel=1e-9)
+        # the scene and the API state moduli in one unit, the pressure's (granresp.core.units)
+        assert got["K"] == pytest.approx(m.K, rel=1e-9) and got["G"] == pytest.approx(m.G, rel=1e-9)
+        assert got["pressure"] == pytest.approx(pk.reduced_pressure, rel=1e-9)
+        assert got["K"] / got["pressure"] == pytest.approx(m.K / pk.reduced_pressure, rel=1e-9)
     assert r.report.exists() and (tmp_path / "m" / "figures" / "moduli.pdf").exists()
 
 
