@@ -25,12 +25,19 @@ Stress, pressure and units
 --------------------------
 Energy convention: ``sigma_ab = (1/A) sum_contacts V'(r) r n_a n_b``, negative
 in compression; pressure ``p = -tr(sigma)/2 > 0``, a 2D pressure (force per
-length). Moduli, stresses and pressures share one unit per law, so ``K/p``
-is dimensionless wherever both are printed: ``eps / <d>^2`` for ``"ohern"``
-(``<d>`` the mean diameter), ``E* <R>`` for ``"hertz"`` (``<R>`` the mean
-radius; the paper's "units of the elastic constants and characteristic
-radius"), ``eps <d>^(alpha - 2)`` for ``"overlap"``
-(:attr:`granresp.Packing.pressure_unit`).
+length). One unit system per law (:mod:`granresp.core.units`,
+:attr:`granresp.Packing.units`): lengths and displacements in ``<d>`` (the
+mean diameter); moduli, stresses and pressures in one unit, so ``K/p`` is
+dimensionless wherever both are printed: ``eps / <d>^2`` for ``"ohern"``,
+``E* <R>`` for ``"hertz"`` (``<R>`` the mean radius; the paper's "units of
+the elastic constants and characteristic radius"), ``eps <d>^(alpha - 2)``
+for ``"overlap"`` (:attr:`granresp.Packing.pressure_unit`); forces in that
+unit times ``<d>``. Everything reported — ``Packing.reduced_pressure``,
+:func:`granresp.elastic_moduli`, the fits, ``results.json``, reports and
+figures — is in this system and names its unit. The packing's own numbers
+(positions, ``Packing.pressure``, loads and ``respond``'s fields) are in
+internal units (``<d> = 1`` for packings of :func:`granresp.jam`);
+``ElasticModuli.absolute()`` gives moduli in them.
 
 Rattlers and coordination
 -------------------------

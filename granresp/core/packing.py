@@ -306,14 +306,16 @@ class Packing:
 
     @cached_property
     def stress(self) -> np.ndarray:
-        """Virial stress (2, 2), energy convention: negative in compression (force/length)."""
+        """Virial stress (2, 2), energy convention: negative in compression (internal force/length;
+        divide by :attr:`pressure_unit` for the packing's unit system)."""
         s = virial_stress(self.contacts, self.area)
         s.setflags(write=False)
         return s
 
     @cached_property
     def pressure(self) -> float:
-        """2D pressure ``p = -tr(sigma)/2`` in the packing's own units (force/length)."""
+        """2D pressure ``p = -tr(sigma)/2`` in the packing's own (internal) units, force/length; what a
+        user reads is :attr:`reduced_pressure`, in the unit system of :attr:`units`."""
         return float(-0.5 * np.trace(self.stress))
 
     @cached_property

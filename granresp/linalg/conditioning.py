@@ -457,9 +457,11 @@ def extended_precision_moduli(packing, prestress: bool = True, max_refine: int =
     -------
     dict
         ``c3`` (3, 3) Voigt matrix on ``STRAIN_BASIS`` (energy / area,
-        force / length), ``K``, ``G``, ``G_pure``, ``G_simple`` (floats from
-        long double), ``refine_steps``, ``residual`` (long-double relative
-        residual of the refined solve), ``eps`` (long double epsilon).
+        force / length, in internal units: compare
+        :meth:`granresp.response.moduli.ElasticModuli.absolute`), ``K``, ``G``,
+        ``G_pure``, ``G_simple`` (floats from long double, internal units),
+        ``refine_steps``, ``residual`` (long-double relative residual of the
+        refined solve), ``eps`` (long double epsilon).
     """
 
     ld = np.longdouble

@@ -182,7 +182,7 @@ def test_shear_stability_by_finite_strain(fixed_and_free_shape):
     simple = lambda s: np.array([[1.0, s * g], [0.0, 1.0]])  # noqa: E731
     for name, (fixed, free) in fixed_and_free_shape.items():
         for pk in (fixed, free):
-            m = _moduli(pk)
+            m = _moduli(pk).absolute()  # the enthalpy differences are in internal units
             p = pk.pressure
             d_pure = _enthalpy_second_difference(pk, pure, p) / g**2
             d_simple = _enthalpy_second_difference(pk, simple, p) / g**2

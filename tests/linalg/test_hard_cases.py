@@ -36,9 +36,12 @@ pytestmark = pytest.mark.hard
 
 
 def _quiet_moduli(pk, **kw):
+    """Moduli in internal units (``.absolute()``): the checks here compare them with long-double,
+    energy and spring-bound values in internal units, and across packings whose mean radius (and so
+    unit system) differs."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ShearUnstableWarning)
-        return elastic_moduli(pk, **kw)
+        return elastic_moduli(pk, **kw).absolute()
 
 
 def _finite(obj):
@@ -283,7 +286,7 @@ def test_shear_unstable_fixed_box_packing_is_flagged(seed_set):
     seed = pk.metadata["seed"]
     with warnings.catch_warnings(record=True) as w:
         warnings.simplefilter("always")
-        m = elastic_moduli(pk)
+        m = elastic_moduli(pk).absolute()  # compared with energies in internal units below
     assert any(issubclass(x.category, ShearUnstableWarning) and "shear-stabilised" in str(x.message) for x in w)
     assert m.G_min < 0 and stability(pk).stable  # stable to particle motion, not to the cell shape
     # independent check: finite pure or simple shear along the softest direction, re-minimised
@@ -452,7 +455,7 @@ def test_elongated_and_strongly_sheared_cells_give_the_same_solid(seed_set):
     45-degree shear: the same infinite packing, so the same elastic tensor. (The base packing must
     be stable to shear, see the next test.)"""
     pk = E.SEARCHES["solid_64"].packing(seed_set)
-    base = elastic_moduli(pk, solver="direct")
+    base = elastic_moduli(pk, solver="direct").absolute()  # as _full_check's
     long = _tile(pk, 1, 8)
     cell = np.asarray(long.cell)
     sheared = long.replace(box=np.column_stack([cell[:, 0], cell[:, 1] + 8 * cell[:, 0]]))

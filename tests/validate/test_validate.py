@@ -176,7 +176,7 @@ def test_crystal_is_balanced_and_moduli_scale_affinely():
     assert all(pk.relative_residual < 1e-10 and pk.n_rattlers == 0 for pk in pks)
     m = [granresp.elastic_moduli(pk) for pk in pks]
     P = [pk.reduced_pressure for pk in pks]
-    assert loglog_slope(P, [x.K / pk.pressure_unit for x, pk in zip(m, pks)]) == pytest.approx(1 / 3, abs=0.02)
+    assert loglog_slope(P, [x.K for x in m]) == pytest.approx(1 / 3, abs=0.02)  # K in the unit of P
     assert loglog_slope(P, [x.G / x.K for x in m]) == pytest.approx(0.0, abs=0.02)
     with pytest.raises(ValueError, match="even"):
         hertz_crystal(7, 1e-3)

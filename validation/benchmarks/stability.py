@@ -95,9 +95,10 @@ def series(directory, n, law, pressures, seed, box="isotropic"):
 
 
 def _moduli(pk, **kw):
+    # internal units, like extended_precision_moduli's (and the rows RESULTS.md recorded)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ShearUnstableWarning)
-        return granresp.elastic_moduli(pk, **kw)
+        return granresp.elastic_moduli(pk, **kw).absolute()
 
 
 def _finite(*objs):
