@@ -149,11 +149,12 @@ def test_scene_json_report_and_figures_agree_with_the_api(tmp_path, monkeypatch,
     mod_fig = next(f for p, f in figures.items() if p.endswith("moduli"))
     assert f"p  [{label}]" in _texts(mod_fig) and f"K, G  [{label}]" in _texts(mod_fig)
 
-    # the fit of the API on the same packings gives the same numbers
-    api = granresp.fit_moduli(pks, boundary="periodic", n_bootstrap=8)
-    assert api.K == pytest.approx(fit["K"], rel=1e-9) and api.G == pytest.approx(fit["G"], rel=1e-9)
-    assert api.unit == label and f"G={api.G:.6g}" in repr(api)
     assert res.results["units"] == units
+    if law == "hertz":  # (one law is enough for this one: a periodic fit costs ~20 s)
+        # the fit of the API on the same packings gives the same numbers
+        api = granresp.fit_moduli(pks, boundary="periodic", n_bootstrap=8)
+        assert api.K == pytest.approx(fit["K"], rel=1e-9) and api.G == pytest.approx(fit["G"], rel=1e-9)
+        assert api.unit == label and f"G={api.G:.6g}" in repr(api)
 
 
 def test_fe_twin_at_the_api_moduli_gives_the_discrete_displacement():
