@@ -91,6 +91,16 @@ def _bins(s, nb0, nb1):
 
 
 @_jit
+def _wrap(a, nb):
+    """Bin index ``a`` wrapped into ``[0, nb)`` and the cell offset crossed (-1, 0 or 1)."""
+    if a < 0:
+        return a + nb, -1
+    if a >= nb:
+        return a - nb, 1
+    return a, 0
+
+
+@_jit
 def _pairs_into(x, cell, radii, cutoff, skin, nb0, nb1, n0, b, start, order, out_i, out_j, out_s):
     """Fill the output arrays; returns the pair count, or -1 if they are too short."""
     n = x.shape[0]
@@ -104,23 +114,9 @@ def _pairs_into(x, cell, radii, cutoff, skin, nb0, nb1, n0, b, start, order, out
         bi1 = b[i] - bi0 * nb1
         cnt = 0
         for da in range(-1, 2):
-            a0 = bi0 + da
-            o0 = 0
-            if a0 < 0:
-                a0 += nb0
-                o0 = -1
-            elif a0 >= nb0:
-                a0 -= nb0
-                o0 = 1
+            a0, o0 = _wrap(bi0 + da, nb0)
             for db in range(-1, 2):
-                a1 = bi1 + db
-                o1 = 0
-                if a1 < 0:
-                    a1 += nb1
-                    o1 = -1
-                elif a1 >= nb1:
-                    a1 -= nb1
-                    o1 = 1
+                a1, o1 = _wrap(bi1 + db, nb1)
                 bb = a0 * nb1 + a1
                 for q in range(start[bb], start[bb + 1]):
                     j = order[q]

@@ -24,7 +24,13 @@ __all__ = [
     "ensemble_arguments",
     "ensemble_units",
     "reduce_moduli",
+    "modulus_unit",
 ]
+
+
+def modulus_unit(units) -> str:
+    """The name of the unit of a fit's ``K``, ``G`` and ``pressure`` (``units`` a UnitSystem or None)."""
+    return units.labels["modulus"] if units is not None else "internal force/length"
 
 
 def annulus_offsets(r_min: float, r_max: float, spacing: float) -> np.ndarray:

@@ -51,6 +51,7 @@ from .common import (
     ensemble_arguments,
     ensemble_units,
     expanded_percentiles,
+    modulus_unit,
     reduce_moduli,
     twin_offset,
     weights,
@@ -132,7 +133,7 @@ class InflationFit:
     @property
     def unit(self) -> str:
         """Name of the unit of ``K``, ``G`` and ``pressure``."""
-        return self.units.labels["modulus"] if self.units is not None else "internal force/length"
+        return modulus_unit(self.units)
 
     def __repr__(self) -> str:
         return (

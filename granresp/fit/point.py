@@ -98,6 +98,7 @@ from .common import (
     ensemble_units,
     expanded_percentiles,
     kernel_width,
+    modulus_unit,
     reduce_moduli,
     twin_offset,
     weights,
@@ -184,7 +185,7 @@ class PointFit:
     @property
     def unit(self) -> str:
         """Name of the unit of ``K``, ``G`` and ``pressure``."""
-        return self.units.labels["modulus"] if self.units is not None else "internal force/length"
+        return modulus_unit(self.units)
 
     def __repr__(self) -> str:
         return (
