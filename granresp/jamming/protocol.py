@@ -617,11 +617,10 @@ def jam(
     (:mod:`granresp.core.compiled`), and every rung starts from its
     configuration rounded to a grid (:func:`snap`), which absorbs the
     last-bit differences of Newton's BLAS-based polish. The polish itself
-    then differs by round-off: for Hertz packings the backbone's centres
-    agree to ~1e-14 <d> with the same contacts and rattlers; harmonic
-    (``"overlap"``) packings near jamming have modes so soft that float64
-    force balance fixes the centres only to ~1e-8 <d> along them, and a
-    later rung may start from another rounding of such a coordinate.
+    then differs by round-off: measured for Hertz (to 1e-5), O'Hern (to
+    1e-5) and harmonic (to 1e-6) ladders, the same contacts and rattlers with centres within
+    1.4e-14 <d>. A later rung can start elsewhere only if a coordinate lies
+    within that round-off of a rounding boundary (~2N x 1e-14 / 1e-6 a rung).
     (measured: validation/benchmarks/RESULTS.md, section 'Jamming: compiled kernels and machine independence')
 
     Examples
