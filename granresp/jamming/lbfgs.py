@@ -23,8 +23,8 @@ Every sum over particles (dot products of the recursion, forces, energy)
 runs in compiled code in a fixed order (:mod:`granresp.core.compiled`), never
 in BLAS, and the 2x2 cell algebra is written out: the iterates, and so the
 minimum reached, are the same bits on every machine and at every thread
-count. (scipy's L-BFGS-B, used before, spends ~1 ms an iteration of its own
-at N = 1e4 and calls BLAS.)
+count.
+(measured: validation/benchmarks/RESULTS.md, section 'Jamming: compiled kernels and machine independence')
 """
 
 from __future__ import annotations
