@@ -35,7 +35,7 @@ from ..core.errors import JammingError, UnstablePackingError
 from ..core.packing import Packing
 from ..core.rattlers import find_rattlers
 from ..linalg.hessian import contact_blocks, dof_index, dynamical_matrix
-from ..linalg.solvers import AMGSolver
+from ..linalg.solvers import AMGSolver, DirectSolver
 from .state import (
     EnthalpyState,
     NewtonResult,
@@ -45,7 +45,15 @@ from .state import (
     virial_sum,
 )
 
-__all__ = ["newton", "polish", "free_rattlers", "escape_saddle", "ESCAPE_DENSE_MAX", "NEWTON_DIRECT_MAX"]
+__all__ = [
+    "newton",
+    "polish",
+    "free_rattlers",
+    "escape_saddle",
+    "negative_modes",
+    "ESCAPE_DENSE_MAX",
+    "NEWTON_DIRECT_MAX",
+]
 
 
 class _RattlersStuck(Exception):
@@ -233,6 +241,31 @@ def _bordered_solve(H, C, B, grad, mu, mbox):
     S = B + mu * mbox * np.eye(len(ge)) - C.T @ Z
     e = np.linalg.solve(S, C.T @ z0 - ge)
     return np.r_[-z0 - Z @ e, e]
+
+
+def negative_modes(state: EnthalpyState) -> int:
+    """Negative eigenvalues of the backbone's dynamical matrix at fixed box (one particle pinned).
+
+    Counted from the pivots of a sparse LU without pivoting (Sylvester's law of
+    inertia, as :class:`granresp.linalg.solvers.DirectSolver`); 0 without a
+    backbone, and 0 (not checked) above ``NEWTON_DIRECT_MAX`` unknowns, where no
+    factorisation is made. A force-balanced state with a negative mode is a
+    saddle of the enthalpy, not a packing.
+    """
+    n = len(state.radii)
+    c = _all_contacts(state)
+    rattler = find_rattlers(c.i, c.j, c.n, n)
+    back = c.select(~(rattler[c.i] | rattler[c.j]))
+    if rattler.all() or not len(back):
+        return 0
+    free_pin = ~rattler
+    free_pin[np.flatnonzero(free_pin)[0]] = False
+    if 2 * int(free_pin.sum()) > NEWTON_DIRECT_MAX:
+        return 0
+    try:
+        return DirectSolver(dynamical_matrix(back, dof_index(free_pin)), check_definite=False).n_negative
+    except UnstablePackingError:  # exactly singular: a floppy mode, which escape_saddle cannot follow
+        return 0
 
 
 #: largest number of particle unknowns whose lowest mode :func:`escape_saddle` finds densely

@@ -4,8 +4,10 @@ Protocol: random centres in a square cell at packing fraction ``phi0``,
 enthalpy ``U + pA`` minimised with the cell scale free (L-BFGS or FIRE, on
 the compiled kernels of :mod:`granresp.core.compiled`), then
 Newton–Raphson polishing with the sparse Hessian to round-off force balance
-(where that stalls beside a saddle of the enthalpy, a step down its negative
-mode and a new relaxation; taken only where the jam would otherwise fail).
+(where that stalls beside a saddle of the enthalpy, or balances the saddle
+itself — a negative mode of the fixed-box dynamical matrix, counted from the
+pivots of its sparse LU — a step down its negative mode and a new relaxation;
+taken only then).
 With ``box="shear"`` the whole cell shape is free as well (xx, yy and xy of
 an upper-triangular cell), so the packing ends with ``sigma = -p I`` to
 round-off and is stable to every strain of the cell: a *shear-stabilised*
@@ -39,7 +41,7 @@ from ..core.laws import make_law
 from ..core.packing import Packing
 from .fire import fire
 from .lbfgs import lbfgs
-from .newton import escape_saddle, newton
+from .newton import escape_saddle, negative_modes, newton
 from .state import EnthalpyState, reduce_cell
 
 __all__ = [
@@ -69,7 +71,8 @@ FLOOR_FACTOR = 5.0
 #: the first-order stage (L-BFGS or FIRE) hands over to Newton at this relative residual
 #: (measured: validation/benchmarks/RESULTS.md, section 'Jamming: compiled kernels and machine independence')
 FIRE_FTOL = 1e-4
-#: times a jam that stalls beside a saddle steps down its negative mode (only where it would fail)
+#: times a jam that stalls beside a saddle, or balances one, steps down its negative mode (only where
+#: it would otherwise fail or return a saddle)
 SADDLE_ESCAPES = 3
 #: every rung starts from its configuration rounded to this grid (length, in <d>; a power of 2, so
 #: the rounding is exact): see :func:`snap`
@@ -241,9 +244,10 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
             ninfo = newton(state, roundoff_test="max", pinched="backbone")
             good = ninfo.residual <= max(BALANCE_TOL, FLOOR_FACTOR * ninfo.floor)
         for _ in range(SADDLE_ESCAPES):
-            # L-BFGS came to rest beside a saddle (Newton finds no descent direction):
-            # down its negative mode, then relax and polish as before
-            if good or steps >= max_steps or not escape_saddle(state):
+            # L-BFGS came to rest beside a saddle (Newton finds no descent direction), or Newton
+            # balanced the saddle itself (a force-balanced state with a negative mode): down its
+            # negative mode, then relax and polish as before
+            if steps >= max_steps or (good and not negative_modes(state)) or not escape_saddle(state):
                 break
             finfo = relax(
                 state,

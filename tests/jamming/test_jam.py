@@ -396,7 +396,7 @@ def test_escape_saddle_steps_down_the_negative_mode():
     """A compressed square lattice (harmonic) is balanced by symmetry but a saddle: its exact
     negative modes (tests/hard, the square lattice) are followed downhill; a stable packing has
     none, and is left as it was."""
-    from granresp.jamming.newton import escape_saddle
+    from granresp.jamming.newton import escape_saddle, negative_modes
     from granresp.jamming.state import EnthalpyState
 
     n, a = 6, 0.98
@@ -414,6 +414,8 @@ def test_escape_saddle_steps_down_the_negative_mode():
             pressure=pk.pressure,
         )
         x0 = st.x.copy()
+        # the count jam's acceptance uses: the saddle's negative modes, none for the packing
+        assert (negative_modes(st) > 0) is saddle
         assert escape_saddle(st) is saddle
         moved = pk.replace(positions=st.x)
         if saddle:
