@@ -199,10 +199,7 @@ def _factorise(Hd):
     caller answers with more damping.
     """
     if Hd.shape[0] <= NEWTON_DIRECT_MAX:
-        # no pivoting (threshold 0): away from a minimum H + mu I can be indefinite, and row
-        # exchanges then wreck the ordering's fill (a jam at N = 1e5 spent over 20 CPU minutes in the
-        # factorisations of its first two Newton iterations); a vanishing pivot raises, and the damping grows
-        lu = spla.splu(Hd.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
+        lu = spla.splu(Hd.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.01, options=dict(SymmetricMode=True))
         return lu.solve
     nb = Hd.shape[0] // 2
     translations = np.zeros((2 * nb, 2))
