@@ -240,6 +240,16 @@ def _bordered_solve(H, C, B, grad, mu, mbox):
     return np.r_[-z0 - Z @ e, e]
 
 
+def _pinned_backbone(c, rattler):
+    """``(backbone contacts, free_pin)`` with one non-rattler pinned (the translations), or None without a backbone."""
+    back = c.select(~(rattler[c.i] | rattler[c.j]))
+    if rattler.all() or not len(back):
+        return None
+    free_pin = ~rattler
+    free_pin[np.flatnonzero(free_pin)[0]] = False
+    return back, free_pin
+
+
 def negative_modes(state: EnthalpyState) -> int:
     """Negative eigenvalues of the backbone's dynamical matrix at fixed box (one particle pinned).
 
@@ -249,14 +259,11 @@ def negative_modes(state: EnthalpyState) -> int:
     factorisation is made. A force-balanced state with a negative mode is a
     saddle of the enthalpy, not a packing.
     """
-    n = len(state.radii)
     c = _all_contacts(state)
-    rattler = find_rattlers(c.i, c.j, c.n, n)
-    back = c.select(~(rattler[c.i] | rattler[c.j]))
-    if rattler.all() or not len(back):
+    found = _pinned_backbone(c, find_rattlers(c.i, c.j, c.n, len(state.radii)))
+    if found is None:
         return 0
-    free_pin = ~rattler
-    free_pin[np.flatnonzero(free_pin)[0]] = False
+    back, free_pin = found
     if 2 * int(free_pin.sum()) > NEWTON_DIRECT_MAX:
         return 0
     try:
@@ -292,12 +299,10 @@ def escape_saddle(state: EnthalpyState) -> bool:
     """
     n = len(state.radii)
     c = _all_contacts(state)
-    rattler = find_rattlers(c.i, c.j, c.n, n)
-    back = c.select(~(rattler[c.i] | rattler[c.j]))
-    if rattler.all() or not len(back):
+    found = _pinned_backbone(c, find_rattlers(c.i, c.j, c.n, n))
+    if found is None:
         return False
-    free_pin = ~rattler
-    free_pin[np.flatnonzero(free_pin)[0]] = False
+    back, free_pin = found
     H = dynamical_matrix(back, dof_index(free_pin))
     scale = float(np.abs(H.diagonal()).max())
     try:
@@ -410,12 +415,10 @@ def newton(
         if history[-1] <= max(rtol, 1.5 * _balance_floor(state, c)):
             converged = True
             break
-        back = c.select(~(rattler[c.i] | rattler[c.j]))
-        if rattler.all() or len(back) == 0:
+        found = _pinned_backbone(c, rattler)
+        if found is None:
             break  # no rigid backbone (yet): not converged
-        free = ~rattler
-        free_pin = free.copy()
-        free_pin[np.flatnonzero(free)[0]] = False  # pin one particle: translations
+        back, free_pin = found
         dof = dof_index(free_pin)
         H = dynamical_matrix(back, dof)
         area = state.area

@@ -68,7 +68,7 @@ def test_compiled_forces_agree_with_numpy_to_round_off(law, name):
     f2, e2, w2 = nl.evaluate_reference(state)
     fscale = np.abs(f2).max()
     assert fscale > 0 and e2 > 0
-    np.testing.assert_allclose(f1, f2, rtol=0, atol=1e-13 * fscale * 30)
+    np.testing.assert_allclose(f1, f2, rtol=0, atol=1e-13 * fscale)  # measured: <= 2.3e-15
     assert abs(e1 - e2) <= 1e-13 * e2
     np.testing.assert_allclose(w1, w2, rtol=0, atol=1e-13 * np.abs(w2).max())
 
@@ -106,7 +106,7 @@ print(h.hexdigest())
 """
 
 
-def _digest(env_extra, tmp_path=None):
+def _digest(env_extra):
     env = dict(os.environ)
     env.update(env_extra)
     out = subprocess.run([sys.executable, "-c", _SCRIPT], env=env, capture_output=True, text=True, timeout=600)
