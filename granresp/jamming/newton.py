@@ -35,7 +35,7 @@ from ..core.errors import JammingError, UnstablePackingError
 from ..core.packing import Packing
 from ..core.rattlers import find_rattlers
 from ..linalg.hessian import contact_blocks, dof_index, dynamical_matrix
-from ..linalg.solvers import AMGSolver, DirectSolver
+from ..linalg.solvers import AMGSolver, DirectSolver, coordinate_dissection
 from .state import (
     EnthalpyState,
     NewtonResult,
@@ -192,15 +192,52 @@ NEWTON_DIRECT_MAX = 400_000
 NEWTON_AMG_TOL = 1e-10
 
 
-def _factorise(Hd):
+#: from this many particle unknowns the LU is ordered by coordinate bisection instead of SuperLU's MMD
+#: (measured: validation/benchmarks/RESULTS.md, section 'Newton at N = 1e5: the ordering of the LU')
+NEWTON_ND_MIN = 20_000
+
+
+def _ordering(state, back, dof):
+    """Unknowns' permutation for the LU of the backbone's ``H`` (blocks kept together), or None for MMD.
+
+    Coordinate nested dissection (:func:`granresp.linalg.solvers.coordinate_dissection`) of the
+    backbone's contact graph, from ``NEWTON_ND_MIN`` unknowns; positions in the cell's fractional
+    coordinates scaled by its side lengths (exact for rectangular cells, and only an ordering otherwise).
+    """
+    nb = int(dof.max()) + 1
+    if 2 * nb < NEWTON_ND_MIN or 2 * nb > NEWTON_DIRECT_MAX:
+        return None
+    ok = (dof[back.i] >= 0) & (dof[back.j] >= 0)
+    a, b = dof[back.i][ok], dof[back.j][ok]
+    G = sp.csr_matrix((np.ones(2 * len(a)), (np.r_[a, b], np.r_[b, a])), shape=(nb, nb))
+    cell = state.cell
+    (a00, a01), (a10, a11) = cell
+    x = state.x[dof >= 0]
+    det = a00 * a11 - a01 * a10  # the 2x2 inverse written out: no LAPACK, the same order everywhere
+    frac = np.c_[a11 * x[:, 0] - a01 * x[:, 1], a00 * x[:, 1] - a10 * x[:, 0]] / det % 1.0
+    order = coordinate_dissection(frac * np.sqrt((cell**2).sum(axis=0)), G)
+    return (2 * order[:, None] + np.arange(2)[None, :]).ravel()
+
+
+def _factorise(Hd, order=None):
     """``solve(b)`` for ``b`` of shape (n,) or (n, k): SuperLU, or pyamg-preconditioned CG above ``NEWTON_DIRECT_MAX``.
 
+    ``order``: the LU's symmetric permutation (:func:`_ordering`), or None for SuperLU's MMD.
     Raises RuntimeError where the matrix is singular (LU) or CG meets negative curvature, which the
     caller answers with more damping.
     """
     if Hd.shape[0] <= NEWTON_DIRECT_MAX:
-        lu = spla.splu(Hd.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.01, options=dict(SymmetricMode=True))
-        return lu.solve
+        opts = dict(diag_pivot_thresh=0.01, options=dict(SymmetricMode=True))
+        if order is None:
+            return spla.splu(Hd.tocsc(), permc_spec="MMD_AT_PLUS_A", **opts).solve
+        lu = spla.splu(sp.csr_matrix(Hd)[order][:, order].tocsc(), permc_spec="NATURAL", **opts)
+
+        def solve_ordered(b):
+            x = np.empty_like(b)
+            x[order] = lu.solve(np.ascontiguousarray(b[order]))
+            return x
+
+        return solve_ordered
     nb = Hd.shape[0] // 2
     translations = np.zeros((2 * nb, 2))
     translations[0::2, 0] = translations[1::2, 1] = 1.0
@@ -216,7 +253,7 @@ def _factorise(Hd):
     return solve
 
 
-def _bordered_solve(H, C, B, grad, mu, mbox):
+def _bordered_solve(H, C, B, grad, mu, mbox, order=None):
     """Solve ``[[H + mu I, C], [C^T, B + mu mbox I]] [y; e] = -grad`` by the Schur
     complement on the few box variables.
 
@@ -229,7 +266,7 @@ def _bordered_solve(H, C, B, grad, mu, mbox):
     """
     nh = H.shape[0]
     Hd = (H + mu * sp.identity(nh, format="csr")) if mu else H
-    solve = _factorise(Hd)
+    solve = _factorise(Hd, order)
     gy, ge = grad[:nh], grad[nh:]
     z0 = solve(gy)
     if not len(ge):
@@ -267,7 +304,10 @@ def negative_modes(state: EnthalpyState) -> int:
     if 2 * int(free_pin.sum()) > NEWTON_DIRECT_MAX:
         return 0
     try:
-        return DirectSolver(dynamical_matrix(back, dof_index(free_pin)), check_definite=False).n_negative
+        dof = dof_index(free_pin)
+        order = _ordering(state, back, dof)
+        H = dynamical_matrix(back, dof)
+        return DirectSolver(H, check_definite=False, ordering="auto" if order is None else order).n_negative
     except UnstablePackingError:  # exactly singular: a floppy mode, which escape_saddle cannot follow
         return 0
 
@@ -421,6 +461,7 @@ def newton(
         back, free_pin = found
         dof = dof_index(free_pin)
         H = dynamical_matrix(back, dof)
+        order = _ordering(state, back, dof)
         area = state.area
         grad = np.r_[g[free_pin].ravel(), gb]
         if nbox:
@@ -439,7 +480,7 @@ def newton(
         accepted = False
         for attempt in range(40):
             try:
-                sol = _bordered_solve(H, Cb, Bb, grad, mu, mbox)
+                sol = _bordered_solve(H, Cb, Bb, grad, mu, mbox, order)
             except RuntimeError:  # exactly singular: floppy backbone
                 sol = np.full_like(grad, np.nan)
             decrease = -float(grad @ sol)

@@ -47,6 +47,7 @@ __all__ = [
     "make_solver",
     "AUTO_DIRECT_MAX_DOF",
     "nested_dissection",
+    "coordinate_dissection",
     "unstressed_part",
     "relative_residual",
 ]
@@ -160,6 +161,77 @@ def _levelset_nd(G, leaf: int = 64):
     return np.concatenate(out) if out else np.arange(0)
 
 
+def coordinate_dissection(positions, G, leaf: int = 32) -> np.ndarray:
+    """Nested dissection of a particle graph by coordinate bisection.
+
+    Each piece is halved at the median of its longer coordinate extent; the
+    particles of the first half that touch the second (edges of ``G``, so
+    bonds across the periodic boundary count) are its separator, numbered
+    after both halves, recursively down to ``leaf`` particles. Deterministic
+    (a median by selection, no randomness, no BLAS).
+
+    For jammed packings this is the ordering to factorise by where the
+    positions are at hand: SuperLU's MMD spends most of its time ordering
+    (N = 1e5: ~30 s of ~34 s), while this ordering takes a quarter of a
+    second and the factorisation ~10x less time, for ~30 % more fill.
+    (measured: validation/benchmarks/RESULTS.md, section 'Newton at N = 1e5: the ordering of the LU')
+
+    Parameters
+    ----------
+    positions : (n, 2) float
+        Particle coordinates (any consistent length unit; periodic images need
+        not be unwrapped).
+    G : sparse (n, n)
+        Symmetric adjacency of the particles (diagonal ignored).
+    leaf : int
+        Pieces of at most this many particles are not cut further.
+
+    Returns
+    -------
+    order : (n,) int
+        Particle permutation: ``G[order][:, order]`` is the reordered graph.
+    """
+    G = sp.csr_matrix(G)
+    n = G.shape[0]
+    pos = np.asarray(positions, dtype=float)
+    if pos.shape != (n, 2):
+        raise ValueError(f"positions must have shape ({n}, 2), got {pos.shape}")
+    indptr, indices = G.indptr, G.indices
+    right = np.zeros(n, bool)
+    is_sep = np.zeros(n, bool)
+    out = []
+
+    def rec(nodes):
+        if len(nodes) <= leaf:
+            out.append(nodes)
+            return
+        p = pos[nodes]
+        axis = int(np.argmax(p.max(axis=0) - p.min(axis=0)))
+        h = len(nodes) // 2
+        part = np.argpartition(p[:, axis], h)
+        first, second = nodes[part[:h]], nodes[part[h:]]
+        right[second] = True
+        cnt = indptr[first + 1] - indptr[first]
+        starts = np.repeat(indptr[first] - (np.cumsum(cnt) - cnt), cnt)
+        nb = indices[starts + np.arange(int(cnt.sum()))]
+        touching = np.repeat(first, cnt)[right[nb]]
+        right[second] = False
+        is_sep[touching] = True
+        sep = is_sep[first]
+        is_sep[touching] = False
+        rec(first[~sep])
+        rec(second)
+        out.append(first[sep])
+
+    lim = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(lim, 10_000))
+    try:
+        rec(np.arange(n))
+    finally:
+        sys.setrecursionlimit(lim)
+    return np.concatenate(out) if out else np.arange(0)
+
+
 def nested_dissection(A, block: int = 2, method: str = "auto"):
     """A fill-reducing symmetric permutation of ``A`` that keeps its ``block x block`` blocks together.
 
@@ -220,8 +292,9 @@ class DirectSolver:
         vanishes relative to the diagonal (``rcond_tol``). Default True.
     rcond_tol : float
         Smallest accepted ``|pivot| / |diagonal entry|`` (default 1e-13).
-    ordering : {"auto", "metis", "levelset", "mmd"}
-        Fill-reducing ordering. ``"metis"`` / ``"levelset"``: nested
+    ordering : {"auto", "metis", "levelset", "mmd"} or (n,) int array
+        Fill-reducing ordering: a method, or a symmetric permutation already
+        made (e.g. by :func:`coordinate_dissection`, blocks kept together). ``"metis"`` / ``"levelset"``: nested
         dissection of the particle graph (:func:`nested_dissection`, the
         matrix is permuted symmetrically and factorised in natural order);
         ``"mmd"``: SuperLU's own minimum degree on ``A + A^T``. ``"auto"`` (the
@@ -252,11 +325,18 @@ class DirectSolver:
         t0 = time.perf_counter()
         self.A = sp.csc_matrix(A)
         n = self.A.shape[0]
-        if ordering == "auto":
+        self.perm = None
+        if not isinstance(ordering, str):
+            perm = np.asarray(ordering)
+            if perm.shape != (n,) or not np.array_equal(np.sort(perm), np.arange(n)):
+                raise ValueError(f"ordering must be a permutation of the {n} unknowns or a method name")
+            self.perm, ordering = perm, "given"
+        elif ordering == "auto":
             ordering = "metis" if n >= ND_MIN_DOF and _have_pymetis() else "mmd"
         self.ordering = ordering
-        self.perm = None
-        if ordering == "mmd":
+        if ordering == "given":
+            Af, spec = sp.csc_matrix(sp.csr_matrix(self.A)[self.perm][:, self.perm]), "NATURAL"
+        elif ordering == "mmd":
             Af, spec = self.A, "MMD_AT_PLUS_A"
         elif ordering in ("metis", "levelset"):
             self.perm = nested_dissection(self.A, block=block, method=ordering)

@@ -456,6 +456,25 @@ def test_a_rung_does_not_depend_on_the_last_bits_of_the_polish():
     assert not np.array_equal(a[0].positions, hi.positions)
 
 
+def test_newton_ordered_by_coordinate_dissection_reaches_the_minimum_mmd_reaches(monkeypatch):
+    """Large jams order Newton's LU by coordinate nested dissection (not MMD): same minimum, same acceptance."""
+    import sys
+
+    newton_mod = sys.modules["granresp.jamming.newton"]
+    mmd = granresp.jam(400, 1e-3, seed=3)
+    calls = []
+    dissect = newton_mod.coordinate_dissection
+    monkeypatch.setattr(newton_mod, "coordinate_dissection", lambda *a, **k: calls.append(1) or dissect(*a, **k))
+    monkeypatch.setattr(newton_mod, "NEWTON_ND_MIN", 0)
+    nd = granresp.jam(400, 1e-3, seed=3)
+    assert calls  # the ordering was used
+    assert nd.relative_residual <= max(1e-10, 5 * nd.balance_floor)
+    assert abs(nd.reduced_pressure / 1e-3 - 1) < 1e-6
+    back = ~mmd.rattlers
+    assert np.array_equal(back, ~nd.rattlers)
+    assert np.abs(mmd.positions - nd.positions)[back].max() < 1e-12
+
+
 def test_newton_by_amg_cg_reaches_the_minimum_the_sparse_lu_reaches(monkeypatch):
     """Large jams (above NEWTON_DIRECT_MAX unknowns) polish by AMG-preconditioned CG: same minimum, same acceptance."""
     import sys

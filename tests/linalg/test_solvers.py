@@ -4,11 +4,20 @@ import ensembles as E
 import numpy as np
 import pytest
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 import granresp
 from granresp.core.errors import ConvergenceError, UnstablePackingError
 from granresp.linalg.hessian import dof_index, dynamical_matrix
-from granresp.linalg.solvers import AMGSolver, DirectSolver, make_solver, nested_dissection, unstressed_part
+from granresp.linalg.solvers import (
+    AMGSolver,
+    DirectSolver,
+    _node_graph,
+    coordinate_dissection,
+    make_solver,
+    nested_dissection,
+    unstressed_part,
+)
 from granresp.linalg.system import _translations
 
 
@@ -50,6 +59,57 @@ def test_direct_orderings_agree(matrices, ordering):
     x, info = s.solve(b, tol=1e-12)
     assert info.converged and info.method == "direct" and info.iterations == 0
     assert np.abs(x - ref).max() <= 1e-9 * np.abs(ref).max()
+
+
+@pytest.fixture(scope="module")
+def packing_1000(seed_set):
+    pk = granresp.jam(1000, 1e-3, seed=E.seeds([2], seed_set)[0])
+    free = ~np.asarray(pk.rattlers)
+    H = dynamical_matrix(pk.backbone, dof_index(free)).tocsr()
+    return pk, free, H
+
+
+def _fill(A, spec):
+    return spla.splu(sp.csc_matrix(A), permc_spec=spec, diag_pivot_thresh=0.0, options=dict(SymmetricMode=True)).L.nnz
+
+
+def test_coordinate_dissection_is_a_fill_reducing_permutation(packing_1000):
+    """A permutation of the particles whose LU fill is nested-dissection-like.
+
+    Six seeds (N = 1000, p = 1e-3): fill 1.60-1.70x SuperLU's MMD and 0.21-0.25x that of a random order
+    (validation/benchmarks/RESULTS.md, 'Newton at N = 1e5: the ordering of the LU'); the bounds leave room.
+    """
+    pk, free, H = packing_1000
+    pos = np.asarray(pk.positions)[free] % np.asarray(pk.box)
+    order = coordinate_dissection(pos, _node_graph(H, 2))
+    assert np.array_equal(np.sort(order), np.arange(H.shape[0] // 2))
+    perm = (2 * order[:, None] + np.arange(2)).ravel()
+    rand = np.random.default_rng(0).permutation(len(order))
+    rperm = (2 * rand[:, None] + np.arange(2)).ravel()
+    f_nd = _fill(H[perm][:, perm], "NATURAL")
+    assert f_nd < 0.4 * _fill(H[rperm][:, rperm], "NATURAL")
+    assert f_nd < 2.5 * _fill(H, "MMD_AT_PLUS_A")
+    with pytest.raises(ValueError, match="positions must have shape"):
+        coordinate_dissection(pos[:-1], _node_graph(H, 2))
+
+
+def test_direct_solver_takes_a_given_ordering(packing_1000):
+    """A permutation handed to DirectSolver: same solution and inertia as MMD; a non-permutation is refused."""
+    pk, free, H = packing_1000
+    keep = np.ones(H.shape[0], bool)
+    keep[:2] = False  # pin one particle (the translations)
+    A = H[keep][:, keep].tocsr()
+    perm = np.random.default_rng(1).permutation(A.shape[0])
+    b = np.random.default_rng(2).standard_normal(A.shape[0])
+    given, mmd = DirectSolver(A, ordering=perm), DirectSolver(A, ordering="mmd")
+    assert given.ordering == "given" and given.n_negative == mmd.n_negative == 0
+    x, _ = given.solve(b, tol=1e-12)
+    y, _ = mmd.solve(b, tol=1e-12)
+    assert np.abs(x - y).max() <= 1e-9 * np.abs(y).max()
+    bad = perm.copy()
+    bad[0] = bad[1]
+    with pytest.raises(ValueError, match="permutation"):
+        DirectSolver(A, ordering=bad)
 
 
 def test_nested_dissection_is_a_block_permutation(matrices):
