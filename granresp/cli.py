@@ -61,7 +61,7 @@ def _cmd_info(a):
 def _cmd_plan(a):
 
     sc = _with_out(load_scene(a.scene), a.out)
-    print(describe(plan(sc), Cache(sc.cache_dir) if sc.cache_dir.exists() else None))
+    print(describe(plan(sc), Cache(sc.cache_dir) if sc.cache_dir.exists() else None, workers=a.workers))
     return 0
 
 
@@ -149,6 +149,9 @@ def main(argv=None) -> int:
     pl = sub.add_parser("plan", help="print the stages a scene would run and why, without running them")
     pl.add_argument("scene")
     pl.add_argument("--out", default=None)
+    pl.add_argument(
+        "--workers", type=_positive_int, default=None, help="workers of the wall-time estimate (default: cores)"
+    )
     pl.set_defaults(func=_cmd_plan)
     j = sub.add_parser("jam", help="make a jammed packing and write it as .npz")
     j.add_argument("n", type=int)

@@ -157,6 +157,8 @@ def plan(scene) -> Plan:
         want("contacts", "system")
     if "delta_z" in obs:
         want("contacts", "observables.delta_z")
+    if scene.accuracy:
+        want("contacts", "accuracy (Δz of the finite-size indicator)")
     for k in ("alpha", "u_perp", "force_network"):
         if k in obs:
             for ld in obs[k].get("loads") or scene.load_names():
@@ -252,8 +254,22 @@ def _add(P: Plan, st: Stage):
     P.stages[st.name] = st
 
 
-def describe(P: Plan, cache=None) -> str:
-    """Human-readable plan: the stages that would run and why (``granresp plan``)."""
+def _mb(b: float) -> str:
+    return f"{b / 1e6:.0f} MB" if b >= 1e6 else f"{b / 1e6:.1f} MB"
+
+
+def describe(P: Plan, cache=None, workers: int | None = None) -> str:
+    """Human-readable plan: the stages that would run, why, and what they are estimated to cost.
+
+    ``workers``: the local worker processes the wall-time estimate is for (default: the cores, as
+    ``granresp run``). Costs come from :func:`granresp.workflow.costs.estimate`.
+    """
+    import os
+
+    from .costs import estimate, schedule
+
+    E = estimate(P, cache)
+    workers = workers or os.cpu_count() or 1
     sc = P.scene
     lines = [
         f"scene {sc.scene['name']!r} ({sc.source}) -> {sc.output}",
@@ -265,21 +281,35 @@ def describe(P: Plan, cache=None) -> str:
         tmpl = (STAGES[st.kind].scope, st.sub)
         seen.setdefault(tmpl, []).append(st)
     cur = None
+    lines.append(f"  {'stage':<28} {'count':<4} {'est. CPU':>10} {'est. peak':>10}  what")
     for (scope, sub), sts in seen.items():
         if scope != cur:
             cur = scope
             lines.append({"packing": "per packing:", "pressure": "per pressure group:", "scene": "per scene:"}[scope])
+        cpu = sum(E.stages[s.name].cpu for s in sts)
+        mem = max(E.stages[s.name].mem for s in sts)
         cached = None
         if cache is not None and STAGES[sts[0].kind].cached:
             cached = sum(cache.has(s.sub, s.key) for s in sts)
             done += cached
         total += len(sts)
         state = "" if cached is None else f"  [cached {cached}/{len(sts)}]"
-        lines.append(f"  {sub:<28} x{len(sts):<3} {STAGES[sts[0].kind].does}")
+        lines.append(f"  {sub:<28} x{len(sts):<3} {cpu:>8.2f} s {_mb(mem):>10}  {STAGES[sts[0].kind].does}")
         lines.append(f"  {'':<28}      why: {', '.join(sts[0].why)}{state}")
     skipped = [k for k in STAGES if k not in P.kinds()]
     if skipped:
         lines.append("not planned (no observable needs them): " + ", ".join(skipped))
     if cache is not None:
-        lines.append(f"{done} of {total} stage results already cached in {cache.root}")
+        lines.append(f"{done} of {total} stage results already cached in {cache.root} (estimated at 0 s)")
+    ref = E.factor
+    lines += [
+        f"estimated on this machine (calibration: {ref:.2f} x the reference machine's CPU time; cost laws of "
+        "granresp/workflow/costs.json):",
+        f"  CPU {E.cpu + E.startup_cpu:.1f} s in the stages still to run (with {E.startup_cpu:.1f} s per process for "
+        "loading the compiled kernels; a first run on a machine also compiles them)",
+        f"  wall {schedule(P, E, 1):.1f} s with 1 worker, {schedule(P, E, workers):.1f} s with {workers} workers "
+        "(idle machine: packings in plan order on the first free worker, then the pressure groups, then figures)",
+        f"  peak memory {_mb(E.peak_mem())} per worker process ({_mb(E.baseline_mem)} of it the imported "
+        f"package), {_mb(workers * E.peak_mem())} for {workers} workers",
+    ]
     return "\n".join(lines)

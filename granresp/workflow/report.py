@@ -129,11 +129,13 @@ def _hist(x, bins, rng):
     return {"edges": e.tolist(), "density": h.tolist()}
 
 
-def write_results(scene, P, units, arrays, fits, figures, executed, seconds, workers, get):
+def write_results(scene, P, units, arrays, fits, figures, executed, seconds, workers, get, cpu=None):
     """Write ``results.json``, the per-group arrays and ``report.md``; returns ``(results, report path)``.
 
-    ``get(name)`` reads a stage's (cached) result, as the runner's evaluator does.
+    ``get(name)`` reads a stage's (cached) result, as the runner's evaluator does. ``cpu``: stage
+    name -> exclusive CPU seconds (``time.process_time``) of the stages this run executed.
     """
+    cpu = cpu or {}
 
     out = scene.output
     obs = scene.observables
@@ -210,12 +212,14 @@ def write_results(scene, P, units, arrays, fits, figures, executed, seconds, wor
                 "workers": str(workers),
                 "executed_stages": len(executed),
                 "stage_seconds": {n: t for n, t in executed},
+                "cpu_seconds": float(sum(cpu.values())),
+                "stage_cpu_seconds": dict(cpu),
             },
         },
     }
     atomic_write_text(out / "results.json", json.dumps(results, indent=1, default=_default))
     report = out / "report.md"
-    atomic_write_text(report, _report(scene, P, values, files, len(executed), seconds))
+    atomic_write_text(report, _report(scene, P, values, files, len(executed), seconds, sum(cpu.values())))
     return results, report
 
 
@@ -269,7 +273,7 @@ def unstable_summary(values, say_all_stable: bool = True) -> str:
     )
 
 
-def _report(scene, P, values, files, n_exec, seconds):
+def _report(scene, P, values, files, n_exec, seconds, cpu=0.0):
 
     law = scene.packings["law"] if scene.packings["files"] is None else None
     u = _unit(law)
@@ -310,6 +314,54 @@ def _report(scene, P, values, files, n_exec, seconds):
     L += [
         "",
         f"Numbers: [results.json](results.json). granresp {__version__}; this run executed {n_exec} "
-        f"stage(s) in {seconds:.1f} s (the rest from the cache).",
+        f"stage(s) in {seconds:.1f} s wall, {cpu:.1f} CPU s in the stages (the rest from the cache).",
     ]
     return "\n".join(L) + "\n"
+
+
+def append_accuracy(out, block: dict) -> None:
+    """Add the ``[accuracy]`` outcome to ``results.json`` (key ``accuracy``) and a section to ``report.md``.
+
+    ``block``: :func:`granresp.workflow.precision.block`.
+    """
+    out = Path(out)
+    res = json.loads((out / "results.json").read_text())
+    res["accuracy"] = block
+    atomic_write_text(out / "results.json", json.dumps(res, indent=1, default=_default))
+    L = [
+        "",
+        "## Precision ([accuracy])",
+        "",
+        "| target | group | value | 95% half-width reached | target | met |",
+        "|---|---|---|---|---|---|",
+    ]
+    for key, rows in block["reached"].items():
+        rel = block["targets"][key]["relative"]
+        for g, r in rows.items():
+            fmt = (lambda x: f"{100 * x:.2g} %") if rel else (lambda x: f"{x:.3g}")
+            L.append(
+                f"| {key} | {g} | {r['value']:.4g} | {fmt(r['half_width'])} | {fmt(r['target'])} | "
+                f"{'yes' if r['met'] else 'no'} |"
+            )
+    hist = " → ".join(f"{h['realisations']} ({h['cpu_seconds']:.1f} CPU s)" for h in block["history"])
+    L += [
+        "",
+        f"Realisations per pressure, batch by batch (CPU of the stages each batch ran): {hist}; "
+        f"{block['cpu_seconds']:.1f} CPU s and {block['wall_seconds']:.1f} s wall in all. "
+        + (
+            "Every target reached; stopped there."
+            if block["met"]
+            else f"Stopped: {block['stopped_by']} would need more than max_realisations = {block['max_realisations']}."
+        ),
+        "",
+        "Systematic (finite-size) error: not measured (one N). Indicator l*/L = 1/(Δz L), the isostatic "
+        "length over the cell side in mean diameters (the response is the bulk's only where it is << 1):",
+        "",
+    ]
+    for g, f in block["finite_size"].items():
+        warn = " — **N too small for the target: the finite-size error may exceed it**" if f["warn"] else ""
+        L.append(f"- {g}: Δz = {f['delta_z']:.3g}, L = {f['L']:.1f}, l*/L = {f['l_star_over_L']:.2g}{warn}")
+    if not block["finite_size"]:
+        L.append("- not available (no Δz)")
+    with open(out / "report.md", "a", encoding="utf-8") as fh:
+        fh.write("\n".join(L) + "\n")

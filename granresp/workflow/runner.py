@@ -23,10 +23,12 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from ..core.errors import RunInterruptedError
+from . import precision
 from .cache import Cache
 from .fingerprint import platform_tag
 from .planner import plan as make_plan
-from .report import unstable_summary, write_results
+from .report import append_accuracy, unstable_summary, write_results
+from .scene import SceneError
 from .stages import STAGES, packing_from_state, stage_version
 
 log = logging.getLogger("granresp.workflow.scene")
@@ -38,6 +40,7 @@ class RunResult:
     report: Path
     results: dict
     executed: list = field(default_factory=list)  # [(stage name, seconds)]
+    cpu: dict = field(default_factory=dict)  # stage name -> exclusive CPU seconds (time.process_time)
 
     @property
     def executed_kinds(self) -> set:
@@ -50,6 +53,10 @@ class _Evaluator:
     def __init__(self, P, cache: Cache, out: Path, progress=False):
         self.P, self.cache, self.out, self.progress = P, cache, out, progress
         self.mem, self.executed = {}, []
+        #: exclusive CPU seconds (``time.process_time``, this process, every thread) of each executed stage:
+        #: a stage's own work, not that of the inputs it computed on the way
+        self.cpu = {}
+        self._child_cpu = [0.0]  # CPU of the stages computed inside the one being computed (a stack)
 
     def get(self, name):
         if name in self.mem:
@@ -61,9 +68,15 @@ class _Evaluator:
             if hit and all(Path(f).exists() for f in (value.get("files", []) if isinstance(value, dict) else [])):
                 self.mem[name] = value
                 return value
-        t0 = time.perf_counter()
-        value = self._compute(st)
-        dt = time.perf_counter() - t0
+        t0, c0 = time.perf_counter(), time.process_time()
+        self._child_cpu.append(0.0)
+        try:
+            value = self._compute(st)
+        finally:
+            inner = self._child_cpu.pop()
+        dt, cpu = time.perf_counter() - t0, time.process_time() - c0
+        self._child_cpu[-1] += cpu
+        self.cpu[name] = cpu - inner
         self.executed.append((name, dt))
         log.info("stage %s: %.2f s", name, dt)
         if cached:
@@ -111,13 +124,13 @@ def run_unit(scene, label, progress=False):
         if STAGES[st.kind].ships == "arrays":
             r = ev.get(st.name)
             arrays[st.sub.split(":")[1]] = (np.asarray(r.alpha), np.asarray(r.u_perp))
-    return label, summ, arrays, ev.executed
+    return label, summ, arrays, ev.executed, ev.cpu
 
 
 def run_group(scene, name):
     P = make_plan(scene)
     ev = _Evaluator(P, Cache(scene.cache_dir), scene.output)
-    return name, ev.get(name), ev.executed
+    return name, ev.get(name), ev.executed, ev.cpu
 
 
 class _Serial:
@@ -191,6 +204,58 @@ def _worker_lost(exc) -> bool:
 
 
 def run_scene(scene, workers=None, scheduler=None, quiet=False, _interrupt_after=None) -> RunResult:
+    """Run ``scene``; with an ``[accuracy]`` table, in batches until its targets are reached (see :func:`_run_once`)."""
+    if scene.accuracy:
+        return _run_to_precision(scene, workers=workers, scheduler=scheduler, quiet=quiet)
+    return _run_once(scene, workers, scheduler, quiet, _interrupt_after)
+
+
+def _run_to_precision(scene, workers=None, scheduler=None, quiet=False) -> RunResult:
+    """Run batches of realisations until every ``[accuracy]`` target is reached, then stop.
+
+    The first batch is the scene's ``packings.realisations``; after each, the half-widths
+    (:func:`granresp.workflow.precision.reached`) give the realisations about enough,
+    ``R (h/t)^2``, rounded up to whole batches (at least one more). Earlier realisations come from
+    the cache. A target that would need more than ``accuracy.max_realisations`` raises
+    :class:`SceneError` naming it (the realisations run stay cached).
+    """
+    acc = scene.accuracy
+    targets, batch, cap = acc["targets"], acc["batch"], acc["max_realisations"]
+    R, history, executed, cpu = scene.packings["realisations"], [], [], {}
+    t0 = time.perf_counter()
+    while True:
+        sc = scene.with_realisations(R)
+        res = _run_once(sc, workers, scheduler, quiet)
+        executed += res.executed
+        cpu.update({f"R={R}:{k}": v for k, v in res.cpu.items()})
+        got = precision.reached(res.results["values"], targets)
+        met = precision.all_met(got)
+        need, worst = precision.realisations_needed(got, R)
+        history.append({"realisations": R, "cpu_seconds": float(sum(res.cpu.values())), "met": met, "reached": got})
+        if not quiet:
+            print(f"{scene.scene['name']}: R = {R}: " + precision.summary_line(got), flush=True)
+        if met:
+            break
+        if need > cap:
+            block = precision.block(scene, history, res.results["values"], time.perf_counter() - t0, stopped=worst)
+            append_accuracy(res.output, block)
+            r = got[worst]
+            h = max(x["half_width"] for x in r.values())
+            raise SceneError(
+                scene.source,
+                f"accuracy.{worst}",
+                f"target {targets[worst]:g} needs about {need} realisations (half-width {h:.3g} with {R}), more than "
+                f"accuracy.max_realisations = {cap}: loosen the target or raise the cap (the {R} realisations run are "
+                "cached)",
+            )
+        R = min(precision.next_realisations(need, R, batch), cap)
+    block = precision.block(scene, history, res.results["values"], time.perf_counter() - t0)
+    append_accuracy(res.output, block)
+    res.results["accuracy"] = block
+    return RunResult(output=res.output, report=res.report, results=res.results, executed=executed, cpu=cpu)
+
+
+def _run_once(scene, workers=None, scheduler=None, quiet=False, _interrupt_after=None) -> RunResult:
     """Run ``scene`` (a validated :class:`granresp.workflow.scene.Scene`); returns a :class:`RunResult`.
 
     Parameters
@@ -221,7 +286,7 @@ def run_scene(scene, workers=None, scheduler=None, quiet=False, _interrupt_after
     P = make_plan(scene)
     scheduler = scheduler or scene.scene["scheduler"] or None
     ex, client = _executor(workers, scheduler)
-    executed, units, arrays = [], {}, {}
+    executed, units, arrays, stage_cpu = [], {}, {}, {}
     done = 0
     try:
         if isinstance(ex, _Serial):  # one packing after the other, so an interrupt leaves the rest undone
@@ -233,9 +298,10 @@ def run_scene(scene, workers=None, scheduler=None, quiet=False, _interrupt_after
         bar = tqdm(total=len(P.units), desc=f"{scene.scene['name']}: packings", disable=quiet, unit="packing")
         done = 0
         try:
-            for label, summ, arr, exe in results:
+            for label, summ, arr, exe, cpu in results:
                 units[label], arrays[label] = summ, arr
                 executed += exe
+                stage_cpu.update(cpu)
                 bar.update()
                 done += 1
                 if _interrupt_after is not None and done >= _interrupt_after:
@@ -247,9 +313,10 @@ def run_scene(scene, workers=None, scheduler=None, quiet=False, _interrupt_after
         groups = [s.name for s in P.stages.values() if STAGES[s.kind].scope == "pressure"]
         fits = {}
         for f in as_completed([ex.submit(run_group, scene, g) for g in groups]):
-            name, value, exe = f.result()
+            name, value, exe, cpu = f.result()
             fits[name] = value
             executed += exe
+            stage_cpu.update(cpu)
     except Exception as exc:  # noqa: BLE001 - only a lost worker is translated, the rest re-raised
         if not _worker_lost(exc):
             raise
@@ -270,6 +337,7 @@ def run_scene(scene, workers=None, scheduler=None, quiet=False, _interrupt_after
         if STAGES[st.kind].scope == "scene":
             figures[st.sub] = ev.get(st.name)
     executed += ev.executed
+    stage_cpu.update(ev.cpu)
     results, report = write_results(
         scene,
         P,
@@ -279,10 +347,11 @@ def run_scene(scene, workers=None, scheduler=None, quiet=False, _interrupt_after
         figures,
         executed,
         seconds=time.perf_counter() - t0,
+        cpu=stage_cpu,
         workers=("dask " + str(scheduler)) if scheduler else (workers or os.cpu_count()),
         get=ev.get,
     )
     line = unstable_summary(results["values"], say_all_stable=False)
     if line and not quiet:
         print(line, flush=True)
-    return RunResult(output=out, report=report, results=results, executed=executed)
+    return RunResult(output=out, report=report, results=results, executed=executed, cpu=stage_cpu)

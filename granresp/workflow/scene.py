@@ -10,6 +10,7 @@ allowed. ``granresp run``/``plan`` turn it into exit code 2.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -194,6 +195,8 @@ class Scene:
     physics: dict
     loads: tuple
     observables: dict = field(default_factory=dict)
+    #: precision targets (``[accuracy]``, :mod:`granresp.workflow.precision`); empty: none
+    accuracy: dict = field(default_factory=dict)
 
     @property
     def output(self) -> Path:
@@ -223,13 +226,18 @@ class Scene:
             "physics": self.physics,
             "loads": list(self.loads),
             "observables": self.observables,
+            **({"accuracy": self.accuracy} if self.accuracy else {}),
         }
+
+    def with_realisations(self, r: int) -> Scene:
+        """The same scene with ``r`` realisations per pressure (seeds ``seed ... seed + r - 1``)."""
+        return dataclasses.replace(self, packings={**self.packings, "realisations": int(r)})
 
 
 def parse_scene(data: dict, source="<scene>", root=".") -> Scene:
     """Validate a scene given as a dict (the parsed TOML); see :func:`load_scene`."""
     src = source
-    top = {"scene", "packings", "physics", "loads", "observables"}
+    top = {"scene", "packings", "physics", "loads", "observables", "accuracy"}
     for k in data:
         if k not in top:
             raise SceneError(src, k, f"unknown top-level key; allowed: {', '.join(sorted(top))}")
@@ -315,9 +323,68 @@ def parse_scene(data: dict, source="<scene>", root=".") -> Scene:
     if not obs:
         raise SceneError(src, "observables", f"no observable requested; set at least one of {', '.join(OBSERVABLES)}")
     _check_combinations(src, obs, loads, phys, pk)
+    acc = _check_accuracy(src, data["accuracy"], obs, pk) if "accuracy" in data else {}
     return Scene(
-        source=str(source), root=Path(root), scene=scene, packings=pk, physics=phys, loads=tuple(loads), observables=obs
+        source=str(source),
+        root=Path(root),
+        scene=scene,
+        packings=pk,
+        physics=phys,
+        loads=tuple(loads),
+        observables=obs,
+        accuracy=acc,
     )
+
+
+def _check_accuracy(src, table, obs, pk) -> dict:
+    """``[accuracy]``: targets (95% half-widths > 0) on observables the scene computes, and the options."""
+    from .precision import OPTIONS, TARGETS
+
+    if not isinstance(table, dict):
+        raise SceneError(src, "accuracy", f"must be a table, got {type(table).__name__}")
+    if not table:
+        raise SceneError(src, "accuracy", f"names no target; allowed: {', '.join(TARGETS)}")
+    if pk["files"] is not None:
+        raise SceneError(
+            src, "accuracy", "needs packings made from n + pressures (realisations are added by seed), not files"
+        )
+    out = {"targets": {}, "batch": pk["realisations"], "max_realisations": OPTIONS["max_realisations"]}
+    for key, v in table.items():
+        kp = f"accuracy.{key}"
+        if key in ("batch", "max_realisations"):
+            if not _TYPES["int"][0](v) or v < 1:
+                raise SceneError(src, kp, f"must be an integer >= 1, got {v!r}")
+            out[key] = v
+            continue
+        if key not in TARGETS:
+            raise SceneError(src, kp, f"unknown key; allowed: {', '.join([*TARGETS, *OPTIONS])}")
+        T = TARGETS[key]
+        if not _is_number(v) or v <= 0:
+            raise SceneError(src, kp, f"must be a finite number > 0 (a 95% half-width), got {v!r}")
+        if T.relative and v >= 1:
+            raise SceneError(src, kp, f"is a relative half-width: must be < 1 (e.g. 0.05 for 5 %), got {v!r}")
+        if not any(o in obs for o in T.needs):
+            raise SceneError(
+                src, kp, f"the scene does not compute it: needs observables.{' or observables.'.join(T.needs)}"
+            )
+        if len(pk["pressures"]) < T.min_pressures:
+            raise SceneError(src, kp, f"a fit over pressures needs >= {T.min_pressures} packings.pressures")
+        out["targets"][key] = float(v)
+    if not out["targets"]:
+        raise SceneError(src, "accuracy", f"names no target; allowed: {', '.join(TARGETS)}")
+    if pk["realisations"] < 2:
+        raise SceneError(
+            src,
+            "packings.realisations",
+            "must be >= 2 with [accuracy]: the first batch's spread sets the ensemble size",
+        )
+    if out["max_realisations"] < pk["realisations"]:
+        raise SceneError(
+            src,
+            "accuracy.max_realisations",
+            f"must be >= packings.realisations = {pk['realisations']}, got {out['max_realisations']}",
+        )
+    return out
 
 
 def _check_combinations(src, obs, loads, phys, pk):
@@ -374,8 +441,13 @@ def _check_packing_file(src, kp, f, base):
         raise SceneError(src, kp, f"not a valid packing file: {exc}") from None
 
 
-def load_scene(path) -> Scene:
-    """Read and validate a scene TOML file; raises :class:`SceneError` (a ``ValueError``)."""
+def load_scene(path, override=None) -> Scene:
+    """Read and validate a scene TOML file; raises :class:`SceneError` (a ``ValueError``).
+
+    ``override``: ``{table: {key: value}}`` merged into the file's tables before validation
+    (e.g. ``{"packings": {"n": 64}, "scene": {"output": "out"}}``: the benchmarks and tests run
+    the example scenes small).
+    """
     path = Path(path)
     try:
         text = path.read_bytes().decode("utf-8")
@@ -393,6 +465,8 @@ def load_scene(path) -> Scene:
         raise SceneError(path, "", f"not valid TOML: {exc}") from None
     except RecursionError:
         raise SceneError(path, "", "not valid TOML: nested too deeply") from None
+    for table, kv in (override or {}).items():
+        data[table] = {**data.get(table, {}), **kv}
     return parse_scene(data, source=str(path), root=path.parent)
 
 
