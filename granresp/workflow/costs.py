@@ -204,7 +204,7 @@ class StageCost:
     name: str
     cpu: float  #: estimated CPU s on this machine (0 if cached)
     mem: float  #: estimated peak bytes above the process baseline
-    cached: bool
+    cached: bool  #: a run would not execute it (cached, or an in-memory input of cached stages only)
 
 
 @dataclass
@@ -277,8 +277,9 @@ def estimate(P, cache=None, laws: dict | None = None, factor: float | None = Non
         baseline_mem=laws["startup"]["baseline_mem"],
     )
     done = set()
+    skip = _skipped(P, cache)
     for st in P.stages.values():
-        cached = bool(cache is not None and STAGES[st.kind].cached and cache.has(st.sub, st.key))
+        cached = st.name in skip
         name, sizes = stage_sizes(P, st)
         law = laws["laws"].get(name) or laws["laws"][st.kind if st.kind != "plot" else "plot"]
         if st.kind == "packing" and "pressure" in st.params:
@@ -289,6 +290,24 @@ def estimate(P, cache=None, laws: dict | None = None, factor: float | None = Non
         mem = law_value(law, sizes, "mem")
         E.stages[st.name] = StageCost(st.name, 0.0 if cached else ref * factor, mem, cached)
     return E
+
+
+def _skipped(P, cache) -> set:
+    """Stages a run would not execute: cached ones, and in-memory ones (``system``) no running stage needs."""
+    if cache is None:
+        return set()
+    users = {}
+    for st in P.stages.values():
+        for d in st.deps:
+            users.setdefault(d, []).append(st.name)
+    skip = set()
+    for st in reversed(list(P.stages.values())):
+        if STAGES[st.kind].cached:
+            if cache.has(st.sub, st.key):
+                skip.add(st.name)
+        elif all(u in skip for u in users.get(st.name, [])) and users.get(st.name):
+            skip.add(st.name)
+    return skip
 
 
 def _list_schedule(durations, k) -> float:

@@ -312,4 +312,15 @@ def describe(P: Plan, cache=None, workers: int | None = None) -> str:
         f"  peak memory {_mb(E.peak_mem())} per worker process ({_mb(E.baseline_mem)} of it the imported "
         f"package), {_mb(workers * E.peak_mem())} for {workers} workers",
     ]
+    if sc.accuracy:
+        acc = sc.accuracy
+        top = estimate(plan(sc.with_realisations(acc["max_realisations"])), cache)
+        lines += [
+            "precision targets ([accuracy], 95% half-widths): "
+            + ", ".join(f"{k} = {t:g}" for k, t in acc["targets"].items()),
+            f"  realisations: a first batch of {sc.packings['realisations']} per pressure, then batches of "
+            f"{acc['batch']} until every target is reached (the spread of each batch sets how many: ~R (h/t)^2), "
+            f"at most {acc['max_realisations']}",
+            f"  the estimates above are for the first batch; at max_realisations: CPU {top.cpu:.1f} s",
+        ]
     return "\n".join(lines)

@@ -1,0 +1,131 @@
+"""The planner's cost model: the fit on synthetic data, the schedule, and predictions held against runs."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from granresp.cli import main
+from granresp.workflow import costs
+from granresp.workflow.planner import plan
+from granresp.workflow.scene import builtin_scenes, load_scene
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_fit_law_recovers_a_synthetic_law():
+    rng = np.random.default_rng(1)
+    sizes = [{"n": n, "inv_p": ip} for n in (64, 256, 1024, 4096) for ip in (10, 100, 1000)]
+    true = {"vars": ["n", "inv_p"], "cpu": {"c0": 0.05, "c1": 2e-4, "exps": [1.2, 0.3]}}
+    y = np.array([costs.law_value(true, s) for s in sizes]) * np.exp(rng.normal(0, 0.01, len(sizes)))
+    fit = costs.fit_law(["n", "inv_p"], sizes, y)
+    assert fit["exps"] == pytest.approx([1.2, 0.3], abs=0.05)
+    assert fit["c0"] == pytest.approx(0.05, rel=0.2)
+    assert fit["rms_log"] < 0.02
+    got = costs.law_value({"vars": ["n", "inv_p"], "cpu": fit}, {"n": 1e5, "inv_p": 1e4})
+    assert got == pytest.approx(costs.law_value(true, {"n": 1e5, "inv_p": 1e4}), rel=0.15)
+
+
+def test_law_and_fit_refuse_bad_input():
+    law = {"vars": ["n"], "cpu": {"c0": 1.0, "c1": 1.0, "exps": [1.0]}}
+    with pytest.raises(ValueError, match="'n'"):
+        costs.law_value(law, {"grid": 3})
+    with pytest.raises(ValueError, match="> 0"):
+        costs.law_value(law, {"n": float("nan")})
+    with pytest.raises(ValueError, match="> 0"):
+        costs.fit_law(["n"], [{"n": 1}, {"n": 2}], [1.0, -1.0])
+
+
+def test_list_schedule_is_the_runners_first_free_worker():
+    assert costs._list_schedule([3, 1, 1, 1], 2) == 3  # 3 on one worker, the 1s on the other
+    assert costs._list_schedule([1, 1, 1, 3], 2) == 4  # the long task last: not total / k
+    assert costs._list_schedule([2, 2], 1) == 4 and costs._list_schedule([], 3) == 0
+
+
+def test_calibration_is_a_ratio_of_cpu_times():
+    f = costs.calibration()
+    assert 0.05 < f < 20  # a real machine; the laws' reference time is positive
+    assert costs.cost_laws()["reference"]["machine"]
+
+
+def test_plan_prints_estimates_and_cached_stages_cost_nothing(tmp_path, capsys):
+    f = tmp_path / "s.toml"
+    f.write_text(
+        textwrap.dedent(f"""
+        [scene]
+        output = "{tmp_path / "o"}"
+        [packings]
+        n = 32
+        pressures = [1e-1]
+        realisations = 2
+        [observables]
+        moduli = true
+        """)
+    )
+    assert main(["plan", str(f), "--workers", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "est. CPU" in out and "with 2 workers" in out and "peak memory" in out
+    from granresp.workflow.cache import Cache
+    from granresp.workflow.runner import run_scene
+
+    sc = load_scene(f)
+    before = costs.estimate(plan(sc))
+    run_scene(sc, workers=1, quiet=True)
+    after = costs.estimate(plan(sc), Cache(sc.cache_dir))
+    assert before.cpu > 0 and after.cpu == 0  # every cached stage costs nothing
+    assert all(s.cached for n, s in after.stages.items() if "plot" in n or "packing" in n)
+
+
+#: the example scenes, small: N = 64 (128 where the point fit needs an annulus)
+SMALL = {"point_fit": 128, "validate_hertz": 128}
+
+PROBE = r"""
+import dataclasses, json, resource, sys
+from pathlib import Path
+from granresp.workflow import costs
+from granresp.workflow.planner import plan
+from granresp.workflow.runner import run_scene
+from granresp.workflow.scene import load_scene, builtin_scenes
+small = json.loads(sys.argv[1]); tmp = Path(sys.argv[2])
+def run(p, n, out):
+    sc = load_scene(p, {"packings": {"n": n}, "scene": {"output": str(out), "cache": ""}})
+    sc = dataclasses.replace(sc, accuracy={})  # its first batch (tests/workflow/test_accuracy.py: the rest)
+    E = costs.estimate(plan(sc))
+    r = run_scene(sc, workers=1, quiet=True)
+    return {"predicted": E.cpu, "measured": sum(r.cpu.values()), "peak": E.peak_mem()}
+# loads the kernels (the startup, outside the comparison)
+warm = run([p for p in builtin_scenes() if p.stem == "validate_harmonic"][0], 32, tmp / "warm")
+out = {"startup": warm}
+for p in builtin_scenes():
+    out[p.stem] = run(p, small.get(p.stem, 64), tmp / p.stem)
+out["maxrss"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0
+print(json.dumps(out))
+"""
+
+
+def test_predicted_cpu_of_the_example_scenes_within_a_factor_2(tmp_path):
+    """Every shipped scene, run small in a fresh process: estimated vs measured stage CPU seconds."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    r = subprocess.run(
+        [sys.executable, "-c", PROBE, json.dumps(SMALL), str(tmp_path)],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=tmp_path,
+        timeout=600,
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    got = json.loads(r.stdout.strip().splitlines()[-1])
+    names = {p.stem for p in builtin_scenes()}
+    assert names <= set(got)
+    ratios = {k: v["predicted"] / v["measured"] for k, v in got.items() if k in names}
+    bad = {k: round(x, 2) for k, x in ratios.items() if not 0.5 <= x <= 2.0}
+    assert not bad, f"predicted / measured CPU outside [0.5, 2]: {bad} (all: {ratios})"
+    # peak memory of the process: the baseline of the package plus its largest stage
+    peak = max(v["peak"] for k, v in got.items() if k in names)
+    assert 0.5 <= peak / got["maxrss"] <= 2.0, (peak, got["maxrss"])
