@@ -101,9 +101,15 @@ def run(p, n, out):
 # loads the kernels (the startup, outside the comparison)
 warm = run([p for p in builtin_scenes() if p.stem == "validate_harmonic"][0], 32, tmp / "warm")
 out = {"startup": warm}
+# the peak from here on (Linux): compiling cold kernels in the warm-up can take a GB, which the model leaves out
+clear = Path("/proc/self/clear_refs")
+if clear.exists():
+    clear.write_text("5")
 for p in builtin_scenes():
     out[p.stem] = run(p, small.get(p.stem, 64), tmp / p.stem)
-out["maxrss"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0
+status = Path("/proc/self/status")
+hwm = [l for l in status.read_text().splitlines() if l.startswith("VmHWM:")] if status.exists() else []
+out["maxrss"] = float(hwm[0].split()[1]) * 1024 if hwm else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0
 print(json.dumps(out))
 """
 
