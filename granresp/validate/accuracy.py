@@ -14,8 +14,9 @@ error it leaves against a tighter reference and the wall time:
   error of the coarse-grained stress change against order 12.
 * ``cg_width`` — coarse-graining width of the point fit; ``|K_fit/K − 1|``,
   ``|G_fit/G − 1|`` against the global moduli of the same packings.
-* ``ensemble`` — realisations in the point fit and in the global moduli:
-  95% interval half-width relative to the value.
+
+The statistics (realisations, N) and finite-size studies are in
+:mod:`granresp.validate.studies`; the figures in :mod:`granresp.validate.cost_figures`.
 
 Results are cached in ``folder/cache`` (keyed by the packing and the knob), so a
 rerun of ``granresp validate`` recomputes nothing (the times are those of the run
@@ -29,7 +30,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from matplotlib.ticker import NullFormatter
 
 import continuum
 from continuum import analytic
@@ -42,13 +42,11 @@ from ..fit.point import annulus_offsets, fit_moduli
 from ..jamming.newton import newton
 from ..jamming.protocol import make_radii, relax
 from ..jamming.state import EnthalpyState
-from ..plot.figures import save_figure, subplots
 from ..response.local import PointForce, default_particle
 from ..response.moduli import elastic_moduli
 from ..response.quasistatic import respond
 from ..workflow.cache import Cache, stage_key
 from ..workflow.fingerprint import function_fingerprint
-from .statistics import bootstrap
 
 DEFAULTS = {
     "balance": "Newton to 1e-10 or 5x the float64 floor",
@@ -56,7 +54,6 @@ DEFAULTS = {
     "fe": "P2, h = R/10, grading 1",
     "cg_order": "order 6",
     "cg_width": "w = <d>",
-    "ensemble": "—",
 }
 
 
@@ -90,8 +87,11 @@ def balance_study(n, pressure, seed, ftols, newton_steps=(1, 2, 3)):
     Rows of the first-order stage alone (L-BFGS stopped at each ``ftol``), then of
     Newton stopped after ``k`` iterations from the L-BFGS state at ``ftols[-1]``;
     errors against the fully polished state of the same run (``newton`` to its
-    float64 floor). A packing the linear-response check refuses (max net force /
-    mean contact force > 1e-7) gets no error.
+    float64 floor): relative errors of K, G and the relative L2 error of the point
+    response ``u`` (unit force on the central grain, clamped disk). A packing the
+    linear-response check refuses (max net force / mean contact force > 1e-7) gets
+    no error. Times are wall seconds of the jam from the same start (cumulative for
+    the Newton rows).
     """
 
     law = make_law("hertz")
@@ -126,18 +126,31 @@ def balance_study(n, pressure, seed, ftols, newton_steps=(1, 2, 3)):
         t0 = time.perf_counter()
         newton(st, max_iter=int(k))
         states.append((f"+ Newton {k} it.", st, t_base + time.perf_counter() - t0))
-    mr = elastic_moduli(packing(ref))
+    pref = packing(ref)
+    mr = elastic_moduli(pref)
+    c = default_particle(pref)
+    ur = respond(pref, PointForce(particle=c)).u
     rows = []
     for label, st, sec in states:
         pk = packing(st)
         try:
             m = elastic_moduli(pk)
+            u = respond(pk, PointForce(particle=c)).u
             eK, eG, note = _rel(m.K, mr.K), _rel(m.G, mr.G), ""
+            eu = float(np.linalg.norm(u - ur) / np.linalg.norm(ur))
         except GranrespError:
-            eK = eG = float("nan")
+            eK = eG = eu = float("nan")
             note = "refused by the linear-response check"
         rows.append(
-            dict(stage=label, residual=float(pk.relative_residual), seconds=float(sec), err_K=eK, err_G=eG, note=note)
+            dict(
+                stage=label,
+                residual=float(pk.relative_residual),
+                seconds=float(sec),
+                err_K=eK,
+                err_G=eG,
+                err_u=eu,
+                note=note,
+            )
         )
     return rows
 
@@ -197,53 +210,6 @@ def cg_width_study(pks, K, G, widths, n_bootstrap, n_ratio=25):
             )
         )
     return rows
-
-
-def ensemble_study(pks, K_all, G_all, sizes, n_bootstrap):
-    """Point-fit and global-moduli 95% half-widths (relative) against the number of realisations."""
-
-    rows = []  # fit_moduli reports K, G in the packings' unit system, that of K_all, G_all
-    for m in sizes:
-        t0 = time.perf_counter()
-        f = fit_moduli(pks[:m], n_bootstrap=n_bootstrap)
-        dt = time.perf_counter() - t0
-        hw = {}
-        for key, arr in (("K", np.asarray(K_all[:m])), ("G", np.asarray(G_all[:m]))):
-            v, ci, _ = bootstrap([m], lambda idx, a=arr: float(np.mean(a[idx[0]])), 200)
-            hw[key] = float((ci[1] - ci[0]) / 2 / v) if m > 1 else float("nan")
-        rows.append(
-            dict(
-                realisations=int(m),
-                fit_seconds=dt,
-                fit_hw_K=float(np.ptp(f.K_ci) / 2 / f.K) if m > 1 else float("nan"),
-                fit_hw_G=float(np.ptp(f.G_ci) / 2 / f.G) if m > 1 else float("nan"),
-                fit_err_K=_rel(f.K, np.mean(K_all)),
-                fit_err_G=_rel(f.G, np.mean(G_all)),
-                glob_hw_K=hw["K"],
-                glob_hw_G=hw["G"],
-            )
-        )
-    return rows
-
-
-def _main_fit_row(f, K_all, G_all):
-    """The ensemble-size row of the report's own point fit (all realisations; its time is the fe_fit stage's)."""
-
-    m = len(K_all)
-    hw = {}
-    for key, arr in (("K", np.asarray(K_all)), ("G", np.asarray(G_all))):
-        v, ci, _ = bootstrap([m], lambda idx, a=arr: float(np.mean(a[idx[0]])), 200)
-        hw[key] = float((ci[1] - ci[0]) / 2 / v)
-    return dict(
-        realisations=m,
-        fit_seconds=float("nan"),
-        fit_hw_K=float(np.ptp(f["K_ci"]) / 2 / f["K"]),
-        fit_hw_G=float(np.ptp(f["G_ci"]) / 2 / f["G"]),
-        fit_err_K=_rel(f["K"], np.mean(K_all)),
-        fit_err_G=_rel(f["G"], np.mean(G_all)),
-        glob_hw_K=hw["K"],
-        glob_hw_G=hw["G"],
-    )
 
 
 def annulus_quadrature(r0: float, r1: float, nr: int = 40, nt: int = 256):
@@ -308,7 +274,6 @@ STUDIES = {
     "solver": solver_study,
     "cg_order": cg_order_study,
     "cg_width": cg_width_study,
-    "ensemble": ensemble_study,
     "fe": fe_study,
 }
 
@@ -328,8 +293,13 @@ def accuracy_study(M, glob, loc, folder, runner=None) -> dict:
         out[name] = v
 
     n_bal = 64 if smoke else M.n_global
-    ftols = [1e-3, 1e-4, 1e-5]
-    run("balance", dict(n=n_bal, p=1e-2, seed=0, ftols=ftols, v=2), lambda: balance_study(n_bal, 1e-2, 0, ftols))
+    # the check refuses residuals > 1e-7: 1e-5 shows that, 1e-7 ... 1e-10 are the accepted knob values
+    ftols = [1e-5, 1e-7] if smoke else [1e-5, 1e-7, 1e-8, 1e-9, 1e-10]
+    run(
+        "balance",
+        dict(n=n_bal, p=1e-2, seed=0, ftols=ftols, v=3),
+        lambda: balance_study(n_bal, 1e-2, 0, ftols, newton_steps=(1, 2)),
+    )
     out["balance_n"] = n_bal
     if glob:
         p = min(glob)
@@ -345,36 +315,13 @@ def accuracy_study(M, glob, loc, folder, runner=None) -> dict:
         run("cg_order", dict(p=p, x=pks[0].positions, orders=orders), lambda: cg_order_study(pks[0], orders))
         K, G = float(np.mean(e["K"])), float(np.mean(e["G"]))
         nb = 50
-        if not smoke:  # each width or size is one more point fit (FE solves): too slow for the test suite
-            # the default (w = <d>, all realisations) is the main fit of the report, not refitted
-            widths = [0.5, 1.5]
+        if not smoke:  # each width is one more point fit (FE solves): too slow for the test suite
+            widths = [0.5, 0.75, 1.0, 1.5, 2.0]
             run(
                 "cg_width",
                 dict(p=p, x=[q.positions for q in pks], widths=widths, nb=nb),
                 lambda: cg_width_study(pks, K, G, widths, nb),
             )
-            f = e["fit"]
-            out["cg_width"] = sorted(
-                out["cg_width"]
-                + [
-                    dict(
-                        width=1.0,
-                        seconds=float("nan"),
-                        err_K=_rel(f["K"], K),
-                        err_G=_rel(f["G"], G),
-                        K=f["K"],
-                        G=f["G"],
-                    )
-                ],
-                key=lambda r: r["width"],
-            )
-            sizes = sorted({1} | ({2} if len(pks) > 2 else set()))
-            run(
-                "ensemble",
-                dict(p=p, x=[q.positions for q in pks], sizes=sizes, nb=nb),
-                lambda: ensemble_study(pks, e["K"], e["G"], sizes, nb),
-            )
-            out["ensemble"] = out["ensemble"] + [_main_fit_row(f, e["K"], e["G"])]
         out["fit_pressure"] = p
     run(
         "fe",
@@ -385,103 +332,3 @@ def accuracy_study(M, glob, loc, folder, runner=None) -> dict:
     if runner is not None:
         runner.executed += [(f"accuracy:{n}", 0.0) for n in executed]
     return out
-
-
-def accuracy_figure(acc, path):
-    """Pareto panels: error left vs wall time per knob, defaults marked with a star."""
-
-    fig, ax = subplots(2, 3, figsize=(14, 8))
-    ax = ax.ravel()
-
-    def panel(a, x, y, labels, title, xl, yl, default=None):
-        x, y = np.asarray(x, float), np.asarray(y, float)
-        ok = np.isfinite(x) & np.isfinite(y) & (y > 0)
-
-        a.loglog(x[ok], y[ok], "o")
-        for xi, yi, lb in zip(x[ok], y[ok], np.asarray(labels, object)[ok]):
-            a.annotate(str(lb), (xi, yi), fontsize=7, xytext=(3, 3), textcoords="offset points")
-        if default is not None and ok[default]:
-            a.loglog([x[default]], [y[default]], "*", ms=14, color="C3", label="default")
-            a.legend(fontsize=7)
-        a.xaxis.set_minor_formatter(NullFormatter())
-        a.yaxis.set_minor_formatter(NullFormatter())
-        a.set_title(title, fontsize=9)
-        a.set_xlabel(xl)
-        a.set_ylabel(yl)
-
-    if acc.get("balance"):
-        b = acc["balance"]
-        panel(
-            ax[0],
-            [r["seconds"] for r in b],
-            [max(r["err_G"], 1e-17) if np.isfinite(r["err_G"]) else np.nan for r in b],
-            [f"{r['stage']} ({r['residual']:.0e})" for r in b],
-            "packing force balance (label: max net force / <f>)",
-            "jam wall time, one rung [s]",
-            "|ΔG/G| vs polished (1e-17 = exact)",
-        )
-    if acc.get("solver"):
-        s = acc["solver"]
-        panel(
-            ax[1],
-            [r["seconds"] for r in s],
-            [max(r["err_G"], 1e-17) for r in s],
-            [f"{r['method']} {r['tol']:.0e}" for r in s],
-            f"solver & tolerance (p = {acc['solver_pressure']:.0e})",
-            "moduli wall time [s]",
-            "|ΔG/G| vs direct 1e-12 (1e-17 = exact)",
-            default=0,
-        )
-    if acc.get("fe"):
-        f = [r for r in acc["fe"] if r["grading"] == 1.0]
-        d = [k for k, r in enumerate(f) if r["default"]]
-        panel(
-            ax[2],
-            [r["seconds"] for r in f],
-            [r["err_sigma"] for r in f],
-            [f"{r['order']} {r['h']}" for r in f],
-            "FE mesh & order",
-            "FE solve, fresh [s]",
-            "rel. L2 error of σ",
-            default=d[0] if d else None,
-        )
-    if acc.get("cg_order"):
-        c = acc["cg_order"]
-        d = [k for k, r in enumerate(c) if r["order"] == 6]
-        panel(
-            ax[3],
-            [r["seconds"] for r in c],
-            [max(r["err"], 1e-17) for r in c],
-            [f"order {r['order']}" for r in c],
-            "CG quadrature order",
-            "CG wall time [s]",
-            "rel. error of δσ vs order 12",
-            default=d[0] if d else None,
-        )
-    if acc.get("cg_width"):
-        w = acc["cg_width"]
-        d = [k for k, r in enumerate(w) if r["width"] == 1.0]
-        panel(
-            ax[4],
-            [r["seconds"] for r in w],
-            [r["err_K"] for r in w],
-            [f"w {r['width']:g}" for r in w],
-            f"CG width of the point fit (p = {acc['fit_pressure']:.0e})",
-            "fit wall time [s]",
-            "|K_fit / K_global − 1|",
-            default=d[0] if d else None,
-        )
-    if acc.get("ensemble"):
-        e = acc["ensemble"]
-        panel(
-            ax[5],
-            [r["realisations"] for r in e],
-            [r["fit_err_G"] for r in e],
-            [f"{r['realisations']} real." for r in e],
-            "ensemble size (point fit; cost ∝ realisations)",
-            "realisations",
-            "|G_fit / G_global − 1|",
-        )
-    fig.tight_layout()
-    files = [str(p) for p in save_figure(fig, path)]
-    return files

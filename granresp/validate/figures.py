@@ -19,8 +19,8 @@ from ..plot.figures import (
     save_figure,
     subplots,
 )
-from .accuracy import accuracy_figure
 from .claims import _groups_by_pressure, ring_summary
+from .cost_figures import cost_figures
 
 PU = "p  [E* <R>]"
 
@@ -268,6 +268,6 @@ def make_figures(data, folder) -> dict:
         figs["fig3a"] = fig3a_figure(loc, data["mode"].fig3a_pressure, folder)
     if len(loc) >= 2:
         figs["rings"] = rings_figure(loc, folder / "fig3_rings")
-    if data.get("accuracy"):
-        figs["accuracy"] = accuracy_figure(data["accuracy"], folder / "accuracy_cost")
+    if data.get("accuracy") or data.get("statistics"):
+        figs.update(cost_figures(data.get("accuracy") or {}, data.get("statistics"), data["mode"], folder))
     return figs

@@ -57,6 +57,7 @@ from .accuracy import accuracy_study
 from .claims import compute_claims
 from .figures import make_figures
 from .report import write_report
+from .studies import P_MIN, statistics_study
 
 log = logging.getLogger("granresp.validate.runner")
 
@@ -84,6 +85,10 @@ class Mode:
     accuracy: str = "quick"  # "smoke" | "quick": size of the cost/accuracy measurements
     workers: int | None = None
     n_ratio: int | None = None  # K/G grid of the point fit (None: fit_moduli's default, 15)
+    # the finite-size series of the cost section: global-only ensembles at these N (p >= 1e-5),
+    # size_realisations each (granresp.validate.studies)
+    size_series: tuple = ()
+    size_realisations: int = 0
 
 
 MODES = {
@@ -103,6 +108,8 @@ MODES = {
         1e-3,
         "quick",
         None,
+        size_series=(64, 128, 256),
+        size_realisations=8,
     ),
     # the full mode's realisations with N = 1e3 for the local response too and p >= 1e-5: a
     # smaller subset of the full study (API only)
@@ -137,6 +144,8 @@ MODES = {
         1e-3,
         "quick",
         None,
+        size_series=(256, 512),
+        size_realisations=20,
     ),
 }
 
@@ -237,7 +246,7 @@ class Runner:
         if marker.exists():
             self.failures[tag] = json.loads(marker.read_text())["error"]
             return self._kept(scene, tag, keep_jammed)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), cpu_seconds()
         try:
             res = run_scene(scene, workers=self.workers, scheduler=self.scheduler, quiet=True)
         except GranrespError as exc:
@@ -250,6 +259,7 @@ class Runner:
             return self._kept(scene, tag, keep_jammed)
         dt = time.perf_counter() - t0
         self.seconds[tag] = dt
+        record_cpu(scene.output, cpu_seconds() - c0, sum(n.endswith("/packing") for n, _ in res.executed))
         self.executed += [(f"{tag}:{n}", s) for n, s in res.executed]
         if not self.quiet:
             print(f"  {tag}: {len(res.executed)} stages executed, {dt:.1f} s", flush=True)
@@ -305,6 +315,35 @@ class Runner:
         if len(files) < 2:
             return None
         return self.run(keep_jammed(files), f"{tag} ({len(files)} jammed)")
+
+
+def cpu_seconds() -> float:
+    """CPU seconds (user + system) of this process and of its finished, waited-for children.
+
+    The local worker pool of :func:`granresp.workflow.runner.run_scene` is shut down (joined)
+    before it returns, so the difference around a scene is that scene's CPU on this machine;
+    packings computed on Dask workers elsewhere are not counted.
+    """
+    t = os.times()
+    return float(t.user + t.system + t.children_user + t.children_system)
+
+
+def record_cpu(folder, seconds: float, packings: int) -> None:
+    """Append one run's CPU seconds and packings computed to ``folder/cpu.json``."""
+    f = Path(folder) / "cpu.json"
+    runs = json.loads(f.read_text())["runs"] if f.exists() else []
+    runs.append(dict(cpu_seconds=float(seconds), packings=int(packings)))
+    f.parent.mkdir(parents=True, exist_ok=True)
+    f.write_text(json.dumps(dict(runs=runs), indent=1))
+
+
+def cpu_per_realisation(folder) -> float:
+    """CPU seconds per packing of the scene in ``folder``: over the runs that computed packings
+    (``cpu.json``: total CPU / packings computed, every stage of the scene included); NaN if none."""
+    f = Path(folder) / "cpu.json"
+    runs = [r for r in json.loads(f.read_text())["runs"] if r["packings"] > 0] if f.exists() else []
+    n = sum(r["packings"] for r in runs)
+    return float(sum(r["cpu_seconds"] for r in runs) / n) if n else float("nan")
 
 
 def _try_packing(params, cache_root=None):
@@ -368,6 +407,7 @@ def hertz_data(P, local: bool, glob: bool) -> dict:
         n=pks[0].n,
         packings=pks,
         overlap=np.array([float(np.mean(pk.backbone.delta)) / (2 * pk.mean_radius) for pk in pks]),
+        cpu_per_realisation=cpu_per_realisation(P.scene.output),
     )
     m = list(stage_values(P, "moduli").values())
     out.update(
@@ -479,6 +519,22 @@ def run_validation(mode: str = "quick", out="validation/report", scheduler=None,
             if Pb is not None:
                 glob[p] = loc[p] = hertz_data(Pb, local=True, glob=True)
 
+    sizes = {}
+    if M.size_series:
+        say("finite-size series: " + ", ".join(f"N = {n}" for n in M.size_series))
+    for n in M.size_series:
+        for p in (q for q in M.pressures if q >= 1e-5):
+            fo = runs / f"hertz_size_N{n}" / f"p{p:.0e}"
+            Ps = R.run(
+                hertz_scene(fo, n, p, M.size_realisations, M.n_bootstrap, "global", M.n_ratio, cache=cache),
+                f"hertz-size N={n} p={p:.0e}",
+                keep_jammed=lambda fs, fo=fo, p=p, n=n: hertz_scene(
+                    fo / "kept", n, p, 0, M.n_bootstrap, "global", M.n_ratio, fs, cache=cache
+                ),
+            )
+            if Ps is not None:
+                sizes.setdefault(n, {})[p] = hertz_data(Ps, local=False, glob=False)
+
     say("controls: harmonic law, unstressed network, crystal")
     harm = {}
     for p in M.harmonic_pressures:
@@ -514,10 +570,25 @@ def run_validation(mode: str = "quick", out="validation/report", scheduler=None,
 
     say("what accuracy costs in time")
     acc = accuracy_study(M, glob, loc, out / "runs" / "accuracy", R)
+    say("statistics against realisations and N (subsamples of the ensembles above)")
+    series = {**sizes, M.n_global: glob}
+    if loc and M.n_local != M.n_global:
+        series[M.n_local] = loc
+    series = {n: s for n, s in series.items() if sum(p >= P_MIN for p in s) >= 2}
+    stats = statistics_study(series, loc, quick=M.name == "smoke") if series else None
 
     say("claims, figures, report")
     data = dict(
-        mode=M, glob=glob, loc=loc, harmonic=harm, unstressed=uns, crystal=cry, accuracy=acc, failures=R.failures
+        mode=M,
+        glob=glob,
+        loc=loc,
+        sizes=sizes,
+        harmonic=harm,
+        unstressed=uns,
+        crystal=cry,
+        accuracy=acc,
+        statistics=stats,
+        failures=R.failures,
     )
     claims = compute_claims(data)
     # figures are a pure function of the cached results: redraw them only when a stage ran,

@@ -1,0 +1,426 @@
+"""Statistics and systematics of the cost section: precision against realisations, N and CPU time.
+
+Everything here reads ensembles the validation run has already computed (no new
+packings): ``series`` maps the particle number ``N`` to ``{pressure: data}`` (the
+per-realisation arrays of :func:`granresp.validate.runner.hertz_data`: ``pressure``,
+``K``, ``G``, ``delta_z``, and ``cpu_per_realisation``, the CPU seconds per packing of
+that pressure's scene on this machine).
+
+Method
+------
+* **Half-width against realisations** (:func:`subsample_halfwidths`). For each
+  ``R >= 2`` (an interval of one realisation does not exist), ``n_subsets`` random
+  subsets of ``R`` realisations per pressure are drawn without replacement; on each,
+  the bootstrap over realisations (``n_boot`` resamples, each pressure independently,
+  as in the report's claims) gives a standard error, scaled by ``sqrt(R / (R - 1))``
+  (a bootstrap of ``R`` values underestimates the variance of their mean by
+  ``(R - 1) / R``); the 95% half-width is ``1.96 x`` that (the normal approximation:
+  at large ``R`` it is the percentile half-width of the claims, while a percentile
+  interval of 2–4 realisations is degenerate — with 2 it spans just the two values).
+  Subsets are combined by the root mean square (the variance is unbiased; a median of
+  few-realisation standard errors is biased low), with quartiles of the spread. With
+  ``R`` = all realisations there is one subset.
+* **Laws** (:func:`fit_power_law`, :func:`fit_joint_law`): least squares of
+  ``log half-width`` on ``log R`` (and ``log N``), 95% Student-t intervals of the
+  exponents; the central limit law is ``half-width ∝ (R N)^(-1/2)``.
+* **Finite-size bias** (:func:`finite_size_bias`): each exponent at each ``N`` with its
+  bootstrap interval, and its difference from the exponent at the largest ``N``
+  (independent bootstraps of the two ensembles).
+* **Recipes** (:func:`recipes`): the realisations ``R`` the fitted joint law asks for a
+  target half-width at each measured ``N``, and their CPU time ``R x`` (CPU seconds of one
+  realisation at every pressure of the fit). Wall time on ``k`` workers is
+  ``CPU / k`` (ideal scaling, an assumption). ``R`` beyond the measured range is an
+  extrapolation of the law and is marked so.
+
+Pure functions returning frozen dataclasses; figures in :mod:`granresp.validate.cost_figures`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats as _st
+
+from .claims import ring_summary
+
+#: realisations tried by the subsample studies (those up to the ensemble's size; the size itself)
+SIZES = (2, 3, 4, 6, 8, 12, 16, 20, 30, 40)
+Z95 = float(_st.norm.ppf(0.975))  # 95% two-sided normal quantile, 1.96
+P_MIN = 1e-5  # the exponents of the recipes: pressures p >= P_MIN
+
+
+# ---------------------------------------------------------------- laws
+@dataclass(frozen=True)
+class PowerLaw:
+    """``y = prefactor x^exponent`` fitted on ``points`` points with ``x_range[0] <= x <= x_range[1]``."""
+
+    prefactor: float
+    exponent: float
+    exponent_ci: tuple
+    x_range: tuple
+    points: int
+
+    def __call__(self, x):
+        return self.prefactor * np.asarray(x, float) ** self.exponent
+
+    def contains(self, value) -> bool:
+        """Whether ``value`` lies in the exponent's 95% interval."""
+        lo, hi = self.exponent_ci
+        return bool(np.isfinite(lo) and lo <= value <= hi)
+
+
+@dataclass(frozen=True)
+class JointLaw:
+    """``y = prefactor R^exp_R N^exp_N`` (``R`` realisations, ``N`` particles)."""
+
+    prefactor: float
+    exp_R: float
+    exp_R_ci: tuple
+    exp_N: float
+    exp_N_ci: tuple
+    R_range: tuple
+    N_range: tuple
+    points: int
+
+    def __call__(self, R, N):
+        return self.prefactor * np.asarray(R, float) ** self.exp_R * np.asarray(N, float) ** self.exp_N
+
+    def realisations_for(self, target: float, N: float) -> float:
+        """The (real) ``R`` at which the law reaches half-width ``target`` at ``N``."""
+        if not target > 0:
+            raise ValueError(f"target half-width must be > 0, got {target!r}")
+        if not self.exp_R < 0:
+            raise ValueError(f"the half-width does not fall with realisations (exponent {self.exp_R:.3g})")
+        return float((target / (self.prefactor * float(N) ** self.exp_N)) ** (1.0 / self.exp_R))
+
+
+def _lstsq_ci(A, y):
+    """Least squares ``A c = y``; coefficients and 95% t half-widths (NaN without residual dofs)."""
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    dof = len(y) - A.shape[1]
+    if dof < 1:
+        return coef, np.full(len(coef), np.nan)
+    s2 = float(np.sum((y - A @ coef) ** 2) / dof)
+    cov = s2 * np.linalg.inv(A.T @ A)
+    return coef, _st.t.ppf(0.975, dof) * np.sqrt(np.diag(cov))
+
+
+def fit_power_law(x, y) -> PowerLaw:
+    """Least-squares power law through the finite, positive ``(x, y)`` (at least two points)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y) & (x > 0) & (y > 0)
+    if ok.sum() < 2 or len(np.unique(x[ok])) < 2:
+        raise ValueError(f"a power law needs two distinct positive points, got x = {x.tolist()}, y = {y.tolist()}")
+    A = np.column_stack([np.ones(ok.sum()), np.log(x[ok])])
+    c, h = _lstsq_ci(A, np.log(y[ok]))
+    return PowerLaw(
+        float(np.exp(c[0])),
+        float(c[1]),
+        (float(c[1] - h[1]), float(c[1] + h[1])),
+        (x[ok].min(), x[ok].max()),
+        int(ok.sum()),
+    )
+
+
+def fit_joint_law(R, N, y) -> JointLaw:
+    """``y = a R^b N^c`` by least squares in logs; with one ``N`` only, ``c`` is fixed at ``-1/2``."""
+    R, N, y = (np.asarray(v, float) for v in (R, N, y))
+    ok = np.isfinite(y) & (y > 0) & (R > 0) & (N > 0)
+    if ok.sum() < 2:
+        raise ValueError("a joint law needs at least two finite, positive half-widths")
+    lr, ln, ly = np.log(R[ok]), np.log(N[ok]), np.log(y[ok])
+    if len(np.unique(ln)) > 1:
+        c, h = _lstsq_ci(np.column_stack([np.ones(len(ly)), lr, ln]), ly)
+        b, hb, cn, hn = c[1], h[1], c[2], h[2]
+        a = c[0]
+    else:  # one N: the N exponent cannot be fitted; the central limit law's -1/2 stands in for it
+        c, h = _lstsq_ci(np.column_stack([np.ones(len(ly)), lr]), ly - (-0.5) * ln)
+        a, b, hb, cn, hn = c[0], c[1], h[1], -0.5, np.nan
+    return JointLaw(
+        float(np.exp(a)),
+        float(b),
+        (float(b - hb), float(b + hb)),
+        float(cn),
+        (float(cn - hn), float(cn + hn)),
+        (float(R[ok].min()), float(R[ok].max())),
+        (float(N[ok].min()), float(N[ok].max())),
+        int(ok.sum()),
+    )
+
+
+# ---------------------------------------------------------------- subsampling
+def subsample_halfwidths(groups, boot, sizes=SIZES, n_subsets=24, n_boot=200, seed=0):
+    """95% half-width (root mean square) over random subsets of ``R`` realisations per group.
+
+    Parameters
+    ----------
+    groups : sequence of int
+        Realisations per pressure.
+    boot : callable
+        ``boot(subsets, n_boot, rng) -> (n_boot,) samples`` of the statistic: ``subsets`` is one
+        index array (into the group's realisations) per group; each sample resamples them.
+    sizes : sequence of int
+        ``R`` tried (those ``2 <= R <= min(groups)``; ``min(groups)`` itself is always added).
+    n_subsets, n_boot, seed :
+        Subsets per ``R``, bootstrap resamples per subset, seed.
+
+    Returns
+    -------
+    R, rms, q25, q75 : arrays
+        Realisations, the root-mean-square 95% half-width over subsets and its quartiles
+        (statistic's unit; module docstring).
+    """
+    groups = [int(g) for g in groups]
+    if not groups or min(groups) < 2:
+        raise ValueError(f"an interval needs at least two realisations per pressure, got counts {groups}")
+    rmax = min(groups)
+    Rs = sorted({int(r) for r in sizes if 2 <= r <= rmax} | {rmax})
+    rng = np.random.default_rng(seed)
+    med, q25, q75 = [], [], []
+    for R in Rs:
+        hw = []
+        for _ in range(n_subsets if R < max(groups) else 1):
+            sub = [rng.choice(g, R, replace=False) for g in groups]
+            s = np.asarray(boot(sub, n_boot, rng), float)
+            s = s[np.isfinite(s)]
+            if len(s) >= 2:
+                hw.append(Z95 * np.std(s, ddof=1) * np.sqrt(R / (R - 1)))
+        hw = np.asarray(hw) if hw else np.array([np.nan])
+        med.append(np.sqrt(np.mean(hw**2)))
+        q25.append(np.percentile(hw, 25))
+        q75.append(np.percentile(hw, 75))
+    return np.array(Rs), np.array(med), np.array(q25), np.array(q75)
+
+
+def exponent_boot(xs, ys):
+    """``boot`` of the log-log slope of ensemble means ``<y>`` against ``<x>`` over groups (vectorised).
+
+    ``xs``, ``ys``: one array of per-realisation values per pressure (the report's exponents:
+    :func:`granresp.validate.statistics.loglog_slope` of the means).
+    """
+    xs, ys = [np.asarray(v, float) for v in xs], [np.asarray(v, float) for v in ys]
+
+    def boot(sub, n_boot, rng):
+        X = np.empty((n_boot, len(xs)))
+        Y = np.empty_like(X)
+        for j, (x, y, s) in enumerate(zip(xs, ys, sub)):
+            idx = s[rng.integers(0, len(s), (n_boot, len(s)))]
+            X[:, j], Y[:, j] = x[idx].mean(1), y[idx].mean(1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            X, Y = np.log(X), np.log(Y)
+        X, Y = X - X.mean(1, keepdims=True), Y - Y.mean(1, keepdims=True)
+        return (X * Y).sum(1) / (X * X).sum(1)
+
+    return boot
+
+
+def exponent(xs, ys, n_boot=400, seed=0):
+    """Slope on all realisations and its bootstrap samples ``(n_boot,)``."""
+    b = exponent_boot(xs, ys)
+    full = [np.arange(len(x)) for x in xs]
+    lx = np.log([np.mean(x) for x in xs])
+    ly = np.log([np.mean(y) for y in ys])
+    v = float(np.sum((lx - lx.mean()) * (ly - ly.mean())) / np.sum((lx - lx.mean()) ** 2))
+    return v, b(full, n_boot, np.random.default_rng(seed))
+
+
+def plateau_boot(rings, clamp_radius):
+    """``boot`` of one pressure's ring plateau (median ``h r²/A``, :func:`granresp.validate.claims.ring_summary`)."""
+
+    def boot(sub, n_boot, rng):
+        (s,) = sub
+        return np.array(
+            [ring_summary(rings, s[rng.integers(0, len(s), len(s))], clamp_radius)[2] for _ in range(n_boot)]
+        )
+
+    return boot
+
+
+# ---------------------------------------------------------------- the studies
+@dataclass(frozen=True)
+class HalfWidths:
+    """Half-width of one observable's 95% interval against realisations, at one ``N``.
+
+    ``value``: the observable on all realisations; ``relative``: half-widths are relative to it;
+    ``cpu_per_realisation``: CPU seconds of one realisation at every pressure the observable uses.
+    """
+
+    observable: str
+    n: int
+    realisations: np.ndarray
+    median: np.ndarray
+    q25: np.ndarray
+    q75: np.ndarray
+    value: float
+    relative: bool
+    cpu_per_realisation: float
+    law: PowerLaw | None
+
+    @property
+    def cpu_seconds(self) -> np.ndarray:
+        return self.realisations * self.cpu_per_realisation
+
+
+@dataclass(frozen=True)
+class Exponent:
+    """An exponent of one ``N`` and its difference from that of the largest ``N`` (95% intervals)."""
+
+    observable: str
+    n: int
+    realisations: int
+    value: float
+    ci: tuple
+    bias: float
+    bias_ci: tuple
+
+
+#: the exponents of the studies: name -> (x key, y key, words)
+EXPONENTS = {"K_exp": ("pressure", "K", "K ~ p^a"), "G_exp": ("pressure", "G", "G ~ p^b")}
+
+
+def _ensemble(by_p, p_min):
+    ens = [by_p[p] for p in sorted(by_p) if p >= p_min]
+    if len(ens) < 2:
+        raise ValueError(f"an exponent needs two pressures >= {p_min:g}, got {sorted(by_p)}")
+    return ens
+
+
+def _cpu(ens):
+    return float(sum(e.get("cpu_per_realisation", np.nan) for e in ens))
+
+
+def exponent_halfwidths(series, p_min=P_MIN, sizes=SIZES, n_subsets=24, n_boot=200, seed=0) -> list:
+    """:class:`HalfWidths` of each exponent (:data:`EXPONENTS`) at each ``N`` of ``series``."""
+    out = []
+    for n in sorted(series):
+        ens = _ensemble(series[n], p_min)
+        groups = [len(e["pressure"]) for e in ens]
+        if min(groups) < 2:
+            continue
+        for name, (xk, yk, _) in EXPONENTS.items():
+            xs, ys = [e[xk] for e in ens], [e[yk] for e in ens]
+            R, med, lo, hi = subsample_halfwidths(groups, exponent_boot(xs, ys), sizes, n_subsets, n_boot, seed)
+            ok = np.isfinite(med) & (med > 0)
+            law = fit_power_law(R[ok], med[ok]) if len(np.unique(R[ok])) >= 2 else None
+            out.append(HalfWidths(name, int(n), R, med, lo, hi, exponent(xs, ys)[0], False, _cpu(ens), law))
+    return out
+
+
+def plateau_halfwidths(e, n, sizes=SIZES, n_subsets=12, n_boot=100, seed=0) -> HalfWidths:
+    """Relative half-width of the ring plateau of one pressure's local ensemble ``e`` against realisations."""
+    rings, rc = e["rings"], float(e["ring_clamp_radius"])
+    value = float(ring_summary(rings, np.arange(len(rings)), rc)[2])
+    R, med, lo, hi = subsample_halfwidths([len(rings)], plateau_boot(rings, rc), sizes, n_subsets, n_boot, seed)
+    med, lo, hi = med / abs(value), lo / abs(value), hi / abs(value)
+    ok = np.isfinite(med) & (med > 0)
+    law = fit_power_law(R[ok], med[ok]) if len(np.unique(R[ok])) >= 2 else None
+    return HalfWidths(
+        "ring_plateau", int(n), R, med, lo, hi, value, True, float(e.get("cpu_per_realisation", np.nan)), law
+    )
+
+
+def joint_law(hws, observable) -> JointLaw:
+    """:func:`fit_joint_law` over every ``(R, N)`` point of ``observable`` in ``hws``."""
+    rows = [(r, h.n, m) for h in hws if h.observable == observable for r, m in zip(h.realisations, h.median)]
+    if not rows:
+        raise ValueError(f"no half-widths of {observable!r}")
+    R, N, y = np.array(rows, float).T
+    return fit_joint_law(R, N, y)
+
+
+def finite_size_bias(series, p_min=P_MIN, n_boot=400, seed=0) -> list:
+    """:class:`Exponent` of each exponent at each ``N``; the bias is against the largest ``N``."""
+    out = []
+    ns = sorted(series)
+    for name, (xk, yk, _) in EXPONENTS.items():
+        vals = {}
+        for n in ns:
+            ens = _ensemble(series[n], p_min)
+            v, s = exponent([e[xk] for e in ens], [e[yk] for e in ens], n_boot, seed + n)
+            vals[n] = (v, s, min(len(e["pressure"]) for e in ens))
+        vref, sref, _ = vals[ns[-1]]
+        for n in ns:
+            v, s, r = vals[n]
+            d = s - sref if n != ns[-1] else np.zeros_like(s)
+            out.append(
+                Exponent(
+                    name,
+                    int(n),
+                    int(r),
+                    v,
+                    tuple(np.nanpercentile(s, [2.5, 97.5]).tolist()),
+                    v - vref,
+                    tuple(np.nanpercentile(d, [2.5, 97.5]).tolist()),
+                )
+            )
+    return out
+
+
+# ---------------------------------------------------------------- recipes
+@dataclass(frozen=True)
+class Recipe:
+    """Realisations and CPU seconds for a target 95% half-width of one observable at one ``N``."""
+
+    observable: str
+    target: float
+    n: int
+    realisations: int
+    cpu_seconds: float
+    extrapolated: bool  # R beyond the realisations measured at this N
+    bias: float  # finite-size bias of the exponent at this N (NaN: none measured)
+    law: str
+
+
+def recipes(hws, targets, bias=()) -> list:
+    """Recipes for each observable of ``hws`` and each target of ``targets`` (``{observable: [half-widths]}``).
+
+    Exponents use the joint law over ``R`` and ``N`` (:func:`joint_law`); the realisations at each
+    measured ``N`` are ``ceil`` of the law's ``R`` (at least 2); CPU seconds are ``R`` times that
+    ``N``'s CPU per realisation. ``bias``: :class:`Exponent` rows (their bias at each ``N``).
+    """
+    b = {(e.observable, e.n): e.bias for e in bias}
+    out = []
+    for obs, tgts in targets.items():
+        mine = [h for h in hws if h.observable == obs]
+        if not mine:
+            continue
+        law = joint_law(hws, obs)
+        words = (
+            f"half-width = {law.prefactor:.3g} R^{law.exp_R:.2f} N^{law.exp_N:.2f} (R {law.R_range[0]:g}–"
+            f"{law.R_range[1]:g}, N {law.N_range[0]:g}–{law.N_range[1]:g}, {law.points} points)"
+        )
+        for t in tgts:
+            for h in sorted(mine, key=lambda h: h.n):
+                R = max(2, int(np.ceil(law.realisations_for(t, h.n))))
+                out.append(
+                    Recipe(
+                        obs,
+                        float(t),
+                        h.n,
+                        R,
+                        float(R * h.cpu_per_realisation),
+                        bool(R > h.realisations.max()),
+                        float(b.get((obs, h.n), np.nan)),
+                        words,
+                    )
+                )
+    return out
+
+
+def statistics_study(series, loc=None, p_min=P_MIN, plateau_pressure=1e-2, quick=False) -> dict:
+    """Every statistics/systematics study of the cost section.
+
+    ``series``: ``{N: {pressure: data}}``; ``loc``: the local ensemble ``{pressure: data}`` (rings),
+    ``plateau_pressure`` the pressure of the ring plateau (nearest one). ``quick``: fewer subsets.
+    """
+    ns, nb = (8, 100) if quick else (24, 200)
+    hws = exponent_halfwidths(series, p_min, n_subsets=ns, n_boot=nb)
+    out = dict(halfwidths=hws, bias=finite_size_bias(series, p_min), p_min=p_min)
+    if loc:
+        p = min(loc, key=lambda q: abs(np.log(q / plateau_pressure)))
+        if len(loc[p].get("rings", [])) >= 2:
+            h = plateau_halfwidths(loc[p], loc[p]["n"], n_subsets=ns // 2, n_boot=nb // 2)
+            out["plateau"] = h
+            out["plateau_pressure"] = p
+    return out
