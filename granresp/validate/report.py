@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .accuracy import DEFAULTS
+from .studies import joint_law, recipes
 
 
 def _f(x, nd=3):
@@ -77,38 +78,196 @@ def _table_row(row: str, bold: bool) -> str:
     return f"| **{row.replace(' | ', '** | **')}** |" if bold else f"| {row} |"
 
 
-def _accuracy_section(acc, figs, out) -> list:
+#: the recipes' targets: 95% half-widths (exponent units; relative for the ring plateau)
+TARGETS = {"K_exp": (0.03, 0.01, 0.003), "G_exp": (0.05, 0.03, 0.01), "ring_plateau": (0.2, 0.1, 0.05)}
+WORKERS = (8, 32)  # the recipes' Dask workers (wall = CPU / k)
+OBS_WORDS = {
+    "K_exp": "K exponent a (K ~ p^a)",
+    "G_exp": "G exponent b (G ~ p^b)",
+    "ring_plateau": "ring plateau h r²/A (relative)",
+}
+
+
+def _fig(figs, name, out) -> list:
+    return [f"![{name}]({_rel(f, out)})" for f in figs.get(name, []) if f.endswith(".png")] + [""]
+
+
+def _ci2(ci, nd=2) -> str:
+    lo, hi = ci
+    return "—" if not (np.isfinite(lo) and np.isfinite(hi)) else f"[{lo:.{nd}f}, {hi:.{nd}f}]"
+
+
+def _recipes_section(stats, M) -> list:
+    """The recipes table: read from the fitted statistics laws (granresp.validate.studies.recipes)."""
+    hws = list(stats["halfwidths"]) + ([stats["plateau"]] if stats.get("plateau") else [])
+    rec = recipes(hws, TARGETS, stats["bias"])
+    if not rec:
+        return []
+    pmin = stats["p_min"]
+    L = [
+        "### Recipes: what a precision costs",
+        "",
+        f"Read from the fitted laws below (joint least-squares fit of the 95% half-width against R and N over "
+        f"every subsample point; exponents over the pressures p ≥ {pmin:.0e} of the ensembles). R: realisations per "
+        "pressure; CPU: R × the measured CPU seconds of one realisation at every pressure of the fit (this "
+        "machine, the scenes' own stages included: jam, moduli and, in quick mode, the local responses too); "
+        f"wall on k Dask workers = CPU / k (ideal scaling: an assumption, not measured). *extrapolated*: R beyond "
+        "the realisations measured at that N (the law carried past its data). Bias: the exponent at that N minus "
+        "the exponent at the largest N measured (finite-size systematics; a precision finer than it buys nothing "
+        "at that N).",
+        "",
+    ]
+    best = _answer(rec, "K_exp", 0.01)
+    if best is not None:
+        L += [
+            f"**How long for ±0.01 on the K exponent at p ≥ {pmin:.0e}?** {best.cpu_seconds:.3g} CPU seconds on this "
+            f"machine (N = {best.n}, R = {best.realisations} realisations at each pressure"
+            + (", extrapolated from the measured law" if best.extrapolated else "")
+            + f"); {best.cpu_seconds / WORKERS[0]:.3g} s wall on {WORKERS[0]} workers. Law: {best.law}.",
+            "",
+        ]
+    L += [
+        "| observable | ± (95% half-width) | N | R | CPU [s] | "
+        + " | ".join(f"wall on {k} workers [s]" for k in WORKERS)
+        + " | finite-size bias at N | note |",
+        "|---|---|---|---|---|" + "---|" * len(WORKERS) + "---|---|",
+    ]
+    for r in rec:
+        L.append(
+            f"| {OBS_WORDS[r.observable]} | {r.target:g} | {r.n} | {r.realisations} | {_f(r.cpu_seconds)} | "
+            + " | ".join(_f(r.cpu_seconds / k) for k in WORKERS)
+            + f" | {_f(r.bias, 2)} | {'extrapolated' if r.extrapolated else ''} |"
+        )
+    L += ["", "Laws used:", ""]
+    for o in TARGETS:
+        w = next((r.law for r in rec if r.observable == o), None)
+        if w:
+            L.append(f"- {OBS_WORDS[o]}: {w}")
+    return L + [""]
+
+
+def _answer(rec, obs, target):
+    """The cheapest recipe whose N's finite-size bias is within the target (else the largest N's)."""
+    mine = [r for r in rec if r.observable == obs and r.target == target]
+    if not mine:
+        return None
+    ok = [r for r in mine if not np.isfinite(r.bias) or abs(r.bias) <= target]
+    return min(ok or [max(mine, key=lambda r: r.n)], key=lambda r: r.cpu_seconds)
+
+
+def _statistics_section(stats, figs, out, M) -> list:
+    hws = list(stats["halfwidths"]) + ([stats["plateau"]] if stats.get("plateau") else [])
+    L = [
+        "### Statistics: precision against realisations",
+        "",
+        "95% half-width of each observable from subsamples of the ensembles of this report (module "
+        "`granresp.validate.studies`): random subsets of R realisations per pressure, a bootstrap over "
+        "realisations on each, half-width = 1.96 × bootstrap standard error × √(R/(R−1)), root mean square "
+        "over subsets (band: quartiles). R = 1 has no interval and is not shown. CPU seconds: R × the CPU "
+        "seconds of one realisation at every pressure of the fit (this machine). Fitted law: half-width ∝ R^b "
+        "(least squares in logs, 95% t interval of b); b = −1/2 is the central limit.",
+        "",
+    ]
+    L += _fig(figs, "cost_realisations", out)
+    L += [
+        "| observable | N | value | R | half-width | quartiles | CPU [s] | fitted b [95% CI] | −1/2 in CI |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for h in hws:
+        for k, R in enumerate(h.realisations):
+            law = h.law
+            L.append(
+                f"| {OBS_WORDS[h.observable]} | {h.n} | {h.value:.4g} | {R} | {h.median[k]:.2g} | "
+                f"{h.q25[k]:.2g}–{h.q75[k]:.2g} | {_f(h.cpu_seconds[k])} | "
+                + (
+                    f"{law.exponent:.2f} {_ci2(law.exponent_ci)} | {'yes' if law.contains(-0.5) else 'no'} |"
+                    if (law is not None and k == 0)
+                    else " | |"
+                )
+            )
+    L.append("")
+    if "cost_sizes" in figs:
+        L += [
+            "### Statistics: precision against N",
+            "",
+            "The same half-widths at fixed R against N (the N series: the report's ensembles plus the "
+            f"global-only size series N = {', '.join(map(str, M.size_series))}), and the joint law "
+            "half-width = a R^b N^c fitted over every (R, N) point (95% t intervals).",
+            "",
+        ]
+        L += _fig(figs, "cost_sizes", out)
+        L += [
+            "| observable | a | b [95% CI] | c [95% CI] | R range | N range | points |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for o in ("K_exp", "G_exp"):
+            try:
+                jl = joint_law(stats["halfwidths"], o)
+            except ValueError:
+                continue
+            L.append(
+                f"| {OBS_WORDS[o]} | {jl.prefactor:.3g} | {jl.exp_R:.2f} {_ci2(jl.exp_R_ci)} | "
+                f"{jl.exp_N:.2f} {_ci2(jl.exp_N_ci)} | {jl.R_range[0]:g}–{jl.R_range[1]:g} | "
+                f"{jl.N_range[0]:g}–{jl.N_range[1]:g} | {jl.points} |"
+            )
+        L.append("")
+        L += [
+            "### Systematics: finite-size bias against N",
+            "",
+            f"Each exponent (p ≥ {stats['p_min']:.0e}) at each N with its 95% bootstrap interval over realisations; "
+            "bias = the exponent minus that at the largest N (interval: independent bootstraps of the two).",
+            "",
+        ]
+        L += _fig(figs, "cost_bias", out)
+        L += ["| observable | N | R | exponent [95% CI] | bias vs largest N [95% CI] |", "|---|---|---|---|---|"]
+        for e in stats["bias"]:
+            L.append(
+                f"| {OBS_WORDS[e.observable]} | {e.n} | {e.realisations} | {e.value:.3f} {_ci2(e.ci, 3)} | "
+                f"{e.bias:+.3f} {_ci2(e.bias_ci, 3)} |"
+            )
+        L.append("")
+    return L
+
+
+def _accuracy_section(acc, figs, out, stats=None, M=None) -> list:
 
     L = [
         "## What accuracy costs in time",
         "",
+    ]
+    if stats:
+        L += _recipes_section(stats, M)
+    L += [
+        "### Numerical knobs",
+        "",
         "Each knob varied alone, the others at their defaults; the error it leaves and the wall time "
         "(computed on the packings above and cached; the FE rows by `granresp.validate.accuracy.fe_study` "
-        "against the exact clamped-disk solution). **Defaults in bold**. Times are wall seconds of this run "
-        "(a row served from the cache keeps the time of the run that computed it).",
+        "against the exact clamped-disk solution). **Defaults in bold** (ring marker in the figures). Times are "
+        "wall seconds of this run (a row served from the cache keeps the time of the run that computed it).",
         "",
     ]
-    if "accuracy" in figs:
-        L += [f"![accuracy vs cost]({_rel(figs['accuracy'][0], out)})", ""]
     b = acc.get("balance") or []
     if b:
+        L += _fig(figs, "cost_balance", out)
         L += [
             f"**Packing force balance** (one jam rung, N = {acc.get('balance_n')}, p = 1e-2: jam's L-BFGS stage "
             "stopped at `ftol`, then Newton stopped after k iterations; error against the fully polished state of "
             f"the same run; default: {DEFAULTS['balance']}). The linear response refuses packings whose max net "
             "force / mean contact force exceeds 1e-7 (`system.BALANCE_THRESHOLD`).",
             "",
-            "| stage | max net force / <f> | wall, cumulative [s] | \\|ΔK/K\\| | \\|ΔG/G\\| | note |",
-            "|---|---|---|---|---|---|",
+            "| stage | max net force / <f> | wall, cumulative [s] | \\|ΔK/K\\| | \\|ΔG/G\\| | ‖Δu‖/‖u‖ point "
+            "response | note |",
+            "|---|---|---|---|---|---|---|",
         ]
         for r in b:
             L.append(
                 f"| {r['stage']} | {r['residual']:.1e} | {r['seconds']:.2f} | {_f(r['err_K'], 2)} | "
-                f"{_f(r['err_G'], 2)} | {r['note']} |"
+                f"{_f(r['err_G'], 2)} | {_f(r.get('err_u', np.nan), 2)} | {r['note']} |"
             )
         L.append("")
     s = acc.get("solver") or []
     if s:
+        L += _fig(figs, "cost_solver", out)
         L += [
             f"**Linear solver and tolerance** (moduli of one packing at p = {acc['solver_pressure']:.0e}; "
             f"error against the direct solve at 1e-12; default {DEFAULTS['solver']}; N = 1e3–1e6: "
@@ -126,6 +285,7 @@ def _accuracy_section(acc, figs, out) -> list:
         L.append("")
     fe = acc.get("fe") or []
     if fe:
+        L += _fig(figs, "cost_fe", out)
         L += [
             "**FE mesh and order** (point load in a disk against the analytic solution, relative L2 errors over "
             f"0.2 R ≤ r ≤ 0.9 R; default {DEFAULTS['fe']}).",
@@ -142,6 +302,7 @@ def _accuracy_section(acc, figs, out) -> list:
         L.append("")
     c = acc.get("cg_order") or []
     if c:
+        L += _fig(figs, "cost_cg_order", out)
         L += [
             f"**Coarse-graining quadrature** (Gauss–Legendre order of the line integral, point response at "
             f"p = {acc['fit_pressure']:.0e}, w = <d>, annulus 1–6 <d>; error of δσ against order 12; default "
@@ -156,10 +317,10 @@ def _accuracy_section(acc, figs, out) -> list:
         L.append("")
     w = acc.get("cg_width") or []
     if w:
+        L += _fig(figs, "cost_cg_width", out)
         L += [
             f"**Coarse-graining width of the point fit** (p = {acc['fit_pressure']:.0e}; the fit against the global "
-            f"moduli of the same packings; default {DEFAULTS['cg_width']}: the report's own fit, time in "
-            "provenance.json).",
+            f"moduli of the same packings; `fit_moduli`'s clamped disk; default {DEFAULTS['cg_width']}).",
             "",
             "| w [<d>] | fit wall [s] | K_fit | G_fit | \\|K_fit/K − 1\\| | \\|G_fit/G − 1\\| |",
             "|---|---|---|---|---|---|",
@@ -171,25 +332,8 @@ def _accuracy_section(acc, figs, out) -> list:
             )
             L.append(_table_row(row, bold=r["width"] == 1.0))
         L.append("")
-    e = acc.get("ensemble") or []
-    if e:
-        L += [
-            f"**Ensemble size** (p = {acc['fit_pressure']:.0e}): relative 95% half-width of the point-fit and of the "
-            "global K, G, and the fit's distance from the global moduli; fit time (the last row is the report's own "
-            "fit: its time is the fe_fit stage's in provenance.json; jam and moduli cost per realisation are there "
-            "too).",
-            "",
-            "| realisations | fit wall [s] | K_fit ± | G_fit ± | \\|K_fit/K − 1\\| | \\|G_fit/G − 1\\| | "
-            "K global ± | G global ± |",
-            "|---|---|---|---|---|---|---|---|",
-        ]
-        for r in e:
-            L.append(
-                f"| {r['realisations']} | {_f(r['fit_seconds'], 3)} | {_f(r['fit_hw_K'], 2)} | "
-                f"{_f(r['fit_hw_G'], 2)} | "
-                f"{r['fit_err_K']:.3f} | {r['fit_err_G']:.3f} | {_f(r['glob_hw_K'], 2)} | {_f(r['glob_hw_G'], 2)} |"
-            )
-        L.append("")
+    if stats:
+        L += _statistics_section(stats, figs, out, M)
     return L
 
 
@@ -293,12 +437,12 @@ def write_report(out, data, claims, figs, prov) -> Path:
     }
     L += ["## Figures", ""]
     for name, files in figs.items():
-        if name == "accuracy":
+        if name.startswith("cost_"):
             continue
         pngs = [f for f in files if f.endswith(".png")]
         L += [f"**{name}** — {cap.get(name, '')} (PDF beside each PNG)", ""]
         L += [f"![{name}]({_rel(p, out)})" for p in pngs] + [""]
-    L += _accuracy_section(data["accuracy"], figs, out)
+    L += _accuracy_section(data["accuracy"], figs, out, data.get("statistics"), M)
     L += [
         "## Reproduce",
         "",

@@ -130,6 +130,8 @@ def fit_joint_law(R, N, y) -> JointLaw:
     if ok.sum() < 2:
         raise ValueError("a joint law needs at least two finite, positive half-widths")
     lr, ln, ly = np.log(R[ok]), np.log(N[ok]), np.log(y[ok])
+    if len(np.unique(lr)) < 2:
+        raise ValueError(f"a joint law needs at least two distinct realisation counts, got {np.unique(R).tolist()}")
     if len(np.unique(ln)) > 1:
         c, h = _lstsq_ci(np.column_stack([np.ones(len(ly)), lr, ln]), ly)
         b, hb, cn, hn = c[1], h[1], c[2], h[2]
@@ -385,7 +387,10 @@ def recipes(hws, targets, bias=()) -> list:
         mine = [h for h in hws if h.observable == obs]
         if not mine:
             continue
-        law = joint_law(hws, obs)
+        try:
+            law = joint_law(hws, obs)
+        except ValueError:  # fewer than two half-widths (e.g. two realisations, one N): no law
+            continue
         words = (
             f"half-width = {law.prefactor:.3g} R^{law.exp_R:.2f} N^{law.exp_N:.2f} (R {law.R_range[0]:g}–"
             f"{law.R_range[1]:g}, N {law.N_range[0]:g}–{law.N_range[1]:g}, {law.points} points)"

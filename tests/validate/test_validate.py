@@ -94,7 +94,20 @@ def test_smoke_report_has_every_claim_with_finite_numbers(smoke):
 def test_smoke_figures_exist_as_png_and_pdf(smoke):
     out, report, _ = smoke
     figs = json.loads((out / "figures" / "figures.json").read_text())
-    for name in ("moduli", "alpha", "u_perp", "networks", "fig3a", "rings", "controls", "accuracy"):
+    for name in (
+        "moduli",
+        "alpha",
+        "u_perp",
+        "networks",
+        "fig3a",
+        "rings",
+        "controls",
+        "cost_balance",
+        "cost_solver",
+        "cost_fe",
+        "cost_cg_order",
+        "cost_realisations",
+    ):
         files = figs[name]
         assert any(f.endswith(".png") for f in files) and any(f.endswith(".pdf") for f in files), name
         for f in files:
