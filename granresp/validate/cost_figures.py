@@ -50,16 +50,14 @@ def figure_problems(fig, min_points: int = 4) -> list:
     fig.canvas.draw()
     out = []
     for k, a in enumerate(fig.axes):
-        for name, axis, lim in (("x", a.xaxis, a.get_xlim()), ("y", a.yaxis, a.get_ylim())):
+        for name, axis, lim, k in (("x", a.xaxis, a.get_xlim(), 0), ("y", a.yaxis, a.get_ylim(), 1)):
             lo, hi = min(lim), max(lim)
-            ticks = [
+            ticks = [  # labels with text, at a position inside the view
                 t
                 for t in axis.get_majorticklabels() + axis.get_minorticklabels()
-                if t.get_text().strip() and t.get_visible()
+                if t.get_text().strip() and t.get_visible() and lo <= t.get_position()[k] <= hi
             ]
-            locs = list(axis.get_majorticklocs()) + list(axis.get_minorticklocs())
-            inside = [v for v in locs if lo <= v <= hi]
-            if not ticks or not inside:
+            if not ticks:
                 out.append(f"axes {k} ({a.get_title()!r}): no tick labels on the {name} axis")
         for line in a.get_lines():
             if line.get_gid() == "knob" and len(line.get_xdata()) < min_points:
