@@ -197,7 +197,12 @@ def cg_width_study(pks, K, G, widths, n_bootstrap, n_ratio=25):
     rows = []  # fit_moduli reports K, G in the packings' unit system, that of K, G here
     for w in widths:
         t0 = time.perf_counter()
-        f = fit_moduli(pks, width=float(w), n_bootstrap=n_bootstrap, n_ratio=n_ratio)
+        try:
+            f = fit_moduli(pks, width=float(w), n_bootstrap=n_bootstrap, n_ratio=n_ratio)
+        except ValueError as exc:  # e.g. an empty fitting annulus for a wide kernel in a small cell
+            nan = float("nan")
+            rows.append(dict(width=float(w), seconds=nan, err_K=nan, err_G=nan, K=nan, G=nan, note=str(exc)))
+            continue
         dt = time.perf_counter() - t0
         rows.append(
             dict(
@@ -316,7 +321,7 @@ def accuracy_study(M, glob, loc, folder, runner=None) -> dict:
         K, G = float(np.mean(e["K"])), float(np.mean(e["G"]))
         nb = 50
         if not smoke:  # each width is one more point fit (FE solves): too slow for the test suite
-            widths = [0.5, 0.75, 1.0, 1.5, 2.0]
+            widths = [0.5, 0.75, 1.0, 1.25, 1.5]  # 2 <d> leaves no fitting annulus at N = 500
             run(
                 "cg_width",
                 dict(p=p, x=[q.positions for q in pks], widths=widths, nb=nb),

@@ -322,13 +322,13 @@ def _accuracy_section(acc, figs, out, stats=None, M=None) -> list:
             f"**Coarse-graining width of the point fit** (p = {acc['fit_pressure']:.0e}; the fit against the global "
             f"moduli of the same packings; `fit_moduli`'s clamped disk; default {DEFAULTS['cg_width']}).",
             "",
-            "| w [<d>] | fit wall [s] | K_fit | G_fit | \\|K_fit/K − 1\\| | \\|G_fit/G − 1\\| |",
-            "|---|---|---|---|---|---|",
+            "| w [<d>] | fit wall [s] | K_fit | G_fit | \\|K_fit/K − 1\\| | \\|G_fit/G − 1\\| | note |",
+            "|---|---|---|---|---|---|---|",
         ]
         for r in w:
             row = (
-                f"{r['width']:g} | {_f(r['seconds'], 3)} | {r['K']:.4g} | {r['G']:.4g} | "
-                f"{r['err_K']:.3f} | {r['err_G']:.3f}"
+                f"{r['width']:g} | {_f(r['seconds'], 3)} | {_f(r['K'], 4)} | {_f(r['G'], 4)} | "
+                f"{_f(r['err_K'], 3)} | {_f(r['err_G'], 3)} | {_c(r.get('note', ''))}"
             )
             L.append(_table_row(row, bold=r["width"] == 1.0))
         L.append("")
