@@ -38,6 +38,9 @@ def _default(ax, x, y, first=True):
 
 def _finish(fig, path):
     for a in fig.axes:
+        for axis, lim, setter in ((a.xaxis, a.get_xlim(), a.set_xscale), (a.yaxis, a.get_ylim(), a.set_yscale)):
+            if axis.get_scale() == "log" and max(lim) / min(lim) < 10:  # under a decade: linear ticks read better
+                setter("linear")
         a.grid(True, which="major", alpha=0.3)
         if a.get_legend_handles_labels()[0]:
             a.legend(fontsize=7)

@@ -132,11 +132,12 @@ def _recipes_section(stats, M) -> list:
         + " | finite-size bias at N | note |",
         "|---|---|---|---|---|" + "---|" * len(WORKERS) + "---|---|",
     ]
+    laws = {o: joint_law(hws, o) for o in {r.observable for r in rec}}
     for r in rec:
         L.append(
             f"| {OBS_WORDS[r.observable]} | {r.target:g} | {r.n} | {r.realisations} | {_f(r.cpu_seconds)} | "
             + " | ".join(_f(r.cpu_seconds / k) for k in WORKERS)
-            + f" | {_f(r.bias, 2)} | {'extrapolated' if r.extrapolated else ''} |"
+            + f" | {_f(r.bias, 2)} | {_note(r, laws)} |"
         )
     L += ["", "Laws used:", ""]
     for o in TARGETS:
@@ -144,6 +145,16 @@ def _recipes_section(stats, M) -> list:
         if w:
             L.append(f"- {OBS_WORDS[o]}: {w}")
     return L + [""]
+
+
+def _note(r, laws) -> str:
+    """Extrapolation, and a law whose R exponent excludes the central limit's −1/2 (then not to be trusted far)."""
+    out = ["extrapolated"] if r.extrapolated else []
+    jl = laws[r.observable]
+    lo, hi = jl.exp_R_ci
+    if not (np.isfinite(lo) and lo <= -0.5 <= hi):
+        out.append(f"R exponent {jl.exp_R:.2f} {_ci2(jl.exp_R_ci)} excludes −1/2: law unreliable")
+    return "; ".join(out)
 
 
 def _answer(rec, obs, target):
