@@ -26,7 +26,8 @@ def _pos(v):
 def _knob(ax, x, y, label, fmt="o-", **kw):
     x, y = np.asarray(x, float), np.asarray(y, float)
     ok = np.isfinite(x) & np.isfinite(y) & (y > 0) & (x > 0)
-    (line,) = ax.plot(x[ok], y[ok], fmt, label=label, ms=5, **kw)
+    o = np.argsort(x[ok], kind="stable")  # a line through the points in the order of the abscissa
+    (line,) = ax.plot(x[ok][o], y[ok][o], fmt, label=label, ms=5, **kw)
     line.set_gid("knob")
     return line
 
