@@ -23,13 +23,14 @@ lowest (negative) mode of the dynamical matrix, and the caller relaxes again.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..core.cell import centred_images
+from ..core.cell import centred_images, neighbour_pairs
 from ..core.contacts import Contacts, balance_floor, find_contacts, residual_forces
 from ..core.errors import JammingError, UnstablePackingError
 from ..core.packing import Packing
@@ -60,6 +61,44 @@ class _RattlersStuck(Exception):
     """Rattlers could not be freed: the state is not near a minimum yet."""
 
 
+class _Neighbourhood:
+    """Contacts of the moving rattlers only: ``find_contacts`` on them and their neighbours.
+
+    A pass of :func:`free_rattlers` needs the contacts that touch a rattler, and after the first
+    pass only a few rattlers (the pinched ones) still move; searching the whole packing at each
+    pass cost 0.27 s at N = 1e5 (200 passes when a rattler stays pinched). ``core`` are the
+    rattlers that may move; the subset holds them and every particle within ``2 R_max + margin``
+    of one, and is rebuilt when a core particle has moved ``margin / 2`` since, or a rattler
+    outside the core would move. Since only core rattlers move, every contact that touches a
+    moving rattler lies in the subset; the contacts come in the same order as from the whole
+    packing (pairs sorted by index, the subset in increasing index), so the passes make the same
+    moves bit for bit.
+    """
+
+    def __init__(self, state, margin):
+        self.state, self.margin = state, margin
+        self.core = np.zeros(len(state.radii), bool)
+        self.sub = None
+
+    def build(self, add):
+        """Add the particles ``add`` (indices) to the core and search their neighbourhood afresh."""
+        st = self.state
+        self.core[add] = True
+        i, j, _ = neighbour_pairs(st.x, st.cell, 2.0 * float(st.radii.max()) + self.margin)
+        near = self.core[i] | self.core[j]
+        mask = self.core.copy()
+        mask[i[near]] = mask[j[near]] = True
+        self.sub = np.flatnonzero(mask)
+        self.x_built = st.x[self.core].copy()
+
+    def contacts(self):
+        st = self.state
+        if (np.sqrt(((st.x[self.core] - self.x_built) ** 2).sum(axis=1)) > 0.5 * self.margin).any():
+            self.build(np.zeros(0, int))
+        c = find_contacts(st.x[self.sub], st.radii[self.sub], st.cell, st.law)
+        return dataclasses.replace(c, i=self.sub[c.i], j=self.sub[c.j])
+
+
 def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_passes: int = 200) -> Contacts:
     """Move rattlers (mask) out of every overlap, in place, so they carry no force.
 
@@ -67,7 +106,8 @@ def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_pa
     overlapping after ``max_passes``.
     Each pass moves every rattler so as to clear its overlaps plus a margin of
     1e-9 <R> (least squares over its contacts); non-rattlers do not move. Returns the
-    contacts after the moves (searched afresh).
+    contacts after the moves (searched afresh in the whole packing; during the passes only
+    around the moving rattlers, :class:`_Neighbourhood`).
     """
     n = len(state.radii)
     margin = 1e-9 * float(state.radii.mean())
@@ -75,26 +115,38 @@ def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_pa
     rng = np.random.default_rng(12345)  # fixed: jam stays reproducible
     rmean = float(state.radii.mean())
     x_start = state.x.copy()
+    near = _Neighbourhood(state, 0.25 * rmean)
     for pass_ in range(max_passes):
-        touch = rattler[c.i] | rattler[c.j]
-        if not touch.any():
-            return c
-        cc = c.select(touch)
-        # per rattler, the least-squares move with n_c . dx = -(delta_c + margin) for
-        # every overlapping neighbour (u_c the unit vector towards it): one step
-        # clears a wedge of two contacts, which a sum of pushes only approaches
-        own = np.r_[cc.i, cc.j]
-        towards = np.r_[cc.n, -cc.n]
-        need = np.r_[cc.delta, cc.delta] + margin
-        sel = rattler[own]
-        own, towards, need = own[sel], towards[sel], need[sel]
+        while True:
+            touch = rattler[c.i] | rattler[c.j]
+            if not touch.any():
+                if near.sub is None:
+                    return c
+                c = find_contacts(state.x, state.radii, state.cell, law)
+                touch = rattler[c.i] | rattler[c.j]
+                if not touch.any():
+                    return c
+                near.sub = None  # not expected (the subset holds every such contact): search everything
+            cc = c.select(touch)
+            # per rattler, the least-squares move with n_c . dx = -(delta_c + margin) for
+            # every overlapping neighbour (u_c the unit vector towards it): one step
+            # clears a wedge of two contacts, which a sum of pushes only approaches
+            own = np.r_[cc.i, cc.j]
+            towards = np.r_[cc.n, -cc.n]
+            need = np.r_[cc.delta, cc.delta] + margin
+            sel = rattler[own]
+            own, towards, need = own[sel], towards[sel], need[sel]
+            movers = np.unique(own)
+            if near.sub is None or near.core[movers].all():
+                break
+            near.build(movers)  # a rattler outside the core would move: its whole neighbourhood first
+            c = near.contacts()
         A = np.zeros((n, 2, 2))
         b = np.zeros((n, 2))
         for a_ in range(2):
             b[:, a_] = -np.bincount(own, need * towards[:, a_], n)
             for b_ in range(2):
                 A[:, a_, b_] = np.bincount(own, towards[:, a_] * towards[:, b_], n)
-        movers = np.unique(own)
         Am = A[movers] + 1e-9 * np.eye(2)[None]
         dx = np.zeros((n, 2))
         # 2x2 solves written out (Cramer), not LAPACK: the same bits on every machine
@@ -123,8 +175,10 @@ def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_pa
             late = np.zeros(n, bool)
             late[movers] = True
             dx[late] += rng.normal(size=(int(late.sum()), 2)) * np.sqrt(worst[late] * rmean)[:, None]
+        if near.sub is None:
+            near.build(movers)
         state.x += dx
-        c = find_contacts(state.x, state.radii, state.cell, law)
+        c = near.contacts()
     state.x = x_start  # leave the state as it was: the caller relaxes further
     raise _RattlersStuck
 
