@@ -1,0 +1,67 @@
+"""Newton's helpers: the rattlers' moves out of their overlaps."""
+
+import sys
+
+import ensembles as E
+import numpy as np
+
+import granresp
+from granresp.core.contacts import find_contacts
+from granresp.core.laws import make_law
+from granresp.core.rattlers import find_rattlers
+from granresp.jamming.state import EnthalpyState
+
+newton_mod = sys.modules["granresp.jamming.newton"]
+
+
+class _WholeSearch(newton_mod._Neighbourhood):
+    """The reference: every pass searches the whole packing."""
+
+    def build(self, add):
+        self.core[add] = True
+        self.sub = np.arange(len(self.state.radii))
+
+    def contacts(self):
+        st = self.state
+        return find_contacts(st.x, st.radii, st.cell, st.law)
+
+
+def _pushed_rattlers(seed):
+    """A jammed packing whose rattlers are pushed into their nearest neighbour (overlap ~1e-3 <d>)."""
+    pk = granresp.jam(1000, 1e-3, seed=seed)
+    x = np.array(pk.positions)
+    cell = np.diag(pk.box)
+    radii = np.asarray(pk.radii)
+    ratt = np.flatnonzero(pk.rattlers)
+    assert len(ratt) >= 5
+    for k in ratt:
+        d = x - x[k]
+        d -= np.round(d / np.diag(cell)) * np.diag(cell)
+        r = np.sqrt((d**2).sum(axis=1))
+        r[k] = np.inf
+        m = int(np.argmin(r - radii))
+        gap = r[m] - radii[m] - radii[k]
+        x[k] += (gap + 2e-3 * radii.mean()) * d[m] / r[m]
+    state = EnthalpyState(x=x, scale=1.0, cell0=cell, radii=radii, law=make_law("hertz"), pressure=1.0, fixed_box=True)
+    return state, np.asarray(pk.rattlers)
+
+
+def test_free_rattlers_searching_around_the_movers_moves_as_a_whole_search(monkeypatch, seed_set):
+    for seed in E.seeds([0, 1], seed_set):
+        state, rattler = _pushed_rattlers(seed)
+        c0 = find_contacts(state.x, state.radii, state.cell, state.law)
+        assert (rattler[c0.i] | rattler[c0.j]).sum() >= 5  # the pushes made overlaps to clear
+        near = EnthalpyState(**{**state.__dict__, "x": state.x.copy()})
+        c_near = newton_mod.free_rattlers(near, c0, rattler)
+        with monkeypatch.context() as m:
+            m.setattr(newton_mod, "_Neighbourhood", _WholeSearch)
+            whole = EnthalpyState(**{**state.__dict__, "x": state.x.copy()})
+            c_whole = newton_mod.free_rattlers(whole, c0, rattler)
+        assert np.array_equal(near.x, whole.x)
+        assert not np.array_equal(near.x, state.x)
+        assert not (rattler[c_near.i] | rattler[c_near.j]).any()
+        assert np.array_equal(c_near.i, c_whole.i) and np.array_equal(c_near.j, c_whole.j)
+        # the rattlers found afresh are still those moved (non-rattlers never move)
+        back = ~rattler
+        assert np.array_equal(near.x[back], state.x[back])
+        assert find_rattlers(c_near.i, c_near.j, c_near.n, len(state.radii))[rattler].all()
