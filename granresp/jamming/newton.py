@@ -242,6 +242,9 @@ def _box_hessian(c, dof, E, pA):
 #: above this many particle unknowns Newton's steps are solved by AMG-preconditioned CG instead of a
 #: sparse LU (whose fill at N = 1e6 particles would need ~9 GB)
 NEWTON_DIRECT_MAX = 400_000
+#: Newton gives up (and restores its starting state) when the residual has grown this many times
+#: (measured: validation/benchmarks/RESULTS.md, section 'Newton at N = 1e5: the ordering of the LU')
+NEWTON_GROWTH = 10.0
 #: relative residual of Newton's AMG-CG solves
 NEWTON_AMG_TOL = 1e-10
 
@@ -485,6 +488,7 @@ def newton(
     n = len(state.radii)
     state.x = centred_images(state.x, state.cell)  # halves the float64 floor (exact shift)
     c = _all_contacts(state)
+    entry = state.x.copy(), state.scale, state.cell0.copy()
     history = []
     converged = False
     it = 0
@@ -508,6 +512,11 @@ def newton(
         history.append(_relative_residual(state, c, g[~rattler], W))
         if history[-1] <= max(rtol, 1.5 * _balance_floor(state, c)):
             converged = True
+            break
+        if len(history) > 1 and history[-1] > NEWTON_GROWTH * history[0]:
+            # not in the basin of a minimum yet (H indefinite there): the damped steps wander
+            # uphill in the residual; back to where the first-order stage stopped, which goes on
+            state.x, state.scale, state.cell0 = (a.copy() if isinstance(a, np.ndarray) else a for a in entry)
             break
         found = _pinned_backbone(c, rattler)
         if found is None:

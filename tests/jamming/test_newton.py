@@ -65,3 +65,27 @@ def test_free_rattlers_searching_around_the_movers_moves_as_a_whole_search(monke
         back = ~rattler
         assert np.array_equal(near.x[back], state.x[back])
         assert find_rattlers(c_near.i, c_near.j, c_near.n, len(state.radii))[rattler].all()
+
+
+def test_newton_that_loses_ground_gives_back_the_state_it_was_given(monkeypatch, seed_set):
+    """A residual grown past NEWTON_GROWTH x its start ends Newton with the backbone it was given.
+
+    With the factor 0 the rule fires at the second residual, after one step; the backbone must come
+    back as it was (the caller's first-order stage goes on from where it stopped).
+    """
+    from granresp.core.cell import centred_images
+
+    state, rattler = _pushed_rattlers(E.seeds([0], seed_set)[0])
+    # and the backbone off balance
+    state.x[~rattler] += (
+        1e-7 * state.radii.mean() * np.random.default_rng(0).standard_normal((int((~rattler).sum()), 2))
+    )
+    start = centred_images(state.x, state.cell)
+    monkeypatch.setattr(newton_mod, "NEWTON_GROWTH", 0.0)
+    info = newton_mod.newton(state)
+    assert not info.converged and len(info.history) == 2  # one step taken, then given back
+    # the backbone as given; the rattlers are moved out of their overlaps once more on the way out
+    assert np.array_equal(state.x[~rattler], start[~rattler])
+    monkeypatch.setattr(newton_mod, "NEWTON_GROWTH", 10.0)
+    info = newton_mod.newton(state)  # the same state polishes (the pushed rattlers freed, the backbone balanced)
+    assert info.converged and not np.array_equal(state.x, start)
