@@ -104,7 +104,7 @@ from .common import (
     weights,
 )
 
-__all__ = ["PointFit", "fit_moduli", "annulus_offsets"]
+__all__ = ["PointFit", "fit_moduli", "annulus_offsets", "fit_fields", "ratio_model", "refit", "ensemble_fields"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -351,6 +351,118 @@ def fit_moduli(
     fields = tuple(fields)
     if not fields or any(f not in ("stress", "displacement") for f in fields):
         raise ValueError(f"fields must be a non-empty subset of ('stress', 'displacement'), got {fields!r}")
+    ef = ensemble_fields(
+        packings,
+        force,
+        width,
+        clamp_radius,
+        r_min=r_min,
+        r_edge=r_edge,
+        spacing=spacing,
+        mesh_size=mesh_size,
+        solver=solver,
+        boundary=boundary,
+        boundary_offset=boundary_offset,
+    )
+    mean, err = ensemble_average(ef.per)
+
+    # single-threaded BLAS: SuperLU's small dense calls run slower with threads
+    with threadpool_limits(limits=1, user_api="blas"):
+        res = fit_fields(
+            ef.S,
+            ef.U,
+            ef.offsets,
+            ef.problem,
+            ef.force,
+            ef.pressure,
+            fields=fields,
+            ratio_range=ratio_range,
+            n_ratio=n_ratio,
+            n_bootstrap=n_bootstrap,
+            seed=seed,
+            translate=ef.periodic if translate is None else bool(translate),
+        )
+    units = ef.units
+    return PointFit(
+        mean=mean,
+        stderr=err,
+        offsets=ef.offsets,
+        clamp_radius=ef.clamp_radius,
+        width=ef.width,
+        r_min=ef.r_min,
+        r_max=ef.r_max,
+        pressure=ef.pressure / units.stress,
+        realisations=len(ef.per),
+        fitted=fields,
+        boundary=boundary,
+        units=units,
+        **reduce_moduli(res, units.stress, ("K", "G", "K_phys", "G_phys", "K_ci", "G_ci", "bootstrap")),
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class EnsembleFields:
+    """Per-realisation coarse-grained point responses of an ensemble and its continuum twin.
+
+    Attributes
+    ----------
+    per : list of Fields
+        Each realisation's fields at ``offsets`` (internal units).
+    S, U : (n, M*4), (n, M*2)
+        The same stacked: stress changes (internal stress) and displacements (internal length).
+    offsets : (M, 2)
+        Field points relative to the loaded grain (internal length).
+    problem : continuum.PointLoadProblem or continuum.PeriodicPointLoadProblem
+        The twin (not yet solved).
+    force : (2,)
+        Point force (internal force).
+    pressure : float
+        Mean pressure of the realisations (internal stress).
+    width, clamp_radius, r_min, r_max : float
+        As :class:`PointFit` (internal length; ``clamp_radius`` NaN for periodic).
+    periodic : bool
+    units : UnitSystem
+    """
+
+    per: list
+    S: np.ndarray
+    U: np.ndarray
+    offsets: np.ndarray
+    problem: object
+    force: np.ndarray
+    pressure: float
+    width: float
+    clamp_radius: float
+    r_min: float
+    r_max: float
+    periodic: bool
+    units: UnitSystem
+
+
+def ensemble_fields(
+    packings,
+    force=(0.0, -1.0),
+    width=None,
+    clamp_radius=None,
+    *,
+    r_min=None,
+    r_edge=None,
+    spacing=None,
+    mesh_size=None,
+    solver="auto",
+    boundary="clamped",
+    boundary_offset=None,
+) -> EnsembleFields:
+    """The point responses of :func:`fit_moduli`, coarse-grained, and its twin, before any fit.
+
+    Parameters as :func:`fit_moduli` (same defaults). With :func:`ratio_model` and :func:`refit`
+    a study refits subsets of the realisations without recomputing responses or FE solves.
+
+    Returns
+    -------
+    EnsembleFields
+    """
+    packings, solver = ensemble_arguments(packings, solver, 0)
     F = np.asarray(force, float)
     if F.shape != (2,) or not np.all(np.isfinite(F)) or not np.any(F):
         raise ValueError(f"force must be a finite, non-zero 2-vector, got {force!r}")
@@ -384,12 +496,9 @@ def fit_moduli(
         c = default_particle(pk)
         load = PointForce(particle=c, force=tuple(F), boundary=boundary, clamp_radius=None if periodic else rc)
         per.append(fields_around(pk, respond(pk, load, solver=solver), c, offsets, width=w, kernel="gaussian"))
-    mean, err = ensemble_average(per)
     S = np.stack([f.dstress.reshape(-1) for f in per])
     U = np.stack([f.displacement.reshape(-1) for f in per])
     p_mean = float(np.mean([pk.pressure for pk in packings]))
-
-    # single-threaded BLAS: SuperLU's small dense calls run slower with threads
     with threadpool_limits(limits=1, user_api="blas"):
         if periodic:
             problem = continuum.PeriodicPointLoadProblem(tuple(box), mesh_size=mesh_size, smear=w)
@@ -397,36 +506,7 @@ def fit_moduli(
             problem = continuum.PointLoadProblem(
                 rc + twin_offset(packings, boundary_offset), mesh_size=mesh_size, smear=w
             )
-        res = fit_fields(
-            S,
-            U,
-            offsets,
-            problem,
-            F,
-            p_mean,
-            fields=fields,
-            ratio_range=ratio_range,
-            n_ratio=n_ratio,
-            n_bootstrap=n_bootstrap,
-            seed=seed,
-            translate=periodic if translate is None else bool(translate),
-        )
-    units = ensemble_units(packings)
-    return PointFit(
-        mean=mean,
-        stderr=err,
-        offsets=offsets,
-        clamp_radius=rc,
-        width=w,
-        r_min=rmin,
-        r_max=rmax,
-        pressure=p_mean / units.stress,
-        realisations=len(per),
-        fitted=fields,
-        boundary=boundary,
-        units=units,
-        **reduce_moduli(res, units.stress, ("K", "G", "K_phys", "G_phys", "K_ci", "G_ci", "bootstrap")),
-    )
+    return EnsembleFields(per, S, U, offsets, problem, F, p_mean, w, rc, rmin, rmax, periodic, ensemble_units(packings))
 
 
 def fit_fields(
@@ -443,6 +523,7 @@ def fit_fields(
     n_bootstrap=200,
     seed=0,
     translate=False,
+    model=None,
 ) -> dict:
     """The fit itself, on per-realisation fields (see module docstring).
 
@@ -461,6 +542,11 @@ def fit_fields(
     translate : bool
         Fit a uniform translation of the displacement too (periodic twins: the discrete and
         FE zero-mean gauges differ).
+    model : optional
+        The twin's fields on the K/G grid, :func:`ratio_model` of the same ``problem``, ``offsets``
+        and ``force`` (then ``ratio_range`` and ``n_ratio`` are not used): a prebuilt model saves
+        its ``n_ratio`` FE solves when the same fields are refitted many times (subsets of the
+        realisations); the result is the same as building it here.
 
     Returns
     -------
@@ -469,24 +555,13 @@ def fit_fields(
     F = np.asarray(force, float)
     p_mean = float(pressure)
     n = len(S)
-    s_d, u_d = S.mean(axis=0), U.mean(axis=0)
-    ws = weights(s_d, S.std(axis=0, ddof=1) / np.sqrt(n) if n > 1 else None, n)
-    wu = weights(u_d, U.std(axis=0, ddof=1) / np.sqrt(n) if n > 1 else None, n)
-    model = _RatioModel(problem, offsets, F, np.linspace(*np.log(ratio_range), n_ratio))
-    use_s, use_u = "stress" in fields, "displacement" in fields
-    lr, a, t = _best(model, s_d, u_d, ws, wu, use_s, use_u, p_mean, translate)
+    if model is None:
+        model = ratio_model(problem, offsets, F, ratio_range, n_ratio)
+    core = _fit_core(S, U, model, p_mean, fields, n_bootstrap, seed, translate, misfits=True)
+    s_d, u_d, lr, a, t, boot, boot_misfit = (
+        core[k] for k in ("s_d", "u_d", "lr", "a", "t", "bootstrap", "boot_misfit")
+    )
     rho, G_phys = float(np.exp(lr)), 1.0 / a
-    rng = np.random.default_rng(seed)
-    boot = np.full((n_bootstrap if n > 1 else 0, 2), np.nan)
-    boot_misfit = np.full((len(boot), 2), np.nan)  # stress, displacement
-    for b in range(len(boot)):
-        idx = rng.integers(0, n, n)
-        sb, ub = S[idx].mean(axis=0), U[idx].mean(axis=0)
-        lrb, ab, tb = _best(model, sb, ub, ws, wu, use_s, use_u, p_mean, translate)
-        boot[b] = (np.exp(lrb) / ab - p_mean / 2, 1.0 / ab + p_mean / 2)
-        fs = model.sig(lrb) - p_mean * ab * model.tr1(lrb)
-        fu = ab * model.u1(lrb) + (np.tile(np.asarray(tb, float), len(offsets)) if translate else 0.0)
-        boot_misfit[b] = (np.linalg.norm(sb - fs) / np.linalg.norm(sb), np.linalg.norm(ub - fu) / np.linalg.norm(ub))
     q = expanded_percentiles(n)
     ci = np.percentile(boot, q, axis=0) if len(boot) else np.full((2, 2), np.nan)
     ci_misfit = np.percentile(boot_misfit, q, axis=0) if len(boot) else np.full((2, 2), np.nan)
@@ -524,4 +599,88 @@ def fit_fields(
         fe_stress=fe_s,
         fe_displacement=fe_u,
         bootstrap=boot,
+    )
+
+
+def ratio_model(problem, offsets, force, ratio_range=(0.5, 1000.0), n_ratio=15):
+    """The FE fields of the twin at ``offsets`` on a log grid of ``K/G`` (``n_ratio`` FE solves).
+
+    Parameters
+    ----------
+    problem : continuum.PointLoadProblem or continuum.PeriodicPointLoadProblem
+    offsets : (M, 2)
+        Field points (internal length).
+    force : (2,)
+        Point force (internal force).
+    ratio_range, n_ratio :
+        As :func:`fit_moduli`.
+
+    Returns
+    -------
+    The model :func:`fit_fields` and :func:`refit` take as ``model=``.
+    """
+    return _RatioModel(problem, offsets, np.asarray(force, float), np.linspace(*np.log(ratio_range), n_ratio))
+
+
+def _fit_core(S, U, model, p_mean, fields, n_bootstrap, seed, translate, misfits):
+    """Best fit of the mean fields and its bootstrap over realisations (``fit_fields`` without the FE output)."""
+    n = len(S)
+    s_d, u_d = S.mean(axis=0), U.mean(axis=0)
+    ws = weights(s_d, S.std(axis=0, ddof=1) / np.sqrt(n) if n > 1 else None, n)
+    wu = weights(u_d, U.std(axis=0, ddof=1) / np.sqrt(n) if n > 1 else None, n)
+    use_s, use_u = "stress" in fields, "displacement" in fields
+    lr, a, t = _best(model, s_d, u_d, ws, wu, use_s, use_u, p_mean, translate)
+    rng = np.random.default_rng(seed)
+    boot = np.full((n_bootstrap if n > 1 else 0, 2), np.nan)
+    boot_misfit = np.full((len(boot), 2), np.nan)  # stress, displacement
+    for b in range(len(boot)):
+        idx = rng.integers(0, n, n)
+        sb, ub = S[idx].mean(axis=0), U[idx].mean(axis=0)
+        lrb, ab, tb = _best(model, sb, ub, ws, wu, use_s, use_u, p_mean, translate)
+        boot[b] = (np.exp(lrb) / ab - p_mean / 2, 1.0 / ab + p_mean / 2)
+        if misfits:
+            fs = model.sig(lrb) - p_mean * ab * model.tr1(lrb)
+            fu = ab * model.u1(lrb) + (np.tile(np.asarray(tb, float), len(model.offsets)) if translate else 0.0)
+            boot_misfit[b] = (
+                np.linalg.norm(sb - fs) / np.linalg.norm(sb),
+                np.linalg.norm(ub - fu) / np.linalg.norm(ub),
+            )
+    return dict(s_d=s_d, u_d=u_d, lr=lr, a=a, t=t, bootstrap=boot, boot_misfit=boot_misfit)
+
+
+def refit(S, U, model, pressure, *, fields=("stress", "displacement"), n_bootstrap=200, seed=0, translate=False):
+    """K and G of per-realisation fields on a prebuilt ``model``, with their bootstrap (no FE solve).
+
+    The moduli, and the bootstrap samples bit for bit, that :func:`fit_fields` gives for the same
+    arguments and seed, without its residuals and FE output; for refitting subsets of an ensemble.
+
+    Parameters
+    ----------
+    S : (n, M*4)
+        Coarse-grained stress changes (internal stress), as :func:`fit_fields`.
+    U : (n, M*2)
+        Coarse-grained displacements (internal length).
+    model :
+        :func:`ratio_model` of the twin.
+    pressure : float
+        Prestress ``p`` (internal stress).
+    fields, n_bootstrap, seed, translate :
+        As :func:`fit_fields`.
+
+    Returns
+    -------
+    dict
+        ``K``, ``G``, ``K_phys``, ``G_phys`` (internal stress), ``ratio``, ``bootstrap`` ``(B, 2)``
+        samples of ``(K, G)`` (internal stress; ``B = 0`` for one realisation).
+    """
+    p = float(pressure)
+    c = _fit_core(np.asarray(S), np.asarray(U), model, p, tuple(fields), int(n_bootstrap), seed, translate, False)
+    rho, G_phys = float(np.exp(c["lr"])), 1.0 / c["a"]
+    return dict(
+        K=rho * G_phys - p / 2,
+        G=G_phys + p / 2,
+        K_phys=rho * G_phys,
+        G_phys=G_phys,
+        ratio=rho,
+        bootstrap=c["bootstrap"],
     )
