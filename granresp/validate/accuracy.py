@@ -14,6 +14,11 @@ error it leaves against a tighter reference and the wall time:
   error of the coarse-grained stress change against order 12.
 * ``cg_width`` — coarse-graining width of the point fit; ``|K_fit/K − 1|``,
   ``|G_fit/G − 1|`` against the global moduli of the same packings.
+* ``pointfit_R`` — not a knob: the point fit of the report (periodic, as the
+  scene's ``point_force`` load) refitted on random subsets of the realisations
+  (:func:`granresp.validate.studies.pointfit_subsamples`; responses and FE solves
+  done once), for the half-width of K and G against realisations in
+  :mod:`granresp.validate.studies`. Its times are CPU seconds of this process.
 
 The statistics (realisations, N) and finite-size studies are in
 :mod:`granresp.validate.studies`; the figures in :mod:`granresp.validate.cost_figures`.
@@ -30,6 +35,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 import continuum
 from continuum import analytic
@@ -38,7 +44,8 @@ from ..coarse.fields import fields_around
 from ..core.errors import GranrespError
 from ..core.laws import make_law
 from ..core.packing import Packing
-from ..fit.point import annulus_offsets, fit_moduli
+from ..fit.common import modulus_unit
+from ..fit.point import annulus_offsets, ensemble_fields, fit_moduli, ratio_model
 from ..jamming.newton import newton
 from ..jamming.protocol import make_radii, relax
 from ..jamming.state import EnthalpyState
@@ -47,6 +54,7 @@ from ..response.moduli import elastic_moduli
 from ..response.quasistatic import respond
 from ..workflow.cache import Cache, stage_key
 from ..workflow.fingerprint import function_fingerprint
+from .studies import SIZES, pointfit_subsamples
 
 DEFAULTS = {
     "balance": "Newton to 1e-10 or 5x the float64 floor",
@@ -217,6 +225,39 @@ def cg_width_study(pks, K, G, widths, n_bootstrap, n_ratio=25):
     return rows
 
 
+#: the point force of the report's point fit (scenes/validate_hertz.toml, load "point_force")
+POINT_LOAD = dict(force=(0.0, -1.0), boundary="periodic")
+
+
+def pointfit_R_study(pks, n_subsets, n_boot, n_ratio=15, sizes=SIZES):
+    """Point-fit K and G refitted on subsets of the realisations ``pks`` (one pressure).
+
+    The per-realisation fields and the twin's ``n_ratio`` FE solves are computed once
+    (:func:`granresp.fit.point.ensemble_fields`, :func:`granresp.fit.point.ratio_model`);
+    then :func:`granresp.validate.studies.pointfit_subsamples`. Returns its dict plus
+    ``stress_unit`` (the packings' stress unit, internal stress), ``unit`` (its name), ``points`` (field points M),
+    and CPU seconds of this process: ``cpu_fields`` (responses and coarse-graining),
+    ``cpu_model`` (FE solves), ``cpu_total`` (everything).
+    """
+    t0 = time.process_time()
+    ef = ensemble_fields(pks, POINT_LOAD["force"], boundary=POINT_LOAD["boundary"])
+    t1 = time.process_time()
+    with threadpool_limits(limits=1, user_api="blas"):  # as fit_moduli: SuperLU's small dense calls
+        model = ratio_model(ef.problem, ef.offsets, ef.force, n_ratio=int(n_ratio))
+        t2 = time.process_time()
+        res = pointfit_subsamples(ef.S, ef.U, model, ef.pressure, sizes, n_subsets, n_boot, translate=ef.periodic)
+    res.update(
+        stress_unit=float(ef.units.stress),
+        unit=modulus_unit(ef.units),
+        points=int(len(ef.offsets)),
+        realisations=len(pks),
+        cpu_fields=float(t1 - t0),
+        cpu_model=float(t2 - t1),
+        cpu_total=float(time.process_time() - t0),
+    )
+    return res
+
+
 def annulus_quadrature(r0: float, r1: float, nr: int = 40, nt: int = 256):
     """Gauss-Legendre (radius) x trapezoid (angle) quadrature of the annulus ``r0 <= r <= r1``.
 
@@ -280,6 +321,7 @@ STUDIES = {
     "cg_order": cg_order_study,
     "cg_width": cg_width_study,
     "fe": fe_study,
+    "pointfit_R": pointfit_R_study,
 }
 
 
@@ -328,6 +370,14 @@ def accuracy_study(M, glob, loc, folder, runner=None) -> dict:
                 lambda: cg_width_study(pks, K, G, widths, nb),
             )
         out["fit_pressure"] = p
+        if not smoke and len(pks) >= 2:  # the point fit's half-width against realisations, at the same p
+            ns, nbp, nr = 6, 40, M.n_ratio or 15
+            run(
+                "pointfit_R",
+                dict(p=p, x=[q.positions for q in pks], ns=ns, nb=nbp, n_ratio=nr, load=POINT_LOAD),
+                lambda: pointfit_R_study(pks, ns, nbp, nr),
+            )
+            out["pointfit_R"] = dict(out["pointfit_R"], pressure=p)
     run(
         "fe",
         dict(series={str(k): v for k, v in (FE_SMOKE if smoke else FE_SERIES).items()}),

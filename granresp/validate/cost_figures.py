@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..plot.figures import save_figure, subplots
-from .studies import joint_law
+from .studies import all_halfwidths, joint_law
 
 FLOOR = 1e-16  # an error of exactly 0 (identical floats) is drawn here, and said so on the axis
 
@@ -199,14 +199,21 @@ def cg_width_figure(rows, pressure, path):
 
 
 # ---------------------------------------------------------------- statistics
-NAMES = {"K_exp": "K exponent a", "G_exp": "G exponent b", "ring_plateau": "ring plateau (relative)"}
+NAMES = {
+    "K_exp": "K exponent a",
+    "G_exp": "G exponent b",
+    "ring_plateau": "ring plateau (relative)",
+    "K_fit": "point-fit K (relative)",
+    "G_fit": "point-fit G (relative)",
+}
+RELATIVE = ("ring_plateau", "K_fit", "G_fit")  # half-widths relative to the value (dimensionless)
 
 
 def realisations_figure(stats, default_R, path):
     """95% half-width against realisations (top) and CPU seconds (bottom), per N, with the fitted laws."""
-    hws = list(stats["halfwidths"]) + ([stats["plateau"]] if stats.get("plateau") else [])
+    hws = all_halfwidths(stats)
     obs = [o for o in NAMES if any(h.observable == o for h in hws)]
-    fig, ax = subplots(2, len(obs), figsize=(5 * len(obs), 8), squeeze=False)
+    fig, ax = subplots(2, len(obs), figsize=(4.6 * len(obs), 8), squeeze=False)
     for j, o in enumerate(obs):
         mine = sorted((h for h in hws if h.observable == o), key=lambda h: h.n)
         first = True
@@ -223,14 +230,18 @@ def realisations_figure(stats, default_R, path):
                 _default(ax[0, j], default_R, h.median[i], first)
                 _default(ax[1, j], h.cpu_seconds[i], h.median[i], first)
                 first = False
-        ax[0, j].set_xlabel("realisations R per pressure")
-        ax[1, j].set_xlabel("CPU seconds (R × CPU of one realisation at every pressure)")
-        unit = "" if o == "ring_plateau" else " (exponent units)"
+        one_p = np.isfinite(mine[0].pressure)  # an observable of one pressure (the plateau has none set)
+        ax[0, j].set_xlabel("realisations R" + ("" if one_p else " per pressure"))
+        ax[1, j].set_xlabel(
+            "CPU seconds (R × CPU of one realisation" + (")" if one_p else " at every pressure)"), fontsize=8
+        )
+        unit = "" if o in RELATIVE else " (exponent units)"
         for a in ax[:, j]:
             a.set_xscale("log")
             a.set_yscale("log")
             a.set_ylabel(f"95% half-width, {NAMES[o]}{unit}")
-        ax[0, j].set_title(f"{NAMES[o]}: half-width ∝ R^b (b = −1/2: central limit)", fontsize=9)
+        where = f" (p = {mine[0].pressure:.0e})" if one_p else ""
+        ax[0, j].set_title(f"{NAMES[o]}{where}: half-width ∝ R^b\n(b = −1/2: central limit)", fontsize=9)
     return _finish(fig, path)
 
 

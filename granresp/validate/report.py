@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .accuracy import DEFAULTS
-from .studies import joint_law, recipes
+from .studies import all_halfwidths, joint_law, recipes
 
 
 def _f(x, nd=3):
@@ -79,12 +79,20 @@ def _table_row(row: str, bold: bool) -> str:
 
 
 #: the recipes' targets: 95% half-widths (exponent units; relative for the ring plateau)
-TARGETS = {"K_exp": (0.03, 0.01, 0.003), "G_exp": (0.05, 0.03, 0.01), "ring_plateau": (0.2, 0.1, 0.05)}
+TARGETS = {
+    "K_exp": (0.03, 0.01, 0.003),
+    "G_exp": (0.05, 0.03, 0.01),
+    "ring_plateau": (0.2, 0.1, 0.05),
+    "K_fit": (0.05, 0.02, 0.01),
+    "G_fit": (0.05, 0.02, 0.01),
+}
 WORKERS = (8, 32)  # the recipes' Dask workers (wall = CPU / k)
 OBS_WORDS = {
     "K_exp": "K exponent a (K ~ p^a)",
     "G_exp": "G exponent b (G ~ p^b)",
     "ring_plateau": "ring plateau h r²/A (relative)",
+    "K_fit": "point-fit K (relative)",
+    "G_fit": "point-fit G (relative)",
 }
 
 
@@ -99,7 +107,7 @@ def _ci2(ci, nd=2) -> str:
 
 def _recipes_section(stats, M) -> list:
     """The recipes table: read from the fitted statistics laws (granresp.validate.studies.recipes)."""
-    hws = list(stats["halfwidths"]) + ([stats["plateau"]] if stats.get("plateau") else [])
+    hws = all_halfwidths(stats)
     rec = recipes(hws, TARGETS, stats["bias"])
     if not rec:
         return []
@@ -117,6 +125,15 @@ def _recipes_section(stats, M) -> list:
         "at that N).",
         "",
     ]
+    if stats.get("pointfit"):
+        h = stats["pointfit"][0]
+        L += [
+            f"Point-fit K and G (relative half-widths): one pressure, p = {h.pressure:.0e}, and one N = {h.n} — "
+            "the local ensemble of the point fit; R: realisations at that pressure, CPU: R × the CPU seconds of "
+            "one realisation of that ensemble (its scene: jam and every local stage). Their law is fitted over "
+            "R at that N only, and says nothing of other N or pressures.",
+            "",
+        ]
     best = _answer(rec, "K_exp", 0.01)
     if best is not None:
         L += [
@@ -167,7 +184,7 @@ def _answer(rec, obs, target):
 
 
 def _statistics_section(stats, figs, out, M) -> list:
-    hws = list(stats["halfwidths"]) + ([stats["plateau"]] if stats.get("plateau") else [])
+    hws = all_halfwidths(stats)
     L = [
         "### Statistics: precision against realisations",
         "",
@@ -185,6 +202,8 @@ def _statistics_section(stats, figs, out, M) -> list:
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for h in hws:
+        if h.observable in ("K_fit", "G_fit"):  # their own table: their value has a unit
+            continue
         for k, R in enumerate(h.realisations):
             law = h.law
             L.append(
@@ -197,6 +216,7 @@ def _statistics_section(stats, figs, out, M) -> list:
                 )
             )
     L.append("")
+    L += _pointfit_table(stats)
     if "cost_sizes" in figs:
         L += [
             "### Statistics: precision against N",
@@ -238,6 +258,42 @@ def _statistics_section(stats, figs, out, M) -> list:
             )
         L.append("")
     return L
+
+
+def _pointfit_table(stats) -> list:
+    """The point-fit K and G against realisations (granresp.validate.studies.pointfit_subsamples)."""
+    pf, raw = stats.get("pointfit"), stats.get("pointfit_study") or {}
+    if not pf:
+        return []
+    unit = raw.get("unit", "the packings' unit")
+    L = [
+        f"**Point-fit K and G** (`granresp.fit.fit_moduli`, periodic, as the report's point fit; N = {pf[0].n}, "
+        f"p = {pf[0].pressure:.0e}, {raw.get('realisations', '?')} realisations). The responses and the "
+        "twin's FE solves are computed once (`granresp.fit.point.ensemble_fields`, `ratio_model`); each subset "
+        f"of R realisations is refitted (`refit`) with a bootstrap of {raw.get('n_boot', '?')} resamples "
+        "(weights: the subset's own standard errors); half-width as above, relative to the fit on all "
+        "realisations. Cost of this study (CPU seconds of this process, the run that computed it): "
+        f"responses and coarse-graining {_f(raw.get('cpu_fields', np.nan))} s, FE model "
+        f"{_f(raw.get('cpu_model', np.nan))} s, one refit with its bootstrap {_f(raw.get('cpu_per_fit', np.nan))} s "
+        f"× {raw.get('fits', '?')} refits; total {_f(raw.get('cpu_total', np.nan))} s.",
+        "",
+        f"| modulus | N | p | value [{unit}] | R | relative half-width | quartiles | CPU [s] | fitted b [95% CI] | "
+        "−1/2 in CI |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for h in pf:
+        for k, R in enumerate(h.realisations):
+            law = h.law
+            L.append(
+                f"| {OBS_WORDS[h.observable]} | {h.n} | {h.pressure:.0e} | {h.value:.4g} | {R} | {h.median[k]:.2g} | "
+                f"{h.q25[k]:.2g}–{h.q75[k]:.2g} | {_f(h.cpu_seconds[k])} | "
+                + (
+                    f"{law.exponent:.2f} {_ci2(law.exponent_ci)} | {'yes' if law.contains(-0.5) else 'no'} |"
+                    if (law is not None and k == 0)
+                    else " | |"
+                )
+            )
+    return L + [""]
 
 
 def _accuracy_section(acc, figs, out, stats=None, M=None) -> list:

@@ -575,7 +575,7 @@ def run_validation(mode: str = "quick", out="validation/report", scheduler=None,
     if loc and M.n_local != M.n_global:
         series[M.n_local] = loc
     series = {n: s for n, s in series.items() if sum(p >= P_MIN for p in s) >= 2}
-    stats = statistics_study(series, loc, quick=M.name == "smoke") if series else None
+    stats = statistics_study(series, loc, quick=M.name == "smoke", pointfit=acc.get("pointfit_R")) if series else None
 
     say("claims, figures, report")
     data = dict(

@@ -37,11 +37,13 @@ Pure functions returning frozen dataclasses; figures in :mod:`granresp.validate.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
 from scipy import stats as _st
 
+from ..fit.point import refit
 from .claims import ring_summary
 
 #: realisations tried by the subsample studies (those up to the ensemble's size; the size itself)
@@ -160,8 +162,9 @@ def subsample_halfwidths(groups, boot, sizes=SIZES, n_subsets=24, n_boot=200, se
     groups : sequence of int
         Realisations per pressure.
     boot : callable
-        ``boot(subsets, n_boot, rng) -> (n_boot,) samples`` of the statistic: ``subsets`` is one
-        index array (into the group's realisations) per group; each sample resamples them.
+        ``boot(subsets, n_boot, rng) -> (n_boot,) samples`` of the statistic, or ``(n_boot, k)``
+        samples of ``k`` statistics from the same resamples: ``subsets`` is one index array (into
+        the group's realisations) per group; each sample resamples them.
     sizes : sequence of int
         ``R`` tried (those ``2 <= R <= min(groups)``; ``min(groups)`` itself is always added).
     n_subsets, n_boot, seed :
@@ -171,7 +174,7 @@ def subsample_halfwidths(groups, boot, sizes=SIZES, n_subsets=24, n_boot=200, se
     -------
     R, rms, q25, q75 : arrays
         Realisations, the root-mean-square 95% half-width over subsets and its quartiles
-        (statistic's unit; module docstring).
+        (statistic's unit; module docstring); ``(len(R), k)`` for ``k`` statistics.
     """
     groups = [int(g) for g in groups]
     if not groups or min(groups) < 2:
@@ -180,18 +183,25 @@ def subsample_halfwidths(groups, boot, sizes=SIZES, n_subsets=24, n_boot=200, se
     Rs = sorted({int(r) for r in sizes if 2 <= r <= rmax} | {rmax})
     rng = np.random.default_rng(seed)
     med, q25, q75 = [], [], []
+    k = None  # statistics per sample (None: one, the samples are 1-D)
     for R in Rs:
         hw = []
         for _ in range(n_subsets if R < max(groups) else 1):
             sub = [rng.choice(g, R, replace=False) for g in groups]
             s = np.asarray(boot(sub, n_boot, rng), float)
-            s = s[np.isfinite(s)]
-            if len(s) >= 2:
-                hw.append(Z95 * np.std(s, ddof=1) * np.sqrt(R / (R - 1)))
-        hw = np.asarray(hw) if hw else np.array([np.nan])
-        med.append(np.sqrt(np.mean(hw**2)))
-        q25.append(np.percentile(hw, 25))
-        q75.append(np.percentile(hw, 75))
+            if s.ndim == 1:
+                s = s[np.isfinite(s)]
+                if len(s) >= 2:
+                    hw.append(Z95 * np.std(s, ddof=1) * np.sqrt(R / (R - 1)))
+            else:  # k statistics of the same resamples: drop a resample where any is not finite
+                k = s.shape[1]
+                s = s[np.all(np.isfinite(s), axis=1)]
+                if len(s) >= 2:
+                    hw.append(Z95 * np.std(s, axis=0, ddof=1) * np.sqrt(R / (R - 1)))
+        hw = np.asarray(hw) if hw else np.full((1,) if k is None else (1, k), np.nan)
+        med.append(np.sqrt(np.mean(hw**2, axis=0)))
+        q25.append(np.percentile(hw, 25, axis=0))
+        q75.append(np.percentile(hw, 75, axis=0))
     return np.array(Rs), np.array(med), np.array(q25), np.array(q75)
 
 
@@ -239,13 +249,71 @@ def plateau_boot(rings, clamp_radius):
     return boot
 
 
+def pointfit_boot(S, U, model, pressure, translate=False, fields=("stress", "displacement")):
+    """``boot`` of the point-fit ``(K, G)`` of one pressure's realisations: ``(n_boot, 2)`` samples.
+
+    Each call refits the subset ``S[idx]``, ``U[idx]`` on the prebuilt twin ``model``
+    (:func:`granresp.fit.point.refit`; the weights are the subset's own standard errors, as a fit
+    of those realisations alone would have) and returns its bootstrap samples (internal stress).
+    """
+
+    def boot(sub, n_boot, rng):
+        (idx,) = sub
+        seed = int(rng.integers(2**63))
+        r = refit(S[idx], U[idx], model, pressure, fields=fields, n_bootstrap=n_boot, seed=seed, translate=translate)
+        return r["bootstrap"]
+
+    return boot
+
+
+def pointfit_subsamples(S, U, model, pressure, sizes=SIZES, n_subsets=6, n_boot=40, seed=0, translate=False) -> dict:
+    """Half-widths of the point-fit K and G against realisations, relative to the fit on all of them.
+
+    Parameters
+    ----------
+    S, U : (n, M*4), (n, M*2)
+        Per-realisation coarse-grained fields (:func:`granresp.fit.point.ensemble_fields`).
+    model :
+        The twin on the K/G grid (:func:`granresp.fit.point.ratio_model`), built once.
+    pressure : float
+        Mean prestress of the realisations (internal stress).
+    sizes, n_subsets, n_boot, seed :
+        As :func:`subsample_halfwidths`.
+    translate : bool
+        As :func:`granresp.fit.point.fit_fields` (True for a periodic twin).
+
+    Returns
+    -------
+    dict
+        ``R``; ``K``, ``G``: the fits on all realisations (internal stress); ``K_rms``, ``K_q25``,
+        ``K_q75``, ``G_rms``, ... : relative half-widths (dimensionless); ``fits``: refits done;
+        ``cpu_per_fit``: CPU seconds of one refit with its bootstrap of ``n_boot``, this process.
+    """
+    S, U = np.asarray(S, float), np.asarray(U, float)
+    full = refit(S, U, model, pressure, n_bootstrap=0, translate=translate)
+    value = np.array([full["K"], full["G"]])
+    t0 = time.process_time()
+    R, rms, q25, q75 = subsample_halfwidths(
+        [len(S)], pointfit_boot(S, U, model, pressure, translate), sizes, n_subsets, n_boot, seed
+    )
+    cpu = time.process_time() - t0
+    fits = sum(n_subsets if r < len(S) else 1 for r in R)
+    out = dict(R=R, K=float(value[0]), G=float(value[1]), fits=int(fits), n_boot=int(n_boot))
+    for j, name in enumerate(("K", "G")):
+        v = abs(value[j])
+        out[f"{name}_rms"], out[f"{name}_q25"], out[f"{name}_q75"] = rms[:, j] / v, q25[:, j] / v, q75[:, j] / v
+    out["cpu_per_fit"] = float(cpu / fits)
+    return out
+
+
 # ---------------------------------------------------------------- the studies
 @dataclass(frozen=True)
 class HalfWidths:
     """Half-width of one observable's 95% interval against realisations, at one ``N``.
 
     ``value``: the observable on all realisations; ``relative``: half-widths are relative to it;
-    ``cpu_per_realisation``: CPU seconds of one realisation at every pressure the observable uses.
+    ``cpu_per_realisation``: CPU seconds of one realisation at every pressure the observable uses;
+    ``pressure``: the one pressure of an observable of one pressure (NaN: over pressures).
     """
 
     observable: str
@@ -258,6 +326,7 @@ class HalfWidths:
     relative: bool
     cpu_per_realisation: float
     law: PowerLaw | None
+    pressure: float = float("nan")
 
     @property
     def cpu_seconds(self) -> np.ndarray:
@@ -319,6 +388,38 @@ def plateau_halfwidths(e, n, sizes=SIZES, n_subsets=12, n_boot=100, seed=0) -> H
     law = fit_power_law(R[ok], med[ok]) if len(np.unique(R[ok])) >= 2 else None
     return HalfWidths(
         "ring_plateau", int(n), R, med, lo, hi, value, True, float(e.get("cpu_per_realisation", np.nan)), law
+    )
+
+
+#: the point-fit moduli of the studies: name -> key of pointfit_subsamples
+POINTFIT = {"K_fit": "K", "G_fit": "G"}
+
+
+def pointfit_halfwidths(res, n, pressure, cpu_per_realisation) -> list:
+    """:class:`HalfWidths` of the point-fit K and G (:data:`POINTFIT`) from :func:`pointfit_subsamples`.
+
+    ``res``: its result; ``n``: particles per packing; ``pressure``: the ensemble's (reduced);
+    ``cpu_per_realisation``: CPU seconds of one realisation of that ensemble. The value is in
+    the unit of ``res`` (internal stress); the half-widths are relative.
+    """
+    out = []
+    R = np.asarray(res["R"])
+    for name, k in POINTFIT.items():
+        med, lo, hi = (np.asarray(res[f"{k}_{q}"], float) for q in ("rms", "q25", "q75"))
+        ok = np.isfinite(med) & (med > 0)
+        law = fit_power_law(R[ok], med[ok]) if len(np.unique(R[ok])) >= 2 else None
+        out.append(
+            HalfWidths(name, int(n), R, med, lo, hi, float(res[k]), True, float(cpu_per_realisation), law, pressure)
+        )
+    return out
+
+
+def all_halfwidths(stats) -> list:
+    """Every :class:`HalfWidths` of a :func:`statistics_study` result (exponents, plateau, point fit)."""
+    return (
+        list(stats["halfwidths"])
+        + ([stats["plateau"]] if stats.get("plateau") else [])
+        + list(stats.get("pointfit") or [])
     )
 
 
@@ -391,10 +492,19 @@ def recipes(hws, targets, bias=()) -> list:
             law = joint_law(hws, obs)
         except ValueError:  # fewer than two half-widths (e.g. two realisations, one N): no law
             continue
-        words = (
-            f"half-width = {law.prefactor:.3g} R^{law.exp_R:.2f} N^{law.exp_N:.2f} (R {law.R_range[0]:g}–"
-            f"{law.R_range[1]:g}, N {law.N_range[0]:g}–{law.N_range[1]:g}, {law.points} points)"
-        )
+        if law.N_range[0] == law.N_range[1]:  # one N: no N dependence was measured
+            n1, p1 = law.N_range[0], mine[0].pressure
+            words = (
+                f"half-width = {law(1.0, n1):.3g} R^{law.exp_R:.2f} (R {law.R_range[0]:g}–{law.R_range[1]:g}, "
+                f"{law.points} points), at N = {n1:g}"
+                + (f" and p = {p1:.0e}" if np.isfinite(p1) else "")
+                + " only (one N measured: the law says nothing of other N)"
+            )
+        else:
+            words = (
+                f"half-width = {law.prefactor:.3g} R^{law.exp_R:.2f} N^{law.exp_N:.2f} (R {law.R_range[0]:g}–"
+                f"{law.R_range[1]:g}, N {law.N_range[0]:g}–{law.N_range[1]:g}, {law.points} points)"
+            )
         for t in tgts:
             for h in sorted(mine, key=lambda h: h.n):
                 R = max(2, int(np.ceil(law.realisations_for(t, h.n))))
@@ -413,11 +523,15 @@ def recipes(hws, targets, bias=()) -> list:
     return out
 
 
-def statistics_study(series, loc=None, p_min=P_MIN, plateau_pressure=1e-2, quick=False) -> dict:
+def statistics_study(series, loc=None, p_min=P_MIN, plateau_pressure=1e-2, quick=False, pointfit=None) -> dict:
     """Every statistics/systematics study of the cost section.
 
     ``series``: ``{N: {pressure: data}}``; ``loc``: the local ensemble ``{pressure: data}`` (rings),
     ``plateau_pressure`` the pressure of the ring plateau (nearest one). ``quick``: fewer subsets.
+    ``pointfit``: the point-fit subsamples of the local ensemble (:func:`pointfit_subsamples`'s
+    result with ``pressure``, the local ensemble's key it was computed at; computed and cached by
+    :mod:`granresp.validate.accuracy`, since it needs the packings); its K and G in the
+    packings' unit with ``K``, ``G`` divided by ``stress_unit``.
     """
     ns, nb = (8, 100) if quick else (24, 200)
     hws = exponent_halfwidths(series, p_min, n_subsets=ns, n_boot=nb)
@@ -428,4 +542,11 @@ def statistics_study(series, loc=None, p_min=P_MIN, plateau_pressure=1e-2, quick
             h = plateau_halfwidths(loc[p], loc[p]["n"], n_subsets=ns // 2, n_boot=nb // 2)
             out["plateau"] = h
             out["plateau_pressure"] = p
+    if loc and pointfit and pointfit.get("pressure") in loc:
+        p = pointfit["pressure"]
+        e = loc[p]
+        res = dict(pointfit, K=pointfit["K"] / pointfit["stress_unit"], G=pointfit["G"] / pointfit["stress_unit"])
+        out["pointfit"] = pointfit_halfwidths(res, e["n"], p, float(e.get("cpu_per_realisation", np.nan)))
+        out["pointfit_pressure"] = p
+        out["pointfit_study"] = pointfit
     return out
