@@ -371,7 +371,10 @@ def accuracy_study(M, glob, loc, folder, runner=None) -> dict:
             )
         out["fit_pressure"] = p
         if not smoke and len(pks) >= 2:  # the point fit's half-width against realisations, at the same p
-            ns, nbp, nr = 6, 40, M.n_ratio or 15
+            # a refit's cost grows with the field points (~ N): fewer subsets and resamples for the
+            # full mode's N = 1e4 keep the study to a few CPU minutes (the report states its cost)
+            ns, nbp = (6, 40) if pks[0].n <= 2000 else (4, 30)
+            nr = M.n_ratio or 15
             run(
                 "pointfit_R",
                 dict(p=p, x=[q.positions for q in pks], ns=ns, nb=nbp, n_ratio=nr, load=POINT_LOAD),

@@ -156,6 +156,15 @@ def _recipes_section(stats, M) -> list:
             + " | ".join(_f(r.cpu_seconds / k) for k in WORKERS)
             + f" | {_f(r.bias, 2)} | {_note(r, laws)} |"
         )
+    norec = sorted({h.observable for h in hws if h.observable in TARGETS} - {r.observable for r in rec})
+    if norec:
+        L += [
+            "",
+            "No recipe for "
+            + ", ".join(OBS_WORDS[o] for o in norec)
+            + ": the fitted half-width does not fall with R over the realisations measured (too few to see the "
+            "law; statistics table below).",
+        ]
     L += ["", "Laws used:", ""]
     for o in TARGETS:
         w = next((r.law for r in rec if r.observable == o), None)

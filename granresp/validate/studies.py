@@ -481,6 +481,8 @@ def recipes(hws, targets, bias=()) -> list:
     Exponents use the joint law over ``R`` and ``N`` (:func:`joint_law`); the realisations at each
     measured ``N`` are ``ceil`` of the law's ``R`` (at least 2); CPU seconds are ``R`` times that
     ``N``'s CPU per realisation. ``bias``: :class:`Exponent` rows (their bias at each ``N``).
+    An observable whose fitted half-width does not fall with ``R`` (too few realisations to
+    see the law) gets no rows.
     """
     b = {(e.observable, e.n): e.bias for e in bias}
     out = []
@@ -491,6 +493,8 @@ def recipes(hws, targets, bias=()) -> list:
         try:
             law = joint_law(hws, obs)
         except ValueError:  # fewer than two half-widths (e.g. two realisations, one N): no law
+            continue
+        if not law.exp_R < 0:  # the half-width did not fall over the measured R: no recipe from it
             continue
         if law.N_range[0] == law.N_range[1]:  # one N: no N dependence was measured
             n1, p1 = law.N_range[0], mine[0].pressure
