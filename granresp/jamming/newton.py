@@ -242,7 +242,7 @@ def _box_hessian(c, dof, E, pA):
 #: above this many particle unknowns Newton's steps are solved by AMG-preconditioned CG instead of a
 #: sparse LU (whose fill at N = 1e6 particles would need ~9 GB)
 NEWTON_DIRECT_MAX = 400_000
-#: Newton gives up (and restores its starting state) when the residual has grown this many times
+#: ``jam``'s Newton gives up (and restores its starting state) when the residual has grown this many times
 #: (measured: validation/benchmarks/RESULTS.md, section 'Newton at N = 1e5: the ordering of the LU')
 NEWTON_GROWTH = 10.0
 #: relative residual of Newton's AMG-CG solves
@@ -431,7 +431,13 @@ def escape_saddle(state: EnthalpyState) -> bool:
 
 
 def newton(
-    state: EnthalpyState, *, rtol: float = 1e-15, max_iter: int = 50, roundoff_test: str = "l2", pinched: str = "stop"
+    state: EnthalpyState,
+    *,
+    rtol: float = 1e-15,
+    max_iter: int = 50,
+    roundoff_test: str = "l2",
+    pinched: str = "stop",
+    give_up: float = np.inf,
 ) -> NewtonResult:
     """Polish ``state`` in place by Newton–Raphson on the enthalpy.
 
@@ -470,6 +476,12 @@ def newton(
         in the system Newton solves, so the damped steps move it with the rest
         (the chain buckles out). ``jam`` uses ``"backbone"`` only as a last resort.
         (measured: validation/benchmarks/RESULTS.md, section 'Newton: pinched rattler chains')
+    give_up : float
+        Stop when the residual has grown this many times its start, with the backbone given back
+        as it was (default inf: never). ``jam`` passes ``NEWTON_GROWTH`` where its first-order
+        stage can still go on (it converged to its tolerance); there the damped steps of an
+        indefinite Hessian only wander. Where the first-order stage stalled, Newton's wandering
+        is what finds the minimum, so it is left to wander.
 
     Returns
     -------
@@ -513,7 +525,7 @@ def newton(
         if history[-1] <= max(rtol, 1.5 * _balance_floor(state, c)):
             converged = True
             break
-        if len(history) > 1 and history[-1] > NEWTON_GROWTH * history[0]:
+        if len(history) > 1 and history[-1] > give_up * history[0]:
             # not in the basin of a minimum yet (H indefinite there): the damped steps wander
             # uphill in the residual; back to where the first-order stage stopped, which goes on
             state.x, state.scale, state.cell0 = (a.copy() if isinstance(a, np.ndarray) else a for a in entry)

@@ -41,7 +41,7 @@ from ..core.laws import make_law
 from ..core.packing import Packing
 from .fire import fire
 from .lbfgs import lbfgs
-from .newton import escape_saddle, negative_modes, newton
+from .newton import NEWTON_GROWTH, escape_saddle, negative_modes, newton
 from .state import EnthalpyState, reduce_cell
 
 __all__ = [
@@ -229,7 +229,9 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
                 state, law, ftol=ftol, max_steps=max_steps - steps, progress=progress, label=label, minimizer=minimizer
             )
             steps += finfo.steps
-            ninfo = newton(state)
+            # where the first-order stage reached its tolerance and can go on, a Newton that loses
+            # ground hands back at once; where it stalled, Newton is left to wander to the minimum
+            ninfo = newton(state, give_up=NEWTON_GROWTH if finfo.converged else np.inf)
             # "converged" by Newton's own (looser) test is not enough: go on until the
             # acceptance below holds
             good = ninfo.residual <= max(BALANCE_TOL, FLOOR_FACTOR * ninfo.floor)

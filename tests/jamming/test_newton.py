@@ -4,6 +4,7 @@ import sys
 
 import ensembles as E
 import numpy as np
+import pytest
 
 import granresp
 from granresp.core.contacts import find_contacts
@@ -67,8 +68,8 @@ def test_free_rattlers_searching_around_the_movers_moves_as_a_whole_search(monke
         assert find_rattlers(c_near.i, c_near.j, c_near.n, len(state.radii))[rattler].all()
 
 
-def test_newton_that_loses_ground_gives_back_the_state_it_was_given(monkeypatch, seed_set):
-    """A residual grown past NEWTON_GROWTH x its start ends Newton with the backbone it was given.
+def test_newton_that_loses_ground_gives_back_the_state_it_was_given(seed_set):
+    """A residual grown past ``give_up`` x its start ends Newton with the backbone it was given.
 
     With the factor 0 the rule fires at the second residual, after one step; the backbone must come
     back as it was (the caller's first-order stage goes on from where it stopped).
@@ -81,11 +82,27 @@ def test_newton_that_loses_ground_gives_back_the_state_it_was_given(monkeypatch,
         1e-7 * state.radii.mean() * np.random.default_rng(0).standard_normal((int((~rattler).sum()), 2))
     )
     start = centred_images(state.x, state.cell)
-    monkeypatch.setattr(newton_mod, "NEWTON_GROWTH", 0.0)
-    info = newton_mod.newton(state)
+    info = newton_mod.newton(state, give_up=0.0)
     assert not info.converged and len(info.history) == 2  # one step taken, then given back
     # the backbone as given; the rattlers are moved out of their overlaps once more on the way out
     assert np.array_equal(state.x[~rattler], start[~rattler])
-    monkeypatch.setattr(newton_mod, "NEWTON_GROWTH", 10.0)
-    info = newton_mod.newton(state)  # the same state polishes (the pushed rattlers freed, the backbone balanced)
+    # the same state polishes (the pushed rattlers freed, the backbone balanced)
+    info = newton_mod.newton(state, give_up=newton_mod.NEWTON_GROWTH)
     assert info.converged and not np.array_equal(state.x, start)
+
+
+def test_jam_balances_where_the_first_order_stage_stalls_and_newton_must_wander(monkeypatch):
+    """Harmonic N = 1000, p = 1e-5, seed 5: L-BFGS stalls at a residual of 7.7e-5 and only Newton's
+    wandering (its residual first growing) reaches the minimum; giving up there leaves it unbalanced.
+
+    Regression for the validation run in which every Newton call gave up on growth (and this jam
+    failed); jam is the same on every machine, so the seed is one fixed case, not a statistic.
+    """
+    protocol = sys.modules["granresp.jamming.protocol"]
+    pk = granresp.jam(1000, 1e-5, law="overlap", alpha=2.0, seed=5)
+    assert pk.relative_residual <= max(1e-10, 5 * pk.balance_floor)
+    # the control: Newton giving up on growth everywhere fails on this jam
+    newton = protocol.newton
+    monkeypatch.setattr(protocol, "newton", lambda state, **kw: newton(state, **{**kw, "give_up": 10.0}))
+    with pytest.raises(granresp.JammingError, match="could not balance"):
+        granresp.jam(1000, 1e-5, law="overlap", alpha=2.0, seed=5)
