@@ -11,6 +11,7 @@ recorded (wall seconds for the numerical knobs, CPU seconds for the statistics).
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from ..plot.figures import save_figure, subplots
 from .studies import all_halfwidths, joint_law
@@ -42,6 +43,12 @@ def _finish(fig, path):
         for axis, lim, setter in ((a.xaxis, a.get_xlim(), a.set_xscale), (a.yaxis, a.get_ylim(), a.set_yscale)):
             if axis.get_scale() == "log" and max(lim) / min(lim) < 10:  # under a decade: linear ticks read better
                 setter("linear")
+            elif axis.get_scale() == "log" and max(lim) / min(lim) < 100:
+                # one to two decades: plain labels at 1, 2, 5 x 10^k (the default labels every minor tick
+                # as "3 x 10^0", and they overlap)
+                axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+                axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+                axis.set_minor_formatter(NullFormatter())
         a.grid(True, which="major", alpha=0.3)
         if a.get_legend_handles_labels()[0]:
             a.legend(fontsize=7)

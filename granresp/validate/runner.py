@@ -49,6 +49,7 @@ from ..response.local import default_clamp_radius
 from ..response.moduli import strain_stability
 from ..workflow import stages as workflow_stages
 from ..workflow.cache import Cache
+from ..workflow.fingerprint import function_fingerprint
 from ..workflow.planner import plan
 from ..workflow.runner import run_scene
 from ..workflow.scene import SCENES, parse_scene
@@ -591,14 +592,17 @@ def run_validation(mode: str = "quick", out="validation/report", scheduler=None,
         failures=R.failures,
     )
     claims = compute_claims(data)
-    # figures are a pure function of the cached results: redraw them only when a stage ran,
-    # so a rerun recomputes nothing (drawing time: validation/benchmarks/RESULTS.md,
-    # section 'Validation modes: wall time')
+    # figures are a pure function of the cached results and the figure code: redraw them only when
+    # a stage ran or that code changed, so a rerun recomputes nothing (drawing time:
+    # validation/benchmarks/RESULTS.md, section 'Validation modes: wall time')
     index = out / "figures" / "figures.json"
-    figs = json.loads(index.read_text()) if index.exists() and not R.executed else None
+    stamp, code = out / "figures" / "code.json", function_fingerprint(make_figures)
+    same_code = stamp.exists() and json.loads(stamp.read_text()).get("make_figures") == code
+    figs = json.loads(index.read_text()) if index.exists() and not R.executed and same_code else None
     if figs is None or not all(Path(f).exists() for fs in figs.values() for f in fs):
         figs = make_figures(data, out / "figures")
         index.write_text(json.dumps(figs, indent=1))
+        stamp.write_text(json.dumps({"make_figures": code}))
     seconds = time.perf_counter() - t0
     # every run that built this folder: the first one (from scratch) is the cost of the report
     old = out / "provenance.json"
