@@ -370,10 +370,10 @@ def accuracy_study(M, glob, loc, folder, runner=None) -> dict:
                 lambda: cg_width_study(pks, K, G, widths, nb),
             )
         out["fit_pressure"] = p
-        if not smoke and len(pks) >= 2:  # the point fit's half-width against realisations, at the same p
-            # a refit's cost grows with the field points (~ N): fewer subsets and resamples for the
-            # full mode's N = 1e4 keep the study to a few CPU minutes (the report states its cost)
-            ns, nbp = (6, 40) if pks[0].n <= 2000 else (4, 30)
+        if not smoke and len(pks) >= 6:  # the point fit's half-width against realisations, at the same p
+            # subsets of up to half the realisations (studies.pointfit_subsamples): >= 6 for two sizes;
+            # a refit without bootstrap is one fit, so 24 subsets a size stay within CPU seconds
+            ns, nbp = 24, 0
             nr = M.n_ratio or 15
             run(
                 "pointfit_R",

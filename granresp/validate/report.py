@@ -163,9 +163,7 @@ def _recipes_section(stats, M) -> list:
             "No recipe for "
             + ", ".join(OBS_WORDS[o] for o in norec)
             + ": the fitted half-width does not fall with R over the realisations measured (statistics table "
-            "below), so no law can be read from it. For the point fit this is a defect of the study, not a "
-            "property of the fit: each subset's refit weights the field points by that subset's own standard "
-            "errors, which can make a few realisations look as precise as many; not yet resolved.",
+            "below), so no law can be read from it.",
         ]
     L += ["", "Laws used:", ""]
     for o in TARGETS:

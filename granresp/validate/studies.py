@@ -249,25 +249,18 @@ def plateau_boot(rings, clamp_radius):
     return boot
 
 
-def pointfit_boot(S, U, model, pressure, translate=False, fields=("stress", "displacement")):
-    """``boot`` of the point-fit ``(K, G)`` of one pressure's realisations: ``(n_boot, 2)`` samples.
-
-    Each call refits the subset ``S[idx]``, ``U[idx]`` on the prebuilt twin ``model``
-    (:func:`granresp.fit.point.refit`; the weights are the subset's own standard errors, as a fit
-    of those realisations alone would have) and returns its bootstrap samples (internal stress).
-    """
-
-    def boot(sub, n_boot, rng):
-        (idx,) = sub
-        seed = int(rng.integers(2**63))
-        r = refit(S[idx], U[idx], model, pressure, fields=fields, n_bootstrap=n_boot, seed=seed, translate=translate)
-        return r["bootstrap"]
-
-    return boot
-
-
 def pointfit_subsamples(S, U, model, pressure, sizes=SIZES, n_subsets=6, n_boot=40, seed=0, translate=False) -> dict:
     """Half-widths of the point-fit K and G against realisations, relative to the fit on all of them.
+
+    The spread of the estimator itself: ``n_subsets`` random subsets of ``R`` realisations (without
+    replacement) are each refitted (:func:`granresp.fit.point.refit`, no bootstrap), and the 95%
+    half-width at ``R`` is ``1.96 x`` their standard deviation, divided by the finite-pool factor
+    ``sqrt((n - R) / (n - 1))`` (subsets drawn from ``n`` realisations vary less than independent
+    ensembles of ``R``), for ``R <= n / 2`` (beyond, the factor makes it noise). A bootstrap *within*
+    each subset is not used: the refit weights its field points by that subset's own standard
+    errors, which made a few realisations look as precise as many (the first version of this study:
+    half-widths rising with ``R``). Quartiles: the standard deviation's own sampling spread
+    (``1 -/+ 0.674 / sqrt(2 (m - 1))`` for ``m`` subsets).
 
     Parameters
     ----------
@@ -277,8 +270,10 @@ def pointfit_subsamples(S, U, model, pressure, sizes=SIZES, n_subsets=6, n_boot=
         The twin on the K/G grid (:func:`granresp.fit.point.ratio_model`), built once.
     pressure : float
         Mean prestress of the realisations (internal stress).
-    sizes, n_subsets, n_boot, seed :
-        As :func:`subsample_halfwidths`.
+    sizes, n_subsets, seed :
+        Subset sizes (those ``<= n / 2`` are used), subsets per size, seed.
+    n_boot :
+        Kept for the cache key's sake (unused: no bootstrap).
     translate : bool
         As :func:`granresp.fit.point.fit_fields` (True for a periodic twin).
 
@@ -287,22 +282,32 @@ def pointfit_subsamples(S, U, model, pressure, sizes=SIZES, n_subsets=6, n_boot=
     dict
         ``R``; ``K``, ``G``: the fits on all realisations (internal stress); ``K_rms``, ``K_q25``,
         ``K_q75``, ``G_rms``, ... : relative half-widths (dimensionless); ``fits``: refits done;
-        ``cpu_per_fit``: CPU seconds of one refit with its bootstrap of ``n_boot``, this process.
+        ``cpu_per_fit``: CPU seconds of one refit, this process.
     """
     S, U = np.asarray(S, float), np.asarray(U, float)
+    n = len(S)
     full = refit(S, U, model, pressure, n_bootstrap=0, translate=translate)
     value = np.array([full["K"], full["G"]])
+    Rs = np.array([r for r in sizes if 2 <= r <= n // 2], int)
+    if not len(Rs) or n_subsets < 3:
+        raise ValueError(f"the point-fit study needs >= 4 realisations and >= 3 subsets, got {n} and {n_subsets}")
+    rng = np.random.default_rng(seed)
     t0 = time.process_time()
-    R, rms, q25, q75 = subsample_halfwidths(
-        [len(S)], pointfit_boot(S, U, model, pressure, translate), sizes, n_subsets, n_boot, seed
-    )
+    half = np.zeros((len(Rs), 2))
+    for k, R in enumerate(Rs):
+        fits = []
+        for _ in range(n_subsets):
+            idx = np.sort(rng.choice(n, R, replace=False))
+            r = refit(S[idx], U[idx], model, pressure, n_bootstrap=0, translate=translate)
+            fits.append((r["K"], r["G"]))
+        half[k] = 1.96 * np.std(np.array(fits), axis=0, ddof=1) / np.sqrt((n - R) / (n - 1))
     cpu = time.process_time() - t0
-    fits = sum(n_subsets if r < len(S) else 1 for r in R)
-    out = dict(R=R, K=float(value[0]), G=float(value[1]), fits=int(fits), n_boot=int(n_boot))
+    spread = 0.674 / np.sqrt(2.0 * (n_subsets - 1))
+    out = dict(R=Rs, K=float(value[0]), G=float(value[1]), fits=int(len(Rs) * n_subsets), n_boot=int(n_boot))
     for j, name in enumerate(("K", "G")):
-        v = abs(value[j])
-        out[f"{name}_rms"], out[f"{name}_q25"], out[f"{name}_q75"] = rms[:, j] / v, q25[:, j] / v, q75[:, j] / v
-    out["cpu_per_fit"] = float(cpu / fits)
+        rel = half[:, j] / abs(value[j])
+        out[f"{name}_rms"], out[f"{name}_q25"], out[f"{name}_q75"] = rel, rel * (1 - spread), rel * (1 + spread)
+    out["cpu_per_fit"] = float(cpu / out["fits"])
     return out
 
 

@@ -91,28 +91,24 @@ def test_vector_statistics_subsample_like_each_statistic_alone():
 @pytest.fixture(scope="module")
 def subsamples(twin):
     _, _, model, Sf, Uf = twin
-    return S.pointfit_subsamples(Sf, Uf, model, P0, sizes=(2, 3, 4, 6, 8, 12, 16), n_subsets=16, n_boot=30, seed=1)
+    return S.pointfit_subsamples(Sf, Uf, model, P0, sizes=(2, 3, 4, 6, 8, 12, 16), n_subsets=80, n_boot=0, seed=1)
 
 
 def test_pointfit_halfwidth_falls_as_the_central_limit(subsamples, twin):
     res = subsamples
-    assert list(res["R"]) == [2, 3, 4, 6, 8, 12, 16, 24]
+    assert list(res["R"]) == [2, 3, 4, 6, 8, 12]  # up to half the 24 realisations
     assert res["K"] == pytest.approx(K0, rel=0.05) and res["G"] == pytest.approx(G0, rel=0.05)
-    assert res["fits"] == 7 * 16 + 1 and res["cpu_per_fit"] > 0
+    assert res["fits"] == 6 * 80 and res["cpu_per_fit"] > 0
     hws = S.pointfit_halfwidths(res, 500, 1e-2, 2.0)
     assert [h.observable for h in hws] == ["K_fit", "G_fit"]
     for h, s in zip(hws, SCATTER):
         assert h.relative and h.pressure == 1e-2
         assert np.all(np.isfinite(h.median)), h.median
-        # the realised scatter: within 35% of 1.96 s / sqrt(R) from R = 4 on (2, 3: few resamples)
-        big = h.realisations >= 4
-        np.testing.assert_allclose(h.median[big], 1.96 * s / np.sqrt(h.realisations[big]), rtol=0.35)
-        # from R = 4 on the central limit law; at R = 2, 3 the weights the refit estimates from
-        # the subset itself make its bootstrap narrower, so the law over all R is a little flatter
-        law = S.fit_power_law(h.realisations[big], h.median[big])
-        assert law.contains(-0.5), law
-        assert law.exponent_ci[1] - law.exponent_ci[0] < 0.4, law  # the interval says something
-        assert -0.6 < h.law.exponent < -0.3, h.law
+        # the spread of the refits themselves: 1.96 s / sqrt(R) at every R (80 subsets: ~8% noise
+        # on a standard deviation), and the central limit law over all R
+        np.testing.assert_allclose(h.median, 1.96 * s / np.sqrt(h.realisations), rtol=0.35)
+        assert h.law.contains(-0.5), h.law
+        assert h.law.exponent_ci[1] - h.law.exponent_ci[0] < 0.4, h.law  # the interval says something
         np.testing.assert_allclose(h.cpu_seconds, h.realisations * 2.0)
 
 
