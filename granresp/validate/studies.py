@@ -20,6 +20,9 @@ Method
   Subsets are combined by the root mean square (the variance is unbiased; a median of
   few-realisation standard errors is biased low), with quartiles of the spread. With
   ``R`` = all realisations there is one subset.
+* **Point-fit moduli** (:func:`pointfit_subsamples`): the spread of refits of random
+  subsets (``R <= n/2``), corrected for the finite pool — not a bootstrap within each
+  subset, whose subset-weighted refits understate the spread of a few realisations.
 * **Laws** (:func:`fit_power_law`, :func:`fit_joint_law`): least squares of
   ``log half-width`` on ``log R`` (and ``log N``), 95% Student-t intervals of the
   exponents; the central limit law is ``half-width ∝ (R N)^(-1/2)``.
