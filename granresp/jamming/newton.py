@@ -16,6 +16,11 @@ such a contact must not veto the step (with harmonic contacts, whose stiffness
 does not vanish at zero overlap, Newton would otherwise stall far above the
 float64 floor).
 
+Called by ``jam`` right after a first-order stage that reached its tolerance, Newton gives up
+(``give_up``) when its residual grows tenfold: the state is not yet in a minimum's basin, the
+Hessian is indefinite there, and the first-order stage goes on more cheaply than the damped steps
+wander (at N = 1e5 each retry is a factorisation of seconds).
+
 Where the first-order stage comes to rest beside a saddle, the damped Newton
 steps find no descent direction; :func:`escape_saddle` then steps down the
 lowest (negative) mode of the dynamical matrix, and the caller relaxes again.
@@ -317,7 +322,8 @@ def _bordered_solve(H, C, B, grad, mu, mbox, order=None):
     The box columns ``C`` are dense (every particle couples to the strain), and
     bordering ``H`` with them costs a dense row and column in the LU; instead
     ``H + mu I`` alone is factorised (SuperLU, symmetric mode, MMD on
-    ``A^T + A``; AMG-CG above ``NEWTON_DIRECT_MAX`` unknowns) and solved for
+    ``A^T + A`` or, from ``NEWTON_ND_MIN`` unknowns, coordinate nested dissection;
+    AMG-CG above ``NEWTON_DIRECT_MAX`` unknowns) and solved for
     ``1 + m`` right-hand sides.
     (measured: validation/benchmarks/RESULTS.md, section 'Newton: bordered LU and Schur complement')
     """
