@@ -534,7 +534,7 @@ def newton(
         if len(history) > 1 and history[-1] > give_up * history[0]:
             # not in the basin of a minimum yet (H indefinite there): the damped steps wander
             # uphill in the residual; back to where the first-order stage stopped, which goes on
-            state.x, state.scale, state.cell0 = (a.copy() if isinstance(a, np.ndarray) else a for a in entry)
+            state.x, state.scale, state.cell0 = entry
             break
         found = _pinned_backbone(c, rattler)
         if found is None:

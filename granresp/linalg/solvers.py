@@ -334,15 +334,14 @@ class DirectSolver:
         elif ordering == "auto":
             ordering = "metis" if n >= ND_MIN_DOF and _have_pymetis() else "mmd"
         self.ordering = ordering
-        if ordering == "given":
-            Af, spec = sp.csc_matrix(sp.csr_matrix(self.A)[self.perm][:, self.perm]), "NATURAL"
-        elif ordering == "mmd":
-            Af, spec = self.A, "MMD_AT_PLUS_A"
-        elif ordering in ("metis", "levelset"):
+        if ordering in ("metis", "levelset"):
             self.perm = nested_dissection(self.A, block=block, method=ordering)
-            Af, spec = sp.csc_matrix(sp.csr_matrix(self.A)[self.perm][:, self.perm]), "NATURAL"
-        else:
+        elif ordering != "mmd" and self.perm is None:
             raise ValueError(f"ordering must be 'auto', 'metis', 'levelset' or 'mmd', got {ordering!r}")
+        if self.perm is None:
+            Af, spec = self.A, "MMD_AT_PLUS_A"
+        else:
+            Af, spec = sp.csc_matrix(sp.csr_matrix(self.A)[self.perm][:, self.perm]), "NATURAL"
         self.order_seconds = time.perf_counter() - t0
         try:
             self.lu = spla.splu(Af, permc_spec=spec, diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))

@@ -229,7 +229,7 @@ def cg_width_study(pks, K, G, widths, n_bootstrap, n_ratio=25):
 POINT_LOAD = dict(force=(0.0, -1.0), boundary="periodic")
 
 
-def pointfit_R_study(pks, n_subsets, n_boot, n_ratio=15, sizes=SIZES):
+def pointfit_R_study(pks, n_subsets, n_ratio=15, sizes=SIZES):
     """Point-fit K and G refitted on subsets of the realisations ``pks`` (one pressure).
 
     The per-realisation fields and the twin's ``n_ratio`` FE solves are computed once
@@ -245,7 +245,7 @@ def pointfit_R_study(pks, n_subsets, n_boot, n_ratio=15, sizes=SIZES):
     with threadpool_limits(limits=1, user_api="blas"):  # as fit_moduli: SuperLU's small dense calls
         model = ratio_model(ef.problem, ef.offsets, ef.force, n_ratio=int(n_ratio))
         t2 = time.process_time()
-        res = pointfit_subsamples(ef.S, ef.U, model, ef.pressure, sizes, n_subsets, n_boot, translate=ef.periodic)
+        res = pointfit_subsamples(ef.S, ef.U, model, ef.pressure, sizes, n_subsets, translate=ef.periodic)
     res.update(
         stress_unit=float(ef.units.stress),
         unit=modulus_unit(ef.units),
@@ -373,12 +373,12 @@ def accuracy_study(M, glob, loc, folder, runner=None) -> dict:
         if not smoke and len(pks) >= 6:  # the point fit's half-width against realisations, at the same p
             # subsets of up to half the realisations (studies.pointfit_subsamples): >= 6 for two sizes;
             # a refit without bootstrap is one fit, so 24 subsets a size stay within CPU seconds
-            ns, nbp = 24, 0
+            ns = 24
             nr = M.n_ratio or 15
             run(
                 "pointfit_R",
-                dict(p=p, x=[q.positions for q in pks], ns=ns, nb=nbp, n_ratio=nr, load=POINT_LOAD),
-                lambda: pointfit_R_study(pks, ns, nbp, nr),
+                dict(p=p, x=[q.positions for q in pks], ns=ns, n_ratio=nr, load=POINT_LOAD),
+                lambda: pointfit_R_study(pks, ns, nr),
             )
             out["pointfit_R"] = dict(out["pointfit_R"], pressure=p)
     run(

@@ -278,12 +278,13 @@ def _pointfit_table(stats) -> list:
     L = [
         f"**Point-fit K and G** (`granresp.fit.fit_moduli`, periodic, as the report's point fit; N = {pf[0].n}, "
         f"p = {pf[0].pressure:.0e}, {raw.get('realisations', '?')} realisations). The responses and the "
-        "twin's FE solves are computed once (`granresp.fit.point.ensemble_fields`, `ratio_model`); each subset "
-        f"of R realisations is refitted (`refit`) with a bootstrap of {raw.get('n_boot', '?')} resamples "
-        "(weights: the subset's own standard errors); half-width as above, relative to the fit on all "
-        "realisations. Cost of this study (CPU seconds of this process, the run that computed it): "
-        f"responses and coarse-graining {_f(raw.get('cpu_fields', np.nan))} s, FE model "
-        f"{_f(raw.get('cpu_model', np.nan))} s, one refit with its bootstrap {_f(raw.get('cpu_per_fit', np.nan))} s "
+        "twin's FE solves are computed once (`granresp.fit.point.ensemble_fields`, `ratio_model`); random "
+        "subsets of R ≤ n/2 realisations are refitted (`refit`), and the half-width is 1.96 × the standard "
+        "deviation of the refits over the subsets divided by √((n − R)/(n − 1)) (subsets of one pool vary "
+        "less than independent ensembles), relative to the fit on all realisations "
+        "(`granresp.validate.studies.pointfit_subsamples`). Cost of this study (CPU seconds of this process, "
+        f"the run that computed it): responses and coarse-graining {_f(raw.get('cpu_fields', np.nan))} s, FE model "
+        f"{_f(raw.get('cpu_model', np.nan))} s, one refit {_f(raw.get('cpu_per_fit', np.nan))} s "
         f"× {raw.get('fits', '?')} refits; total {_f(raw.get('cpu_total', np.nan))} s.",
         "",
         f"| modulus | N | p | value [{unit}] | R | relative half-width | quartiles | CPU [s] | fitted b [95% CI] | "

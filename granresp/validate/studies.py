@@ -252,7 +252,7 @@ def plateau_boot(rings, clamp_radius):
     return boot
 
 
-def pointfit_subsamples(S, U, model, pressure, sizes=SIZES, n_subsets=6, n_boot=40, seed=0, translate=False) -> dict:
+def pointfit_subsamples(S, U, model, pressure, sizes=SIZES, n_subsets=24, seed=0, translate=False) -> dict:
     """Half-widths of the point-fit K and G against realisations, relative to the fit on all of them.
 
     The spread of the estimator itself: ``n_subsets`` random subsets of ``R`` realisations (without
@@ -275,8 +275,6 @@ def pointfit_subsamples(S, U, model, pressure, sizes=SIZES, n_subsets=6, n_boot=
         Mean prestress of the realisations (internal stress).
     sizes, n_subsets, seed :
         Subset sizes (those ``<= n / 2`` are used), subsets per size, seed.
-    n_boot :
-        Kept for the cache key's sake (unused: no bootstrap).
     translate : bool
         As :func:`granresp.fit.point.fit_fields` (True for a periodic twin).
 
@@ -306,7 +304,7 @@ def pointfit_subsamples(S, U, model, pressure, sizes=SIZES, n_subsets=6, n_boot=
         half[k] = 1.96 * np.std(np.array(fits), axis=0, ddof=1) / np.sqrt((n - R) / (n - 1))
     cpu = time.process_time() - t0
     spread = 0.674 / np.sqrt(2.0 * (n_subsets - 1))
-    out = dict(R=Rs, K=float(value[0]), G=float(value[1]), fits=int(len(Rs) * n_subsets), n_boot=int(n_boot))
+    out = dict(R=Rs, K=float(value[0]), G=float(value[1]), fits=int(len(Rs) * n_subsets))
     for j, name in enumerate(("K", "G")):
         rel = half[:, j] / abs(value[j])
         out[f"{name}_rms"], out[f"{name}_q25"], out[f"{name}_q75"] = rel, rel * (1 - spread), rel * (1 + spread)

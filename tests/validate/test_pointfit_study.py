@@ -91,7 +91,7 @@ def test_vector_statistics_subsample_like_each_statistic_alone():
 @pytest.fixture(scope="module")
 def subsamples(twin):
     _, _, model, Sf, Uf = twin
-    return S.pointfit_subsamples(Sf, Uf, model, P0, sizes=(2, 3, 4, 6, 8, 12, 16), n_subsets=80, n_boot=0, seed=1)
+    return S.pointfit_subsamples(Sf, Uf, model, P0, sizes=(2, 3, 4, 6, 8, 12, 16), n_subsets=80, seed=1)
 
 
 def test_pointfit_halfwidth_falls_as_the_central_limit(subsamples, twin):
