@@ -98,15 +98,22 @@ def run(p, n, out):
     E = costs.estimate(plan(sc))
     r = run_scene(sc, workers=1, quiet=True)
     return {"predicted": E.cpu, "measured": sum(r.cpu.values()), "peak": E.peak_mem()}
-# loads the kernels (the startup, outside the comparison)
-warm = run([p for p in builtin_scenes() if p.stem == "validate_harmonic"][0], 32, tmp / "warm")
-out = {"startup": warm}
+# loads every scene's kernels (on a fresh clone, compiles them: tens of CPU s) -- the startup,
+# outside the comparison
+out = {"startup": [run(p, small.get(p.stem, 64), tmp / "warm" / p.stem) for p in builtin_scenes()]}
 # the peak from here on (Linux): compiling cold kernels in the warm-up can take a GB, which the model leaves out
 clear = Path("/proc/self/clear_refs")
 if clear.exists():
     clear.write_text("5")
 for p in builtin_scenes():
-    out[p.stem] = run(p, small.get(p.stem, 64), tmp / p.stem)
+    n = small.get(p.stem, 64)
+    out[p.stem] = run(p, n, tmp / p.stem)
+    if out[p.stem]["measured"] < 3.0:
+        # a sub-second scene's CPU varies by tens of % from run to run (a collection, the allocator);
+        # the same stages again (deterministic, fresh cache) and the lesser time: the timing noise out,
+        # the model's error kept
+        again = run(p, n, tmp / "again" / p.stem)
+        out[p.stem]["measured"] = min(out[p.stem]["measured"], again["measured"])
 status = Path("/proc/self/status")
 hwm = [l for l in status.read_text().splitlines() if l.startswith("VmHWM:")] if status.exists() else []
 out["maxrss"] = float(hwm[0].split()[1]) * 1024 if hwm else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0
