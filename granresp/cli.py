@@ -13,6 +13,8 @@ from .core.packing import Packing
 from .jamming.protocol import jam
 from .validate.accuracy import STUDIES, study_fingerprint
 from .validate.runner import run_validation
+from .validate.scale import PARTS as SCALE_PARTS
+from .validate.scale import run_scale
 from .workflow import maintenance
 from .workflow.cache import Cache
 from .workflow.demo import run_demo
@@ -81,7 +83,16 @@ def _cmd_run(a):
 
 def _cmd_validate(a):
 
-    report = run_validation(mode=a.mode, out=a.out, scheduler=a.scheduler, quiet=a.quiet)
+    if a.mode == "scale":
+        parts = None if a.part is None else [x for s in a.part for x in s.split(",") if x]
+        section = run_scale(
+            "scale", out=a.out, parts=parts, cache=a.cache, workers=a.workers, scheduler=a.scheduler, quiet=a.quiet
+        )
+        print(section.resolve())
+        return 0
+    if a.part is not None or a.cache is not None:
+        raise SystemExit("granresp validate: --part and --cache apply to --scale only")
+    report = run_validation(mode=a.mode, out=a.out, scheduler=a.scheduler, quiet=a.quiet, workers=a.workers)
     print(report.resolve())
     return 0
 
@@ -184,7 +195,28 @@ def main(argv=None) -> int:
         const="full",
         help="paper-sized: N = 1e3 global, 1e4 local, 6 pressures, 20 realisations; resumable",
     )
+    m.add_argument(
+        "--scale",
+        dest="mode",
+        action="store_const",
+        const="scale",
+        help="the at-scale tier (N = 4e4 lengths, 216-realisation Fig. 3a, ensembles; hours of CPU): "
+        "cached outside the repository, resumable; writes OUT/scale/ and its section of OUT/REPORT.md",
+    )
     v.set_defaults(mode="quick")
+    v.add_argument(
+        "--part",
+        action="append",
+        default=None,
+        help=f"--scale only: compute these parts ({', '.join(SCALE_PARTS)}; repeat or comma-separate); "
+        "the others are rendered from the cache as far as it holds them",
+    )
+    v.add_argument(
+        "--cache",
+        default=None,
+        help="--scale only: the stage cache (default $XDG_CACHE_HOME/granresp/validate-scale/cache)",
+    )
+    v.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
     v.add_argument("--out", default="granresp-validation", help="report folder (default: ./granresp-validation)")
     v.add_argument("--scheduler", default=None, help="Dask scheduler address (needs granresp[distributed])")
     v.set_defaults(func=_cmd_validate)

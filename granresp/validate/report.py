@@ -32,6 +32,13 @@ def _c(text) -> str:
     return str(text).replace("|", "\\|")
 
 
+def scale_section(out) -> str:
+    """The section an earlier ``granresp validate --scale`` wrote into ``out`` ("" if none), which a
+    rewritten report keeps (:mod:`granresp.validate.scale`)."""
+    f = Path(out) / "scale" / "SECTION.md"
+    return f.read_text() if f.exists() else ""
+
+
 def claims_table(claims) -> list:
     lines = [
         "| # | claim | paper | ours | 95% CI | N, pressures, realisations | tolerance | pass |",
@@ -520,6 +527,8 @@ def write_report(out, data, claims, figs, prov) -> Path:
         L += [f"**{name}** — {cap.get(name, '')} (PDF beside each PNG)", ""]
         L += [f"![{name}]({_rel(p, out)})" for p in pngs] + [""]
     L += _accuracy_section(data["accuracy"], figs, out, data.get("statistics"), M)
+    scale = scale_section(out)  # an earlier `granresp validate --scale` into this folder: kept
+    L += [scale, ""] if scale else []
     L += [
         "## Reproduce",
         "",

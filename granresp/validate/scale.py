@@ -1,0 +1,446 @@
+"""``granresp validate --scale``: the at-scale tier — local lengths, K from local response, ensembles.
+
+The full report leaves open which length governs local response near jamming
+(the paper's ℓ* ~ 1/Δz or Lerner et al.'s ℓ_c ~ Δz^-1/2), because at N = 1e4
+the inflation length reaches the clamp. This tier runs the studies that
+decide it, each as scenes (:func:`granresp.workflow.runner.run_scene`) in one
+stage cache that lives **outside the repository** (:func:`default_cache`:
+``$XDG_CACHE_HOME/granresp/validate-scale``, else ``~/.cache/...``), so a later
+sitting on the same machine resumes where the last one stopped: every packing,
+ladder rung, response and fit is a cache entry, and an interrupted run loses
+only the stages in flight. Its parts (:data:`PARTS`, run in that order; each
+can be run alone with ``--part``):
+
+``lengths``
+    N = 1e4 and 4e4 (R_c ≈ 42 and 85 <d>), p = 1e-5 … 1e-2: the inflation
+    rings (half-rise ℓ*, plateau of h r²/A) and the force dipole of Lerner,
+    DeGiuli, Düring & Wyart (Soft Matter 2014, arXiv:1312.2146) — periodic,
+    clamped, and without the prestress term — with ℓ_c the peak of r⁴ C(r)
+    (:mod:`granresp.response.correlation`). N = 1e4 also carries the global
+    shear and compression responses (p = 1e-6 … 1e-1) and the inflation fit
+    of K and G (:func:`granresp.fit_inflation`: the clamp's uniform stress
+    pins K, which the periodic point fit cannot — :func:`point_fit_amplification`).
+``rim``
+    Clamped point fits at three clamp radii and four pressures: the additive
+    rim term of G_fit/G = a + ℓ_rim / R_c against Δz.
+``ensembles``
+    Fixed-cell and shear-stabilised (cell shape free; Dagois-Bohy et al.,
+    PRL 109, 095703 (2012)) packings at N = 256 … 1e4: the fraction of
+    fixed-cell packings unstable to shear, the K and G exponents of both.
+``size``
+    Global compression response at N = 256 … 1.6e4: the paper's outlook (i),
+    u⊥ = L^1/2 g(ℓ*/L), collapsed.
+``fig3a``
+    The point-response fit at the paper's statistics: 216 realisations at
+    N = 1e4, p = 1e-3, misfit against the noise floor.
+
+Results are written to ``OUT/scale/`` (``SECTION.md``, ``claims.json``,
+``figures/``) and spliced into ``OUT/REPORT.md`` between markers; a part whose
+stages are not all cached is listed as pending with its planned size. Every
+exponent row names both anchors and which one its 95% interval excludes
+(:func:`anchor_verdict`). Units as in :mod:`granresp.validate.runner`:
+pressures and moduli in ``E* <R>``, lengths in mean diameters ``<d>``.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..core.errors import GranrespError
+from ..workflow.cache import Cache, stage_key
+from ..workflow.fingerprint import function_fingerprint
+from ..workflow.planner import plan
+from ..workflow.scene import SCENES, parse_scene
+from .runner import Runner, hertz_data, stage_values
+from .scale_analysis import (
+    analyse_ensembles,
+    analyse_fig3a,
+    analyse_k_local,
+    analyse_lengths,
+    analyse_rim,
+    analyse_size,
+    clamped_fit_summary,
+    inflation_fit_summary,
+    lengths_data,
+)
+from .scale_report import write_section
+
+log = logging.getLogger("granresp.validate.scale")
+
+
+def default_cache() -> Path:
+    """The tier's stage cache: ``$XDG_CACHE_HOME/granresp/validate-scale/cache`` (XDG base-directory spec).
+
+    Outside the repository on purpose: the work tree is laid anew for every sitting while the
+    machine's disk may be kept, so hours of packings survive a fresh clone.
+    """
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "granresp" / "validate-scale" / "cache"
+
+
+@dataclass(frozen=True)
+class ScaleMode:
+    """Sizes of the tier (pressures in ``E* <R>``; ``n_*`` particles; ``*_realisations`` seeds)."""
+
+    name: str
+    n_large: int
+    large_pressures: tuple
+    n_mid: int
+    mid_pressures: tuple
+    realisations: int
+    rim_pressures: tuple
+    rim_fractions: tuple  # clamp radius / smaller cell side
+    rim_realisations: int
+    ensemble_n: tuple
+    ensemble_pressures: tuple
+    ensemble_realisations: int
+    size_n: tuple
+    size_pressures: tuple
+    fig3a_realisations: int
+    fig3a_pressure: float = 1e-3
+    n_bootstrap: int = 100
+    correlation_bins: int = 20
+
+
+SCALE_MODES = {
+    "scale": ScaleMode(
+        "scale",
+        n_large=40000,
+        large_pressures=(1e-2, 1e-3, 1e-4, 1e-5),
+        n_mid=10000,
+        mid_pressures=(1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6),
+        realisations=20,
+        rim_pressures=(1e-2, 1e-3, 1e-4, 1e-5),
+        rim_fractions=(0.2, 0.3, 0.45),
+        rim_realisations=10,
+        ensemble_n=(256, 1024, 4096, 10000),
+        ensemble_pressures=(1e-1, 1e-2, 1e-3, 1e-4, 1e-5),
+        ensemble_realisations=20,
+        size_n=(256, 1024, 4096, 10000, 16384),
+        size_pressures=(1e-2, 1e-3, 1e-4, 1e-5),
+        fig3a_realisations=216,
+    ),
+    # the test suite's: every part, tiny (API only)
+    "smoke": ScaleMode(
+        "smoke",
+        n_large=256,
+        large_pressures=(1e-2, 1e-3),
+        n_mid=128,
+        mid_pressures=(1e-1, 1e-2, 1e-3),
+        realisations=3,
+        rim_pressures=(1e-2, 1e-3),
+        rim_fractions=(0.3, 0.45),
+        rim_realisations=2,
+        ensemble_n=(64, 128),
+        ensemble_pressures=(1e-1, 1e-2),
+        ensemble_realisations=3,
+        size_n=(64, 128),
+        size_pressures=(1e-2, 1e-3),
+        fig3a_realisations=4,
+        fig3a_pressure=1e-2,
+        n_bootstrap=10,
+        correlation_bins=8,
+    ),
+}
+
+
+# ---------------------------------------------------------------- scenes
+GLOBAL_LOADS = (
+    {"type": "simple_shear", "name": "simple_shear", "gamma": 1e-6},
+    {"type": "compression", "name": "compression", "gamma": 1e-6},
+)
+INFLATION = {"type": "inflation", "name": "inflation", "dR": 1.0, "boundary": "clamped"}
+DIPOLES = (
+    {"type": "dipole", "name": "dipole", "boundary": "periodic"},
+    {"type": "dipole", "name": "dipole_clamped", "boundary": "clamped"},
+    {"type": "dipole", "name": "dipole_bare", "boundary": "periodic", "prestress": False},
+)
+
+
+def ensemble_scene(folder, cache, n, p, realisations, loads=(), observables=None, box="isotropic", name=""):
+    """A Hertz ensemble at one pressure: the packings of ``validate_hertz.toml`` (so every tier and
+    ``--full`` share packings seed for seed) with the given loads and observables."""
+    d = tomllib.loads((SCENES / "validate_hertz.toml").read_text())
+    d["scene"] = {"name": name or f"scale-N{n}-p{p:.0e}", "output": str(Path(folder).resolve())}
+    d["scene"]["cache"] = str(Path(cache).resolve())
+    d["packings"].update(n=int(n), pressures=[float(p)], realisations=int(realisations))
+    if box != "isotropic":
+        d["packings"]["box"] = box
+    d["physics"] = {"boundary": "clamped", "clamp_radius": "auto"}
+    d["loads"] = [dict(ld) for ld in loads]
+    d["observables"] = observables or {"moduli": True, "delta_z": True}
+    return parse_scene(d, source=str(SCENES / "validate_hertz.toml"), root=SCENES)
+
+
+def lengths_scene(folder, cache, n, p, realisations, bins, with_global):
+    loads = [INFLATION, *DIPOLES] + (list(GLOBAL_LOADS) if with_global else [])
+    obs = {
+        "moduli": True,
+        "delta_z": True,
+        "rings": {"bins": 16, "spacing": "log", "load": "inflation"},
+        "bond_correlation": {"bins": int(bins), "spacing": "log", "loads": [d["name"] for d in DIPOLES]},
+    }
+    if with_global:
+        obs["alpha"] = {"bins": 40, "loads": ["simple_shear", "compression"]}
+    return ensemble_scene(folder, cache, n, p, realisations, loads, obs, name=f"scale-lengths-N{n}-p{p:.0e}")
+
+
+# ---------------------------------------------------------------- memoised API calls
+def memo(cache: Cache, kind: str, fn, params: dict, deps=()):
+    """``fn(**params)``'s value through the cache, keyed by ``params``, ``deps`` and ``fn``'s code.
+
+    For the tier's analyses that are not scene stages (inflation and clamped point fits of cached
+    packings): ``deps`` are the cache keys of the packings they read.
+    """
+    version = function_fingerprint(fn)
+    key = stage_key(kind, {k: v for k, v in params.items() if k != "packings"}, list(deps), version)
+    hit, value = cache.get(kind, key)
+    if hit:
+        return value
+    value = fn(**params)
+    cache.put(kind, key, value, lineage={kind: version})
+    return value
+
+
+def packing_keys(P) -> list:
+    return [st.key for st in P.stages.values() if st.kind == "packing"]
+
+
+def is_cached(P) -> bool:
+    """Whether every stage of plan ``P`` is in its cache (a part is rendered only then)."""
+    cache = Cache(P.scene.cache_dir)
+    return all(cache.has(st.sub, st.key) for st in P.stages.values() if st.kind != "plot")
+
+
+# ---------------------------------------------------------------- running
+PARTS = ("lengths", "rim", "ensembles", "size", "fig3a")
+
+
+def _get(R, sc, tag, execute):
+    """The plan of scene ``sc`` once all its stages are cached: run it if ``execute``; None if not ready."""
+    if execute:
+        return R.run(sc, tag)
+    P = plan(sc)
+    return P if is_cached(P) else None
+
+
+def _memo_ok(cache, kind, fn, params, deps, execute):
+    """:func:`memo` if ``execute``, else the cached value or None."""
+    if execute:
+        try:
+            return memo(cache, kind, fn, params, deps)
+        except (GranrespError, ValueError) as exc:  # a fit that cannot be made is reported, not fatal
+            log.warning("%s failed: %s", kind, exc)
+            return None
+    version = function_fingerprint(fn)
+    key = stage_key(kind, {k: v for k, v in params.items() if k != "packings"}, list(deps), version)
+    hit, value = cache.get(kind, key)
+    return value if hit else None
+
+
+def run_scale(mode="scale", out="validation/report", parts=None, cache=None, workers=None, scheduler=None, quiet=False):
+    """Run (or resume) the at-scale tier and write ``out/scale/SECTION.md``; returns its path.
+
+    Parameters
+    ----------
+    mode : {"scale", "smoke"}
+    out : path
+        The report folder: the section, its claims and figures go to ``out/scale/``, and the
+        section is spliced into ``out/REPORT.md`` if that exists.
+    parts : sequence of str, optional
+        The parts to compute (default all, :data:`PARTS`); the others are rendered from the
+        cache as far as it holds them.
+    cache : path, optional
+        The stage cache (default :func:`default_cache`); the scenes' own outputs go beside it (``runs/``).
+    """
+    if mode not in SCALE_MODES:
+        raise ValueError(f"mode must be one of {', '.join(SCALE_MODES)}, got {mode!r}")
+    todo = tuple(PARTS if parts is None else parts)
+    bad = [p for p in todo if p not in PARTS]
+    if bad:
+        raise ValueError(f"unknown part(s) {', '.join(bad)}; parts: {', '.join(PARTS)}")
+    M = SCALE_MODES[mode]
+    out = Path(out)
+    cache = Path(cache) if cache is not None else default_cache()
+    runs = cache.parent / ("runs" if mode == "scale" else f"runs-{mode}")
+    C = Cache(cache)
+    R = Runner(workers=workers, scheduler=scheduler, quiet=quiet)
+    B = 40 if mode == "smoke" else 400
+    say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
+    t0 = time.perf_counter()
+    done, pending = {}, {}
+
+    # lengths (N_mid also carries the global responses, the K and rim fits read its packings)
+    ex = "lengths" in todo
+    L, mid_plans = {}, {}
+    for n, ps in ((M.n_mid, M.mid_pressures), (M.n_large, M.large_pressures)):
+        for p in ps:
+            say(f"scale: lengths N = {n}, p = {p:.0e}") if ex else None
+            sc = lengths_scene(
+                runs / f"lengths_N{n}" / f"p{p:.0e}", C.root, n, p, M.realisations, M.correlation_bins, n == M.n_mid
+            )
+            P = _get(R, sc, f"lengths N={n} p={p:.0e}", ex)
+            if P is not None:
+                L[(n, p)] = lengths_data(P, n == M.n_mid)
+                if n == M.n_mid:
+                    mid_plans[p] = P
+    need = len(M.mid_pressures) + len(M.large_pressures)
+    mid = {p: L[(M.n_mid, p)] for p in M.mid_pressures if (M.n_mid, p) in L}
+    if L:
+        cl, table, per = analyse_lengths(M, L, B)
+        done["lengths"] = (cl, table)
+        # K from local response: the inflation fit of the N_mid packings
+        fits = {}
+        for p, P in mid_plans.items():
+            f = _memo_ok(
+                C,
+                "scale_inflation_fit",
+                inflation_fit_summary,
+                {"packings": mid[p]["packings"], "n_bootstrap": M.n_bootstrap},
+                packing_keys(P),
+                ex,
+            )
+            if f is not None:
+                fits[p] = f
+        if fits:
+            done["k_local"] = analyse_k_local(M, mid, fits)
+        if len(fits) < len(mid_plans):
+            pending["k_local"] = f"{len(fits)} of {len(mid_plans)} pressures fitted"
+        if mid and any("simple_shear" in e for e in mid.values()):
+            from .claims import _alpha_claims, _displacement_claims
+
+            G = [mid[p] for p in sorted(mid)]
+            done["global"] = (_alpha_claims(G, B, M.n_mid) + _displacement_claims(G, B, M.n_mid), [])
+    if len(L) < need:
+        pending["lengths"] = f"{len(L)} of {need} (N, p) ensembles cached"
+
+    # rim: clamped point fits of the first rim_realisations N_mid packings
+    ex = "rim" in todo
+    rim = {}
+    for p in M.rim_pressures:
+        if p not in mid:
+            continue
+        pks = mid[p]["packings"][: M.rim_realisations]
+        side = min(float(np.min(np.abs(np.diag(np.asarray(pk.cell))))) for pk in pks)
+        keys = mid[p]["packing_keys"][: M.rim_realisations]
+        row = []
+        for frac in M.rim_fractions:
+            say(f"scale: rim p = {p:.0e}, R_c = {frac} L") if ex else None
+            f = _memo_ok(
+                C,
+                "scale_clamped_fit",
+                clamped_fit_summary,
+                {"packings": pks, "clamp_radius": frac * side, "n_bootstrap": M.n_bootstrap},
+                keys,
+                ex,
+            )
+            if f is not None:
+                row.append(f)
+        if len(row) == len(M.rim_fractions):
+            rim[p] = row
+    if len(rim) >= 2:
+        done["rim"] = analyse_rim(M, mid, rim, B)
+    if len(rim) < len(M.rim_pressures):
+        pending["rim"] = f"{len(rim)} of {len(M.rim_pressures)} pressures fitted at every clamp radius"
+
+    # fixed-cell and shear-stabilised ensembles
+    ex = "ensembles" in todo
+    fixed, shear = {}, {}
+    for n in M.ensemble_n:
+        for p in M.ensemble_pressures:
+            for box, store in (("isotropic", fixed), ("shear", shear)):
+                say(f"scale: ensembles N = {n}, p = {p:.0e}, box = {box}") if ex else None
+                sc = ensemble_scene(
+                    runs / f"ensemble_{box}_N{n}" / f"p{p:.0e}",
+                    C.root,
+                    n,
+                    p,
+                    M.ensemble_realisations,
+                    box=box,
+                    name=f"scale-{box}-N{n}-p{p:.0e}",
+                )
+                P = _get(R, sc, f"{box} N={n} p={p:.0e}", ex)
+                if P is not None:
+                    store[(n, p)] = hertz_data(P, local=False, glob=False)
+    nens = len(M.ensemble_n) * len(M.ensemble_pressures)
+    if fixed and shear:
+        done["ensembles"] = analyse_ensembles(M, fixed, shear, B)
+    if len(fixed) + len(shear) < 2 * nens:
+        pending["ensembles"] = f"{len(fixed)} fixed-cell and {len(shear)} shear-stabilised of {nens} (N, p) each"
+
+    # finite size
+    ex = "size" in todo
+    size = {}
+    for n in M.size_n:
+        for p in M.size_pressures:
+            if n == M.n_mid and p in mid:
+                size[(n, p)] = mid[p]
+                continue
+            say(f"scale: size N = {n}, p = {p:.0e}") if ex else None
+            sc = ensemble_scene(
+                runs / f"size_N{n}" / f"p{p:.0e}",
+                C.root,
+                n,
+                p,
+                M.realisations,
+                GLOBAL_LOADS,
+                {"moduli": True, "delta_z": True, "alpha": {"bins": 40, "loads": ["simple_shear", "compression"]}},
+                name=f"scale-size-N{n}-p{p:.0e}",
+            )
+            P = _get(R, sc, f"size N={n} p={p:.0e}", ex)
+            if P is not None:
+                size[(n, p)] = hertz_data(P, local=False, glob=True)
+    if len({n for n, _ in size}) >= 2:
+        done["size"] = analyse_size(M, size, B)
+    if len(size) < len(M.size_n) * len(M.size_pressures):
+        pending["size"] = f"{len(size)} of {len(M.size_n) * len(M.size_pressures)} (N, p) ensembles cached"
+
+    # Fig. 3a at 216 realisations
+    ex = "fig3a" in todo
+    say("scale: Fig. 3a") if ex else None
+    ld = {"type": "point_force", "name": "point_force", "force": [0.0, -1.0], "boundary": "periodic"}
+    sc = ensemble_scene(
+        runs / "fig3a" / f"p{M.fig3a_pressure:.0e}",
+        C.root,
+        M.n_mid,
+        M.fig3a_pressure,
+        M.fig3a_realisations,
+        [ld],
+        {"moduli": True, "delta_z": True, "point_fit": {"n_bootstrap": M.n_bootstrap, "load": "point_force"}},
+        name="scale-fig3a",
+    )
+    P = _get(R, sc, "fig3a", ex)
+    if P is not None:
+        fit = next(iter(stage_values(P, "fe_fit:point_force").values()))
+        done["fig3a"] = analyse_fig3a(M, fit, M.n_mid)
+    else:
+        pending["fig3a"] = (
+            f"{M.fig3a_realisations} realisations at N = {M.n_mid}, p = {M.fig3a_pressure:.0e} not cached"
+        )
+
+    from . import scale_figures as sf
+
+    fdir = out / "scale" / "figures"
+    fdir.mkdir(parents=True, exist_ok=True)
+    figs = {}
+    if "lengths" in done:
+        figs["lengths"] = sf.lengths_figure(M, L, per, fdir)
+    if "rim" in done:
+        figs["rim"] = sf.rim_figure(M, mid, rim, fdir)
+    if "ensembles" in done:
+        figs["ensembles"] = sf.ensembles_figure(M, fixed, fdir)
+    if "size" in done:
+        beta = next(c.value for c in done["size"][0] if c.key == "scale_size_collapse")
+        if np.isfinite(beta):
+            figs["size"] = sf.size_figure(M, size, beta, fdir)
+    seconds = time.perf_counter() - t0
+    path = write_section(out, M, done, pending, figs, R, seconds, cache)
+    say(f"wrote {path} ({seconds:.0f} s, {len(R.executed)} stages executed)")
+    return path

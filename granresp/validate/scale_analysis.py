@@ -1,0 +1,661 @@
+"""The analyses of the at-scale tier (:mod:`granresp.validate.scale`): cached study data in, claims and tables out.
+
+Pure functions. Data per ``(N, p)`` are dicts of per-realisation lists (:func:`lengths_data`,
+:func:`granresp.validate.runner.hertz_data`); every interval is a 95% bootstrap over realisations
+(:func:`granresp.validate.statistics.bootstrap`, each pressure resampled independently) unless its
+docstring says otherwise. Length exponents are judged by their anchors (:func:`anchor_verdict`):
+the paper's ℓ* ~ 1/Δz (Ellenbroek et al., PRL 2006) and Lerner, DeGiuli, Düring & Wyart's
+ℓ_c ~ Δz^-1/2 (Soft Matter 2014). Units: pressures and moduli in ``E* <R>``, lengths in ``<d>``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .runner import hertz_data, stage_values
+from .statistics import Claim
+
+#: the two anchors of every length exponent: the paper (ℓ* ~ 1/Δz) and Lerner et al. (ℓ_c ~ Δz^-1/2)
+ANCHORS = {"paper": -1.0, "Lerner et al.": -0.5}
+
+#: the dipole loads of the lengths scenes (names are the scenes' load names)
+DIPOLE_NAMES = ("dipole", "dipole_clamped", "dipole_bare")
+
+
+# ---------------------------------------------------------------- conditioning of K from a point force
+def point_fit_amplification(K: float, G: float, r_min: float = 3.0, r_max: float = 20.0) -> dict:
+    """How much a relative error of the fitted field is amplified into K: ``|d ln K| / (|dσ| / |σ|)``.
+
+    The fields of a point force in an infinite isotropic plane (Kelvin:
+    :func:`continuum.analytic.kelvin_stress`, :func:`continuum.analytic.kelvin_displacement`) at
+    fixed G and force depend on K only through ``ν = (K − G)/(K + G)``, and the stress terms that
+    carry K scale as ``1 − ν ≈ 2G/K``: near jamming (K/G ≈ 100 at p = 1e-6) a 1% error of the
+    coarse-grained stress moves K by ~K/(2G) %. Evaluated as the RMS relative change of each
+    field over the annulus ``r_min ≤ r ≤ r_max`` (lengths: any unit, the ratios are scale-free)
+    under a 1e-4 relative change of K; returns ``{"stress": A_σ, "displacement": A_u}``
+    (both close to ``(K + G)/G``: 3.5 and 4.7 at K = G, 102 at K = 100 G)
+    (dimensionless, ≥ 0; the displacement of a 2D point force is defined up to a constant, removed
+    by subtracting the annulus mean).
+    """
+    import continuum.analytic as an
+
+    K, G = float(K), float(G)
+    if not (np.isfinite(K) and np.isfinite(G) and K > 0 and G > 0):
+        raise ValueError(f"K and G must be finite and > 0, got K = {K!r}, G = {G!r}")
+    r = np.geomspace(r_min, r_max, 24)
+    t = np.linspace(0, 2 * np.pi, 48, endpoint=False)
+    R, T = np.meshgrid(r, t)
+    pts = np.column_stack([(R * np.cos(T)).ravel(), (R * np.sin(T)).ravel()])
+    F = (0.0, -1.0)
+    h = 1e-4
+    out = {}
+    for name, f in (("stress", an.kelvin_stress), ("displacement", an.kelvin_displacement)):
+        a, b = np.asarray(f(K, G, pts, F), float), np.asarray(f(K * (1 + h), G, pts, F), float)
+        if name == "displacement":
+            a, b = a - a.mean(axis=0), b - b.mean(axis=0)
+        rel = np.sqrt(np.mean((b - a) ** 2) / np.mean(a**2))
+        out[name] = float(h / rel) if rel > 0 else float("inf")
+    return out
+
+
+# ---------------------------------------------------------------- anchors
+def anchor_verdict(ci, anchors=None) -> str:
+    """Which anchor exponents the 95% interval ``ci`` excludes, in words ("" without a finite interval)."""
+    anchors = ANCHORS if anchors is None else anchors
+    lo, hi = ci
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return "no interval"
+    inside = [f"{k} ({v:g})" for k, v in anchors.items() if lo <= v <= hi]
+    outside = [f"{k} ({v:g})" for k, v in anchors.items() if not lo <= v <= hi]
+    if inside and outside:
+        return f"excludes {', '.join(outside)}; consistent with {', '.join(inside)}"
+    if inside:
+        return f"cannot tell: consistent with {', '.join(inside)}"
+    return f"excludes every anchor: {', '.join(outside)}"
+
+
+def anchored_claim(key, what, value, ci, used, note, samples, anchors=None) -> Claim:
+    """A length-exponent claim judged by its anchors: it passes if its interval excludes all but one."""
+    anchors = ANCHORS if anchors is None else anchors
+    verdict = anchor_verdict(ci, anchors)
+    lo, hi = ci
+    n_in = sum(lo <= v <= hi for v in anchors.values()) if np.isfinite(lo) and np.isfinite(hi) else 0
+    paper = "; ".join(f"{k}: {v:g}" for k, v in anchors.items())
+    return Claim(
+        key,
+        what,
+        paper,
+        value,
+        ci,
+        "95% CI decides between the anchors",
+        n_in == 1,
+        used,
+        f"{verdict}. {note}".strip(),
+        samples,
+    )
+
+
+# ---------------------------------------------------------------- per-part data
+def _ring_stats(rings):
+    from ..response.rings import RingStats
+
+    return [
+        RingStats(
+            edges=np.asarray(r["edges"]),
+            count=np.asarray(r["count"]),
+            sum=np.asarray(r["sum"]),
+            sumsq=np.asarray(r["sumsq"]),
+            delta_z=r["delta_z"],
+            realisations=1,
+        )
+        for r in rings
+    ]
+
+
+def lengths_data(P, with_global: bool) -> dict:
+    """One (N, p) of the lengths part: per-realisation Δz, K, G, rings, bond correlations (+ global responses)."""
+    from ..response.local import default_clamp_radius
+
+    d = hertz_data(P, local=False, glob=with_global)
+    pks = d["packings"]
+    d["rings"] = list(stage_values(P, "rings:inflation").values())
+    d["clamp_radius"] = min(default_clamp_radius(pk) / (2 * pk.mean_radius) for pk in pks)
+    d["half_side"] = min(0.5 * float(np.min(np.abs(np.diag(np.asarray(pk.cell))))) / (2 * pk.mean_radius) for pk in pks)
+    d["correlation"] = {nm: list(stage_values(P, f"bond_correlation:{nm}").values()) for nm in DIPOLE_NAMES}
+    d["packing_keys"] = [st.key for st in P.stages.values() if st.kind == "packing"]
+    return d
+
+
+def correlation_peak(corrs, idx) -> float:
+    """ℓ_c (``<d>``): the peak of r⁴ C(r) of the realisations ``idx`` pooled (count-weighted C per bin)."""
+    from ..response.correlation import peak_length
+
+    count = np.sum([np.asarray(corrs[j]["count"], float) for j in idx], axis=0)
+    csum = np.sum([np.asarray(corrs[j]["count"], float) * np.asarray(corrs[j]["C"], float) for j in idx], axis=0)
+    rsum = np.sum([np.asarray(corrs[j]["count"], float) * np.asarray(corrs[j]["r"], float) for j in idx], axis=0)
+    ok = count > 0
+    if ok.sum() < 3:
+        return float("nan")
+    r, C = rsum[ok] / count[ok], csum[ok] / count[ok]
+    try:
+        return float(peak_length(r, r**4 * C, count[ok]))
+    except ValueError:
+        return float("nan")
+
+
+def pooled_profile(corrs) -> tuple:
+    """``(r, r⁴C)`` of all realisations pooled (the figure's curves)."""
+    count = np.sum([np.asarray(c["count"], float) for c in corrs], axis=0)
+    csum = np.sum([np.asarray(c["count"], float) * np.asarray(c["C"], float) for c in corrs], axis=0)
+    rsum = np.sum([np.asarray(c["count"], float) * np.asarray(c["r"], float) for c in corrs], axis=0)
+    ok = count > 0
+    r = rsum[ok] / count[ok]
+    return r, r**4 * csum[ok] / count[ok]
+
+
+def ring_lengths(rings, idx, rc) -> tuple:
+    """``(ℓ*, plateau)`` of the rings of realisations ``idx`` (``granresp.validate.claims.ring_summary``)."""
+    from .claims import ring_summary
+
+    try:
+        _, _, pl, ls = ring_summary(rings, idx, rc)
+    except ValueError:
+        return float("nan"), float("nan")
+    return float(ls), float(pl)
+
+
+# ---------------------------------------------------------------- analyses (pure: data in, claims and tables out)
+def _boot(groups, stat, B):
+    from .statistics import bootstrap
+
+    return bootstrap(groups, stat, B)
+
+
+def _used(ns, ps, groups):
+    n = "/".join(str(n) for n in ns)
+    return f"N = {n}; p = {min(ps):.0e} … {max(ps):.0e}; {min(groups)}–{max(groups)} realisations"
+
+
+def _length_value(e, idx, which):
+    if which == "lstar":
+        return ring_lengths(e["rings"], idx, e["clamp_radius"])[0]
+    if which == "plateau":
+        return ring_lengths(e["rings"], idx, e["clamp_radius"])[1]
+    return correlation_peak(e["correlation"][which], idx)
+
+
+LENGTHS = {
+    "lstar": "inflation half-rise ℓ* (clamped)",
+    "plateau": "inflation plateau of h r²/A",
+    "dipole": "dipole ℓ_c, peak of r⁴C(r) (periodic)",
+    "dipole_clamped": "dipole ℓ_c (clamped)",
+    "dipole_bare": "dipole ℓ_c without prestress (periodic)",
+}
+
+
+def analyse_lengths(M, data, B) -> tuple:
+    """Claims and the per-(N, p) table of the lengths part. ``data[(n, p)]``: :func:`lengths_data`."""
+    claims, rows, per = [], [], {}
+    for (n, p), e in sorted(data.items(), key=lambda kv: (kv[0][0], -kv[0][1])):
+        R = len(e["delta_z"])
+        vals = {}
+        for which in LENGTHS:
+            v, ci, _ = _boot([R], lambda idx, w=which, e=e: _length_value(e, idx[0], w), B)
+            vals[which] = (v, ci)
+        per[(n, p)] = vals
+        rc, hs = e["clamp_radius"], e["half_side"]
+        rows.append(
+            f"| {n} | {p:.0e} | {R} | {np.mean(e['delta_z']):.4f} | {rc:.1f} | "
+            + " | ".join(f"{vals[w][0]:.3g} {_ci2(vals[w][1])}" for w in LENGTHS)
+            + f" | {vals['lstar'][0] / rc:.2f} | {vals['dipole'][0] / hs:.2f} | {vals['dipole_clamped'][0] / rc:.2f} |"
+        )
+    table = [
+        "| N | p | realisations | Δz | R_c [<d>] | "
+        + " | ".join(LENGTHS.values())
+        + " | ℓ*/R_c | ℓ_c/(L/2) | ℓ_c clamped/R_c |",
+        "|" + "---|" * (5 + len(LENGTHS) + 3),
+        *rows,
+    ]
+    pl = [p for p in M.large_pressures]
+    for n in sorted({n for n, _ in data}, reverse=True):
+        ens = [data[(n, p)] for p in pl if (n, p) in data]
+        if len(ens) < 2:
+            continue
+        groups = [len(e["delta_z"]) for e in ens]
+        ps = [float(np.mean(e["pressure"])) for e in ens]
+        for which, what in LENGTHS.items():
+
+            def stat(idx, which=which, ens=ens):
+                return loglog_slope(
+                    [float(np.mean(e["delta_z"][i])) for e, i in zip(ens, idx)],
+                    [_length_value(e, i, which) for e, i in zip(ens, idx)],
+                )
+
+            v, ci, ns = _boot(groups, stat, B)
+            anchors = {"paper (ℓ*²)": -2.0, "Lerner et al. (ℓ_c²)": -1.0} if which == "plateau" else ANCHORS
+            claims.append(
+                anchored_claim(
+                    f"scale_{which}_exp_N{n}",
+                    f"{what} ~ Δz^c at N = {n}",
+                    v,
+                    ci,
+                    _used([n], ps, groups),
+                    "slope of log length on log <Δz> over pressures; interval: bootstrap over realisations "
+                    "(each pressure resampled independently)",
+                    ns,
+                    anchors,
+                )
+            )
+    # a length of the packing does not move with the box: N_large against N_mid at p >= 1e-4
+    both = [p for p in pl if p >= 1e-4 and (M.n_large, p) in data and (M.n_mid, p) in data]
+    if both:
+        big, mid = [data[(M.n_large, p)] for p in both], [data[(M.n_mid, p)] for p in both]
+        groups = [len(e["delta_z"]) for e in big + mid]
+        k_both = len(both)
+        for which in ("lstar", "dipole", "dipole_clamped"):
+
+            def ratio(idx, which=which, k=k_both):
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    r = [
+                        _length_value(b, i, which) / _length_value(m, j, which)
+                        for b, m, i, j in zip(big, mid, idx[:k], idx[k:])
+                    ]
+                return float(np.exp(np.mean(np.log(r))))
+
+            v, ci, ns = _boot(groups, ratio, B)
+            lo, hi = ci
+            claims.append(
+                Claim(
+                    f"scale_{which}_box_ratio",
+                    f"{LENGTHS[which]}: N = {M.n_large} over N = {M.n_mid}, geometric mean over p ≥ 1e-4",
+                    "1 (a length of the packing, not of the box)",
+                    v,
+                    ci,
+                    "95% CI contains 1",
+                    bool(np.isfinite(lo) and lo <= 1.0 <= hi),
+                    _used([M.n_mid, M.n_large], both, groups),
+                    "per pressure: "
+                    + ", ".join(
+                        f"{p:.0e}: {per[(M.n_large, p)][which][0]:.3g} vs {per[(M.n_mid, p)][which][0]:.3g}"
+                        for p in both
+                    ),
+                    ns,
+                )
+            )
+    # the paper's collapse (Fig. 3c) at the largest N: h/A against r Δz^β
+    ens = [data[(M.n_large, p)] for p in pl if (M.n_large, p) in data]
+    if len(ens) >= 2:
+        from .claims import ring_summary
+
+        def collapse(idx, ens=ens):
+            from ..response.rings import collapse_exponent
+
+            curves = []
+            for e, i in zip(ens, idx):
+                st, A, _, _ = ring_summary(e["rings"], i, e["clamp_radius"])
+                keep = (st.count > 0) & (st.r <= 0.7 * e["clamp_radius"])
+                curves.append((st.delta_z, st.r[keep], st.h[keep] / abs(A)))
+            return collapse_exponent(curves)[0]
+
+        groups = [len(e["delta_z"]) for e in ens]
+        v, ci, ns = _boot(groups, collapse, B)
+        claims.append(
+            anchored_claim(
+                f"scale_ring_collapse_N{M.n_large}",
+                f"Fig. 3c: h/A collapses best on r Δz^β at N = {M.n_large}",
+                v,
+                ci,
+                _used([M.n_large], [float(np.mean(e["pressure"])) for e in ens], groups),
+                "granresp.response.rings.collapse_exponent, rings up to 0.7 R_c",
+                ns,
+                {"paper (r Δz)": 1.0, "Lerner et al. (r Δz^1/2)": 0.5},
+            )
+        )
+    return claims, table, per
+
+
+def _ci2(ci, nd=3) -> str:
+    lo, hi = ci
+    return "[—]" if not (np.isfinite(lo) and np.isfinite(hi)) else f"[{lo:.{nd}g}, {hi:.{nd}g}]"
+
+
+def loglog_slope(x, y) -> float:
+    from ..response.rings import loglog_slope as f
+
+    return f(x, y)
+
+
+# ---------------------------------------------------------------- K from local response (inflation fit)
+def inflation_fit_summary(packings, n_bootstrap: int) -> dict:
+    """:func:`granresp.fit_inflation` of an ensemble, as plain numbers (moduli in the packings' units)."""
+    from ..fit.inflation import fit_inflation
+
+    f = fit_inflation(packings, n_bootstrap=n_bootstrap)
+    return dict(
+        K=float(f.K),
+        G=float(f.G),
+        K_ci=[float(x) for x in f.K_ci],
+        G_ci=[float(x) for x in f.G_ci],
+        residual={k: float(v) for k, v in f.residual.items()},
+        realisations=int(f.realisations),
+        clamp_radius=float(f.clamp_radius),
+    )
+
+
+def analyse_k_local(M, mid, fits, tol=0.15) -> tuple:
+    """K_local / K_global per pressure (inflation fit) and the conditioning bound of the periodic point fit."""
+    rows, worst, ok_all = [], 0.0, True
+    for p in sorted(fits, reverse=True):
+        e, f = mid[p], fits[p]
+        K, G = float(np.mean(e["K"])), float(np.mean(e["G"]))
+        A = point_fit_amplification(K, G)
+        r, lo, hi = f["K"] / K, f["K_ci"][0] / K, f["K_ci"][1] / K
+        rg = f["G"] / G
+        inside = lo <= 1.0 <= hi or abs(r - 1) <= tol
+        if p >= 1e-5:
+            ok_all &= bool(inside)
+            worst = max(worst, abs(r - 1))
+        rows.append(
+            f"| {p:.0e} | {K:.4g} | {G:.4g} | {K / G:.3g} | {A['stress']:.3g} | {A['displacement']:.3g} | "
+            f"{r:.3f} [{lo:.3f}, {hi:.3f}] | {rg:.3f} | {f['residual'].get('stress', float('nan')):.2f} |"
+        )
+    table = [
+        "| p | K global | G global | K/G | amplification σ → K | amplification u → K | K_inflation / K [95% CI] "
+        "| G_inflation / G | misfit σ |",
+        "|---|---|---|---|---|---|---|---|---|",
+        *rows,
+    ]
+    ps = [p for p in fits if p >= 1e-5]
+    claim = Claim(
+        "scale_K_local",
+        f"K from local response (inflation fit, clamped disk) / K global, every p from {max(ps):.0e} to {min(ps):.0e}",
+        '"agree" (the paper: point-fit K)',
+        worst,
+        (float("nan"), float("nan")),
+        f"each pressure's 95% CI contains 1 or |ratio − 1| ≤ {tol:g}; value: the largest |ratio − 1|",
+        bool(ok_all and ps),
+        f"N = {M.n_mid}; {len(ps)} pressures; {min(f['realisations'] for f in fits.values())} realisations",
+        "the clamp's uniform stress −2BK/R² pins K directly (granresp.fit.inflation), where the periodic "
+        "point fit sees K only through 1 − ν ≈ 2G/K (amplification column: relative K error per relative "
+        "field error, Kelvin fields on 3–20 <d>)",
+        0,
+    )
+    return [claim], table
+
+
+# ---------------------------------------------------------------- the rim of a clamped disk
+def clamped_fit_summary(packings, clamp_radius: float, n_bootstrap: int) -> dict:
+    """:func:`granresp.fit_moduli` in a clamped disk of ``clamp_radius`` (length), as plain numbers."""
+    from ..fit.point import fit_moduli
+
+    f = fit_moduli(packings, clamp_radius=clamp_radius, n_bootstrap=n_bootstrap)
+    d = 2 * float(np.mean([pk.mean_radius for pk in packings]))
+    return dict(
+        K=float(f.K),
+        G=float(f.G),
+        K_ci=[float(x) for x in f.K_ci],
+        G_ci=[float(x) for x in f.G_ci],
+        clamp_radius=float(f.clamp_radius) / d,
+        realisations=int(f.realisations),
+    )
+
+
+def rim_length(fits, G, B=400, seed=0) -> tuple:
+    """``G_fit/G = a + ℓ_rim/R_c`` over clamp radii: ``(ℓ_rim, (lo, hi), a)`` (``<d>``).
+
+    Weighted least squares in ``1/R_c``; the interval resamples each fit within its bootstrap
+    interval (normal, half-width / 1.96) and G within its standard error ``G[1]``."""
+    x = np.array([1.0 / f["clamp_radius"] for f in fits])
+    y = np.array([f["G"] for f in fits])
+    s = np.array([max((f["G_ci"][1] - f["G_ci"][0]) / (2 * 1.96), 1e-12 * abs(f["G"])) for f in fits])
+
+    def line(yy, g):
+        X = np.column_stack([np.ones_like(x), x]) / s[:, None]
+        (a, b), *_ = np.linalg.lstsq(X, (yy / g) / s * 1.0, rcond=None)
+        return b / a, a
+
+    l0, a0 = line(y, G[0])
+    rng = np.random.default_rng(seed)
+    ls = np.array([line(y + rng.normal(0, s), G[0] + rng.normal(0, G[1]))[0] for _ in range(B)])
+    ls = ls[np.isfinite(ls)]
+    ci = tuple(np.percentile(ls, [2.5, 97.5])) if len(ls) > 2 else (np.nan, np.nan)
+    return float(l0), (float(ci[0]), float(ci[1])), float(a0)
+
+
+def analyse_rim(M, mid, fits, B) -> tuple:
+    rows, dz, lr, boots = [], [], [], []
+    rng = np.random.default_rng(3)
+    for p in sorted(fits, reverse=True):
+        e = mid[p]
+        Gs = np.asarray(e["G"][: M.rim_realisations], float)
+        G = (float(np.mean(Gs)), float(np.std(Gs, ddof=1) / np.sqrt(len(Gs))) if len(Gs) > 1 else 0.0)
+        ell, ci, a = rim_length(fits[p], G, B)
+        dz.append(float(np.mean(e["delta_z"][: M.rim_realisations])))
+        lr.append(ell)
+        boots.append((ell, ci))
+        rows.append(
+            f"| {p:.0e} | {dz[-1]:.4f} | "
+            + ", ".join(f"{f['clamp_radius']:.0f}: {f['G'] / G[0]:.3f}" for f in fits[p])
+            + f" | {a:.3f} | {ell:.3g} {_ci2(ci)} | {ell * dz[-1]:.3g} | {ell * np.sqrt(dz[-1]):.3g} |"
+        )
+    table = [
+        "| p | Δz | G_fit/G at R_c [<d>] | a (R_c → ∞) | ℓ_rim [<d>, 95% CI] | ℓ_rim Δz | ℓ_rim Δz^1/2 |",
+        "|---|---|---|---|---|---|---|",
+        *rows,
+    ]
+    claims = []
+    if len(dz) >= 2:
+        # the exponent's interval: each pressure's ℓ_rim drawn within its own interval (log-normal)
+        sig = [max((np.log(max(c[1], 1e-9)) - np.log(max(c[0], 1e-9))) / (2 * 1.96), 1e-6) for _, c in boots]
+        v = loglog_slope(dz, lr)
+        s = [
+            loglog_slope(dz, [np.exp(np.log(max(x, 1e-9)) + rng.normal(0, sg)) for x, sg in zip(lr, sig)])
+            for _ in range(B)
+        ]
+        s = np.asarray(s)[np.isfinite(s)]
+        ci = tuple(np.percentile(s, [2.5, 97.5])) if len(s) > 2 else (np.nan, np.nan)
+        claims.append(
+            anchored_claim(
+                "scale_rim_exp",
+                "rim length of clamped point fits, G_fit/G = a + ℓ_rim/R_c, ℓ_rim ~ Δz^c",
+                v,
+                ci,
+                f"N = {M.n_mid}; {len(dz)} pressures × {len(M.rim_fractions)} clamp radii; "
+                f"{M.rim_realisations} realisations",
+                "anchors: the rigidity length of cut/pinned boundaries 1/Δz (Goodrich, Ellenbroek & Liu 2013) "
+                "and Δz^-1/2; an exponent of ℓ_rim > 0 (rim shrinks) or ℓ_rim ≤ 0 falls outside both",
+                len(s),
+                {"rigidity length 1/Δz": -1.0, "Δz^-1/2": -0.5},
+            )
+        )
+    return claims, table
+
+
+# ---------------------------------------------------------------- fixed-cell and shear-stabilised ensembles
+def _exponent(ens, key, B, mask=None):
+    """Slope of log <key> on log <p> with its bootstrap interval (``mask(e)``: realisations kept)."""
+    sel = [np.flatnonzero(mask(e)) if mask else np.arange(len(e["pressure"])) for e in ens]
+    keep = [(e, s) for e, s in zip(ens, sel) if len(s)]
+    if len(keep) < 2:
+        return float("nan"), (float("nan"), float("nan")), 0
+
+    def stat(idx):
+        return loglog_slope(
+            [float(np.mean(e["pressure"][s[i]])) for (e, s), i in zip(keep, idx)],
+            [float(np.mean(e[key][s[i]])) for (e, s), i in zip(keep, idx)],
+        )
+
+    return _boot([len(s) for _, s in keep], stat, B)
+
+
+def analyse_ensembles(M, fixed, shear, B) -> tuple:
+    """``fixed[(n, p)]``, ``shear[(n, p)]``: :func:`granresp.validate.runner.hertz_data` (no responses)."""
+    rows = []
+    for n, p in sorted(fixed, key=lambda k: (k[0], -k[1])):
+        f, s = fixed[(n, p)], shear.get((n, p))
+        st = np.asarray(f["stable"], bool)
+        cell = "— | — | —"
+        if s is not None:
+            bad = int(np.sum(~np.asarray(s["stable"], bool)))
+            cell = f"{np.mean(s['K']):.4g} | {np.mean(s['G']):.4g} | {bad}/{len(s['K'])}"
+        rows.append(
+            f"| {n} | {p:.0e} | {int(np.sum(~st))}/{len(st)} | {np.mean(f['K']):.4g} | {np.mean(f['G']):.4g} | "
+            f"{(np.mean(f['G'][st]) if st.any() else float('nan')):.4g} | {cell} |"
+        )
+    table = [
+        "| N | p | fixed cell: shear-unstable | K fixed | G fixed (all) | G fixed (stable only) | K shear-stab. | "
+        "G shear-stab. | shear-stab.: unstable |",
+        "|---|---|---|---|---|---|---|---|---|",
+        *rows,
+    ]
+    claims = []
+    n = max(n for n, _ in fixed)
+    for name, ens_d, mask, label in (
+        ("fixed", fixed, None, "fixed cell, all packings"),
+        ("fixed_stable", fixed, lambda e: np.asarray(e["stable"], bool), "fixed cell, shear-unstable removed"),
+        ("shear", shear, None, "shear-stabilised"),
+    ):
+        ens = [ens_d[(n, p)] for p in sorted(M.ensemble_pressures) if (n, p) in ens_d]
+        for key, paper, ref, tol in (
+            ("K", "a = 0.38 ± 0.03 (theory 1/3)", 0.38, 0.06),
+            ("G", "b = 0.70 ± 0.08 (theory 2/3)", 0.70, 0.16),
+        ):
+            v, ci, ns = _exponent(ens, key, B, mask)
+            claims.append(
+                Claim(
+                    f"scale_{key}_exp_{name}",
+                    f"{key} ~ p^{'a' if key == 'K' else 'b'}, {label}, N = {n}",
+                    paper,
+                    v,
+                    ci,
+                    f"|ours − {ref:g}| ≤ {tol:g}",
+                    bool(np.isfinite(v) and abs(v - ref) <= tol),
+                    f"N = {n}; {len(ens)} pressures; {M.ensemble_realisations} realisations each",
+                    "elastic_moduli at the packing's own cell (shear-stabilised: jam(..., box='shear'))",
+                    ns,
+                )
+            )
+    n_bad = sum(int(np.sum(~np.asarray(s["stable"], bool))) for s in shear.values())
+    n_all = sum(len(s["stable"]) for s in shear.values())
+    claims.append(
+        Claim(
+            "scale_shear_stable",
+            "shear-stabilised packings are stable to every homogeneous strain (G_min > 0)",
+            "by construction (Dagois-Bohy et al. 2012)",
+            float(n_bad),
+            (float("nan"), float("nan")),
+            "0 unstable",
+            n_bad == 0 and n_all > 0,
+            f"N = {', '.join(map(str, sorted({n for n, _ in shear})))}; {n_all} packings",
+            "count of shear-stabilised packings whose enthalpy falls under some homogeneous strain",
+            0,
+        )
+    )
+    return claims, table
+
+
+# ---------------------------------------------------------------- finite size: u⊥ = L^1/2 g(ℓ*/L)
+def size_curves(size, idx=None) -> list:
+    """Per pressure ``(Δz, L, u⊥/L^1/2)`` over N (L in <d>; u⊥: median |u⊥|/γ of compression)."""
+    by_p = {}
+    for k, ((_, p), e) in enumerate(sorted(size.items())):
+        i = np.arange(len(e["delta_z"])) if idx is None else idx[k]
+        pk = e["packings"][0]
+        L = float(np.sqrt(abs(np.linalg.det(np.asarray(pk.cell))))) / (2 * pk.mean_radius)
+        u = float(np.mean([e["compression"][j]["u_perp"] for j in i]))
+        by_p.setdefault(p, []).append((L, u / np.sqrt(L), float(np.mean(e["delta_z"][i]))))
+    out = []
+    for _p, pts in sorted(by_p.items()):
+        pts.sort()
+        out.append((float(np.mean([x[2] for x in pts])), np.array([x[0] for x in pts]), np.array([x[1] for x in pts])))
+    return out
+
+
+def analyse_size(M, size, B) -> tuple:
+    from ..response.rings import collapse_exponent
+
+    groups = [len(e["delta_z"]) for _, e in sorted(size.items())]
+
+    def beta(idx):
+        cs = [c for c in size_curves(size, idx) if len(c[1]) >= 2]
+        return collapse_exponent(cs)[0] if len(cs) >= 2 else float("nan")
+
+    def g_slope(idx):
+        b = beta(idx)
+        if not np.isfinite(b):
+            return float("nan")
+        w, y = [], []
+        for dz, L, yy in size_curves(size, idx):
+            w += list(dz ** (-b) / L)
+            y += list(yy)
+        w, y = np.array(w), np.array(y)
+        small = w <= np.median(w)
+        return loglog_slope(w[small], y[small])
+
+    vb, cib, nb = _boot(groups, beta, B)
+    vg, cig, ng = _boot(groups, g_slope, B)
+    ns = sorted({n for n, _ in size})
+    ps = sorted({p for _, p in size})
+    used = f"N = {', '.join(map(str, ns))}; p = {min(ps):.0e} … {max(ps):.0e}; {min(groups)}–{max(groups)} realisations"
+    claims = [
+        anchored_claim(
+            "scale_size_collapse",
+            "outlook (i): u⊥/L^1/2 collapses on L/ℓ*, ℓ* = Δz^-β: best β",
+            vb,
+            cib,
+            used,
+            "u⊥: median |u⊥|/γ of compression per realisation, mean over realisations; collapse by "
+            "granresp.response.rings.collapse_exponent over N at each pressure",
+            nb,
+            {"paper (ℓ* ~ 1/Δz)": 1.0, "Lerner et al. (Δz^-1/2)": 0.5},
+        ),
+        Claim(
+            "scale_size_g_exp",
+            "g(w) ~ w^c for w = ℓ*/L ≪ 1 (the smaller half of w)",
+            "c = 1/2 (u⊥ ~ ℓ*^1/2 once L ≫ ℓ*)",
+            vg,
+            cig,
+            "95% CI contains 0.5",
+            bool(np.isfinite(cig[0]) and cig[0] <= 0.5 <= cig[1]),
+            used,
+            "w with the fitted β of the row above",
+            ng,
+        ),
+    ]
+    rows = [
+        f"| {p:.0e} | "
+        + " | ".join(
+            f"{float(np.mean([r['u_perp'] for r in size[(n, p)]['compression']])):.3g}" if (n, p) in size else "—"
+            for n in ns
+        )
+        + " |"
+        for p in ps
+    ]
+    table = ["| p | " + " | ".join(f"u⊥ N = {n}" for n in ns) + " |", "|---|" + "---|" * len(ns), *rows]
+    return claims, table
+
+
+# ---------------------------------------------------------------- Fig. 3a at the paper's statistics
+def analyse_fig3a(M, fit, n) -> tuple:
+    res = fit["residual"]
+    r, noise = float(res["stress"]), float(res.get("stress_noise", np.nan))
+    ci = (float(res.get("stress_ci_lo", np.nan)), float(res.get("stress_ci_hi", np.nan)))
+    claim = Claim(
+        "scale_fig3a_residual",
+        f"ensemble point response continuum-like at p = {M.fig3a_pressure:.0e}: relative RMS misfit of the "
+        "fitted FE σ, at the paper's 216 realisations",
+        '"fit well" (216 realisations)',
+        r,
+        ci,
+        "≤ 0.5",
+        bool(np.isfinite(r) and r <= 0.5),
+        f"N = {n}; p = {M.fig3a_pressure:.0e}; {fit['realisations']} realisations",
+        f"noise floor of {fit['realisations']} realisations: {noise:.3f} (|s.e. of the mean σ| / |σ|); "
+        f"misfit / noise = {r / noise:.2f}; periodic cell, Gaussian CG w = <d>",
+        0,
+    )
+    return [claim], [
+        f"Point fit at N = {n}, p = {M.fig3a_pressure:.0e}, {fit['realisations']} realisations: "
+        f"K = {fit['K']:.4g} {_ci2(fit['K_ci'])}, G = {fit['G']:.4g} {_ci2(fit['G_ci'])}; misfit σ {r:.3f}, "
+        f"u {float(res.get('displacement', np.nan)):.3f}; noise floor σ {noise:.3f}."
+    ]

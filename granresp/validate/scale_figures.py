@@ -1,0 +1,104 @@
+"""Figures of the at-scale tier (:mod:`granresp.validate.scale`), PNG + PDF; each returns its paths.
+
+Units: lengths in mean diameters ``<d>``, pressures in ``E* <R>``, ``u⊥`` per unit strain in ``<d>``.
+Dotted lines are the anchors' slopes (the paper's −1, Lerner et al.'s −1/2), drawn through the
+largest-Δz point.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..plot.figures import save_figure, subplots
+
+
+def _save(fig, path) -> list:
+    return [str(f) for f in save_figure(fig, path)]
+
+
+def lengths_figure(M, data, per, path) -> list:
+    """r⁴C(r) of the periodic dipole at the largest N (one curve per p, normalised to its peak);
+    every length against Δz at both N, with the two anchors' slopes."""
+    from .scale import LENGTHS, pooled_profile
+
+    fig, ax = subplots(1, 3, figsize=(14, 4.2))
+    big = sorted((p, e) for (n, p), e in data.items() if n == M.n_large)
+    for k, (p, e) in enumerate(big):
+        for j, (name, ls) in enumerate((("dipole", "-"), ("dipole_bare", "--"))):
+            r, y = pooled_profile(e["correlation"][name])
+            if len(r) and np.nanmax(y) > 0:
+                ax[0].loglog(r, y / np.nanmax(y), ls, color=f"C{k}", label=f"p = {p:.0e}" if j == 0 else None)
+    ax[0].set_xlabel("r  [<d>]")
+    ax[0].set_ylabel("r⁴ C(r) / max")
+    ax[0].set_title(f"dipole, N = {M.n_large} (dashed: no prestress)")
+    ax[0].legend(fontsize=8)
+    marks = {"lstar": "o", "dipole": "s", "dipole_clamped": "^", "dipole_bare": "v"}
+    for a, n in zip(ax[1:], (M.n_mid, M.n_large)):
+        rows = sorted((np.mean(data[(n, p)]["delta_z"]), per[(n, p)]) for (m, p) in data if m == n)
+        if not rows:
+            continue
+        dz = np.array([r[0] for r in rows])
+        for which, mk in marks.items():
+            v = np.array([r[1][which][0] for r in rows])
+            lo = np.array([r[1][which][1][0] for r in rows])
+            hi = np.array([r[1][which][1][1] for r in rows])
+            err = np.abs(np.vstack([v - lo, hi - v]))
+            err[~np.isfinite(err)] = 0
+            a.errorbar(dz, v, yerr=err, fmt=mk, mfc="none", label=LENGTHS[which], capsize=2)
+        top = np.nanargmax(dz)
+        y0 = np.nanmax([r[1]["dipole"][0] for r in rows])
+        x = np.geomspace(dz.min(), dz.max(), 10)
+        for s, lab in ((-1.0, "Δz^-1 (paper)"), (-0.5, "Δz^-1/2 (Lerner et al.)")):
+            a.loglog(x, y0 * (x / dz[top]) ** s, "k:" if s == -1 else "k-.", lw=1, label=lab)
+        a.set_xscale("log")
+        a.set_yscale("log")
+        a.set_xlabel("Δz")
+        a.set_ylabel("length  [<d>]")
+        a.set_title(f"N = {n}")
+        a.legend(fontsize=7)
+    return _save(fig, Path(path) / "scale_lengths")
+
+
+def size_figure(M, size, beta, path) -> list:
+    """u⊥/L^1/2 against L/ℓ*, ℓ* = Δz^-β (the fitted β), one marker per N."""
+    from .scale import size_curves
+
+    fig, ax = subplots(1, 1, figsize=(5.5, 4.2))
+    for k, (dz, L, y) in enumerate(size_curves(size)):
+        ax.loglog(L * dz**beta, y, "o-", color=f"C{k}", mfc="none", label=f"Δz = {dz:.3f}")
+    ax.set_xlabel(f"L / ℓ*,  ℓ* = Δz^-{beta:.2f}")
+    ax.set_ylabel("u⊥ / L^1/2  [<d>^1/2 per unit strain]")
+    ax.legend(fontsize=8)
+    return _save(fig, Path(path) / "scale_size")
+
+
+def rim_figure(M, mid, rim, path) -> list:
+    """G_fit/G against 1/R_c, one line per pressure."""
+    fig, ax = subplots(1, 1, figsize=(5.5, 4.2))
+    for k, (p, fits) in enumerate(sorted(rim.items())):
+        G = float(np.mean(mid[p]["G"][: M.rim_realisations]))
+        x = np.array([1 / f["clamp_radius"] for f in fits])
+        y = np.array([f["G"] / G for f in fits])
+        e = np.array([[(f["G"] - f["G_ci"][0]) / G, (f["G_ci"][1] - f["G"]) / G] for f in fits]).T
+        ax.errorbar(x, y, yerr=np.abs(e), fmt="o-", color=f"C{k}", mfc="none", capsize=2, label=f"p = {p:.0e}")
+    ax.axhline(1, color="k", lw=0.8)
+    ax.set_xlabel("1 / R_c  [1/<d>]")
+    ax.set_ylabel("G_fit / G")
+    ax.legend(fontsize=8)
+    return _save(fig, Path(path) / "scale_rim")
+
+
+def ensembles_figure(M, fixed, path) -> list:
+    """Fraction of fixed-cell packings unstable to shear against p, one line per N."""
+    fig, ax = subplots(1, 1, figsize=(5.5, 4.2))
+    for k, n in enumerate(sorted({n for n, _ in fixed})):
+        ps = sorted(p for m, p in fixed if m == n)
+        f = [float(np.mean(~np.asarray(fixed[(n, p)]["stable"], bool))) for p in ps]
+        ax.semilogx(ps, f, "o-", color=f"C{k}", mfc="none", label=f"N = {n}")
+    ax.set_xlabel("p  [E* <R>]")
+    ax.set_ylabel("fraction unstable to shear (fixed cell)")
+    ax.set_ylim(-0.02, 1.02)
+    ax.legend(fontsize=8)
+    return _save(fig, Path(path) / "scale_ensembles")

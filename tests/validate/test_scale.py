@@ -1,0 +1,74 @@
+"""The at-scale tier's pieces: its cache location, the conditioning bound, anchors, the rim fit, the section."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from granresp.validate import scale, scale_analysis, scale_report
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_the_cache_lives_under_xdg_cache_home_outside_the_repository(monkeypatch, tmp_path):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert scale.default_cache() == tmp_path / "xdg" / "granresp" / "validate-scale" / "cache"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    c = scale.default_cache()
+    assert c.is_relative_to(Path.home()) and not c.resolve().is_relative_to(ROOT)
+
+
+def test_point_fit_amplification_grows_as_k_over_g_near_incompressibility():
+    """Kelvin fields: the stress carries K through 1 - ν ≈ 2G/K, so A_σ ∝ K/G once K ≫ G."""
+    a = [scale_analysis.point_fit_amplification(k, 1.0) for k in (1.0, 100.0, 1000.0)]
+    assert 1 < a[0]["stress"] < 5  # well conditioned at K = G
+    assert a[2]["stress"] / a[1]["stress"] == pytest.approx(10.0, rel=0.05)
+    assert a[2]["displacement"] / a[1]["displacement"] == pytest.approx(10.0, rel=0.05)
+    # scale-free: the annulus in other units gives the same numbers
+    b = scale_analysis.point_fit_amplification(100.0, 1.0, r_min=30.0, r_max=200.0)
+    assert b["stress"] == pytest.approx(a[1]["stress"], rel=1e-6)
+    with pytest.raises(ValueError, match="K and G"):
+        scale_analysis.point_fit_amplification(1.0, float("nan"))
+
+
+def test_anchor_verdict_names_what_the_interval_excludes():
+    v = scale_analysis.anchor_verdict((-0.6, -0.4))
+    assert v.startswith("excludes paper (-1)") and "consistent with Lerner et al. (-0.5)" in v
+    assert scale_analysis.anchor_verdict((-1.2, -0.3)).startswith("cannot tell")
+    assert scale_analysis.anchor_verdict((-0.3, -0.1)).startswith("excludes every anchor")
+    assert scale_analysis.anchor_verdict((np.nan, 1.0)) == "no interval"
+    c = scale_analysis.anchored_claim("k", "what", -0.5, (-0.6, -0.4), "used", "note", 10)
+    assert c.passed and c.note.startswith("excludes paper")
+    assert not scale_analysis.anchored_claim("k", "w", -0.7, (-1.2, -0.3), "u", "", 10).passed
+
+
+def test_rim_length_recovers_a_synthetic_rim():
+    ell, a = 12.0, 0.9
+    fits = [
+        dict(clamp_radius=rc, G=2.0 * (a + ell / rc), G_ci=[2.0 * (a + ell / rc) - 1e-3, 2.0 * (a + ell / rc) + 1e-3])
+        for rc in (20.0, 30.0, 45.0)
+    ]
+    got, ci, a0 = scale_analysis.rim_length(fits, (2.0, 1e-4), B=200)
+    assert got == pytest.approx(ell / a, rel=1e-6) and a0 == pytest.approx(a, rel=1e-6)
+    assert ci[0] < ell / a < ci[1]
+
+
+def test_splice_replaces_the_section_between_its_markers(tmp_path):
+    r = tmp_path / "REPORT.md"
+    r.write_text("# report\n\n## Reproduce\n\n    cmd\n")
+    one = f"{scale_report.BEGIN}\n## At scale\none\n{scale_report.END}"
+    scale_report.splice(r, one)
+    t = r.read_text()
+    assert t.index("one") < t.index("## Reproduce")
+    scale_report.splice(r, one.replace("one", "two"))
+    t = r.read_text()
+    assert "two" in t and "one" not in t and t.count(scale_report.BEGIN) == 1
+    scale_report.splice(tmp_path / "missing.md", one)  # no report: nothing written
+    assert not (tmp_path / "missing.md").exists()
+
+
+def test_run_scale_refuses_unknown_modes_and_parts(tmp_path):
+    with pytest.raises(ValueError, match="mode"):
+        scale.run_scale("huge", out=tmp_path)
+    with pytest.raises(ValueError, match="unknown part"):
+        scale.run_scale("smoke", out=tmp_path, parts=["lengths", "nope"], cache=tmp_path / "c")
