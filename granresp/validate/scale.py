@@ -44,6 +44,8 @@ pressures and moduli in ``E* <R>``, lengths in mean diameters ``<d>``.
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import logging
 import os
 import time
@@ -245,6 +247,22 @@ def _memo_ok(cache, kind, fn, params, deps, execute):
     return value if hit else None
 
 
+def beside_full(claims, out, n) -> list:
+    """The global-response claims at N = ``n``, renamed, with the full report's N = 1e3 value beside each."""
+    f = Path(out) / "claims.json"
+    full = {c["key"]: c for c in json.loads(f.read_text())} if f.exists() else {}
+    res = []
+    for c in claims:
+        o = full.get(c.key)
+        side = (
+            f"; full report (N = 1e3): {o['value']:.3g} [{o['ci'][0]:.3g}, {o['ci'][1]:.3g}]"
+            if o and o["value"] is not None and all(x is not None for x in o["ci"])
+            else ""
+        )
+        res.append(dataclasses.replace(c, key=f"scale_{c.key}_N{n}", what=f"{c.what} (N = {n}{side})"))
+    return res
+
+
 def run_scale(mode="scale", out="validation/report", parts=None, cache=None, workers=None, scheduler=None, quiet=False):
     """Run (or resume) the at-scale tier and write ``out/scale/SECTION.md``; returns its path.
 
@@ -317,7 +335,8 @@ def run_scale(mode="scale", out="validation/report", parts=None, cache=None, wor
             from .claims import _alpha_claims, _displacement_claims
 
             G = [mid[p] for p in sorted(mid)]
-            done["global"] = (_alpha_claims(G, B, M.n_mid) + _displacement_claims(G, B, M.n_mid), [])
+            cl = _alpha_claims(G, B, M.n_mid) + _displacement_claims(G, B, M.n_mid)
+            done["global"] = (beside_full(cl, out, M.n_mid), [])
     if len(L) < need:
         pending["lengths"] = f"{len(L)} of {need} (N, p) ensembles cached"
 

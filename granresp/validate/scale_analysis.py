@@ -96,22 +96,6 @@ def anchored_claim(key, what, value, ci, used, note, samples, anchors=None) -> C
 
 
 # ---------------------------------------------------------------- per-part data
-def _ring_stats(rings):
-    from ..response.rings import RingStats
-
-    return [
-        RingStats(
-            edges=np.asarray(r["edges"]),
-            count=np.asarray(r["count"]),
-            sum=np.asarray(r["sum"]),
-            sumsq=np.asarray(r["sumsq"]),
-            delta_z=r["delta_z"],
-            realisations=1,
-        )
-        for r in rings
-    ]
-
-
 def lengths_data(P, with_global: bool) -> dict:
     """One (N, p) of the lengths part: per-realisation Δz, K, G, rings, bond correlations (+ global responses)."""
     from ..response.local import default_clamp_radius

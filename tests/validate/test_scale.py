@@ -72,3 +72,35 @@ def test_run_scale_refuses_unknown_modes_and_parts(tmp_path):
         scale.run_scale("huge", out=tmp_path)
     with pytest.raises(ValueError, match="unknown part"):
         scale.run_scale("smoke", out=tmp_path, parts=["lengths", "nope"], cache=tmp_path / "c")
+
+
+def test_the_smoke_tier_runs_every_part_and_a_rerun_executes_nothing(tmp_path):
+    import json
+
+    out = tmp_path / "report"
+    out.mkdir()
+    (out / "REPORT.md").write_text("# report\n\n## Reproduce\n\n    cmd\n")
+    cache = tmp_path / "cache"
+    section = scale.run_scale("smoke", out=out, cache=cache, quiet=True, workers=1).read_text()
+    assert "Pending" not in section, section[-2000:]
+    claims = {c["key"]: c for c in json.loads((out / "scale" / "claims.json").read_text())}
+    want = {
+        "scale_dipole_exp_N256",
+        "scale_lstar_exp_N256",
+        "scale_dipole_box_ratio",
+        "scale_K_local",
+        "scale_rim_exp",
+        "scale_K_exp_shear",
+        "scale_shear_stable",
+        "scale_size_collapse",
+        "scale_fig3a_residual",
+    }
+    assert want <= set(claims), sorted(set(claims))
+    assert claims["scale_shear_stable"]["passed"]  # jam(box="shear") leaves no packing unstable to shear
+    assert all(np.isfinite(claims[k]["value"]) for k in want)
+    assert (out / "scale" / "figures" / "scale_lengths.png").exists()
+    scale.run_scale("smoke", out=out, cache=cache, quiet=True, workers=1)
+    prov = json.loads((out / "scale" / "provenance.json").read_text())
+    assert prov["history"][-1]["executed"] == 0  # resumed from the cache: nothing recomputed
+    text = (out / "REPORT.md").read_text()
+    assert text.count(scale_report.BEGIN) == 1 and text.index("At scale") < text.index("## Reproduce")
