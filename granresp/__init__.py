@@ -6,7 +6,7 @@ rest (imports point one way, top to bottom):
 ``core``      cell, contact laws, contacts, rattlers, :class:`Packing` and its files
 ``linalg``    dynamical matrix, linear systems, direct and AMG solvers, conditioning
 ``jamming``   :func:`jam`, :func:`jam_series`, :func:`decompress` and their minimisers
-``response``  loads, :func:`respond`, :func:`elastic_moduli`, ring statistics
+``response``  loads, :func:`respond`, :func:`elastic_moduli`, ring statistics, dipole bond correlations
 ``coarse``    coarse-grained fields (:func:`coarse_grain`)
 ``fit``       K and G fitted to the continuum twin (:func:`fit_moduli`, :func:`fit_inflation`)
 ``plot``      figures (take an ``ax`` or return a figure; never choose a backend)
@@ -30,14 +30,19 @@ from .fit import InflationFit, PointFit, fit_inflation, fit_moduli
 from .jamming import decompress, jam, jam_series
 from .linalg import ShearUnstableWarning, SolverInfo, StabilityReport, stability
 from .response import (
+    BondCorrelation,
     Compression,
+    Dipole,
     ElasticModuli,
     Inflation,
     PointForce,
     PureShear,
     Response,
     SimpleShear,
+    bond_correlation,
     elastic_moduli,
+    mean_correlation,
+    peak_length,
     respond,
 )
 
@@ -58,6 +63,11 @@ __all__ = [
     "SimpleShear",
     "PointForce",
     "Inflation",
+    "Dipole",
+    "bond_correlation",
+    "BondCorrelation",
+    "mean_correlation",
+    "peak_length",
     "SolverInfo",
     "stability",
     "StabilityReport",

@@ -26,7 +26,7 @@ import numpy as np
 from ..core import checks
 from ..linalg.hessian import strain_coupling
 from ..linalg.system import linear_system
-from .local import Inflation, PointForce
+from .local import Dipole, Inflation, PointForce
 from .quasistatic import Response, contact_response, strain_vector
 
 __all__ = ["StrainLoad", "Compression", "PureShear", "SimpleShear", "LOADS", "make_load"]
@@ -110,6 +110,7 @@ LOADS = {
     "simple_shear": SimpleShear,
     "point_force": PointForce,
     "inflation": Inflation,
+    "dipole": Dipole,
 }
 
 

@@ -96,7 +96,7 @@ def respond(
     ----------
     packing : Packing
         Force-balanced, jammed (checked; see :func:`granresp.linalg.system.check_packing`).
-    load : Compression, PureShear, SimpleShear, PointForce, Inflation
+    load : Compression, PureShear, SimpleShear, PointForce, Inflation, Dipole
         Any object with ``respond(packing, solver=, prestress=, tol=, raise_on_fail=) -> Response``
         (the loads of :data:`granresp.response.loads.LOADS`).
     solver : {"auto", "direct", "amg"}
@@ -112,5 +112,5 @@ def respond(
     solver, tol = checks.solver_name(solver), checks.tolerance(tol)
     apply = getattr(load, "respond", None)
     if apply is None:
-        raise TypeError(f"unknown load {load!r}: expected Compression, PureShear, SimpleShear, PointForce or Inflation")
+        raise TypeError(f"unknown load {load!r}: expected Compression, PureShear, SimpleShear, PointForce, Inflation or Dipole")
     return apply(packing, solver=solver, prestress=prestress, tol=tol, raise_on_fail=raise_on_fail)
