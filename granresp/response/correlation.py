@@ -25,7 +25,14 @@ import numpy as np
 from ..core.cell import cell_heights
 from .local import Dipole, contact_midpoints, default_contact, distances_from_point
 
-__all__ = ["BondCorrelation", "bond_correlation", "bond_distances", "correlation_edges", "peak_length", "mean_correlation"]
+__all__ = [
+    "BondCorrelation",
+    "bond_correlation",
+    "bond_distances",
+    "correlation_edges",
+    "peak_length",
+    "mean_correlation",
+]
 
 _SPACINGS = ("log", "linear")
 

@@ -112,5 +112,7 @@ def respond(
     solver, tol = checks.solver_name(solver), checks.tolerance(tol)
     apply = getattr(load, "respond", None)
     if apply is None:
-        raise TypeError(f"unknown load {load!r}: expected Compression, PureShear, SimpleShear, PointForce, Inflation or Dipole")
+        raise TypeError(
+            f"unknown load {load!r}: expected Compression, PureShear, SimpleShear, PointForce, Inflation or Dipole"
+        )
     return apply(packing, solver=solver, prestress=prestress, tol=tol, raise_on_fail=raise_on_fail)
