@@ -27,6 +27,7 @@ from .local import Dipole, contact_midpoints, default_contact, distances_from_po
 
 __all__ = [
     "BondCorrelation",
+    "reach",
     "bond_correlation",
     "bond_distances",
     "correlation_edges",
@@ -63,23 +64,31 @@ class BondCorrelation:
 
 
 def correlation_edges(packing, response, bins: int = 24, spacing: str = "log") -> np.ndarray:
-    """Default bin edges (``<d>``): from 1 to the largest distance the response has.
+    """Default bin edges (``<d>``): from 1 to the reach of the response (:func:`reach`).
 
-    That is the clamp radius (clamped) or half the smaller cell height
-    (periodic), in ``<d>``; ``bins`` bins equal in ``log r`` (``"log"``) or in ``r``
-    (``"linear"``).
+    ``bins`` bins equal in ``log r`` (``"log"``) or in ``r`` (``"linear"``). They
+    depend on the packing; to average realisations (:func:`mean_correlation`)
+    give every one the same ``edges``.
     """
     if isinstance(bins, (bool, np.bool_)) or not isinstance(bins, (int, np.integer)) or bins < 1:
         raise ValueError(f"bins must be an integer >= 1, got {bins!r}")
     if spacing not in _SPACINGS:
         raise ValueError(f"spacing must be one of {_SPACINGS}, got {spacing!r}")
-    _, _, rc = _dipole(response).resolve(packing)
-    d = 2.0 * packing.mean_radius
-    r_max = (rc if rc is not None else 0.5 * float(cell_heights(packing.cell).min())) / d
+    r_max = reach(packing, response)
     if not r_max > 1.0:
         raise ValueError(f"the response reaches only {r_max:.3g} <d> from the dipole: no bins above 1 <d>")
     grid = np.geomspace if spacing == "log" else np.linspace
     return grid(1.0, r_max, int(bins) + 1)
+
+
+def reach(packing, response) -> float:
+    """How far from the dipole bonds are counted (``<d>``): the clamp radius, or half the smaller cell height.
+
+    Beyond the clamp the grains are held (their bonds do not change length);
+    beyond half the cell a bond is nearer another periodic image of the dipole.
+    """
+    _, _, rc = _dipole(response).resolve(packing)
+    return (rc if rc is not None else 0.5 * float(cell_heights(packing.cell).min())) / (2.0 * packing.mean_radius)
 
 
 def bond_distances(packing, response):
@@ -116,7 +125,8 @@ def bond_correlation(packing, response, edges=None, *, bins: int = 24, spacing: 
     Returns
     -------
     BondCorrelation
-        Bonds outside ``[edges[0], edges[-1])`` and the dipole's own bond are left out.
+        Bonds outside ``[edges[0], edges[-1])``, beyond :func:`reach` (bins
+        there stay empty or partly filled) and the dipole's own bond are left out.
 
     Raises
     ------
@@ -135,7 +145,7 @@ def bond_correlation(packing, response, edges=None, *, bins: int = 24, spacing: 
         raise ValueError(f"the dipole's own bond {b} does not change length (u_par = {dr0!r}): C(r) is undefined")
     # the normalisation makes C dimensionless and independent of the dipole's magnitude
     y = (np.asarray(response.u_par, float) / dr0) ** 2
-    sel = (r >= edges[0]) & (r < edges[-1])
+    sel = (r >= edges[0]) & (r < edges[-1]) & (r < reach(packing, response))
     sel[b] = False
     k = np.digitize(r[sel], edges) - 1
     nb = len(edges) - 1

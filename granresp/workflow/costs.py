@@ -9,7 +9,7 @@ Each stage kind has a *cost law* fitted to measured stage times
 
 in the stage's natural size variables ``v`` (:func:`stage_sizes`): the
 packing's ``n`` and ``inv_p = 1/p`` (jamming near the jamming point slows as
-``p`` falls), ``n`` for contacts, factorisation, moduli, responses and rings,
+``p`` falls), ``n`` for contacts, factorisation, moduli, responses, rings and bond correlations,
 ``n`` and ``grid`` for coarse-graining, the particles of the ensemble ``rn``
 for the point fit (coarse-graining, a fixed-size FE twin on a grid of ``K/G``
 and the fit), and ``size = dependencies x n`` for a figure. CPU time is
@@ -192,9 +192,16 @@ def stage_sizes(P, st) -> tuple[str, dict]:
         return "coarse", {"n": n, "grid": float(st.params["opts"]["grid"])}
     if st.kind == "system":
         loads = st.params["loads"]
+        default = P.scene.physics["prestress"]
         clamped = sum(ld.get("boundary") == "clamped" for ld in loads)
-        free = bool(st.params["moduli"] or any(ld.get("boundary") != "clamped" for ld in loads))
-        return "system", {"n": n * max(clamped + free, 1)}
+        # one free system per prestress the moduli and the unclamped loads use (a load may set its own)
+        free = {default} if st.params["moduli"] else set()
+        free |= {ld.get("prestress", default) for ld in loads if ld.get("boundary") != "clamped"}
+        return "system", {"n": n * max(clamped + len(free), 1)}
+    if st.kind == "correlation":
+        # not measured by bench_costs.py: the rings law stands in (the same work, one pass over the
+        # contacts with bincount, linear in n)
+        return "rings", {"n": n}
     return st.kind, {"n": n}
 
 

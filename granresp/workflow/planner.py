@@ -111,12 +111,21 @@ def _moduli_params(scene, need, phys, load):
 
 
 def _response_params(scene, need, phys, load):
-    return {"load": scene.load(load), **phys}, ["packing", "system"]
+    ld = scene.load(load)
+    # a load's own prestress (kept by the scene only where it differs from [physics]) is the one its
+    # response is computed with: ``ev.physics`` takes it from these params
+    return {"load": ld, **phys, **({"prestress": ld["prestress"]} if "prestress" in ld else {})}, ["packing", "system"]
 
 
 def _rings_params(scene, need, phys, load):
     # "linear" spacing is the default and left out of the key: giving it or not shares the entries
     opts = {k: v for k, v in scene.observables["rings"].items() if not (k == "spacing" and v == "linear")}
+    return {"opts": opts}, ["packing", f"response:{load}"]
+
+
+def _correlation_params(scene, need, phys, load):
+    # only the binning: which loads the observable names is in the stage's name, not its key
+    opts = {k: scene.observables["bond_correlation"][k] for k in ("bins", "r_max", "spacing")}
     return {"opts": opts}, ["packing", f"response:{load}"]
 
 
@@ -130,6 +139,7 @@ PER_PACKING = {
     "moduli": _moduli_params,
     "response": _response_params,
     "rings": _rings_params,
+    "correlation": _correlation_params,
     "coarse": _coarse_params,
 }
 
@@ -171,12 +181,17 @@ def plan(scene) -> Plan:
         ld = obs["rings"]["load"]
         want_response(ld, "observables.rings")
         want(f"rings:{ld}", "observables.rings")
+    if "bond_correlation" in obs:
+        for ld in obs["bond_correlation"]["loads"]:
+            want_response(ld, "observables.bond_correlation")
+            want(f"correlation:{ld}", "observables.bond_correlation")
     fit_load = (obs.get("point_fit") or obs.get("fe_comparison") or {}).get("load")
 
     order = (
         ["contacts", "system", "moduli"]
         + [f"response:{n}" for n in scene.load_names()]
         + [f"rings:{n}" for n in scene.load_names()]
+        + [f"correlation:{n}" for n in scene.load_names()]
         + [f"coarse:{n}" for n in scene.load_names()]
     )
     for u in P.units:

@@ -12,6 +12,7 @@ from ..core.files import atomic_write_bytes, atomic_write_text
 from ..core.units import unit_labels
 from ..core.version import __version__
 from ..plot.figures import force_network_figure, save_figure, subplots
+from ..response.correlation import BondCorrelation, mean_correlation, peak_length
 from ..response.rings import RingStats, combine, loglog_slope
 
 #: the stress unit (of pressures and moduli) of each law: the one definition, granresp.core.units
@@ -47,6 +48,17 @@ def _combined_rings(P, values):
                 )
             )
     return {g: combine(s) for g, s in per.items()}
+
+
+def _combined_correlations(P, values) -> dict:
+    """``{"<load>/<group>": BondCorrelation}``: the count-weighted mean over each group's realisations."""
+    per = {}
+    for st in P.stages.values():
+        if st.kind == "correlation":
+            v = values(st.name)
+            bc = BondCorrelation(**{k: np.asarray(v[k], float) for k in ("edges", "count", "C", "r", "r4C")})
+            per.setdefault(f"{st.sub.split(':', 1)[1]}/{_group_of(P, st.label)}", []).append(bc)
+    return {k: mean_correlation(v) for k, v in per.items()}
 
 
 def _figure_files(fig, ev, st) -> dict:
@@ -140,7 +152,7 @@ def write_results(scene, P, units, arrays, fits, figures, executed, seconds, wor
     out = scene.output
     obs = scene.observables
     law = scene.packings["law"] if scene.packings["files"] is None else "see packings"
-    values = {"packings": {}, "distributions": {}, "rings": {}, "point_fit": {}}
+    values = {"packings": {}, "distributions": {}, "rings": {}, "bond_correlation": {}, "point_fit": {}}
     solver, files = {}, {}
     for u in P.units:
         s = dict(units.get(u.label, {}))
@@ -186,6 +198,20 @@ def write_results(scene, P, units, arrays, fits, figures, executed, seconds, wor
                 "count": s.count.tolist(),
                 "delta_z": s.delta_z,
                 "realisations": s.realisations,
+            }
+    if "bond_correlation" in obs:
+        for k, bc in _combined_correlations(P, get).items():
+            try:
+                peak = peak_length(bc.r, bc.r4C, bc.count)
+            except ValueError:  # no populated bin
+                peak = float("nan")
+            values["bond_correlation"][k] = {
+                "edges": bc.edges.tolist(),
+                "r": bc.r.tolist(),
+                "C": bc.C.tolist(),
+                "r4C": bc.r4C.tolist(),
+                "count": bc.count.tolist(),
+                "peak_length": peak,
             }
     for name, v in fits.items():
         values["point_fit"][name.split("/")[0]] = {k: x for k, x in v.items() if k != "files"}
@@ -246,6 +272,9 @@ def _units_block(law) -> dict:
         "pressure_unit": "size of the stress unit in the packing's internal units",
         "pressure_target": s,
         "alpha": "rad",
+        "C": "dimensionless: mean squared bond-length change over that of the dipole's bond",
+        "r4C": "<d>^4",
+        "peak_length": "<d>",
     }
 
 

@@ -26,7 +26,18 @@ GLOBAL_LOADS = tuple(k for k, cls in LOADS.items() if issubclass(cls, StrainLoad
 LOCAL_LOADS = tuple(k for k in LOADS if k not in GLOBAL_LOADS)
 BOUNDARIES = ("clamped", "periodic")
 BOXES = ("isotropic", "shear")
-OBSERVABLES = ("moduli", "point_fit", "alpha", "u_perp", "delta_z", "rings", "fields", "force_network", "fe_comparison")
+OBSERVABLES = (
+    "moduli",
+    "point_fit",
+    "alpha",
+    "u_perp",
+    "delta_z",
+    "rings",
+    "bond_correlation",
+    "fields",
+    "force_network",
+    "fe_comparison",
+)
 
 
 class SceneError(ValueError):
@@ -121,7 +132,18 @@ LOAD_KEYS = {
         "boundary": ("str", None),
         "clamp_radius": (_NUM, None),
     },
+    "dipole": {
+        "type": ("str", REQ),
+        "name": ("str", None),
+        "contact": ("int", None),
+        "magnitude": (_NUM, 1.0),
+        "boundary": ("str", None),
+        "clamp_radius": (_NUM, None),
+    },
 }
+# every load may override [physics] prestress for its own response (None: not given)
+for _keys in LOAD_KEYS.values():
+    _keys["prestress"] = ("bool", None)
 OBS_OPTIONS = {
     "moduli": {"prestress_off": ("bool", False)},
     "point_fit": {"n_bootstrap": ("int", 50), "width": (_NUM, None), "load": ("str", None)},
@@ -129,6 +151,13 @@ OBS_OPTIONS = {
     "u_perp": {"bins": ("int", 40), "loads": ("strs", None)},
     "delta_z": {},
     "rings": {"bins": ("int", 12), "r_max": (_NUM, None), "spacing": ("str", "linear"), "load": ("str", None)},
+    "bond_correlation": {
+        "bins": ("int", 24),
+        "r_max": (_NUM, None),
+        "spacing": ("str", "log"),
+        "load": ("str", None),
+        "loads": ("strs", None),
+    },
     "fields": {"grid": ("int", 24), "width": (_NUM, None), "loads": ("strs", None)},
     "force_network": {"loads": ("strs", None)},
     "fe_comparison": {"n_bootstrap": ("int", 50), "width": (_NUM, None), "load": ("str", None)},
@@ -163,6 +192,7 @@ _RANGES = {
     ("scene", "name"): (lambda v: v.strip() != "", "a non-empty string"),
     ("scene", "output"): (lambda v: v.strip() != "", "a non-empty folder name"),
     ("load", "particle"): (lambda v: v >= 0, "a particle index >= 0"),
+    ("load", "contact"): (lambda v: v >= 0, "a backbone contact index >= 0"),
     ("load", "name"): (lambda v: v.strip() != "", "a non-empty string"),
     ("obs", "bins"): (lambda v: v >= 1, ">= 1"),
     ("obs", "grid"): (lambda v: v >= 1, ">= 1 (grid points per side)"),
@@ -306,6 +336,10 @@ def parse_scene(data: dict, source="<scene>", root=".") -> Scene:
                 raise SceneError(src, f"{kp}.clamp_radius", "must be > 0 (length)")
             if ld["boundary"] == "periodic" and "clamp_radius" in raw_loads[i]:
                 raise SceneError(src, f"{kp}.clamp_radius", 'only applies with boundary = "clamped"')
+        # a load's own prestress is kept only where it differs from [physics]: the other loads' stage
+        # keys stay those of a scene without the option
+        if ld["prestress"] is None or ld["prestress"] == phys["prestress"]:
+            del ld["prestress"]
         if ld["name"] is None:
             ld["name"] = ld["type"] if ld["type"] not in names else f"{ld['type']}_{i}"
         if ld["name"] in names:
@@ -403,6 +437,8 @@ def _check_combinations(src, obs, loads, phys, pk):
                     )
     if "rings" in obs:
         _choice(src, "observables.rings.spacing", obs["rings"]["spacing"], ("linear", "log"))
+    if "bond_correlation" in obs:
+        _check_bond_correlation(src, obs["bond_correlation"], by_type.get("dipole", []))
     for k, kind in (("point_fit", "point_force"), ("fe_comparison", "point_force"), ("rings", "inflation")):
         if k not in obs:
             continue
@@ -414,6 +450,12 @@ def _check_combinations(src, obs, loads, phys, pk):
             raise SceneError(src, f"observables.{k}.load", f"must name a {kind} load ({', '.join(cand)}), got {nm!r}")
         obs[k]["load"] = nm
         ld = next(x for x in loads if x["name"] == nm)
+        if kind == "point_force" and "prestress" in ld:
+            raise SceneError(
+                src,
+                f"observables.{k}",
+                f"load {nm!r} sets its own prestress, but the FE fit (granresp.fit_moduli) has no prestress option",
+            )
         if kind == "point_force" and ld["boundary"] == "periodic" and pk.get("box") == "shear":
             raise SceneError(
                 src,
@@ -423,6 +465,27 @@ def _check_combinations(src, obs, loads, phys, pk):
             )
     if pk["files"] is None and ("point_fit" in obs or "fe_comparison" in obs) and pk["pressures"] is None:
         raise SceneError(src, "packings.pressures", "required by observables.point_fit")
+
+
+def _check_bond_correlation(src, opts, dipoles):
+    """``observables.bond_correlation``: ``load`` (one) or ``loads`` (several) dipole loads, default every one.
+
+    Normalised in place to ``opts["loads"]`` (a list of names) with ``opts["load"] = None``.
+    """
+    kp = "observables.bond_correlation"
+    _choice(src, f"{kp}.spacing", opts["spacing"], ("log", "linear"))
+    if not dipoles:
+        raise SceneError(src, kp, "needs a [[loads]] entry of type 'dipole'")
+    if opts["load"] is not None and opts["loads"] is not None:
+        raise SceneError(src, f"{kp}.load", "give either load (one dipole load) or loads (several), not both")
+    names = [opts["load"]] if opts["load"] is not None else opts["loads"] or list(dipoles)
+    for j, nm in enumerate(names):
+        if nm not in dipoles:
+            where = f"{kp}.load" if opts["load"] is not None else f"{kp}.loads[{j}]"
+            raise SceneError(src, where, f"must name a dipole load ({', '.join(dipoles)}), got {nm!r}")
+    if len(set(names)) != len(names):
+        raise SceneError(src, f"{kp}.loads", f"names a load twice: {names}")
+    opts["load"], opts["loads"] = None, list(names)
 
 
 def _check_packing_file(src, kp, f, base):

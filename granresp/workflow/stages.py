@@ -31,6 +31,7 @@ from ..jamming.protocol import decompress, jam_series, ladder
 from ..linalg.conditioning import ShearUnstableWarning
 from ..linalg.system import linear_system
 from ..plot.figures import fit_comparison_figure, save_figure, save_fit_vtu
+from ..response.correlation import bond_correlation, peak_length
 from ..response.loads import make_load
 from ..response.local import default_particle
 from ..response.moduli import elastic_moduli
@@ -161,21 +162,28 @@ def run_contacts(pk) -> dict:
 def run_system(pk, physics: dict, loads=(), moduli=True):
     """Factorise once each distinct system the packing's loads need (cached on the packing).
 
-    Global loads and the moduli share the free system; periodic local loads too;
-    a clamped local load holds the particles beyond ``R_c`` and so has its own.
+    A system is a (prestress, held set) pair. Global loads and the moduli share
+    the free system; periodic local loads too; a clamped local load holds the
+    particles beyond ``R_c`` and so has its own. A load with its own
+    ``prestress`` (differing from ``physics``) needs the system of that prestress.
     """
 
-    helds, out = [], []
-    # only clamped local loads have a boundary "clamped"; global loads have none
-    if moduli or any(ld.get("boundary") != "clamped" for ld in loads):
-        helds.append(None)
+    systems, out = [], []
+
+    def add(prestress, held):
+        for p, h in systems:
+            if p == prestress and (h is None) == (held is None) and (h is None or np.array_equal(h, held)):
+                return
+        systems.append((prestress, held))
+
+    if moduli:
+        add(physics["prestress"], None)
     for ld in loads:
-        if ld.get("boundary") == "clamped":
-            held = make_load(ld).resolve(pk)[1]
-            if not any(h is not None and np.array_equal(h, held) for h in helds):
-                helds.append(held)
-    for held in helds:
-        out.append(linear_system(pk, prestress=physics["prestress"], held=held, solver=physics["solver"]))
+        # only clamped local loads have a boundary "clamped"; global loads have none
+        held = make_load(ld).resolve(pk)[1] if ld.get("boundary") == "clamped" else None
+        add(bool(ld.get("prestress", physics["prestress"])), held)
+    for prestress, held in systems:
+        out.append(linear_system(pk, prestress=prestress, held=held, solver=physics["solver"]))
     return out
 
 
@@ -228,6 +236,24 @@ def run_rings(pk, resp, opts: dict) -> dict:
     particle = _loaded_particle(pk, resp)
     s = ring_stats(pk, resp, particle, edges_d * 2 * pk.mean_radius)
     return dict(edges=edges_d, count=s.count, sum=s.sum, sumsq=s.sumsq, delta_z=s.delta_z, realisations=1)
+
+
+def run_correlation(pk, resp, opts: dict) -> dict:
+    """The bond-length-change profile of one dipole response (:func:`granresp.response.correlation.bond_correlation`).
+
+    ``edges`` in mean diameters (:func:`ring_edges`: from 1 to ``r_max``,
+    default ``0.4 sqrt(N)``, the same for every realisation so that they
+    average; bonds beyond the clamp or half the cell are left out), ``count``,
+    ``C`` (dimensionless), ``r`` (``<d>``) and ``r4C`` (``<d>^4``) per bin, and
+    ``peak_length`` (``<d>``, NaN if no bin is populated).
+    """
+    edges = ring_edges(pk.n, {"bins": opts["bins"], "spacing": opts["spacing"], "r_max": opts.get("r_max")})
+    bc = bond_correlation(pk, resp, edges)
+    try:
+        peak = peak_length(bc.r, bc.r4C, bc.count)
+    except ValueError:
+        peak = float("nan")
+    return dict(edges=bc.edges, count=bc.count, C=bc.C, r=bc.r, r4C=bc.r4C, peak_length=peak)
 
 
 def _loaded_particle(pk, resp):
@@ -337,6 +363,10 @@ def evaluate_rings(ev, st):
     return run_rings(_packing_of(ev, st), ev.get(st.deps[1]), st.params["opts"])
 
 
+def evaluate_correlation(ev, st):
+    return run_correlation(_packing_of(ev, st), ev.get(st.deps[1]), st.params["opts"])
+
+
 def evaluate_coarse(ev, st):
     safe = st.label.replace("/", "_").replace(":", "_").replace("=", "")
     return run_coarse(
@@ -413,6 +443,14 @@ STAGES = {
             True,
             "ring statistics of δf_r about the inflated grain",
             evaluate_rings,
+            ships="summary",
+        ),
+        StageDef(
+            "correlation",
+            "packing",
+            True,
+            "bond-length-change profile C(r) and r^4 C(r) about the dipole's bond",
+            evaluate_correlation,
             ships="summary",
         ),
         StageDef(
