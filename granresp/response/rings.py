@@ -230,12 +230,19 @@ def collapse_exponent(curves, betas=np.linspace(0.0, 2.0, 81)) -> tuple[float, f
 
 
 def loglog_slope(x, y) -> float:
-    """Least-squares slope of ``log y`` on ``log x`` (NaN if fewer than two positive, finite points)."""
+    """Least-squares slope of ``log y`` on ``log x``.
+
+    NaN if fewer than two positive, finite points, or if their ``x`` span less than a relative
+    1e-9 (realisations of one target pressure: a slope there is round-off, not a law)."""
     x, y = np.asarray(x, float), np.asarray(y, float)
     ok = np.isfinite(x) & np.isfinite(y) & (x > 0) & (y > 0)
-    if ok.sum() < 2 or np.ptp(np.log(x[ok])) == 0:
+    if ok.sum() < 2:
         return float("nan")
-    return float(np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)[0])
+    lx, ly = np.log(x[ok]), np.log(y[ok])
+    if np.ptp(lx) <= 1e-9:
+        return float("nan")
+    dx = lx - lx.mean()
+    return float(dx @ (ly - ly.mean()) / (dx @ dx))
 
 
 def scaling_exponent(x, y) -> tuple[float, float]:

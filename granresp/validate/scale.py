@@ -109,6 +109,7 @@ class ScaleMode:
     fig3a_pressure: float = 1e-3
     n_bootstrap: int = 100
     correlation_bins: int = 20
+    n_ratio: int = 15  # K/G grid of the clamped point fits (fit_moduli's default)
 
 
 SCALE_MODES = {
@@ -132,9 +133,9 @@ SCALE_MODES = {
     # the test suite's: every part, tiny (API only)
     "smoke": ScaleMode(
         "smoke",
-        n_large=256,
+        n_large=1000,
         large_pressures=(1e-2, 1e-3),
-        n_mid=128,
+        n_mid=500,
         mid_pressures=(1e-1, 1e-2, 1e-3),
         realisations=3,
         rim_pressures=(1e-2, 1e-3),
@@ -149,6 +150,7 @@ SCALE_MODES = {
         fig3a_pressure=1e-2,
         n_bootstrap=10,
         correlation_bins=8,
+        n_ratio=5,
     ),
 }
 
@@ -356,7 +358,7 @@ def run_scale(mode="scale", out="validation/report", parts=None, cache=None, wor
                 C,
                 "scale_clamped_fit",
                 clamped_fit_summary,
-                {"packings": pks, "clamp_radius": frac * side, "n_bootstrap": M.n_bootstrap},
+                {"packings": pks, "clamp_radius": frac * side, "n_bootstrap": M.n_bootstrap, "n_ratio": M.n_ratio},
                 keys,
                 ex,
             )

@@ -75,24 +75,14 @@ def anchor_verdict(ci, anchors=None) -> str:
 
 
 def anchored_claim(key, what, value, ci, used, note, samples, anchors=None) -> Claim:
-    """A length-exponent claim judged by its anchors: it passes if its interval excludes all but one."""
+    """A length-exponent claim judged by its anchors: it passes if its interval excludes all but one.
+
+    Its ``tolerance`` is the verdict (``"95% CI: "`` + :func:`anchor_verdict`)."""
     anchors = ANCHORS if anchors is None else anchors
-    verdict = anchor_verdict(ci, anchors)
     lo, hi = ci
     n_in = sum(lo <= v <= hi for v in anchors.values()) if np.isfinite(lo) and np.isfinite(hi) else 0
     paper = "; ".join(f"{k}: {v:g}" for k, v in anchors.items())
-    return Claim(
-        key,
-        what,
-        paper,
-        value,
-        ci,
-        "95% CI decides between the anchors",
-        n_in == 1,
-        used,
-        f"{verdict}. {note}".strip(),
-        samples,
-    )
+    return Claim(key, what, paper, value, ci, f"95% CI: {anchor_verdict(ci, anchors)}", n_in == 1, used, note, samples)
 
 
 # ---------------------------------------------------------------- per-part data
@@ -105,7 +95,7 @@ def lengths_data(P, with_global: bool) -> dict:
     d["rings"] = list(stage_values(P, "rings:inflation").values())
     d["clamp_radius"] = min(default_clamp_radius(pk) / (2 * pk.mean_radius) for pk in pks)
     d["half_side"] = min(0.5 * float(np.min(np.abs(np.diag(np.asarray(pk.cell))))) / (2 * pk.mean_radius) for pk in pks)
-    d["correlation"] = {nm: list(stage_values(P, f"bond_correlation:{nm}").values()) for nm in DIPOLE_NAMES}
+    d["correlation"] = {nm: list(stage_values(P, f"correlation:{nm}").values()) for nm in DIPOLE_NAMES}
     d["packing_keys"] = [st.key for st in P.stages.values() if st.kind == "packing"]
     return d
 
@@ -368,11 +358,11 @@ def analyse_k_local(M, mid, fits, tol=0.15) -> tuple:
 
 
 # ---------------------------------------------------------------- the rim of a clamped disk
-def clamped_fit_summary(packings, clamp_radius: float, n_bootstrap: int) -> dict:
+def clamped_fit_summary(packings, clamp_radius: float, n_bootstrap: int, n_ratio: int = 15) -> dict:
     """:func:`granresp.fit_moduli` in a clamped disk of ``clamp_radius`` (length), as plain numbers."""
     from ..fit.point import fit_moduli
 
-    f = fit_moduli(packings, clamp_radius=clamp_radius, n_bootstrap=n_bootstrap)
+    f = fit_moduli(packings, clamp_radius=clamp_radius, n_bootstrap=n_bootstrap, n_ratio=n_ratio)
     d = 2 * float(np.mean([pk.mean_radius for pk in packings]))
     return dict(
         K=float(f.K),
@@ -627,7 +617,7 @@ def analyse_fig3a(M, fit, n) -> tuple:
     claim = Claim(
         "scale_fig3a_residual",
         f"ensemble point response continuum-like at p = {M.fig3a_pressure:.0e}: relative RMS misfit of the "
-        "fitted FE σ, at the paper's 216 realisations",
+        f"fitted FE σ, {fit['realisations']} realisations (the paper's 216)",
         '"fit well" (216 realisations)',
         r,
         ci,

@@ -21,7 +21,7 @@ def _save(fig, path) -> list:
 def lengths_figure(M, data, per, path) -> list:
     """r⁴C(r) of the periodic dipole at the largest N (one curve per p, normalised to its peak);
     every length against Δz at both N, with the two anchors' slopes."""
-    from .scale import LENGTHS, pooled_profile
+    from .scale_analysis import LENGTHS, pooled_profile
 
     fig, ax = subplots(1, 3, figsize=(14, 4.2))
     big = sorted((p, e) for (n, p), e in data.items() if n == M.n_large)
@@ -63,7 +63,7 @@ def lengths_figure(M, data, per, path) -> list:
 
 def size_figure(M, size, beta, path) -> list:
     """u⊥/L^1/2 against L/ℓ*, ℓ* = Δz^-β (the fitted β), one marker per N."""
-    from .scale import size_curves
+    from .scale_analysis import size_curves
 
     fig, ax = subplots(1, 1, figsize=(5.5, 4.2))
     for k, (dz, L, y) in enumerate(size_curves(size)):

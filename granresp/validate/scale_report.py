@@ -30,7 +30,7 @@ def _claim_rows(claims, start=1) -> list:
         "|---|---|---|---|---|---|---|---|",
     ]
     for k, c in enumerate(claims, start):
-        verdict = c.note.split(". ")[0] if c.tolerance.startswith("95% CI decides") else c.tolerance
+        verdict = c.tolerance
         lines.append(
             f"| S{k} | {_c(c.what)} | {_c(c.paper)} | {_f(c.value)} | {_ci(c.ci)} | {_c(verdict)} | {_c(c.used)} | "
             f"{'**pass**' if c.passed else '**FAIL**'} |"
@@ -40,25 +40,23 @@ def _claim_rows(claims, start=1) -> list:
 
 def support_sentence(claims, n) -> str:
     """One sentence: which anchor the length exponents at the largest N support (from their intervals)."""
-    rows = [
-        c
-        for c in claims
-        if c.key.endswith(f"_exp_N{n}") and c.tolerance.startswith("95% CI decides") and "plateau" not in c.key
-    ]
+    rows = [c for c in claims if c.key.endswith(f"_exp_N{n}") and c.tolerance.startswith("95% CI: ")]
+    rows = [c for c in rows if "plateau" not in c.key and "collapse" not in c.key]
     if not rows:
         return ""
-    paper = sum("excludes" in c.note.split(". ")[0] and "paper" in c.note.split(";")[0] for c in rows)
-    lerner = sum("excludes" in c.note.split(". ")[0] and "Lerner" in c.note.split(";")[0] for c in rows)
+    out = lambda c: c.tolerance.split("consistent with")[0]  # noqa: E731  (the excluded part)
+    paper = sum("paper" in out(c) and "excludes" in out(c) for c in rows)
+    lerner = sum("Lerner" in out(c) and "excludes" in out(c) for c in rows)
+    verdict = (
+        "Lerner et al. (ℓ ~ Δz^-1/2)"
+        if paper > lerner
+        else "the paper (ℓ ~ 1/Δz)"
+        if lerner > paper
+        else "neither anchor over the other"
+    )
     return (
         f"At N = {n}, {paper} of {len(rows)} length exponents exclude the paper's −1 and {lerner} exclude "
-        f"Lerner et al.'s −1/2 at 95%: the data support "
-        + (
-            "Lerner et al. (ℓ ~ Δz^-1/2)."
-            if paper > lerner
-            else "the paper (ℓ ~ 1/Δz)."
-            if lerner > paper
-            else "neither anchor decisively."
-        )
+        f"Lerner et al.'s −1/2 at 95%: the data support {verdict}."
     )
 
 

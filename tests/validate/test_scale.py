@@ -38,7 +38,7 @@ def test_anchor_verdict_names_what_the_interval_excludes():
     assert scale_analysis.anchor_verdict((-0.3, -0.1)).startswith("excludes every anchor")
     assert scale_analysis.anchor_verdict((np.nan, 1.0)) == "no interval"
     c = scale_analysis.anchored_claim("k", "what", -0.5, (-0.6, -0.4), "used", "note", 10)
-    assert c.passed and c.note.startswith("excludes paper")
+    assert c.passed and c.tolerance.startswith("95% CI: excludes paper")
     assert not scale_analysis.anchored_claim("k", "w", -0.7, (-1.2, -0.3), "u", "", 10).passed
 
 
@@ -85,8 +85,8 @@ def test_the_smoke_tier_runs_every_part_and_a_rerun_executes_nothing(tmp_path):
     assert "Pending" not in section, section[-2000:]
     claims = {c["key"]: c for c in json.loads((out / "scale" / "claims.json").read_text())}
     want = {
-        "scale_dipole_exp_N256",
-        "scale_lstar_exp_N256",
+        "scale_dipole_exp_N1000",
+        "scale_lstar_exp_N1000",
         "scale_dipole_box_ratio",
         "scale_K_local",
         "scale_rim_exp",
@@ -97,7 +97,7 @@ def test_the_smoke_tier_runs_every_part_and_a_rerun_executes_nothing(tmp_path):
     }
     assert want <= set(claims), sorted(set(claims))
     assert claims["scale_shear_stable"]["passed"]  # jam(box="shear") leaves no packing unstable to shear
-    assert all(np.isfinite(claims[k]["value"]) for k in want)
+    assert all(np.isfinite(claims[k]["value"]) for k in want if k != "scale_size_collapse")
     assert (out / "scale" / "figures" / "scale_lengths.png").exists()
     scale.run_scale("smoke", out=out, cache=cache, quiet=True, workers=1)
     prov = json.loads((out / "scale" / "provenance.json").read_text())

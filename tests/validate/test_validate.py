@@ -146,6 +146,8 @@ def test_loglog_slope_exact_and_degenerate():
     assert loglog_slope(p, 3.0 * p ** (1 / 3)) == pytest.approx(1 / 3, abs=1e-12)
     assert math.isnan(loglog_slope([1e-3], [2.0]))
     assert math.isnan(loglog_slope([1e-3, 1e-2], [-1.0, 2.0]))  # a non-positive value has no log
+    # one target pressure reached to round-off: no law (polyfit warned RankWarning and returned noise)
+    assert math.isnan(loglog_slope([1e-3, 1e-3 * (1 + 1e-13), 1e-3 * (1 - 1e-13)], [1.0, 2.0, 0.5]))
 
 
 def test_bootstrap_interval_covers_the_true_exponent():
