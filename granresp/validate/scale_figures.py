@@ -10,6 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from ..plot.figures import save_figure, subplots
 
@@ -18,18 +19,28 @@ def _save(fig, path) -> list:
     return [str(f) for f in save_figure(fig, path)]
 
 
+def _ticks(ax, which="xy"):
+    """Log axes labelled at 1, 2, 5 × 10^k as plain numbers (one or two decades per axis)."""
+    for name in which:
+        axis = ax.xaxis if name == "x" else ax.yaxis
+        axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+        axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        axis.set_minor_formatter(NullFormatter())
+
+
 def lengths_figure(M, data, per, path) -> list:
     """r⁴C(r) of the periodic dipole at the largest N (one curve per p, normalised to its peak);
     every length against Δz at both N, with the two anchors' slopes."""
     from .scale_analysis import LENGTHS, pooled_profile
 
-    fig, ax = subplots(1, 3, figsize=(14, 4.2))
+    fig, ax = subplots(1, 3, figsize=(16, 4.4))
     big = sorted((p, e) for (n, p), e in data.items() if n == M.n_large)
     for k, (p, e) in enumerate(big):
         for j, (name, ls) in enumerate((("dipole", "-"), ("dipole_bare", "--"))):
             r, y = pooled_profile(e["correlation"][name])
             if len(r) and np.nanmax(y) > 0:
                 ax[0].loglog(r, y / np.nanmax(y), ls, color=f"C{k}", label=f"p = {p:.0e}" if j == 0 else None)
+    _ticks(ax[0], "x")
     ax[0].set_xlabel("r  [<d>]")
     ax[0].set_ylabel("r⁴ C(r) / max")
     ax[0].set_title(f"dipole, N = {M.n_large} (dashed: no prestress)")
@@ -54,10 +65,12 @@ def lengths_figure(M, data, per, path) -> list:
             a.loglog(x, y0 * (x / dz[top]) ** s, "k:" if s == -1 else "k-.", lw=1, label=lab)
         a.set_xscale("log")
         a.set_yscale("log")
+        _ticks(a)
         a.set_xlabel("Δz")
         a.set_ylabel("length  [<d>]")
         a.set_title(f"N = {n}")
-        a.legend(fontsize=7)
+    ax[2].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))
+    fig.tight_layout()
     return _save(fig, Path(path) / "scale_lengths")
 
 
@@ -68,6 +81,7 @@ def size_figure(M, size, beta, path) -> list:
     fig, ax = subplots(1, 1, figsize=(5.5, 4.2))
     for k, (dz, L, y) in enumerate(size_curves(size)):
         ax.loglog(L * dz**beta, y, "o-", color=f"C{k}", mfc="none", label=f"Δz = {dz:.3f}")
+    _ticks(ax)
     ax.set_xlabel(f"L / ℓ*,  ℓ* = Δz^-{beta:.2f}")
     ax.set_ylabel("u⊥ / L^1/2  [<d>^1/2 per unit strain]")
     ax.legend(fontsize=8)
