@@ -104,3 +104,17 @@ def test_the_smoke_tier_runs_every_part_and_a_rerun_executes_nothing(tmp_path):
     assert prov["history"][-1]["executed"] == 0  # resumed from the cache: nothing recomputed
     text = (out / "REPORT.md").read_text()
     assert text.count(scale_report.BEGIN) == 1 and text.index("At scale") < text.index("## Reproduce")
+
+
+def test_the_support_sentence_counts_which_anchor_each_interval_excludes():
+    mk = scale_analysis.anchored_claim
+    claims = [
+        mk("scale_lstar_exp_N40000", "ℓ*", -0.5, (-0.6, -0.4), "", "", 10),
+        mk("scale_dipole_exp_N40000", "ℓ_c", -0.55, (-0.7, -0.45), "", "", 10),
+        mk("scale_dipole_bare_exp_N40000", "ℓ_c bare", -1.0, (-1.2, -0.8), "", "", 10),
+        mk("scale_dipole_exp_N10000", "other N", -1.0, (-1.1, -0.9), "", "", 10),
+    ]
+    s = scale_report.support_sentence(claims, 40000)
+    assert s.startswith("At N = 40000, 2 of 3 length exponents exclude the paper's −1 and 1 exclude")
+    assert s.endswith("the data support Lerner et al. (ℓ ~ Δz^-1/2).")
+    assert scale_report.support_sentence(claims, 123) == ""
