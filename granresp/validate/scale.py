@@ -219,8 +219,12 @@ def packing_keys(P) -> list:
 
 def is_cached(P) -> bool:
     """Whether every stage of plan ``P`` is in its cache (a part is rendered only then)."""
+    from ..workflow.stages import STAGES
+
     cache = Cache(P.scene.cache_dir)
-    return all(cache.has(st.sub, st.key) for st in P.stages.values() if st.kind != "plot")
+    # figures are not results; the factorisations are never stored (in-memory stages)
+    kept = [st for st in P.stages.values() if st.kind != "plot" and STAGES[st.kind].cached]
+    return all(cache.has(st.sub, st.key) for st in kept)
 
 
 # ---------------------------------------------------------------- running

@@ -102,6 +102,9 @@ def test_the_smoke_tier_runs_every_part_and_a_rerun_executes_nothing(tmp_path):
     scale.run_scale("smoke", out=out, cache=cache, quiet=True, workers=1)
     prov = json.loads((out / "scale" / "provenance.json").read_text())
     assert prov["history"][-1]["executed"] == 0  # resumed from the cache: nothing recomputed
+    # computing no part renders every part from the cache alone
+    again = scale.run_scale("smoke", out=out, cache=cache, quiet=True, workers=1, parts=[]).read_text()
+    assert "Pending" not in again and again.count("| S") == section.count("| S")
     text = (out / "REPORT.md").read_text()
     assert text.count(scale_report.BEGIN) == 1 and text.index("At scale") < text.index("## Reproduce")
 
