@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .accuracy import DEFAULTS
+from .statistics import ANCHORED, anchor_verdict
 from .studies import all_halfwidths, joint_law, recipes
 
 
@@ -40,14 +41,16 @@ def scale_section(out) -> str:
 
 
 def claims_table(claims) -> list:
+    """The claims as markdown rows; a length exponent also says which anchor its interval excludes."""
     lines = [
-        "| # | claim | paper | ours | 95% CI | N, pressures, realisations | tolerance | pass |",
-        "|---|---|---|---|---|---|---|---|",
+        "| # | claim | paper | ours | 95% CI | N, pressures, realisations | tolerance | anchors (95% CI) | pass |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for k, c in enumerate(claims, 1):
+        anchors = anchor_verdict(c.ci, ANCHORED[c.key]) if c.key in ANCHORED else "—"
         lines.append(
             f"| {k} | {_c(c.what)} | {_c(c.paper)} | {_f(c.value)} | {_ci(c.ci)} | {_c(c.used)} | {_c(c.tolerance)} | "
-            f"{'**pass**' if c.passed else '**FAIL**'} |"
+            f"{_c(anchors)} | {'**pass**' if c.passed else '**FAIL**'} |"
         )
     return lines
 

@@ -69,6 +69,7 @@ from .scale_analysis import (
     analyse_rim,
     analyse_size,
     clamped_fit_summary,
+    full_length_claims,
     inflation_fit_summary,
     lengths_data,
 )
@@ -465,6 +466,10 @@ def run_scale(mode="scale", out="validation/report", parts=None, cache=None, wor
         beta = next(c.value for c in done["size"][0] if c.key == "scale_size_collapse")
         if np.isfinite(beta):
             figs["size"] = sf.size_figure(M, size, beta, fdir)
+    f = out / "claims.json"  # the full report's length rows, judged by the same anchors
+    full = full_length_claims(json.loads(f.read_text())) if f.exists() else []
+    if full:
+        done["full"] = (full, [])
     seconds = time.perf_counter() - t0
     path = write_section(out, M, done, pending, figs, R, seconds, cache)
     say(f"wrote {path} ({seconds:.0f} s, {len(R.executed)} stages executed)")

@@ -13,10 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .runner import hertz_data, stage_values
-from .statistics import Claim
-
-#: the two anchors of every length exponent: the paper (ℓ* ~ 1/Δz) and Lerner et al. (ℓ_c ~ Δz^-1/2)
-ANCHORS = {"paper": -1.0, "Lerner et al.": -0.5}
+from .statistics import ANCHORED, ANCHORS, Claim, anchor_verdict
 
 #: the dipole loads of the lengths scenes (names are the scenes' load names)
 DIPOLE_NAMES = ("dipole", "dipole_clamped", "dipole_bare")
@@ -59,21 +56,6 @@ def point_fit_amplification(K: float, G: float, r_min: float = 3.0, r_max: float
 
 
 # ---------------------------------------------------------------- anchors
-def anchor_verdict(ci, anchors=None) -> str:
-    """Which anchor exponents the 95% interval ``ci`` excludes, in words ("" without a finite interval)."""
-    anchors = ANCHORS if anchors is None else anchors
-    lo, hi = ci
-    if not (np.isfinite(lo) and np.isfinite(hi)):
-        return "no interval"
-    inside = [f"{k} ({v:g})" for k, v in anchors.items() if lo <= v <= hi]
-    outside = [f"{k} ({v:g})" for k, v in anchors.items() if not lo <= v <= hi]
-    if inside and outside:
-        return f"excludes {', '.join(outside)}; consistent with {', '.join(inside)}"
-    if inside:
-        return f"cannot tell: consistent with {', '.join(inside)}"
-    return f"excludes every anchor: {', '.join(outside)}"
-
-
 def anchored_claim(key, what, value, ci, used, note, samples, anchors=None) -> Claim:
     """A length-exponent claim judged by its anchors: it passes if its interval excludes all but one.
 
@@ -206,7 +188,7 @@ def analyse_lengths(M, data, B) -> tuple:
                 )
 
             v, ci, ns = _boot(groups, stat, B)
-            anchors = {"paper (ℓ*²)": -2.0, "Lerner et al. (ℓ_c²)": -1.0} if which == "plateau" else ANCHORS
+            anchors = ANCHORED["ring_plateau_exp"] if which == "plateau" else ANCHORS
             claims.append(
                 anchored_claim(
                     f"scale_{which}_exp_N{n}",
@@ -282,7 +264,7 @@ def analyse_lengths(M, data, B) -> tuple:
                 _used([M.n_large], [float(np.mean(e["pressure"])) for e in ens], groups),
                 "granresp.response.rings.collapse_exponent, rings up to 0.7 R_c",
                 ns,
-                {"paper (r Δz)": 1.0, "Lerner et al. (r Δz^1/2)": 0.5},
+                ANCHORED["ring_collapse_exp"],
             )
         )
     return claims, table, per
@@ -633,3 +615,24 @@ def analyse_fig3a(M, fit, n) -> tuple:
         f"K = {fit['K']:.4g} {_ci2(fit['K_ci'])}, G = {fit['G']:.4g} {_ci2(fit['G_ci'])}; misfit σ {r:.3f}, "
         f"u {float(res.get('displacement', np.nan)):.3f}; noise floor σ {noise:.3f}."
     ]
+
+
+def full_length_claims(claims_json) -> list:
+    """The full report's length-exponent rows (``claims.json`` records), as anchored claims."""
+    out = []
+    for c in claims_json:
+        if c["key"] in ANCHORED and c["value"] is not None:
+            ci = tuple(float("nan") if x is None else float(x) for x in c["ci"])
+            out.append(
+                anchored_claim(
+                    f"full_{c['key']}",
+                    f"{c['what']} (the full report)",
+                    float(c["value"]),
+                    ci,
+                    c["used"],
+                    c["note"],
+                    int(c.get("samples", 0)),
+                    ANCHORED[c["key"]],
+                )
+            )
+    return out

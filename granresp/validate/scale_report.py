@@ -7,8 +7,6 @@ import os
 import time
 from pathlib import Path
 
-from .scale_analysis import ANCHORS  # noqa: F401  (the anchors the rows name)
-
 # ---------------------------------------------------------------- the report section
 BEGIN, END = "<!-- scale:begin -->", "<!-- scale:end -->"
 TITLES = {
@@ -19,6 +17,7 @@ TITLES = {
     "ensembles": "Fixed-cell and shear-stabilised ensembles",
     "size": "Finite size: u⊥ = L^1/2 g(ℓ*/L)",
     "fig3a": "Fig. 3a at the paper's statistics",
+    "full": "The full report's length rows, judged by the anchors",
 }
 
 

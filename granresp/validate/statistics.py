@@ -16,7 +16,18 @@ import numpy as np
 
 from ..response.rings import loglog_slope
 
-__all__ = ["Claim", "bootstrap", "loglog_slope", "check_within", "check_range"]
+__all__ = ["Claim", "bootstrap", "loglog_slope", "check_within", "check_range", "ANCHORS", "ANCHORED", "anchor_verdict"]
+
+#: the two anchors of every length exponent: the paper's ℓ* ~ 1/Δz (Ellenbroek et al. 2006) and
+#: Lerner, DeGiuli, Düring & Wyart's ℓ_c ~ Δz^-1/2 (Soft Matter 2014)
+ANCHORS = {"paper": -1.0, "Lerner et al.": -0.5}
+
+#: the report's claims that measure a length's scaling, and the anchors each is judged against
+ANCHORED = {
+    "lstar_exp": ANCHORS,
+    "ring_plateau_exp": {"paper (ℓ*²)": -2.0, "Lerner et al. (ℓ_c²)": -1.0},
+    "ring_collapse_exp": {"paper (r Δz)": 1.0, "Lerner et al. (r Δz^1/2)": 0.5},
+}
 
 
 @dataclass(frozen=True)
@@ -110,3 +121,18 @@ def check_within(value, ref, tol) -> bool:
 def check_range(value, lo=-np.inf, hi=np.inf) -> bool:
     """``lo <= value <= hi`` (False for a non-finite value)."""
     return bool(np.isfinite(value) and lo <= value <= hi)
+
+
+def anchor_verdict(ci, anchors=None) -> str:
+    """Which anchor exponents the 95% interval ``ci`` excludes, in words ("" without a finite interval)."""
+    anchors = ANCHORS if anchors is None else anchors
+    lo, hi = ci
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return "no interval"
+    inside = [f"{k} ({v:g})" for k, v in anchors.items() if lo <= v <= hi]
+    outside = [f"{k} ({v:g})" for k, v in anchors.items() if not lo <= v <= hi]
+    if inside and outside:
+        return f"excludes {', '.join(outside)}; consistent with {', '.join(inside)}"
+    if inside:
+        return f"cannot tell: consistent with {', '.join(inside)}"
+    return f"excludes every anchor: {', '.join(outside)}"

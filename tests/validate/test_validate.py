@@ -75,9 +75,11 @@ def test_smoke_report_has_every_claim_with_finite_numbers(smoke):
     assert {c["key"] for c in claims} == SMOKE_CLAIMS
     assert len(rows) == len(claims)
     for row, c in zip(rows, claims):
-        assert len(row) == 8, row
+        assert len(row) == 9, row
         assert math.isfinite(float(row[3])), row  # ours
-        assert row[7] in ("**pass**", "**FAIL**"), row
+        assert row[8] in ("**pass**", "**FAIL**"), row
+        # length exponents name what their interval excludes of the paper's and Lerner et al.'s anchors
+        assert (row[7] != "—") == (c["key"] in ("lstar_exp", "ring_plateau_exp", "ring_collapse_exp")), row
         assert re.search(r"N = \d+", row[5]), row  # N, pressures, realisations stated
         assert math.isfinite(c["value"])
         if c["key"] != "fig3a_residual":  # the only row without a bootstrap
