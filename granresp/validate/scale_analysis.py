@@ -78,18 +78,31 @@ def lengths_data(P, with_global: bool) -> dict:
     d["clamp_radius"] = min(default_clamp_radius(pk) / (2 * pk.mean_radius) for pk in pks)
     d["half_side"] = min(0.5 * float(np.min(np.abs(np.diag(np.asarray(pk.cell))))) / (2 * pk.mean_radius) for pk in pks)
     d["correlation"] = {nm: list(stage_values(P, f"correlation:{nm}").values()) for nm in DIPOLE_NAMES}
+    # the search window of ℓ_c: PEAK_WINDOW of the reach (clamped: R_c about the bond; periodic: L/2)
+    d["peak_window"] = {
+        nm: PEAK_WINDOW * (d["clamp_radius"] if nm == "dipole_clamped" else d["half_side"]) for nm in DIPOLE_NAMES
+    }
     d["packing_keys"] = [st.key for st in P.stages.values() if st.kind == "packing"]
     return d
 
 
-def correlation_peak(corrs, idx) -> float:
-    """ℓ_c (``<d>``): the peak of r⁴ C(r) of the realisations ``idx`` pooled (count-weighted C per bin)."""
+#: ℓ_c is sought within this fraction of the reach (clamp radius, or half the cell). In a periodic
+#: cell the nearest image of the dipole adds ~(r/(L − r))² to its strain, so r⁴C(r) rises again
+#: towards L/2 (×1.23 at r = L/4, ×1.09 at 0.35 L/2) — a box artefact that the N = 1e4 profiles
+#: show beyond ~15 <d>; the clamp's u = 0 at R_c distorts the field by a similar ~(r/R_c)²
+PEAK_WINDOW = 0.35
+
+
+def correlation_peak(corrs, idx, r_max=np.inf) -> float:
+    """ℓ_c (``<d>``): the peak of r⁴ C(r) of the realisations ``idx`` pooled (count-weighted C per bin),
+    among the bins with ``r ≤ r_max`` (``<d>``; :data:`PEAK_WINDOW` of the reach in the analyses)."""
     from ..response.correlation import peak_length
 
     count = np.sum([np.asarray(corrs[j]["count"], float) for j in idx], axis=0)
     csum = np.sum([np.asarray(corrs[j]["count"], float) * np.asarray(corrs[j]["C"], float) for j in idx], axis=0)
     rsum = np.sum([np.asarray(corrs[j]["count"], float) * np.asarray(corrs[j]["r"], float) for j in idx], axis=0)
-    ok = count > 0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ok = (count > 0) & (rsum / np.where(count > 0, count, 1) <= r_max)
     if ok.sum() < 3:
         return float("nan")
     r, C = rsum[ok] / count[ok], csum[ok] / count[ok]
@@ -137,7 +150,7 @@ def _length_value(e, idx, which):
         return ring_lengths(e["rings"], idx, e["clamp_radius"])[0]
     if which == "plateau":
         return ring_lengths(e["rings"], idx, e["clamp_radius"])[1]
-    return correlation_peak(e["correlation"][which], idx)
+    return correlation_peak(e["correlation"][which], idx, e["peak_window"][which])
 
 
 LENGTHS = {
@@ -159,16 +172,17 @@ def analyse_lengths(M, data, B) -> tuple:
             v, ci, _ = _boot([R], lambda idx, w=which, e=e: _length_value(e, idx[0], w), B)
             vals[which] = (v, ci)
         per[(n, p)] = vals
-        rc, hs = e["clamp_radius"], e["half_side"]
+        rc = e["clamp_radius"]
         rows.append(
             f"| {n} | {p:.0e} | {R} | {np.mean(e['delta_z']):.4f} | {rc:.1f} | "
             + " | ".join(f"{vals[w][0]:.3g} {_ci2(vals[w][1])}" for w in LENGTHS)
-            + f" | {vals['lstar'][0] / rc:.2f} | {vals['dipole'][0] / hs:.2f} | {vals['dipole_clamped'][0] / rc:.2f} |"
+            + f" | {vals['lstar'][0] / rc:.2f} | {vals['dipole'][0] / e['peak_window']['dipole']:.2f} | "
+            f"{vals['dipole_clamped'][0] / e['peak_window']['dipole_clamped']:.2f} |"
         )
     table = [
         "| N | p | realisations | Δz | R_c [<d>] | "
         + " | ".join(LENGTHS.values())
-        + " | ℓ*/R_c | ℓ_c/(L/2) | ℓ_c clamped/R_c |",
+        + " | ℓ*/R_c | ℓ_c / window (0.35 L/2; 1: at its edge) | ℓ_c clamped / window (0.35 R_c) |",
         "|" + "---|" * (5 + len(LENGTHS) + 3),
         *rows,
     ]
