@@ -93,6 +93,14 @@ def lengths_data(P, with_global: bool) -> dict:
 PEAK_WINDOW = 0.35
 
 
+def censored(e, vals, which, edge=0.85) -> bool:
+    """Whether the ensemble's ℓ_c (``vals[which]``) sits at the edge of its search window (> ``edge`` of it)."""
+    if which not in e.get("peak_window", {}):
+        return False
+    v = vals[which][0]
+    return bool(np.isfinite(v) and v > edge * e["peak_window"][which])
+
+
 def correlation_peak(corrs, idx, r_max=np.inf) -> float:
     """ℓ_c (``<d>``): the peak of r⁴ C(r) of the realisations ``idx`` pooled (count-weighted C per bin),
     among the bins with ``r ≤ r_max`` (``<d>``; :data:`PEAK_WINDOW` of the reach in the analyses)."""
@@ -188,12 +196,17 @@ def analyse_lengths(M, data, B) -> tuple:
     ]
     pl = [p for p in M.large_pressures]
     for n in sorted({n for n, _ in data}, reverse=True):
-        ens = [data[(n, p)] for p in pl if (n, p) in data]
-        if len(ens) < 2:
-            continue
-        groups = [len(e["delta_z"]) for e in ens]
-        ps = [float(np.mean(e["pressure"])) for e in ens]
         for which, what in LENGTHS.items():
+            # a peak at the edge of its window is a lower bound, not a length: those pressures are left out
+            cut = [p for p in pl if (n, p) in data and censored(data[(n, p)], per[(n, p)], which)]
+            ens = [data[(n, p)] for p in pl if (n, p) in data and p not in cut]
+            if len(ens) < 2:
+                continue
+            groups = [len(e["delta_z"]) for e in ens]
+            ps = [float(np.mean(e["pressure"])) for e in ens]
+            left = (
+                f"; left out (peak at the edge of its window, a lower bound): p = {', '.join(f'{p:.0e}' for p in cut)}"
+            )
 
             def stat(idx, which=which, ens=ens):
                 return loglog_slope(
@@ -211,47 +224,49 @@ def analyse_lengths(M, data, B) -> tuple:
                     ci,
                     _used([n], ps, groups),
                     "slope of log length on log <Δz> over pressures; interval: bootstrap over realisations "
-                    "(each pressure resampled independently)",
+                    "(each pressure resampled independently)" + (left if cut else ""),
                     ns,
                     anchors,
                 )
             )
     # a length of the packing does not move with the box: N_large against N_mid at p >= 1e-4
-    both = [p for p in pl if p >= 1e-4 and (M.n_large, p) in data and (M.n_mid, p) in data]
-    if both:
+    common = [p for p in pl if p >= 1e-4 and (M.n_large, p) in data and (M.n_mid, p) in data]
+    for which in ("lstar", "dipole", "dipole_clamped"):
+        both = [p for p in common if not any(censored(data[(n, p)], per[(n, p)], which) for n in (M.n_mid, M.n_large))]
+        if not both:
+            continue
         big, mid = [data[(M.n_large, p)] for p in both], [data[(M.n_mid, p)] for p in both]
         groups = [len(e["delta_z"]) for e in big + mid]
         k_both = len(both)
-        for which in ("lstar", "dipole", "dipole_clamped"):
 
-            def ratio(idx, which=which, k=k_both):
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    r = [
-                        _length_value(b, i, which) / _length_value(m, j, which)
-                        for b, m, i, j in zip(big, mid, idx[:k], idx[k:])
-                    ]
-                return float(np.exp(np.mean(np.log(r))))
+        def ratio(idx, which=which, k=k_both, big=big, mid=mid):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                r = [
+                    _length_value(b, i, which) / _length_value(m, j, which)
+                    for b, m, i, j in zip(big, mid, idx[:k], idx[k:])
+                ]
+            return float(np.exp(np.mean(np.log(r))))
 
-            v, ci, ns = _boot(groups, ratio, B)
-            lo, hi = ci
-            claims.append(
-                Claim(
-                    f"scale_{which}_box_ratio",
-                    f"{LENGTHS[which]}: N = {M.n_large} over N = {M.n_mid}, geometric mean over p ≥ 1e-4",
-                    "1 (a length of the packing, not of the box)",
-                    v,
-                    ci,
-                    "95% CI contains 1",
-                    bool(np.isfinite(lo) and lo <= 1.0 <= hi),
-                    _used([M.n_mid, M.n_large], both, groups),
-                    "per pressure: "
-                    + ", ".join(
-                        f"{p:.0e}: {per[(M.n_large, p)][which][0]:.3g} vs {per[(M.n_mid, p)][which][0]:.3g}"
-                        for p in both
-                    ),
-                    ns,
-                )
+        v, ci, ns = _boot(groups, ratio, B)
+        lo, hi = ci
+        claims.append(
+            Claim(
+                f"scale_{which}_box_ratio",
+                f"{LENGTHS[which]}: N = {M.n_large} over N = {M.n_mid}, geometric mean over p ≥ 1e-4 "
+                f"where neither is at its window's edge",
+                "1 (a length of the packing, not of the box)",
+                v,
+                ci,
+                "95% CI contains 1",
+                bool(np.isfinite(lo) and lo <= 1.0 <= hi),
+                _used([M.n_mid, M.n_large], both, groups),
+                "per pressure: "
+                + ", ".join(
+                    f"{p:.0e}: {per[(M.n_large, p)][which][0]:.3g} vs {per[(M.n_mid, p)][which][0]:.3g}" for p in both
+                ),
+                ns,
             )
+        )
     # the paper's collapse (Fig. 3c) at the largest N: h/A against r Δz^β
     ens = [data[(M.n_large, p)] for p in pl if (M.n_large, p) in data]
     if len(ens) >= 2:

@@ -84,10 +84,10 @@ def test_the_smoke_tier_runs_every_part_and_a_rerun_executes_nothing(tmp_path):
     section = scale.run_scale("smoke", out=out, cache=cache, quiet=True, workers=1).read_text()
     assert "Pending" not in section, section[-2000:]
     claims = {c["key"]: c for c in json.loads((out / "scale" / "claims.json").read_text())}
+    assert "| 1000 | 1e-02 | 3 |" in section  # every (N, p) has its row of lengths, against their windows
     want = {
-        "scale_dipole_exp_N1000",
         "scale_lstar_exp_N1000",
-        "scale_dipole_box_ratio",
+        "scale_lstar_box_ratio",
         "scale_K_local",
         "scale_rim_exp",
         "scale_K_exp_shear",
@@ -121,3 +121,18 @@ def test_the_support_sentence_counts_which_anchor_each_interval_excludes():
     assert s.startswith("At N = 40000, 2 of 3 length exponents exclude the paper's −1 and 1 exclude")
     assert s.endswith("the data support Lerner et al. (ℓ ~ Δz^-1/2).")
     assert scale_report.support_sentence(claims, 123) == ""
+
+
+def test_a_peak_at_the_edge_of_its_window_is_a_lower_bound():
+    """r⁴C with a hump at 7 <d> and a box-artefact rise towards the reach: the window keeps the hump."""
+    r = np.geomspace(1.0, 40.0, 20)
+    y = np.exp(-(np.log(r / 7.0) ** 2) / 0.3) + 0.5 + 0.002 * r**2  # hump, plateau, rise near L/2
+    corr = [dict(count=np.full(20, 50.0), C=y / r**4, r=r)]
+    assert scale_analysis.correlation_peak(corr, [0]) > 30  # unwindowed: the artefact wins
+    got = scale_analysis.correlation_peak(corr, [0], r_max=14.0)
+    assert got == pytest.approx(7.0, rel=0.08)
+    e = {"peak_window": {"dipole": 14.0}}
+    assert not scale_analysis.censored(e, {"dipole": (got, (0, 0))}, "dipole")
+    rising = [dict(count=np.full(20, 50.0), C=r**-3.0, r=r)]  # r⁴C ∝ r: no hump inside any window
+    edge = scale_analysis.correlation_peak(rising, [0], r_max=14.0)
+    assert scale_analysis.censored(e, {"dipole": (edge, (0, 0))}, "dipole")
