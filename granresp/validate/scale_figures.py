@@ -34,7 +34,8 @@ def lengths_figure(M, data, per, path) -> list:
     from .scale_analysis import LENGTHS, pooled_profile
 
     fig, ax = subplots(1, 3, figsize=(16, 4.4))
-    big = sorted((p, e) for (n, p), e in data.items() if n == M.n_large)
+    n_top = max(n for n, _ in data)  # the largest N cached so far
+    big = sorted(((p, e) for (n, p), e in data.items() if n == n_top), key=lambda pe: pe[0])
     for k, (p, e) in enumerate(big):
         for j, (name, ls) in enumerate((("dipole", "-"), ("dipole_bare", "--"))):
             r, y = pooled_profile(e["correlation"][name])
@@ -43,7 +44,7 @@ def lengths_figure(M, data, per, path) -> list:
     _ticks(ax[0], "x")
     ax[0].set_xlabel("r  [<d>]")
     ax[0].set_ylabel("r⁴ C(r) / max")
-    ax[0].set_title(f"dipole, N = {M.n_large} (dashed: no prestress)")
+    ax[0].set_title(f"dipole, N = {n_top} (dashed: no prestress)")
     ax[0].legend(fontsize=8)
     marks = {"lstar": "o", "dipole": "s", "dipole_clamped": "^", "dipole_bare": "v"}
     for a, n in zip(ax[1:], (M.n_mid, M.n_large)):
