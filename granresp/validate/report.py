@@ -33,6 +33,13 @@ def _c(text) -> str:
     return str(text).replace("|", "\\|")
 
 
+def write_claims(path, claims) -> None:
+    """``claims.json``: every claim's fields but its figure (a list of dicts, in table order)."""
+    keys = ("key", "what", "paper", "value", "ci", "tolerance", "passed", "used", "note", "samples")
+    rows = [{k: (list(c.ci) if k == "ci" else getattr(c, k)) for k in keys} for c in claims]
+    Path(path).write_text(json.dumps(rows, indent=1, default=float))
+
+
 def scale_section(out) -> str:
     """The section an earlier ``granresp validate --scale`` wrote into ``out`` ("" if none), which a
     rewritten report keeps (:mod:`granresp.validate.scale`)."""
@@ -543,25 +550,5 @@ def write_report(out, data, claims, figs, prov) -> Path:
     ]
     report = out / "REPORT.md"
     report.write_text("\n".join(L))
-    (out / "claims.json").write_text(
-        json.dumps(
-            [
-                dict(
-                    key=c.key,
-                    what=c.what,
-                    paper=c.paper,
-                    value=c.value,
-                    ci=list(c.ci),
-                    tolerance=c.tolerance,
-                    passed=c.passed,
-                    used=c.used,
-                    note=c.note,
-                    samples=c.samples,
-                )
-                for c in claims
-            ],
-            indent=1,
-            default=float,
-        )
-    )
+    write_claims(out / "claims.json", claims)
     return report

@@ -7,6 +7,8 @@ import os
 import time
 from pathlib import Path
 
+from .report import write_claims
+
 # ---------------------------------------------------------------- the report section
 BEGIN, END = "<!-- scale:begin -->", "<!-- scale:end -->"
 TITLES = {
@@ -101,27 +103,7 @@ def write_section(out, M, done, pending, figs, R, seconds, cache) -> Path:
     Ls.append(END)
     text = "\n".join(Ls)
     (folder / "SECTION.md").write_text(text)
-    (folder / "claims.json").write_text(
-        json.dumps(
-            [
-                dict(
-                    key=c.key,
-                    what=c.what,
-                    paper=c.paper,
-                    value=c.value,
-                    ci=list(c.ci),
-                    tolerance=c.tolerance,
-                    passed=c.passed,
-                    used=c.used,
-                    note=c.note,
-                    samples=c.samples,
-                )
-                for c in claims
-            ],
-            indent=1,
-            default=float,
-        )
-    )
+    write_claims(folder / "claims.json", claims)
     splice(out / "REPORT.md", text)
     return folder / "SECTION.md"
 
