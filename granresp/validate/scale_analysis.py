@@ -190,7 +190,7 @@ def analyse_lengths(M, data, B) -> tuple:
     table = [
         "| N | p | realisations | Δz | R_c [<d>] | "
         + " | ".join(LENGTHS.values())
-        + " | ℓ*/R_c | ℓ_c / window (0.35 L/2; 1: at its edge) | ℓ_c clamped / window (0.35 R_c) |",
+        + " | ℓ*/R_c | ℓ_c / its window 0.35 L/2 (> 0.85: a lower bound) | ℓ_c clamped / its window 0.35 R_c |",
         "|" + "---|" * (5 + len(LENGTHS) + 3),
         *rows,
     ]
