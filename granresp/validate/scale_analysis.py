@@ -494,13 +494,17 @@ def analyse_ensembles(M, fixed, shear, B) -> tuple:
         *rows,
     ]
     claims = []
-    n = max(n for n, _ in fixed)
+    # the largest N at which both ensembles have at least two pressures (a part may be partly computed)
+    full = [m for m in {m for m, _ in fixed} if min(sum(k == m for k, _ in d) for d in (fixed, shear)) >= 2]
+    n = max(full) if full else None
     for name, ens_d, mask, label in (
         ("fixed", fixed, None, "fixed cell, all packings"),
         ("fixed_stable", fixed, lambda e: np.asarray(e["stable"], bool), "fixed cell, shear-unstable removed"),
         ("shear", shear, None, "shear-stabilised"),
     ):
-        ens = [ens_d[(n, p)] for p in sorted(M.ensemble_pressures) if (n, p) in ens_d]
+        ens = [ens_d[(n, p)] for p in sorted(M.ensemble_pressures) if (n, p) in ens_d] if n else []
+        if len(ens) < 2:
+            continue
         for key, paper, ref, tol in (
             ("K", "a = 0.38 ± 0.03 (theory 1/3)", 0.38, 0.06),
             ("G", "b = 0.70 ± 0.08 (theory 2/3)", 0.70, 0.16),
