@@ -198,17 +198,18 @@ def lengths_scene(folder, cache, n, p, realisations, bins, with_global):
 
 
 # ---------------------------------------------------------------- memoised API calls
-def memo(cache: Cache, kind: str, fn, params: dict, deps=()):
+def memo(cache: Cache, kind: str, fn, params: dict, deps=(), compute=True):
     """``fn(**params)``'s value through the cache, keyed by ``params``, ``deps`` and ``fn``'s code.
 
     For the tier's analyses that are not scene stages (inflation and clamped point fits of cached
-    packings): ``deps`` are the cache keys of the packings they read.
+    packings): ``deps`` are the cache keys of the packings they read. ``compute=False``: the cached
+    value, or None.
     """
     version = function_fingerprint(fn)
     key = stage_key(kind, {k: v for k, v in params.items() if k != "packings"}, list(deps), version)
     hit, value = cache.get(kind, key)
-    if hit:
-        return value
+    if hit or not compute:
+        return value if hit else None
     value = fn(**params)
     cache.put(kind, key, value, lineage={kind: version})
     return value
@@ -241,17 +242,12 @@ def _get(R, sc, tag, execute):
 
 
 def _memo_ok(cache, kind, fn, params, deps, execute):
-    """:func:`memo` if ``execute``, else the cached value or None."""
-    if execute:
-        try:
-            return memo(cache, kind, fn, params, deps)
-        except (GranrespError, ValueError) as exc:  # a fit that cannot be made is reported, not fatal
-            log.warning("%s failed: %s", kind, exc)
-            return None
-    version = function_fingerprint(fn)
-    key = stage_key(kind, {k: v for k, v in params.items() if k != "packings"}, list(deps), version)
-    hit, value = cache.get(kind, key)
-    return value if hit else None
+    """:func:`memo`, computing only if ``execute``; a fit that cannot be made is reported (None), not fatal."""
+    try:
+        return memo(cache, kind, fn, params, deps, compute=execute)
+    except (GranrespError, ValueError) as exc:
+        log.warning("%s failed: %s", kind, exc)
+        return None
 
 
 def beside_full(claims, out, n) -> list:

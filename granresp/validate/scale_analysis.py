@@ -101,33 +101,34 @@ def censored(e, vals, which, edge=0.85) -> bool:
     return bool(np.isfinite(v) and v > edge * e["peak_window"][which])
 
 
+def _pooled(corrs, idx):
+    """The count-weighted mean :class:`~granresp.response.correlation.BondCorrelation` of realisations ``idx``."""
+    from ..response.correlation import BondCorrelation, mean_correlation
+
+    keys = ("edges", "count", "C", "r", "r4C")
+    return mean_correlation(BondCorrelation(**{k: np.asarray(corrs[j][k], float) for k in keys}) for j in idx)
+
+
 def correlation_peak(corrs, idx, r_max=np.inf) -> float:
     """ℓ_c (``<d>``): the peak of r⁴ C(r) of the realisations ``idx`` pooled (count-weighted C per bin),
     among the bins with ``r ≤ r_max`` (``<d>``; :data:`PEAK_WINDOW` of the reach in the analyses)."""
     from ..response.correlation import peak_length
 
-    count = np.sum([np.asarray(corrs[j]["count"], float) for j in idx], axis=0)
-    csum = np.sum([np.asarray(corrs[j]["count"], float) * np.asarray(corrs[j]["C"], float) for j in idx], axis=0)
-    rsum = np.sum([np.asarray(corrs[j]["count"], float) * np.asarray(corrs[j]["r"], float) for j in idx], axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ok = (count > 0) & (rsum / np.where(count > 0, count, 1) <= r_max)
+    m = _pooled(corrs, idx)
+    ok = (m.count > 0) & (np.nan_to_num(m.r, nan=np.inf) <= r_max)
     if ok.sum() < 3:
         return float("nan")
-    r, C = rsum[ok] / count[ok], csum[ok] / count[ok]
     try:
-        return float(peak_length(r, r**4 * C, count[ok]))
+        return float(peak_length(m.r[ok], m.r4C[ok], m.count[ok]))
     except ValueError:
         return float("nan")
 
 
 def pooled_profile(corrs) -> tuple:
-    """``(r, r⁴C)`` of all realisations pooled (the figure's curves)."""
-    count = np.sum([np.asarray(c["count"], float) for c in corrs], axis=0)
-    csum = np.sum([np.asarray(c["count"], float) * np.asarray(c["C"], float) for c in corrs], axis=0)
-    rsum = np.sum([np.asarray(c["count"], float) * np.asarray(c["r"], float) for c in corrs], axis=0)
-    ok = count > 0
-    r = rsum[ok] / count[ok]
-    return r, r**4 * csum[ok] / count[ok]
+    """``(r, r⁴C)`` of all realisations pooled, populated bins only (the figure's curves)."""
+    m = _pooled(corrs, range(len(corrs)))
+    ok = m.count > 0
+    return m.r[ok], m.r4C[ok]
 
 
 def ring_lengths(rings, idx, rc) -> tuple:

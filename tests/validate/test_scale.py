@@ -127,12 +127,17 @@ def test_a_peak_at_the_edge_of_its_window_is_a_lower_bound():
     """r⁴C with a hump at 7 <d> and a box-artefact rise towards the reach: the window keeps the hump."""
     r = np.geomspace(1.0, 40.0, 20)
     y = np.exp(-(np.log(r / 7.0) ** 2) / 0.3) + 0.5 + 0.002 * r**2  # hump, plateau, rise near L/2
-    corr = [dict(count=np.full(20, 50.0), C=y / r**4, r=r)]
+    edges = np.geomspace(0.9, 44.0, 21)
+
+    def profile(C):  # a cached correlation stage's value
+        return [dict(edges=edges, count=np.full(20, 50.0), C=C, r=r, r4C=r**4 * C)]
+
+    corr = profile(y / r**4)
     assert scale_analysis.correlation_peak(corr, [0]) > 30  # unwindowed: the artefact wins
     got = scale_analysis.correlation_peak(corr, [0], r_max=14.0)
     assert got == pytest.approx(7.0, rel=0.08)
     e = {"peak_window": {"dipole": 14.0}}
     assert not scale_analysis.censored(e, {"dipole": (got, (0, 0))}, "dipole")
-    rising = [dict(count=np.full(20, 50.0), C=r**-3.0, r=r)]  # r⁴C ∝ r: no hump inside any window
+    rising = profile(r**-3.0)  # r⁴C ∝ r: no hump inside any window
     edge = scale_analysis.correlation_peak(rising, [0], r_max=14.0)
     assert scale_analysis.censored(e, {"dipole": (edge, (0, 0))}, "dipole")
