@@ -184,11 +184,17 @@ def crossover_length(stats: RingStats, amplitude: float, plateau_value: float) -
 def collapse_exponent(curves, betas=np.linspace(0.0, 2.0, 81)) -> tuple[float, float]:  # noqa: B008 (read only)
     """The ``beta`` for which curves ``y(r)`` at several ``Delta z`` collapse on ``r Delta z^beta``.
 
-    Each curve is ``log y`` against ``log r + beta log Delta z``; the misfit is
-    the mean (over a common grid of the overlapping abscissae) variance
-    between curves, minimised over ``betas`` and refined by a parabola through
-    the best three. ``beta = 1``: one length ``l* ~ 1/Delta z`` (the paper's
-    Fig. 3c, no vertical rescaling).
+    Each curve is ``log y`` against ``x = log r + beta log Delta z``. The curves
+    are ordered by ``Delta z`` and each is compared with its neighbour over
+    their own overlap in ``x`` (32 points): the misfit is the mean over the
+    neighbouring pairs of the variance between the two, minimised over
+    ``betas`` and refined by a parabola through the best three. A ``beta``
+    at which some neighbouring pair overlaps by less than a factor ``e`` is
+    not admitted. Neighbours rather than one range common to all curves:
+    curves that each span a factor ``e^3`` over a ``Delta z`` range of
+    ``e^4`` share no common range once ``beta > 1/2``, which would censor the
+    search at the very values it has to tell apart. ``beta = 1``: one length
+    ``l* ~ 1/Delta z`` (the paper's Fig. 3c, no vertical rescaling).
 
     Parameters
     ----------
@@ -200,21 +206,26 @@ def collapse_exponent(curves, betas=np.linspace(0.0, 2.0, 81)) -> tuple[float, f
     Returns
     -------
     (beta, misfit) : float
-        NaN if the curves never overlap by a factor ``e`` in ``r Delta z^beta``.
+        NaN if at no ``beta`` every neighbouring pair overlaps by a factor ``e``.
     """
     curves = [(float(dz), np.asarray(r, float), np.asarray(y, float)) for dz, r, y in curves]
     if len(curves) < 2:
         raise ValueError("need at least two curves to collapse")
     curves = [(dz, r[(y > 0) & np.isfinite(y)], y[(y > 0) & np.isfinite(y)]) for dz, r, y in curves]
+    curves.sort(key=lambda c: c[0])
 
     def misfit(beta):
-        xs = [np.log(r) + beta * np.log(dz) for dz, r, _ in curves]
-        lo, hi = max(x[0] for x in xs), min(x[-1] for x in xs)
-        if hi - lo < 1.0:
-            return np.inf
-        g = np.linspace(lo, hi, 32)
-        Y = np.array([np.interp(g, x, np.log(y)) for x, (_, _, y) in zip(xs, curves)])
-        return float(np.mean(Y.var(axis=0)))
+        xs = [(np.log(r) + beta * np.log(dz), np.log(y)) for dz, r, y in curves]
+        v = []
+        for (xa, ya), (xb, yb) in zip(xs[:-1], xs[1:]):
+            if xa.size < 2 or xb.size < 2:
+                return np.inf
+            lo, hi = max(xa[0], xb[0]), min(xa[-1], xb[-1])
+            if hi - lo < 1.0:
+                return np.inf
+            g = np.linspace(lo, hi, 32)
+            v.append(np.mean((np.interp(g, xa, ya) - np.interp(g, xb, yb)) ** 2) / 4.0)  # variance of two
+        return float(np.mean(v))
 
     betas = np.asarray(betas, float)
     v = np.array([misfit(b) for b in betas])

@@ -186,3 +186,19 @@ def test_collapse_exponent_recovers_a_known_scaling(beta):
     assert b == pytest.approx(beta, abs=0.05) and m < 0.01
     with pytest.raises(ValueError, match="two curves"):
         collapse_exponent(curves[:1])
+
+
+@pytest.mark.parametrize("beta", [0.5, 1.0])
+def test_collapse_exponent_needs_no_range_common_to_all_curves(beta):
+    """Short curves over a wide Delta z range (a finite-size collapse over N at several p): at the
+    true beta no abscissa is shared by all curves, only by neighbours; the search must still find it."""
+    from granresp.response.rings import collapse_exponent
+
+    r = np.geomspace(1.0, 20.0, 12)  # e^3 per curve
+    dzs = np.geomspace(1.0, 0.01, 5)  # e^4.6 in Delta z
+    F = lambda x: x / (1.0 + x) ** 1.5  # noqa: E731  rises as x, falls as x^-1/2: curvature everywhere
+    curves = [(dz, r, F(r * dz**beta)) for dz in dzs]
+    xs = [np.log(r) + beta * np.log(dz) for dz in dzs]
+    assert max(x[0] for x in xs) > min(x[-1] for x in xs) - 1.0  # no common range of a factor e
+    b, m = collapse_exponent(curves)
+    assert b == pytest.approx(beta, abs=0.03) and m < 1e-3
