@@ -570,20 +570,26 @@ def analyse_size(M, size, B) -> tuple:
         cs = [c for c in size_curves(size, idx) if len(c[1]) >= 2]
         return collapse_exponent(cs)[0] if len(cs) >= 2 else float("nan")
 
-    def g_slope(idx):
+    def g_points(idx):
         b = beta(idx)
-        if not np.isfinite(b):
-            return float("nan")
         w, y = [], []
         for dz, L, yy in size_curves(size, idx):
             w += list(dz ** (-b) / L)
             y += list(yy)
-        w, y = np.array(w), np.array(y)
-        small = w <= np.median(w)
-        return loglog_slope(w[small], y[small])
+        return b, np.array(w), np.array(y)
+
+    def g_slope(idx, large=False):
+        b, w, y = g_points(idx)
+        if not np.isfinite(b):
+            return float("nan")
+        half = w > np.median(w) if large else w <= np.median(w)
+        return loglog_slope(w[half], y[half])
 
     vb, cib, nb = _boot(groups, beta, B)
     vg, cig, ng = _boot(groups, g_slope, B)
+    vl, cil, nl = _boot(groups, lambda idx: g_slope(idx, large=True), B)
+    _, w_all, _ = g_points(None)
+    w_range = f"w = ℓ*/L from {np.min(w_all):.2g} to {np.max(w_all):.2g} (median {np.median(w_all):.2g})"
     ns = sorted({n for n, _ in size})
     ps = sorted({p for _, p in size})
     used = f"N = {', '.join(map(str, ns))}; p = {min(ps):.0e} … {max(ps):.0e}; {min(groups)}–{max(groups)} realisations"
@@ -608,8 +614,20 @@ def analyse_size(M, size, B) -> tuple:
             "95% CI contains 0.5",
             bool(np.isfinite(cig[0]) and cig[0] <= 0.5 <= cig[1]),
             used,
-            "w with the fitted β of the row above",
+            f"w with the fitted β of the row above; {w_range}",
             ng,
+        ),
+        Claim(
+            "scale_size_g_large",
+            "g(w) ~ w^c for the larger half of w (→ constant once ℓ* ≫ L)",
+            "c = 0 for w ≫ 1 (u⊥ ~ L^1/2 once ℓ* ≫ L)",
+            vl,
+            cil,
+            "95% CI contains 0",
+            bool(np.isfinite(cil[0]) and cil[0] <= 0.0 <= cil[1]),
+            used,
+            f"w with the fitted β of the collapse row; {w_range}",
+            nl,
         ),
     ]
     rows = [

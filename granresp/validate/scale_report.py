@@ -27,7 +27,8 @@ def _claim_rows(claims, start=1) -> list:
     from .report import _c, _ci, _f
 
     lines = [
-        "| # | claim | anchors / paper | ours | 95% CI | verdict | N, pressures, realisations | pass |",
+        "| # | claim | anchors / paper | ours | 95% CI | criterion (anchor rows: what the 95% CI excludes) "
+        "| N, pressures, realisations | pass |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for k, c in enumerate(claims, start):
@@ -61,6 +62,29 @@ def support_sentence(claims, n) -> str:
     )
 
 
+def size_sentence(claims) -> str:
+    """One sentence on the finite-size collapse (outlook (i)): its β against the anchors, and which
+    branch of g the sizes reach (the slopes of g over the smaller and the larger half of w)."""
+    by = {c.key: c for c in claims}
+    b, g, gl = (by.get(k) for k in ("scale_size_collapse", "scale_size_g_exp", "scale_size_g_large"))
+    if b is None or g is None or gl is None:
+        return ""
+    from .report import _ci, _f
+
+    s = (
+        f"The finite-size collapse u⊥ = L^1/2 g(L Δz^β) (the paper's outlook (i)) is best at β = {_f(b.value)} "
+        f"{_ci(b.ci)} ({b.tolerance.removeprefix('95% CI: ')}), with g ~ w^{_f(g.value)} {_ci(g.ci)} over the "
+        f"smaller half of w and w^{_f(gl.value)} {_ci(gl.ci)} over the larger"
+    )
+    if not gl.passed and gl.ci[0] > 0.25:
+        # g ~ w^1/2 on every curve is u⊥ independent of L: then only the heights of the curves fix β
+        s += (
+            ": no size reaches the constant branch (ℓ* ≫ L), and where every curve has g ~ w^1/2 (u⊥ "
+            "independent of L) the collapse measures how u⊥ grows with 1/Δz (u⊥ ~ Δz^-β/2)"
+        )
+    return s + "."
+
+
 def write_section(out, M, done, pending, figs, R, seconds, cache) -> Path:
     out = Path(out)
     folder = out / "scale"
@@ -88,6 +112,8 @@ def write_section(out, M, done, pending, figs, R, seconds, cache) -> Path:
     ]
     if "lengths" in done:
         Ls += [support_sentence(claims, M.n_large), ""]
+    if "size" in done and size_sentence(claims):
+        Ls += [size_sentence(claims), ""]
     n_pass = sum(c.passed for c in claims)
     Ls += [f"### Claims at scale ({n_pass} of {len(claims)} pass)", ""] + _claim_rows(claims) + [""]
     for part, (_claims, table) in done.items():

@@ -123,6 +123,24 @@ def test_the_support_sentence_counts_which_anchor_each_interval_excludes():
     assert scale_report.support_sentence(claims, 123) == ""
 
 
+def test_the_size_sentence_says_which_branch_of_g_the_sizes_reach():
+    from granresp.validate.claims import Claim
+
+    mk = scale_analysis.anchored_claim
+    collapse = mk("scale_size_collapse", "β", 0.93, (0.8, 1.09), "", "", 10, {"paper": 1.0, "Lerner": 0.5})
+    small = Claim("scale_size_g_exp", "g small", "1/2", 0.58, (0.52, 0.67), "95% CI contains 0.5", False, "", "", 10)
+
+    def large(v, ci):
+        return Claim("scale_size_g_large", "g large", "0", v, ci, "95% CI contains 0", ci[0] <= 0 <= ci[1], "", "", 10)
+
+    s = scale_report.size_sentence([collapse, small, large(0.45, (0.4, 0.5))])
+    assert "β = 0.93 [0.8, 1.09] (excludes Lerner (0.5); consistent with paper (1))" in s, s
+    assert "no size reaches the constant branch" in s
+    s = scale_report.size_sentence([collapse, small, large(0.02, (-0.1, 0.1))])  # a crossover seen
+    assert "no size reaches" not in s and s.endswith("over the larger.")
+    assert scale_report.size_sentence([collapse, small]) == ""
+
+
 def test_a_peak_at_the_edge_of_its_window_is_a_lower_bound():
     """r⁴C with a hump at 7 <d> and a box-artefact rise towards the reach: the window keeps the hump."""
     r = np.geomspace(1.0, 40.0, 20)
