@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.errors import GranrespError
+from ..core.errors import GranrespError, UnstablePackingError
 from ..core.lattices import triangular_crystal
 from ..linalg.hessian import STRAIN_BASIS
 from ..response.local import default_clamp_radius
@@ -53,7 +53,7 @@ from ..workflow.fingerprint import function_fingerprint
 from ..workflow.planner import plan
 from ..workflow.runner import run_scene
 from ..workflow.scene import SCENES, parse_scene
-from ..workflow.stages import packing_from_state
+from ..workflow.stages import STAGES, packing_from_state
 from .accuracy import accuracy_study
 from .claims import compute_claims
 from .figures import make_figures
@@ -293,29 +293,62 @@ class Runner:
                 else:
                     failed[st.label] = value
             failed_file.write_text(json.dumps(failed, indent=1))
-        files = []
+        files, saddles = [], {}
+        prestress = bool(scene.physics.get("prestress", True))
         for st in stages:
             hit, state = cache.get(st.sub, st.key)
             if hit:
+                pk = packing_from_state(state)
+                why = _not_a_minimum(pk, prestress)
+                if why:  # a force-balanced saddle: every response of it would fail (or be wrong)
+                    saddles[st.label] = why
+                    continue
                 f = scene.output / "jammed" / (st.label.replace("/", "_").replace("=", "") + ".npz")
                 if not f.exists():
-                    packing_from_state(state).save(f)
+                    pk.save(f)
                 files.append(f)
         first = self.failures[tag]
-        if failed:
-            self.failures[tag] = (
-                f"{len(failed)} of {len(stages)} packings could not be made "
-                f"({'; '.join(f'{k}: {v[:160]}' for k, v in failed.items())}); "
-                f"the report uses the {len(files)} that were"
-            )
+        if failed or saddles:
+            parts = []
+            if failed:
+                parts.append(
+                    f"{len(failed)} of {len(stages)} packings could not be made "
+                    f"({'; '.join(f'{k}: {v[:160]}' for k, v in failed.items())})"
+                )
+            if saddles:
+                parts.append(
+                    f"{len(saddles)} of {len(stages)} are saddles, not packings, and are left out "
+                    f"({'; '.join(f'{k}: {v[:160]}' for k, v in saddles.items())})"
+                )
+            self.failures[tag] = "; ".join(parts) + f"; the report uses the {len(files)} others"
         else:  # the jam that stopped the ensemble run succeeded when retried alone
             self.failures[tag] = (
                 f"the ensemble run stopped at: {first[:200]}; retried one by one, all "
                 f"{len(files)} packings were made and are used"
             )
+        kept = dict(files=[str(f) for f in files], note=self.failures[tag])
+        (scene.output / "kept.json").write_text(json.dumps(kept, indent=1))
         if len(files) < 2:
             return None
         return self.run(keep_jammed(files), f"{tag} ({len(files)} jammed)")
+
+    def kept(self, scene, tag, keep_jammed):
+        """Without computing: the plan of the scene :meth:`run` made of a failed ``scene``'s usable
+        packings, if all its stages are cached (else None); its note joins :attr:`failures`."""
+        f = scene.output / "kept.json"
+        if not f.exists():
+            return None
+        kept = json.loads(f.read_text())
+        if len(kept["files"]) < 2:
+            return None
+        P = plan(keep_jammed([Path(x) for x in kept["files"]]))
+        cache = Cache(P.scene.cache_dir)
+        if not all(
+            cache.has(st.sub, st.key) for st in P.stages.values() if st.kind != "plot" and STAGES[st.kind].cached
+        ):
+            return None
+        self.failures[tag] = kept["note"]
+        return P
 
 
 def cpu_seconds() -> float:
@@ -345,6 +378,19 @@ def cpu_per_realisation(folder) -> float:
     runs = [r for r in json.loads(f.read_text())["runs"] if r["packings"] > 0] if f.exists() else []
     n = sum(r["packings"] for r in runs)
     return float(sum(r["cpu_seconds"] for r in runs) / n) if n else float("nan")
+
+
+def _not_a_minimum(pk, prestress: bool) -> str:
+    """Why ``pk`` is no energy minimum (its dynamical matrix is not positive definite), or ""."""
+    from ..linalg.system import linear_system
+
+    try:
+        linear_system(pk, prestress=prestress, solver="direct")
+    except UnstablePackingError as exc:
+        return f"{type(exc).__name__}: {exc}"
+    finally:
+        pk.__dict__.pop("_linear_systems", None)  # the factorisation is not kept
+    return ""
 
 
 def _try_packing(params, cache_root=None):

@@ -169,13 +169,17 @@ DIPOLES = (
 )
 
 
-def ensemble_scene(folder, cache, n, p, realisations, loads=(), observables=None, box="isotropic", name=""):
+def ensemble_scene(folder, cache, n, p, realisations, loads=(), observables=None, box="isotropic", name="", files=None):
     """A Hertz ensemble at one pressure: the packings of ``validate_hertz.toml`` (so every tier and
-    ``--full`` share packings seed for seed) with the given loads and observables."""
+    ``--full`` share packings seed for seed) with the given loads and observables; ``files``: these
+    packing files instead (the usable realisations of a failed ensemble, ``Runner._kept``)."""
     d = tomllib.loads((SCENES / "validate_hertz.toml").read_text())
     d["scene"] = {"name": name or f"scale-N{n}-p{p:.0e}", "output": str(Path(folder).resolve())}
     d["scene"]["cache"] = str(Path(cache).resolve())
-    d["packings"].update(n=int(n), pressures=[float(p)], realisations=int(realisations))
+    if files is None:
+        d["packings"].update(n=int(n), pressures=[float(p)], realisations=int(realisations))
+    else:
+        d["packings"] = {"files": [str(Path(f).resolve()) for f in files]}
     if box != "isotropic":
         d["packings"]["box"] = box
     d["physics"] = {"boundary": "clamped", "clamp_radius": "auto"}
@@ -233,12 +237,17 @@ def is_cached(P) -> bool:
 PARTS = ("lengths", "rim", "ensembles", "size", "fig3a")
 
 
-def _get(R, sc, tag, execute):
-    """The plan of scene ``sc`` once all its stages are cached: run it if ``execute``; None if not ready."""
+def _get(R, sc, tag, execute, keep=None):
+    """The plan of scene ``sc`` once all its stages are cached: run it if ``execute``; None if not ready.
+
+    ``keep(files) -> scene``: where ``sc`` failed, the scene of its usable packings
+    (:meth:`granresp.validate.runner.Runner.run`)."""
     if execute:
-        return R.run(sc, tag)
+        return R.run(sc, tag, keep_jammed=keep)
     P = plan(sc)
-    return P if is_cached(P) else None
+    if is_cached(P):
+        return P
+    return R.kept(sc, tag, keep) if keep is not None else None
 
 
 def _memo_ok(cache, kind, fn, params, deps, execute):
@@ -428,17 +437,17 @@ def run_scale(mode="scale", out="validation/report", parts=None, cache=None, wor
     ex = "fig3a" in todo
     say("scale: Fig. 3a") if ex else None
     ld = {"type": "point_force", "name": "point_force", "force": [0.0, -1.0], "boundary": "periodic"}
-    sc = ensemble_scene(
-        runs / "fig3a" / f"p{M.fig3a_pressure:.0e}",
-        C.root,
-        M.n_mid,
-        M.fig3a_pressure,
-        M.fig3a_realisations,
-        [ld],
-        {"moduli": True, "delta_z": True, "point_fit": {"n_bootstrap": M.n_bootstrap, "load": "point_force"}},
-        name="scale-fig3a",
-    )
-    P = _get(R, sc, "fig3a", ex)
+    fo = runs / "fig3a" / f"p{M.fig3a_pressure:.0e}"
+
+    def fig3a_scene(files=None):
+        obs = {"moduli": True, "delta_z": True, "point_fit": {"n_bootstrap": M.n_bootstrap, "load": "point_force"}}
+        folder = fo if files is None else fo / "kept"
+        realisations = M.fig3a_realisations
+        return ensemble_scene(
+            folder, C.root, M.n_mid, M.fig3a_pressure, realisations, [ld], obs, "isotropic", "scale-fig3a", files
+        )
+
+    P = _get(R, fig3a_scene(), "fig3a", ex, keep=fig3a_scene)
     if P is not None:
         fit = next(iter(stage_values(P, "fe_fit:point_force").values()))
         done["fig3a"] = analyse_fig3a(M, fit, M.n_mid)

@@ -229,6 +229,55 @@ def test_a_packing_that_cannot_be_jammed_is_reported_and_the_rest_kept(tmp_path,
     assert len(calls) == n and R2.executed == [] and len(P2.units) == 2  # nothing retried or recomputed
 
 
+def _square_saddle(nx=6, a=0.98, r=0.5):
+    """A compressed square lattice: force-balanced, but its rows slide sideways at negative curvature
+    (only the prestress term acts across a row: a saddle of the energy, not a packing)."""
+    from granresp import Packing
+
+    ij = np.stack(np.meshgrid(np.arange(nx), np.arange(nx), indexing="ij"), -1).reshape(-1, 2)
+    return Packing(
+        positions=(ij + 0.5) * a,
+        radii=np.full(nx * nx, r),
+        box=np.array([nx * a, nx * a]),
+        law="overlap",
+        alpha=2.0,
+        epsilon=1.0,
+    )
+
+
+def test_a_saddle_is_no_minimum_and_a_crystal_is():
+    from granresp.core.lattices import triangular_crystal
+    from granresp.validate.runner import _not_a_minimum
+
+    assert "negative eigenvalue" in _not_a_minimum(_square_saddle(), True)
+    assert _not_a_minimum(triangular_crystal(6), True) == ""
+
+
+def test_a_force_balanced_saddle_in_an_ensemble_is_left_out_and_named(tmp_path, monkeypatch):
+    """jam returned a saddle for one seed (as escape_saddle once let through): the ensemble keeps the
+    others, names the saddle, and a render without computing finds the same kept scene."""
+    import granresp.workflow.stages as S
+    from granresp.validate.runner import Runner, files_scene, harmonic_scene, stage_values
+    from granresp.workflow.stages import packing_to_state
+
+    real = S.run_packing
+
+    def saddle_for_seed_1(params, progress=False, cache=None):
+        return packing_to_state(_square_saddle()) if params.get("seed") == 1 else real(params, progress, cache)
+
+    monkeypatch.setattr(S, "run_packing", saddle_for_seed_1)
+    sc = harmonic_scene(tmp_path / "h", 32, 1e-2, 3)
+    keep = lambda fs: files_scene(tmp_path / "h" / "kept", fs, "kept", True)  # noqa: E731
+    R = Runner(workers=1, scheduler=None, quiet=True)
+    P = R.run(sc, "harmonic p=1e-02", keep_jammed=keep)
+    assert P is not None and len(P.units) == 2 and len(stage_values(P, "moduli")) == 2
+    msg = R.failures["harmonic p=1e-02"]
+    assert "1 of 3 are saddles, not packings" in msg and "p=1e-02/s1" in msg and "negative eigenvalue" in msg
+    R2 = Runner(workers=1, scheduler=None, quiet=True)
+    P2 = R2.kept(sc, "harmonic p=1e-02", keep)  # rendering: nothing run
+    assert P2 is not None and len(P2.units) == 2 and R2.failures["harmonic p=1e-02"] == msg and R2.executed == []
+
+
 def test_peak_growth_is_finite_when_the_high_pressure_window_is_empty():
     """P(α) at high p can put no contact within π/2 ± π/20: that weight counts as half a contact's."""
     from granresp.validate.claims import _peak_growth
