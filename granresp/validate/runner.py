@@ -36,7 +36,7 @@ import os
 import platform
 import time
 import tomllib
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -278,20 +278,25 @@ class Runner:
         failed_file = scene.output / "FAILED_packings.json"
         failed = json.loads(failed_file.read_text()) if failed_file.exists() else {}
         todo = [st for st in stages if st.label not in failed and not cache.has(st.sub, st.key)]
+
+        def keep(st, ok, value):  # as each finishes: an interrupted run loses only those in flight
+            if ok:
+                cache.put(st.sub, st.key, value, lineage=st.lineage)
+                self.executed.append((f"{tag}:{st.name}", 0.0))
+            else:
+                failed[st.label] = value
+                failed_file.write_text(json.dumps(failed, indent=1))
+
         if todo:
             workers = self.workers or os.cpu_count() or 1
             if workers == 1:
-                results = [(st, _try_packing(st.params, cache.root)) for st in todo]
+                for st in todo:
+                    keep(st, *_try_packing(st.params, cache.root))
             else:
                 with ProcessPoolExecutor(max_workers=workers) as ex:
-                    futs = [(st, ex.submit(_try_packing, st.params, cache.root)) for st in todo]
-                    results = [(st, fu.result()) for st, fu in futs]
-            for st, (ok, value) in results:
-                if ok:
-                    cache.put(st.sub, st.key, value, lineage=st.lineage)
-                    self.executed.append((f"{tag}:{st.name}", 0.0))
-                else:
-                    failed[st.label] = value
+                    futs = {ex.submit(_try_packing, st.params, cache.root): st for st in todo}
+                    for fu in as_completed(futs):
+                        keep(futs[fu], *fu.result())
             failed_file.write_text(json.dumps(failed, indent=1))
         files, saddles = [], {}
         prestress = bool(scene.physics.get("prestress", True))
@@ -313,7 +318,7 @@ class Runner:
             if failed:
                 parts.append(
                     f"{len(failed)} of {len(stages)} packings could not be made "
-                    f"({'; '.join(f'{k}: {v[:160]}' for k, v in failed.items())})"
+                    f"({'; '.join(f'{k}: {v[:160]}' for k, v in sorted(failed.items()))})"
                 )
             if saddles:
                 parts.append(

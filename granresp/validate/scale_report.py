@@ -107,7 +107,7 @@ def write_section(out, M, done, pending, figs, R, seconds, cache) -> Path:
         + "; ".join(f"{h['date']}, {h['seconds']:.0f} s, {h['executed']}" for h in history)
         + f". Cache (resumable, outside the repository): `{cache}`. Units: pressures and moduli in E* <R>, "
         "lengths in mean diameters <d>. Exponent rows give the paper's and Lerner et al.'s anchors; "
-        "the verdict says which one the 95% interval (bootstrap over realisations) excludes.",
+        "the criterion column says which one the 95% interval (bootstrap over realisations) excludes.",
         "",
     ]
     if "lengths" in done:

@@ -199,8 +199,10 @@ def test_crystal_is_balanced_and_moduli_scale_affinely():
         hertz_crystal(7, 1e-3)
 
 
-def test_a_packing_that_cannot_be_jammed_is_reported_and_the_rest_kept(tmp_path, monkeypatch):
-    """One seed fails to jam: the pressure is kept with the others, the failure named, and not retried."""
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_packing_that_cannot_be_jammed_is_reported_and_the_rest_kept(tmp_path, monkeypatch, workers):
+    """One seed fails to jam: the pressure is kept with the others, the failure named, and not retried
+    (with 2 workers the retries run in a process pool, each kept as it finishes)."""
     import granresp.workflow.stages as S
     from granresp.core.errors import JammingError
     from granresp.validate.runner import Runner, files_scene, harmonic_scene, stage_values
@@ -216,7 +218,7 @@ def test_a_packing_that_cannot_be_jammed_is_reported_and_the_rest_kept(tmp_path,
 
     monkeypatch.setattr(S, "run_packing", flaky)
     sc = harmonic_scene(tmp_path / "h", 32, 1e-2, 3)
-    R = Runner(workers=1, scheduler=None, quiet=True)
+    R = Runner(workers=workers, scheduler=None, quiet=True)
     keep = lambda fs: files_scene(tmp_path / "h" / "kept", fs, "kept", True)  # noqa: E731
     P = R.run(sc, "harmonic p=1e-02", keep_jammed=keep)
     assert P is not None and len(P.units) == 2  # seeds 0 and 2
