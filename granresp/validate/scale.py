@@ -450,7 +450,9 @@ def run_scale(mode="scale", out="validation/report", parts=None, cache=None, wor
     P = _get(R, fig3a_scene(), "fig3a", ex, keep=fig3a_scene)
     if P is not None:
         fit = next(iter(stage_values(P, "fe_fit:point_force").values()))
-        done["fig3a"] = analyse_fig3a(M, fit, M.n_mid)
+        mods = list(stage_values(P, "moduli").values())
+        Kg, Gg = (float(np.mean([m["reduced"][k] for m in mods])) for k in ("K", "G"))
+        done["fig3a"] = analyse_fig3a(M, fit, M.n_mid, Kg, Gg)
     else:
         pending["fig3a"] = (
             f"{M.fig3a_realisations} realisations at N = {M.n_mid}, p = {M.fig3a_pressure:.0e} not cached"

@@ -644,9 +644,17 @@ def analyse_size(M, size, B) -> tuple:
 
 
 # ---------------------------------------------------------------- Fig. 3a at the paper's statistics
-def analyse_fig3a(M, fit, n) -> tuple:
+def analyse_fig3a(M, fit, n, K_global=np.nan, G_global=np.nan) -> tuple:
+    """Fig. 3a's claim and line: the fit's misfit against the noise floor its realisations leave.
+
+    ``K_global``, ``G_global``: the same packings' mean global moduli (E* <R>), beside the fitted ones.
+    The misfit beyond the noise, sqrt(misfit² − floor²) (0 where the floor is the larger), is the
+    model's own share, since independent noise adds in quadrature. The claim's interval is the basic
+    bootstrap interval of :func:`granresp.fit.point.fit_fields`, which removes the resampling noise and
+    so can lie below a noise-dominated misfit."""
     res = fit["residual"]
     r, noise = float(res["stress"]), float(res.get("stress_noise", np.nan))
+    beyond = float(np.sqrt(max(r**2 - noise**2, 0.0))) if np.isfinite(noise) else float("nan")
     ci = (float(res.get("stress_ci_lo", np.nan)), float(res.get("stress_ci_hi", np.nan)))
     claim = Claim(
         "scale_fig3a_residual",
@@ -659,14 +667,25 @@ def analyse_fig3a(M, fit, n) -> tuple:
         bool(np.isfinite(r) and r <= 0.5),
         f"N = {n}; p = {M.fig3a_pressure:.0e}; {fit['realisations']} realisations",
         f"noise floor of {fit['realisations']} realisations: {noise:.3f} (|s.e. of the mean σ| / |σ|); "
-        f"misfit / noise = {r / noise:.2f}; periodic cell, Gaussian CG w = <d>",
+        f"misfit / noise = {r / noise:.2f}; misfit beyond the noise √(misfit² − floor²) = {beyond:.3f}; "
+        "95% CI: basic bootstrap (resampling noise removed); periodic cell, Gaussian CG w = <d>",
         0,
     )
-    return [claim], [
+    line = (
         f"Point fit at N = {n}, p = {M.fig3a_pressure:.0e}, {fit['realisations']} realisations: "
-        f"K = {fit['K']:.4g} {_ci2(fit['K_ci'])}, G = {fit['G']:.4g} {_ci2(fit['G_ci'])}; misfit σ {r:.3f}, "
-        f"u {float(res.get('displacement', np.nan)):.3f}; noise floor σ {noise:.3f}."
-    ]
+        f"K = {fit['K']:.4g} {_ci2(fit['K_ci'])}, G = {fit['G']:.4g} {_ci2(fit['G_ci'])}"
+    )
+    if np.isfinite(K_global) and np.isfinite(G_global):
+        line += (
+            f" (the same packings' global K = {K_global:.4g}, G = {G_global:.4g}: fitted / global "
+            f"K {fit['K'] / K_global:.3f} {_ci2(np.asarray(fit['K_ci']) / K_global)}, "
+            f"G {fit['G'] / G_global:.3f} {_ci2(np.asarray(fit['G_ci']) / G_global)})"
+        )
+    line += (
+        f"; misfit σ {r:.3f}, u {float(res.get('displacement', np.nan)):.3f}; noise floor σ {noise:.3f}, "
+        f"u {float(res.get('displacement_noise', np.nan)):.3f}; σ misfit beyond the noise {beyond:.3f}."
+    )
+    return [claim], [line]
 
 
 def full_length_claims(claims_json) -> list:
