@@ -392,7 +392,8 @@ def escape_saddle(state: EnthalpyState) -> bool:
     mean radii, 17 steps evenly spaced in log) that lowers the energy most. At fixed box the
     enthalpy changes by the energy alone, so the comparison is free of the ``p A`` round-off.
     Deterministic. Up to ``ESCAPE_DENSE_MAX`` unknowns the lowest mode is found densely
-    (LAPACK), above by shift-invert Lanczos (ARPACK).
+    (LAPACK), above by shift-invert Lanczos (ARPACK), for the smallest algebraic ``1/w``: a
+    negative eigenvalue whenever there is one, however many positive ones lie nearer 0.
 
     Returns
     -------
@@ -412,7 +413,10 @@ def escape_saddle(state: EnthalpyState) -> bool:
         if H.shape[0] <= ESCAPE_DENSE_MAX:
             w, V = np.linalg.eigh(H.toarray())
         else:
-            w, V = spla.eigsh(H.tocsc(), k=4, sigma=0.0, which="LM", v0=np.ones(H.shape[0]))
+            # shift-invert about 0 maps each eigenvalue w to 1/w, so a negative w is the smallest
+            # algebraic: "SA", not "LM" (the k eigenvalues nearest 0 can all be positive, the negative
+            # one farther: N = 1e4, p = 1e-3 had -2.0e-5 behind 7.6e-7, 9.6e-7, 1.3e-5, 1.6e-5)
+            w, V = spla.eigsh(H.tocsc(), k=1, sigma=0.0, which="SA", v0=np.ones(H.shape[0]))
     except (RuntimeError, ValueError, np.linalg.LinAlgError, spla.ArpackError):
         return False
     k = int(np.argmin(w))

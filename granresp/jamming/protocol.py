@@ -245,12 +245,17 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
             # rattlers pinched in a chain solved with the backbone instead of stopping Newton
             ninfo = newton(state, roundoff_test="max", pinched="backbone")
             good = ninfo.residual <= max(BALANCE_TOL, FLOOR_FACTOR * ninfo.floor)
-        for _ in range(SADDLE_ESCAPES):
+        escapes = 0
+        while True:
             # L-BFGS came to rest beside a saddle (Newton finds no descent direction), or Newton
             # balanced the saddle itself (a force-balanced state with a negative mode): down its
             # negative mode, then relax and polish as before
-            if steps >= max_steps or (good and not negative_modes(state)) or not escape_saddle(state):
+            negative = negative_modes(state) if good else 0
+            if (good and not negative) or steps >= max_steps or escapes == SADDLE_ESCAPES:
                 break
+            if not escape_saddle(state):
+                break
+            escapes += 1
             finfo = relax(
                 state,
                 law,
@@ -290,6 +295,13 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
             f"(tolerance {tol:.2g}); {minimizer} took {steps} evaluations "
             f"(converged={finfo.converged}), Newton {ninfo.iterations} iterations",
             residual=max(perr, rel),
+        )
+    if negative:
+        raise JammingError(
+            f"could not jam at p = {target:g}: the balanced state is a saddle of the enthalpy, not a "
+            f"packing ({negative} negative mode(s) of its dynamical matrix left after {escapes} escape(s) "
+            "down them)",
+            residual=rel,
         )
     rattler_force = packing.contacts.f[packing.rattlers[packing.contacts.i] | packing.rattlers[packing.contacts.j]]
     if rattler_force.size and rattler_force.max() > 0:

@@ -424,6 +424,57 @@ def test_escape_saddle_steps_down_the_negative_mode():
             assert np.array_equal(st.x, x0)
 
 
+def _state(pk):
+    from granresp.jamming.state import EnthalpyState
+
+    return EnthalpyState(
+        x=np.array(pk.positions),
+        scale=float(pk.box[0]),
+        cell0=np.eye(2),
+        radii=np.array(pk.radii),
+        law=pk.contact_law,
+        pressure=pk.pressure,
+    )
+
+
+def test_escape_saddle_finds_a_negative_mode_behind_positive_ones_nearer_zero():
+    """The N = 1e4 saddle jam once returned (tests/data/README.md): its one negative eigenvalue is not
+    among the four nearest zero, so a Lanczos search for those missed it; the escape must find it
+    and go downhill."""
+    from pathlib import Path
+
+    from granresp.jamming.newton import ESCAPE_DENSE_MAX, escape_saddle, negative_modes
+
+    pk = granresp.Packing.load(Path(__file__).parents[1] / "data" / "saddle_hertz_N10000_p1e-3.npz")
+    assert 2 * pk.n > ESCAPE_DENSE_MAX  # the sparse (Lanczos) branch
+    st = _state(pk)
+    assert pk.relative_residual < 1e-10 and negative_modes(st) == 1
+    assert escape_saddle(st)
+    assert pk.replace(positions=st.x).energy < pk.energy
+
+
+def test_jam_never_returns_a_saddle(monkeypatch):
+    """A balanced saddle whose negative mode cannot be escaped is an error naming it, not a packing."""
+    import granresp.jamming.protocol as J
+
+    n, a = 6, 0.98
+    ix, iy = np.meshgrid(np.arange(n), np.arange(n))
+    pos = a * np.column_stack([ix.ravel(), iy.ravel()]) + 0.2
+    sq = granresp.Packing(positions=pos, radii=np.full(n * n, 0.5), box=(n * a, n * a), law="overlap", alpha=2)
+    monkeypatch.setattr(J, "escape_saddle", lambda state: False)
+    with pytest.raises(granresp.JammingError, match="saddle of the enthalpy"):
+        J._polish(
+            _state(sq),
+            sq.contact_law,
+            sq.reduced_pressure,
+            max_steps=10_000,
+            progress=None,
+            label="",
+            protocol={},
+            minimizer="lbfgs",
+        )
+
+
 def test_progress_counts_rungs_not_the_step_budget(capsys):
     """The bar's total is the ladder (2 rungs to 1e-4), not the step budget (its postfix redraws at tqdm's rate)."""
     granresp.jam(32, 1e-4, seed=0, progress=True)
