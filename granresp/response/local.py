@@ -132,8 +132,7 @@ def default_contact(packing) -> int:
 
 def clamp_mask(packing, particle: int, clamp_radius) -> np.ndarray:
     """Held particles: non-rattlers farther than ``clamp_radius`` from ``particle``."""
-    r = np.sqrt((distances_from(packing, particle) ** 2).sum(axis=1))
-    return (r > clamp_radius) & ~packing.rattlers
+    return clamp_mask_about(packing, packing.positions[particle], clamp_radius)
 
 
 def clamp_mask_about(packing, point, clamp_radius) -> np.ndarray:
@@ -143,11 +142,12 @@ def clamp_mask_about(packing, point, clamp_radius) -> np.ndarray:
 
 
 def _check_fields(load):
-    """Validate the fields common to the local loads (called by ``__post_init__``)."""
+    """Validate the fields common to the local loads (called by ``__post_init__``): the boundary,
+    the clamp radius and, for the loads on one grain, ``particle``."""
     set_ = lambda k, v: object.__setattr__(load, k, v)  # noqa: E731  (frozen dataclass)
     if not isinstance(load.boundary, str) or load.boundary not in _BOUNDARIES:
         raise ValueError(f"boundary must be one of {_BOUNDARIES}, got {load.boundary!r}")
-    if load.particle is not None:
+    if getattr(load, "particle", None) is not None:
         set_("particle", checks.index("particle", load.particle))
     if load.clamp_radius is not None:
         if load.boundary != "clamped":
@@ -334,12 +334,7 @@ class Dipole:
                 raise ValueError(f"contact must be >= 0 (an index into packing.backbone), got {int(c)}")
             set_("contact", int(c))
         set_("magnitude", checks.real("magnitude", self.magnitude))
-        if not isinstance(self.boundary, str) or self.boundary not in _BOUNDARIES:
-            raise ValueError(f"boundary must be one of {_BOUNDARIES}, got {self.boundary!r}")
-        if self.clamp_radius is not None:
-            if self.boundary != "clamped":
-                raise ValueError(f"clamp_radius applies to boundary='clamped' only, got boundary={self.boundary!r}")
-            set_("clamp_radius", checks.positive("clamp_radius", self.clamp_radius))
+        _check_fields(self)
 
     def resolve(self, packing):
         """``(contact, held mask or None, clamp radius or None)`` for this packing.
