@@ -36,7 +36,8 @@ def _c(text) -> str:
 def write_claims(path, claims) -> None:
     """``claims.json``: every claim's fields but its figure (a list of dicts, in table order)."""
     keys = ("key", "what", "paper", "value", "ci", "tolerance", "passed", "used", "note", "samples")
-    rows = [{k: (list(c.ci) if k == "ci" else getattr(c, k)) for k in keys} for c in claims]
+    conv = {"ci": list, "passed": bool}  # a numpy bool would be written as 1.0
+    rows = [{k: conv.get(k, lambda v: v)(getattr(c, k)) for k in keys} for c in claims]
     Path(path).write_text(json.dumps(rows, indent=1, default=float))
 
 

@@ -97,6 +97,7 @@ def test_the_smoke_tier_runs_every_part_and_a_rerun_executes_nothing(tmp_path):
     }
     assert want <= set(claims), sorted(set(claims))
     assert claims["scale_shear_stable"]["passed"]  # jam(box="shear") leaves no packing unstable to shear
+    assert all(isinstance(c["passed"], bool) for c in claims.values())  # JSON true/false, not 1.0
     assert all(np.isfinite(claims[k]["value"]) for k in want if k != "scale_size_collapse")
     assert (out / "scale" / "figures" / "scale_lengths.png").exists()
     scale.run_scale("smoke", out=out, cache=cache, quiet=True, workers=1)
