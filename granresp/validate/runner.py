@@ -300,13 +300,17 @@ class Runner:
             failed_file.write_text(json.dumps(failed, indent=1))
         files, saddles = [], {}
         prestress = bool(scene.physics.get("prestress", True))
+        # the stability screen costs a factorisation a packing: done once, remembered by cache key
+        screened_file = scene.output / "screened.json"
+        screened = json.loads(screened_file.read_text()) if screened_file.exists() else {}
         for st in stages:
             hit, state = cache.get(st.sub, st.key)
             if hit:
                 pk = packing_from_state(state)
-                why = _not_a_minimum(pk, prestress)
-                if why:  # a force-balanced saddle: every response of it would fail (or be wrong)
-                    saddles[st.label] = why
+                if st.key not in screened:
+                    screened[st.key] = _not_a_minimum(pk, prestress)
+                if screened[st.key]:  # a force-balanced saddle: every response of it would fail (or be wrong)
+                    saddles[st.label] = screened[st.key]
                     continue
                 f = scene.output / "jammed" / (st.label.replace("/", "_").replace("=", "") + ".npz")
                 if not f.exists():
@@ -331,6 +335,7 @@ class Runner:
                 f"the ensemble run stopped at: {first[:200]}; retried one by one, all "
                 f"{len(files)} packings were made and are used"
             )
+        screened_file.write_text(json.dumps(screened, indent=1))
         kept = dict(files=[str(f) for f in files], note=self.failures[tag])
         (scene.output / "kept.json").write_text(json.dumps(kept, indent=1))
         if len(files) < 2:

@@ -275,6 +275,12 @@ def test_a_force_balanced_saddle_in_an_ensemble_is_left_out_and_named(tmp_path, 
     assert P is not None and len(P.units) == 2 and len(stage_values(P, "moduli")) == 2
     msg = R.failures["harmonic p=1e-02"]
     assert "1 of 3 are saddles, not packings" in msg and "p=1e-02/s1" in msg and "negative eigenvalue" in msg
+    import granresp.validate.runner as VR
+
+    monkeypatch.setattr(VR, "_not_a_minimum", lambda pk, prestress: pytest.fail("screened twice"))
+    R3 = Runner(workers=1, scheduler=None, quiet=True)
+    P3 = R3.run(sc, "harmonic p=1e-02", keep_jammed=keep)  # a rerun: the screen is remembered
+    assert len(P3.units) == 2 and R3.failures["harmonic p=1e-02"] == msg and R3.executed == []
     R2 = Runner(workers=1, scheduler=None, quiet=True)
     P2 = R2.kept(sc, "harmonic p=1e-02", keep)  # rendering: nothing run
     assert P2 is not None and len(P2.units) == 2 and R2.failures["harmonic p=1e-02"] == msg and R2.executed == []
