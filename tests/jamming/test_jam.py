@@ -392,36 +392,11 @@ def test_packing_bytes_do_not_depend_on_the_thread_count():
     assert len(out["1"]) == 64 and out["1"] == out["2"]
 
 
-def test_escape_saddle_steps_down_the_negative_mode():
-    """A compressed square lattice (harmonic) is balanced by symmetry but a saddle: its exact
-    negative modes (tests/hard, the square lattice) are followed downhill; a stable packing has
-    none, and is left as it was."""
-    from granresp.jamming.newton import escape_saddle, negative_modes
-    from granresp.jamming.state import EnthalpyState
-
-    n, a = 6, 0.98
+def _square_saddle(n=6, a=0.98):
+    """A compressed square lattice (harmonic): balanced by symmetry, but a saddle (its rows slide)."""
     ix, iy = np.meshgrid(np.arange(n), np.arange(n))
     pos = a * np.column_stack([ix.ravel(), iy.ravel()]) + 0.2
-    sq = granresp.Packing(positions=pos, radii=np.full(n * n, 0.5), box=(n * a, n * a), law="overlap", alpha=2)
-    assert sq.relative_residual < 1e-12 and granresp.stability(sq).n_negative > 0
-    for pk, saddle in ((sq, True), (granresp.jam(64, 1e-3, seed=1), False)):
-        st = EnthalpyState(
-            x=np.array(pk.positions),
-            scale=float(pk.box[0]),
-            cell0=np.eye(2),
-            radii=np.array(pk.radii),
-            law=pk.contact_law,
-            pressure=pk.pressure,
-        )
-        x0 = st.x.copy()
-        # the count jam's acceptance uses: the saddle's negative modes, none for the packing
-        assert (negative_modes(st) > 0) is saddle
-        assert escape_saddle(st) is saddle
-        moved = pk.replace(positions=st.x)
-        if saddle:
-            assert moved.energy < pk.energy and np.abs(st.x - x0).max() > 1e-6
-        else:
-            assert np.array_equal(st.x, x0)
+    return granresp.Packing(positions=pos, radii=np.full(n * n, 0.5), box=(n * a, n * a), law="overlap", alpha=2)
 
 
 def _state(pk):
@@ -435,6 +410,27 @@ def _state(pk):
         law=pk.contact_law,
         pressure=pk.pressure,
     )
+
+
+def test_escape_saddle_steps_down_the_negative_mode():
+    """A compressed square lattice (harmonic) is balanced by symmetry but a saddle: its exact
+    negative modes (tests/hard, the square lattice) are followed downhill; a stable packing has
+    none, and is left as it was."""
+    from granresp.jamming.newton import escape_saddle, negative_modes
+
+    sq = _square_saddle()
+    assert sq.relative_residual < 1e-12 and granresp.stability(sq).n_negative > 0
+    for pk, saddle in ((sq, True), (granresp.jam(64, 1e-3, seed=1), False)):
+        st = _state(pk)
+        x0 = st.x.copy()
+        # the count jam's acceptance uses: the saddle's negative modes, none for the packing
+        assert (negative_modes(st) > 0) is saddle
+        assert escape_saddle(st) is saddle
+        moved = pk.replace(positions=st.x)
+        if saddle:
+            assert moved.energy < pk.energy and np.abs(st.x - x0).max() > 1e-6
+        else:
+            assert np.array_equal(st.x, x0)
 
 
 def test_escape_saddle_finds_a_negative_mode_behind_positive_ones_nearer_zero():
@@ -457,10 +453,7 @@ def test_jam_never_returns_a_saddle(monkeypatch):
     """A balanced saddle whose negative mode cannot be escaped is an error naming it, not a packing."""
     import granresp.jamming.protocol as J
 
-    n, a = 6, 0.98
-    ix, iy = np.meshgrid(np.arange(n), np.arange(n))
-    pos = a * np.column_stack([ix.ravel(), iy.ravel()]) + 0.2
-    sq = granresp.Packing(positions=pos, radii=np.full(n * n, 0.5), box=(n * a, n * a), law="overlap", alpha=2)
+    sq = _square_saddle()
     monkeypatch.setattr(J, "escape_saddle", lambda state: False)
     with pytest.raises(granresp.JammingError, match="saddle of the enthalpy"):
         J._polish(
