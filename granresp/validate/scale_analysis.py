@@ -566,9 +566,14 @@ def analyse_size(M, size, B) -> tuple:
 
     groups = [len(e["delta_z"]) for _, e in sorted(size.items())]
 
+    betas = {}  # the three bootstraps below draw the same resamples: one collapse search each
+
     def beta(idx):
-        cs = [c for c in size_curves(size, idx) if len(c[1]) >= 2]
-        return collapse_exponent(cs)[0] if len(cs) >= 2 else float("nan")
+        key = None if idx is None else tuple(tuple(np.asarray(i).tolist()) for i in idx)
+        if key not in betas:
+            cs = [c for c in size_curves(size, idx) if len(c[1]) >= 2]
+            betas[key] = collapse_exponent(cs)[0] if len(cs) >= 2 else float("nan")
+        return betas[key]
 
     def g_points(idx):
         b = beta(idx)
