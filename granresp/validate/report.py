@@ -33,12 +33,24 @@ def _c(text) -> str:
     return str(text).replace("|", "\\|")
 
 
+def value_cell(c) -> str:
+    """A claim's value for a table: the number, or "—" with why there is none."""
+    return f"— ({c.reason})" if c.refusal else _f(c.value)
+
+
+def verdict_cell(c) -> str:
+    """A claim's pass column: pass, FAIL, or refused (no number to judge)."""
+    return "refused" if c.refusal else "**pass**" if c.passed else "**FAIL**"
+
+
 def write_claims(path, claims) -> None:
     """``claims.json``: every claim's fields but its figure (a list of dicts, in table order)."""
-    keys = ("key", "what", "paper", "value", "ci", "tolerance", "passed", "used", "note", "samples")
-    conv = {"ci": list, "passed": bool}  # a numpy bool would be written as 1.0
-    rows = [{k: conv.get(k, lambda v: v)(getattr(c, k)) for k in keys} for c in claims]
-    Path(path).write_text(json.dumps(rows, indent=1, default=float))
+    keys = ("key", "what", "paper", "value", "ci", "tolerance", "passed", "used", "note", "samples", "refusal")
+    num = lambda v: float(v) if np.isfinite(v) else None  # noqa: E731 - NaN is not JSON: undefined is null
+    # a numpy bool would be written as 1.0; an interval with an undefined end is none at all
+    conv = {"ci": lambda ci: [num(x) for x in ci] if all(map(np.isfinite, ci)) else None, "passed": bool, "value": num}
+    rows = [{k: conv.get(k, lambda v: v)(getattr(c, k)) for k in keys} | {"reason": c.reason} for c in claims]
+    Path(path).write_text(json.dumps(rows, indent=1, allow_nan=False))
 
 
 def scale_section(out) -> str:
@@ -57,8 +69,8 @@ def claims_table(claims) -> list:
     for k, c in enumerate(claims, 1):
         anchors = anchor_verdict(c.ci, ANCHORED[c.key]) if c.key in ANCHORED else "—"
         lines.append(
-            f"| {k} | {_c(c.what)} | {_c(c.paper)} | {_f(c.value)} | {_ci(c.ci)} | {_c(c.used)} | {_c(c.tolerance)} | "
-            f"{_c(anchors)} | {'**pass**' if c.passed else '**FAIL**'} |"
+            f"| {k} | {_c(c.what)} | {_c(c.paper)} | {_c(value_cell(c))} | {_ci(c.ci)} | {_c(c.used)} | "
+            f"{_c(c.tolerance)} | {_c(anchors)} | {verdict_cell(c)} |"
         )
     return lines
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .runner import hertz_data, stage_values
-from .statistics import ANCHORED, ANCHORS, Claim, anchor_verdict
+from .statistics import ANCHORED, ANCHORS, Claim, anchor_verdict, refused
 
 #: the dipole loads of the lengths scenes (names are the scenes' load names)
 DIPOLE_NAMES = ("dipole", "dipole_clamped", "dipole_bare")
@@ -56,15 +56,28 @@ def point_fit_amplification(K: float, G: float, r_min: float = 3.0, r_max: float
 
 
 # ---------------------------------------------------------------- anchors
-def anchored_claim(key, what, value, ci, used, note, samples, anchors=None) -> Claim:
+def anchored_claim(key, what, value, ci, used, note, samples, anchors=None, refusal="") -> Claim:
     """A length-exponent claim judged by its anchors: it passes if its interval excludes all but one.
 
-    Its ``tolerance`` is the verdict (``"95% CI: "`` + :func:`anchor_verdict`)."""
+    Its ``tolerance`` is the verdict (``"95% CI: "`` + :func:`anchor_verdict`); ``refusal``: why
+    there is no value (a key of :data:`granresp.validate.statistics.REFUSALS`)."""
     anchors = ANCHORS if anchors is None else anchors
+    paper = "; ".join(f"{k}: {v:g}" for k, v in anchors.items())
+    if refusal:
+        return refused(key, what, paper, "95% CI: none (refused)", used, refusal, note, samples)
     lo, hi = ci
     n_in = sum(lo <= v <= hi for v in anchors.values()) if np.isfinite(lo) and np.isfinite(hi) else 0
-    paper = "; ".join(f"{k}: {v:g}" for k, v in anchors.items())
     return Claim(key, what, paper, value, ci, f"95% CI: {anchor_verdict(ci, anchors)}", n_in == 1, used, note, samples)
+
+
+def slope_refusal(x, y) -> str:
+    """Why :func:`loglog_slope` of ``y`` on ``x`` has no value ("" if it has one): a key of ``REFUSALS``."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if not np.all(np.isfinite(y)):
+        return "undefined_length"
+    if np.any(y <= 0) or np.any(x <= 0):
+        return "nonpositive"
+    return "" if np.isfinite(loglog_slope(x, y)) else "few_points"
 
 
 # ---------------------------------------------------------------- per-part data
@@ -184,9 +197,9 @@ def analyse_lengths(M, data, B) -> tuple:
         rc = e["clamp_radius"]
         rows.append(
             f"| {n} | {p:.0e} | {R} | {np.mean(e['delta_z']):.4f} | {rc:.1f} | "
-            + " | ".join(f"{vals[w][0]:.3g} {_ci2(vals[w][1])}" for w in LENGTHS)
-            + f" | {vals['lstar'][0] / rc:.2f} | {vals['dipole'][0] / e['peak_window']['dipole']:.2f} | "
-            f"{vals['dipole_clamped'][0] / e['peak_window']['dipole_clamped']:.2f} |"
+            + " | ".join(f"{_num(vals[w][0], '.3g')} {_ci2(vals[w][1])}" for w in LENGTHS)
+            + f" | {_num(vals['lstar'][0] / rc, '.2f')} | {_num(vals['dipole'][0] / e['peak_window']['dipole'], '.2f')}"
+            f" | {_num(vals['dipole_clamped'][0] / e['peak_window']['dipole_clamped'], '.2f')} |"
         )
     table = [
         "| N | p | realisations | Δz | R_c [<d>] | "
@@ -217,6 +230,14 @@ def analyse_lengths(M, data, B) -> tuple:
 
             v, ci, ns = _boot(groups, stat, B)
             anchors = ANCHORED["ring_plateau_exp"] if which == "plateau" else ANCHORS
+            full = [np.arange(g) for g in groups]
+            why = (
+                ""
+                if np.isfinite(v)
+                else slope_refusal(
+                    *zip(*((np.mean(e["delta_z"]), _length_value(e, i, which)) for e, i in zip(ens, full)))
+                )
+            )
             claims.append(
                 anchored_claim(
                     f"scale_{which}_exp_N{n}",
@@ -228,6 +249,7 @@ def analyse_lengths(M, data, B) -> tuple:
                     "(each pressure resampled independently)" + (left if cut else ""),
                     ns,
                     anchors,
+                    why,
                 )
             )
     # a length of the packing does not move with the box: N_large against N_mid at p >= 1e-4
@@ -250,6 +272,10 @@ def analyse_lengths(M, data, B) -> tuple:
 
         v, ci, ns = _boot(groups, ratio, B)
         lo, hi = ci
+        why = ""
+        if not np.isfinite(v):
+            ells = [_length_value(e, np.arange(len(e["delta_z"])), which) for e in big + mid]
+            why = "undefined_length" if not np.all(np.isfinite(ells)) else "nonpositive"
         claims.append(
             Claim(
                 f"scale_{which}_box_ratio",
@@ -266,6 +292,7 @@ def analyse_lengths(M, data, B) -> tuple:
                     f"{p:.0e}: {per[(M.n_large, p)][which][0]:.3g} vs {per[(M.n_mid, p)][which][0]:.3g}" for p in both
                 ),
                 ns,
+                refusal=why,
             )
         )
     # the paper's collapse (Fig. 3c) at the largest N: h/A against r Δz^β
@@ -295,9 +322,15 @@ def analyse_lengths(M, data, B) -> tuple:
                 "granresp.response.rings.collapse_exponent, rings up to 0.7 R_c",
                 ns,
                 ANCHORED["ring_collapse_exp"],
+                "" if np.isfinite(v) else "no_overlap",
             )
         )
     return claims, table, per
+
+
+def _num(x, spec) -> str:
+    """A table cell: ``x`` formatted, or "—" where it is undefined (no peak or half-rise in its window)."""
+    return format(x, spec) if np.isfinite(x) else "—"
 
 
 def _ci2(ci, nd=3) -> str:
@@ -343,7 +376,7 @@ def analyse_k_local(M, mid, fits, tol=0.15) -> tuple:
             worst = max(worst, abs(r - 1))
         rows.append(
             f"| {p:.0e} | {K:.4g} | {G:.4g} | {K / G:.3g} | {A['stress']:.3g} | {A['displacement']:.3g} | "
-            f"{r:.3f} [{lo:.3f}, {hi:.3f}] | {rg:.3f} | {f['residual'].get('stress', float('nan')):.2f} |"
+            f"{r:.3f} [{lo:.3f}, {hi:.3f}] | {rg:.3f} | {_num(f['residual'].get('stress', float('nan')), '.2f')} |"
         )
     table = [
         "| p | K global | G global | K/G | amplification σ → K | amplification u → K | K_inflation / K [95% CI] "
@@ -440,6 +473,7 @@ def analyse_rim(M, mid, fits, B) -> tuple:
         ]
         s = np.asarray(s)[np.isfinite(s)]
         ci = tuple(np.percentile(s, [2.5, 97.5])) if len(s) > 2 else (np.nan, np.nan)
+        why = "" if np.isfinite(v) else slope_refusal(dz, lr)
         claims.append(
             anchored_claim(
                 "scale_rim_exp",
@@ -452,6 +486,7 @@ def analyse_rim(M, mid, fits, B) -> tuple:
                 "and Δz^-1/2; an exponent of ℓ_rim > 0 (rim shrinks) or ℓ_rim ≤ 0 falls outside both",
                 len(s),
                 {"rigidity length 1/Δz": -1.0, "Δz^-1/2": -0.5},
+                why,
             )
         )
     return claims, table
@@ -486,7 +521,7 @@ def analyse_ensembles(M, fixed, shear, B) -> tuple:
             cell = f"{np.mean(s['K']):.4g} | {np.mean(s['G']):.4g} | {bad}/{len(s['K'])}"
         rows.append(
             f"| {n} | {p:.0e} | {int(np.sum(~st))}/{len(st)} | {np.mean(f['K']):.4g} | {np.mean(f['G']):.4g} | "
-            f"{(np.mean(f['G'][st]) if st.any() else float('nan')):.4g} | {cell} |"
+            f"{format(np.mean(f['G'][st]), '.4g') if st.any() else '— (none stable)'} | {cell} |"
         )
     table = [
         "| N | p | fixed cell: shear-unstable | K fixed | G fixed (all) | G fixed (stable only) | K shear-stab. | "
@@ -511,6 +546,7 @@ def analyse_ensembles(M, fixed, shear, B) -> tuple:
             ("G", "b = 0.70 ± 0.08 (theory 2/3)", 0.70, 0.16),
         ):
             v, ci, ns = _exponent(ens, key, B, mask)
+            why = "" if np.isfinite(v) else "few_points" if ns == 0 else "nonpositive"
             claims.append(
                 Claim(
                     f"scale_{key}_exp_{name}",
@@ -523,6 +559,7 @@ def analyse_ensembles(M, fixed, shear, B) -> tuple:
                     f"N = {n}; {len(ens)} pressures; {M.ensemble_realisations} realisations each",
                     "elastic_moduli at the packing's own cell (shear-stabilised: jam(..., box='shear'))",
                     ns,
+                    refusal=why,
                 )
             )
     n_bad = sum(int(np.sum(~np.asarray(s["stable"], bool))) for s in shear.values())
@@ -594,7 +631,14 @@ def analyse_size(M, size, B) -> tuple:
     vg, cig, ng = _boot(groups, g_slope, B)
     vl, cil, nl = _boot(groups, lambda idx: g_slope(idx, large=True), B)
     _, w_all, _ = g_points(None)
-    w_range = f"w = ℓ*/L from {np.min(w_all):.2g} to {np.max(w_all):.2g} (median {np.median(w_all):.2g})"
+    w_range = (
+        f"w = ℓ*/L from {np.min(w_all):.2g} to {np.max(w_all):.2g} (median {np.median(w_all):.2g})"
+        if np.isfinite(vb)
+        else "w undefined (no β)"
+    )
+    curves = [c for c in size_curves(size) if len(c[1]) >= 2]
+    why_b = "" if np.isfinite(vb) else "few_points" if len(curves) < 2 else "no_overlap"
+    why_g = "depends_on_refused" if why_b else ""
     ns = sorted({n for n, _ in size})
     ps = sorted({p for _, p in size})
     used = f"N = {', '.join(map(str, ns))}; p = {min(ps):.0e} … {max(ps):.0e}; {min(groups)}–{max(groups)} realisations"
@@ -609,6 +653,7 @@ def analyse_size(M, size, B) -> tuple:
             "granresp.response.rings.collapse_exponent over N at each pressure",
             nb,
             {"paper (ℓ* ~ 1/Δz)": 1.0, "Lerner et al. (Δz^-1/2)": 0.5},
+            why_b,
         ),
         Claim(
             "scale_size_g_exp",
@@ -621,6 +666,7 @@ def analyse_size(M, size, B) -> tuple:
             used,
             f"w with the fitted β of the row above; {w_range}",
             ng,
+            refusal=why_g or ("" if np.isfinite(vg) else "few_points"),
         ),
         Claim(
             "scale_size_g_large",
@@ -633,6 +679,7 @@ def analyse_size(M, size, B) -> tuple:
             used,
             f"w with the fitted β of the collapse row; {w_range}",
             nl,
+            refusal=why_g or ("" if np.isfinite(vl) else "few_points"),
         ),
     ]
     rows = [
@@ -660,20 +707,22 @@ def analyse_fig3a(M, fit, n, K_global=np.nan, G_global=np.nan) -> tuple:
     res = fit["residual"]
     r, noise = float(res["stress"]), float(res.get("stress_noise", np.nan))
     beyond = float(np.sqrt(max(r**2 - noise**2, 0.0))) if np.isfinite(noise) else float("nan")
-    ci = (float(res.get("stress_ci_lo", np.nan)), float(res.get("stress_ci_hi", np.nan)))
+    basic = (float(res.get("stress_ci_lo", np.nan)), float(res.get("stress_ci_hi", np.nan)))
     claim = Claim(
         "scale_fig3a_residual",
         f"ensemble point response continuum-like at p = {M.fig3a_pressure:.0e}: relative RMS misfit of the "
         f"fitted FE σ, {fit['realisations']} realisations (the paper's 216)",
         '"fit well" (216 realisations)',
         r,
-        ci,
+        (float("nan"), float("nan")),
         "≤ 0.5",
         bool(np.isfinite(r) and r <= 0.5),
         f"N = {n}; p = {M.fig3a_pressure:.0e}; {fit['realisations']} realisations",
-        f"noise floor of {fit['realisations']} realisations: {noise:.3f} (|s.e. of the mean σ| / |σ|); "
-        f"misfit / noise = {r / noise:.2f}; misfit beyond the noise √(misfit² − floor²) = {beyond:.3f}; "
-        "95% CI: basic bootstrap (resampling noise removed); periodic cell, Gaussian CG w = <d>",
+        f"noise floor of {fit['realisations']} realisations: {_num(noise, '.3f')} (|s.e. of the mean σ| / |σ|); "
+        f"misfit / noise = {_num(r / noise, '.2f')}; misfit beyond the noise √(misfit² − floor²) = "
+        f"{_num(beyond, '.3f')}; "
+        f"no interval of the raw misfit: the basic bootstrap interval {_ci2(basic)} is that of the misfit with "
+        "the resampling noise removed, which a noise-dominated misfit lies above; periodic cell, Gaussian CG w = <d>",
         0,
     )
     line = (
@@ -687,8 +736,9 @@ def analyse_fig3a(M, fit, n, K_global=np.nan, G_global=np.nan) -> tuple:
             f"G {fit['G'] / G_global:.3f} {_ci2(np.asarray(fit['G_ci']) / G_global)})"
         )
     line += (
-        f"; misfit σ {r:.3f}, u {float(res.get('displacement', np.nan)):.3f}; noise floor σ {noise:.3f}, "
-        f"u {float(res.get('displacement_noise', np.nan)):.3f}; σ misfit beyond the noise {beyond:.3f}."
+        f"; misfit σ {r:.3f}, u {_num(float(res.get('displacement', np.nan)), '.3f')}; noise floor σ "
+        f"{_num(noise, '.3f')}, u {_num(float(res.get('displacement_noise', np.nan)), '.3f')}; σ misfit beyond "
+        f"the noise {_num(beyond, '.3f')}."
     )
     return [claim], [line]
 
@@ -697,18 +747,20 @@ def full_length_claims(claims_json) -> list:
     """The full report's length-exponent rows (``claims.json`` records), as anchored claims."""
     out = []
     for c in claims_json:
-        if c["key"] in ANCHORED and c["value"] is not None:
-            ci = tuple(float("nan") if x is None else float(x) for x in c["ci"])
+        if c["key"] in ANCHORED:
+            ci = tuple(float("nan") if x is None else float(x) for x in (c["ci"] or (None, None)))
+            why = c.get("refusal") or ("" if c["value"] is not None else "depends_on_refused")
             out.append(
                 anchored_claim(
                     f"full_{c['key']}",
                     f"{c['what']} (the full report)",
-                    float(c["value"]),
+                    float("nan") if c["value"] is None else float(c["value"]),
                     ci,
                     c["used"],
                     c["note"],
                     int(c.get("samples", 0)),
                     ANCHORED[c["key"]],
+                    why,
                 )
             )
     return out

@@ -24,7 +24,7 @@ TITLES = {
 
 
 def _claim_rows(claims, start=1) -> list:
-    from .report import _c, _ci, _f
+    from .report import _c, _ci, value_cell, verdict_cell
 
     lines = [
         "| # | claim | anchors / paper | ours | 95% CI | criterion (anchor rows: what the 95% CI excludes) "
@@ -34,8 +34,8 @@ def _claim_rows(claims, start=1) -> list:
     for k, c in enumerate(claims, start):
         verdict = c.tolerance
         lines.append(
-            f"| S{k} | {_c(c.what)} | {_c(c.paper)} | {_f(c.value)} | {_ci(c.ci)} | {_c(verdict)} | {_c(c.used)} | "
-            f"{'**pass**' if c.passed else '**FAIL**'} |"
+            f"| S{k} | {_c(c.what)} | {_c(c.paper)} | {_c(value_cell(c))} | {_ci(c.ci)} | {_c(verdict)} | "
+            f"{_c(c.used)} | {verdict_cell(c)} |"
         )
     return lines
 
@@ -44,8 +44,10 @@ def support_sentence(claims, n) -> str:
     """One sentence: which anchor the length exponents at the largest N support (from their intervals)."""
     rows = [c for c in claims if c.key.endswith(f"_exp_N{n}") and c.tolerance.startswith("95% CI: ")]
     rows = [c for c in rows if "plateau" not in c.key and "collapse" not in c.key]
+    n_ref = sum(bool(c.refusal) for c in rows)
+    rows = [c for c in rows if not c.refusal]  # no number, no interval: no say in the verdict
     if not rows:
-        return ""
+        return f"At N = {n}, every length exponent was refused (no number)." if n_ref else ""
     out = lambda c: c.tolerance.split("consistent with")[0]  # noqa: E731  (the excluded part)
     paper = sum("paper" in out(c) and "excludes" in out(c) for c in rows)
     lerner = sum("Lerner" in out(c) and "excludes" in out(c) for c in rows)
@@ -58,7 +60,9 @@ def support_sentence(claims, n) -> str:
     )
     return (
         f"At N = {n}, {paper} of {len(rows)} length exponents exclude the paper's −1 and {lerner} exclude "
-        f"Lerner et al.'s −1/2 at 95%: the data support {verdict}."
+        f"Lerner et al.'s −1/2 at 95%"
+        + (f" ({n_ref} more refused: no number)" if n_ref else "")
+        + f": the data support {verdict}."
     )
 
 
@@ -71,6 +75,8 @@ def size_sentence(claims) -> str:
         return ""
     from .report import _ci, _f
 
+    if b.refusal:
+        return f"The finite-size collapse u⊥ = L^1/2 g(L Δz^β) (the paper's outlook (i)) has no β: {b.reason}."
     s = (
         f"The finite-size collapse u⊥ = L^1/2 g(L Δz^β) (the paper's outlook (i)) is best at β = {_f(b.value)} "
         f"{_ci(b.ci)} ({b.tolerance.removeprefix('95% CI: ')}), with g ~ w^{_f(g.value)} {_ci(g.ci)} over the "
@@ -114,8 +120,9 @@ def write_section(out, M, done, pending, figs, R, seconds, cache) -> Path:
         Ls += [support_sentence(claims, M.n_large), ""]
     if "size" in done and size_sentence(claims):
         Ls += [size_sentence(claims), ""]
-    n_pass = sum(c.passed for c in claims)
-    Ls += [f"### Claims at scale ({n_pass} of {len(claims)} pass)", ""] + _claim_rows(claims) + [""]
+    n_pass, n_ref = sum(c.passed for c in claims), sum(bool(c.refusal) for c in claims)
+    head = f"### Claims at scale ({n_pass} of {len(claims)} pass" + (f", {n_ref} refused: no number)" if n_ref else ")")
+    Ls += [head, ""] + _claim_rows(claims) + [""]
     for part, (_claims, table) in done.items():
         if table or part in figs:
             Ls += [f"### {TITLES.get(part, part)}", "", *table, ""]

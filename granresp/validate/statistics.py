@@ -16,7 +16,18 @@ import numpy as np
 
 from ..response.rings import loglog_slope
 
-__all__ = ["Claim", "bootstrap", "loglog_slope", "check_within", "check_range", "ANCHORS", "ANCHORED", "anchor_verdict"]
+__all__ = [
+    "Claim",
+    "REFUSALS",
+    "refused",
+    "bootstrap",
+    "loglog_slope",
+    "check_within",
+    "check_range",
+    "ANCHORS",
+    "ANCHORED",
+    "anchor_verdict",
+]
 
 #: the two anchors of every length exponent: the paper's ℓ* ~ 1/Δz (Ellenbroek et al. 2006) and
 #: Lerner, DeGiuli, Düring & Wyart's ℓ_c ~ Δz^-1/2 (Soft Matter 2014)
@@ -27,6 +38,19 @@ ANCHORED = {
     "lstar_exp": ANCHORS,
     "ring_plateau_exp": {"paper (ℓ*²)": -2.0, "Lerner et al. (ℓ_c²)": -1.0},
     "ring_collapse_exp": {"paper (r Δz)": 1.0, "Lerner et al. (r Δz^1/2)": 0.5},
+}
+
+
+#: why an estimator gives no number — a closed list; a claim's ``refusal`` is one of its keys, and
+#: ``claims.json`` and the reports carry it (value ``null`` / "—") with the reason in words
+REFUSALS = {
+    "few_points": "fewer than two pressures (or sizes) with a finite value to fit",
+    "nonpositive": "a value ≤ 0 where the estimator takes its logarithm",
+    "no_overlap": "no exponent at which every neighbouring pair of curves overlaps by a factor e",
+    "undefined_length": "the length is undefined at some pressure (no peak or half-rise inside its window)",
+    "depends_on_refused": "it is built on a row that was refused",
+    "outside_interval": "the point estimate lies outside its own 95% bootstrap interval (a biased estimator "
+    "at this sample size)",
 }
 
 
@@ -57,6 +81,12 @@ class Claim:
         Bootstrap resamples with a finite statistic.
     figure : str
         Optional figure name attached to the claim (default ``""``; not written to ``claims.json``).
+    refusal : str
+        ``""``, or the key in :data:`REFUSALS` of why there is no number (then ``value`` is NaN and
+        ``passed`` False). A claim without a refusal has a finite value, inside its interval where it
+        has one (``ci`` ``(nan, nan)``: none by construction, e.g. a count or a largest deviation):
+        a NaN value without a reason is a ``ValueError``, and a value outside its own interval is
+        refused as ``"outside_interval"`` (the estimate kept in the note).
     """
 
     key: str
@@ -70,6 +100,40 @@ class Claim:
     note: str = ""
     samples: int = 0
     figure: str = field(default="")
+    refusal: str = ""
+
+    def __post_init__(self):
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 - frozen: normalised once, here
+        set_("value", float(self.value))
+        set_("ci", tuple(float(x) for x in self.ci))
+        if self.refusal:
+            if self.refusal not in REFUSALS:
+                raise ValueError(f"claim {self.key}: refusal {self.refusal!r} is not one of {', '.join(REFUSALS)}")
+            set_("value", float("nan"))
+            set_("passed", False)
+            return
+        if not np.isfinite(self.value):
+            raise ValueError(f"claim {self.key}: value {self.value} without a refusal (one of {', '.join(REFUSALS)})")
+        lo, hi = self.ci
+        if np.isfinite(lo) and np.isfinite(hi) and not lo <= self.value <= hi:
+            note = f"point estimate {self.value:.4g} outside its 95% interval [{lo:.4g}, {hi:.4g}]"
+            set_("note", f"{self.note}; {note}" if self.note else note)
+            set_("refusal", "outside_interval")
+            set_("value", float("nan"))
+            set_("passed", False)
+        else:
+            set_("passed", bool(self.passed))
+
+    @property
+    def reason(self) -> str:
+        """Why there is no number, in words (``""`` for a claim with one)."""
+        return REFUSALS.get(self.refusal, "")
+
+
+def refused(key, what, paper, tolerance, used, why, note="", samples=0) -> Claim:
+    """A claim with no number: ``why`` is a key of :data:`REFUSALS`."""
+    nan = float("nan")
+    return Claim(key, what, paper, nan, (nan, nan), tolerance, False, used, note, samples, refusal=why)
 
 
 def bootstrap(groups, statistic, n_boot: int = 200, seed: int = 0):

@@ -1,11 +1,13 @@
 """The at-scale tier's pieces: its cache location, the conditioning bound, anchors, the rim fit, the section."""
 
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from granresp.validate import scale, scale_analysis, scale_report
+from granresp.validate.statistics import REFUSALS
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -98,7 +100,22 @@ def test_the_smoke_tier_runs_every_part_and_a_rerun_executes_nothing(tmp_path):
     assert want <= set(claims), sorted(set(claims))
     assert claims["scale_shear_stable"]["passed"]  # jam(box="shear") leaves no packing unstable to shear
     assert all(isinstance(c["passed"], bool) for c in claims.values())  # JSON true/false, not 1.0
-    assert all(np.isfinite(claims[k]["value"]) for k in want if k != "scale_size_collapse")
+    # every row: a finite value inside its own interval, or a refusal from the closed list
+    for k, c in claims.items():
+        if c["refusal"]:
+            assert c["refusal"] in REFUSALS and c["value"] is None and c["ci"] is None and c["reason"], (k, c)
+            assert not c["passed"], k
+        else:
+            assert np.isfinite(c["value"]), (k, c)
+            assert c["ci"] is None or c["ci"][0] <= c["value"] <= c["ci"][1], (k, c)
+    # the headline rows the smoke sizes can settle have numbers; the finite-size collapse cannot have
+    # one at N = 64, 128 (L spans √2 < e: no β gives an overlap of a factor e), and says so
+    headline = want - {"scale_size_collapse", "scale_rim_exp"}  # the rim: 2 realisations, ℓ_rim ≤ 0 by noise
+    assert not [k for k in headline if claims[k]["refusal"]], {k: claims[k]["refusal"] for k in headline}
+    assert claims["scale_size_collapse"]["refusal"] == "no_overlap"
+    assert claims["scale_size_g_exp"]["refusal"] == "depends_on_refused"
+    assert claims["scale_rim_exp"]["refusal"] in ("", "nonpositive")
+    assert not re.search(r"\bnan\b", section, re.IGNORECASE)  # no NaN reaches the report
     assert (out / "scale" / "figures" / "scale_lengths.png").exists()
     scale.run_scale("smoke", out=out, cache=cache, quiet=True, workers=1)
     prov = json.loads((out / "scale" / "provenance.json").read_text())
@@ -160,3 +177,52 @@ def test_a_peak_at_the_edge_of_its_window_is_a_lower_bound():
     rising = profile(r**-3.0)  # r⁴C ∝ r: no hump inside any window
     edge = scale_analysis.correlation_peak(rising, [0], r_max=14.0)
     assert scale_analysis.censored(e, {"dipole": (edge, (0, 0))}, "dipole")
+
+
+def test_a_claim_has_a_finite_value_inside_its_interval_or_a_listed_refusal():
+    from granresp.validate.statistics import Claim, refused
+
+    ok = Claim("k", "w", "p", 0.5, (0.4, 0.6), "t", True, "u")
+    assert ok.passed and not ok.refusal and ok.reason == ""
+    with pytest.raises(ValueError, match="without a refusal"):
+        Claim("k", "w", "p", float("nan"), (0.4, 0.6), "t", True, "u")
+    with pytest.raises(ValueError, match="not one of"):
+        refused("k", "w", "p", "t", "u", "it broke")
+    out = Claim("k", "w", "p", 0.7, (0.4, 0.6), "t", True, "u")  # a biased estimator at this sample size
+    assert out.refusal == "outside_interval" and not out.passed and "0.7" in out.note
+    none = Claim("k", "w", "p", 3.0, (float("nan"), float("nan")), "t", True, "u")  # a count: no interval
+    assert none.passed and not none.refusal
+
+
+def test_refused_rows_are_null_in_json_and_a_reason_in_the_tables(tmp_path):
+    import json
+
+    from granresp.validate.report import claims_table, write_claims
+    from granresp.validate.statistics import Claim, refused
+
+    rows = [refused("k", "w", "p", "t", "u", "no_overlap"), Claim("c", "w", "p", 2.0, (np.nan, np.nan), "t", True, "u")]
+    write_claims(tmp_path / "c.json", rows)
+    got = json.loads((tmp_path / "c.json").read_text())  # strict JSON: no NaN token
+    assert got[0]["value"] is None and got[0]["ci"] is None and got[0]["refusal"] == "no_overlap"
+    assert got[0]["reason"] == REFUSALS["no_overlap"] and got[1]["ci"] is None and got[1]["value"] == 2.0
+    text = "\n".join(claims_table(rows))
+    assert REFUSALS["no_overlap"] in text and "refused" in text and not re.search(r"\bnan\b", text)
+
+
+def test_estimators_refuse_with_the_reason_not_a_nan():
+    assert scale_analysis.slope_refusal([0.1, 0.01], [1.0, -2.0]) == "nonpositive"
+    assert scale_analysis.slope_refusal([0.1, 0.01], [1.0, np.nan]) == "undefined_length"
+    assert scale_analysis.slope_refusal([0.1, 0.1], [1.0, 2.0]) == "few_points"
+    assert scale_analysis.slope_refusal([0.1, 0.01], [1.0, 2.0]) == ""
+    # a rim length ≤ 0 at one pressure (G_fit/G rising with R_c): the exponent is refused as such
+    M = scale.SCALE_MODES["smoke"]
+    mid = {p: {"G": [1.0, 1.0], "delta_z": [dz, dz]} for p, dz in ((1e-2, 0.5), (1e-3, 0.2))}
+
+    def fits(slope):
+        ci = lambda g: [g - 0.01, g + 0.01]  # noqa: E731
+        return [{"clamp_radius": r, "G": 1 + slope / r, "G_ci": ci(1 + slope / r)} for r in (5.0, 10.0)]
+
+    claims, _ = scale_analysis.analyse_rim(M, mid, {1e-2: fits(2.0), 1e-3: fits(-3.0)}, 50)
+    assert claims[0].refusal == "nonpositive"
+    claims, _ = scale_analysis.analyse_rim(M, mid, {1e-2: fits(2.0), 1e-3: fits(5.0)}, 50)
+    assert not claims[0].refusal and claims[0].ci[0] <= claims[0].value <= claims[0].ci[1]
