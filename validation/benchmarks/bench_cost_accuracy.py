@@ -102,13 +102,16 @@ def main(argv=None):
                 t0 = time.perf_counter()
                 got = probe(Path(tmp))
                 got["wall"] = time.perf_counter() - t0
+            got["loadavg"] = os.getloadavg()[0]  # what else ran, this one's own busy loops included
             rows.append(got)
-            print(f"run {k + 1}/{a.runs}: {got['wall']:.0f} s", flush=True)
+            print(f"run {k + 1}/{a.runs}: {got['wall']:.0f} s, load average {got['loadavg']:.1f}", flush=True)
     finally:
         for b in busy:
             b.kill()
     names = sorted(k for k in rows[0] if isinstance(rows[0][k], dict) and "predicted" in rows[0][k])
-    print(f"predicted / measured CPU over {a.runs} runs, load {a.load} (min median max):")
+    la = [x["loadavg"] for x in rows]
+    print(f"predicted / measured CPU over {a.runs} runs, {a.load} busy loops, load average {min(la):.1f}–{max(la):.1f}")
+    print("(min median max):")
     for n in names:
         r = [x[n]["predicted"] / x[n]["measured"] for x in rows]
         print(f"  {n:<22} {min(r):.2f} {statistics.median(r):.2f} {max(r):.2f}")
