@@ -8,14 +8,16 @@ What is read
   (``id type diameter density x y z``, optionally followed by the image flags ``ix iy iz``),
   recognised from its ``Atoms # sphere`` comment or, without a comment, from its 7 or 10
   columns. Other sections are skipped. Data files carry no boundary flags: the cell is taken
-  as periodic in x and y.
+  as periodic in x and y. Image flags ``ix iy`` are applied (the centre is ``x + ix a + iy b``).
 * **Dump files** (``dump atom``/``dump custom``, text): ``ITEM: TIMESTEP``,
   ``ITEM: NUMBER OF ATOMS``, ``ITEM: BOX BOUNDS [xy xz yz] pp pp pp`` and ``ITEM: ATOMS``
   whose header names the columns: ``id``, a radius (``radius``, or ``diameter``) and the
-  centres as ``x y``, unwrapped ``xu yu`` or scaled ``xs ys`` / ``xsu ysu`` (fractional
-  coordinates of the cell, converted with it); ``type`` and other columns are ignored. A
+  centres as unwrapped ``xu yu``, ``x y``, or scaled ``xsu ysu`` / ``xs ys`` (fractional
+  coordinates of the cell, converted with it), the first of these found; ``type`` and other columns are ignored. A
   trajectory holds several frames; ``frame`` picks one (default the last, as ``ase.io.read``).
-  The boundary flags of x and y must be ``pp`` (periodic).
+  The boundary flags of x and y must be ``pp`` (periodic). Image flag columns ``ix iy`` are
+  applied to ``x y`` (or ``xs ys``) centres. ``ITEM: UNITS`` and ``ITEM: TIME`` before a
+  frame's ``ITEM: TIMESTEP`` (LAMMPS's ``dump_modify units/time yes``) are accepted.
 
 Cell and positions
 ------------------
@@ -23,15 +25,26 @@ LAMMPS's restricted triclinic cell has the lattice vectors ``a = (xhi - xlo, 0)`
 ``b = (xy, yhi - ylo)``: granresp's cell matrix, whose columns are the lattice vectors, is
 ``[[Lx, xy], [0, Ly]]`` (``box = (Lx, Ly)`` when ``xy = 0``). A dump gives the *bounds* of the
 tilted box; with ``xz = yz = 0`` LAMMPS documents ``xlo = xlo_bound - min(0, xy)``,
-``xhi = xhi_bound - max(0, xy)``. Positions are shifted by ``(xlo, ylo)`` so that the cell
-starts at the origin and are otherwise kept as given (any periodic image is a valid
-granresp centre; image flags are therefore ignored). Atoms are put in the order of their
-ids. A 3D file (``xz`` or ``yz`` tilt, or ``z`` coordinates that are not all equal) is
-refused, and so is LAMMPS's *general* triclinic form (``avec``/``bvec``/``cvec``,
+``xhi = xhi_bound - max(0, xy)``. Positions are kept in the file's frame (the corner
+``(xlo, ylo)`` of the cell is immaterial to a periodic packing; scaled coordinates are
+converted to ``(xlo, ylo) + xs a + ys b``) and moved by their image flags
+(``x + (Lx ix + xy iy)``, ``y + Ly iy``, in that order of float operations; any periodic
+image is a valid granresp centre). Atoms are put in the order of their ids. A 3D file (``xz`` or ``yz`` tilt, or ``z``
+coordinates that are not all equal) is refused, and so is LAMMPS's *general* triclinic form (``avec``/``bvec``/``cvec``,
 ``BOX BOUNDS abc origin``): write it in the restricted form.
 
-Units: lengths stay in the file's unit, which becomes the packing's own length unit. The
-contact law is not in LAMMPS files: it is given to :func:`read_lammps` (granresp's defaults).
+Units: lengths stay in the file's unit, which becomes the packing's own length unit.
+
+Contact law
+-----------
+LAMMPS has no notion of granresp's contact laws, so a file carries one only if granresp wrote
+it: a data file has the header comment ``# granresp law=hertz alpha=2.5 epsilon=1.0`` (the
+law's parameters as Python float reprs, exact), a dump the item ``ITEM: UNITS`` with the line
+``granresp law=... alpha=... epsilon=...`` (LAMMPS's ``read_dump`` skips that item; any other
+``UNITS`` value, e.g. ``lj``, carries no law). A file without one is refused unless the law
+is given (``law=`` to :func:`read_lammps` / :meth:`granresp.Packing.load`, ``--law`` to
+``granresp info``): nothing is guessed, as a wrong law gives a plausible but wrong pressure.
+A law or parameter given that differs from the file's is refused as a conflict.
 
 Every problem of a file (unreadable, a missing item or section, a wrong atom count, a
 non-numeric, NaN or infinite field, a missing column, a non-periodic boundary, a z tilt) is a
@@ -49,7 +62,8 @@ import zlib
 import numpy as np
 
 from .files import atomic_write_text
-from .packing import Packing
+from .laws import LAWS
+from .packing import Packing, resolve_law
 from .version import __version__
 
 __all__ = [
@@ -67,13 +81,18 @@ LAMMPS_SUFFIXES = (".data", ".lmp", ".dump", ".lammpstrj")
 _HEADER = {"atoms": 1, "atom types": 1, "xlo xhi": 2, "ylo yhi": 2, "zlo zhi": 2, "xy xz yz": 3}
 _GENERAL_TRICLINIC = ("avec", "bvec", "cvec", "abc origin")
 _SPHERE = ("id", "type", "diameter", "density", "x", "y", "z")  # atom_style sphere
-_POSITION_COLUMNS = (("x", "y", "z", False), ("xu", "yu", "zu", False), ("xs", "ys", "zs", True))
-_POSITION_COLUMNS += (("xsu", "ysu", "zsu", True),)
+# unwrapped first: exact, no image arithmetic (granresp's dumps carry both x y and xu yu)
+_POSITION_COLUMNS = (("xu", "yu", "zu", False), ("x", "y", "z", False), ("xsu", "ysu", "zsu", True))
+_POSITION_COLUMNS += (("xs", "ys", "zs", True),)
 _FMT = "%.17g"  # exact round trip of float64
+_LAW_TAG = "granresp"  # first word of the law header (data-file comment, dump ITEM: UNITS line)
+_PREAMBLE = ("UNITS", "TIME")  # items LAMMPS writes before a frame's ITEM: TIMESTEP
 
 
 # -- reading ------------------------------------------------------------------------------
-def read_lammps(path, *, law: str = "ohern", alpha: float | None = None, epsilon: float = 1.0, frame: int = -1):
+def read_lammps(
+    path, law: str | None = None, *, alpha: float | None = None, epsilon: float | None = None, frame: int = -1
+):
     """Read a 2D packing from a LAMMPS data or dump file (told apart by their content).
 
     Parameters
@@ -82,8 +101,10 @@ def read_lammps(path, *, law: str = "ohern", alpha: float | None = None, epsilon
         A LAMMPS data file (``atom_style sphere``) or a text dump (``ITEM:`` layout), optionally
         gzip-compressed. Formats, cell and position conventions: module docstring.
     law, alpha, epsilon
-        The contact law, which LAMMPS files do not carry (see :class:`granresp.Packing`;
-        granresp's defaults ``"ohern"``, the law's own exponent, ``1``).
+        The contact law (see :class:`granresp.Packing`). A file granresp wrote carries them
+        (module docstring, "Contact law"); leave them ``None`` to take the file's. A file
+        without a granresp header needs ``law`` (``alpha=None``: the law's exponent;
+        ``epsilon=None``: 1).
     frame : int
         Which frame of a dump trajectory (Python indexing: ``0`` the first, ``-1`` the last).
         Ignored for data files.
@@ -99,17 +120,19 @@ def read_lammps(path, *, law: str = "ohern", alpha: float | None = None, epsilon
     Raises
     ------
     ValueError
-        Naming the file and the line or key of the problem (module docstring), or the packing
-        check that failed (coincident centres, a bad contact law, ...).
+        Naming the file and the line or key of the problem (module docstring), no contact law
+        (neither in the file nor given), a law or parameter given that contradicts the file's,
+        or the packing check that failed (coincident centres, a bad contact law, ...).
     """
     path, lines = _read_lines(path)
     if _is_dump(lines):
-        fields, meta = _parse_dump(path, lines, frame)
+        fields, meta, header = _parse_dump(path, lines, frame)
     else:
-        fields, meta = _parse_data(path, lines)
+        fields, meta, header = _parse_data(path, lines)
     meta = {"source": path, **meta}
+    chosen = resolve_law(f"LAMMPS file {path}", header, law=law, alpha=alpha, epsilon=epsilon, default=None)
     try:
-        return Packing(**fields, law=law, alpha=alpha, epsilon=epsilon, metadata=meta)
+        return Packing(**fields, **chosen, metadata=meta)
     except ValueError as exc:
         raise ValueError(f"LAMMPS file {path}: {exc}") from None
 
@@ -257,12 +280,98 @@ def _cell(xlo, xhi, ylo, yhi, xy, path, where):
     return np.array([lx, ly]) if xy == 0 else np.array([[lx, xy], [0.0, ly]])
 
 
+def _law_header(packing) -> str:
+    """The law header line: ``granresp law=NAME alpha=A epsilon=E`` (floats as exact reprs)."""
+    return f"{_LAW_TAG} law={packing.law} alpha={float(packing.alpha)!r} epsilon={float(packing.epsilon)!r}"
+
+
+def _parse_law_header(text: str, path, lineno) -> dict:
+    """``{"law", "alpha", "epsilon"}`` of a law header line (:func:`_law_header`)."""
+    where = f"LAMMPS file {path}, line {lineno}: the granresp law header {text.strip()!r}"
+    toks = text.split()[1:]
+    kv = dict(t.split("=", 1) for t in toks if "=" in t)
+    if len(kv) != len(toks) or sorted(kv) != ["alpha", "epsilon", "law"]:
+        raise ValueError(f"{where} must read 'granresp law=NAME alpha=NUMBER epsilon=NUMBER'")
+    if kv["law"] not in LAWS:
+        raise ValueError(f"{where} names an unknown contact law {kv['law']!r}; known laws: {sorted(LAWS)}")
+    out = {"law": kv["law"]}
+    for key in ("alpha", "epsilon"):
+        out[key] = _number(kv[key], path, lineno, f"law header {key} =")
+    return out
+
+
+def _images(path, flags, rows, order, what):
+    """Image flags (n, 2) ``ix iy`` of the atom table (sorted), checked to be integers."""
+    bad = np.flatnonzero(np.any(flags != np.round(flags), axis=1))
+    if len(bad):
+        lineno = rows[order[bad[0]]][0]
+        raise ValueError(
+            f"LAMMPS file {path}, line {lineno}: {what} image flags {flags[bad[0]].tolist()} are not integers"
+        )
+    return flags
+
+
+def _shift(images, lx, ly, xy):
+    """Lattice translation ``ix a + iy b`` of image flags (n, 2), (n, 2): elementwise, in a fixed
+    order of float operations (no matmul), so that the writer can invert it exactly."""
+    ix, iy = images[:, 0], images[:, 1]
+    return np.column_stack([lx * ix + xy * iy, ly * iy])
+
+
+def _unwrap(positions, images, box):
+    c = np.asarray(box) if np.ndim(box) == 2 else np.diag(box)
+    return positions + _shift(images, c[0, 0], c[1, 1], c[0, 1])
+
+
+def _box_images(positions, lx, ly, xy, lo=(0.0, 0.0)):
+    """Image flags (n, 2) of centres in LAMMPS's box of corner ``lo = (xlo, ylo)``, their
+    lattice translations (:func:`_shift`) and ``positions - shift`` (the wrapped centres)."""
+    p = np.asarray(positions, float)
+    sy = (p[:, 1] - lo[1]) / ly
+    images = np.column_stack([np.floor((p[:, 0] - lo[0] - xy * sy) / lx), np.floor(sy)])
+    shift = _shift(images, lx, ly, xy)
+    return images, shift, p - shift
+
+
+def _wrap(positions, lx, ly, xy, lo=(0.0, 0.0)):
+    """Centres in LAMMPS's box of corner ``lo = (xlo, ylo)`` and image flags (n, 2) with
+    ``wrapped + _shift(images) == positions`` bit for bit (what :func:`_unwrap` computes).
+
+    The wrapped centre is ``positions - shift``, moved by an ulp or two where rounding breaks
+    the identity; an atom for which none works keeps its position and image 0 (LAMMPS remaps
+    it). That happens when the wrapped centre is much farther from 0 than the centre, so the
+    box is put about the centres (:func:`_corner`).
+    """
+    p = np.asarray(positions, float)
+    images, shift, w = _box_images(p, lx, ly, xy, lo)
+    for c in (0, 1):  # x and y are independent: w[:, c] + shift[:, c] must give p[:, c]
+        ok = w[:, c] + shift[:, c] == p[:, c]
+        for ulps in (1, -1, 2, -2):  # a few neighbouring floats, each vectorised over the misses
+            if ok.all():
+                break
+            bad = np.flatnonzero(~ok)
+            cand = w[bad, c]
+            for _ in range(abs(ulps)):
+                cand = np.nextafter(cand, np.copysign(np.inf, ulps))
+            hit = cand + shift[bad, c] == p[bad, c]
+            w[bad[hit], c], ok[bad[hit]] = cand[hit], True
+        lost = ~ok  # no wrapped float works: keep the position itself, image 0
+        w[lost], images[lost], shift[lost] = p[lost], 0.0, 0.0
+    return w, images.astype(np.int64)
+
+
 # -- data files ---------------------------------------------------------------------------
 def _parse_data(path, lines):
     header: dict[str, tuple[list[float], int]] = {}
+    law = None
     k, n_lines = 1, len(lines)  # the first line is the title, always skipped
     while k < n_lines:
-        text = lines[k].split("#", 1)[0].strip()
+        text, _, comment = lines[k].partition("#")
+        text = text.strip()
+        if comment.split()[:1] == [_LAW_TAG] and not text:
+            if law is not None:
+                raise ValueError(f"LAMMPS file {path}, line {k + 1}: a second granresp law header")
+            law = _parse_law_header(comment, path, k + 1)
         if text and text[0].isalpha():
             kw = " ".join(text.split())
             if any(kw.endswith(h) for h in (*_HEADER, *_GENERAL_TRICLINIC)):
@@ -322,8 +431,10 @@ def _parse_data(path, lines):
         k += 1
     if atoms is None:
         raise ValueError(f"LAMMPS data file {path} lacks the 'Atoms' section")
-    atoms["positions"] = atoms["positions"] - np.array([xlo, ylo])  # the cell starts at the origin
-    return {**atoms, "box": box}, {"format": "lammps data", "title": lines[0].strip()}
+    images = atoms.pop("images")
+    if images is not None:
+        atoms["positions"] = _unwrap(atoms["positions"], images, box)
+    return {**atoms, "box": box}, {"format": "lammps data", "title": lines[0].strip()}, law
 
 
 def _atoms_section(path, lines, k, n, style):
@@ -372,7 +483,8 @@ def _atoms_section(path, lines, k, n, style):
     t = table[order]
     _check_2d(path, t[:, 6], rows, order)
     _radii(path, t[:, 2], rows, order, "diameter")
-    return {"positions": t[:, 4:6], "radii": 0.5 * t[:, 2]}, k
+    images = _images(path, t[:, 7:9], rows, order, "Atoms") if ncol == 10 else None
+    return {"positions": t[:, 4:6], "radii": 0.5 * t[:, 2], "images": images}, k
 
 
 # -- dump files ---------------------------------------------------------------------------
@@ -381,6 +493,7 @@ def _dump_frames(path, lines):
     frames = []
     cur = None
     item = None
+    pending = {}  # UNITS / TIME items, which LAMMPS writes before the TIMESTEP of their frame
     for k, raw in enumerate(lines):
         s = raw.strip()
         if not s:
@@ -388,8 +501,13 @@ def _dump_frames(path, lines):
         if s.startswith("ITEM:"):
             name = s[5:].strip()
             key = next((w for w in ("TIMESTEP", "NUMBER OF ATOMS", "BOX BOUNDS", "ATOMS") if name.startswith(w)), name)
+            if key in _PREAMBLE:
+                if key in pending:
+                    raise ValueError(f"LAMMPS file {path}, line {k + 1}: 'ITEM: {key}' twice before one frame")
+                item = pending[key] = (k + 1, name, [])
+                continue
             if key == "TIMESTEP":
-                cur = {}
+                cur, pending = dict(pending), {}
                 frames.append(cur)
             elif cur is None:
                 raise ValueError(f"LAMMPS file {path}, line {k + 1}: the dump does not start with 'ITEM: TIMESTEP'")
@@ -516,10 +634,26 @@ def _parse_dump(path, lines, frame):
         _check_2d(path, col[zn], rows, order)
     s = np.column_stack([col[xn], col[yn]])
     cell = np.asarray(box) if np.ndim(box) == 2 else np.diag(box)
-    positions = s @ cell.T if scaled else s - origin
+    positions = origin + s @ cell.T if scaled else s
+    if not zn.endswith("u") and "ix" in col and "iy" in col:  # wrapped centres and their images
+        positions = _unwrap(
+            positions, _images(path, np.column_stack([col["ix"], col["iy"]]), rows, order, "ATOMS"), box
+        )
     fi = frame % len(frames)
     meta = {"format": "lammps dump", "timestep": timestep, "frame": fi, "n_frames": len(frames)}
-    return {"positions": positions, "radii": radii, "box": box}, meta
+    return {"positions": positions, "radii": radii, "box": box}, meta, _dump_law(path, frames, fi)
+
+
+def _dump_law(path, frames, fi):
+    """The law header of frame ``fi``'s ``ITEM: UNITS`` (else the first frame's that has one), or None."""
+    for fr in (frames[fi], *frames):
+        if "UNITS" in fr:
+            lineno, _, body = fr["UNITS"]
+            if len(body) != 1:
+                raise ValueError(f"LAMMPS file {path}, line {lineno}: 'ITEM: UNITS' must be followed by one line")
+            ln, toks = body[0]
+            return _parse_law_header(" ".join(toks), path, ln) if toks[0] == _LAW_TAG else None
+    return None
 
 
 # -- writing ------------------------------------------------------------------------------
@@ -555,6 +689,21 @@ def _xhi_bound(lx: float, xy: float) -> float:
     return next((c for c in cands if c - xy == lx), b)
 
 
+def _corner(positions, lx, ly, xy):
+    """Fractional corner of the data file's box, per lattice vector: ``-1/2`` for centres mostly
+    about the origin (as :func:`granresp.jam` makes them), else ``0``. Wrapping a centre into a
+    box far from it costs its last bits (``-1e-3 + L`` cannot be undone exactly)."""
+    p = np.asarray(positions, float)
+    sy = p[:, 1] / ly
+    sx = (p[:, 0] - xy * (sy - 0.5 * (np.median(sy) < 0.25))) / lx  # x across the rows of the box
+    return tuple(-0.5 if np.median(f) < 0.25 else 0.0 for f in (sx, sy))
+
+
+def _bounds(corner: float, length: float):
+    """``(lo, hi)`` of one box side, with ``hi - lo == length`` exactly (halving is exact)."""
+    return (0.0, length) if corner == 0.0 else (-0.5 * length, 0.5 * length)
+
+
 def _rows_text(table, fmts) -> str:
     buf = io.StringIO()
     np.savetxt(buf, table, fmt=fmts, delimiter=" ")
@@ -573,34 +722,40 @@ def write_lammps_data(path, packing) -> None:
 
     Notes
     -----
-    Atom ``i`` (0-based) gets id ``i + 1`` and type 1; columns ``id type diameter density x y z``
-    with ``diameter = 2 R``, ``density = 1``, ``z = 0``; box ``0 Lx xlo xhi``, ``0 Ly ylo yhi``,
-    ``-0.5 0.5 zlo zhi`` and, for a tilted cell, ``xy 0 0 xy xz yz``. Lengths are in the packing's
-    own unit; numbers are written with 17 significant digits, so :func:`read_lammps` gives back
-    the same positions, radii and cell, bit for bit. Positions are written as stored (LAMMPS
-    remaps atoms outside a periodic box into it). The contact law is not written (give it to
-    :func:`read_lammps`). LAMMPS's ``read_data`` may warn about a tilt ``|xy| > Lx / 2``.
+    Line 2 is the law header ``# granresp law=... alpha=... epsilon=...`` (a comment to LAMMPS;
+    :func:`read_lammps` takes the law from it). Atom ``i`` (0-based) gets id ``i + 1`` and type
+    1; columns ``id type diameter density x y z ix iy iz`` with ``diameter = 2 R``,
+    ``density = 1``, ``z = 0``, the centre wrapped into the cell and its image flags (``iz =
+    0``); box ``0 Lx xlo xhi``, ``0 Ly ylo yhi``, ``-0.5 0.5 zlo zhi`` and, for a tilted cell,
+    ``xy 0 0 xy xz yz``. Lengths are in the packing's own unit; numbers are written with 17
+    significant digits and the wrapped centre is chosen so that ``x + image shift`` gives the
+    stored position back: :func:`read_lammps` returns the same packing (positions, radii, cell,
+    law), bit for bit. LAMMPS's ``read_data`` may warn about a tilt ``|xy| > Lx / 2``.
     """
     lx, ly, xy = lammps_box(packing)
     n = packing.n
+    corner = _corner(packing.positions, lx, ly, xy)
+    (xlo, xhi), (ylo, yhi) = (_bounds(c, length) for c, length in zip(corner, (lx, ly)))
     lines = [
-        f"LAMMPS data file written by granresp {__version__}: {n} disks in 2D (law {packing.law}; "
-        "lengths in the packing's unit)",
+        f"LAMMPS data file written by granresp {__version__}: {n} disks in 2D, lengths in the packing's unit",
+        f"# {_law_header(packing)}",
         "",
         f"{n} atoms",
         "1 atom types",
         "",
-        f"0 {_FMT % lx} xlo xhi",
-        f"0 {_FMT % ly} ylo yhi",
+        f"{_FMT % xlo} {_FMT % xhi} xlo xhi",
+        f"{_FMT % ylo} {_FMT % yhi} ylo yhi",
         "-0.5 0.5 zlo zhi",
     ]
     if xy != 0.0:
         lines.append(f"{_FMT % xy} 0 0 xy xz yz")
     lines += ["", "Atoms # sphere", "", ""]
+    w, img = _wrap(packing.positions, lx, ly, xy, (xlo, ylo))
     table = np.column_stack(
-        [np.arange(1, n + 1), np.ones(n), 2.0 * packing.radii, np.ones(n), packing.positions, np.zeros(n)]
+        [np.arange(1, n + 1), np.ones(n), 2.0 * packing.radii, np.ones(n), w, np.zeros(n), img, np.zeros(n)]
     )
-    text = "\n".join(lines[:-1]) + "\n" + _rows_text(table, ["%d", "%d", _FMT, "%g", _FMT, _FMT, "%g"])
+    fmts = ["%d", "%d", _FMT, "%g", _FMT, _FMT, "%g", "%d", "%d", "%d"]
+    text = "\n".join(lines[:-1]) + "\n" + _rows_text(table, fmts)
     atomic_write_text(path, text)
 
 
@@ -613,22 +768,25 @@ def format_lammps_dump(packing, columns: dict | None = None, timestep: int = 0) 
         Its cell must be in LAMMPS's restricted form (:func:`lammps_box`).
     columns : dict, optional
         Extra per-atom columns, name (no whitespace) to an (N,) array of finite numbers, written
-        after ``id type x y z radius`` in their order.
+        after ``id type x y z radius ix iy iz xu yu`` in their order.
     timestep : int
         The ``ITEM: TIMESTEP`` value (>= 0).
 
     Returns
     -------
     str
-        ``ITEM: TIMESTEP``, ``ITEM: NUMBER OF ATOMS``, ``ITEM: BOX BOUNDS xy xz yz pp pp pp`` (the
-        bounds ``xlo_bound = min(0, xy)``, ``xhi_bound = Lx + max(0, xy)``) for a tilted cell or
-        ``ITEM: BOX BOUNDS pp pp pp`` otherwise, and ``ITEM: ATOMS id type x y z radius ...`` with
-        ids ``1..N`` in particle order, type 1, ``z = 0``; numbers to 17 significant digits,
-        lengths in the packing's own unit.
+        ``ITEM: UNITS`` with the law header ``granresp law=... alpha=... epsilon=...`` (module
+        docstring), ``ITEM: TIMESTEP``, ``ITEM: NUMBER OF ATOMS``, ``ITEM: BOX BOUNDS xy xz yz pp
+        pp pp`` (the bounds ``xlo_bound = min(0, xy)``, ``xhi_bound = Lx + max(0, xy)``) for a
+        tilted cell or ``ITEM: BOX BOUNDS pp pp pp`` otherwise, and ``ITEM: ATOMS id type x y z
+        radius ix iy iz xu yu ...`` with ids ``1..N`` in particle order, type 1, ``z = 0``, the
+        centres wrapped into the box (``x y``, to the nearest float) with their image flags and
+        as stored (``xu yu``, unwrapped); numbers to 17 significant digits, lengths in the
+        packing's own unit.
 
     Notes
     -----
-    Positions, radii, ``Ly`` and ``xy`` read back bit for bit. ``Lx`` of a cell tilted by
+    Positions (from ``xu yu``), radii, ``Ly`` and ``xy`` read back bit for bit. ``Lx`` of a cell tilted by
     ``xy > 0`` reads back as ``xhi_bound - xy``: ``xhi_bound`` is chosen among the floats
     nearest ``Lx + xy`` to give ``Lx`` exactly, which is possible unless ``Lx + xy`` lies in a
     higher binade than ``Lx`` (then ``Lx`` is off by at most one unit in the last place). A
@@ -639,7 +797,7 @@ def format_lammps_dump(packing, columns: dict | None = None, timestep: int = 0) 
     lx, ly, xy = lammps_box(packing)
     n = packing.n
     columns = dict(columns or {})
-    base = ("id", "type", "x", "y", "z", "radius")
+    base = ("id", "type", "x", "y", "z", "radius", "ix", "iy", "iz", "xu", "yu")
     extra = []
     for name, values in columns.items():
         if not isinstance(name, str) or not name or any(ch.isspace() for ch in name) or name in base:
@@ -659,8 +817,11 @@ def format_lammps_dump(packing, columns: dict | None = None, timestep: int = 0) 
         ]
     else:
         box = ["ITEM: BOX BOUNDS pp pp pp", f"0 {_FMT % lx}", f"0 {_FMT % ly}", "-0.5 0.5"]
-    head = ["ITEM: TIMESTEP", str(int(timestep)), "ITEM: NUMBER OF ATOMS", str(n), *box]
-    head.append("ITEM: ATOMS " + " ".join((*base, *columns)))
-    table = np.column_stack([np.arange(1, n + 1), np.ones(n), packing.positions, np.zeros(n), packing.radii, *extra])
-    fmts = ["%d", "%d", _FMT, _FMT, "%g", _FMT] + [_FMT] * len(extra)
+    head = ["ITEM: UNITS", _law_header(packing), "ITEM: TIMESTEP", str(int(timestep)), "ITEM: NUMBER OF ATOMS", str(n)]
+    head += [*box, "ITEM: ATOMS " + " ".join((*base, *columns))]
+    img, _, w = _box_images(packing.positions, lx, ly, xy)  # x y in the box, for viewers
+    u = packing.positions  # xu yu: the centres as stored, what read_lammps takes
+    cols = [np.arange(1, n + 1), np.ones(n), w, np.zeros(n), packing.radii, img, np.zeros(n), u, *extra]
+    table = np.column_stack(cols)
+    fmts = ["%d", "%d", _FMT, _FMT, "%g", _FMT, "%d", "%d", "%d", _FMT, _FMT] + [_FMT] * len(extra)
     return "\n".join(head) + "\n" + _rows_text(table, fmts)

@@ -2,9 +2,13 @@
 
 File format (``.npz``, :mod:`granresp.conventions`): ``positions`` (N,2) · ``radii`` (N,) ·
 ``box`` (2,) ``[Lx, Ly]`` or (2,2) cell matrix with the lattice vectors as
-columns · ``law`` (str, default ``"ohern"``) · ``alpha`` (scalar, default the
+columns · ``law`` (str; a file without it is ``"ohern"``, the format's documented
+default, unless ``law=`` is given to :meth:`Packing.load`) · ``alpha`` (scalar, default the
 law's) · ``epsilon`` (scalar, default 1) · ``metadata`` (optional JSON string).
 Other keys are ignored.
+
+The constructor has no default law: ``Packing(positions, radii, box)`` is refused, naming
+``law=``, because a guessed law gives a plausible but wrong pressure (issue 28).
 """
 
 from __future__ import annotations
@@ -28,11 +32,11 @@ from .contacts import (
     virial_stress,
 )
 from .files import atomic_write_bytes
-from .laws import make_law
+from .laws import LAWS, make_law
 from .rattlers import find_rattlers
 from .units import UnitSystem
 
-__all__ = ["Packing"]
+__all__ = ["Packing", "resolve_law"]
 
 _REQUIRED = ("positions", "radii", "box")
 _OPTIONAL = ("law", "alpha", "epsilon", "metadata")
@@ -59,7 +63,9 @@ class Packing:
         ``(Lx, Ly)`` of a rectangular cell, or the cell matrix whose columns are
         the lattice vectors of a general (sheared) cell.
     law : {"ohern", "overlap", "hertz"}
-        Contact law (see :mod:`granresp.core.laws`).
+        Contact law (see :mod:`granresp.core.laws`). Required: there is no default, as a
+        guessed law gives a plausible but wrong pressure (:func:`granresp.jam` takes
+        ``"hertz"``, the paper's law, by default; a packing of one's own says which it has).
     alpha : float, optional
         Energy exponent of the power laws (default: the law's own — 2.5 for
         ``"ohern"`` and ``"hertz"``, 2 for ``"overlap"``).
@@ -77,7 +83,7 @@ class Packing:
     positions: np.ndarray
     radii: np.ndarray
     box: np.ndarray
-    law: str = "ohern"
+    law: str | None = None
     alpha: float | None = None
     epsilon: float = 1.0
     metadata: dict = field(default_factory=dict)
@@ -116,6 +122,11 @@ class Packing:
         else:
             raise ValueError(f"packing key 'box'{where} must have shape (2,) or (2, 2), got {box.shape}")
         law = self.law
+        if law is None:
+            raise ValueError(
+                f"packing{where} has no contact law: pass law=, one of {', '.join(sorted(LAWS))} "
+                "(no default: a guessed law gives a plausible but wrong pressure)"
+            )
         if not isinstance(law, str):
             raise ValueError(f"packing key 'law'{where} must be a string naming a contact law, got {law!r}")
         alpha = None if self.alpha is None else _real_scalar(self.alpha, "alpha", where)
@@ -151,26 +162,34 @@ class Packing:
             raise ValueError(f"packing{where} has coincident centres (particles {a} and {b})")
 
     @classmethod
-    def load(cls, path) -> Packing:
-        """Read a packing ``.npz`` file (format: module docstring).
+    def load(cls, path, law: str | None = None, *, alpha: float | None = None, epsilon: float | None = None) -> Packing:
+        """Read a packing ``.npz`` file (format: module docstring) or a LAMMPS file.
 
-        Files ending ``.data``, ``.lmp``, ``.dump`` or ``.lammpstrj`` are LAMMPS data or dump
-        files, read by :func:`granresp.core.lammps.read_lammps` with its default contact law
-        (call it directly to give the law).
+        Parameters
+        ----------
+        path : str or path-like
+            The file. Names ending ``.data``, ``.lmp``, ``.dump`` or ``.lammpstrj`` are LAMMPS
+            data or dump files, read by :func:`granresp.core.lammps.read_lammps`.
+        law, alpha, epsilon
+            The contact law, for a file that does not carry it: an ``.npz`` without the key
+            (else the format's default ``"ohern"``), a LAMMPS file granresp did not write
+            (required there: LAMMPS files have no law). A value that contradicts the file's
+            own is refused, never silently preferred (:func:`resolve_law`).
 
         Raises
         ------
         ValueError
             Naming the file and the problem: unreadable, not an ``.npz``
             archive, truncated or corrupt, a required key missing, or a key of
-            the wrong type, shape or value (see :class:`Packing`).
+            the wrong type, shape or value (see :class:`Packing`); no law for a
+            LAMMPS file; a law given that contradicts the file's.
         """
         path = os.fspath(path)
         if path.lower().endswith((".data", ".lmp", ".dump", ".lammpstrj")):  # = lammps.LAMMPS_SUFFIXES
             # imported here, not at the top: granresp.core.lammps imports Packing from this module
             from .lammps import read_lammps
 
-            return read_lammps(path)
+            return read_lammps(path, law, alpha=alpha, epsilon=epsilon)
         try:
             data = np.load(path, allow_pickle=False)
         except Exception as exc:  # noqa: BLE001 - the file is untrusted: any failure to parse it means "bad file"
@@ -189,11 +208,13 @@ class Packing:
                     )
             raw = {key: _read_key(data, key, path) for key in (*_REQUIRED, *_OPTIONAL) if key in data.files}
         kw = {key: raw[key] for key in _REQUIRED}
+        found = {}
         if "law" in raw:
-            kw["law"] = _string(raw["law"], "law", path)
+            found["law"] = _string(raw["law"], "law", path)
         for key in ("alpha", "epsilon"):
             if key in raw:
-                kw[key] = _real_scalar(raw[key], key, f" in {path}")
+                found[key] = _real_scalar(raw[key], key, f" in {path}")
+        kw.update(resolve_law(f"packing file {path}", found, law=law, alpha=alpha, epsilon=epsilon, default="ohern"))
         if "metadata" in raw:
             text = _string(raw["metadata"], "metadata", path)
             try:
@@ -410,6 +431,60 @@ class Packing:
             "relative_residual": self.relative_residual,
             "balance_floor": self.balance_floor,
         }
+
+
+def resolve_law(source: str, found: dict | None, *, law, alpha, epsilon, default: str | None) -> dict:
+    """The contact law of a file: what it carries, completed by what the caller gave.
+
+    Parameters
+    ----------
+    source : str
+        The file, for messages (``"LAMMPS file x.data"``).
+    found : dict or None
+        What the file carries, some of ``law``, ``alpha``, ``epsilon`` (None: nothing).
+    law, alpha, epsilon
+        What the caller gave (None: not given).
+    default : str or None
+        The law of a file that names none and a caller who gave none (the ``.npz`` format's
+        ``"ohern"``); None: such a file is refused.
+
+    Returns
+    -------
+    dict
+        ``law``, ``alpha``, ``epsilon`` for :class:`Packing` (``alpha=None``: the law's own).
+
+    Raises
+    ------
+    ValueError
+        No law anywhere (``default=None``), naming ``law=`` and ``--law``; or a value given
+        that differs from the file's (a conflict: which one is right cannot be known).
+    """
+    found = dict(found or {})
+    given = {k: v for k, v in (("law", law), ("alpha", alpha), ("epsilon", epsilon)) if v is not None}
+    for key, value in given.items():
+        if key in found and not _same(value, found[key]):
+            raise ValueError(
+                f"{source} has {key} = {found[key]!r}, but {key}={value!r} was given; they conflict "
+                f"(drop the argument to use the file's {key}, or rewrite the file)"
+            )
+    out = {**given, **found}
+    if "law" not in out:
+        if default is None:
+            raise ValueError(
+                f"{source} carries no contact law: pass law=... (API) or --law (CLI); one of {', '.join(sorted(LAWS))}"
+            )
+        out["law"] = default
+    return {"law": out["law"], "alpha": out.get("alpha"), "epsilon": out.get("epsilon", 1.0)}
+
+
+def _same(given, stored) -> bool:
+    """A given law parameter equals the file's (names exactly, numbers as floats)."""
+    if isinstance(stored, str) or isinstance(given, str):
+        return given == stored
+    try:
+        return float(given) == float(stored)
+    except (TypeError, ValueError):
+        return False
 
 
 def _why(exc) -> str:

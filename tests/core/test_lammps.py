@@ -1,9 +1,10 @@
-"""LAMMPS data and dump files (issue 20, item 5): round trips, hand-written files, bad input.
+"""LAMMPS data and dump files (issue 20, item 5; issue 28): round trips, hand-written files, bad input.
 
-A packing written as a data file reads back bit for bit; as a dump, too (``Lx`` of a cell
-tilted by ``xy > 0`` to one unit in the last place, the dump stores the bounds). Files as
-LAMMPS writes them are read with their origin, tilt, atom order and scaled coordinates
-converted; a bad file is a ``ValueError`` naming the file and the line or key.
+A packing written as a data file reads back bit for bit, contact law included; as a dump, too
+(``Lx`` of a cell tilted by ``xy > 0`` to one unit in the last place, the dump stores the
+bounds). Files as LAMMPS writes them are read with their tilt, image flags, atom order and
+scaled coordinates converted, and need the law given; a bad file is a ``ValueError`` naming
+the file and the line or key.
 """
 
 import re
@@ -49,7 +50,7 @@ def _same_packing(p, q, exact_cell=True):
 def test_data_file_round_trip_is_exact(tmp_path, jammed, name):
     path = tmp_path / name
     write_lammps_data(path, jammed)
-    q = read_lammps(path, law="hertz")
+    q = read_lammps(path)  # the law from the file's header
     _same_packing(jammed, q)
     assert q.metadata["source"] == str(path) and q.metadata["format"] == "lammps data"
     assert "granresp" in q.metadata["title"]
@@ -65,8 +66,8 @@ def test_dump_round_trip(tmp_path, jammed, name):
     text = path.read_text()
     assert ("ITEM: BOX BOUNDS xy xz yz pp pp pp" in text) == (not jammed.is_rectangular)
     assert ("ITEM: BOX BOUNDS pp pp pp" in text) == jammed.is_rectangular
-    assert "ITEM: ATOMS id type x y z radius\n" in text
-    q = read_lammps(path, law="hertz")
+    assert "ITEM: ATOMS id type x y z radius ix iy iz xu yu\n" in text
+    q = read_lammps(path)
     _same_packing(jammed, q, exact_cell=jammed.is_rectangular or jammed.cell[0, 1] < 0)
     assert q.metadata == {"source": str(path), "format": "lammps dump", "timestep": 7, "frame": 0, "n_frames": 1}
 
@@ -76,7 +77,7 @@ def test_packing_load_dispatches_lammps_files(tmp_path, jammed, name):
     path = tmp_path / name
     (write_lammps_data(path, jammed) if name.endswith((".data", ".lmp")) else _write_dump(path, jammed))
     q = granresp.Packing.load(path)
-    assert q.law == "ohern" and q.epsilon == 1.0  # granresp's default law: LAMMPS files carry none
+    assert (q.law, q.alpha, q.epsilon) == ("hertz", 2.5, 1.0)  # granresp's law header
     assert np.array_equal(q.positions, jammed.positions) and np.array_equal(q.radii, jammed.radii)
     assert q.metadata["source"] == str(path)
 
@@ -85,7 +86,9 @@ def test_packing_load_dispatches_lammps_files(tmp_path, jammed, name):
 def test_dump_box_is_exact_when_float64_allows(tmp_path, box):
     """xhi_bound is chosen so that ``xhi_bound - xy`` gives Lx back (5 + 0.7 stays in Lx's binade)."""
     rng = np.random.default_rng(0)
-    p = granresp.Packing(positions=rng.uniform(-1, 6, (20, 2)), radii=rng.uniform(0.3, 0.5, 20), box=box)
+    p = granresp.Packing(
+        positions=rng.uniform(-1, 6, (20, 2)), radii=rng.uniform(0.3, 0.5, 20), box=box, law="overlap", alpha=3.0
+    )
     _write_dump(tmp_path / "p.dump", p)
     _same_packing(p, read_lammps(tmp_path / "p.dump"))
 
@@ -96,23 +99,23 @@ def test_dump_extra_columns_and_scaled_coordinates_are_read(tmp_path, jammed):
     extra = {"q": rng.normal(size=jammed.n), "c_stress": rng.normal(size=jammed.n)}
     _write_dump(path, jammed, columns=extra)
     cols = read_lammps_columns(path)
-    assert list(cols) == ["id", "type", "x", "y", "z", "radius", "q", "c_stress"]
+    assert list(cols) == ["id", "type", "x", "y", "z", "radius", "ix", "iy", "iz", "xu", "yu", "q", "c_stress"]
     assert np.array_equal(cols["q"], extra["q"]) and np.array_equal(cols["id"], np.arange(1, jammed.n + 1))
     # the same frame in scaled coordinates (fractional in the cell), atoms shuffled, diameters
     s = np.linalg.solve(jammed.cell, jammed.positions.T).T
     lines = path.read_text().splitlines()
-    head = lines.index("ITEM: ATOMS id type x y z radius q c_stress")
+    head = lines.index("ITEM: ATOMS id type x y z radius ix iy iz xu yu q c_stress")
     order = rng.permutation(jammed.n)
     rows = [f"{i + 1} 1 {s[i, 0]:.17g} {s[i, 1]:.17g} 0 {2 * jammed.radii[i]:.17g}" for i in order]
     path.write_text("\n".join([*lines[:head], "ITEM: ATOMS id type xs ys zs diameter", *rows]) + "\n")
-    q = read_lammps(path, law="hertz")
+    q = read_lammps(path)
     assert np.array_equal(q.radii, jammed.radii)
     np.testing.assert_allclose(q.positions, jammed.positions, rtol=0, atol=1e-13 * jammed.cell.max())
     assert q.pressure == pytest.approx(jammed.pressure, rel=1e-9)
 
 
 # -- files as LAMMPS writes them ------------------------------------------------------------
-# write_data of a 2D atom_style sphere system: origin (-2, -1.5), tilt 0.5, atoms out of id
+# write_data of a 2D atom_style sphere system: corner (-2, -1.5), tilt 0.5, atoms out of id
 # order, image flags, a Velocities section after the atoms, comments
 DATA = """LAMMPS data file via write_data, version 7 Feb 2024, timestep = 1000, units = lj
 
@@ -140,7 +143,8 @@ Velocities
 5 0 0 0 0 0 0
 4 0 0 0 0 0 0
 """
-DATA_POS = np.array([[-1.5, -1.0], [-0.6, -1.0], [0.5, 0.25], [-0.75, 0.9], [1.25, 0.75]]) - [-2.0, -1.5]
+DATA_XY = np.array([[-1.5, -1.0], [-0.6, -1.0], [0.5, 0.25], [-0.75, 0.9], [1.25, 0.75]])  # as written, id order
+DATA_POS = DATA_XY + [[0.0, 0.0], [4.0, 0.0], [0.0, 0.0], [-4.0, 0.0], [0.0, 0.0]]  # + image flags ix a
 DATA_RAD = np.array([1.0, 1.0, 1.2, 1.1, 0.9]) / 2
 
 # two frames of `dump 1 all custom 100 p.lammpstrj id type x y z radius` of the same cell:
@@ -180,7 +184,7 @@ def test_hand_written_data_file(tmp_path):
     path = tmp_path / "in.data"
     path.write_text(DATA)
     q = read_lammps(path, law="overlap", alpha=2.0, epsilon=3.0)
-    np.testing.assert_array_equal(q.positions, DATA_POS)  # sorted by id, shifted by (xlo, ylo)
+    np.testing.assert_array_equal(q.positions, DATA_POS)  # sorted by id, moved by the image flags
     np.testing.assert_array_equal(q.radii, DATA_RAD)
     np.testing.assert_array_equal(q.cell, [[4.0, 0.5], [0.0, 3.0]])
     assert (q.law, q.alpha, q.epsilon) == ("overlap", 2.0, 3.0)
@@ -188,29 +192,29 @@ def test_hand_written_data_file(tmp_path):
     assert len(q.contacts) > 0 and q.pressure == ref.pressure
     # without the style comment the 10 columns say atom_style sphere too
     path.write_text(DATA.replace("Atoms # sphere", "Atoms"))
-    np.testing.assert_array_equal(read_lammps(path).positions, DATA_POS)
+    np.testing.assert_array_equal(read_lammps(path, law="hertz").positions, DATA_POS)
 
 
 def test_hand_written_dump_frames(tmp_path):
     path = tmp_path / "traj.lammpstrj"
     path.write_text(DUMP)
-    last, first = read_lammps(path), read_lammps(path, frame=0)
+    last, first = read_lammps(path, "ohern"), read_lammps(path, "ohern", frame=0)
     assert (last.metadata["timestep"], last.metadata["frame"], last.metadata["n_frames"]) == (100, 1, 2)
     assert first.metadata["timestep"] == 0
     cell = [[4.0, -0.5], [0.0, 3.0]]  # xlo = xlo_bound - min(0, xy) = -2, xhi = 2
     np.testing.assert_array_equal(first.cell, cell)
-    np.testing.assert_array_equal(first.positions, DATA_POS)
+    np.testing.assert_array_equal(first.positions, DATA_XY)  # kept in the file's frame
     np.testing.assert_array_equal(first.radii, DATA_RAD)
-    moved = DATA_POS.copy()
-    moved[2, 1] = 0.35 + 1.5
+    moved = DATA_XY.copy()
+    moved[2, 1] = 0.35
     np.testing.assert_array_equal(last.positions, moved)  # the shuffled frame, put in id order
-    np.testing.assert_array_equal(read_lammps(path, frame=-2).positions, first.positions)
+    np.testing.assert_array_equal(read_lammps(path, "ohern", frame=-2).positions, first.positions)
     # positive tilt: the bounds widen on the right
     path.write_text(DUMP.replace("-2.5 2 -0.5", "-2 2.5 0.5"))
-    np.testing.assert_array_equal(read_lammps(path).cell, [[4.0, 0.5], [0.0, 3.0]])
+    np.testing.assert_array_equal(read_lammps(path, "ohern").cell, [[4.0, 0.5], [0.0, 3.0]])
     # unwrapped coordinates and an old dump without boundary flags
     path.write_text(DUMP.replace("id type x y z radius", "id type xu yu zu radius").replace(" pp pp pp", ""))
-    np.testing.assert_array_equal(read_lammps(path, frame=0).positions, DATA_POS)
+    np.testing.assert_array_equal(read_lammps(path, "ohern", frame=0).positions, DATA_XY)
 
 
 def test_orthogonal_dump_and_data_give_a_rectangular_box(tmp_path):
@@ -219,10 +223,10 @@ def test_orthogonal_dump_and_data_give_a_rectangular_box(tmp_path):
     dump = dump.replace("-1.5 1.5 0\n-0.5 0.5 0", "-1.5 1.5\n-0.5 0.5")
     (tmp_path / "a.dump").write_text(dump)
     (tmp_path / "a.data").write_text(DATA.replace("0.5 0 0 xy xz yz", "0 0 0 xy xz yz"))
-    for name in ("a.dump", "a.data"):
-        q = read_lammps(tmp_path / name)
+    for name, pos in (("a.dump", DATA_XY), ("a.data", DATA_XY + [[0, 0], [4, 0], [0, 0], [-4, 0], [0, 0]])):
+        q = read_lammps(tmp_path / name, "ohern")
         np.testing.assert_array_equal(q.box, [4.0, 3.0])
-        np.testing.assert_array_equal(q.positions, DATA_POS)
+        np.testing.assert_array_equal(q.positions, pos)
 
 
 def test_gzipped_dump(tmp_path):
@@ -230,17 +234,17 @@ def test_gzipped_dump(tmp_path):
 
     path = tmp_path / "traj.dump"
     path.write_bytes(gzip.compress(DUMP.encode()))
-    np.testing.assert_array_equal(read_lammps(path, frame=0).positions, DATA_POS)
+    np.testing.assert_array_equal(read_lammps(path, "ohern", frame=0).positions, DATA_XY)
 
 
 # -- writing what LAMMPS cannot describe -----------------------------------------------------
 def test_write_refuses_a_cell_not_in_restricted_form(tmp_path):
-    rot = granresp.Packing(DATA_POS, DATA_RAD, [[4.0, 0.5], [0.3, 3.0]])
+    rot = granresp.Packing(DATA_POS, DATA_RAD, [[4.0, 0.5], [0.3, 3.0]], "ohern")
     for write in (lambda: write_lammps_data(tmp_path / "x.data", rot), lambda: format_lammps_dump(rot)):
         with pytest.raises(ValueError, match="restricted triclinic"):
             write()
     assert not (tmp_path / "x.data").exists()
-    p = granresp.Packing(DATA_POS, DATA_RAD, [[4.0, 0.5], [0.0, 3.0]])
+    p = granresp.Packing(DATA_POS, DATA_RAD, [[4.0, 0.5], [0.0, 3.0]], "ohern")
     assert lammps_box(p) == (4.0, 3.0, 0.5)
     for kw, words in [
         ({"timestep": -1}, "timestep"),
@@ -319,7 +323,7 @@ def test_bad_data_files(tmp_path, case, change, words):
     path = tmp_path / "bad.data"
     path.write_text(change(DATA))
     with pytest.raises(ValueError) as e:
-        granresp.Packing.load(path)
+        granresp.Packing.load(path, law="ohern")
     msg = str(e.value)
     assert str(path) in msg, msg
     for w in words:
@@ -354,7 +358,7 @@ def test_bad_dump_files(tmp_path, case, change, words):
     path = tmp_path / "bad.lammpstrj"
     path.write_text(change(DUMP))
     with pytest.raises(ValueError) as e:
-        granresp.Packing.load(path)
+        granresp.Packing.load(path, law="ohern")
     msg = str(e.value)
     assert str(path) in msg, msg
     for w in words:
@@ -365,8 +369,8 @@ def test_the_good_files_of_the_bad_file_tests_load(tmp_path):
     """The bad-file cases differ from files that load: each message is about the change alone."""
     (tmp_path / "ok.data").write_text(DATA)
     (tmp_path / "ok.lammpstrj").write_text(DUMP)
-    assert granresp.Packing.load(tmp_path / "ok.data").n == 5
-    assert granresp.Packing.load(tmp_path / "ok.lammpstrj").n == 5
+    assert granresp.Packing.load(tmp_path / "ok.data", law="ohern").n == 5
+    assert granresp.Packing.load(tmp_path / "ok.lammpstrj", law="ohern").n == 5
 
 
 def test_unreadable_and_wrong_files(tmp_path):
