@@ -50,13 +50,19 @@ def _cmd_jam(a):
 
 def _cmd_info(a):
 
-    s = Packing.load(a.packing).summary()
+    pk = Packing.load(a.packing, a.law, alpha=a.alpha, epsilon=a.epsilon)
+    s = pk.summary()
     if a.json:
         print(json.dumps(s, indent=1))
-    else:
-        w = max(map(len, s))
-        for k, v in s.items():
-            print(f"{k:<{w}}  {v:.10g}" if isinstance(v, float) else f"{k:<{w}}  {v}")
+        return 0
+    units = s.pop("units")
+    s.pop("reduced_pressure_unit")  # printed after reduced_pressure
+    w = max(map(len, s))
+    for k, v in s.items():
+        text = f"{v:.10g}" if isinstance(v, float) else f"{v}"
+        print(f"{k:<{w}}  {text}  ({units[k]})" if k in units else f"{k:<{w}}  {text}")
+    for line in Packing.SUMMARY_LEGEND:
+        print(f"# {line}")
     return 0
 
 
@@ -236,7 +242,16 @@ def main(argv=None) -> int:
     c.set_defaults(func=_cmd_cache)
     i = sub.add_parser("info", help="pressure, z, Δz, rattlers and residual of a packing file")
     i.add_argument("packing")
-    i.add_argument("--json", action="store_true")
+    i.add_argument("--json", action="store_true", help="the summary as JSON (units as separate *_unit keys)")
+    i.add_argument(
+        "--law",
+        choices=("hertz", "ohern", "overlap"),
+        default=None,
+        help="contact law of a file that carries none (a LAMMPS file granresp did not write); "
+        "refused if it contradicts the file's",
+    )
+    i.add_argument("--alpha", type=float, default=None, help="the law's energy exponent (default: the law's)")
+    i.add_argument("--epsilon", type=float, default=None, help="the law's energy scale (E* for hertz; default 1)")
     i.set_defaults(func=_cmd_info)
     a = ap.parse_args(argv)
     if a.verbose:

@@ -407,29 +407,55 @@ class Packing:
         """Excess contact number ``z - 4``."""
         return self.z - self.z_iso
 
+    #: What ``granresp info`` prints under the summary (:meth:`summary`'s less obvious keys).
+    SUMMARY_LEGEND = (
+        "reduced_pressure: the pressure in the law's unit system (granresp.core.units), as every result;"
+        " pressure: the same in internal units (the file's numbers), = reduced_pressure x pressure_unit",
+        "z = 2 N_contacts / N_nonrattlers over the backbone (rattlers removed); delta_z = z - 4",
+        "z_iso_finite = 4 - 4/N_nonrattlers: the isostatic z of this finite periodic packing"
+        " (two free translations); a stable packing has z >= z_iso_finite",
+        "relative_residual: largest net force / mean contact force; balance_floor: its float64 round-off floor",
+    )
+
     def summary(self) -> dict:
-        """Scalar state in plain Python types (for reports and ``granresp info``)."""
+        """Scalar state in plain Python types (for reports and ``granresp info``).
+
+        Reduced quantities (the law's unit system, what results are quoted in) first, then the
+        internal ones (the packing's own numbers). ``units`` names the unit of every dimensional
+        key (``reduced_pressure_unit`` repeats the pressure's, for older readers);
+        :data:`SUMMARY_LEGEND` explains ``z_iso_finite`` and the residuals.
+        """
+        red = self.units.labels["pressure"]
         return {
             "N": self.n,
             "law": self.law,
             "alpha": self.alpha,
             "epsilon": self.epsilon,
-            "box": np.asarray(self.box).tolist(),
-            "area": self.area,
-            "packing_fraction": self.packing_fraction,
-            "pressure": self.pressure,
-            "pressure_unit": self.pressure_unit,
-            "reduced_pressure_unit": self.units.labels["pressure"],
             "reduced_pressure": self.reduced_pressure,
-            "energy": self.energy,
-            "n_contacts": len(self.backbone),
-            "n_rattlers": self.n_rattlers,
+            "reduced_pressure_unit": red,
             "z": self.z,
             "delta_z": self.delta_z,
             "z_iso_finite": self.z_iso_finite,
-            "max_residual_force": self.max_residual_force,
+            "n_contacts": len(self.backbone),
+            "n_rattlers": self.n_rattlers,
+            "packing_fraction": self.packing_fraction,
             "relative_residual": self.relative_residual,
             "balance_floor": self.balance_floor,
+            "pressure": self.pressure,
+            "pressure_unit": self.pressure_unit,
+            "energy": self.energy,
+            "max_residual_force": self.max_residual_force,
+            "box": np.asarray(self.box).tolist(),
+            "area": self.area,
+            "units": {
+                "reduced_pressure": red,
+                "pressure": "internal force/length",
+                "pressure_unit": f"internal force/length per {red}",
+                "energy": "internal energy",
+                "max_residual_force": "internal force",
+                "box": "internal length",
+                "area": "internal length^2",
+            },
         }
 
 

@@ -398,3 +398,141 @@ def test_unreadable_and_wrong_files(tmp_path):
             read_lammps(tmp_path / "a.dump", frame=frame)
     with pytest.raises(ValueError, match="unknown contact law"):
         read_lammps(tmp_path / "a.dump", law="lj")
+
+
+# -- the contact law and the image flags (issue 28) ------------------------------------------
+def _atoms_table(path):
+    """The Atoms section of a data file as floats, and its (xlo, ylo)."""
+    lines = path.read_text().splitlines()
+    lo = [float(s.split()[0]) for s in lines if s.endswith(("xlo xhi", "ylo yhi"))]
+    k = lines.index("Atoms # sphere")
+    return np.array([s.split() for s in lines[k + 2 :] if s.strip()], float), lo
+
+
+def _fractional_in_box(xy_cols, lo, packing):
+    lx, ly, xy = lammps_box(packing)
+    sy = (xy_cols[:, 1] - lo[1]) / ly
+    sx = (xy_cols[:, 0] - lo[0] - xy * sy) / lx
+    return (sx >= 0) & (sx < 1) & (sy >= 0) & (sy < 1)
+
+
+@pytest.mark.parametrize("name", ["p.data", "p.dump"])
+@pytest.mark.parametrize("law, alpha, epsilon", [("hertz", 2.5, 2.0), ("ohern", 2.0, 1.5), ("overlap", 3.0, 0.7)])
+def test_the_law_and_its_parameters_round_trip(tmp_path, jammed, name, law, alpha, epsilon):
+    """The user's report: a Hertz packing read back as ohern (residual 1.4, a wrong pressure)."""
+    p = jammed.replace(law=law, alpha=alpha, epsilon=epsilon)
+    path = tmp_path / name
+    (write_lammps_data(path, p) if name.endswith(".data") else _write_dump(path, p))
+    for q in (read_lammps(path), granresp.Packing.load(path)):
+        assert (q.law, q.alpha, q.epsilon) == (law, alpha, epsilon)
+        assert np.array_equal(q.positions, p.positions)
+        assert q.reduced_pressure == pytest.approx(p.reduced_pressure, rel=1e-12, abs=0)
+    if law == "hertz":  # the law the packing was jammed with: balanced as before
+        assert q.relative_residual < 1e-10 and q.relative_residual == pytest.approx(p.relative_residual, rel=1e-6)
+
+
+@pytest.mark.parametrize("name", ["p.data", "p.dump"])
+def test_a_file_without_a_law_is_refused_unless_given(tmp_path, jammed, name):
+    path = tmp_path / name
+    (write_lammps_data(path, jammed) if name.endswith(".data") else _write_dump(path, jammed))
+    text = path.read_text()
+    header = "# granresp law=hertz alpha=2.5 epsilon=1.0\n"
+    plain = text.replace(header, "") if name.endswith(".data") else text.replace("ITEM: UNITS\n" + header[2:], "")
+    assert plain != text
+    path.write_text(plain)
+    for read in (lambda: read_lammps(path), lambda: granresp.Packing.load(path)):
+        with pytest.raises(ValueError) as e:
+            read()
+        msg = str(e.value)
+        for w in (str(path), "carries no contact law", "law=", "--law", "hertz, ohern, overlap"):
+            assert w in msg, (w, msg)
+    q = granresp.Packing.load(path, law="hertz")
+    assert (q.law, q.alpha, q.epsilon) == ("hertz", 2.5, 1.0) and np.array_equal(q.positions, jammed.positions)
+    assert read_lammps(path, "overlap", alpha=3.0, epsilon=2.0).epsilon == 2.0
+
+
+def test_a_law_given_that_contradicts_the_file_is_refused(tmp_path, jammed):
+    path = tmp_path / "p.data"
+    write_lammps_data(path, jammed.replace(epsilon=2.0))
+    for kw, words in [
+        ({"law": "ohern"}, "law = 'hertz'"),
+        ({"epsilon": 3.0}, "epsilon = 2.0"),
+        ({"alpha": 2.0}, "alpha"),
+    ]:
+        with pytest.raises(ValueError, match="conflict") as e:
+            read_lammps(path, **kw)
+        assert words in str(e.value) and str(path) in str(e.value)
+    assert read_lammps(path, law="hertz", alpha=2.5, epsilon=2.0).epsilon == 2.0  # the same values agree
+
+
+@pytest.mark.parametrize(
+    "header, words",
+    [
+        ("# granresp law=lj alpha=2 epsilon=1", ["line 2", "unknown contact law 'lj'"]),
+        ("# granresp law=hertz", ["line 2", "must read"]),
+        ("# granresp law=hertz alpha=2.5 epsilon=one", ["line 2", "'one'", "not a number"]),
+    ],
+)
+def test_a_bad_law_header_is_named(tmp_path, jammed, header, words):
+    path = tmp_path / "p.data"
+    write_lammps_data(path, jammed)
+    path.write_text(path.read_text().replace("# granresp law=hertz alpha=2.5 epsilon=1.0", header))
+    with pytest.raises(ValueError) as e:
+        read_lammps(path)
+    for w in (str(path), *words):
+        assert w in str(e.value), (w, str(e.value))
+
+
+@pytest.mark.parametrize("offset", ["centred", "first cell", "images"])
+def test_data_files_hold_wrapped_centres_and_image_flags(tmp_path, jammed, offset):
+    """x y of the Atoms lines lie in the box, the image flags carry the rest: the positions read back bit for bit."""
+    cell = np.asarray(jammed.cell)
+    pos = jammed.positions  # jam centres them about the origin
+    if offset == "first cell":
+        pos = pos - (cell @ np.floor(np.linalg.solve(cell, pos.T))).T
+    elif offset == "images":
+        pos = pos + np.random.default_rng(5).integers(-3, 4, (jammed.n, 2)) @ cell.T
+    p = jammed.replace(positions=pos)
+    path = tmp_path / "p.data"
+    write_lammps_data(path, p)
+    q = read_lammps(path)
+    assert np.array_equal(q.positions, p.positions) and np.array_equal(q.cell, p.cell)
+    t, lo = _atoms_table(path)
+    inside = _fractional_in_box(t[:, 4:6], lo, p)
+    if offset == "images":
+        assert np.any(t[:, 7:9] != 0)
+        # a centre whose wrapped float cannot give it back exactly stays as it is, image 0 (LAMMPS remaps it)
+        assert np.all(t[~inside, 7:9] == 0) and inside.mean() > 0.5
+    else:
+        assert inside.all()
+    assert np.all(t[:, 9] == 0)
+
+
+def test_dumps_hold_wrapped_centres_image_flags_and_unwrapped_centres(tmp_path, jammed):
+    cell = np.asarray(jammed.cell)
+    p = jammed.replace(positions=jammed.positions + np.random.default_rng(6).integers(-2, 3, (jammed.n, 2)) @ cell.T)
+    path = tmp_path / "p.dump"
+    _write_dump(path, p)
+    cols = read_lammps_columns(path)
+    assert np.array_equal(np.column_stack([cols["xu"], cols["yu"]]), p.positions)
+    assert _fractional_in_box(np.column_stack([cols["x"], cols["y"]]), (0.0, 0.0), p).all()
+    np.testing.assert_array_equal(read_lammps(path).positions, p.positions)
+    # without xu yu, x y and the image flags give the centres (to rounding)
+    lines = path.read_text().splitlines()
+    head = next(k for k, s in enumerate(lines) if s.startswith("ITEM: ATOMS"))
+    rows = [" ".join(s.split()[:-2]) for s in lines[head + 1 :]]
+    path.write_text("\n".join([*lines[:head], lines[head].removesuffix(" xu yu"), *rows]) + "\n")
+    np.testing.assert_allclose(read_lammps(path).positions, p.positions, rtol=0, atol=1e-14 * cell.max())
+
+
+def test_lammps_own_dump_preamble_is_read(tmp_path):
+    """dump_modify units yes / time yes put ITEM: UNITS and ITEM: TIME before ITEM: TIMESTEP."""
+    path = tmp_path / "t.dump"
+    path.write_text(
+        "ITEM: UNITS\nlj\nITEM: TIME\n0\n" + DUMP.replace("ITEM: TIMESTEP\n100", "ITEM: TIME\n1.5\nITEM: TIMESTEP\n100")
+    )
+    with pytest.raises(ValueError, match="carries no contact law"):
+        read_lammps(path)  # 'lj' is LAMMPS's unit style, not a contact law
+    q = read_lammps(path, "ohern", frame=0)
+    np.testing.assert_array_equal(q.positions, DATA_XY)
+    assert read_lammps(path, "ohern").metadata["timestep"] == 100
