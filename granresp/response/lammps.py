@@ -1,10 +1,11 @@
 """A LAMMPS dump of a packing and its linear response, for OVITO and LAMMPS: :func:`write_lammps_dump`.
 
 The dump is LAMMPS's documented text layout (:func:`granresp.core.lammps.format_lammps_dump`):
-``ITEM: ATOMS id type x y z radius`` and, with a response, ``ux uy dfx dfy`` — the
+``ITEM: UNITS`` carrying the contact law (``granresp law=... alpha=... epsilon=...``),
+``ITEM: ATOMS id type x y z radius ix iy iz xu yu`` and, with a response, ``ux uy dfx dfy`` — the
 displacement ``u`` of each particle (length) and the change of the net contact force on it
 (force), both in the packing's own units. :func:`granresp.core.lammps.read_lammps` reads the
-packing back, :func:`granresp.core.lammps.read_lammps_columns` the columns.
+packing back, law included, :func:`granresp.core.lammps.read_lammps_columns` the columns.
 """
 
 from __future__ import annotations
@@ -80,8 +81,10 @@ def write_lammps_dump(path, packing, response=None, timestep: int = 0) -> None:
 
     Notes
     -----
-    Columns ``id type x y z radius [ux uy dfx dfy]``, ids ``1..N`` in particle order, type 1,
-    ``z = 0``, numbers with 17 significant digits (``%.17g``: the float64 values exactly); box
+    The contact law and its parameters go in ``ITEM: UNITS`` (LAMMPS's ``read_dump`` skips
+    it), so :meth:`granresp.Packing.load` needs no ``law=``. Columns ``id type x y z radius
+    ix iy iz xu yu [ux uy dfx dfy]`` (``x y`` wrapped into the box with their image flags,
+    ``xu yu`` the centres as stored), ids ``1..N`` in particle order, type 1, ``z = 0``, numbers with 17 significant digits (``%.17g``: the float64 values exactly); box
     ``ITEM: BOX BOUNDS pp pp pp`` for a rectangular cell, ``ITEM: BOX BOUNDS xy xz yz pp pp pp``
     with LAMMPS's bounds for a tilted one. Lengths and forces are in the packing's own units.
     The file is written to a temporary file and renamed into place

@@ -37,7 +37,8 @@ def test_dump_with_a_point_response_reads_back(tmp_path, jammed):
     path = tmp_path / "point.dump"
     write_lammps_dump(path, jammed, r, timestep=3)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["point.dump"]  # atomic: no temporary left
-    assert "ITEM: ATOMS id type x y z radius ux uy dfx dfy\n" in path.read_text()
+    assert "ITEM: ATOMS id type x y z radius ix iy iz xu yu ux uy dfx dfy\n" in path.read_text()
+    assert path.read_text().startswith(f"ITEM: UNITS\ngranresp law={jammed.law} ")  # the law header
     cols = read_lammps_columns(path)
     assert np.array_equal(cols["ux"], r.u[:, 0]) and np.array_equal(cols["uy"], r.u[:, 1])
     df = np.column_stack([cols["dfx"], cols["dfy"]])
@@ -49,8 +50,9 @@ def test_dump_with_a_point_response_reads_back(tmp_path, jammed):
     # ... and sum to the external force change, zero (pairwise forces, a balanced load)
     np.testing.assert_allclose(df.sum(axis=0), b.sum(axis=0), rtol=0, atol=1e-12 * scale)
     assert np.abs(b.sum(axis=0)).max() < 1e-14 and np.abs(df[b[:, 1] < -0.5]).max() > 0.5
-    # the packing reads back too
-    q = read_lammps(path, law=jammed.law)
+    # the packing reads back too, with its law (issue 28: it read back as ohern)
+    q = read_lammps(path)
+    assert (q.law, q.alpha, q.epsilon) == (jammed.law, jammed.alpha, jammed.epsilon)
     assert np.array_equal(q.positions, jammed.positions) and np.array_equal(q.radii, jammed.radii)
     assert q.metadata["timestep"] == 3
     assert q.pressure == pytest.approx(jammed.pressure, rel=1e-12, abs=0)
@@ -91,7 +93,19 @@ def test_global_strain_response_is_force_balanced(tmp_path, jammed):
 
 def test_dump_without_a_response_and_bad_arguments(tmp_path, jammed):
     write_lammps_dump(tmp_path / "p.dump", jammed)
-    assert list(read_lammps_columns(tmp_path / "p.dump")) == ["id", "type", "x", "y", "z", "radius"]
+    assert list(read_lammps_columns(tmp_path / "p.dump")) == [
+        "id",
+        "type",
+        "x",
+        "y",
+        "z",
+        "radius",
+        "ix",
+        "iy",
+        "iz",
+        "xu",
+        "yu",
+    ]
     other = granresp.jam(32, 1e-2, seed=2)
     r = granresp.respond(other, granresp.Compression(1e-6))
     with pytest.raises(ValueError, match="another packing"):
