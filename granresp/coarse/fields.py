@@ -78,6 +78,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..core import checks
+from ..core.reprs import one_line
 from . import compiled
 from .kernels import grid_pairs, make_kernel, periodic_pairs, wrap_into_cell
 
@@ -130,6 +131,15 @@ class Fields:
     order: int
     origin: np.ndarray
     dA: float | None = None
+
+    def __repr__(self) -> str:
+        return one_line(
+            "Fields",
+            shape=tuple(self.points.shape[:-1]),
+            kernel=self.kernel,
+            width=float(self.width),
+            response=self.dstress is not None,
+        )
 
     @property
     def x(self) -> np.ndarray:

@@ -34,6 +34,7 @@ from .contacts import (
 from .files import atomic_write_bytes
 from .laws import LAWS, make_law
 from .rattlers import find_rattlers
+from .reprs import one_line
 from .units import UnitSystem
 
 __all__ = ["Packing", "resolve_law"]
@@ -90,6 +91,20 @@ class Packing:
 
     def __post_init__(self):
         self._validate(source="")
+
+    def __repr__(self) -> str:
+        """One line: N, law, reduced pressure with its unit, z, delta_z and rattlers (no arrays)."""
+        head = {"N": self.n, "law": self.law}
+        try:
+            mech = {
+                "reduced_pressure": (self.reduced_pressure, self.units.labels["pressure"]),
+                "z": self.z,
+                "delta_z": self.delta_z,
+                "rattlers": self.n_rattlers,
+            }
+        except ValueError:  # e.g. a cell too small for its disks: the contacts cannot be found
+            mech = {"box": np.asarray(self.box).tolist()}
+        return one_line("Packing", **head, **mech)
 
     # -- construction and validation -------------------------------------------------
     def _validate(self, source: str):

@@ -60,6 +60,7 @@ import scipy.sparse.linalg as spla
 
 from ..core.cell import neighbour_pairs, pair_vectors
 from ..core.errors import UnstablePackingError
+from ..core.reprs import one_line
 from .hessian import STRAIN_BASIS, dof_index, dynamical_matrix
 from .solvers import DirectSolver
 from .system import BALANCE_THRESHOLD, linear_system
@@ -279,6 +280,18 @@ class StabilityReport:
     n_marginal: int
     matrix_floor: float
     precision_floor: float
+
+    def __repr__(self) -> str:
+        return one_line(
+            "StabilityReport",
+            stable=self.stable,
+            balanced=self.balanced,
+            relative_residual=float(self.relative_residual),
+            n_negative=int(self.n_negative),
+            n_floppy=int(self.n_floppy),
+            n_marginal=int(self.n_marginal),
+            n_rattlers=int(self.n_rattlers),
+        )
 
     # the spectrum's headline numbers, for convenience
     lambda_min = property(lambda self: self.spectrum.lambda_min, doc="Smallest non-zero eigenvalue (force/length).")

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.cell import cell_heights
+from ..core.reprs import one_line
 from .local import Dipole, contact_midpoints, default_contact, distances_from_point
 
 __all__ = [
@@ -61,6 +62,11 @@ class BondCorrelation:
     C: np.ndarray
     r: np.ndarray
     r4C: np.ndarray
+
+    def __repr__(self) -> str:
+        return one_line(
+            "BondCorrelation", bins=len(self.count), bonds=float(np.sum(self.count)), r_max=float(self.edges[-1])
+        )
 
 
 def correlation_edges(packing, response, bins: int = 24, spacing: str = "log") -> np.ndarray:

@@ -84,7 +84,8 @@ def write_lammps_dump(path, packing, response=None, timestep: int = 0) -> None:
     The contact law and its parameters go in ``ITEM: UNITS`` (LAMMPS's ``read_dump`` skips
     it), so :meth:`granresp.Packing.load` needs no ``law=``. Columns ``id type x y z radius
     ix iy iz xu yu [ux uy dfx dfy]`` (``x y`` wrapped into the box with their image flags,
-    ``xu yu`` the centres as stored), ids ``1..N`` in particle order, type 1, ``z = 0``, numbers with 17 significant digits (``%.17g``: the float64 values exactly); box
+    ``xu yu`` the centres as stored), ids ``1..N`` in particle order, type 1, ``z = 0``,
+    numbers with 17 significant digits (``%.17g``: the float64 values exactly); box
     ``ITEM: BOX BOUNDS pp pp pp`` for a rectangular cell, ``ITEM: BOX BOUNDS xy xz yz pp pp pp``
     with LAMMPS's bounds for a tilted one. Lengths and forces are in the packing's own units.
     The file is written to a temporary file and renamed into place

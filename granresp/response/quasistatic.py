@@ -16,6 +16,7 @@ import numpy as np
 
 from ..core import checks
 from ..core.contacts import Contacts
+from ..core.reprs import one_line
 from ..linalg.solvers import SolverInfo
 
 __all__ = ["Response", "respond", "strain_vector", "contact_response"]
@@ -72,6 +73,17 @@ class Response:
     strain: np.ndarray | None
     solver_info: SolverInfo
     prestress: bool
+
+    def __repr__(self) -> str:
+        return one_line(
+            "Response",
+            load=type(self.load).__name__,
+            N=len(self.u),
+            contacts=len(self.contacts),
+            max_u=float(np.abs(self.u).max()) if len(self.u) else 0.0,
+            prestress=self.prestress,
+            solver=self.solver_info.method,
+        )
 
 
 def contact_response(c: Contacts, du: np.ndarray, d_overlap=None):

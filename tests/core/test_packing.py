@@ -98,7 +98,37 @@ def test_constructor_validates_too():
     d = _good()
     d["radii"][0] = -1
     with pytest.raises(ValueError, match="radii"):
+        granresp.Packing(positions=d["positions"], radii=d["radii"], box=d["box"], law="ohern")
+
+
+def test_the_constructor_has_no_default_law():
+    """Issue 28: Packing(...) defaulted to ohern, jam to hertz; a guessed law is a wrong pressure."""
+    d = _good()
+    with pytest.raises(ValueError, match="no contact law: pass law=, one of hertz, ohern, overlap"):
         granresp.Packing(positions=d["positions"], radii=d["radii"], box=d["box"])
+    assert granresp.Packing(d["positions"], d["radii"], d["box"], "hertz").law == "hertz"
+
+
+def test_load_takes_a_law_for_a_file_without_one_and_refuses_a_conflict(tmp_path):
+    d = _good()
+    del d["law"], d["alpha"], d["epsilon"]
+    np.savez(tmp_path / "p.npz", **d)
+    q = granresp.Packing.load(tmp_path / "p.npz", law="hertz", epsilon=2.0)
+    assert (q.law, q.alpha, q.epsilon) == ("hertz", 2.5, 2.0)
+    good = _good()
+    np.savez(tmp_path / "q.npz", **good)  # law "ohern" in the file
+    assert granresp.Packing.load(tmp_path / "q.npz", law="ohern").law == "ohern"
+    with pytest.raises(ValueError, match="conflict") as e:
+        granresp.Packing.load(tmp_path / "q.npz", law="hertz")
+    assert str(tmp_path / "q.npz") in str(e.value) and "law = 'ohern'" in str(e.value)
+
+
+def test_repr_is_one_short_line():
+    p = triangular_crystal()
+    r = repr(p)
+    assert "\n" not in r and len(r) < 200 and "array" not in r
+    for w in (f"N={p.n}", f"law={p.law!r}", "E* <R>" if p.law == "hertz" else "", "z=", "delta_z=", "rattlers="):
+        assert w in r, (w, r)
 
 
 def test_arrays_are_read_only():
@@ -170,3 +200,14 @@ def test_replace_and_summary():
     s = q.summary()
     json.dumps(s)
     assert s["N"] == 36 and s["z"] == 6.0
+
+
+def test_result_objects_have_a_one_line_repr():
+    """print() of a public result shows a few scalars, never an array (issue 28)."""
+    pk = granresp.jam(32, 1e-2, seed=1)
+    r = granresp.respond(pk, granresp.Compression(1e-6))
+    results = [pk, r, granresp.stability(pk), granresp.coarse_grain(pk, r, grid=6), granresp.elastic_moduli(pk)]
+    for obj in results:
+        text = repr(obj)
+        assert text.startswith(type(obj).__name__ + "(") and "\n" not in text and "array" not in text, text
+        assert len(text) < 300, text

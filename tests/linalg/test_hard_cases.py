@@ -535,7 +535,10 @@ def test_overlaps_keep_full_relative_precision_down_to_round_off():
 
 def test_no_backbone_and_bad_matrices_are_clear_errors():
     gas = granresp.Packing(
-        positions=np.random.default_rng(0).uniform(0, 20, (30, 2)), radii=np.full(30, 0.1), box=(20.0, 20.0)
+        positions=np.random.default_rng(0).uniform(0, 20, (30, 2)),
+        radii=np.full(30, 0.1),
+        box=(20.0, 20.0),
+        law="hertz",
     )
     with pytest.raises(UnstablePackingError, match="rattler"):
         stability(gas)
