@@ -85,11 +85,25 @@ Continuum twin
 Isotropic 2D elasticity (:mod:`continuum`): Lame ``lambda = K - G``,
 ``mu = G``, Cauchy stress, tension positive (the sign of the virial stress).
 
+Contact law: no guessing
+------------------------
+A wrong law gives a plausible but wrong pressure and no error (issue 28: a Hertz packing
+read from LAMMPS as ohern had residual 1.4), so granresp guesses a law nowhere it could be
+wrong. ``Packing(...)`` has no default law (``law=`` is required). :func:`granresp.jam`,
+:func:`granresp.jam_series`, scenes and ``granresp jam`` make packings and default to
+``"hertz"`` (the paper's law). LAMMPS files carry the law only in the header granresp writes
+(:mod:`granresp.core.lammps`); one without it needs ``law=`` (API) or ``--law`` (CLI). A law
+or parameter given that contradicts a file's own is refused. The ``.npz`` format below keeps
+its documented default ``"ohern"`` for a file without the ``law`` key: it is a property of
+the file format (jax-md's packings, the format's origin, are O'Hern's), not a guess by a
+reader, and every file granresp writes has the key; ``Packing.load(path, law=...)`` sets the
+law of such a file.
+
 Packing file (``.npz``)
 -----------------------
 ``positions`` (N, 2) float64, ``radii`` (N,) float64, ``box`` (2,) for a
 rectangular cell or (2, 2) whose columns are the lattice vectors, ``law``
-(string, default ``"ohern"``), ``alpha`` (scalar), ``epsilon`` (scalar),
+(string; a file without it is ``"ohern"`` unless ``law=`` is given), ``alpha`` (scalar), ``epsilon`` (scalar),
 optional ``metadata`` (JSON string: protocol, seed, target pressure,
 version). Other keys are ignored; a missing, non-finite or misshapen key,
 non-positive radii or a degenerate cell is refused with a ``ValueError``
