@@ -44,7 +44,9 @@ law's parameters as Python float reprs, exact), a dump the item ``ITEM: UNITS`` 
 ``UNITS`` value, e.g. ``lj``, carries no law). A file without one is refused unless the law
 is given (``law=`` to :func:`read_lammps` / :meth:`granresp.Packing.load`, ``--law`` to
 ``granresp info``): nothing is guessed, as a wrong law gives a plausible but wrong pressure.
-A law or parameter given that differs from the file's is refused as a conflict.
+A law or parameter given that differs from the file's is refused as a conflict. Data files of
+granresp 0.1.0 named the law in their title only (``... (law hertz; ...)``): that law is
+read, with its parameters as given (default: the law's ``alpha``, ``epsilon = 1``).
 
 Every problem of a file (unreadable, a missing item or section, a wrong atom count, a
 non-numeric, NaN or infinite field, a missing column, a non-periodic boundary, a z tilt) is a
@@ -57,6 +59,7 @@ import gzip
 import io
 import math
 import os
+import re
 import zlib
 
 import numpy as np
@@ -360,6 +363,17 @@ def _wrap(positions, lx, ly, xy, lo=(0.0, 0.0)):
     return w, images.astype(np.int64)
 
 
+# the title of data files of granresp <= 0.1.0, which named the law (but not its parameters)
+_OLD_TITLE = re.compile(r"^LAMMPS data file written by granresp \S+: \d+ disks in 2D \(law (\w+); ")
+
+
+def _old_title_law(title: str):
+    """``{"law": name}`` from the title of an older granresp data file (its parameters were not
+    written: the law's own ``alpha`` and ``epsilon = 1`` unless given), else None."""
+    m = _OLD_TITLE.match(title.strip())
+    return {"law": m.group(1)} if m and m.group(1) in LAWS else None
+
+
 # -- data files ---------------------------------------------------------------------------
 def _parse_data(path, lines):
     header: dict[str, tuple[list[float], int]] = {}
@@ -399,6 +413,8 @@ def _parse_data(path, lines):
                     nums = [_number(v, path, k + 1, f"header {kw!r} value") for v in vals]
                 header[kw] = (nums, k + 1)
         k += 1
+    if law is None:
+        law = _old_title_law(lines[0])
     for key in ("atoms", "xlo xhi", "ylo yhi"):
         if key not in header:
             raise ValueError(f"LAMMPS data file {path} lacks the header line '... {key}'")

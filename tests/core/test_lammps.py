@@ -536,3 +536,18 @@ def test_lammps_own_dump_preamble_is_read(tmp_path):
     q = read_lammps(path, "ohern", frame=0)
     np.testing.assert_array_equal(q.positions, DATA_XY)
     assert read_lammps(path, "ohern").metadata["timestep"] == 100
+
+
+def test_an_older_granresp_data_file_names_its_law_in_the_title(tmp_path, jammed):
+    """granresp 0.1.0 wrote '(law hertz; ...)' in the title and no header: the user's good.data."""
+    path = tmp_path / "good.data"
+    write_lammps_data(path, jammed)
+    lines = path.read_text().splitlines()
+    lines[0] = (
+        f"LAMMPS data file written by granresp 0.1.0: {jammed.n} disks in 2D (law hertz; lengths in the packing's unit)"
+    )
+    path.write_text("\n".join(line for line in lines if not line.startswith("# granresp")) + "\n")
+    q = granresp.Packing.load(path)
+    assert (q.law, q.alpha, q.epsilon) == ("hertz", 2.5, 1.0) and q.relative_residual < 1e-10
+    with pytest.raises(ValueError, match="conflict"):
+        read_lammps(path, law="ohern")
