@@ -741,11 +741,13 @@ def write_lammps_data(path, packing) -> None:
     Line 2 is the law header ``# granresp law=... alpha=... epsilon=...`` (a comment to LAMMPS;
     :func:`read_lammps` takes the law from it). Atom ``i`` (0-based) gets id ``i + 1`` and type
     1; columns ``id type diameter density x y z ix iy iz`` with ``diameter = 2 R``,
-    ``density = 1``, ``z = 0``, the centre wrapped into the cell and its image flags (``iz =
-    0``); box ``0 Lx xlo xhi``, ``0 Ly ylo yhi``, ``-0.5 0.5 zlo zhi`` and, for a tilted cell,
-    ``xy 0 0 xy xz yz``. Lengths are in the packing's own unit; numbers are written with 17
-    significant digits and the wrapped centre is chosen so that ``x + image shift`` gives the
-    stored position back: :func:`read_lammps` returns the same packing (positions, radii, cell,
+    ``density = 1``, ``z = 0``, the centre wrapped into the box and its image flags (``iz =
+    0``); box ``xlo xhi`` = ``0 Lx`` or ``-Lx/2 Lx/2`` (whichever holds most centres as they
+    are, :func:`_corner`), the same for ``ylo yhi``, ``-0.5 0.5 zlo zhi`` and, for a tilted
+    cell, ``xy 0 0 xy xz yz``. Lengths are in the packing's own unit; numbers are written with
+    17 significant digits and the wrapped centre is chosen so that ``x + image shift`` gives
+    the stored position back (a centre for which no float does stays unwrapped with image 0,
+    which LAMMPS remaps): :func:`read_lammps` returns the same packing (positions, radii, cell,
     law), bit for bit. LAMMPS's ``read_data`` may warn about a tilt ``|xy| > Lx / 2``.
     """
     lx, ly, xy = lammps_box(packing)
