@@ -6,11 +6,14 @@ import argparse
 import dataclasses
 import json
 import logging
+import re
 import sys
+from pathlib import Path
 
+from . import __version__
 from .core.errors import GranrespError
 from .core.packing import Packing
-from .jamming.protocol import jam
+from .jamming.protocol import MIN_N, jam
 from .validate.accuracy import STUDIES, study_fingerprint
 from .validate.runner import run_validation
 from .validate.scale import PARTS as SCALE_PARTS
@@ -30,8 +33,35 @@ def _cmd_demo(a):
     return 0
 
 
+#: the packing formats ``jam`` writes (:meth:`granresp.Packing.save`)
+PACKING_SUFFIXES = (".npz",)
+
+
+def _check_output(path, force=False) -> Path:
+    """The output file of ``jam``, refused before any work if it cannot be written as asked.
+
+    Raises ``ValueError`` (exit code 2) for a suffix :meth:`Packing.save` does not write (it would
+    append ``.npz``), a folder that does not exist (it would be created), a folder as the file, or
+    an existing file without ``--force`` (nothing overwrites a file the program did not create).
+    """
+    out = Path(path)
+    if out.suffix not in PACKING_SUFFIXES:
+        raise ValueError(
+            f"output {str(path)!r}: granresp writes packings as {' or '.join(PACKING_SUFFIXES)}; "
+            f"give a file name ending in {PACKING_SUFFIXES[0]}"
+        )
+    if not out.parent.is_dir():
+        raise ValueError(f"output {str(path)!r}: the folder {str(out.parent)!r} does not exist (create it first)")
+    if out.is_dir():
+        raise ValueError(f"output {str(path)!r} is a folder")
+    if out.exists() and not force:
+        raise ValueError(f"output {str(path)!r} exists (--force overwrites it)")
+    return out
+
+
 def _cmd_jam(a):
 
+    out = _check_output(a.output, a.force)
     pk = jam(
         a.n,
         a.pressure,
@@ -42,9 +72,10 @@ def _cmd_jam(a):
         box=a.box,
         progress=not a.quiet,
     )
-    pk.save(a.output)
+    pk.save(out)
     if not a.quiet:
         print(json.dumps(pk.summary(), indent=1))
+        print(f"wrote {out}", file=sys.stderr)  # stderr: stdout stays the JSON summary
     return 0
 
 
@@ -141,43 +172,104 @@ def _positive_int(text):
     return v
 
 
+def _particles(text):
+    """argparse type: a number of particles, an integer >= MIN_N (the fewest ``jam`` accepts)."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer number of particles, got {text!r}") from None
+    if v < MIN_N:
+        raise argparse.ArgumentTypeError(
+            f"must be >= {MIN_N} particles (granresp.jamming.protocol.MIN_N: the fewest that jam at every "
+            f"law and cell mode), got {text!r}"
+        )
+    return v
+
+
+def _positive_float(text):
+    """argparse type: a finite number > 0."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}") from None
+    if not (v > 0 and v != float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return v
+
+
+#: argparse takes "-1e-3" for an option (its own pattern has no exponent): any number is a value
+_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|nan)$", re.IGNORECASE)
+
+
+def _numbers_are_values(parser):
+    """Let ``parser`` read negative numbers in any notation as values (they then fail the type check by name)."""
+    parser._negative_number_matcher = _NUMBER
+    return parser
+
+
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="granresp", description="Linear response of jammed granular packings.")
+    ap = _numbers_are_values(
+        argparse.ArgumentParser(prog="granresp", description="Linear response of jammed granular packings.")
+    )
+    ap.add_argument("--version", action="version", version=f"granresp {__version__}")
     ap.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     ap.add_argument("-v", "--verbose", action="count", default=0, help="logging (-v info, -vv debug)")
     sub = ap.add_subparsers(dest="cmd", required=True)
     d = sub.add_parser("demo", help="run the built-in demo and write a report")
     d.add_argument("--out", default="granresp-demo", help="output folder (default: ./granresp-demo)")
-    d.add_argument("--n", type=int, default=None, help="particles per packing (default 256)")
+    d.add_argument(
+        "--n", type=_particles, default=None, help=f"particles per packing, >= {MIN_N} (default: 256, the demo scene's)"
+    )
+    d.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS, help="no progress output")
     d.set_defaults(func=_cmd_demo)
     r = sub.add_parser("run", help="run a scene (TOML): only the stages its observables need, cached")
-    r.add_argument("scene")
-    r.add_argument("--out", default=None, help="output folder (default: the scene's scene.output)")
+    r.add_argument("scene", help="scene file (TOML; granresp/scenes/README.md)")
+    r.add_argument(
+        "--out", default=None, help="output folder (default: the scene's scene.output, from the current folder)"
+    )
     r.add_argument("--workers", type=_positive_int, default=None, help="local worker processes (default: cores)")
     r.add_argument("--scheduler", default=None, help="Dask scheduler address (needs granresp[distributed])")
-    r.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS)
+    r.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS, help="no progress output")
     r.set_defaults(func=_cmd_run)
     pl = sub.add_parser("plan", help="print the stages a scene would run and why, without running them")
-    pl.add_argument("scene")
-    pl.add_argument("--out", default=None)
+    pl.add_argument("scene", help="scene file (TOML)")
+    pl.add_argument(
+        "--out", default=None, help="output folder whose cache counts as done (default: the scene's scene.output)"
+    )
     pl.add_argument(
         "--workers", type=_positive_int, default=None, help="workers of the wall-time estimate (default: cores)"
     )
     pl.set_defaults(func=_cmd_plan)
-    j = sub.add_parser("jam", help="make a jammed packing and write it as .npz")
-    j.add_argument("n", type=int)
-    j.add_argument("pressure", type=float, help="reduced pressure (E* <R> for hertz, eps/<d>^2 for ohern and overlap)")
-    j.add_argument("output", help="packing file to write (.npz)")
-    j.add_argument("--law", default="hertz", choices=["hertz", "ohern", "overlap"])
-    j.add_argument("--alpha", type=float, default=None)
-    j.add_argument("--seed", type=int, default=0)
-    j.add_argument("--polydispersity", default="uniform")
+    j = _numbers_are_values(sub.add_parser("jam", help="make a jammed packing and write it as .npz"))
+    j.add_argument("n", type=_particles, help=f"number of particles, an integer >= {MIN_N}")
+    j.add_argument(
+        "pressure",
+        type=_positive_float,
+        help="target reduced pressure, > 0 (E* <R> for hertz, eps/<d>^2 for ohern, eps <d>^(alpha-2) for overlap)",
+    )
+    j.add_argument("output", help="packing file to write, ending in .npz (its folder must exist)")
+    j.add_argument("--law", default="hertz", choices=["hertz", "ohern", "overlap"], help="contact law (default: hertz)")
+    j.add_argument(
+        "--alpha",
+        type=float,
+        default=None,
+        help="energy exponent of ohern/overlap, > 1 (default: the law's, 2 = harmonic; hertz is 2.5 by definition)",
+    )
+    j.add_argument("--seed", type=int, default=0, help="seed (>= 0) of the radii and start positions (default: 0)")
+    j.add_argument(
+        "--polydispersity",
+        default="uniform",
+        help="radii: 'uniform' (±20%% of the mean), 'bidisperse' (50:50, ratio 1:1.4) or a uniform "
+        "half-width in [0, 1) (default: uniform)",
+    )
     j.add_argument(
         "--box",
         default="isotropic",
         choices=["isotropic", "shear"],
-        help="cell relaxation: isotropic scale only (default) or full shape (shear-stabilised)",
+        help="cell relaxation: isotropic scale only, or full shape (shear-stabilised) (default: isotropic)",
     )
+    j.add_argument("--force", action="store_true", help="overwrite an existing output file (default: refuse)")
+    j.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS, help="no progress output")
     j.set_defaults(func=_cmd_jam)
     v = sub.add_parser("validate", help="regenerate the validation report (claims table, figures)")
     m = v.add_mutually_exclusive_group()

@@ -484,7 +484,7 @@ SCENE_CASES = [
     ("alpha <= 1", ("n = 32", 'n = 32\nlaw = "ohern"\nalpha = 0.5'), "packings.alpha", "> 1"),
     ("NaN alpha", ("n = 32", 'n = 32\nlaw = "ohern"\nalpha = nan'), "packings.alpha", "finite"),
     ("zero realisations", ("n = 32", "n = 32\nrealisations = 0"), "packings.realisations", ">= 1"),
-    ("tiny n", ("n = 32", "n = 3"), "packings.n", ">= 16"),
+    ("tiny n", ("n = 32", "n = 3"), "packings.n", ">= 20"),
     ("n a float", ("n = 32", "n = 32.5"), "packings.n", "integer"),
     ("NaN gamma", ('type = "point_force"', 'type = "simple_shear"\ngamma = nan'), "loads[0].gamma", "finite"),
     ("inf dR", ('type = "point_force"', 'type = "inflation"\ndR = inf'), "loads[0].dR", "finite"),

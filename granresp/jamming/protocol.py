@@ -61,6 +61,17 @@ __all__ = [
 #: cell (shape fixed), "shear" = the whole shape (shear-stabilised)
 BOX_MODES = ("isotropic", "shear")
 
+#: the fewest particles :func:`jam` accepts (the CLI and the scenes use it too). The random start
+#: must give every contact a unique periodic image: cell side L > 2 R_max / 0.499 with
+#: L^2 = pi sum R^2 / phi0, i.e. R_max^2 / sum R^2 < 0.499^2 pi / (4 phi0) = 0.217 at phi0 = 0.9.
+#: For the default radii (uniform ±20%) the worst draw (one radius at 1.2 x, the others at 0.8 x)
+#: meets it from N = 10 (bidisperse: N >= 7), and a fixed-shape cell then jams at every law. A
+#: shear-stabilised cell (box="shear") at high pressure can shear below the neighbour search's
+#: limit (cell height > 2 x cutoff) when N is small: measured at p = 0.1 over 12 seeds, 3 laws and
+#: both radius kinds, 20 of 60 failed at N = 10, 1 of 72 at N = 16, none of 240 at N = 20. Wider
+#: radius distributions or a denser start can need more (:func:`jam_series` then says so).
+MIN_N = 20
+
 #: acceptance: relative pressure error, and max net force / mean contact force; the
 #: latter is raised to ``FLOOR_FACTOR x Packing.balance_floor`` where float64 cannot do
 #: better (small overlaps in large cells)
@@ -333,7 +344,7 @@ def _check_args(n, pressures, *, law, alpha, epsilon, seed, polydispersity, box,
 
     Returns ``(n, pressures as a float array, the law object)``.
     """
-    checks.integer("argument 'n' (number of particles)", n, 2)
+    checks.integer("argument 'n' (number of particles)", n, MIN_N)
     try:
         p = np.asarray(pressures, dtype=float).ravel()
     except (TypeError, ValueError):
@@ -377,8 +388,8 @@ def jam_series(
     Parameters
     ----------
     n : int
-        Number of particles (>= 2; the cell must be wider than 4 radii, which
-        in practice takes n >= ~8).
+        Number of particles, >= :data:`MIN_N` (20: the fewest at which every law and both
+        cell modes jam the default radii; wider radius distributions can need more).
     pressures : sequence of float
         Target reduced pressures (any order; they are visited from the highest
         down, and returned in the order given).

@@ -105,6 +105,11 @@ TARGETS = {
     "G_fit": (0.05, 0.02, 0.01),
 }
 WORKERS = (8, 32)  # the recipes' Dask workers (wall = CPU / k)
+#: a recipe beyond these is not a cost but an extrapolation without support: more realisations per
+#: pressure than anyone runs, or far beyond the measured ones, or a half-width that barely falls with R
+REACH_REALISATIONS = 10_000
+REACH_FACTOR = 100  # x the most realisations measured at that N
+REACH_EXPONENT = -0.1  # fitted R exponent above it: the noise decay is not resolved (central limit: -1/2)
 OBS_WORDS = {
     "K_exp": "K exponent a (K ~ p^a)",
     "G_exp": "G exponent b (G ~ p^b)",
@@ -152,7 +157,12 @@ def _recipes_section(stats, M) -> list:
             "R at that N only, and says nothing of other N or pressures.",
             "",
         ]
-    best = _answer(rec, "K_exp", 0.01)
+    laws = {o: joint_law(hws, o) for o in {r.observable for r in rec}}
+    measured = {}
+    for h in hws:
+        measured[h.observable, h.n] = max(measured.get((h.observable, h.n), 0), int(np.max(h.realisations)))
+    beyond = {id(r): _beyond_reach(r, laws[r.observable], measured.get((r.observable, r.n), 0)) for r in rec}
+    best = _answer([r for r in rec if not beyond[id(r)]], "K_exp", 0.01)
     if best is not None:
         L += [
             f"**How long for ±0.01 on the K exponent at p ≥ {pmin:.0e}?** {best.cpu_seconds:.3g} CPU seconds on this "
@@ -161,19 +171,23 @@ def _recipes_section(stats, M) -> list:
             + f"); {best.cpu_seconds / WORKERS[0]:.3g} s wall on {WORKERS[0]} workers. Law: {best.law}.",
             "",
         ]
+    elif _answer(rec, "K_exp", 0.01) is not None:
+        L += [f"**How long for ±0.01 on the K exponent at p ≥ {pmin:.0e}?** Beyond reach of the measured law.", ""]
     L += [
         "| observable | ± (95% half-width) | N | R | CPU [s] | "
         + " | ".join(f"wall on {k} workers [s]" for k in WORKERS)
         + " | finite-size bias at N | note |",
         "|---|---|---|---|---|" + "---|" * len(WORKERS) + "---|---|",
     ]
-    laws = {o: joint_law(hws, o) for o in {r.observable for r in rec}}
     for r in rec:
-        L.append(
-            f"| {OBS_WORDS[r.observable]} | {r.target:g} | {r.n} | {r.realisations} | {_f(r.cpu_seconds)} | "
-            + " | ".join(_f(r.cpu_seconds / k) for k in WORKERS)
-            + f" | {_f(r.bias, 2)} | {_note(r, laws)} |"
-        )
+        why = beyond[id(r)]
+        if why:  # no number: it would be the law carried far past its data
+            cost = "beyond reach | — | " + " | ".join("—" for _ in WORKERS)
+            note = why
+        else:
+            cost = f"{r.realisations} | {_f(r.cpu_seconds)} | " + " | ".join(_f(r.cpu_seconds / k) for k in WORKERS)
+            note = _note(r, laws)
+        L.append(f"| {OBS_WORDS[r.observable]} | {r.target:g} | {r.n} | {cost} | {_f(r.bias, 2)} | {note} |")
     norec = sorted({h.observable for h in hws if h.observable in TARGETS} - {r.observable for r in rec})
     if norec:
         L += [
@@ -189,6 +203,27 @@ def _recipes_section(stats, M) -> list:
         if w:
             L.append(f"- {OBS_WORDS[o]}: {w}")
     return L + [""]
+
+
+def _beyond_reach(r, law, measured) -> str:
+    """Why recipe ``r`` has no cost to print ("" if it has one): the law cannot be carried that far.
+
+    ``law``: the observable's :class:`granresp.validate.studies.JointLaw`; ``measured``: the most
+    realisations measured at the recipe's N (0: unknown).
+    """
+    b = law.exp_R
+    if not b < REACH_EXPONENT:
+        return (
+            f"beyond reach: the half-width barely falls with R (fitted R^{b:.2f}, central limit R^-0.5; "
+            f"R {law.R_range[0]:g}–{law.R_range[1]:g} measured): no extrapolation"
+        )
+    limit = min(REACH_REALISATIONS, REACH_FACTOR * measured) if measured > 0 else REACH_REALISATIONS
+    if r.realisations > limit:
+        return (
+            f"beyond reach: needs > {limit:g} realisations at the measured noise decay (half-width ∝ R^{b:.2f}; "
+            f"{measured or '?'} measured at this N)"
+        )
+    return ""
 
 
 def _note(r, laws) -> str:

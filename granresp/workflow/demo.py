@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core import checks
+from ..jamming.protocol import MIN_N
 from ..response.rings import loglog_slope
 from .runner import run_scene
 from .scene import SCENES, parse_scene
@@ -22,11 +24,15 @@ DEMO_SCENE = SCENES / "demo.toml"
 
 
 def demo_scene(out="granresp-demo", n=None, pressures=None, seeds=None):
-    """The demo scene with optional overrides (a validated :class:`granresp.workflow.scene.Scene`)."""
+    """The demo scene with optional overrides (a validated :class:`granresp.workflow.scene.Scene`).
+
+    A bad override is a ValueError naming the argument (``n``: ``granresp demo --n``), not the
+    built-in scene's key it would replace.
+    """
     data = tomllib.loads(DEMO_SCENE.read_text())
     data["scene"]["output"] = str(Path(out).resolve())
     if n is not None:
-        data["packings"]["n"] = int(n)
+        data["packings"]["n"] = checks.integer("argument 'n' (--n: particles per packing)", n, MIN_N)
     if pressures is not None:
         data["packings"]["pressures"] = [float(p) for p in pressures]
     if seeds is not None:

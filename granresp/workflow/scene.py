@@ -18,6 +18,7 @@ from pathlib import Path
 
 from ..core.checks import SOLVERS
 from ..core.packing import Packing
+from ..jamming.protocol import MIN_N
 from ..response.loads import LOADS, StrainLoad
 
 LAWS = ("hertz", "ohern", "overlap")
@@ -303,8 +304,8 @@ def parse_scene(data: dict, source="<scene>", root=".") -> Scene:
         for k in ("n", "pressures"):
             if pk[k] is None:
                 raise SceneError(src, f"packings.{k}", "is required unless packings.files is given")
-        if pk["n"] < 16:
-            raise SceneError(src, "packings.n", f"must be >= 16, got {pk['n']}")
+        if pk["n"] < MIN_N:
+            raise SceneError(src, "packings.n", f"must be >= {MIN_N} (granresp.jamming.protocol.MIN_N), got {pk['n']}")
         if any(p <= 0 for p in pk["pressures"]):
             raise SceneError(src, "packings.pressures", f"must all be > 0, got {pk['pressures']}")
         if pk["realisations"] < 1:

@@ -291,7 +291,9 @@ def test_jam_series_bad_arguments(kw, match):
 
 def test_tiny_n_jams():
     # the smallest cell with unique contact images: Delta z ~ 2/N is the finite-size limit
-    pk = granresp.jam(8, 1e-2, seed=0)
+    from granresp.jamming.protocol import MIN_N
+
+    pk = granresp.jam(MIN_N, 1e-2, seed=0)
     assert pk.relative_residual <= BALANCE_TOL and abs(pk.reduced_pressure / 1e-2 - 1) <= 1e-12
     assert pk.z >= 4.0 - 4.0 / pk.n_nonrattlers
 
