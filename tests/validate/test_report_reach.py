@@ -40,3 +40,55 @@ def test_realisations_far_past_the_measured_ones_get_no_number():
     k = {ln.split("|")[2].strip(): ln for ln in rows(text, "K exponent") if ln.split("|")[3].strip() == "256"}
     assert "beyond reach" in k["0.003"] and f"> {min(REACH_REALISATIONS, 100 * 8)}" in k["0.003"]
     assert "beyond reach" not in k["0.03"]  # R = 8 here: within reach
+
+
+def claim(key, value, ci, tolerance, passed):
+    from granresp.validate.statistics import Claim
+
+    return Claim(key, key, "paper", value, ci, tolerance, passed, "N = 500; 4 realisations each")
+
+
+def test_a_failure_whose_interval_reaches_the_accepted_values_is_not_settled():
+    from granresp.validate.report import claims_table, settled
+
+    cs = [
+        claim("a", 0.37, (0.36, 0.38), "|ours − 0.38| ≤ 0.06", True),
+        claim("wide", 0.08, (-0.14, 0.54), "|ours − 0.38| ≤ 0.06", False),  # reaches [0.32, 0.44]
+        claim("far", 0.82, (0.79, 0.84), "|ours − 1| ≤ 0.15", False),  # wholly below 0.85
+        claim("neg", -0.19, (-0.26, -0.15), "|ours − -0.333333| ≤ 0.1", False),  # reaches -0.233
+        claim("most", 0.61, (0.33, 0.67), "≤ 0.5", False),
+        claim("least", 0.7, (0.6, 0.8), "≥ 0.85", False),
+        claim("ci", 1.2, (0.9, 1.6), "lower CI bound > 1", False),
+        claim("ci_out", 0.6, (0.5, 0.9), "lower CI bound > 1", False),
+        claim("nan", np.nan, (np.nan, np.nan), "≤ 0.5", False),  # no interval: a failure stays a failure
+    ]
+    got = {c.key: settled(c) for c in cs}
+    assert got == {
+        "a": True,
+        "wide": False,
+        "far": True,
+        "neg": False,
+        "most": False,
+        "least": True,
+        "ci": False,
+        "ci_out": True,
+        "nan": True,
+    }
+    table = claims_table(cs)[2:]
+    assert [("not settled at this size" in r, "**FAIL**" in r) for r in table] == [
+        (not got[c.key], not c.passed and got[c.key]) for c in cs
+    ]
+
+
+def test_the_report_opens_with_the_rows_its_sizes_cannot_settle():
+    from granresp.validate.report import _settled_paragraph
+
+    cs = [
+        claim("a", 0.37, (0.36, 0.38), "|ours − 0.38| ≤ 0.06", True),
+        claim("wide", 0.08, (-0.14, 0.54), "|ours − 0.38| ≤ 0.06", False),
+        claim("far", 0.82, (0.79, 0.84), "|ours − 1| ≤ 0.15", False),
+    ]
+    text = " ".join(_settled_paragraph(cs, MODES["quick"]))
+    assert text.startswith("**Row 2 is not settled at this mode's sizes**")
+    assert f"N = {MODES['quick'].n_global} global" in text and "(row 3)" in text
+    assert _settled_paragraph(cs[:1] + cs[2:], MODES["quick"]) == []
