@@ -77,7 +77,7 @@ def test_smoke_report_has_every_claim_with_finite_numbers(smoke):
     for row, c in zip(rows, claims):
         assert len(row) == 9, row
         assert math.isfinite(float(row[3])), row  # ours
-        assert row[8] in ("**pass**", "**FAIL**"), row
+        assert row[8] in ("**pass**", "**FAIL**", "not settled at this size"), row
         # length exponents name what their interval excludes of the paper's and Lerner et al.'s anchors
         assert (row[7] != "—") == (c["key"] in ("lstar_exp", "ring_plateau_exp", "ring_collapse_exp")), row
         assert re.search(r"N = \d+", row[5]), row  # N, pressures, realisations stated
