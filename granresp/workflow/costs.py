@@ -29,13 +29,27 @@ packing handed to the first free worker in plan order, then the per-pressure
 tasks the same way, then the figures in the main process
 (:func:`schedule`). Peak memory is per worker process: the baseline of an
 imported granresp with its kernels plus the largest stage it runs.
+
+The wall time a user waits for ``granresp run`` adds the start of its process
+(:func:`wall`): the interpreter and ``import granresp`` (numpy, scipy, numba,
+the package; ``process.cpu`` of ``costs.json``, :func:`measure_process`), a
+few seconds that no stage law sees. Where numba's cache holds no compiled
+kernels of granresp yet (:func:`kernel_cache`), the first run also compiles
+them once (``process.compile_cpu``, :func:`measure_compile`): stated apart,
+since every later run loads them from the cache.
 """
 
 from __future__ import annotations
 
 import functools
 import heapq
+import importlib
 import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -222,6 +236,9 @@ class Estimate:
     factor: float = 1.0  #: calibration (this machine / reference)
     startup_cpu: float = 0.0  #: CPU s per process: loading the compiled kernels, first figure
     baseline_mem: float = 0.0  #: bytes of a worker process with granresp imported
+    process_cpu: float = 0.0  #: CPU s of starting the command's process: interpreter and ``import granresp``
+    compile_cpu: float = 0.0  #: CPU s of compiling the kernels numba's cache lacks (once; 0 when all are cached)
+    kernels: tuple = (0, 0)  #: (kernels in numba's cache, kernels) of granresp's compiled modules
 
     @property
     def cpu(self) -> float:
@@ -278,10 +295,17 @@ def estimate(P, cache=None, laws: dict | None = None, factor: float | None = Non
     """
     laws = laws or cost_laws()
     factor = calibration() if factor is None else float(factor)
+    proc = laws.get("process", {})
+    cached, total = kernel_cache(_plan_kernels(P))
+    # compile_cpu was measured for the demo's kernels (the core ones): scaled per kernel missing
+    per_kernel = proc.get("compile_cpu", 0.0) / max(kernel_cache(KERNEL_MODULES[:1])[1], 1)
     E = Estimate(
         factor=factor,
         startup_cpu=laws["startup"]["cpu"] * factor,
         baseline_mem=laws["startup"]["baseline_mem"],
+        process_cpu=proc.get("cpu", 0.0) * factor,
+        compile_cpu=(total - cached) * per_kernel * factor,
+        kernels=(cached, total),
     )
     done = set()
     skip = _skipped(P, cache)
@@ -351,3 +375,71 @@ def schedule(P, E: Estimate, workers: int) -> float:
             scene += c
     start = E.startup_cpu
     return start + _list_schedule(list(per_unit.values()), k) + _list_schedule(groups, k) + scene
+
+
+def wall(P, E: Estimate, workers: int) -> float:
+    """Estimated wall seconds a user waits for ``granresp run --workers k``: :func:`schedule` plus
+    the start of the process (``E.process_cpu``); without a cold cache's one-off compilation."""
+    return E.process_cpu + schedule(P, E, workers)
+
+
+# ---------------------------------------------------------------- process start and compilation
+#: granresp's modules of numba kernels (``@njit(cache=True)``): every plan's, and the coarse-graining's
+KERNEL_MODULES = ("granresp.core.compiled", "granresp.coarse.compiled")
+
+
+def _plan_kernels(P) -> tuple:
+    """The kernel modules plan ``P`` runs: the core ones always, coarse-graining's for its stages."""
+    return KERNEL_MODULES if set(P.kinds()) & {"coarse", "fe_fit"} else KERNEL_MODULES[:1]
+
+
+def kernel_cache(modules=KERNEL_MODULES) -> tuple:
+    """``(cached, total)``: the numba kernels of ``modules``, and those with a cache entry for their current source.
+
+    numba keeps a kernel's compiled code in an index file (``*.nbi``) beside its module (in
+    ``__pycache__``, or under ``NUMBA_CACHE_DIR``), stamped with the source file's time and size;
+    an entry for another source counts as missing. ``(0, 0)`` when numba's cache cannot be read.
+    """
+    try:
+        from numba.core.dispatcher import Dispatcher
+
+        kernels = [
+            v
+            for m in modules
+            for v in vars(importlib.import_module(m)).values()
+            if isinstance(v, Dispatcher) and hasattr(v._cache, "_cache_file")
+        ]
+        return sum(bool(k._cache._cache_file._load_index()) for k in kernels), len(kernels)
+    except Exception:  # noqa: BLE001 - numba internals; an unknown cache state is stated, not raised
+        return 0, 0
+
+
+def _child_cpu(cmd, env=None) -> float:
+    """CPU seconds (user + system) of a child process running ``cmd`` to its end."""
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+
+
+def measure_process(repeats: int = 5) -> float:
+    """CPU seconds of a fresh process importing the command line (``import granresp.cli``), best of ``repeats``."""
+    return min(_child_cpu([sys.executable, "-c", "import granresp.cli"]) for _ in range(repeats))
+
+
+def measure_compile(n: int = 32) -> float:
+    """CPU seconds numba spends compiling the kernels of a first ``granresp demo --n n`` (children of this process).
+
+    The same demo into fresh folders, once with an empty ``NUMBA_CACHE_DIR`` (every kernel it uses
+    compiled) and once with the current cache (second of two runs, all loaded): the difference.
+    """
+    with tempfile.TemporaryDirectory() as d:
+
+        def demo(tag, **env):
+            cmd = [sys.executable, "-m", "granresp", "-q", "demo", "--n", str(n), "--out", f"{d}/{tag}"]
+            return _child_cpu(cmd, env={**os.environ, **env})
+
+        demo("prime")  # the current cache gets every kernel the demo uses
+        warm = demo("warm")
+        cold = demo("cold", NUMBA_CACHE_DIR=f"{d}/numba")
+    return max(cold - warm, 0.0)

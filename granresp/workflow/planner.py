@@ -273,6 +273,19 @@ def _mb(b: float) -> str:
     return f"{b / 1e6:.0f} MB" if b >= 1e6 else f"{b / 1e6:.1f} MB"
 
 
+def _compile_line(E) -> str:
+    """numba's cache of granresp's kernels: warm, or what a first run adds once to compile them."""
+    cached, total = E.kernels
+    if not total:
+        return "  numba cache: unknown state; a first run on this machine also compiles the kernels (once)"
+    if cached == total:
+        return f"  numba cache: all {total} compiled kernels cached (nothing to compile)"
+    return (
+        f"  numba cache: {total - cached} of {total} kernels not compiled yet: a run using them compiles them once, "
+        f"~{E.compile_cpu:.0f} CPU s more (not in the figures above; later runs load them from the cache)"
+    )
+
+
 def describe(P: Plan, cache=None, workers: int | None = None) -> str:
     """Human-readable plan: the stages that would run, why, and what they are estimated to cost.
 
@@ -281,13 +294,13 @@ def describe(P: Plan, cache=None, workers: int | None = None) -> str:
     """
     import os
 
-    from .costs import estimate, schedule
+    from .costs import estimate, wall
 
     E = estimate(P, cache)
     workers = workers or os.cpu_count() or 1
     sc = P.scene
     lines = [
-        f"scene {sc.scene['name']!r} ({sc.source}) -> {sc.output}",
+        f"scene {sc.scene['name']!r} ({sc.source}) -> {sc.output.resolve()}",
         f"{len(P.units)} packing(s): " + ", ".join(u.label for u in P.units[:6]) + (" ..." if len(P.units) > 6 else ""),
     ]
     done = total = 0
@@ -321,9 +334,11 @@ def describe(P: Plan, cache=None, workers: int | None = None) -> str:
         f"estimated on this machine (calibration: {ref:.2f} x the reference machine's CPU time; cost laws of "
         "granresp/workflow/costs.json):",
         f"  CPU {E.cpu + E.startup_cpu:.1f} s in the stages still to run (with {E.startup_cpu:.1f} s per process for "
-        "loading the compiled kernels; a first run on a machine also compiles them)",
-        f"  wall {schedule(P, E, 1):.1f} s with 1 worker, {schedule(P, E, workers):.1f} s with {workers} workers "
-        "(idle machine: packings in plan order on the first free worker, then the pressure groups, then figures)",
+        f"loading the compiled kernels), and {E.process_cpu:.1f} s starting the process (Python and import granresp)",
+        f"  wall {wall(P, E, 1):.1f} s with 1 worker, {wall(P, E, workers):.1f} s with {workers} workers, from the "
+        f"command to its end (idle machine: {E.process_cpu:.1f} s process start, then packings in plan order on the "
+        "first free worker, the pressure groups, the figures)",
+        _compile_line(E),
         f"  peak memory {_mb(E.peak_mem())} per worker process ({_mb(E.baseline_mem)} of it the imported "
         f"package), {_mb(workers * E.peak_mem())} for {workers} workers",
     ]
