@@ -112,6 +112,79 @@ def _cmd_run(a):
     return 0
 
 
+#: measured wall and CPU seconds of whole validation runs (the cost model covers only their ensembles)
+MEASURED_VALIDATION = {
+    "quick": "374 s wall, 270 CPU s: `granresp validate --quick` on 2026-12-23 into an empty folder, 2 cores shared "
+    "(load average 0.4 at the start, 4.5 at the end), numba cache cold",
+    "smoke": "21–41 s wall over 25 seed sets (validation/benchmarks/RESULTS.md, section 'validation_smoke')",
+    "full": "4740 s wall in four resumed sittings on 2026-12-13 (validation/benchmarks/RESULTS.md, "
+    "'Validation modes: wall time')",
+}
+
+
+def _validation_scenes(M, out):
+    """The ensemble scenes ``run_validation`` runs in mode ``M`` into ``out``, in its order (mirrors its loops;
+    the controls on files, the accuracy and statistics studies and the figures are not scenes planned here)."""
+    from .validate.runner import harmonic_scene, hertz_scene
+
+    runs = Path(out) / "runs"
+    cache = runs / "cache"
+    for p in M.pressures:
+        if M.n_local != M.n_global:
+            for part, n in (("global", M.n_global), ("local", M.n_local)):
+                fo = runs / f"hertz_{part}_N{n}" / f"p{p:.0e}"
+                yield hertz_scene(fo, n, p, M.realisations, M.n_bootstrap, part, M.n_ratio, cache=cache)
+        else:
+            fo = runs / f"hertz_N{M.n_global}" / f"p{p:.0e}"
+            yield hertz_scene(fo, M.n_global, p, M.realisations, M.n_bootstrap, "both", M.n_ratio, cache=cache)
+    for n in M.size_series:
+        for p in (q for q in M.pressures if q >= 1e-5):
+            fo = runs / f"hertz_size_N{n}" / f"p{p:.0e}"
+            yield hertz_scene(fo, n, p, M.size_realisations, M.n_bootstrap, "global", M.n_ratio, cache=cache)
+    for p in M.harmonic_pressures:
+        fo = runs / f"harmonic_N{M.harmonic_n}" / f"p{p:.0e}"
+        yield harmonic_scene(fo, M.harmonic_n, p, M.harmonic_realisations, cache=cache)
+
+
+def validation_estimate(mode, out, workers=None) -> str:
+    """What ``granresp validate --MODE --out OUT`` is estimated to cost, in words, without running it.
+
+    The cost model (:mod:`granresp.workflow.costs`) over the mode's ensemble scenes, the stages already
+    cached in ``OUT`` at 0 s and the ladders shared between pressures; the rest of the run (controls on
+    files, accuracy and statistics studies, figures) is not in the model: the measured time of a whole
+    run of the mode (:data:`MEASURED_VALIDATION`) is stated beside it.
+    """
+    import os
+
+    from .validate.runner import MODES
+    from .workflow.costs import estimate, schedule
+
+    M = MODES[mode]
+    workers = workers or M.workers or os.cpu_count() or 1
+    cache_dir = Path(out) / "runs" / "cache"
+    cache = Cache(cache_dir) if cache_dir.exists() else None
+    done, cpu, wall_s, n, E = set(), 0.0, 0.0, 0, None
+    for sc in _validation_scenes(M, out):
+        P = plan(sc)
+        E = estimate(P, cache, done=done)
+        cpu += E.cpu + E.startup_cpu
+        wall_s += schedule(P, E, workers)
+        n += len(P.units)
+    lines = [
+        f"granresp validate --{mode} --out {out}: estimate, nothing run",
+        f"  ensembles ({n} packings; cost model of granresp/workflow/costs.json, calibration {E.factor:.2f} x the "
+        f"reference machine, {'stages cached in ' + str(cache_dir) + ' at 0 s' if cache else 'nothing cached yet'}): "
+        f"CPU {cpu:.0f} s, wall {wall_s + E.process_cpu:.0f} s on {workers} workers (idle machine, "
+        f"with {E.process_cpu:.1f} s process start)",
+        "  not in the cost model: the controls on files, the accuracy and statistics studies, claims and figures",
+        f"  measured for a whole --{mode} run: {MEASURED_VALIDATION.get(mode, 'no measurement recorded')}",
+    ]
+    cached, total = E.kernels
+    if total and cached < total:
+        lines.append(f"  numba: {total - cached} of {total} kernels not compiled yet: ~{E.compile_cpu:.0f} CPU s once")
+    return "\n".join(lines)
+
+
 def _cmd_validate(a):
 
     if a.mode == "scale":
@@ -123,6 +196,9 @@ def _cmd_validate(a):
         return 0
     if a.part is not None or a.cache is not None:
         raise SystemExit("granresp validate: --part and --cache apply to --scale only")
+    if a.plan:
+        print(validation_estimate(a.mode, a.out, a.workers))
+        return 0
     report = run_validation(mode=a.mode, out=a.out, scheduler=a.scheduler, quiet=a.quiet, workers=a.workers)
     print(report.resolve())
     return 0
@@ -278,7 +354,8 @@ def main(argv=None) -> int:
         dest="mode",
         action="store_const",
         const="quick",
-        help="N = 500, 5 pressures, 4 realisations (default)",
+        help="N = 500, 5 pressures, 4 realisations (default); measured ~6 min wall on 2 shared cores "
+        "(374 s, 270 CPU s, numba cache cold; --plan estimates it for this machine and folder)",
     )
     m.add_argument(
         "--full",
@@ -308,7 +385,17 @@ def main(argv=None) -> int:
         default=None,
         help="--scale only: the stage cache (default $XDG_CACHE_HOME/granresp/validate-scale/cache)",
     )
-    v.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    v.add_argument(
+        "--plan",
+        action="store_true",
+        help="print the estimated CPU and wall time (cost model + measured runs), run nothing (not with --scale)",
+    )
+    v.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=None,
+        help="local worker processes (default: the mode's, else all cores)",
+    )
     v.add_argument("--out", default="granresp-validation", help="report folder (default: ./granresp-validation)")
     v.add_argument("--scheduler", default=None, help="Dask scheduler address (needs granresp[distributed])")
     v.set_defaults(func=_cmd_validate)

@@ -280,7 +280,7 @@ def _rungs_passed(st):
     return [(base, q) for q in ladder(st.params["pressure"])]
 
 
-def estimate(P, cache=None, laws: dict | None = None, factor: float | None = None) -> Estimate:
+def estimate(P, cache=None, laws: dict | None = None, factor: float | None = None, done: set | None = None) -> Estimate:
     """Estimated CPU time and peak memory of each stage of plan ``P`` on this machine.
 
     Parameters
@@ -292,6 +292,9 @@ def estimate(P, cache=None, laws: dict | None = None, factor: float | None = Non
         Cost laws (default: the package's ``costs.json``).
     factor : float, optional
         Calibration factor (default: :func:`calibration`, measured once per process).
+    done : set, optional
+        Ladder rungs made by plans estimated before this one that share its cache (updated): a
+        sequence of scenes, one per pressure of the same seeds, jams each ladder once.
     """
     laws = laws or cost_laws()
     factor = calibration() if factor is None else float(factor)
@@ -307,7 +310,7 @@ def estimate(P, cache=None, laws: dict | None = None, factor: float | None = Non
         compile_cpu=(total - cached) * per_kernel * factor,
         kernels=(cached, total),
     )
-    done = set()
+    done = set() if done is None else done
     skip = _skipped(P, cache)
     for st in P.stages.values():
         cached = st.name in skip
