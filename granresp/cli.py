@@ -304,7 +304,11 @@ def main(argv=None) -> int:
         "--out", default=None, help="output folder (default: the scene's scene.output, from the current folder)"
     )
     r.add_argument("--workers", type=_positive_int, default=None, help="local worker processes (default: cores)")
-    r.add_argument("--scheduler", default=None, help="Dask scheduler address (needs granresp[distributed])")
+    r.add_argument(
+        "--scheduler",
+        default=None,
+        help="Dask scheduler address (needs granresp[distributed]; default: local processes)",
+    )
     r.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS, help="no progress output")
     r.set_defaults(func=_cmd_run)
     pl = sub.add_parser("plan", help="print the stages a scene would run and why, without running them")
@@ -378,7 +382,7 @@ def main(argv=None) -> int:
         action="append",
         default=None,
         help=f"--scale only: compute these parts ({', '.join(SCALE_PARTS)}; repeat or comma-separate); "
-        "the others are rendered from the cache as far as it holds them",
+        "the others are rendered from the cache as far as it holds them (default: every part)",
     )
     v.add_argument(
         "--cache",
@@ -397,7 +401,11 @@ def main(argv=None) -> int:
         help="local worker processes (default: the mode's, else all cores)",
     )
     v.add_argument("--out", default="granresp-validation", help="report folder (default: ./granresp-validation)")
-    v.add_argument("--scheduler", default=None, help="Dask scheduler address (needs granresp[distributed])")
+    v.add_argument(
+        "--scheduler",
+        default=None,
+        help="Dask scheduler address (needs granresp[distributed]; default: local processes)",
+    )
     v.set_defaults(func=_cmd_validate)
     c = sub.add_parser("cache", help="inspect and clean a result cache: ls | verify | prune | du")
     cs = c.add_subparsers(dest="action", required=True)
