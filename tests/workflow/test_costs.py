@@ -142,3 +142,41 @@ def test_predicted_cpu_of_the_example_scenes_within_a_factor_2(tmp_path):
     # peak memory of the process: the baseline of the package plus its largest stage
     peak = max(v["peak"] for k, v in got.items() if k in names)
     assert 0.5 <= peak / got["maxrss"] <= 2.0, (peak, got["maxrss"])
+
+
+def _small_plan(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(
+        f'[scene]\noutput = "{tmp_path / "o"}"\n[packings]\nn = 32\npressures = [1e-1]\n[observables]\nmoduli = true\n'
+    )
+    return plan(load_scene(f))
+
+
+def test_the_wall_a_user_waits_includes_the_process_start(tmp_path, capsys):
+    # the stage laws see nothing of the interpreter and `import granresp` (seconds): costs.json's process term
+    P = _small_plan(tmp_path)
+    laws = costs.cost_laws()
+    assert laws["process"]["cpu"] > 0 and laws["process"]["compile_cpu"] > 0
+    E = costs.estimate(P, factor=2.0)
+    assert E.process_cpu == pytest.approx(2.0 * laws["process"]["cpu"])
+    assert costs.wall(P, E, 2) == pytest.approx(E.process_cpu + costs.schedule(P, E, 2))
+    assert main(["plan", str(tmp_path / "s.toml"), "--workers", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "starting the process" in out and "numba cache" in out and "from the command to its end" in out
+
+
+def test_a_cold_numba_cache_is_detected_and_costs_a_compilation():
+    # an empty NUMBA_CACHE_DIR: no kernel of granresp has a cache entry there
+    probe = (
+        "from granresp.workflow import costs; import json; "
+        "print(json.dumps([costs.kernel_cache(costs.KERNEL_MODULES[:1]), costs.kernel_cache()]))"
+    )
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        env = {**os.environ, "NUMBA_CACHE_DIR": d, "PYTHONPATH": str(ROOT)}
+        r = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, check=True)
+    (core_cached, core_total), (cached, total) = json.loads(r.stdout)
+    assert core_total > 0 and total > core_total and core_cached == 0 and cached == 0
+    here = costs.kernel_cache()
+    assert here[1] == total and 0 <= here[0] <= total

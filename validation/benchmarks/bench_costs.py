@@ -235,6 +235,12 @@ def main(argv=None):
             "mem: bytes of peak RSS above the stage's start",
         },
         "startup": {"cpu": max(startup, 0.0), "baseline_mem": baseline},
+        # the command's own process and a cold numba cache (granresp.workflow.costs: wall, kernel_cache)
+        "process": {
+            "cpu": costs.measure_process(),
+            "compile_cpu": costs.measure_compile(),
+            "measured": f"{time.strftime('%Y-%m-%d')}: costs.measure_process(), costs.measure_compile()",
+        },
         "laws": laws,
     }
     print(f"calibration workload {cal:.3f} CPU s; {time.perf_counter() - t0:.0f} s in all")
