@@ -253,7 +253,7 @@ def _particles(text):
     try:
         v = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer number of particles, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"invalid int value: {text!r} (a number of particles >= {MIN_N})") from None
     if v < MIN_N:
         raise argparse.ArgumentTypeError(
             f"must be >= {MIN_N} particles (granresp.jamming.protocol.MIN_N: the fewest that jam at every "
