@@ -187,6 +187,8 @@ def validation_estimate(mode, out, workers=None) -> str:
 
 def _cmd_validate(a):
 
+    if a.plan and a.mode == "scale":
+        raise SystemExit("granresp validate: --plan estimates --quick and --full, not --scale")
     if a.mode == "scale":
         parts = None if a.part is None else [x for s in a.part for x in s.split(",") if x]
         section = run_scale(
