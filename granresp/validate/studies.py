@@ -517,7 +517,11 @@ def recipes(hws, targets, bias=()) -> list:
             )
         for t in tgts:
             for h in sorted(mine, key=lambda h: h.n):
-                R = max(2, int(np.ceil(law.realisations_for(t, h.n))))
+                try:
+                    need = law.realisations_for(t, h.n)
+                except OverflowError:  # a half-width that barely falls with R: more than a float holds
+                    need = 1e300  # the report prints no number for it (report._beyond_reach)
+                R = max(2, int(np.ceil(min(need, 1e300))))
                 out.append(
                     Recipe(
                         obs,

@@ -92,3 +92,10 @@ def test_the_report_opens_with_the_rows_its_sizes_cannot_settle():
     assert text.startswith("**Row 2 is not settled at this mode's sizes**")
     assert f"N = {MODES['quick'].n_global} global" in text and "(row 3)" in text
     assert _settled_paragraph(cs[:1] + cs[2:], MODES["quick"]) == []
+
+
+def test_a_nearly_flat_law_does_not_overflow_the_recipes():
+    # R^-0.002: the realisations for ±0.003 from 0.05 overflow a float (1e600); still no number, no crash
+    text = section([hw("K_exp", n, -0.002) for n in (256, 512)])
+    k = rows(text, "K exponent")
+    assert k and all("beyond reach" in ln for ln in k)
