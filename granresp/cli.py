@@ -6,11 +6,14 @@ import argparse
 import dataclasses
 import json
 import logging
+import re
 import sys
+from pathlib import Path
 
+from . import __version__
 from .core.errors import GranrespError
 from .core.packing import Packing
-from .jamming.protocol import jam
+from .jamming.protocol import MIN_N, jam
 from .validate.accuracy import STUDIES, study_fingerprint
 from .validate.runner import run_validation
 from .validate.scale import PARTS as SCALE_PARTS
@@ -30,8 +33,35 @@ def _cmd_demo(a):
     return 0
 
 
+#: the packing formats ``jam`` writes (:meth:`granresp.Packing.save`)
+PACKING_SUFFIXES = (".npz",)
+
+
+def _check_output(path, force=False) -> Path:
+    """The output file of ``jam``, refused before any work if it cannot be written as asked.
+
+    Raises ``ValueError`` (exit code 2) for a suffix :meth:`Packing.save` does not write (it would
+    append ``.npz``), a folder that does not exist (it would be created), a folder as the file, or
+    an existing file without ``--force`` (nothing overwrites a file the program did not create).
+    """
+    out = Path(path)
+    if out.suffix not in PACKING_SUFFIXES:
+        raise ValueError(
+            f"output {str(path)!r}: granresp writes packings as {' or '.join(PACKING_SUFFIXES)}; "
+            f"give a file name ending in {PACKING_SUFFIXES[0]}"
+        )
+    if not out.parent.is_dir():
+        raise ValueError(f"output {str(path)!r}: the folder {str(out.parent)!r} does not exist (create it first)")
+    if out.is_dir():
+        raise ValueError(f"output {str(path)!r} is a folder")
+    if out.exists() and not force:
+        raise ValueError(f"output {str(path)!r} exists (--force overwrites it)")
+    return out
+
+
 def _cmd_jam(a):
 
+    out = _check_output(a.output, a.force)
     pk = jam(
         a.n,
         a.pressure,
@@ -42,9 +72,10 @@ def _cmd_jam(a):
         box=a.box,
         progress=not a.quiet,
     )
-    pk.save(a.output)
+    pk.save(out)
     if not a.quiet:
         print(json.dumps(pk.summary(), indent=1))
+        print(f"wrote {out}", file=sys.stderr)  # stderr: stdout stays the JSON summary
     return 0
 
 
@@ -87,8 +118,83 @@ def _cmd_run(a):
     return 0
 
 
+#: measured wall and CPU seconds of whole validation runs (the cost model covers only their ensembles)
+MEASURED_VALIDATION = {
+    "quick": "374 s wall, 270 CPU s: `granresp validate --quick` on 2026-12-23 into an empty folder, 2 cores shared "
+    "(load average 0.4 at the start, 4.5 at the end), numba cache cold",
+    "smoke": "21–41 s wall over 25 seed sets (validation/benchmarks/RESULTS.md, section `validation_smoke`)",
+    "full": "4740 s wall in four resumed sittings on 2026-12-13 (validation/benchmarks/RESULTS.md, "
+    "'Validation modes: wall time')",
+}
+
+
+def _validation_scenes(M, out):
+    """The ensemble scenes ``run_validation`` runs in mode ``M`` into ``out``, in its order (mirrors its loops;
+    the controls on files, the accuracy and statistics studies and the figures are not scenes planned here)."""
+    from .validate.runner import harmonic_scene, hertz_scene
+
+    runs = Path(out) / "runs"
+    cache = runs / "cache"
+    for p in M.pressures:
+        if M.n_local != M.n_global:
+            for part, n in (("global", M.n_global), ("local", M.n_local)):
+                fo = runs / f"hertz_{part}_N{n}" / f"p{p:.0e}"
+                yield hertz_scene(fo, n, p, M.realisations, M.n_bootstrap, part, M.n_ratio, cache=cache)
+        else:
+            fo = runs / f"hertz_N{M.n_global}" / f"p{p:.0e}"
+            yield hertz_scene(fo, M.n_global, p, M.realisations, M.n_bootstrap, "both", M.n_ratio, cache=cache)
+    for n in M.size_series:
+        for p in (q for q in M.pressures if q >= 1e-5):
+            fo = runs / f"hertz_size_N{n}" / f"p{p:.0e}"
+            yield hertz_scene(fo, n, p, M.size_realisations, M.n_bootstrap, "global", M.n_ratio, cache=cache)
+    for p in M.harmonic_pressures:
+        fo = runs / f"harmonic_N{M.harmonic_n}" / f"p{p:.0e}"
+        yield harmonic_scene(fo, M.harmonic_n, p, M.harmonic_realisations, cache=cache)
+
+
+def validation_estimate(mode, out, workers=None) -> str:
+    """What ``granresp validate --MODE --out OUT`` is estimated to cost, in words, without running it.
+
+    The cost model (:mod:`granresp.workflow.costs`) over the mode's ensemble scenes, the stages already
+    cached in ``OUT`` at 0 s and the ladders shared between pressures; the rest of the run (controls on
+    files, accuracy and statistics studies, figures) is not in the model: the measured time of a whole
+    run of the mode (:data:`MEASURED_VALIDATION`) is stated beside it.
+    """
+    import os
+
+    from .validate.runner import MODES
+    from .workflow.costs import estimate, schedule
+
+    M = MODES[mode]
+    workers = workers or M.workers or os.cpu_count() or 1
+    cache_dir = Path(out) / "runs" / "cache"
+    cache = Cache(cache_dir) if cache_dir.exists() else None
+    done, cpu, wall_s, n, E = set(), 0.0, 0.0, 0, None
+    for sc in _validation_scenes(M, out):
+        P = plan(sc)
+        E = estimate(P, cache, done=done)
+        cpu += E.cpu + E.startup_cpu
+        wall_s += schedule(P, E, workers)
+        n += len(P.units)
+    lines = [
+        f"granresp validate --{mode} --out {out}: estimate, nothing run",
+        f"  ensembles ({n} packings; cost model of granresp/workflow/costs.json, calibration {E.factor:.2f} x the "
+        f"reference machine, {'stages cached in ' + str(cache_dir) + ' at 0 s' if cache else 'nothing cached yet'}): "
+        f"CPU {cpu:.0f} s, wall {wall_s + E.process_cpu:.0f} s on {workers} workers (idle machine, "
+        f"with {E.process_cpu:.1f} s process start)",
+        "  not in the cost model: the controls on files, the accuracy and statistics studies, claims and figures",
+        f"  measured for a whole --{mode} run: {MEASURED_VALIDATION.get(mode, 'no measurement recorded')}",
+    ]
+    cached, total = E.kernels
+    if total and cached < total:
+        lines.append(f"  numba: {total - cached} of {total} kernels not compiled yet: ~{E.compile_cpu:.0f} CPU s once")
+    return "\n".join(lines)
+
+
 def _cmd_validate(a):
 
+    if a.plan and a.mode == "scale":
+        raise SystemExit("granresp validate: --plan estimates --quick and --full, not --scale")
     if a.mode == "scale":
         parts = None if a.part is None else [x for s in a.part for x in s.split(",") if x]
         section = run_scale(
@@ -98,6 +204,9 @@ def _cmd_validate(a):
         return 0
     if a.part is not None or a.cache is not None:
         raise SystemExit("granresp validate: --part and --cache apply to --scale only")
+    if a.plan:
+        print(validation_estimate(a.mode, a.out, a.workers))
+        return 0
     report = run_validation(mode=a.mode, out=a.out, scheduler=a.scheduler, quiet=a.quiet, workers=a.workers)
     print(report.resolve())
     return 0
@@ -147,43 +256,108 @@ def _positive_int(text):
     return v
 
 
+def _particles(text):
+    """argparse type: a number of particles, an integer >= MIN_N (the fewest ``jam`` accepts)."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid int value: {text!r} (a number of particles >= {MIN_N})") from None
+    if v < MIN_N:
+        raise argparse.ArgumentTypeError(
+            f"must be >= {MIN_N} particles (granresp.jamming.protocol.MIN_N: the fewest that jam at every "
+            f"law and cell mode), got {text!r}"
+        )
+    return v
+
+
+def _positive_float(text):
+    """argparse type: a finite number > 0."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}") from None
+    if not (v > 0 and v != float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return v
+
+
+#: argparse takes "-1e-3" for an option (its own pattern has no exponent): any number is a value
+_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|nan)$", re.IGNORECASE)
+
+
+def _numbers_are_values(parser):
+    """Let ``parser`` read negative numbers in any notation as values (they then fail the type check by name)."""
+    parser._negative_number_matcher = _NUMBER
+    return parser
+
+
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="granresp", description="Linear response of jammed granular packings.")
+    ap = _numbers_are_values(
+        argparse.ArgumentParser(prog="granresp", description="Linear response of jammed granular packings.")
+    )
+    ap.add_argument("--version", action="version", version=f"granresp {__version__}")
     ap.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     ap.add_argument("-v", "--verbose", action="count", default=0, help="logging (-v info, -vv debug)")
     sub = ap.add_subparsers(dest="cmd", required=True)
     d = sub.add_parser("demo", help="run the built-in demo and write a report")
     d.add_argument("--out", default="granresp-demo", help="output folder (default: ./granresp-demo)")
-    d.add_argument("--n", type=int, default=None, help="particles per packing (default 256)")
+    d.add_argument(
+        "--n", type=_particles, default=None, help=f"particles per packing, >= {MIN_N} (default: 256, the demo scene's)"
+    )
+    d.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS, help="no progress output")
     d.set_defaults(func=_cmd_demo)
     r = sub.add_parser("run", help="run a scene (TOML): only the stages its observables need, cached")
-    r.add_argument("scene")
-    r.add_argument("--out", default=None, help="output folder (default: the scene's scene.output)")
+    r.add_argument("scene", help="scene file (TOML; granresp/scenes/README.md)")
+    r.add_argument(
+        "--out", default=None, help="output folder (default: the scene's scene.output, from the current folder)"
+    )
     r.add_argument("--workers", type=_positive_int, default=None, help="local worker processes (default: cores)")
-    r.add_argument("--scheduler", default=None, help="Dask scheduler address (needs granresp[distributed])")
-    r.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS)
+    r.add_argument(
+        "--scheduler",
+        default=None,
+        help="Dask scheduler address (needs granresp[distributed]; default: local processes)",
+    )
+    r.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS, help="no progress output")
     r.set_defaults(func=_cmd_run)
     pl = sub.add_parser("plan", help="print the stages a scene would run and why, without running them")
-    pl.add_argument("scene")
-    pl.add_argument("--out", default=None)
+    pl.add_argument("scene", help="scene file (TOML)")
+    pl.add_argument(
+        "--out", default=None, help="output folder whose cache counts as done (default: the scene's scene.output)"
+    )
     pl.add_argument(
         "--workers", type=_positive_int, default=None, help="workers of the wall-time estimate (default: cores)"
     )
     pl.set_defaults(func=_cmd_plan)
-    j = sub.add_parser("jam", help="make a jammed packing and write it as .npz")
-    j.add_argument("n", type=int)
-    j.add_argument("pressure", type=float, help="reduced pressure (E* <R> for hertz, eps/<d>^2 for ohern and overlap)")
-    j.add_argument("output", help="packing file to write (.npz)")
-    j.add_argument("--law", default="hertz", choices=["hertz", "ohern", "overlap"])
-    j.add_argument("--alpha", type=float, default=None)
-    j.add_argument("--seed", type=int, default=0)
-    j.add_argument("--polydispersity", default="uniform")
+    j = _numbers_are_values(sub.add_parser("jam", help="make a jammed packing and write it as .npz"))
+    j.add_argument("n", type=_particles, help=f"number of particles, an integer >= {MIN_N}")
+    j.add_argument(
+        "pressure",
+        type=_positive_float,
+        help="target reduced pressure, > 0 (E* <R> for hertz, eps/<d>^2 for ohern, eps <d>^(alpha-2) for overlap)",
+    )
+    j.add_argument("output", help="packing file to write, ending in .npz (its folder must exist)")
+    j.add_argument("--law", default="hertz", choices=["hertz", "ohern", "overlap"], help="contact law (default: hertz)")
+    j.add_argument(
+        "--alpha",
+        type=float,
+        default=None,
+        help="energy exponent of ohern/overlap, > 1 (default: the law's, 2 = harmonic; hertz is 2.5 by definition)",
+    )
+    j.add_argument("--seed", type=int, default=0, help="seed (>= 0) of the radii and start positions (default: 0)")
+    j.add_argument(
+        "--polydispersity",
+        default="uniform",
+        help="radii: 'uniform' (±20%% of the mean), 'bidisperse' (50:50, ratio 1:1.4) or a uniform "
+        "half-width in [0, 1) (default: uniform)",
+    )
     j.add_argument(
         "--box",
         default="isotropic",
         choices=["isotropic", "shear"],
-        help="cell relaxation: isotropic scale only (default) or full shape (shear-stabilised)",
+        help="cell relaxation: isotropic scale only, or full shape (shear-stabilised) (default: isotropic)",
     )
+    j.add_argument("--force", action="store_true", help="overwrite an existing output file (default: refuse)")
+    j.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS, help="no progress output")
     j.set_defaults(func=_cmd_jam)
     v = sub.add_parser("validate", help="regenerate the validation report (claims table, figures)")
     m = v.add_mutually_exclusive_group()
@@ -192,7 +366,8 @@ def main(argv=None) -> int:
         dest="mode",
         action="store_const",
         const="quick",
-        help="N = 500, 5 pressures, 4 realisations (default)",
+        help="N = 500, 5 pressures, 4 realisations (default); measured ~6 min wall on 2 shared cores "
+        "(374 s, 270 CPU s, numba cache cold; --plan estimates it for this machine and folder)",
     )
     m.add_argument(
         "--full",
@@ -215,16 +390,30 @@ def main(argv=None) -> int:
         action="append",
         default=None,
         help=f"--scale only: compute these parts ({', '.join(SCALE_PARTS)}; repeat or comma-separate); "
-        "the others are rendered from the cache as far as it holds them",
+        "the others are rendered from the cache as far as it holds them (default: every part)",
     )
     v.add_argument(
         "--cache",
         default=None,
         help="--scale only: the stage cache (default $XDG_CACHE_HOME/granresp/validate-scale/cache)",
     )
-    v.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    v.add_argument(
+        "--plan",
+        action="store_true",
+        help="print the estimated CPU and wall time (cost model + measured runs), run nothing (not with --scale)",
+    )
+    v.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=None,
+        help="local worker processes (default: the mode's, else all cores)",
+    )
     v.add_argument("--out", default="granresp-validation", help="report folder (default: ./granresp-validation)")
-    v.add_argument("--scheduler", default=None, help="Dask scheduler address (needs granresp[distributed])")
+    v.add_argument(
+        "--scheduler",
+        default=None,
+        help="Dask scheduler address (needs granresp[distributed]; default: local processes)",
+    )
     v.set_defaults(func=_cmd_validate)
     c = sub.add_parser("cache", help="inspect and clean a result cache: ls | verify | prune | du")
     cs = c.add_subparsers(dest="action", required=True)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -39,8 +40,10 @@ def value_cell(c) -> str:
 
 
 def verdict_cell(c) -> str:
-    """A claim's pass column: pass, FAIL, or refused (no number to judge)."""
-    return "refused" if c.refusal else "**pass**" if c.passed else "**FAIL**"
+    """A claim's pass column: pass, FAIL, not settled at this size (:func:`settled`), or refused (no number)."""
+    if c.refusal:
+        return "refused"
+    return "**pass**" if c.passed else ("**FAIL**" if settled(c) else "not settled at this size")
 
 
 def write_claims(path, claims) -> None:
@@ -58,6 +61,64 @@ def scale_section(out) -> str:
     rewritten report keeps (:mod:`granresp.validate.scale`)."""
     f = Path(out) / "scale" / "SECTION.md"
     return f.read_text() if f.exists() else ""
+
+
+#: the tolerance forms of granresp.validate.claims, as (pattern, accepted range from its numbers)
+_NUM = r"(-?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?)"
+_TOLERANCES = (
+    (re.compile(rf"^\|ours − {_NUM}\| ≤ {_NUM}"), lambda ref, tol: (ref - tol, ref + tol)),
+    (re.compile(rf"^≤ {_NUM}"), lambda hi: (-np.inf, hi)),
+    (re.compile(rf"^≥ {_NUM}"), lambda lo: (lo, np.inf)),
+    (re.compile(rf"^lower CI bound > {_NUM}"), lambda lo: (lo, np.inf)),
+)
+
+
+def accepted_range(c):
+    """``(lo, hi)``: the values claim ``c``'s tolerance accepts (None for a form not read here)."""
+    for pat, rng in _TOLERANCES:
+        m = pat.match(c.tolerance)
+        if m:
+            return rng(*map(float, m.groups()))
+    return None
+
+
+def settled(c) -> bool:
+    """Whether claim ``c``'s verdict stands at the sizes it was measured at.
+
+    A pass is; a failure is when its 95% interval lies wholly outside the accepted values. A
+    failure whose interval reaches into them is not: more particles or realisations could turn
+    it. A failure without a finite interval or with a tolerance not read here counts as settled
+    (never hide a failure).
+    """
+    if c.passed:
+        return True
+    acc, (lo, hi) = accepted_range(c), c.ci
+    if acc is None or not (np.isfinite(lo) and np.isfinite(hi)):
+        return True
+    return not (lo <= acc[1] and hi >= acc[0])
+
+
+def _settled_paragraph(claims, M) -> list:
+    """The report's opening words on the rows its sizes cannot settle (none: nothing to say)."""
+    open_ = [k for k, c in enumerate(claims, 1) if not settled(c)]
+    if not open_:
+        return []
+    fails = [k for k, c in enumerate(claims, 1) if not c.passed and not c.refusal and settled(c)]
+    rows = ", ".join(map(str, open_))
+    sizes = f"N = {M.n_global} global, {M.n_local} local, {M.realisations} realisations per pressure"
+    tail = (
+        f" The other failures (row{'s' if len(fails) > 1 else ''} {', '.join(map(str, fails))}) have intervals "
+        "wholly outside the accepted values: at these sizes they are failures."
+        if fails
+        else ""
+    )
+    return [
+        f"**{'Rows' if len(open_) > 1 else 'Row'} {rows} {'are' if len(open_) > 1 else 'is'} not settled at this "
+        f"mode's sizes** ({sizes}): each misses its tolerance on the "
+        "point estimate, but its 95% interval reaches into the accepted values, so more particles or "
+        'realisations could turn it; the table marks them "not settled at this size", not FAIL.' + tail,
+        "",
+    ]
 
 
 def claims_table(claims) -> list:
@@ -117,6 +178,11 @@ TARGETS = {
     "G_fit": (0.05, 0.02, 0.01),
 }
 WORKERS = (8, 32)  # the recipes' Dask workers (wall = CPU / k)
+#: a recipe beyond these is not a cost but an extrapolation without support: more realisations per
+#: pressure than anyone runs, or far beyond the measured ones, or a half-width that barely falls with R
+REACH_REALISATIONS = 10_000
+REACH_FACTOR = 100  # x the most realisations measured at that N
+REACH_EXPONENT = -0.1  # fitted R exponent above it: the noise decay is not resolved (central limit: -1/2)
 OBS_WORDS = {
     "K_exp": "K exponent a (K ~ p^a)",
     "G_exp": "G exponent b (G ~ p^b)",
@@ -164,7 +230,12 @@ def _recipes_section(stats, M) -> list:
             "R at that N only, and says nothing of other N or pressures.",
             "",
         ]
-    best = _answer(rec, "K_exp", 0.01)
+    laws = {o: joint_law(hws, o) for o in {r.observable for r in rec}}
+    measured = {}
+    for h in hws:
+        measured[h.observable, h.n] = max(measured.get((h.observable, h.n), 0), int(np.max(h.realisations)))
+    beyond = {id(r): _beyond_reach(r, laws[r.observable], measured.get((r.observable, r.n), 0)) for r in rec}
+    best = _answer([r for r in rec if not beyond[id(r)]], "K_exp", 0.01)
     if best is not None:
         L += [
             f"**How long for ±0.01 on the K exponent at p ≥ {pmin:.0e}?** {best.cpu_seconds:.3g} CPU seconds on this "
@@ -173,19 +244,23 @@ def _recipes_section(stats, M) -> list:
             + f"); {best.cpu_seconds / WORKERS[0]:.3g} s wall on {WORKERS[0]} workers. Law: {best.law}.",
             "",
         ]
+    elif _answer(rec, "K_exp", 0.01) is not None:
+        L += [f"**How long for ±0.01 on the K exponent at p ≥ {pmin:.0e}?** Beyond reach of the measured law.", ""]
     L += [
         "| observable | ± (95% half-width) | N | R | CPU [s] | "
         + " | ".join(f"wall on {k} workers [s]" for k in WORKERS)
         + " | finite-size bias at N | note |",
         "|---|---|---|---|---|" + "---|" * len(WORKERS) + "---|---|",
     ]
-    laws = {o: joint_law(hws, o) for o in {r.observable for r in rec}}
     for r in rec:
-        L.append(
-            f"| {OBS_WORDS[r.observable]} | {r.target:g} | {r.n} | {r.realisations} | {_f(r.cpu_seconds)} | "
-            + " | ".join(_f(r.cpu_seconds / k) for k in WORKERS)
-            + f" | {_f(r.bias, 2)} | {_note(r, laws)} |"
-        )
+        why = beyond[id(r)]
+        if why:  # no number: it would be the law carried far past its data
+            cost = "beyond reach | — | " + " | ".join("—" for _ in WORKERS)
+            note = why
+        else:
+            cost = f"{r.realisations} | {_f(r.cpu_seconds)} | " + " | ".join(_f(r.cpu_seconds / k) for k in WORKERS)
+            note = _note(r, laws)
+        L.append(f"| {OBS_WORDS[r.observable]} | {r.target:g} | {r.n} | {cost} | {_f(r.bias, 2)} | {note} |")
     norec = sorted({h.observable for h in hws if h.observable in TARGETS} - {r.observable for r in rec})
     if norec:
         L += [
@@ -201,6 +276,27 @@ def _recipes_section(stats, M) -> list:
         if w:
             L.append(f"- {OBS_WORDS[o]}: {w}")
     return L + [""]
+
+
+def _beyond_reach(r, law, measured) -> str:
+    """Why recipe ``r`` has no cost to print ("" if it has one): the law cannot be carried that far.
+
+    ``law``: the observable's :class:`granresp.validate.studies.JointLaw`; ``measured``: the most
+    realisations measured at the recipe's N (0: unknown).
+    """
+    b = law.exp_R
+    if not b < REACH_EXPONENT:
+        return (
+            f"beyond reach: the half-width barely falls with R (fitted R^{b:.2f}, central limit R^-0.5; "
+            f"R {law.R_range[0]:g}–{law.R_range[1]:g} measured): no extrapolation"
+        )
+    limit = min(REACH_REALISATIONS, REACH_FACTOR * measured) if measured > 0 else REACH_REALISATIONS
+    if r.realisations > limit:
+        return (
+            f"beyond reach: needs > {limit:g} realisations at the measured noise decay (half-width ∝ R^{b:.2f}; "
+            f"{measured or '?'} measured at this N)"
+        )
+    return ""
 
 
 def _note(r, laws) -> str:
@@ -471,6 +567,7 @@ def write_report(out, data, claims, figs, prov) -> Path:
     L = [
         f"# granresp validation report ({M.name} mode)",
         "",
+        *_settled_paragraph(claims, M),
         f"Generated by `{cmd}` on {prov['date']} in {prov['seconds']:.0f} s "
         f"({len(prov['executed'])} stages executed this run; a rerun executes none); {prov['machine']}. "
         "Runs that built this folder (date, wall s, stages executed): "
@@ -486,7 +583,9 @@ def write_report(out, data, claims, figs, prov) -> Path:
         "spring constant `k`. Exponents are least-squares slopes of log ensemble means; intervals are 95% "
         "bootstrap percentiles over realisations (each pressure resampled independently).",
         "",
-        f"## Claims ({n_pass} of {len(claims)} pass)",
+        f"## Claims ({n_pass} of {len(claims)} pass"
+        + (f"; {n_open} not settled at this size" if (n_open := sum(not settled(c) for c in claims)) else "")
+        + ")",
         "",
     ]
     L += claims_table(claims)
