@@ -60,7 +60,7 @@ def test_a_failure_whose_interval_reaches_the_accepted_values_is_not_settled():
         claim("least", 0.7, (0.6, 0.8), "≥ 0.85", False),
         claim("ci", 1.2, (0.9, 1.6), "lower CI bound > 1", False),
         claim("ci_out", 0.6, (0.5, 0.9), "lower CI bound > 1", False),
-        claim("nan", np.nan, (np.nan, np.nan), "≤ 0.5", False),  # no interval: a failure stays a failure
+        claim("nan", 0.7, (np.nan, np.nan), "≤ 0.5", False),  # no interval: a failure stays a failure
     ]
     got = {c.key: settled(c) for c in cs}
     assert got == {
@@ -78,6 +78,11 @@ def test_a_failure_whose_interval_reaches_the_accepted_values_is_not_settled():
     assert [("not settled at this size" in r, "**FAIL**" in r) for r in table] == [
         (not got[c.key], not c.passed and got[c.key]) for c in cs
     ]
+    # a refused row (no number) is neither a failure nor unsettled: it says why it has no number
+    from granresp.validate.statistics import refused
+
+    row = claims_table([refused("r", "r", "paper", "≤ 0.5", "N = 500", "no_overlap")])[2]
+    assert "refused" in row and "FAIL" not in row and "not settled" not in row
 
 
 def test_the_report_opens_with_the_rows_its_sizes_cannot_settle():
