@@ -101,7 +101,16 @@ def _current_versions():
     return maintenance.current_versions({f"accuracy:{name}": study_fingerprint(name) for name in STUDIES})
 
 
+def _left_alone(cache) -> None:
+    for path in cache.foreign():
+        print(f"left alone {path}: not ours (the cache did not write it)")
+
+
 def _cmd_cache(a):
+    if a.action == "adopt":
+        cache, n = maintenance.adopt(a.cache)
+        print(f"{cache.root} is marked as a granresp cache ({n} valid entries)")
+        return 0
     cache = maintenance.open_cache(a.cache)
     if a.action == "ls":
         print(maintenance.summary(cache, _current_versions()))
@@ -118,12 +127,14 @@ def _cmd_cache(a):
         n, bad = maintenance.verify(cache)
         for path, why in bad:
             print(f"bad entry {path}: {why}")
+        _left_alone(cache)
         print(f"{n - len(bad)} of {n} entries valid in {cache.root}")
         return 1 if bad else 0
     older = maintenance.parse_date(a.older_than) if a.older_than else None
     gone = maintenance.prune(cache, _current_versions(), older_than=older, dry_run=a.dry_run)
     for path, why in gone:
         print(f"{'would remove' if a.dry_run else 'removed'} {path}: {why}")
+    _left_alone(cache)
     freed = sum(p.stat().st_size for p, _ in gone if p.exists()) if a.dry_run else None
     tail = f" ({maintenance.human_size(freed)})" if freed is not None else ""
     print(f"{len(gone)} file(s) {'to remove' if a.dry_run else 'removed'}{tail} from {cache.root}")
@@ -220,13 +231,14 @@ def main(argv=None) -> int:
     v.add_argument("--out", default="granresp-validation", help="report folder (default: ./granresp-validation)")
     v.add_argument("--scheduler", default=None, help="Dask scheduler address (needs granresp[distributed])")
     v.set_defaults(func=_cmd_validate)
-    c = sub.add_parser("cache", help="inspect and clean a result cache: ls | verify | prune | du")
+    c = sub.add_parser("cache", help="inspect and clean a result cache: ls | verify | prune | du | adopt")
     cs = c.add_subparsers(dest="action", required=True)
     for name, what in (
         ("ls", "entries per stage kind: count, size, code versions, age"),
         ("verify", "read every entry and check its format and checksum (exit code 1 on a bad one)"),
-        ("prune", "remove the entries no current code can use (and files that are not entries)"),
+        ("prune", "remove the entries no current code can use (files the cache did not write stay)"),
         ("du", "size per stage kind"),
+        ("adopt", "mark a cache made before caches were tagged (only if every file in it is a valid entry)"),
     ):
         q = cs.add_parser(name, help=what)
         q.add_argument("cache", help="the cache folder (a scene's scene.cache, default OUTPUT/cache)")

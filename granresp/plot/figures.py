@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import io
 import os
-import tempfile
 from pathlib import Path
 
 import meshio
@@ -22,7 +21,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.tri import Triangulation
 
-from ..core.files import atomic_write_bytes
+from ..core.files import atomic_write_bytes, temporary_beside
 from ..response.local import default_particle, distances_from
 from ..response.rings import scaling_exponent
 
@@ -159,8 +158,7 @@ def save_figure(fig, path) -> list[Path]:
 
 def _atomic_vtu(path: Path, write) -> None:
     """``write(temporary path)``, then rename it to ``path`` (meshio picks the format by the suffix)."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".tmp.vtu")
-    os.close(fd)
+    tmp = temporary_beside(path, ".tmp.vtu")  # the mode a plain open gives, not mkstemp's 0o600
     try:
         write(tmp)
         os.replace(tmp, path)

@@ -21,6 +21,19 @@ once (two processes, Dask workers) each leave a complete one. A corrupt or
 truncated entry fails its checksum, is logged, removed and recomputed. A
 writer killed between writing and renaming leaves only a ``.<name>.*.tmp``
 file, which readers never see and :meth:`Cache.sweep` removes once it is old.
+
+A cache is recognisable: its first write leaves ``CACHEDIR.TAG`` at its root
+(:data:`TAG`; the `Cache Directory Tagging <https://bford.info/cachedir/>`_
+signature line, which backup tools honour, and a ``granresp`` line naming the
+format), and what the cache wrote is recognisable by its name: an entry is
+``<kind>/<32 hex digits>.npz`` (:data:`ENTRY_NAME`), a temporary
+``<kind>/.<entry name>.*.tmp`` (:data:`TEMP_NAME`). ``granresp cache`` refuses a
+folder without the tag and never removes anything else
+(:mod:`granresp.workflow.maintenance`).
+
+An entry of a stage that writes files (figures, VTU fields, fits) records the
+SHA-256 of each (``put(..., files=...)``); :meth:`Cache.get` serves it only
+while every one of those files is still the one it wrote.
 """
 
 from __future__ import annotations
@@ -29,13 +42,15 @@ import hashlib
 import io
 import json
 import logging
+import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..core.files import atomic_write_bytes
+from ..core.errors import GranrespError
+from ..core.files import atomic_write_bytes, atomic_write_text
 from ..core.version import __version__
 from .codec import decode, encode
 from .fingerprint import platform_tag
@@ -45,6 +60,51 @@ log = logging.getLogger("granresp.workflow.cache")
 #: the entry format; a reader refuses any other
 FORMAT = "granresp-cache-2"
 SUFFIX = ".npz"
+#: the file that marks a folder as a granresp cache (Cache Directory Tagging Specification 1.0)
+TAG = "CACHEDIR.TAG"
+#: the first line the specification requires of a tag
+TAG_SIGNATURE = "Signature: 8a477f597d28d172789f06886806bc55"
+#: the tag's line that says the cache is granresp's, followed by its format
+TAG_LINE = "# granresp cache format: "
+#: an entry's file name in its stage folder (a :func:`stage_key`: 32 hex digits)
+ENTRY_NAME = re.compile(r"[0-9a-f]{32}" + re.escape(SUFFIX))
+#: a writer's temporary beside an entry (:func:`granresp.core.files.atomic_write_bytes`)
+TEMP_NAME = re.compile(r"\.[0-9a-f]{32}" + re.escape(SUFFIX) + r"\.[^/]*\.tmp")
+#: the tag's own temporaries at the root
+TAG_TEMP_NAME = re.compile(r"\." + re.escape(TAG) + r"\.[^/]*\.tmp")
+
+
+class NotACacheError(GranrespError, ValueError):
+    """A folder given as a cache that is not one granresp made (or not yet marked as one)."""
+
+
+def tag_text() -> str:
+    """The content of :data:`TAG`."""
+    return (
+        f"{TAG_SIGNATURE}\n"
+        "# This file is a cache directory tag created by granresp: this folder holds its stage cache\n"
+        "# (results it can recompute), which backup tools honouring the tag leave out.\n"
+        f"{TAG_LINE}{FORMAT}\n"
+        "# For information about cache directory tags, see https://bford.info/cachedir/\n"
+    )
+
+
+def tag_format(root) -> str | None:
+    """The granresp format named by ``root``'s :data:`TAG`; ``""`` if the tag is another program's; None if none.
+
+    A tag is valid if it begins with :data:`TAG_SIGNATURE` (the specification); it is granresp's if a
+    line begins with :data:`TAG_LINE`.
+    """
+    try:
+        text = (Path(root) / TAG).read_bytes()[:4096].decode("utf-8", "replace")
+    except (FileNotFoundError, NotADirectoryError, IsADirectoryError):
+        return None
+    if not text.startswith(TAG_SIGNATURE):
+        return None
+    for line in text.splitlines():
+        if line.startswith(TAG_LINE):
+            return line[len(TAG_LINE) :].strip() or "?"
+    return ""
 
 
 def _canon(o):
@@ -140,6 +200,15 @@ class Cache:
 
     def __init__(self, root):
         self.root = Path(root)
+        self._tagged = False
+
+    def mark(self) -> None:
+        """Write :data:`TAG` at the root (creating it) unless a tag is there; never replaces another's tag."""
+        if self._tagged:
+            return
+        if tag_format(self.root) is None and not (self.root / TAG).exists():
+            atomic_write_text(self.root / TAG, tag_text())  # concurrent writers write the same text
+        self._tagged = True
 
     def path(self, kind: str, key: str) -> Path:
         return self.root / kind.split(":")[0] / f"{key}{SUFFIX}"
@@ -147,8 +216,15 @@ class Cache:
     def has(self, kind: str, key: str) -> bool:
         return self.get(kind, key)[0]
 
-    def get(self, kind: str, key: str):
-        """``(True, value)`` for a valid entry, ``(False, None)`` if missing or corrupt (then removed)."""
+    def get(self, kind: str, key: str, files=None):
+        """``(True, value)`` for a valid entry, ``(False, None)`` if missing or corrupt (then removed).
+
+        An entry that records files (``put(..., files=...)``) is a hit only while each of them
+        exists with the SHA-256 it had when the entry was written (else it stays, to be
+        overwritten by the recomputation). ``files(value)``: the files the value must have
+        recorded (e.g. :func:`granresp.workflow.stages.written_files`); an entry that did not
+        record one of them is not a hit either.
+        """
         p = self.path(kind, key)
         try:
             before = p.stat()
@@ -156,7 +232,7 @@ class Cache:
         except FileNotFoundError:
             return False, None
         try:
-            return True, read_entry(raw)[0]
+            value, meta = read_entry(raw)
         except EntryError as exc:
             log.warning("bad cache entry %s (%s): recomputing", p, exc)
             try:
@@ -167,6 +243,15 @@ class Cache:
             except OSError:
                 pass
             return False, None
+        recorded = meta.get("files") or {}
+        if files is not None and any(str(f) not in recorded for f in files(value)):
+            log.info("cache entry %s does not record the files it names: recomputing", p)
+            return False, None
+        for f, digest in recorded.items():
+            if not _same_file(f, digest):
+                log.info("%s is not the file cache entry %s wrote (changed or missing): recomputing", f, p)
+                return False, None
+        return True, value
 
     def stale_temporaries(self, older_than: float = 3600.0) -> list:
         """Temporaries (``.<name>.*.tmp``) older than ``older_than`` seconds: left by killed writers.
@@ -178,6 +263,8 @@ class Cache:
             return []
         now, out = time.time(), []
         for p in self.root.glob("*/.*.tmp"):
+            if not TEMP_NAME.fullmatch(p.name):  # not one of ours: left alone
+                continue
             try:
                 if now - p.stat().st_mtime > older_than:
                     out.append(p)
@@ -198,10 +285,12 @@ class Cache:
             log.info("removed %d stale temporary file(s) from %s", n, self.root)
         return n
 
-    def put(self, kind: str, key: str, value, lineage: dict | None = None) -> Path:
+    def put(self, kind: str, key: str, value, lineage: dict | None = None, files=()) -> Path:
         """Store ``value`` (data: see :mod:`.codec`) as the entry ``(kind, key)``; returns its path.
 
         ``lineage``: ``{stage kind: code fingerprint}`` of the stage and its upstream kinds.
+        ``files``: the files the stage wrote (paths as its result names them); their SHA-256
+        is recorded and checked by :meth:`get`. The first write marks the folder (:meth:`mark`).
         """
         tree, arrays = encode(value)
         meta = {
@@ -215,6 +304,9 @@ class Cache:
             "tree": tree,
             "checksum": _checksum(tree, arrays),
         }
+        if files:
+            meta["files"] = {str(f): file_digest(f) for f in files}
+        self.mark()
         buf = io.BytesIO()
         np.savez(buf, __entry__=np.array(json.dumps(meta)), **arrays)
         p = self.path(kind, key)
@@ -222,21 +314,21 @@ class Cache:
         return p
 
     def entries(self, read: bool = True):
-        """Every file in the stage folders of the cache, as :class:`Entry` (temporaries left out).
+        """Every entry file (``<kind>/<key>.npz``, :data:`ENTRY_NAME`) of the cache, as :class:`Entry`.
 
-        ``read=False``: sizes and times only (no entry is opened; ``meta`` is None).
+        Valid or not (``error``); temporaries and files the cache does not name so
+        (:meth:`foreign`) are left out. ``read=False``: sizes and times only (no entry
+        is opened; ``meta`` is None).
         """
         if not self.root.is_dir():
             return
-        for folder in sorted(q for q in self.root.iterdir() if q.is_dir()):
+        for folder in sorted(q for q in self.root.iterdir() if q.is_dir() and not q.is_symlink()):
             for p in sorted(folder.iterdir()):
-                if not p.is_file() or p.name.startswith("."):
+                if not p.is_file() or not ENTRY_NAME.fullmatch(p.name):
                     continue
                 st = p.stat()
                 meta, error = None, None
-                if p.suffix != SUFFIX:
-                    error = f"not an entry (a {p.suffix or 'suffix-less'} file)"
-                elif read:
+                if read:
                     try:
                         meta = read_entry(p.read_bytes())[1]
                     except EntryError as exc:
@@ -244,3 +336,32 @@ class Cache:
                 yield Entry(
                     path=p, kind=folder.name, key=p.stem, size=st.st_size, mtime=st.st_mtime, meta=meta, error=error
                 )
+
+    def foreign(self) -> list:
+        """Everything under the root that this cache did not write: left alone by every ``granresp cache`` verb.
+
+        Not ours: any file or folder at the root but :data:`TAG` (and its temporaries) and the stage
+        folders, and anything in a stage folder that is neither an entry (:data:`ENTRY_NAME`) nor an
+        entry's temporary (:data:`TEMP_NAME`). Folders inside stage folders are listed, not entered.
+        """
+        if not self.root.is_dir():
+            return []
+        out = []
+        for q in sorted(self.root.iterdir()):
+            if q.name == TAG or TAG_TEMP_NAME.fullmatch(q.name):
+                continue
+            if not q.is_dir() or q.is_symlink():
+                out.append(q)
+                continue
+            for p in sorted(q.iterdir()):
+                ours = p.is_file() and (ENTRY_NAME.fullmatch(p.name) or TEMP_NAME.fullmatch(p.name))
+                if not ours:
+                    out.append(p)
+        return out
+
+
+def _same_file(path, digest: str) -> bool:
+    try:
+        return file_digest(path) == digest
+    except OSError:  # missing, unreadable
+        return False

@@ -9,6 +9,16 @@ every key. The code version includes the platform's BLAS kernel
 (:func:`granresp.workflow.fingerprint.platform_tag`): a cache shared by
 machines of different kinds keeps each kind's entries apart, and ``prune``
 run on one kind removes the others'.
+
+Every verb works only on a folder marked as a granresp cache (its
+:data:`~granresp.workflow.cache.TAG`, written by the cache's first write):
+pointed at anything else (an output folder, a home folder) it refuses with a
+:class:`~granresp.workflow.cache.NotACacheError`, and in a cache it removes
+only what the cache writes, entries (``<kind>/<key>.npz``) and their
+temporaries; any other file is listed as not ours and left alone
+(:meth:`Cache.foreign`). A cache made before the tag existed is marked by the
+next run that writes to it, or by :func:`adopt` (``granresp cache adopt``),
+which marks a folder only if every file in it is a valid entry.
 """
 
 from __future__ import annotations
@@ -18,20 +28,94 @@ from collections import defaultdict
 from datetime import datetime
 from pathlib import Path
 
-from .cache import Cache
+from .cache import FORMAT, TAG, Cache, NotACacheError, tag_format
 from .stages import STAGES, stage_version
 
-__all__ = ["open_cache", "current_versions", "usable", "summary", "verify", "prune", "human_size", "parse_date"]
+__all__ = [
+    "open_cache",
+    "adopt",
+    "current_versions",
+    "usable",
+    "summary",
+    "verify",
+    "prune",
+    "human_size",
+    "parse_date",
+]
+
+
+def _folder(folder) -> Path:
+    p = Path(folder)
+    if not p.exists():
+        raise NotACacheError(f"cache folder {p} does not exist")
+    if not p.is_dir():
+        raise NotACacheError(f"{p} is not a folder (a cache is a folder of stage folders)")
+    return p
+
+
+def _hint(p: Path) -> str:
+    """``"; did you mean P/cache?"`` where that is a granresp cache (a scene's default), else ``""``."""
+    sub = p / "cache"
+    return f"; did you mean {sub}?" if tag_format(sub) else ""
 
 
 def open_cache(folder) -> Cache:
-    """The cache in ``folder``; a ``ValueError`` naming the folder if there is none."""
-    p = Path(folder)
-    if not p.exists():
-        raise ValueError(f"cache folder {p} does not exist")
-    if not p.is_dir():
-        raise ValueError(f"{p} is not a folder (a cache is a folder of stage folders)")
-    return Cache(p)
+    """The granresp cache in ``folder``; a :class:`NotACacheError` naming the folder if it is not one.
+
+    A cache is recognised by its :data:`~granresp.workflow.cache.TAG`. An unmarked folder
+    is refused with what it seems to be: a cache made before the tag (every file named as an
+    entry: ``granresp cache adopt`` marks it), or something else (an output folder: then the
+    message names the ``<folder>/cache`` inside it, if there is one).
+    """
+    p = _folder(folder)
+    fmt = tag_format(p)
+    if fmt:
+        return Cache(p)
+    if fmt == "":
+        raise NotACacheError(
+            f"{p} is not a granresp cache: its {TAG} was written by another program (no granresp line){_hint(p)}"
+        )
+    c = Cache(p)
+    entries, alien = sum(1 for _ in c.entries(read=False)), c.foreign()
+    if entries and not alien:
+        raise NotACacheError(
+            f"{p} is not marked as a granresp cache (no {TAG}); every file in it is named as a cache entry, "
+            f"so it may be one made by granresp before {TAG} existed: `granresp cache adopt {p}` checks every "
+            "entry and marks it"
+        )
+    what = f"it holds {len(alien)} file(s) no granresp cache writes, e.g. {alien[0]}" if alien else "it is empty"
+    raise NotACacheError(f"{p} is not a granresp cache (no {TAG}; {what}){_hint(p)}")
+
+
+def adopt(folder) -> tuple[Cache, int]:
+    """Mark ``folder`` as a cache (write its tag) if every file in it is a valid entry; ``(cache, entries)``.
+
+    For a cache made before the tag. A folder holding anything else (a file the cache would
+    not write, an entry that does not read) or nothing is refused, naming what is wrong.
+    """
+    p = _folder(folder)
+    c = Cache(p)
+    if tag_format(p):
+        return c, sum(1 for _ in c.entries(read=False))
+    if tag_format(p) == "" or (p / TAG).exists():
+        raise NotACacheError(f"{p} has a {TAG} that is not granresp's: not adopted")
+    alien = c.foreign()
+    if alien:
+        raise NotACacheError(
+            f"{p} is not adopted as a granresp cache: it holds {len(alien)} file(s) no cache writes, "
+            f"e.g. {alien[0]}{_hint(p)}"
+        )
+    entries = list(c.entries())
+    bad = [e for e in entries if e.error]
+    if bad:
+        raise NotACacheError(
+            f"{p} is not adopted as a granresp cache: {len(bad)} of its {len(entries)} entries do not read as "
+            f"{FORMAT} entries, e.g. {bad[0].path} ({bad[0].error})"
+        )
+    if not entries:
+        raise NotACacheError(f"{p} is not adopted as a granresp cache: it holds no entries")
+    c.mark()
+    return c, len(entries)
 
 
 def current_versions(extra: dict | None = None) -> dict:
@@ -96,11 +180,17 @@ def summary(cache: Cache, current: dict) -> str:
         if r["bad"]:
             code += (", " if code else "") + f"{r['bad']} invalid"
         lines.append(f"{kind:<22}{r['n']:>8}{human_size(r['size']):>10}  {newest:>7}  {oldest:>7}  {code}")
+    alien = cache.foreign()
+    if alien:
+        lines.append(f"{len(alien)} file(s) the cache did not write (left alone by every verb), e.g. {alien[0]}")
     return "\n".join(lines)
 
 
 def verify(cache: Cache) -> tuple[int, list]:
-    """``(number of files, [(path, reason)])``: every file in the stage folders that is not a valid entry."""
+    """``(number of entries, [(path, reason)])``: every entry file that is not a valid entry.
+
+    Files the cache does not write are not entries and not checked (:meth:`Cache.foreign`).
+    """
     entries = list(cache.entries())
     return len(entries), [(e.path, e.error) for e in entries if e.error]
 
@@ -117,7 +207,8 @@ def prune(cache: Cache, current: dict, older_than: float | None = None, dry_run:
     """Remove what no current code can use (and, with ``older_than``, entries made before it).
 
     Returns ``[(path, reason)]`` of what was (with ``dry_run``: would be) removed,
-    stale temporaries of killed writers included.
+    stale temporaries of killed writers included: only files the cache writes (entries named
+    ``<kind>/<key>.npz`` and their temporaries); anything else stays (:meth:`Cache.foreign`).
     """
     out = []
     for e in cache.entries():

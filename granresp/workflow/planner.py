@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .cache import file_digest, stage_key
+from .scene import SceneError
 from .stages import STAGES, stage_version
 
 
@@ -24,7 +25,7 @@ from .stages import STAGES, stage_version
 class Stage:
     """One planned stage execution."""
 
-    name: str  # unique, e.g. "p=1e-02/s0/response:simple_shear"
+    name: str  # unique, e.g. "p=1e-02/s0/response:simple_shear" (pressure labels: group_label)
     kind: str  # registry kind (STAGES)
     label: str  # unit label ("p=1e-02/s0", "p=1e-02" or "scene")
     params: dict
@@ -72,8 +73,38 @@ class Plan:
         return list(out.values())
 
 
+def pressure_label(p: float) -> str:
+    """The shortest ``%e`` form of ``p`` that reads back as ``p`` exactly: ``1e-02``, ``1.2e-02``, ``1.2345678e-02``.
+
+    Distinct pressures always get distinct labels (the digits are those of ``repr``, the shortest
+    round trip), and the usual one-digit pressures keep the labels they have always had.
+    """
+    p = float(p)
+    for digits in range(17):  # 17 significant digits round-trip every double
+        text = f"{p:.{digits}e}"
+        if float(text) == p:
+            return text
+    return repr(p)  # pragma: no cover - nan/inf, refused by the scene
+
+
+def group_label(p: float) -> str:
+    """The label of the pressure group of ``p`` (``p=1e-02``): results.json keys, report rows, file names."""
+    return f"p={pressure_label(p)}"
+
+
 def _group(u: Unit) -> str:
-    return f"p={u.pressure:.0e}" if u.file is None else "files"
+    return group_label(u.pressure) if u.file is None else "files"
+
+
+def _unique_pressures(scene) -> None:
+    """Refuse pressures that are given twice or would share a label (their results would overwrite each other)."""
+    seen = {}
+    for p in scene.packings["pressures"]:
+        g = group_label(p)
+        if g in seen:
+            what = "is given twice" if seen[g] == p else f"and {seen[g]!r} have one label {g!r}"
+            raise SceneError(scene.source, "packings.pressures", f"{p!r} {what}: give each pressure once")
+        seen[g] = p
 
 
 def make_units(scene) -> list:
@@ -84,8 +115,9 @@ def make_units(scene) -> list:
             p = Path(f) if Path(f).is_absolute() else scene.root / f
             out.append(Unit(label=f"file{i}:{p.stem}", pressure=None, seed=None, file=str(p.resolve())))
         return out
+    _unique_pressures(scene)
     return [
-        Unit(label=f"p={p:.0e}/s{pk['seed'] + r}", pressure=p, seed=pk["seed"] + r, file=None)
+        Unit(label=f"{group_label(p)}/s{pk['seed'] + r}", pressure=p, seed=pk["seed"] + r, file=None)
         for p in pk["pressures"]
         for r in range(pk["realisations"])
     ]
@@ -262,6 +294,9 @@ def plan(scene) -> Plan:
 
 
 def _add(P: Plan, st: Stage):
+    if STAGES[st.kind].writes_files:
+        # where its files go is part of what it computes: two outputs sharing a cache get one entry each
+        st.params = {**st.params, "output": str(Path(P.scene.output).resolve())}
     st.key = stage_key(st.sub, st.params, [P.stages[d].key for d in st.deps], stage_version(st.kind))
     st.lineage = {st.kind: stage_version(st.kind)}  # its own kind first
     for d in st.deps:

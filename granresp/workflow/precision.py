@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..response.rings import loglog_slope
+from .planner import group_label
 
 #: bootstrap resamples of an ensemble half-width, and their seed (fixed: a rerun reports the same)
 N_BOOT, BOOT_SEED = 1000, 0
@@ -46,7 +47,7 @@ class Target:
 def _rows_by_group(values):
     out = {}
     for r in values.get("packings", {}).values():
-        out.setdefault(f"p={r['pressure_target']:.0e}", []).append(r)
+        out.setdefault(group_label(r["pressure_target"]), []).append(r)  # the planner's group labels
     return out
 
 

@@ -29,7 +29,7 @@ from .fingerprint import platform_tag
 from .planner import plan as make_plan
 from .report import append_accuracy, unstable_summary, write_results
 from .scene import SceneError
-from .stages import STAGES, packing_from_state, stage_version
+from .stages import STAGES, packing_from_state, stage_version, written_files
 
 log = logging.getLogger("granresp.workflow.scene")
 
@@ -62,10 +62,12 @@ class _Evaluator:
         if name in self.mem:
             return self.mem[name]
         st = self.P.stages[name]
-        cached = STAGES[st.kind].cached
+        cached, writes = STAGES[st.kind].cached, STAGES[st.kind].writes_files
         if cached:
-            hit, value = self.cache.get(st.sub, st.key)
-            if hit and all(Path(f).exists() for f in (value.get("files", []) if isinstance(value, dict) else [])):
+            # a file-writing stage's entry is a hit only while its files are the ones it wrote (their
+            # SHA-256, checked by Cache.get) and lie in this run's output folder
+            hit, value = self.cache.get(st.sub, st.key, files=written_files if writes else None)
+            if hit and all(Path(f).is_relative_to(self.out) for f in written_files(value) if writes):
                 self.mem[name] = value
                 return value
         t0, c0 = time.perf_counter(), time.process_time()
@@ -80,7 +82,7 @@ class _Evaluator:
         self.executed.append((name, dt))
         log.info("stage %s: %.2f s", name, dt)
         if cached:
-            self.cache.put(st.sub, st.key, value, lineage=st.lineage)
+            self.cache.put(st.sub, st.key, value, lineage=st.lineage, files=written_files(value) if writes else ())
         self.mem[name] = value
         return value
 

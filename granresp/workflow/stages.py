@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import os
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -25,6 +26,7 @@ import meshio
 import numpy as np
 
 from ..coarse.fields import coarse_grain
+from ..core.files import temporary_beside
 from ..core.packing import Packing
 from ..fit.point import fit_moduli
 from ..jamming.protocol import decompress, jam_series, ladder
@@ -283,10 +285,14 @@ def run_coarse(pk, resp, opts: dict, path) -> dict:
     if getattr(f, "density", None) is not None:
         data["density"] = np.asarray(f.density).ravel()
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp.vtu")
-    meshio.Mesh(pts, [("vertex", np.arange(len(pts))[:, None])], point_data=data).write(tmp)
-    tmp.replace(path)
+    # a temporary of its own (two runs writing one field at once do not share it), with the umask's mode
+    tmp = temporary_beside(path, ".tmp.vtu")
+    try:
+        meshio.Mesh(pts, [("vertex", np.arange(len(pts))[:, None])], point_data=data).write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
     return {"file": str(path), "shape": [ny, nx]}
 
 
@@ -330,6 +336,13 @@ def run_fe_fit(packings, ld: dict, opts: dict, physics: dict, folder, figure: bo
         files += [str(p) for p in save_figure(fig, Path(folder) / "fe_comparison")]
     out["files"] = files
     return out
+
+
+def written_files(value) -> list[str]:
+    """The files a file-writing stage's result names (``"file"`` and ``"files"``), as written."""
+    if not isinstance(value, dict):
+        return []
+    return [*([value["file"]] if "file" in value else []), *value.get("files", [])]
 
 
 # ------------------------------------------------------------------ evaluators and the registry
@@ -404,6 +417,10 @@ class StageDef:
     #: what a per-packing task ships of it: "summary" (into results.json), "arrays" (α and u⊥ per contact,
     #: for the ensemble distributions) or None (an input of other stages only)
     ships: str | None = None
+    #: it writes files into the output folder (named by its result's ``"file"`` or ``"files"``): the
+    #: output folder is part of its key (:func:`granresp.workflow.planner.plan`) and its entry records
+    #: each file's SHA-256, so a cache hit serves only the very files it wrote (:meth:`.Cache.get`)
+    writes_files: bool = False
     #: an override, not needed for correctness (the code fingerprint is in the key): bump it to
     #: recompute this stage and its dependents when something no code shows has changed
     revision: int = 1
@@ -460,6 +477,7 @@ STAGES = {
             "coarse-grained stress/displacement fields on a grid (VTU)",
             evaluate_coarse,
             ships="summary",
+            writes_files=True,
         ),
         StageDef(
             "fe_fit",
@@ -467,7 +485,8 @@ STAGES = {
             True,
             "coarse-grain around the loaded grain, solve FE continuum (meshing), fit K and G (granresp.fit_moduli)",
             evaluate_fe_fit,
+            writes_files=True,
         ),
-        StageDef("plot", "scene", True, "figure as PNG and PDF", evaluate_plot),
+        StageDef("plot", "scene", True, "figure as PNG and PDF", evaluate_plot, writes_files=True),
     ]
 }
