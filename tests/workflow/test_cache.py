@@ -15,7 +15,7 @@ import pytest
 import granresp
 from granresp.cli import main
 from granresp.core.lattices import triangular_crystal
-from granresp.workflow.cache import SUFFIX, Cache, read_entry
+from granresp.workflow.cache import SUFFIX, TAG, Cache, read_entry
 from granresp.workflow.runner import check_cluster, run_scene, worker_identity
 from granresp.workflow.scene import load_scene
 
@@ -110,8 +110,8 @@ def test_a_pickle_in_the_cache_is_refused_unread_and_recomputed(tmp_path):
     again = run_scene(sc, workers=1, quiet=True)
     assert [n.rsplit("/", 1)[1] for n, _ in again.executed] == ["system", "moduli"]
     assert not marker.exists()
-    for p in cache.root.rglob("*"):  # nothing in the cache needs pickle to be read
-        if p.is_file():
+    for p in cache.root.rglob("*"):  # nothing in the cache needs pickle to be read (the tag is text)
+        if p.is_file() and p.name != TAG:
             read_entry(p.read_bytes())
 
 
