@@ -292,6 +292,8 @@ class Cache:
         ``files``: the files the stage wrote (paths as its result names them); their SHA-256
         is recorded and checked by :meth:`get`. The first write marks the folder (:meth:`mark`).
         """
+        if not ENTRY_NAME.fullmatch(key + SUFFIX):  # the cache writes only files it recognises as its own
+            raise ValueError(f"a cache key is 32 hex digits (stage_key), got {key!r}")
         tree, arrays = encode(value)
         meta = {
             "format": FORMAT,

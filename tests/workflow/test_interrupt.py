@@ -167,13 +167,13 @@ def test_pool_worker_killed_mid_ensemble_reports_and_resumes(tmp_path, reference
 def test_stale_temporaries_of_killed_writers_are_swept(tmp_path):
     """A writer killed between write and rename leaves ``.<name>.*.tmp``: never read, removed once old."""
     cache = Cache(tmp_path / "cache")
-    entry = cache.put("moduli", "k" * 32, {"K": 1.0})
+    entry = cache.put("moduli", "e" * 32, {"K": 1.0})
     old = entry.parent / f".{entry.name}.dead.tmp"
     old.write_bytes(b"half an entry")
     os.utime(old, (time.time() - 7200, time.time() - 7200))
     fresh = entry.parent / f".{entry.name}.live.tmp"  # a concurrent writer's, still in progress
     fresh.write_bytes(b"being written")
-    assert cache.get("moduli", "k" * 32) == (True, {"K": 1.0})
+    assert cache.get("moduli", "e" * 32) == (True, {"K": 1.0})
     assert cache.sweep() == 1
     assert not old.exists() and fresh.exists() and entry.exists()
 
