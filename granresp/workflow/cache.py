@@ -206,7 +206,7 @@ class Cache:
         """Write :data:`TAG` at the root (creating it) unless a tag is there; never replaces another's tag."""
         if self._tagged:
             return
-        if tag_format(self.root) is None and not (self.root / TAG).exists():
+        if not (self.root / TAG).exists():  # another program's tag stays (the verbs then refuse the folder)
             atomic_write_text(self.root / TAG, tag_text())  # concurrent writers write the same text
         self._tagged = True
 
@@ -263,7 +263,7 @@ class Cache:
             return []
         now, out = time.time(), []
         for p in self.root.glob("*/.*.tmp"):
-            if not TEMP_NAME.fullmatch(p.name):  # not one of ours: left alone
+            if not TEMP_NAME.fullmatch(p.name) or p.parent.is_symlink():  # not one of ours: left alone
                 continue
             try:
                 if now - p.stat().st_mtime > older_than:

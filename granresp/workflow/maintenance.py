@@ -54,9 +54,9 @@ def _folder(folder) -> Path:
 
 
 def _hint(p: Path) -> str:
-    """``"; did you mean P/cache?"`` where that is a granresp cache (a scene's default), else ``""``."""
+    """``"; did you mean P/cache?"`` where there is such a folder (a scene's default cache), else ``""``."""
     sub = p / "cache"
-    return f"; did you mean {sub}?" if tag_format(sub) else ""
+    return f"; did you mean {sub}?" if sub.is_dir() else ""
 
 
 def open_cache(folder) -> Cache:
