@@ -62,7 +62,14 @@ def test_cache_verbs_refuse_an_output_folder_and_remove_nothing(tmp_path, capsys
     run_scene(_scene(tmp_path, out, obs="moduli = true\nalpha = true"), workers=1, quiet=True)
     assert list((out / "figures").glob("*.png")) and list((out / "arrays").glob("*.npz"))
     before = _snapshot(out)
-    for verb in (["prune", "--dry-run"], ["prune"], ["prune", "--older-than", "2999-01-01"], ["verify"], ["ls"], ["du"]):
+    for verb in (
+        ["prune", "--dry-run"],
+        ["prune"],
+        ["prune", "--older-than", "2999-01-01"],
+        ["verify"],
+        ["ls"],
+        ["du"],
+    ):
         assert main(["cache", verb[0], str(out), *verb[1:]]) == 2, verb
         err = capsys.readouterr().err
         assert "not a granresp cache" in err and str(out) in err and f"did you mean {out / 'cache'}" in err, err
