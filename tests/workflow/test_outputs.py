@@ -29,7 +29,7 @@ name = "outputs"
 output = "{out}"
 cache = "{cache}"
 [packings]
-n = 16
+n = 20
 pressures = {pressures}
 realisations = {reps}
 seed = 1
