@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import logging
 import sys
 
+from .core import jsonio
 from .core.errors import GranrespError
 from .core.packing import Packing
 from .jamming.protocol import jam
@@ -44,7 +44,7 @@ def _cmd_jam(a):
     )
     pk.save(a.output)
     if not a.quiet:
-        print(json.dumps(pk.summary(), indent=1))
+        print(jsonio.dumps(jsonio.nulled(pk.summary())))
     return 0
 
 
@@ -52,7 +52,7 @@ def _cmd_info(a):
 
     s = Packing.load(a.packing).summary()
     if a.json:
-        print(json.dumps(s, indent=1))
+        print(jsonio.dumps(jsonio.nulled(s)))
     else:
         w = max(map(len, s))
         for k, v in s.items():

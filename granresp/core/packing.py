@@ -19,6 +19,7 @@ from functools import cached_property
 import numpy as np
 from scipy.spatial import cKDTree
 
+from . import jsonio
 from .cell import as_cell, fractional
 from .contacts import (
     Contacts,
@@ -229,7 +230,7 @@ class Packing:
             law=np.str_(self.law),
             alpha=np.float64(self.alpha),
             epsilon=np.float64(self.epsilon),
-            metadata=np.str_(json.dumps(self.metadata, sort_keys=True, default=_json_default)),
+            metadata=np.str_(jsonio.dumps(self.metadata, indent=None, sort_keys=True, default=_json_default)),
         )
 
         atomic_write_bytes(path, buf.getvalue())

@@ -38,13 +38,44 @@ def _exp_claim(key, what, paper, ref, tol, ens, xkey, ykey, n_boot, n, note="", 
     """Exponent of <y> against <x> over pressures (x, y keys or functions of one pressure's dict and indices)."""
     xf = xf or (lambda e, i: float(np.mean(e[xkey][i])))
     yf = yf or (lambda e, i: float(np.mean(e[ykey][i])))
+    # the pressures of the fit: those whose ensemble means (all realisations) have a logarithm. Fixed
+    # here, and said in the note: a slope over whichever pressures a resample leaves positive (what
+    # loglog_slope would do) silently changes the fit range from resample to resample
+    full = [np.arange(len(e["pressure"])) for e in ens]
+    mx, my = [np.array([f(e, i) for e, i in zip(ens, full)]) for f in (xf, yf)]
+    keep = np.isfinite(mx) & (mx > 0) & np.isfinite(my) & (my > 0)
+    if not keep.all():
+        name = ykey or "the statistic"
+        left = ", ".join(f"{float(np.mean(e['pressure'])):.0e}" for e, k in zip(ens, keep) if not k)
+        note = "; ".join(
+            x for x in (note, f"p = {left} left out of the fit: the ensemble mean of {name} is not positive there") if x
+        )
+    sub = [e for e, k in zip(ens, keep) if k]
+    if len(sub) < 2:
+        why = f"no exponent: fewer than two pressures with a positive mean ({note})"
+        return Claim(
+            key,
+            what,
+            paper,
+            float("nan"),
+            (float("nan"),) * 2,
+            f"|ours − {ref:g}| ≤ {tol:g}",
+            False,
+            _used(ens, n),
+            why,
+            0,
+        )
 
     def stat(idx):
-        return loglog_slope([xf(e, i) for e, i in zip(ens, idx)], [yf(e, i) for e, i in zip(ens, idx)])
+        x, y = [xf(e, i) for e, i in zip(sub, idx)], [yf(e, i) for e, i in zip(sub, idx)]
+        # a resample whose mean is not positive at a pressure of the fit has no slope (NaN: not counted)
+        if min(x) <= 0 or min(y) <= 0:
+            return float("nan")
+        return loglog_slope(x, y)
 
-    v, ci, ns = bootstrap([len(e["pressure"]) for e in ens], stat, n_boot)
+    v, ci, ns = bootstrap([len(e["pressure"]) for e in sub], stat, n_boot)
     return Claim(
-        key, what, paper, v, ci, f"|ours − {ref:g}| ≤ {tol:g}", check_within(v, ref, tol), _used(ens, n), note, ns
+        key, what, paper, v, ci, f"|ours − {ref:g}| ≤ {tol:g}", check_within(v, ref, tol), _used(sub, n), note, ns
     )
 
 

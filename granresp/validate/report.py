@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
 import numpy as np
 
+from ..core import jsonio
+from ..core.jsonio import finite_or_none
 from .accuracy import DEFAULTS
 from .statistics import ANCHORED, anchor_verdict
 from .studies import all_halfwidths, joint_law, recipes
@@ -33,12 +34,28 @@ def _c(text) -> str:
     return str(text).replace("|", "\\|")
 
 
+#: why a claim's value or interval is null in claims.json ("—" in the table)
+NO_VALUE = "no finite value: the statistic is undefined on these realisations (see note)"
+NO_CI = "no interval: fewer than two resamples gave a finite statistic"
+
+
+def _claim_row(c) -> dict:
+    """One claim as JSON: an undefined value or interval is null with its reason (JSON has no NaN)."""
+    keys = ("key", "what", "paper", "value", "ci", "tolerance", "passed", "used", "note", "samples")
+    row = {k: getattr(c, k) for k in keys}
+    row["passed"] = bool(c.passed)  # a numpy bool would be written as 1.0
+    row["value"] = finite_or_none(c.value)
+    row["ci"] = [finite_or_none(x) for x in c.ci]
+    if row["value"] is None:
+        row["value_reason"] = NO_VALUE
+    if None in row["ci"]:
+        row["ci"], row["ci_reason"] = None, NO_CI
+    return row
+
+
 def write_claims(path, claims) -> None:
     """``claims.json``: every claim's fields but its figure (a list of dicts, in table order)."""
-    keys = ("key", "what", "paper", "value", "ci", "tolerance", "passed", "used", "note", "samples")
-    conv = {"ci": list, "passed": bool}  # a numpy bool would be written as 1.0
-    rows = [{k: conv.get(k, lambda v: v)(getattr(c, k)) for k in keys} for c in claims]
-    Path(path).write_text(json.dumps(rows, indent=1, default=float))
+    jsonio.write(path, [_claim_row(c) for c in claims], default=float)
 
 
 def scale_section(out) -> str:
@@ -56,8 +73,10 @@ def claims_table(claims) -> list:
     ]
     for k, c in enumerate(claims, 1):
         anchors = anchor_verdict(c.ci, ANCHORED[c.key]) if c.key in ANCHORED else "—"
+        value = _f(c.value) if np.isfinite(c.value) else f"— ({NO_VALUE})"
+        ci = _ci(c.ci) if np.all(np.isfinite(c.ci)) else f"— ({NO_CI})"
         lines.append(
-            f"| {k} | {_c(c.what)} | {_c(c.paper)} | {_f(c.value)} | {_ci(c.ci)} | {_c(c.used)} | {_c(c.tolerance)} | "
+            f"| {k} | {_c(c.what)} | {_c(c.paper)} | {value} | {ci} | {_c(c.used)} | {_c(c.tolerance)} | "
             f"{_c(anchors)} | {'**pass**' if c.passed else '**FAIL**'} |"
         )
     return lines
@@ -234,15 +253,19 @@ def _statistics_section(stats, figs, out, M) -> list:
         for k, R in enumerate(h.realisations):
             law = h.law
             L.append(
-                f"| {OBS_WORDS[h.observable]} | {h.n} | {h.value:.4g} | {R} | {h.median[k]:.2g} | "
-                f"{h.q25[k]:.2g}–{h.q75[k]:.2g} | {_f(h.cpu_seconds[k])} | "
+                f"| {OBS_WORDS[h.observable]} | {h.n} | {_f(h.value, 4)} | {R} | {_hw(h.median[k])} | "
+                f"{_quartiles(h, k)} | {_f(h.cpu_seconds[k])} | "
                 + (
                     f"{law.exponent:.2f} {_ci2(law.exponent_ci)} | {'yes' if law.contains(-0.5) else 'no'} |"
                     if (law is not None and k == 0)
                     else " | |"
                 )
             )
+    for r in stats.get("refused", []):  # an exponent that does not exist at that N: the reason, no numbers
+        L.append(f"| {OBS_WORDS[r.observable]} | {r.n} | — ({_c(r.reason)}) | — | — | — | — | — | — |")
     L.append("")
+    if any(not np.isfinite(m) for h in hws for m in h.median):
+        L += [f"—: {NO_HALF_WIDTH}.", ""]
     L += _pointfit_table(stats)
     if "cost_sizes" in figs:
         L += [
@@ -279,12 +302,32 @@ def _statistics_section(stats, figs, out, M) -> list:
         L += _fig(figs, "cost_bias", out)
         L += ["| observable | N | R | exponent [95% CI] | bias vs largest N [95% CI] |", "|---|---|---|---|---|"]
         for e in stats["bias"]:
-            L.append(
-                f"| {OBS_WORDS[e.observable]} | {e.n} | {e.realisations} | {e.value:.3f} {_ci2(e.ci, 3)} | "
-                f"{e.bias:+.3f} {_ci2(e.bias_ci, 3)} |"
-            )
+            L.append(f"| {OBS_WORDS[e.observable]} | {e.n} | {e.realisations} | " + " | ".join(_bias_cells(e)) + " |")
         L.append("")
     return L
+
+
+#: why a half-width of the statistics tables is "—"
+NO_HALF_WIDTH = "no half-width: no subset of R realisations gave two resamples with a finite statistic"
+
+
+def _hw(x) -> str:
+    return f"{x:.2g}" if np.isfinite(x) else "—"
+
+
+def _quartiles(h, k) -> str:
+    return f"{h.q25[k]:.2g}–{h.q75[k]:.2g}" if np.isfinite(h.q25[k]) and np.isfinite(h.q75[k]) else "—"
+
+
+def _bias_cells(e) -> list:
+    """The exponent and bias cells of a :class:`granresp.validate.studies.Exponent`: "—" with the reason
+    where either does not exist (never ``nan``)."""
+    if not np.isfinite(e.value):
+        return [f"— ({_c(e.reason or 'no finite exponent')})", "—"]
+    ex = f"{e.value:.3f} {_ci2(e.ci, 3)}"
+    if not np.isfinite(e.bias):
+        return [ex, f"— ({_c(e.reason or 'no finite bias')})"]
+    return [ex, f"{e.bias:+.3f} {_ci2(e.bias_ci, 3)}"]
 
 
 def _pointfit_table(stats) -> list:
@@ -313,8 +356,8 @@ def _pointfit_table(stats) -> list:
         for k, R in enumerate(h.realisations):
             law = h.law
             L.append(
-                f"| {OBS_WORDS[h.observable]} | {h.n} | {h.pressure:.0e} | {h.value:.4g} | {R} | {h.median[k]:.2g} | "
-                f"{h.q25[k]:.2g}–{h.q75[k]:.2g} | {_f(h.cpu_seconds[k])} | "
+                f"| {OBS_WORDS[h.observable]} | {h.n} | {h.pressure:.0e} | {_f(h.value, 4)} | {R} | "
+                f"{_hw(h.median[k])} | {_quartiles(h, k)} | {_f(h.cpu_seconds[k])} | "
                 + (
                     f"{law.exponent:.2f} {_ci2(law.exponent_ci)} | {'yes' if law.contains(-0.5) else 'no'} |"
                     if (law is not None and k == 0)

@@ -42,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core import jsonio
 from ..core.errors import GranrespError, UnstablePackingError
 from ..core.lattices import triangular_crystal
 from ..linalg.hessian import STRAIN_BASIS
@@ -254,7 +255,7 @@ class Runner:
             # a packing that cannot be jammed/balanced at this pressure: report it, do not retry on rerun
             msg = f"{type(exc).__name__}: {exc}"
             scene.output.mkdir(parents=True, exist_ok=True)
-            marker.write_text(json.dumps({"error": msg}))
+            jsonio.write(marker, {"error": msg})
             self.failures[tag] = msg
             log.warning("%s failed: %s", tag, msg)
             return self._kept(scene, tag, keep_jammed)
@@ -285,7 +286,7 @@ class Runner:
                 self.executed.append((f"{tag}:{st.name}", 0.0))
             else:
                 failed[st.label] = value
-                failed_file.write_text(json.dumps(failed, indent=1))
+                jsonio.write(failed_file, failed)
 
         if todo:
             workers = self.workers or os.cpu_count() or 1
@@ -297,7 +298,7 @@ class Runner:
                     futs = {ex.submit(_try_packing, st.params, cache.root): st for st in todo}
                     for fu in as_completed(futs):
                         keep(futs[fu], *fu.result())
-            failed_file.write_text(json.dumps(failed, indent=1))
+            jsonio.write(failed_file, failed)
         files, saddles = [], {}
         prestress = bool(scene.physics.get("prestress", True))
         # the stability screen costs a factorisation a packing: done once, remembered by cache key
@@ -335,9 +336,9 @@ class Runner:
                 f"the ensemble run stopped at: {first[:200]}; retried one by one, all "
                 f"{len(files)} packings were made and are used"
             )
-        screened_file.write_text(json.dumps(screened, indent=1))
+        jsonio.write(screened_file, screened)
         kept = dict(files=[str(f) for f in files], note=self.failures[tag])
-        (scene.output / "kept.json").write_text(json.dumps(kept, indent=1))
+        jsonio.write(scene.output / "kept.json", kept)
         if len(files) < 2:
             return None
         return self.run(keep_jammed(files), f"{tag} ({len(files)} jammed)")
@@ -378,7 +379,7 @@ def record_cpu(folder, seconds: float, packings: int) -> None:
     runs = json.loads(f.read_text())["runs"] if f.exists() else []
     runs.append(dict(cpu_seconds=float(seconds), packings=int(packings)))
     f.parent.mkdir(parents=True, exist_ok=True)
-    f.write_text(json.dumps(dict(runs=runs), indent=1))
+    jsonio.write(f, dict(runs=runs))
 
 
 def cpu_per_realisation(folder) -> float:
@@ -657,8 +658,8 @@ def run_validation(mode: str = "quick", out="validation/report", scheduler=None,
     figs = json.loads(index.read_text()) if index.exists() and not R.executed and same_code else None
     if figs is None or not all(Path(f).exists() for fs in figs.values() for f in fs):
         figs = make_figures(data, out / "figures")
-        index.write_text(json.dumps(figs, indent=1))
-        stamp.write_text(json.dumps({"make_figures": code}))
+        jsonio.write(index, figs)
+        jsonio.write(stamp, {"make_figures": code})
     seconds = time.perf_counter() - t0
     # every run that built this folder: the first one (from scratch) is the cost of the report
     old = out / "provenance.json"
@@ -682,7 +683,7 @@ def run_validation(mode: str = "quick", out="validation/report", scheduler=None,
         scheduler=scheduler,
         date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
     )
-    (out / "provenance.json").write_text(json.dumps(prov, indent=1))
+    jsonio.write(out / "provenance.json", prov)
     report = write_report(out, data, claims, figs, prov)
     say(f"wrote {report} ({seconds:.0f} s, {len(R.executed)} stages executed)")
     return report

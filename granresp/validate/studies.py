@@ -230,14 +230,43 @@ def exponent_boot(xs, ys):
     return boot
 
 
-def exponent(xs, ys, n_boot=400, seed=0):
-    """Slope on all realisations and its bootstrap samples ``(n_boot,)``."""
+def exponent_refusal(xs, ys, names=("p", "y")) -> str:
+    """Why the log-log slope of the means of ``ys`` against those of ``xs`` does not exist ("" if it does).
+
+    A power law needs every ensemble mean finite and positive (a mean shear modulus <= 0, from
+    shear-unstable packings of a small N at low pressure, has no logarithm) and two distinct ``x``.
+    """
+    mx = np.array([np.mean(np.asarray(x, float)) for x in xs])
+    my = np.array([np.mean(np.asarray(y, float)) for y in ys])
+    for m, name in ((mx, names[0]), (my, names[1])):
+        bad = ~(np.isfinite(m) & (m > 0))
+        if bad.any():
+            at = ", ".join(f"{names[0]} = {x:.0e}: {v:.3g}" for x, v in zip(mx[bad], m[bad]))
+            return (
+                f"the ensemble mean of {name} is not positive at {int(bad.sum())} of {len(m)} pressures ({at}): "
+                "no logarithm, so no power law"
+            )
+    if len(np.unique(mx)) < 2:
+        return f"one {names[0]}: a slope needs two"
+    return ""
+
+
+def exponent(xs, ys, n_boot=400, seed=0, names=("p", "y")):
+    """Slope on all realisations, its bootstrap samples ``(n_boot,)`` and why it is undefined ("" if not).
+
+    Undefined (:func:`exponent_refusal`: a mean ``<= 0``, or one pressure): ``(nan, empty, reason)``,
+    with no logarithm taken. A resample whose means are not all positive has no slope: NaN in the samples
+    (its share is the caller's to report; percentiles skip it).
+    """
+    why = exponent_refusal(xs, ys, names)
+    if why:
+        return float("nan"), np.empty(0), why
     b = exponent_boot(xs, ys)
     full = [np.arange(len(x)) for x in xs]
     lx = np.log([np.mean(x) for x in xs])
     ly = np.log([np.mean(y) for y in ys])
     v = float(np.sum((lx - lx.mean()) * (ly - ly.mean())) / np.sum((lx - lx.mean()) ** 2))
-    return v, b(full, n_boot, np.random.default_rng(seed))
+    return v, b(full, n_boot, np.random.default_rng(seed)), ""
 
 
 def plateau_boot(rings, clamp_radius):
@@ -341,7 +370,11 @@ class HalfWidths:
 
 @dataclass(frozen=True)
 class Exponent:
-    """An exponent of one ``N`` and its difference from that of the largest ``N`` (95% intervals)."""
+    """An exponent of one ``N`` and its difference from that of the largest ``N`` (95% intervals).
+
+    ``reason``: why the exponent (then ``value``, ``ci`` NaN) or its bias (``bias``, ``bias_ci`` NaN)
+    does not exist ("" when both do); a report writes "—" and the reason, never the NaN.
+    """
 
     observable: str
     n: int
@@ -350,6 +383,16 @@ class Exponent:
     ci: tuple
     bias: float
     bias_ci: tuple
+    reason: str = ""
+
+
+@dataclass(frozen=True)
+class Refused:
+    """A study that has no result at one ``N``, and why (an exponent of a mean ``<= 0``, ...)."""
+
+    observable: str
+    n: int
+    reason: str
 
 
 #: the exponents of the studies: name -> (x key, y key, words)
@@ -367,8 +410,12 @@ def _cpu(ens):
     return float(sum(e.get("cpu_per_realisation", np.nan) for e in ens))
 
 
-def exponent_halfwidths(series, p_min=P_MIN, sizes=SIZES, n_subsets=24, n_boot=200, seed=0) -> list:
-    """:class:`HalfWidths` of each exponent (:data:`EXPONENTS`) at each ``N`` of ``series``."""
+def exponent_halfwidths(series, p_min=P_MIN, sizes=SIZES, n_subsets=24, n_boot=200, seed=0, refused=None) -> list:
+    """:class:`HalfWidths` of each exponent (:data:`EXPONENTS`) at each ``N`` of ``series``.
+
+    An exponent that does not exist at an ``N`` (:func:`exponent_refusal`) has no half-widths: it is
+    left out, and a :class:`Refused` with the reason appended to ``refused`` (a list), if given.
+    """
     out = []
     for n in sorted(series):
         ens = _ensemble(series[n], p_min)
@@ -377,6 +424,11 @@ def exponent_halfwidths(series, p_min=P_MIN, sizes=SIZES, n_subsets=24, n_boot=2
             continue
         for name, (xk, yk, _) in EXPONENTS.items():
             xs, ys = [e[xk] for e in ens], [e[yk] for e in ens]
+            why = exponent_refusal(xs, ys, (xk if xk != "pressure" else "p", yk))
+            if why:
+                if refused is not None:
+                    refused.append(Refused(name, int(n), why))
+                continue
             R, med, lo, hi = subsample_halfwidths(groups, exponent_boot(xs, ys), sizes, n_subsets, n_boot, seed)
             ok = np.isfinite(med) & (med > 0)
             law = fit_power_law(R[ok], med[ok]) if len(np.unique(R[ok])) >= 2 else None
@@ -442,28 +494,36 @@ def finite_size_bias(series, p_min=P_MIN, n_boot=400, seed=0) -> list:
     """:class:`Exponent` of each exponent at each ``N``; the bias is against the largest ``N``."""
     out = []
     ns = sorted(series)
+    nan2 = (float("nan"), float("nan"))
     for name, (xk, yk, _) in EXPONENTS.items():
         vals = {}
         for n in ns:
             ens = _ensemble(series[n], p_min)
-            v, s = exponent([e[xk] for e in ens], [e[yk] for e in ens], n_boot, seed + n)
-            vals[n] = (v, s, min(len(e["pressure"]) for e in ens))
-        vref, sref, _ = vals[ns[-1]]
-        for n in ns:
-            v, s, r = vals[n]
-            d = s - sref if n != ns[-1] else np.zeros_like(s)
-            out.append(
-                Exponent(
-                    name,
-                    int(n),
-                    int(r),
-                    v,
-                    tuple(np.nanpercentile(s, [2.5, 97.5]).tolist()),
-                    v - vref,
-                    tuple(np.nanpercentile(d, [2.5, 97.5]).tolist()),
-                )
+            v, s, why = exponent(
+                [e[xk] for e in ens], [e[yk] for e in ens], n_boot, seed + n, (xk if xk != "pressure" else "p", yk)
             )
+            vals[n] = (v, s, why, min(len(e["pressure"]) for e in ens))
+        vref, sref, why_ref, _ = vals[ns[-1]]
+        for n in ns:
+            v, s, why, r = vals[n]
+            if why:  # no exponent: no interval, no bias
+                out.append(Exponent(name, int(n), int(r), v, nan2, float("nan"), nan2, why))
+                continue
+            ci = _percentiles(s)
+            if why_ref:
+                reason = f"no bias: the exponent at the largest N = {ns[-1]} does not exist ({why_ref})"
+                out.append(Exponent(name, int(n), int(r), v, ci, float("nan"), nan2, reason))
+                continue
+            d = s - sref if n != ns[-1] else np.zeros_like(s)
+            out.append(Exponent(name, int(n), int(r), v, ci, v - vref, _percentiles(d)))
     return out
+
+
+def _percentiles(s) -> tuple:
+    """95% percentile interval of the finite samples (NaN, NaN if fewer than two: no interval, no warning)."""
+    s = np.asarray(s, float)
+    s = s[np.isfinite(s)]
+    return tuple(np.percentile(s, [2.5, 97.5]).tolist()) if len(s) >= 2 else (float("nan"), float("nan"))
 
 
 # ---------------------------------------------------------------- recipes
@@ -544,8 +604,9 @@ def statistics_study(series, loc=None, p_min=P_MIN, plateau_pressure=1e-2, quick
     packings' unit with ``K``, ``G`` divided by ``stress_unit``.
     """
     ns, nb = (8, 100) if quick else (24, 200)
-    hws = exponent_halfwidths(series, p_min, n_subsets=ns, n_boot=nb)
-    out = dict(halfwidths=hws, bias=finite_size_bias(series, p_min), p_min=p_min)
+    refused = []  # Refused: the studies with no result at some N, and why
+    hws = exponent_halfwidths(series, p_min, n_subsets=ns, n_boot=nb, refused=refused)
+    out = dict(halfwidths=hws, bias=finite_size_bias(series, p_min), p_min=p_min, refused=refused)
     if loc:
         p = min(loc, key=lambda q: abs(np.log(q / plateau_pressure)))
         if len(loc[p].get("rings", [])) >= 2:

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core import jsonio
 from ..core.files import atomic_write_bytes
 from ..core.version import __version__
 from .codec import decode, encode
@@ -216,7 +217,7 @@ class Cache:
             "checksum": _checksum(tree, arrays),
         }
         buf = io.BytesIO()
-        np.savez(buf, __entry__=np.array(json.dumps(meta)), **arrays)
+        np.savez(buf, __entry__=np.array(jsonio.dumps(meta, indent=None)), **arrays)
         p = self.path(kind, key)
         atomic_write_bytes(p, buf.getvalue())
         return p

@@ -101,13 +101,25 @@ def _contacts_params(scene, need, phys, load):
     return {}, ["packing"]
 
 
+def moduli_prestress(scene) -> bool:
+    """The prestress the moduli are computed with: ``[physics] prestress`` unless
+    ``observables.moduli.prestress_off`` (then the unstressed network's, ``prestress = False``)."""
+    return bool(scene.physics["prestress"]) and not scene.observables.get("moduli", {}).get("prestress_off", False)
+
+
 def _system_params(scene, need, phys, load):
     served = [scene.load(x.split(":", 1)[1]) for x in need if x.startswith("response:")]
-    return {**phys, "moduli": "moduli" in need, "loads": served}, ["packing"]
+    out = {**phys, "moduli": "moduli" in need, "loads": served}
+    if "moduli" in need and moduli_prestress(scene) != phys["prestress"]:
+        out["moduli_prestress"] = moduli_prestress(scene)  # kept only where it differs: other keys unchanged
+    return out, ["packing"]
 
 
 def _moduli_params(scene, need, phys, load):
-    return dict(phys), ["packing", "system"]
+    # the moduli's own prestress (prestress_off) only where it differs from [physics], as a load's:
+    # ``ev.physics`` takes it from these params, and a scene without the option keeps its keys
+    p = moduli_prestress(scene)
+    return {**phys, **({"prestress": p} if p != phys["prestress"] else {})}, ["packing", "system"]
 
 
 def _response_params(scene, need, phys, load):

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import copy
 import io
 import json
+import math
 from pathlib import Path
 
 import numpy as np
 
+from ..core import jsonio
 from ..core.files import atomic_write_bytes, atomic_write_text
 from ..core.units import unit_labels
 from ..core.version import __version__
@@ -80,12 +83,22 @@ def moduli_figure(ev, st) -> dict:
         series += [(k, mk, [m["reduced"][k] for _, m in rows]) for k, mk in (("K", "s"), ("G", "D"))]
     for name, mk, y in series:
         y = np.asarray(y, float)
-        ax.loglog(p, np.where(y > 0, y, np.nan), mk, label=f"{name} ~ p^{loglog_slope(p, y):.2f} (fit)")
+        ax.loglog(p, np.where(y > 0, y, np.nan), mk, label=_slope_label(name, p, y))
     law = P.scene.packings["law"] if P.scene.packings["files"] is None else None
     ax.set_xlabel(f"p  [{_unit(law)}]")
     ax.set_ylabel(f"Δz;  K, G  [{_unit(law)}]")
     ax.legend()
     return _figure_files(fig, ev, st)
+
+
+def _slope_label(name, p, y) -> str:
+    """``"K ~ p^0.52 (fit)"``, or why there is no slope (never ``p^nan``); non-positive values are not on a log axis."""
+    b = loglog_slope(p, y)
+    bad = int(np.sum(~(np.isfinite(y) & (y > 0))))
+    off = f"; {bad} value(s) <= 0 not shown" if bad else ""
+    if not np.isfinite(b):
+        return f"{name} (no slope: needs two pressures with {name} > 0{off})"
+    return f"{name} ~ p^{b:.2f} (fit{off})"
 
 
 def distributions_figure(ev, st) -> dict:
@@ -136,7 +149,19 @@ FIGURES = {
 }
 
 
+#: the reason beside an array of results.json that holds nulls
+EMPTY_BIN = "null: an empty bin (count 0) has no mean"
+
+
+def _nulls(a) -> list:
+    """``a`` as a list with every non-finite entry ``None`` (JSON has no NaN; an empty bin's mean is undefined)."""
+    a = np.asarray(a, float)
+    return [float(x) if math.isfinite(x) else None for x in a.ravel()]
+
+
 def _hist(x, bins, rng):
+    if len(x) == 0:  # a density of no values is undefined (numpy: NaN)
+        return {"edges": None, "density": None, "reason": "no values (no contacts in the group)"}
     h, e = np.histogram(x, bins=bins, range=rng, density=True)
     return {"edges": e.tolist(), "density": h.tolist()}
 
@@ -158,11 +183,13 @@ def write_results(scene, P, units, arrays, fits, figures, executed, seconds, wor
         s = dict(units.get(u.label, {}))
         row = {"pressure_target": u.pressure, "seed": u.seed, "file": u.file}
         if "contacts" in s:
-            row.update(s["contacts"])
+            row.update(jsonio.nulled(s["contacts"]))  # e.g. no relative residual without contacts
         if "moduli" in s:
             row["moduli"] = s["moduli"]["reduced"]
             row["stable_to_shear"] = s["moduli"]["stable_to_shear"]
             row["G_min"] = s["moduli"]["G_min"]
+            # which network the moduli are of (observables.moduli.prestress_off: the unstressed one)
+            row["moduli_prestress"] = bool(s["moduli"].get("prestress", scene.physics["prestress"]))
             solver[u.label] = s["moduli"]["solver_info"]
         for k, v in s.items():
             if k.startswith("coarse:"):
@@ -193,28 +220,30 @@ def write_results(scene, P, units, arrays, fits, figures, executed, seconds, wor
         for g, s in _combined_rings(P, get).items():
             values["rings"][g] = {
                 "r": s.r.tolist(),
-                "mean_df_r": s.mean.tolist(),
-                "h": s.h.tolist(),
+                "mean_df_r": _nulls(s.mean),
+                "h": _nulls(s.h),
                 "count": s.count.tolist(),
                 "delta_z": s.delta_z,
                 "realisations": s.realisations,
+                **({"null_reason": EMPTY_BIN} if not np.all(np.asarray(s.count) > 0) else {}),
             }
     if "bond_correlation" in obs:
         for k, bc in _combined_correlations(P, get).items():
             try:
-                peak = peak_length(bc.r, bc.r4C, bc.count)
-            except ValueError:  # no populated bin
-                peak = float("nan")
+                peak, why = peak_length(bc.r, bc.r4C, bc.count), None
+            except ValueError as exc:  # no populated bin: no peak (null with the reason, never NaN)
+                peak, why = None, str(exc)
             values["bond_correlation"][k] = {
                 "edges": bc.edges.tolist(),
-                "r": bc.r.tolist(),
-                "C": bc.C.tolist(),
-                "r4C": bc.r4C.tolist(),
+                # an empty bin has no mean: null (its count is 0)
+                **{name: _nulls(getattr(bc, name)) for name in ("r", "C", "r4C")},
                 "count": bc.count.tolist(),
                 "peak_length": peak,
+                **({"peak_length_reason": why} if why else {}),
+                **({"null_reason": EMPTY_BIN} if not np.all(bc.count > 0) else {}),
             }
     for name, v in fits.items():
-        values["point_fit"][name.split("/")[0]] = {k: x for k, x in v.items() if k != "files"}
+        values["point_fit"][name.split("/")[0]] = _fit_values(v)
         for f in v.get("files", []):
             files[f"fits/{name.split('/')[0]}/{Path(f).name}"] = Path(f).relative_to(out).as_posix()
     for name, v in figures.items():
@@ -243,10 +272,38 @@ def write_results(scene, P, units, arrays, fits, figures, executed, seconds, wor
             },
         },
     }
-    atomic_write_text(out / "results.json", json.dumps(results, indent=1, default=_default))
+    jsonio.write(out / "results.json", results, default=_default)
     report = out / "report.md"
     atomic_write_text(report, _report(scene, P, values, files, len(executed), seconds, sum(cpu.values())))
     return results, report
+
+
+#: why a point fit's interval, bootstrap or noise misfit is null
+FIT_UNDEFINED = (
+    "null: undefined for this fit — a bootstrap interval and the noise misfit need >= 2 realisations "
+    "and n_bootstrap >= 1"
+)
+
+
+def _finite(v):
+    """``v`` with every non-finite number ``None``, and whether it had one."""
+    if isinstance(v, dict):
+        pairs = {k: _finite(x) for k, x in v.items()}
+        return {k: x for k, (x, _) in pairs.items()}, any(b for _, b in pairs.values())
+    if isinstance(v, (list, tuple, np.ndarray)):
+        pairs = [_finite(x) for x in v]
+        return [x for x, _ in pairs], any(b for _, b in pairs)
+    if isinstance(v, (float, np.floating)) and not math.isfinite(float(v)):
+        return None, True
+    return v, False
+
+
+def _fit_values(v: dict) -> dict:
+    """A point fit's results.json entry: undefined numbers null, with :data:`FIT_UNDEFINED` beside them."""
+    out, had = _finite({k: x for k, x in v.items() if k != "files"})
+    if isinstance(out.get("bootstrap"), list) and all(x is None for row in out["bootstrap"] for x in row):
+        out["bootstrap"] = []  # no finite resample: none
+    return {**out, **({"null_reason": FIT_UNDEFINED} if had else {})}
 
 
 def _units_block(law) -> dict:
@@ -302,6 +359,65 @@ def unstable_summary(values, say_all_stable: bool = True) -> str:
     )
 
 
+#: why a cell of the packings table is empty: footnote mark -> reason
+_NOT_COMPUTED = {
+    "moduli": ("¹", "not computed by this scene: K, G and the shear stability need `[observables] moduli = true`"),
+    "contacts": ("²", "not computed by this scene: p, z, Δz and rattlers need a stage that reads the contacts"),
+    "nonfinite": ("³", "undefined: the computation gave no finite number"),
+}
+
+
+def _cell(x, fmt) -> str | None:
+    """``x`` formatted, or None when it is missing or not a finite number (the caller says why)."""
+    if isinstance(x, (int, float, np.number)) and not isinstance(x, bool) and np.isfinite(x):
+        return format(x, fmt)
+    return None
+
+
+def _packing_table(scene, values, u) -> list:
+    """The packings table; a value a scene did not compute is "—" with a footnote saying so (never NaN)."""
+    L = [
+        f"| packing | p [{u}] | z | Δz | rattlers | K [{u}] | G [{u}] | stable to shear |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    used = {}
+
+    def dash(why):
+        mark, text = _NOT_COMPUTED[why]
+        used[mark] = text
+        return f"—{mark}"
+
+    for lb, r in values["packings"].items():
+        m = r.get("moduli")
+        has_c = "z" in r
+        cells = [
+            _cell(r.get("reduced_pressure"), ".4g") if has_c else dash("contacts"),
+            _cell(r.get("z"), ".4g") if has_c else dash("contacts"),
+            _cell(r.get("delta_z"), ".3g") if has_c else dash("contacts"),
+            str(r["n_rattlers"]) if has_c else dash("contacts"),
+        ]
+        if m is None:
+            cells += [dash("moduli")] * 3
+        else:
+            cells += [_cell(m.get(k), ".4g") or dash("nonfinite") for k in ("K", "G")]
+            g = _cell(r.get("G_min"), ".3g") or "—"
+            cells.append("yes" if r["stable_to_shear"] else f"no (G_min = {g})")
+        cells = [c if c is not None else dash("nonfinite") for c in cells]
+        L.append(f"| {lb} | " + " | ".join(cells) + " |")
+    L.append("")
+    L += [f"{mark} {text}." for mark, text in sorted(used.items())] + ([""] if used else [])
+    rows = [r for r in values["packings"].values() if "moduli" in r]
+    if rows and not all(r.get("moduli_prestress", True) for r in rows):
+        L += [
+            "K and G are the moduli of the unstressed network (`observables.moduli.prestress_off = true` or "
+            "`[physics] prestress = false`: `elastic_moduli(..., prestress=False)`, the `-(f/r) u⊥²` term "
+            "dropped), not the prestressed packing's.",
+            "",
+        ]
+    line = unstable_summary(values)
+    return L + ([line, ""] if line else [])
+
+
 def _report(scene, P, values, files, n_exec, seconds, cpu=0.0):
 
     law = scene.packings["law"] if scene.packings["files"] is None else None
@@ -315,22 +431,14 @@ def _report(scene, P, values, files, n_exec, seconds, cpu=0.0):
         "",
     ]
     if "packings" in values:
-        L += [
-            f"| packing | p [{u}] | z | Δz | rattlers | K [{u}] | G [{u}] | stable to shear |",
-            "|---|---|---|---|---|---|---|---|",
-        ]
-        nan = float("nan")
-        for lb, r in values["packings"].items():
-            m = r.get("moduli", {})
-            stable = {True: "yes", False: f"no (G_min = {r.get('G_min', nan):.3g})"}.get(r.get("stable_to_shear"), "")
-            L.append(
-                f"| {lb} | {r.get('reduced_pressure', nan):.4g} | {r.get('z', nan):.4g} | "
-                f"{r.get('delta_z', nan):.3g} | {r.get('n_rattlers', '')} | {m.get('K', nan):.4g} | "
-                f"{m.get('G', nan):.4g} | {stable} |"
-            )
-        L += ["", unstable_summary(values), ""]
+        L += _packing_table(scene, values, u)
     for g, f in values.get("point_fit", {}).items():
-        ci = {k: "[" + ", ".join(f"{x:.3g}" for x in f[k]) + "]" for k in ("K_ci", "G_ci")}
+        ci = {
+            k: "[" + ", ".join(f"{x:.3g}" for x in f[k]) + "]"
+            if all(x is not None for x in f[k])
+            else "[— : no interval, needs >= 2 realisations and n_bootstrap >= 1]"
+            for k in ("K_ci", "G_ci")
+        }
         L.append(
             f"Point fit {g} ({f['boundary']} boundary): K = {f['K']:.4g} {ci['K_ci']}, G = {f['G']:.4g} "
             f"{ci['G_ci']} {f.get('unit', u)} (95% intervals over {f['realisations']} realisations)"
@@ -348,6 +456,29 @@ def _report(scene, P, values, files, n_exec, seconds, cpu=0.0):
     return "\n".join(L) + "\n"
 
 
+#: why an [accuracy] number is null in results.json (and "—" in the report)
+ACC_UNDEFINED = {
+    "half_width": "no finite half-width: the value is 0 (a relative half-width is undefined) or the resamples "
+    "gave none",
+    "l_star_over_L": "Δz <= 0: no isostatic length l* = 1/Δz",
+}
+
+
+def _accuracy_json(block: dict) -> dict:
+    """The ``[accuracy]`` block with its undefined numbers (infinite half-widths, l*/L at Δz <= 0) null + reason."""
+    b = copy.deepcopy(block)
+    for rows in b.get("reached", {}).values():
+        for r in rows.values():
+            if not (isinstance(r.get("half_width"), (int, float)) and math.isfinite(r["half_width"])):
+                r["half_width"], r["half_width_reason"] = None, ACC_UNDEFINED["half_width"]
+            if isinstance(r.get("value"), float) and not math.isfinite(r["value"]):
+                r["value"], r["value_reason"] = None, "no finite value"
+    for f in b.get("finite_size", {}).values():
+        if not math.isfinite(f.get("l_star_over_L", 0.0)):
+            f["l_star_over_L"], f["l_star_over_L_reason"] = None, ACC_UNDEFINED["l_star_over_L"]
+    return b
+
+
 def append_accuracy(out, block: dict) -> None:
     """Add the ``[accuracy]`` outcome to ``results.json`` (key ``accuracy``) and a section to ``report.md``.
 
@@ -355,8 +486,9 @@ def append_accuracy(out, block: dict) -> None:
     """
     out = Path(out)
     res = json.loads((out / "results.json").read_text())
+    block = _accuracy_json(block)
     res["accuracy"] = block
-    atomic_write_text(out / "results.json", json.dumps(res, indent=1, default=_default))
+    jsonio.write(out / "results.json", res, default=_default)
     L = [
         "",
         "## Precision ([accuracy])",
@@ -368,10 +500,9 @@ def append_accuracy(out, block: dict) -> None:
         rel = block["targets"][key]["relative"]
         for g, r in rows.items():
             fmt = (lambda x: f"{100 * x:.2g} %") if rel else (lambda x: f"{x:.3g}")
-            L.append(
-                f"| {key} | {g} | {r['value']:.4g} | {fmt(r['half_width'])} | {fmt(r['target'])} | "
-                f"{'yes' if r['met'] else 'no'} |"
-            )
+            hw = fmt(r["half_width"]) if r["half_width"] is not None else f"— ({r['half_width_reason']})"
+            val = f"{r['value']:.4g}" if r["value"] is not None else f"— ({r['value_reason']})"
+            L.append(f"| {key} | {g} | {val} | {hw} | {fmt(r['target'])} | {'yes' if r['met'] else 'no'} |")
     hist = " → ".join(f"{h['realisations']} ({h['cpu_seconds']:.1f} CPU s)" for h in block["history"])
     L += [
         "",
@@ -389,7 +520,8 @@ def append_accuracy(out, block: dict) -> None:
     ]
     for g, f in block["finite_size"].items():
         warn = " — **N too small for the target: the finite-size error may exceed it**" if f["warn"] else ""
-        L.append(f"- {g}: Δz = {f['delta_z']:.3g}, L = {f['L']:.1f}, l*/L = {f['l_star_over_L']:.2g}{warn}")
+        ratio = f"{f['l_star_over_L']:.2g}" if f["l_star_over_L"] is not None else f"— ({f['l_star_over_L_reason']})"
+        L.append(f"- {g}: Δz = {f['delta_z']:.3g}, L = {f['L']:.1f}, l*/L = {ratio}{warn}")
     if not block["finite_size"]:
         L.append("- not available (no Δz)")
     with open(out / "report.md", "a", encoding="utf-8") as fh:

@@ -159,13 +159,14 @@ def run_contacts(pk) -> dict:
     }
 
 
-def run_system(pk, physics: dict, loads=(), moduli=True):
+def run_system(pk, physics: dict, loads=(), moduli=True, moduli_prestress=None):
     """Factorise once each distinct system the packing's loads need (cached on the packing).
 
     A system is a (prestress, held set) pair. Global loads and the moduli share
     the free system; periodic local loads too; a clamped local load holds the
     particles beyond ``R_c`` and so has its own. A load with its own
-    ``prestress`` (differing from ``physics``) needs the system of that prestress.
+    ``prestress`` (differing from ``physics``) needs the system of that prestress, and so do
+    the moduli with ``moduli_prestress`` (``observables.moduli.prestress_off``; None: ``physics``'s).
     """
 
     systems, out = [], []
@@ -177,7 +178,7 @@ def run_system(pk, physics: dict, loads=(), moduli=True):
         systems.append((prestress, held))
 
     if moduli:
-        add(physics["prestress"], None)
+        add(bool(physics["prestress"] if moduli_prestress is None else moduli_prestress), None)
     for ld in loads:
         # only clamped local loads have a boundary "clamped"; global loads have none
         held = make_load(ld).resolve(pk)[1] if ld.get("boundary") == "clamped" else None
@@ -188,7 +189,11 @@ def run_system(pk, physics: dict, loads=(), moduli=True):
 
 
 def run_moduli(pk, physics: dict) -> dict:
-    """Moduli in the law's unit; a packing unstable to shear is recorded (``stable_to_shear``), not warned about."""
+    """Moduli in the law's unit; a packing unstable to shear is recorded (``stable_to_shear``), not warned about.
+
+    ``physics["prestress"]``: the moduli's own (False with ``observables.moduli.prestress_off``: the
+    unstressed network's, :func:`granresp.elastic_moduli` ``prestress=False``), recorded as ``prestress``.
+    """
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ShearUnstableWarning)  # the report counts them in one line
         m = elastic_moduli(pk, prestress=physics["prestress"], solver=physics["solver"])
@@ -201,6 +206,7 @@ def run_moduli(pk, physics: dict) -> dict:
         "stable_to_shear": bool(m.stable_to_shear),
         "G_min": float(m.G_min),
         "unit": m.unit,
+        "prestress": bool(m.prestress),
     }
 
 
@@ -346,7 +352,9 @@ def evaluate_contacts(ev, st):
 
 
 def evaluate_system(ev, st):
-    return run_system(_packing_of(ev, st), ev.physics(st), st.params["loads"], st.params["moduli"])
+    return run_system(
+        _packing_of(ev, st), ev.physics(st), st.params["loads"], st.params["moduli"], st.params.get("moduli_prestress")
+    )
 
 
 def evaluate_moduli(ev, st):
