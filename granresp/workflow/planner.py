@@ -109,10 +109,9 @@ def moduli_prestress(scene) -> bool:
 
 def _system_params(scene, need, phys, load):
     served = [scene.load(x.split(":", 1)[1]) for x in need if x.startswith("response:")]
-    out = {**phys, "moduli": "moduli" in need, "loads": served}
-    if "moduli" in need and moduli_prestress(scene) != phys["prestress"]:
-        out["moduli_prestress"] = moduli_prestress(scene)  # kept only where it differs: other keys unchanged
-    return out, ["packing"]
+    # the moduli's own prestress (prestress_off) is not in this key: the system stage is not cached and
+    # its key is in every response's, which does not depend on it (it reads it from the moduli stage)
+    return {**phys, "moduli": "moduli" in need, "loads": served}, ["packing"]
 
 
 def _moduli_params(scene, need, phys, load):

@@ -164,6 +164,24 @@ OBS_OPTIONS = {
 }
 
 
+def schema_keys() -> list[str]:
+    """Every key a scene may set, as a dotted path, sorted.
+
+    ``scene.name``, ``packings.n``, ``physics.prestress``; ``observables.<observable>`` and its
+    options ``observables.<observable>.<option>``; ``loads.<type>.<key>`` for each load type;
+    ``accuracy.<target or option>``. ``tests/workflow/test_schema_keys.py`` shows that each one
+    changes the plan or the result (or is a documented no-op): a key added here must act.
+    """
+    from .precision import OPTIONS, TARGETS
+
+    keys = [f"{t}.{k}" for t in ("scene", "packings", "physics") for k in SCHEMA[t]]
+    keys += [f"observables.{o}" for o in OBSERVABLES]
+    keys += [f"observables.{o}.{k}" for o, opts in OBS_OPTIONS.items() for k in opts]
+    keys += [f"loads.{t}.{k}" for t, spec in LOAD_KEYS.items() for k in spec]
+    keys += [f"accuracy.{k}" for k in (*TARGETS, *OPTIONS)]
+    return sorted(keys)
+
+
 def _check_table(src, path, table, spec, allowed_note=""):
     if not isinstance(table, dict):
         raise SceneError(src, path, f"must be a table, got {type(table).__name__}")
@@ -357,6 +375,7 @@ def parse_scene(data: dict, source="<scene>", root=".") -> Scene:
     if not obs:
         raise SceneError(src, "observables", f"no observable requested; set at least one of {', '.join(OBSERVABLES)}")
     _check_combinations(src, obs, loads, phys, pk)
+    _check_one_fit(src, obs, obs_raw)
     acc = _check_accuracy(src, data["accuracy"], obs, pk) if "accuracy" in data else {}
     return Scene(
         source=str(source),
@@ -465,6 +484,21 @@ def _check_combinations(src, obs, loads, phys, pk):
             )
     if pk["files"] is None and ("point_fit" in obs or "fe_comparison" in obs) and pk["pressures"] is None:
         raise SceneError(src, "packings.pressures", "required by observables.point_fit")
+
+
+def _check_one_fit(src, obs, raw):
+    """``point_fit`` and ``fe_comparison`` together are one fit (the ``point_fit`` options, one stage):
+    an ``fe_comparison`` option that differs would be ignored, so it is refused."""
+    if "point_fit" not in obs or "fe_comparison" not in obs or not isinstance(raw["fe_comparison"], dict):
+        return
+    for k in raw["fe_comparison"]:
+        if obs["fe_comparison"][k] != obs["point_fit"][k]:
+            raise SceneError(
+                src,
+                f"observables.fe_comparison.{k}",
+                f"is {obs['fe_comparison'][k]!r} but observables.point_fit.{k} is {obs['point_fit'][k]!r}: one fit "
+                "serves both (the comparison figure is drawn from the point fit); give the option in point_fit only",
+            )
 
 
 def _check_bond_correlation(src, opts, dipoles):

@@ -352,9 +352,9 @@ def evaluate_contacts(ev, st):
 
 
 def evaluate_system(ev, st):
-    return run_system(
-        _packing_of(ev, st), ev.physics(st), st.params["loads"], st.params["moduli"], st.params.get("moduli_prestress")
-    )
+    mod = ev.P.stages.get(f"{st.label}/moduli")  # the moduli's own prestress (prestress_off), if it has one
+    own = mod.params.get("prestress") if mod is not None else None
+    return run_system(_packing_of(ev, st), ev.physics(st), st.params["loads"], st.params["moduli"], own)
 
 
 def evaluate_moduli(ev, st):

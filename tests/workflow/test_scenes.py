@@ -375,3 +375,72 @@ def test_a_stage_revision_invalidates_that_stage_and_its_dependents_only(tmp_pat
     after = {n: s.key for n, s in plan(sc).stages.items()}
     changed = {n.rsplit("/", 1)[-1].split(":")[0] for n in before if before[n] != after[n]}
     assert changed == {"response", "rings", "coarse", "plot"}
+
+
+# ------------------------------------------------------------------ observables.moduli.prestress_off
+PRESTRESS_OFF = """
+[scene]
+name = "unstressed"
+output = "{out}"
+cache = "{cache}"
+[packings]
+n = 64
+pressures = [1e-2]
+[[loads]]
+type = "simple_shear"
+[observables]
+moduli = {{ prestress_off = {off} }}
+alpha = true
+"""
+
+
+def _unstressed_moduli_by_hand(pk):
+    """(K, G) of the unstressed network from a dense Hessian built here (no linear_system, no solver)."""
+    from granresp.linalg.hessian import born_matrix, dof_index, dynamical_matrix, strain_coupling
+    from granresp.response.moduli import tensor_from_voigt
+
+    c, dof = pk.backbone, dof_index(~np.asarray(pk.rattlers))
+    H = dynamical_matrix(c, dof, prestress=False).toarray()
+    Xi = strain_coupling(c, dof, prestress=False)
+    X = np.linalg.lstsq(H, Xi, rcond=None)[0]  # the two translations are H's null space; Xi is orthogonal to it
+    C = tensor_from_voigt((born_matrix(c, prestress=False) - Xi.T @ X) / pk.area) / pk.units.stress
+    K = (C[0, 0, 0, 0] + C[1, 1, 1, 1] + 2 * C[0, 0, 1, 1]) / 4
+    G = ((C[0, 0, 0, 0] + C[1, 1, 1, 1] - 2 * C[0, 0, 1, 1]) / 4 + C[0, 1, 0, 1]) / 2
+    return K, G
+
+
+def test_prestress_off_gives_the_unstressed_moduli_and_is_keyed(tmp_path):
+    cache = tmp_path / "cache"
+
+    def scene(off):
+        body = PRESTRESS_OFF.format(out=tmp_path / off, cache=cache, off=off)
+        return load_scene(write(tmp_path, body, name=f"{off}.toml"))
+
+    on, off = scene("false"), scene("true")
+    P_on, P_off = plan(on), plan(off)
+    key = {n: (P_on.stages[n].key, P_off.stages[n].key) for n in P_on.stages}
+    # toggling it recomputes the moduli (and what reads them), not the packing or the load's response
+    assert key["p=1e-02/s0/moduli"][0] != key["p=1e-02/s0/moduli"][1]
+    assert P_off.stages["p=1e-02/s0/moduli"].params["prestress"] is False
+    for n in ("p=1e-02/s0/packing", "p=1e-02/s0/contacts", "p=1e-02/s0/response:simple_shear"):
+        assert key[n][0] == key[n][1], n
+    assert P_on.stages["p=1e-02/s0/moduli"].params == {"prestress": True, "solver": "auto"}  # the old key
+    r_on = run_scene(on, workers=1, quiet=True)
+    r_off = run_scene(off, workers=1, quiet=True)
+    assert "moduli" in r_off.executed_kinds and "packing" not in r_off.executed_kinds  # shared cache
+    m_on = r_on.results["values"]["packings"]["p=1e-02/s0"]
+    m_off = r_off.results["values"]["packings"]["p=1e-02/s0"]
+    assert m_on["moduli_prestress"] is True and m_off["moduli_prestress"] is False
+    pk = granresp.jam(64, 1e-2, seed=0)
+    K, G = _unstressed_moduli_by_hand(pk)
+    assert m_off["moduli"]["K"] == pytest.approx(K, rel=1e-10, abs=1e-10 * abs(K))
+    assert m_off["moduli"]["G"] == pytest.approx(G, rel=1e-10, abs=1e-10 * abs(K))
+    api = granresp.elastic_moduli(pk, prestress=False)
+    assert m_off["moduli"]["K"] == pytest.approx(api.K, rel=1e-10)
+    assert m_off["moduli"]["G"] == pytest.approx(api.G, rel=1e-10, abs=1e-10 * abs(api.K))
+    # the prestress matters at p = 1e-2: the -(f/r) u_perp^2 term is not round-off
+    assert abs(m_on["moduli"]["G"] - m_off["moduli"]["G"]) > 1e-3 * abs(m_on["moduli"]["K"])
+    assert m_on["moduli"]["G"] == pytest.approx(granresp.elastic_moduli(pk).G, rel=1e-9)
+    # the load keeps [physics] prestress: its response is the prestressed one in both scenes
+    assert "response" not in r_off.executed_kinds
+    assert "unstressed network" in r_off.report.read_text() and "unstressed network" not in r_on.report.read_text()
