@@ -5,6 +5,9 @@ log-log slope of the means over pressures has standard error ``s / sqrt(R sum (x
 (``x = ln p``) and its 95% half-width is 1.96 times that, ∝ R^-1/2.
 """
 
+import re
+import warnings
+
 import numpy as np
 import pytest
 
@@ -207,3 +210,58 @@ def test_the_figure_check_fails_on_the_old_two_point_panel(tmp_path, monkeypatch
     ax.xaxis.set_minor_formatter(NullFormatter())
     ax.yaxis.set_minor_formatter(NullFormatter())
     assert any("no tick labels on the x axis" in p for p in CF.figure_problems(fig))
+
+
+# ------------------------------------------------------------------ undefined exponents (issue 28, defect 4)
+def _with_negative_mean_G(series_at_n, p=1e-5):
+    """The ensemble with a mean G < 0 at ``p`` (shear-unstable packings of a small N at low pressure)."""
+    out = {q: dict(e) for q, e in series_at_n.items()}
+    out[p]["G"] = -np.abs(out[p]["G"])
+    return out
+
+
+def test_an_exponent_of_a_non_positive_mean_is_refused_with_a_reason_and_no_warning():
+    bad = _with_negative_mean_G(synth(6))
+    xs, ys = [bad[p]["pressure"] for p in PS], [bad[p]["G"] for p in PS]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the old code: RuntimeWarning, invalid value encountered in log
+        v, samples, why = S.exponent(xs, ys, names=("p", "G"))
+    assert not np.isfinite(v) and len(samples) == 0
+    assert "G" in why and "not positive" in why and "1e-05" in why
+    v, samples, why = S.exponent([bad[p]["pressure"] for p in PS], [bad[p]["K"] for p in PS])
+    assert np.isfinite(v) and why == "" and len(samples) == 400
+
+
+def test_finite_size_bias_and_halfwidths_refuse_an_undefined_exponent():
+    series = {128: _with_negative_mean_G(synth(6, n=128, seed=2)), 1000: synth(6, seed=3)}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rows = {(e.observable, e.n): e for e in S.finite_size_bias(series)}
+        stats = S.statistics_study(series, quick=True)
+    g = rows["G_exp", 128]
+    assert not np.isfinite(g.value) and "not positive" in g.reason
+    # the old rows: value NaN, an interval from the resamples that happened to be positive
+    assert not np.any(np.isfinite(g.ci)) and not np.isfinite(g.bias)
+    k = rows["K_exp", 128]
+    assert np.isfinite(k.value) and np.isfinite(k.bias) and k.reason == ""
+    assert {(h.observable, h.n) for h in stats["halfwidths"]} == {("K_exp", 128), ("K_exp", 1000), ("G_exp", 1000)}
+    (ref,) = stats["refused"]
+    assert (ref.observable, ref.n) == ("G_exp", 128) and "not positive" in ref.reason
+    # an undefined exponent at the largest N: every bias of it is refused, naming why
+    flip = {128: synth(6, n=128, seed=2), 1000: _with_negative_mean_G(synth(6, seed=3))}
+    rows = {(e.observable, e.n): e for e in S.finite_size_bias(flip)}
+    assert np.isfinite(rows["G_exp", 128].value) and not np.isfinite(rows["G_exp", 128].bias)
+    assert "largest N = 1000" in rows["G_exp", 128].reason
+
+
+def test_the_statistics_tables_render_an_undefined_exponent_as_a_dash_with_its_reason(tmp_path):
+    from granresp.validate.report import _statistics_section
+
+    series = {n: synth(6, n=n, seed=n) for n in (128, 256, 1000)}
+    series[128] = _with_negative_mean_G(series[128])
+    stats = S.statistics_study(series, quick=True)
+    L = _statistics_section(stats, {"cost_sizes": [], "cost_bias": []}, tmp_path, MODES["quick"])
+    text = "\n".join(L)
+    assert not re.search(r"\bnan\b", text, re.I), [ln for ln in L if re.search(r"\bnan\b", ln, re.I)]
+    rows = [ln for ln in L if ln.startswith("| G exponent b (G ~ p^b) | 128 |")]
+    assert len(rows) == 2 and all("— (the ensemble mean of G is not positive" in r for r in rows)

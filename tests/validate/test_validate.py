@@ -301,3 +301,44 @@ def test_peak_growth_is_finite_when_the_high_pressure_window_is_empty():
     assert _peak_growth(lo, hi, "compression", [0], [0]) == pytest.approx(0.3 / (0.5 / 50))
     # with contacts in the window the plain ratio of weights
     assert _peak_growth(lo, hi, "compression", [0], [0, 1]) == pytest.approx(0.3 / (30.0 / 150))
+
+
+# ------------------------------------------------------------------ no NaN in the claims (issue 28, defect 4)
+def test_an_exponent_claim_leaves_out_a_pressure_of_non_positive_mean_and_says_so():
+    import warnings
+
+    from granresp.validate.claims import _exp_claim
+
+    rng = np.random.default_rng(0)
+    ps = (1e-4, 1e-3, 1e-2, 1e-1)
+    ens = [dict(pressure=np.full(8, p), G=p**0.7 * (1 + 0.1 * rng.standard_normal(8))) for p in ps]
+    ens[0]["G"] = -np.abs(ens[0]["G"])  # shear-unstable packings: the mean G < 0 at the lowest pressure
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        c = _exp_claim("G_exp_global", "G ~ p^b", "b", 0.7, 0.16, ens, "pressure", "G", 100, 128)
+    assert "p = 1e-04 left out of the fit" in c.note and "p = 1e-03 … 1e-01 (3 pressures)" in c.used
+    ref = loglog_slope(ps[1:], [np.mean(e["G"]) for e in ens[1:]])
+    assert c.value == pytest.approx(ref, rel=1e-12) and c.passed
+    ens[1]["G"] = ens[2]["G"] = -np.abs(ens[1]["G"])  # one pressure left: no exponent
+    c = _exp_claim("G_exp_global", "G ~ p^b", "b", 0.7, 0.16, ens, "pressure", "G", 100, 128)
+    assert not np.isfinite(c.value) and not c.passed and "no exponent" in c.note
+
+
+def test_claims_json_writes_an_undefined_value_as_null_with_its_reason(tmp_path):
+    from granresp.validate.report import claims_table, write_claims
+    from granresp.validate.statistics import Claim
+
+    claims = [
+        Claim("K_exp_global", "K ~ p^a", "0.38", 0.4, (0.3, 0.5), "tol", True, "N = 64"),
+        Claim("G_exp_global", "G ~ p^b", "0.7", float("nan"), (float("nan"),) * 2, "tol", False, "N = 64", "why"),
+    ]
+    write_claims(tmp_path / "claims.json", claims)
+
+    def refuse(c):
+        raise ValueError(f"{c} in claims.json")
+
+    rows = json.loads((tmp_path / "claims.json").read_text(), parse_constant=refuse)
+    assert rows[0]["value"] == 0.4 and rows[0]["ci"] == [0.3, 0.5] and "value_reason" not in rows[0]
+    assert rows[1]["value"] is None and rows[1]["value_reason"] and rows[1]["ci"] is None and rows[1]["ci_reason"]
+    text = "\n".join(claims_table(claims))
+    assert not re.search(r"\bnan\b", text, re.I) and "— (no finite value" in text

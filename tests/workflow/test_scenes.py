@@ -444,3 +444,51 @@ def test_prestress_off_gives_the_unstressed_moduli_and_is_keyed(tmp_path):
     # the load keeps [physics] prestress: its response is the prestressed one in both scenes
     assert "response" not in r_off.executed_kinds
     assert "unstressed network" in r_off.report.read_text() and "unstressed network" not in r_on.report.read_text()
+
+
+# ------------------------------------------------------------------ no NaN in a scene's outputs (issue 28)
+def _strict_json(path):
+    def refuse(c):
+        raise AssertionError(f"{c} in {path}")
+
+    return json.loads(path.read_text(), parse_constant=refuse)
+
+
+def test_the_fields_scene_report_has_no_nan(tmp_path):
+    import re
+
+    from granresp.workflow.scene import SCENES
+
+    sc = load_scene(SCENES / "fields.toml", override={"packings": {"n": 32}, "scene": {"output": str(tmp_path / "f")}})
+    r = run_scene(sc, workers=1, quiet=True)
+    text = r.report.read_text()
+    assert not re.search(r"\bnan\b", text, re.I), text
+    (row,) = [ln for ln in text.splitlines() if ln.startswith("| p=1e-02/s0 |")]
+    assert row.endswith("| —¹ | —¹ | —¹ |")  # K, G and the shear stability: not computed by this scene
+    assert "¹ not computed by this scene" in text
+    _strict_json(tmp_path / "f" / "results.json")
+
+
+def test_undefined_values_are_null_with_a_reason_in_results_json(tmp_path):
+    from granresp.workflow.report import _accuracy_json, _fit_values, _packing_table
+
+    fit = _fit_values({"K": 1.0, "K_ci": [np.nan, np.nan], "residual": {"stress_noise": np.nan}, "files": []})
+    assert fit["K_ci"] == [None, None] and fit["residual"]["stress_noise"] is None and fit["null_reason"]
+    block = {
+        "reached": {"moduli_K": {"p=1e-01": {"value": 0.0, "half_width": np.inf, "target": 0.1, "met": False}}},
+        "finite_size": {"p=1e-01": {"delta_z": -0.1, "L": 5.0, "l_star_over_L": np.inf, "warn": True}},
+    }
+    b = _accuracy_json(block)
+    r = b["reached"]["moduli_K"]["p=1e-01"]
+    assert r["half_width"] is None and r["half_width_reason"] and block["reached"]["moduli_K"]["p=1e-01"]["half_width"]
+    assert (
+        b["finite_size"]["p=1e-01"]["l_star_over_L"] is None
+        and "Δz" in b["finite_size"]["p=1e-01"]["l_star_over_L_reason"]
+    )
+    json.loads(granresp.core.jsonio.dumps(b))  # strict: would raise on a NaN left
+    # a contacts row with no finite G: "—" and a footnote
+    sc = _scene(tmp_path, tmp_path / "t", obs="moduli = true", reps=1)
+    values = {"packings": {"a": {"reduced_pressure": 0.1, "z": 4.2, "delta_z": 0.2, "n_rattlers": 0,
+                                 "moduli": {"K": 1.0, "G": float("nan")}, "stable_to_shear": True}}}  # fmt: skip
+    text = "\n".join(_packing_table(sc, values, "u"))
+    assert "nan" not in text and "| 1 | —³ | yes |" in text and "³ undefined" in text
