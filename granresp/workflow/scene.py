@@ -420,6 +420,11 @@ def _check_accuracy(src, table, obs, pk) -> dict:
             raise SceneError(
                 src, kp, f"the scene does not compute it: needs observables.{' or observables.'.join(T.needs)}"
             )
+        fit = obs.get("point_fit") or obs.get("fe_comparison")
+        if key.startswith("point_fit_") and fit is not None and fit["n_bootstrap"] < 1:
+            raise SceneError(
+                src, kp, "the fit's interval is its bootstrap's: needs observables.point_fit.n_bootstrap >= 1, got 0"
+            )
         if len(pk["pressures"]) < T.min_pressures:
             raise SceneError(src, kp, f"a fit over pressures needs >= {T.min_pressures} packings.pressures")
         out["targets"][key] = float(v)

@@ -492,3 +492,14 @@ def test_undefined_values_are_null_with_a_reason_in_results_json(tmp_path):
                                  "moduli": {"K": 1.0, "G": float("nan")}, "stable_to_shear": True}}}  # fmt: skip
     text = "\n".join(_packing_table(sc, values, "u"))
     assert "nan" not in text and "| 1 | —³ | yes |" in text and "³ undefined" in text
+
+
+def test_a_point_fit_target_without_a_bootstrap_is_refused(tmp_path):
+    # with n_bootstrap = 0 the fit has no interval (NaN before issue 28, null now): no half-width to reach
+    body = (
+        BASE.format(out=tmp_path / "o")
+        + '[[loads]]\ntype = "point_force"\nboundary = "periodic"\n'
+        + "[observables]\npoint_fit = { n_bootstrap = 0 }\n[accuracy]\npoint_fit_K = 0.1\n"
+    )
+    with pytest.raises(SceneError, match=r"accuracy.point_fit_K: .*n_bootstrap >= 1"):
+        load_scene(write(tmp_path, body))
