@@ -235,7 +235,11 @@ def _point_fit_claims(L, loc, glob, B, n):
     both = sorted(set(loc) & set(glob))
     for k, name in enumerate(("K", "G")):
         ratios = np.array([loc[p]["fit"][name] / np.mean(glob[p][name]) for p in both])
-        v = float(np.exp(np.mean(np.log(ratios))))
+        bad = ~(np.isfinite(ratios) & (ratios > 0))
+        # a ratio <= 0 (a mean global G <= 0: shear-unstable packings) has no logarithm: no geometric mean
+        v = float(np.exp(np.mean(np.log(ratios)))) if not bad.any() else float("nan")
+        at = ", ".join(f"{p:.0e}" for p in np.array(both)[bad])
+        why = f"no geometric mean: the ratio is not positive at p = {at}; " if bad.any() else ""
         s = []
         for _ in range(B):
             r = []
@@ -259,7 +263,7 @@ def _point_fit_claims(L, loc, glob, B, n):
                 "|ours − 1| ≤ 0.15",
                 check_within(v, 1.0, 0.15),
                 _used([loc[p] for p in both], n),
-                f"per pressure {per}; {fits[0].get('boundary', 'clamped')} geometry. Point fits need the "
+                f"{why}per pressure {per}; {fits[0].get('boundary', 'clamped')} geometry. Point fits need the "
                 "fitting annulus well beyond the grain-scale disorder; near jamming the periodic K is "
                 "ill-conditioned (near incompressibility) and a clamped disk's pinned rim over-estimates G "
                 "(granresp.fit.point; system sizes and realisations at which the fits agree: "
@@ -417,6 +421,8 @@ def _fig3a_claim(loc, p0, n):
     res = f["residual"]
     r = float(res["stress"])
     ci = (float(res.get("stress_ci_lo", np.nan)), float(res.get("stress_ci_hi", np.nan)))
+    noise = float(res.get("stress_noise", np.nan))
+    noise = f"{noise:.2f}" if np.isfinite(noise) else "— (one realisation: no standard error)"
     return [
         Claim(
             "fig3a_residual",
@@ -429,7 +435,7 @@ def _fig3a_claim(loc, p0, n):
             check_range(r, hi=0.5),
             f"N = {n}; p = {p:.0e}; {f['realisations']} realisations",
             "the misfit falls as realisations grow; realisation noise alone leaves "
-            f"{float(res.get('stress_noise', np.nan)):.2f} (|standard error of the mean σ| / |σ|); interval: "
+            f"{noise} (|standard error of the mean σ| / |σ|); interval: "
             "basic bootstrap over realisations (each resample refitted), which removes the extra noise of "
             "resampled means",
             0,
