@@ -251,7 +251,7 @@ def _point_fit_claims(L, loc, glob, B, n):
                 s.append(np.exp(np.mean(np.log(r))))
         s = np.asarray(s)
         s = s[np.isfinite(s)]  # a resampled non-positive G (shear-unstable packing) has no log
-        ci = tuple(np.percentile(s, [2.5, 97.5])) if len(s) >= 2 else (np.nan, np.nan)
+        ci = tuple(np.percentile(s, [2.5, 97.5])) if len(s) >= 2 and not bad.any() else (np.nan, np.nan)
         per = ", ".join(f"{p:.0e}: {r:.2f}" for p, r in zip(both, ratios))
         res.append(
             Claim(
