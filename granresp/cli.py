@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import logging
 import re
 import sys
 from pathlib import Path
 
 from . import __version__
+from .core import jsonio
 from .core.errors import GranrespError
 from .core.packing import Packing
 from .jamming.protocol import MIN_N, jam
@@ -74,7 +74,7 @@ def _cmd_jam(a):
     )
     pk.save(out)
     if not a.quiet:
-        print(json.dumps(pk.summary(), indent=1))
+        print(jsonio.dumps(jsonio.nulled(pk.summary())))
         print(f"wrote {out}", file=sys.stderr)  # stderr: stdout stays the JSON summary
     return 0
 
@@ -84,7 +84,7 @@ def _cmd_info(a):
     pk = Packing.load(a.packing, a.law, alpha=a.alpha, epsilon=a.epsilon)
     s = pk.summary()
     if a.json:
-        print(json.dumps(s, indent=1))
+        print(jsonio.dumps(jsonio.nulled(s)))
         return 0
     units = s.pop("units")
     s.pop("reduced_pressure_unit")  # printed after reduced_pressure

@@ -23,7 +23,7 @@ from ..response.rings import (
     fit_amplitude,
     plateau,
 )
-from .statistics import Claim, bootstrap, check_range, check_within, loglog_slope
+from .statistics import Claim, bootstrap, check_range, check_within, loglog_slope, refused
 
 ALPHA_PEAK_HALF_WIDTH = np.pi / 20  # |α - π/2| < π/20: the peak window (uniform P(α) puts 10% there)
 
@@ -38,13 +38,33 @@ def _exp_claim(key, what, paper, ref, tol, ens, xkey, ykey, n_boot, n, note="", 
     """Exponent of <y> against <x> over pressures (x, y keys or functions of one pressure's dict and indices)."""
     xf = xf or (lambda e, i: float(np.mean(e[xkey][i])))
     yf = yf or (lambda e, i: float(np.mean(e[ykey][i])))
+    # the pressures of the fit: those whose ensemble means (all realisations) have a logarithm. Fixed
+    # here, and said in the note: a slope over whichever pressures a resample leaves positive (what
+    # loglog_slope would do) silently changes the fit range from resample to resample
+    full = [np.arange(len(e["pressure"])) for e in ens]
+    mx, my = [np.array([f(e, i) for e, i in zip(ens, full)]) for f in (xf, yf)]
+    keep = np.isfinite(mx) & (mx > 0) & np.isfinite(my) & (my > 0)
+    if not keep.all():
+        name = ykey or "the statistic"
+        left = ", ".join(f"{float(np.mean(e['pressure'])):.0e}" for e, k in zip(ens, keep) if not k)
+        note = "; ".join(
+            x for x in (note, f"p = {left} left out of the fit: the ensemble mean of {name} is not positive there") if x
+        )
+    sub = [e for e, k in zip(ens, keep) if k]
+    if len(sub) < 2:
+        why = "nonpositive" if not keep.all() else "few_points"
+        return refused(key, what, paper, f"|ours − {ref:g}| ≤ {tol:g}", _used(ens, n), why, note)
 
     def stat(idx):
-        return loglog_slope([xf(e, i) for e, i in zip(ens, idx)], [yf(e, i) for e, i in zip(ens, idx)])
+        x, y = [xf(e, i) for e, i in zip(sub, idx)], [yf(e, i) for e, i in zip(sub, idx)]
+        # a resample whose mean is not positive at a pressure of the fit has no slope (NaN: not counted)
+        if min(x) <= 0 or min(y) <= 0:
+            return float("nan")
+        return loglog_slope(x, y)
 
-    v, ci, ns = bootstrap([len(e["pressure"]) for e in ens], stat, n_boot)
+    v, ci, ns = bootstrap([len(e["pressure"]) for e in sub], stat, n_boot)
     return Claim(
-        key, what, paper, v, ci, f"|ours − {ref:g}| ≤ {tol:g}", check_within(v, ref, tol), _used(ens, n), note, ns
+        key, what, paper, v, ci, f"|ours − {ref:g}| ≤ {tol:g}", check_within(v, ref, tol), _used(sub, n), note, ns
     )
 
 
@@ -204,7 +224,11 @@ def _point_fit_claims(L, loc, glob, B, n):
     both = sorted(set(loc) & set(glob))
     for k, name in enumerate(("K", "G")):
         ratios = np.array([loc[p]["fit"][name] / np.mean(glob[p][name]) for p in both])
-        v = float(np.exp(np.mean(np.log(ratios))))
+        bad = ~(np.isfinite(ratios) & (ratios > 0))
+        # a ratio <= 0 (a mean global G <= 0: shear-unstable packings) has no logarithm: no geometric mean
+        v = float(np.exp(np.mean(np.log(ratios)))) if not bad.any() else float("nan")
+        at = ", ".join(f"{p:.0e}" for p in np.array(both)[bad])
+        why = f"no geometric mean: the ratio is not positive at p = {at}; " if bad.any() else ""
         s = []
         for _ in range(B):
             r = []
@@ -216,7 +240,7 @@ def _point_fit_claims(L, loc, glob, B, n):
                 s.append(np.exp(np.mean(np.log(r))))
         s = np.asarray(s)
         s = s[np.isfinite(s)]  # a resampled non-positive G (shear-unstable packing) has no log
-        ci = tuple(np.percentile(s, [2.5, 97.5])) if len(s) >= 2 else (np.nan, np.nan)
+        ci = tuple(np.percentile(s, [2.5, 97.5])) if len(s) >= 2 and not bad.any() else (np.nan, np.nan)
         per = ", ".join(f"{p:.0e}: {r:.2f}" for p, r in zip(both, ratios))
         res.append(
             Claim(
@@ -228,12 +252,13 @@ def _point_fit_claims(L, loc, glob, B, n):
                 "|ours − 1| ≤ 0.15",
                 check_within(v, 1.0, 0.15),
                 _used([loc[p] for p in both], n),
-                f"per pressure {per}; {fits[0].get('boundary', 'clamped')} geometry. Point fits need the "
+                f"{why}per pressure {per}; {fits[0].get('boundary', 'clamped')} geometry. Point fits need the "
                 "fitting annulus well beyond the grain-scale disorder; near jamming the periodic K is "
                 "ill-conditioned (near incompressibility) and a clamped disk's pinned rim over-estimates G "
                 "(granresp.fit.point; system sizes and realisations at which the fits agree: "
                 "validation/benchmarks/RESULTS.md, section 'Point fits against the global moduli')",
                 len(s),
+                refusal="nonpositive" if bad.any() else "",
             )
         )
     return res
@@ -380,12 +405,18 @@ def _frac(c):
 
 
 # ---------------------------------------------------------------- Fig. 3a and rings (Fig. 3b-d)
+def _ci_text(ci) -> str:
+    return f"[{ci[0]:.3g}, {ci[1]:.3g}]" if np.all(np.isfinite(ci)) else "no interval"
+
+
 def _fig3a_claim(loc, p0, n):
     p = min(loc, key=lambda q: abs(np.log(q / p0)))
     f = loc[p]["fit"]
     res = f["residual"]
     r = float(res["stress"])
     ci = (float(res.get("stress_ci_lo", np.nan)), float(res.get("stress_ci_hi", np.nan)))
+    noise = float(res.get("stress_noise", np.nan))
+    noise = f"{noise:.2f}" if np.isfinite(noise) else "— (one realisation: no standard error)"
     return [
         Claim(
             "fig3a_residual",
@@ -393,14 +424,14 @@ def _fig3a_claim(loc, p0, n):
             "of the fitted FE σ (all components, fitting annulus)",
             '"fit well" (no number; 216 realisations)',
             r,
-            ci,
+            (float("nan"), float("nan")),
             "≤ 0.5",
             check_range(r, hi=0.5),
             f"N = {n}; p = {p:.0e}; {f['realisations']} realisations",
             "the misfit falls as realisations grow; realisation noise alone leaves "
-            f"{float(res.get('stress_noise', np.nan)):.2f} (|standard error of the mean σ| / |σ|); interval: "
-            "basic bootstrap over realisations (each resample refitted), which removes the extra noise of "
-            "resampled means",
+            f"{noise} (|standard error of the mean σ| / |σ|); no interval of the raw misfit: the basic "
+            f"bootstrap over realisations (each resample refitted) gives {_ci_text(ci)} for the misfit with "
+            "the extra noise of resampled means removed, which a noise-dominated misfit lies above",
             0,
         )
     ]

@@ -49,6 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core import jsonio
 from ..core.errors import GranrespError
 from ..core.files import atomic_write_bytes, atomic_write_text
 from ..core.version import __version__
@@ -310,7 +311,7 @@ class Cache:
             meta["files"] = {str(f): file_digest(f) for f in files}
         self.mark()
         buf = io.BytesIO()
-        np.savez(buf, __entry__=np.array(json.dumps(meta)), **arrays)
+        np.savez(buf, __entry__=np.array(jsonio.dumps(meta, indent=None)), **arrays)
         p = self.path(kind, key)
         atomic_write_bytes(p, buf.getvalue())
         return p
