@@ -7,6 +7,7 @@ import os
 import time
 from pathlib import Path
 
+from ..core import jsonio
 from .report import write_claims
 
 # ---------------------------------------------------------------- the report section
@@ -103,7 +104,7 @@ def write_section(out, M, done, pending, figs, R, seconds, cache) -> Path:
             date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), seconds=round(seconds, 1), executed=len(R.executed)
         )
     )
-    old.write_text(json.dumps(dict(mode=M.name, history=history, failures=R.failures, cache=str(cache)), indent=1))
+    jsonio.write(old, dict(mode=M.name, history=history, failures=R.failures, cache=str(cache)))
     cmd = "granresp validate --scale" + ("" if M.name == "scale" else f" (mode {M.name})")
     Ls = [
         BEGIN,

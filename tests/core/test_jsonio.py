@@ -48,8 +48,6 @@ NOT_WRITERS = {
     ("granresp/workflow/cache.py", 1): "hashes a stage's parameters into its cache key",
     ("granresp/workflow/codec.py", 1): "the cache codec: allow_nan=False, non-finite floats encoded as strings",
     ("granresp/core/jsonio.py", 1): "the writer itself",
-    # the at-scale tier is the lead's (issue 28): its history file to move to jsonio there
-    ("granresp/validate/scale_report.py", 1): "the at-scale report's history (to move to jsonio)",
 }
 
 
