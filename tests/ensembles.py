@@ -617,7 +617,7 @@ search_statistic(
     HARD + "test_contacts_with_round_off_overlaps",
     Search(two_rattlers, 64, 1e-3, 30, dict(law="overlap")),
 )
-search_statistic("isostatic_plus_one_16", HARD + "tiny", Search(isostatic_plus_one, 16, 1e-4, 30, dict(law="hertz")))
+search_statistic("isostatic_plus_one_20", HARD + "tiny", Search(isostatic_plus_one, 20, 1e-4, 40, dict(law="hertz")))
 search_statistic(
     "solid_64",
     HARD + "test_elongated_and_strongly_sheared_cells_give_the_same_solid",

@@ -244,7 +244,7 @@ def test_radii_uniform_polydispersity():
         (dict(n=64.5, pressure=1e-3), "'n'"),
         (dict(n="64", pressure=1e-3), "'n'"),
         (dict(n=True, pressure=1e-3), "'n'"),
-        (dict(n=4, pressure=1e-3), "'n'.*too small"),
+        (dict(n=4, pressure=1e-3), "'n'.*>= 20"),
         (dict(n=64, pressure=1e-3, law="nope"), "unknown contact law"),
         (dict(n=64, pressure=1e-3, law=None), "'law'"),
         (dict(n=64, pressure=1e-3, law="ohern", alpha=1.0), "alpha"),

@@ -174,8 +174,8 @@ def hertz_1e6(seed_set):
 
 @pytest.fixture(scope="module")
 def tiny(seed_set):
-    """N = 16 at the finite-size isostatic limit: one contact above the Maxwell count."""
-    return E.SEARCHES["isostatic_plus_one_16"].packing(seed_set)
+    """N = 20 (granresp.jamming.protocol.MIN_N) at the finite-size isostatic limit: one contact above the Maxwell count."""
+    return E.SEARCHES["isostatic_plus_one_20"].packing(seed_set)
 
 
 # -- near jamming --------------------------------------------------------------------------------
@@ -197,7 +197,7 @@ def test_near_jamming_is_solved_to_the_float64_floor(law, p, n, seed_set):
 
 @pytest.mark.ensemble
 def test_tiny_n_is_isostatic_plus_one(tiny):
-    """N = 16: one contact above the Maxwell count 2 N_nr - 2, i.e. z - z_iso(N) = 2 / N_nr."""
+    """N = 20: one contact above the Maxwell count 2 N_nr - 2, i.e. z - z_iso(N) = 2 / N_nr."""
     nnr = tiny.n_nonrattlers
     assert len(tiny.backbone) == 2 * nnr - 1
     assert tiny.z - tiny.z_iso_finite == pytest.approx(2.0 / nnr, rel=1e-12)

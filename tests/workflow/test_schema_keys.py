@@ -28,10 +28,13 @@ from granresp.workflow import runner
 from granresp.workflow.planner import plan
 from granresp.workflow.runner import RunResult, run_scene
 from granresp.workflow.scene import SceneError, parse_scene, schema_keys
+from granresp.workflow.stages import STAGES
 
 #: keys that by design change neither the plan nor the result, and why
 NO_OP = {
-    "scene.output": "where the outputs are written, not what they are (same stages, same values)",
+    "scene.output": "where the outputs are written, not what they are (same stages, same values); the stages "
+    "that write files carry the folder in their key, so a file served from the cache is one in this output "
+    "(tests/workflow/test_outputs.py)",
     "scene.cache": "where stage results are kept; entries are keyed by content, so any cache gives the same results",
     "scene.scheduler": "where the stages run (a Dask scheduler instead of local processes); the results are the "
     "same (test_scenes.py::test_dask_local_cluster_matches_local_pool)",
@@ -296,7 +299,10 @@ def test_no_op_keys_change_no_stage(key, tmp):
     b = parse_scene(base, source="<audit>", root=tmp)
     v = parse_scene(variant, source="<audit>", root=tmp)
     assert plan_signature(b) == plan_signature(v)
-    assert [s.key for s in plan(b).stages.values()] == [s.key for s in plan(v).stages.values()]
+    pb, pv = plan(b).stages, plan(v).stages
+    files = {n for n, s in pb.items() if STAGES[s.kind].writes_files} if key == "scene.output" else set()
+    assert [s.key for n, s in pb.items() if n not in files] == [s.key for n, s in pv.items() if n not in files]
+    assert all(pb[n].key != pv[n].key for n in files)  # their files are elsewhere: entries of their own
 
 
 @pytest.mark.parametrize("key, value", [("n_bootstrap", 3), ("width", 2.0), ("load", "other")])
