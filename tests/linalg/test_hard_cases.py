@@ -174,7 +174,7 @@ def hertz_1e6(seed_set):
 
 @pytest.fixture(scope="module")
 def tiny(seed_set):
-    """N = 20 (granresp.jamming.protocol.MIN_N) at the finite-size isostatic limit: one contact above the Maxwell count."""
+    """N = 20 (MIN_N) at the finite-size isostatic limit: one contact above the Maxwell count."""
     return E.SEARCHES["isostatic_plus_one_20"].packing(seed_set)
 
 
