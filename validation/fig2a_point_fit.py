@@ -14,11 +14,12 @@ periodic — global as diamonds), ``compare_<boundary>_p<p>.png`` and ``fig2a.js
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 from _ensemble import cached_ensemble
+
+from granresp.core import jsonio
 
 
 def main():
@@ -66,12 +67,13 @@ def main():
                 residual=fit.residual,
                 r_min=fit.r_min,
                 r_max=fit.r_max,
-                clamp_radius=fit.clamp_radius,
+                # periodic: no clamp (null, not NaN: JSON has none)
+                clamp_radius=float(fit.clamp_radius) if np.isfinite(fit.clamp_radius) else None,
                 K_ratio=fit.K / row["K_global"],
                 G_ratio=fit.G / row["G_global"],
             )
         rows.append(row)
-        print(json.dumps(row), flush=True)
+        print(jsonio.dumps(row, indent=None), flush=True)
     P = np.array([r["pressure"] for r in rows])
     fig, ax = plt.subplots(figsize=(5, 4))
     for key, col in (("K", "C0"), ("G", "C1")):
@@ -100,7 +102,7 @@ def main():
     ax.legend(fontsize=8)
     fig.tight_layout()
     save_figure(fig, out / "fig2a.png")
-    (out / "fig2a.json").write_text(json.dumps(dict(N=a.n, realisations=a.realisations, rows=rows), indent=1))
+    jsonio.write(out / "fig2a.json", dict(N=a.n, realisations=a.realisations, rows=rows))
 
 
 if __name__ == "__main__":
