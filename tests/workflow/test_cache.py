@@ -149,7 +149,8 @@ def test_a_code_change_recomputes_exactly_its_layer_and_what_depends_on_it(tmp_p
     """On a copy of the package (never the checkout): no change, a docstring, a figure, the jamming code."""
     pkg = tmp_path / "pkg"
     for name in ("granresp", "continuum"):
-        shutil.copytree(ROOT / name, pkg / name, ignore=shutil.ignore_patterns("__pycache__"))
+        # with the compiled kernels of numba's cache (the copy keeps mtimes, so they stay valid): not compiled again
+        shutil.copytree(ROOT / name, pkg / name)
     assert (pkg / "granresp" / "jamming" / "protocol.py").exists()
     f = _scene_file(tmp_path, tmp_path / "out")
     every = _run_in_copy(pkg, f)
