@@ -320,7 +320,12 @@ def write_results(records):
     text = RESULTS.read_text() if RESULTS.exists() else ""
     new = summary(records)
     if BEGIN in text:
-        text = text[: text.index(BEGIN)] + new + text[text.index(END) + len(END) + 1 :]
+        a, b = text.index(BEGIN), text.index(END) + len(END) + 1
+        # the region it replaces must be its own section: never overwrite text it did not write
+        own = new.split("\n", 3)[2]  # the section's heading
+        if text[a:b].count("\n## ") != new.count("\n## ") or own not in text[a:b]:
+            raise SystemExit(f"{RESULTS}: the text between the {BEGIN} markers is not only this script's section")
+        text = text[:a] + new + text[b:]
     else:
         text = text.rstrip("\n") + "\n\n" + new
     RESULTS.write_text(text)
