@@ -25,10 +25,9 @@ def upgrade(row: dict) -> dict:
     out = dict(row)
     out.setdefault("refusal", "")
     out.setdefault("reason", "")
-    if not fin(out.get("value")):
-        out["value"] = None
-        if not out["refusal"]:
-            out["refusal"], out["reason"] = "", "no finite value (computed before refusals had reasons)"
+    if not fin(out.get("value")) and not out["refusal"]:
+        # which of REFUSALS applies is known only to the estimator: the report must be computed again
+        raise SystemExit(f"claim {out.get('key')}: no finite value and no refusal; regenerate this report")
     ci = out.get("ci")
     if ci is None or not all(fin(x) for x in ci):
         out["ci"] = None

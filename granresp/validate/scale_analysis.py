@@ -749,7 +749,7 @@ def full_length_claims(claims_json) -> list:
     for c in claims_json:
         if c["key"] in ANCHORED:
             ci = tuple(float("nan") if x is None else float(x) for x in (c["ci"] or (None, None)))
-            why = c.get("refusal") or ("" if c["value"] is not None else "depends_on_refused")
+            why = c.get("refusal") or ""  # a null value without a refusal: Claim refuses it, naming the row
             out.append(
                 anchored_claim(
                     f"full_{c['key']}",
