@@ -121,7 +121,8 @@ def _cmd_run(a):
 #: measured wall and CPU seconds of whole validation runs (the cost model covers only their ensembles)
 MEASURED_VALIDATION = {
     "quick": "374 s wall, 270 CPU s: `granresp validate --quick` on 2026-12-23 into an empty folder, 2 cores shared "
-    "(load average 0.4 at the start, 4.5 at the end), numba cache cold",
+    "(load average 0.4 at the start, 4.5 at the end), numba cache cold; 215 s wall with the numba cache warm, "
+    "quiet (validation/benchmarks/RESULTS.md, 'The suite and a user's first minutes')",
     "smoke": "21–41 s wall over 25 seed sets (validation/benchmarks/RESULTS.md, section `validation_smoke`)",
     "full": "4740 s wall in four resumed sittings on 2026-12-13 (validation/benchmarks/RESULTS.md, "
     "'Validation modes: wall time')",
@@ -378,7 +379,7 @@ def main(argv=None) -> int:
         action="store_const",
         const="quick",
         help="N = 500, 5 pressures, 4 realisations (default); measured ~6 min wall on 2 shared cores "
-        "(374 s, 270 CPU s, numba cache cold; --plan estimates it for this machine and folder)",
+        "(374 s, 270 CPU s, numba cache cold; 215 s warm; --plan estimates it for this machine and folder)",
     )
     m.add_argument(
         "--full",
