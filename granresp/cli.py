@@ -122,7 +122,7 @@ def _cmd_run(a):
 MEASURED_VALIDATION = {
     "quick": "374 s wall, 270 CPU s: `granresp validate --quick` on 2026-12-23 into an empty folder, 2 cores shared "
     "(load average 0.4 at the start, 4.5 at the end), numba cache cold; 215 s wall with the numba cache warm, "
-    "quiet (validation/benchmarks/RESULTS.md, 'The suite and a user's first minutes')",
+    "quiet (validation/benchmarks/RESULTS.md, 'The suite and a user's first minutes on an AMD EPYC')",
     "smoke": "21–41 s wall over 25 seed sets (validation/benchmarks/RESULTS.md, section `validation_smoke`)",
     "full": "4740 s wall in four resumed sittings on 2026-12-13 (validation/benchmarks/RESULTS.md, "
     "'Validation modes: wall time')",

@@ -152,7 +152,8 @@ def test_layers_import_one_way():
 
 def _cited_sections(text: str) -> set:
     flat = re.sub(r"\s+", " ", re.sub(r"\n\s*#:?", " ", text))
-    return set(re.findall(r"RESULTS\.md,? (?:section )?'([^']+)'", flat))
+    # a closing quote is one not followed by a letter: "a user's first" stays inside the citation
+    return set(re.findall(r"RESULTS\.md,? (?:section )?'(.+?)'(?![A-Za-z])", flat))
 
 
 def test_every_results_section_the_code_cites_exists():
