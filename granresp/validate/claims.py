@@ -23,7 +23,7 @@ from ..response.rings import (
     fit_amplitude,
     plateau,
 )
-from .statistics import Claim, bootstrap, check_range, check_within, loglog_slope, refused
+from .statistics import ANCHORED, Claim, anchored, at_least, at_most, bootstrap, loglog_slope, refused, within
 
 ALPHA_PEAK_HALF_WIDTH = np.pi / 20  # |α - π/2| < π/20: the peak window (uniform P(α) puts 10% there)
 
@@ -53,7 +53,7 @@ def _exp_claim(key, what, paper, ref, tol, ens, xkey, ykey, n_boot, n, note="", 
     sub = [e for e, k in zip(ens, keep) if k]
     if len(sub) < 2:
         why = "nonpositive" if not keep.all() else "few_points"
-        return refused(key, what, paper, f"|ours − {ref:g}| ≤ {tol:g}", _used(ens, n), why, note)
+        return refused(key, what, paper, within(ref, tol), _used(ens, n), why, note)
 
     def stat(idx):
         x, y = [xf(e, i) for e, i in zip(sub, idx)], [yf(e, i) for e, i in zip(sub, idx)]
@@ -63,9 +63,7 @@ def _exp_claim(key, what, paper, ref, tol, ens, xkey, ykey, n_boot, n, note="", 
         return loglog_slope(x, y)
 
     v, ci, ns = bootstrap([len(e["pressure"]) for e in sub], stat, n_boot)
-    return Claim(
-        key, what, paper, v, ci, f"|ours − {ref:g}| ≤ {tol:g}", check_within(v, ref, tol), _used(sub, n), note, ns
-    )
+    return Claim(key, what, paper, v, ci, within(ref, tol), _used(sub, n), note, ns)
 
 
 def _sorted(d):
@@ -135,7 +133,7 @@ def compute_claims(data) -> list:
             )
         )
     if len(L) >= 2:
-        out += _point_fit_claims(L, data["loc"], data["glob"], B, nl)
+        out += _point_fit_claims(L, data["loc"], B, nl)
     if len(G) >= 2:
         out.append(
             _exp_claim(
@@ -193,7 +191,7 @@ def compute_claims(data) -> list:
 
 
 # ---------------------------------------------------------------- point fits (Fig. 2a)
-def _point_fit_claims(L, loc, glob, B, n):
+def _point_fit_claims(L, loc, B, n):
     fits = [e["fit"] for e in L]
     P = np.array([float(np.mean(e["pressure"])) for e in L])
     rng = np.random.default_rng(1)
@@ -213,17 +211,16 @@ def _point_fit_claims(L, loc, glob, B, n):
                 paper + " (fig. 2a squares)",
                 v,
                 ci,
-                f"|ours − {ref:g}| ≤ {tol:g}",
-                check_within(v, ref, tol),
+                within(ref, tol),
                 _used(L, n),
                 f"fit_moduli, {fits[0].get('boundary', 'clamped')} geometry, Gaussian CG w = <d>",
                 len(s),
             )
         )
-    # agreement of the two methods: geometric mean over pressures of fit / global
-    both = sorted(set(loc) & set(glob))
+    # agreement of the two methods on the same packings: the global moduli of the packings that were fitted
+    both = sorted(loc)
     for k, name in enumerate(("K", "G")):
-        ratios = np.array([loc[p]["fit"][name] / np.mean(glob[p][name]) for p in both])
+        ratios = np.array([loc[p]["fit"][name] / np.mean(loc[p][name]) for p in both])
         bad = ~(np.isfinite(ratios) & (ratios > 0))
         # a ratio <= 0 (a mean global G <= 0: shear-unstable packings) has no logarithm: no geometric mean
         v = float(np.exp(np.mean(np.log(ratios)))) if not bad.any() else float("nan")
@@ -234,7 +231,7 @@ def _point_fit_claims(L, loc, glob, B, n):
             r = []
             for p in both:
                 b = np.asarray(loc[p]["fit"]["bootstrap"], float)
-                g = glob[p][name]
+                g = loc[p][name]
                 r.append(b[rng.integers(len(b)), k] / np.mean(g[rng.integers(0, len(g), len(g))]))
             with np.errstate(invalid="ignore"):
                 s.append(np.exp(np.mean(np.log(r))))
@@ -249,10 +246,11 @@ def _point_fit_claims(L, loc, glob, B, n):
                 '1 ("agree very well quantitatively")',
                 v,
                 ci,
-                "|ours − 1| ≤ 0.15",
-                check_within(v, 1.0, 0.15),
+                within(1.0, 0.15),
                 _used([loc[p] for p in both], n),
-                f"{why}per pressure {per}; {fits[0].get('boundary', 'clamped')} geometry. Point fits need the "
+                f"{why}per pressure {per}; global moduli of the fitted packings themselves (fit and global "
+                "resampled independently: a conservative interval); "
+                f"{fits[0].get('boundary', 'clamped')} geometry. Point fits need the "
                 "fitting annulus well beyond the grain-scale disorder; near jamming the periodic K is "
                 "ill-conditioned (near incompressibility) and a clamped disk's pinned rim over-estimates G "
                 "(granresp.fit.point; system sizes and realisations at which the fits agree: "
@@ -284,8 +282,7 @@ def _alpha_claims(G, B, n):
             "flat (0)",
             v,
             ci,
-            "≤ 0.2 (compression at high p: ≫)",
-            check_range(v, hi=0.2),
+            at_most(0.2, "≤ 0.2 (compression at high p: ≫)"),
             _used(G, n),
             f"{nb} bins on [0, π]",
             ns,
@@ -307,8 +304,7 @@ def _alpha_claims(G, B, n):
             "1 (peak at π)",
             v,
             ci,
-            "≥ 0.85",
-            check_range(v, lo=0.85),
+            at_least(0.85),
             _used(G, n),
             "",
             ns,
@@ -325,8 +321,7 @@ def _alpha_claims(G, B, n):
                 "0 (peak at π/2)",
                 v,
                 ci,
-                "≤ 0.05",
-                check_range(v, hi=0.05),
+                at_most(0.05),
                 _used(G, n),
                 "",
                 ns,
@@ -340,8 +335,7 @@ def _alpha_claims(G, B, n):
                 "> 1 (peak grows as p → 0)",
                 v,
                 ci,
-                "lower CI bound > 1",
-                bool(np.isfinite(ci[0]) and ci[0] > 1),
+                at_least(1.0, "95% CI above 1"),
                 _used(G, n),
                 "uniform P(α) puts 0.1 there",
                 ns,
@@ -409,14 +403,31 @@ def _ci_text(ci) -> str:
     return f"[{ci[0]:.3g}, {ci[1]:.3g}]" if np.all(np.isfinite(ci)) else "no interval"
 
 
+#: the largest relative RMS misfit of the fitted FE stress that counts as "fit well"
+MISFIT_BOUND = 0.5
+
+
+def noise_limited(noise: float, bound: float = MISFIT_BOUND) -> str:
+    """Why a misfit cannot be judged against ``bound`` ("" if it can): the realisations' noise floor
+    alone (relative s.e. of the mean σ) reaches half the bound, so a misfit at the bound could be
+    noise and one below it need not be the model's."""
+    if not np.isfinite(noise):
+        return "no noise floor (one realisation): a misfit alone cannot say whether the model fits"
+    if noise > 0.5 * bound:
+        return (
+            f"the realisations' noise floor {noise:.2f} exceeds half the bound ({0.5 * bound:g}): the test has no power"
+        )
+    return ""
+
+
 def _fig3a_claim(loc, p0, n):
     p = min(loc, key=lambda q: abs(np.log(q / p0)))
     f = loc[p]["fit"]
     res = f["residual"]
     r = float(res["stress"])
     ci = (float(res.get("stress_ci_lo", np.nan)), float(res.get("stress_ci_hi", np.nan)))
-    noise = float(res.get("stress_noise", np.nan))
-    noise = f"{noise:.2f}" if np.isfinite(noise) else "— (one realisation: no standard error)"
+    noise_v = float(res.get("stress_noise", np.nan))
+    noise = f"{noise_v:.2f}" if np.isfinite(noise_v) else "— (one realisation: no standard error)"
     return [
         Claim(
             "fig3a_residual",
@@ -425,16 +436,22 @@ def _fig3a_claim(loc, p0, n):
             '"fit well" (no number; 216 realisations)',
             r,
             (float("nan"), float("nan")),
-            "≤ 0.5",
-            check_range(r, hi=0.5),
+            at_most(MISFIT_BOUND),
             f"N = {n}; p = {p:.0e}; {f['realisations']} realisations",
             "the misfit falls as realisations grow; realisation noise alone leaves "
             f"{noise} (|standard error of the mean σ| / |σ|); no interval of the raw misfit: the basic "
             f"bootstrap over realisations (each resample refitted) gives {_ci_text(ci)} for the misfit with "
             "the extra noise of resampled means removed, which a noise-dominated misfit lies above",
             0,
+            undecided=noise_limited(noise_v),
         )
     ]
+
+
+#: this tier measures each length at one size: nothing clears it of the box (the at-scale tier's box tests do)
+NO_BOX_TEST = (
+    "box-limited: one size only, no box test clears it (granresp validate --scale box-tests the lengths at two N)"
+)
 
 
 def ring_summary(rings, idx, rc):
@@ -491,17 +508,18 @@ def _ring_claims(L, B, n):
             "β = 1 (h collapses against r Δz)",
             v,
             ci,
-            "|ours − 1| ≤ 0.3",
-            check_within(v, 1.0, 0.3),
+            anchored(ANCHORED["ring_collapse_exp"]),
             _used(L, n),
             "β minimises the variance between pressures of log(h/A) on a common grid of "
-            "log(r Δz^β) (granresp.response.rings.collapse_exponent), rings up to 0.7 R_c, no vertical rescaling",
+            "log(r Δz^β) (granresp.response.rings.collapse_exponent), rings up to 0.7 R_c, no vertical rescaling; "
+            + NO_BOX_TEST,
             ns,
+            box_limited=True,
         )
     )
-    for which, key, what, paper, ref, tol in (
-        ("plateau", "ring_plateau_exp", "plateau of h r²/A ~ Δz^c (Fig. 3d)", "c = −2", -2.0, 0.5),
-        ("lstar", "lstar_exp", "ℓ* (half-rise radius of h r²) ~ Δz^c", "c = −1 (ℓ* ~ 1/Δz)", -1.0, 0.5),
+    for which, key, what, paper in (
+        ("plateau", "ring_plateau_exp", "plateau of h r²/A ~ Δz^c (Fig. 3d)", "c = −2"),
+        ("lstar", "lstar_exp", "ℓ* (half-rise radius of h r²) ~ Δz^c", "c = −1 (ℓ* ~ 1/Δz)"),
     ):
         v, ci, ns = bootstrap(groups, stat(which), B)
         res.append(
@@ -511,14 +529,14 @@ def _ring_claims(L, B, n):
                 paper,
                 v,
                 ci,
-                f"|ours − {ref:g}| ≤ {tol:g}",
-                check_within(v, ref, tol),
+                anchored(ANCHORED[key]),
                 _used(L, n),
                 "clamped inflation; A from <δf_r> = A/r² + C on 2 ≤ r ≤ 0.7 R_c; plateau "
                 "median over 0.3–0.7 R_c; ℓ* is quantised by the ring width. With few realisations the fitted "
                 "amplitude A is noise-dominated (the response is not self-averaging; the paper used 216 "
-                "realisations): A can change sign between realisations",
+                "realisations): A can change sign between realisations; " + NO_BOX_TEST,
                 ns,
+                box_limited=True,
             )
         )
     return res

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import re
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +10,6 @@ import numpy as np
 from ..core import jsonio
 from ..core.jsonio import finite_or_none
 from .accuracy import DEFAULTS
-from .statistics import ANCHORED, anchor_verdict
 from .studies import all_halfwidths, joint_law, recipes
 
 
@@ -41,10 +39,9 @@ def value_cell(c) -> str:
 
 
 def verdict_cell(c) -> str:
-    """A claim's pass column: pass, FAIL, not settled at this size (:func:`settled`), or refused (no number)."""
-    if c.refusal:
-        return "refused"
-    return "**pass**" if c.passed else ("**FAIL**" if settled(c) else "not settled at this size")
+    """A claim's verdict column: **reproduced**, **not reproduced** or undecided, with why it is undecided."""
+    v = c.verdict
+    return f"**{v}**" if v != "undecided" else f"undecided ({c.why})"
 
 
 #: why a claim with a value has a null interval in claims.json ("—" in the table)
@@ -55,9 +52,12 @@ def _claim_row(c) -> dict:
     """One claim as JSON (which has no NaN): a refused claim's value and interval are null, with its
     ``refusal`` (a key of :data:`granresp.validate.statistics.REFUSALS`) and ``reason`` in words; a
     value without an interval has ``ci`` null and a ``ci_reason``."""
-    keys = ("key", "what", "paper", "tolerance", "used", "note", "samples", "refusal")
+    keys = ("key", "what", "paper", "tolerance", "used", "note", "samples", "refusal", "verdict", "why")
     row = {k: getattr(c, k) for k in keys}
-    row["passed"] = bool(c.passed)  # a numpy bool would be written as 1.0
+    row["box_limited"] = bool(c.box_limited)
+    row["excludes"] = list(c.excludes)
+    row["accepted"] = [finite_or_none(c.criterion.lo), finite_or_none(c.criterion.hi)]
+    row["alternatives"] = {k: float(v) for k, v in c.criterion.alternatives}
     row["value"] = finite_or_none(c.value)
     row["ci"] = [float(x) for x in c.ci] if all(np.isfinite(c.ci)) else None
     row["reason"] = c.reason
@@ -78,72 +78,43 @@ def scale_section(out) -> str:
     return f.read_text() if f.exists() else ""
 
 
-#: the tolerance forms of granresp.validate.claims, as (pattern, accepted range from its numbers)
-_NUM = r"(-?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?)"
-_TOLERANCES = (
-    (re.compile(rf"^\|ours − {_NUM}\| ≤ {_NUM}"), lambda ref, tol: (ref - tol, ref + tol)),
-    (re.compile(rf"^≤ {_NUM}"), lambda hi: (-np.inf, hi)),
-    (re.compile(rf"^≥ {_NUM}"), lambda lo: (lo, np.inf)),
-    (re.compile(rf"^lower CI bound > {_NUM}"), lambda lo: (lo, np.inf)),
-)
+def verdict_counts(claims) -> dict:
+    """``verdict -> number of claims`` (every verdict of :data:`granresp.validate.statistics.VERDICTS`)."""
+    from .statistics import VERDICTS
+
+    return {v: sum(c.verdict == v for c in claims) for v in VERDICTS}
 
 
-def accepted_range(c):
-    """``(lo, hi)``: the values claim ``c``'s tolerance accepts (None for a form not read here)."""
-    for pat, rng in _TOLERANCES:
-        m = pat.match(c.tolerance)
-        if m:
-            return rng(*map(float, m.groups()))
-    return None
-
-
-def settled(c) -> bool:
-    """Whether claim ``c``'s verdict stands at the sizes it was measured at.
-
-    A pass is; a failure is when its 95% interval lies wholly outside the accepted values. A
-    failure whose interval reaches into them is not: more particles or realisations could turn
-    it. A failure without a finite interval or with a tolerance not read here counts as settled
-    (never hide a failure).
-    """
-    if c.passed:
-        return True
-    acc, (lo, hi) = accepted_range(c), c.ci
-    if acc is None or not (np.isfinite(lo) and np.isfinite(hi)):
-        return True
-    return not (lo <= acc[1] and hi >= acc[0])
-
-
-def _settled_paragraph(claims, M) -> list:
-    """The report's opening words on the rows its sizes cannot settle (none: nothing to say)."""
-    open_ = [k for k, c in enumerate(claims, 1) if not settled(c)]
-    if not open_:
+def verdict_paragraph(claims) -> list:
+    """The report's opening words: what its rows settle and what they do not (from the verdict fields)."""
+    if not claims:
         return []
-    fails = [k for k, c in enumerate(claims, 1) if not c.passed and not c.refusal and settled(c)]
-    rows = ", ".join(map(str, open_))
-    sizes = f"N = {M.n_global} global, {M.n_local} local, {M.realisations} realisations per pressure"
-    tail = (
-        f" The other failures (row{'s' if len(fails) > 1 else ''} {', '.join(map(str, fails))}) have intervals "
-        "wholly outside the accepted values: at these sizes they are failures."
-        if fails
-        else ""
-    )
+    n = verdict_counts(claims)
+    name = lambda ks: ", ".join(ks) if ks else "none"  # noqa: E731
+    rep = [c.key for c in claims if c.verdict == "reproduced"]
+    non = [c.key for c in claims if c.verdict == "not reproduced"]
+    box = [c.key for c in claims if c.verdict == "undecided" and c.box_limited]
+    ref = [c.key for c in claims if c.verdict == "undecided" and c.refusal and not c.box_limited]
+    rest = [c.key for c in claims if c.verdict == "undecided" and not c.box_limited and not c.refusal]
     return [
-        f"**{'Rows' if len(open_) > 1 else 'Row'} {rows} {'are' if len(open_) > 1 else 'is'} not settled at this "
-        f"mode's sizes** ({sizes}): each misses its tolerance on the "
-        "point estimate, but its 95% interval reaches into the accepted values, so more particles or "
-        'realisations could turn it; the table marks them "not settled at this size", not FAIL.' + tail,
+        f"**Verdicts**: of {len(claims)} rows, {n['reproduced']} reproduce the paper, {n['not reproduced']} do not, "
+        f"and {n['undecided']} are undecided. Settled — reproduced: {name(rep)}; not reproduced: {name(non)}. "
+        f"Not settled — set by the box: {name(box)}; no number: {name(ref)}; the interval cannot tell: {name(rest)}. "
+        "A row is reproduced where its 95% interval meets the paper's value (within its tolerance) and excludes "
+        "the alternatives (a named anchor, or the paper's value ± twice its tolerance), not reproduced where the "
+        "interval misses it, undecided otherwise (granresp.validate.statistics.judge).",
         "",
     ]
 
 
 def claims_table(claims) -> list:
-    """The claims as markdown rows; a length exponent also says which anchor its interval excludes."""
+    """The claims as markdown rows; an anchored row also says which anchors its interval excludes."""
     lines = [
-        "| # | claim | paper | ours | 95% CI | N, pressures, realisations | tolerance | anchors (95% CI) | pass |",
+        "| # | claim | paper | ours | 95% CI | N, pressures, realisations | criterion | excludes (95% CI) | verdict |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for k, c in enumerate(claims, 1):
-        anchors = anchor_verdict(c.ci, ANCHORED[c.key]) if c.key in ANCHORED else "—"
+        anchors = (", ".join(c.excludes) or "none") if c.criterion.anchors() else "—"
         lines.append(
             f"| {k} | {_c(c.what)} | {_c(c.paper)} | {_c(value_cell(c))} | {_ci(c.ci)} | {_c(c.used)} | "
             f"{_c(c.tolerance)} | {_c(anchors)} | {verdict_cell(c)} |"
@@ -597,7 +568,7 @@ def _why_not_full() -> str:
 def write_report(out, data, claims, figs, prov) -> Path:
     out = Path(out)
     M = data["mode"]
-    n_pass = sum(c.passed for c in claims)
+    n_v = verdict_counts(claims)
     cmd = (
         f"granresp validate --{M.name} --out {out}"
         if M.name in ("quick", "full")
@@ -606,7 +577,7 @@ def write_report(out, data, claims, figs, prov) -> Path:
     L = [
         f"# granresp validation report ({M.name} mode)",
         "",
-        *_settled_paragraph(claims, M),
+        *verdict_paragraph(claims),
         f"Generated by `{cmd}` on {prov['date']} in {prov['seconds']:.0f} s "
         f"({len(prov['executed'])} stages executed this run; a rerun executes none); {prov['machine']}. "
         "Runs that built this folder (date, wall s, stages executed): "
@@ -622,9 +593,8 @@ def write_report(out, data, claims, figs, prov) -> Path:
         "spring constant `k`. Exponents are least-squares slopes of log ensemble means; intervals are 95% "
         "bootstrap percentiles over realisations (each pressure resampled independently).",
         "",
-        f"## Claims ({n_pass} of {len(claims)} pass"
-        + (f"; {n_open} not settled at this size" if (n_open := sum(not settled(c) for c in claims)) else "")
-        + ")",
+        f"## Claims ({n_v['reproduced']} reproduced, {n_v['not reproduced']} not reproduced, "
+        f"{n_v['undecided']} undecided of {len(claims)})",
         "",
     ]
     L += claims_table(claims)

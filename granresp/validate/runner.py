@@ -719,10 +719,11 @@ def script_main(keys, figures, argv=None, doc=""):
     claims = json.loads((report.parent / "claims.json").read_text())
     for c in claims:
         if any(c["key"].startswith(k) for k in keys):
-            lo, hi = c["ci"]
+            val = "—" if c["value"] is None else f"{c['value']:.4g}"
+            ci = "no interval" if c["ci"] is None else f"[{c['ci'][0]:.3g}, {c['ci'][1]:.3g}]"
             print(
-                f"{'PASS' if c['passed'] else 'FAIL'}  {c['what']}: {c['value']:.4g} [{lo:.3g}, {hi:.3g}]  "
-                f"(paper {c['paper']}; {c['tolerance']}; {c['used']})"
+                f"{c['verdict'].upper()}  {c['what']}: {val} {ci}  "
+                f"(paper {c['paper']}; {c['tolerance']}; {c['used']}; {c['why']})"
             )
     figs = json.loads((report.parent / "figures" / "figures.json").read_text())
     for f in figures:

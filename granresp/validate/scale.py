@@ -309,7 +309,7 @@ def run_scale(mode="scale", out="validation/report", parts=None, cache=None, wor
 
     # lengths (N_mid also carries the global responses, the K and rim fits read its packings)
     ex = "lengths" in todo
-    L, mid_plans = {}, {}
+    L, mid_plans, boxes = {}, {}, {}
     for n, ps in ((M.n_mid, M.mid_pressures), (M.n_large, M.large_pressures)):
         for p in ps:
             say(f"scale: lengths N = {n}, p = {p:.0e}") if ex else None
@@ -324,7 +324,7 @@ def run_scale(mode="scale", out="validation/report", parts=None, cache=None, wor
     need = len(M.mid_pressures) + len(M.large_pressures)
     mid = {p: L[(M.n_mid, p)] for p in M.mid_pressures if (M.n_mid, p) in L}
     if L:
-        cl, table, per = analyse_lengths(M, L, B)
+        cl, table, per, boxes = analyse_lengths(M, L, B)
         done["lengths"] = (cl, table)
         # K from local response: the inflation fit of the N_mid packings
         fits = {}
@@ -377,7 +377,7 @@ def run_scale(mode="scale", out="validation/report", parts=None, cache=None, wor
         if len(row) == len(M.rim_fractions):
             rim[p] = row
     if len(rim) >= 2:
-        done["rim"] = analyse_rim(M, mid, rim, B)
+        done["rim"] = analyse_rim(M, mid, rim, B, boxes["lstar"].f_star if boxes else 0.0)
     if len(rim) < len(M.rim_pressures):
         pending["rim"] = f"{len(rim)} of {len(M.rim_pressures)} pressures fitted at every clamp radius"
 
@@ -474,7 +474,7 @@ def run_scale(mode="scale", out="validation/report", parts=None, cache=None, wor
         if np.isfinite(beta):
             figs["size"] = sf.size_figure(M, size, beta, fdir)
     f = out / "claims.json"  # the full report's length rows, judged by the same anchors
-    full = full_length_claims(json.loads(f.read_text())) if f.exists() else []
+    full = full_length_claims(json.loads(f.read_text()), boxes, M.n_mid) if f.exists() else []
     if full:
         done["full"] = (full, [])
     seconds = time.perf_counter() - t0

@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .box import box_status
 from .runner import hertz_data, stage_values
-from .statistics import ANCHORED, ANCHORS, Claim, anchor_verdict, refused
+from .statistics import ANCHORED, ANCHORS, Claim, anchored, at_most, refused, within
 
 #: the dipole loads of the lengths scenes (names are the scenes' load names)
 DIPOLE_NAMES = ("dipole", "dipole_clamped", "dipole_bare")
@@ -56,18 +57,18 @@ def point_fit_amplification(K: float, G: float, r_min: float = 3.0, r_max: float
 
 
 # ---------------------------------------------------------------- anchors
-def anchored_claim(key, what, value, ci, used, note, samples, anchors=None, refusal="") -> Claim:
-    """A length-exponent claim judged by its anchors: it passes if its interval excludes all but one.
+def anchored_claim(
+    key, what, value, ci, used, note, samples, anchors=None, refusal="", box_limited=False, undecided=""
+) -> Claim:
+    """A length-exponent claim judged by its anchors (the first is the paper's; :func:`judge`).
 
-    Its ``tolerance`` is the verdict (``"95% CI: "`` + :func:`anchor_verdict`); ``refusal``: why
-    there is no value (a key of :data:`granresp.validate.statistics.REFUSALS`)."""
+    ``refusal``: why there is no value (a key of :data:`granresp.validate.statistics.REFUSALS`)."""
     anchors = ANCHORS if anchors is None else anchors
     paper = "; ".join(f"{k}: {v:g}" for k, v in anchors.items())
+    crit = anchored(anchors)
     if refusal:
-        return refused(key, what, paper, "95% CI: none (refused)", used, refusal, note, samples)
-    lo, hi = ci
-    n_in = sum(lo <= v <= hi for v in anchors.values()) if np.isfinite(lo) and np.isfinite(hi) else 0
-    return Claim(key, what, paper, value, ci, f"95% CI: {anchor_verdict(ci, anchors)}", n_in == 1, used, note, samples)
+        return refused(key, what, paper, crit, used, refusal, note, samples, box_limited=box_limited)
+    return Claim(key, what, paper, value, ci, crit, used, note, samples, box_limited=box_limited, undecided=undecided)
 
 
 def slope_refusal(x, y) -> str:
@@ -106,12 +107,34 @@ def lengths_data(P, with_global: bool) -> dict:
 PEAK_WINDOW = 0.35
 
 
-def censored(e, vals, which, edge=0.85) -> bool:
-    """Whether the ensemble's ℓ_c (``vals[which]``) sits at the edge of its search window (> ``edge`` of it)."""
-    if which not in e.get("peak_window", {}):
-        return False
-    v = vals[which][0]
-    return bool(np.isfinite(v) and v > edge * e["peak_window"][which])
+#: a peak beyond this fraction of its search window is at the window's edge: a lower bound
+WINDOW_EDGE = 0.85
+
+
+def censored(e, which) -> bool:
+    """Whether the ensemble's full-sample length ``which`` is a bound, not a measurement.
+
+    ℓ_c: the peak of r⁴C beyond :data:`WINDOW_EDGE` of its window, or at the first or last
+    populated bin, or where the profile does not turn over (:func:`correlation_bound`).
+    ℓ*, plateau: the half-rise is undefined, or beyond the plateau's window (0.7 R_c).
+    """
+    idx = np.arange(len(e["delta_z"]))
+    if which in ("lstar", "plateau"):
+        ls = ring_lengths(e["rings"], idx, e["clamp_radius"])[0]
+        return not (np.isfinite(ls) and ls < 0.7 * e["clamp_radius"])
+    v = correlation_peak(e["correlation"][which], idx, e["peak_window"][which])
+    if not np.isfinite(v) or v > WINDOW_EDGE * e["peak_window"][which]:
+        return True
+    return correlation_bound(e["correlation"][which], idx, e["peak_window"][which])
+
+
+def correlation_bound(corrs, idx, r_max=np.inf) -> bool:
+    """Whether :func:`correlation_peak` fell back on a bin (first, last, or no downward parabola):
+    :func:`granresp.response.correlation.peak_length` then returns that bin's r exactly."""
+    m = _pooled(corrs, idx)
+    ok = (m.count > 0) & (np.nan_to_num(m.r, nan=np.inf) <= r_max) & np.isfinite(m.r4C) & (m.r4C > 0)
+    v = correlation_peak(corrs, idx, r_max)
+    return bool(not np.isfinite(v) or np.any(np.isclose(v, m.r[ok], rtol=1e-12, atol=0)))
 
 
 def _pooled(corrs, idx):
@@ -184,9 +207,99 @@ LENGTHS = {
 }
 
 
+#: the reach of each length's box: the clamp radius (clamped responses) or half the cell (periodic)
+REACH = {
+    "lstar": "clamp_radius",
+    "plateau": "clamp_radius",
+    "dipole": "half_side",
+    "dipole_clamped": "clamp_radius",
+    "dipole_bare": "half_side",
+}
+
+
+def length_statuses(data, B) -> dict:
+    """:func:`granresp.validate.box.box_status` of every length of the lengths part (``which -> BoxStatus``)."""
+    out = {}
+    for which, what in LENGTHS.items():
+        out[which] = box_status(
+            data,
+            lambda e, idx, w=which: _length_value(e, idx, w),
+            lambda e, w=which: e[REACH[w]],
+            B,
+            f"scale_{which}",
+            what,
+            power=2 if which == "plateau" else 1,
+            censored=lambda e, w=which: censored(e, w),
+        )
+    return out
+
+
+def exponent_claim(key, what, ens, length, B, anchors, free, left) -> Claim:
+    """A length exponent over the box-free pressures ``free`` of one size; ``left``: ``p -> why`` left out.
+
+    ``ens``: ``p -> e`` at one N. Refused as ``box_limited`` where fewer than two are box-free."""
+    n = next(iter(ens.values()))["n"]
+    out = (
+        "; left out: " + "; ".join(f"p = {p:.0e} ({w})" for p, w in sorted(left.items(), reverse=True)) if left else ""
+    )
+    sub = [ens[p] for p in sorted(free, reverse=True)]
+    ps = sorted(ens)
+    if len(sub) < 2:
+        used = f"N = {n}; box-free pressures: {', '.join(f'{p:.0e}' for p in sorted(free)) or 'none'} of {len(ps)}"
+        return anchored_claim(
+            key,
+            what,
+            np.nan,
+            (np.nan, np.nan),
+            used,
+            "fitted over box-free pressures only" + out,
+            0,
+            anchors,
+            "box_limited",
+            box_limited=True,
+        )
+    groups = [len(e["delta_z"]) for e in sub]
+
+    def stat(idx):
+        return loglog_slope(
+            [float(np.mean(e["delta_z"][i])) for e, i in zip(sub, idx)], [length(e, i) for e, i in zip(sub, idx)]
+        )
+
+    v, ci, ns = _boot(groups, stat, B)
+    full = [np.arange(g) for g in groups]
+    why = (
+        ""
+        if np.isfinite(v)
+        else slope_refusal([np.mean(e["delta_z"]) for e in sub], [length(e, i) for e, i in zip(sub, full)])
+    )
+    return anchored_claim(
+        key,
+        what,
+        v,
+        ci,
+        _used([n], [float(np.mean(e["pressure"])) for e in sub], groups),
+        "slope of log length on log <Δz> over the box-free pressures (granresp.validate.box); interval: bootstrap "
+        "over realisations (each pressure resampled independently)" + out,
+        ns,
+        anchors,
+        why,
+    )
+
+
+def _cell(v, ci, bound) -> str:
+    """A length in the table: ``v [ci]``, or ``≥ v`` for a bound (censored)."""
+    if not np.isfinite(v):
+        return "—"
+    return f"≥ {v:.3g} (bound)" if bound else f"{v:.3g} {_ci2(ci)}"
+
+
 def analyse_lengths(M, data, B) -> tuple:
-    """Claims and the per-(N, p) table of the lengths part. ``data[(n, p)]``: :func:`lengths_data`."""
+    """Claims and the per-(N, p) table of the lengths part. ``data[(n, p)]``: :func:`lengths_data`.
+
+    Every length is box-tested (:func:`length_statuses`); its exponents are fitted over the box-free
+    pressures of each size only; the collapse of Fig. 3c over the pressures where ℓ* is box-free."""
     claims, rows, per = [], [], {}
+    st = length_statuses(data, B)
     for (n, p), e in sorted(data.items(), key=lambda kv: (kv[0][0], -kv[0][1])):
         R = len(e["delta_z"])
         vals = {}
@@ -197,106 +310,48 @@ def analyse_lengths(M, data, B) -> tuple:
         rc = e["clamp_radius"]
         rows.append(
             f"| {n} | {p:.0e} | {R} | {np.mean(e['delta_z']):.4f} | {rc:.1f} | "
-            + " | ".join(f"{_num(vals[w][0], '.3g')} {_ci2(vals[w][1])}" for w in LENGTHS)
+            + " | ".join(_cell(*vals[w], censored(e, w)) + (" box" if st[w].limited[(n, p)] else "") for w in LENGTHS)
             + f" | {_num(vals['lstar'][0] / rc, '.2f')} | {_num(vals['dipole'][0] / e['peak_window']['dipole'], '.2f')}"
             f" | {_num(vals['dipole_clamped'][0] / e['peak_window']['dipole_clamped'], '.2f')} |"
         )
     table = [
         "| N | p | realisations | Δz | R_c [<d>] | "
         + " | ".join(LENGTHS.values())
-        + " | ℓ*/R_c | ℓ_c / its window 0.35 L/2 (> 0.85: a lower bound) | ℓ_c clamped / its window 0.35 R_c |",
+        + " | ℓ*/R_c | ℓ_c / its window 0.35 L/2 | ℓ_c clamped / its window 0.35 R_c |",
         "|" + "---|" * (5 + len(LENGTHS) + 3),
         *rows,
+        "",
+        "A length marked *box* is set by the box at that (N, p) (granresp.validate.box: the two sizes disagree or "
+        "cannot be told from the box's own scaling, and it is not below the measured box-free fraction f*); "
+        "*≥ x (bound)*: censored at its window's edge or a bin edge. Box-free fractions f* of the reach: "
+        + ", ".join(f"{LENGTHS[w]} {st[w].f_star:.2f}" for w in LENGTHS)
+        + ".",
     ]
-    pl = [p for p in M.large_pressures]
     for n in sorted({n for n, _ in data}, reverse=True):
+        ens = {p: e for (m, p), e in data.items() if m == n}
         for which, what in LENGTHS.items():
-            # a peak at the edge of its window is a lower bound, not a length: those pressures are left out
-            cut = [p for p in pl if (n, p) in data and censored(data[(n, p)], per[(n, p)], which)]
-            ens = [data[(n, p)] for p in pl if (n, p) in data and p not in cut]
-            if len(ens) < 2:
-                continue
-            groups = [len(e["delta_z"]) for e in ens]
-            ps = [float(np.mean(e["pressure"])) for e in ens]
-            left = (
-                f"; left out (peak at the edge of its window, a lower bound): p = {', '.join(f'{p:.0e}' for p in cut)}"
-            )
-
-            def stat(idx, which=which, ens=ens):
-                return loglog_slope(
-                    [float(np.mean(e["delta_z"][i])) for e, i in zip(ens, idx)],
-                    [_length_value(e, i, which) for e, i in zip(ens, idx)],
-                )
-
-            v, ci, ns = _boot(groups, stat, B)
+            free = [p for p in st[which].free_pressures(n)]
+            left = {p: st[which].why[(n, p)] for p in st[which].limited_pressures(n)}
             anchors = ANCHORED["ring_plateau_exp"] if which == "plateau" else ANCHORS
-            full = [np.arange(g) for g in groups]
-            why = (
-                ""
-                if np.isfinite(v)
-                else slope_refusal(
-                    *zip(*((np.mean(e["delta_z"]), _length_value(e, i, which)) for e, i in zip(ens, full)))
-                )
-            )
             claims.append(
-                anchored_claim(
+                exponent_claim(
                     f"scale_{which}_exp_N{n}",
                     f"{what} ~ Δz^c at N = {n}",
-                    v,
-                    ci,
-                    _used([n], ps, groups),
-                    "slope of log length on log <Δz> over pressures; interval: bootstrap over realisations "
-                    "(each pressure resampled independently)" + (left if cut else ""),
-                    ns,
+                    ens,
+                    lambda e, i, w=which: _length_value(e, i, w),
+                    B,
                     anchors,
-                    why,
+                    free,
+                    left,
                 )
             )
-    # a length of the packing does not move with the box: N_large against N_mid at p >= 1e-4
-    common = [p for p in pl if p >= 1e-4 and (M.n_large, p) in data and (M.n_mid, p) in data]
-    for which in ("lstar", "dipole", "dipole_clamped"):
-        both = [p for p in common if not any(censored(data[(n, p)], per[(n, p)], which) for n in (M.n_mid, M.n_large))]
-        if not both:
-            continue
-        big, mid = [data[(M.n_large, p)] for p in both], [data[(M.n_mid, p)] for p in both]
-        groups = [len(e["delta_z"]) for e in big + mid]
-        k_both = len(both)
-
-        def ratio(idx, which=which, k=k_both, big=big, mid=mid):
-            with np.errstate(divide="ignore", invalid="ignore"):
-                r = [
-                    _length_value(b, i, which) / _length_value(m, j, which)
-                    for b, m, i, j in zip(big, mid, idx[:k], idx[k:])
-                ]
-            return float(np.exp(np.mean(np.log(r))))
-
-        v, ci, ns = _boot(groups, ratio, B)
-        lo, hi = ci
-        why = ""
-        if not np.isfinite(v):
-            ells = [_length_value(e, np.arange(len(e["delta_z"])), which) for e in big + mid]
-            why = "undefined_length" if not np.all(np.isfinite(ells)) else "nonpositive"
-        claims.append(
-            Claim(
-                f"scale_{which}_box_ratio",
-                f"{LENGTHS[which]}: N = {M.n_large} over N = {M.n_mid}, geometric mean over p ≥ 1e-4 "
-                f"where neither is at its window's edge",
-                "1 (a length of the packing, not of the box)",
-                v,
-                ci,
-                "95% CI contains 1",
-                bool(np.isfinite(lo) and lo <= 1.0 <= hi),
-                _used([M.n_mid, M.n_large], both, groups),
-                "per pressure: "
-                + ", ".join(
-                    f"{p:.0e}: {per[(M.n_large, p)][which][0]:.3g} vs {per[(M.n_mid, p)][which][0]:.3g}" for p in both
-                ),
-                ns,
-                refusal=why,
-            )
-        )
-    # the paper's collapse (Fig. 3c) at the largest N: h/A against r Δz^β
-    ens = [data[(M.n_large, p)] for p in pl if (M.n_large, p) in data]
+    for which in LENGTHS:
+        claims += [t.claim for t in st[which].tests]
+    # the paper's collapse (Fig. 3c) at the largest N: h/A against r Δz^β, over the pressures where ℓ* is box-free
+    n_l = max(n for n, _ in data)
+    free = st["lstar"].free_pressures(n_l)
+    ens = [data[(n_l, p)] for p in sorted(free, reverse=True)]
+    used = _used([n_l], free, [len(e["delta_z"]) for e in ens]) if ens else f"N = {n_l}; no box-free pressure"
     if len(ens) >= 2:
         from .claims import ring_summary
 
@@ -305,27 +360,30 @@ def analyse_lengths(M, data, B) -> tuple:
 
             curves = []
             for e, i in zip(ens, idx):
-                st, A, _, _ = ring_summary(e["rings"], i, e["clamp_radius"])
-                keep = (st.count > 0) & (st.r <= 0.7 * e["clamp_radius"])
-                curves.append((st.delta_z, st.r[keep], st.h[keep] / abs(A)))
+                st_, A, _, _ = ring_summary(e["rings"], i, e["clamp_radius"])
+                keep = (st_.count > 0) & (st_.r <= 0.7 * e["clamp_radius"])
+                curves.append((st_.delta_z, st_.r[keep], st_.h[keep] / abs(A)))
             return collapse_exponent(curves)[0]
 
-        groups = [len(e["delta_z"]) for e in ens]
-        v, ci, ns = _boot(groups, collapse, B)
-        claims.append(
-            anchored_claim(
-                f"scale_ring_collapse_N{M.n_large}",
-                f"Fig. 3c: h/A collapses best on r Δz^β at N = {M.n_large}",
-                v,
-                ci,
-                _used([M.n_large], [float(np.mean(e["pressure"])) for e in ens], groups),
-                "granresp.response.rings.collapse_exponent, rings up to 0.7 R_c",
-                ns,
-                ANCHORED["ring_collapse_exp"],
-                "" if np.isfinite(v) else "no_overlap",
-            )
+        v, ci, ns = _boot([len(e["delta_z"]) for e in ens], collapse, B)
+        why, lim = ("" if np.isfinite(v) else "no_overlap"), False
+    else:
+        v, ci, ns, why, lim = np.nan, (np.nan, np.nan), 0, "box_limited", True
+    claims.append(
+        anchored_claim(
+            f"scale_ring_collapse_N{n_l}",
+            f"Fig. 3c: h/A collapses best on r Δz^β at N = {n_l}",
+            v,
+            ci,
+            used,
+            "granresp.response.rings.collapse_exponent, rings up to 0.7 R_c, over the pressures where ℓ* is box-free",
+            ns,
+            ANCHORED["ring_collapse_exp"],
+            why,
+            box_limited=lim,
         )
-    return claims, table, per
+    )
+    return claims, table, per, st
 
 
 def _num(x, spec) -> str:
@@ -363,17 +421,13 @@ def inflation_fit_summary(packings, n_bootstrap: int) -> dict:
 
 def analyse_k_local(M, mid, fits, tol=0.15) -> tuple:
     """K_local / K_global per pressure (inflation fit) and the conditioning bound of the periodic point fit."""
-    rows, worst, ok_all = [], 0.0, True
+    rows = []
     for p in sorted(fits, reverse=True):
         e, f = mid[p], fits[p]
         K, G = float(np.mean(e["K"])), float(np.mean(e["G"]))
         A = point_fit_amplification(K, G)
         r, lo, hi = f["K"] / K, f["K_ci"][0] / K, f["K_ci"][1] / K
         rg = f["G"] / G
-        inside = lo <= 1.0 <= hi or abs(r - 1) <= tol
-        if p >= 1e-5:
-            ok_all &= bool(inside)
-            worst = max(worst, abs(r - 1))
         rows.append(
             f"| {p:.0e} | {K:.4g} | {G:.4g} | {K / G:.3g} | {A['stress']:.3g} | {A['displacement']:.3g} | "
             f"{r:.3f} [{lo:.3f}, {hi:.3f}] | {rg:.3f} | {_num(f['residual'].get('stress', float('nan')), '.2f')} |"
@@ -384,22 +438,27 @@ def analyse_k_local(M, mid, fits, tol=0.15) -> tuple:
         "|---|---|---|---|---|---|---|---|---|",
         *rows,
     ]
-    ps = [p for p in fits if p >= 1e-5]
-    claim = Claim(
-        "scale_K_local",
-        f"K from local response (inflation fit, clamped disk) / K global, every p from {max(ps):.0e} to {min(ps):.0e}",
-        '"agree" (the paper: point-fit K)',
-        worst,
-        (float("nan"), float("nan")),
-        f"each pressure's 95% CI contains 1 or |ratio − 1| ≤ {tol:g}; value: the largest |ratio − 1|",
-        bool(ok_all and ps),
-        f"N = {M.n_mid}; {len(ps)} pressures; {min(f['realisations'] for f in fits.values())} realisations",
-        "the clamp's uniform stress −2BK/R² pins K directly (granresp.fit.inflation), where the periodic "
-        "point fit sees K only through 1 − ν ≈ 2G/K (amplification column: relative K error per relative "
-        "field error, Kelvin fields on 3–20 <d>)",
-        0,
-    )
-    return [claim], table
+    claims = []
+    for p in sorted(fits, reverse=True):
+        e, f = mid[p], fits[p]
+        K = float(np.mean(e["K"]))
+        claims.append(
+            Claim(
+                f"scale_K_local_p{p:.0e}",
+                f"K from local response (inflation fit, clamped disk) / K global at p = {p:.0e}",
+                '"agree" (the paper: point-fit K)',
+                f["K"] / K,
+                (f["K_ci"][0] / K, f["K_ci"][1] / K),
+                within(1.0, tol),
+                f"N = {M.n_mid}; p = {p:.0e}; {f['realisations']} realisations",
+                "the same packings' global K; the clamp's uniform stress −2BK/R² pins K directly "
+                "(granresp.fit.inflation), where the periodic point fit sees K only through 1 − ν ≈ 2G/K "
+                "(amplification column: relative K error per relative field error, Kelvin fields on 3–20 <d>); "
+                "interval: the fit's own bootstrap over realisations",
+                0,
+            )
+        )
+    return claims, table
 
 
 # ---------------------------------------------------------------- the rim of a clamped disk
@@ -441,55 +500,76 @@ def rim_length(fits, G, B=400, seed=0) -> tuple:
     return float(l0), (float(ci[0]), float(ci[1])), float(a0)
 
 
-def analyse_rim(M, mid, fits, B) -> tuple:
-    rows, dz, lr, boots = [], [], [], []
+def analyse_rim(M, mid, fits, B, f_star=0.0) -> tuple:
+    """The rim length per pressure and its exponent over the pressures where it is box-free.
+
+    ``f_star``: the box-free fraction of the clamp radius that the ℓ* box tests measured
+    (:func:`granresp.validate.box.box_status`): ℓ_rim counts where ``ℓ_rim < f_star · R_c`` at the
+    smallest clamp radius (a rim wider than that is the clamp's, not a boundary layer)."""
+    rows, dz, lr, boots, lim = [], [], [], [], []
     rng = np.random.default_rng(3)
     for p in sorted(fits, reverse=True):
         e = mid[p]
         Gs = np.asarray(e["G"][: M.rim_realisations], float)
         G = (float(np.mean(Gs)), float(np.std(Gs, ddof=1) / np.sqrt(len(Gs))) if len(Gs) > 1 else 0.0)
         ell, ci, a = rim_length(fits[p], G, B)
+        rc_min = min(f["clamp_radius"] for f in fits[p])
+        lim.append(bool(np.isfinite(ell) and ell >= f_star * rc_min))  # ℓ_rim ≤ 0: refused below, not "box"
         dz.append(float(np.mean(e["delta_z"][: M.rim_realisations])))
         lr.append(ell)
         boots.append((ell, ci))
         rows.append(
             f"| {p:.0e} | {dz[-1]:.4f} | "
             + ", ".join(f"{f['clamp_radius']:.0f}: {f['G'] / G[0]:.3f}" for f in fits[p])
-            + f" | {a:.3f} | {ell:.3g} {_ci2(ci)} | {ell * dz[-1]:.3g} | {ell * np.sqrt(dz[-1]):.3g} |"
+            + f" | {a:.3f} | {ell:.3g} {_ci2(ci)} | {ell * dz[-1]:.3g} | {ell * np.sqrt(dz[-1]):.3g} | "
+            f"{_num(ell / rc_min, '.2f')}{' box' if lim[-1] else ''} |"
         )
     table = [
-        "| p | Δz | G_fit/G at R_c [<d>] | a (R_c → ∞) | ℓ_rim [<d>, 95% CI] | ℓ_rim Δz | ℓ_rim Δz^1/2 |",
-        "|---|---|---|---|---|---|---|",
+        "| p | Δz | G_fit/G at R_c [<d>] | a (R_c → ∞) | ℓ_rim [<d>, 95% CI] | ℓ_rim Δz | ℓ_rim Δz^1/2 "
+        "| ℓ_rim / R_c,min |",
+        "|---|---|---|---|---|---|---|---|",
         *rows,
+        "",
+        f"*box*: ℓ_rim not below the box-free fraction f* = {f_star:.2f} of the smallest clamp radius (measured by "
+        "the ℓ* box tests): left out of the exponent.",
     ]
-    claims = []
-    if len(dz) >= 2:
-        # the exponent's interval: each pressure's ℓ_rim drawn within its own interval (log-normal)
-        sig = [max((np.log(max(c[1], 1e-9)) - np.log(max(c[0], 1e-9))) / (2 * 1.96), 1e-6) for _, c in boots]
-        v = loglog_slope(dz, lr)
-        s = [
-            loglog_slope(dz, [np.exp(np.log(max(x, 1e-9)) + rng.normal(0, sg)) for x, sg in zip(lr, sig)])
-            for _ in range(B)
-        ]
-        s = np.asarray(s)[np.isfinite(s)]
-        ci = tuple(np.percentile(s, [2.5, 97.5])) if len(s) > 2 else (np.nan, np.nan)
-        why = "" if np.isfinite(v) else slope_refusal(dz, lr)
-        claims.append(
-            anchored_claim(
-                "scale_rim_exp",
-                "rim length of clamped point fits, G_fit/G = a + ℓ_rim/R_c, ℓ_rim ~ Δz^c",
-                v,
-                ci,
-                f"N = {M.n_mid}; {len(dz)} pressures × {len(M.rim_fractions)} clamp radii; "
-                f"{M.rim_realisations} realisations",
-                "anchors: the rigidity length of cut/pinned boundaries 1/Δz (Goodrich, Ellenbroek & Liu 2013) "
-                "and Δz^-1/2; an exponent of ℓ_rim > 0 (rim shrinks) or ℓ_rim ≤ 0 falls outside both",
-                len(s),
-                {"rigidity length 1/Δz": -1.0, "Δz^-1/2": -0.5},
-                why,
-            )
+    keep = [k for k, bad in enumerate(lim) if not bad]
+    ps = sorted(fits, reverse=True)
+    anchors = {"rigidity length 1/Δz": -1.0, "Δz^-1/2": -0.5}
+    what = "rim length of clamped point fits, G_fit/G = a + ℓ_rim/R_c, ℓ_rim ~ Δz^c"
+    used = (
+        f"N = {M.n_mid}; {len(keep)} of {len(dz)} pressures box-free × {len(M.rim_fractions)} clamp radii; "
+        f"{M.rim_realisations} realisations"
+    )
+    note = (
+        "anchors: the rigidity length of cut/pinned boundaries 1/Δz (Goodrich, Ellenbroek & Liu, Soft Matter 2013) "
+        "and Δz^-1/2; fitted over the pressures where ℓ_rim is box-free"
+        + (
+            f" (left out: p = {', '.join(f'{ps[k]:.0e}' for k in range(len(ps)) if lim[k])})"
+            if len(keep) < len(ps)
+            else ""
         )
-    return claims, table
+        + "; interval: each pressure's ℓ_rim drawn log-normally within its own interval"
+    )
+    bad = slope_refusal(dz, lr) if any(not (np.isfinite(x) and x > 0) for x in lr) else ""
+    if bad:
+        return [anchored_claim("scale_rim_exp", what, np.nan, (np.nan, np.nan), used, note, 0, anchors, bad)], table
+    if len(keep) < 2:
+        return [
+            anchored_claim(
+                "scale_rim_exp", what, np.nan, (np.nan, np.nan), used, note, 0, anchors, "box_limited", box_limited=True
+            )
+        ], table
+    dz_k, lr_k, bt_k = [dz[k] for k in keep], [lr[k] for k in keep], [boots[k] for k in keep]
+    sig = [max((np.log(max(c[1], 1e-9)) - np.log(max(c[0], 1e-9))) / (2 * 1.96), 1e-6) for _, c in bt_k]
+    v = loglog_slope(dz_k, lr_k)
+    samples = [
+        loglog_slope(dz_k, [np.exp(np.log(x) + rng.normal(0, sg)) for x, sg in zip(lr_k, sig)]) for _ in range(B)
+    ]
+    samples = np.asarray(samples)[np.isfinite(samples)]
+    ci = tuple(np.percentile(samples, [2.5, 97.5])) if len(samples) > 2 else (np.nan, np.nan)
+    why = "" if np.isfinite(v) else slope_refusal(dz_k, lr_k)
+    return [anchored_claim("scale_rim_exp", what, v, ci, used, note, len(samples), anchors, why)], table
 
 
 # ---------------------------------------------------------------- fixed-cell and shear-stabilised ensembles
@@ -554,8 +634,7 @@ def analyse_ensembles(M, fixed, shear, B) -> tuple:
                     paper,
                     v,
                     ci,
-                    f"|ours − {ref:g}| ≤ {tol:g}",
-                    bool(np.isfinite(v) and abs(v - ref) <= tol),
+                    within(ref, tol),
                     f"N = {n}; {len(ens)} pressures; {M.ensemble_realisations} realisations each",
                     "elastic_moduli at the packing's own cell (shear-stabilised: jam(..., box='shear'))",
                     ns,
@@ -571,8 +650,7 @@ def analyse_ensembles(M, fixed, shear, B) -> tuple:
             "by construction (Dagois-Bohy et al. 2012)",
             float(n_bad),
             (float("nan"), float("nan")),
-            "0 unstable",
-            n_bad == 0 and n_all > 0,
+            at_most(0.0, "0 unstable"),
             f"N = {', '.join(map(str, sorted({n for n, _ in shear})))}; {n_all} packings",
             "count of shear-stabilised packings whose enthalpy falls under some homogeneous strain",
             0,
@@ -636,6 +714,13 @@ def analyse_size(M, size, B) -> tuple:
         if np.isfinite(vb)
         else "w undefined (no β)"
     )
+    # the crossover u⊥ ~ L^1/2 needs ℓ* ≳ L at some size (ℓ* = Δz^-β <d>, unit prefactor): without it the
+    # g rows have one branch only and the collapse measures how u⊥ grows with 1/Δz, not a crossover
+    unreached = (
+        f"no size reaches ℓ* ≳ L (largest w = ℓ*/L = {np.max(w_all):.2g}): the sizes test one branch of g only"
+        if np.isfinite(vb) and np.max(w_all) < 1
+        else ""
+    )
     curves = [c for c in size_curves(size) if len(c[1]) >= 2]
     why_b = "" if np.isfinite(vb) else "few_points" if len(curves) < 2 else "no_overlap"
     why_g = "depends_on_refused" if why_b else ""
@@ -654,6 +739,7 @@ def analyse_size(M, size, B) -> tuple:
             nb,
             {"paper (ℓ* ~ 1/Δz)": 1.0, "Lerner et al. (Δz^-1/2)": 0.5},
             why_b,
+            undecided=unreached,
         ),
         Claim(
             "scale_size_g_exp",
@@ -661,12 +747,12 @@ def analyse_size(M, size, B) -> tuple:
             "c = 1/2 (u⊥ ~ ℓ*^1/2 once L ≫ ℓ*)",
             vg,
             cig,
-            "95% CI contains 0.5",
-            bool(np.isfinite(cig[0]) and cig[0] <= 0.5 <= cig[1]),
+            anchored({"u⊥ ~ ℓ*^1/2 (L ≫ ℓ*)": 0.5, "g constant (ℓ* ≫ L)": 0.0}),
             used,
             f"w with the fitted β of the row above; {w_range}",
             ng,
             refusal=why_g or ("" if np.isfinite(vg) else "few_points"),
+            undecided=unreached,
         ),
         Claim(
             "scale_size_g_large",
@@ -674,12 +760,12 @@ def analyse_size(M, size, B) -> tuple:
             "c = 0 for w ≫ 1 (u⊥ ~ L^1/2 once ℓ* ≫ L)",
             vl,
             cil,
-            "95% CI contains 0",
-            bool(np.isfinite(cil[0]) and cil[0] <= 0.0 <= cil[1]),
+            anchored({"g constant (ℓ* ≫ L)": 0.0, "u⊥ ~ ℓ*^1/2 (L ≫ ℓ*)": 0.5}),
             used,
             f"w with the fitted β of the collapse row; {w_range}",
             nl,
             refusal=why_g or ("" if np.isfinite(vl) else "few_points"),
+            undecided=unreached,
         ),
     ]
     rows = [
@@ -704,6 +790,8 @@ def analyse_fig3a(M, fit, n, K_global=np.nan, G_global=np.nan) -> tuple:
     model's own share, since independent noise adds in quadrature. The claim's interval is the basic
     bootstrap interval of :func:`granresp.fit.point.fit_fields`, which removes the resampling noise and
     so can lie below a noise-dominated misfit."""
+    from .claims import MISFIT_BOUND, noise_limited
+
     res = fit["residual"]
     r, noise = float(res["stress"]), float(res.get("stress_noise", np.nan))
     beyond = float(np.sqrt(max(r**2 - noise**2, 0.0))) if np.isfinite(noise) else float("nan")
@@ -715,8 +803,7 @@ def analyse_fig3a(M, fit, n, K_global=np.nan, G_global=np.nan) -> tuple:
         '"fit well" (216 realisations)',
         r,
         (float("nan"), float("nan")),
-        "≤ 0.5",
-        bool(np.isfinite(r) and r <= 0.5),
+        at_most(MISFIT_BOUND),
         f"N = {n}; p = {M.fig3a_pressure:.0e}; {fit['realisations']} realisations",
         f"noise floor of {fit['realisations']} realisations: {_num(noise, '.3f')} (|s.e. of the mean σ| / |σ|); "
         f"misfit / noise = {_num(r / noise, '.2f')}; misfit beyond the noise √(misfit² − floor²) = "
@@ -724,6 +811,7 @@ def analyse_fig3a(M, fit, n, K_global=np.nan, G_global=np.nan) -> tuple:
         f"no interval of the raw misfit: the basic bootstrap interval {_ci2(basic)} is that of the misfit with "
         "the resampling noise removed, which a noise-dominated misfit lies above; periodic cell, Gaussian CG w = <d>",
         0,
+        undecided=noise_limited(noise),
     )
     line = (
         f"Point fit at N = {n}, p = {M.fig3a_pressure:.0e}, {fit['realisations']} realisations: "
@@ -743,13 +831,31 @@ def analyse_fig3a(M, fit, n, K_global=np.nan, G_global=np.nan) -> tuple:
     return [claim], [line]
 
 
-def full_length_claims(claims_json) -> list:
-    """The full report's length-exponent rows (``claims.json`` records), as anchored claims."""
+#: the length behind each of the full report's anchored rows (its box status decides the row)
+FULL_LENGTH = {"lstar_exp": "lstar", "ring_plateau_exp": "plateau", "ring_collapse_exp": "lstar"}
+
+
+def full_length_claims(claims_json, boxes=None, n=None) -> list:
+    """The full report's length-exponent rows (``claims.json`` records), as anchored claims.
+
+    ``boxes``: the at-scale box tests (:func:`length_statuses`); a row is box-limited unless its
+    length is box-free at every pressure tested at the full report's local size ``n`` (no box test:
+    box-limited — nothing clears it)."""
     out = []
     for c in claims_json:
         if c["key"] in ANCHORED:
             ci = tuple(float("nan") if x is None else float(x) for x in (c["ci"] or (None, None)))
             why = c.get("refusal") or ""  # a null value without a refusal: Claim refuses it, naming the row
+            st = (boxes or {}).get(FULL_LENGTH[c["key"]])
+            lim = st is None or not st.free_pressures(n) or bool(st.limited_pressures(n))
+            note = c["note"] + (
+                f"; box: at N = {n} the length is set by the box at p = "
+                + ", ".join(f"{p:.0e}" for p in st.limited_pressures(n))
+                if st is not None and st.limited_pressures(n)
+                else "; box: no box test of this length at this size"
+                if lim
+                else ""
+            )
             out.append(
                 anchored_claim(
                     f"full_{c['key']}",
@@ -757,10 +863,11 @@ def full_length_claims(claims_json) -> list:
                     float("nan") if c["value"] is None else float(c["value"]),
                     ci,
                     c["used"],
-                    c["note"],
+                    note,
                     int(c.get("samples", 0)),
                     ANCHORED[c["key"]],
                     why,
+                    box_limited=lim,
                 )
             )
     return out

@@ -7,6 +7,8 @@ import os
 import time
 from pathlib import Path
 
+import numpy as np
+
 from ..core import jsonio
 from .report import write_claims
 
@@ -28,43 +30,60 @@ def _claim_rows(claims, start=1) -> list:
     from .report import _c, _ci, value_cell, verdict_cell
 
     lines = [
-        "| # | claim | anchors / paper | ours | 95% CI | criterion (anchor rows: what the 95% CI excludes) "
-        "| N, pressures, realisations | pass |",
-        "|---|---|---|---|---|---|---|---|",
+        "| # | claim | anchors / paper | ours | 95% CI | criterion | excludes (95% CI) | box-limited "
+        "| N, pressures, realisations | verdict |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for k, c in enumerate(claims, start):
-        verdict = c.tolerance
+        ex = (", ".join(c.excludes) or "none") if c.criterion.anchors() else "—"
         lines.append(
-            f"| S{k} | {_c(c.what)} | {_c(c.paper)} | {_c(value_cell(c))} | {_ci(c.ci)} | {_c(verdict)} | "
-            f"{_c(c.used)} | {verdict_cell(c)} |"
+            f"| S{k} | {_c(c.what)} | {_c(c.paper)} | {_c(value_cell(c))} | {_ci(c.ci)} | {_c(c.tolerance)} | "
+            f"{_c(ex)} | {'yes' if c.box_limited else 'no'} | {_c(c.used)} | {verdict_cell(c)} |"
         )
     return lines
 
 
+#: the length exponents whose verdicts make the opening sentence (key stems; the plateau goes as ℓ²)
+LENGTH_ROWS = ("lstar", "plateau", "dipole", "dipole_clamped", "dipole_bare")
+
+
 def support_sentence(claims, n) -> str:
-    """One sentence: which anchor the length exponents at the largest N support (from their intervals)."""
-    rows = [c for c in claims if c.key.endswith(f"_exp_N{n}") and c.tolerance.startswith("95% CI: ")]
-    rows = [c for c in rows if "plateau" not in c.key and "collapse" not in c.key]
-    n_ref = sum(bool(c.refusal) for c in rows)
-    rows = [c for c in rows if not c.refusal]  # no number, no interval: no say in the verdict
+    """The opening sentence: what the length exponents at the largest N settle, from their verdict fields.
+
+    Only rows fitted over box-free pressures with a number count; a box-limited or refused row is
+    named as not settled. "The data support" an anchor only where some row excludes the other and
+    no row excludes it."""
+    rows = [c for c in claims if any(c.key == f"scale_{w}_exp_N{n}" for w in LENGTH_ROWS)]
     if not rows:
-        return f"At N = {n}, every length exponent was refused (no number)." if n_ref else ""
-    out = lambda c: c.tolerance.split("consistent with")[0]  # noqa: E731  (the excluded part)
-    paper = sum("paper" in out(c) and "excludes" in out(c) for c in rows)
-    lerner = sum("Lerner" in out(c) and "excludes" in out(c) for c in rows)
-    verdict = (
-        "Lerner et al. (ℓ ~ Δz^-1/2)"
-        if paper > lerner
-        else "the paper (ℓ ~ 1/Δz)"
-        if lerner > paper
-        else "neither anchor over the other"
-    )
-    return (
-        f"At N = {n}, {paper} of {len(rows)} length exponents exclude the paper's −1 and {lerner} exclude "
-        f"Lerner et al.'s −1/2 at 95%"
-        + (f" ({n_ref} more refused: no number)" if n_ref else "")
-        + f": the data support {verdict}."
-    )
+        return ""
+    ok = [c for c in rows if not c.box_limited and not c.refusal]
+    box = [c for c in rows if c.box_limited]
+    none = [c for c in rows if c.refusal and not c.box_limited]
+    rep = [c for c in ok if c.verdict == "reproduced"]
+    non = [c for c in ok if c.verdict == "not reproduced"]
+    und = [c for c in ok if c.verdict == "undecided"]
+    excl_paper = [c for c in ok if any(k.startswith("paper") for k in c.excludes)]
+    excl_lerner = [c for c in ok if any(k.startswith("Lerner") for k in c.excludes)]
+    names = lambda cs: ", ".join(c.what.split(" ~ ")[0] for c in cs)  # noqa: E731
+    parts = [
+        f"At N = {n}, of {len(rows)} length exponents {len(ok)} are fitted over box-free pressures: "
+        f"{len(rep)} reproduce the paper, {len(non)} do not, {len(und)} cannot tell"
+    ]
+    if box:
+        parts.append(f"{len(box)} rest on lengths set by the box and decide nothing ({names(box)})")
+    if none:
+        parts.append(f"{len(none)} have no number ({names(none)})")
+    if not ok:
+        verdict = "no length exponent at this size is free of the box: the anchors stay undecided"
+    elif excl_paper and not excl_lerner:
+        verdict = f"the box-free rows support Lerner et al. (Δz^-1/2): {names(excl_paper)} exclude the paper's −1"
+    elif excl_lerner and not excl_paper:
+        verdict = f"the box-free rows support the paper (1/Δz): {names(excl_lerner)} exclude Lerner et al.'s −1/2"
+    elif excl_paper and excl_lerner:
+        verdict = "the box-free rows disagree with each other (some exclude each anchor): undecided"
+    else:
+        verdict = "no box-free row excludes either anchor: undecided"
+    return "; ".join(parts) + ". " + verdict[0].upper() + verdict[1:] + "."
 
 
 def size_sentence(claims) -> str:
@@ -80,10 +99,13 @@ def size_sentence(claims) -> str:
         return f"The finite-size collapse u⊥ = L^1/2 g(L Δz^β) (the paper's outlook (i)) has no β: {b.reason}."
     s = (
         f"The finite-size collapse u⊥ = L^1/2 g(L Δz^β) (the paper's outlook (i)) is best at β = {_f(b.value)} "
-        f"{_ci(b.ci)} ({b.tolerance.removeprefix('95% CI: ')}), with g ~ w^{_f(g.value)} {_ci(g.ci)} over the "
+        f"{_ci(b.ci)} (excludes {', '.join(b.excludes) or 'no anchor'}; {b.verdict}), "
+        f"with g ~ w^{_f(g.value)} {_ci(g.ci)} over the "
         f"smaller half of w and w^{_f(gl.value)} {_ci(gl.ci)} over the larger"
     )
-    if not gl.passed and gl.ci[0] > 0.25:
+    if b.undecided:
+        s += f": {b.undecided}"
+    if np.isfinite(gl.ci[0]) and gl.ci[0] > 0.25:
         # g ~ w^1/2 on every curve is u⊥ independent of L: then only the heights of the curves fix β
         s += (
             ": no size reaches the constant branch (ℓ* ≫ L), and where every curve has g ~ w^1/2 (u⊥ "
@@ -113,16 +135,26 @@ def write_section(out, M, done, pending, figs, R, seconds, cache) -> Path:
         f"Generated by `{cmd} --out {out}`; runs that built it (date, wall s, stages executed): "
         + "; ".join(f"{h['date']}, {h['seconds']:.0f} s, {h['executed']}" for h in history)
         + f". Cache (resumable, outside the repository): `{cache}`. Units: pressures and moduli in E* <R>, "
-        "lengths in mean diameters <d>. Exponent rows give the paper's and Lerner et al.'s anchors; "
-        "the criterion column says which one the 95% interval (bootstrap over realisations) excludes.",
+        "lengths in mean diameters <d>. Exponent rows give the paper's and Lerner et al.'s anchors and say which "
+        "ones the 95% interval (bootstrap over realisations) excludes; every length is box-tested (the same p at "
+        "two N, granresp.validate.box) and exponents are fitted over box-free pressures only. Anchors judged "
+        "against: the paper (Ellenbroek, Somfai, van Hecke & van Saarloos, PRL 97, 258001 (2006)); Lerner, "
+        "DeGiuli, Düring & Wyart, Soft Matter 2014, arXiv:1312.2146 (ℓ_c ~ Δz^-1/2); Goodrich, Ellenbroek & Liu, "
+        "Soft Matter 2013, arXiv:1301.6981 (the rigidity length 1/Δz of cut or pinned boundaries); Dagois-Bohy et al., "
+        "PRL 109, 095703 (2012) (shear-stabilised packings).",
         "",
     ]
     if "lengths" in done:
         Ls += [support_sentence(claims, M.n_large), ""]
     if "size" in done and size_sentence(claims):
         Ls += [size_sentence(claims), ""]
-    n_pass, n_ref = sum(c.passed for c in claims), sum(bool(c.refusal) for c in claims)
-    head = f"### Claims at scale ({n_pass} of {len(claims)} pass" + (f", {n_ref} refused: no number)" if n_ref else ")")
+    from .report import verdict_counts
+
+    n_v = verdict_counts(claims)
+    head = (
+        f"### Claims at scale ({n_v['reproduced']} reproduced, {n_v['not reproduced']} not reproduced, "
+        f"{n_v['undecided']} undecided of {len(claims)})"
+    )
     Ls += [head, ""] + _claim_rows(claims) + [""]
     for part, (_claims, table) in done.items():
         if table or part in figs:

@@ -1,4 +1,8 @@
-"""Claims of the validation report: a value, its 95% bootstrap interval and a pass/fail verdict.
+"""Claims of the validation report: a value, its 95% bootstrap interval and a three-valued verdict.
+
+A claim's verdict (:func:`judge`) is "reproduced", "not reproduced" or "undecided", from its
+interval, its :class:`Criterion` (the paper's value within its tolerance, and the alternatives the
+interval must exclude) and whether it rests on lengths set by the box.
 
 Every claim is a statistic of an ensemble grouped by pressure: ``groups`` is
 one integer count per pressure (the number of realisations there), and a
@@ -18,6 +22,13 @@ from ..response.rings import loglog_slope
 
 __all__ = [
     "Claim",
+    "Criterion",
+    "VERDICTS",
+    "judge",
+    "within",
+    "at_most",
+    "at_least",
+    "anchored",
     "REFUSALS",
     "refused",
     "bootstrap",
@@ -51,7 +62,122 @@ REFUSALS = {
     "depends_on_refused": "it is built on a row that was refused",
     "outside_interval": "the point estimate lies outside its own 95% bootstrap interval (a biased estimator "
     "at this sample size)",
+    "censored": "the value is a bound, not a measurement (a peak at its window's edge or at a bin edge, "
+    "or a profile that does not turn over)",
+    "box_limited": "fewer than two pressures at which the length is free of the box (granresp.validate.box)",
 }
+
+
+#: the three verdicts of a claim (:func:`judge`)
+VERDICTS = ("reproduced", "not reproduced", "undecided")
+
+
+@dataclass(frozen=True)
+class Criterion:
+    """What a claim is judged against: the values the paper accepts and the alternatives to exclude.
+
+    Attributes
+    ----------
+    lo, hi : float
+        The accepted values, the paper's value within its tolerance (``lo == hi`` for an anchor
+        stated exactly; ``±inf`` for a one-sided bound).
+    text : str
+        The criterion in words.
+    alternatives : tuple of (str, float)
+        Other anchors (a competing theory, the box's own scaling) that the interval must exclude
+        before the row says "reproduced". Empty for a two-sided band: its alternatives are then the
+        paper's value shifted by twice its tolerance either way (:func:`judge`).
+    paper_name : str
+        The name of the accepted anchor in :attr:`excludes` lists ("paper").
+    """
+
+    lo: float
+    hi: float
+    text: str
+    alternatives: tuple = ()
+    paper_name: str = "paper"
+
+    def __post_init__(self):
+        if not self.lo <= self.hi:
+            raise ValueError(f"criterion {self.text!r}: lo {self.lo} > hi {self.hi}")
+        if self.lo == self.hi and not self.alternatives:
+            raise ValueError(f"criterion {self.text!r}: an exact anchor needs alternatives to exclude")
+
+    def accepts(self, x) -> bool:
+        return bool(np.isfinite(x) and self.lo <= x <= self.hi)
+
+    def anchors(self) -> dict:
+        """Every named value of the criterion: the paper's (exact anchors only) and the alternatives."""
+        own = {self.paper_name: self.lo} if self.lo == self.hi else {}
+        return {**own, **dict(self.alternatives)}
+
+
+def within(ref: float, tol: float, text: str = "") -> Criterion:
+    """``|ours − ref| ≤ tol``."""
+    return Criterion(ref - tol, ref + tol, text or f"|ours − {ref:g}| ≤ {tol:g}")
+
+
+def at_most(b: float, text: str = "") -> Criterion:
+    return Criterion(-np.inf, b, text or f"≤ {b:g}")
+
+
+def at_least(b: float, text: str = "") -> Criterion:
+    return Criterion(b, np.inf, text or f"≥ {b:g}")
+
+
+def anchored(anchors: dict, text: str = "") -> Criterion:
+    """The first of ``anchors`` (name → value) is the paper's; the others are alternatives to exclude."""
+    (name, ref), *rest = anchors.items()
+    others = ", ".join(f"{k} ({v:g})" for k, v in rest)
+    return Criterion(ref, ref, text or f"95% CI contains {name} ({ref:g}) and excludes {others}", tuple(rest), name)
+
+
+def judge(value, ci, crit: Criterion, refusal="", box_limited=False, undecided="") -> tuple:
+    """The verdict of a claim and why: ``(one of VERDICTS, reason in words)``.
+
+    The rule, fixed before the numbers (and tested on synthetic ensembles, ``tests/validate/test_verdicts.py``):
+
+    * no number (``refusal``), a row resting on box-limited points, or a stated reason the data
+      cannot tell (``undecided``): **undecided**;
+    * no interval (a deterministic statistic: a count, a crystal): **reproduced** if the value is
+      accepted, else **not reproduced**;
+    * the 95% interval misses every accepted value: **not reproduced**;
+    * it meets them: **reproduced** if it also excludes every alternative — the criterion's named
+      ones, or for a two-sided band ``ref ± tol`` the values ``ref ± 2 tol`` (the data must be
+      able to tell the paper's value from one twice its tolerance away); for a one-sided bound, the
+      interval must lie inside it — else **undecided**.
+    """
+    if refusal:
+        return "undecided", f"no number: {REFUSALS.get(refusal, refusal)}"
+    if box_limited:
+        return "undecided", "it rests on lengths set by the box"
+    if undecided:
+        return "undecided", undecided
+    lo, hi = (float(x) for x in ci)
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        ok = crit.accepts(value)
+        return ("reproduced" if ok else "not reproduced"), "no interval: the value itself is judged"
+    if hi < crit.lo or lo > crit.hi:
+        return "not reproduced", "the 95% interval excludes the accepted values"
+    if crit.alternatives:
+        alts = dict(crit.alternatives)
+    elif np.isfinite(crit.lo) and np.isfinite(crit.hi):
+        ref, tol = 0.5 * (crit.lo + crit.hi), 0.5 * (crit.hi - crit.lo)
+        alts = {
+            f"{ref - 2 * tol:.3g} (paper − 2 tol)": ref - 2 * tol,
+            f"{ref + 2 * tol:.3g} (paper + 2 tol)": ref + 2 * tol,
+        }
+    else:
+        inside = crit.lo <= lo and hi <= crit.hi
+        return (
+            ("reproduced", "the 95% interval lies within the bound")
+            if inside
+            else ("undecided", "the 95% interval straddles the bound")
+        )
+    admitted = [k for k, v in alts.items() if lo <= v <= hi]
+    if admitted:
+        return "undecided", f"the 95% interval also admits {', '.join(admitted)}"
+    return "reproduced", "the 95% interval meets the accepted values and excludes " + ", ".join(alts)
 
 
 @dataclass(frozen=True)
@@ -70,9 +196,9 @@ class Claim:
         Ours (point estimate on all realisations).
     ci : (2,) float
         95% bootstrap interval over realisations (percentiles 2.5, 97.5).
-    tolerance : str
-        The pass criterion in words.
-    passed : bool
+    criterion : Criterion
+        The accepted values and the alternatives (:func:`within`, :func:`at_most`,
+        :func:`at_least`, :func:`anchored`).
     used : str
         N, pressures and realisations that entered.
     note : str
@@ -82,11 +208,19 @@ class Claim:
     figure : str
         Optional figure name attached to the claim (default ``""``; not written to ``claims.json``).
     refusal : str
-        ``""``, or the key in :data:`REFUSALS` of why there is no number (then ``value`` is NaN and
-        ``passed`` False). A claim without a refusal has a finite value, inside its interval where it
-        has one (``ci`` ``(nan, nan)``: none by construction, e.g. a count or a largest deviation):
-        a NaN value without a reason is a ``ValueError``, and a value outside its own interval is
-        refused as ``"outside_interval"`` (the estimate kept in the note).
+        ``""``, or the key in :data:`REFUSALS` of why there is no number (then ``value`` is NaN).
+        A claim without a refusal has a finite value, inside its interval where it has one (``ci``
+        ``(nan, nan)``: none by construction, e.g. a count or a largest deviation): a NaN value
+        without a reason is a ``ValueError``, and a value outside its own interval is refused as
+        ``"outside_interval"`` (the estimate kept in the note).
+    box_limited : bool
+        Whether the row rests on a length set by the box (:mod:`granresp.validate.box`); such a row
+        is "undecided".
+    undecided : str
+        A reason, in words, why the data cannot tell whatever the interval says (e.g. a misfit
+        whose noise floor alone reaches the bound); ``""`` for none.
+
+    The verdict (:attr:`verdict`, :attr:`why`) follows from these fields by :func:`judge`.
     """
 
     key: str
@@ -94,23 +228,26 @@ class Claim:
     paper: str
     value: float
     ci: tuple
-    tolerance: str
-    passed: bool
+    criterion: Criterion
     used: str
     note: str = ""
     samples: int = 0
     figure: str = field(default="")
     refusal: str = ""
+    box_limited: bool = False
+    undecided: str = ""
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 - frozen: normalised once, here
+        if not isinstance(self.criterion, Criterion):
+            raise TypeError(f"claim {self.key}: criterion must be a Criterion, got {self.criterion!r}")
         set_("value", float(self.value))
         set_("ci", tuple(float(x) for x in self.ci))
+        set_("box_limited", bool(self.box_limited))
         if self.refusal:
             if self.refusal not in REFUSALS:
                 raise ValueError(f"claim {self.key}: refusal {self.refusal!r} is not one of {', '.join(REFUSALS)}")
             set_("value", float("nan"))
-            set_("passed", False)
             return
         if not np.isfinite(self.value):
             raise ValueError(f"claim {self.key}: value {self.value} without a refusal (one of {', '.join(REFUSALS)})")
@@ -120,9 +257,34 @@ class Claim:
             set_("note", f"{self.note}; {note}" if self.note else note)
             set_("refusal", "outside_interval")
             set_("value", float("nan"))
-            set_("passed", False)
-        else:
-            set_("passed", bool(self.passed))
+
+    @property
+    def tolerance(self) -> str:
+        """The criterion in words."""
+        return self.criterion.text
+
+    @property
+    def verdict(self) -> str:
+        """One of :data:`VERDICTS` (:func:`judge`)."""
+        return judge(self.value, self.ci, self.criterion, self.refusal, self.box_limited, self.undecided)[0]
+
+    @property
+    def why(self) -> str:
+        """The verdict's reason in words."""
+        return judge(self.value, self.ci, self.criterion, self.refusal, self.box_limited, self.undecided)[1]
+
+    @property
+    def passed(self) -> bool:
+        """Whether the verdict is "reproduced"."""
+        return self.verdict == "reproduced"
+
+    @property
+    def excludes(self) -> list:
+        """The named anchors (the paper's and the alternatives) that the 95% interval excludes."""
+        lo, hi = self.ci
+        if self.refusal or not (np.isfinite(lo) and np.isfinite(hi)):
+            return []
+        return [k for k, v in self.criterion.anchors().items() if not lo <= v <= hi]
 
     @property
     def reason(self) -> str:
@@ -130,10 +292,12 @@ class Claim:
         return REFUSALS.get(self.refusal, "")
 
 
-def refused(key, what, paper, tolerance, used, why, note="", samples=0) -> Claim:
+def refused(key, what, paper, criterion, used, why, note="", samples=0, box_limited=False) -> Claim:
     """A claim with no number: ``why`` is a key of :data:`REFUSALS`."""
     nan = float("nan")
-    return Claim(key, what, paper, nan, (nan, nan), tolerance, False, used, note, samples, refusal=why)
+    return Claim(
+        key, what, paper, nan, (nan, nan), criterion, used, note, samples, refusal=why, box_limited=box_limited
+    )
 
 
 def bootstrap(groups, statistic, n_boot: int = 200, seed: int = 0):

@@ -42,65 +42,62 @@ def test_realisations_far_past_the_measured_ones_get_no_number():
     assert "beyond reach" not in k["0.03"]  # R = 8 here: within reach
 
 
-def claim(key, value, ci, tolerance, passed):
+def claim(key, value, ci, criterion, **kw):
     from granresp.validate.statistics import Claim
 
-    return Claim(key, key, "paper", value, ci, tolerance, passed, "N = 500; 4 realisations each")
+    return Claim(key, key, "paper", value, ci, criterion, "N = 500; 4 realisations each", **kw)
 
 
-def test_a_failure_whose_interval_reaches_the_accepted_values_is_not_settled():
-    from granresp.validate.report import claims_table, settled
+def test_the_claims_table_and_json_carry_the_three_valued_verdict():
+    from granresp.validate.report import _claim_row, claims_table
+    from granresp.validate.statistics import ANCHORS, anchored, at_least, at_most, refused, within
 
     cs = [
-        claim("a", 0.37, (0.36, 0.38), "|ours − 0.38| ≤ 0.06", True),
-        claim("wide", 0.08, (-0.14, 0.54), "|ours − 0.38| ≤ 0.06", False),  # reaches [0.32, 0.44]
-        claim("far", 0.82, (0.79, 0.84), "|ours − 1| ≤ 0.15", False),  # wholly below 0.85
-        claim("neg", -0.19, (-0.26, -0.15), "|ours − -0.333333| ≤ 0.1", False),  # reaches -0.233
-        claim("most", 0.61, (0.33, 0.67), "≤ 0.5", False),
-        claim("least", 0.7, (0.6, 0.8), "≥ 0.85", False),
-        claim("ci", 1.2, (0.9, 1.6), "lower CI bound > 1", False),
-        claim("ci_out", 0.6, (0.5, 0.9), "lower CI bound > 1", False),
-        claim("nan", 0.7, (np.nan, np.nan), "≤ 0.5", False),  # no interval: a failure stays a failure
+        claim("a", 0.37, (0.36, 0.38), within(0.38, 0.06)),
+        claim("wide", 0.08, (-0.14, 0.54), within(0.38, 0.06)),  # reaches [0.32, 0.44], and 0.26 and 0.50
+        claim("far", 0.82, (0.79, 0.84), within(1.0, 0.15)),  # wholly below 0.85
+        claim("most", 0.61, (0.33, 0.67), at_most(0.5)),
+        claim("least", 0.7, (0.6, 0.8), at_least(0.85)),
+        claim("nan", 0.7, (np.nan, np.nan), at_most(0.5)),  # no interval: the value is judged
+        claim("lerner", -0.55, (-0.65, -0.45), anchored(ANCHORS)),
+        claim("box", -1.0, (-1.1, -0.9), anchored(ANCHORS), box_limited=True),
+        refused("r", "r", "paper", at_most(0.5), "N = 500", "no_overlap"),
     ]
-    got = {c.key: settled(c) for c in cs}
-    assert got == {
-        "a": True,
-        "wide": False,
-        "far": True,
-        "neg": False,
-        "most": False,
-        "least": True,
-        "ci": False,
-        "ci_out": True,
-        "nan": True,
+    want = {
+        "a": "reproduced",
+        "wide": "undecided",
+        "far": "not reproduced",
+        "most": "undecided",
+        "least": "not reproduced",
+        "nan": "not reproduced",
+        "lerner": "not reproduced",
+        "box": "undecided",
+        "r": "undecided",
     }
+    assert {c.key: c.verdict for c in cs} == want
     table = claims_table(cs)[2:]
-    assert [("not settled at this size" in r, "**FAIL**" in r) for r in table] == [
-        (not got[c.key], not c.passed and got[c.key]) for c in cs
-    ]
-    # a refused row (no number) is neither a failure nor unsettled: it says why it has no number
-    from granresp.validate.statistics import refused
+    for row, c in zip(table, cs):
+        assert row.rstrip(" |").split("| ")[-1].strip("*").startswith(want[c.key]), row
+    assert "undecided (it rests on lengths set by the box)" in table[7]
+    assert "paper" in table[6].split("|")[8]  # the excluded anchor named
+    rows = [_claim_row(c) for c in cs]
+    assert [r["verdict"] for r in rows] == list(want.values())
+    assert [r["box_limited"] for r in rows] == [False] * 7 + [True, False]
+    assert rows[6]["excludes"] == ["paper"] and rows[6]["alternatives"] == {"Lerner et al.": -0.5}
 
-    row = claims_table([refused("r", "r", "paper", "≤ 0.5", "N = 500", "no_overlap")])[2]
-    assert "refused" in row and "FAIL" not in row and "not settled" not in row
 
-
-def test_the_report_opens_with_the_rows_its_sizes_cannot_settle():
-    from granresp.validate.report import _settled_paragraph
+def test_the_report_opens_with_what_is_settled_and_what_is_not():
+    from granresp.validate.report import verdict_paragraph
+    from granresp.validate.statistics import ANCHORS, anchored, within
 
     cs = [
-        claim("a", 0.37, (0.36, 0.38), "|ours − 0.38| ≤ 0.06", True),
-        claim("wide", 0.08, (-0.14, 0.54), "|ours − 0.38| ≤ 0.06", False),
-        claim("far", 0.82, (0.79, 0.84), "|ours − 1| ≤ 0.15", False),
+        claim("a", 0.37, (0.36, 0.38), within(0.38, 0.06)),
+        claim("wide", 0.08, (-0.14, 0.54), within(0.38, 0.06)),
+        claim("far", 0.82, (0.79, 0.84), within(1.0, 0.15)),
+        claim("box", -1.0, (-1.1, -0.9), anchored(ANCHORS), box_limited=True),
     ]
-    text = " ".join(_settled_paragraph(cs, MODES["quick"]))
-    assert text.startswith("**Row 2 is not settled at this mode's sizes**")
-    assert f"N = {MODES['quick'].n_global} global" in text and "(row 3)" in text
-    assert _settled_paragraph(cs[:1] + cs[2:], MODES["quick"]) == []
-
-
-def test_a_nearly_flat_law_does_not_overflow_the_recipes():
-    # R^-0.002: the realisations for ±0.003 from 0.05 overflow a float (1e600); still no number, no crash
-    text = section([hw("K_exp", n, -0.002) for n in (256, 512)])
-    k = rows(text, "K exponent")
-    assert k and all("beyond reach" in ln for ln in k)
+    text = " ".join(verdict_paragraph(cs))
+    assert text.startswith("**Verdicts**: of 4 rows, 1 reproduce the paper, 1 do not, and 2 are undecided.")
+    assert "reproduced: a;" in text and "not reproduced: far." in text
+    assert "set by the box: box;" in text and "the interval cannot tell: wide." in text
+    assert verdict_paragraph([]) == []

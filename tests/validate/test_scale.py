@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from granresp.validate import scale, scale_analysis, scale_report
-from granresp.validate.statistics import REFUSALS
+from granresp.validate.statistics import REFUSALS, VERDICTS, anchor_verdict
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -34,14 +34,17 @@ def test_point_fit_amplification_grows_as_k_over_g_near_incompressibility():
 
 
 def test_anchor_verdict_names_what_the_interval_excludes():
-    v = scale_analysis.anchor_verdict((-0.6, -0.4))
+    v = anchor_verdict((-0.6, -0.4))
     assert v.startswith("excludes paper (-1)") and "consistent with Lerner et al. (-0.5)" in v
-    assert scale_analysis.anchor_verdict((-1.2, -0.3)).startswith("cannot tell")
-    assert scale_analysis.anchor_verdict((-0.3, -0.1)).startswith("excludes every anchor")
-    assert scale_analysis.anchor_verdict((np.nan, 1.0)) == "no interval"
+    assert anchor_verdict((-1.2, -0.3)).startswith("cannot tell")
+    assert anchor_verdict((-0.3, -0.1)).startswith("excludes every anchor")
+    assert anchor_verdict((np.nan, 1.0)) == "no interval"
+    # an interval that excludes the paper's anchor does not reproduce it (however it sits to Lerner et al.'s)
     c = scale_analysis.anchored_claim("k", "what", -0.5, (-0.6, -0.4), "used", "note", 10)
-    assert c.passed and c.tolerance.startswith("95% CI: excludes paper")
-    assert not scale_analysis.anchored_claim("k", "w", -0.7, (-1.2, -0.3), "u", "", 10).passed
+    assert c.verdict == "not reproduced" and c.excludes == ["paper"]
+    c = scale_analysis.anchored_claim("k", "what", -1.0, (-1.1, -0.9), "used", "note", 10)
+    assert c.verdict == "reproduced" and c.excludes == ["Lerner et al."]
+    assert scale_analysis.anchored_claim("k", "w", -0.7, (-1.2, -0.3), "u", "", 10).verdict == "undecided"
 
 
 def test_rim_length_recovers_a_synthetic_rim():
@@ -89,8 +92,7 @@ def test_the_smoke_tier_runs_every_part_and_a_rerun_executes_nothing(tmp_path):
     assert "| 1000 | 1e-02 | 3 |" in section  # every (N, p) has its row of lengths, against their windows
     want = {
         "scale_lstar_exp_N1000",
-        "scale_lstar_box_ratio",
-        "scale_K_local",
+        "scale_K_local_p1e-02",
         "scale_rim_exp",
         "scale_K_exp_shear",
         "scale_shear_stable",
@@ -98,23 +100,28 @@ def test_the_smoke_tier_runs_every_part_and_a_rerun_executes_nothing(tmp_path):
         "scale_fig3a_residual",
     }
     assert want <= set(claims), sorted(set(claims))
-    assert claims["scale_shear_stable"]["passed"]  # jam(box="shear") leaves no packing unstable to shear
-    assert all(isinstance(c["passed"], bool) for c in claims.values())  # JSON true/false, not 1.0
+    # jam(box="shear") leaves no packing unstable to shear
+    assert claims["scale_shear_stable"]["verdict"] == "reproduced"
+    assert all(c["verdict"] in VERDICTS and isinstance(c["box_limited"], bool) for c in claims.values())
+    # every length is box-tested where it was measured at two sizes (smoke: N = 1000 and its larger N)
+    assert any(k.startswith("scale_lstar_box_p") for k in claims), sorted(claims)
     # every row: a finite value inside its own interval, or a refusal from the closed list
     for k, c in claims.items():
         if c["refusal"]:
             assert c["refusal"] in REFUSALS and c["value"] is None and c["ci"] is None and c["reason"], (k, c)
-            assert not c["passed"], k
+            assert c["verdict"] == "undecided", k
         else:
             assert np.isfinite(c["value"]), (k, c)
             assert c["ci"] is None or c["ci"][0] <= c["value"] <= c["ci"][1], (k, c)
     # the headline rows the smoke sizes can settle have numbers; the finite-size collapse cannot have
     # one at N = 64, 128 (L spans √2 < e: no β gives an overlap of a factor e), and says so
-    headline = want - {"scale_size_collapse", "scale_rim_exp"}  # the rim: 2 realisations, ℓ_rim ≤ 0 by noise
+    # the rim: 2 realisations, ℓ_rim ≤ 0 by noise; the exponent: the smoke's lengths need not be box-free
+    headline = want - {"scale_size_collapse", "scale_rim_exp", "scale_lstar_exp_N1000"}
     assert not [k for k in headline if claims[k]["refusal"]], {k: claims[k]["refusal"] for k in headline}
     assert claims["scale_size_collapse"]["refusal"] == "no_overlap"
     assert claims["scale_size_g_exp"]["refusal"] == "depends_on_refused"
-    assert claims["scale_rim_exp"]["refusal"] in ("", "nonpositive")
+    assert claims["scale_rim_exp"]["refusal"] in ("", "nonpositive", "box_limited")
+    assert claims["scale_lstar_exp_N1000"]["refusal"] in ("", "box_limited")
     assert not re.search(r"\bnan\b", section, re.IGNORECASE)  # no NaN reaches the report
     assert (out / "scale" / "figures" / "scale_lengths.png").exists()
     scale.run_scale("smoke", out=out, cache=cache, quiet=True, workers=1)
@@ -127,32 +134,54 @@ def test_the_smoke_tier_runs_every_part_and_a_rerun_executes_nothing(tmp_path):
     assert text.count(scale_report.BEGIN) == 1 and text.index("At scale") < text.index("## Reproduce")
 
 
-def test_the_support_sentence_counts_which_anchor_each_interval_excludes():
+def test_the_support_sentence_follows_from_the_verdict_fields():
     mk = scale_analysis.anchored_claim
     claims = [
-        mk("scale_lstar_exp_N40000", "ℓ*", -0.5, (-0.6, -0.4), "", "", 10),
-        mk("scale_dipole_exp_N40000", "ℓ_c", -0.55, (-0.7, -0.45), "", "", 10),
-        mk("scale_dipole_bare_exp_N40000", "ℓ_c bare", -1.0, (-1.2, -0.8), "", "", 10),
+        mk("scale_lstar_exp_N40000", "ℓ* ~ Δz^c", -0.5, (-0.6, -0.4), "", "", 10),
+        mk("scale_dipole_exp_N40000", "ℓ_c ~ Δz^c", -0.55, (-0.7, -0.45), "", "", 10),
+        mk("scale_dipole_bare_exp_N40000", "bare ~ Δz^c", -1.0, (-1.2, -0.8), "", "", 10, box_limited=True),
         mk("scale_dipole_exp_N10000", "other N", -1.0, (-1.1, -0.9), "", "", 10),
     ]
     s = scale_report.support_sentence(claims, 40000)
-    assert s.startswith("At N = 40000, 2 of 3 length exponents exclude the paper's −1 and 1 exclude")
-    assert s.endswith("the data support Lerner et al. (ℓ ~ Δz^-1/2).")
+    assert s.startswith(
+        "At N = 40000, of 3 length exponents 2 are fitted over box-free pressures: "
+        "0 reproduce the paper, 2 do not, 0 cannot tell; 1 rest on lengths set by the box"
+    )
+    assert s.endswith("The box-free rows support Lerner et al. (Δz^-1/2): ℓ*, ℓ_c exclude the paper's −1.")
+    # a box-free row that excludes Lerner et al.'s anchor too: the rows disagree, nothing is supported
+    claims.append(
+        mk(
+            "scale_plateau_exp_N40000",
+            "plateau",
+            -2.0,
+            (-2.2, -1.8),
+            "",
+            "",
+            10,
+            {"paper (ℓ*²)": -2.0, "Lerner et al. (ℓ_c²)": -1.0},
+        )
+    )
+    assert scale_report.support_sentence(claims, 40000).endswith("(some exclude each anchor): undecided.")
+    box_only = [mk("scale_lstar_exp_N40000", "ℓ*", np.nan, (np.nan, np.nan), "", "", 0, None, "box_limited", True)]
+    assert "No length exponent at this size is free of the box" in scale_report.support_sentence(box_only, 40000)
     assert scale_report.support_sentence(claims, 123) == ""
 
 
 def test_the_size_sentence_says_which_branch_of_g_the_sizes_reach():
-    from granresp.validate.claims import Claim
+    from granresp.validate.statistics import Claim, anchored
 
     mk = scale_analysis.anchored_claim
     collapse = mk("scale_size_collapse", "β", 0.93, (0.8, 1.09), "", "", 10, {"paper": 1.0, "Lerner": 0.5})
-    small = Claim("scale_size_g_exp", "g small", "1/2", 0.58, (0.52, 0.67), "95% CI contains 0.5", False, "", "", 10)
+    branches = {"w^1/2": 0.5, "constant": 0.0}
+    small = Claim("scale_size_g_exp", "g small", "1/2", 0.58, (0.52, 0.67), anchored(branches), "", "", 10)
 
     def large(v, ci):
-        return Claim("scale_size_g_large", "g large", "0", v, ci, "95% CI contains 0", ci[0] <= 0 <= ci[1], "", "", 10)
+        return Claim(
+            "scale_size_g_large", "g large", "0", v, ci, anchored(dict(reversed(branches.items()))), "", "", 10
+        )
 
     s = scale_report.size_sentence([collapse, small, large(0.45, (0.4, 0.5))])
-    assert "β = 0.93 [0.8, 1.09] (excludes Lerner (0.5); consistent with paper (1))" in s, s
+    assert "β = 0.93 [0.8, 1.09] (excludes Lerner; reproduced)" in s, s
     assert "no size reaches the constant branch" in s
     s = scale_report.size_sentence([collapse, small, large(0.02, (-0.1, 0.1))])  # a crossover seen
     assert "no size reaches" not in s and s.endswith("over the larger.")
@@ -172,41 +201,48 @@ def test_a_peak_at_the_edge_of_its_window_is_a_lower_bound():
     assert scale_analysis.correlation_peak(corr, [0]) > 30  # unwindowed: the artefact wins
     got = scale_analysis.correlation_peak(corr, [0], r_max=14.0)
     assert got == pytest.approx(7.0, rel=0.08)
-    e = {"peak_window": {"dipole": 14.0}}
-    assert not scale_analysis.censored(e, {"dipole": (got, (0, 0))}, "dipole")
-    rising = profile(r**-3.0)  # r⁴C ∝ r: no hump inside any window
-    edge = scale_analysis.correlation_peak(rising, [0], r_max=14.0)
-    assert scale_analysis.censored(e, {"dipole": (edge, (0, 0))}, "dipole")
+    e = {"peak_window": {"dipole": 14.0}, "delta_z": np.ones(1), "correlation": {"dipole": corr}}
+    assert not scale_analysis.censored(e, "dipole")
+    # r⁴C ∝ r: no hump inside any window — the last bin inside it, a bound
+    e["correlation"]["dipole"] = profile(r**-3.0)
+    assert scale_analysis.censored(e, "dipole")
+    # a hump that is a bin's value exactly (no parabola opening downwards) is a bound even inside the window
+    flat = np.where(np.abs(r - 7.0) < 1.0, 1.0, 0.5)
+    e["correlation"]["dipole"] = profile(flat / r**4)
+    assert scale_analysis.correlation_bound(e["correlation"]["dipole"], [0], 14.0)
+    assert scale_analysis.censored(e, "dipole")
 
 
 def test_a_claim_has_a_finite_value_inside_its_interval_or_a_listed_refusal():
-    from granresp.validate.statistics import Claim, refused
+    from granresp.validate.statistics import Claim, at_most, refused, within
 
-    ok = Claim("k", "w", "p", 0.5, (0.4, 0.6), "t", True, "u")
-    assert ok.passed and not ok.refusal and ok.reason == ""
+    t = within(0.5, 0.1)
+    ok = Claim("k", "w", "p", 0.5, (0.45, 0.55), t, "u")
+    assert ok.verdict == "reproduced" and not ok.refusal and ok.reason == ""
     with pytest.raises(ValueError, match="without a refusal"):
-        Claim("k", "w", "p", float("nan"), (0.4, 0.6), "t", True, "u")
+        Claim("k", "w", "p", float("nan"), (0.4, 0.6), t, "u")
     with pytest.raises(ValueError, match="not one of"):
-        refused("k", "w", "p", "t", "u", "it broke")
-    out = Claim("k", "w", "p", 0.7, (0.4, 0.6), "t", True, "u")  # a biased estimator at this sample size
-    assert out.refusal == "outside_interval" and not out.passed and "0.7" in out.note
-    none = Claim("k", "w", "p", 3.0, (float("nan"), float("nan")), "t", True, "u")  # a count: no interval
-    assert none.passed and not none.refusal
+        refused("k", "w", "p", t, "u", "it broke")
+    out = Claim("k", "w", "p", 0.7, (0.4, 0.6), t, "u")  # a biased estimator at this sample size
+    assert out.refusal == "outside_interval" and out.verdict == "undecided" and "0.7" in out.note
+    none = Claim("k", "w", "p", 3.0, (float("nan"), float("nan")), at_most(3.0), "u")  # a count: no interval
+    assert none.verdict == "reproduced" and not none.refusal
 
 
 def test_refused_rows_are_null_in_json_and_a_reason_in_the_tables(tmp_path):
     import json
 
     from granresp.validate.report import claims_table, write_claims
-    from granresp.validate.statistics import Claim, refused
+    from granresp.validate.statistics import Claim, at_most, refused
 
-    rows = [refused("k", "w", "p", "t", "u", "no_overlap"), Claim("c", "w", "p", 2.0, (np.nan, np.nan), "t", True, "u")]
+    t = at_most(3.0)
+    rows = [refused("k", "w", "p", t, "u", "no_overlap"), Claim("c", "w", "p", 2.0, (np.nan, np.nan), t, "u")]
     write_claims(tmp_path / "c.json", rows)
     got = json.loads((tmp_path / "c.json").read_text())  # strict JSON: no NaN token
     assert got[0]["value"] is None and got[0]["ci"] is None and got[0]["refusal"] == "no_overlap"
     assert got[0]["reason"] == REFUSALS["no_overlap"] and got[1]["ci"] is None and got[1]["value"] == 2.0
     text = "\n".join(claims_table(rows))
-    assert REFUSALS["no_overlap"] in text and "refused" in text and not re.search(r"\bnan\b", text)
+    assert REFUSALS["no_overlap"] in text and "undecided (no number" in text and not re.search(r"\bnan\b", text)
 
 
 def test_estimators_refuse_with_the_reason_not_a_nan():
@@ -222,7 +258,11 @@ def test_estimators_refuse_with_the_reason_not_a_nan():
         ci = lambda g: [g - 0.01, g + 0.01]  # noqa: E731
         return [{"clamp_radius": r, "G": 1 + slope / r, "G_ci": ci(1 + slope / r)} for r in (5.0, 10.0)]
 
-    claims, _ = scale_analysis.analyse_rim(M, mid, {1e-2: fits(2.0), 1e-3: fits(-3.0)}, 50)
+    claims, _ = scale_analysis.analyse_rim(M, mid, {1e-2: fits(2.0), 1e-3: fits(-3.0)}, 50, f_star=1.0)
     assert claims[0].refusal == "nonpositive"
-    claims, _ = scale_analysis.analyse_rim(M, mid, {1e-2: fits(2.0), 1e-3: fits(5.0)}, 50)
+    claims, _ = scale_analysis.analyse_rim(M, mid, {1e-2: fits(2.0), 1e-3: fits(5.0)}, 50, f_star=1.0)
     assert not claims[0].refusal and claims[0].ci[0] <= claims[0].value <= claims[0].ci[1]
+    # a rim as wide as the box-free fraction of the smallest clamp allows is the clamp's: box-limited
+    claims, table = scale_analysis.analyse_rim(M, mid, {1e-2: fits(2.0), 1e-3: fits(5.0)}, 50, f_star=0.3)
+    assert claims[0].refusal == "box_limited" and claims[0].box_limited and claims[0].verdict == "undecided"
+    assert "box |" in table[3]

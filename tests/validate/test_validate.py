@@ -8,7 +8,7 @@ import ensembles as E
 import numpy as np
 import pytest
 
-from granresp.validate.statistics import bootstrap, check_range, check_within, loglog_slope
+from granresp.validate.statistics import VERDICTS, bootstrap, check_range, check_within, loglog_slope
 
 # every claim the smoke mode must produce (its ensemble is large enough for each of them)
 SMOKE_CLAIMS = {
@@ -77,7 +77,10 @@ def test_smoke_report_has_every_claim_with_finite_numbers(smoke):
     for row, c in zip(rows, claims):
         assert len(row) == 9, row
         assert math.isfinite(float(row[3])), row  # ours
-        assert row[8] in ("**pass**", "**FAIL**", "not settled at this size"), row
+        assert row[8] == (f"**{c['verdict']}**" if c["verdict"] != "undecided" else f"undecided ({c['why']})"), row
+        assert c["verdict"] in VERDICTS and isinstance(c["box_limited"], bool), c
+        # the full tier measures lengths at one size: nothing clears them of the box
+        assert c["box_limited"] == (c["key"] in ("lstar_exp", "ring_plateau_exp", "ring_collapse_exp")), c
         # length exponents name what their interval excludes of the paper's and Lerner et al.'s anchors
         assert (row[7] != "—") == (c["key"] in ("lstar_exp", "ring_plateau_exp", "ring_collapse_exp")), row
         assert re.search(r"N = \d+", row[5]), row  # N, pressures, realisations stated
@@ -326,12 +329,12 @@ def test_an_exponent_claim_leaves_out_a_pressure_of_non_positive_mean_and_says_s
 
 def test_claims_json_writes_an_undefined_value_as_null_with_its_reason(tmp_path):
     from granresp.validate.report import claims_table, write_claims
-    from granresp.validate.statistics import REFUSALS, Claim, refused
+    from granresp.validate.statistics import REFUSALS, Claim, at_most, refused, within
 
     claims = [
-        Claim("K_exp_global", "K ~ p^a", "0.38", 0.4, (0.3, 0.5), "tol", True, "N = 64"),
-        refused("G_exp_global", "G ~ p^b", "0.7", "tol", "N = 64", "nonpositive", "why"),
-        Claim("count", "a count", "0", 2.0, (float("nan"),) * 2, "tol", False, "N = 64"),
+        Claim("K_exp_global", "K ~ p^a", "0.38", 0.4, (0.3, 0.5), within(0.38, 0.06), "N = 64"),
+        refused("G_exp_global", "G ~ p^b", "0.7", within(0.7, 0.16), "N = 64", "nonpositive", "why"),
+        Claim("count", "a count", "0", 2.0, (float("nan"),) * 2, at_most(0.0), "N = 64"),
     ]
     write_claims(tmp_path / "claims.json", claims)
 
@@ -343,5 +346,6 @@ def test_claims_json_writes_an_undefined_value_as_null_with_its_reason(tmp_path)
     assert rows[1]["value"] is None and rows[1]["ci"] is None and rows[1]["refusal"] == "nonpositive"
     assert rows[1]["reason"] == REFUSALS["nonpositive"]
     assert rows[2]["value"] == 2.0 and rows[2]["ci"] is None and rows[2]["ci_reason"]  # no interval, a value
+    assert [r["verdict"] for r in rows] == ["undecided", "undecided", "not reproduced"]  # 0.5 in [0.3, 0.5]
     text = "\n".join(claims_table(claims))
     assert not re.search(r"\bnan\b", text, re.I) and f"— ({REFUSALS['nonpositive']})" in text
