@@ -75,6 +75,21 @@ def _pooled_alpha(e, ld, i):
     return h / h.sum()
 
 
+def peak_position(pdf) -> float:
+    """Position of the maximum of a histogram on [0, π], as a fraction of π: the vertex of the parabola
+    through the highest bin and its two neighbours (sub-bin, so not quantised to half a bin); the
+    highest bin's centre where it is the first or last bin, or the parabola does not open downwards."""
+    pdf = np.asarray(pdf, float)
+    nb = len(pdf)
+    k = int(np.argmax(pdf))
+    if 0 < k < nb - 1:
+        a, b, c = pdf[k - 1 : k + 2]
+        curv = a - 2 * b + c
+        if curv < 0:
+            return float((k + 0.5 + 0.5 * (a - c) / curv) / nb)
+    return float((k + 0.5) / nb)
+
+
 def _peak_weight(pdf):
     c = (np.arange(len(pdf)) + 0.5) * np.pi / len(pdf)
     return float(pdf[np.abs(c - np.pi / 2) < ALPHA_PEAK_HALF_WIDTH].sum())
@@ -182,6 +197,7 @@ def compute_claims(data) -> list:
         )
         out += _alpha_claims(G, B, ng)
         out += _displacement_claims(G, B, ng)
+        out += _energy_claims(G, B, ng)
     if len(L) >= 1:
         out += _fig3a_claim(data["loc"], M.fig3a_pressure, nl)
     if len(L) >= 2:
@@ -291,8 +307,7 @@ def _alpha_claims(G, B, n):
 
     def mode_at(k):
         def f(i):
-            pdf = _pooled_alpha(G[k], "compression", i)
-            return (np.argmax(pdf) + 0.5) / len(pdf)
+            return peak_position(_pooled_alpha(G[k], "compression", i))
 
         return f
 
@@ -311,9 +326,7 @@ def _alpha_claims(G, B, n):
         )
     )
     for ld, name in (("simple_shear", "shear"), ("compression", "compression")):
-        v, ci, ns = bootstrap(
-            groups, at(lo, lambda i, ld=ld: abs((np.argmax(_pooled_alpha(G[lo], ld, i)) + 0.5) / nb - 0.5)), B
-        )
+        v, ci, ns = bootstrap(groups, at(lo, lambda i, ld=ld: abs(peak_position(_pooled_alpha(G[lo], ld, i)) - 0.5)), B)
         res.append(
             Claim(
                 f"alpha_{ld}_peak_half_pi_low_p",
@@ -392,6 +405,98 @@ def _displacement_claims(G, B, n):
                 )
             )
     return res
+
+
+def _energy_claims(G, B, n):
+    """The paper's energy argument for compression u⊥ (its "Scaling of P(α) and P(u⊥)"), put to the data.
+
+    The argument balances ``k u∥²`` against ``(f/r) u⊥²`` bond by bond (u∥/u⊥ ~ √δ ~ p^1/3) and, with
+    ``K γ² ~ k u∥²`` under compression, gets u⊥ ~ p^-1/3. Under compression only some bonds are
+    transverse (the π/2 peak of P(α)); the others keep an affine u∥ ~ γ. So the rows test, per bond
+    population (:func:`granresp.validate.runner._strain_scalars`): u⊥ of the peak bonds ~ p^-1/3;
+    their two energy terms in balance (E⊥/E∥ ~ p^0); the weight outside the peak finite under
+    compression (~ p^0) and vanishing as Δz ~ p^1/3 under shear (the paper's "Linear response")."""
+    res = []
+    x = lambda e, i: float(np.mean(e["pressure"][i]))  # noqa: E731
+
+    def mean_of(ld, f):
+        return lambda e, i: float(np.mean([f(e[ld][j]) for j in i]))
+
+    if "peak_fraction" not in G[0]["compression"][0]:
+        return res  # responses summarised by an older code: no per-population terms
+    for key, what, paper, ref, tol, ld, f in (
+        (
+            "u_perp_peak_compression",
+            "median |u⊥|/γ of the bonds in the π/2 peak ~ p^c (compression)",
+            "c = −1/3 (energy balance in the peak)",
+            -1 / 3,
+            0.1,
+            "compression",
+            lambda r: r["u_perp_peak"],
+        ),
+        (
+            "energy_ratio_peak_compression",
+            "E⊥/E∥ of the bonds in the π/2 peak ~ p^c (compression)",
+            "c = 0 (k u∥² ~ (f/r) u⊥² bond by bond)",
+            0.0,
+            0.1,
+            "compression",
+            lambda r: r["e_perp_peak"] / r["e_par_peak"],
+        ),
+        (
+            "off_peak_weight_compression",
+            "weight of P(α) outside π/2 ± π/20 ~ p^c (compression)",
+            "c = 0 (a finite fraction stays affine-like)",
+            0.0,
+            0.1,
+            "compression",
+            lambda r: 1 - r["peak_fraction"],
+        ),
+        (
+            "off_peak_weight_simple_shear",
+            "weight of P(α) outside π/2 ± π/20 ~ p^c (shear)",
+            "c = 1/3 (vanishes as Δz)",
+            1 / 3,
+            0.1,
+            "simple_shear",
+            lambda r: 1 - r["peak_fraction"],
+        ),
+    ):
+        res.append(_exp_claim(key, what, paper, ref, tol, G, None, None, B, n, xf=x, yf=mean_of(ld, f)))
+    return res
+
+
+def energy_table(G) -> list:
+    """Per pressure, the compression response's bond populations: the π/2 peak's weight, median u⊥
+    of the peak, the other bonds and all, and E⊥/E∥ of each population (energies per γ²)."""
+    if "peak_fraction" not in G[0]["compression"][0]:
+        return []
+
+    def mean(r, f):
+        return float(np.mean([f(x) for x in r]))
+
+    def share(x):  # the peak bonds' part of the energy E∥ − E⊥
+        total = x["e_par_peak"] + x["e_par_off"] - x["e_perp_peak"] - x["e_perp_off"]
+        return (x["e_par_peak"] - x["e_perp_peak"]) / total
+
+    rows = []
+    for e in G:
+        r = e["compression"]
+        rows.append(
+            f"| {np.mean(e['pressure']):.0e} | {mean(r, lambda x: x['peak_fraction']):.3f} | "
+            f"{mean(r, lambda x: x['u_perp_peak']):.3g} | {mean(r, lambda x: x['u_perp_off']):.3g} | "
+            f"{mean(r, lambda x: x['u_perp']):.3g} | {mean(r, lambda x: x['e_perp_peak'] / x['e_par_peak']):.3g} | "
+            f"{mean(r, lambda x: x['e_perp_off'] / x['e_par_off']):.3g} | {mean(r, share):.3f} |"
+        )
+    return [
+        "| p | compression: weight in π/2 ± π/20 | u⊥ peak | u⊥ other | u⊥ all | E⊥/E∥ peak | E⊥/E∥ other "
+        "| peak's share of the energy |",
+        "|---|---|---|---|---|---|---|---|",
+        *rows,
+        "",
+        "u⊥: median |u⊥|/γ in <d>; E∥ = ½ Σ k u∥², E⊥ = ½ Σ (f/r) u⊥² per γ² over each population; the energy "
+        "is E∥ − E⊥ (the paper's eq. 1). Means over realisations.",
+    ]
 
 
 def _frac(c):

@@ -34,8 +34,8 @@ def _c(text) -> str:
 
 
 def value_cell(c) -> str:
-    """A claim's value for a table: the number, or "—" with why there is none."""
-    return f"— ({c.reason})" if c.refusal else _f(c.value)
+    """A claim's value for a table: the number, or "—" (its verdict cell says why there is none)."""
+    return "—" if c.refusal else _f(c.value)  # the verdict column says why
 
 
 def verdict_cell(c) -> str:

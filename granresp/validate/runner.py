@@ -56,7 +56,7 @@ from ..workflow.runner import run_scene
 from ..workflow.scene import SCENES, parse_scene
 from ..workflow.stages import STAGES, packing_from_state
 from .accuracy import accuracy_study
-from .claims import compute_claims
+from .claims import ALPHA_PEAK_HALF_WIDTH, compute_claims
 from .figures import make_figures
 from .report import write_report
 from .studies import P_MIN, statistics_study
@@ -434,13 +434,35 @@ def packings_of(P) -> list:
 
 # ---------------------------------------------------------------- data per realisation
 def _strain_scalars(resp, d: float) -> dict:
-    """Per-realisation typical values of a global-strain response (``u/γ`` in mean diameters ``d``)."""
+    """Per-realisation typical values of a global-strain response (``u/γ`` in mean diameters ``d``).
+
+    Besides the medians over all bonds, the two terms of the paper's energy expansion (its eq. 1),
+    ``E∥ = ½ Σ k u∥²`` and ``E⊥ = ½ Σ (f/r) u⊥²`` per unit γ² (energy), summed over the bonds
+    inside the π/2 peak of P(α) (``|α − π/2| < ALPHA_PEAK_HALF_WIDTH``) and outside it, and the
+    median |u⊥| of each population: the paper's argument for u⊥ ~ p^-1/3 under compression
+    balances the two terms bond by bond, which only the peak bonds can do."""
     g = abs(float(resp.load.gamma))
     upar, uperp = np.abs(np.asarray(resp.u_par)) / (g * d), np.abs(np.asarray(resp.u_perp)) / (g * d)
     a = np.asarray(resp.alpha)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = upar / uperp
+    c = resp.contacts
+    e_par = 0.5 * np.asarray(c.k) * (np.asarray(resp.u_par) / g) ** 2
+    e_perp = 0.5 * np.asarray(c.f) / np.asarray(c.r) * (np.asarray(resp.u_perp) / g) ** 2
+    peak = np.abs(a - np.pi / 2) < ALPHA_PEAK_HALF_WIDTH
+    med = lambda x: float(np.median(x)) if len(x) else float("nan")  # noqa: E731
+    energy = dict(
+        peak_fraction=float(peak.mean()),
+        e_par_peak=float(e_par[peak].sum()),
+        e_perp_peak=float(e_perp[peak].sum()),
+        e_par_off=float(e_par[~peak].sum()),
+        e_perp_off=float(e_perp[~peak].sum()),
+        u_perp_peak=med(uperp[peak]),
+        u_perp_off=med(uperp[~peak]),
+        u_par_peak=med(upar[peak]),
+    )
     return dict(
+        **energy,
         u_par=float(np.median(upar)),
         u_perp=float(np.median(uperp)),
         ratio=float(np.median(ratio[np.isfinite(ratio)])),

@@ -344,11 +344,11 @@ def run_scale(mode="scale", out="validation/report", parts=None, cache=None, wor
         if len(fits) < len(mid_plans):
             pending["k_local"] = f"{len(fits)} of {len(mid_plans)} pressures fitted"
         if mid and any("simple_shear" in e for e in mid.values()):
-            from .claims import _alpha_claims, _displacement_claims
+            from .claims import _alpha_claims, _displacement_claims, _energy_claims, energy_table
 
             G = [mid[p] for p in sorted(mid)]
-            cl = _alpha_claims(G, B, M.n_mid) + _displacement_claims(G, B, M.n_mid)
-            done["global"] = (beside_full(cl, out, M.n_mid), [])
+            cl = _alpha_claims(G, B, M.n_mid) + _displacement_claims(G, B, M.n_mid) + _energy_claims(G, B, M.n_mid)
+            done["global"] = (beside_full(cl, out, M.n_mid), energy_table(G))
     if len(L) < need:
         pending["lengths"] = f"{len(L)} of {need} (N, p) ensembles cached"
 

@@ -32,6 +32,10 @@ SMOKE_CLAIMS = {
     "u_perp_simple_shear",
     "u_par_simple_shear",
     "u_perp_compression",
+    "u_perp_peak_compression",
+    "energy_ratio_peak_compression",
+    "off_peak_weight_compression",
+    "off_peak_weight_simple_shear",
     "u_par_compression",
     "fig3a_residual",
     "ring_collapse_exp",
@@ -348,4 +352,39 @@ def test_claims_json_writes_an_undefined_value_as_null_with_its_reason(tmp_path)
     assert rows[2]["value"] == 2.0 and rows[2]["ci"] is None and rows[2]["ci_reason"]  # no interval, a value
     assert [r["verdict"] for r in rows] == ["undecided", "undecided", "not reproduced"]  # 0.5 in [0.3, 0.5]
     text = "\n".join(claims_table(claims))
-    assert not re.search(r"\bnan\b", text, re.I) and f"— ({REFUSALS['nonpositive']})" in text
+    assert not re.search(r"\bnan\b", text, re.I) and f"undecided (no number: {REFUSALS['nonpositive']})" in text
+
+
+def test_the_peak_of_p_alpha_is_located_between_bins():
+    """The position of P(α)'s maximum is not quantised to half a bin (a Gaussian's centre recovered)."""
+    from granresp.validate.claims import peak_position
+
+    x = (np.arange(40) + 0.5) / 40
+    for m in (0.5, 0.51, 0.493, 0.4871):
+        assert peak_position(np.exp(-((x - m) ** 2) / 0.01)) == pytest.approx(m, abs=2e-3)
+    assert peak_position(np.exp(-((x - 1.0) ** 2) / 0.01)) == pytest.approx(39.5 / 40)  # the last bin: its centre
+
+
+def test_strain_scalars_split_the_energy_terms_by_bond_population():
+    """E∥ = ½ Σ k u∥², E⊥ = ½ Σ (f/r) u⊥² per γ², over the bonds in the π/2 peak of P(α) and the others."""
+    from types import SimpleNamespace
+
+    from granresp.validate.runner import _strain_scalars
+
+    u_par = np.array([0.02, -1.0, 0.5, 0.01])  # bonds 0 and 3: nearly transverse
+    u_perp = np.array([1.0, 0.1, 0.5, -2.0])
+    alpha = np.arctan2(np.abs(u_perp), u_par)
+    k, f, r = np.array([2.0, 3.0, 4.0, 5.0]), np.array([0.1, 0.2, 0.3, 0.4]), np.array([1.0, 1.0, 2.0, 2.0])
+    resp = SimpleNamespace(
+        load=SimpleNamespace(gamma=-0.5),
+        u_par=u_par,
+        u_perp=u_perp,
+        alpha=alpha,
+        contacts=SimpleNamespace(k=k, f=f, r=r),
+    )
+    s = _strain_scalars(resp, 1.0)
+    peak = np.array([True, False, False, True])
+    assert s["peak_fraction"] == 0.5
+    assert s["e_par_peak"] == pytest.approx(0.5 * np.sum((k * (u_par / 0.5) ** 2)[peak]))
+    assert s["e_perp_off"] == pytest.approx(0.5 * np.sum((f / r * (u_perp / 0.5) ** 2)[~peak]))
+    assert s["u_perp_peak"] == pytest.approx(np.median(np.abs(u_perp[peak]) / 0.5))
