@@ -658,6 +658,10 @@ def _groups_by_pressure(d):
     return out
 
 
+#: the harmonic control's fit keeps p N² at or above this (p in units of k)
+PN2_MIN = 100.0
+
+
 def _control_claims(data, B):
     res = []
     H = _sorted(data["harmonic"])
@@ -665,18 +669,23 @@ def _control_claims(data, B):
     note = "pressures in units of k" + (
         f"; could not jam: {', '.join(t.split()[-1] for t in failed)}" if failed else ""
     )
-    if len(H) >= 2:
-        nh = H[0]["n"]
-        res.append(
-            _exp_claim(
-                "harmonic_K_exp", "control, harmonic law: K ~ p^a", "a = 0", 0.0, 0.1, H, "pressure", "K", B, nh, note
-            )
-        )
-        res.append(
-            _exp_claim(
-                "harmonic_G_exp", "control, harmonic law: G ~ p^b", "b = 1/2", 0.5, 0.1, H, "pressure", "G", B, nh, note
-            )
-        )
+    # fixed-cell harmonic packings are shear-unstable where p N² is small (Goodrich, Liu & Nagel, PRL 109,
+    # 095704 (2012)): the scaling of G holds for p N² ≫ 1, so the fit keeps p N² ≥ PN2_MIN only
+    kept = {p: float(np.mean(e["pressure"])) * e["n"] ** 2 >= PN2_MIN for p, e in data["harmonic"].items()}
+    H = [data["harmonic"][p] for p in sorted(kept) if kept[p]]
+    left = [p for p in sorted(kept) if not kept[p]]
+    if left:
+        note += f"; p N² ≥ {PN2_MIN:g} only (left out: p = {', '.join(f'{p:.0e}' for p in left)})"
+    rows = (
+        ("harmonic_K_exp", "control, harmonic law: K ~ p^a", "a = 0", 0.0, "K"),
+        ("harmonic_G_exp", "control, harmonic law: G ~ p^b", "b = 1/2", 0.5, "G"),
+    )
+    for key, what, paper, ref, q in rows if len(data["harmonic"]) >= 2 else ():
+        if len(H) >= 2:
+            res.append(_exp_claim(key, what, paper, ref, 0.1, H, "pressure", q, B, H[0]["n"], note))
+        else:
+            n = next(iter(data["harmonic"].values()))["n"]
+            res.append(refused(key, what, paper, within(ref, 0.1), f"N = {n}", "few_points", note))
     U = data["unstressed"]
     if U:
         Ug = _groups_by_pressure(U)

@@ -94,7 +94,7 @@ class Mode:
 
 
 MODES = {
-    "smoke": Mode("smoke", 256, 256, (1e-1, 1e-2), 2, 20, 64, (1e-1, 1e-2), 2, 8, (1e-3, 1e-2), 1e-2, "smoke", 1, 9),
+    "smoke": Mode("smoke", 256, 256, (1e-1, 1e-2), 2, 20, 64, (1e-1, 3e-2), 2, 8, (1e-3, 1e-2), 1e-2, "smoke", 1, 9),
     "quick": Mode(
         "quick",
         500,
@@ -475,7 +475,7 @@ def _strain_scalars(resp, d: float) -> dict:
 ALPHA_BINS = 40
 
 
-def hertz_data(P, local: bool, glob: bool) -> dict:
+def hertz_data(P, local: bool, glob: bool, loads=("simple_shear", "compression")) -> dict:
     """Per-realisation arrays of one pressure's scene (lists in realisation order)."""
 
     pks = [packing_from_state(v) for v in stage_values(P, "packing").values()]
@@ -497,7 +497,7 @@ def hertz_data(P, local: bool, glob: bool) -> dict:
     )
     if glob:
         d = [2 * pk.mean_radius for pk in pks]
-        for ld in ("simple_shear", "compression"):
+        for ld in loads:
             rs = list(stage_values(P, f"response:{ld}").values())
             out[ld] = [_strain_scalars(r, di) for r, di in zip(rs, d)]
     if local:

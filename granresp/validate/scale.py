@@ -33,6 +33,15 @@ can be run alone with ``--part``):
 ``fig3a``
     The point-response fit at the paper's statistics: 216 realisations at
     N = 1e4, p = 1e-3, misfit against the noise floor.
+``deep``
+    Global shear and compression at N = 1e4, p = 1e-7 and 1e-8 (continuing the
+    cached ladders): the compression u⊥ rows and the paper's energy argument
+    (:func:`granresp.validate.claims._energy_claims`) below the lengths' pressures.
+``shear_size``
+    The finite-size form u⊥ = L^1/2 g(ℓ*/L) under shear, on shear-stabilised
+    packings at N = 64 … 1024 and p = 1e-4 … 1e-6, where ℓ* ≳ L is reached:
+    collapsed on L Δz (the paper's ℓ* ~ 1/Δz) and on p N² (Goodrich, Liu &
+    Nagel, PRL 109, 095704 (2012)).
 
 Results are written to ``OUT/scale/`` (``SECTION.md``, ``claims.json``,
 ``figures/``) and spliced into ``OUT/REPORT.md`` between markers; a part whose
@@ -67,6 +76,7 @@ from .scale_analysis import (
     analyse_k_local,
     analyse_lengths,
     analyse_rim,
+    analyse_shear_size,
     analyse_size,
     clamped_fit_summary,
     full_length_claims,
@@ -108,6 +118,12 @@ class ScaleMode:
     size_pressures: tuple
     fig3a_realisations: int
     fig3a_pressure: float = 1e-3
+    # global responses below the lengths' pressures at N = n_mid (the compression u⊥ rows)
+    deep_pressures: tuple = ()
+    # the finite-size form under shear, shear-stabilised packings (sizes where ℓ* ≳ L is reached)
+    shear_size_n: tuple = ()
+    shear_size_pressures: tuple = ()
+    shear_size_realisations: int = 0
     n_bootstrap: int = 100
     correlation_bins: int = 20
     n_ratio: int = 15  # K/G grid of the clamped point fits (fit_moduli's default)
@@ -130,6 +146,10 @@ SCALE_MODES = {
         size_n=(256, 1024, 4096, 10000, 16384),
         size_pressures=(1e-2, 1e-3, 1e-4, 1e-5),
         fig3a_realisations=216,
+        deep_pressures=(1e-7, 1e-8),
+        shear_size_n=(64, 128, 256, 512, 1024),
+        shear_size_pressures=(1e-4, 1e-5, 1e-6),
+        shear_size_realisations=20,
     ),
     # the test suite's: every part, tiny (API only)
     "smoke": ScaleMode(
@@ -149,6 +169,10 @@ SCALE_MODES = {
         size_pressures=(1e-2, 1e-3),
         fig3a_realisations=4,
         fig3a_pressure=1e-2,
+        deep_pressures=(1e-4,),
+        shear_size_n=(64, 128),
+        shear_size_pressures=(1e-2, 1e-3),
+        shear_size_realisations=3,
         n_bootstrap=10,
         correlation_bins=8,
         n_ratio=5,
@@ -234,7 +258,7 @@ def is_cached(P) -> bool:
 
 
 # ---------------------------------------------------------------- running
-PARTS = ("lengths", "rim", "ensembles", "size", "fig3a")
+PARTS = ("lengths", "rim", "ensembles", "size", "fig3a", "deep", "shear_size")
 
 
 def _get(R, sc, tag, execute, keep=None):
@@ -323,6 +347,27 @@ def run_scale(mode="scale", out="validation/report", parts=None, cache=None, wor
                     mid_plans[p] = P
     need = len(M.mid_pressures) + len(M.large_pressures)
     mid = {p: L[(M.n_mid, p)] for p in M.mid_pressures if (M.n_mid, p) in L}
+    # deep: global responses at N_mid below the lengths' pressures (jam continues the cached ladders)
+    ex = "deep" in todo
+    deep = {}
+    for p in M.deep_pressures:
+        say(f"scale: deep N = {M.n_mid}, p = {p:.0e}") if ex else None
+        obs = {"moduli": True, "delta_z": True, "alpha": {"bins": 40, "loads": ["simple_shear", "compression"]}}
+        sc = ensemble_scene(
+            runs / f"deep_N{M.n_mid}" / f"p{p:.0e}",
+            C.root,
+            M.n_mid,
+            p,
+            M.realisations,
+            GLOBAL_LOADS,
+            obs,
+            name=f"scale-deep-N{M.n_mid}-p{p:.0e}",
+        )
+        P = _get(R, sc, f"deep N={M.n_mid} p={p:.0e}", ex)
+        if P is not None:
+            deep[p] = hertz_data(P, local=False, glob=True)
+    if len(deep) < len(M.deep_pressures):
+        pending["deep"] = f"{len(deep)} of {len(M.deep_pressures)} pressures below the lengths' at N = {M.n_mid} cached"
     if L:
         cl, table, per, boxes = analyse_lengths(M, L, B)
         done["lengths"] = (cl, table)
@@ -346,7 +391,7 @@ def run_scale(mode="scale", out="validation/report", parts=None, cache=None, wor
         if mid and any("simple_shear" in e for e in mid.values()):
             from .claims import _alpha_claims, _displacement_claims, _energy_claims, energy_table
 
-            G = [mid[p] for p in sorted(mid)]
+            G = [{**mid, **deep}[p] for p in sorted({**mid, **deep})]
             cl = _alpha_claims(G, B, M.n_mid) + _displacement_claims(G, B, M.n_mid) + _energy_claims(G, B, M.n_mid)
             done["global"] = (beside_full(cl, out, M.n_mid), energy_table(G))
     if len(L) < need:
@@ -432,6 +477,33 @@ def run_scale(mode="scale", out="validation/report", parts=None, cache=None, wor
         done["size"] = analyse_size(M, size, B)
     if len(size) < len(M.size_n) * len(M.size_pressures):
         pending["size"] = f"{len(size)} of {len(M.size_n) * len(M.size_pressures)} (N, p) ensembles cached"
+
+    # the finite-size form under shear on shear-stabilised packings
+    ex = "shear_size" in todo
+    ssz = {}
+    for n in M.shear_size_n:
+        for p in M.shear_size_pressures:
+            say(f"scale: shear size N = {n}, p = {p:.0e}") if ex else None
+            sc = ensemble_scene(
+                runs / f"shear_size_N{n}" / f"p{p:.0e}",
+                C.root,
+                n,
+                p,
+                M.shear_size_realisations,
+                GLOBAL_LOADS[:1],
+                {"moduli": True, "delta_z": True, "alpha": {"bins": 40, "loads": ["simple_shear"]}},
+                box="shear",
+                name=f"scale-shear-size-N{n}-p{p:.0e}",
+            )
+            P = _get(R, sc, f"shear size N={n} p={p:.0e}", ex)
+            if P is not None:
+                ssz[(n, p)] = hertz_data(P, local=False, glob=True, loads=("simple_shear",))
+    if len({n for n, _ in ssz}) >= 2:
+        done["shear_size"] = analyse_shear_size(M, ssz, B)
+    if len(ssz) < len(M.shear_size_n) * len(M.shear_size_pressures):
+        pending["shear_size"] = (
+            f"{len(ssz)} of {len(M.shear_size_n) * len(M.shear_size_pressures)} (N, p) shear-stabilised cached"
+        )
 
     # Fig. 3a at 216 realisations
     ex = "fig3a" in todo

@@ -660,15 +660,16 @@ def analyse_ensembles(M, fixed, shear, B) -> tuple:
 
 
 # ---------------------------------------------------------------- finite size: u⊥ = L^1/2 g(ℓ*/L)
-def size_curves(size, idx=None) -> list:
-    """Per pressure ``(Δz, L, u⊥/L^1/2)`` over N (L in <d>; u⊥: median |u⊥|/γ of compression)."""
+def size_curves(size, idx=None, load="compression", by="delta_z") -> list:
+    """Per pressure ``(x, L, u⊥/L^1/2)`` over N (L in <d>; u⊥: median |u⊥|/γ of ``load``);
+    ``x``: the pressure's mean Δz (``by="delta_z"``) or mean p (``by="pressure"``)."""
     by_p = {}
     for k, ((_, p), e) in enumerate(sorted(size.items())):
         i = np.arange(len(e["delta_z"])) if idx is None else idx[k]
         pk = e["packings"][0]
         L = float(np.sqrt(abs(np.linalg.det(np.asarray(pk.cell))))) / (2 * pk.mean_radius)
-        u = float(np.mean([e["compression"][j]["u_perp"] for j in i]))
-        by_p.setdefault(p, []).append((L, u / np.sqrt(L), float(np.mean(e["delta_z"][i]))))
+        u = float(np.mean([e[load][j]["u_perp"] for j in i]))
+        by_p.setdefault(p, []).append((L, u / np.sqrt(L), float(np.mean(e[by][i]))))
     out = []
     for _p, pts in sorted(by_p.items()):
         pts.sort()
@@ -778,6 +779,127 @@ def analyse_size(M, size, B) -> tuple:
         for p in ps
     ]
     table = ["| p | " + " | ".join(f"u⊥ N = {n}" for n in ns) + " |", "|---|" + "---|" * len(ns), *rows]
+    return claims, table
+
+
+def analyse_shear_size(M, size, B) -> tuple:
+    """The finite-size form under shear on shear-stabilised packings: which scaling variable collapses
+    u⊥/L^1/2 across N — the paper's L Δz (ℓ* ~ 1/Δz) or p N² (Goodrich, Liu & Nagel 2012)?
+
+    Both are fixed variables, so no exponent is fitted for them: the collapse misfit of
+    :func:`granresp.response.rings.collapse_exponent` at β = 1 on Δz (w = L Δz) and at β = 1/4 on p
+    (w = (p N²)^1/4 ∝ L p^1/4), and the log of their ratio with its bootstrap interval (< 0: L Δz
+    collapses better). Also the free β on Δz, and the slopes of g over the smaller and larger half of
+    w = 1/(L Δz) (the branches u⊥ ~ ℓ*^1/2 and u⊥ ~ L^1/2)."""
+    from ..response.rings import collapse_exponent
+
+    keys = sorted(size)
+    groups = [len(size[k]["delta_z"]) for k in keys]
+
+    def curves(idx, by):
+        sub = dict(zip(keys, (dict(size[k]) for k in keys)))
+        if idx is not None:
+            sub = {
+                k: {
+                    **size[k],
+                    "delta_z": size[k]["delta_z"][i],
+                    "pressure": size[k]["pressure"][i],
+                    "simple_shear": [size[k]["simple_shear"][j] for j in i],
+                }
+                for k, i in zip(keys, idx)
+            }
+        return [c for c in size_curves(sub, None, "simple_shear", by) if len(c[1]) >= 2]
+
+    def misfit(idx, by, beta):
+        cs = curves(idx, by)
+        return collapse_exponent(cs, betas=[beta])[1] if len(cs) >= 2 else float("nan")
+
+    def log_ratio(idx):
+        a, b = misfit(idx, "delta_z", 1.0), misfit(idx, "pressure", 0.25)
+        return float(np.log(a / b)) if a > 0 and b > 0 and np.isfinite(a) and np.isfinite(b) else float("nan")
+
+    def beta(idx):
+        cs = curves(idx, "delta_z")
+        return collapse_exponent(cs)[0] if len(cs) >= 2 else float("nan")
+
+    def branch(idx, large):
+        w, y = [], []
+        for dz, L, yy in curves(idx, "delta_z"):
+            w += list(1.0 / (dz * L))
+            y += list(yy)
+        w, y = np.array(w), np.array(y)
+        half = w > np.median(w) if large else w <= np.median(w)
+        return loglog_slope(w[half], y[half])
+
+    ns, ps = sorted({n for n, _ in size}), sorted({p for _, p in size})
+    used = f"N = {', '.join(map(str, ns))}; p = {min(ps):.0e} … {max(ps):.0e}; shear-stabilised; " + (
+        f"{min(groups)}–{max(groups)} realisations"
+    )
+    w_all = np.concatenate([1.0 / (dz * L) for dz, L, _ in curves(None, "delta_z")])
+    reach = f"w = 1/(L Δz) from {w_all.min():.2g} to {w_all.max():.2g}"
+    unreached = "" if w_all.max() >= 1 else f"no size reaches ℓ* ≳ L ({reach})"
+    claims = []
+    v, ci, nb = _boot(groups, log_ratio, B)
+    claims.append(
+        Claim(
+            "scale_shear_size_variable",
+            "finite size under shear: log(misfit on L Δz / misfit on p N²) of u⊥/L^1/2",
+            "< 0: the paper's L Δz (ℓ* ~ 1/Δz) collapses better than p N²",
+            v,
+            ci,
+            at_most(0.0, "95% CI below 0"),
+            used,
+            f"collapse misfits of granresp.response.rings.collapse_exponent at fixed variables; {reach}",
+            nb,
+            refusal="" if np.isfinite(v) else "no_overlap",
+            undecided=unreached,
+        )
+    )
+    v, ci, nb = _boot(groups, beta, B)
+    claims.append(
+        anchored_claim(
+            "scale_shear_size_collapse",
+            "finite size under shear: u⊥/L^1/2 collapses on L Δz^β, best β",
+            v,
+            ci,
+            used,
+            f"u⊥: median |u⊥|/γ of simple shear per realisation, mean over realisations; {reach}",
+            nb,
+            {"paper (ℓ* ~ 1/Δz)": 1.0, "Lerner et al. (Δz^-1/2)": 0.5},
+            "" if np.isfinite(v) else "no_overlap",
+            undecided=unreached,
+        )
+    )
+    for large, key, what, anchors in (
+        (
+            False,
+            "scale_shear_size_g_small",
+            "g(w) ~ w^c, the smaller half of w = 1/(L Δz) (L ≫ ℓ*)",
+            {"u⊥ ~ ℓ*^1/2": 0.5, "g constant": 0.0},
+        ),
+        (
+            True,
+            "scale_shear_size_g_large",
+            "g(w) ~ w^c, the larger half of w = 1/(L Δz) (ℓ* ≳ L)",
+            {"g constant (u⊥ ~ L^1/2)": 0.0, "u⊥ ~ ℓ*^1/2": 0.5},
+        ),
+    ):
+        v, ci, nb = _boot(groups, lambda idx, lg=large: branch(idx, lg), B)
+        claims.append(
+            anchored_claim(
+                key, what, v, ci, used, reach, nb, anchors, "" if np.isfinite(v) else "few_points", undecided=unreached
+            )
+        )
+    rows = [
+        f"| {p:.0e} | "
+        + " | ".join(
+            f"{float(np.mean([r['u_perp'] for r in size[(n, p)]['simple_shear']])):.3g}" if (n, p) in size else "—"
+            for n in ns
+        )
+        + " |"
+        for p in ps
+    ]
+    table = ["| p | " + " | ".join(f"u⊥ shear N = {n}" for n in ns) + " |", "|---|" + "---|" * len(ns), *rows]
     return claims, table
 
 

@@ -17,10 +17,12 @@ BEGIN, END = "<!-- scale:begin -->", "<!-- scale:end -->"
 TITLES = {
     "lengths": "Local lengths: inflation ℓ* and the dipole's ℓ_c",
     "k_local": "K from local response",
-    "global": "Global response at N = 1e4",
+    "global": "Global response at N = 1e4 (compression: the paper's energy argument, per bond population)",
     "rim": "The rim of a clamped disk",
     "ensembles": "Fixed-cell and shear-stabilised ensembles",
-    "size": "Finite size: u⊥ = L^1/2 g(ℓ*/L)",
+    "size": "Finite size: u⊥ = L^1/2 g(ℓ*/L) (compression, fixed cell)",
+    "shear_size": "Finite size under shear, shear-stabilised: L Δz against p N²",
+    "deep": "Global response below the lengths' pressures",
     "fig3a": "Fig. 3a at the paper's statistics",
     "full": "The full report's length rows, judged by the anchors",
 }
