@@ -10,6 +10,7 @@ import numpy as np
 from ..core import jsonio
 from ..core.jsonio import finite_or_none
 from .accuracy import DEFAULTS
+from .statistics import ANCHOR_REFERENCES
 from .studies import all_halfwidths, joint_law, recipes
 
 
@@ -591,7 +592,7 @@ def write_report(out, data, claims, figs, prov) -> Path:
         "moduli in the energy convention (`granresp.elastic_moduli(...).K, .G`); lengths in mean diameters `<d>`; "
         "displacements per unit strain `u/γ` in `<d>`. Harmonic control: pressure and moduli in units of the "
         "spring constant `k`. Exponents are least-squares slopes of log ensemble means; intervals are 95% "
-        "bootstrap percentiles over realisations (each pressure resampled independently).",
+        "bootstrap percentiles over realisations (each pressure resampled independently). " + ANCHOR_REFERENCES,
         "",
         f"## Claims ({n_v['reproduced']} reproduced, {n_v['not reproduced']} not reproduced, "
         f"{n_v['undecided']} undecided of {len(claims)})",

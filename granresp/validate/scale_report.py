@@ -11,6 +11,7 @@ import numpy as np
 
 from ..core import jsonio
 from .report import write_claims
+from .statistics import ANCHOR_REFERENCES
 
 # ---------------------------------------------------------------- the report section
 BEGIN, END = "<!-- scale:begin -->", "<!-- scale:end -->"
@@ -139,11 +140,7 @@ def write_section(out, M, done, pending, figs, R, seconds, cache) -> Path:
         + f". Cache (resumable, outside the repository): `{cache}`. Units: pressures and moduli in E* <R>, "
         "lengths in mean diameters <d>. Exponent rows give the paper's and Lerner et al.'s anchors and say which "
         "ones the 95% interval (bootstrap over realisations) excludes; every length is box-tested (the same p at "
-        "two N, granresp.validate.box) and exponents are fitted over box-free pressures only. Anchors judged "
-        "against: the paper (Ellenbroek, Somfai, van Hecke & van Saarloos, PRL 97, 258001 (2006)); Lerner, "
-        "DeGiuli, Düring & Wyart, Soft Matter 2014, arXiv:1312.2146 (ℓ_c ~ Δz^-1/2); Goodrich, Ellenbroek & Liu, "
-        "Soft Matter 2013, arXiv:1301.6981 (the rigidity length 1/Δz of cut or pinned boundaries); Dagois-Bohy et al., "
-        "PRL 109, 095703 (2012) (shear-stabilised packings).",
+        "two N, granresp.validate.box) and exponents are fitted over box-free pressures only. " + ANCHOR_REFERENCES,
         "",
     ]
     if "lengths" in done:

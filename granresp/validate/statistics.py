@@ -44,6 +44,16 @@ __all__ = [
 #: Lerner, DeGiuli, Düring & Wyart's ℓ_c ~ Δz^-1/2 (Soft Matter 2014)
 ANCHORS = {"paper": -1.0, "Lerner et al.": -0.5}
 
+#: every anchor the reports judge against, with its source (both reports print it)
+ANCHOR_REFERENCES = (
+    "Anchors judged against: the paper (Ellenbroek, Somfai, van Hecke & van Saarloos, PRL 97, 258001 (2006): "
+    "ℓ* ~ 1/Δz, K ~ p^1/3, G ~ p^2/3, u⊥ ~ p^-1/3 under compression, p^-1/6 under shear); Lerner, DeGiuli, "
+    "Düring & Wyart, Soft Matter 2014, arXiv:1312.2146 (ℓ_c ~ Δz^-1/2); Goodrich, Ellenbroek & Liu, Soft "
+    "Matter 2013, arXiv:1301.6981 (the rigidity length 1/Δz of cut or pinned boundaries); Goodrich, Liu & "
+    "Nagel, PRL 109, 095704 (2012) (finite size: p N²; harmonic fixed cells need p N² ≫ 1); Dagois-Bohy et "
+    "al., PRL 109, 095703 (2012) (shear-stabilised packings)."
+)
+
 #: the report's claims that measure a length's scaling, and the anchors each is judged against
 ANCHORED = {
     "lstar_exp": ANCHORS,

@@ -123,6 +123,9 @@ def test_the_smoke_tier_runs_every_part_and_a_rerun_executes_nothing(tmp_path):
     assert claims["scale_rim_exp"]["refusal"] in ("", "nonpositive", "box_limited")
     assert claims["scale_lstar_exp_N1000"]["refusal"] in ("", "box_limited")
     assert not re.search(r"\bnan\b", section, re.IGNORECASE)  # no NaN reaches the report
+    # the report names every anchor it judges against
+    for who in ("Ellenbroek, Somfai", "Lerner, DeGiuli", "Goodrich, Ellenbroek & Liu", "Goodrich, Liu & Nagel"):
+        assert who in section, who
     assert (out / "scale" / "figures" / "scale_lengths.png").exists()
     scale.run_scale("smoke", out=out, cache=cache, quiet=True, workers=1)
     prov = json.loads((out / "scale" / "provenance.json").read_text())
