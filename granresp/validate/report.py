@@ -86,21 +86,24 @@ def verdict_counts(claims) -> dict:
     return {v: sum(c.verdict == v for c in claims) for v in VERDICTS}
 
 
-def verdict_paragraph(claims) -> list:
-    """The report's opening words: what its rows settle and what they do not (from the verdict fields)."""
+def verdict_paragraph(claims, prefix="") -> list:
+    """The report's opening words: what its rows settle and what they do not (from the verdict fields).
+
+    Rows are named by their number in the claims table (``prefix`` + 1, 2, ...)."""
     if not claims:
         return []
     n = verdict_counts(claims)
-    name = lambda ks: ", ".join(ks) if ks else "none"  # noqa: E731
-    rep = [c.key for c in claims if c.verdict == "reproduced"]
-    non = [c.key for c in claims if c.verdict == "not reproduced"]
-    box = [c.key for c in claims if c.verdict == "undecided" and c.box_limited]
-    ref = [c.key for c in claims if c.verdict == "undecided" and c.refusal and not c.box_limited]
-    rest = [c.key for c in claims if c.verdict == "undecided" and not c.box_limited and not c.refusal]
+    num = {id(c): f"{prefix}{k}" for k, c in enumerate(claims, 1)}
+    name = lambda cs: ", ".join(num[id(c)] for c in cs) if cs else "none"  # noqa: E731
+    und = [c for c in claims if c.verdict == "undecided"]
     return [
         f"**Verdicts**: of {len(claims)} rows, {n['reproduced']} reproduce the paper, {n['not reproduced']} do not, "
-        f"and {n['undecided']} are undecided. Settled — reproduced: {name(rep)}; not reproduced: {name(non)}. "
-        f"Not settled — set by the box: {name(box)}; no number: {name(ref)}; the interval cannot tell: {name(rest)}. "
+        f"and {n['undecided']} are undecided. Settled — reproduced: "
+        f"{name([c for c in claims if c.verdict == 'reproduced'])}; not reproduced: "
+        f"{name([c for c in claims if c.verdict == 'not reproduced'])}. Not settled — set by the box: "
+        f"{name([c for c in und if c.box_limited])}; no number: "
+        f"{name([c for c in und if c.refusal and not c.box_limited])}; the interval cannot tell: "
+        f"{name([c for c in und if not c.box_limited and not c.refusal])}. "
         "A row is reproduced where its 95% interval meets the paper's value (within its tolerance) and excludes "
         "the alternatives (a named anchor, or the paper's value ± twice its tolerance), not reproduced where the "
         "interval misses it, undecided otherwise (granresp.validate.statistics.judge).",

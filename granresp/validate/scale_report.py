@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core import jsonio
-from .report import write_claims
+from .report import verdict_paragraph, write_claims
 from .statistics import ANCHOR_REFERENCES
 
 # ---------------------------------------------------------------- the report section
@@ -145,6 +145,7 @@ def write_section(out, M, done, pending, figs, R, seconds, cache) -> Path:
     ]
     if "lengths" in done:
         Ls += [support_sentence(claims, M.n_large), ""]
+    Ls += verdict_paragraph(claims, "S")
     if "size" in done and size_sentence(claims):
         Ls += [size_sentence(claims), ""]
     from .report import verdict_counts

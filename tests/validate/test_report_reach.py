@@ -98,6 +98,7 @@ def test_the_report_opens_with_what_is_settled_and_what_is_not():
     ]
     text = " ".join(verdict_paragraph(cs))
     assert text.startswith("**Verdicts**: of 4 rows, 1 reproduce the paper, 1 do not, and 2 are undecided.")
-    assert "reproduced: a;" in text and "not reproduced: far." in text
-    assert "set by the box: box;" in text and "the interval cannot tell: wide." in text
+    assert "reproduced: 1;" in text and "not reproduced: 3." in text
+    assert "set by the box: 4;" in text and "the interval cannot tell: 2." in text
+    assert "set by the box: S4;" in " ".join(verdict_paragraph(cs, "S"))
     assert verdict_paragraph([]) == []
