@@ -677,6 +677,14 @@ def size_curves(size, idx=None, load="compression", by="delta_z") -> list:
     return out
 
 
+def u_perp_table(size, load, label) -> list:
+    """Mean over realisations of the median |u⊥|/γ (<d>) of ``load``, one row per p, one column per N."""
+    ns, ps = sorted({n for n, _ in size}), sorted({p for _, p in size})
+    cell = lambda n, p: f"{float(np.mean([r['u_perp'] for r in size[(n, p)][load]])):.3g}"  # noqa: E731
+    rows = [f"| {p:.0e} | " + " | ".join(cell(n, p) if (n, p) in size else "—" for n in ns) + " |" for p in ps]
+    return ["| p | " + " | ".join(f"{label} N = {n}" for n in ns) + " |", "|---|" + "---|" * len(ns), *rows]
+
+
 def analyse_size(M, size, B) -> tuple:
     from ..response.rings import collapse_exponent
 
@@ -769,17 +777,7 @@ def analyse_size(M, size, B) -> tuple:
             undecided=unreached,
         ),
     ]
-    rows = [
-        f"| {p:.0e} | "
-        + " | ".join(
-            f"{float(np.mean([r['u_perp'] for r in size[(n, p)]['compression']])):.3g}" if (n, p) in size else "—"
-            for n in ns
-        )
-        + " |"
-        for p in ps
-    ]
-    table = ["| p | " + " | ".join(f"u⊥ N = {n}" for n in ns) + " |", "|---|" + "---|" * len(ns), *rows]
-    return claims, table
+    return claims, u_perp_table(size, "compression", "u⊥")
 
 
 def analyse_shear_size(M, size, B) -> tuple:
@@ -890,17 +888,7 @@ def analyse_shear_size(M, size, B) -> tuple:
                 key, what, v, ci, used, reach, nb, anchors, "" if np.isfinite(v) else "few_points", undecided=unreached
             )
         )
-    rows = [
-        f"| {p:.0e} | "
-        + " | ".join(
-            f"{float(np.mean([r['u_perp'] for r in size[(n, p)]['simple_shear']])):.3g}" if (n, p) in size else "—"
-            for n in ns
-        )
-        + " |"
-        for p in ps
-    ]
-    table = ["| p | " + " | ".join(f"u⊥ shear N = {n}" for n in ns) + " |", "|---|" + "---|" * len(ns), *rows]
-    return claims, table
+    return claims, u_perp_table(size, "simple_shear", "u⊥ shear")
 
 
 # ---------------------------------------------------------------- Fig. 3a at the paper's statistics
