@@ -33,8 +33,6 @@ __all__ = [
     "refused",
     "bootstrap",
     "loglog_slope",
-    "check_within",
-    "check_range",
     "ANCHORS",
     "ANCHORED",
     "anchor_verdict",
@@ -284,11 +282,6 @@ class Claim:
         return judge(self.value, self.ci, self.criterion, self.refusal, self.box_limited, self.undecided)[1]
 
     @property
-    def passed(self) -> bool:
-        """Whether the verdict is "reproduced"."""
-        return self.verdict == "reproduced"
-
-    @property
     def excludes(self) -> list:
         """The named anchors (the paper's and the alternatives) that the 95% interval excludes."""
         lo, hi = self.ci
@@ -349,16 +342,6 @@ def bootstrap(groups, statistic, n_boot: int = 200, seed: int = 0):
         return value, (float("nan"), float("nan")), len(s)
     lo, hi = np.percentile(s, [2.5, 97.5])
     return value, (float(lo), float(hi)), len(s)
-
-
-def check_within(value, ref, tol) -> bool:
-    """``|value - ref| <= tol`` (False for a non-finite value)."""
-    return bool(np.isfinite(value) and abs(value - ref) <= tol)
-
-
-def check_range(value, lo=-np.inf, hi=np.inf) -> bool:
-    """``lo <= value <= hi`` (False for a non-finite value)."""
-    return bool(np.isfinite(value) and lo <= value <= hi)
 
 
 def anchor_verdict(ci, anchors=None) -> str:

@@ -8,7 +8,7 @@ import ensembles as E
 import numpy as np
 import pytest
 
-from granresp.validate.statistics import VERDICTS, bootstrap, check_range, check_within, loglog_slope
+from granresp.validate.statistics import VERDICTS, bootstrap, loglog_slope
 
 # every claim the smoke mode must produce (its ensemble is large enough for each of them)
 SMOKE_CLAIMS = {
@@ -185,10 +185,12 @@ def test_bootstrap_refuses_empty_groups_and_is_reproducible():
     assert bootstrap([3], f, 50, seed=5) == bootstrap([3], f, 50, seed=5)
 
 
-def test_checks():
-    assert check_within(0.36, 0.38, 0.06) and not check_within(0.30, 0.38, 0.06)
-    assert not check_within(float("nan"), 0.0, 1.0)
-    assert check_range(0.1, hi=0.2) and not check_range(0.3, hi=0.2) and not check_range(float("nan"), lo=0)
+def test_criteria_accept_their_values():
+    from granresp.validate.statistics import at_least, at_most, within
+
+    assert within(0.38, 0.06).accepts(0.36) and not within(0.38, 0.06).accepts(0.30)
+    assert not within(0.0, 1.0).accepts(float("nan"))
+    assert at_most(0.2).accepts(0.1) and not at_most(0.2).accepts(0.3) and not at_least(0).accepts(float("nan"))
 
 
 def test_crystal_is_balanced_and_moduli_scale_affinely():
@@ -325,10 +327,10 @@ def test_an_exponent_claim_leaves_out_a_pressure_of_non_positive_mean_and_says_s
         c = _exp_claim("G_exp_global", "G ~ p^b", "b", 0.7, 0.16, ens, "pressure", "G", 100, 128)
     assert "p = 1e-04 left out of the fit" in c.note and "p = 1e-03 … 1e-01 (3 pressures)" in c.used
     ref = loglog_slope(ps[1:], [np.mean(e["G"]) for e in ens[1:]])
-    assert c.value == pytest.approx(ref, rel=1e-12) and c.passed
+    assert c.value == pytest.approx(ref, rel=1e-12) and c.verdict == "reproduced"
     ens[1]["G"] = ens[2]["G"] = -np.abs(ens[1]["G"])  # one pressure left: no exponent
     c = _exp_claim("G_exp_global", "G ~ p^b", "b", 0.7, 0.16, ens, "pressure", "G", 100, 128)
-    assert c.refusal == "nonpositive" and not np.isfinite(c.value) and not c.passed and "left out" in c.note
+    assert c.refusal == "nonpositive" and not np.isfinite(c.value) and c.verdict == "undecided" and "left out" in c.note
 
 
 def test_claims_json_writes_an_undefined_value_as_null_with_its_reason(tmp_path):
