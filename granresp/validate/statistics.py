@@ -32,6 +32,7 @@ __all__ = [
     "REFUSALS",
     "refused",
     "bootstrap",
+    "expanded_levels",
     "loglog_slope",
     "ANCHORS",
     "ANCHORED",
@@ -303,8 +304,27 @@ def refused(key, what, paper, criterion, used, why, note="", samples=0, box_limi
     )
 
 
+def expanded_levels(n: int, level: float = 0.95) -> tuple:
+    """The percentiles (in %) of the expanded percentile bootstrap for samples of ``n``.
+
+    A percentile bootstrap interval is too narrow in small samples: the resamples' spread is
+    that of a variance with divisor n, not n − 1, and normal rather than Student quantiles
+    (measured on synthetic ensembles with a known exponent: 86–92% coverage of a nominal 95% at 4–20
+    realisations, ``validation/bootstrap_coverage.py``). The expanded percentile interval
+    (Hesterberg, "What teachers should know about the bootstrap", Am. Stat. 69, 371 (2015)) takes
+    the percentiles at ``Φ(± √(n/(n−1)) t_{n−1, (1+level)/2})`` instead of ``(1 ± level)/2``.
+    ``n = 1``: no correction can be made (the plain percentiles)."""
+    from scipy.special import ndtr, stdtrit
+
+    a = 0.5 * (1 + level)
+    if n < 2:
+        return 100 * (1 - a), 100 * a
+    z = np.sqrt(n / (n - 1)) * stdtrit(n - 1, a)
+    return 100 * float(ndtr(-z)), 100 * float(ndtr(z))
+
+
 def bootstrap(groups, statistic, n_boot: int = 200, seed: int = 0):
-    """Point estimate and 95% percentile interval of ``statistic`` over realisations.
+    """Point estimate and 95% expanded percentile interval of ``statistic`` over realisations.
 
     Parameters
     ----------
@@ -323,9 +343,9 @@ def bootstrap(groups, statistic, n_boot: int = 200, seed: int = 0):
     value : float
         ``statistic`` on all realisations.
     ci : (float, float)
-        2.5 and 97.5 percentiles of the finite resampled statistics (NaN, NaN
-        if fewer than two are finite — e.g. one realisation per pressure
-        still gives an interval of zero width, which is reported as such).
+        The finite resampled statistics' percentiles at :func:`expanded_levels` of the
+        smallest group (NaN, NaN if fewer than two are finite — e.g. one realisation per
+        pressure still gives an interval of zero width, which is reported as such).
     n_finite : int
         Resamples with a finite statistic.
     """
@@ -340,7 +360,7 @@ def bootstrap(groups, statistic, n_boot: int = 200, seed: int = 0):
     s = s[np.isfinite(s)]
     if len(s) < 2:
         return value, (float("nan"), float("nan")), len(s)
-    lo, hi = np.percentile(s, [2.5, 97.5])
+    lo, hi = np.percentile(s, expanded_levels(min(groups)))
     return value, (float(lo), float(hi)), len(s)
 
 

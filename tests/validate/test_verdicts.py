@@ -141,11 +141,11 @@ def test_a_length_set_by_the_box_everywhere_is_refused_as_box_limited():
 
 
 def test_the_bootstrap_interval_of_a_slope_covers_the_truth():
-    """Coverage of the percentile bootstrap over realisations (each pressure resampled) on 200
-    synthetic ensembles with a known exponent: close to its nominal 95%."""
+    """Coverage of the expanded percentile bootstrap over realisations (each pressure resampled) on
+    400 synthetic ensembles with a known exponent: close to its nominal 95%."""
     rng = np.random.default_rng(5)
     hits = 0
-    trials = 200
+    trials = 400
     dz = np.array([0.3, 0.1, 0.03, 0.01])
     for t in range(trials):
         ell = [0.5 * d**-1.0 * np.exp(0.3 * rng.standard_normal(20)) for d in dz]
@@ -155,4 +155,6 @@ def test_the_bootstrap_interval_of_a_slope_covers_the_truth():
 
         _, (lo, hi), _ = bootstrap([20] * 4, stat, 200, seed=t)
         hits += lo <= -1.0 <= hi
-    assert 0.88 <= hits / trials <= 0.99
+    # binomial s.e. 0.011 at 400 trials; the plain percentile interval gives 0.922 here (it under-covers:
+    # validation/bootstrap_coverage.py), the expanded one 0.950
+    assert 0.93 <= hits / trials <= 0.98
