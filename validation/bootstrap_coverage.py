@@ -9,7 +9,11 @@ contains −1 (nominal 0.95), with its binomial standard error.
 
 Usage::
 
-    python validation/bootstrap_coverage.py [--trials 200] [--resamples 200] [--sigma 0.3 1.2] [--realisations 4 6 10 20]
+    python validation/bootstrap_coverage.py [--trials 200] [--resamples 200] [--sigma 0.3 1.2] \
+        [--realisations 4 6 10 20] [--plain]
+
+``--plain``: the plain percentile interval (2.5, 97.5) instead of the expanded one the reports use
+(:func:`granresp.validate.statistics.expanded_levels`).
 
 Pure numpy (no BLAS-dependent step): the same numbers on every machine.
 """
@@ -20,6 +24,7 @@ import argparse
 
 import numpy as np
 
+from granresp.validate import statistics
 from granresp.validate.statistics import bootstrap, loglog_slope
 
 DZ = np.array([0.3, 0.1, 0.03, 0.01])
@@ -45,7 +50,10 @@ def main(argv=None) -> int:
     ap.add_argument("--resamples", type=int, default=200)
     ap.add_argument("--sigma", type=float, nargs="+", default=[0.3, 1.2])
     ap.add_argument("--realisations", type=int, nargs="+", default=[4, 6, 10, 20])
+    ap.add_argument("--plain", action="store_true")
     a = ap.parse_args(argv)
+    if a.plain:
+        statistics.expanded_levels = lambda n, level=0.95: (2.5, 97.5)
     print("| σ (log-normal spread) | realisations per pressure | coverage of the 95% interval | ± s.e. |")
     print("|---|---|---|---|")
     for s in a.sigma:
