@@ -14,8 +14,8 @@ Usage::
 
 ``--cache``: the at-scale stage cache (default :func:`granresp.validate.scale.default_cache`);
 ``--r-max``: upper ends of the fit range (a number ≤ 1 is a fraction of the clamp radius R_c).
-Reads the cache only; prints a markdown table (amplitudes in the pressure's units, E* <R>² per
-unit inflation).
+Reads the cache only; prints a markdown table (A: the amplitude of ``<δf_r> = A/r² + C``, with δf_r
+in the packing's force unit and r in <d>; per unit inflation dR = 1).
 """
 
 from __future__ import annotations
