@@ -65,8 +65,11 @@ def support_sentence(claims, n) -> str:
     rep = [c for c in ok if c.verdict == "reproduced"]
     non = [c for c in ok if c.verdict == "not reproduced"]
     und = [c for c in ok if c.verdict == "undecided"]
-    excl_paper = [c for c in ok if any(k.startswith("paper") for k in c.excludes)]
-    excl_lerner = [c for c in ok if any(k.startswith("Lerner") for k in c.excludes)]
+    paper = lambda c: any(k.startswith("paper") for k in c.excludes)  # noqa: E731 - excludes the paper's
+    lerner = lambda c: any(k.startswith("Lerner") for k in c.excludes)  # noqa: E731
+    for_lerner = [c for c in ok if paper(c) and not lerner(c)]
+    for_paper = [c for c in ok if lerner(c) and not paper(c)]
+    neither = [c for c in ok if paper(c) and lerner(c)]
     names = lambda cs: ", ".join(c.what.split(" ~ ")[0] for c in cs)  # noqa: E731
     parts = [
         f"At N = {n}, of {len(rows)} length exponents {len(ok)} are fitted over box-free pressures: "
@@ -76,16 +79,18 @@ def support_sentence(claims, n) -> str:
         parts.append(f"{len(box)} rest on lengths set by the box and decide nothing ({names(box)})")
     if none:
         parts.append(f"{len(none)} have no number ({names(none)})")
+    if neither:
+        parts.append(f"{len(neither)} exclude both anchors ({names(neither)})")
     if not ok:
         verdict = "no length exponent at this size is free of the box: the anchors stay undecided"
-    elif excl_paper and not excl_lerner:
-        verdict = f"the box-free rows support Lerner et al. (Δz^-1/2): {names(excl_paper)} exclude the paper's −1"
-    elif excl_lerner and not excl_paper:
-        verdict = f"the box-free rows support the paper (1/Δz): {names(excl_lerner)} exclude Lerner et al.'s −1/2"
-    elif excl_paper and excl_lerner:
-        verdict = "the box-free rows disagree with each other (some exclude each anchor): undecided"
+    elif for_lerner and not for_paper:
+        verdict = f"the box-free rows support Lerner et al. (Δz^-1/2): {names(for_lerner)} exclude only the paper's −1"
+    elif for_paper and not for_lerner:
+        verdict = f"the box-free rows support the paper (1/Δz): {names(for_paper)} exclude only Lerner et al.'s −1/2"
+    elif for_paper and for_lerner:
+        verdict = "the box-free rows disagree (some support each anchor): undecided"
     else:
-        verdict = "no box-free row excludes either anchor: undecided"
+        verdict = "no box-free row supports one anchor over the other: undecided"
     return "; ".join(parts) + ". " + verdict[0].upper() + verdict[1:] + "."
 
 

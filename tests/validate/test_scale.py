@@ -150,7 +150,7 @@ def test_the_support_sentence_follows_from_the_verdict_fields():
         "At N = 40000, of 3 length exponents 2 are fitted over box-free pressures: "
         "0 reproduce the paper, 2 do not, 0 cannot tell; 1 rest on lengths set by the box"
     )
-    assert s.endswith("The box-free rows support Lerner et al. (Δz^-1/2): ℓ*, ℓ_c exclude the paper's −1.")
+    assert s.endswith("The box-free rows support Lerner et al. (Δz^-1/2): ℓ*, ℓ_c exclude only the paper's −1.")
     # a box-free row that excludes Lerner et al.'s anchor too: the rows disagree, nothing is supported
     claims.append(
         mk(
@@ -164,7 +164,11 @@ def test_the_support_sentence_follows_from_the_verdict_fields():
             {"paper (ℓ*²)": -2.0, "Lerner et al. (ℓ_c²)": -1.0},
         )
     )
-    assert scale_report.support_sentence(claims, 40000).endswith("(some exclude each anchor): undecided.")
+    assert scale_report.support_sentence(claims, 40000).endswith("(some support each anchor): undecided.")
+    # a row between the anchors excludes both: it supports neither
+    between = [mk("scale_lstar_exp_N40000", "ℓ*", -0.7, (-0.8, -0.6), "", "", 10)]
+    s = scale_report.support_sentence(between, 40000)
+    assert "1 exclude both anchors (ℓ*)" in s and s.endswith("supports one anchor over the other: undecided.")
     box_only = [mk("scale_lstar_exp_N40000", "ℓ*", np.nan, (np.nan, np.nan), "", "", 0, None, "box_limited", True)]
     assert "No length exponent at this size is free of the box" in scale_report.support_sentence(box_only, 40000)
     assert scale_report.support_sentence(claims, 123) == ""
