@@ -795,7 +795,7 @@ def analyse_shear_size(M, size, B) -> tuple:
     groups = [len(size[k]["delta_z"]) for k in keys]
 
     def curves(idx, by):
-        sub = dict(zip(keys, (dict(size[k]) for k in keys)))
+        sub = size
         if idx is not None:
             sub = {
                 k: {
