@@ -14,6 +14,8 @@ from .core import jsonio
 from .core.errors import GranrespError
 from .core.packing import Packing
 from .jamming.protocol import MIN_N, jam
+from .laws import DEFAULT as DEFAULT_LAW
+from .laws import LAWS, law_help, law_names
 from .validate.accuracy import STUDIES, study_fingerprint
 from .validate.runner import run_validation
 from .validate.scale import PARTS as SCALE_PARTS
@@ -59,6 +61,29 @@ def _check_output(path, force=False) -> Path:
     return out
 
 
+def _law_param(text):
+    """``NAME=VALUE`` of ``--param`` (a law parameter; the law checks the name and the range)."""
+    name, eq, value = text.partition("=")
+    if not eq or not name:
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
+    try:
+        return name, float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"the value of {name} must be a number, got {value!r}") from None
+
+
+def _param_option(parser):
+    parser.add_argument(
+        "--param",
+        type=_law_param,
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a parameter of the law, by name (repeatable), e.g. --param beta=2 for the exponential law; "
+        "default: the law's own",
+    )
+
+
 def _cmd_jam(a):
 
     out = _check_output(a.output, a.force)
@@ -71,6 +96,7 @@ def _cmd_jam(a):
         alpha=a.alpha,
         box=a.box,
         progress=not a.quiet,
+        **dict(a.param),
     )
     pk.save(out)
     if not a.quiet:
@@ -81,7 +107,7 @@ def _cmd_jam(a):
 
 def _cmd_info(a):
 
-    pk = Packing.load(a.packing, a.law, alpha=a.alpha, epsilon=a.epsilon)
+    pk = Packing.load(a.packing, a.law, alpha=a.alpha, epsilon=a.epsilon, **dict(a.param))
     s = pk.summary()
     if a.json:
         print(jsonio.dumps(jsonio.nulled(s)))
@@ -345,10 +371,15 @@ def main(argv=None) -> int:
     j.add_argument(
         "pressure",
         type=_positive_float,
-        help="target reduced pressure, > 0 (E* <R> for hertz, eps/<d>^2 for ohern, eps <d>^(alpha-2) for overlap)",
+        help="target reduced pressure, > 0, in the law's unit ("
+        + ", ".join(f"{cls.stress_label} for {name}" for name, cls in sorted(LAWS.items()))
+        + ")",
     )
     j.add_argument("output", help="packing file to write, ending in .npz (its folder must exist)")
-    j.add_argument("--law", default="hertz", choices=["hertz", "ohern", "overlap"], help="contact law (default: hertz)")
+    j.add_argument(
+        "--law", default=DEFAULT_LAW, choices=law_names(), help=f"contact law (default: {DEFAULT_LAW}): {law_help()}"
+    )
+    _param_option(j)
     j.add_argument(
         "--alpha",
         type=float,
@@ -447,13 +478,14 @@ def main(argv=None) -> int:
     i.add_argument("--json", action="store_true", help="the summary as JSON (units as separate *_unit keys)")
     i.add_argument(
         "--law",
-        choices=("hertz", "ohern", "overlap"),
+        choices=law_names(),
         default=None,
         help="contact law of a file that carries none (a LAMMPS file granresp did not write); "
         "refused if it contradicts the file's",
     )
     i.add_argument("--alpha", type=float, default=None, help="the law's energy exponent (default: the law's)")
     i.add_argument("--epsilon", type=float, default=None, help="the law's energy scale (E* for hertz; default 1)")
+    _param_option(i)
     i.set_defaults(func=_cmd_info)
     a = ap.parse_args(argv)
     if a.verbose:

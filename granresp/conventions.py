@@ -13,13 +13,11 @@ columns are the lattice vectors; particle centres ``x_i`` (N, 2), radii
 
 Contact laws (``law``)
 ----------------------
-``"ohern"`` (O'Hern et al. 2003; jax-md): ``V = eps/alpha (1 - r/s)^alpha``
-for ``r < s = R_i + R_j``, ``alpha = 5/2`` Hertz-like, ``2`` harmonic.
-``"overlap"``: ``V = eps/alpha delta^alpha`` with the absolute overlap
-``delta = s - r`` (the van Hecke lab's harmonic packings, ``eps = k = 1``).
-``"hertz"`` (the paper's law): ``f = (4/3) E* sqrt(R*) delta^(3/2)``,
-``R* = R_i R_j / (R_i + R_j)``, ``eps = E*``. Force ``f = -V'(r)`` (> 0 in
-compression), stiffness ``k = V''(r)``.
+One module per law in :mod:`granresp.laws` (its formulas, parameters and units); the list
+below is built from that registry at import. Overlap ``delta = R_i + R_j - r``; force
+``f = -V'(r)`` (> 0 in compression), stiffness ``k = V''(r)``.
+
+{laws}
 
 Stress, pressure and units
 --------------------------
@@ -27,12 +25,9 @@ Energy convention: ``sigma_ab = (1/A) sum_contacts V'(r) r n_a n_b``, negative
 in compression; pressure ``p = -tr(sigma)/2 > 0``, a 2D pressure (force per
 length). One unit system per law (:mod:`granresp.core.units`,
 :attr:`granresp.Packing.units`): lengths and displacements in ``<d>`` (the
-mean diameter); moduli, stresses and pressures in one unit, so ``K/p`` is
-dimensionless wherever both are printed: ``eps / <d>^2`` for ``"ohern"``,
-``E* <R>`` for ``"hertz"`` (``<R>`` the mean radius; the paper's "units of
-the elastic constants and characteristic radius"), ``eps <d>^(alpha - 2)``
-for ``"overlap"`` (:attr:`granresp.Packing.pressure_unit`); forces in that
-unit times ``<d>``. Everything reported — ``Packing.reduced_pressure``,
+mean diameter); moduli, stresses and pressures in one unit, the law's own
+(listed with each law above; :attr:`granresp.Packing.pressure_unit`), so ``K/p`` is
+dimensionless wherever both are printed; forces in that unit times ``<d>``. Everything reported — ``Packing.reduced_pressure``,
 :func:`granresp.elastic_moduli`, the fits, ``results.json``, reports and
 figures — is in this system and names its unit. The packing's own numbers
 (positions, ``Packing.pressure``, loads and ``respond``'s fields) are in
@@ -91,10 +86,10 @@ A wrong law gives a plausible but wrong pressure and no error (issue 28: a Hertz
 read from LAMMPS as ohern had residual 1.4), so granresp guesses a law nowhere it could be
 wrong. ``Packing(...)`` has no default law (``law=`` is required). :func:`granresp.jam`,
 :func:`granresp.jam_series`, scenes and ``granresp jam`` make packings and default to
-``"hertz"`` (the paper's law). LAMMPS files carry the law only in the header granresp writes
+the paper's Hertz law (:data:`granresp.laws.DEFAULT`). LAMMPS files carry the law only in the header granresp writes
 (:mod:`granresp.core.lammps`); one without it needs ``law=`` (API) or ``--law`` (CLI). A law
 or parameter given that contradicts a file's own is refused. The ``.npz`` format below keeps
-its documented default ``"ohern"`` for a file without the ``law`` key: it is a property of
+its documented default, O'Hern's law (:data:`granresp.laws.FILE_DEFAULT`), for a file without the ``law`` key: it is a property of
 the file format (jax-md's packings, the format's origin, are O'Hern's), not a guess by a
 reader, and every file granresp writes has the key; ``Packing.load(path, law=...)`` sets the
 law of such a file.
@@ -103,10 +98,25 @@ Packing file (``.npz``)
 -----------------------
 ``positions`` (N, 2) float64, ``radii`` (N,) float64, ``box`` (2,) for a
 rectangular cell or (2, 2) whose columns are the lattice vectors, ``law``
-(string; a file without it is ``"ohern"`` unless ``law=`` is given), ``alpha`` (scalar), ``epsilon`` (scalar),
+(string; a file without it has the format's default law unless ``law=`` is given), one
+scalar per parameter of the law under its name (``alpha``, ``epsilon`` of the power laws),
 optional ``metadata`` (JSON string: protocol, seed, target pressure,
 version). Other keys are ignored; a missing, non-finite or misshapen key,
 non-positive radii or a degenerate cell is refused with a ``ValueError``
 naming the key. Files of other codes (jax-md, jambashbulk) in this format
 load and give their pressure and moduli (``tests/data/``).
 """
+
+
+def _law_section() -> str:
+    from .laws import LAWS
+
+    rows = []
+    for name in sorted(LAWS):
+        cls = LAWS[name]
+        ps = ", ".join(f"``{p.name}`` ({p.doc}; default {p.default:g})" for p in cls.parameters)
+        rows.append(f"``{name!r}``: {cls.summary}. Parameters: {ps}. Pressures in ``{cls.stress_label}``.")
+    return "\n\n".join(rows)
+
+
+__doc__ = __doc__.replace("{laws}", _law_section())

@@ -14,7 +14,7 @@ import continuum
 import granresp
 from granresp.coarse.fields import fields_around
 from granresp.core.lattices import triangular_crystal
-from granresp.core.laws import make_law
+from granresp.laws import make_law
 from granresp.core.units import UnitSystem, unit_labels
 from granresp.response.local import PointForce, default_particle
 from granresp.response.moduli import stress_strain_tensor

@@ -1,25 +1,23 @@
-"""Core data model: the periodic cell, contact laws, contacts, rattlers and the :class:`Packing`.
+"""Core data model: the periodic cell, contacts, rattlers and the :class:`Packing` (laws: :mod:`granresp.laws`).
 
 Everything here is a pure function of positions, radii, cell and law; the
 other layers build on it and it imports none of them. Conventions (signs,
 units, the ``.npz`` file format) are in :mod:`granresp.conventions`.
 """
 
-from . import cell, contacts, errors, files, lammps, lattices, laws, packing, rattlers, units
+from . import cell, contacts, errors, files, lammps, lattices, packing, rattlers, units
 from .cell import *  # noqa: F403
 from .contacts import *  # noqa: F403
 from .errors import *  # noqa: F403
 from .files import *  # noqa: F403
 from .lammps import *  # noqa: F403
 from .lattices import *  # noqa: F403
-from .laws import *  # noqa: F403
 from .packing import *  # noqa: F403
 from .rattlers import *  # noqa: F403
 from .units import *  # noqa: F403
 
 __all__ = [
     *cell.__all__,
-    *laws.__all__,
     *contacts.__all__,
     *rattlers.__all__,
     *packing.__all__,

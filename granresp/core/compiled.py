@@ -17,8 +17,8 @@ same or an adjacent bin; with ``nb_a >= 3`` the nine bins around a particle
 are distinct, so each pair is met exactly once (from its lower index). Pairs
 come out sorted by ``(i, j)``, the order of the KD-tree search they replace.
 
-Contact laws enter as an integer code (:data:`LAW_CODES`) and their two
-parameters; the formulas are those of :mod:`granresp.core.laws`.
+The contact laws' kernels (forces, energy, stress of the overlapping pairs) are built
+from each law's one definition in :mod:`granresp.laws.kernels`.
 """
 
 from __future__ import annotations
@@ -27,26 +27,17 @@ import numba
 import numpy as np
 
 __all__ = [
-    "LAW_CODES",
     "cell_list_pairs",
-    "pair_forces",
     "fractional2",
     "dot",
     "axpy",
-    "hertz_prefactors",
     "max_row_norm2",
     "max_abs",
     "max_displacement2",
     "lbfgs_direction",
 ]
 
-#: law name -> the integer the kernels branch on
-LAW_CODES = {"hertz": 0, "ohern": 1, "overlap": 2}
-
 _jit = numba.njit(cache=True, nogil=True)
-# numpy's error model: division by zero gives inf instead of raising, which keeps the
-# loop free of checks and vectorisable (no division here can be by zero)
-_jit_numpy_errors = numba.njit(cache=True, nogil=True, error_model="numpy")
 
 
 @_jit
@@ -214,104 +205,6 @@ def cell_list_pairs(x, cell, cutoff, radii=None, skin=-1.0):
         if m >= 0:
             return out_i[:m].copy(), out_j[:m].copy(), out_s[:m].copy()
         cap *= 2
-
-
-@_jit
-def _law(code, alpha, eps, delta, ri, rj, c):
-    """Force and energy of one overlapping pair (``delta > 0``), the formulas of :mod:`granresp.core.laws`.
-
-    ``c`` is the pair's Hertz prefactor ``eps sqrt(R_i R_j / (R_i + R_j))`` (:func:`hertz_prefactors`;
-    unused by the other laws).
-    """
-    if code == 0:  # hertz
-        sd = np.sqrt(delta)
-        return (4.0 / 3.0) * c * (delta * sd), (8.0 / 15.0) * c * (delta * delta * sd)
-    elif code == 1:  # ohern
-        s = ri + rj
-        t = delta / s
-        return eps / s * t ** (alpha - 1.0), eps / alpha * t**alpha
-    else:  # overlap
-        return eps * delta ** (alpha - 1.0), eps / alpha * delta**alpha
-
-
-@_jit
-def hertz_prefactors(ri, rj, eps):
-    """``eps sqrt(R_i R_j / (R_i + R_j))`` per pair, as :class:`granresp.core.laws.Hertz` forms it."""
-    return eps * np.sqrt(ri * rj / (ri + rj))
-
-
-@_jit_numpy_errors
-def _pair_terms(x, cell, pi, pj, shift, ri, rj, cp, code, alpha, eps, fx, fy, en):
-    """Per pair: the force on ``j`` (``fx, fy``) and the energy ``en``; zero for pairs not in contact.
-
-    No branches and no scatter, so LLVM vectorises it (``sqrt`` and ``/`` are
-    correctly rounded in every vector width: the bits do not change).
-    """
-    c00, c01, c10, c11 = cell[0, 0], cell[0, 1], cell[1, 0], cell[1, 1]
-    for k in range(pi.shape[0]):
-        i = pi[k]
-        j = pj[k]
-        s0 = shift[k, 0]
-        s1 = shift[k, 1]
-        d0 = (x[j, 0] - (s0 * c00 + s1 * c01)) - x[i, 0]
-        d1 = (x[j, 1] - (s0 * c10 + s1 * c11)) - x[i, 1]
-        r = np.sqrt(d0 * d0 + d1 * d1)
-        delta = max(ri[k] + rj[k] - r, 0.0)
-        if code == 0:  # hertz
-            sd = np.sqrt(delta)
-            f = (4.0 / 3.0) * cp[k] * (delta * sd)
-            e = (8.0 / 15.0) * cp[k] * (delta * delta * sd)
-        else:
-            f, e = _law(code, alpha, eps, delta, ri[k], rj[k], cp[k])
-        g = f / r
-        fx[k] = g * d0
-        fy[k] = g * d1
-        en[k] = e
-
-
-@_jit
-def pair_forces(x, cell, pi, pj, shift, ri, rj, cp, code, alpha, eps):
-    """Net forces (N, 2), energy and ``W = sum_c f r n n`` (2, 2) over the overlapping candidate pairs.
-
-    The branch vectors are those of :func:`granresp.core.cell.pair_vectors`,
-    ``(x_j - cell S) - x_i`` (the same round-off); the force on ``j`` is ``+f n``.
-    Sums run over the pairs in their order (pairs out of contact add zeros).
-    """
-    n = x.shape[0]
-    m = pi.shape[0]
-    fx = np.empty(m)
-    fy = np.empty(m)
-    en = np.empty(m)
-    _pair_terms(x, cell, pi, pj, shift, ri, rj, cp, code, alpha, eps, fx, fy, en)
-    force = np.zeros((n, 2))
-    energy = 0.0
-    w00 = 0.0
-    w01 = 0.0
-    w11 = 0.0
-    c00, c01, c10, c11 = cell[0, 0], cell[0, 1], cell[1, 0], cell[1, 1]
-    for k in range(m):
-        i = pi[k]
-        j = pj[k]
-        f0 = fx[k]
-        f1 = fy[k]
-        force[j, 0] += f0
-        force[j, 1] += f1
-        force[i, 0] -= f0
-        force[i, 1] -= f1
-        energy += en[k]
-        s0 = shift[k, 0]
-        s1 = shift[k, 1]
-        d0 = (x[j, 0] - (s0 * c00 + s1 * c01)) - x[i, 0]
-        d1 = (x[j, 1] - (s0 * c10 + s1 * c11)) - x[i, 1]
-        w00 += f0 * d0
-        w01 += 0.5 * (f0 * d1 + f1 * d0)
-        w11 += f1 * d1
-    W = np.empty((2, 2))
-    W[0, 0] = w00
-    W[0, 1] = w01
-    W[1, 0] = w01
-    W[1, 1] = w11
-    return force, energy, W
 
 
 @_jit

@@ -126,6 +126,7 @@ def contacts_from_pairs(positions, radii, cell, law, i, j, shift, *, keep_all=Fa
     ri, rj = radii[i], radii[j]
     with np.errstate(divide="ignore", invalid="ignore"):
         n = d / r[:, None]
+    f, energy, k = law.terms(delta, ri, rj)
     return Contacts(
         i=i,
         j=j,
@@ -134,9 +135,9 @@ def contacts_from_pairs(positions, radii, cell, law, i, j, shift, *, keep_all=Fa
         r=r,
         n=n,
         delta=delta,
-        f=law.force(delta, ri, rj),
-        k=law.stiffness(delta, ri, rj),
-        energy=law.energy(delta, ri, rj),
+        f=f,
+        k=k,
+        energy=energy,
     )
 
 

@@ -64,8 +64,8 @@ import zlib
 
 import numpy as np
 
+from ..laws import LAWS
 from .files import atomic_write_text
-from .laws import LAWS
 from .packing import Packing, resolve_law
 from .version import __version__
 
@@ -94,7 +94,13 @@ _PREAMBLE = ("UNITS", "TIME")  # items LAMMPS writes before a frame's ITEM: TIME
 
 # -- reading ------------------------------------------------------------------------------
 def read_lammps(
-    path, law: str | None = None, *, alpha: float | None = None, epsilon: float | None = None, frame: int = -1
+    path,
+    law: str | None = None,
+    *,
+    alpha: float | None = None,
+    epsilon: float | None = None,
+    frame: int = -1,
+    **law_params,
 ):
     """Read a 2D packing from a LAMMPS data or dump file (told apart by their content).
 
@@ -103,11 +109,11 @@ def read_lammps(
     path : str or path-like
         A LAMMPS data file (``atom_style sphere``) or a text dump (``ITEM:`` layout), optionally
         gzip-compressed. Formats, cell and position conventions: module docstring.
-    law, alpha, epsilon
-        The contact law (see :class:`granresp.Packing`). A file granresp wrote carries them
-        (module docstring, "Contact law"); leave them ``None`` to take the file's. A file
-        without a granresp header needs ``law`` (``alpha=None``: the law's exponent;
-        ``epsilon=None``: 1).
+    law, alpha, epsilon, **law_params
+        The contact law and its parameters (see :class:`granresp.Packing`). A file granresp
+        wrote carries them (module docstring, "Contact law"); leave them ``None`` to take the
+        file's. A file without a granresp header needs ``law`` (a parameter not given: the
+        law's default).
     frame : int
         Which frame of a dump trajectory (Python indexing: ``0`` the first, ``-1`` the last).
         Ignored for data files.
@@ -133,7 +139,9 @@ def read_lammps(
     else:
         fields, meta, header = _parse_data(path, lines)
     meta = {"source": path, **meta}
-    chosen = resolve_law(f"LAMMPS file {path}", header, law=law, alpha=alpha, epsilon=epsilon, default=None)
+    chosen = resolve_law(
+        f"LAMMPS file {path}", header, law=law, default=None, alpha=alpha, epsilon=epsilon, **law_params
+    )
     try:
         return Packing(**fields, **chosen, metadata=meta)
     except ValueError as exc:
@@ -284,21 +292,28 @@ def _cell(xlo, xhi, ylo, yhi, xy, path, where):
 
 
 def _law_header(packing) -> str:
-    """The law header line: ``granresp law=NAME alpha=A epsilon=E`` (floats as exact reprs)."""
-    return f"{_LAW_TAG} law={packing.law} alpha={float(packing.alpha)!r} epsilon={float(packing.epsilon)!r}"
+    """The law header line: ``granresp law=NAME`` and every parameter of the law as
+    ``name=value`` in its declared order (floats as exact reprs), e.g.
+    ``granresp law=hertz alpha=2.5 epsilon=1.0``."""
+    params = " ".join(f"{k}={float(v)!r}" for k, v in packing.contact_law.params.items())
+    return f"{_LAW_TAG} law={packing.law} {params}".rstrip()
 
 
 def _parse_law_header(text: str, path, lineno) -> dict:
-    """``{"law", "alpha", "epsilon"}`` of a law header line (:func:`_law_header`)."""
+    """``{"law": name, parameter: value, ...}`` of a law header line (:func:`_law_header`)."""
     where = f"LAMMPS file {path}, line {lineno}: the granresp law header {text.strip()!r}"
     toks = text.split()[1:]
     kv = dict(t.split("=", 1) for t in toks if "=" in t)
-    if len(kv) != len(toks) or sorted(kv) != ["alpha", "epsilon", "law"]:
-        raise ValueError(f"{where} must read 'granresp law=NAME alpha=NUMBER epsilon=NUMBER'")
+    if len(kv) != len(toks) or "law" not in kv:
+        raise ValueError(f"{where} must read 'granresp law=NAME' followed by the law's parameters as NAME=NUMBER")
     if kv["law"] not in LAWS:
         raise ValueError(f"{where} names an unknown contact law {kv['law']!r}; known laws: {sorted(LAWS)}")
+    names = LAWS[kv["law"]].parameter_names()
+    if sorted(kv) != sorted(("law", *names)):
+        want = " ".join(f"{n}=NUMBER" for n in names)
+        raise ValueError(f"{where} must read 'granresp law={kv['law']} {want}'")
     out = {"law": kv["law"]}
-    for key in ("alpha", "epsilon"):
+    for key in names:
         out[key] = _number(kv[key], path, lineno, f"law header {key} =")
     return out
 

@@ -2,10 +2,12 @@
 
 File format (``.npz``, :mod:`granresp.conventions`): ``positions`` (N,2) · ``radii`` (N,) ·
 ``box`` (2,) ``[Lx, Ly]`` or (2,2) cell matrix with the lattice vectors as
-columns · ``law`` (str; a file without it is ``"ohern"``, the format's documented
-default, unless ``law=`` is given to :meth:`Packing.load`) · ``alpha`` (scalar, default the
-law's) · ``epsilon`` (scalar, default 1) · ``metadata`` (optional JSON string).
-Other keys are ignored.
+columns · ``law`` (str; a file without it has the format's documented default law,
+:data:`granresp.laws.FILE_DEFAULT`, O'Hern's, unless ``law=`` is given to :meth:`Packing.load`)
+· one scalar per parameter of the law, under the parameter's name (:mod:`granresp.laws`; e.g.
+``alpha``, ``epsilon`` of the power laws, ``beta`` of the exponential law; default the law's
+own) · ``metadata`` (optional JSON string). Other keys are ignored, so every file written
+before a law gained a parameter still loads.
 
 The constructor has no default law: ``Packing(positions, radii, box)`` is refused, naming
 ``law=``, because a guessed law gives a plausible but wrong pressure (issue 28).
@@ -23,6 +25,7 @@ from functools import cached_property
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..laws import FILE_DEFAULT, LAWS, Law, make_law
 from . import jsonio
 from .cell import as_cell, fractional
 from .contacts import (
@@ -33,7 +36,6 @@ from .contacts import (
     virial_stress,
 )
 from .files import atomic_write_bytes
-from .laws import LAWS, make_law
 from .rattlers import find_rattlers
 from .reprs import one_line
 from .units import UnitSystem
@@ -41,7 +43,7 @@ from .units import UnitSystem
 __all__ = ["Packing", "resolve_law"]
 
 _REQUIRED = ("positions", "radii", "box")
-_OPTIONAL = ("law", "alpha", "epsilon", "metadata")
+_OPTIONAL = ("law", "metadata")  # and the parameters of the file's law
 _MAX_IMAGE = 1e9  # largest accepted |fractional coordinate| (see _validate)
 
 
@@ -64,15 +66,18 @@ class Packing:
     box : (2,) or (2, 2) float
         ``(Lx, Ly)`` of a rectangular cell, or the cell matrix whose columns are
         the lattice vectors of a general (sheared) cell.
-    law : {"ohern", "overlap", "hertz"}
-        Contact law (see :mod:`granresp.core.laws`). Required: there is no default, as a
-        guessed law gives a plausible but wrong pressure (:func:`granresp.jam` takes
-        ``"hertz"``, the paper's law, by default; a packing of one's own says which it has).
-    alpha : float, optional
-        Energy exponent of the power laws (default: the law's own — 2.5 for
-        ``"ohern"`` and ``"hertz"``, 2 for ``"overlap"``).
-    epsilon : float
-        Energy scale (``E*`` for ``"hertz"``).
+    law : str or granresp.laws.Law
+        Contact law: a name in :data:`granresp.laws.LAWS`, or a law object. Required: there
+        is no default, as a guessed law gives a plausible but wrong pressure
+        (:func:`granresp.jam` takes the paper's Hertz law by default; a packing of one's own
+        says which it has).
+    alpha, epsilon : float, optional
+        The power laws' energy exponent and energy scale (default: the law's own).
+    law_params : dict, optional
+        The law's other parameters by name (e.g. ``{"beta": 2.0}``); default the law's own.
+        After construction ``law`` is the law's name, ``alpha`` / ``epsilon`` its values of
+        them (None for a law without one), ``law_params`` its other parameters, and
+        :attr:`contact_law` the law object.
     metadata : dict
         Free-form provenance (protocol, seed, target pressure, version).
 
@@ -85,10 +90,11 @@ class Packing:
     positions: np.ndarray
     radii: np.ndarray
     box: np.ndarray
-    law: str | None = None
+    law: object = None
     alpha: float | None = None
-    epsilon: float = 1.0
+    epsilon: float | None = None
     metadata: dict = field(default_factory=dict)
+    law_params: dict = field(default_factory=dict)
 
     def __post_init__(self):
         self._validate(source="")
@@ -143,17 +149,31 @@ class Packing:
                 f"packing{where} has no contact law: pass law=, one of {', '.join(sorted(LAWS))} "
                 "(no default: a guessed law gives a plausible but wrong pressure)"
             )
-        if not isinstance(law, str):
-            raise ValueError(f"packing key 'law'{where} must be a string naming a contact law, got {law!r}")
-        alpha = None if self.alpha is None else _real_scalar(self.alpha, "alpha", where)
-        epsilon = _real_scalar(self.epsilon, "epsilon", where)
+        given = {**dict(self.law_params or {})}
+        for key in ("alpha", "epsilon"):
+            if getattr(self, key) is not None:
+                if key in given and not _same(given[key], getattr(self, key)):
+                    raise ValueError(f"packing{where}: {key} given twice ({getattr(self, key)!r} and {given[key]!r})")
+                given[key] = getattr(self, key)
+        given = {k: _real_scalar(v, k, where) for k, v in given.items()}
         try:
-            set_("law", law)
-            set_("contact_law", make_law(law, alpha, epsilon))
+            if isinstance(law, Law):
+                clash = {k: v for k, v in given.items() if k not in law.params or not _same(v, law.params[k])}
+                if clash:
+                    raise ValueError(f"parameters {clash} contradict the law object {law!r}")
+                lawobj = law
+            elif isinstance(law, str):
+                lawobj = make_law(law, **given)
+            else:
+                raise ValueError(f"packing key 'law'{where} must be a string naming a contact law, got {law!r}")
         except (TypeError, ValueError) as exc:
             raise ValueError(f"packing contact law{where}: {exc}") from None
-        set_("alpha", self.contact_law.alpha)
-        set_("epsilon", self.contact_law.epsilon)
+        params = lawobj.params
+        set_("contact_law", lawobj)
+        set_("law", lawobj.name)
+        set_("alpha", params.get("alpha"))
+        set_("epsilon", params.get("epsilon"))
+        set_("law_params", {k: v for k, v in params.items() if k not in ("alpha", "epsilon")})
         # coincident centres, modulo the lattice
         with np.errstate(over="ignore", under="ignore"):
             det = np.linalg.det(self.cell)
@@ -178,7 +198,9 @@ class Packing:
             raise ValueError(f"packing{where} has coincident centres (particles {a} and {b})")
 
     @classmethod
-    def load(cls, path, law: str | None = None, *, alpha: float | None = None, epsilon: float | None = None) -> Packing:
+    def load(
+        cls, path, law: str | None = None, *, alpha: float | None = None, epsilon: float | None = None, **law_params
+    ) -> Packing:
         """Read a packing ``.npz`` file (format: module docstring) or a LAMMPS file.
 
         Parameters
@@ -186,9 +208,10 @@ class Packing:
         path : str or path-like
             The file. Names ending ``.data``, ``.lmp``, ``.dump`` or ``.lammpstrj`` are LAMMPS
             data or dump files, read by :func:`granresp.core.lammps.read_lammps`.
-        law, alpha, epsilon
-            The contact law, for a file that does not carry it: an ``.npz`` without the key
-            (else the format's default ``"ohern"``), a LAMMPS file granresp did not write
+        law, alpha, epsilon, **law_params
+            The contact law and its parameters, for a file that does not carry them: an
+            ``.npz`` without the key (else the format's default, :data:`granresp.laws.FILE_DEFAULT`),
+            a LAMMPS file granresp did not write
             (required there: LAMMPS files have no law). A value that contradicts the file's
             own is refused, never silently preferred (:func:`resolve_law`).
 
@@ -205,7 +228,7 @@ class Packing:
             # imported here, not at the top: granresp.core.lammps imports Packing from this module
             from .lammps import read_lammps
 
-            return read_lammps(path, law, alpha=alpha, epsilon=epsilon)
+            return read_lammps(path, law, alpha=alpha, epsilon=epsilon, **law_params)
         try:
             data = np.load(path, allow_pickle=False)
         except Exception as exc:  # noqa: BLE001 - the file is untrusted: any failure to parse it means "bad file"
@@ -223,14 +246,20 @@ class Packing:
                         f"(keys present: {', '.join(data.files) or 'none'})"
                     )
             raw = {key: _read_key(data, key, path) for key in (*_REQUIRED, *_OPTIONAL) if key in data.files}
+            found = {}
+            if "law" in raw:
+                found["law"] = _string(raw["law"], "law", path)
+            # the parameters of the file's law (else of the law given, else of the format's default)
+            named = LAWS.get(found.get("law", law if isinstance(law, str) else FILE_DEFAULT))
+            for key in named.parameter_names() if named else ():
+                if key in data.files:
+                    found[key] = _real_scalar(_read_key(data, key, path), key, f" in {path}")
         kw = {key: raw[key] for key in _REQUIRED}
-        found = {}
-        if "law" in raw:
-            found["law"] = _string(raw["law"], "law", path)
-        for key in ("alpha", "epsilon"):
-            if key in raw:
-                found[key] = _real_scalar(raw[key], key, f" in {path}")
-        kw.update(resolve_law(f"packing file {path}", found, law=law, alpha=alpha, epsilon=epsilon, default="ohern"))
+        kw.update(
+            resolve_law(
+                f"packing file {path}", found, law=law, default=FILE_DEFAULT, alpha=alpha, epsilon=epsilon, **law_params
+            )
+        )
         if "metadata" in raw:
             text = _string(raw["metadata"], "metadata", path)
             try:
@@ -241,8 +270,8 @@ class Packing:
                 raise ValueError(f"packing key 'metadata' in {path} must be a JSON object, got {type(meta).__name__}")
             kw["metadata"] = meta
         obj = object.__new__(cls)
-        defaults = {"law": "ohern", "alpha": None, "epsilon": 1.0, "metadata": {}}
-        for name in ("positions", "radii", "box", "law", "alpha", "epsilon", "metadata"):
+        defaults = {"alpha": None, "epsilon": None, "metadata": {}, "law_params": {}}
+        for name in cls.__dataclass_fields__:
             object.__setattr__(obj, name, kw.get(name, defaults.get(name)))
         obj._validate(source=path)
         return obj
@@ -264,8 +293,7 @@ class Packing:
             radii=self.radii,
             box=self.box,
             law=np.str_(self.law),
-            alpha=np.float64(self.alpha),
-            epsilon=np.float64(self.epsilon),
+            **{k: np.float64(v) for k, v in self.contact_law.params.items()},
             metadata=np.str_(jsonio.dumps(self.metadata, indent=None, sort_keys=True, default=_json_default)),
         )
 
@@ -363,8 +391,8 @@ class Packing:
 
     @cached_property
     def pressure_unit(self) -> float:
-        """The law's natural pressure unit in internal units (``units.stress``): ``eps/<d>^2`` (ohern),
-        ``E* <R>`` (hertz), ``eps <d>^(alpha-2)`` (overlap)."""
+        """The law's natural pressure unit in internal units (``units.stress``; its name:
+        ``units.labels["pressure"]``, e.g. ``E* <R>`` for Hertz's law)."""
         return self.units.stress
 
     @property
@@ -447,6 +475,7 @@ class Packing:
             "law": self.law,
             "alpha": self.alpha,
             "epsilon": self.epsilon,
+            "law_params": dict(self.contact_law.params),
             "reduced_pressure": self.reduced_pressure,
             "reduced_pressure_unit": red,
             "z": self.z,
@@ -475,7 +504,7 @@ class Packing:
         }
 
 
-def resolve_law(source: str, found: dict | None, *, law, alpha, epsilon, default: str | None) -> dict:
+def resolve_law(source: str, found: dict | None, *, law, default: str | None, **params) -> dict:
     """The contact law of a file: what it carries, completed by what the caller gave.
 
     Parameters
@@ -483,9 +512,9 @@ def resolve_law(source: str, found: dict | None, *, law, alpha, epsilon, default
     source : str
         The file, for messages (``"LAMMPS file x.data"``).
     found : dict or None
-        What the file carries, some of ``law``, ``alpha``, ``epsilon`` (None: nothing).
-    law, alpha, epsilon
-        What the caller gave (None: not given).
+        What the file carries: ``law`` and some of its parameters (None: nothing).
+    law, **params
+        What the caller gave: the law's name and parameters (None: not given).
     default : str or None
         The law of a file that names none and a caller who gave none (the ``.npz`` format's
         ``"ohern"``); None: such a file is refused.
@@ -493,7 +522,7 @@ def resolve_law(source: str, found: dict | None, *, law, alpha, epsilon, default
     Returns
     -------
     dict
-        ``law``, ``alpha``, ``epsilon`` for :class:`Packing` (``alpha=None``: the law's own).
+        ``law`` and ``law_params`` for :class:`Packing` (a parameter left out: the law's own).
 
     Raises
     ------
@@ -502,7 +531,7 @@ def resolve_law(source: str, found: dict | None, *, law, alpha, epsilon, default
         that differs from the file's (a conflict: which one is right cannot be known).
     """
     found = dict(found or {})
-    given = {k: v for k, v in (("law", law), ("alpha", alpha), ("epsilon", epsilon)) if v is not None}
+    given = {k: v for k, v in (("law", law), *params.items()) if v is not None}
     for key, value in given.items():
         if key in found and not _same(value, found[key]):
             raise ValueError(
@@ -516,7 +545,7 @@ def resolve_law(source: str, found: dict | None, *, law, alpha, epsilon, default
                 f"{source} carries no contact law: pass law=... (API) or --law (CLI); one of {', '.join(sorted(LAWS))}"
             )
         out["law"] = default
-    return {"law": out["law"], "alpha": out.get("alpha"), "epsilon": out.get("epsilon", 1.0)}
+    return {"law": out["law"], "law_params": {k: v for k, v in out.items() if k != "law"}}
 
 
 def _same(given, stored) -> bool:

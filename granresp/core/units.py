@@ -3,16 +3,12 @@
 Every number granresp shows a user — :attr:`Packing.reduced_pressure`, the moduli of
 :func:`granresp.elastic_moduli`, :func:`granresp.fit_moduli` and :func:`granresp.fit_inflation`,
 ``results.json``, ``report.md``, figures and the command line — is in the unit system of its
-packing's contact law (:mod:`granresp.conventions`):
+packing's contact law (:mod:`granresp.conventions`).
 
-=============  ======================  ===================  ==========================
-quantity       ``"hertz"``             ``"ohern"``          ``"overlap"``
-=============  ======================  ===================  ==========================
-length         ``<d>``                 ``<d>``              ``<d>``
-stress         ``E* <R>``              ``eps / <d>^2``      ``eps <d>^(alpha-2)``
-force          ``E* <R> <d>``          ``eps / <d>``        ``eps <d>^(alpha-1)``
-displacement   ``<d>``                 ``<d>``              ``<d>``
-=============  ======================  ===================  ==========================
+Lengths and displacements are in ``<d>``; each law names its stress unit (the unit of
+pressures and 2D moduli) and its force unit (``stress x <d>``): ``stress_label`` and
+``force_label`` of its class in :mod:`granresp.laws` (e.g. ``E* <R>`` and ``E* <R> <d>``
+for ``"hertz"``, ``eps / <d>^2`` and ``eps / <d>`` for ``"ohern"``).
 
 In 2D a stress, a pressure and an elastic modulus are all a force per length, so they
 share the one unit ``stress`` (the law's :meth:`pressure_unit`, which is where it comes
@@ -34,10 +30,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["UnitSystem", "unit_labels"]
+from ..laws import LAWS
 
-_STRESS = {"hertz": "E* <R>", "ohern": "eps / <d>^2", "overlap": "eps <d>^(alpha-2)"}
-_FORCE = {"hertz": "E* <R> <d>", "ohern": "eps / <d>", "overlap": "eps <d>^(alpha-1)"}
+__all__ = ["UnitSystem", "unit_labels"]
 
 
 def unit_labels(law: str) -> dict:
@@ -45,8 +40,14 @@ def unit_labels(law: str) -> dict:
 
     ``"?"`` for a law granresp does not know (e.g. a scene of packing files of mixed laws).
     """
-    s, f = _STRESS.get(law, "?"), _FORCE.get(law, "?")
-    return {"length": "<d>", "displacement": "<d>", "stress": s, "pressure": s, "modulus": s, "force": f}
+    cls = LAWS.get(law)
+    if cls is None:
+        return {
+            "length": "<d>",
+            "displacement": "<d>",
+            **dict.fromkeys(("stress", "pressure", "modulus", "force"), "?"),
+        }
+    return cls.labels()
 
 
 @dataclass(frozen=True)
@@ -56,7 +57,7 @@ class UnitSystem:
     Attributes
     ----------
     law : str
-        Contact law (``"hertz"``, ``"ohern"``, ``"overlap"``).
+        Contact law (a name in :data:`granresp.laws.LAWS`).
     length : float
         ``<d>``, the mean diameter (internal length). Displacements share it.
     stress : float
@@ -79,7 +80,7 @@ class UnitSystem:
 
     @classmethod
     def of(cls, law, mean_radius: float) -> UnitSystem:
-        """The unit system of a contact law object (:mod:`granresp.core.laws`) at mean radius ``<R>``."""
+        """The unit system of a contact law object (:mod:`granresp.laws`) at mean radius ``<R>``."""
         d = 2.0 * float(mean_radius)
         s = float(law.pressure_unit(float(mean_radius)))
         return cls(law=law.name, length=d, stress=s, force=s * d)

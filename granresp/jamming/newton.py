@@ -666,8 +666,6 @@ def polish(packing, *, fixed_box: bool = True, shear: bool = False, pressure: fl
         positions=state.x,
         radii=packing.radii,
         box=box,
-        law=packing.law,
-        alpha=packing.alpha,
-        epsilon=packing.epsilon,
+        law=packing.contact_law,
         metadata=dict(packing.metadata),
     )

@@ -37,8 +37,8 @@ from tqdm.auto import tqdm
 
 from ..core import checks, compiled
 from ..core.errors import JammingError
-from ..core.laws import make_law
 from ..core.packing import Packing
+from ..laws import DEFAULT, Law, make_law
 from .fire import fire
 from .lbfgs import lbfgs
 from .newton import NEWTON_GROWTH, escape_saddle, negative_modes, newton
@@ -183,9 +183,7 @@ def _typical_stiffness(law, radii, pressure_abs):
     """Stiffness of a contact carrying the typical force at this pressure (sets FIRE's dt)."""
     R = float(radii.mean())
     f = 0.75 * pressure_abs * 2.0 * R  # f ~ p <d> in 2D at phi ~ 0.85, z ~ 4
-    d1 = 1e-2 * R
-    delta = d1 * (f / float(law.force(d1, R, R))) ** (1.0 / (law.alpha - 1.0))
-    return float(law.stiffness(delta, R, R))
+    return float(law.stiffness(law.overlap_at_force(f, R, R), R, R))
 
 
 def _lbfgs(state, law, **kw):
@@ -283,7 +281,7 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
             good = ninfo.residual <= max(BALANCE_TOL, FLOOR_FACTOR * ninfo.floor)
     cell = state.cell
     box = np.diag(cell).copy() if cell[0, 1] == 0.0 and cell[1, 0] == 0.0 else cell
-    packing = Packing(positions=state.x, radii=state.radii, box=box, law=law.name, alpha=law.alpha, epsilon=law.epsilon)
+    packing = Packing(positions=state.x, radii=state.radii, box=box, law=law)
     perr = abs(packing.reduced_pressure / target - 1.0)
     if state.shear:
         # residual shear stress and normal-stress difference, relative to p
@@ -339,7 +337,7 @@ def _positive(name, value):
     return v
 
 
-def _check_args(n, pressures, *, law, alpha, epsilon, seed, polydispersity, box, minimizer, phi0, max_steps):
+def _check_args(n, pressures, *, law, alpha, epsilon, seed, polydispersity, box, minimizer, phi0, max_steps, **params):
     """Validate the arguments of jam/jam_series; one ValueError naming the argument.
 
     Returns ``(n, pressures as a float array, the law object)``.
@@ -353,11 +351,16 @@ def _check_args(n, pressures, *, law, alpha, epsilon, seed, polydispersity, box,
         raise ValueError("argument 'pressure': no target pressure given")
     if not np.all(np.isfinite(p)) or np.any(p <= 0):
         raise ValueError(f"argument 'pressure': target pressures must be finite and > 0, got {p.tolist()}")
-    if not isinstance(law, str):
+    if not isinstance(law, (str, Law)):
         raise ValueError(f"argument 'law' must be a law name, got {law!r}")
     if alpha is not None and (isinstance(alpha, bool) or not isinstance(alpha, numbers.Real)):
         raise ValueError(f"argument 'alpha' must be a number > 1 (or None for the law's default), got {alpha!r}")
-    lawobj = make_law(law, alpha, epsilon)  # ValueErrors naming law / alpha / epsilon
+    if isinstance(law, Law):
+        if alpha is not None or epsilon is not None or params:
+            raise ValueError("argument 'law': give a law object or a law's name with its parameters, not both")
+        lawobj = law
+    else:
+        lawobj = make_law(law, alpha, epsilon, **params)  # ValueErrors naming law and parameter
     checks.integer("argument 'seed'", seed, 0)
     _check_polydispersity(polydispersity)
     if box not in BOX_MODES:
@@ -372,16 +375,17 @@ def _check_args(n, pressures, *, law, alpha, epsilon, seed, polydispersity, box,
 def jam_series(
     n: int,
     pressures,
-    law: str = "hertz",
+    law: str = DEFAULT,
     seed: int = 0,
     polydispersity="uniform",
     alpha: float | None = None,
-    epsilon: float = 1.0,
+    epsilon: float | None = None,
     phi0: float = 0.9,
     max_steps: int = 200_000,
     minimizer: str = "lbfgs",
     box: str = "isotropic",
     progress: bool = False,
+    **law_params,
 ) -> list[Packing]:
     """One configuration decompressed down a ladder of pressures, every rung polished.
 
@@ -393,9 +397,10 @@ def jam_series(
     pressures : sequence of float
         Target reduced pressures (any order; they are visited from the highest
         down, and returned in the order given).
-    law, alpha, epsilon :
-        Contact law (see :mod:`granresp.core.laws`; default ``"hertz"`` with
-        its own ``alpha``, ``epsilon = 1``).
+    law, alpha, epsilon, **law_params :
+        Contact law (a name in :data:`granresp.laws.LAWS`, default the paper's Hertz law, or a
+        law object) and its parameters by name (each defaults to the law's own), e.g.
+        ``law="exponential", beta=2.0``. A parameter the law does not have is refused.
     seed : int
         Seed (>= 0) of radii and initial positions: the same seed gives the same packings
         (see :func:`jam`, "Reproducibility").
@@ -441,6 +446,7 @@ def jam_series(
         minimizer=minimizer,
         phi0=phi0,
         max_steps=max_steps,
+        **law_params,
     )
     rng = np.random.default_rng(seed)
     radii = make_radii(n, polydispersity, rng=rng)
@@ -465,7 +471,7 @@ def jam_series(
         "seed": seed,
         "polydispersity": str(polydispersity),
         "phi0": phi0,
-        "law": law,
+        "law": lawobj.name,
         "box": box,
     }
     return _descend(state, lawobj, p, protocol, max_steps=max_steps, minimizer=minimizer, progress=progress)
@@ -580,9 +586,9 @@ def decompress(
     n, p, lawobj = _check_args(
         packing.n,
         pressures,
-        law=packing.law,
-        alpha=packing.alpha,
-        epsilon=packing.epsilon,
+        law=packing.contact_law,
+        alpha=None,
+        epsilon=None,
         seed=int(meta.get("seed", 0)),
         polydispersity=meta.get("polydispersity", "uniform"),
         box=box,
@@ -616,17 +622,18 @@ def decompress(
 def jam(
     n: int,
     pressure: float,
-    law: str = "hertz",
+    law: str = DEFAULT,
     seed: int = 0,
     polydispersity="uniform",
     alpha: float | None = None,
-    epsilon: float = 1.0,
+    epsilon: float | None = None,
     start_pressure: float = 1e-2,
     phi0: float = 0.9,
     max_steps: int = 200_000,
     minimizer: str = "lbfgs",
     box: str = "isotropic",
     progress: bool = False,
+    **law_params,
 ) -> Packing:
     """A jammed packing at a target reduced pressure.
 
@@ -677,5 +684,6 @@ def jam(
         minimizer=minimizer,
         box=box,
         progress=progress,
+        **law_params,
     )
     return series[-1]

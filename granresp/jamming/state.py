@@ -131,7 +131,7 @@ class VerletList:
         self.ri, self.rj = state.radii[self.i], state.radii[self.j]
         s = self.ri + self.rj
         self.s, self.s2 = s, s * s
-        self.cp = compiled.hertz_prefactors(self.ri, self.rj, float(state.law.epsilon))
+        self.cp = state.law.constants(self.ri, self.rj)  # per-pair constants of the law's kernel
         self.cut = cut
         self.x_ref = state.x.copy()
         self.scale_ref = state.scale
@@ -164,13 +164,13 @@ class VerletList:
         """Net forces (N, 2), energy and ``W = sum f r n n`` (2, 2) of the overlapping pairs.
 
         The first-order stages' kernel, compiled
-        (:func:`granresp.core.compiled.pair_forces`): the same branch vectors as
+        (``pair_forces`` of :func:`granresp.laws.kernels.compile_law`): the same branch vectors as
         :func:`granresp.core.cell.pair_vectors` (``(x_j - cell S) - x_i``, so the
         same round-off), summed in the pairs' order, so the result is the same on
         every machine. :meth:`evaluate_reference` is the numpy version.
         """
         law = state.law
-        return compiled.pair_forces(
+        return law.compiled().pair_forces(
             np.ascontiguousarray(state.x),
             np.ascontiguousarray(state.cell),
             self.i,
@@ -179,9 +179,7 @@ class VerletList:
             self.ri,
             self.rj,
             self.cp,
-            compiled.LAW_CODES[law.name],
-            float(law.alpha),
-            float(law.epsilon),
+            law.vector,
         )
 
     def evaluate_reference(self, state):
@@ -200,9 +198,8 @@ class VerletList:
         d, r = d[sel], np.sqrt(r2[sel])
         ri, rj = self.ri[sel], self.rj[sel]
         delta = self.s[sel] - r
-        law = state.law
-        f = law.force(delta, ri, rj)
-        energy = float(law.energy(delta, ri, rj).sum())
+        f, e, _ = state.law.terms(delta, ri, rj)
+        energy = float(e.sum())
         fd = (f / r)[:, None] * d  # f n
         n = len(x)
         i, j = self.i[sel], self.j[sel]

@@ -380,7 +380,8 @@ def stability(
     ulp = float(np.spacing(np.abs(x).max()))
     dmin = float(c.delta.min())
     # |dH| per particle when every overlap moves by ulp: dk = |dk/ddelta| ulp, plus the turn of n
-    dk = (abs(packing.alpha - 2.0) / c.delta + 1.0 / c.r) * c.k * ulp
+    slope = packing.contact_law.stiffness_log_slope(c.delta, packing.radii[c.i], packing.radii[c.j])
+    dk = (slope + 1.0 / c.r) * c.k * ulp
     row = np.bincount(c.i, dk, packing.n) + np.bincount(c.j, dk, packing.n)
     lam_scale = float(np.max(np.bincount(c.i, c.k, packing.n) + np.bincount(c.j, c.k, packing.n)))
     mfloor = 2.0 * float(row.max()) / lam_scale + EPS
@@ -420,6 +421,8 @@ def _n_marginal(packing, tol):
 def _power_law_prefactor(packing, c):
     """``a`` with ``f = a delta^(alpha-1)``, ``k = a (alpha-1) delta^(alpha-2)`` for the backbone."""
     law, ri, rj = packing.contact_law, packing.radii[c.i], packing.radii[c.j]
+    if not law.power_law:
+        raise NotImplementedError(f"extended precision needs a power law in the overlap; law {packing.law!r} is not")
     a = np.asarray(law.force(np.ones(len(c)), ri, rj), float)
     check = a * c.delta ** (packing.alpha - 1.0)
     if not np.allclose(check, c.f, rtol=1e-12, atol=0):

@@ -42,13 +42,13 @@ from continuum import analytic
 
 from ..coarse.fields import fields_around
 from ..core.errors import GranrespError
-from ..core.laws import make_law
 from ..core.packing import Packing
 from ..fit.common import modulus_unit
 from ..fit.point import annulus_offsets, ensemble_fields, fit_moduli, ratio_model
 from ..jamming.newton import newton
 from ..jamming.protocol import make_radii, relax
 from ..jamming.state import EnthalpyState
+from ..laws import make_law
 from ..response.local import PointForce, default_particle
 from ..response.moduli import elastic_moduli
 from ..response.quasistatic import respond

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .cache import file_digest, stage_key
-from .scene import SceneError
+from .scene import SceneError, law_parameters
 from .stages import STAGES, stage_version
 
 
@@ -246,6 +246,8 @@ def plan(scene) -> Plan:
                 "law": scene.packings["law"],
                 "polydispersity": scene.packings["polydispersity"],
                 "alpha": scene.packings["alpha"],
+                # the law's other parameters, only where given (the keys of scenes before them stand)
+                **{k: v for k, v in law_parameters(scene.packings).items() if k != "alpha"},
             }
             if scene.packings.get("box", "isotropic") != "isotropic":  # the default is left out of the key
                 pp["box"] = scene.packings["box"]

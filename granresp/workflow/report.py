@@ -14,12 +14,13 @@ from ..core import jsonio
 from ..core.files import atomic_write_bytes, atomic_write_text
 from ..core.units import unit_labels
 from ..core.version import __version__
+from ..laws import law_names
 from ..plot.figures import force_network_figure, save_figure, subplots
 from ..response.correlation import BondCorrelation, mean_correlation, peak_length
 from ..response.rings import RingStats, combine, loglog_slope
 
 #: the stress unit (of pressures and moduli) of each law: the one definition, granresp.core.units
-UNITS = {law: unit_labels(law)["stress"] for law in ("hertz", "ohern", "overlap")}
+UNITS = {law: unit_labels(law)["stress"] for law in law_names()}
 
 
 def _unit(law) -> str:

@@ -19,9 +19,14 @@ from pathlib import Path
 from ..core.checks import SOLVERS
 from ..core.packing import Packing
 from ..jamming.protocol import MIN_N
+from ..laws import DEFAULT as DEFAULT_LAW
+from ..laws import LAWS as LAW_CLASSES
+from ..laws import PARAMETER_NAMES, law_names, make_law
 from ..response.loads import LOADS, StrainLoad
 
-LAWS = ("hertz", "ohern", "overlap")
+LAWS = tuple(law_names())
+#: every parameter of every law: each is a key of [packings] (checked against the law named there)
+LAW_PARAMETERS = PARAMETER_NAMES
 LOAD_TYPES = tuple(LOADS)
 GLOBAL_LOADS = tuple(k for k, cls in LOADS.items() if issubclass(cls, StrainLoad))
 LOCAL_LOADS = tuple(k for k in LOADS if k not in GLOBAL_LOADS)
@@ -99,9 +104,9 @@ SCHEMA = {
         "pressures": ("numbers", None),
         "realisations": ("int", 1),
         "seed": ("int", 0),
-        "law": ("str", "hertz"),
+        "law": ("str", DEFAULT_LAW),
         "polydispersity": ("poly", "uniform"),
-        "alpha": (_NUM, None),
+        **{name: (_NUM, None) for name in LAW_PARAMETERS},
         "box": ("str", "isotropic"),
         "files": ("strs", None),
     },
@@ -207,7 +212,6 @@ def _check_table(src, path, table, spec, allowed_note=""):
 #: (table path, key) -> (predicate, what it must be); checked after the types, on given values only
 _RANGES = {
     ("packings", "seed"): (lambda v: v >= 0, ">= 0 (a random seed)"),
-    ("packings", "alpha"): (lambda v: v > 1, "> 1 (the energy exponent)"),
     ("scene", "name"): (lambda v: v.strip() != "", "a non-empty string"),
     ("scene", "output"): (lambda v: v.strip() != "", "a non-empty folder name"),
     ("load", "particle"): (lambda v: v >= 0, "a particle index >= 0"),
@@ -283,6 +287,27 @@ class Scene:
         return dataclasses.replace(self, packings={**self.packings, "realisations": int(r)})
 
 
+def _check_law_parameters(src, pk):
+    """The law's parameters given in [packings]: each one the named law has, each in its range."""
+    cls = LAW_CLASSES[pk["law"]]
+    given = {k: pk[k] for k in LAW_PARAMETERS if pk[k] is not None}
+    for key, value in given.items():
+        if key not in cls.parameter_names():
+            has = ", ".join(cls.parameter_names())
+            raise SceneError(
+                src, f"packings.{key}", f"law {pk['law']!r} has no parameter {key!r} (its parameters: {has})"
+            )
+        try:
+            make_law(pk["law"], **{key: value})
+        except ValueError as exc:
+            raise SceneError(src, f"packings.{key}", str(exc)) from None
+
+
+def law_parameters(packings: dict) -> dict:
+    """The law parameters a scene's [packings] gives (``{name: value}``, those not given left out)."""
+    return {k: packings[k] for k in LAW_PARAMETERS if packings.get(k) is not None}
+
+
 def parse_scene(data: dict, source="<scene>", root=".") -> Scene:
     """Validate a scene given as a dict (the parsed TOML); see :func:`load_scene`."""
     src = source
@@ -299,15 +324,14 @@ def parse_scene(data: dict, source="<scene>", root=".") -> Scene:
     phys = _check_table(src, "physics", data.get("physics", {}), SCHEMA["physics"])
     _choice(src, "packings.law", pk["law"], LAWS)
     _choice(src, "packings.box", pk["box"], BOXES)
-    if pk["law"] == "hertz" and pk["alpha"] is not None and pk["alpha"] != 2.5:
-        raise SceneError(src, "packings.alpha", f"law 'hertz' has alpha = 2.5 by definition, got {pk['alpha']!r}")
+    _check_law_parameters(src, pk)
     _choice(src, "physics.boundary", phys["boundary"], BOUNDARIES)
     _choice(src, "physics.solver", phys["solver"], SOLVERS)
     if _is_number(phys["clamp_radius"]) and phys["clamp_radius"] <= 0:
         raise SceneError(src, "physics.clamp_radius", f'must be > 0 (length) or "auto", got {phys["clamp_radius"]!r}')
     given = {k for k in data["packings"]}
     if pk["files"] is not None:
-        clash = given & {"n", "pressures", "realisations", "seed", "polydispersity", "alpha", "law", "box"}
+        clash = given & {"n", "pressures", "realisations", "seed", "polydispersity", "law", "box", *LAW_PARAMETERS}
         if clash:
             raise SceneError(
                 src,

@@ -30,6 +30,7 @@ from ..core.files import temporary_beside
 from ..core.packing import Packing
 from ..fit.point import fit_moduli
 from ..jamming.protocol import decompress, jam_series, ladder
+from ..laws import PARAMETER_NAMES
 from ..linalg.conditioning import ShearUnstableWarning
 from ..linalg.system import linear_system
 from ..plot.figures import fit_comparison_figure, save_figure, save_fit_vtu
@@ -76,6 +77,7 @@ def packing_to_state(pk) -> dict:
         law=pk.law,
         alpha=pk.alpha,
         epsilon=pk.epsilon,
+        law_params=dict(pk.law_params),
         metadata=dict(pk.metadata),
     )
 
@@ -131,6 +133,7 @@ def run_packing(params: dict, progress=False, cache=None):
             alpha=params["alpha"],
             box=box,
             progress=progress,
+            **{k: params[k] for k in PARAMETER_NAMES if k in params and k != "alpha"},
         )
         done = rungs
     for q, pk in zip(done[:-1], series[:-1]):

@@ -19,7 +19,7 @@ import pytest
 import granresp
 from granresp.core import compiled
 from granresp.core.cell import neighbour_pairs
-from granresp.core.laws import make_law
+from granresp.laws import make_law
 from granresp.jamming.state import EnthalpyState, VerletList
 
 CELLS = {

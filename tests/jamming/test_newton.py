@@ -8,7 +8,7 @@ import pytest
 
 import granresp
 from granresp.core.contacts import find_contacts
-from granresp.core.laws import make_law
+from granresp.laws import make_law
 from granresp.core.rattlers import find_rattlers
 from granresp.jamming.state import EnthalpyState
 

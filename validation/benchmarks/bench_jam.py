@@ -81,7 +81,7 @@ def _case_contacts(n, seed):
     import numpy as np
 
     from granresp.core.contacts import find_contacts
-    from granresp.core.laws import make_law
+    from granresp.laws import make_law
     from granresp.jamming.protocol import make_radii
 
     rng = np.random.default_rng(seed)
