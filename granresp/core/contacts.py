@@ -127,6 +127,10 @@ def contacts_from_pairs(positions, radii, cell, law, i, j, shift, *, keep_all=Fa
     with np.errstate(divide="ignore", invalid="ignore"):
         n = d / r[:, None]
     f, energy, k = law.terms(delta, ri, rj)
+    floor = law.contact_floor
+    if floor is not None and not keep_all and len(f):
+        sel = f > floor  # the law's contact criterion: a weaker force is no contact
+        i, j, shift, d, r, n, delta, f, k, energy = (a[sel] for a in (i, j, shift, d, r, n, delta, f, k, energy))
     return Contacts(
         i=i,
         j=j,

@@ -139,6 +139,12 @@ def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_pa
             own = np.r_[cc.i, cc.j]
             towards = np.r_[cc.n, -cc.n]
             need = np.r_[cc.delta, cc.delta] + margin
+            if law.contact_floor is not None:
+                # a law without a sharp contact: a rattler is free once its forces are below
+                # the law's contact floor, at half the overlap that carries the floor (an
+                # overlap that may be finite: clearing it whole could push into the cage)
+                keep = 0.5 * law.overlap_at_force(law.contact_floor, state.radii[cc.i], state.radii[cc.j])
+                need = need - np.r_[keep, keep]
             sel = rattler[own]
             own, towards, need = own[sel], towards[sel], need[sel]
             movers = np.unique(own)

@@ -36,6 +36,7 @@ from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
 from ..core import checks, compiled
+from ..core.contacts import find_contacts
 from ..core.errors import JammingError
 from ..core.packing import Packing
 from ..laws import DEFAULT, Law, make_law
@@ -462,7 +463,7 @@ def jam_series(
         scale=L,
         cell0=np.eye(2),
         radii=radii,
-        law=lawobj,
+        law=lawobj.ladder()[0],
         pressure=0.0,
         shear=box == "shear",
     )
@@ -485,10 +486,18 @@ def _descend(state, lawobj, p, protocol, *, max_steps, minimizer, progress):
     unit = lawobj.pressure_unit(float(state.radii.mean()))
     order = np.argsort(-p, kind="stable")
     out = [None] * len(p)
-    bar = tqdm(total=len(p), desc=f"jam N={len(state.radii)}", unit="rung", leave=False) if progress else None
+    # the law's own ladder first (a law rescaled to its typical overlap, e.g. the exponential
+    # law's reference), at the highest pressure and not returned; then the pressures
+    pre = lawobj.ladder()[:-1] if state.law != lawobj else ()  # a continued packing has its law already
+    rungs = [(q, int(order[0]), False) for q in pre] + [(lawobj, int(k), True) for k in order]
+    bar = tqdm(total=len(rungs), desc=f"jam N={len(state.radii)}", unit="rung", leave=False) if progress else None
     try:
-        for k in order:
-            state.pressure = float(p[k]) * unit
+        for law_k, k, keep in rungs:
+            if law_k != state.law:
+                state.law = law_k
+                state.pressure = float(p[k]) * law_k.pressure_unit(float(state.radii.mean()))
+                _dilate_to_pressure(state)
+            state.pressure = float(p[k]) * law_k.pressure_unit(float(state.radii.mean()))
             snap(state)
             # the rung works on the particles in space-filling order (cache locality of the
             # pair loops); the packing and the state between rungs keep the seed's order
@@ -497,22 +506,58 @@ def _descend(state, lawobj, p, protocol, *, max_steps, minimizer, progress):
             state.x, state.radii = state.x[perm], state.radii[perm]
             pk = _polish(
                 state,
-                lawobj,
+                law_k,
                 float(p[k]),
                 max_steps=max_steps,
                 progress=bar,
-                label=f"p={p[k]:.1e}",
+                label=f"p={p[k]:.1e}" if keep else f"{law_k!r}",
                 protocol=protocol,
                 minimizer=minimizer,
             )
             state.x, state.radii = state.x[inv], state.radii[inv]
-            out[k] = pk.replace(positions=pk.positions[inv], radii=pk.radii[inv])
+            if keep:
+                out[k] = pk.replace(positions=pk.positions[inv], radii=pk.radii[inv])
             if bar is not None:
                 bar.update(1)
     finally:
         if bar is not None:
             bar.close()
     return out
+
+
+def _dilate_to_pressure(state) -> None:
+    """Dilate cell and centres uniformly (``x -> lam x``, ``lam >= 1``) until the contacts' pressure
+    under ``state.law`` is ``state.pressure`` (bisection on ``lam``; in place).
+
+    A rung that changes the law (:meth:`granresp.laws.base.Law.ladder`) starts where the
+    old law balanced: under the new, stiffer scale its forces are far above the target.
+    The affine dilation brings the mean back, so the minimiser starts with forces of the
+    target's order instead of ``e^(x_ref' - x_ref)`` times them.
+    """
+    c = find_contacts(state.x, state.radii, state.cell, state.law)
+    if not len(c):
+        return
+    s = c.delta + c.r
+    area = state.area
+
+    def pressure(lam):
+        f = state.law.force(np.maximum(s - lam * c.r, 0.0), state.radii[c.i], state.radii[c.j])
+        return float(np.sum(f * lam * c.r)) / (2.0 * lam * lam * area)
+
+    if pressure(1.0) <= state.pressure:
+        return
+    lo, hi = 1.0, float(np.max(s / c.r))  # p(hi) = 0: every overlap gone
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        if pressure(mid) > state.pressure:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-12 * hi:
+            break
+    lam = 0.5 * (lo + hi)
+    state.x = state.x * lam
+    state.scale = state.scale * lam
 
 
 def ladder(pressure: float, start_pressure: float = 1e-2) -> list[float]:

@@ -81,8 +81,12 @@ class Law:
     force_label: ClassVar[str] = "?"
     pair: ClassVar = None
     pair_constant: ClassVar = None
-    #: energy exponent of a power law in the overlap (``f ∝ delta^(alpha-1)``); None for other laws
+    #: a power law in the overlap (``f ∝ delta^(alpha-1)``, an ``alpha`` parameter): closed forms apply
     power_law: ClassVar[bool] = False
+    #: None: every overlapping pair is a contact; a number (a force): a pair whose force is not
+    #: above it is none (:func:`granresp.core.contacts.contacts_from_pairs`; a law without a
+    #: sharp contact, such as the exponential law, sets it)
+    contact_floor = None
 
     def __post_init__(self):
         for p in self.parameters:
@@ -168,6 +172,10 @@ class Law:
             )
 
     # -- what the jamming protocol and the error estimates ask of a law ------------------
+    def ladder(self) -> tuple:
+        """The laws a jam passes through on its way to this one, this one last (default: itself only)."""
+        return (self,)
+
     def overlap_at_force(self, f, ri, rj) -> float:
         """The overlap at which a pair of radii ``ri, rj`` carries force ``f`` (> 0), by bisection.
 
