@@ -132,7 +132,8 @@ def _cubic_min(a, fa, ga, b, fb, gb):
     den = gb - ga + 2.0 * d2
     if den == 0.0:
         return None
-    t = b - (b - a) * (gb + d2 - d1) / den
+    with np.errstate(invalid="ignore", over="ignore"):  # inf trials (a stiff law far out): None below
+        t = b - (b - a) * (gb + d2 - d1) / den
     return t if np.isfinite(t) else None
 
 

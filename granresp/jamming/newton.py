@@ -114,6 +114,8 @@ def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_pa
     contacts after the moves (searched afresh in the whole packing; during the passes only
     around the moving rattlers, :class:`_Neighbourhood`).
     """
+    if state.law.contact_floor is not None:
+        return _relax_rattlers(state, c, rattler, max_passes)
     n = len(state.radii)
     margin = 1e-9 * float(state.radii.mean())
     law = state.law
@@ -139,12 +141,6 @@ def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_pa
             own = np.r_[cc.i, cc.j]
             towards = np.r_[cc.n, -cc.n]
             need = np.r_[cc.delta, cc.delta] + margin
-            if law.contact_floor is not None:
-                # a law without a sharp contact: a rattler is free once its forces are below
-                # the law's contact floor, at half the overlap that carries the floor (an
-                # overlap that may be finite: clearing it whole could push into the cage)
-                keep = 0.5 * law.overlap_at_force(law.contact_floor, state.radii[cc.i], state.radii[cc.j])
-                need = need - np.r_[keep, keep]
             sel = rattler[own]
             own, towards, need = own[sel], towards[sel], need[sel]
             movers = np.unique(own)
@@ -191,6 +187,56 @@ def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_pa
         state.x += dx
         c = near.contacts()
     state.x = x_start  # leave the state as it was: the caller relaxes further
+    raise _RattlersStuck
+
+
+def _relax_rattlers(state, c, rattler, max_passes):
+    """:func:`free_rattlers` for a law without a sharp contact (``law.contact_floor`` set).
+
+    Such a law's rattler need not leave every overlap (its cage may overlap it everywhere
+    at forces of ``1e-40``): it is free once its forces are below the floor, i.e. once its
+    contacts are no contacts. Each pass moves every rattler by the Newton step of its own
+    2x2 problem, its neighbours held (``dx = K^-1 F``, ``K = sum k n n`` of its contacts,
+    ``F`` its net force), toward the balance point of its cage, where forces that decay as
+    fast as the law's drop below the floor. Raises ``_RattlersStuck`` (positions restored)
+    if contacts remain after ``max_passes``.
+    """
+    n = len(state.radii)
+    law = state.law
+    x_start = state.x.copy()
+    for _ in range(max_passes):
+        touch = rattler[c.i] | rattler[c.j]
+        if not touch.any():
+            return c
+        cc = c.select(touch)
+        fn = cc.f[:, None] * cc.n  # the force on j; -fn on i
+        F = np.zeros((n, 2))
+        K = np.zeros((n, 2, 2))
+        kk = cc.k[:, None, None] * np.einsum("ca,cb->cab", cc.n, cc.n)
+        for a_ in range(2):
+            F[:, a_] = np.bincount(cc.j, fn[:, a_], n) - np.bincount(cc.i, fn[:, a_], n)
+            for b_ in range(2):
+                K[:, a_, b_] = np.bincount(cc.i, kk[:, a_, b_], n) + np.bincount(cc.j, kk[:, a_, b_], n)
+        movers = np.flatnonzero(rattler & (np.bincount(np.r_[cc.i, cc.j], minlength=n) > 0))
+        Km = K[movers] + 1e-12 * np.trace(K[movers], axis1=1, axis2=2)[:, None, None] * np.eye(2)[None]
+        Fm = F[movers]
+        # 2x2 solves written out (Cramer), not LAPACK: the same bits on every machine
+        det = Km[:, 0, 0] * Km[:, 1, 1] - Km[:, 0, 1] * Km[:, 1, 0]
+        dx = np.empty((len(movers), 2))
+        dx[:, 0] = (Km[:, 1, 1] * Fm[:, 0] - Km[:, 0, 1] * Fm[:, 1]) / det
+        dx[:, 1] = (Km[:, 0, 0] * Fm[:, 1] - Km[:, 1, 0] * Fm[:, 0]) / det
+        # two rattlers in contact each step as if the other were held: halve both steps so the
+        # pair does not overshoot back and forth
+        both = rattler[cc.i] & rattler[cc.j]
+        shared = np.zeros(n, bool)
+        shared[cc.i[both]] = True
+        shared[cc.j[both]] = True
+        dx[shared[movers]] *= 0.5
+        x = state.x.copy()
+        x[movers] += dx
+        state.x = x
+        c = find_contacts(state.x, state.radii, state.cell, law)
+    state.x = x_start
     raise _RattlersStuck
 
 

@@ -36,7 +36,7 @@ from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
 from ..core import checks, compiled
-from ..core.contacts import find_contacts
+from ..core.cell import neighbour_pairs, pair_vectors
 from ..core.errors import JammingError
 from ..core.packing import Packing
 from ..laws import DEFAULT, Law, make_law
@@ -534,19 +534,25 @@ def _dilate_to_pressure(state) -> None:
     The affine dilation brings the mean back, so the minimiser starts with forces of the
     target's order instead of ``e^(x_ref' - x_ref)`` times them.
     """
-    c = find_contacts(state.x, state.radii, state.cell, state.law)
-    if not len(c):
+    i, j, shift = neighbour_pairs(state.x, state.cell, 2.0 * float(state.radii.max()))
+    d = pair_vectors(state.x, state.cell, i, j, shift)
+    r = np.sqrt(np.einsum("ij,ij->i", d, d))
+    s = state.radii[i] + state.radii[j]
+    keep = r < s
+    r, s, ri, rj = r[keep], s[keep], state.radii[i[keep]], state.radii[j[keep]]
+    if not len(r):
         return
-    s = c.delta + c.r
     area = state.area
 
     def pressure(lam):
-        f = state.law.force(np.maximum(s - lam * c.r, 0.0), state.radii[c.i], state.radii[c.j])
-        return float(np.sum(f * lam * c.r)) / (2.0 * lam * lam * area)
+        # unchecked: an overlap beyond the new law's range gives inf, i.e. "too high"
+        f = state.law.terms(np.maximum(s - lam * r, 0.0), ri, rj, check=False)[0]
+        with np.errstate(over="ignore", invalid="ignore"):
+            return float(np.sum(f * lam * r)) / (2.0 * lam * lam * area)
 
     if pressure(1.0) <= state.pressure:
         return
-    lo, hi = 1.0, float(np.max(s / c.r))  # p(hi) = 0: every overlap gone
+    lo, hi = 1.0, float(np.max(s / r))  # p(hi) = 0: every overlap gone
     for _ in range(100):
         mid = 0.5 * (lo + hi)
         if pressure(mid) > state.pressure:

@@ -137,10 +137,12 @@ class Law:
             .reshape(shape)
         )
 
-    def terms(self, delta, ri, rj):
+    def terms(self, delta, ri, rj, check=True):
         """``(f, e, k)``: force, energy and stiffness at overlaps ``delta`` (zero where ``delta <= 0``).
 
-        Arrays broadcast; the result has their common shape.
+        Arrays broadcast; the result has their common shape. An overlap beyond the law's
+        representable range is refused (ValueError naming it); ``check=False`` returns the
+        raw values (inf there) for a caller that only compares them.
         """
         delta, ri, rj = np.broadcast_arrays(np.asarray(delta, float), np.asarray(ri, float), np.asarray(rj, float))
         shape = delta.shape
@@ -148,7 +150,8 @@ class Law:
         c = self.constants(ri.ravel(), rj.ravel())
         f, e, k = np.empty(d.size), np.empty(d.size), np.empty(d.size)
         self.compiled().evaluate(d, c, self._vector, f, e, k)
-        self.check_representable(f, e, k, d)
+        if check:
+            self.check_representable(f, e, k, d)
         return f.reshape(shape), e.reshape(shape), k.reshape(shape)
 
     def force(self, delta, ri, rj):
