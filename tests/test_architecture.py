@@ -166,3 +166,42 @@ def test_every_results_section_the_code_cites_exists():
     assert len(cited) > 10  # the check sees the citations
     missing = sorted((p, c) for p, c in cited if not any(h == c or h.startswith(c + " (") for h in headings))
     assert missing == []
+
+
+def _law_name_literals(source: str, names) -> list:
+    """Lines where a string constant (not a docstring) equals a law name."""
+    tree = ast.parse(source)
+    docs = set()
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and body:
+            if isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
+                docs.add(id(body[0].value))
+    return [
+        node.lineno
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Constant)
+        and isinstance(node.value, str)
+        and node.value in names
+        and id(node) not in docs
+    ]
+
+
+def test_law_names_are_listed_only_by_the_laws():
+    """A law is one module: the other layers read the registry and name no law.
+
+    Outside :mod:`granresp.laws`, the only code that names a law is the validation report,
+    whose studies *choose* one (the paper's Hertz packings and its harmonic control).
+    """
+    from granresp.laws import LAWS
+
+    bad = []
+    for path, module, _ in _modules():
+        if module.startswith(("granresp.laws", "granresp.validate")) or not module.startswith("granresp"):
+            continue
+        bad += [f"{path.relative_to(ROOT)}:{n}" for n in _law_name_literals(path.read_text(), set(LAWS))]
+    assert not bad, f"law names outside granresp.laws (read the registry instead): {bad}"
+
+
+def test_the_law_name_check_sees_a_violation():
+    assert _law_name_literals('"""hertz"""\nLAWS = ("hertz", "ohern")\n', {"hertz", "ohern"}) == [2, 2]

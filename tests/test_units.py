@@ -14,8 +14,8 @@ import continuum
 import granresp
 from granresp.coarse.fields import fields_around
 from granresp.core.lattices import triangular_crystal
-from granresp.laws import make_law
 from granresp.core.units import UnitSystem, unit_labels
+from granresp.laws import make_law
 from granresp.response.local import PointForce, default_particle
 from granresp.response.moduli import stress_strain_tensor
 from granresp.workflow import report as report_module

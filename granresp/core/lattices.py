@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..laws.overlap import Overlap
 from .packing import Packing
 
 __all__ = ["triangular_crystal"]
@@ -20,7 +21,7 @@ def triangular_crystal(
     ny: int | None = None,
     a: float = 0.98,
     radius: float = 0.5,
-    law: str = "overlap",
+    law: str = Overlap.name,
     alpha: float | None = 2.0,
     epsilon: float = 1.0,
     jitter: float = 0.0,

@@ -198,8 +198,9 @@ def _relax_rattlers(state, c, rattler, max_passes):
     contacts are no contacts. Each pass moves every rattler by the Newton step of its own
     2x2 problem, its neighbours held (``dx = K^-1 F``, ``K = sum k n n`` of its contacts,
     ``F`` its net force), toward the balance point of its cage, where forces that decay as
-    fast as the law's drop below the floor. Raises ``_RattlersStuck`` (positions restored)
-    if contacts remain after ``max_passes``.
+    fast as the law's drop below the floor — or, in a cage that holds it from several sides,
+    balance to within the floor (the caller then counts its contacts again). Raises
+    ``_RattlersStuck`` (positions restored) if neither holds after ``max_passes``.
     """
     n = len(state.radii)
     law = state.law
@@ -218,6 +219,10 @@ def _relax_rattlers(state, c, rattler, max_passes):
             for b_ in range(2):
                 K[:, a_, b_] = np.bincount(cc.i, kk[:, a_, b_], n) + np.bincount(cc.j, kk[:, a_, b_], n)
         movers = np.flatnonzero(rattler & (np.bincount(np.r_[cc.i, cc.j], minlength=n) > 0))
+        if np.sqrt((F[movers] ** 2).sum(axis=1)).max() <= law.contact_floor:
+            # balanced in its cage (forces above the floor from two or more sides): the
+            # caller counts its contacts again, and one held by three joins the backbone
+            return c
         Km = K[movers] + 1e-12 * np.trace(K[movers], axis1=1, axis2=2)[:, None, None] * np.eye(2)[None]
         Fm = F[movers]
         # 2x2 solves written out (Cramer), not LAPACK: the same bits on every machine

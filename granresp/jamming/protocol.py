@@ -314,7 +314,10 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
             residual=rel,
         )
     rattler_force = packing.contacts.f[packing.rattlers[packing.contacts.i] | packing.rattlers[packing.contacts.j]]
-    if rattler_force.size and rattler_force.max() > 0:
+    # a law with a sharp contact frees its rattlers exactly; one without (law.contact_floor) may
+    # leave a caged rattler forces within the balance tolerance, as invisible as any residual force
+    allowed = 0.0 if law.contact_floor is None else tol * float(np.mean(packing.backbone.f))
+    if rattler_force.size and rattler_force.max() > allowed:
         raise JammingError("a rattler still carries force after polishing", residual=float(rattler_force.max()))
     meta = dict(protocol)
     meta.update(

@@ -68,12 +68,11 @@ __all__ = ["Exponential"]
 X_OVERFLOW = 354.0
 #: the jamming ladder starts from a reference with ``x_ref <= X_START`` (random starts have
 #: ``u ~ 0.1``: forces at most ~e^30 times the target's) and doubles ``x_ref`` per rung
-X_START = 30.0
+X_START = 100.0
 X_RATIO = 2.0
-X_STEP = 200.0
 #: a pair whose force is not above this times ``eps`` is no contact: 1/100 of the force balance
 #: a jam demands (``granresp.jamming.protocol.BALANCE_TOL`` = 1e-10 of the mean contact force)
-CONTACT_FLOOR = 1e-12
+CONTACT_FLOOR = 1e-14
 
 
 @register_jitable
@@ -151,8 +150,7 @@ class Exponential(Law):
         return np.abs((self.beta - 1.0) * x - self.beta) / delta
 
     def ladder(self) -> tuple:
-        """The laws a jam passes through to this one: ``x_ref`` from ``<= X_START`` up by factors of 2
-        (steps of at most ``X_STEP`` in ``x_ref``).
+        """The laws a jam passes through to this one: ``x_ref`` from ``<= X_START`` up by factors of 2.
 
         Each rung is this law rescaled (``delta_ref`` rounded to 12 digits, so a rung is a
         law a user would type); the configuration of one rung, dilated to the next one's
@@ -161,9 +159,7 @@ class Exponential(Law):
         """
         xs = [self.x_ref]
         while xs[-1] > X_START:
-            # a factor X_RATIO, but at most X_STEP: the old rung's largest overlaps must stay
-            # representable under the new reference (x_ref' - x <= X_OVERFLOW)
-            xs.append(max(xs[-1] / X_RATIO, xs[-1] - X_STEP))
+            xs.append(xs[-1] / X_RATIO)
         rungs = [float(f"{x ** (1.0 / (1.0 - self.beta)):.12g}") for x in reversed(xs[1:])]
         return tuple(self.replace(delta_ref=u) for u in rungs) + (self,)
 

@@ -19,8 +19,8 @@ import pytest
 import granresp
 from granresp.core import compiled
 from granresp.core.cell import neighbour_pairs
-from granresp.laws import make_law
 from granresp.jamming.state import EnthalpyState, VerletList
+from granresp.laws import make_law
 
 CELLS = {
     "square": np.diag([30.0, 30.0]),

@@ -8,9 +8,9 @@ import pytest
 
 import granresp
 from granresp.core.contacts import find_contacts
-from granresp.laws import make_law
 from granresp.core.rattlers import find_rattlers
 from granresp.jamming.state import EnthalpyState
+from granresp.laws import make_law
 
 newton_mod = sys.modules["granresp.jamming.newton"]
 
