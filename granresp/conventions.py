@@ -27,7 +27,8 @@ length). One unit system per law (:mod:`granresp.core.units`,
 :attr:`granresp.Packing.units`): lengths and displacements in ``<d>`` (the
 mean diameter); moduli, stresses and pressures in one unit, the law's own
 (listed with each law above; :attr:`granresp.Packing.pressure_unit`), so ``K/p`` is
-dimensionless wherever both are printed; forces in that unit times ``<d>``. Everything reported — ``Packing.reduced_pressure``,
+dimensionless wherever both are printed; forces in that unit times ``<d>``. Everything
+reported — ``Packing.reduced_pressure``,
 :func:`granresp.elastic_moduli`, the fits, ``results.json``, reports and
 figures — is in this system and names its unit. The packing's own numbers
 (positions, ``Packing.pressure``, loads and ``respond``'s fields) are in
@@ -89,7 +90,8 @@ wrong. ``Packing(...)`` has no default law (``law=`` is required). :func:`granre
 the paper's Hertz law (:data:`granresp.laws.DEFAULT`). LAMMPS files carry the law only in the header granresp writes
 (:mod:`granresp.core.lammps`); one without it needs ``law=`` (API) or ``--law`` (CLI). A law
 or parameter given that contradicts a file's own is refused. The ``.npz`` format below keeps
-its documented default, O'Hern's law (:data:`granresp.laws.FILE_DEFAULT`), for a file without the ``law`` key: it is a property of
+its documented default, O'Hern's law (:data:`granresp.laws.FILE_DEFAULT`), for a file without the
+``law`` key: it is a property of
 the file format (jax-md's packings, the format's origin, are O'Hern's), not a guess by a
 reader, and every file granresp writes has the key; ``Packing.load(path, law=...)`` sets the
 law of such a file.

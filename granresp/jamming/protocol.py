@@ -486,7 +486,6 @@ def _descend(state, lawobj, p, protocol, *, max_steps, minimizer, progress):
 
     ``progress``: one bar over the rungs, its postfix the current rung's residual against its tolerance.
     """
-    unit = lawobj.pressure_unit(float(state.radii.mean()))
     order = np.argsort(-p, kind="stable")
     out = [None] * len(p)
     # the law's own ladder first (a law rescaled to its typical overlap, e.g. the exponential

@@ -134,7 +134,8 @@ class Exponential(Law):
         bad = int(np.flatnonzero(~ok)[0])
         raise ValueError(
             f"contact law 'exponential' (beta = {self.beta:g}, delta_ref = {self.delta_ref:g}): the overlap "
-            f"{delta[bad]:.6g} is beyond the representable range — forces exp(x_ref - x) (and their squares) overflow float64 above "
+            f"{delta[bad]:.6g} is beyond the representable range — forces exp(x_ref - x) (and their squares) "
+            "overflow float64 above "
             f"delta/(R_i + R_j) = u_max = {self.u_max:.6g}; rescale the law (a larger delta_ref)"
         )
 
