@@ -69,6 +69,10 @@ X_OVERFLOW = 354.0
 #: the jamming ladder starts from a reference with ``x_ref <= X_START`` (random starts have
 #: ``u ~ 0.1``: forces at most ~e^30 times the target's) and doubles ``x_ref`` per rung
 X_START = 100.0
+#: ... and with overlaps no smaller than U_START: one rung does not shrink the random start's
+#: overlaps (~0.1-0.3) by more than ~10x (measured: beta = 1.5 at delta_ref = 1e-4 from a single
+#: rung at x_ref = 100 never formed a backbone in 200 000 L-BFGS steps, 4 of 4 seeds at N = 1e3)
+U_START = 0.02
 X_RATIO = 2.0
 #: a pair whose force is not above this times ``eps`` is no contact: 1/100 of the force balance
 #: a jam demands (``granresp.jamming.protocol.BALANCE_TOL`` = 1e-10 of the mean contact force)
@@ -151,7 +155,8 @@ class Exponential(Law):
         return np.abs((self.beta - 1.0) * x - self.beta) / delta
 
     def ladder(self) -> tuple:
-        """The laws a jam passes through to this one: ``x_ref`` from ``<= X_START`` up by factors of 2.
+        """The laws a jam passes through to this one: ``x_ref`` up by factors of 2 from at most
+        ``min(X_START, U_START^(1-beta))``.
 
         Each rung is this law rescaled (``delta_ref`` rounded to 12 digits, so a rung is a
         law a user would type); the configuration of one rung, dilated to the next one's
@@ -159,7 +164,8 @@ class Exponential(Law):
         (``(beta - 1) 2^(beta/(beta-1))`` in ``x``).
         """
         xs = [self.x_ref]
-        while xs[-1] > X_START:
+        start = min(X_START, U_START ** (1.0 - self.beta))
+        while xs[-1] > start:
             xs.append(xs[-1] / X_RATIO)
         rungs = [float(f"{x ** (1.0 / (1.0 - self.beta)):.12g}") for x in reversed(xs[1:])]
         return tuple(self.replace(delta_ref=u) for u in rungs) + (self,)

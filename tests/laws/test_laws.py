@@ -114,7 +114,7 @@ def test_exponential_ladder_ends_at_the_law_and_stays_representable():
     for beta in (1.5, 2.0, 3.0):
         law = make_law("exponential", beta=beta, delta_ref=5e-3)
         rungs = law.ladder()
-        assert rungs[-1] == law and rungs[0].x_ref <= 30.0
+        assert rungs[-1] == law and rungs[0].x_ref <= 100.0
         xs = [q.x_ref for q in rungs]
         assert all(b > a for a, b in zip(xs, xs[1:]))
         assert all(b / a <= 2.0 + 1e-9 for a, b in zip(xs, xs[1:]))
