@@ -35,7 +35,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..core.cell import centred_images, neighbour_pairs
+from ..core.cell import centred_images, neighbour_pairs, pair_vectors
 from ..core.contacts import Contacts, balance_floor, find_contacts, residual_forces
 from ..core.errors import JammingError, UnstablePackingError
 from ..core.packing import Packing
@@ -205,7 +205,7 @@ def _relax_rattlers(state, c, rattler, max_passes):
     n = len(state.radii)
     law = state.law
     x_start = state.x.copy()
-    for _ in range(max_passes):
+    for pass_ in range(max_passes):
         touch = rattler[c.i] | rattler[c.j]
         if not touch.any():
             return c
@@ -240,9 +240,74 @@ def _relax_rattlers(state, c, rattler, max_passes):
         x = state.x.copy()
         x[movers] += dx
         state.x = x
+        if pass_ % 10 == 9:
+            _unpinch(state, cc, movers, Km, det)
         c = find_contacts(state.x, state.radii, state.cell, law)
     state.x = x_start
     raise _RattlersStuck
+
+
+def _rattler_energy(state, who) -> np.ndarray:
+    """Pair energy of each particle in ``who`` (indices) with all its neighbours, unchecked (inf beyond the law's range)."""
+    n = len(state.radii)
+    i, j, shift = neighbour_pairs(state.x, state.cell, 2.0 * float(state.radii.max()))
+    mask = np.zeros(n, bool)
+    mask[who] = True
+    sel = mask[i] | mask[j]
+    i, j, shift = i[sel], j[sel], shift[sel]
+    d = pair_vectors(state.x, state.cell, i, j, shift)
+    delta = state.radii[i] + state.radii[j] - np.sqrt(np.einsum("ij,ij->i", d, d))
+    with np.errstate(over="ignore", invalid="ignore"):
+        e = state.law.terms(delta, state.radii[i], state.radii[j], check=False)[1]
+        out = np.bincount(i, e, n) + np.bincount(j, e, n)
+    return out[who]
+
+
+def _unpinch(state, cc, movers, Km, det):
+    """Slide rattlers pinched between opposite neighbours sideways, where that lowers their energy.
+
+    Balanced between two opposite contacts, a rattler of a law without a sharp contact stays (its
+    2x2 ``K`` has no stiffness sideways, and the prestress that makes the pinch unstable is not in
+    it). A sideways move ``y`` relieves both overlaps by ``~ y^2 / (2 R)``: tried along the soft
+    direction with the overlap change that brings the forces to the floor, both signs, halved
+    until the rattler's own energy falls (never into an overlap beyond the law's range).
+    """
+    law = state.law
+    tr = Km[:, 0, 0] + Km[:, 1, 1]
+    lam_lo = 0.5 * tr - np.sqrt(np.maximum(0.25 * tr * tr - det, 0.0))
+    pinched = lam_lo < 1e-3 * tr
+    if not pinched.any():
+        return
+    who = movers[pinched]
+    n = len(state.radii)
+    need = cc.delta - law.overlap_at_force(law.contact_floor, state.radii[cc.i], state.radii[cc.j])
+    worst = np.zeros(n)
+    np.maximum.at(worst, np.r_[cc.i, cc.j], np.r_[need, need])
+    kp = Km[pinched]
+    lo = lam_lo[pinched]
+    # the soft eigenvector of each 2x2 K (the other form where the first is degenerate)
+    v = np.column_stack([kp[:, 0, 1], lo - kp[:, 0, 0]])
+    flat = np.hypot(v[:, 0], v[:, 1]) <= 1e-12 * tr[pinched]
+    v[flat] = np.column_stack([lo[flat] - kp[flat, 1, 1], kp[flat, 1, 0]])
+    v /= np.maximum(np.hypot(v[:, 0], v[:, 1]), 1e-300)[:, None]
+    y = np.sqrt(2.0 * float(state.radii.mean()) * np.maximum(worst[who], 0.0))
+    e0 = _rattler_energy(state, who)
+    todo = np.ones(len(who), bool)
+    for _ in range(8):
+        for sign in (1.0, -1.0):
+            if not todo.any():
+                return
+            x0 = state.x
+            trial = x0.copy()
+            trial[who[todo]] += (sign * y[todo])[:, None] * v[todo]
+            state.x = trial
+            e1 = _rattler_energy(state, who)
+            ok = todo & np.isfinite(e1) & (e1 < e0)
+            back = todo & ~ok
+            trial[who[back]] = x0[who[back]]
+            state.x = trial
+            todo &= ~ok
+        y = 0.5 * y
 
 
 def _unpin(c, rattler, n):
