@@ -248,7 +248,7 @@ def _relax_rattlers(state, c, rattler, max_passes):
 
 
 def _rattler_energy(state, who) -> np.ndarray:
-    """Pair energy of each particle in ``who`` (indices) with all its neighbours, unchecked (inf beyond the law's range)."""
+    """Pair energy of each particle in ``who`` (indices) with its neighbours, unchecked (inf beyond the range)."""
     n = len(state.radii)
     i, j, shift = neighbour_pairs(state.x, state.cell, 2.0 * float(state.radii.max()))
     mask = np.zeros(n, bool)
