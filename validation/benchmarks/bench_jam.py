@@ -81,8 +81,8 @@ def _case_contacts(n, seed):
     import numpy as np
 
     from granresp.core.contacts import find_contacts
-    from granresp.laws import make_law
     from granresp.jamming.protocol import make_radii
+    from granresp.laws import make_law
 
     rng = np.random.default_rng(seed)
     r = make_radii(n, rng=rng)
