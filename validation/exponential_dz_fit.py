@@ -24,11 +24,9 @@ for beta in sorted({r["beta"] for r in rows}):
     s = slope(groups)
     bs = [slope([[g[i] for i in rng.integers(0, len(g), len(g))] for g in groups]) for _ in range(2000)]
     lo, hi = np.percentile(bs, [2.5, 97.5])
-    print(
-        f"beta {beta}: slope d ln dz / d ln u = {s:.3f} [{lo:.3f}, {hi:.3f}] (prediction beta/2 = {beta / 2}); "
-        + "; ".join(
-            f"u_ref {u:g}: <u> {np.mean([r['umean'] for r in g]):.4g}, <dz> {np.mean([r['dz'] for r in g]):.4g} (n={len(g)}, dz N={1000 * np.mean([r['dz'] for r in g]):.0f})"
-            for u, g in zip(us, groups)
-        )
-        + f"; failed {len(bad)}"
-    )
+    cells = []
+    for u, g in zip(us, groups):
+        um, dzm = np.mean([r["umean"] for r in g]), np.mean([r["dz"] for r in g])
+        cells.append(f"u_ref {u:g}: <u> {um:.4g}, <dz> {dzm:.4g} (n={len(g)}, dz N={1000 * dzm:.0f})")
+    head = f"beta {beta}: slope d ln dz / d ln u = {s:.3f} [{lo:.3f}, {hi:.3f}] (prediction beta/2 = {beta / 2})"
+    print(head + "; " + "; ".join(cells) + f"; failed {len(bad)}")
