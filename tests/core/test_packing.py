@@ -104,7 +104,9 @@ def test_constructor_validates_too():
 def test_the_constructor_has_no_default_law():
     """Issue 28: Packing(...) defaulted to ohern, jam to hertz; a guessed law is a wrong pressure."""
     d = _good()
-    with pytest.raises(ValueError, match="no contact law: pass law=, one of hertz, ohern, overlap"):
+    from granresp.laws import law_names
+
+    with pytest.raises(ValueError, match=f"no contact law: pass law=, one of {', '.join(law_names())}"):
         granresp.Packing(positions=d["positions"], radii=d["radii"], box=d["box"])
     assert granresp.Packing(d["positions"], d["radii"], d["box"], "hertz").law == "hertz"
 
