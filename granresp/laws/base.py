@@ -219,6 +219,11 @@ class Law:
         s, f = cls.stress_label, cls.force_label
         return {"length": "<d>", "displacement": "<d>", "stress": s, "pressure": s, "modulus": s, "force": f}
 
+    def describe(self) -> str:
+        """The law and every parameter's value, e.g. ``exponential (beta = 2, epsilon = 1, delta_ref = 0.02)``."""
+        inner = ", ".join(f"{k} = {v:.10g}" for k, v in self.params.items())
+        return f"{self.name} ({inner})" if inner else self.name
+
     def __repr__(self) -> str:
         inner = ", ".join(f"{k}={v:g}" for k, v in self.params.items())
         return f"{type(self).__name__}({inner})"

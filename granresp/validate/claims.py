@@ -23,6 +23,7 @@ from ..response.rings import (
     fit_amplitude,
     plateau,
 )
+from .outlook import outlook_claims
 from .statistics import ANCHORED, Claim, anchored, at_least, at_most, bootstrap, loglog_slope, refused, within
 
 ALPHA_PEAK_HALF_WIDTH = np.pi / 20  # |α - π/2| < π/20: the peak window (uniform P(α) puts 10% there)
@@ -203,6 +204,7 @@ def compute_claims(data) -> list:
     if len(L) >= 2:
         out += _ring_claims(L, B, nl)
     out += _control_claims(data, B)
+    out += outlook_claims(data.get("outlook", {}), B)
     return out
 
 

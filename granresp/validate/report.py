@@ -10,6 +10,7 @@ import numpy as np
 from ..core import jsonio
 from ..core.jsonio import finite_or_none
 from .accuracy import DEFAULTS
+from .outlook import outlook_lines
 from .statistics import ANCHOR_REFERENCES
 from .studies import all_halfwidths, joint_law, recipes
 
@@ -640,6 +641,17 @@ def write_report(out, data, claims, figs, prov) -> Path:
         + _pressure_table(data)
         + [""]
     )
+    if data.get("outlook"):
+        L += [
+            "## The paper's outlook (ii): f ~ exp(−δ^(1−β))",
+            "",
+            "Packings of the exponential law (`granresp.laws.exponential`; a contact at the relative overlap "
+            "delta_ref carries the force eps) jammed at p = 0.1 eps/<d>, one ensemble per (β, delta_ref); the "
+            "claims above fit log <Δz> on log <u> per β (`granresp.validate.outlook`). Pressures and moduli in "
+            "eps/<d>; the force balance relative to its float64 floor (`Packing.balance_floor`).",
+            "",
+        ]
+        L += outlook_lines(data["outlook"])
     cap = {
         "moduli": "K, G vs p (global: diamonds, mean ± s.e.; point fits: squares with 95% bootstrap CI; Fig. 2a), "
         "Δz vs p, G/K vs Δz.",

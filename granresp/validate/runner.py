@@ -58,6 +58,9 @@ from ..workflow.stages import STAGES, packing_from_state
 from .accuracy import accuracy_study
 from .claims import ALPHA_PEAK_HALF_WIDTH, compute_claims
 from .figures import make_figures
+from .outlook import LADDERS as OUTLOOK_LADDERS
+from .outlook import PRESSURE as OUTLOOK_PRESSURE
+from .outlook import outlook_data
 from .report import write_report
 from .studies import P_MIN, statistics_study
 
@@ -91,10 +94,34 @@ class Mode:
     # size_realisations each (granresp.validate.studies)
     size_series: tuple = ()
     size_realisations: int = 0
+    # the paper's outlook (ii) (granresp.validate.outlook): exponential-law packings of outlook_n
+    # particles, outlook_realisations per (beta, delta_ref) of outlook_ladders
+    outlook_n: int = 1000
+    outlook_realisations: int = 10
+    outlook_ladders: tuple = OUTLOOK_LADDERS
 
 
 MODES = {
-    "smoke": Mode("smoke", 256, 256, (1e-1, 1e-2), 2, 20, 64, (1e-1, 3e-2), 2, 8, (1e-3, 1e-2), 1e-2, "smoke", 1, 9),
+    "smoke": Mode(
+        "smoke",
+        256,
+        256,
+        (1e-1, 1e-2),
+        2,
+        20,
+        64,
+        (1e-1, 3e-2),
+        2,
+        8,
+        (1e-3, 1e-2),
+        1e-2,
+        "smoke",
+        1,
+        9,
+        outlook_n=200,
+        outlook_realisations=2,
+        outlook_ladders=((2.0, (0.04, 0.02)),),
+    ),
     "quick": Mode(
         "quick",
         500,
@@ -148,6 +175,7 @@ MODES = {
         None,
         size_series=(256, 512),
         size_realisations=20,
+        outlook_realisations=20,
     ),
 }
 
@@ -213,6 +241,24 @@ def harmonic_scene(out: Path, n: int, pressure: float, realisations: int, cache=
     d["scene"]["name"] = f"validate-harmonic-p{pressure:.0e}"
     d["packings"].update(n=int(n), pressures=[float(pressure)], realisations=int(realisations))
     return _scene(d, "harmonic")
+
+
+def exponential_scene(out: Path, n: int, beta: float, delta_ref: float, realisations: int, files=None, cache=None):
+    """Δz and the moduli of the exponential law at one (beta, delta_ref) (:mod:`granresp.validate.outlook`)."""
+    d = _template("exponential")
+    _place(d, out, cache)
+    d["scene"]["name"] = f"validate-exponential-beta{beta:g}-delta_ref{delta_ref:g}"
+    if files is None:
+        d["packings"].update(
+            n=int(n),
+            pressures=[OUTLOOK_PRESSURE],
+            realisations=int(realisations),
+            beta=float(beta),
+            delta_ref=float(delta_ref),
+        )
+    else:  # the realisations that could be jammed (Runner._kept)
+        d["packings"] = {"files": [str(Path(f).resolve()) for f in files]}
+    return _scene(d, "exponential")
 
 
 def files_scene(out: Path, files, name: str, prestress: bool, cache=None):
@@ -648,6 +694,23 @@ def run_validation(mode: str = "quick", out="validation/report", scheduler=None,
     Pc = R.run(files_scene(runs / "crystal", cfiles, "crystal", prestress=True, cache=cache), "crystal")
     cry = _moduli_data(Pc) if Pc is not None else {}
 
+    say("the paper's outlook (ii): the exponential law")
+    outlook = {}
+    for beta, refs in M.outlook_ladders:
+        for u in refs:
+            fo = runs / f"exponential_N{M.outlook_n}" / f"beta{beta:g}_delta_ref{u:g}"
+            Po = R.run(
+                exponential_scene(fo, M.outlook_n, beta, u, M.outlook_realisations, cache=cache),
+                f"exponential beta={beta:g} delta_ref={u:g}",
+                keep_jammed=lambda fs, fo=fo, beta=beta, u=u: exponential_scene(
+                    fo / "kept", M.outlook_n, beta, u, 0, fs, cache=cache
+                ),
+            )
+            if Po is not None:
+                outlook.setdefault(beta, []).append(
+                    outlook_data(packings_of(Po), list(stage_values(Po, "moduli").values()))
+                )
+
     say("what accuracy costs in time")
     acc = accuracy_study(M, glob, loc, out / "runs" / "accuracy", R)
     say("statistics against realisations and N (subsamples of the ensembles above)")
@@ -666,6 +729,7 @@ def run_validation(mode: str = "quick", out="validation/report", scheduler=None,
         harmonic=harm,
         unstressed=uns,
         crystal=cry,
+        outlook=outlook,
         accuracy=acc,
         statistics=stats,
         failures=R.failures,

@@ -14,10 +14,11 @@ from ..core import jsonio
 from ..core.files import atomic_write_bytes, atomic_write_text
 from ..core.units import unit_labels
 from ..core.version import __version__
-from ..laws import law_names
+from ..laws import law_names, make_law
 from ..plot.figures import force_network_figure, save_figure, subplots
 from ..response.correlation import BondCorrelation, mean_correlation, peak_length
 from ..response.rings import RingStats, combine, loglog_slope
+from .scene import law_parameters
 
 #: the stress unit (of pressures and moduli) of each law: the one definition, granresp.core.units
 UNITS = {law: unit_labels(law)["stress"] for law in law_names()}
@@ -423,11 +424,13 @@ def _report(scene, P, values, files, n_exec, seconds, cpu=0.0):
 
     law = scene.packings["law"] if scene.packings["files"] is None else None
     u = _unit(law)
+    # the law as jammed, every parameter stated (a file's law is stated in its own header)
+    described = f"contact law {make_law(law, **law_parameters(scene.packings)).describe()}; " if law else ""
     L = [
         f"# granresp scene report: {scene.scene['name']}",
         "",
         scene.scene["description"] or "",
-        f"Scene file `{scene.source}`; {len(P.units)} packing(s); pressures and moduli in {u} "
+        f"Scene file `{scene.source}`; {len(P.units)} packing(s); {described}pressures and moduli in {u} "
         "(granresp.core.units; lengths in <d>).",
         "",
     ]

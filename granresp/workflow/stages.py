@@ -150,6 +150,7 @@ def run_contacts(pk) -> dict:
         for k in (
             "N",
             "law",
+            "law_params",
             "pressure",
             "pressure_unit",
             "reduced_pressure",
@@ -160,6 +161,7 @@ def run_contacts(pk) -> dict:
             "delta_z",
             "z_iso_finite",
             "relative_residual",
+            "balance_floor",
         )
     }
 
