@@ -37,7 +37,8 @@ underflows smoothly, and there is no sharp contact: the contact criterion
 ``eps / <d>``). A weaker pair cannot be told from no contact by that force balance — a
 contact ``1e-300`` weaker than its neighbours is invisible to it, and so is one
 ``1e-15`` weaker — and its stiffness is as small (``k/f = (beta - 1) x / delta`` grows only
-as a power of the overlap), so it changes the dynamical matrix by ~1e-14 relative. Without the criterion a particle would be held by pairs
+as a power of the overlap), so it changes the dynamical matrix by ~1e-14 relative. Without
+the criterion a particle would be held by pairs
 carrying ``1e-46 eps``: a "rattler" whose cage overlaps it everywhere, which no move can
 free (measured: jams at beta = 2 and 3 stalled so, with the float64 round-off
 ``2^-53 eps`` as the floor). The criterion is a fixed force, not one relative to the
