@@ -135,6 +135,9 @@ def test_scene_json_report_and_figures_agree_with_the_api(tmp_path, monkeypatch,
         assert f"| {m.K:.4g} | {m.G:.4g} |" in report
     assert f"| p [{label}] |" in report and f"| K [{label}] | G [{label}] |" in report
     assert f"pressures and moduli in {label}" in report
+    # the law as jammed, every parameter: in the report's head line and in each packing's row
+    assert f"contact law {make_law(law).describe()};" in report
+    assert all(v["law_params"] == pk.contact_law.params for v, pk in zip(rows.values(), pks))
 
     # point fit: results.json == the fit's figure == report.md, with the unit
     ((name, fit),) = results["values"]["point_fit"].items()

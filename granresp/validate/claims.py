@@ -24,7 +24,18 @@ from ..response.rings import (
     plateau,
 )
 from .outlook import outlook_claims
-from .statistics import ANCHORED, Claim, anchored, at_least, at_most, bootstrap, loglog_slope, refused, within
+from .statistics import (
+    ANCHORED,
+    DZ_OVERLAP_RELATIVE_TOL,
+    Claim,
+    anchored,
+    at_least,
+    at_most,
+    bootstrap,
+    loglog_slope,
+    refused,
+    within,
+)
 
 ALPHA_PEAK_HALF_WIDTH = np.pi / 20  # |α - π/2| < π/20: the peak window (uniform P(α) puts 10% there)
 
@@ -172,7 +183,7 @@ def compute_claims(data) -> list:
                 "Δz ~ δ^c (δ: mean overlap / <d>)",
                 "c = 1/2",
                 0.5,
-                0.07,
+                0.5 * DZ_OVERLAP_RELATIVE_TOL,
                 G,
                 "overlap",
                 "delta_z",

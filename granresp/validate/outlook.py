@@ -16,8 +16,12 @@ claim per β is the slope of ``log <Δz>`` on ``log <u>`` (``<u>`` the mean rela
 overlap of the force-bearing contacts, ``<Δz>`` the mean excess coordination, both
 over the realisations at one ``delta_ref``), with its 95% interval from the
 bootstrap over realisations (:func:`granresp.validate.statistics.bootstrap`),
-judged ``anchored`` against the paper's β/2 with the power-law 1/2 as the
-alternative its interval must exclude.
+judged against the paper's β/2 within the relative tolerance the report grants
+the same argument's power-law prediction Δz ~ δ^(1/2) (:data:`DZ_OVERLAP_RELATIVE_TOL`:
+the row ``dz_overlap_exp``, whose own Hertz measurement lies 14% above 1/2 at N = 1e3),
+with the power laws' 1/2 as the alternative its interval must exclude. The note of
+each row says whether the interval also contains β/2 itself: an exact anchor would
+not allow for the corrections to scaling that the power-law row shows.
 
 The ladders were fixed before the claim was computed, from a first measurement
 (validation/exponential_dz_study.py, RESULTS.md "issue 30"): each keeps ``Δz N ≥ 50`` at
@@ -33,7 +37,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .statistics import Claim, anchored, bootstrap, loglog_slope, refused
+from .statistics import DZ_OVERLAP_RELATIVE_TOL, Claim, Criterion, bootstrap, loglog_slope, refused
 
 __all__ = ["LAW", "LADDERS", "PRESSURE", "outlook_data", "outlook_claims", "outlook_lines"]
 
@@ -103,7 +107,14 @@ def outlook_claims(outlook: dict, n_boot: int) -> list:
     out = []
     for beta, ens in sorted(outlook.items()):
         ens = sorted(ens, key=lambda e: -e["delta_ref"])
-        crit = anchored({"paper (β/2)": beta / 2, "power law (1/2)": 0.5})
+        tol = DZ_OVERLAP_RELATIVE_TOL * beta / 2
+        crit = Criterion(
+            beta / 2 - tol,
+            beta / 2 + tol,
+            f"|ours − {beta / 2:g}| ≤ {tol:.3g} (the relative tolerance of Δz ~ δ^(1/2)) and excludes the "
+            "power law's 1/2",
+            (("power law (1/2)", 0.5),),
+        )
         key = f"outlook_dz_beta{beta:g}"
         what = f"Δz ~ δ^c, f ~ exp(−δ^(1−β)) with β = {beta:g} (the paper's outlook (ii))"
         paper = f'c = β/2 = {beta / 2:g} ("our analysis suggests")'
@@ -123,6 +134,9 @@ def outlook_claims(outlook: dict, n_boot: int) -> list:
             out.append(refused(key, what, paper, crit, used, "few_points", note))
             continue
         v, ci, ns = bootstrap([len(e["u"]) for e in ens], lambda idx, ens=ens: _slope(ens, idx), n_boot)
+        if np.all(np.isfinite(ci)):
+            inside = ci[0] <= beta / 2 <= ci[1]
+            note += f"; the 95% interval {'contains' if inside else 'excludes'} β/2 = {beta / 2:g} itself"
         out.append(Claim(key, what, paper, v, ci, crit, used, note, ns))
     return out
 

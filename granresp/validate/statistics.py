@@ -36,6 +36,7 @@ __all__ = [
     "loglog_slope",
     "ANCHORS",
     "ANCHORED",
+    "DZ_OVERLAP_RELATIVE_TOL",
     "anchor_verdict",
 ]
 
@@ -52,6 +53,10 @@ ANCHOR_REFERENCES = (
     "Nagel, PRL 109, 095704 (2012) (finite size: p N²; harmonic fixed cells need p N² ≫ 1); Dagois-Bohy et "
     "al., PRL 109, 095703 (2012) (shear-stabilised packings)."
 )
+
+#: the tolerance of the paper's Δz ~ δ^(1/2) (claims' ``dz_overlap_exp``: 0.07 on 1/2), relative to the
+#: exponent; the outlook's Δz ~ δ^(β/2) rows (:mod:`granresp.validate.outlook`) take the same
+DZ_OVERLAP_RELATIVE_TOL = 0.14
 
 #: the report's claims that measure a length's scaling, and the anchors each is judged against
 ANCHORED = {

@@ -46,6 +46,7 @@ SMOKE_CLAIMS = {
     "unstressed_GK_dz",
     "crystal_K_exp",
     "crystal_GK_exp",
+    "outlook_dz_beta2",
 }
 
 

@@ -503,3 +503,26 @@ def test_a_point_fit_target_without_a_bootstrap_is_refused(tmp_path):
     )
     with pytest.raises(SceneError, match=r"accuracy.point_fit_K: .*n_bootstrap >= 1"):
         load_scene(write(tmp_path, body))
+
+
+def test_a_scene_report_states_the_law_with_every_parameter_it_jammed_with(tmp_path):
+    f = write(
+        tmp_path,
+        f"""[scene]
+output = "{tmp_path / "o"}"
+[packings]
+n = 64
+pressures = [0.1]
+realisations = 1
+law = "exponential"
+beta = 3.0
+delta_ref = 0.08
+[observables]
+delta_z = true
+""",
+    )
+    run_scene(load_scene(f), workers=1, quiet=True)
+    report = (tmp_path / "o" / "report.md").read_text()
+    assert "contact law exponential (beta = 3, epsilon = 1, delta_ref = 0.08);" in report
+    (row,) = json.loads((tmp_path / "o" / "results.json").read_text())["values"]["packings"].values()
+    assert row["law_params"] == {"beta": 3.0, "epsilon": 1.0, "delta_ref": 0.08}
