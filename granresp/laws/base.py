@@ -124,7 +124,7 @@ class Law:
     def compiled(cls):
         """The law's kernels (:func:`granresp.laws.kernels.compile_law`), built on first use."""
         if cls.__dict__.get("_compiled") is None:
-            cls._compiled = compile_law(cls.pair, cls.pair_constant)
+            cls._compiled = compile_law(cls.pair, cls.pair_constant, cls.name)
         return cls._compiled
 
     def constants(self, ri, rj) -> np.ndarray:

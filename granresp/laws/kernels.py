@@ -54,7 +54,20 @@ class CompiledLaw:
         self.pair_forces = pair_forces
 
 
-def compile_law(pair, pair_constant) -> CompiledLaw:
+def _renamed(fn, tag: str):
+    """``fn`` with ``tag`` appended to its name: numba names a compiled function's symbols (and its
+    Environment, which holds the dtype a returned array is boxed with) by qualified name and a
+    per-process counter, so two laws' closures compiled in different processes can share a symbol
+    name — a process that then loads both from the cache resolves one to the other's freed
+    Environment ("In 'NRT_adapt_ndarray_to_python', 'descr' is NULL", measured: the overlap law's
+    ``constants`` after Hertz's). The law's name in every qualified name keeps them apart."""
+    tag = "".join(ch if ch.isalnum() else "_" for ch in tag)
+    fn.__name__ = f"{fn.__name__}_{tag}"
+    fn.__qualname__ = f"{fn.__qualname__}_{tag}"
+    return fn
+
+
+def compile_law(pair, pair_constant, name: str) -> CompiledLaw:
     """Kernels of the law whose scalar formulas are ``pair`` and ``pair_constant`` (module docstring).
 
     Returns
@@ -64,11 +77,18 @@ def compile_law(pair, pair_constant) -> CompiledLaw:
         the three (m,) arrays (zero where ``delta <= 0``); ``pair_forces(x, cell, pi, pj, shift,
         ri, rj, c, params) -> (force (N, 2), energy, W (2, 2))`` over the overlapping candidate
         pairs (``W = sum f r n n``; the force on ``j`` is ``+f n``, branch vectors
-        ``(x_j - cell S) - x_i`` as :func:`granresp.core.cell.pair_vectors`).
+        ``(x_j - cell S) - x_i`` as :func:`granresp.core.cell.pair_vectors`). ``name``: the
+        law's, in every kernel's name (:func:`_renamed`).
     """
     version = SOURCE_HASH
 
-    @_jit
+    def jit(fn):
+        return _jit(_renamed(fn, name))
+
+    def jit_numpy_errors(fn):
+        return _jit_numpy_errors(_renamed(fn, name))
+
+    @jit
     def constants(ri, rj, params):
         version  # noqa: B018 - the sources' hash, in the cache key (module docstring)
         out = np.empty(ri.shape[0])
@@ -76,13 +96,13 @@ def compile_law(pair, pair_constant) -> CompiledLaw:
             out[k] = pair_constant(ri[k], rj[k], params)
         return out
 
-    @_jit_numpy_errors
+    @jit_numpy_errors
     def evaluate(delta, c, params, f, e, k):
         version  # noqa: B018
         for m in range(delta.shape[0]):
             f[m], e[m], k[m] = pair(max(delta[m], 0.0), c[m], params)
 
-    @_jit_numpy_errors
+    @jit_numpy_errors
     def _terms(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, en):
         # per pair: the force on j and the energy; no scatter, so LLVM may vectorise it
         # (sqrt and / are correctly rounded in every vector width: the bits do not change)
@@ -103,7 +123,7 @@ def compile_law(pair, pair_constant) -> CompiledLaw:
             fy[k] = g * d1
             en[k] = e
 
-    @_jit
+    @jit
     def pair_forces(x, cell, pi, pj, shift, ri, rj, c, params):
         version  # noqa: B018
         n = x.shape[0]

@@ -143,3 +143,55 @@ def test_every_law_round_trips_through_the_packing_file(name, params, tmp_path):
     assert back.contact_law == law and back.law == name
     with np.load(tmp_path / "p.npz") as z:
         assert {k for k in z.files} >= set(law.params)  # each parameter under its name
+
+
+_LOAD = """
+import json
+import sys
+import numpy as np
+from granresp.laws import make_law
+r = np.full(3, 0.5)
+envs = {}
+for name in sys.argv[1:]:
+    law = make_law(name)
+    c = law.constants(r, r)  # returns an array: boxed with its compiled Environment's dtype
+    x = np.array([[0.0, 0.0], [0.99, 0.0]])
+    force, energy, W = law.compiled().pair_forces(
+        x, 4 * np.eye(2), np.array([0]), np.array([1]), np.zeros((1, 2)), r[:1], r[:1], c[:1], law.vector
+    )
+    f = law.force(1.0 - 0.99, 0.5, 0.5)  # the overlap the kernel forms
+    assert force[1, 0] == f and force[0, 0] == -f, (name, force, f)
+    k = law.compiled()
+    envs[name] = [o.fndesc.env_name for d in (k.constants, k.pair_forces) for o in d.overloads.values()]
+print(json.dumps(envs))
+"""
+
+
+def test_kernels_of_laws_compiled_in_different_processes_load_together_from_the_cache(tmp_path):
+    """Each law's kernels compiled (and cached) by its own process, then all loaded in a third.
+
+    numba names a compiled closure by its qualified name and a per-process counter, so without the
+    law's name in it two laws' kernels from two processes shared symbol names and the second one
+    loaded found a freed Environment ("'descr' is NULL"; granresp.laws.kernels._renamed)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    names = law_names()
+    run = lambda *laws: subprocess.run(  # noqa: E731
+        [sys.executable, "-c", _LOAD, *laws], env=env, capture_output=True, text=True, timeout=600
+    )
+    for name in names:  # each law compiled first, alone, in a fresh process
+        r = run(name)
+        assert r.returncode == 0, r.stderr[-2000:]
+    for order in (names, names[::-1]):  # then all of them from the cache, in either order
+        r = run(*order)
+        assert r.returncode == 0, r.stderr[-2000:]
+        envs = json.loads(r.stdout)
+        owner = {}
+        for name, es in envs.items():
+            assert es, name
+            for e in es:  # no two laws share a compiled Environment
+                assert owner.setdefault(e, name) == name, (e, owner[e], name)
