@@ -102,11 +102,16 @@ def overlaps(d_hi, d_lo, ri, rj):
     return (big + small) / ((s + es) + r)
 
 
-def contacts_from_pairs(positions, radii, cell, law, i, j, shift, *, keep_all=False, exact_overlaps=False) -> Contacts:
+def contacts_from_pairs(
+    positions, radii, cell, law, i, j, shift, *, keep_all=False, exact_overlaps=False, below_floor=False
+) -> Contacts:
     """Evaluate candidate pairs and keep the overlapping ones.
 
     ``keep_all=True`` keeps non-overlapping candidates too (zero force), which
-    the minimisers use with a Verlet list. ``exact_overlaps=True`` computes
+    the minimisers use with a Verlet list. ``below_floor=True`` keeps the overlapping
+    pairs that the law's contact criterion (``law.contact_floor``) counts as no contact:
+    the smooth problem in which rattlers of such a law are relaxed
+    (:func:`granresp.jamming.newton.free_rattlers`). ``exact_overlaps=True`` computes
     branch vectors and overlaps with error-free transformations
     (:func:`overlaps`, a few times the cost of the plain kernel), so that
     overlaps near round-off keep their digits; :func:`find_contacts` always does.
@@ -128,7 +133,7 @@ def contacts_from_pairs(positions, radii, cell, law, i, j, shift, *, keep_all=Fa
         n = d / r[:, None]
     f, energy, k = law.terms(delta, ri, rj)
     floor = law.contact_floor
-    if floor is not None and not keep_all and len(f):
+    if floor is not None and not (keep_all or below_floor) and len(f):
         sel = f > floor  # the law's contact criterion: a weaker force is no contact
         i, j, shift, d, r, n, delta, f, k, energy = (a[sel] for a in (i, j, shift, d, r, n, delta, f, k, energy))
     return Contacts(
@@ -145,10 +150,13 @@ def contacts_from_pairs(positions, radii, cell, law, i, j, shift, *, keep_all=Fa
     )
 
 
-def find_contacts(positions, radii, cell, law) -> Contacts:
-    """All contacts (``R_i + R_j > r``) of a configuration, overlaps to full precision."""
+def find_contacts(positions, radii, cell, law, below_floor=False) -> Contacts:
+    """All contacts (``R_i + R_j > r``) of a configuration, overlaps to full precision.
+
+    ``below_floor``: also the overlapping pairs below the law's contact criterion
+    (:func:`contacts_from_pairs`)."""
     i, j, shift = neighbour_pairs(positions, cell, 2.0 * float(radii.max()))
-    return contacts_from_pairs(positions, radii, cell, law, i, j, shift, exact_overlaps=True)
+    return contacts_from_pairs(positions, radii, cell, law, i, j, shift, exact_overlaps=True, below_floor=below_floor)
 
 
 def residual_forces(c: Contacts, n_particles: int) -> np.ndarray:

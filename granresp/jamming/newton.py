@@ -196,20 +196,25 @@ def _relax_rattlers(state, c, rattler, max_passes):
     Such a law's rattler need not leave every overlap (its cage may overlap it everywhere
     at forces of ``1e-40``): it is free once its forces are below the floor, i.e. once its
     contacts are no contacts. Each pass moves every rattler by the Newton step of its own
-    2x2 problem, its neighbours held (``dx = K^-1 F``, ``K = sum k n n`` of its contacts,
-    ``F`` its net force), toward the balance point of its cage, where forces that decay as
-    fast as the law's drop below the floor — or, in a cage that holds it from several sides,
-    balance to within the floor (the caller then counts its contacts again). Raises
-    ``_RattlersStuck`` (positions restored) if neither holds after ``max_passes``.
+    2x2 problem, its neighbours held (``dx = K^-1 F``, ``K = sum k n n``, ``F`` its net
+    force), toward the balance point of its cage, where forces that decay as fast as the
+    law's drop below the floor — or, in a cage that holds it from several sides, balance to
+    within the floor (the caller then counts its contacts again). ``K`` and ``F`` sum over
+    every overlapping pair, those below the floor too: counted with the floor, a rattler
+    whose cage holds it near the floor from three sides saw a different set of contacts at
+    each pass and jumped between them (measured: beta = 1.5, delta_ref = 2.5e-3, N = 1e3,
+    seed 0 — forces 1e-14 … 7e-14 eps cycling for 200 passes). Raises ``_RattlersStuck``
+    (positions restored) if neither holds after ``max_passes``.
     """
     n = len(state.radii)
     law = state.law
     x_start = state.x.copy()
+    every = find_contacts(state.x, state.radii, state.cell, law, below_floor=True)
     for pass_ in range(max_passes):
         touch = rattler[c.i] | rattler[c.j]
         if not touch.any():
             return c
-        cc = c.select(touch)
+        cc = every.select(rattler[every.i] | rattler[every.j])
         fn = cc.f[:, None] * cc.n  # the force on j; -fn on i
         F = np.zeros((n, 2))
         K = np.zeros((n, 2, 2))
@@ -242,7 +247,8 @@ def _relax_rattlers(state, c, rattler, max_passes):
         state.x = x
         if pass_ % 10 == 9:
             _unpinch(state, cc, movers, Km, det)
-        c = find_contacts(state.x, state.radii, state.cell, law)
+        every = find_contacts(state.x, state.radii, state.cell, law, below_floor=True)
+        c = every.select(every.f > law.contact_floor)  # the contacts, as find_contacts counts them
     state.x = x_start
     raise _RattlersStuck
 

@@ -106,3 +106,36 @@ def test_jam_balances_where_the_first_order_stage_stalls_and_newton_must_wander(
     monkeypatch.setattr(protocol, "newton", lambda state, **kw: newton(state, **{**kw, "give_up": 10.0}))
     with pytest.raises(granresp.JammingError, match="could not balance"):
         granresp.jam(1000, 1e-5, law="overlap", alpha=2.0, seed=5)
+
+
+def test_a_rattler_caged_at_the_contact_floor_from_three_sides_is_relaxed():
+    """A floor law's rattler whose neighbours overlap it at about the floor force (1e-14 eps).
+
+    The neighbourhood of the rattler that stopped a jam (beta = 1.5, delta_ref = 2.5e-3, N = 1e3,
+    seed 0), relative to it: counted with the floor, its contacts changed at every pass (one above
+    the floor, then another) and the 2x2 steps jumped between them until the passes ran out
+    (forces 1e-14 … 7e-14 eps); with every overlapping pair in its 2x2 problem it reaches its
+    cage's balance point, or leaves the floor."""
+    law = make_law("exponential", beta=1.5, delta_ref=2.5e-3)
+    xs = [0.0, -0.2638443285352725, -0.9932496545794756, 0.7142913414410677, 0.17311152500776572]
+    ys = [0.0, -1.1308580153033194, -0.3751059753111914, -0.7736615532341116, 1.0185775830572084]
+    x = np.column_stack([xs + [1.0233696746733951], ys + [0.3097675102097224]])
+    radii = np.array(
+        [0.48438533473162687, 0.4745749549074877, 0.5779062809409179, 0.5688809406028649, 0.5491185065684314]
+        + [0.5601493507722591]
+    )
+    x = x + 5.0
+    state = EnthalpyState(x=x.copy(), scale=1.0, cell0=10.0 * np.eye(2), radii=radii, law=law, pressure=0.0)
+    c = find_contacts(state.x, state.radii, state.cell, law)
+    held = (c.i == 0) | (c.j == 0)
+    assert held.any() and np.all(c.f[held] < 1e-9)  # caged near the floor
+    rattler = np.zeros(6, bool)
+    rattler[0] = True
+    c = newton_mod.free_rattlers(state, c, rattler)
+    assert np.all(state.x[1:] == x[1:])  # its cage is held
+    every = find_contacts(state.x, state.radii, state.cell, law, below_floor=True)
+    on = (every.i == 0) | (every.j == 0)
+    sign = np.where(every.j[on] == 0, 1.0, -1.0)  # the force on j is +f n
+    net = (sign * every.f[on])[:, None] * every.n[on]
+    left = c.select((c.i == 0) | (c.j == 0))
+    assert len(left) == 0 or np.hypot(*net.sum(axis=0)) <= law.contact_floor, (len(left), net)
