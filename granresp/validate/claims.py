@@ -325,6 +325,15 @@ def _alpha_claims(G, B, n):
         return f
 
     v, ci, ns = bootstrap(groups, at(hi, mode_at(hi)), B)
+    note = ""
+    edge = (nb - 0.5) / nb  # peak_position of a maximum in the last bin: the bin's centre, censored
+    if v == edge and ci[0] == ci[1] == edge:
+        # every resample's maximum is in the last bin: the position is known to the bin only
+        v, ci = 1.0 - 1.0 / nb, (1.0 - 1.0 / nb, 1.0)
+        note = (
+            f"the maximum lies in the last of {nb} bins in the sample and in every resample: "
+            f"a bound (≥ {v:.3g}), the interval the bin"
+        )
     res.append(
         Claim(
             "alpha_comp_peak_pi_high_p",
@@ -334,7 +343,7 @@ def _alpha_claims(G, B, n):
             ci,
             at_least(0.85),
             _used(G, n),
-            "",
+            note,
             ns,
         )
     )
@@ -495,20 +504,32 @@ def energy_table(G) -> list:
     rows = []
     for e in G:
         r = e["compression"]
+        pks = e.get("packings", [])
+        # float64: how well each packing is balanced, against the round-off floor at its overlaps
+        balance = (
+            f"{max(pk.relative_residual for pk in pks):.1e} / {np.median([pk.balance_floor for pk in pks]):.1e}"
+            if pks
+            else "—"
+        )
         rows.append(
-            f"| {np.mean(e['pressure']):.0e} | {mean(r, lambda x: x['peak_fraction']):.3f} | "
+            f"| {np.mean(e['pressure']):.0e} | {np.mean(e['overlap']):.2e} | {balance} | "
+            f"{mean(r, lambda x: x['peak_fraction']):.3f} | "
             f"{mean(r, lambda x: x['u_perp_peak']):.3g} | {mean(r, lambda x: x['u_perp_off']):.3g} | "
             f"{mean(r, lambda x: x['u_perp']):.3g} | {mean(r, lambda x: x['e_perp_peak'] / x['e_par_peak']):.3g} | "
             f"{mean(r, lambda x: x['e_perp_off'] / x['e_par_off']):.3g} | {mean(r, share):.3f} |"
         )
     return [
-        "| p | compression: weight in π/2 ± π/20 | u⊥ peak | u⊥ other | u⊥ all | E⊥/E∥ peak | E⊥/E∥ other "
+        "| p | mean overlap δ/<d> | force residual (largest) / its float64 floor (median) "
+        "| compression: weight in π/2 ± π/20 | u⊥ peak | u⊥ other | u⊥ all | E⊥/E∥ peak | E⊥/E∥ other "
         "| peak's share of the energy |",
-        "|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|",
         *rows,
         "",
         "u⊥: median |u⊥|/γ in <d>; E∥ = ½ Σ k u∥², E⊥ = ½ Σ (f/r) u⊥² per γ² over each population; the energy "
-        "is E∥ − E⊥ (the paper's eq. 1). Means over realisations.",
+        "is E∥ − E⊥ (the paper's eq. 1), so a population whose E⊥ exceeds its E∥ has a negative share. Means over "
+        "realisations. Force residual: largest net force on a non-rattler over the mean contact force "
+        "(granresp.Packing.relative_residual), against the float64 floor of that ratio at the packing's "
+        "overlaps (granresp.Packing.balance_floor): where the two meet, float64 balances the packing no better.",
     ]
 
 
