@@ -155,6 +155,10 @@ def neighbour_pairs(positions: np.ndarray, cell: np.ndarray, cutoff: float, *, c
         Image shifts (see module docstring).
     """
     n = len(positions)
+    if not np.all(np.isfinite(positions)):
+        # a NaN centre would index outside the compiled cell list
+        bad = int(np.flatnonzero(~np.all(np.isfinite(positions), axis=1))[0])
+        raise ValueError(f"non-finite particle position: particle {bad} is at {np.asarray(positions)[bad].tolist()}")
     heights = cell_heights(cell)
     if not cutoff < 0.5 * heights.min():
         raise ValueError(

@@ -214,7 +214,8 @@ def _relax_rattlers(state, c, rattler, max_passes):
         touch = rattler[c.i] | rattler[c.j]
         if not touch.any():
             return c
-        cc = every.select(rattler[every.i] | rattler[every.j])
+        # pairs whose force underflowed to 0 hold nothing (and would give a rattler K = 0)
+        cc = every.select((rattler[every.i] | rattler[every.j]) & (every.k > 0.0))
         fn = cc.f[:, None] * cc.n  # the force on j; -fn on i
         F = np.zeros((n, 2))
         K = np.zeros((n, 2, 2))
@@ -228,8 +229,11 @@ def _relax_rattlers(state, c, rattler, max_passes):
             # balanced in its cage (forces above the floor from two or more sides): the
             # caller counts its contacts again, and one held by three joins the backbone
             return c
-        Km = K[movers] + 1e-12 * np.trace(K[movers], axis1=1, axis2=2)[:, None, None] * np.eye(2)[None]
-        Fm = F[movers]
+        # K and F scaled by K's trace (dx = K^-1 F does not change): pairs far below the floor
+        # have stiffnesses near the underflow, whose 2x2 determinant would be 0 and the step 0/0
+        tr = np.trace(K[movers], axis1=1, axis2=2)[:, None, None]
+        Km = K[movers] / tr + 1e-12 * np.eye(2)[None]
+        Fm = F[movers] / tr[:, :, 0]
         # 2x2 solves written out (Cramer), not LAPACK: the same bits on every machine
         det = Km[:, 0, 0] * Km[:, 1, 1] - Km[:, 0, 1] * Km[:, 1, 0]
         dx = np.empty((len(movers), 2))
