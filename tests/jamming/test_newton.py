@@ -139,3 +139,27 @@ def test_a_rattler_caged_at_the_contact_floor_from_three_sides_is_relaxed():
     net = (sign * every.f[on])[:, None] * every.n[on]
     left = c.select((c.i == 0) | (c.j == 0))
     assert len(left) == 0 or np.hypot(*net.sum(axis=0)) <= law.contact_floor, (len(left), net)
+
+
+def test_a_floor_laws_rattler_whose_pairs_are_far_below_the_floor_takes_a_finite_step():
+    """Stiffnesses near the underflow made a rattler's 2x2 determinant 0 and its step 0/0: NaN centres
+    (that crashed a worker in the compiled cell list). Two rattlers, one with a contact just above the
+    floor (so the passes run), one held only by a pair at 1e-170 eps."""
+    law = make_law("exponential", beta=2.0, delta_ref=0.01)
+    gap = [1.0 - law.overlap_at_force(f, 0.5, 0.5) for f in (1e3 * law.contact_floor, 1e-170)]
+    x = np.array([[5.0, 5.0], [5.0 + gap[0], 5.0], [12.0, 12.0], [12.0, 12.0 + gap[1]]])
+    state = EnthalpyState(x=x.copy(), scale=1.0, cell0=20.0 * np.eye(2), radii=np.full(4, 0.5), law=law, pressure=0.0)
+    c = find_contacts(state.x, state.radii, state.cell, law)
+    assert len(c) == 1  # the 1e-170 pair is no contact
+    every = find_contacts(state.x, state.radii, state.cell, law, below_floor=True)
+    assert len(every) == 2 and 0.0 < every.k.min() < 1e-160
+    c = newton_mod.free_rattlers(state, c, np.array([True, False, True, False]))
+    assert np.all(np.isfinite(state.x)) and len(c) == 0
+
+
+def test_the_neighbour_search_refuses_a_non_finite_centre():
+    from granresp.core.cell import neighbour_pairs
+
+    x = np.array([[1.0, 1.0], [np.nan, 2.0], [3.0, 3.0]])
+    with pytest.raises(ValueError, match=r"non-finite particle position: particle 1"):
+        neighbour_pairs(x, 10.0 * np.eye(2), 1.0)
