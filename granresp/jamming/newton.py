@@ -203,7 +203,7 @@ def _relax_rattlers(state, c, rattler, max_passes):
     every overlapping pair, those below the floor too: counted with the floor, a rattler
     whose cage holds it near the floor from three sides saw a different set of contacts at
     each pass and jumped between them (measured: beta = 1.5, delta_ref = 2.5e-3, N = 1e3,
-    seed 0 — forces 1e-14 … 7e-14 eps cycling for 200 passes). Raises ``_RattlersStuck``
+    seed 0, the floor then at 1e-14 eps — forces 1e-14 … 7e-14 eps cycling for 200 passes). Raises ``_RattlersStuck``
     (positions restored) if neither holds after ``max_passes``.
     """
     n = len(state.radii)
@@ -239,6 +239,18 @@ def _relax_rattlers(state, c, rattler, max_passes):
         dx = np.empty((len(movers), 2))
         dx[:, 0] = (Km[:, 1, 1] * Fm[:, 0] - Km[:, 0, 1] * Fm[:, 1]) / det
         dx[:, 1] = (Km[:, 0, 0] * Fm[:, 1] - Km[:, 1, 0] * Fm[:, 0]) / det
+        # no step longer than the rattler's largest overlap, which is all it can need to leave the
+        # floor: near a pinch K has no stiffness sideways (its regularisation alone), and a small
+        # sideways force then gave steps of u ~ 0.5 into its neighbours (forces ~1e85 eps;
+        # measured: beta = 2, delta_ref = 5e-3, N = 1e3, seed 7)
+        reach = np.zeros(n)
+        np.maximum.at(reach, np.r_[cc.i, cc.j], np.r_[cc.delta, cc.delta])
+        step = np.hypot(dx[:, 0], dx[:, 1])
+        lost = ~np.isfinite(step)  # a singular 2x2 problem: no move rather than a NaN centre
+        dx[lost], step[lost] = 0.0, 0.0
+        cap = reach[movers]
+        long = step > cap
+        dx[long] *= (cap[long] / step[long])[:, None]
         # two rattlers in contact each step as if the other were held: halve both steps so the
         # pair does not overshoot back and forth
         both = rattler[cc.i] & rattler[cc.j]

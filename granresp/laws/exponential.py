@@ -32,12 +32,12 @@ the reference): an overlap beyond ``x_ref - x = 354`` (:data:`X_OVERFLOW`) is re
 with an error naming the limit ``u_max``, never returned as inf. Below the reference the force
 underflows smoothly, and there is no sharp contact: the contact criterion
 (:attr:`Exponential.contact_floor`) counts a pair as a contact only if its force exceeds
-``1e-14 eps`` (:data:`CONTACT_FLOOR`), 1e-4 of the force balance a jam demands
+``1e-12 eps`` (:data:`CONTACT_FLOOR`), 1/100 of the force balance a jam demands
 (1e-10 of the mean contact force, typical forces being ``~eps`` at a pressure of order
 ``eps / <d>``). A weaker pair cannot be told from no contact by that force balance — a
 contact ``1e-300`` weaker than its neighbours is invisible to it, and so is one
-``1e-15`` weaker — and its stiffness is as small (``k/f = (beta - 1) x / delta`` grows only
-as a power of the overlap), so it changes the dynamical matrix by ~1e-14 relative. Without
+``1e-13`` weaker — and its stiffness is as small (``k/f = (beta - 1) x / delta`` grows only
+as a power of the overlap), so it changes the dynamical matrix by ~1e-12 relative. Without
 the criterion a particle would be held by pairs
 carrying ``1e-46 eps``: a "rattler" whose cage overlaps it everywhere, which no move can
 free (measured: jams at beta = 2 and 3 stalled so, with the float64 round-off
@@ -75,9 +75,12 @@ X_START = 100.0
 #: rung at x_ref = 100 never formed a backbone in 200 000 L-BFGS steps, 4 of 4 seeds at N = 1e3)
 U_START = 0.02
 X_RATIO = 2.0
-#: a pair whose force is not above this times ``eps`` is no contact: 1e-4 of the force balance
-#: a jam demands (``granresp.jamming.protocol.BALANCE_TOL`` = 1e-10 of the mean contact force)
-CONTACT_FLOOR = 1e-14
+#: a pair whose force is not above this times ``eps`` is no contact: 1/100 of the force balance
+#: a jam demands (``granresp.jamming.protocol.BALANCE_TOL`` = 1e-10 of the mean contact force).
+#: Not lower: at 1e-14, backbones kept contacts of 1.2e-14 eps whose stiffnesses made the
+#: dynamical matrix numerically singular (smallest pivot / diagonal 5.3e-14; measured: beta = 2,
+#: delta_ref = 1e-2, N = 1e3, seed 6 of 10 — none of 10 at 1e-12)
+CONTACT_FLOOR = 1e-12
 
 
 @register_jitable

@@ -31,6 +31,7 @@ from ..core.packing import Packing
 from ..fit.point import fit_moduli
 from ..jamming.protocol import decompress, jam_series, ladder
 from ..laws import PARAMETER_NAMES
+from ..laws.kernels import SOURCE_HASH as LAWS_SOURCE_HASH
 from ..linalg.conditioning import ShearUnstableWarning
 from ..linalg.system import linear_system
 from ..plot.figures import fit_comparison_figure, save_figure, save_fit_vtu
@@ -53,9 +54,16 @@ def stage_fingerprint(kind: str) -> str:
     """Fingerprint of the code a stage kind runs (:mod:`granresp.workflow.fingerprint`).
 
     Its evaluator and everything that names, plus the rebuilding of the packing
-    from its stored state, which every stage reads.
+    from its stored state, which every stage reads, plus the sources of the contact laws
+    (:data:`granresp.laws.kernels.SOURCE_HASH`): editing any law recomputes every stage.
     """
-    parts = (function_fingerprint(STAGES[kind].evaluate, _NOT_CODE), function_fingerprint(packing_from_state))
+    # the laws reach the stages as objects (method calls the name graph does not follow): the
+    # sources of every law, their numerics and kernels, in every key
+    parts = (
+        function_fingerprint(STAGES[kind].evaluate, _NOT_CODE),
+        function_fingerprint(packing_from_state),
+        LAWS_SOURCE_HASH,
+    )
     return hashlib.sha256(" ".join(parts).encode()).hexdigest()[:24]
 
 

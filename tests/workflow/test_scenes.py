@@ -377,6 +377,25 @@ def test_a_stage_revision_invalidates_that_stage_and_its_dependents_only(tmp_pat
     assert changed == {"response", "rings", "coarse", "plot"}
 
 
+def test_a_changed_contact_law_source_changes_every_stage_key(tmp_path, monkeypatch):
+    """A law reaches the stages as an object, which the fingerprint's name graph does not follow: a law
+    edited (its formula, a constant such as the exponential law's contact floor) would have been
+    served from a stale cache. The laws' source hash is in every stage's fingerprint."""
+    import granresp.workflow.stages as S
+
+    sc = _scene(tmp_path, tmp_path / "laws")
+    before = {n: s.key for n, s in plan(sc).stages.items()}
+    monkeypatch.setattr(S, "LAWS_SOURCE_HASH", "0" * 64)
+    S.stage_fingerprint.cache_clear()  # memoised per process
+    try:
+        after = {n: s.key for n, s in plan(sc).stages.items()}
+    finally:
+        monkeypatch.undo()
+        S.stage_fingerprint.cache_clear()
+    assert before.keys() == after.keys() and all(before[n] != after[n] for n in before)
+    assert {n: s.key for n, s in plan(sc).stages.items()} == before
+
+
 # ------------------------------------------------------------------ observables.moduli.prestress_off
 PRESTRESS_OFF = """
 [scene]
