@@ -40,6 +40,7 @@ from ..core.cell import neighbour_pairs, pair_vectors
 from ..core.errors import JammingError
 from ..core.packing import Packing
 from ..laws import DEFAULT, Law, make_law
+from ..laws.base import OutOfRangeError
 from .fire import fire
 from .lbfgs import lbfgs
 from .newton import NEWTON_GROWTH, escape_saddle, negative_modes, newton
@@ -223,7 +224,15 @@ def relax(state, law, *, ftol, max_steps, progress, label, minimizer):
     return MINIMIZERS[minimizer](state, law, ftol=ftol * ftyp, ptol=ftol, max_steps=max_steps, skin=skin, progress=cb)
 
 
-def _polish(state, law, target, *, max_steps, progress, label, protocol, minimizer):
+def _polish(state, law, target, **kw):
+    """:func:`_polish_in_range`; a jam that strays beyond the law's representable overlaps fails as a jam."""
+    try:
+        return _polish_in_range(state, law, target, **kw)
+    except OutOfRangeError as exc:
+        raise JammingError(f"could not jam at p = {target:g}: the minimisation reached {exc}") from None
+
+
+def _polish_in_range(state, law, target, *, max_steps, progress, label, protocol, minimizer):
     t0 = time.perf_counter()
     # The first-order stage hands over to Newton; if Newton is not yet in the basin of a
     # minimum, it goes on to a 100x tighter residual and Newton tries again.
@@ -318,7 +327,16 @@ def _polish(state, law, target, *, max_steps, progress, label, protocol, minimiz
     # leave a caged rattler forces within the balance tolerance, as invisible as any residual force
     allowed = 0.0 if law.contact_floor is None else tol * float(np.mean(packing.backbone.f))
     if rattler_force.size and rattler_force.max() > allowed:
-        raise JammingError("a rattler still carries force after polishing", residual=float(rattler_force.max()))
+        c = packing.contacts
+        on = packing.rattlers[c.i] | packing.rattlers[c.j]
+        k = int(np.argmax(np.where(on, c.f, -np.inf)))
+        who = int(c.i[k]) if packing.rattlers[c.i[k]] else int(c.j[k])
+        held = int(np.sum((c.i == who) | (c.j == who)))
+        raise JammingError(
+            f"a rattler still carries force after polishing: particle {who}, {held} contact(s), force "
+            f"{c.f[k]:.3g} (allowed {allowed:.3g}: {'none' if law.contact_floor is None else 'the balance tolerance'})",
+            residual=float(rattler_force.max()),
+        )
     meta = dict(protocol)
     meta.update(
         target_pressure=target,

@@ -28,7 +28,11 @@ import numpy as np
 
 from .kernels import compile_law
 
-__all__ = ["Parameter", "Law"]
+__all__ = ["Parameter", "Law", "OutOfRangeError"]
+
+
+class OutOfRangeError(ValueError):
+    """An overlap beyond what a law can represent in float64 (the message names the limit)."""
 
 
 @dataclass(frozen=True)
@@ -170,7 +174,7 @@ class Law:
         """Refuse overlaps whose terms float64 cannot represent (a law with a limited range overrides it)."""
         if not (np.all(np.isfinite(f)) and np.all(np.isfinite(e)) and np.all(np.isfinite(k))):
             bad = int(np.flatnonzero(~(np.isfinite(f) & np.isfinite(e) & np.isfinite(k)))[0])
-            raise ValueError(
+            raise OutOfRangeError(
                 f"contact law {self.name!r}: force, energy or stiffness not finite at overlap {delta[bad]!r}"
             )
 

@@ -59,7 +59,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba.extending import register_jitable
 
-from .base import Law, Parameter
+from .base import Law, OutOfRangeError, Parameter
 from .incgamma import scaled_upper_gamma
 
 __all__ = ["Exponential"]
@@ -140,7 +140,7 @@ class Exponential(Law):
         if np.all(ok):
             return
         bad = int(np.flatnonzero(~ok)[0])
-        raise ValueError(
+        raise OutOfRangeError(
             f"contact law 'exponential' (beta = {self.beta:g}, delta_ref = {self.delta_ref:g}): the overlap "
             f"{delta[bad]:.6g} is beyond the representable range — forces exp(x_ref - x) (and their squares) "
             "overflow float64 above "

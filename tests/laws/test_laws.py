@@ -11,8 +11,10 @@ import numpy as np
 import pytest
 from scipy import integrate
 
+import granresp
 from granresp import Packing
 from granresp.laws import LAWS, PARAMETER_NAMES, Law, law_names, make_law
+from granresp.laws.base import OutOfRangeError
 from granresp.laws.exponential import X_OVERFLOW
 
 # each law at its defaults and at a second parameter set
@@ -106,8 +108,25 @@ def test_exponential_refuses_overlaps_it_cannot_represent():
     law = make_law("exponential", beta=2.0, delta_ref=1e-3)
     assert law.u_max == pytest.approx((law.x_ref - X_OVERFLOW) ** -1.0)
     law.force(0.99 * law.u_max, 0.5, 0.5)  # inside: a number
-    with pytest.raises(ValueError, match="u_max"):
+    with pytest.raises(OutOfRangeError, match="u_max"):  # a ValueError
         law.force(1.01 * law.u_max, 0.5, 0.5)
+
+
+def test_a_jam_that_strays_beyond_the_laws_range_fails_as_a_jam(monkeypatch):
+    """Not a bare ValueError out of a jam (an ensemble run would stop on it instead of recording it)."""
+    import sys
+
+    from granresp.core.errors import JammingError
+
+    P = sys.modules["granresp.jamming.protocol"]
+    law = make_law("exponential", beta=2.0, delta_ref=1e-2)
+
+    def strays(*a, **k):
+        law.force(1.01 * law.u_max, 0.5, 0.5)
+
+    monkeypatch.setattr(P, "_polish_in_range", strays)
+    with pytest.raises(JammingError, match="could not jam at p = 0.1: the minimisation reached .* u_max"):
+        granresp.jam(64, 0.1, law="exponential", beta=2.0, delta_ref=1e-2, seed=0)
 
 
 def test_exponential_ladder_ends_at_the_law_and_stays_representable():
