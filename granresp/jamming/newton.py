@@ -225,7 +225,10 @@ def _relax_rattlers(state, c, rattler, max_passes):
             for b_ in range(2):
                 K[:, a_, b_] = np.bincount(cc.i, kk[:, a_, b_], n) + np.bincount(cc.j, kk[:, a_, b_], n)
         movers = np.flatnonzero(rattler & (np.bincount(np.r_[cc.i, cc.j], minlength=n) > 0))
-        balanced = np.sqrt((F[movers] ** 2).sum(axis=1)).max() <= law.contact_floor
+        if np.sqrt((F[movers] ** 2).sum(axis=1)).max() <= law.contact_floor:
+            # balanced in its cage (forces above the floor from two or more sides): the
+            # caller counts its contacts again, and one held by three joins the backbone
+            return c
         # K and F scaled by K's trace (dx = K^-1 F does not change): pairs far below the floor
         # have stiffnesses near the underflow, whose 2x2 determinant would be 0 and the step 0/0
         tr = np.trace(K[movers], axis1=1, axis2=2)[:, None, None]
@@ -233,21 +236,21 @@ def _relax_rattlers(state, c, rattler, max_passes):
         Fm = F[movers] / tr[:, :, 0]
         # 2x2 solves written out (Cramer), not LAPACK: the same bits on every machine
         det = Km[:, 0, 0] * Km[:, 1, 1] - Km[:, 0, 1] * Km[:, 1, 0]
-        if balanced:
-            # balanced in its cage (forces above the floor from two or more sides): one pinched
-            # between opposite neighbours is slid out of the (unstable) pinch first; otherwise the
-            # caller counts its contacts again, and one held by three joins the backbone
-            if not _unpinch(state, cc, movers, Km, det):
-                return c
-            every = find_contacts(state.x, state.radii, state.cell, law, below_floor=True)
-            c = every.select(every.f > law.contact_floor)
-            continue
         dx = np.empty((len(movers), 2))
         dx[:, 0] = (Km[:, 1, 1] * Fm[:, 0] - Km[:, 0, 1] * Fm[:, 1]) / det
         dx[:, 1] = (Km[:, 0, 0] * Fm[:, 1] - Km[:, 1, 0] * Fm[:, 0]) / det
+        # no step longer than the rattler's largest overlap, which is all it can need to leave the
+        # floor: near a pinch K has no stiffness sideways (its regularisation alone), and a small
+        # sideways force then gave steps of u ~ 0.5 into its neighbours (forces ~1e85 eps;
+        # measured: beta = 2, delta_ref = 5e-3, N = 1e3, seed 7)
+        reach = np.zeros(n)
+        np.maximum.at(reach, np.r_[cc.i, cc.j], np.r_[cc.delta, cc.delta])
         step = np.hypot(dx[:, 0], dx[:, 1])
         lost = ~np.isfinite(step)  # a singular 2x2 problem: no move rather than a NaN centre
-        dx[lost] = 0.0
+        dx[lost], step[lost] = 0.0, 0.0
+        cap = reach[movers]
+        long = step > cap
+        dx[long] *= (cap[long] / step[long])[:, None]
         # two rattlers in contact each step as if the other were held: halve both steps so the
         # pair does not overshoot back and forth
         both = rattler[cc.i] & rattler[cc.j]
@@ -255,25 +258,9 @@ def _relax_rattlers(state, c, rattler, max_passes):
         shared[cc.i[both]] = True
         shared[cc.j[both]] = True
         dx[shared[movers]] *= 0.5
-        # backtracking on each rattler's own energy in its cage: near a pinch K has no stiffness
-        # sideways (its regularisation alone), and a small sideways force gave steps deep into
-        # the neighbours (forces up to 1e85 eps; measured: beta = 2, delta_ref = 5e-3 and beta = 3,
-        # delta_ref = 0.07, N = 1e3); a step is halved until that energy does not rise
-        x0 = state.x
-        e0 = _rattler_energy(state, movers)
-        t = np.ones(len(movers))
-        for _ in range(60):
-            x = x0.copy()
-            x[movers] += t[:, None] * dx
-            state.x = x
-            rise = ~(_rattler_energy(state, movers) <= e0)  # also a non-finite energy
-            if not rise.any():
-                break
-            t[rise] *= 0.5
-        else:
-            x = x0.copy()
-            x[movers] += np.where(rise, 0.0, t)[:, None] * dx
-            state.x = x
+        x = state.x.copy()
+        x[movers] += dx
+        state.x = x
         if pass_ % 10 == 9:
             _unpinch(state, cc, movers, Km, det)
         every = find_contacts(state.x, state.radii, state.cell, law, below_floor=True)
@@ -298,9 +285,8 @@ def _rattler_energy(state, who) -> np.ndarray:
     return out[who]
 
 
-def _unpinch(state, cc, movers, Km, det) -> bool:
-    """Slide rattlers pinched between opposite neighbours sideways, where that lowers their energy;
-    returns whether any moved.
+def _unpinch(state, cc, movers, Km, det):
+    """Slide rattlers pinched between opposite neighbours sideways, where that lowers their energy.
 
     Balanced between two opposite contacts, a rattler of a law without a sharp contact stays (its
     2x2 ``K`` has no stiffness sideways, and the prestress that makes the pinch unstable is not in
@@ -313,7 +299,7 @@ def _unpinch(state, cc, movers, Km, det) -> bool:
     lam_lo = 0.5 * tr - np.sqrt(np.maximum(0.25 * tr * tr - det, 0.0))
     pinched = lam_lo < 1e-3 * tr
     if not pinched.any():
-        return False
+        return
     who = movers[pinched]
     n = len(state.radii)
     need = cc.delta - law.overlap_at_force(law.contact_floor, state.radii[cc.i], state.radii[cc.j])
@@ -332,7 +318,7 @@ def _unpinch(state, cc, movers, Km, det) -> bool:
     for _ in range(8):
         for sign in (1.0, -1.0):
             if not todo.any():
-                return True
+                return
             x0 = state.x
             trial = x0.copy()
             trial[who[todo]] += (sign * y[todo])[:, None] * v[todo]
@@ -344,7 +330,6 @@ def _unpinch(state, cc, movers, Km, det) -> bool:
             state.x = trial
             todo &= ~ok
         y = 0.5 * y
-    return not todo.all()
 
 
 def _unpin(c, rattler, n):
