@@ -86,8 +86,11 @@ def test_smoke_report_has_every_claim_with_finite_numbers(smoke):
         assert c["verdict"] in VERDICTS and isinstance(c["box_limited"], bool), c
         # the full tier measures lengths at one size: nothing clears them of the box
         assert c["box_limited"] == (c["key"] in ("lstar_exp", "ring_plateau_exp", "ring_collapse_exp")), c
-        # length exponents name what their interval excludes of the paper's and Lerner et al.'s anchors
-        assert (row[7] != "—") == (c["key"] in ("lstar_exp", "ring_plateau_exp", "ring_collapse_exp")), row
+        # length exponents name what their interval excludes of the paper's and Lerner et al.'s anchors, the
+        # outlook's rows the power laws' 1/2: the rows with named alternatives, and only those
+        named = ("lstar_exp", "ring_plateau_exp", "ring_collapse_exp", "outlook_dz_beta2")
+        assert (row[7] != "—") == (c["key"] in named), row
+        assert bool(c["alternatives"]) == (c["key"] in named), c
         assert re.search(r"N = \d+", row[5]), row  # N, pressures, realisations stated
         assert math.isfinite(c["value"])
         if c["key"] != "fig3a_residual":  # the only row without a bootstrap
