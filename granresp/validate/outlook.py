@@ -18,16 +18,17 @@ over the realisations at one ``delta_ref``), with its 95% interval from the
 bootstrap over realisations (:func:`granresp.validate.statistics.bootstrap`),
 judged against the paper's β/2 within the relative tolerance the report grants
 the same argument's power-law prediction Δz ~ δ^(1/2) (:data:`DZ_OVERLAP_RELATIVE_TOL`:
-the row ``dz_overlap_exp``, whose own Hertz measurement lies 14% above 1/2 at N = 1e3),
+the row ``dz_overlap_exp``, whose own Hertz measurement lies 11–14% above 1/2 at N = 500 … 1e3;
+the band was set after the first measurement below had shown the excess),
 with the power laws' 1/2 as the alternative its interval must exclude. The note of
 each row says whether the interval also contains β/2 itself: an exact anchor would
 not allow for the corrections to scaling that the power-law row shows.
 
 The ladders were fixed before the claim was computed, from a first measurement
-(validation/exponential_dz_study.py, RESULTS.md "issue 30"): each keeps ``Δz N ≥ 50`` at
+(validation/exponential_dz_study.py, RESULTS.md "issue 30"): each keeps ``Δz N ≳ 45`` at
 N = 1e3, so the finite-size floor ``Δz N ~ O(1)`` does not set the exponent, and
-``Δz ≲ 0.4``, so the fit is not far from jamming; the lowest overlap of each is well
-above the law's representable minimum (the ``x_ref`` ladder, :meth:`Exponential.ladder`).
+``Δz ≲ 0.4``, so the fit is not far from jamming; every jam reaches its reference through
+the law's ``x_ref`` ladder (:meth:`Exponential.ladder`), far inside its representable range.
 
 Units: pressures and moduli in ``eps / <d>``, the exponential law's unit (a force
 ``eps`` per mean diameter); ``u`` and Δz are dimensionless.
@@ -39,10 +40,8 @@ import numpy as np
 
 from .statistics import DZ_OVERLAP_RELATIVE_TOL, Claim, Criterion, bootstrap, loglog_slope, refused
 
-__all__ = ["LAW", "LADDERS", "PRESSURE", "outlook_data", "outlook_claims", "outlook_lines"]
+__all__ = ["LADDERS", "PRESSURE", "outlook_data", "outlook_claims", "outlook_lines"]
 
-#: the law of the study (the registry's name; parameters ``beta``, ``delta_ref``)
-LAW = "exponential"
 #: the pressure of every jam (eps / <d>): forces of order eps, contacts near delta_ref
 PRESSURE = 0.1
 #: per beta, the reference overlaps delta_ref (relative, delta/(R_i + R_j)) of the ladder, largest first
