@@ -198,14 +198,14 @@ def test_kernels_of_laws_compiled_in_different_processes_load_together_from_the_
     import sys
 
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
-    names = law_names()
+    names = ["hertz", "overlap"]  # the pair that collided (each compile in a fresh process costs ~5 s)
     run = lambda *laws: subprocess.run(  # noqa: E731
         [sys.executable, "-c", _LOAD, *laws], env=env, capture_output=True, text=True, timeout=600
     )
     for name in names:  # each law compiled first, alone, in a fresh process
         r = run(name)
         assert r.returncode == 0, r.stderr[-2000:]
-    for order in (names, names[::-1]):  # then all of them from the cache, in either order
+    for order in (names, names[::-1]):  # then both from the cache, in either order
         r = run(*order)
         assert r.returncode == 0, r.stderr[-2000:]
         envs = json.loads(r.stdout)
