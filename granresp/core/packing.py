@@ -149,7 +149,7 @@ class Packing:
                 f"packing{where} has no contact law: pass law=, one of {', '.join(sorted(LAWS))} "
                 "(no default: a guessed law gives a plausible but wrong pressure)"
             )
-        given = {**dict(self.law_params or {})}
+        given = dict(self.law_params or {})
         for key in ("alpha", "epsilon"):
             if getattr(self, key) is not None:
                 if key in given and not _same(given[key], getattr(self, key)):

@@ -513,11 +513,11 @@ def _descend(state, lawobj, p, protocol, *, max_steps, minimizer, progress):
     bar = tqdm(total=len(rungs), desc=f"jam N={len(state.radii)}", unit="rung", leave=False) if progress else None
     try:
         for law_k, k, keep in rungs:
-            if law_k != state.law:
-                state.law = law_k
-                state.pressure = float(p[k]) * law_k.pressure_unit(float(state.radii.mean()))
-                _dilate_to_pressure(state)
+            changed = law_k != state.law
+            state.law = law_k
             state.pressure = float(p[k]) * law_k.pressure_unit(float(state.radii.mean()))
+            if changed:
+                _dilate_to_pressure(state)
             snap(state)
             # the rung works on the particles in space-filling order (cache locality of the
             # pair loops); the packing and the state between rungs keep the seed's order
