@@ -23,8 +23,18 @@ Caching. Each kernel is a closure over the law's functions, compiled with
 its closure variables; a ``register_jitable`` function pickles by name, so the
 key also holds the hash of the source of every module in this folder
 (:data:`SOURCE_HASH`): editing a law's formulas (or this file) recompiles, and
-nothing stale is ever loaded. Every kernel is serial, in a fixed order, without
-``fastmath`` (:mod:`granresp.core.compiled`): the same bits on every machine.
+nothing stale is ever loaded. A kernel shared by every law (the minimiser,
+:func:`_pair_forces`) calls a law's ``pair_terms`` and ``constants`` as first-class
+functions (numba's ``types.FunctionType``, by :data:`PAIR_TERMS_SIGNATURE` and
+:data:`CONSTANTS_SIGNATURE`): compiled once for all laws, and cached — a closure
+over a dispatcher, or a dispatcher passed as an ordinary argument, would be compiled
+again in every process (a dispatcher pickles, and is typed, with a per-process id).
+
+Determinism. Every kernel runs in a fixed order without ``fastmath``
+(:mod:`granresp.core.compiled`). The pair terms (:func:`compile_law`'s
+``pair_terms``) run over fixed blocks of :data:`BLOCK` pairs, on numba's threads when
+asked (``threaded``), each block's sums in pair order, then the blocks' in block
+order: the same bits on every machine and at every thread count.
 """
 
 from __future__ import annotations
@@ -34,11 +44,25 @@ from pathlib import Path
 
 import numba
 import numpy as np
+from numba import prange, types
+from numba.extending import register_jitable
+from numba.np.ufunc.parallel import _launch_threads
 
-__all__ = ["SOURCE_HASH", "CompiledLaw", "compile_law"]
+__all__ = ["SOURCE_HASH", "BLOCK", "PAIR_TERMS_SIGNATURE", "CONSTANTS_SIGNATURE", "CompiledLaw", "compile_law"]
 
 #: hash of the sources of this folder (the laws, their numerics, these kernels): part of every cache key
 SOURCE_HASH = hashlib.sha256(b"".join(p.read_bytes() for p in sorted(Path(__file__).parent.glob("*.py")))).hexdigest()
+
+#: pairs (or particles, degrees of freedom) per block of a blocked loop and its sums
+BLOCK = 1024
+
+_F8, _A1, _A2 = types.float64, types.float64[::1], types.float64[:, ::1]
+_I1, _I2 = types.int64[::1], types.int64[:, ::1]
+#: ``pair_terms(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, part, threaded)``: the
+#: signature other kernels call it by, as a first-class function (the same for every law)
+PAIR_TERMS_SIGNATURE = types.UniTuple(_F8, 4)(_A2, _A2, _I1, _I1, _I2, _A1, _A1, _A1, _A1, _A1, _A1, _A2, types.boolean)
+#: ``constants(ri, rj, params) -> c``
+CONSTANTS_SIGNATURE = _A1(_A1, _A1, _A1)
 
 _jit = numba.njit(cache=True, nogil=True)
 # numpy's error model: division by zero gives inf instead of raising, which keeps loops free of checks
@@ -48,9 +72,10 @@ _jit_numpy_errors = numba.njit(cache=True, nogil=True, error_model="numpy")
 class CompiledLaw:
     """The kernels of one law (attributes are compiled functions; see :func:`compile_law`)."""
 
-    def __init__(self, constants, evaluate, pair_forces):
+    def __init__(self, constants, evaluate, pair_terms, pair_forces):
         self.constants = constants
         self.evaluate = evaluate
+        self.pair_terms = pair_terms
         self.pair_forces = pair_forces
 
 
@@ -67,18 +92,67 @@ def _renamed(fn, tag: str):
     return fn
 
 
+def _pair_forces_py(pair_terms, x, cell, pi, pj, shift, ri, rj, c, params):
+    """Net forces (N, 2), energy and ``W`` (2, 2) of the candidate pairs, by the law's ``pair_terms``;
+    each particle's forces summed in pair order (as the minimiser's gather: the same bits)."""
+    n = x.shape[0]
+    m = pi.shape[0]
+    fx = np.empty(m)
+    fy = np.empty(m)
+    part = np.empty(((m + 1023) // 1024, 4))
+    energy, w00, w01, w11 = pair_terms(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, part, False)
+    force = np.zeros((n, 2))
+    for k in range(m):
+        i = pi[k]
+        j = pj[k]
+        force[j, 0] += fx[k]
+        force[j, 1] += fy[k]
+        force[i, 0] -= fx[k]
+        force[i, 1] -= fy[k]
+    W = np.empty((2, 2))
+    W[0, 0] = w00
+    W[0, 1] = w01
+    W[1, 0] = w01
+    W[1, 1] = w11
+    return force, energy, W
+
+
+_PAIR_FORCES_SIGNATURE = types.Tuple((_A2, _F8, _A2))(
+    types.FunctionType(PAIR_TERMS_SIGNATURE), _A2, _A2, _I1, _I1, _I2, _A1, _A1, _A1, _A1
+)
+_PAIR_FORCES = []
+
+
+def _pair_forces(*args):
+    """:func:`_pair_forces_py`, compiled (or loaded from the cache) on first use."""
+    if not _PAIR_FORCES:
+        _launch_threads()  # before the cache loads code naming its symbols (as the minimiser's)
+        _PAIR_FORCES.append(numba.njit(_PAIR_FORCES_SIGNATURE, cache=True, nogil=True)(_pair_forces_py))
+    return _PAIR_FORCES[0](*args)
+
+
 def compile_law(pair, pair_constant, name: str) -> CompiledLaw:
     """Kernels of the law whose scalar formulas are ``pair`` and ``pair_constant`` (module docstring).
+
+    Parameters
+    ----------
+    pair, pair_constant : register_jitable functions
+        The law's scalar definition.
+    name : str
+        The law's, in every kernel's name (:func:`_renamed`).
 
     Returns
     -------
     CompiledLaw
         ``constants(ri, rj, params) -> c (m,)``; ``evaluate(delta, c, params, f, e, k)`` fills
-        the three (m,) arrays (zero where ``delta <= 0``); ``pair_forces(x, cell, pi, pj, shift,
-        ri, rj, c, params) -> (force (N, 2), energy, W (2, 2))`` over the overlapping candidate
-        pairs (``W = sum f r n n``; the force on ``j`` is ``+f n``, branch vectors
-        ``(x_j - cell S) - x_i`` as :func:`granresp.core.cell.pair_vectors`). ``name``: the
-        law's, in every kernel's name (:func:`_renamed`).
+        the three (m,) arrays (zero where ``delta <= 0``); ``pair_terms(x, cell, pi, pj, shift, ri,
+        rj, c, params, fx, fy, part, threaded) -> (energy, W00, W01, W11)`` fills the force on
+        ``j`` of every candidate pair (``+f n``, branch vectors ``(x_j - cell S) - x_i`` as
+        :func:`granresp.core.cell.pair_vectors`; zero where they do not overlap) and sums energy
+        and ``W = sum f r n n`` by blocks (``part`` (>= blocks, 4) scratch; ``threaded``: over
+        numba's threads; the same bits either way); ``pair_forces(x, cell, pi,
+        pj, shift, ri, rj, c, params) -> (force (N, 2), energy, W (2, 2))``, the net forces summed
+        in pair order.
     """
     version = SOURCE_HASH
 
@@ -102,13 +176,18 @@ def compile_law(pair, pair_constant, name: str) -> CompiledLaw:
         for m in range(delta.shape[0]):
             f[m], e[m], k[m] = pair(max(delta[m], 0.0), c[m], params)
 
-    @jit_numpy_errors
-    def _terms(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, en):
-        # per pair: the force on j and the energy; no scatter, so LLVM may vectorise it
-        # (sqrt and / are correctly rounded in every vector width: the bits do not change)
-        version  # noqa: B018
+    @register_jitable
+    def block(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, blk, part):
+        lo = blk * 1024
+        hi = min(lo + 1024, pi.shape[0])
+        # slices indexed from 0: numba's wraparound test drops out of the loop (measured 2x)
+        pi, pj, shift, ri, rj, c = pi[lo:hi], pj[lo:hi], shift[lo:hi], ri[lo:hi], rj[lo:hi], c[lo:hi]
+        fx, fy = fx[lo:hi], fy[lo:hi]
+        dx = np.empty(hi - lo)
+        dy = np.empty(hi - lo)
+        en = np.empty(hi - lo)
         c00, c01, c10, c11 = cell[0, 0], cell[0, 1], cell[1, 0], cell[1, 1]
-        for k in range(pi.shape[0]):
+        for k in range(hi - lo):  # no branch (pair(0) is zero by contract), no sum: LLVM vectorises it
             i = pi[k]
             j = pj[k]
             s0 = shift[k, 0]
@@ -116,50 +195,54 @@ def compile_law(pair, pair_constant, name: str) -> CompiledLaw:
             d0 = (x[j, 0] - (s0 * c00 + s1 * c01)) - x[i, 0]
             d1 = (x[j, 1] - (s0 * c10 + s1 * c11)) - x[i, 1]
             r = np.sqrt(d0 * d0 + d1 * d1)
-            # no branch (pair(0) is zero by contract): LLVM vectorises the loop
             f, e, _ = pair(max(ri[k] + rj[k] - r, 0.0), c[k], params)
             g = f / r
             fx[k] = g * d0
             fy[k] = g * d1
+            dx[k] = d0
+            dy[k] = d1
             en[k] = e
-
-    @jit
-    def pair_forces(x, cell, pi, pj, shift, ri, rj, c, params):
-        version  # noqa: B018
-        n = x.shape[0]
-        m = pi.shape[0]
-        fx = np.empty(m)
-        fy = np.empty(m)
-        en = np.empty(m)
-        _terms(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, en)
-        force = np.zeros((n, 2))
-        energy = 0.0
+        es = 0.0
         w00 = 0.0
         w01 = 0.0
         w11 = 0.0
-        c00, c01, c10, c11 = cell[0, 0], cell[0, 1], cell[1, 0], cell[1, 1]
-        for k in range(m):
-            i = pi[k]
-            j = pj[k]
-            f0 = fx[k]
-            f1 = fy[k]
-            force[j, 0] += f0
-            force[j, 1] += f1
-            force[i, 0] -= f0
-            force[i, 1] -= f1
-            energy += en[k]
-            s0 = shift[k, 0]
-            s1 = shift[k, 1]
-            d0 = (x[j, 0] - (s0 * c00 + s1 * c01)) - x[i, 0]
-            d1 = (x[j, 1] - (s0 * c10 + s1 * c11)) - x[i, 1]
-            w00 += f0 * d0
-            w01 += 0.5 * (f0 * d1 + f1 * d0)
-            w11 += f1 * d1
-        W = np.empty((2, 2))
-        W[0, 0] = w00
-        W[0, 1] = w01
-        W[1, 0] = w01
-        W[1, 1] = w11
-        return force, energy, W
+        for k in range(hi - lo):  # the block's sums, in pair order (scratch rows in L1)
+            es += en[k]
+            w00 += fx[k] * dx[k]
+            w01 += 0.5 * (fx[k] * dy[k] + fy[k] * dx[k])
+            w11 += fy[k] * dy[k]
+        part[blk, 0] = es
+        part[blk, 1] = w00
+        part[blk, 2] = w01
+        part[blk, 3] = w11
 
-    return CompiledLaw(constants, evaluate, pair_forces)
+    def pair_terms(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, part, threaded):
+        version  # noqa: B018
+        nb = (pi.shape[0] + 1023) // 1024  # BLOCK
+        if threaded:
+            for blk in prange(nb):
+                block(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, blk, part)
+        else:
+            for blk in range(nb):
+                block(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, blk, part)
+        es = 0.0
+        w00 = 0.0
+        w01 = 0.0
+        w11 = 0.0
+        for blk in range(nb):
+            es += part[blk, 0]
+            w00 += part[blk, 1]
+            w01 += part[blk, 2]
+            w11 += part[blk, 3]
+        return es, w00, w01, w11
+
+    _launch_threads()
+    pair_terms = numba.njit(PAIR_TERMS_SIGNATURE, cache=True, nogil=True, parallel=True, error_model="numpy")(
+        _renamed(pair_terms, name)
+    )
+    constants.compile(CONSTANTS_SIGNATURE)  # the signature the minimiser calls it by
+
+    def pair_forces(x, cell, pi, pj, shift, ri, rj, c, params):
+        return _pair_forces(pair_terms, x, cell, pi, pj, shift, ri, rj, c, np.array(params, dtype=float))
+
+    return CompiledLaw(constants, evaluate, pair_terms, pair_forces)
