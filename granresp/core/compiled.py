@@ -30,11 +30,9 @@ __all__ = [
     "cell_list_pairs",
     "fractional2",
     "dot",
-    "axpy",
     "max_row_norm2",
     "max_abs",
     "max_displacement2",
-    "lbfgs_direction",
 ]
 
 _jit = numba.njit(cache=True, nogil=True)
@@ -264,38 +262,3 @@ def max_displacement2(x, x_ref, F00, F01, F10, F11):
         if v > m:
             m = v
     return m
-
-
-@_jit
-def axpy(alpha, x, y):
-    """``y += alpha * x`` in place (flat arrays)."""
-    for k in range(x.shape[0]):
-        y[k] += alpha * x[k]
-
-
-@_jit
-def lbfgs_direction(g, S, Y, rho, head, count, gamma, diag):
-    """L-BFGS two-loop recursion: ``-H g`` from ``count`` stored pairs (ring buffer ending at ``head``).
-
-    ``S``, ``Y`` (m, n) hold steps and gradient changes, ``rho = 1 / (y . s)``;
-    the initial inverse Hessian is ``gamma * diag`` (``diag`` (n,), ones for
-    none). Nocedal & Wright, Alg. 7.4.
-    """
-    m = S.shape[0]
-    n = g.shape[0]
-    q = g.copy()
-    alpha = np.empty(m)
-    for t in range(count):
-        k = (head - t) % m
-        a = rho[k] * dot(S[k], q)
-        alpha[k] = a
-        axpy(-a, Y[k], q)
-    for u in range(n):
-        q[u] *= gamma * diag[u]
-    for t in range(count - 1, -1, -1):
-        k = (head - t) % m
-        beta = rho[k] * dot(Y[k], q)
-        axpy(alpha[k] - beta, S[k], q)
-    for u in range(n):
-        q[u] = -q[u]
-    return q

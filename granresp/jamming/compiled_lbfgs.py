@@ -29,6 +29,7 @@ laws) in its key.
 from __future__ import annotations
 
 import hashlib
+import os
 from pathlib import Path
 
 import numba
@@ -53,6 +54,7 @@ __all__ = [
     "build_pairs",
     "dot",
     "direction",
+    "share_cores",
 ]
 
 #: below this many particles the kernels run serially (same bits): starting threads costs more
@@ -925,6 +927,18 @@ def minimiser():
         fn = _make_minimiser(SOURCE_HASH)
         _KERNEL.append(numba.njit(_SIGNATURE, cache=True, nogil=True, error_model="numpy")(fn))
     return _KERNEL[0]
+
+
+def share_cores(workers: int) -> None:
+    """In a worker process of a pool of ``workers``: numba's threads to this process's share of the
+    cores (at least 1). Threaded kernels on oversubscribed cores wait on each other at every block
+    loop (measured: 100x slower recursions with one other busy process on 2 cores)."""
+    numba.set_num_threads(max(1, min(numba.config.NUMBA_NUM_THREADS, (os.cpu_count() or 1) // max(1, workers))))
+
+
+@_jit
+def _incidence_py(pi, pj, n):
+    return _incidence(pi, pj, n)
 
 
 def empty_list():

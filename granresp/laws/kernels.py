@@ -176,7 +176,6 @@ def compile_law(pair, pair_constant, name: str) -> CompiledLaw:
         for m in range(delta.shape[0]):
             f[m], e[m], k[m] = pair(max(delta[m], 0.0), c[m], params)
 
-    @register_jitable
     def block(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, blk, part):
         lo = blk * 1024
         hi = min(lo + 1024, pi.shape[0])
@@ -216,6 +215,10 @@ def compile_law(pair, pair_constant, name: str) -> CompiledLaw:
         part[blk, 2] = w01
         part[blk, 3] = w11
 
+    # the law's name in the helper's name too: its symbols would otherwise be one law's in every
+    # law's cached code (the collision of _renamed's docstring)
+    block = register_jitable(_renamed(block, name))
+
     def pair_terms(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, part, threaded):
         version  # noqa: B018
         nb = (pi.shape[0] + 1023) // 1024  # BLOCK
@@ -243,6 +246,8 @@ def compile_law(pair, pair_constant, name: str) -> CompiledLaw:
     constants.compile(CONSTANTS_SIGNATURE)  # the signature the minimiser calls it by
 
     def pair_forces(x, cell, pi, pj, shift, ri, rj, c, params):
-        return _pair_forces(pair_terms, x, cell, pi, pj, shift, ri, rj, c, np.array(params, dtype=float))
+        f8 = lambda a: np.require(a, np.float64, ("C", "W"))  # noqa: E731 - the signature's types
+        i8 = lambda a: np.require(a, np.int64, ("C", "W"))  # noqa: E731
+        return _pair_forces(pair_terms, f8(x), f8(cell), i8(pi), i8(pj), i8(shift), f8(ri), f8(rj), f8(c), f8(params))
 
     return CompiledLaw(constants, evaluate, pair_terms, pair_forces)

@@ -45,6 +45,7 @@ import numpy as np
 from ..core import jsonio
 from ..core.errors import GranrespError, UnstablePackingError
 from ..core.lattices import triangular_crystal
+from ..jamming.compiled_lbfgs import share_cores
 from ..linalg.hessian import STRAIN_BASIS
 from ..response.local import default_clamp_radius
 from ..response.moduli import strain_stability
@@ -340,7 +341,7 @@ class Runner:
                 for st in todo:
                     keep(st, *_try_packing(st.params, cache.root))
             else:
-                with ProcessPoolExecutor(max_workers=workers) as ex:
+                with ProcessPoolExecutor(max_workers=workers, initializer=share_cores, initargs=(workers,)) as ex:
                     futs = {ex.submit(_try_packing, st.params, cache.root): st for st in todo}
                     for fu in as_completed(futs):
                         keep(futs[fu], *fu.result())

@@ -23,6 +23,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from ..core.errors import RunInterruptedError
+from ..jamming.compiled_lbfgs import share_cores
 from . import precision
 from .cache import Cache
 from .fingerprint import platform_tag
@@ -168,7 +169,7 @@ def _executor(workers, scheduler):
     workers = workers or os.cpu_count() or 1
     if workers == 1:
         return _Serial(), None
-    return ProcessPoolExecutor(max_workers=workers), None
+    return ProcessPoolExecutor(max_workers=workers, initializer=share_cores, initargs=(workers,)), None
 
 
 def worker_identity() -> dict:

@@ -3,8 +3,9 @@
 The cell list must return the KD-tree search's pairs in its order (so every
 downstream sum is unchanged); forces, energy and virial must agree with the
 numpy evaluation to round-off for every law and for sheared cells; the L-BFGS
-recursion with numpy's. The jam itself must give the same bytes at 1 and 2
-threads and under numba's generic CPU target (no vector-width or FMA
+recursion with numpy's; the threaded kernels the serial ones' bits. The jam
+itself must give the same bytes at 1 and 2 threads (BLAS's and numba's), threaded
+or serial, and under numba's generic CPU target (no vector-width or FMA
 dependence).
 """
 
@@ -19,6 +20,7 @@ import pytest
 import granresp
 from granresp.core import compiled
 from granresp.core.cell import neighbour_pairs
+from granresp.jamming import compiled_lbfgs as ck
 from granresp.jamming.state import EnthalpyState, VerletList
 from granresp.laws import make_law
 
@@ -73,32 +75,74 @@ def test_compiled_forces_agree_with_numpy_to_round_off(law, name):
     np.testing.assert_allclose(w1, w2, rtol=0, atol=1e-13 * np.abs(w2).max())
 
 
-def test_lbfgs_recursion_and_dot_agree_with_numpy():
+def test_lbfgs_recursion_and_dot_agree_with_numpy_threaded_or_not_bit_for_bit():
     rng = np.random.default_rng(0)
-    n, m = 2001, 8
+    n, m = 5001, 8  # several blocks, the last one partial
     S = rng.normal(size=(m, n))
     Y = S + 0.1 * rng.normal(size=(m, n))
     rho = 1.0 / np.einsum("ij,ij->i", S, Y)
     g = rng.normal(size=n)
-    diag = rng.uniform(0.5, 2.0, n)
-    assert abs(compiled.dot(S[0], Y[1]) - float(np.sum(S[0] * Y[1]))) <= 1e-12 * np.abs(S[0] * Y[1]).sum()
-    for count, head in [(0, -1), (1, 0), (3, 2), (8, 5)]:
+    part = np.empty(n // 1024 + 2)
+    for threaded in (False, True):
+        got = ck.dot(S[0], Y[1], part, threaded)
+        assert abs(got - float(np.sum(S[0] * Y[1]))) <= 1e-12 * np.abs(S[0] * Y[1]).sum()
+        assert got == ck.dot(S[0], Y[1], part, not threaded)
+    assert compiled.dot(S[0], Y[1]) == pytest.approx(float(np.sum(S[0] * Y[1])), rel=1e-12)
+    for count, head in [(1, 0), (3, 2), (8, 5)]:
         q = g.copy()
         alpha = np.zeros(m)
         for t in range(count):
             k = (head - t) % m
             alpha[k] = rho[k] * S[k] @ q
             q -= alpha[k] * Y[k]
-        q *= 0.7 * diag
+        q *= 0.7
         for t in range(count - 1, -1, -1):
             k = (head - t) % m
             q += (alpha[k] - rho[k] * Y[k] @ q) * S[k]
-        got = compiled.lbfgs_direction(g, S, Y, rho, head, count, 0.7, diag)
-        np.testing.assert_allclose(got, -q, rtol=0, atol=1e-13 * np.abs(q).max())
+        out = {}
+        for threaded in (False, True):
+            out[threaded] = np.empty(n)
+            ck.direction(g, S, Y, rho, head, count, 0.7, out[threaded], part, threaded)
+        np.testing.assert_allclose(out[False], -q, rtol=0, atol=1e-13 * np.abs(q).max())
+        assert out[False].tobytes() == out[True].tobytes()
+
+
+def test_pair_terms_threaded_or_not_and_gather_or_scatter_give_the_same_bits():
+    rng = np.random.default_rng(3)
+    n = 3000
+    cell = np.array([[60.0, 7.0], [0.0, 55.0]])
+    x = rng.uniform(0, 1, (n, 2)) @ cell.T
+    radii = rng.uniform(0.5, 0.7, n)
+    law = make_law("hertz")
+    kern = law.compiled()
+    i, j, shift = compiled.cell_list_pairs(x, cell, 2 * radii.max() + 0.2, radii, 0.2)
+    ri, rj = radii[i], radii[j]
+    c = law.constants(ri, rj)
+    params = np.array(law.vector)
+    m = len(i)
+    res = {}
+    for threaded in (False, True):
+        fx, fy, part = np.empty(m), np.empty(m), np.empty((m // 1024 + 2, 4))
+        sums = kern.pair_terms(x, cell, i, j, shift, ri, rj, c, params, fx, fy, part, threaded)
+        res[threaded] = (np.array(sums).tobytes(), fx.tobytes(), fy.tobytes())
+        assert np.count_nonzero(fx) > 0.2 * m  # a dense enough sample: many overlaps
+    assert res[False] == res[True]
+    fx = np.frombuffer(res[False][1])
+    fy = np.frombuffer(res[False][2])
+    ptr, inc = ck._incidence_py(i, j, n)
+    force = np.empty((n, 2))
+    part = np.empty(n // 1024 + 2)
+    for threaded in (False, True):
+        fmax2 = ck.gather(ptr, inc, fx, fy, force, part, threaded)
+        ref, _, _ = kern.pair_forces(x, cell, i, j, shift, ri, rj, c, law.vector)  # the serial scatter
+        assert force.tobytes() == ref.tobytes()
+        assert fmax2 == float(np.max(np.einsum("ij,ij->i", ref, ref)))
 
 
 _SCRIPT = """
-import hashlib, granresp
+import hashlib, os, granresp
+from granresp.jamming import compiled_lbfgs as ck
+ck.PARALLEL_MIN = int(os.environ.get("TEST_PARALLEL_MIN", ck.PARALLEL_MIN))  # the threaded kernels at small N
 pk = granresp.jam(200, 1e-4, seed=7)
 sh = granresp.jam(64, 1e-3, seed=2, box="shear", law="ohern")
 h = hashlib.sha256(pk.positions.tobytes() + pk.cell.tobytes() + sh.positions.tobytes() + sh.cell.tobytes())
@@ -114,7 +158,7 @@ def _digest(env_extra):
     return out.stdout.strip().splitlines()[-1]
 
 
-def test_jam_gives_the_same_bytes_at_one_and_two_threads_and_on_numbas_generic_cpu(tmp_path):
+def test_jam_gives_the_same_bytes_at_one_and_two_threads_threaded_or_not_and_on_numbas_generic_cpu(tmp_path):
     pk = granresp.jam(200, 1e-4, seed=7)
     sh = granresp.jam(64, 1e-3, seed=2, box="shear", law="ohern")
     here = hashlib.sha256(pk.positions.tobytes() + pk.cell.tobytes() + sh.positions.tobytes() + sh.cell.tobytes())
@@ -122,6 +166,9 @@ def test_jam_gives_the_same_bytes_at_one_and_two_threads_and_on_numbas_generic_c
     assert _digest(threads) == here.hexdigest()
     threads2 = {k: "2" for k in threads}
     assert _digest(threads2) == here.hexdigest()
+    # the threaded minimiser kernels (numba's threads), at one thread and at two
+    for n in ("1", "2"):
+        assert _digest({"TEST_PARALLEL_MIN": "0", "NUMBA_NUM_THREADS": n}) == here.hexdigest()
     # kernels compiled afresh for a CPU without AVX or FMA (its own numba cache)
     generic = {"NUMBA_CPU_NAME": "generic", "NUMBA_CACHE_DIR": str(tmp_path / "numba-generic")}
     assert _digest(generic) == here.hexdigest()

@@ -181,7 +181,7 @@ for name in sys.argv[1:]:
     f = law.force(1.0 - 0.99, 0.5, 0.5)  # the overlap the kernel forms
     assert force[1, 0] == f and force[0, 0] == -f, (name, force, f)
     k = law.compiled()
-    envs[name] = [o.fndesc.env_name for d in (k.constants, k.pair_forces) for o in d.overloads.values()]
+    envs[name] = [o.fndesc.env_name for d in (k.constants, k.pair_terms) for o in d.overloads.values()]
 print(json.dumps(envs))
 """
 
