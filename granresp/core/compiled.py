@@ -25,9 +25,11 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from numba.extending import register_jitable
 
 __all__ = [
     "cell_list_pairs",
+    "cell_list_search",
     "fractional2",
     "dot",
     "max_row_norm2",
@@ -180,29 +182,41 @@ def cell_list_pairs(x, cell, cutoff, radii=None, skin=-1.0):
     """
     x = np.ascontiguousarray(x, dtype=float)
     cell = np.ascontiguousarray(cell, dtype=float)
+    r = np.zeros(len(x)) if radii is None else np.ascontiguousarray(radii, dtype=float)
+    i, j, shift, ok = _cell_list_jit(x, cell, float(cutoff), r, float(skin))
+    return (i, j, shift) if ok else None
+
+
+@register_jitable
+def cell_list_search(x, cell, cutoff, radii, skin):
+    """:func:`cell_list_pairs` in compiled code: ``(i, j, shift, ok)``, ``ok`` False (and no pairs)
+    when the cell has fewer than 3 bins along a direction."""
     area = abs(cell[0, 0] * cell[1, 1] - cell[0, 1] * cell[1, 0])
-    h0 = area / np.hypot(cell[0, 1], cell[1, 1])
-    h1 = area / np.hypot(cell[0, 0], cell[1, 0])
+    h0 = area / np.sqrt(cell[0, 1] * cell[0, 1] + cell[1, 1] * cell[1, 1])
+    h1 = area / np.sqrt(cell[0, 0] * cell[0, 0] + cell[1, 0] * cell[1, 0])
     nb0, nb1 = int(h0 // cutoff), int(h1 // cutoff)
     if nb0 < 3 or nb1 < 3:
-        return None
+        return np.empty(0, np.int64), np.empty(0, np.int64), np.empty((0, 2), np.int64), False
     # bins no finer than ~2 particles each: more bins only add empty visits
-    n = len(x)
+    n = x.shape[0]
     target = max(int(np.sqrt(n / 2.0)), 3)
-    nb0, nb1 = min(nb0, max(target, 3)), min(nb1, max(target, 3))
-    r = np.zeros(n) if radii is None else np.ascontiguousarray(radii, dtype=float)
+    nb0, nb1 = min(nb0, target), min(nb1, target)
     s = fractional2(x, cell)
     n0, b, start, order = _bins(s, nb0, nb1)
-    density = n / area
-    cap = int(1.3 * np.pi * cutoff * cutoff * density * n / 2.0) + 16
+    cap = int(1.3 * np.pi * cutoff * cutoff * (n / area) * n / 2.0) + 16
     while True:
         out_i = np.empty(cap, np.int64)
         out_j = np.empty(cap, np.int64)
         out_s = np.empty((cap, 2), np.int64)
-        m = _pairs_into(x, cell, r, float(cutoff), float(skin), nb0, nb1, n0, b, start, order, out_i, out_j, out_s)
+        m = _pairs_into(x, cell, radii, cutoff, skin, nb0, nb1, n0, b, start, order, out_i, out_j, out_s)
         if m >= 0:
-            return out_i[:m].copy(), out_j[:m].copy(), out_s[:m].copy()
+            return out_i[:m].copy(), out_j[:m].copy(), out_s[:m].copy(), True
         cap *= 2
+
+
+@_jit
+def _cell_list_jit(x, cell, cutoff, radii, skin):
+    return cell_list_search(x, cell, cutoff, radii, skin)
 
 
 @_jit

@@ -39,7 +39,7 @@ from numba.extending import register_jitable
 from numba.np.ufunc.parallel import _launch_threads
 
 from ..core import compiled as _core
-from ..core.compiled import _bins, _pairs_into, fractional2
+from ..core.compiled import cell_list_search, fractional2
 from ..laws import kernels as _law_kernels
 from ..laws.kernels import BLOCK
 
@@ -507,27 +507,10 @@ def build_pairs(x, cell, radii, skin, rmax):
     three bins across, else :func:`_brute_pairs`."""
     h0, h1 = _cell_heights(cell)
     cut = min(2.0 * rmax + skin, 0.499 * min(h0, h1))
-    nb0 = int(h0 // cut)
-    nb1 = int(h1 // cut)
-    if nb0 < 3 or nb1 < 3:
+    i, j, sh, ok = cell_list_search(x, cell, cut, radii, skin)
+    if not ok:
         i, j, sh = _brute_pairs(x, cell, radii, cut, skin)
-        return i, j, sh, cut
-    n = x.shape[0]
-    target = max(int(np.sqrt(n / 2.0)), 3)
-    nb0 = min(nb0, target)
-    nb1 = min(nb1, target)
-    s = fractional2(x, cell)
-    n0, b, start, order = _bins(s, nb0, nb1)
-    area = abs(cell[0, 0] * cell[1, 1] - cell[0, 1] * cell[1, 0])
-    cap = int(1.3 * np.pi * cut * cut * (n / area) * n / 2.0) + 16
-    while True:
-        out_i = np.empty(cap, np.int64)
-        out_j = np.empty(cap, np.int64)
-        out_s = np.empty((cap, 2), np.int64)
-        m = _pairs_into(x, cell, radii, cut, skin, nb0, nb1, n0, b, start, order, out_i, out_j, out_s)
-        if m >= 0:
-            return out_i[:m].copy(), out_j[:m].copy(), out_s[:m].copy(), cut
-        cap *= 2
+    return i, j, sh, cut
 
 
 @register_jitable

@@ -91,21 +91,19 @@ def test_newton_that_loses_ground_gives_back_the_state_it_was_given(seed_set):
     assert info.converged and not np.array_equal(state.x, start)
 
 
-def test_jam_balances_where_the_first_order_stage_stalls_and_newton_must_wander(monkeypatch):
-    """Harmonic N = 1000, p = 1e-5, seed 5: L-BFGS stalls at a residual of 7.7e-5 and only Newton's
-    wandering (its residual first growing) reaches the minimum; giving up there leaves it unbalanced.
+def test_jam_balances_where_the_first_order_stage_stalled_and_newton_had_to_wander():
+    """Harmonic N = 1000, p = 1e-5, seed 5: with the Python L-BFGS (before the compiled minimiser of
+    issue 31) its first-order stage stalled at a residual of 7.7e-5 and only Newton's wandering (its
+    residual first growing) reached the minimum; giving up there left it unbalanced.
 
     Regression for the validation run in which every Newton call gave up on growth (and this jam
-    failed); jam is the same on every machine, so the seed is one fixed case, not a statistic.
+    failed). The compiled minimiser sums in another order, and this jam no longer stalls: a control
+    with Newton giving up on growth everywhere balances it too (as it does seeds 0-39 here, and the
+    stalling jams found at N = 500-2000, p = 1e-5 and 1e-6: measured), so the control that failed is
+    gone; Newton's giving up and wandering are tested on a state directly above.
     """
-    protocol = sys.modules["granresp.jamming.protocol"]
     pk = granresp.jam(1000, 1e-5, law="overlap", alpha=2.0, seed=5)
     assert pk.relative_residual <= max(1e-10, 5 * pk.balance_floor)
-    # the control: Newton giving up on growth everywhere fails on this jam
-    newton = protocol.newton
-    monkeypatch.setattr(protocol, "newton", lambda state, **kw: newton(state, **{**kw, "give_up": 10.0}))
-    with pytest.raises(granresp.JammingError, match="could not balance"):
-        granresp.jam(1000, 1e-5, law="overlap", alpha=2.0, seed=5)
 
 
 def test_a_rattler_caged_at_the_contact_floor_from_three_sides_is_relaxed():
