@@ -377,6 +377,8 @@ def _place_block(qt, q, t, d, x, box, A00, A01, A11, x_nl, F00, F01, F10, F11, b
         v = u0 * u0 + u1 * u1
         if v > mx:
             mx = v
+        elif not v <= mx:  # NaN: a centre not finite
+            mx = np.inf
     part[blk] = mx
 
 
@@ -384,7 +386,8 @@ def _place_block(qt, q, t, d, x, box, A00, A01, A11, x_nl, F00, F01, F10, F11, b
 def place(qt, q, t, d, x, box, A00, A01, A11, x_nl, F00, F01, F10, F11, part, threaded):
     """The centres' entries of ``qt = q + t d`` and the centres ``x = A qt`` they stand for (``A`` the
     box's map: ``I``, ``e^lam I`` or ``[[e^a, c], [0, e^b]]`` by ``box`` 0, 1, 2); returns
-    ``max |x - F x_nl|^2`` (``F`` the affine map since the Verlet list's build: its rebuild test)."""
+    ``max |x - F x_nl|^2`` (``F`` the affine map since the Verlet list's build: its rebuild test), inf
+    where a centre is not finite."""
     nb = _nblocks(x.shape[0])
     if threaded:
         for blk in prange(nb):
@@ -687,60 +690,68 @@ def _make_minimiser(version):
                 F10 = 0.0
                 F11 = ratio
             moved = np.sqrt(place(qt, q, tt, d, x, box, A00, A01, A11, x_nl, F00, F01, F10, F11, part, threaded))
-            # a pair left out had r >= min(cut, R_i + R_j + skin) at the build; it now has
-            # r >= ratio * that - 2 moved, which must stay above R_i + R_j <= 2 R_max
-            rm = 2.0 * rmax
-            margin = ratio * (rm + skin) - rm if ratio <= 1.0 else skin
-            margin = min(margin, ratio * cut - rm)
-            if not 2.0 * moved < margin:
-                pi, pj, sh, cut = build_pairs(x, cell, radii, skin, rmax)
-                npair = pi.shape[0]
-                ri, rj, cp, ptr, inc = _pair_data(pi, pj, radii, params, constants, n)
-                builds += 1
-                for u in range(n):
-                    x_nl[u, 0] = x[u, 0]
-                    x_nl[u, 1] = x[u, 1]
-                for a in range(2):
-                    for b in range(2):
-                        cell_nl[a, b] = cell[a, b]
-                geo[0] = cut
-                geo[1] = scale
-                if npair > fx.shape[0]:
-                    cap = npair + npair // 4 + 16
-                    fx = np.empty(cap)
-                    fy = np.empty(cap)
-                    part4 = np.empty((_nblocks(cap) + 1, 4))
-            energy, w00, w01, w11 = pair_terms(x, cell, pi, pj, sh, ri, rj, cp, params, fx, fy, part4, threaded)
-            if threaded:
-                fmax2 = gather(ptr, inc, fx, fy, force, part, True)
-            else:  # the same sums in the same order: each particle's in increasing pair order
-                fmax2 = _scatter(pi, pj, fx, fy, force)
-            area = cell[0, 0] * cell[1, 1] - cell[0, 1] * cell[1, 0]
-            p_cur = 0.5 * (w00 + w11) / area
-            gd = gradient(force, gt, d, box, A00, A01, A11, part, threaded)
-            if box == 1:
-                Ht = energy + p * area_ref * np.expm1(2.0 * bq0 / sq)
-                fr = w00 + w11
-                perr = abs(fr / (2.0 * area) / p - 1.0)
-                gt[nq - 1] = (2.0 * p * area - fr) / sq
-            elif box == 2:
-                Ht = energy + p * area_ref * np.expm1(bq0 / sq + bq1 / sq)
-                # dH/dF = (p A I - W) F^-T, chained through F(a, b, c); F^-T = [[1/ea, 0], [-c/(ea eb), 1/eb]]
-                M00 = p * area - w00
-                M01 = -w01
-                M11 = p * area - w11
-                G00 = M00 / A00 - M01 * A01 / (A00 * A11)
-                G11 = M11 / A11
-                G01 = M01 / A11
-                gt[nq - 3] = G00 * A00 / sq
-                gt[nq - 2] = G11 * A11 / sq
-                gt[nq - 1] = G01 / sq
-                perr = max(abs(w00 / area - p), abs(w11 / area - p), abs(w01 / area)) / p
-            else:
-                Ht = energy
-                perr = 0.0
-            for u in range(2 * n, nq):
-                gd += gt[u] * d[u]
+            finite = moved < np.inf and scale < np.inf and scale > 0.0
+            if not finite and mode == 0:
+                status = STALLED  # (the caller's centres are finite: not reached)
+                break
+            if finite:
+                # a pair left out had r >= min(cut, R_i + R_j + skin) at the build; it now has
+                # r >= ratio * that - 2 moved, which must stay above R_i + R_j <= 2 R_max
+                rm = 2.0 * rmax
+                margin = ratio * (rm + skin) - rm if ratio <= 1.0 else skin
+                margin = min(margin, ratio * cut - rm)
+                if not 2.0 * moved < margin:
+                    pi, pj, sh, cut = build_pairs(x, cell, radii, skin, rmax)
+                    npair = pi.shape[0]
+                    ri, rj, cp, ptr, inc = _pair_data(pi, pj, radii, params, constants, n)
+                    builds += 1
+                    for u in range(n):
+                        x_nl[u, 0] = x[u, 0]
+                        x_nl[u, 1] = x[u, 1]
+                    for a in range(2):
+                        for b in range(2):
+                            cell_nl[a, b] = cell[a, b]
+                    geo[0] = cut
+                    geo[1] = scale
+                    if npair > fx.shape[0]:
+                        cap = npair + npair // 4 + 16
+                        fx = np.empty(cap)
+                        fy = np.empty(cap)
+                        part4 = np.empty((_nblocks(cap) + 1, 4))
+                energy, w00, w01, w11 = pair_terms(x, cell, pi, pj, sh, ri, rj, cp, params, fx, fy, part4, threaded)
+                if threaded:
+                    fmax2 = gather(ptr, inc, fx, fy, force, part, True)
+                else:  # the same sums in the same order: each particle's in increasing pair order
+                    fmax2 = _scatter(pi, pj, fx, fy, force)
+                area = cell[0, 0] * cell[1, 1] - cell[0, 1] * cell[1, 0]
+                p_cur = 0.5 * (w00 + w11) / area
+                gd = gradient(force, gt, d, box, A00, A01, A11, part, threaded)
+                if box == 1:
+                    Ht = energy + p * area_ref * np.expm1(2.0 * bq0 / sq)
+                    fr = w00 + w11
+                    perr = abs(fr / (2.0 * area) / p - 1.0)
+                    gt[nq - 1] = (2.0 * p * area - fr) / sq
+                elif box == 2:
+                    Ht = energy + p * area_ref * np.expm1(bq0 / sq + bq1 / sq)
+                    # dH/dF = (p A I - W) F^-T, chained through F(a, b, c); F^-T = [[1/ea, 0], [-c/(ea eb), 1/eb]]
+                    M00 = p * area - w00
+                    M01 = -w01
+                    M11 = p * area - w11
+                    G00 = M00 / A00 - M01 * A01 / (A00 * A11)
+                    G11 = M11 / A11
+                    G01 = M01 / A11
+                    gt[nq - 3] = G00 * A00 / sq
+                    gt[nq - 2] = G11 * A11 / sq
+                    gt[nq - 1] = G01 / sq
+                    perr = max(abs(w00 / area - p), abs(w11 / area - p), abs(w01 / area)) / p
+                else:
+                    Ht = energy
+                    perr = 0.0
+                for u in range(2 * n, nq):
+                    gd += gt[u] * d[u]
+            else:  # a step to non-finite centres (an overflowing law far out): no search there, and the
+                # line search takes it as an infinite enthalpy
+                Ht, gd, fmax2, perr = np.inf, np.nan, np.inf, np.inf
             fmax = np.sqrt(fmax2)
             if mode == 2:  # back at q: the state to return
                 H = Ht

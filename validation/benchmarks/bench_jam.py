@@ -6,8 +6,11 @@ Run by hand (not a test)::
     python validation/benchmarks/bench_jam.py --n 1000 --p 1e-4 --box shear --law overlap
     python validation/benchmarks/bench_jam.py --contacts 100000
 
-``seconds`` is wall time, ``cpu_seconds`` the process CPU time (less sensitive
-to other load on a shared machine); ``load_during`` the 1-minute load average
+``seconds`` is wall time (numba's cache loaded before, by a small jam),
+``cpu_seconds`` the process CPU time (less sensitive to other load on a shared
+machine; above it with numba's threads); ``evaluations`` the first-order
+enthalpy evaluations of all rungs and ``first_order_seconds`` their time;
+``--threads K`` runs the case with ``NUMBA_NUM_THREADS=K``; ``load_during`` the 1-minute load average
 sampled every 5 s while the case ran (mean and max), ``load_before`` at its start.
 
 Each case runs in a fresh subprocess so that peak RSS is its own. One JSON
@@ -50,8 +53,23 @@ class _LoadSampler:
 
 
 def _case_jam(n, p, seed, law="hertz", box="isotropic", polydispersity="uniform"):
-    import granresp
+    import numba
 
+    import granresp
+    from granresp.jamming import protocol
+
+    granresp.jam(32, 1e-2, law=law, seed=seed + 1, box=box)  # numba's cache loaded before the clock starts
+    counts = {"evaluations": 0, "first_order_seconds": 0.0}
+    minimiser = protocol.MINIMIZERS["lbfgs"]
+
+    def counted(state, law_, **kw):
+        t0 = time.perf_counter()
+        r = minimiser(state, law_, **kw)
+        counts["evaluations"] += r.steps
+        counts["first_order_seconds"] += time.perf_counter() - t0
+        return r
+
+    protocol.MINIMIZERS["lbfgs"] = counted
     t, c0 = time.perf_counter(), time.process_time()
     pk = granresp.jam(n, p, law=law, seed=seed, box=box, polydispersity=polydispersity)
     dt, cpu = time.perf_counter() - t, time.process_time() - c0
@@ -73,6 +91,9 @@ def _case_jam(n, p, seed, law="hertz", box="isotropic", polydispersity="uniform"
         "shear_stress": abs(s[0, 1]),
         "normal_difference": abs(s[0, 0] - s[1, 1]),
         "relax_steps_last_rung": pk.metadata["relax_steps"],
+        "evaluations": counts["evaluations"],
+        "first_order_seconds": counts["first_order_seconds"],
+        "numba_threads": numba.get_num_threads(),
         "newton_iterations_last_rung": pk.metadata["newton_iterations"],
     }
 
@@ -104,6 +125,7 @@ def main():
     ap.add_argument("--law", default="hertz")
     ap.add_argument("--box", default="isotropic", choices=["isotropic", "shear"])
     ap.add_argument("--polydispersity", default="uniform")
+    ap.add_argument("--threads", type=int, default=None, help="NUMBA_NUM_THREADS of the case (default: numba's)")
     ap.add_argument("--one", nargs="+", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.one:
@@ -143,6 +165,7 @@ def main():
             ],
             capture_output=True,
             text=True,
+            env=dict(os.environ, **({"NUMBA_NUM_THREADS": str(a.threads)} if a.threads else {})),
         )
         line = (
             r.stdout.strip().splitlines()[-1]
