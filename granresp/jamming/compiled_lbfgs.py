@@ -45,6 +45,7 @@ from ..laws.kernels import BLOCK
 
 __all__ = [
     "PARALLEL_MIN",
+    "VECTOR_PARALLEL_MIN",
     "SOURCE_HASH",
     "CONTINUE",
     "CONVERGED",
@@ -57,8 +58,12 @@ __all__ = [
     "share_cores",
 ]
 
-#: below this many particles the kernels run serially (same bits): starting threads costs more
+#: from this many particles the pair terms and the net forces run on numba's threads (the same bits);
+#: below, starting the threads costs more than they save
 PARALLEL_MIN = 4000
+#: ... and from this many the vector algebra too (recursion, dot products, the trial point): 2.2x at
+#: 1e5 particles, nothing at 1e4 (measured, quiet 2-core machine)
+VECTOR_PARALLEL_MIN = 50_000
 
 #: hash of everything compiled into the kernel: part of its cache key
 SOURCE_HASH = hashlib.sha256(
@@ -545,8 +550,8 @@ def _make_minimiser(version):
     module-level function on its own file only, a closure on its variables too."""
 
     def _minimiser(pair_terms, constants, X, box, sq, L_ref, cell0_ref, area_ref, p, radii, params, ftol, ptol,
-                   max_steps, step_cap, skin, rmax, report_every, threaded, q, g, d, qt, gt, sbuf, ybuf, S, Y,
-                   rho, ist, fst, x, nl, x_nl, cell_nl, geo):  # fmt: skip
+                   max_steps, step_cap, skin, rmax, report_every, threaded, vthreaded, q, g, d, qt, gt, sbuf,
+                   ybuf, S, Y, rho, ist, fst, x, nl, x_nl, cell_nl, geo):  # fmt: skip
         version  # noqa: B018 - in the cache key
         n = X.shape[0]
         nq = q.shape[0]
@@ -615,19 +620,19 @@ def _make_minimiser(version):
                 if evals - evals0 >= report_every:
                     break  # CONTINUE, at an iterate
                 if count > 0:
-                    direction(g, S, Y, rho, head, count, gamma, d, part, threaded)
+                    direction(g, S, Y, rho, head, count, gamma, d, part, vthreaded)
                 else:
-                    scaled_copy(d, g, -1.0, threaded)
-                g0d = dot(g, d, part, threaded)
+                    scaled_copy(d, g, -1.0, vthreaded)
+                g0d = dot(g, d, part, vthreaded)
                 if not g0d < 0.0:  # not a descent direction (round-off): start afresh
                     count = 0
-                    scaled_copy(d, g, -1.0, threaded)
-                    g0d = dot(g, d, part, threaded)
+                    scaled_copy(d, g, -1.0, vthreaded)
+                    g0d = dot(g, d, part, vthreaded)
                     if not g0d < 0.0:
                         status = STALLED
                         mode = 2
                 if mode != 2:
-                    dmax = max_abs(d, part, threaded)
+                    dmax = max_abs(d, part, vthreaded)
                     # a fresh memory starts with a move of 1e-2 mean radii; afterwards the unit step
                     step = 1.0 if count > 0 else 1e-2 * step_cap / dmax
                     step_max = step_cap / dmax
@@ -689,7 +694,7 @@ def _make_minimiser(version):
                 F01 = 0.0
                 F10 = 0.0
                 F11 = ratio
-            moved = np.sqrt(place(qt, q, tt, d, x, box, A00, A01, A11, x_nl, F00, F01, F10, F11, part, threaded))
+            moved = np.sqrt(place(qt, q, tt, d, x, box, A00, A01, A11, x_nl, F00, F01, F10, F11, part, vthreaded))
             finite = moved < np.inf and scale < np.inf and scale > 0.0
             if not finite and mode == 0:
                 status = STALLED  # (the caller's centres are finite: not reached)
@@ -725,7 +730,7 @@ def _make_minimiser(version):
                     fmax2 = _scatter(pi, pj, fx, fy, force)
                 area = cell[0, 0] * cell[1, 1] - cell[0, 1] * cell[1, 0]
                 p_cur = 0.5 * (w00 + w11) / area
-                gd = gradient(force, gt, d, box, A00, A01, A11, part, threaded)
+                gd = gradient(force, gt, d, box, A00, A01, A11, part, vthreaded)
                 if box == 1:
                     Ht = energy + p * area_ref * np.expm1(2.0 * bq0 / sq)
                     fr = w00 + w11
@@ -839,11 +844,11 @@ def _make_minimiser(version):
                 continue
             # ---- accepted: the memory pair, then the new iterate
             failures = 0
-            sy, yy = step_pair(qt, q, gt, g, sbuf, ybuf, part, part2, threaded)
+            sy, yy = step_pair(qt, q, gt, g, sbuf, ybuf, part, part2, vthreaded)
             if sy > 0.0:  # keeps the inverse Hessian positive definite
                 head = (head + 1) % mem
-                scaled_copy(S[head], sbuf, 1.0, threaded)
-                scaled_copy(Y[head], ybuf, 1.0, threaded)
+                scaled_copy(S[head], sbuf, 1.0, vthreaded)
+                scaled_copy(Y[head], ybuf, 1.0, vthreaded)
                 rho[head] = 1.0 / sy
                 count = min(count + 1, mem)
                 gamma = sy / yy
@@ -905,7 +910,7 @@ _NL = types.Tuple((_I1, _I1, _I2, _A1, _A1, _A1, _I1, _I1))
 _SIGNATURE = types.Tuple((_I8, _A1, _A1, _A1, _A1, _NL, _A2, _F8))(
     types.FunctionType(_law_kernels.PAIR_TERMS_SIGNATURE),
     types.FunctionType(_law_kernels.CONSTANTS_SIGNATURE),
-    _A2, _I8, _F8, _F8, _A2, _F8, _F8, _A1, _A1, _F8, _F8, _I8, _F8, _F8, _F8, _I8, _B,
+    _A2, _I8, _F8, _F8, _A2, _F8, _F8, _A1, _A1, _F8, _F8, _I8, _F8, _F8, _F8, _I8, _B, _B,
     _A1, _A1, _A1, _A1, _A1, _A1, _A1, _A2, _A2, _A1, _I1, _A1, _A2, _NL, _A2, _A2, _A1,
 )  # fmt: skip
 _KERNEL = []

@@ -79,8 +79,9 @@ def lbfgs(
         Called as ``progress(evaluations, max_force, stress_error)`` about every
         :data:`REPORT_EVERY` evaluations.
     parallel : bool, optional
-        The threaded kernel (numba's threads) or the serial one; default: threaded from
-        :data:`~granresp.jamming.compiled_lbfgs.PARALLEL_MIN` particles. Both give the same bits.
+        The threaded kernels (numba's threads) or the serial ones; default: threaded from
+        :data:`~granresp.jamming.compiled_lbfgs.PARALLEL_MIN` particles (the vector algebra from
+        :data:`~granresp.jamming.compiled_lbfgs.VECTOR_PARALLEL_MIN`). All give the same bits.
 
     Returns
     -------
@@ -122,6 +123,7 @@ def lbfgs(
             laws.pair_terms, laws.constants, X, box, sq, float(st.scale), cell0_ref, float(st.area),
             float(st.pressure), radii, params,
             float(ftol), float(ptol), int(max_steps), step_cap, float(skin), rmax, REPORT_EVERY, bool(parallel),
+            bool(parallel and n >= ck.VECTOR_PARALLEL_MIN),
             q, g, d, qt, gt, sb, yb, S, Y, rho, ist, fst, x, nl, x_nl, cell_nl, geo,
         )  # fmt: skip
         if progress is not None:

@@ -140,9 +140,7 @@ def test_pair_terms_threaded_or_not_and_gather_or_scatter_give_the_same_bits():
 
 
 _SCRIPT = """
-import hashlib, os, granresp
-from granresp.jamming import compiled_lbfgs as ck
-ck.PARALLEL_MIN = int(os.environ.get("TEST_PARALLEL_MIN", ck.PARALLEL_MIN))  # the threaded kernels at small N
+import hashlib, granresp
 pk = granresp.jam(200, 1e-4, seed=7)
 sh = granresp.jam(64, 1e-3, seed=2, box="shear", law="ohern")
 h = hashlib.sha256(pk.positions.tobytes() + pk.cell.tobytes() + sh.positions.tobytes() + sh.cell.tobytes())
@@ -158,7 +156,38 @@ def _digest(env_extra):
     return out.stdout.strip().splitlines()[-1]
 
 
-def test_jam_gives_the_same_bytes_at_one_and_two_threads_threaded_or_not_and_on_numbas_generic_cpu(tmp_path):
+_SMALL = """
+import hashlib, os, granresp
+from granresp.jamming import compiled_lbfgs as ck
+# the threaded kernels at small N
+ck.PARALLEL_MIN = int(os.environ.get("TEST_PARALLEL_MIN", ck.PARALLEL_MIN))
+ck.VECTOR_PARALLEL_MIN = int(os.environ.get("TEST_PARALLEL_MIN", ck.VECTOR_PARALLEL_MIN))
+pk = granresp.jam(48, 1e-3, seed=3)
+sh = granresp.jam(32, 1e-3, seed=2, box="shear", law="ohern")
+h = hashlib.sha256(pk.positions.tobytes() + pk.cell.tobytes() + sh.positions.tobytes() + sh.cell.tobytes())
+print(h.hexdigest())
+"""
+
+
+def test_threaded_minimiser_gives_the_serial_bytes_at_one_and_two_threads():
+    """The threaded kernels (numba's threads, forced at small N) give the serial kernels' bytes.
+
+    Small jams: threads that start a block loop every few microseconds wait on each other when the
+    other core is busy (another test), which at this N costs ~100x; ``OMP_WAIT_POLICY=PASSIVE`` (the
+    threads sleep instead of spinning) keeps that bounded and changes no result."""
+
+    def digest(extra):
+        env = dict(os.environ, OMP_WAIT_POLICY="PASSIVE", **extra)
+        out = subprocess.run([sys.executable, "-c", _SMALL], env=env, capture_output=True, text=True, timeout=600)
+        assert out.returncode == 0, out.stderr
+        return out.stdout.strip().splitlines()[-1]
+
+    serial = digest({})
+    for n in ("1", "2"):
+        assert digest({"TEST_PARALLEL_MIN": "0", "NUMBA_NUM_THREADS": n}) == serial
+
+
+def test_jam_gives_the_same_bytes_at_one_and_two_threads_and_on_numbas_generic_cpu(tmp_path):
     pk = granresp.jam(200, 1e-4, seed=7)
     sh = granresp.jam(64, 1e-3, seed=2, box="shear", law="ohern")
     here = hashlib.sha256(pk.positions.tobytes() + pk.cell.tobytes() + sh.positions.tobytes() + sh.cell.tobytes())
@@ -166,9 +195,6 @@ def test_jam_gives_the_same_bytes_at_one_and_two_threads_threaded_or_not_and_on_
     assert _digest(threads) == here.hexdigest()
     threads2 = {k: "2" for k in threads}
     assert _digest(threads2) == here.hexdigest()
-    # the threaded minimiser kernels (numba's threads), at one thread and at two
-    for n in ("1", "2"):
-        assert _digest({"TEST_PARALLEL_MIN": "0", "NUMBA_NUM_THREADS": n}) == here.hexdigest()
     # kernels compiled afresh for a CPU without AVX or FMA (its own numba cache)
     generic = {"NUMBA_CPU_NAME": "generic", "NUMBA_CACHE_DIR": str(tmp_path / "numba-generic")}
     assert _digest(generic) == here.hexdigest()
