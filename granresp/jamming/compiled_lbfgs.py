@@ -575,6 +575,9 @@ def _make_minimiser(version):
         cap = npair + npair // 4 + 16
         fx = np.empty(cap)
         fy = np.empty(cap)
+        dxa = np.empty(cap)
+        dya = np.empty(cap)
+        en = np.empty(cap)
         force = np.empty((n, 2))
         part = np.empty(_nblocks(nq) + 1)
         part2 = np.empty(_nblocks(nq) + 1)
@@ -722,8 +725,13 @@ def _make_minimiser(version):
                         cap = npair + npair // 4 + 16
                         fx = np.empty(cap)
                         fy = np.empty(cap)
+                        dxa = np.empty(cap)
+                        dya = np.empty(cap)
+                        en = np.empty(cap)
                         part4 = np.empty((_nblocks(cap) + 1, 4))
-                energy, w00, w01, w11 = pair_terms(x, cell, pi, pj, sh, ri, rj, cp, params, fx, fy, part4, threaded)
+                energy, w00, w01, w11 = pair_terms(
+                    x, cell, pi, pj, sh, ri, rj, cp, params, fx, fy, dxa, dya, en, part4, threaded
+                )
                 if threaded:
                     fmax2 = gather(ptr, inc, fx, fy, force, part, True)
                 else:  # the same sums in the same order: each particle's in increasing pair order

@@ -58,9 +58,11 @@ BLOCK = 1024
 
 _F8, _A1, _A2 = types.float64, types.float64[::1], types.float64[:, ::1]
 _I1, _I2 = types.int64[::1], types.int64[:, ::1]
-#: ``pair_terms(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, part, threaded)``: the
+#: ``pair_terms(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, dx, dy, en, part, threaded)``: the
 #: signature other kernels call it by, as a first-class function (the same for every law)
-PAIR_TERMS_SIGNATURE = types.UniTuple(_F8, 4)(_A2, _A2, _I1, _I1, _I2, _A1, _A1, _A1, _A1, _A1, _A1, _A2, types.boolean)
+PAIR_TERMS_SIGNATURE = types.UniTuple(_F8, 4)(
+    _A2, _A2, _I1, _I1, _I2, _A1, _A1, _A1, _A1, _A1, _A1, _A1, _A1, _A1, _A2, types.boolean
+)
 #: ``constants(ri, rj, params) -> c``
 CONSTANTS_SIGNATURE = _A1(_A1, _A1, _A1)
 
@@ -99,8 +101,11 @@ def _pair_forces_py(pair_terms, x, cell, pi, pj, shift, ri, rj, c, params):
     m = pi.shape[0]
     fx = np.empty(m)
     fy = np.empty(m)
+    dx = np.empty(m)
+    dy = np.empty(m)
+    en = np.empty(m)
     part = np.empty(((m + 1023) // 1024, 4))
-    energy, w00, w01, w11 = pair_terms(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, part, False)
+    energy, w00, w01, w11 = pair_terms(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, dx, dy, en, part, False)
     force = np.zeros((n, 2))
     for k in range(m):
         i = pi[k]
@@ -146,9 +151,10 @@ def compile_law(pair, pair_constant, name: str) -> CompiledLaw:
     CompiledLaw
         ``constants(ri, rj, params) -> c (m,)``; ``evaluate(delta, c, params, f, e, k)`` fills
         the three (m,) arrays (zero where ``delta <= 0``); ``pair_terms(x, cell, pi, pj, shift, ri,
-        rj, c, params, fx, fy, part, threaded) -> (energy, W00, W01, W11)`` fills the force on
-        ``j`` of every candidate pair (``+f n``, branch vectors ``(x_j - cell S) - x_i`` as
-        :func:`granresp.core.cell.pair_vectors`; zero where they do not overlap) and sums energy
+        rj, c, params, fx, fy, dx, dy, en, part, threaded) -> (energy, W00, W01, W11)`` fills, per
+        candidate pair, the force on ``j`` (``+f n``; zero where they do not overlap), its branch
+        vector ``(x_j - cell S) - x_i`` (dx, dy; as :func:`granresp.core.cell.pair_vectors`) and its
+        energy (en), and sums energy
         and ``W = sum f r n n`` by blocks (``part`` (>= blocks, 4) scratch; ``threaded``: over
         numba's threads; the same bits either way); ``pair_forces(x, cell, pi,
         pj, shift, ri, rj, c, params) -> (force (N, 2), energy, W (2, 2))``, the net forces summed
@@ -176,15 +182,12 @@ def compile_law(pair, pair_constant, name: str) -> CompiledLaw:
         for m in range(delta.shape[0]):
             f[m], e[m], k[m] = pair(max(delta[m], 0.0), c[m], params)
 
-    def block(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, blk, part):
+    def block(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, dx, dy, en, blk, part):
         lo = blk * 1024
         hi = min(lo + 1024, pi.shape[0])
         # slices indexed from 0: numba's wraparound test drops out of the loop (measured 2x)
         pi, pj, shift, ri, rj, c = pi[lo:hi], pj[lo:hi], shift[lo:hi], ri[lo:hi], rj[lo:hi], c[lo:hi]
-        fx, fy = fx[lo:hi], fy[lo:hi]
-        dx = np.empty(hi - lo)
-        dy = np.empty(hi - lo)
-        en = np.empty(hi - lo)
+        fx, fy, dx, dy, en = fx[lo:hi], fy[lo:hi], dx[lo:hi], dy[lo:hi], en[lo:hi]
         c00, c01, c10, c11 = cell[0, 0], cell[0, 1], cell[1, 0], cell[1, 1]
         for k in range(hi - lo):  # no branch (pair(0) is zero by contract), no sum: LLVM vectorises it
             i = pi[k]
@@ -205,7 +208,7 @@ def compile_law(pair, pair_constant, name: str) -> CompiledLaw:
         w00 = 0.0
         w01 = 0.0
         w11 = 0.0
-        for k in range(hi - lo):  # the block's sums, in pair order (scratch rows in L1)
+        for k in range(hi - lo):  # the block's sums, in pair order
             es += en[k]
             w00 += fx[k] * dx[k]
             w01 += 0.5 * (fx[k] * dy[k] + fy[k] * dx[k])
@@ -219,15 +222,15 @@ def compile_law(pair, pair_constant, name: str) -> CompiledLaw:
     # law's cached code (the collision of _renamed's docstring)
     block = register_jitable(_renamed(block, name))
 
-    def pair_terms(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, part, threaded):
+    def pair_terms(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, dx, dy, en, part, threaded):
         version  # noqa: B018
         nb = (pi.shape[0] + 1023) // 1024  # BLOCK
         if threaded:
             for blk in prange(nb):
-                block(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, blk, part)
+                block(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, dx, dy, en, blk, part)
         else:
             for blk in range(nb):
-                block(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, blk, part)
+                block(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, dx, dy, en, blk, part)
         es = 0.0
         w00 = 0.0
         w01 = 0.0

@@ -122,8 +122,9 @@ def test_pair_terms_threaded_or_not_and_gather_or_scatter_give_the_same_bits():
     m = len(i)
     res = {}
     for threaded in (False, True):
-        fx, fy, part = np.empty(m), np.empty(m), np.empty((m // 1024 + 2, 4))
-        sums = kern.pair_terms(x, cell, i, j, shift, ri, rj, c, params, fx, fy, part, threaded)
+        fx, fy, dx, dy, en = (np.empty(m) for _ in range(5))
+        part = np.empty((m // 1024 + 2, 4))
+        sums = kern.pair_terms(x, cell, i, j, shift, ri, rj, c, params, fx, fy, dx, dy, en, part, threaded)
         res[threaded] = (np.array(sums).tobytes(), fx.tobytes(), fy.tobytes())
         assert np.count_nonzero(fx) > 0.2 * m  # a dense enough sample: many overlaps
     assert res[False] == res[True]
