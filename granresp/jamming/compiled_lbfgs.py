@@ -41,7 +41,7 @@ from numba.np.ufunc.parallel import _launch_threads
 from ..core import compiled as _core
 from ..core.compiled import cell_list_search, fractional2
 from ..laws import kernels as _law_kernels
-from ..laws.kernels import BLOCK
+from ..laws.kernels import BLOCK, scatter
 
 __all__ = [
     "PARALLEL_MIN",
@@ -313,28 +313,6 @@ def _gather_block(ptr, inc, fx, fy, force, blk, part):
         if v > mx:
             mx = v
     part[blk] = mx
-
-
-@register_jitable
-def _scatter(pi, pj, fx, fy, force):
-    """:func:`gather`'s sums, serially: pair by pair, so each particle's in increasing pair order (the
-    same operations in the same order: the same bits); returns ``max |F|^2``."""
-    for p in range(force.shape[0]):
-        force[p, 0] = 0.0
-        force[p, 1] = 0.0
-    for k in range(pi.shape[0]):
-        i = pi[k]
-        j = pj[k]
-        force[j, 0] += fx[k]
-        force[j, 1] += fy[k]
-        force[i, 0] -= fx[k]
-        force[i, 1] -= fy[k]
-    mx = 0.0
-    for p in range(force.shape[0]):
-        v = force[p, 0] * force[p, 0] + force[p, 1] * force[p, 1]
-        if v > mx:
-            mx = v
-    return mx
 
 
 @_pjit
@@ -735,7 +713,7 @@ def _make_minimiser(version):
                 if threaded:
                     fmax2 = gather(ptr, inc, fx, fy, force, part, True)
                 else:  # the same sums in the same order: each particle's in increasing pair order
-                    fmax2 = _scatter(pi, pj, fx, fy, force)
+                    fmax2 = scatter(pi, pj, fx, fy, force)
                 area = cell[0, 0] * cell[1, 1] - cell[0, 1] * cell[1, 0]
                 p_cur = 0.5 * (w00 + w11) / area
                 gd = gradient(force, gt, d, box, A00, A01, A11, part, vthreaded)

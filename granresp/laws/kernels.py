@@ -48,7 +48,15 @@ from numba import prange, types
 from numba.extending import register_jitable
 from numba.np.ufunc.parallel import _launch_threads
 
-__all__ = ["SOURCE_HASH", "BLOCK", "PAIR_TERMS_SIGNATURE", "CONSTANTS_SIGNATURE", "CompiledLaw", "compile_law"]
+__all__ = [
+    "SOURCE_HASH",
+    "BLOCK",
+    "PAIR_TERMS_SIGNATURE",
+    "CONSTANTS_SIGNATURE",
+    "CompiledLaw",
+    "compile_law",
+    "scatter",
+]
 
 #: hash of the sources of this folder (the laws, their numerics, these kernels): part of every cache key
 SOURCE_HASH = hashlib.sha256(b"".join(p.read_bytes() for p in sorted(Path(__file__).parent.glob("*.py")))).hexdigest()
@@ -94,6 +102,30 @@ def _renamed(fn, tag: str):
     return fn
 
 
+@register_jitable
+def scatter(pi, pj, fx, fy, force):
+    """Net forces ``force`` (N, 2) from the pairs' forces on ``j`` (fx, fy), pair by pair: each
+    particle's sum in increasing pair order (as the threaded gather of
+    :mod:`granresp.jamming.compiled_lbfgs`: the same operations in the same order, the same bits);
+    returns ``max |F|^2``."""
+    for p in range(force.shape[0]):
+        force[p, 0] = 0.0
+        force[p, 1] = 0.0
+    for k in range(pi.shape[0]):
+        i = pi[k]
+        j = pj[k]
+        force[j, 0] += fx[k]
+        force[j, 1] += fy[k]
+        force[i, 0] -= fx[k]
+        force[i, 1] -= fy[k]
+    mx = 0.0
+    for p in range(force.shape[0]):
+        v = force[p, 0] * force[p, 0] + force[p, 1] * force[p, 1]
+        if v > mx:
+            mx = v
+    return mx
+
+
 def _pair_forces_py(pair_terms, x, cell, pi, pj, shift, ri, rj, c, params):
     """Net forces (N, 2), energy and ``W`` (2, 2) of the candidate pairs, by the law's ``pair_terms``;
     each particle's forces summed in pair order (as the minimiser's gather: the same bits)."""
@@ -106,14 +138,8 @@ def _pair_forces_py(pair_terms, x, cell, pi, pj, shift, ri, rj, c, params):
     en = np.empty(m)
     part = np.empty(((m + 1023) // 1024, 4))
     energy, w00, w01, w11 = pair_terms(x, cell, pi, pj, shift, ri, rj, c, params, fx, fy, dx, dy, en, part, False)
-    force = np.zeros((n, 2))
-    for k in range(m):
-        i = pi[k]
-        j = pj[k]
-        force[j, 0] += fx[k]
-        force[j, 1] += fy[k]
-        force[i, 0] -= fx[k]
-        force[i, 1] -= fy[k]
+    force = np.empty((n, 2))
+    scatter(pi, pj, fx, fy, force)
     W = np.empty((2, 2))
     W[0, 0] = w00
     W[0, 1] = w01

@@ -52,13 +52,8 @@ class _LoadSampler:
         return {"load_before": self.before, "load_during_mean": sum(s) / len(s), "load_during_max": max(s)}
 
 
-def _case_jam(n, p, seed, law="hertz", box="isotropic", polydispersity="uniform"):
-    import numba
-
-    import granresp
-    from granresp.jamming import protocol
-
-    granresp.jam(32, 1e-2, law=law, seed=seed + 1, box=box)  # numba's cache loaded before the clock starts
+def count_first_order(protocol) -> dict:
+    """Wrap ``protocol``'s L-BFGS stage to count its evaluations and time (the returned dict, updated)."""
     counts = {"evaluations": 0, "first_order_seconds": 0.0}
     minimiser = protocol.MINIMIZERS["lbfgs"]
 
@@ -70,6 +65,18 @@ def _case_jam(n, p, seed, law="hertz", box="isotropic", polydispersity="uniform"
         return r
 
     protocol.MINIMIZERS["lbfgs"] = counted
+    counts["restore"] = lambda: protocol.MINIMIZERS.__setitem__("lbfgs", minimiser)
+    return counts
+
+
+def _case_jam(n, p, seed, law="hertz", box="isotropic", polydispersity="uniform"):
+    import numba
+
+    import granresp
+    from granresp.jamming import protocol
+
+    granresp.jam(32, 1e-2, law=law, seed=seed + 1, box=box)  # numba's cache loaded before the clock starts
+    counts = count_first_order(protocol)
     t, c0 = time.perf_counter(), time.process_time()
     pk = granresp.jam(n, p, law=law, seed=seed, box=box, polydispersity=polydispersity)
     dt, cpu = time.perf_counter() - t, time.process_time() - c0
@@ -91,7 +98,7 @@ def _case_jam(n, p, seed, law="hertz", box="isotropic", polydispersity="uniform"
         "shear_stress": abs(s[0, 1]),
         "normal_difference": abs(s[0, 0] - s[1, 1]),
         "relax_steps_last_rung": pk.metadata["relax_steps"],
-        "evaluations": counts["evaluations"],
+        "evaluations": counts["evaluations"],  # (counts["restore"] is not needed: one case a process)
         "first_order_seconds": counts["first_order_seconds"],
         "numba_threads": numba.get_num_threads(),
         "newton_iterations_last_rung": pk.metadata["newton_iterations"],

@@ -115,17 +115,19 @@ def run_jaxmd(n, phi, save, warm_runs, dt_max):
     return _child(cmd + JAXMD_OPTS + ["--dt-max", repr(dt_max)])
 
 
-def check_jaxmd(path):
-    """jax-md's final configuration read as a granresp Packing: the same pressure, and its force balance."""
+def check_packing(path, alpha=2.5):
+    """A peer's final configuration (``positions``, ``radii``, ``box`` in an .npz) read as a granresp Packing:
+    the pressure granresp measures in it, and its force balance under the exact law."""
     import numpy as np
 
     import granresp
 
     d = np.load(path)
-    pk = granresp.Packing(positions=d["positions"], radii=d["radii"], box=d["box"], law="ohern", alpha=2.5)
+    pk = granresp.Packing(positions=d["positions"], radii=d["radii"], box=d["box"], law="ohern", alpha=alpha)
     return {
         "reduced_pressure": pk.reduced_pressure,
         "relative_residual": pk.relative_residual,
+        "max_residual_force": pk.max_residual_force,
         "packing_fraction": pk.packing_fraction,
         "z": pk.z,
         "n_rattlers": int(pk.n_rattlers),
@@ -253,7 +255,7 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
             jx = run_jaxmd(n, phi, f"{tmp}/jaxmd_{n}", a.warm_runs, a.dt_max)
-            check = check_jaxmd(f"{tmp}/jaxmd_{n}_seed1.npz")
+            check = check_packing(f"{tmp}/jaxmd_{n}_seed1.npz")
             gr = run_granresp(n, _warm(jx["runs"], "pressure"), a.warm_runs)
             rows.append({"N": n, "phi": phi, "jaxmd": jx, "jaxmd_check": check, "granresp": gr})
             print(table(rows[-1:]).splitlines()[-1], file=sys.stderr, flush=True)

@@ -13,7 +13,8 @@ Each path is a list of rungs from ``start`` (1e-2, the protocol's) down to the t
 * ``direct``: the target alone, from the random start (``[p]``).
 
 Per (path, seed) it records the first-order evaluations of every rung (the L-BFGS kernel's count), the
-time in the first-order stage, the rest (Newton's sparse factorisations, rattlers, saddle checks) and
+time in the first-order stage (a path that fails with a ``JammingError`` is recorded with the error;
+the medians are over the jams that succeeded), the rest (Newton's sparse factorisations, rattlers, saddle checks) and
 the wall and CPU time, one JSON line each to ``data/bench_levers.jsonl``; then prints the medians per
 path as a markdown table. A path is adopted only if it wins on every seed set measured (RESULTS.md).
 """
@@ -24,12 +25,15 @@ import argparse
 import json
 import statistics
 import subprocess
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from bench_jam import count_first_order  # noqa: E402 - a sibling script
 
 
 def path_rungs(name: str, p: float, start: float = 1e-2) -> list[float]:
@@ -50,25 +54,19 @@ def run_one(n, p, seed, path, law):
     import granresp
     from granresp.jamming import protocol
 
-    counts = {"evaluations": 0, "first_order_seconds": 0.0}
-    minimiser = protocol.MINIMIZERS["lbfgs"]
-
-    def counted(state, law_, **kw):
-        t0 = time.perf_counter()
-        r = minimiser(state, law_, **kw)
-        counts["evaluations"] += r.steps
-        counts["first_order_seconds"] += time.perf_counter() - t0
-        return r
-
-    protocol.MINIMIZERS["lbfgs"] = counted
+    counts = count_first_order(protocol)
     try:
         rungs = path_rungs(path, p)
         t, c = time.perf_counter(), time.process_time()
-        pk = granresp.jam_series(n, rungs, law=law, seed=seed)[-1]
+        try:
+            pk, error = granresp.jam_series(n, rungs, law=law, seed=seed)[-1], None
+        except granresp.JammingError as exc:  # a failure of the path: counted, not hidden
+            pk, error = None, str(exc)
         wall, cpu = time.perf_counter() - t, time.process_time() - c
     finally:
-        protocol.MINIMIZERS["lbfgs"] = minimiser
+        counts.pop("restore")()
     return {
+        "error": error,
         "N": n,
         "p": p,
         "seed": seed,
@@ -79,8 +77,8 @@ def run_one(n, p, seed, path, law):
         "cpu_seconds": cpu,
         **counts,
         "other_seconds": wall - counts["first_order_seconds"],
-        "z": pk.z,
-        "relative_residual": pk.relative_residual,
+        "z": pk.z if pk else None,
+        "relative_residual": pk.relative_residual if pk else None,
     }
 
 
@@ -106,17 +104,19 @@ def main():
             with open(HERE / "data" / "bench_levers.jsonl", "a") as fh:
                 fh.write(json.dumps(rec) + "\n")
     print(f"\nN = {a.n}, p = {a.p:g}, {a.law}, seeds {a.seeds}: medians (min-max)\n")
-    print("| path | rungs | evaluations | first-order [s] | rest [s] | wall [s] |")
-    print("|---|---|---|---|---|---|")
+    print("| path | rungs | jams (failed) | evaluations | first-order [s] | rest [s] | wall [s] |")
+    print("|---|---|---|---|---|---|---|")
     for path in a.paths:
-        rs = [r for r in rows if r["path"] == path]
+        every = [r for r in rows if r["path"] == path]
+        rs = [r for r in every if r["error"] is None] or every
 
         def cell(key, fmt, rs=rs):
             v = [r[key] for r in rs]
             return f"{fmt.format(statistics.median(v))} ({fmt.format(min(v))}-{fmt.format(max(v))})"
 
         print(
-            f"| {path} | {rs[0]['rungs']} | {cell('evaluations', '{:.0f}')} | {cell('first_order_seconds', '{:.1f}')}"
+            f"| {path} | {rs[0]['rungs']} | {len(every)} ({len(every) - len(rs) if rs is not every else len(every)})"
+            f" | {cell('evaluations', '{:.0f}')} | {cell('first_order_seconds', '{:.1f}')}"
             f" | {cell('other_seconds', '{:.1f}')} | {cell('wall_seconds', '{:.1f}')} |"
         )
 

@@ -9,8 +9,9 @@ Modes::
     jaxmd_fire.py run --n 1024 --phi 0.87 --seeds 0 1        # first seed compiles, the next ones are warm
     jaxmd_fire.py calibrate --n 1024 --target 1e-2 --phi 0.87  # phi at which the quench ends at p ~ target
 
-System (the same as ``granresp.jam(n, p, law="ohern", alpha=2.5, polydispersity="bidisperse")``): N disks,
-50:50 radii 1 and 1.4 scaled to mean diameter 1, ``V = eps/alpha (1 - r/sigma_ij)^alpha``, ``alpha = 2.5``,
+System (``peer_system.py``, shared with ``lammps_peer.py``; the same as ``granresp.jam(n, p, law="ohern",
+alpha=2.5, polydispersity="bidisperse")``): N disks, 50:50 radii 1 and 1.4 scaled to mean diameter 1,
+``V = eps/alpha (1 - r/sigma_ij)^alpha``, ``alpha = 2.5``,
 ``eps = 1``, ``sigma_ij = R_i + R_j`` (``jax_md.energy.soft_sphere_neighbor_list`` with two species), unit
 masses, a periodic square box of side ``L = sqrt(pi sum R^2 / phi)``, float64. Particles ``0 .. N//2-1`` are
 the small ones in every run (the positions are i.i.d. uniform, so which index is small does not matter, and a
@@ -44,7 +45,7 @@ import sys
 import time
 
 import numpy as np
-from scipy.spatial import cKDTree
+from peer_system import box_side, initial_positions, radii, virial  # beside this script
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
@@ -56,60 +57,6 @@ import jax.numpy as jnp  # noqa: E402
 from jax_md import energy, minimize, partition, quantity, space  # noqa: E402
 
 ALPHA = 2.5
-
-
-def radii(n):
-    """Bidisperse radii as ``granresp.jamming.protocol.make_radii(n, "bidisperse")``, small ones first.
-
-    Returns
-    -------
-    r : (n,) float
-        Radii with mean 0.5 (mean diameter 1).
-    species : (n,) int
-        0 for small, 1 for large.
-    """
-    species = (np.arange(n) >= n // 2).astype(np.int32)
-    r = np.where(species == 0, 1.0, 1.4)
-    return r * (0.5 / r.mean()), species
-
-
-def box_side(r, phi):
-    """Side of the square box in which disks of radii ``r`` fill the fraction ``phi``."""
-    return float(np.sqrt(np.pi * np.sum(r**2) / phi))
-
-
-def virial(x, r, L):
-    """Pressure, contacts and net forces of a configuration, in numpy over all pairs (no neighbour list).
-
-    Returns
-    -------
-    dict
-        ``pressure`` (eps/<d>^2), ``n_contacts``, ``mean_contact_force``, ``max_force`` (max_i |F_i|),
-        ``energy`` (eps) and the net forces ``F`` (n, 2).
-    """
-    x = np.mod(x, L)
-    x[x >= L] = 0.0  # mod of a tiny negative number rounds to L; cKDTree wants [0, L)
-    ij = cKDTree(x, boxsize=L).query_pairs(2.0 * r.max(), output_type="ndarray")
-    i, j = ij[:, 0], ij[:, 1]
-    d = x[i] - x[j]
-    d -= L * np.round(d / L)
-    dist = np.hypot(d[:, 0], d[:, 1])
-    s = r[i] + r[j]
-    c = dist < s
-    i, j, d, dist, s = i[c], j[c], d[c], dist[c], s[c]
-    f = (1.0 / s) * (1.0 - dist / s) ** (ALPHA - 1.0)  # -dV/dr, repulsive
-    fvec = (f / dist)[:, None] * d  # on i, away from j
-    F = np.zeros((len(r), 2))
-    np.add.at(F, i, fvec)
-    np.add.at(F, j, -fvec)
-    return {
-        "pressure": float(np.sum(f * dist) / (2.0 * L * L)),
-        "n_contacts": int(c.sum()),
-        "mean_contact_force": float(f.mean()) if len(f) else 0.0,
-        "max_force": float(np.max(np.hypot(F[:, 0], F[:, 1]))),
-        "energy": float(np.sum((1.0 - dist / s) ** ALPHA) / ALPHA),
-        "F": F,
-    }
 
 
 class Quench:
@@ -195,7 +142,7 @@ class Quench:
 
     def run(self, seed):
         """Quench from uniform random positions drawn with ``seed``; one result dict (timings included)."""
-        x0 = jnp.asarray(np.random.default_rng(seed).uniform(0.0, self.L, (self.n, 2)))
+        x0 = jnp.asarray(initial_positions(self.n, self.L, seed))
         load0 = os.getloadavg()
         t0, c0 = time.perf_counter(), time.process_time()
         first = self.nbrs is None
@@ -226,7 +173,7 @@ class Quench:
         seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
         load1 = os.getloadavg()
         self.nbrs = nbrs
-        v = virial(x, self.r, self.L)
+        v = virial(x, self.r, self.L, ALPHA)
         fmax_jax = float(jnp.sqrt(jnp.max(jnp.sum(state.force**2, axis=1))))
         steps = int(step)
         return {
