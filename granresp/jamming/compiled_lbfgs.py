@@ -530,6 +530,12 @@ def _make_minimiser(version):
     def _minimiser(pair_terms, constants, X, box, sq, L_ref, cell0_ref, area_ref, p, radii, params, ftol, ptol,
                    max_steps, step_cap, skin, rmax, report_every, threaded, vthreaded, q, g, d, qt, gt, sbuf,
                    ybuf, S, Y, rho, ist, fst, x, nl, x_nl, cell_nl, geo):  # fmt: skip
+        """Run L-BFGS from the state in ``q, g, S, Y, rho, ist, fst`` until a report is due (at an
+        iterate), the tolerances hold, the budget is spent or it stalls; returns ``(status, q, g, qt,
+        gt, nl, cell0, scale)`` (the arrays to pass back in; ``x``, ``cell0`` and ``scale`` the final
+        state's unless ``status`` is CONTINUE). ``X``, ``cell0_ref``, ``L_ref``: the reduced reference
+        state; ``box`` 0 fixed, 1 isotropic, 2 shear; ``nl``, ``x_nl``, ``cell_nl``, ``geo`` the
+        Verlet list (built here when ``ist`` counts no build); the rest as :func:`lbfgs.lbfgs`."""
         version  # noqa: B018 - in the cache key
         n = X.shape[0]
         nq = q.shape[0]
