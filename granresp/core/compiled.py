@@ -33,7 +33,6 @@ __all__ = [
     "fractional2",
     "dot",
     "max_row_norm2",
-    "max_abs",
     "max_displacement2",
 ]
 
@@ -225,17 +224,6 @@ def max_row_norm2(F):
     m = 0.0
     for k in range(F.shape[0]):
         v = F[k, 0] * F[k, 0] + F[k, 1] * F[k, 1]
-        if v > m:
-            m = v
-    return m
-
-
-@_jit
-def max_abs(a):
-    """``max |a_k|`` over a flat array (0 for none)."""
-    m = 0.0
-    for k in range(a.shape[0]):
-        v = abs(a[k])
         if v > m:
             m = v
     return m
