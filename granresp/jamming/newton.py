@@ -494,29 +494,78 @@ def _pinned_backbone(c, rattler):
     return back, free_pin
 
 
-def negative_modes(state: EnthalpyState) -> int:
-    """Negative eigenvalues of the backbone's dynamical matrix at fixed box (one particle pinned).
+#: a Schur-complement eigenvalue of the cell strains counts as negative below this fraction of the
+#: largest eigenvalue of their own block ``B`` (the soak's tolerance, validation/benchmarks/soak.py)
+STRAIN_NEGATIVE_RTOL = 1e-10
 
-    Counted from the pivots of a sparse LU without pivoting (Sylvester's law of
-    inertia, as :class:`granresp.linalg.solvers.DirectSolver`); 0 without a
-    backbone, and 0 (not checked) above ``NEWTON_DIRECT_MAX`` unknowns, where no
-    factorisation is made. A force-balanced state with a negative mode is a
-    saddle of the enthalpy, not a packing.
+
+def _strain_schur(state, back, dof, solver):
+    """``(S, Z, E, b)``: Schur complement ``B - C^T H^-1 C`` (m, m) of the state's box strains, ``Z = H^-1 C``.
+
+    ``H`` is the pinned backbone's dynamical matrix (``solver`` its factorisation), ``C`` and ``B``
+    the box blocks of the bordered Hessian (:func:`_box_hessian`) on :func:`box_basis`. ``S`` is
+    the enthalpy's curvature along each strain with the particles relaxed (the elastic tensor times
+    the area, less the ``p A`` of the box term); by Haynsworth's inertia additivity the bordered
+    Hessian has ``n_negative(H) + n_negative(S)`` negative eigenvalues. ``E`` is the basis,
+    ``b = max |eig B|`` the scale of the tolerance. None for a fixed box.
+    """
+    E = box_basis(state)
+    if not len(E):
+        return None
+    C, B = _box_hessian(back, dof, E, state.pressure * state.area)
+    Z, _ = solver.solve(C, raise_on_fail=False)
+    S = B - C.T @ Z
+    return 0.5 * (S + S.T), Z, E, float(np.abs(np.linalg.eigvalsh(B)).max())
+
+
+def _factorised_backbone(state):
+    """``(contacts, back, free_pin, dof, DirectSolver of H)`` of the pinned backbone, or None.
+
+    None without a backbone, above ``NEWTON_DIRECT_MAX`` unknowns (no factorisation is made), or
+    where ``H`` is exactly singular (a floppy mode, which no escape can follow).
     """
     c = _all_contacts(state)
     found = _pinned_backbone(c, find_rattlers(c.i, c.j, c.n, len(state.radii)))
     if found is None:
-        return 0
+        return None
     back, free_pin = found
     if 2 * int(free_pin.sum()) > NEWTON_DIRECT_MAX:
-        return 0
+        return None
     try:
         dof = dof_index(free_pin)
         order = _ordering(state, back, dof)
         H = dynamical_matrix(back, dof)
-        return DirectSolver(H, check_definite=False, ordering="auto" if order is None else order).n_negative
-    except UnstablePackingError:  # exactly singular: a floppy mode, which escape_saddle cannot follow
+        solver = DirectSolver(H, check_definite=False, ordering="auto" if order is None else order)
+    except UnstablePackingError:
+        return None
+    return c, back, free_pin, dof, solver
+
+
+def negative_modes(state: EnthalpyState) -> int:
+    """Negative eigenvalues of the enthalpy's Hessian in the state's own variables (one particle pinned).
+
+    The particles' part is the backbone's dynamical matrix (box fixed), counted from the pivots of
+    a sparse LU without pivoting (Sylvester's law of inertia, as
+    :class:`granresp.linalg.solvers.DirectSolver`). Where the box is free (the isotropic scale,
+    or the three strains of a shear-stabilised cell) the cell strains are added by Haynsworth's
+    inertia additivity: the negative eigenvalues of the Schur complement ``S = B - C^T H^-1 C``
+    (:func:`_strain_schur`) below ``-STRAIN_NEGATIVE_RTOL x max |eig B|``. A shear cell can be
+    stable at fixed shape and still slide under a strain of its own: a saddle of the enthalpy
+    (measured: validation/benchmarks/RESULTS.md, section 'Jamming II (issue 31)', the soak).
+    0 without a backbone, and 0 (not checked) above ``NEWTON_DIRECT_MAX`` unknowns, where no
+    factorisation is made, or where ``H`` is exactly singular. A force-balanced state with a
+    negative mode is a saddle of the enthalpy, not a packing.
+    """
+    found = _factorised_backbone(state)
+    if found is None:
         return 0
+    _, back, _, dof, solver = found
+    negative = solver.n_negative
+    strain = _strain_schur(state, back, dof, solver)
+    if strain is not None:
+        S, _, _, bscale = strain
+        negative += int(np.sum(np.linalg.eigvalsh(S) < -STRAIN_NEGATIVE_RTOL * bscale))
+    return negative
 
 
 #: largest number of particle unknowns whose lowest mode :func:`escape_saddle` finds densely
@@ -531,19 +580,28 @@ def escape_saddle(state: EnthalpyState) -> bool:
     the damped Newton steps of :func:`newton` find no descent direction and the residual stalls far
     above the float64 floor.
     The lowest eigenvector of the backbone's dynamical matrix (one particle pinned against
-    the translations; box fixed) is followed downhill, with the sign that does not raise
-    the energy to first order, over the step (largest particle move from 1e-1 down to 1e-5
-    mean radii, 17 steps evenly spaced in log) that lowers the energy most. At fixed box the
+    the translations; box fixed) is followed, oriented so that it does not raise the energy to
+    first order, over the step that lowers the energy most among 58: largest particle move from
+    1e-1 down to 1e-8 mean radii, 29 evenly spaced in log, forwards and backwards (at a balanced
+    state the first-order term is round-off and the cubic one can outweigh the curvature along
+    one sign; :func:`_escape_steps`). At fixed box the
     enthalpy changes by the energy alone, so the comparison is free of the ``p A`` round-off.
     Deterministic. Up to ``ESCAPE_DENSE_MAX`` unknowns the lowest mode is found densely
     (LAPACK), above by shift-invert Lanczos (ARPACK), for the smallest algebraic ``1/w``: a
     negative eigenvalue whenever there is one, however many positive ones lie nearer 0.
 
+    Where the particles are stable at fixed box but the free box is not (a negative eigenvalue of
+    the strains' Schur complement, :func:`negative_modes`), the step follows that strain ``v``
+    with the particles' relaxed response ``y = -H^-1 C v`` (a direction of negative curvature of
+    the whole bordered Hessian: its quotient is ``v^T S v / |(y, v)|^2``), scaled so that the
+    largest change of a backbone contact's separation is the step, and judged by the enthalpy
+    change ``dU + p dA`` with ``dA = A (tr e + det e)`` (free of the ``p A`` cancellation).
+
     Returns
     -------
     bool
-        True if the state was moved to a lower energy; False (state unchanged) when
-        there is no backbone, no negative mode, or no step lowers the energy.
+        True if the state was moved to a lower enthalpy; False (state unchanged) when
+        there is no backbone, no negative mode, or no step lowers it.
     """
     n = len(state.radii)
     c = _all_contacts(state)
@@ -565,7 +623,7 @@ def escape_saddle(state: EnthalpyState) -> bool:
         return False
     k = int(np.argmin(w))
     if not w[k] < -1e-10 * scale:
-        return False
+        return _escape_strain(state)
     y = np.zeros((n, 2))
     y[free_pin] = V[:, k].reshape(-1, 2)
     y /= np.sqrt((y**2).sum(axis=1)).max()
@@ -575,13 +633,77 @@ def escape_saddle(state: EnthalpyState) -> bool:
     x0 = state.x.copy()
     U0 = best_u = float(c.energy.sum())
     best_t = 0.0
-    for t in float(state.radii.mean()) * np.geomspace(1e-1, 1e-5, 17):
+    for t in _escape_steps(state):
         state.x = x0 + t * y
         u = float(_all_contacts(state).energy.sum())
         if u < best_u:
             best_u, best_t = u, t
     state.x = x0 + best_t * y
     return best_u < U0
+
+
+def _escape_steps(state):
+    """The escape's trial steps (length): 1e-1 down to 1e-8 mean radii, 4 per decade, then the
+    same negated. Both signs, because the first-order term along a mode at a balanced state is
+    round-off and the cubic term decides: along one sign of a soft strain mode it outweighs the
+    negative curvature at every step of 1e-5 radii and more (the soak's shear saddle
+    ``jam(662, 2.201e-07, law='hertz', box='shear', seed=261)``), along the other it adds to it.
+    Steps that small, because a harmonic contact opening or closing (its stiffness jumps at zero
+    overlap) leaves the curvature negative only within ~1e-5 radii of the saddle (the soak's
+    ``jam(810, 3.258e-07, law='overlap', box='shear', seed=2191)``: decrease at 6e-6 radii, none
+    at 2e-5)."""
+    t = float(state.radii.mean()) * np.geomspace(1e-1, 1e-8, 29)
+    return np.r_[t, -t]
+
+
+def _strained(state, x0, s0, c00, e, y):
+    """Set ``state`` to ``X = (I + e) x0 + y`` with the cell ``(I + e)`` times its own (the box's mode)."""
+    if state.shear:
+        state.x = x0 @ (np.eye(2) + e).T + y
+        state.cell0 = (np.eye(2) + e) @ c00
+    else:
+        lam = e[0, 0]
+        state.x = (1.0 + lam) * x0 + y
+        state.scale = s0 * (1.0 + lam)
+
+
+def _escape_strain(state) -> bool:
+    """:func:`escape_saddle` along a negative strain of the free box (its docstring); False if none."""
+    found = _factorised_backbone(state)
+    if found is None:
+        return False
+    c, back, free_pin, dof, solver = found
+    strain = _strain_schur(state, back, dof, solver)
+    if strain is None:
+        return False
+    S, Z, E, bscale = strain
+    w, V = np.linalg.eigh(S)
+    if not w[0] < -STRAIN_NEGATIVE_RTOL * bscale:
+        return False
+    n = len(state.radii)
+    v = V[:, 0]
+    y = np.zeros((n, 2))
+    y[free_pin] = -(Z @ v).reshape(-1, 2)
+    e = np.einsum("m,mab->ab", v, E)
+    # the largest change of a backbone contact's separation: affine e d plus y_j - y_i
+    stretch = float(np.sqrt(((back.d @ e.T + y[back.j] - y[back.i]) ** 2).sum(axis=1)).max())
+    y, v, e = y / stretch, v / stretch, e / stretch
+    g, gb, _ = _gradient(state, c)
+    if np.vdot(g, y) + np.vdot(gb, v) > 0.0:
+        y, v, e = -y, -v, -e
+    x0, s0, c00, A0 = state.x.copy(), state.scale, state.cell0.copy(), state.area
+    U0 = float(c.energy.sum())
+    best_dh, best_t = 0.0, 0.0
+    for t in _escape_steps(state):
+        _strained(state, x0, s0, c00, t * e, t * y)
+        te = t * e
+        dh = float(_all_contacts(state).energy.sum()) - U0 + state.pressure * A0 * (np.trace(te) + np.linalg.det(te))
+        if dh < best_dh:
+            best_dh, best_t = dh, t
+    _strained(state, x0, s0, c00, best_t * e, best_t * y)
+    if best_t == 0.0:
+        state.x, state.scale, state.cell0 = x0, s0, c00
+    return best_dh < 0.0
 
 
 def newton(

@@ -318,7 +318,7 @@ def _polish_in_range(state, law, target, *, max_steps, progress, label, protocol
     if negative:
         raise JammingError(
             f"could not jam at p = {target:g}: the balanced state is a saddle of the enthalpy, not a "
-            f"packing ({negative} negative mode(s) of its dynamical matrix left after {escapes} escape(s) "
+            f"packing ({negative} negative mode(s) of its Hessian (particles and free cell strains) left after {escapes} escape(s) "
             "down them)",
             residual=rel,
         )

@@ -451,6 +451,81 @@ def test_escape_saddle_finds_a_negative_mode_behind_positive_ones_nearer_zero():
     assert pk.replace(positions=st.x).energy < pk.energy
 
 
+def _shear_state(pk):
+    from granresp.jamming.state import EnthalpyState
+
+    return EnthalpyState(
+        x=np.array(pk.positions),
+        scale=1.0,
+        cell0=np.array(pk.box, float),
+        radii=np.array(pk.radii),
+        law=pk.contact_law,
+        pressure=pk.metadata["target_pressure"] * pk.pressure_unit,
+        shear=True,
+    )
+
+
+def _bordered_eigenvalues(pk, pressure_abs, shear=True):
+    """Dense eigenvalues of the backbone's dynamical matrix, and of the enthalpy Hessian bordered by
+    the box's strains (the three symmetric ones, or the dilation alone; as
+    validation/benchmarks/soak.py checks): an independent count of the negative modes."""
+    from granresp.linalg.hessian import STRAIN_BASIS, born_matrix, dof_index, dynamical_matrix, strain_coupling
+
+    back = pk.backbone
+    dof = dof_index(~np.asarray(pk.rattlers))
+    H = dynamical_matrix(back, dof, prestress=True).toarray()
+    L2 = float(pk.area)
+    tr = np.trace(STRAIN_BASIS, axis1=1, axis2=2)
+    G = tr[:, None] * tr[None, :] - np.einsum("mab,nba->mn", STRAIN_BASIS, STRAIN_BASIS)
+    B = born_matrix(back, prestress=True) + pressure_abs * L2 * G
+    V = np.eye(3) if shear else np.array([[1.0], [1.0], [0.0]]) / np.sqrt(2.0)
+    Xi = strain_coupling(back, dof, prestress=True) @ V
+    B = V.T @ B @ V
+    M = np.block([[H, Xi / np.sqrt(L2)], [Xi.T / np.sqrt(L2), B / L2]])
+    return np.linalg.eigvalsh(0.5 * (H + H.T)), np.linalg.eigvalsh(0.5 * (M + M.T))
+
+
+def _negative(w):
+    return int(np.sum(w < -1e-10 * w[-1]))
+
+
+@pytest.mark.parametrize("name", ["saddle_shear_hertz_N662_p2.201e-7", "saddle_shear_overlap_N810_p3.258e-7"])
+def test_a_shear_saddle_in_the_cell_strains_is_counted_and_escaped(name):
+    """Two packings jam(box="shear") once returned (tests/data/README.md): stable at fixed cell, but
+    the enthalpy falls along a strain of the cell. jam's count must include the strains (the dense
+    bordered Hessian is the independent count), and the escape must lower the enthalpy along one."""
+    from pathlib import Path
+
+    from granresp.jamming.newton import escape_saddle, negative_modes
+
+    pk = granresp.Packing.load(Path(__file__).parents[1] / "data" / f"{name}.npz")
+    st = _shear_state(pk)
+    w_fixed, w_box = _bordered_eigenvalues(pk, st.pressure)
+    assert _negative(w_fixed) == 0 and _negative(w_box) == 1
+    assert negative_modes(st) == 1
+    U0, A0 = pk.energy, st.area
+    assert escape_saddle(st)
+    moved = pk.replace(positions=st.x, box=st.cell)
+    assert moved.energy - U0 + st.pressure * (st.area - A0) < 0.0
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        dict(n=662, pressure=2.201e-07, law="hertz", box="shear", seed=261),  # the strain saddle above
+        dict(n=799, pressure=7.975e-07, law="overlap", box="isotropic", seed=803),  # soak: escapes failed
+    ],
+)
+def test_jam_escapes_the_soaks_saddles(call):
+    """Cases of the soak (validation/benchmarks/soak.py) that jam returned as saddles (a strain of the
+    shear cell) or refused after three escapes that found no lower step (a harmonic contact opening
+    within 1e-5 radii, and a cubic term of the wrong sign): now minima in every variable of the box."""
+    pk = granresp.jam(call.pop("n"), call.pop("pressure"), **call)
+    shear = call["box"] == "shear"
+    w_fixed, w_box = _bordered_eigenvalues(pk, pk.metadata["target_pressure"] * pk.pressure_unit, shear)
+    assert _negative(w_fixed) == 0 and _negative(w_box) == 0
+
+
 def test_jam_never_returns_a_saddle(monkeypatch):
     """A balanced saddle whose negative mode cannot be escaped is an error naming it, not a packing."""
     import granresp.jamming.protocol as J
