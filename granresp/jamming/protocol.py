@@ -318,8 +318,8 @@ def _polish_in_range(state, law, target, *, max_steps, progress, label, protocol
     if negative:
         raise JammingError(
             f"could not jam at p = {target:g}: the balanced state is a saddle of the enthalpy, not a "
-            f"packing ({negative} negative mode(s) of its Hessian (particles and free cell strains) left after {escapes} escape(s) "
-            "down them)",
+            f"packing ({negative} negative mode(s) of its Hessian (particles and free cell strains) left "
+            f"after {escapes} escape(s) down them)",
             residual=rel,
         )
     rattler_force = packing.contacts.f[packing.rattlers[packing.contacts.i] | packing.rattlers[packing.contacts.j]]
