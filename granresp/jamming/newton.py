@@ -210,6 +210,7 @@ def _relax_rattlers(state, c, rattler, max_passes):
     law = state.law
     x_start = state.x.copy()
     every = find_contacts(state.x, state.radii, state.cell, law, below_floor=True)
+    unpinched = 0
     for pass_ in range(max_passes):
         touch = rattler[c.i] | rattler[c.j]
         if not touch.any():
@@ -225,10 +226,6 @@ def _relax_rattlers(state, c, rattler, max_passes):
             for b_ in range(2):
                 K[:, a_, b_] = np.bincount(cc.i, kk[:, a_, b_], n) + np.bincount(cc.j, kk[:, a_, b_], n)
         movers = np.flatnonzero(rattler & (np.bincount(np.r_[cc.i, cc.j], minlength=n) > 0))
-        if np.sqrt((F[movers] ** 2).sum(axis=1)).max() <= law.contact_floor:
-            # balanced in its cage (forces above the floor from two or more sides): the
-            # caller counts its contacts again, and one held by three joins the backbone
-            return c
         # K and F scaled by K's trace (dx = K^-1 F does not change): pairs far below the floor
         # have stiffnesses near the underflow, whose 2x2 determinant would be 0 and the step 0/0
         tr = np.trace(K[movers], axis1=1, axis2=2)[:, None, None]
@@ -236,6 +233,30 @@ def _relax_rattlers(state, c, rattler, max_passes):
         Fm = F[movers] / tr[:, :, 0]
         # 2x2 solves written out (Cramer), not LAPACK: the same bits on every machine
         det = Km[:, 0, 0] * Km[:, 1, 1] - Km[:, 0, 1] * Km[:, 1, 0]
+        if np.sqrt((F[movers] ** 2).sum(axis=1)).max() <= law.contact_floor:
+            # balanced in its cage (forces above the floor from two or more sides): the
+            # caller counts its contacts again, and one held by three joins the backbone. One held
+            # by two nearly opposite contacts above the floor is pinched — a saddle, unstable
+            # sideways by its prestress, which K lacks — and would be left carrying force
+            # (measured: the soak's jam(60, 0.1, law='exponential', box='shear', seed=1876,
+            # beta=3.0, delta_ref=0.0358), a rattler at 1.0e-11 eps from both sides, 180.2 deg
+            # apart): slid out sideways first, a few times at most
+            held = np.zeros(n, bool)
+            touch = rattler[c.i] | rattler[c.j]
+            held[c.i[touch]] = held[c.j[touch]] = True
+            sel = held[movers] & rattler[movers]
+            if unpinched == UNPINCH_BALANCED or not sel.any():
+                return c
+            unpinched += 1
+            x_before = state.x.copy()
+            # pinched whatever K's sideways stiffness: pairs below the floor can give it one (2.6% of
+            # K's trace in that case) while the two contacts above it are what hold the rattler
+            _unpinch(state, cc, movers[sel], Km[sel], det[sel], soft=1.0)
+            if np.array_equal(state.x, x_before):
+                return c
+            every = find_contacts(state.x, state.radii, state.cell, law, below_floor=True)
+            c = every.select(every.f > law.contact_floor)
+            continue
         dx = np.empty((len(movers), 2))
         dx[:, 0] = (Km[:, 1, 1] * Fm[:, 0] - Km[:, 0, 1] * Fm[:, 1]) / det
         dx[:, 1] = (Km[:, 0, 0] * Fm[:, 1] - Km[:, 1, 0] * Fm[:, 0]) / det
@@ -269,6 +290,10 @@ def _relax_rattlers(state, c, rattler, max_passes):
     raise _RattlersStuck
 
 
+#: times :func:`_relax_rattlers` slides rattlers pinched in a balanced cage out sideways
+UNPINCH_BALANCED = 3
+
+
 def _rattler_energy(state, who) -> np.ndarray:
     """Pair energy of each particle in ``who`` (indices) with its neighbours, unchecked (inf beyond the range)."""
     n = len(state.radii)
@@ -285,19 +310,20 @@ def _rattler_energy(state, who) -> np.ndarray:
     return out[who]
 
 
-def _unpinch(state, cc, movers, Km, det):
+def _unpinch(state, cc, movers, Km, det, soft=1e-3):
     """Slide rattlers pinched between opposite neighbours sideways, where that lowers their energy.
 
     Balanced between two opposite contacts, a rattler of a law without a sharp contact stays (its
     2x2 ``K`` has no stiffness sideways, and the prestress that makes the pinch unstable is not in
     it). A sideways move ``y`` relieves both overlaps by ``~ y^2 / (2 R)``: tried along the soft
     direction with the overlap change that brings the forces to the floor, both signs, halved
-    until the rattler's own energy falls (never into an overlap beyond the law's range).
+    until the rattler's own energy falls (never into an overlap beyond the law's range). Pinched:
+    ``K``'s lower eigenvalue below ``soft`` times its trace (1 tries every mover in ``movers``).
     """
     law = state.law
     tr = Km[:, 0, 0] + Km[:, 1, 1]
     lam_lo = 0.5 * tr - np.sqrt(np.maximum(0.25 * tr * tr - det, 0.0))
-    pinched = lam_lo < 1e-3 * tr
+    pinched = lam_lo < soft * tr
     if not pinched.any():
         return
     who = movers[pinched]

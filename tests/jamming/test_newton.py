@@ -139,6 +139,27 @@ def test_a_rattler_caged_at_the_contact_floor_from_three_sides_is_relaxed():
     assert len(left) == 0 or np.hypot(*net.sum(axis=0)) <= law.contact_floor, (len(left), net)
 
 
+def test_a_floor_laws_rattler_pinched_in_a_balanced_cage_is_slid_out():
+    """A rattler held between two opposite neighbours at 10x the floor force, balanced, with a weak
+    pair below the floor at right angles that gives its 2x2 K a sideways stiffness of ~1% of its
+    trace (the case of the soak's jam(60, 0.1, law='exponential', box='shear', seed=1876, beta=3.0,
+    delta_ref=0.0358): forces 1.0e-11 eps on both sides, 180.2 deg apart). Balanced, it used to be
+    handed back carrying the force; sideways, both overlaps relax, and it must leave the floor."""
+    law = make_law("exponential", beta=3.0, delta_ref=0.0358)
+    d_main = 1.0 - law.overlap_at_force(10.0 * law.contact_floor, 0.5, 0.5)
+    d_weak = 1.0 - law.overlap_at_force(0.1 * law.contact_floor, 0.5, 0.5)
+    x = np.array([[5.0, 5.0], [5.0 - d_main, 5.0], [5.0 + d_main, 5.0], [5.0, 5.0 + d_weak]])
+    state = EnthalpyState(x=x.copy(), scale=1.0, cell0=20.0 * np.eye(2), radii=np.full(4, 0.5), law=law, pressure=0.0)
+    c = find_contacts(state.x, state.radii, state.cell, law)
+    assert len(c) == 2 and np.allclose(c.f, 10.0 * law.contact_floor)
+    every = find_contacts(state.x, state.radii, state.cell, law, below_floor=True)
+    assert len(every) == 3  # the weak pair: below the floor, but in the 2x2 problem
+    rattler = np.array([True, False, False, False])
+    c = newton_mod.free_rattlers(state, c, rattler)
+    assert np.all(state.x[1:] == x[1:])  # its cage is held
+    assert len(c.select((c.i == 0) | (c.j == 0))) == 0  # no contact above the floor left
+
+
 def test_a_floor_laws_rattler_whose_pairs_are_far_below_the_floor_takes_a_finite_step():
     """Stiffnesses near the underflow made a rattler's 2x2 determinant 0 and its step 0/0: NaN centres
     (that crashed a worker in the compiled cell list). Two rattlers, one with a contact just above the
