@@ -6,8 +6,9 @@ the compiled kernels of :mod:`granresp.core.compiled`), then
 Newton–Raphson polishing with the sparse Hessian to round-off force balance
 (where that stalls beside a saddle of the enthalpy, or balances the saddle
 itself — a negative mode of the fixed-box dynamical matrix, counted from the
-pivots of its sparse LU — a step down its negative mode and a new relaxation;
-taken only then).
+pivots of its sparse LU, or of the free cell's strains with the particles
+relaxed, their Schur complement — a step down its negative mode and a new
+relaxation; taken only then).
 With ``box="shear"`` the whole cell shape is free as well (xx, yy and xy of
 an upper-triangular cell), so the packing ends with ``sigma = -p I`` to
 round-off and is stable to every strain of the cell: a *shear-stabilised*
