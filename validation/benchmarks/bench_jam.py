@@ -177,7 +177,15 @@ def main():
         line = (
             r.stdout.strip().splitlines()[-1]
             if r.returncode == 0
-            else json.dumps({"case": kind, "N": n, "p": p, "error": r.stderr.strip().splitlines()[-1]})
+            else json.dumps(
+                {
+                    "case": kind,
+                    "N": n,
+                    "p": p,
+                    # a case ended by a signal may leave no stderr
+                    "error": (r.stderr.strip().splitlines() or [f"exit status {r.returncode}"])[-1],
+                }
+            )
         )
         rec = json.loads(line)
         rec["machine"] = machine
