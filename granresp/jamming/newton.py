@@ -340,6 +340,7 @@ def _unpinch(state, cc, movers, Km, det, soft=1e-3):
     v /= np.maximum(np.hypot(v[:, 0], v[:, 1]), 1e-300)[:, None]
     y = np.sqrt(2.0 * float(state.radii.mean()) * np.maximum(worst[who], 0.0))
     e0 = _rattler_energy(state, who)
+    x_orig = state.x.copy()
     todo = np.ones(len(who), bool)
     for _ in range(8):
         for sign in (1.0, -1.0):
@@ -354,6 +355,21 @@ def _unpinch(state, cc, movers, Km, det, soft=1e-3):
             back = todo & ~ok
             trial[who[back]] = x0[who[back]]
             state.x = trial
+            # two pinched rattlers in contact are judged beside each other's trial moves: where one is
+            # taken back, the other's accepted move may no longer lower its energy (measured: the soak's
+            # jam(352, 0.1, law='exponential', box='shear', seed=572, beta=2.0, delta_ref=0.009443),
+            # rattlers 198 and 199 left overlapping at 2.7e30 eps): back to where it started, until none is
+            while True:
+                moved = ~todo | ok
+                e2 = _rattler_energy(state, who)
+                bad = moved & ~(np.isfinite(e2) & (e2 < e0)) & np.any(state.x[who] != x_orig[who], axis=1)
+                if not bad.any():
+                    break
+                trial = state.x.copy()
+                trial[who[bad]] = x_orig[who[bad]]
+                state.x = trial
+                ok &= ~bad
+                todo |= bad
             todo &= ~ok
         y = 0.5 * y
 

@@ -160,6 +160,19 @@ def test_a_floor_laws_rattler_pinched_in_a_balanced_cage_is_slid_out():
     assert len(c.select((c.i == 0) | (c.j == 0))) == 0  # no contact above the floor left
 
 
+def test_two_pinched_floor_law_rattlers_in_contact_are_not_slid_into_each_other():
+    """The soak's jam(352, 0.1, law='exponential', box='shear', seed=572, beta=2.0, delta_ref=0.009443):
+    two pinched rattlers touching each other were slid sideways together, each move judged beside the
+    other's trial; one was taken back and the other's kept, overlapping it at 2.7e30 eps, so the
+    rattlers never freed and the jam failed to balance (residual 1.5e-5). Now balanced, its rattlers
+    free."""
+    pk = granresp.jam(352, 0.1, law="exponential", box="shear", seed=572, beta=2.0, delta_ref=0.009443)
+    assert pk.relative_residual <= max(1e-10, 5.0 * pk.balance_floor)
+    c, r = pk.contacts, pk.rattlers
+    on = r[c.i] | r[c.j]
+    assert not on.any() or c.f[on].max() <= 1e-10 * float(pk.backbone.f.mean())
+
+
 def test_a_floor_laws_rattler_whose_pairs_are_far_below_the_floor_takes_a_finite_step():
     """Stiffnesses near the underflow made a rattler's 2x2 determinant 0 and its step 0/0: NaN centres
     (that crashed a worker in the compiled cell list). Two rattlers, one with a contact just above the
