@@ -593,7 +593,7 @@ def negative_modes(state: EnthalpyState) -> int:
     inertia additivity: the negative eigenvalues of the Schur complement ``S = B - C^T H^-1 C``
     (:func:`_strain_schur`) below ``-STRAIN_NEGATIVE_RTOL x max |eig B|``. A shear cell can be
     stable at fixed shape and still slide under a strain of its own: a saddle of the enthalpy
-    (measured: validation/benchmarks/RESULTS.md, section 'Jamming II (issue 31)', the soak).
+    (measured: validation/benchmarks/RESULTS.md, section 'Saddles of the free cell and pinched rattlers').
     0 without a backbone, and 0 (not checked) above ``NEWTON_DIRECT_MAX`` unknowns, where no
     factorisation is made, or where ``H`` is exactly singular. A force-balanced state with a
     negative mode is a saddle of the enthalpy, not a packing.
