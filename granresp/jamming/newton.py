@@ -884,13 +884,7 @@ def newton(
             y = np.zeros((n, 2))
             y[free_pin] = sol[: 2 * int(free_pin.sum())].reshape(-1, 2)
             e = np.einsum("m,mab->ab", sol[len(sol) - nbox :], E)  # box strain increment
-            if state.shear:
-                state.x = x0 @ (np.eye(2) + e).T + y
-                state.cell0 = (np.eye(2) + e) @ c00
-            else:
-                lam = e[0, 0]
-                state.x = (1.0 + lam) * x0 + y
-                state.scale = s0 * (1.0 + lam)
+            _strained(state, x0, s0, c00, e, y)
             # rattlers stay put in the trial, and a backbone particle may touch one; those
             # contacts are not part of the enthalpy the step minimises (the rattler moves
             # out of the way at the next iteration), so they must not veto the step
