@@ -520,6 +520,7 @@ def test_jam_escapes_the_soaks_saddles(call):
     """Cases of the soak (validation/benchmarks/soak.py) that jam returned as saddles (a strain of the
     shear cell) or refused after three escapes that found no lower step (a harmonic contact opening
     within 1e-5 radii, and a cubic term of the wrong sign): now minima in every variable of the box."""
+    call = dict(call)  # the parametrised dict is pytest's
     pk = granresp.jam(call.pop("n"), call.pop("pressure"), **call)
     shear = call["box"] == "shear"
     w_fixed, w_box = _bordered_eigenvalues(pk, pk.metadata["target_pressure"] * pk.pressure_unit, shear)
