@@ -138,7 +138,22 @@ def kelvin_displacement(K, G, points, force, r0=1.0) -> np.ndarray:
 
 
 def kelvin_stress(K, G, points, force) -> np.ndarray:
-    """Cauchy stress (tension positive) of the Kelvin solution, (M, 2, 2)."""
+    """Cauchy stress (tension positive) of the Kelvin solution, (M, 2, 2).
+
+    Parameters
+    ----------
+    K, G : float
+        2D bulk and shear moduli (force/length), both > 0.
+    points : array_like, shape (M, 2)
+        Evaluation points (length), not the origin.
+    force : array_like, shape (2,)
+        Point force per unit thickness applied to the material at the origin.
+
+    Returns
+    -------
+    ndarray, shape (M, 2, 2)
+        Stress (force/length).
+    """
     lam, mu, x, F, r2 = _prepare(K, G, points, force)
     _, grad, _ = _kelvin_parts(lam, mu, x, F, r2)
     return stress_from_gradient(grad, K, G)
@@ -188,13 +203,44 @@ def clamped_disk_displacement(K, G, radius, points, force) -> np.ndarray:
 
 
 def clamped_disk_stress(K, G, radius, points, force) -> np.ndarray:
-    """Cauchy stress (tension positive) of :func:`clamped_disk_displacement`,
-    shape (M, 2, 2), force/length."""
+    """Cauchy stress (tension positive) of :func:`clamped_disk_displacement`.
+
+    Parameters
+    ----------
+    K, G : float
+        2D bulk and shear moduli (force/length), both > 0.
+    radius : float
+        Disk radius R (length).
+    points : array_like, shape (M, 2)
+        Evaluation points (length), ``0 < r``.
+    force : array_like, shape (2,)
+        Point force per unit thickness on the material at the origin.
+
+    Returns
+    -------
+    ndarray, shape (M, 2, 2)
+        Stress (force/length).
+    """
     return stress_from_gradient(_clamped(K, G, radius, points, force)[1], K, G)
 
 
 def lame_coefficient(radius, inner_radius, inner_displacement) -> float:
-    """``B`` of ``u_r = B (1/r - r/R^2)`` for ``u_r(inner_radius) = U``."""
+    """``B`` of ``u_r = B (1/r - r/R^2)`` for ``u_r(inner_radius) = U``.
+
+    Parameters
+    ----------
+    radius : float
+        Outer radius ``R`` (length), where ``u = 0``.
+    inner_radius : float
+        Hole radius ``a < R`` (length).
+    inner_displacement : float
+        Radial displacement ``U`` of the hole boundary (length, > 0 inflates).
+
+    Returns
+    -------
+    float
+        ``B = U a R^2 / (R^2 - a^2)`` (length^2).
+    """
     R = _checks.positive("radius", radius)
     a = _checks.positive("inner_radius", inner_radius)
     U = _checks.real("inner_displacement", inner_displacement)
@@ -216,15 +262,52 @@ def _lame(K, G, radius, inner_radius, points, inner_displacement):
 def lame_displacement(K, G, radius, inner_radius, points, inner_displacement) -> np.ndarray:
     """Displacement of the clamped annulus with a prescribed radial
     displacement ``inner_displacement`` (length, > 0 inflates) at
-    ``r = inner_radius``; shape (M, 2).  Independent of K and G."""
+    ``r = inner_radius``.  Independent of K and G.
+
+    Parameters
+    ----------
+    K, G : float
+        2D bulk and shear moduli (force/length), both > 0 (checked, not used).
+    radius : float
+        Outer radius ``R`` (length), ``u = 0`` there.
+    inner_radius : float
+        Hole radius (length), ``< radius``.
+    points : array_like, shape (M, 2)
+        Evaluation points (length), not the origin.
+    inner_displacement : float
+        Radial displacement of the hole boundary (length).
+
+    Returns
+    -------
+    ndarray, shape (M, 2)
+        Displacement (length).
+    """
     B, R, x, r2 = _lame(K, G, radius, inner_radius, points, inner_displacement)
     # u = B (1/r - r/R^2) x/r = B x (1/r^2 - 1/R^2)
     return B * x * (1.0 / r2 - 1.0 / R**2)[:, None]
 
 
 def lame_stress(K, G, radius, inner_radius, points, inner_displacement) -> np.ndarray:
-    """Cauchy stress (tension positive) of :func:`lame_displacement`,
-    shape (M, 2, 2), force/length."""
+    """Cauchy stress (tension positive) of :func:`lame_displacement`.
+
+    Parameters
+    ----------
+    K, G : float
+        2D bulk and shear moduli (force/length), both > 0.
+    radius : float
+        Outer radius ``R`` (length), ``u = 0`` there.
+    inner_radius : float
+        Hole radius (length), ``< radius``.
+    points : array_like, shape (M, 2)
+        Evaluation points (length), not the origin.
+    inner_displacement : float
+        Radial displacement of the hole boundary (length).
+
+    Returns
+    -------
+    ndarray, shape (M, 2, 2)
+        Stress (force/length).
+    """
     B, R, x, r2 = _lame(K, G, radius, inner_radius, points, inner_displacement)
     nn = x[:, :, None] * x[:, None, :] / r2[:, None, None]
     eye = np.eye(2)

@@ -65,7 +65,19 @@ def _centroid_stress(sol):
 
 
 def to_meshio(sol):
-    """Convert a :class:`~continuum.problems.Solution` to ``meshio.Mesh``."""
+    """Convert a :class:`~continuum.problems.Solution` to ``meshio.Mesh``.
+
+    Parameters
+    ----------
+    sol : Solution
+        A solution of one of the :mod:`continuum.problems`.
+
+    Returns
+    -------
+    meshio.Mesh
+        Nodes (z = 0), cells, point data ``displacement`` and cell data ``sigma_xx``,
+        ``sigma_xy``, ``sigma_yy`` (module docstring).
+    """
     x, cells, dofs, kind = _nodes_and_values(sol)
     u = sol.dofs[dofs].T  # (n, 2)
     s = _centroid_stress(sol)
@@ -79,9 +91,16 @@ def to_meshio(sol):
 
 
 def save(sol, path) -> None:
-    """Write ``sol`` to ``path``; the format follows the suffix (``.vtu``,
-    ``.xdmf``/``.xmf`` with inline XML data -- meshio needs h5py for
-    it --, anything meshio knows)."""
+    """Write ``sol`` to ``path``; the format follows the suffix.
+
+    Parameters
+    ----------
+    sol : Solution
+        A solution of one of the :mod:`continuum.problems`.
+    path : str or path-like
+        ``.vtu``, ``.xdmf``/``.xmf`` (inline XML data; meshio needs h5py for it) or
+        anything else meshio knows.
+    """
     path = Path(path)
     m = to_meshio(sol)
     if path.suffix.lower() in (".xdmf", ".xmf"):

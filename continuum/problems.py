@@ -88,40 +88,94 @@ class Solution:
         return self.info.ndofs
 
     def displacement(self, points) -> np.ndarray:
-        """Displacement (length) at ``points`` (M, 2); returns (M, 2).
+        """Displacement (length) at ``points``.
 
         Exact evaluation of the FE function.  Raises ``ValueError`` for
         points outside the domain (periodic problems wrap them instead).
+
+        Parameters
+        ----------
+        points : array_like, shape (M, 2)
+            Evaluation points (length).
+
+        Returns
+        -------
+        ndarray, shape (M, 2)
+            Displacement (length).
         """
         ops = self.problem.point_operators(points)
         return (ops.value @ self.dofs).reshape(-1, 2)
 
     def gradient(self, points) -> np.ndarray:
-        """Displacement gradient ``[m, i, k] = d u_i / d x_k``, (M, 2, 2)."""
+        """Displacement gradient ``[m, i, k] = d u_i / d x_k``.
+
+        Parameters
+        ----------
+        points : array_like, shape (M, 2)
+            Evaluation points (length).
+
+        Returns
+        -------
+        ndarray, shape (M, 2, 2)
+            Gradient (dimensionless).
+        """
         ops = self.problem.point_operators(points)
         return (ops.gradient @ self.dofs).reshape(-1, 2, 2)
 
     def strain(self, points) -> np.ndarray:
-        """Small strain ``sym(grad u)`` at ``points``, (M, 2, 2)."""
+        """Small strain ``sym(grad u)`` at ``points``.
+
+        Parameters
+        ----------
+        points : array_like, shape (M, 2)
+            Evaluation points (length).
+
+        Returns
+        -------
+        ndarray, shape (M, 2, 2)
+            Strain (dimensionless).
+        """
         g = self.gradient(points)
         return 0.5 * (g + np.swapaxes(g, 1, 2))
 
     def stress(self, points) -> np.ndarray:
-        """Cauchy stress (force/length) at ``points``, shape (M, 2, 2).
+        """Cauchy stress (force/length) at ``points``.
 
         ``sigma = (K - G) tr(eps) I + 2 G eps``, tension positive: the
         project's energy convention (virial stress negative in compression).
         The FE stress is discontinuous across elements; a point on an
         element edge takes the value of one adjacent element.
+
+        Parameters
+        ----------
+        points : array_like, shape (M, 2)
+            Evaluation points (length).
+
+        Returns
+        -------
+        ndarray, shape (M, 2, 2)
+            Stress (force/length).
         """
         return stress_from_gradient(self.gradient(points), self.K, self.G)
 
     def to_meshio(self):
-        """The solution as a ``meshio.Mesh`` (see :func:`continuum.io.to_meshio`)."""
+        """The solution as a ``meshio.Mesh`` (see :func:`continuum.io.to_meshio`).
+
+        Returns
+        -------
+        meshio.Mesh
+            Nodes, cells, displacement and element stress.
+        """
         return io.to_meshio(self)
 
     def save(self, path) -> None:
-        """Write the solution with meshio (``.vtu``, ``.xdmf``, ...)."""
+        """Write the solution with meshio (``.vtu``, ``.xdmf``, ...).
+
+        Parameters
+        ----------
+        path : str or path-like
+            Output file; its suffix chooses the format (:func:`continuum.io.save`).
+        """
         io.save(self, path)
 
 
@@ -286,6 +340,18 @@ class PointLoadProblem(_Problem):
 
         Units: force per unit thickness, moduli force/length, displacement
         length.  Repeated ratios ``K/G`` reuse a cached solve.
+
+        Parameters
+        ----------
+        K, G : float
+            2D bulk and shear moduli (force/length), both > 0.
+        force : array_like, shape (2,)
+            Point force per unit thickness at the centre.
+
+        Returns
+        -------
+        Solution
+            The FE displacement with its solver information.
         """
         t0 = time.perf_counter()
         K, G = _checks.moduli(K, G)
@@ -298,9 +364,22 @@ class InflationProblem(_Problem):
     """Clamped annulus ``inner_radius <= r <= radius`` whose hole boundary is
     displaced radially (the Lamé problem; twin of inflating one grain).
 
-    Parameters as :class:`PointLoadProblem` without ``smear`` and ``mesh``
-    (the grading refines toward the hole); ``inner_radius`` (length) is the
-    hole radius, ``u = 0`` on the outer circle ``r = radius``.
+    Parameters
+    ----------
+    radius : float
+        Outer radius (length); ``u = 0`` on the circle ``r = radius``.
+    inner_radius : float
+        Hole radius (length), ``< radius``.
+    mesh_size : float, optional
+        Element size at the outer boundary (length); default ``radius/10``.
+    order : {1, 2}
+        Lagrange order; order 2 uses isoparametric boundary elements.
+    grading : float
+        Size exponent, as for :class:`PointLoadProblem` (refining toward the hole).
+    min_size : float, optional
+        Element size at the hole; default ``mesh_size/5``.
+    solver : {"auto", "direct", "amg"}
+        See :func:`continuum.solve.solve_spd`.
     """
 
     def __init__(self, radius, inner_radius, mesh_size=None, order=2, grading=1.0, min_size=None, solver="auto"):
@@ -342,8 +421,22 @@ class InflationProblem(_Problem):
         return p
 
     def solve(self, K, G, inner_displacement) -> Solution:
-        """Displacement for moduli K, G and hole displacement (length, > 0
-        inflates).  The displacement depends on K/G only."""
+        """Displacement for moduli K, G and hole displacement.
+
+        The displacement depends on K/G only.
+
+        Parameters
+        ----------
+        K, G : float
+            2D bulk and shear moduli (force/length), both > 0.
+        inner_displacement : float
+            Radial displacement of the hole boundary (length, > 0 inflates).
+
+        Returns
+        -------
+        Solution
+            The FE displacement with its solver information.
+        """
         t0 = time.perf_counter()
         K, G = _checks.moduli(K, G)
         U0 = _checks.real("inner_displacement", inner_displacement)
@@ -419,7 +512,20 @@ class PeriodicPointLoadProblem(_Problem):
         return (p + L / 2) % L - L / 2
 
     def solve(self, K, G, force) -> Solution:
-        """Displacement for moduli K, G and point force (2,)."""
+        """Displacement for moduli K, G and point force (2,).
+
+        Parameters
+        ----------
+        K, G : float
+            2D bulk and shear moduli (force/length), both > 0.
+        force : array_like, shape (2,)
+            Point force per unit thickness at the origin (balanced by the uniform body force).
+
+        Returns
+        -------
+        Solution
+            The FE displacement (zero mean) with its solver information.
+        """
         t0 = time.perf_counter()
         K, G = _checks.moduli(K, G)
         F = _checks.vector2("force", force)

@@ -53,7 +53,18 @@ class Kernel:
     norm: float
 
     def of_r2(self, r2: np.ndarray) -> np.ndarray:
-        """``phi`` at squared distance ``r2`` (length^2); any shape, 0 outside the support."""
+        """``phi`` at squared distance ``r2`` (length^2); any shape, 0 outside the support.
+
+        Parameters
+        ----------
+        r2 : array_like
+            Squared distances (length^2), any shape.
+
+        Returns
+        -------
+        ndarray
+            ``phi`` (1/length^2), the shape of ``r2``.
+        """
         r2 = np.asarray(r2, dtype=float)
         inside = r2 < self.radius**2
         if self.name == "gaussian":
@@ -80,6 +91,11 @@ def make_kernel(kernel: str = "gaussian", width: float = 1.0, cutoff: float | No
     cutoff : float, optional
         Gaussian truncation radius in widths (default 3, must be > 0).
         Not applicable to Lucy (its support is fixed by ``width``).
+
+    Returns
+    -------
+    Kernel
+        Normalised so that ``phi`` integrates to one.
     """
     if not isinstance(kernel, str) or kernel.lower() not in KERNELS:
         raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
@@ -107,7 +123,20 @@ def make_kernel(kernel: str = "gaussian", width: float = 1.0, cutoff: float | No
 
 
 def wrap_into_cell(positions: np.ndarray, cell: np.ndarray) -> np.ndarray:
-    """Fractional coordinates of ``positions`` wrapped into ``[0, 1)^2`` (shape (N, 2))."""
+    """Fractional coordinates of ``positions`` wrapped into ``[0, 1)^2``.
+
+    Parameters
+    ----------
+    positions : (N, 2) float
+        Points (length), any image.
+    cell : (2, 2) float
+        Cell matrix, columns = lattice vectors.
+
+    Returns
+    -------
+    (N, 2) float
+        Fractional coordinates in ``[0, 1)``.
+    """
     s = fractional(positions, cell) % 1.0
     s[s >= 1.0] = 0.0  # x % 1 rounds up to 1.0 for tiny negative x
     return s
@@ -121,6 +150,20 @@ def periodic_pairs(points: np.ndarray, sources: np.ndarray, cell: np.ndarray, ra
     many image shells as ``radius`` needs (so kernels wider than the cell are
     handled). A KD-tree over the points finds the pairs; time and memory are
     linear in (points + sources) at fixed density.
+
+    Parameters
+    ----------
+    points : (P0, 2) float
+        Field points (length).
+    sources : (S, 2) float
+        Source positions (length), e.g. particle centres.
+    cell : (2, 2) float
+        Cell matrix, columns = lattice vectors.
+    radius : float
+        Pair cutoff (length), e.g. the kernel's support radius.
+    chunk : int
+        Unused here (the signature matches :func:`grid_pairs`, which processes
+        sources in chunks of about ``chunk`` candidates).
 
     Returns
     -------

@@ -39,6 +39,11 @@ def as_cell(box) -> np.ndarray:
     ----------
     box : array_like, shape (2,) or (2, 2)
         ``(Lx, Ly)`` of a rectangular cell, or the cell matrix itself.
+
+    Returns
+    -------
+    (2, 2) float
+        The cell matrix (a copy).
     """
     b = np.asarray(box, dtype=float)
     if b.shape == (2,):
@@ -53,13 +58,36 @@ def cell_heights(cell: np.ndarray) -> np.ndarray:
 
     ``h1`` is measured across the faces spanned by ``a2`` (along which the
     first fractional coordinate runs), ``h2`` likewise for ``a1``.
+
+    Parameters
+    ----------
+    cell : (2, 2) float
+        Cell matrix, columns = lattice vectors.
+
+    Returns
+    -------
+    (2,) float
+        ``(h1, h2)`` (length).
     """
     area = abs(np.linalg.det(cell))
     return np.array([area / np.linalg.norm(cell[:, 1]), area / np.linalg.norm(cell[:, 0])])
 
 
 def fractional(positions: np.ndarray, cell: np.ndarray) -> np.ndarray:
-    """Fractional coordinates ``s`` with ``x = cell @ s`` (shape (N, 2))."""
+    """Fractional coordinates ``s`` with ``x = cell @ s``.
+
+    Parameters
+    ----------
+    positions : (N, 2) float
+        Points (length).
+    cell : (2, 2) float
+        Cell matrix, columns = lattice vectors.
+
+    Returns
+    -------
+    (N, 2) float
+        ``s`` (not wrapped into the cell).
+    """
     return np.linalg.solve(cell, positions.T).T
 
 
@@ -69,18 +97,58 @@ def centred_images(positions, cell) -> np.ndarray:
     Stored coordinates carry round-off ``ulp(|x|)``: halving ``max |x|``
     halves the float64 floor of force balance. The shift by whole lattice
     vectors is exact when it moves a coordinate by less than its magnitude.
+
+    Parameters
+    ----------
+    positions : (N, 2) float
+        Centres (length), any image.
+    cell : (2, 2) float
+        Cell matrix, columns = lattice vectors.
+
+    Returns
+    -------
+    (N, 2) float
+        The centres shifted by whole lattice vectors to fractional coordinates in ``[-1/2, 1/2)``.
     """
     s = fractional(positions, cell)
     return positions - np.floor(s + 0.5) @ cell.T
 
 
 def pair_vectors(positions, cell, i, j, shift) -> np.ndarray:
-    """Minimum-image vectors ``d = (x_j - cell @ S) - x_i`` (shape (M, 2))."""
+    """Minimum-image vectors ``d = (x_j - cell @ S) - x_i``.
+
+    Parameters
+    ----------
+    positions : (N, 2) float
+        Centres (length).
+    cell : (2, 2) float
+        Cell matrix, columns = lattice vectors.
+    i, j : (M,) int
+        Pair indices.
+    shift : (M, 2) int
+        Image shifts ``S`` of the pairs (module docstring).
+
+    Returns
+    -------
+    (M, 2) float
+        Branch vectors from ``i`` to ``j`` (length).
+    """
     return (positions[j] - shift @ cell.T) - positions[i]
 
 
 def two_sum(a, b):
-    """Error-free sum: ``a + b == s + e`` exactly (Knuth), elementwise."""
+    """Error-free sum: ``a + b == s + e`` exactly (Knuth), elementwise.
+
+    Parameters
+    ----------
+    a, b : float or ndarray
+        Summands (broadcast together).
+
+    Returns
+    -------
+    s, e : float or ndarray
+        The rounded sum and its exact rounding error.
+    """
     s = a + b
     bb = s - a
     return s, (a - (s - bb)) + (b - bb)
@@ -101,7 +169,18 @@ def two_product(a, b):
 
 
 def two_square(a):
-    """Error-free square: ``a * a == p + e`` exactly, elementwise."""
+    """Error-free square: ``a * a == p + e`` exactly, elementwise.
+
+    Parameters
+    ----------
+    a : float or ndarray
+        The number(s) to square.
+
+    Returns
+    -------
+    p, e : float or ndarray
+        The rounded square and its exact rounding error.
+    """
     p = a * a
     ah, al = _split(a)
     return p, ((ah * ah - p) + 2.0 * ah * al) + al * al
@@ -115,6 +194,22 @@ def pair_vectors_dd(positions, cell, i, j, shift):
     to ~1e-32 relative: the float64 centres are taken as exact. Overlaps
     ``R_i + R_j - |d|`` computed from it keep their relative precision however
     small they are (see :func:`granresp.core.contacts.overlaps`).
+
+    Parameters
+    ----------
+    positions : (N, 2) float
+        Centres (length), taken as exact.
+    cell : (2, 2) float
+        Cell matrix, columns = lattice vectors.
+    i, j : (M,) int
+        Pair indices.
+    shift : (M, 2) int
+        Image shifts ``S`` of the pairs (module docstring).
+
+    Returns
+    -------
+    hi, lo : (M, 2) float
+        The branch vector ``hi`` (correctly rounded) and its remainder ``lo``.
     """
     x = np.asarray(positions, float)
     S = np.asarray(shift, float)
@@ -146,6 +241,9 @@ def neighbour_pairs(positions: np.ndarray, cell: np.ndarray, cutoff: float, *, c
     cutoff : float
         Search radius (length). Must be below half the smaller cell height,
         so that every pair has a unique minimum image.
+    compiled : bool
+        Use the compiled cell list where the cell allows it (default); ``False``: the
+        KD-tree reference.
 
     Returns
     -------

@@ -67,7 +67,18 @@ class Contacts:
         return len(self.i)
 
     def select(self, mask) -> Contacts:
-        """The subset of contacts where ``mask`` is true."""
+        """The subset of contacts where ``mask`` is true.
+
+        Parameters
+        ----------
+        mask : (M,) bool or int array
+            Which contacts to keep (a boolean mask or indices).
+
+        Returns
+        -------
+        Contacts
+            The selected rows, in their order.
+        """
         return Contacts(**{name: getattr(self, name)[mask] for name in self.__dataclass_fields__})
 
 
@@ -89,6 +100,11 @@ def overlaps(d_hi, d_lo, ri, rj):
         Branch vectors as ``hi + lo`` (:func:`granresp.core.cell.pair_vectors_dd`).
     ri, rj : (M,)
         Radii.
+
+    Returns
+    -------
+    (M,) float
+        Overlaps (length), positive for overlapping pairs.
     """
     s, es = two_sum(ri, rj)
     s2, e0 = two_square(s)
@@ -116,6 +132,32 @@ def contacts_from_pairs(
     (:func:`overlaps`, a few times the cost of the plain kernel), so that
     overlaps near round-off keep their digits; :func:`find_contacts` always does.
     (measured: validation/benchmarks/RESULTS.md, section 'Error-free overlaps: cost')
+
+    Parameters
+    ----------
+    positions : (N, 2) float
+        Centres (length).
+    radii : (N,) float
+        Radii (length).
+    cell : (2, 2) float
+        Cell matrix, columns = lattice vectors.
+    law : Law
+        The contact law (:mod:`granresp.laws`) giving force, energy and stiffness.
+    i, j : (M,) int
+        Candidate pairs, e.g. from :func:`granresp.core.cell.neighbour_pairs`.
+    shift : (M, 2) int
+        Their image shifts.
+    keep_all : bool
+        Keep non-overlapping candidates too (zero force).
+    exact_overlaps : bool
+        Error-free branch vectors and overlaps.
+    below_floor : bool
+        Keep overlapping pairs below the law's contact criterion.
+
+    Returns
+    -------
+    Contacts
+        One row per kept pair.
     """
     if exact_overlaps:
         d, d_lo = pair_vectors_dd(positions, cell, i, j, shift)
@@ -153,14 +195,44 @@ def contacts_from_pairs(
 def find_contacts(positions, radii, cell, law, below_floor=False) -> Contacts:
     """All contacts (``R_i + R_j > r``) of a configuration, overlaps to full precision.
 
-    ``below_floor``: also the overlapping pairs below the law's contact criterion
-    (:func:`contacts_from_pairs`)."""
+    Parameters
+    ----------
+    positions : (N, 2) float
+        Centres (length).
+    radii : (N,) float
+        Radii (length).
+    cell : (2, 2) float
+        Cell matrix, columns = lattice vectors.
+    law : Law
+        The contact law (:mod:`granresp.laws`).
+    below_floor : bool
+        Also the overlapping pairs below the law's contact criterion
+        (:func:`contacts_from_pairs`).
+
+    Returns
+    -------
+    Contacts
+        Every overlapping pair, ``i < j``.
+    """
     i, j, shift = neighbour_pairs(positions, cell, 2.0 * float(radii.max()))
     return contacts_from_pairs(positions, radii, cell, law, i, j, shift, exact_overlaps=True, below_floor=below_floor)
 
 
 def residual_forces(c: Contacts, n_particles: int) -> np.ndarray:
-    """Net contact force on every particle, shape (N, 2) (force)."""
+    """Net contact force on every particle.
+
+    Parameters
+    ----------
+    c : Contacts
+        The contacts.
+    n_particles : int
+        Number of particles ``N``.
+
+    Returns
+    -------
+    (N, 2) float
+        Net force on each particle (force).
+    """
     fn = c.f[:, None] * c.n
     out = np.empty((n_particles, 2))
     for a in range(2):  # two components, not a loop over particles
@@ -198,5 +270,18 @@ def balance_floor(c: Contacts, positions: np.ndarray) -> float:
 
 
 def virial_stress(c: Contacts, area: float) -> np.ndarray:
-    """Virial stress ``(1/A) sum V'(r) r n n``, shape (2, 2) (force / length)."""
+    """Virial stress ``(1/A) sum V'(r) r n n`` (energy convention: negative in compression).
+
+    Parameters
+    ----------
+    c : Contacts
+        The contacts.
+    area : float
+        Cell area ``A`` (length^2).
+
+    Returns
+    -------
+    (2, 2) float
+        Stress (force / length).
+    """
     return -np.einsum("c,ca,cb->ab", c.f * c.r, c.n, c.n) / area

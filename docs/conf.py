@@ -1,0 +1,312 @@
+"""Sphinx configuration of the granresp documentation.
+
+Build (from the repository root; warnings are errors)::
+
+    python -m sphinx -W --keep-going -b html docs docs/_build/html
+
+``-D plot_gallery=0`` builds without running the gallery's examples. The API reference is
+generated from ``__all__`` of the packages in ``API_PACKAGES`` (pages written into
+``docs/api/generated/`` at every build, not committed) and from the docstrings; no page of it is
+written by hand.
+"""
+
+import importlib
+import inspect
+import os
+import re
+import sys
+from pathlib import Path
+
+DOCS = Path(__file__).resolve().parent
+ROOT = DOCS.parent
+# document the checkout that holds this conf.py, not whatever granresp is installed
+sys.path.insert(0, str(ROOT))
+
+import granresp  # noqa: E402
+
+project = "granresp"
+author = "the granresp authors"
+copyright = "the granresp authors, MIT licence"
+release = granresp.__version__
+version = ".".join(release.split(".")[:2])
+
+extensions = [
+    "sphinx.ext.autodoc",
+    "sphinx.ext.autosummary",
+    "sphinx.ext.mathjax",
+    "sphinx.ext.viewcode",
+    "numpydoc",
+    "sphinx_gallery.gen_gallery",
+]
+
+templates_path = ["_templates"]
+exclude_patterns = ["_build", "Thumbs.db", ".DS_Store", "**/*.ipynb", "**/*.zip"]
+root_doc = "index"
+# single backquotes (`jam`) link to the named object where there is one, else read as code
+default_role = "py:obj"
+nitpicky = False  # the docstrings name types in prose (``(N, 2) float``), not as resolvable targets
+
+# --- the theme -------------------------------------------------------------------------------------
+html_theme = "pydata_sphinx_theme"
+html_title = f"granresp {release}"
+html_theme_options = {
+    "navigation_depth": 3,
+    "show_toc_level": 2,
+    "secondary_sidebar_items": ["page-toc"],
+    "footer_start": ["copyright"],
+    "footer_end": ["sphinx-version"],
+}
+html_show_sourcelink = False
+html_context = {"default_mode": "light"}
+
+# --- intersphinx: off ------------------------------------------------------------------------------
+# The build must work without network (CI and the reference machine have none), and
+# intersphinx fetches its inventories over the network at every build. Set
+# GRANRESP_DOCS_INTERSPHINX=1 to link numpy/scipy/matplotlib/python names when a network is
+# there (a fetch that fails is then a warning, i.e. an error under -W).
+if os.environ.get("GRANRESP_DOCS_INTERSPHINX") == "1":
+    extensions.append("sphinx.ext.intersphinx")
+    intersphinx_mapping = {
+        "python": ("https://docs.python.org/3", None),
+        "numpy": ("https://numpy.org/doc/stable", None),
+        "scipy": ("https://docs.scipy.org/doc/scipy", None),
+        "matplotlib": ("https://matplotlib.org/stable", None),
+    }
+
+# --- autodoc / autosummary -------------------------------------------------------------------------
+autosummary_generate = True
+autosummary_generate_overwrite = True
+autodoc_member_order = "bysource"
+autodoc_default_options = {"members": True, "show-inheritance": True}
+autodoc_typehints = "none"  # the numpydoc sections state types, shapes and units
+autodoc_preserve_defaults = True  # show ``law="hertz"``, not a repr of a sentinel object
+# an override without a docstring of its own (PointForce.response) is documented on its base
+# class (Load.response), once; inheriting the text would show it again on every subclass
+autodoc_inherit_docstrings = False
+
+# --- numpydoc --------------------------------------------------------------------------------------
+numpydoc_show_class_members = False  # members are documented by autodoc (:members:), once
+numpydoc_class_members_toctree = False
+numpydoc_attributes_as_param_list = True
+numpydoc_xref_param_type = False
+# Validation of every docstring the API reference renders (numpydoc.validate codes):
+#   GL08  the object has a docstring        (public names only: private ones are never rendered)
+#   PR01  every parameter of the signature is documented
+#   PR02  no documented parameter is missing from the signature
+#   PR03  parameters are documented in the signature's order
+#   PR10  ``name : type`` has a space on both sides of the colon
+#   RT01  a function that returns a value has a Returns section
+#   YD01  a generator has a Yields section
+#   GL06, GL07  no unknown section, and the sections in numpydoc's order
+# i.e. "Parameters and Returns consistent with the signature", which the docstrings meet.
+# Not chosen: the summary-line checks (SS0x: many summaries are a sentence fragment on
+# purpose, "A jammed packing at a target reduced pressure"), ES01/EX01/SA01 (extended summary,
+# examples and See Also are not required of every name), PR04/PR07/PR09 and RT02/RT03 (a type
+# and a description for every entry: the docstrings group related parameters, e.g.
+# ``r_min, r_edge : float``, and leave self-explanatory flags without prose).
+numpydoc_validation_checks = {"GL06", "GL07", "GL08", "PR01", "PR02", "PR03", "PR10", "RT01", "YD01"}
+# A record (a frozen dataclass of results, e.g. ElasticModuli or Response) documents its
+# fields under "Attributes": it is returned by granresp, not built by users, so its
+# constructor's parameters (the fields again) are not listed a second time under
+# "Parameters". The override skips PR01 for docstrings that have an Attributes section.
+numpydoc_validation_overrides = {"PR01": [r"(?m)^\s*Attributes\n\s*-{3,}\s*$"]}
+# Excluded: private names (``_x``; never rendered), and, for now, the modules other sessions of
+# issue 35 are rewriting (granresp/io: the extxyz and GSD formats; granresp/coarse/fields.py:
+# ``Fields.save``; granresp/plot; granresp/workflow/demo.py), whose docstrings are theirs to
+# bring to these checks. Remove a pattern when its module passes.
+numpydoc_validation_exclude = {
+    r"\._[^.]",
+    r"^granresp\.io\.",
+    r"^granresp\.plot\.",
+    r"^granresp\.(coarse_grain|fields_around|ensemble_average|Fields)\b",
+    r"^granresp\.workflow\.(run_demo|demo_scene)$",
+}
+
+
+def _patch_numpydoc_def_line():
+    """numpydoc 1.11 crashes (StopIteration) on ``x = property(lambda self: ..., doc=...)``.
+
+    ``Validator.source_file_def_line`` looks for a ``def``/``class`` line in the source of the
+    property's getter and finds none in a lambda (granresp.StabilityReport.lambda_min). The
+    line only places inline ``# numpydoc ignore`` comments, so return ``None`` there, as
+    numpydoc itself does for objects without source.
+    """
+    from numpydoc.validate import Validator
+
+    original = Validator.source_file_def_line.fget
+
+    def source_file_def_line(self):
+        try:
+            return original(self)
+        except StopIteration:
+            return None
+
+    Validator.source_file_def_line = property(source_file_def_line)
+
+
+_patch_numpydoc_def_line()
+
+
+# --- sphinx-gallery --------------------------------------------------------------------------------
+# The examples live in the top-level examples/ folder; every examples/plot_*.py runs at build
+# time (its figures are the gallery's). ``-D plot_gallery=0`` skips running them.
+EXAMPLES = ROOT / "examples"
+sphinx_gallery_conf = {
+    "examples_dirs": "../examples",
+    "gallery_dirs": "auto_examples",
+    "filename_pattern": r"[\\/]plot_[^\\/]*\.py$",
+    "ignore_pattern": r"[\\/]_",
+    "plot_gallery": "True",
+    "within_subsection_order": "FileNameSortKey",
+    "download_all_examples": False,
+    "remove_config_comments": True,
+    "reset_modules": ("matplotlib",),
+    "image_scrapers": ("matplotlib",),
+    "matplotlib_animations": False,
+    "min_reported_time": 1,
+    "show_memory": False,
+}
+if not (EXAMPLES / "README.txt").is_file() and not (EXAMPLES / "README.rst").is_file():
+    # A checkout without the gallery's sources (its folder is added by the gallery's own
+    # change): build the rest, with a page that says so, rather than fail.
+    sphinx_gallery_conf["examples_dirs"] = []
+    sphinx_gallery_conf["gallery_dirs"] = []
+    stub = DOCS / "auto_examples" / "index.rst"
+    stub.parent.mkdir(exist_ok=True)
+    stub.write_text(
+        "Gallery\n=======\n\nThis checkout has no ``examples/`` folder (``examples/README.txt`` and its\n"
+        "``plot_*.py`` scripts), so the gallery is empty.\n"
+    )
+
+# --- the API reference: one page per package, generated from its __all__ --------------------------
+API_PACKAGES = [
+    "granresp",
+    "granresp.core",
+    "granresp.laws",
+    "granresp.io",
+    "granresp.linalg",
+    "granresp.jamming",
+    "granresp.response",
+    "granresp.coarse",
+    "granresp.fit",
+    "granresp.plot",
+    "granresp.workflow",
+    "granresp.validate",
+    "continuum",
+    "continuum.analytic",
+    "continuum.io",
+]
+API_OUT = DOCS / "api" / "generated"
+
+
+def _value_text(obj) -> tuple[str, str]:
+    """``(type, value)`` shown for a data name of the API (a short, machine-independent text)."""
+    if isinstance(obj, dict):
+        return "dict", "keys " + ", ".join(repr(k) for k in obj)
+    if isinstance(obj, Path):
+        try:
+            return "Path", f"<granresp>/{obj.relative_to(Path(granresp.__file__).parent).as_posix()}"
+        except ValueError:
+            return "Path", obj.name
+    if type(obj).__module__ == "numpy" and hasattr(obj, "shape"):
+        return "numpy.ndarray", f"shape {obj.shape}, dtype {obj.dtype}"
+    if isinstance(obj, (str, int, float, tuple, frozenset)):
+        text = repr(obj)
+        return type(obj).__name__, text if len(text) <= 100 else text[:97] + "..."
+    return type(obj).__name__, type(obj).__name__ + " instance"
+
+
+def _kind(obj) -> str | None:
+    if inspect.isclass(obj):
+        return "exceptions" if issubclass(obj, BaseException) else "classes"
+    if inspect.isroutine(obj):
+        return "functions"
+    if inspect.ismodule(obj):
+        return "modules"
+    return "data"
+
+
+def _underline(text: str, char: str) -> str:
+    return f"{text}\n{char * len(text)}\n"
+
+
+def write_api_pages() -> list[str]:
+    """Write ``api/generated/<package>.rst`` for each of ``API_PACKAGES`` from its ``__all__``.
+
+    A function or class is documented once, under the first package (in ``API_PACKAGES``
+    order) that exports it; the later ones link to it. Returns the page names written.
+    """
+    API_OUT.mkdir(parents=True, exist_ok=True)
+    home: dict[int, str] = {}
+    pages = []
+    for pkg in API_PACKAGES:
+        mod = importlib.import_module(pkg)
+        groups: dict[str, list[str]] = {k: [] for k in ("functions", "classes", "exceptions", "data", "modules")}
+        elsewhere = []
+        for name in mod.__all__:
+            obj = getattr(mod, name)
+            kind = _kind(obj)
+            if kind in ("functions", "classes", "exceptions"):
+                if id(obj) in home:
+                    elsewhere.append((name, home[id(obj)]))
+                    continue
+                home[id(obj)] = f"{pkg}.{name}"
+            groups[kind].append(name)
+        lines = [_underline(f"``{pkg}``", "="), f".. automodule:: {pkg}", "   :no-members:", ""]
+        lines += [f".. currentmodule:: {pkg}", ""]
+        titles = {"functions": "Functions", "classes": "Classes", "exceptions": "Exceptions"}
+        for kind, title in titles.items():
+            if groups[kind]:
+                lines += [".. rubric:: " + title, "", ".. autosummary::", "   :toctree: .", "   :nosignatures:", ""]
+                lines += [f"   {name}" for name in groups[kind]] + [""]
+        if groups["modules"]:
+            lines += [".. rubric:: Modules", ""]
+            lines += [f"* :mod:`{pkg}.{name}`" for name in groups["modules"]] + [""]
+        if groups["data"]:
+            lines += [".. rubric:: Constants", ""]
+            for name in groups["data"]:
+                typ, value = _value_text(getattr(mod, name))
+                lines += [f".. py:data:: {name}", f"   :type: {typ}", "", f"   {value}", ""]
+        if elsewhere:
+            lines += [".. rubric:: Also exported here", ""]
+            lines += [f"* ``{name}``: :obj:`{target}`" for name, target in elsewhere] + [""]
+        text = "\n".join(lines)
+        page = API_OUT / f"{pkg}.rst"
+        if not page.exists() or page.read_text() != text:  # unchanged pages keep their timestamp
+            page.write_text(text)
+        pages.append(f"generated/{pkg}")
+    return pages
+
+
+API_PAGES = write_api_pages()
+
+
+# --- module docstrings: their underlined headings become rubrics -----------------------------------
+_HEADING = re.compile(r"^[-=~^]{3,}\s*$")
+
+
+def module_headings_to_rubrics(app, what, name, obj, options, lines):
+    """Keep the sections of module docstrings (``granresp.conventions``: "Cell and particles").
+
+    numpydoc parses a module docstring like a function's and drops every section it does not
+    know; run before it (priority 400 < numpydoc's 500), this turns each underlined heading of a
+    module docstring into a ``.. rubric::`` (a section title may not appear inside a directive).
+    """
+    if what != "module":
+        return
+    out: list[str] = []
+    i = 0
+    while i < len(lines):
+        line = lines[i]
+        nxt = lines[i + 1] if i + 1 < len(lines) else ""
+        if line.strip() and _HEADING.match(nxt) and len(nxt.strip()) >= len(line.strip()):
+            out += [f".. rubric:: {line.strip()}", ""]
+            i += 2
+            continue
+        out.append(line)
+        i += 1
+    lines[:] = out
+
+
+def setup(app):
+    app.connect("autodoc-process-docstring", module_headings_to_rubrics, priority=400)
