@@ -119,7 +119,10 @@ optional ``metadata`` (JSON string: protocol, seed, target pressure,
 version). Other keys are ignored; a missing, non-finite or misshapen key,
 non-positive radii or a degenerate cell is refused with a ``ValueError``
 naming the key. Files of other codes (jax-md, jambashbulk) in this format
-load and give their pressure and moduli (``tests/data/``).
+load and give their pressure and moduli (``tests/data/``). The other formats — LAMMPS data
+and dump files, extended XYZ (ASE), GSD (HOOMD-blue, freud) — keep the cell's lattice vectors
+as their own conventions have them (LAMMPS's and HOOMD's restricted triclinic cells, HOOMD's
+tilt factor ``xy = b_x / L_y``, ASE's rows) and carry the law: :mod:`granresp.io`.
 """
 
 

@@ -2,9 +2,10 @@
 
 core holds the registry and no format. Each format is one module of :mod:`granresp.io`
 (``.npz``: :mod:`granresp.io.npz`; LAMMPS data and dump files: :mod:`granresp.io.lammps`,
-:mod:`granresp.io.lammps_dump`) that calls :func:`register_format` when it is imported, with
-its name, its suffixes, its reader and its writer: the registry holds the functions, so core
-never imports io (io sits above core in the layers, ``[tool.importlinter]``) and a new format
+:mod:`granresp.io.lammps_dump`; extended XYZ: :mod:`granresp.io.extxyz`; GSD:
+:mod:`granresp.io.gsd`) that calls :func:`register_format` when it is imported, with its name,
+its suffixes, its reader and its writer: the registry holds the functions, so core never
+imports io (io sits above core in the layers, ``[tool.importlinter]``) and a new format
 is one io module. ``granresp/__init__.py`` imports :mod:`granresp.io`, and importing any
 granresp module runs it first, so the registry is filled whenever a packing can be loaded.
 

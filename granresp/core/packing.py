@@ -201,7 +201,9 @@ class Packing:
         path : str or path-like
             The file. ``.npz``: granresp's own format (:mod:`granresp.io.npz`); ``.data``,
             ``.lmp``, ``.dump`` or ``.lammpstrj``: LAMMPS data or dump files
-            (:func:`granresp.io.lammps.read_lammps`); the suffix is matched case-insensitively.
+            (:func:`granresp.io.lammps.read_lammps`); ``.extxyz`` or ``.xyz``: extended XYZ
+            (:func:`granresp.io.extxyz.read_extxyz`); ``.gsd``: GSD, HOOMD-blue's schema
+            (:func:`granresp.io.gsd.read_gsd`, needs ``gsd``); the suffix is matched case-insensitively.
         law, alpha, epsilon, **law_params
             The contact law and its parameters, for a file that does not carry them: an
             ``.npz`` without the key (else the format's default, :data:`granresp.laws.FILE_DEFAULT`),
@@ -231,7 +233,9 @@ class Packing:
         ``.npz`` (and any name without a registered suffix, ``.npz`` appended): granresp's own
         format (:mod:`granresp.io.npz`); ``.data`` / ``.lmp``: a LAMMPS data file
         (:func:`granresp.io.lammps.write_lammps_data`); ``.dump`` / ``.lammpstrj``: a LAMMPS dump
-        (:func:`granresp.io.lammps_dump.write_lammps_dump`). Every format carries the contact
+        (:func:`granresp.io.lammps_dump.write_lammps_dump`); ``.extxyz`` / ``.xyz``: extended XYZ
+        (:func:`granresp.io.extxyz.write_extxyz`); ``.gsd``: GSD in HOOMD-blue's schema
+        (:func:`granresp.io.gsd.write_gsd`, needs ``gsd``). Every format carries the contact
         law, so :meth:`load` reads the file back without ``law=``. The file is written to a
         unique temporary file in the same folder and renamed into place, so a killed writer
         never leaves a truncated packing under ``path`` and concurrent writers cannot mix their

@@ -13,7 +13,10 @@ The fingerprint of a function hashes
   every module of a package, as :mod:`granresp.response.loads.base` does for the
   loads its package discovers);
 * the versions of the third-party distributions those modules import
-  (numpy, scipy, pyamg, scikit-fem, ..., numba once it is used);
+  (numpy, scipy, pyamg, scikit-fem, ..., numba once it is used) — not the optional
+  libraries of file formats (gsd, ase), which :func:`granresp.io.optional.require` imports by
+  name: they move a file's bytes, a packing read from a file is keyed by the file's content, and
+  the keys of every cached packing must not depend on whether they are installed;
 * the platform: the machine and the BLAS library, its version and the kernel
   it chose (:func:`platform_tag`), because a packing depends on the BLAS
   kernel (the same seed gives other packings with another kernel).

@@ -14,7 +14,17 @@ import pytest
 import granresp
 from granresp.core import formats
 from granresp.core.formats import FORMATS, format_for, reader_for, register_format, writer_for
-from granresp.io import read_lammps, read_npz, write_lammps_data, write_lammps_dump, write_npz
+from granresp.io import (
+    read_extxyz,
+    read_gsd,
+    read_lammps,
+    read_npz,
+    write_extxyz,
+    write_gsd,
+    write_lammps_data,
+    write_lammps_dump,
+    write_npz,
+)
 
 
 @pytest.fixture(scope="module")
@@ -40,11 +50,15 @@ def test_every_io_format_is_registered():
         "npz": (".npz",),
         "lammps-data": (".data", ".lmp"),
         "lammps-dump": (".dump", ".lammpstrj"),
+        "extxyz": (".extxyz", ".xyz"),
+        "gsd": (".gsd",),
     }
     assert [f.name for f in FORMATS.values() if f.default] == ["npz"]
     assert (FORMATS["npz"].read, FORMATS["npz"].write) == (read_npz, write_npz)
     assert (FORMATS["lammps-data"].read, FORMATS["lammps-data"].write) == (read_lammps, write_lammps_data)
     assert (FORMATS["lammps-dump"].read, FORMATS["lammps-dump"].write) == (read_lammps, write_lammps_dump)
+    assert (FORMATS["extxyz"].read, FORMATS["extxyz"].write) == (read_extxyz, write_extxyz)
+    assert (FORMATS["gsd"].read, FORMATS["gsd"].write) == (read_gsd, write_gsd)
     assert all(f.summary for f in FORMATS.values())
 
 
@@ -58,6 +72,9 @@ def test_every_io_format_is_registered():
         ("x.LMP", "lammps-data"),
         ("x.dump", "lammps-dump"),
         ("x.lammpstrj", "lammps-dump"),
+        ("x.extxyz", "extxyz"),
+        ("x.XYZ", "extxyz"),
+        ("x.gsd", "gsd"),
         ("x.npy", None),
         ("x", None),
         (".npz", None),
@@ -69,7 +86,7 @@ def test_the_suffix_picks_the_format(name, fmt):
     assert (found.name if found else None) == fmt
 
 
-@pytest.mark.parametrize("suffix", [".npz", ".NPZ", ".data", ".lmp", ".dump", ".lammpstrj"])
+@pytest.mark.parametrize("suffix", [".npz", ".NPZ", ".data", ".lmp", ".dump", ".lammpstrj", ".extxyz", ".xyz", ".gsd"])
 def test_save_and_load_dispatch_by_suffix(tmp_path, packing, suffix):
     path = tmp_path / f"p{suffix}"
     packing.save(path)
