@@ -13,6 +13,7 @@ written by hand.
 import importlib
 import inspect
 import os
+import pkgutil
 import re
 import sys
 from pathlib import Path
@@ -44,6 +45,12 @@ exclude_patterns = ["_build", "Thumbs.db", ".DS_Store", "**/*.ipynb", "**/*.zip"
 root_doc = "index"
 # single backquotes (`jam`) link to the named object where there is one, else read as code
 default_role = "py:obj"
+# granresp.plot.figures.draw_force_network's summary writes ``|df|`` (an absolute value) bare,
+# which reStructuredText reads as a substitution; granresp/plot belongs to another change of
+# issue 35, so the substitution is defined here (harmless once the docstring quotes it)
+rst_prolog = """
+.. |df| replace:: \\|df\\|
+"""
 nitpicky = False  # the docstrings name types in prose (``(N, 2) float``), not as resolvable targets
 
 # --- the theme -------------------------------------------------------------------------------------
@@ -90,7 +97,6 @@ numpydoc_class_members_toctree = False
 numpydoc_attributes_as_param_list = True
 numpydoc_xref_param_type = False
 # Validation of every docstring the API reference renders (numpydoc.validate codes):
-#   GL08  the object has a docstring        (public names only: private ones are never rendered)
 #   PR01  every parameter of the signature is documented
 #   PR02  no documented parameter is missing from the signature
 #   PR03  parameters are documented in the signature's order
@@ -99,12 +105,15 @@ numpydoc_xref_param_type = False
 #   YD01  a generator has a Yields section
 #   GL06, GL07  no unknown section, and the sections in numpydoc's order
 # i.e. "Parameters and Returns consistent with the signature", which the docstrings meet.
-# Not chosen: the summary-line checks (SS0x: many summaries are a sentence fragment on
+# Not chosen: GL08 (no docstring): autodoc renders only members that have one, and for
+# attributes documented by a ``#:`` comment (dataclass fields) numpydoc sees none and flags
+# them; tests/test_docs.py checks instead that every function and class in an ``__all__``
+# has a docstring. The summary-line checks (SS0x: many summaries are a sentence fragment on
 # purpose, "A jammed packing at a target reduced pressure"), ES01/EX01/SA01 (extended summary,
 # examples and See Also are not required of every name), PR04/PR07/PR09 and RT02/RT03 (a type
 # and a description for every entry: the docstrings group related parameters, e.g.
 # ``r_min, r_edge : float``, and leave self-explanatory flags without prose).
-numpydoc_validation_checks = {"GL06", "GL07", "GL08", "PR01", "PR02", "PR03", "PR10", "RT01", "YD01"}
+numpydoc_validation_checks = {"GL06", "GL07", "PR01", "PR02", "PR03", "PR10", "RT01", "YD01"}
 # A record (a frozen dataclass of results, e.g. ElasticModuli or Response) documents its
 # fields under "Attributes": it is returned by granresp, not built by users, so its
 # constructor's parameters (the fields again) are not listed a second time under
@@ -216,6 +225,21 @@ def _value_text(obj) -> tuple[str, str]:
     return type(obj).__name__, type(obj).__name__ + " instance"
 
 
+def _attr_doc(pkg: str, name: str) -> str:
+    """The ``#:`` comment of a module-level name, from the package or the submodule that defines it."""
+    from sphinx.pycode import ModuleAnalyzer
+
+    mods = [pkg] + [f"{pkg}.{m.name}" for m in pkgutil.iter_modules(importlib.import_module(pkg).__path__)]
+    for mod in mods:
+        try:
+            docs = ModuleAnalyzer.for_module(mod).find_attr_docs()
+        except Exception:  # noqa: BLE001 (a module without source: no comment)
+            continue
+        if ("", name) in docs:
+            return " ".join(line.strip() for line in docs[("", name)] if line.strip())
+    return ""
+
+
 def _kind(obj) -> str | None:
     if inspect.isclass(obj):
         return "exceptions" if issubclass(obj, BaseException) else "classes"
@@ -266,7 +290,8 @@ def write_api_pages() -> list[str]:
             lines += [".. rubric:: Constants", ""]
             for name in groups["data"]:
                 typ, value = _value_text(getattr(mod, name))
-                lines += [f".. py:data:: {name}", f"   :type: {typ}", "", f"   {value}", ""]
+                doc = _attr_doc(pkg, name) if hasattr(mod, "__path__") else ""
+                lines += [f".. py:data:: {name}", f"   :type: {typ}", "", f"   {doc + ' ' if doc else ''}({value})", ""]
         if elsewhere:
             lines += [".. rubric:: Also exported here", ""]
             lines += [f"* ``{name}``: :obj:`{target}`" for name, target in elsewhere] + [""]

@@ -42,7 +42,13 @@ _IMPORT_UMASK = _umask_by_setting() if _umask_from_proc() is None else None
 
 
 def file_mode() -> int:
-    """``0o666 & ~umask``: the mode ``open(path, "w")`` gives a new file (the current umask where it can be read)."""
+    """``0o666 & ~umask``: the mode ``open(path, "w")`` gives a new file (the current umask where it can be read).
+
+    Returns
+    -------
+    int
+        The permission bits, e.g. ``0o644`` under umask ``022``.
+    """
     mask = _umask_from_proc()
     if mask is None:
         mask = _IMPORT_UMASK if _IMPORT_UMASK is not None else 0o022
@@ -67,6 +73,18 @@ def temporary_beside(path, suffix: str = ".tmp") -> str:
 
     For writers that need a path (meshio picks the format by the suffix); rename it onto ``path``
     with :func:`os.replace` once written.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file the temporary will replace (its folder is created if missing).
+    suffix : str
+        Suffix of the temporary's name.
+
+    Returns
+    -------
+    str
+        The temporary file's path.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -76,7 +94,15 @@ def temporary_beside(path, suffix: str = ".tmp") -> str:
 
 
 def atomic_write_bytes(path, data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file and an atomic rename."""
+    """Write ``data`` to ``path`` via a temporary file and an atomic rename.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Destination (its folder is created if missing).
+    data : bytes
+        The file's content.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = _mkstemp(path.parent, f".{path.name}.", ".tmp")
@@ -95,5 +121,13 @@ def atomic_write_bytes(path, data: bytes) -> None:
 
 
 def atomic_write_text(path, text: str) -> None:
-    """Write ``text`` (UTF-8) to ``path`` atomically, as :func:`atomic_write_bytes`."""
+    """Write ``text`` (UTF-8) to ``path`` atomically, as :func:`atomic_write_bytes`.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Destination (its folder is created if missing).
+    text : str
+        The file's content.
+    """
     atomic_write_bytes(path, text.encode())

@@ -112,7 +112,18 @@ def _suffix(path: str) -> str:
 
 
 def format_for(path) -> FileFormat | None:
-    """The registered format whose suffix ends ``path`` (the longest that does), or None."""
+    """The registered format whose suffix ends ``path`` (the longest that does), or None.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A file name (compared case-insensitively).
+
+    Returns
+    -------
+    FileFormat or None
+        ``None`` when no registered suffix ends the name.
+    """
     name = os.path.basename(os.fspath(path)).lower()
     best = None
     for fmt in FORMATS.values():
@@ -123,8 +134,13 @@ def format_for(path) -> FileFormat | None:
 
 
 def describe_formats() -> str:
-    """The registered formats and their suffixes, the default first, for messages:
-    ``npz (.npz), lammps-data (.data, .lmp), ...``."""
+    """The registered formats and their suffixes, the default first, for messages.
+
+    Returns
+    -------
+    str
+        ``npz (.npz), lammps-data (.data, .lmp), ...``.
+    """
     if not FORMATS:
         return "none (granresp.io was not imported)"
     ordered = sorted(FORMATS.values(), key=lambda f: not f.default)  # stable: then in registration order
@@ -133,6 +149,16 @@ def describe_formats() -> str:
 
 def reader_for(path) -> Callable:
     """The reader of ``path``'s format.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file to read.
+
+    Returns
+    -------
+    callable
+        The format's reader (:attr:`FileFormat.read`).
 
     Raises
     ------
@@ -159,6 +185,18 @@ def writer_for(path) -> tuple[Callable, str]:
 
     A name with a registered suffix is written as given in that format; any other name in the
     default format, its first suffix appended (``p`` -> ``p.npz``, ``p.v1`` -> ``p.v1.npz``).
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file to write.
+
+    Returns
+    -------
+    write : callable
+        The format's writer (:attr:`FileFormat.write`).
+    path : str
+        The path to write (``path``, or with the default format's suffix appended).
 
     Raises
     ------

@@ -44,6 +44,11 @@ def triangular_crystal(
         Seed of the jitter.
     metadata : dict, optional
         Stored with the packing (default ``{"protocol": "triangular crystal"}``).
+
+    Returns
+    -------
+    Packing
+        ``nx * ny`` disks in a rectangular cell ``(nx a, ny a sqrt(3)/2)``.
     """
     ny = nx if ny is None else ny
     if nx < 1 or ny < 2 or ny % 2:

@@ -66,13 +66,13 @@ class Packing:
         says which it has).
     alpha, epsilon : float, optional
         The power laws' energy exponent and energy scale (default: the law's own).
+    metadata : dict
+        Free-form provenance (protocol, seed, target pressure, version).
     law_params : dict, optional
         The law's other parameters by name (e.g. ``{"beta": 2.0}``); default the law's own.
         After construction ``law`` is the law's name, ``alpha`` / ``epsilon`` its values of
         them (None for a law without one), ``law_params`` its other parameters, and
         :attr:`contact_law` the law object.
-    metadata : dict
-        Free-form provenance (protocol, seed, target pressure, version).
 
     Notes
     -----
@@ -240,12 +240,28 @@ class Packing:
         unique temporary file in the same folder and renamed into place, so a killed writer
         never leaves a truncated packing under ``path`` and concurrent writers cannot mix their
         bytes.
+
+        Parameters
+        ----------
+        path : str or path-like
+            The file; its suffix chooses the format (case-insensitively).
         """
         write, path = writer_for(path)
         write(path, self)
 
     def replace(self, **changes) -> Packing:
-        """A copy with some fields changed (validated anew)."""
+        """A copy with some fields changed (validated anew).
+
+        Parameters
+        ----------
+        **changes
+            New values of constructor fields by name (``positions=``, ``box=``, ``metadata=``, ...).
+
+        Returns
+        -------
+        Packing
+            The new packing; derived quantities are computed afresh.
+        """
         kw = {name: getattr(self, name) for name in self.__dataclass_fields__}
         kw.update(changes)
         return Packing(**kw)
@@ -265,6 +281,7 @@ class Packing:
 
     @property
     def is_rectangular(self) -> bool:
+        """Whether the cell is a rectangle (a diagonal cell matrix)."""
         return self.cell[0, 1] == 0.0 and self.cell[1, 0] == 0.0
 
     @cached_property
@@ -303,10 +320,12 @@ class Packing:
 
     @property
     def n_rattlers(self) -> int:
+        """Number of rattlers (:attr:`rattlers`)."""
         return int(self.rattlers.sum())
 
     @property
     def n_nonrattlers(self) -> int:
+        """Number of particles that are not rattlers, ``N_nr``."""
         return self.n - self.n_rattlers
 
     @cached_property
@@ -355,6 +374,7 @@ class Packing:
 
     @property
     def mean_contact_force(self) -> float:
+        """Mean force of the backbone contacts (of all contacts if there is no backbone; 0 for none), force."""
         c = self.backbone if len(self.backbone) else self.contacts
         return float(c.f.mean()) if len(c) else 0.0
 
@@ -413,6 +433,12 @@ class Packing:
         internal ones (the packing's own numbers). ``units`` names the unit of every dimensional
         key (``reduced_pressure_unit`` repeats the pressure's, for older readers);
         :data:`SUMMARY_LEGEND` explains ``z_iso_finite`` and the residuals.
+
+        Returns
+        -------
+        dict
+            ``N``, ``law``, ``reduced_pressure``, ``z``, ``delta_z``, ``n_rattlers``, residuals,
+            internal ``pressure``, ``energy``, ``box`` and ``area``, and their ``units``.
         """
         red = self.units.labels["pressure"]
         return {
@@ -461,6 +487,11 @@ def packing_from_fields(source: str, **fields) -> Packing:
         The constructor's keyword arguments (``positions``, ``radii``, ``box``, ``law``,
         ``law_params``, ``metadata``, ...); a field left out takes its default.
 
+    Returns
+    -------
+    Packing
+        The validated packing.
+
     Raises
     ------
     ValueError
@@ -483,11 +514,13 @@ def resolve_law(source: str, found: dict | None, *, law, default: str | None, **
         The file, for messages (``"LAMMPS file x.data"``).
     found : dict or None
         What the file carries: ``law`` and some of its parameters (None: nothing).
-    law, **params
-        What the caller gave: the law's name and parameters (None: not given).
+    law : str or None
+        What the caller gave: the law's name (None: not given).
     default : str or None
         The law of a file that names none and a caller who gave none (the ``.npz`` format's
         ``"ohern"``); None: such a file is refused.
+    **params
+        What the caller gave of the law's parameters (None: not given).
 
     Returns
     -------
@@ -554,6 +587,20 @@ def real_scalar(value, key, where) -> float:
 
     ``where`` completes the messages (``" in PATH"``, or ``""``): ``packing key 'alpha' in PATH
     must be a scalar, got shape (2,)``; bool, complex, string and object data are refused by name.
+
+    Parameters
+    ----------
+    value : object
+        The value read (a number or a size-1 array).
+    key : str
+        The key's name, for messages.
+    where : str
+        The location for messages (``" in PATH"`` or ``""``).
+
+    Returns
+    -------
+    float
+        The finite value.
     """
     a = _real_array(value, key, where)
     if a.size != 1:

@@ -48,6 +48,12 @@ def find_rattlers(i, j, normals, n_particles: int) -> np.ndarray:
         Unit vectors from ``i`` to ``j``.
     n_particles : int
         N.
+
+    Returns
+    -------
+    (N,) bool
+        True for rattlers (fewer than 3 contacts, or all contacts in a closed half-plane,
+        removed iteratively: :mod:`granresp.conventions`).
     """
     i = np.asarray(i)
     j = np.asarray(j)

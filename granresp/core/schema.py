@@ -65,7 +65,15 @@ def _scene_kind(f, hint) -> str:
 
 
 def scene_fields(cls) -> list[SceneField]:
-    """The scene keys of dataclass ``cls``, one per init field, in field order (see module docstring)."""
+    """The scene keys of dataclass ``cls`` (a load, a boundary), one per init field, in field order.
+
+    See the module docstring.
+
+    Returns
+    -------
+    list of SceneField
+        Name, kind, default, choices and rule of each key.
+    """
     hints = typing.get_type_hints(cls)
     out = []
     for f in dataclasses.fields(cls):

@@ -39,6 +39,16 @@ def unit_labels(law: str) -> dict:
     """Names of the units of a law (``{"length", "displacement", "stress", "pressure", "modulus", "force"}``).
 
     ``"?"`` for a law granresp does not know (e.g. a scene of packing files of mixed laws).
+
+    Parameters
+    ----------
+    law : str
+        A law's name.
+
+    Returns
+    -------
+    dict
+        Unit names by quantity (``{"stress": "E* <R>", "length": "<d>", ...}``).
     """
     cls = LAWS.get(law)
     if cls is None:
@@ -80,7 +90,20 @@ class UnitSystem:
 
     @classmethod
     def of(cls, law, mean_radius: float) -> UnitSystem:
-        """The unit system of a contact law object (:mod:`granresp.laws`) at mean radius ``<R>``."""
+        """The unit system of a contact law object (:mod:`granresp.laws`) at mean radius ``<R>``.
+
+        Parameters
+        ----------
+        law : Law
+            The contact law object.
+        mean_radius : float
+            ``<R>`` (internal length).
+
+        Returns
+        -------
+        UnitSystem
+            Sizes of the units in internal units.
+        """
         d = 2.0 * float(mean_radius)
         s = float(law.pressure_unit(float(mean_radius)))
         return cls(law=law.name, length=d, stress=s, force=s * d)
@@ -106,7 +129,13 @@ class UnitSystem:
         return unit_labels(self.law)
 
     def as_dict(self) -> dict:
-        """The ``units`` block of ``results.json``: each unit's name, and its size in internal units."""
+        """The ``units`` block of ``results.json``: each unit's name, and its size in internal units.
+
+        Returns
+        -------
+        dict
+            ``law``, the unit names, and ``size_in_internal_units``.
+        """
         lab = self.labels
         return {
             "law": self.law,

@@ -172,6 +172,16 @@ class InflationFit:
         Hole radius ``r_min / 3`` (any radius inside the annulus' inner edge gives the
         same field outside it); keyword arguments go to :func:`continuum.inflation`. In internal
         units, like ``mean`` (the moduli times ``units.stress``).
+
+        Parameters
+        ----------
+        **kwargs
+            Discretisation options of :func:`continuum.inflation` (``mesh_size``, ``order``, ...).
+
+        Returns
+        -------
+        continuum.Solution
+            The Lamé twin's FE solution.
         """
 
         a = self.r_min / 3.0
@@ -246,6 +256,10 @@ def fit_inflation(
         grid spacing ``w / 2``.
     n_bootstrap : int
         Bootstrap resamples of realisations for the intervals.
+    solver : {"auto", "direct", "amg"}
+        Linear solver of the discrete responses (:func:`granresp.respond`).
+    seed : int
+        Seed of the bootstrap resampling.
     boundary_offset : float, optional
         The twin is clamped at ``R = R_c + boundary_offset`` (default the mean radius: the held
         grains' centres lie beyond ``R_c``, on average half a spacing out).

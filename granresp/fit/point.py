@@ -322,6 +322,10 @@ def fit_moduli(
         FE element size. Clamped: at the boundary, default a tenth of the twin's radius
         ``R_c + boundary_offset``; periodic: away from the load, default ``min(box) / 16``
         (:func:`continuum.mesh.periodic_box_mesh`).
+    solver : {"auto", "direct", "amg"}
+        Linear solver of the discrete responses (:func:`granresp.respond`).
+    seed : int
+        Seed of the bootstrap resampling.
     boundary : Boundary or {"clamped", "periodic"}
         Clamped disk (the paper's geometry; a :class:`~granresp.response.boundary.Clamped` may carry
         ``clamp_radius``) or the periodic cell with the point force balanced

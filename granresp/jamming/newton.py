@@ -113,6 +113,22 @@ def free_rattlers(state: EnthalpyState, c: Contacts, rattler: np.ndarray, max_pa
     1e-9 <R> (least squares over its contacts); non-rattlers do not move. Returns the
     contacts after the moves (searched afresh in the whole packing; during the passes only
     around the moving rattlers, :class:`_Neighbourhood`).
+
+    Parameters
+    ----------
+    state : EnthalpyState
+        The configuration; its rattlers are moved in place.
+    c : Contacts
+        The state's contacts.
+    rattler : (N,) bool
+        Which particles are rattlers.
+    max_passes : int
+        Passes at most before giving up.
+
+    Returns
+    -------
+    Contacts
+        The contacts after the moves.
     """
     if state.law.contact_floor is not None:
         return _relax_rattlers(state, c, rattler, max_passes)
@@ -639,6 +655,11 @@ def escape_saddle(state: EnthalpyState) -> bool:
     largest change of a backbone contact's separation is the step, and judged by the enthalpy
     change ``dU + p dA`` with ``dA = A (tr e + det e)`` (free of the ``p A`` cancellation).
 
+    Parameters
+    ----------
+    state : EnthalpyState
+        The configuration, moved in place when a step is taken.
+
     Returns
     -------
     bool
@@ -941,6 +962,29 @@ def polish(packing, *, fixed_box: bool = True, shear: bool = False, pressure: fl
     the cell scale free, and with ``shear=True`` the whole cell shape free (the
     cell must then be upper triangular, ``cell[1, 0] == 0``, as rectangular
     cells and those made by ``jam(..., box="shear")`` are).
+
+    Parameters
+    ----------
+    packing : Packing
+        The packing to polish (not modified).
+    fixed_box : bool
+        Keep the cell (minimise the energy) or let it relax (minimise the enthalpy).
+    shear : bool
+        With ``fixed_box=False``: the whole cell shape free, not only its scale.
+    pressure : float, optional
+        Target pressure of the enthalpy (internal units); default the packing's.
+    rtol : float
+        Target relative residual (as :func:`newton`).
+
+    Returns
+    -------
+    Packing
+        The polished packing.
+
+    Raises
+    ------
+    JammingError
+        Newton did not converge.
     """
 
     cell = np.array(packing.cell)

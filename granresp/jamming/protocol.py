@@ -211,6 +211,28 @@ def relax(state, law, *, ftol, max_steps, progress, label, minimizer):
     (the caller's bar over the rungs) whose postfix shows ``label``, the
     largest net force relative to the typical contact force against its
     tolerance, and the relative pressure error. Returns the minimiser's result.
+
+    Parameters
+    ----------
+    state : EnthalpyState
+        The configuration, relaxed in place.
+    law : Law
+        The contact law.
+    ftol : float
+        Relative force (and pressure) tolerance.
+    max_steps : int
+        Force-evaluation budget.
+    progress : tqdm bar or None or False
+        Where to show the progress.
+    label : str
+        Shown in the progress bar's postfix (the rung).
+    minimizer : {"lbfgs", "fire"}
+        A key of :data:`MINIMIZERS`.
+
+    Returns
+    -------
+    RelaxResult
+        Steps, convergence, largest net force and pressure reached.
     """
     ftyp = 0.75 * state.pressure * 2.0 * float(state.radii.mean())
     cb = None
@@ -420,15 +442,16 @@ def jam_series(
     pressures : sequence of float
         Target reduced pressures (any order; they are visited from the highest
         down, and returned in the order given).
-    law, alpha, epsilon, **law_params :
-        Contact law (a name in :data:`granresp.laws.LAWS`, default the paper's Hertz law, or a
-        law object) and its parameters by name (each defaults to the law's own), e.g.
-        ``law="exponential", beta=2.0``. A parameter the law does not have is refused.
+    law : str or Law
+        Contact law: a name in :data:`granresp.laws.LAWS` (default the paper's Hertz law) or a
+        law object.
     seed : int
         Seed (>= 0) of radii and initial positions: the same seed gives the same packings
         (see :func:`jam`, "Reproducibility").
     polydispersity : {"uniform", "bidisperse"} or float
         See :func:`make_radii`.
+    alpha, epsilon : float, optional
+        The power laws' exponent and energy scale (default the law's own).
     phi0 : float
         Packing fraction of the random start (default 0.9).
     max_steps : int
@@ -444,11 +467,15 @@ def jam_series(
     progress : bool
         Show one progress bar over the rungs (tqdm), with the current rung's pressure and its force
         residual against the tolerance.
+    **law_params
+        The law's other parameters by name (each defaults to the law's own), e.g.
+        ``law="exponential", beta=2.0``. A parameter the law does not have is refused.
 
     Returns
     -------
-    list of Packing, one per pressure, each with ``|p/p_target - 1| <= 1e-6``
-    and ``max net force <= max(1e-10, 5 x float64 floor) x mean contact force``.
+    list of Packing
+        One per pressure, each with ``|p/p_target - 1| <= 1e-6``
+        and ``max net force <= max(1e-10, 5 x float64 floor) x mean contact force``.
 
     Raises
     ------
@@ -596,6 +623,20 @@ def ladder(pressure: float, start_pressure: float = 1e-2) -> list[float]:
     ``jam(n, q, seed=s)`` is the packing ``jam(n, p, seed=s)`` passes through
     (what lets a cache share the rungs between pressures, see :func:`decompress`).
 
+    Parameters
+    ----------
+    pressure : float
+        Target reduced pressure, > 0.
+    start_pressure : float
+        Pressures at or above it are made directly (a one-rung ladder).
+
+    Returns
+    -------
+    list of float
+        The rungs, descending, ending at ``pressure``.
+
+    Examples
+    --------
     >>> ladder(1e-6)
     [0.001, 0.0001, 1e-05, 1e-06]
     >>> ladder(0.05)
@@ -730,6 +771,49 @@ def jam(
     1.4e-14 <d>. A later rung can start elsewhere only if a coordinate lies
     within that round-off of a rounding boundary (~2N x 1e-14 / 1e-6 a rung).
     (measured: validation/benchmarks/RESULTS.md, section 'Jamming: compiled kernels and machine independence')
+
+    Parameters
+    ----------
+    n : int
+        Number of particles, >= :data:`MIN_N`.
+    pressure : float
+        Target reduced pressure (> 0), in the law's unit (``E* <R>`` for Hertz;
+        :mod:`granresp.conventions`).
+    law : str or Law
+        Contact law: a name in :data:`granresp.laws.LAWS` (default the paper's Hertz law) or a
+        law object.
+    seed : int
+        Seed (>= 0) of radii and initial positions.
+    polydispersity : {"uniform", "bidisperse"} or float
+        See :func:`make_radii`.
+    alpha, epsilon : float, optional
+        The power laws' exponent and energy scale (default the law's own).
+    start_pressure : float
+        Pressures below it are reached down the ladder of decades (:func:`ladder`).
+    phi0 : float
+        Packing fraction of the random start (default 0.9).
+    max_steps : int
+        Force-evaluation budget per rung of the first-order stage (default 200 000).
+    minimizer : {"lbfgs", "fire"}
+        First-order stage before Newton (as :func:`jam_series`).
+    box : {"isotropic", "shear"}
+        Cell relaxation: scale only, or the whole shape (shear-stabilised; as :func:`jam_series`).
+    progress : bool
+        Show a progress bar over the rungs.
+    **law_params
+        The law's other parameters by name, e.g. ``law="exponential", beta=2.0, delta_ref=0.01``.
+
+    Returns
+    -------
+    Packing
+        Force-balanced to the float64 floor, with ``|p/p_target - 1| <= 1e-6``.
+
+    Raises
+    ------
+    ValueError
+        For a bad argument (the message names it).
+    JammingError
+        When a rung cannot be balanced (carries the residual reached).
 
     Examples
     --------

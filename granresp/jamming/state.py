@@ -35,7 +35,27 @@ __all__ = ["EnthalpyState", "RelaxResult", "NewtonResult", "reduce_cell", "box_b
 
 @dataclass
 class EnthalpyState:
-    """Mutable working state of a minimisation (not part of the public data model)."""
+    """Mutable working state of a minimisation (not part of the public data model).
+
+    Attributes
+    ----------
+    x : (N, 2) float
+        Centres (internal length).
+    scale : float
+        The cell is ``scale * cell0``.
+    cell0 : (2, 2) float
+        Reference cell matrix.
+    radii : (N,) float
+        Radii.
+    law : Law
+        The contact law.
+    pressure : float
+        Target pressure, absolute units (force / length).
+    fixed_box : bool
+        True: energy minimisation in a fixed cell (``pressure`` unused).
+    shear : bool
+        True: the cell shape is free too (``cell0`` must be upper triangular).
+    """
 
     x: np.ndarray  # (N, 2) centres
     scale: float  # cell = scale * cell0
@@ -48,10 +68,12 @@ class EnthalpyState:
 
     @property
     def cell(self):
+        """The current cell matrix ``scale * cell0``."""
         return self.scale * self.cell0
 
     @property
     def area(self):
+        """The current cell area (length^2)."""
         c = self.cell  # explicitly, not LAPACK: the same bits on every machine
         return float(c[0, 0] * c[1, 1] - c[0, 1] * c[1, 0])
 
@@ -233,6 +255,19 @@ class RelaxResult:
     """What a first-order minimiser reports.
 
     Returned by :func:`~granresp.jamming.fire.fire` and :func:`~granresp.jamming.lbfgs.lbfgs`.
+
+    Attributes
+    ----------
+    steps : int
+        MD steps (FIRE) or enthalpy evaluations (L-BFGS).
+    converged : bool
+        Max force <= ftol and relative pressure (stress) error <= ptol.
+    max_force : float
+        Largest net force on a particle (force).
+    pressure : float
+        Pressure of the final state (absolute units).
+    neighbour_builds : int
+        Verlet-list rebuilds.
     """
 
     steps: int  #: MD steps (FIRE) or enthalpy evaluations (L-BFGS)
@@ -244,7 +279,24 @@ class RelaxResult:
 
 @dataclass(frozen=True)
 class NewtonResult:
-    """What :func:`~granresp.jamming.newton.newton` reports."""
+    """What :func:`~granresp.jamming.newton.newton` reports.
+
+    Attributes
+    ----------
+    converged : bool
+        Newton's own test: residual <= max(rtol, 1.5 x floor) during the iteration (and the
+        rattlers freed at its end), or residual <= max(rtol, 10 x floor) at its end.
+    iterations : int
+        Newton iterations taken.
+    residual : float
+        Max net force on a non-rattler / mean contact force.
+    floor : float
+        Float64 round-off floor of that residual.
+    history : list of float
+        Residual after each iteration.
+    seconds : float
+        Wall time.
+    """
 
     #: Newton's own test: residual <= max(rtol, 1.5 x floor) during the iteration (and the
     #: rattlers freed at its end), or residual <= max(rtol, 10 x floor) at its end

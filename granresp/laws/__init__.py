@@ -60,12 +60,24 @@ PARAMETER_NAMES: tuple = tuple(sorted({p.name for cls in LAWS.values() for p in 
 
 
 def law_names() -> list:
-    """The registered law names, sorted."""
+    """The registered law names, sorted.
+
+    Returns
+    -------
+    list of str
+        The keys of :data:`LAWS`, sorted.
+    """
     return sorted(LAWS)
 
 
 def law_help() -> str:
-    """One line per law (name, formula, parameters with their defaults): for help texts."""
+    """One line per law (name, formula, parameters with their defaults): for help texts.
+
+    Returns
+    -------
+    str
+        The lines joined by ``"; "``.
+    """
     rows = []
     for name in law_names():
         cls = LAWS[name]
@@ -80,6 +92,25 @@ def make_law(name, alpha=None, epsilon=None, **params):
     ``alpha`` and ``epsilon`` may be given positionally (the power laws' two parameters);
     ``None`` means the default. A parameter the law does not have is refused, naming the
     law's parameters.
+
+    Parameters
+    ----------
+    name : str or Law
+        A key of :data:`LAWS`; a law object is returned as it is.
+    alpha, epsilon : float, optional
+        The power laws' exponent and energy scale.
+    **params
+        The law's other parameters by name (``beta=2.0``).
+
+    Returns
+    -------
+    Law
+        The law object (a frozen dataclass of its parameters).
+
+    Raises
+    ------
+    ValueError
+        An unknown law, or a parameter the law does not have or out of its range.
     """
     if isinstance(name, Law):
         return name

@@ -41,6 +41,21 @@ class Parameter:
 
     ``lo < value`` (``lo <= value`` with ``closed=True``) and ``value < hi`` are required;
     ``fixed`` admits the default only (e.g. Hertz's alpha = 5/2).
+
+    Attributes
+    ----------
+    name : str
+        The parameter's name (a keyword of :func:`granresp.jam`, a scene key).
+    default : float
+        Its default value.
+    doc : str
+        What it is, for help texts and :mod:`granresp.conventions`.
+    lo, hi : float
+        The open (or, with ``closed``, half-open) range of allowed values.
+    closed : bool
+        ``lo`` itself is allowed.
+    fixed : bool
+        Only the default is allowed.
     """
 
     name: str
@@ -52,7 +67,20 @@ class Parameter:
     fixed: bool = False
 
     def check(self, law: str, value) -> float:
-        """``value`` as a float, or a ValueError naming the law, the parameter and the range."""
+        """``value`` as a float, or a ValueError naming the law, the parameter and the range.
+
+        Parameters
+        ----------
+        law : str
+            The law's name, for messages.
+        value : object
+            The value given.
+
+        Returns
+        -------
+        float
+            The checked value.
+        """
         if isinstance(value, bool):
             raise ValueError(f"contact law {law!r}: parameter {self.name!r} must be a number, got {value!r}")
         try:
@@ -67,6 +95,13 @@ class Parameter:
         return v
 
     def range_text(self) -> str:
+        """The allowed range in words, for messages.
+
+        Returns
+        -------
+        str
+            E.g. ``finite and > 0``, or ``= 2.5`` for a fixed parameter.
+        """
         if self.fixed:
             return f"= {self.default:g}"
         lo = "" if self.lo == -np.inf else f"{'>=' if self.closed else '>'} {self.lo:g}"
@@ -118,9 +153,22 @@ class Law:
 
     @classmethod
     def parameter_names(cls) -> tuple:
+        """The names of the law's parameters, in their declared order."""
         return tuple(p.name for p in cls.parameters)
 
     def replace(self, **changes):
+        """A copy of the law with some parameters changed (checked anew).
+
+        Parameters
+        ----------
+        **changes
+            New parameter values by name.
+
+        Returns
+        -------
+        Law
+            The new law object.
+        """
         return dataclasses.replace(self, **changes)
 
     # -- kernels ----------------------------------------------------------------------
@@ -132,7 +180,18 @@ class Law:
         return cls._compiled
 
     def constants(self, ri, rj) -> np.ndarray:
-        """The per-pair constants ``c`` the kernels take (``pair_constant``), shape (m,)."""
+        """The per-pair constants ``c`` the kernels take (``pair_constant``).
+
+        Parameters
+        ----------
+        ri, rj : array_like
+            Radii of the pairs (broadcast together).
+
+        Returns
+        -------
+        ndarray
+            One constant per pair, of the radii's common shape.
+        """
         ri, rj = np.broadcast_arrays(np.asarray(ri, float), np.asarray(rj, float))
         shape = ri.shape
         return (
@@ -147,6 +206,20 @@ class Law:
         Arrays broadcast; the result has their common shape. An overlap beyond the law's
         representable range is refused (ValueError naming it); ``check=False`` returns the
         raw values (inf there) for a caller that only compares them.
+
+        Parameters
+        ----------
+        delta : array_like
+            Overlaps (length).
+        ri, rj : array_like
+            Radii of the pairs (length).
+        check : bool
+            Refuse overlaps beyond the law's representable range.
+
+        Returns
+        -------
+        f, e, k : ndarray
+            Force, energy and stiffness, of the arguments' common shape.
         """
         delta, ri, rj = np.broadcast_arrays(np.asarray(delta, float), np.asarray(ri, float), np.asarray(rj, float))
         shape = delta.shape
@@ -159,19 +232,71 @@ class Law:
         return f.reshape(shape), e.reshape(shape), k.reshape(shape)
 
     def force(self, delta, ri, rj):
-        """Contact force ``f = -V'(r)`` (> 0: repulsive) at overlaps ``delta``."""
+        """Contact force ``f = -V'(r)`` (> 0: repulsive) at overlaps ``delta``.
+
+        Parameters
+        ----------
+        delta : array_like
+            Overlaps (length).
+        ri, rj : array_like
+            Radii of the pairs (length).
+
+        Returns
+        -------
+        ndarray
+            Force, of the arguments' common shape.
+        """
         return self.terms(delta, ri, rj)[0]
 
     def energy(self, delta, ri, rj):
-        """Pair energy ``V`` at overlaps ``delta``."""
+        """Pair energy ``V`` at overlaps ``delta``.
+
+        Parameters
+        ----------
+        delta : array_like
+            Overlaps (length).
+        ri, rj : array_like
+            Radii of the pairs (length).
+
+        Returns
+        -------
+        ndarray
+            Energy, of the arguments' common shape.
+        """
         return self.terms(delta, ri, rj)[1]
 
     def stiffness(self, delta, ri, rj):
-        """Contact stiffness ``k = V''(r) = df/ddelta`` at overlaps ``delta``."""
+        """Contact stiffness ``k = V''(r) = df/ddelta`` at overlaps ``delta``.
+
+        Parameters
+        ----------
+        delta : array_like
+            Overlaps (length).
+        ri, rj : array_like
+            Radii of the pairs (length).
+
+        Returns
+        -------
+        ndarray
+            Stiffness (force / length), of the arguments' common shape.
+        """
         return self.terms(delta, ri, rj)[2]
 
     def check_representable(self, f, e, k, delta):
-        """Refuse overlaps whose terms float64 cannot represent (a law with a limited range overrides it)."""
+        """Refuse overlaps whose terms float64 cannot represent (a law with a limited range overrides it).
+
+        Parameters
+        ----------
+        f, e, k : ndarray
+            Force, energy and stiffness as evaluated.
+        delta : ndarray
+            The overlaps they were evaluated at (for the message).
+
+        Raises
+        ------
+        OutOfRangeError
+            A term is not finite.
+        """
         if not (np.all(np.isfinite(f)) and np.all(np.isfinite(e)) and np.all(np.isfinite(k))):
             bad = int(np.flatnonzero(~(np.isfinite(f) & np.isfinite(e) & np.isfinite(k)))[0])
             raise OutOfRangeError(
@@ -180,13 +305,31 @@ class Law:
 
     # -- what the jamming protocol and the error estimates ask of a law ------------------
     def ladder(self) -> tuple:
-        """The laws a jam passes through on its way to this one, this one last (default: itself only)."""
+        """The laws a jam passes through on its way to this one, this one last (default: itself only).
+
+        Returns
+        -------
+        tuple of Law
+            The laws in the order a jam uses them.
+        """
         return (self,)
 
     def overlap_at_force(self, f, ri, rj) -> float:
         """The overlap at which a pair of radii ``ri, rj`` carries force ``f`` (> 0), by bisection.
 
         Used for a typical stiffness (FIRE's time step); laws with a closed form override it.
+
+        Parameters
+        ----------
+        f : float
+            Force, > 0.
+        ri, rj : float
+            Radii of the pair (length).
+
+        Returns
+        -------
+        float
+            The overlap (length).
         """
         lo, hi = 0.0, float(ri + rj)
         for _ in range(200):  # bisection in the overlap: f is increasing
@@ -205,6 +348,18 @@ class Law:
         The conditioning estimates (:mod:`granresp.linalg.conditioning`) bound the change of the
         dynamical matrix under a one-ulp change of every overlap with it. Central difference in
         ``ln k`` (relative step 1e-4: an estimate, not a result); power laws override it exactly.
+
+        Parameters
+        ----------
+        delta : array_like
+            Overlaps (length), > 0.
+        ri, rj : array_like
+            Radii of the pairs (length).
+
+        Returns
+        -------
+        ndarray
+            ``|d ln k / d delta|`` (1 / length).
         """
         delta = np.asarray(delta, float)
         h = 1e-4 * delta
@@ -214,7 +369,18 @@ class Law:
 
     # -- units ------------------------------------------------------------------------
     def pressure_unit(self, mean_radius: float) -> float:
-        """Size of the law's pressure unit (:attr:`stress_label`) in internal units at mean radius ``<R>``."""
+        """Size of the law's pressure unit (:attr:`stress_label`) in internal units at mean radius ``<R>``.
+
+        Parameters
+        ----------
+        mean_radius : float
+            ``<R>`` (internal length).
+
+        Returns
+        -------
+        float
+            The unit's size (internal force / length).
+        """
         raise NotImplementedError
 
     @classmethod
@@ -224,7 +390,13 @@ class Law:
         return {"length": "<d>", "displacement": "<d>", "stress": s, "pressure": s, "modulus": s, "force": f}
 
     def describe(self) -> str:
-        """The law and every parameter's value, e.g. ``exponential (beta = 2, epsilon = 1, delta_ref = 0.02)``."""
+        """The law and every parameter's value, e.g. ``exponential (beta = 2, epsilon = 1, delta_ref = 0.02)``.
+
+        Returns
+        -------
+        str
+            Name and parameters.
+        """
         inner = ", ".join(f"{k} = {v:.10g}" for k, v in self.params.items())
         return f"{self.name} ({inner})" if inner else self.name
 

@@ -164,6 +164,11 @@ def spectrum(H, n_trivial: int = 0, *, zero_rtol: float = 1e-10, k: int = 6, met
         ``"dense"``: LAPACK on the full matrix (exact, O(n^3));
         ``"sparse"``: inertia + shift-invert Lanczos; ``"auto"``: dense up to
         :data:`DENSE_MAX_DOF` unknowns.
+
+    Returns
+    -------
+    Spectrum
+        The eigenvalues found, the inertia counts and the condition number.
     """
     H = sp.csr_matrix(H, dtype=float)
     n = H.shape[0]
@@ -305,7 +310,13 @@ class StabilityReport:
         return self.balanced and self.spectrum.positive_definite
 
     def problems(self) -> list[str]:
-        """What is wrong, one sentence each (empty for a stable packing)."""
+        """What is wrong, one sentence each (empty for a stable packing).
+
+        Returns
+        -------
+        list of str
+            Not force-balanced, negative eigenvalues, floppy modes.
+        """
         out = []
         if not self.balanced:
             out.append(
@@ -322,7 +333,13 @@ class StabilityReport:
         return out
 
     def summary(self) -> dict:
-        """Plain-Python scalars, for reports."""
+        """Plain-Python scalars, for reports.
+
+        Returns
+        -------
+        dict
+            The spectrum's counts and extremes, the residuals and the precision floors.
+        """
         s = self.spectrum
         return {
             "n_dof": s.n_dof,
@@ -452,6 +469,16 @@ def extended_precision_residual(packing) -> float:
 
     The float64 centres are taken as exact; the difference from
     ``packing.relative_residual`` is float64 arithmetic noise.
+
+    Parameters
+    ----------
+    packing : Packing
+        A force-balanced packing.
+
+    Returns
+    -------
+    float
+        The relative residual (dimensionless).
     """
     c, d, r, n, delta, f, k = _ld_contacts(packing)
     F = np.zeros((packing.n, 2), np.longdouble)
@@ -468,6 +495,15 @@ def extended_precision_moduli(packing, prestress: bool = True, max_refine: int =
     by iterative refinement with long-double residuals and the packing's
     float64 factorisation as the approximate inverse (converges while
     ``condition x eps64 < 1``).
+
+    Parameters
+    ----------
+    packing : Packing
+        A force-balanced packing.
+    prestress : bool
+        Keep the ``-(f/r) u_perp^2`` term (as :func:`granresp.elastic_moduli`).
+    max_refine : int
+        Refinement steps at most.
 
     Returns
     -------

@@ -37,7 +37,18 @@ STRAIN_BASIS = np.array([[[1.0, 0.0], [0.0, 0.0]], [[0.0, 0.0], [0.0, 1.0]], [[0
 
 
 def dof_index(free: np.ndarray) -> np.ndarray:
-    """Block index of each particle in the linear system (-1 where not free)."""
+    """Block index of each particle in the linear system (-1 where not free).
+
+    Parameters
+    ----------
+    free : (N,) bool
+        Which particles are unknowns of the system.
+
+    Returns
+    -------
+    (N,) int
+        ``0, 1, ...`` over the free particles in order, -1 elsewhere.
+    """
     free = np.asarray(free, bool)
     dof = np.full(len(free), -1, dtype=np.int64)
     dof[free] = np.arange(int(free.sum()))
@@ -45,7 +56,20 @@ def dof_index(free: np.ndarray) -> np.ndarray:
 
 
 def contact_blocks(c: Contacts, prestress: bool = True) -> np.ndarray:
-    """Per-contact Hessian blocks ``K_c`` of ``V(|d|)``, shape (M, 2, 2)."""
+    """Per-contact Hessian blocks ``K_c`` of ``V(|d|)``.
+
+    Parameters
+    ----------
+    c : Contacts
+        The contacts.
+    prestress : bool
+        Keep the ``-(f/r) (I - n n)`` term (paper Eq. 1); False: the unstressed network.
+
+    Returns
+    -------
+    (M, 2, 2) float
+        ``k n n - (f/r) (I - n n)`` per contact (force / length).
+    """
     nn = np.einsum("ca,cb->cab", c.n, c.n)
     blocks = c.k[:, None, None] * nn
     if prestress:
@@ -58,6 +82,20 @@ def dynamical_matrix(c: Contacts, dof: np.ndarray, prestress: bool = True) -> sp
 
     Rows ``2b, 2b+1`` hold the x and y components of block ``b``. The matrix
     is exactly symmetric (assembled from symmetric blocks).
+
+    Parameters
+    ----------
+    c : Contacts
+        The contacts (those with an end outside the system couple to it through the other end only).
+    dof : (N,) int
+        Block index per particle, -1 where held or a rattler (:func:`dof_index`).
+    prestress : bool
+        Keep the prestress term (paper Eq. 1).
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix
+        ``H`` (force / length).
     """
     n_dof = int(dof.max()) + 1 if len(dof) else 0
     blocks = contact_blocks(c, prestress)
@@ -82,6 +120,20 @@ def strain_coupling(c: Contacts, dof: np.ndarray, prestress: bool = True) -> np.
 
     Column m is the force change (with a minus sign) on every degree of
     freedom per unit amplitude of ``STRAIN_BASIS[m]`` applied affinely.
+
+    Parameters
+    ----------
+    c : Contacts
+        The contacts.
+    dof : (N,) int
+        Block index per particle, -1 where not free (:func:`dof_index`).
+    prestress : bool
+        Keep the prestress term.
+
+    Returns
+    -------
+    (2 n_dof, 3) float
+        ``Xi`` (force).
     """
     n_dof = int(dof.max()) + 1 if len(dof) else 0
     blocks = contact_blocks(c, prestress)
@@ -99,7 +151,20 @@ def strain_coupling(c: Contacts, dof: np.ndarray, prestress: bool = True) -> np.
 
 
 def born_matrix(c: Contacts, prestress: bool = True) -> np.ndarray:
-    """Affine (Born) second derivatives ``B_mn = d^2 U / de_m de_n`` (3, 3), energy units."""
+    """Affine (Born) second derivatives ``B_mn = d^2 U / de_m de_n``.
+
+    Parameters
+    ----------
+    c : Contacts
+        The contacts.
+    prestress : bool
+        Keep the prestress term.
+
+    Returns
+    -------
+    (3, 3) float
+        ``B`` on :data:`STRAIN_BASIS` (energy).
+    """
     blocks = contact_blocks(c, prestress)
     Ed = np.einsum("mab,cb->cma", STRAIN_BASIS, c.d)
     return np.einsum("cma,cab,cnb->mn", Ed, blocks, Ed)

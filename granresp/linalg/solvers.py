@@ -94,7 +94,22 @@ class SolverInfo:
 
 
 def relative_residual(A, x, b) -> float:
-    """``max_k ||b_k - A x_k|| / ||b_k||`` over the columns of ``b`` (the absolute residual where ``b_k = 0``)."""
+    """``max_k ||b_k - A x_k|| / ||b_k||`` over the columns of ``b`` (the absolute residual where ``b_k = 0``).
+
+    Parameters
+    ----------
+    A : sparse or dense (n, n)
+        The matrix.
+    x : (n,) or (n, k) float
+        Solution(s).
+    b : (n,) or (n, k) float
+        Right-hand side(s).
+
+    Returns
+    -------
+    float
+        The largest relative residual.
+    """
     nb = np.linalg.norm(b, axis=0)
     r = np.linalg.norm(b - A @ x, axis=0)
     return float(np.max(np.where(nb > 0, r / np.where(nb > 0, nb, 1.0), r)))
@@ -369,7 +384,24 @@ class DirectSolver:
         self.setup_seconds = time.perf_counter() - t0
 
     def solve(self, b, tol: float = 1e-10, raise_on_fail: bool = True):
-        """Solve ``A x = b`` for one (n,) or several (n, k) right-hand sides."""
+        """Solve ``A x = b`` for one (n,) or several (n, k) right-hand sides.
+
+        Parameters
+        ----------
+        b : (n,) or (n, k) float
+            Right-hand side(s).
+        tol : float
+            Relative residual to reach (iterative refinement: up to three steps).
+        raise_on_fail : bool
+            Raise :class:`~granresp.ConvergenceError` when ``tol`` is missed.
+
+        Returns
+        -------
+        x : ndarray
+            The solution, shaped as ``b``.
+        info : SolverInfo
+            Residual, convergence and timings.
+        """
         t0 = time.perf_counter()
         b = np.asarray(b, float)
         x = self.apply_inverse(b)
@@ -393,7 +425,18 @@ class DirectSolver:
         return x, info
 
     def apply_inverse(self, b):
-        """One application of the factorisation, ``A^-1 b`` without refinement or residual check."""
+        """One application of the factorisation, ``A^-1 b`` without refinement or residual check.
+
+        Parameters
+        ----------
+        b : (n,) or (n, k) float
+            Right-hand side(s).
+
+        Returns
+        -------
+        ndarray
+            ``A^-1 b``, shaped as ``b``.
+        """
         if self.perm is None:
             return self.lu.solve(b)
         x = np.empty_like(b)
@@ -412,6 +455,18 @@ def unstressed_part(A, block: int = 2):
     contacts with removed degrees of freedom, left as it is) gives the
     ``prestress=False`` matrix up to those boundary terms — positive
     semi-definite, no soft prestress modes. Used as ``precond_matrix="unstressed"``.
+
+    Parameters
+    ----------
+    A : sparse matrix
+        A prestressed dynamical matrix.
+    block : int
+        Block size (2 in 2D).
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix
+        The unstressed part.
     """
     A = sp.csr_matrix(A)
     Ab = A.tobsr(blocksize=(block, block))
@@ -480,6 +535,8 @@ class AMGSolver:
         none). They are found by LOBPCG preconditioned by the hierarchy
         (``deflate_maxiter`` iterations, default 20, paid once per matrix, in
         ``setup_seconds``) and enter a balancing (A-DEF2) preconditioner.
+    deflate_maxiter : int
+        LOBPCG iterations for the deflated modes (default 20).
     blocksize : int or None
         Build the hierarchy on the 2x2-block (BSR) form of the matrix.
     extra_candidates : (n, k) array, optional
@@ -586,7 +643,26 @@ class AMGSolver:
         return x
 
     def solve(self, b, tol: float = 1e-10, raise_on_fail: bool = True, x0=None):
-        """Solve ``A x = b`` to relative residual ``tol`` (one or several right-hand sides)."""
+        """Solve ``A x = b`` to relative residual ``tol`` (one or several right-hand sides).
+
+        Parameters
+        ----------
+        b : (n,) or (n, k) float
+            Right-hand side(s); several are solved one after the other.
+        tol : float
+            Relative residual to reach (true residual; restarts while it is missed).
+        raise_on_fail : bool
+            Raise :class:`~granresp.ConvergenceError` when ``tol`` is missed.
+        x0 : (n,) float, optional
+            Initial guess (one right-hand side).
+
+        Returns
+        -------
+        x : ndarray
+            The solution, shaped as ``b``.
+        info : SolverInfo
+            Iterations, residual history, convergence and timings.
+        """
         b = np.asarray(b, float)
         if b.ndim == 2:
             out = [self.solve(b[:, k], tol, raise_on_fail) for k in range(b.shape[1])]
@@ -652,6 +728,22 @@ def make_solver(A, method: str = "auto", B=None, **options):
     :class:`DirectSolver` (``ordering``, ``check_definite``) or
     :class:`AMGSolver` (``precond_matrix``, ``deflate``, ``blocksize``, pyamg
     options) — through ``linear_system(packing, solver=..., **options)``.
+
+    Parameters
+    ----------
+    A : sparse matrix
+        Symmetric positive definite.
+    method : {"auto", "direct", "amg"}
+        The solver.
+    B : (n, m) array, optional
+        Near-nullspace candidates for AMG.
+    **options
+        Options of the solver class.
+
+    Returns
+    -------
+    DirectSolver or AMGSolver
+        The set-up solver (factorised, or its hierarchy built).
     """
     if method == "auto":
         method = "direct" if A.shape[0] <= AUTO_DIRECT_MAX_DOF else "amg"

@@ -284,13 +284,29 @@ class VibrationalSpectrum:
 
         Exact counts for the exactly computed modes; for the KPM part the analytic
         integral of the kernel-smoothed density (no grid involved).
+
+        Parameters
+        ----------
+        omega : float or ndarray
+            Frequencies (raw units), any shape.
+
+        Returns
+        -------
+        ndarray
+            The fraction, of ``omega``'s shape.
         """
         return _cumulative(
             self.omega, self.n_modes, self.moments, self.kpm_weight, self.omega_bound, self.kpm_variable, omega
         )
 
     def summary(self) -> dict:
-        """Plain-Python scalars, for reports."""
+        """Plain-Python scalars, for reports.
+
+        Returns
+        -------
+        dict
+            Method, mode counts, ``omega_0`` and the other scalars of the spectrum.
+        """
         return {
             "method": self.method,
             "n_modes": int(self.n_modes),
@@ -351,7 +367,18 @@ class OmegaStar:
 
 
 def jackson_kernel(n: int) -> np.ndarray:
-    """Jackson damping factors ``g_k``, ``k = 0 .. n-1`` (Weisse et al. 2006, Eq. 71)."""
+    """Jackson damping factors ``g_k``, ``0 <= k < n`` (Weisse et al. 2006, Eq. 71).
+
+    Parameters
+    ----------
+    n : int
+        Number of moments, >= 1.
+
+    Returns
+    -------
+    (n,) float
+        The factors ``g_k``.
+    """
     if n < 1:
         raise ValueError(f"the Jackson kernel needs at least one moment, got {n}")
     k = np.arange(n)
@@ -473,6 +500,18 @@ def particle_masses(packing, mass: str = "unit") -> np.ndarray:
     """The mass of every disk (N,) in the convention ``mass`` (module docstring: masses and units).
 
     ``"unit"``: 1 each; ``"area"``: ``pi R_i^2`` (internal length^2: density 1 per unit area).
+
+    Parameters
+    ----------
+    packing : Packing
+        The packing.
+    mass : {"unit", "area"}
+        The mass convention (:data:`MASS_CONVENTIONS`).
+
+    Returns
+    -------
+    (N,) float
+        The masses.
     """
     if mass not in MASS_CONVENTIONS:
         raise ValueError(f"mass must be one of {', '.join(map(repr, MASS_CONVENTIONS))}, got {mass!r}")
@@ -488,6 +527,18 @@ def frequency_unit(packing, mass: str = "unit") -> float:
     the mean mass of the non-rattlers (convention ``mass``, :func:`particle_masses`); ``omega_0`` in
     ``1/time`` of the internal units, time ``sqrt(mass / (force / length))``. The reduced time unit is
     ``1/omega_0``.
+
+    Parameters
+    ----------
+    packing : Packing
+        The packing.
+    mass : {"unit", "area"}
+        The mass convention.
+
+    Returns
+    -------
+    float
+        ``omega_0``.
     """
     free = ~np.asarray(packing.rattlers)
     return _omega_0(packing.backbone, particle_masses(packing, mass)[free])

@@ -41,6 +41,11 @@ BALANCE_THRESHOLD = 1e-7
 def check_packing(packing) -> None:
     """Refuse a packing whose linear response would be meaningless.
 
+    Parameters
+    ----------
+    packing : Packing
+        The packing to check.
+
     Raises
     ------
     UnstablePackingError
@@ -100,6 +105,7 @@ class LinearSystem:
 
     @property
     def n_free(self) -> int:
+        """Number of free particles (the system has ``2 n_free`` unknowns before pinning)."""
         return int(self.free.sum())
 
     def solve(self, rhs, tol: float = 1e-10, raise_on_fail: bool = True):
@@ -185,6 +191,11 @@ def linear_system(packing, prestress: bool = True, held=None, solver: str = "aut
     **solver_options
         Passed to the solver; they are part of the cache key, so their values
         must be hashable.
+
+    Returns
+    -------
+    LinearSystem
+        The matrix on the free degrees of freedom and its set-up solver, cached on the packing.
 
     Raises
     ------

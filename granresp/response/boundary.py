@@ -54,6 +54,16 @@ def default_clamp_radius(packing) -> float:
 
     :data:`CLAMP_FRACTION` times the smaller of the two cell heights
     (:func:`granresp.core.cell.cell_heights`).
+
+    Parameters
+    ----------
+    packing : Packing
+        The packing loaded.
+
+    Returns
+    -------
+    float
+        ``R_c`` (length).
     """
     return CLAMP_FRACTION * float(cell_heights(packing.cell).min())
 
@@ -83,11 +93,37 @@ class Boundary:
             Boundary._registry[name] = cls
 
     def radius_for(self, packing) -> float | None:  # pragma: no cover - abstract
-        """The clamp radius on ``packing`` (length), checked; None where nothing is clamped."""
+        """The clamp radius on ``packing`` (length), checked; None where nothing is clamped.
+
+        Parameters
+        ----------
+        packing : Packing
+            The packing loaded.
+
+        Returns
+        -------
+        float or None
+            ``R_c`` (length), or None.
+        """
         raise NotImplementedError
 
     def held_about(self, packing, point, radius=None) -> np.ndarray | None:  # pragma: no cover - abstract
-        """The held particles (N,) bool for a load centred on ``point`` (2,), or None (nothing held)."""
+        """The held particles (N,) bool for a load centred on ``point`` (2,), or None (nothing held).
+
+        Parameters
+        ----------
+        packing : Packing
+            The packing loaded.
+        point : (2,) float
+            Centre of the load (length).
+        radius : float, optional
+            Clamp radius (length); default :meth:`radius_for`.
+
+        Returns
+        -------
+        (N,) bool or None
+            The held particles, or None.
+        """
         raise NotImplementedError
 
     def __str__(self) -> str:
@@ -114,6 +150,16 @@ class Clamped(Boundary, name="clamped"):
     def radius_for(self, packing) -> float:
         """``R_c`` on ``packing`` (the given radius, or the default), checked against half the smaller cell height.
 
+        Parameters
+        ----------
+        packing : Packing
+            The packing loaded.
+
+        Returns
+        -------
+        float
+            ``R_c`` (length).
+
         Raises
         ------
         ValueError
@@ -129,7 +175,22 @@ class Clamped(Boundary, name="clamped"):
         return rc
 
     def held_about(self, packing, point, radius=None) -> np.ndarray:
-        """Non-rattlers farther than ``radius`` (default :meth:`radius_for`) from ``point`` (minimum image)."""
+        """Non-rattlers farther than ``radius`` (default :meth:`radius_for`) from ``point`` (minimum image).
+
+        Parameters
+        ----------
+        packing : Packing
+            The packing loaded.
+        point : (2,) float
+            Centre of the load (length).
+        radius : float, optional
+            Clamp radius (length); default :meth:`radius_for`.
+
+        Returns
+        -------
+        (N,) bool
+            The held particles.
+        """
         rc = self.radius_for(packing) if radius is None else radius
         r = np.sqrt((distances_from_point(packing, point) ** 2).sum(axis=1))
         return (r > rc) & ~packing.rattlers
@@ -155,7 +216,13 @@ DEFAULT_BOUNDARY = Clamped()
 
 
 def boundary_names() -> tuple[str, ...]:
-    """The names a scene, the CLI or a keyword argument may give as a boundary."""
+    """The names a scene, the CLI or a keyword argument may give as a boundary.
+
+    Returns
+    -------
+    tuple of str
+        The keys of :data:`BOUNDARIES`.
+    """
     return tuple(BOUNDARIES)
 
 
@@ -168,6 +235,11 @@ def as_boundary(value, clamp_radius=None) -> Boundary:
     clamp_radius : float, optional
         ``R_c`` (length) of a clamped boundary given by name; with a :class:`Clamped` object it must
         agree with the object's radius.
+
+    Returns
+    -------
+    Boundary
+        The boundary object.
 
     Raises
     ------

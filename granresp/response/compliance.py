@@ -115,6 +115,18 @@ def axis_wavevectors(n_max: int | None = None, *, harmonics=None) -> np.ndarray:
 
     Wavelengths ``Lx / n`` and ``Ly / n`` along the two cell axes; on a square cell each pair
     ``(n, 0), (0, n)`` is one shell of :func:`crossover_wavelength`.
+
+    Parameters
+    ----------
+    n_max : int, optional
+        Every harmonic ``n = 1 ... n_max``.
+    harmonics : sequence of int, optional
+        Only these harmonics.
+
+    Returns
+    -------
+    (2 k, 2) int
+        The index pairs.
     """
     if (n_max is None) == (harmonics is None):
         raise ValueError("give either n_max (every n <= n_max) or harmonics (a list of n), not both or neither")
@@ -133,6 +145,16 @@ def harmonic_wavevectors(harmonics) -> np.ndarray:
 
     The wavelengths ``Lx / n`` and ``Ly / n``; e.g. ``harmonics=(1, 2, 4, 8, 16)`` samples a decade and a
     half of wavelengths with 10 wavevectors where ``axis_wavevectors(16)`` takes 32.
+
+    Parameters
+    ----------
+    harmonics : sequence of int
+        Positive integers, each once, in the order wanted.
+
+    Returns
+    -------
+    (2 k, 2) int
+        The index pairs.
     """
     try:
         items = list(harmonics)
@@ -187,12 +209,30 @@ def acoustic_tensor(C, sigma, q_hat, prestress: bool = True) -> np.ndarray:
 
 
 def long_wavelength_modulus(C, sigma, q, polarisation: str, prestress: bool = True) -> np.ndarray:
-    """``M0 = 1 / (e . A(q_hat)^-1 . e)`` (k,): the ``q -> 0`` limit of ``M(q)`` along each ``q_hat``.
+    """``M0 = 1 / (e^T A(q_hat)^-1 e)`` (k,): the ``q -> 0`` limit of ``M(q)`` along each ``q_hat``.
 
     ``C``, ``sigma`` as :func:`acoustic_tensor` (any one unit: ``M0`` is in it); ``q`` (k, 2) wavevectors
     (only their directions matter); ``e`` as :class:`~granresp.response.loads.wave_force.WaveForce`.
     For an isotropic ``C`` and ``sigma = -p I``: ``G - p/2`` (transverse) or ``K + G`` (longitudinal);
     ``G`` and ``K + G`` with ``prestress=False``.
+
+    Parameters
+    ----------
+    C : (2, 2, 2, 2)
+        Energy-convention elastic tensor.
+    sigma : (2, 2)
+        Stress, in the unit of ``C``.
+    q : (k, 2) or (2,)
+        Wavevectors (only their directions matter).
+    polarisation : {"transverse", "longitudinal"}
+        The force's direction relative to ``q``.
+    prestress : bool
+        ``False``: the unstressed network.
+
+    Returns
+    -------
+    (k,) float
+        ``M0`` in the unit of ``C``.
     """
     q = np.atleast_2d(np.asarray(q, float))
     e = polarisation_vectors(q, polarisation)
@@ -267,7 +307,13 @@ class Compliance:
         return self.units.labels["modulus"] if self.units is not None else "internal force/length"
 
     def absolute(self) -> Compliance:
-        """The same in internal units: ``q`` in inverse internal length, ``M`` in internal force / length."""
+        """The same in internal units: ``q`` in inverse internal length, ``M`` in internal force / length.
+
+        Returns
+        -------
+        Compliance
+            With ``units=None``.
+        """
         u = self.units
         if u is None:
             return self
@@ -283,7 +329,13 @@ class Compliance:
         )
 
     def as_dict(self) -> dict:
-        """The per-wavevector arrays as lists (``M``, ``M0`` in :attr:`unit`), for results files."""
+        """The per-wavevector arrays as lists (``M``, ``M0`` in :attr:`unit`), for results files.
+
+        Returns
+        -------
+        dict
+            ``polarisation``, ``index``, ``wavelength``, ``q_norm``, ``M``, ``M0``, ``unit``.
+        """
         return {
             "polarisation": self.polarisation,
             "index": self.index.tolist(),

@@ -76,6 +76,22 @@ def correlation_edges(packing, response, bins: int = 24, spacing: str = "log") -
     ``bins`` bins equal in ``log r`` (``"log"``) or in ``r`` (``"linear"``). They
     depend on the packing; to average realisations (:func:`mean_correlation`)
     give every one the same ``edges``.
+
+    Parameters
+    ----------
+    packing : Packing
+        The packing ``response`` was computed on.
+    response : Response
+        The response to a :class:`~granresp.response.loads.dipole.Dipole`.
+    bins : int
+        Number of bins, >= 1.
+    spacing : {"log", "linear"}
+        Equal in ``log r`` or in ``r``.
+
+    Returns
+    -------
+    (bins + 1,) float
+        Increasing bin edges (``<d>``).
     """
     if isinstance(bins, (bool, np.bool_)) or not isinstance(bins, (int, np.integer)) or bins < 1:
         raise ValueError(f"bins must be an integer >= 1, got {bins!r}")
@@ -93,6 +109,18 @@ def reach(packing, response) -> float:
 
     Beyond the clamp the grains are held (their bonds do not change length);
     beyond half the cell a bond is nearer another periodic image of the dipole.
+
+    Parameters
+    ----------
+    packing : Packing
+        The packing ``response`` was computed on.
+    response : Response
+        The response to a dipole.
+
+    Returns
+    -------
+    float
+        The reach (``<d>``).
     """
     rc = _dipole(response).resolve(packing).radius
     return (rc if rc is not None else 0.5 * float(cell_heights(packing.cell).min())) / (2.0 * packing.mean_radius)
@@ -100,6 +128,13 @@ def reach(packing, response) -> float:
 
 def bond_distances(packing, response):
     """Distance ``r`` of every backbone bond's midpoint from the dipole's (``<d>``), and its contact index.
+
+    Parameters
+    ----------
+    packing : Packing
+        The packing ``response`` was computed on.
+    response : Response
+        The response to a dipole.
 
     Returns
     -------
@@ -164,7 +199,18 @@ def bond_correlation(packing, response, edges=None, *, bins: int = 24, spacing: 
 
 
 def mean_correlation(corrs) -> BondCorrelation:
-    """Count-weighted mean of several :class:`BondCorrelation` on the same edges (C and r per bin)."""
+    """Count-weighted mean of several :class:`BondCorrelation` on the same edges (C and r per bin).
+
+    Parameters
+    ----------
+    corrs : iterable of BondCorrelation
+        Profiles on identical edges (e.g. realisations).
+
+    Returns
+    -------
+    BondCorrelation
+        Summed counts; ``C`` and ``r`` averaged with the counts as weights.
+    """
     corrs = list(corrs)
     if not corrs:
         raise ValueError("no bond correlations to average")
@@ -188,6 +234,20 @@ def peak_length(r, r4C, count=None) -> float:
     ``(log r, log r4C)`` of that bin and its two neighbours among those values
     (a log-normal bump is exactly such a parabola); the bin's ``r`` when it is
     the first or last, or the parabola does not open downwards.
+
+    Parameters
+    ----------
+    r : (B,) float
+        Bin positions (e.g. :attr:`BondCorrelation.r`).
+    r4C : (B,) float
+        ``r^4 C(r)`` per bin.
+    count : (B,) float, optional
+        Bonds per bin; bins with none are left out.
+
+    Returns
+    -------
+    float
+        ``l_c`` (units of ``r``).
 
     Raises
     ------

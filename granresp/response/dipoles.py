@@ -114,6 +114,18 @@ def spread_contacts(packing, n: int) -> np.ndarray:
     bond whose midpoint is nearest (minimum image) among those not yet taken, in row order, and
     the first ``n`` are returned.
 
+    Parameters
+    ----------
+    packing : Packing
+        The packing.
+    n : int
+        Number of bonds, >= 1.
+
+    Returns
+    -------
+    (n,) int
+        Indices into ``packing.backbone``.
+
     Raises
     ------
     ValueError

@@ -68,6 +68,13 @@ def strain_stability(c3: np.ndarray, pressure: float):
         Voigt matrix of ``C`` on ``STRAIN_BASIS`` (force / length).
     pressure : float
         External pressure (force / length).
+
+    Returns
+    -------
+    G_min : float
+        Smallest shear modulus over all shear directions (stress-strain convention).
+    S_min : float
+        Smallest eigenvalue of ``S``; > 0: stable to every homogeneous strain at this pressure.
     """
     S = c3 + pressure * _DET_HESSIAN
     G_min = float(np.linalg.eigvalsh(_SHEARS @ S @ _SHEARS.T)[0] / 4.0)
@@ -75,7 +82,18 @@ def strain_stability(c3: np.ndarray, pressure: float):
 
 
 def tensor_from_voigt(c3: np.ndarray) -> np.ndarray:
-    """C_abcd (2,2,2,2) from ``c_mn = E_m : C : E_n`` on ``STRAIN_BASIS``."""
+    """C_abcd (2,2,2,2) from ``c_mn = E_m : C : E_n`` on ``STRAIN_BASIS``.
+
+    Parameters
+    ----------
+    c3 : (3, 3)
+        The Voigt matrix ``c_mn``.
+
+    Returns
+    -------
+    (2, 2, 2, 2) float
+        The tensor, in the unit of ``c3``.
+    """
     # E_m : C : E_n = sum_abcd E_m,ab C_abcd E_n,cd; invert with the dual basis
     dual = STRAIN_BASIS.copy()
     dual[2] *= 0.5  # E_xy has two unit entries
@@ -87,6 +105,18 @@ def stress_strain_tensor(C: np.ndarray, sigma: np.ndarray) -> np.ndarray:
 
     From ``A(e) sigma(e) = (dU/de) (I + e)^T`` and the symmetry of the Cauchy stress:
     ``d sigma = C:e + (sigma e + e sigma)/2 - tr(e) sigma``.
+
+    Parameters
+    ----------
+    C : (2, 2, 2, 2)
+        Energy-convention elastic tensor.
+    sigma : (2, 2)
+        Stress, in the unit of ``C`` (energy convention).
+
+    Returns
+    -------
+    (2, 2, 2, 2) float
+        ``B``.
     """
     I = np.eye(2)
     t = (
@@ -152,7 +182,13 @@ class ElasticModuli:
     _SCALARS = ("K", "G", "G_pure", "G_simple", "K_phys", "G_phys", "pressure")
 
     def as_dict(self) -> dict:
-        """The scalar moduli and the pressure (in :attr:`unit`)."""
+        """The scalar moduli and the pressure (in :attr:`unit`).
+
+        Returns
+        -------
+        dict
+            ``K``, ``G``, ``G_pure``, ``G_simple``, ``K_phys``, ``G_phys``, ``pressure``.
+        """
         return {k: float(getattr(self, k)) for k in self._SCALARS}
 
     @property
@@ -161,7 +197,20 @@ class ElasticModuli:
         return self.units.labels["modulus"] if self.units is not None else "internal force/length"
 
     def scaled(self, factor: float, units: UnitSystem | None) -> ElasticModuli:
-        """Every modulus, tensor and the pressure multiplied by ``factor``, labelled ``units``."""
+        """Every modulus, tensor and the pressure multiplied by ``factor``, labelled ``units``.
+
+        Parameters
+        ----------
+        factor : float
+            The multiplier.
+        units : UnitSystem or None
+            The unit system of the result (None: internal units).
+
+        Returns
+        -------
+        ElasticModuli
+            The scaled copy.
+        """
         f = float(factor)
         arrays = {k: np.asarray(getattr(self, k)) * f for k in ("C", "C_affine", "B")}
         scalars = {k: float(getattr(self, k)) * f for k in (*self._SCALARS, "G_min")}
@@ -171,6 +220,11 @@ class ElasticModuli:
         """The same moduli in internal units (force / length of the packing's own numbers; ``units=None``).
 
         ``m.absolute().K / pk.pressure == m.K / pk.reduced_pressure``.
+
+        Returns
+        -------
+        ElasticModuli
+            With ``units=None``.
         """
         return self if self.units is None else self.scaled(self.units.stress, None)
 
@@ -206,6 +260,16 @@ def elastic_moduli(
         is cached on the packing for later loads.
     tol : float
         Relative residual of the non-affine solves.
+    raise_on_fail : bool
+        ``False``: return the moduli of an unconverged solve (see ``solver_info``) instead of
+        raising :class:`granresp.ConvergenceError`.
+
+    Returns
+    -------
+    ElasticModuli
+        ``C`` (2, 2, 2, 2), ``K``, ``G``, ``G_pure``, ``G_simple``, ``K_phys``, ``G_phys``,
+        ``G_min``, ``stable_to_shear`` and ``solver_info``, in the unit of
+        ``packing.reduced_pressure`` (``units``).
 
     Warns
     -----

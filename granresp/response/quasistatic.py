@@ -24,7 +24,18 @@ __all__ = ["Response", "strain_vector", "contact_response"]
 
 
 def strain_vector(e) -> np.ndarray:
-    """Amplitudes ``(e_xx, e_yy, e_xy)`` of a symmetric 2x2 strain on ``STRAIN_BASIS``."""
+    """Amplitudes ``(e_xx, e_yy, e_xy)`` of a symmetric 2x2 strain on ``STRAIN_BASIS``.
+
+    Parameters
+    ----------
+    e : (2, 2) array_like
+        A symmetric strain.
+
+    Returns
+    -------
+    (3,) float
+        Its amplitudes on :data:`granresp.linalg.STRAIN_BASIS`.
+    """
     e = np.asarray(e, float)
     if e.shape != (2, 2) or not np.allclose(e, e.T, rtol=0, atol=1e-15 * (1 + np.abs(e).max())):
         raise ValueError(f"strain must be a symmetric 2x2 matrix, got {e.tolist()}")
@@ -90,7 +101,20 @@ class Response:
 def contact_response(c: Contacts, du: np.ndarray, d_overlap=None):
     """``u_par, u_perp, alpha, df`` from per-contact relative displacements.
 
-    ``d_overlap`` (M,) is an imposed change of overlap (e.g. inflation ``dR``).
+    Parameters
+    ----------
+    c : Contacts
+        The contacts (normals and stiffnesses).
+    du : (M, 2) float
+        Relative displacements ``u_j - u_i`` (length).
+    d_overlap : (M,) float, optional
+        An imposed change of overlap (e.g. inflation ``dR``).
+
+    Returns
+    -------
+    u_par, u_perp, alpha, df : (M,) float
+        Normal and tangential relative displacement, their angle ``atan2(|u_perp|, u_par)``
+        in ``[0, pi]``, and the change of contact force ``k (d_overlap - u_par)``.
     """
     t = np.column_stack([-c.n[:, 1], c.n[:, 0]])
     u_par = np.einsum("ca,ca->c", du, c.n)

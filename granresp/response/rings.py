@@ -83,8 +83,19 @@ def ring_stats(packing, response, particle: int, edges) -> RingStats:
 
     Parameters
     ----------
+    packing : Packing
+        The packing ``response`` was computed on.
+    response : Response
+        The response to an :class:`~granresp.Inflation` of ``particle``.
+    particle : int
+        The inflated grain.
     edges : (B+1,) array
         Increasing ring edges (length).
+
+    Returns
+    -------
+    RingStats
+        Counts, sums and sums of squares of ``df_r`` per ring, with the packing's ``delta_z``.
     """
     edges = np.asarray(edges, float)
     if edges.ndim != 1 or len(edges) < 2 or np.any(np.diff(edges) <= 0):
@@ -107,6 +118,22 @@ def contact_radial(packing, response, particle: int):
     """Distance ``r`` (length) of every contact point from ``particle``, and ``df_r`` (force).
 
     The grain's own contacts are left out (they carry the imposed load).
+
+    Parameters
+    ----------
+    packing : Packing
+        The packing ``response`` was computed on.
+    response : Response
+        The response (usually to an inflation of ``particle``).
+    particle : int
+        The centre grain.
+
+    Returns
+    -------
+    r : (M',) float
+        Distances of the contact points (length).
+    df_r : (M',) float
+        ``df (n . r_hat)^2`` per contact (force).
     """
     c = response.contacts
     rel = distances_from(packing, particle)
@@ -119,7 +146,18 @@ def contact_radial(packing, response, particle: int):
 
 
 def combine(stats) -> RingStats:
-    """Sum ring statistics of several realisations (same edges)."""
+    """Sum ring statistics of several realisations (same edges).
+
+    Parameters
+    ----------
+    stats : iterable of RingStats
+        One per realisation, on identical edges.
+
+    Returns
+    -------
+    RingStats
+        The sums, with the realisation-weighted mean ``delta_z``.
+    """
     stats = list(stats)
     if not stats:
         raise ValueError("no ring statistics to combine")
@@ -141,6 +179,18 @@ def fit_amplitude(stats: RingStats, r_min: float, r_max: float) -> tuple[float, 
     """Fit ``<df_r> = A (1/r^2) + C`` over ``r_min <= r <= r_max``; returns ``(A, C)``.
 
     Least squares over the populated rings, each weighted by its number of contacts.
+
+    Parameters
+    ----------
+    stats : RingStats
+        The ring statistics.
+    r_min, r_max : float
+        The fitting range (length).
+
+    Returns
+    -------
+    A, C : float
+        Amplitude (force x length^2) and constant (force).
     """
     r, m = stats.r, stats.mean
     sel = (r >= r_min) & (r <= r_max) & (stats.count > 0)
@@ -153,7 +203,22 @@ def fit_amplitude(stats: RingStats, r_min: float, r_max: float) -> tuple[float, 
 
 
 def plateau(stats: RingStats, amplitude: float, r_min: float, r_max: float) -> float:
-    """Median of ``h r^2 / A`` over ``r_min <= r <= r_max`` (dimensionless)."""
+    """Median of ``h r^2 / A`` over ``r_min <= r <= r_max`` (dimensionless).
+
+    Parameters
+    ----------
+    stats : RingStats
+        The ring statistics.
+    amplitude : float
+        ``A`` of :func:`fit_amplitude`.
+    r_min, r_max : float
+        The range (length).
+
+    Returns
+    -------
+    float
+        The plateau value.
+    """
     r = stats.r
     sel = (r >= r_min) & (r <= r_max) & (stats.count > 0)
     return float(np.median(stats.h[sel] * r[sel] ** 2 / abs(amplitude)))
@@ -167,6 +232,20 @@ def crossover_length(stats: RingStats, amplitude: float, plateau_value: float) -
     linearly in ``log r`` between the last ring below half the plateau and the
     first at or above it (so it is not quantised by the ring width); the
     first ring's radius if that one already reaches it, NaN if none does.
+
+    Parameters
+    ----------
+    stats : RingStats
+        The ring statistics.
+    amplitude : float
+        ``A`` of :func:`fit_amplitude`.
+    plateau_value : float
+        The plateau of :func:`plateau`.
+
+    Returns
+    -------
+    float
+        The half-rise radius (length), or NaN.
     """
     populated = stats.count > 0
     r, y = stats.r[populated], (stats.h * stats.r**2 / abs(amplitude))[populated]
@@ -244,7 +323,18 @@ def loglog_slope(x, y) -> float:
     """Least-squares slope of ``log y`` on ``log x``.
 
     NaN if fewer than two positive, finite points, or if their ``x`` span less than a relative
-    1e-9 (realisations of one target pressure: a slope there is round-off, not a law)."""
+    1e-9 (realisations of one target pressure: a slope there is round-off, not a law).
+
+    Parameters
+    ----------
+    x, y : array_like
+        The points; non-positive or non-finite ones are left out.
+
+    Returns
+    -------
+    float
+        The slope, or NaN.
+    """
     x, y = np.asarray(x, float), np.asarray(y, float)
     ok = np.isfinite(x) & np.isfinite(y) & (x > 0) & (y > 0)
     if ok.sum() < 2:
@@ -257,7 +347,18 @@ def loglog_slope(x, y) -> float:
 
 
 def scaling_exponent(x, y) -> tuple[float, float]:
-    """Least-squares slope of ``log y`` against ``log x`` and its standard error."""
+    """Least-squares slope of ``log y`` against ``log x`` and its standard error.
+
+    Parameters
+    ----------
+    x, y : array_like
+        At least two positive points.
+
+    Returns
+    -------
+    slope, stderr : float
+        The slope and its standard error (NaN with two points).
+    """
     lx, ly = np.log(np.asarray(x, float)), np.log(np.asarray(y, float))
     if len(lx) < 2:
         raise ValueError("need at least two points to fit an exponent")

@@ -92,7 +92,13 @@ class SoundSpeeds:
     units: UnitSystem
 
     def as_dict(self) -> dict:
-        """The numbers, for results files."""
+        """The numbers, for results files.
+
+        Returns
+        -------
+        dict
+            ``c_L``, ``c_T``, ``M_L``, ``M_T``, ``density``, ``omega_0``, ``anisotropy``, ``mass``, ``prestress``.
+        """
         return {
             k: float(getattr(self, k)) for k in ("c_L", "c_T", "M_L", "M_T", "density", "omega_0", "anisotropy")
         } | {"mass": self.mass, "prestress": bool(self.prestress)}

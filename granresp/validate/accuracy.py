@@ -328,7 +328,24 @@ STUDIES = {
 
 # ---------------------------------------------------------------- driver
 def accuracy_study(M, glob, loc, folder, runner=None) -> dict:
-    """Run (or read from the cache) every study for mode ``M``; returns ``{study: rows}`` plus provenance."""
+    """Run (or read from the cache) every study for mode ``M``; returns ``{study: rows}`` plus provenance.
+
+    Parameters
+    ----------
+    M : Mode
+        The validation mode (:data:`granresp.validate.runner.MODES`): sizes and tolerances.
+    glob, loc : dict
+        The main Hertz ensemble's data per pressure, global and local (as :func:`run_validation` collects them).
+    folder : path
+        Folder of the studies' cache (``folder/cache``).
+    runner : Runner, optional
+        Told which studies ran (its ``executed`` list), for the report's provenance.
+
+    Returns
+    -------
+    dict
+        Rows per study, and the studies executed.
+    """
 
     cache = Cache(Path(folder) / "cache")
     smoke = M.accuracy == "smoke"

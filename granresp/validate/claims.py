@@ -122,7 +122,20 @@ def _peak_growth(e_lo, e_hi, ld, i_lo, i_hi):
 
 
 def compute_claims(data) -> list:
-    """All claims (list of :class:`granresp.validate.statistics.Claim`), in report order."""
+    """All claims (list of :class:`granresp.validate.statistics.Claim`), in report order.
+
+    Parameters
+    ----------
+    data : dict
+        What :func:`granresp.validate.run_validation` collected: ``mode``, ``glob``, ``loc``,
+        ``sizes``, ``harmonic``, ``unstressed``, ``crystal``, ``outlook``, ``accuracy``,
+        ``statistics``, ``failures``.
+
+    Returns
+    -------
+    list of Claim
+        One per row of the report's claims table, each with its value, interval and verdict.
+    """
     M = data["mode"]
     B = 50 if M.name == "smoke" else 400  # claim resamples (cheap: no refits)
     out = []

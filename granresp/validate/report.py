@@ -578,6 +578,26 @@ def _why_not_full() -> str:
 
 
 def write_report(out, data, claims, figs, prov) -> Path:
+    """Write ``out/REPORT.md``: verdicts, the claims table, per-pressure values, figures and costs.
+
+    Parameters
+    ----------
+    out : path
+        The report's folder.
+    data : dict
+        What :func:`granresp.validate.run_validation` collected (as :func:`compute_claims` takes it).
+    claims : list of Claim
+        From :func:`compute_claims`.
+    figs : dict
+        Figure files by figure name.
+    prov : dict
+        Provenance: date, wall time, stages executed, machine, history of the runs.
+
+    Returns
+    -------
+    Path
+        The report file.
+    """
     out = Path(out)
     M = data["mode"]
     n_v = verdict_counts(claims)

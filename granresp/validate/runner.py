@@ -237,6 +237,11 @@ def run_validation(mode: str = "quick", out="validation/report", scheduler=None,
         No progress output.
     workers : int, optional
         Local processes (default: the mode's, else all cores).
+
+    Returns
+    -------
+    Path
+        ``out/REPORT.md``.
     """
 
     if mode not in MODES:

@@ -197,7 +197,13 @@ def read_entry(raw: bytes):
 
 
 class Cache:
-    """Stage results under ``root`` (normally ``<output>/cache``)."""
+    """Stage results under ``root`` (normally ``<output>/cache``).
+
+    Parameters
+    ----------
+    root : str or path-like
+        The cache folder (created by the first write, which leaves :data:`TAG` in it).
+    """
 
     def __init__(self, root):
         self.root = Path(root)
@@ -212,9 +218,37 @@ class Cache:
         self._tagged = True
 
     def path(self, kind: str, key: str) -> Path:
+        """The entry file ``<root>/<kind>/<key>.npz`` (whether or not it exists).
+
+        Parameters
+        ----------
+        kind : str
+            The stage kind (a ``kind:sub`` suffix is ignored).
+        key : str
+            The entry's key.
+
+        Returns
+        -------
+        Path
+            The file's path.
+        """
         return self.root / kind.split(":")[0] / f"{key}{SUFFIX}"
 
     def has(self, kind: str, key: str) -> bool:
+        """Whether a valid entry ``(kind, key)`` is there (:meth:`get`).
+
+        Parameters
+        ----------
+        kind : str
+            The stage kind.
+        key : str
+            The entry's key.
+
+        Returns
+        -------
+        bool
+            True for a valid entry.
+        """
         return self.get(kind, key)[0]
 
     def get(self, kind: str, key: str, files=None):
@@ -225,6 +259,22 @@ class Cache:
         overwritten by the recomputation). ``files(value)``: the files the value must have
         recorded (e.g. :func:`granresp.workflow.stages.written_files`); an entry that did not
         record one of them is not a hit either.
+
+        Parameters
+        ----------
+        kind : str
+            The stage kind (its folder; a ``kind:sub`` suffix is ignored).
+        key : str
+            The entry's key (32 hex digits).
+        files : callable, optional
+            ``files(value)`` -> the files the entry must have recorded.
+
+        Returns
+        -------
+        hit : bool
+            Whether a valid entry was read.
+        value : object or None
+            Its value (None on a miss).
         """
         p = self.path(kind, key)
         try:
@@ -259,6 +309,16 @@ class Cache:
 
         Younger ones may belong to a run writing into the same cache right now (another
         process, a Dask worker) and are left alone.
+
+        Parameters
+        ----------
+        older_than : float
+            Age in seconds.
+
+        Returns
+        -------
+        list of Path
+            The temporaries.
         """
         if not self.root.is_dir():
             return []
@@ -274,7 +334,18 @@ class Cache:
         return out
 
     def sweep(self, older_than: float = 3600.0) -> int:
-        """Remove the :meth:`stale_temporaries`; returns how many went."""
+        """Remove the :meth:`stale_temporaries`; returns how many went.
+
+        Parameters
+        ----------
+        older_than : float
+            Age in seconds (as :meth:`stale_temporaries`).
+
+        Returns
+        -------
+        int
+            The number removed.
+        """
         n = 0
         for p in self.stale_temporaries(older_than):
             try:
@@ -292,6 +363,24 @@ class Cache:
         ``lineage``: ``{stage kind: code fingerprint}`` of the stage and its upstream kinds.
         ``files``: the files the stage wrote (paths as its result names them); their SHA-256
         is recorded and checked by :meth:`get`. The first write marks the folder (:meth:`mark`).
+
+        Parameters
+        ----------
+        kind : str
+            The stage kind.
+        key : str
+            The entry's key (32 hex digits: :func:`granresp.workflow.cache.stage_key`).
+        value : object
+            The result (numpy arrays, numbers, strings, lists and dicts of them).
+        lineage : dict, optional
+            Code fingerprints of the stage and its upstream kinds.
+        files : sequence of path
+            Files the stage wrote.
+
+        Returns
+        -------
+        Path
+            The entry file.
         """
         if not ENTRY_NAME.fullmatch(key + SUFFIX):  # the cache writes only files it recognises as its own
             raise ValueError(f"a cache key is 32 hex digits (stage_key), got {key!r}")
@@ -322,6 +411,16 @@ class Cache:
         Valid or not (``error``); temporaries and files the cache does not name so
         (:meth:`foreign`) are left out. ``read=False``: sizes and times only (no entry
         is opened; ``meta`` is None).
+
+        Parameters
+        ----------
+        read : bool
+            Open every entry (its metadata, or the error that makes it invalid).
+
+        Yields
+        ------
+        Entry
+            Path, kind, key, size, time, metadata and error of each entry file.
         """
         if not self.root.is_dir():
             return
@@ -346,6 +445,11 @@ class Cache:
         Not ours: any file or folder at the root but :data:`TAG` (and its temporaries) and the stage
         folders, and anything in a stage folder that is neither an entry (:data:`ENTRY_NAME`) nor an
         entry's temporary (:data:`TEMP_NAME`). Folders inside stage folders are listed, not entered.
+
+        Returns
+        -------
+        list of Path
+            The files and folders that are not the cache's.
         """
         if not self.root.is_dir():
             return []

@@ -71,7 +71,19 @@ class Observable:
 
     @classmethod
     def needs(cls, scene, opts: dict, want, want_response) -> None:
-        """Ask for the per-packing stages: ``want(sub, why)`` and ``want_response(load name, why)``."""
+        """Ask for the per-packing stages: ``want(sub, why)`` and ``want_response(load name, why)``.
+
+        Parameters
+        ----------
+        scene : Scene
+            The scene planned.
+        opts : dict
+            The observable's options (its table in ``[observables]``).
+        want : callable
+            ``want(sub, why)``: a per-packing stage is needed.
+        want_response : callable
+            ``want_response(load name, why)``: the response to a load is needed.
+        """
 
 
 def _loads(scene, opts) -> list:

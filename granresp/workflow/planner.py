@@ -53,21 +53,65 @@ class Unit:
 
 @dataclass
 class Plan:
+    """The stages a scene needs (:func:`plan`), in topological order.
+
+    Attributes
+    ----------
+    scene : Scene
+        The scene planned.
+    units : list of Unit
+        Its packings: label (``p=1e-02/s0``), pressure, seed or file.
+    stages : dict
+        Stage name -> :class:`Stage` (kind, unit label, parameters, dependencies, why, key).
+    """
+
     scene: object
     units: list
     stages: dict = field(default_factory=dict)  # name -> Stage, in topological order
 
     def kinds(self) -> set:
+        """The stage kinds planned.
+
+        Returns
+        -------
+        set of str
+            E.g. ``{"packing", "contacts", "system", "moduli"}``.
+        """
         return {s.kind for s in self.stages.values()}
 
     def subs(self) -> set:
+        """The stage kinds with their load or figure qualifier.
+
+        Returns
+        -------
+        set of str
+            E.g. ``{"packing", "response:simple_shear"}``.
+        """
         return {s.sub for s in self.stages.values()}
 
     def for_label(self, label) -> list:
+        """The stages of one unit.
+
+        Parameters
+        ----------
+        label : str
+            A packing's label (``p=1e-02/s0``), a pressure group's (``p=1e-02``) or ``"scene"``.
+
+        Returns
+        -------
+        list of Stage
+            Its stages, in topological order.
+        """
         return [s for s in self.stages.values() if s.label == label]
 
     def groups(self) -> list:
-        """Pressure groups: ``(group label, pressure, [unit labels])``."""
+        """Pressure groups: ``(group label, pressure, [unit labels])``.
+
+        Returns
+        -------
+        list of tuple
+            One ``(label, pressure, unit labels)`` per pressure (or ``"files"``), in the scene's order.
+        """
         out = {}
         for u in self.units:
             g = _group(u)
@@ -111,7 +155,18 @@ def _physics_params(scene):
 
 
 def plan(scene) -> Plan:
-    """The minimal stage graph for ``scene`` (see module docstring)."""
+    """The minimal stage graph for ``scene`` (see module docstring).
+
+    Parameters
+    ----------
+    scene : Scene
+        A validated scene (:func:`granresp.workflow.load_scene`).
+
+    Returns
+    -------
+    Plan
+        The stages its observables need, and why.
+    """
     P = Plan(scene=scene, units=make_units(scene))
     obs = scene.observables
     phys = _physics_params(scene)
@@ -247,6 +302,20 @@ def describe(P: Plan, cache=None, workers: int | None = None) -> str:
 
     ``workers``: the local worker processes the wall-time estimate is for (default: the cores, as
     ``granresp run``). Costs come from :func:`granresp.workflow.costs.estimate`.
+
+    Parameters
+    ----------
+    P : Plan
+        The plan (:func:`plan`).
+    cache : Cache, optional
+        The cache whose entries count as done (cost 0).
+    workers : int, optional
+        Local worker processes of the wall-time estimate.
+
+    Returns
+    -------
+    str
+        What ``granresp plan`` prints.
     """
     import os
 

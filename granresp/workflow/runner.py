@@ -37,6 +37,22 @@ log = logging.getLogger("granresp.workflow.scene")
 
 @dataclass
 class RunResult:
+    """What a run of a scene did and wrote (:func:`run_scene`).
+
+    Attributes
+    ----------
+    output : Path
+        The output folder.
+    report : Path
+        Its ``report.md``.
+    results : dict
+        The content of ``results.json`` (``values``, ``units``, ``files``, ``provenance``).
+    executed : list of (str, float)
+        The stages executed (name, seconds); cached ones are not listed.
+    cpu : dict
+        Stage name -> exclusive CPU seconds.
+    """
+
     output: Path
     report: Path
     results: dict
@@ -45,6 +61,7 @@ class RunResult:
 
     @property
     def executed_kinds(self) -> set:
+        """The stage kinds executed (``{"packing", "moduli", ...}``; empty for a rerun of a finished scene)."""
         return {n.rsplit("/", 1)[-1].split(":")[0] for n, _ in self.executed}
 
 
@@ -207,7 +224,31 @@ def _worker_lost(exc) -> bool:
 
 
 def run_scene(scene, workers=None, scheduler=None, quiet=False, _interrupt_after=None) -> RunResult:
-    """Run ``scene``; with an ``[accuracy]`` table, in batches until its targets are reached (see :func:`_run_once`)."""
+    """Run ``scene``; with an ``[accuracy]`` table, in batches until its targets are reached (see :func:`_run_once`).
+
+    Parameters
+    ----------
+    scene : Scene
+        A validated scene (:func:`granresp.workflow.load_scene`).
+    workers : int, optional
+        Local worker processes (default: all cores; 1 runs in-process).
+    scheduler : str, optional
+        Dask scheduler address (default: the scene's ``scene.scheduler``; empty: local pool).
+    quiet : bool
+        No progress output.
+    _interrupt_after : int, optional
+        (Tests.) Raise ``KeyboardInterrupt`` after that many packings have finished.
+
+    Returns
+    -------
+    RunResult
+        The output folder, report, results and the stages executed.
+
+    Raises
+    ------
+    RunInterruptedError
+        A worker process died; rerunning resumes from the cache.
+    """
     if scene.accuracy:
         return _run_to_precision(scene, workers=workers, scheduler=scheduler, quiet=quiet)
     return _run_once(scene, workers, scheduler, quiet, _interrupt_after)

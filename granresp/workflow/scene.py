@@ -33,7 +33,17 @@ BOXES = ("isotropic", "shear")
 
 
 class SceneError(ValueError):
-    """A scene file that cannot run: ``file: key.path: what is wrong; allowed: ...``."""
+    """A scene file that cannot run: ``file: key.path: what is wrong; allowed: ...``.
+
+    Parameters
+    ----------
+    source : str or path-like
+        The scene file.
+    path : str
+        The key's dotted path (``loads[0].dR``; empty for the whole file).
+    message : str
+        What is wrong, and what is allowed.
+    """
 
     def __init__(self, source, path, message):
         self.source, self.path, self.message = str(source), path, message
@@ -191,7 +201,23 @@ def _choice(src, path, value, allowed):
 
 @dataclass(frozen=True)
 class Scene:
-    """A validated scene (plain dicts with every default filled in)."""
+    """A validated scene (plain dicts with every default filled in).
+
+    Attributes
+    ----------
+    source : str
+        The scene file (for messages).
+    root : Path
+        Its folder: ``packings.files`` are read relative to it.
+    scene, packings, physics : dict
+        The ``[scene]``, ``[packings]`` and ``[physics]`` tables (``granresp/scenes/README.md``).
+    loads : tuple of dict
+        The ``[[loads]]`` tables.
+    observables : dict
+        Observable name -> its options.
+    accuracy : dict
+        The ``[accuracy]`` precision targets (empty: none).
+    """
 
     source: str
     root: Path
@@ -219,12 +245,44 @@ class Scene:
         return Path(self.scene["cache"]) if self.scene["cache"].strip() else self.output / "cache"
 
     def load_names(self, kind=None):
+        """The loads' names, in order.
+
+        Parameters
+        ----------
+        kind : collection of str, optional
+            Only the loads of these types.
+
+        Returns
+        -------
+        list of str
+            The names.
+        """
         return [ld["name"] for ld in self.loads if kind is None or ld["type"] in kind]
 
     def load(self, name) -> dict:
+        """The load table named ``name``.
+
+        Parameters
+        ----------
+        name : str
+            A load's name.
+
+        Returns
+        -------
+        dict
+            Its table, defaults filled in.
+        """
         return next(ld for ld in self.loads if ld["name"] == name)
 
     def as_dict(self) -> dict:
+        """The scene's tables as a dict.
+
+        Returns
+        -------
+        dict
+            ``scene``, ``packings``, ``physics``, ``loads``, ``observables`` (and ``accuracy``):
+            the ``scene`` block of ``results.json``.
+        """
         return {
             "scene": self.scene,
             "packings": self.packings,
@@ -235,7 +293,18 @@ class Scene:
         }
 
     def with_realisations(self, r: int) -> Scene:
-        """The same scene with ``r`` realisations per pressure (seeds ``seed ... seed + r - 1``)."""
+        """The same scene with ``r`` realisations per pressure (seeds ``seed ... seed + r - 1``).
+
+        Parameters
+        ----------
+        r : int
+            Realisations per pressure.
+
+        Returns
+        -------
+        Scene
+            The changed copy.
+        """
         return dataclasses.replace(self, packings={**self.packings, "realisations": int(r)})
 
 
@@ -261,7 +330,27 @@ def law_parameters(packings: dict) -> dict:
 
 
 def parse_scene(data: dict, source="<scene>", root=".") -> Scene:
-    """Validate a scene given as a dict (the parsed TOML); see :func:`load_scene`."""
+    """Validate a scene given as a dict (the parsed TOML); see :func:`load_scene`.
+
+    Parameters
+    ----------
+    data : dict
+        The scene's tables.
+    source : str
+        Its name, for messages.
+    root : str or path-like
+        The folder ``packings.files`` are relative to.
+
+    Returns
+    -------
+    Scene
+        With every default filled in.
+
+    Raises
+    ------
+    SceneError
+        An unknown key, a value of the wrong type or an impossible combination.
+    """
     src = source
     top = {"scene", "packings", "physics", "loads", "observables", "accuracy"}
     for k in data:
@@ -529,6 +618,18 @@ def load_scene(path, override=None) -> Scene:
     ``override``: ``{table: {key: value}}`` merged into the file's tables before validation
     (e.g. ``{"packings": {"n": 64}, "scene": {"output": "out"}}``: the benchmarks and tests run
     the example scenes small).
+
+    Parameters
+    ----------
+    path : str or path-like
+        The scene file (TOML, UTF-8).
+    override : dict, optional
+        ``{table: {key: value}}`` merged into the file's tables.
+
+    Returns
+    -------
+    Scene
+        The validated scene, with every default filled in.
     """
     path = Path(path)
     try:
@@ -557,5 +658,11 @@ SCENES = Path(__file__).resolve().parents[1] / "scenes"
 
 
 def builtin_scenes() -> list[Path]:
-    """The example scenes shipped in ``granresp/scenes/``."""
+    """The example scenes shipped in ``granresp/scenes/``.
+
+    Returns
+    -------
+    list of Path
+        The ``*.toml`` files, sorted.
+    """
     return sorted(SCENES.glob("*.toml"))

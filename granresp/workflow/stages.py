@@ -789,7 +789,24 @@ def _plot_size(P, st, n_of):
 
 @dataclass(frozen=True)
 class StageDef:
-    """One stage kind of the registry."""
+    """One stage kind of the registry.
+
+    Attributes
+    ----------
+    kind : str
+        Its name (the key of :data:`STAGES`, the cache folder).
+    scope : {"packing", "pressure", "scene"}
+        What one execution covers.
+    cached : bool
+        Stored in the cache (False: in memory only, e.g. the factorisation).
+    does : str
+        What it does, for ``granresp plan``.
+    evaluate : callable
+        ``(ev, stage) -> result``.
+    ships, writes_files, params, sizes, per_load, revision
+        What a task ships, whether it writes files, what the planner keys, what the cost model
+        sizes, one per load, and a revision to bump: each documented with its attribute below.
+    """
 
     kind: str
     scope: str  #: "packing" | "pressure" | "scene"

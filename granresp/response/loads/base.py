@@ -94,20 +94,88 @@ class Load:
 
     # ---- the template's steps (subclasses)
     def resolve(self, packing) -> Site:  # pragma: no cover - abstract
-        """Check the load against ``packing``; where it acts."""
+        """Check the load against ``packing``; where it acts.
+
+        Parameters
+        ----------
+        packing : Packing
+            The packing loaded.
+
+        Returns
+        -------
+        Site
+            The loaded particle or contact, the clamp radius and the held particles.
+        """
         raise NotImplementedError
 
     def right_hand_side(self, packing, system, site: Site, prestress: bool) -> np.ndarray:  # pragma: no cover
-        """Forces on the free degrees of freedom, (2 n_free,) (force), in ``system.free`` order."""
+        """Forces on the free degrees of freedom, (2 n_free,) (force), in ``system.free`` order.
+
+        Parameters
+        ----------
+        packing : Packing
+            The packing loaded.
+        system : LinearSystem
+            Its linear system (:func:`granresp.linalg.linear_system`).
+        site : Site
+            Where the load acts (:meth:`resolve`).
+        prestress : bool
+            Whether the system keeps the prestress term.
+
+        Returns
+        -------
+        ndarray
+            The right-hand side.
+        """
         raise NotImplementedError
 
     def response(self, packing, system, site: Site, solution, info, prestress: bool) -> Response:  # pragma: no cover
-        """The :class:`Response` of the solved displacements ``solution`` (2 n_free,)."""
+        """The :class:`Response` of the solved displacements ``solution`` (2 n_free,).
+
+        Parameters
+        ----------
+        packing : Packing
+            The packing loaded.
+        system : LinearSystem
+            Its linear system.
+        site : Site
+            Where the load acts.
+        solution : ndarray
+            The solved displacements of the free degrees of freedom.
+        info : SolverInfo
+            What the solve did.
+        prestress : bool
+            Whether the system keeps the prestress term.
+
+        Returns
+        -------
+        Response
+            Displacements and per-contact response.
+        """
         raise NotImplementedError
 
     # ---- the template
     def respond(self, packing, solver="auto", prestress=True, tol=1e-10, raise_on_fail=True) -> Response:
-        """Quasistatic linear response (see :func:`granresp.response.quasistatic.respond`)."""
+        """Quasistatic linear response (see :func:`granresp.response.quasistatic.respond`).
+
+        Parameters
+        ----------
+        packing : Packing
+            Force-balanced, jammed.
+        solver : {"auto", "direct", "amg"}
+            The linear solver.
+        prestress : bool
+            Keep the ``-(f/r) u_perp^2`` term.
+        tol : float
+            Relative residual required of the solve.
+        raise_on_fail : bool
+            ``False``: return an unconverged solve instead of raising.
+
+        Returns
+        -------
+        Response
+            Displacements and per-contact response.
+        """
         solver, tol = checks.solver_name(solver), checks.tolerance(tol)
         checks.packing(packing)
         site = self.resolve(packing)
@@ -117,7 +185,18 @@ class Load:
         return self.response(packing, system, site, sol, info, prestress)
 
     def held(self, packing) -> np.ndarray | None:
-        """The particles this load holds on ``packing`` (N,) bool, or None: what its linear system is."""
+        """The particles this load holds on ``packing`` (N,) bool, or None: what its linear system is.
+
+        Parameters
+        ----------
+        packing : Packing
+            The packing loaded.
+
+        Returns
+        -------
+        (N,) bool or None
+            The held particles, or None (periodic).
+        """
         return self.resolve(packing).held
 
 
@@ -154,12 +233,29 @@ def local_response(load, packing, system, solution, info, prestress, d_overlap=N
 
 
 def load_names() -> tuple[str, ...]:
-    """The load types a scene may name (``[[loads]] type``)."""
+    """The load types a scene may name (``[[loads]] type``).
+
+    Returns
+    -------
+    tuple of str
+        The keys of :data:`LOADS`.
+    """
     return tuple(LOADS)
 
 
 def make_load(spec: dict):
-    """The load of a scene's load table ``{"type": ..., parameters...}`` (other keys, e.g. ``name``, ignored)."""
+    """The load of a scene's load table ``{"type": ..., parameters...}`` (other keys, e.g. ``name``, ignored).
+
+    Parameters
+    ----------
+    spec : dict
+        ``type`` (a key of :data:`LOADS`) and the load's parameters.
+
+    Returns
+    -------
+    Load
+        The load object.
+    """
     kind = spec.get("type")
     cls = LOADS.get(kind) if isinstance(kind, str) else None
     if cls is None:
@@ -188,6 +284,12 @@ def respond(
     raise_on_fail : bool
         ``False``: return an unconverged solve (see ``solver_info``) instead of
         raising :class:`granresp.ConvergenceError` (for studies).
+
+    Returns
+    -------
+    Response
+        ``u`` (N, 2) in particle order (zero rows for rattlers and held particles), the per-contact
+        ``u_par``, ``u_perp``, ``alpha`` and ``df`` on the backbone, and ``solver_info``.
     """
     checks.packing(packing)
     solver, tol = checks.solver_name(solver), checks.tolerance(tol)

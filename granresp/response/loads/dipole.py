@@ -75,6 +75,16 @@ class Dipole(LocalLoad, kind="dipole"):
     def resolve(self, packing) -> Site:
         """The loaded bond, its clamp about the bond's midpoint.
 
+        Parameters
+        ----------
+        packing : Packing
+            The packing loaded.
+
+        Returns
+        -------
+        Site
+            The bond's index in ``packing.backbone``, the clamp radius and the held particles.
+
         Raises
         ------
         ValueError
@@ -103,7 +113,20 @@ class Dipole(LocalLoad, kind="dipole"):
         return Site(index=b, held=self.boundary.held_about(packing, contact_midpoints(packing, c)[b], rc), radius=rc)
 
     def forces(self, packing, contact: int) -> np.ndarray:
-        """The applied forces (N, 2), force units: ``-F n`` on ``i``, ``+F n`` on ``j`` of backbone ``contact``."""
+        """The applied forces (N, 2), force units: ``-F n`` on ``i``, ``+F n`` on ``j`` of backbone ``contact``.
+
+        Parameters
+        ----------
+        packing : Packing
+            The packing loaded.
+        contact : int
+            Index into ``packing.backbone``.
+
+        Returns
+        -------
+        (N, 2) float
+            Forces (force).
+        """
         c = packing.backbone
         b = np.zeros((packing.n, 2))
         b[c.i[contact]] -= self.magnitude * c.n[contact]

@@ -24,8 +24,16 @@ __all__ = ["Inflation"]
 class Inflation(LocalLoad, kind="inflation"):
     """Inflation of one grain by ``dR`` (length), to linear order.
 
-    Parameters as for :class:`~granresp.response.loads.point_force.PointForce`; ``dR = 1``
-    gives the response per unit radius change.
+    Parameters
+    ----------
+    particle : int, optional
+        Inflated grain (default: the non-rattler nearest the cell centre).
+    dR : float
+        Radius change (length); ``dR = 1`` (the default) gives the response per unit radius change.
+    boundary : Boundary or {"clamped", "periodic"}
+        :class:`~granresp.response.boundary.Clamped` (default) or :class:`~granresp.response.boundary.Periodic`.
+    clamp_radius : float, optional
+        ``R_c`` (length); default ``0.45 x`` the smaller cell height.
     """
 
     particle: int | None = field(default=None, metadata={"range": PARTICLE_RANGE})
@@ -38,7 +46,20 @@ class Inflation(LocalLoad, kind="inflation"):
         super().__post_init__()
 
     def overlap_change(self, packing, site) -> np.ndarray:
-        """The imposed overlap change per backbone contact (M,) (length): ``dR`` on the grain's contacts."""
+        """The imposed overlap change per backbone contact (M,) (length): ``dR`` on the grain's contacts.
+
+        Parameters
+        ----------
+        packing : Packing
+            The packing loaded.
+        site : Site
+            The inflated grain (:meth:`resolve`).
+
+        Returns
+        -------
+        (M,) float
+            Overlap change per backbone contact (length).
+        """
         c = packing.backbone
         return np.where((c.i == site.index) | (c.j == site.index), self.dR, 0.0)
 

@@ -53,6 +53,16 @@ class LocalLoad(Load):
     def resolve(self, packing) -> Site:
         """The loaded grain (default: :func:`~granresp.response.geometry.default_particle`), checked, its clamp.
 
+        Parameters
+        ----------
+        packing : Packing
+            The packing loaded.
+
+        Returns
+        -------
+        Site
+            The grain's index, the clamp radius and the held particles.
+
         Raises
         ------
         ValueError

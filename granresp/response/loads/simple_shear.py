@@ -13,7 +13,13 @@ __all__ = ["SimpleShear"]
 
 @dataclass(frozen=True)
 class SimpleShear(StrainLoad, kind="simple_shear"):
-    """Simple shear, symmetric part ``e_xy = gamma/2``: energy density ``(1/2) G_simple gamma^2``."""
+    """Simple shear, symmetric part ``e_xy = gamma/2``: energy density ``(1/2) G_simple gamma^2``.
+
+    Parameters
+    ----------
+    gamma : float
+        Strain amplitude (dimensionless; ``u_x = gamma y`` up to a rotation), default 1e-6.
+    """
 
     def strain(self):
         return np.array([[0.0, 0.5 * self.gamma], [0.5 * self.gamma, 0.0]])

@@ -24,7 +24,13 @@ __all__ = ["StrainLoad"]
 
 @dataclass(frozen=True)
 class StrainLoad(Load):
-    """A global affine strain of amplitude ``gamma`` (dimensionless); subclasses define :meth:`strain`."""
+    """A global affine strain of amplitude ``gamma`` (dimensionless); subclasses define :meth:`strain`.
+
+    Parameters
+    ----------
+    gamma : float
+        Strain amplitude (dimensionless), default 1e-6.
+    """
 
     gamma: float = 1e-6
 
@@ -43,7 +49,28 @@ class StrainLoad(Load):
         return -(Xi @ strain_vector(self.strain()))
 
     def response(self, packing, system, site, solution, info, prestress) -> Response:
-        """``u = e x + u_na`` on the free particles; ``du`` includes the affine part ``e d``."""
+        """``u = e x + u_na`` on the free particles; ``du`` includes the affine part ``e d``.
+
+        Parameters
+        ----------
+        packing : Packing
+            The packing loaded.
+        system : LinearSystem
+            Its linear system.
+        site : Site
+            Unused (a global strain acts everywhere).
+        solution : ndarray
+            The solved non-affine displacements of the free degrees of freedom.
+        info : SolverInfo
+            What the solve did.
+        prestress : bool
+            Whether the system keeps the prestress term.
+
+        Returns
+        -------
+        Response
+            With ``strain`` set and ``u_nonaffine`` the relaxation alone.
+        """
         e = self.strain()
         c = packing.backbone
         una = np.zeros((packing.n, 2))

@@ -158,7 +158,7 @@ def _refuse_clamped(value) -> None:
 
 @dataclass(frozen=True)
 class WaveForce(Load, kind="wave_force"):
-    """A sinusoidal body force ``f_i = A e cos(q . x_i - phi)`` (balanced) on every non-rattler.
+    """A sinusoidal body force ``f_i = A e cos(q·x_i - phi)`` (balanced) on every non-rattler.
 
     Parameters
     ----------
@@ -202,15 +202,47 @@ class WaveForce(Load, kind="wave_force"):
         object.__setattr__(self, "phase", checks.real("phase", self.phase))
 
     def wavevector(self, packing) -> np.ndarray:
-        """``q`` (2,), internal inverse length, on ``packing``'s cell."""
+        """``q`` (2,), internal inverse length, on ``packing``'s cell.
+
+        Parameters
+        ----------
+        packing : Packing
+            The packing loaded (its cell).
+
+        Returns
+        -------
+        (2,) float
+            The wavevector.
+        """
         return wavevectors(packing, [self.q])[0]
 
     def direction(self, packing) -> np.ndarray:
-        """The unit polarisation ``e`` (2,)."""
+        """The unit polarisation ``e`` (2,).
+
+        Parameters
+        ----------
+        packing : Packing
+            The packing loaded (its cell sets ``q``).
+
+        Returns
+        -------
+        (2,) float
+            ``q_hat`` (longitudinal) or ``z x q_hat`` (transverse).
+        """
         return polarisation_vectors(self.wavevector(packing)[None], self.polarisation)[0]
 
     def forces(self, packing) -> np.ndarray:
         """The applied forces (N, 2), force units: balanced over the non-rattlers, zero on rattlers.
+
+        Parameters
+        ----------
+        packing : Packing
+            The packing loaded.
+
+        Returns
+        -------
+        (N, 2) float
+            Forces (force).
 
         Raises
         ------
@@ -228,7 +260,18 @@ class WaveForce(Load, kind="wave_force"):
         return out
 
     def resolve(self, packing) -> Site:
-        """Nothing held (the periodic cell); the wave is checked against the packing's grains."""
+        """Nothing held (the periodic cell); the wave is checked against the packing's grains.
+
+        Parameters
+        ----------
+        packing : Packing
+            The packing loaded.
+
+        Returns
+        -------
+        Site
+            An empty site (nothing held).
+        """
         checks.packing(packing)
         self.forces(packing)
         return Site()
