@@ -41,7 +41,7 @@ extensions = [
 ]
 
 templates_path = ["_templates"]
-exclude_patterns = ["_build", "Thumbs.db", ".DS_Store", "**/*.ipynb", "**/*.zip"]
+exclude_patterns = ["_build", "_generated", "Thumbs.db", ".DS_Store", "**/*.ipynb", "**/*.zip"]
 root_doc = "index"
 # single backquotes (`jam`) link to the named object where there is one, else read as code
 default_role = "py:obj"
@@ -57,7 +57,8 @@ nitpicky = False  # the docstrings name types in prose (``(N, 2) float``), not a
 html_theme = "pydata_sphinx_theme"
 html_title = f"granresp {release}"
 html_theme_options = {
-    "navigation_depth": 3,
+    "navigation_depth": 2,
+    "collapse_navigation": True,
     "show_toc_level": 2,
     "secondary_sidebar_items": ["page-toc"],
     "footer_start": ["copyright"],
@@ -209,20 +210,21 @@ API_OUT = DOCS / "api" / "generated"
 
 
 def _value_text(obj) -> tuple[str, str]:
-    """``(type, value)`` shown for a data name of the API (a short, machine-independent text)."""
+    """``(type, value)`` shown for a data name of the API (a short, machine-independent rst text)."""
     if isinstance(obj, dict):
-        return "dict", "keys " + ", ".join(repr(k) for k in obj)
+        return "dict", "Keys: " + ", ".join(f"``{k!r}``" for k in obj) + "."
     if isinstance(obj, Path):
         try:
-            return "Path", f"<granresp>/{obj.relative_to(Path(granresp.__file__).parent).as_posix()}"
+            rel = obj.relative_to(Path(granresp.__file__).parent).as_posix()
+            return "Path", f"Value: the folder ``{rel}`` of the installed package."
         except ValueError:
-            return "Path", obj.name
+            return "Path", f"Value: ``{obj.name}``."
     if type(obj).__module__ == "numpy" and hasattr(obj, "shape"):
-        return "numpy.ndarray", f"shape {obj.shape}, dtype {obj.dtype}"
+        return "numpy.ndarray", f"Shape {obj.shape}, dtype {obj.dtype}."
     if isinstance(obj, (str, int, float, tuple, frozenset)):
         text = repr(obj)
-        return type(obj).__name__, text if len(text) <= 100 else text[:97] + "..."
-    return type(obj).__name__, type(obj).__name__ + " instance"
+        return type(obj).__name__, f"Value: ``{text if len(text) <= 100 else text[:97] + '...'}``."
+    return type(obj).__name__, f"Value: ``{obj!r}``."
 
 
 def _attr_doc(pkg: str, name: str) -> str:
@@ -291,7 +293,7 @@ def write_api_pages() -> list[str]:
             for name in groups["data"]:
                 typ, value = _value_text(getattr(mod, name))
                 doc = _attr_doc(pkg, name) if hasattr(mod, "__path__") else ""
-                lines += [f".. py:data:: {name}", f"   :type: {typ}", "", f"   {doc + ' ' if doc else ''}({value})", ""]
+                lines += [f".. py:data:: {name}", f"   :type: {typ}", "", f"   {doc}", "", f"   {value}", ""]
         if elsewhere:
             lines += [".. rubric:: Also exported here", ""]
             lines += [f"* ``{name}``: :obj:`{target}`" for name, target in elsewhere] + [""]
@@ -304,6 +306,55 @@ def write_api_pages() -> list[str]:
 
 
 API_PAGES = write_api_pages()
+
+
+# --- the validation report's claims table, converted from its claims.json ----------------------
+REPORT = ROOT / "validation" / "report"
+
+
+def _number(x) -> str:
+    return "—" if x is None else f"{x:.3g}"
+
+
+def write_claims_table() -> None:
+    """Write ``_generated/claims.rst``: the committed report's claims as a table (``validation.rst``).
+
+    Read from ``validation/report/claims.json`` (what ``granresp validate --full`` wrote), so the
+    page always shows the committed numbers; no number of it is typed by hand.
+    """
+    import json
+
+    out = DOCS / "_generated" / "claims.rst"
+    out.parent.mkdir(exist_ok=True)
+    rows = json.loads((REPORT / "claims.json").read_text()) if (REPORT / "claims.json").is_file() else []
+    esc = lambda t: str(t).replace("|", "\\|").replace("*", "\\*").replace("`", "\\`")  # noqa: E731
+    lines = [".. list-table::", "   :header-rows: 1", "   :widths: 4 30 22 8 16 12", ""]
+    lines += [
+        f"   * - {h}" if i == 0 else f"     - {h}"
+        for i, h in enumerate(("#", "claim", "paper", "ours", "95% CI", "verdict"))
+    ]
+    for i, c in enumerate(rows, 1):
+        ci = c.get("ci")
+        cells = (
+            str(i),
+            esc(c.get("what", "")),
+            esc(c.get("paper", "")),
+            _number(c.get("value")),
+            "—" if not ci or None in ci else f"[{_number(ci[0])}, {_number(ci[1])}]",
+            f"**{c['verdict']}**" if c.get("verdict") == "reproduced" else esc(c.get("verdict", "")),
+        )
+        lines += [f"   * - {cells[0]}"] + [f"     - {x}" for x in cells[1:]]
+    counts = {v: sum(c.get("verdict") == v for c in rows) for v in ("reproduced", "not reproduced", "undecided")}
+    head = (
+        f"Of the {len(rows)} rows, {counts['reproduced']} reproduce the paper, {counts['not reproduced']} do "
+        f"not, and {counts['undecided']} are undecided.\n\n"
+    )
+    text = head + "\n".join(lines) + "\n" if rows else "(no ``validation/report/claims.json`` in this checkout)\n"
+    if not out.exists() or out.read_text() != text:
+        out.write_text(text)
+
+
+write_claims_table()
 
 
 # --- module docstrings: their underlined headings become rubrics -----------------------------------

@@ -4,7 +4,7 @@ The names below are the public API; the subpackages, one per layer, hold the
 rest (imports point one way, top to bottom):
 
 ``core``      cell, contact laws, contacts, rattlers, :class:`Packing` and the registry of its file formats
-``io``        the file formats (``.npz``, LAMMPS data and dumps), chosen by suffix by :meth:`Packing.load`
+``io``        the file formats (``.npz``, LAMMPS, extended XYZ, GSD), chosen by suffix by :meth:`Packing.load`
 ``linalg``    dynamical matrix, linear systems, direct and AMG solvers, conditioning
 ``jamming``   :func:`jam`, :func:`jam_series`, :func:`decompress` and their minimisers
 ``response``  boundaries, loads (one module each), :func:`respond`, :func:`elastic_moduli`, rings, bond correlations

@@ -1,7 +1,7 @@
 """The statistics behind the ``ensemble`` tests, each a function of a *seed set*.
 
 A seed's packing is a function of the machine's BLAS kernel as well as of the seed
-(README, "Reproducibility"), so on another machine every test that draws on jammed
+(docs/guide/reproducibility.rst), so on another machine every test that draws on jammed
 packings sees another sample of the statistic it thresholds. The tests therefore do
 not threshold "the numbers of seed 3": each statistic here is computed from seed set
 ``k`` — the seeds ``base + SEED_STRIDE * k`` — and its bounds sit where the measured

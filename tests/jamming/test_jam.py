@@ -374,7 +374,7 @@ def test_newton_roundoff_tests_both_reach_the_floor():
 
 
 def test_packing_bytes_do_not_depend_on_the_thread_count():
-    """Same machine, same build: 1 and 2 BLAS/OpenMP threads give the same bytes (README, Reproducibility)."""
+    """Same machine, same build: 1 and 2 BLAS/OpenMP threads give the same bytes (docs/guide/reproducibility.rst)."""
     import os
     import subprocess
     import sys
