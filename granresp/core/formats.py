@@ -27,10 +27,10 @@ import os
 from collections.abc import Callable
 from dataclasses import dataclass
 
-#: The modules whose import fills the registry: a dependency of every reader of it, though core
-#: never imports them (a string, for :mod:`granresp.workflow.fingerprint`: a changed format
-#: changes the cache keys of what loaded a packing file).
-__registrants__ = ("granresp.io",)
+# No ``__registrants__`` here (:mod:`granresp.workflow.fingerprint`): what a packing *file* gives
+# depends on its reader, and the planner puts the reader's own fingerprint in the key of a packing
+# read from a file (:func:`granresp.workflow.planner.plan`); a jammed packing, and everything
+# computed from one, does not depend on the file formats, so editing one recomputes nothing else.
 
 __all__ = ["FileFormat", "FORMATS", "register_format", "format_for", "reader_for", "writer_for", "describe_formats"]
 

@@ -8,10 +8,11 @@ The fingerprint of a function hashes
   module those import, transitively (:func:`module_closure`; a subpackage's
   ``__init__`` counts only where a name is taken from it), and the modules a
   registry names in its ``__registrants__`` (those whose import fills it, which
-  it cannot import itself: :mod:`granresp.core.formats` names :mod:`granresp.io`,
-  whose readers :meth:`granresp.Packing.load` calls through it; ``"pkg.*"`` names
-  every module of a package, as :mod:`granresp.response.loads.base` does for the
-  loads its package discovers);
+  it cannot import itself; ``"pkg.*"`` names every module of a package, as
+  :mod:`granresp.response.loads.base` does for the loads its package discovers).
+  The file formats are not followed so: a packing read from a file is keyed by
+  the file's content and its reader's fingerprint (:func:`granresp.workflow.planner.plan`),
+  and nothing computed from a jammed packing depends on them;
 * the versions of the third-party distributions those modules import
   (numpy, scipy, pyamg, scikit-fem, ..., numba once it is used) — not the optional
   libraries of file formats (gsd, ase), which :func:`granresp.io.optional.require` imports by

@@ -16,7 +16,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..core.formats import reader_for
 from .cache import file_digest, stage_key
+from .fingerprint import function_fingerprint
 from .labels import group_label
 from .observables import OBSERVABLES
 from .scene import SceneError, law_parameters
@@ -157,7 +159,8 @@ def plan(scene) -> Plan:
             if scene.packings.get("box", "isotropic") != "isotropic":  # the default is left out of the key
                 pp["box"] = scene.packings["box"]
         else:
-            pp = {"file": u.file, "sha256": file_digest(u.file)}
+            # the file's bytes and the code of its reader (the formats are not in the stages' code)
+            pp = {"file": u.file, "sha256": file_digest(u.file), "reader": function_fingerprint(reader_for(u.file))}
         why_pk = sorted(set(need) | ({f"fe_fit:{fit_load}"} if fit_load else set()))
         _add(P, Stage(f"{u.label}/packing", "packing", u.label, pp, [], why_pk or ["every stage"]))
         for sub in order:

@@ -7,6 +7,7 @@ format is a registration, nothing else.
 """
 
 import io
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -185,10 +186,31 @@ def test_a_bad_registration_is_refused(args, kw, words):
     assert "clash" not in FORMATS
 
 
-def test_the_formats_are_in_the_code_fingerprint_of_what_loads_a_file():
-    """core does not import io, but a cached result read from a file depends on its reader: the
-    registry names its registrants (``__registrants__``), which the fingerprint follows."""
-    from granresp.workflow.fingerprint import module_closure
+def test_a_file_packing_is_keyed_by_its_reader_and_a_jammed_one_by_no_format(tmp_path, packing):
+    """The key of a packing read from a file holds its reader's code fingerprint; the packing code
+    (every stage's) does not reach the formats, so editing one recomputes no jammed packing."""
+    from granresp.workflow.fingerprint import function_fingerprint, module_closure
+    from granresp.workflow.planner import plan
+    from granresp.workflow.scene import parse_scene
+    from granresp.workflow.stages import STAGES
 
     closure, _ = module_closure("granresp.core.packing")
-    assert {"granresp.core.formats", "granresp.io.npz", "granresp.io.lammps", "granresp.io.lammps_dump"} <= closure
+    assert "granresp.core.formats" in closure and not any(m.startswith("granresp.io") for m in closure)
+    stages_closure, _ = module_closure(STAGES["packing"].evaluate.__module__)
+    assert not any(m.startswith("granresp.io") for m in stages_closure)
+    files = {".npz": read_npz, ".data": read_lammps, ".extxyz": read_extxyz}
+    for suffix in files:
+        packing.save(tmp_path / f"p{suffix}")
+    sc = parse_scene(
+        {
+            "scene": {"name": "f", "output": str(tmp_path / "out")},
+            "packings": {"files": [str(tmp_path / f"p{s}") for s in files]},
+            "observables": {"delta_z": True},
+        },
+        source="<test>",
+    )
+    got = {
+        Path(st.params["file"]).suffix: st.params["reader"] for st in plan(sc).stages.values() if st.kind == "packing"
+    }
+    assert got == {s: function_fingerprint(r) for s, r in files.items()}
+    assert len(set(got.values())) == len(files)  # each reader its own
