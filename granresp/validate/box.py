@@ -12,7 +12,8 @@ each failing one (``1`` excluded) that its ``f`` is not. The **box-free fraction
 largest passing ``f``, kept below the smallest failing one (0 where no test passes): a measured
 number, not a guess. A length is box-free (:func:`box_status`) at
 
-* a pressure whose test passes: both sizes;
+* a pressure whose test passes: both sizes (of three or more sizes, each is tested against the next
+  larger one, and a size is cleared by a passing test it is in, unless another it is in fails);
 * any other pressure (one size, or a failing or undecided test): where ``ℓ^(1/k)/R < f*``.
 
 A censored value (a bound, not a measurement: a peak at its window's edge) is never box-free.
@@ -90,7 +91,7 @@ def box_claim(key, what, small, large, length, reach, B, power=1, censored=False
 class BoxStatus:
     """The box tests of one length over pressures and what they clear."""
 
-    tests: tuple  # BoxTest, one per pressure measured at two sizes
+    tests: tuple  # BoxTest, one per pair of consecutive sizes at each pressure
     f_star: float  # the box-free fraction of the reach (0: none measured)
     limited: dict  # (n, p) -> bool: the length there is set by the box (or censored)
     why: dict  # (n, p) -> str: the reason, in words
@@ -103,7 +104,10 @@ class BoxStatus:
 
 
 def box_status(ens, length, reach, B, name, what, power=1, censored=lambda e: False) -> BoxStatus:
-    """Box tests of one length at every pressure measured at two sizes, and the status of each (N, p).
+    """Box tests of one length at every pressure measured at two or more sizes, and the status of each (N, p).
+
+    At a pressure measured at several sizes each is tested against the next larger one; a size is
+    box-free there when a test it is in passes and none fails (else by the box-free fraction).
 
     Parameters
     ----------
@@ -128,21 +132,21 @@ def box_status(ens, length, reach, B, name, what, power=1, censored=lambda e: Fa
     tests = []
     for p in sorted(by_p, reverse=True):
         ns = sorted(by_p[p])
-        if len(ns) < 2:
-            continue
-        s, lg = ens[(ns[0], p)], ens[(ns[-1], p)]
-        c = box_claim(
-            f"{name}_box_p{p:.0e}",
-            f"{what}: N = {ns[-1]} over N = {ns[0]} at p = {p:.0e}",
-            s,
-            lg,
-            length,
-            reach,
-            B,
-            power,
-            censored(s) or censored(lg),
-        )
-        tests.append(BoxTest(p, ns[0], ns[-1], c, frac[(ns[0], p)]))
+        for a, b in zip(ns[:-1], ns[1:]):  # each size against the next larger one
+            s, lg = ens[(a, p)], ens[(b, p)]
+            key = f"{name}_box_p{p:.0e}" + ("" if a == ns[0] else f"_N{b}")
+            c = box_claim(
+                key,
+                f"{what}: N = {b} over N = {a} at p = {p:.0e}",
+                s,
+                lg,
+                length,
+                reach,
+                B,
+                power,
+                censored(s) or censored(lg),
+            )
+            tests.append(BoxTest(p, a, b, c, frac[(a, p)]))
     passed = [t.fraction for t in tests if t.free and np.isfinite(t.fraction)]
     failed = [t.fraction for t in tests if t.failed and np.isfinite(t.fraction)]
     f_star = max(passed) if passed else 0.0
@@ -151,17 +155,20 @@ def box_status(ens, length, reach, B, name, what, power=1, censored=lambda e: Fa
     limited, why = {}, {}
     for k, e in ens.items():
         n, p = k
-        t = next((t for t in tests if t.p == p), None)
+        mine = [t for t in tests if t.p == p and n in (t.n_small, t.n_large)]
+        agree = [t for t in mine if t.free]
         if censored(e) or not np.isfinite(frac[k]):
             limited[k], why[k] = True, "a bound, not a measurement (censored or undefined)"
-        elif t is not None and t.free:
-            limited[k], why[k] = False, f"the two sizes agree at p = {p:.0e}"
+        elif agree and not any(t.failed for t in mine):
+            t = agree[-1]
+            limited[k], why[k] = False, f"the sizes N = {t.n_small} and {t.n_large} agree at p = {p:.0e}"
         elif frac[k] < f_star:
             limited[k], why[k] = False, f"ℓ/R = {frac[k]:.2f} below the box-free fraction {f_star:.2f}"
         else:
+            verdicts = "; ".join(f"N = {t.n_large} over {t.n_small}: {t.claim.verdict}" for t in mine)
             limited[k], why[k] = (
                 True,
                 f"ℓ/R = {frac[k]:.2f}, not below the box-free fraction {f_star:.2f}"
-                + (f" (box test at p = {p:.0e}: {t.claim.verdict})" if t is not None else ""),
+                + (f" (box test at p = {p:.0e}: {verdicts})" if mine else ""),
             )
     return BoxStatus(tuple(tests), float(f_star), limited, why)

@@ -24,6 +24,10 @@ here come from the bulk of a periodic packing — no clamp, no fit:
     Matter 2014), the periodic images of the continuum dipole divided out of C(r)
     (:func:`granresp.response.dipole_ensemble` with ``images=True``), sought within
     :data:`~granresp.validate.scale_analysis.PEAK_WINDOW` of half the cell.
+``dipole_bare_images``
+    The same without the prestress term of the dynamical matrix (a second scene on the same
+    packings, ``physics.prestress = false``): Lerner et al.'s ℓ_c is a property of the contact
+    network, and the prestress term is what moves it towards the box at low p in the at-scale tier.
 
 Every length is box-tested (:mod:`granresp.validate.box`: the same pressure at N = 1e4 and 4e4,
 the reach half the smaller cell side) and its exponent on Δz fitted over box-free pressures only.
@@ -58,6 +62,7 @@ __all__ = [
     "BulkMode",
     "BULK_MODES",
     "bulk_observables",
+    "bulk_bare_observables",
     "bulk_data",
     "bulk_value",
     "bulk_censored",
@@ -99,6 +104,10 @@ BULK = {
     "dipole_images": BulkLength(
         "dipole ℓ_c, peak of r⁴C(r), periodic images divided out", {"paper": -1.0, "Lerner et al.": -0.5}
     ),
+    "dipole_bare_images": BulkLength(
+        "dipole ℓ_c without prestress, peak of r⁴C(r), periodic images divided out",
+        {"paper": -1.0, "Lerner et al.": -0.5},
+    ),
 }
 
 #: the quantities of long waves, taken over the realisations stable to shear: a fixed-cell packing unstable
@@ -129,8 +138,14 @@ BULK_MODES = {
             # realisations: what one sitting on 2 cores computes (~30 CPU s a packing at 1e4, ~60 s at 4e4)
             (10000, (1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6), 20),
             (40000, (1e-2, 1e-3, 1e-4, 1e-5), 10),
+            # issue 34: L/2 ≈ 190 <d>, box-tested against 4e4
+            (160000, (1e-2, 1e-3, 1e-4), 20),
         ),
-        harmonics={10000: (1, 2, 3, 4, 6, 8, 12, 16, 24, 32), 40000: (1, 2, 3, 4, 6, 8, 12, 16, 24, 32, 48, 64)},
+        harmonics={
+            10000: (1, 2, 3, 4, 6, 8, 12, 16, 24, 32),
+            40000: (1, 2, 3, 4, 6, 8, 12, 16, 24, 32, 48, 64),
+            160000: (1, 2, 3, 4, 6, 8, 12, 16, 24, 32, 48, 64, 96, 128),
+        },
     ),
     # the test suite's: every piece, tiny (API only)
     "smoke": BulkMode(
@@ -156,6 +171,11 @@ def bulk_observables(M: BulkMode, n: int) -> dict:
     }
 
 
+def bulk_bare_observables(M: BulkMode) -> dict:
+    """The ``[observables]`` of the scene without prestress (its ``physics.prestress = false``): the dipoles only."""
+    return {"dipoles": bulk_observables(M, next(iter(M.harmonics)))["dipoles"]}
+
+
 # ---------------------------------------------------------------- data
 def _corrected(d: dict) -> dict:
     """A dipole stage's pooled profile with the periodic images divided out (the keys of ``_pooled``)."""
@@ -164,8 +184,10 @@ def _corrected(d: dict) -> dict:
     return {"edges": d["edges"], "count": d["count"], "C": C, "r": r, "r4C": r**4 * C}
 
 
-def bulk_data(P) -> dict:
-    """One (N, p) of the bulk study: per-realisation Δz, ω*, ℓ_L, ℓ_T, compliance ratios, dipole profiles."""
+def bulk_data(P, bare=None) -> dict:
+    """One (N, p) of the bulk study: per-realisation Δz, ω*, ℓ_L, ℓ_T, compliance ratios, dipole profiles.
+
+    ``bare``: the plan of the scene without prestress on the same packings (its dipoles), or None."""
     d = hertz_data(P, local=False, glob=False)
     pks = d.pop("packings")
     d["half_side"] = min(0.5 * float(np.min(np.abs(np.diag(np.asarray(pk.cell))))) / (2 * pk.mean_radius) for pk in pks)
@@ -184,6 +206,7 @@ def bulk_data(P) -> dict:
         d["compliance"][pol] = dict(wavelength=lam, ratio=np.array([np.asarray(b["ratio"], float) for b in blocks]))
     d["compliance_residual"] = max(float(c["residual"]) for c in comp)
     d["dipoles"] = [_corrected(x) for x in stage_values(P, "dipoles").values()]
+    d["dipoles_bare"] = [_corrected(x) for x in stage_values(bare, "dipoles").values()] if bare is not None else []
     d["peak_window"] = PEAK_WINDOW * d["half_side"]
     d["packing_keys"] = [st.key for st in P.stages.values() if st.kind == "packing"]
     return d
@@ -204,8 +227,9 @@ def bulk_value(e: dict, idx, which: str) -> float:
     if which in ("cross_T", "cross_L"):
         c = e["compliance"]["transverse" if which == "cross_T" else "longitudinal"]
         return crossover_of(c["wavelength"], c["ratio"][idx], CROSSOVER_FRACTION) / (2 * np.pi)
-    if which == "dipole_images":
-        return correlation_peak(e["dipoles"], idx, e["peak_window"])
+    if which in ("dipole_images", "dipole_bare_images"):
+        profiles = e.get("dipoles" if which == "dipole_images" else "dipoles_bare", [])
+        return correlation_peak(profiles, idx, e["peak_window"]) if profiles else float("nan")
     raise KeyError(f"unknown bulk quantity {which!r}; known: {', '.join(BULK)}")
 
 
@@ -217,8 +241,9 @@ def bulk_censored(e: dict, which: str) -> bool:
         return True
     if which in ("omega_star", "ell_L", "ell_T"):
         return not bool(np.all(e["omega_resolved"]))
-    if which == "dipole_images":
-        return v > WINDOW_EDGE * e["peak_window"] or correlation_bound(e["dipoles"], idx, e["peak_window"])
+    if which in ("dipole_images", "dipole_bare_images"):
+        profiles = e.get("dipoles" if which == "dipole_images" else "dipoles_bare", [])
+        return v > WINDOW_EDGE * e["peak_window"] or correlation_bound(profiles, idx, e["peak_window"])
     return False
 
 

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ..workflow.cache import Cache
-from .bulk import BULK_MODES, analyse_bulk, bulk_data, bulk_observables
+from .bulk import BULK_MODES, analyse_bulk, bulk_bare_observables, bulk_data, bulk_observables
 from .report import _c, _ci, _f, write_claims
 from .runner import Runner
 from .scale import default_cache, ensemble_scene
@@ -56,6 +56,7 @@ BULK_WHERE = {
     "cross_T": "wave force, periodic",
     "cross_L": "wave force, periodic",
     "dipole_images": "64 dipoles, periodic, images divided out",
+    "dipole_bare_images": "64 dipoles, periodic, images divided out, no prestress",
 }
 
 #: the two exponents every length row is read against (ω*: its own anchors, see bulk.BULK)
@@ -292,7 +293,16 @@ def run_lengths(
             if P is None:
                 pending.append(f"N = {n}, p = {p:.0e}: {R.failures.get(f'bulk N={n} p={p:.0e}', 'failed')}")
                 continue
-            data[(n, p)] = bulk_data(P)
+            # the dipoles again without the prestress term, on the same packings (cached: not jammed again)
+            tag = f"bulk bare N={n} p={p:.0e}"
+            sb = ensemble_scene(
+                folder / "bare", C.root, n, p, reals, (), bulk_bare_observables(M), name=f"bulk-bare-N{n}-p{p:.0e}",
+                files=files, physics={"prestress": False},
+            )  # fmt: skip
+            Pb = R.run(sb, tag)
+            if Pb is None:
+                pending.append(f"N = {n}, p = {p:.0e}, no prestress: {R.failures.get(tag, 'failed')}")
+            data[(n, p)] = bulk_data(P, Pb)
     claims, table, per, st = analyse_bulk(data, M.n_bootstrap) if data else ([], [], {}, {})
     folder = out / "lengths"
     fdir = folder / "figures"

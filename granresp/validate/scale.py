@@ -12,7 +12,8 @@ only the stages in flight. Its parts (:data:`PARTS`, run in that order; each
 can be run alone with ``--part``):
 
 ``lengths``
-    N = 1e4 and 4e4 (R_c ≈ 42 and 85 <d>), p = 1e-5 … 1e-2: the inflation
+    N = 1e4 and 4e4 (R_c ≈ 42 and 85 <d>), p = 1e-5 … 1e-2, and 1.6e5 (R_c ≈ 175 <d>) at
+    p = 1e-4 … 1e-2, each size box-tested against the next: the inflation
     rings (half-rise ℓ*, plateau of h r²/A) and the force dipole of Lerner,
     DeGiuli, Düring & Wyart (Soft Matter 2014, arXiv:1312.2146) — periodic,
     clamped, and without the prestress term — with ℓ_c the peak of r⁴ C(r)
@@ -129,6 +130,15 @@ class ScaleMode:
     n_bootstrap: int = 100
     correlation_bins: int = 20
     n_ratio: int = 15  # K/G grid of the clamped point fits (fit_moduli's default)
+    # a third size of the lengths part, box-tested against n_large (0: none)
+    n_huge: int = 0
+    huge_pressures: tuple = ()
+
+    @property
+    def length_sizes(self) -> tuple:
+        """``((N, pressures), ...)`` of the lengths part, smallest N first."""
+        sizes = ((self.n_mid, self.mid_pressures), (self.n_large, self.large_pressures))
+        return sizes + (((self.n_huge, self.huge_pressures),) if self.n_huge else ())
 
 
 SCALE_MODES = {
@@ -152,6 +162,9 @@ SCALE_MODES = {
         shear_size_n=(64, 128, 256, 512, 1024),
         shear_size_pressures=(1e-4, 1e-5, 1e-6),
         shear_size_realisations=20,
+        # issue 34: R_c ≈ 175 <d>, where 1/Δz and Δz^-1/2 separate at p = 1e-4 below a tenth of the clamp
+        n_huge=160000,
+        huge_pressures=(1e-2, 1e-3, 1e-4),
     ),
     # the test suite's: every part, tiny (API only)
     "smoke": ScaleMode(
@@ -178,6 +191,8 @@ SCALE_MODES = {
         n_bootstrap=10,
         correlation_bins=8,
         n_ratio=5,
+        n_huge=2000,
+        huge_pressures=(1e-2, 1e-3),
     ),
 }
 
@@ -195,10 +210,13 @@ DIPOLES = (
 )
 
 
-def ensemble_scene(folder, cache, n, p, realisations, loads=(), observables=None, box="isotropic", name="", files=None):
+def ensemble_scene(
+    folder, cache, n, p, realisations, loads=(), observables=None, box="isotropic", name="", files=None, physics=None
+):
     """A Hertz ensemble at one pressure: the packings of ``validate_hertz.toml`` (so every tier and
     ``--full`` share packings seed for seed) with the given loads and observables; ``files``: these
-    packing files instead (the usable realisations of a failed ensemble, ``Runner._kept``)."""
+    packing files instead (the usable realisations of a failed ensemble, ``Runner._kept``);
+    ``physics``: settings added to the scene's (e.g. ``{"prestress": False}``)."""
     d = tomllib.loads((SCENES / "validate_hertz.toml").read_text())
     d["scene"] = {"name": name or f"scale-N{n}-p{p:.0e}", "output": str(Path(folder).resolve())}
     d["scene"]["cache"] = str(Path(cache).resolve())
@@ -208,7 +226,7 @@ def ensemble_scene(folder, cache, n, p, realisations, loads=(), observables=None
         d["packings"] = {"files": [str(Path(f).resolve()) for f in files]}
     if box != "isotropic":
         d["packings"]["box"] = box
-    d["physics"] = {"boundary": Clamped.name, "clamp_radius": "auto"}
+    d["physics"] = {"boundary": Clamped.name, "clamp_radius": "auto", **(physics or {})}
     d["loads"] = [dict(ld) for ld in loads]
     d["observables"] = observables or {"moduli": True, "delta_z": True}
     return parse_scene(d, source=str(SCENES / "validate_hertz.toml"), root=SCENES)
@@ -336,7 +354,7 @@ def run_scale(mode="scale", out="validation/report", parts=None, cache=None, wor
     # lengths (N_mid also carries the global responses, the K and rim fits read its packings)
     ex = "lengths" in todo
     L, mid_plans, boxes = {}, {}, {}
-    for n, ps in ((M.n_mid, M.mid_pressures), (M.n_large, M.large_pressures)):
+    for n, ps in M.length_sizes:
         for p in ps:
             say(f"scale: lengths N = {n}, p = {p:.0e}") if ex else None
             sc = lengths_scene(
@@ -347,7 +365,7 @@ def run_scale(mode="scale", out="validation/report", parts=None, cache=None, wor
                 L[(n, p)] = lengths_data(P, n == M.n_mid)
                 if n == M.n_mid:
                     mid_plans[p] = P
-    need = len(M.mid_pressures) + len(M.large_pressures)
+    need = sum(len(ps) for _, ps in M.length_sizes)
     mid = {p: L[(M.n_mid, p)] for p in M.mid_pressures if (M.n_mid, p) in L}
     # deep: global responses at N_mid below the lengths' pressures (jam continues the cached ladders)
     ex = "deep" in todo

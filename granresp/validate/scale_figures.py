@@ -30,11 +30,12 @@ def _ticks(ax, which="xy"):
 
 def lengths_figure(M, data, per, path) -> list:
     """r⁴C(r) of the periodic dipole at the largest N (one curve per p, normalised to its peak);
-    every length against Δz at both N, with the two anchors' slopes."""
+    every length against Δz at each N cached, with the two anchors' slopes."""
     from .scale_analysis import LENGTHS, pooled_profile
 
-    fig, ax = subplots(1, 3, figsize=(16, 4.4))
-    n_top = max(n for n, _ in data)  # the largest N cached so far
+    sizes = sorted({n for n, _ in data})
+    fig, ax = subplots(1, 1 + len(sizes), figsize=(5.4 * (1 + len(sizes)), 4.4))
+    n_top = sizes[-1]  # the largest N cached so far
     big = sorted(((p, e) for (n, p), e in data.items() if n == n_top), key=lambda pe: pe[0])
     for k, (p, e) in enumerate(big):
         for j, (name, ls) in enumerate((("dipole", "-"), ("dipole_bare", "--"))):
@@ -47,7 +48,7 @@ def lengths_figure(M, data, per, path) -> list:
     ax[0].set_title(f"dipole, N = {n_top} (dashed: no prestress)")
     ax[0].legend(fontsize=8)
     marks = {"lstar": "o", "dipole": "s", "dipole_clamped": "^", "dipole_bare": "v"}
-    for a, n in zip(ax[1:], (M.n_mid, M.n_large)):
+    for a, n in zip(ax[1:], sizes):
         rows = sorted((np.mean(data[(n, p)]["delta_z"]), per[(n, p)]) for (m, p) in data if m == n)
         if not rows:
             continue
@@ -70,7 +71,7 @@ def lengths_figure(M, data, per, path) -> list:
         a.set_xlabel("Δz")
         a.set_ylabel("length  [<d>]")
         a.set_title(f"N = {n}")
-    ax[2].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))
+    ax[-1].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))
     fig.tight_layout()
     return _save(fig, Path(path) / "scale_lengths")
 
@@ -129,7 +130,15 @@ def length_scales_figure(data, per, statuses, path) -> list:
     from .bulk import BULK, bulk_censored
 
     fig, ax = subplots(1, 2, figsize=(13, 6.0), gridspec_kw={"width_ratios": (2.2, 1)})
-    marks = {"ell_L": "o", "ell_T": "s", "cross_T": "^", "cross_L": "v", "dipole_images": "D", "omega_star": "o"}
+    marks = {
+        "ell_L": "o",
+        "ell_T": "s",
+        "cross_T": "^",
+        "cross_L": "v",
+        "dipole_images": "D",
+        "dipole_bare_images": "P",
+        "omega_star": "o",
+    }
     ns = sorted({n for n, _ in data})
     for k, n in enumerate(ns):
         keys = sorted((np.mean(data[(m, p)]["delta_z"]), (m, p)) for (m, p) in data if m == n)

@@ -155,7 +155,9 @@ def write_section(out, M, done, pending, figs, R, seconds, cache) -> Path:
         "",
     ]
     if "lengths" in done:
-        Ls += [support_sentence(claims, M.n_large), ""]
+        keys = [c.key for c in claims if c.key.startswith("scale_lstar_exp_N")]
+        n_top = max((int(k.rsplit("_N", 1)[1]) for k in keys), default=M.n_large)
+        Ls += [support_sentence(claims, n_top), ""]
     Ls += verdict_paragraph(claims, "S")
     if "size" in done and size_sentence(claims):
         Ls += [size_sentence(claims), ""]

@@ -71,6 +71,10 @@ def ensemble(n, p, R=12, box_set=(), seed=0, unresolved=False):
             "longitudinal": _compliance(float(np.mean(ellL)) * 0.3, 2 * hs, R, rng),
         },
         dipoles=[_dipole_profile(ell_c * (1 + 0.03 * rng.standard_normal()), hs) for _ in range(R)],
+        # without prestress: ℓ_c ~ Δz^-1 (another exponent than with it, so that the two are told apart)
+        dipoles_bare=[
+            _dipole_profile(0.3 / float(np.mean(dz)) * (1 + 0.03 * rng.standard_normal()), hs) for _ in range(R)
+        ],
         peak_window=0.35 * hs,
     )
 
@@ -100,6 +104,9 @@ def test_exponents_of_box_free_lengths_are_recovered(free_result):
     d = _claim(claims, "bulk_dipole_images_exp_N40000")
     assert "paper" in d.excludes and abs(d.value + 0.5) < 0.03, (d.value, d.ci)
     assert d.verdict == "not reproduced"
+    # without prestress (synthetic ℓ_c ~ Δz^-1): its own row, its own exponent
+    b = _claim(claims, "bulk_dipole_bare_images_exp_N40000")
+    assert "Lerner et al." in b.excludes and abs(b.value + 1.0) < 0.04 and b.verdict == "reproduced", (b.value, b.ci)
 
 
 def test_box_tests_clear_lengths_that_agree_at_two_sizes(free_result):

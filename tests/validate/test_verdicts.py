@@ -133,6 +133,29 @@ def test_a_length_set_by_the_box_is_found_and_left_out():
     assert cl[40000].verdict == "reproduced"
 
 
+def test_three_sizes_are_tested_pairwise_and_the_largest_clears_what_the_others_cannot():
+    """Of N = 1e4, 4e4, 1.6e5 at a pressure, each size is tested against the next larger one: the
+    length saturating at 0.3 of the reach is set by the box at 1e4 and 4e4 at low p, and the largest
+    box, where the next-smaller one agrees with it, is box-free there — never by a 1e4-vs-1.6e5 test."""
+    ps = (1e-2, 1e-3, 1e-4, 1e-5)
+    data = synthetic((10000, 40000, 160000), -1.0, box=0.3, realisations=40, noise=0.05, seed=3, pressures=ps)
+    st, cl = study(data)
+    pairs = sorted((t.p, t.n_small, t.n_large) for t in st.tests)
+    assert pairs == sorted((p, a, b) for p in ps for a, b in ((10000, 40000), (40000, 160000)))
+    keys = {t.claim.key for t in st.tests}
+    assert len(keys) == len(st.tests) and "syn_box_p1e-04_N160000" in keys and "syn_box_p1e-04" in keys
+    assert st.limited[(10000, 1e-5)] and not st.limited[(10000, 1e-2)]
+    # every (N, p) the truth leaves free of the box by a wide margin (ℓ < f* R at the largest N) is free
+    assert not st.limited[(160000, 1e-2)] and not st.limited[(160000, 1e-3)]
+    assert "agree" in st.why[(40000, 1e-2)] or "below the box-free fraction" in st.why[(40000, 1e-2)]
+    assert cl[160000].verdict == "reproduced"
+    # a size that agrees with the smaller box but fails against the larger is not cleared by the first test
+    for (n, p), lim in st.limited.items():
+        mine = [t for t in st.tests if t.p == p and n in (t.n_small, t.n_large)]
+        if any(t.failed for t in mine) and not lim:
+            assert "below the box-free fraction" in st.why[(n, p)]
+
+
 def test_a_length_set_by_the_box_everywhere_is_refused_as_box_limited():
     data = synthetic((10000, 40000), -1.0, box=0.02, realisations=40, noise=0.05, seed=4)
     _, cl = study(data)
