@@ -224,8 +224,8 @@ def _cmd_validate(a):
 
     if a.plan and a.mode in ("scale", "lengths"):
         raise SystemExit(f"granresp validate: --plan estimates --quick and --full, not --{a.mode}")
-    if a.packings is not None and a.mode != "lengths":
-        raise SystemExit("granresp validate: --packings applies to --lengths only")
+    if a.packings is not None and a.mode not in ("lengths", "scale"):
+        raise SystemExit("granresp validate: --packings applies to --lengths and --scale (its lengths part) only")
     if a.mode == "lengths":
         if a.part is not None:
             raise SystemExit("granresp validate: --part applies to --scale only")
@@ -243,7 +243,14 @@ def _cmd_validate(a):
     if a.mode == "scale":
         parts = None if a.part is None else [x for s in a.part for x in s.split(",") if x]
         section = run_scale(
-            "scale", out=a.out, parts=parts, cache=a.cache, workers=a.workers, scheduler=a.scheduler, quiet=a.quiet
+            "scale",
+            out=a.out,
+            parts=parts,
+            cache=a.cache,
+            workers=a.workers,
+            scheduler=a.scheduler,
+            quiet=a.quiet,
+            packings=a.packings,
         )
         print(section.resolve())
         return 0
@@ -470,7 +477,8 @@ def main(argv=None) -> int:
     v.add_argument(
         "--packings",
         default=None,
-        help="--lengths only: run on the packing files DIR/N{n}/p{p:.0e}/*.npz instead of jamming (default: jam)",
+        help="--lengths, and --scale's lengths part: run on the packing files DIR/N{n}/p{p:.0e}/*.npz instead of "
+        "jamming (default: jam)",
     )
     v.add_argument(
         "--plan",

@@ -232,7 +232,7 @@ def ensemble_scene(
     return parse_scene(d, source=str(SCENES / "validate_hertz.toml"), root=SCENES)
 
 
-def lengths_scene(folder, cache, n, p, realisations, bins, with_global):
+def lengths_scene(folder, cache, n, p, realisations, bins, with_global, files=None):
     loads = [INFLATION, *DIPOLES] + (list(GLOBAL_LOADS) if with_global else [])
     obs = {
         "moduli": True,
@@ -242,7 +242,9 @@ def lengths_scene(folder, cache, n, p, realisations, bins, with_global):
     }
     if with_global:
         obs["alpha"] = {"bins": 40, "loads": ["simple_shear", "compression"]}
-    return ensemble_scene(folder, cache, n, p, realisations, loads, obs, name=f"scale-lengths-N{n}-p{p:.0e}")
+    return ensemble_scene(
+        folder, cache, n, p, realisations, loads, obs, name=f"scale-lengths-N{n}-p{p:.0e}", files=files
+    )
 
 
 # ---------------------------------------------------------------- memoised API calls
@@ -319,7 +321,10 @@ def beside_full(claims, out, n) -> list:
     return res
 
 
-def run_scale(mode="scale", out="validation/report", parts=None, cache=None, workers=None, scheduler=None, quiet=False):
+def run_scale(
+    mode="scale", out="validation/report", parts=None, cache=None, workers=None, scheduler=None, quiet=False,
+    packings=None,
+):  # fmt: skip
     """Run (or resume) the at-scale tier and write ``out/scale/SECTION.md``; returns its path.
 
     Parameters
@@ -333,6 +338,11 @@ def run_scale(mode="scale", out="validation/report", parts=None, cache=None, wor
         cache as far as it holds them.
     cache : path, optional
         The stage cache (default :func:`default_cache`); the scenes' own outputs go beside it (``runs/``).
+    packings : path, optional
+        The lengths part on these packing files instead of jamming: ``packings/N{n}/p{p:.0e}/*.npz``
+        (sorted, the first ``realisations``; as :func:`granresp.validate.length_scales.run_lengths`
+        takes them), e.g. the packings an earlier code made (``validation/export_cached_packings.py``).
+        An (N, p) without files is pending. The other parts jam as always.
     """
     if mode not in SCALE_MODES:
         raise ValueError(f"mode must be one of {', '.join(SCALE_MODES)}, got {mode!r}")
@@ -354,11 +364,19 @@ def run_scale(mode="scale", out="validation/report", parts=None, cache=None, wor
     # lengths (N_mid also carries the global responses, the K and rim fits read its packings)
     ex = "lengths" in todo
     L, mid_plans, boxes = {}, {}, {}
+    missing = []
     for n, ps in M.length_sizes:
         for p in ps:
+            files, sub = None, f"lengths_N{n}"
+            if packings is not None:
+                files = sorted((Path(packings) / f"N{n}" / f"p{p:.0e}").glob("*.npz"))[: M.realisations]
+                sub = f"lengths_files_N{n}"
+                if not files:
+                    missing.append(f"N = {n}, p = {p:.0e}")
+                    continue
             say(f"scale: lengths N = {n}, p = {p:.0e}") if ex else None
             sc = lengths_scene(
-                runs / f"lengths_N{n}" / f"p{p:.0e}", C.root, n, p, M.realisations, M.correlation_bins, n == M.n_mid
+                runs / sub / f"p{p:.0e}", C.root, n, p, M.realisations, M.correlation_bins, n == M.n_mid, files
             )
             P = _get(R, sc, f"lengths N={n} p={p:.0e}", ex)
             if P is not None:
@@ -421,7 +439,9 @@ def run_scale(mode="scale", out="validation/report", parts=None, cache=None, wor
             cl = _alpha_claims(G, B, M.n_mid) + _displacement_claims(G, B, M.n_mid) + _energy_claims(G, B, M.n_mid)
             done["global"] = (beside_full(cl, out, M.n_mid), energy_table(G))
     if len(L) < need:
-        pending["lengths"] = f"{len(L)} of {need} (N, p) ensembles cached"
+        pending["lengths"] = f"{len(L)} of {need} (N, p) ensembles cached" + (
+            f" (no packing files in {packings} for {'; '.join(missing)})" if missing else ""
+        )
 
     # rim: clamped point fits of the first rim_realisations N_mid packings
     ex = "rim" in todo
@@ -576,6 +596,14 @@ def run_scale(mode="scale", out="validation/report", parts=None, cache=None, wor
     if full:
         done["full"] = (full, [])
     seconds = time.perf_counter() - t0
-    path = write_section(out, M, done, pending, figs, R, seconds, cache)
+    source = ""
+    if packings is not None:
+        source = f"The lengths part ran on the packing files of `{packings}`"
+        prov = Path(packings) / "provenance.json"
+        if prov.exists():
+            versions = sorted({v.get("code_version", "?")[:8] for v in json.loads(prov.read_text()).values()})
+            source += f" (made by code {', '.join(versions)}; `provenance.json` there)"
+        source += "; the other parts jammed their own."
+    path = write_section(out, M, done, pending, figs, R, seconds, cache, source=source, packings=packings)
     say(f"wrote {path} ({seconds:.0f} s, {len(R.executed)} stages executed)")
     return path

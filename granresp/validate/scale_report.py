@@ -135,13 +135,15 @@ def record_run(folder, M, R, seconds, cache) -> list:
     return history
 
 
-def write_section(out, M, done, pending, figs, R, seconds, cache) -> Path:
+def write_section(out, M, done, pending, figs, R, seconds, cache, source="", packings=None) -> Path:
     out = Path(out)
     folder = out / "scale"
     folder.mkdir(parents=True, exist_ok=True)
     claims = [c for part in done.values() for c in part[0]]
     history = record_run(folder, M, R, seconds, cache)
     cmd = "granresp validate --scale" + ("" if M.name == "scale" else f" (mode {M.name})")
+    if packings is not None:
+        cmd += f" --cache {cache} --packings {packings}"
     Ls = [
         BEGIN,
         "## At scale (`granresp validate --scale`)",
@@ -151,7 +153,9 @@ def write_section(out, M, done, pending, figs, R, seconds, cache) -> Path:
         + f". Cache (resumable, outside the repository): `{cache}`. Units: pressures and moduli in E* <R>, "
         "lengths in mean diameters <d>. Exponent rows give the paper's and Lerner et al.'s anchors and say which "
         "ones the 95% interval (bootstrap over realisations) excludes; every length is box-tested (the same p at "
-        "two N, granresp.validate.box) and exponents are fitted over box-free pressures only. " + ANCHOR_REFERENCES,
+        "two N, granresp.validate.box) and exponents are fitted over box-free pressures only. "
+        + ANCHOR_REFERENCES
+        + (f" {source}" if source else ""),
         "",
     ]
     if "lengths" in done:

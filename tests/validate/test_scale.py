@@ -276,3 +276,29 @@ def test_estimators_refuse_with_the_reason_not_a_nan():
     claims, table = scale_analysis.analyse_rim(M, mid, {1e-2: fits(2.0), 1e-3: fits(5.0)}, 50, f_star=0.3)
     assert claims[0].refusal == "box_limited" and claims[0].box_limited and claims[0].verdict == "undecided"
     assert "box |" in table[3]
+
+
+def test_the_lengths_part_runs_on_packing_files_and_names_them(tmp_path):
+    """--packings: the lengths part reads DIR/N{n}/p{p:.0e}/*.npz instead of jamming; an (N, p) without
+    files is pending, by name, and the section says where its packings came from."""
+    import granresp
+
+    M = scale.SCALE_MODES["smoke"]
+    files = tmp_path / "packings" / f"N{M.n_mid}" / "p1e-02"
+    files.mkdir(parents=True)
+    for seed in range(M.realisations):
+        granresp.jam(M.n_mid, 1e-2, seed=100 + seed).save(files / f"s{seed}.npz")
+    out = tmp_path / "report"
+    section = scale.run_scale(
+        "smoke",
+        out=out,
+        cache=tmp_path / "cache",
+        quiet=True,
+        workers=1,
+        parts=["lengths"],
+        packings=tmp_path / "packings",
+    ).read_text()
+    assert f"| {M.n_mid} | 1e-02 | {M.realisations} |" in section
+    assert f"| {M.n_mid} | 1e-01 |" not in section  # no files there: not jammed instead
+    assert f"no packing files in {tmp_path / 'packings'} for N = {M.n_mid}, p = 1e-01" in section
+    assert f"ran on the packing files of `{tmp_path / 'packings'}`" in section and "--packings" in section
