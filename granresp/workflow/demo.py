@@ -4,7 +4,9 @@ Jams Hertzian packings down a pressure ladder, computes their elastic
 moduli, Δz and the distribution of the displacement angle α under shear and
 compression, and writes ``report.md``, ``results.json`` and figures into the
 output folder. Every stage is cached there, so a second run is served from
-the cache. Appends the fitted scaling exponents to the report.
+the cache. Appends the fitted scaling exponents to the report, over the packings
+stable to shear (as the moduli figure fits them; the demo's packings are
+shear-stabilised: all of them).
 """
 
 from __future__ import annotations
@@ -47,16 +49,18 @@ def run_demo(out="granresp-demo", n=None, pressures=None, seeds=None, quiet=Fals
     """Run the demo scene; returns the path of its ``report.md``."""
 
     res = run_scene(demo_scene(out, n, pressures, seeds), workers=workers, quiet=quiet)
-    rows = list(res.results["values"]["packings"].values())
+    every = list(res.results["values"]["packings"].values())
+    rows = [r for r in every if r.get("stable_to_shear", True)]  # as the moduli figure's fits
     P = np.array([r["reduced_pressure"] for r in rows])
     lines = []
     fit = {
         k: loglog_slope(P, [r["moduli"][k] if k in ("K", "G") else r[k] for r in rows]) for k in ("K", "G", "delta_z")
     }
     if all(np.isfinite(list(fit.values()))):
+        over = "" if len(rows) == len(every) else f" (the {len(rows)} of {len(every)} packings stable to shear)"
         lines = [
             "",
-            f"Fitted exponents over this range: K ~ p^{fit['K']:.2f}, G ~ p^{fit['G']:.2f}, "
+            f"Fitted exponents over this range{over}: K ~ p^{fit['K']:.2f}, G ~ p^{fit['G']:.2f}, "
             f"Δz ~ p^{fit['delta_z']:.2f} (paper: 0.38 ± 0.03, 0.70 ± 0.08, and Δz ~ p^1/3).",
         ]
     with open(res.report, "a") as fh:

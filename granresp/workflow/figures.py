@@ -25,16 +25,17 @@ def _saved(fig, ev, st) -> dict:
 
 
 def plot_moduli(ev, st) -> dict:
-    """Δz, K and G against pressure, one point per packing (``plot:moduli``)."""
+    """Δz, K and G against pressure, one point per packing, those unstable to shear marked (``plot:moduli``)."""
     P = ev.P
     contacts = [ev.get(f"{u.label}/contacts") if f"{u.label}/contacts" in P.stages else None for u in P.units]
     moduli = [ev.get(f"{u.label}/moduli") if f"{u.label}/moduli" in P.stages else None for u in P.units]
     law = P.scene.packings["law"] if P.scene.packings["files"] is None else None
-    K = G = None
+    K = G = stable = None
     if moduli[0] is not None:
         K, G = [m["reduced"]["K"] for m in moduli], [m["reduced"]["G"] for m in moduli]
+        stable = [m["stable_to_shear"] for m in moduli]
     p, dz = [c["reduced_pressure"] for c in contacts], [c["delta_z"] for c in contacts]
-    fig = moduli_figure(p, dz, K, G, unit=stress_unit(law))
+    fig = moduli_figure(p, dz, K, G, unit=stress_unit(law), stable=stable)
     return _saved(fig, ev, st)
 
 
