@@ -79,6 +79,7 @@ import numpy as np
 
 from ..core import checks
 from ..core.reprs import one_line
+from ..io.fields import fields_to_xarray, write_fields
 from . import compiled
 from .kernels import grid_pairs, make_kernel, periodic_pairs, wrap_into_cell
 
@@ -152,6 +153,31 @@ class Fields:
     @property
     def shape(self) -> tuple:
         return self.points.shape[:-1]
+
+    def save(self, path, *, binary: bool = True):
+        """Write the fields to ``path`` in the format its suffix names, atomically; returns the path.
+
+        ``.vtk``: legacy VTK — STRUCTURED_POINTS for the grid of a rectangular cell,
+        STRUCTURED_GRID (explicit points) for that of a sheared cell, an UNSTRUCTURED_GRID of
+        vertices for explicit points; ``stress``/``dstress`` as 3 x 3 TENSORS, ``displacement`` as
+        VECTORS (zeros in z), ``density``/``area_fraction`` as SCALARS. ``.vtu``: VTK XML
+        unstructured grid (meshio). ``.nc``: netCDF of :meth:`to_xarray` (needs xarray).
+        ``binary`` (default) or ASCII for the VTK formats. Points are written as absolute
+        positions, ``points + origin``; values in the packing's internal units (this class's
+        docstring). Another suffix is a ValueError naming the supported ones; an existing file
+        is replaced, as :meth:`granresp.Packing.save` does. Details: :mod:`granresp.io.fields`.
+        """
+        return write_fields(path, self, binary=binary)
+
+    def to_xarray(self):
+        """The fields as an :class:`xarray.Dataset` (xarray is optional: ``pip install 'granresp[io]'``).
+
+        Coordinates ``x``, ``y`` (1D for the grid of a rectangular cell, dimensions ``("y", "x")``;
+        2D on ``("iy", "ix")`` for a sheared cell's; on ``("point",)`` for explicit points), the
+        fields as variables with ``units`` attributes, ``kernel``, ``width``, ``order`` as the
+        Dataset's attributes: :func:`granresp.io.fields.fields_to_xarray`.
+        """
+        return fields_to_xarray(self)
 
 
 # ------------------------------------------------------------------ validation
