@@ -37,14 +37,9 @@ __all__ = [
 ]
 
 
-def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, layout=None, **kw):
-    """``(figure, axes)`` as :func:`matplotlib.pyplot.subplots`, without pyplot (no backend).
-
-    ``layout``: the figure's layout engine (``"constrained"``, ``"tight"`` or None, as
-    :class:`matplotlib.figure.Figure` takes it): with one, labels and legends are laid out
-    inside the figure whenever it is drawn or saved.
-    """
-    fig = Figure(figsize=figsize, layout=layout)
+def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, **kw):
+    """``(figure, axes)`` as :func:`matplotlib.pyplot.subplots`, without pyplot (no backend)."""
+    fig = Figure(figsize=figsize)
     return fig, fig.subplots(nrows, ncols, **kw)
 
 

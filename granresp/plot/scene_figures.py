@@ -1,7 +1,7 @@
 """The figures of a scene report: moduli against pressure, contact distributions, ring profiles.
 
 Each function takes plain numbers (arrays, labels) and returns a
-:class:`matplotlib.figure.Figure` made without pyplot (:func:`granresp.plot.figures.subplots`);
+:class:`matplotlib.figure.Figure` made without pyplot, with a constrained layout (:func:`_subplots`);
 :mod:`granresp.workflow.figures` picks the numbers out of a scene's stage results
 and saves the files. The force-network figure of a scene is
 :func:`granresp.plot.figures.force_network_figure`.
@@ -10,12 +10,21 @@ and saves the files. The force-network figure of a scene is
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.figure import Figure
 from matplotlib.legend_handler import HandlerTuple
 
 from ..response.rings import loglog_slope
-from .figures import subplots
 
 __all__ = ["moduli_figure", "distributions_figure", "rings_figure"]
+
+
+def _subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, **kw):
+    """:func:`granresp.plot.figures.subplots` with a constrained layout: labels and legends are laid
+    out inside the figure whenever it is drawn or saved (nothing clipped). Made here, not there:
+    that module is in the code fingerprint of the FE-fit stage, which a figure's layout must not re-key.
+    """
+    fig = Figure(figsize=figsize, layout="constrained")
+    return fig, fig.subplots(nrows, ncols, **kw)
 
 
 #: the marker, colour and name of each series of :func:`moduli_figure`
@@ -58,7 +67,7 @@ def moduli_figure(pressure, delta_z, K=None, G=None, unit: str = "", stable=None
     if stable.shape != p.shape:
         raise ValueError(f"stable must have one entry per packing, shape {p.shape}; got {stable.shape}")
     moduli = [(k, y) for k, y in (("K", K), ("G", G)) if y is not None]
-    fig, axes = subplots(1, 1 + bool(moduli), figsize=(10, 4.2) if moduli else (5.2, 4.2), layout="constrained")
+    fig, axes = _subplots(1, 1 + bool(moduli), figsize=(10, 4.2) if moduli else (5.2, 4.2))
     axes = np.atleast_1d(axes)
     _moduli_panel(axes[0], p, [("delta_z", delta_z)], stable)
     axes[0].set_ylabel("Δz = z − 4  (dimensionless)")
@@ -131,7 +140,7 @@ def distributions_figure(samples, bins: int = 40):
     the right panel is dimensionless. Both panels carry the legend; the figure has a constrained
     layout (nothing clipped when saved).
     """
-    fig, axes = subplots(1, 2, figsize=(11, 4.4), layout="constrained")
+    fig, axes = _subplots(1, 2, figsize=(11, 4.4))
     for label, alpha, u_perp in samples:
         up = np.asarray(u_perp, float)
         axes[0].hist(np.asarray(alpha, float), bins=bins, range=(0, np.pi), density=True, histtype="step", label=label)
@@ -153,7 +162,7 @@ def rings_figure(curves):
     contact-force change ``df_r`` in each ring (:attr:`granresp.response.rings.RingStats.h`);
     ``delta_z``: the excess coordination, stated in the label.
     """
-    fig, ax = subplots(figsize=(5, 4), layout="constrained")
+    fig, ax = _subplots(figsize=(5, 4))
     for label, r, h, delta_z in curves:
         ax.loglog(r, h, "o-", label=f"h(r) {label} (Δz={delta_z:.3f})")
     ax.set_xlabel("r  [<d>]")
