@@ -196,8 +196,10 @@ def test_a_file_packing_is_keyed_by_its_reader_and_a_jammed_one_by_no_format(tmp
 
     closure, _ = module_closure("granresp.core.packing")
     assert "granresp.core.formats" in closure and not any(m.startswith("granresp.io") for m in closure)
+    # the stages' code reaches the fields' writer (the coarse stage writes fields), no packing format
+    formats = {"granresp.io", *(f"granresp.io.{m}" for m in ("npz", "lammps", "lammps_dump", "extxyz", "gsd"))}
     stages_closure, _ = module_closure(STAGES["packing"].evaluate.__module__)
-    assert not any(m.startswith("granresp.io") for m in stages_closure)
+    assert "granresp.core.packing" in stages_closure and not formats & stages_closure
     files = {".npz": read_npz, ".data": read_lammps, ".extxyz": read_extxyz}
     for suffix in files:
         packing.save(tmp_path / f"p{suffix}")
