@@ -23,7 +23,8 @@ import numpy as np
 import granresp.workflow as wf
 from granresp.workflow.costs import estimate
 
-folder = Path(tempfile.mkdtemp(prefix="granresp-scene-"))
+tmp = tempfile.TemporaryDirectory(prefix="granresp-scene-")  # removed when the example ends
+folder = Path(tmp.name)
 scene_file = folder / "precision.toml"
 scene_file.write_text(f"""
 [scene]
