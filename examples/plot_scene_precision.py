@@ -94,3 +94,4 @@ ax[1].set_xticks(range(len(acc["reached"]["moduli_K"])), list(acc["reached"]["mo
 ax[1].set_xlabel(f"pressure group  [p in {units['pressure']}]")
 ax[1].set_ylabel(f"K  [{units['K']}]")
 fig.tight_layout()
+tmp.cleanup()  # the temporary folder and its files
