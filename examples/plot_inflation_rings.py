@@ -6,15 +6,15 @@ Inflating one grain (:class:`granresp.Inflation`, a radius change ``dR`` to line
 a clamped disk pushes its neighbours out. In a continuum this is Lamé's problem: the radial stress
 falls as ``1/r^2``. In the packing the radial part of each contact's force change,
 ``δf_r = δf (n·r̂)^2``, averaged over rings at distance ``r`` (:mod:`granresp.response.rings`),
-follows ``<δf_r> = A (1/r^2 + c)``; its fluctuation ``h(r)`` about the ring mean does *not* decay as
-fast: ``h r^2 / A`` rises to a plateau that grows as the packing nears jamming (paper Fig. 3b-d:
-``~ Δz^-2``).
+follows ``<δf_r> = A (1/r^2 + c)``. The fluctuation ``h(r)`` about the ring mean is large: beyond a
+length ``l*`` it decays no faster than the mean, so ``h r^2 / A`` rises to a plateau, higher the
+nearer the packing is to jamming (paper Fig. 3b-d: ``~ Δz^-2``).
 """
 
 # %%
 # Ring statistics over realisations
 # ---------------------------------
-# Six shear-stabilised Hertz packings of N = 512 per pressure; the central grain is inflated in a
+# Twelve shear-stabilised Hertz packings of N = 512 per pressure; the central grain is inflated in a
 # disk clamped at ``R_c = 0.45 L``; rings one mean diameter wide.
 import matplotlib.pyplot as plt
 import numpy as np

@@ -35,7 +35,7 @@ print(pk)
 # above its value at jamming, ``φ_c``, which a straight line of φ against ``<δ>`` through the
 # four lowest pressures extrapolates to.
 slope = np.polyfit(np.log(p[-5:]), np.log(delta[-5:]), 1)[0]
-a, phi_c = np.polyfit(delta[-4:], phi[-4:], 1)
+_, phi_c = np.polyfit(delta[-4:], phi[-4:], 1)
 print(f"<δ> ~ p^{slope:.3f} (Hertz: 2/3);  φ_c ≈ {phi_c:.4f};  z at p = {p[-1]:.0e}: {z[-1]:.3f}")
 for row in zip(p, phi, delta, z):
     print("p = {:.1e}   φ = {:.4f}   <δ> = {:.2e} <d>   z = {:.3f}".format(*row))
@@ -50,7 +50,7 @@ ax[1].set_ylabel(f"<δ>  [{lab['length']}]")
 ax[2].semilogx(p, z, "o-", label="z (rattlers removed)")
 ax[2].axhline(4, color="k", ls=":", label="z_iso = 4")
 ax[2].set_ylabel("contact number z")
-for a_ in ax:
-    a_.set_xlabel(f"p  [{lab['pressure']}]")
-    a_.legend(fontsize=8)
+for a in ax:
+    a.set_xlabel(f"p  [{lab['pressure']}]")
+    a.legend(fontsize=8)
 fig.tight_layout()
