@@ -12,7 +12,8 @@ only the stages in flight. Its parts (:data:`PARTS`, run in that order; each
 can be run alone with ``--part``):
 
 ``lengths``
-    N = 1e4 and 4e4 (R_c ≈ 42 and 85 <d>), p = 1e-5 … 1e-2: the inflation
+    N = 1e4 and 4e4 (R_c ≈ 42 and 85 <d>), p = 1e-5 … 1e-2, and 1.6e5 (R_c ≈ 175 <d>) at
+    p = 1e-4 … 1e-2, each size box-tested against the next: the inflation
     rings (half-rise ℓ*, plateau of h r²/A) and the force dipole of Lerner,
     DeGiuli, Düring & Wyart (Soft Matter 2014, arXiv:1312.2146) — periodic,
     clamped, and without the prestress term — with ℓ_c the peak of r⁴ C(r)
@@ -129,6 +130,15 @@ class ScaleMode:
     n_bootstrap: int = 100
     correlation_bins: int = 20
     n_ratio: int = 15  # K/G grid of the clamped point fits (fit_moduli's default)
+    # a third size of the lengths part, box-tested against n_large (0: none)
+    n_huge: int = 0
+    huge_pressures: tuple = ()
+
+    @property
+    def length_sizes(self) -> tuple:
+        """``((N, pressures), ...)`` of the lengths part, smallest N first."""
+        sizes = ((self.n_mid, self.mid_pressures), (self.n_large, self.large_pressures))
+        return sizes + (((self.n_huge, self.huge_pressures),) if self.n_huge else ())
 
 
 SCALE_MODES = {
@@ -152,6 +162,9 @@ SCALE_MODES = {
         shear_size_n=(64, 128, 256, 512, 1024),
         shear_size_pressures=(1e-4, 1e-5, 1e-6),
         shear_size_realisations=20,
+        # issue 34: R_c ≈ 175 <d>, where 1/Δz and Δz^-1/2 separate at p = 1e-4 below a tenth of the clamp
+        n_huge=160000,
+        huge_pressures=(1e-2, 1e-3, 1e-4),
     ),
     # the test suite's: every part, tiny (API only)
     "smoke": ScaleMode(
@@ -178,6 +191,8 @@ SCALE_MODES = {
         n_bootstrap=10,
         correlation_bins=8,
         n_ratio=5,
+        n_huge=2000,
+        huge_pressures=(1e-2, 1e-3),
     ),
 }
 
@@ -195,10 +210,13 @@ DIPOLES = (
 )
 
 
-def ensemble_scene(folder, cache, n, p, realisations, loads=(), observables=None, box="isotropic", name="", files=None):
+def ensemble_scene(
+    folder, cache, n, p, realisations, loads=(), observables=None, box="isotropic", name="", files=None, physics=None
+):
     """A Hertz ensemble at one pressure: the packings of ``validate_hertz.toml`` (so every tier and
     ``--full`` share packings seed for seed) with the given loads and observables; ``files``: these
-    packing files instead (the usable realisations of a failed ensemble, ``Runner._kept``)."""
+    packing files instead (the usable realisations of a failed ensemble, ``Runner._kept``);
+    ``physics``: settings added to the scene's (e.g. ``{"prestress": False}``)."""
     d = tomllib.loads((SCENES / "validate_hertz.toml").read_text())
     d["scene"] = {"name": name or f"scale-N{n}-p{p:.0e}", "output": str(Path(folder).resolve())}
     d["scene"]["cache"] = str(Path(cache).resolve())
@@ -208,13 +226,13 @@ def ensemble_scene(folder, cache, n, p, realisations, loads=(), observables=None
         d["packings"] = {"files": [str(Path(f).resolve()) for f in files]}
     if box != "isotropic":
         d["packings"]["box"] = box
-    d["physics"] = {"boundary": Clamped.name, "clamp_radius": "auto"}
+    d["physics"] = {"boundary": Clamped.name, "clamp_radius": "auto", **(physics or {})}
     d["loads"] = [dict(ld) for ld in loads]
     d["observables"] = observables or {"moduli": True, "delta_z": True}
     return parse_scene(d, source=str(SCENES / "validate_hertz.toml"), root=SCENES)
 
 
-def lengths_scene(folder, cache, n, p, realisations, bins, with_global):
+def lengths_scene(folder, cache, n, p, realisations, bins, with_global, files=None):
     loads = [INFLATION, *DIPOLES] + (list(GLOBAL_LOADS) if with_global else [])
     obs = {
         "moduli": True,
@@ -224,7 +242,9 @@ def lengths_scene(folder, cache, n, p, realisations, bins, with_global):
     }
     if with_global:
         obs["alpha"] = {"bins": 40, "loads": ["simple_shear", "compression"]}
-    return ensemble_scene(folder, cache, n, p, realisations, loads, obs, name=f"scale-lengths-N{n}-p{p:.0e}")
+    return ensemble_scene(
+        folder, cache, n, p, realisations, loads, obs, name=f"scale-lengths-N{n}-p{p:.0e}", files=files
+    )
 
 
 # ---------------------------------------------------------------- memoised API calls
@@ -301,7 +321,10 @@ def beside_full(claims, out, n) -> list:
     return res
 
 
-def run_scale(mode="scale", out="validation/report", parts=None, cache=None, workers=None, scheduler=None, quiet=False):
+def run_scale(
+    mode="scale", out="validation/report", parts=None, cache=None, workers=None, scheduler=None, quiet=False,
+    packings=None,
+):  # fmt: skip
     """Run (or resume) the at-scale tier and write ``out/scale/SECTION.md``; returns its path.
 
     Parameters
@@ -315,6 +338,11 @@ def run_scale(mode="scale", out="validation/report", parts=None, cache=None, wor
         cache as far as it holds them.
     cache : path, optional
         The stage cache (default :func:`default_cache`); the scenes' own outputs go beside it (``runs/``).
+    packings : path, optional
+        The lengths part on these packing files instead of jamming: ``packings/N{n}/p{p:.0e}/*.npz``
+        (sorted, the first ``realisations``; as :func:`granresp.validate.length_scales.run_lengths`
+        takes them), e.g. the packings an earlier code made (``validation/export_cached_packings.py``).
+        An (N, p) without files is pending. The other parts jam as always.
     """
     if mode not in SCALE_MODES:
         raise ValueError(f"mode must be one of {', '.join(SCALE_MODES)}, got {mode!r}")
@@ -336,18 +364,26 @@ def run_scale(mode="scale", out="validation/report", parts=None, cache=None, wor
     # lengths (N_mid also carries the global responses, the K and rim fits read its packings)
     ex = "lengths" in todo
     L, mid_plans, boxes = {}, {}, {}
-    for n, ps in ((M.n_mid, M.mid_pressures), (M.n_large, M.large_pressures)):
+    missing = []
+    for n, ps in M.length_sizes:
         for p in ps:
+            files, sub = None, f"lengths_N{n}"
+            if packings is not None:
+                files = sorted((Path(packings) / f"N{n}" / f"p{p:.0e}").glob("*.npz"))[: M.realisations]
+                sub = f"lengths_files_N{n}"
+                if not files:
+                    missing.append(f"N = {n}, p = {p:.0e}")
+                    continue
             say(f"scale: lengths N = {n}, p = {p:.0e}") if ex else None
             sc = lengths_scene(
-                runs / f"lengths_N{n}" / f"p{p:.0e}", C.root, n, p, M.realisations, M.correlation_bins, n == M.n_mid
+                runs / sub / f"p{p:.0e}", C.root, n, p, M.realisations, M.correlation_bins, n == M.n_mid, files
             )
             P = _get(R, sc, f"lengths N={n} p={p:.0e}", ex)
             if P is not None:
                 L[(n, p)] = lengths_data(P, n == M.n_mid)
                 if n == M.n_mid:
                     mid_plans[p] = P
-    need = len(M.mid_pressures) + len(M.large_pressures)
+    need = sum(len(ps) for _, ps in M.length_sizes)
     mid = {p: L[(M.n_mid, p)] for p in M.mid_pressures if (M.n_mid, p) in L}
     # deep: global responses at N_mid below the lengths' pressures (jam continues the cached ladders)
     ex = "deep" in todo
@@ -403,7 +439,9 @@ def run_scale(mode="scale", out="validation/report", parts=None, cache=None, wor
             cl = _alpha_claims(G, B, M.n_mid) + _displacement_claims(G, B, M.n_mid) + _energy_claims(G, B, M.n_mid)
             done["global"] = (beside_full(cl, out, M.n_mid), energy_table(G))
     if len(L) < need:
-        pending["lengths"] = f"{len(L)} of {need} (N, p) ensembles cached"
+        pending["lengths"] = f"{len(L)} of {need} (N, p) ensembles cached" + (
+            f" (no packing files in {packings} for {'; '.join(missing)})" if missing else ""
+        )
 
     # rim: clamped point fits of the first rim_realisations N_mid packings
     ex = "rim" in todo
@@ -558,6 +596,14 @@ def run_scale(mode="scale", out="validation/report", parts=None, cache=None, wor
     if full:
         done["full"] = (full, [])
     seconds = time.perf_counter() - t0
-    path = write_section(out, M, done, pending, figs, R, seconds, cache)
+    source = ""
+    if packings is not None:
+        source = f"The lengths part ran on the packing files of `{packings}`"
+        prov = Path(packings) / "provenance.json"
+        if prov.exists():
+            versions = sorted({v.get("code_version", "?")[:8] for v in json.loads(prov.read_text()).values()})
+            source += f" (made by code {', '.join(versions)}; `provenance.json` there)"
+        source += "; the other parts jammed their own."
+    path = write_section(out, M, done, pending, figs, R, seconds, cache, source=source, packings=packings)
     say(f"wrote {path} ({seconds:.0f} s, {len(R.executed)} stages executed)")
     return path

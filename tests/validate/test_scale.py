@@ -103,8 +103,11 @@ def test_the_smoke_tier_runs_every_part_and_a_rerun_executes_nothing(tmp_path):
     # jam(box="shear") leaves no packing unstable to shear
     assert claims["scale_shear_stable"]["verdict"] == "reproduced"
     assert all(c["verdict"] in VERDICTS and isinstance(c["box_limited"], bool) for c in claims.values())
-    # every length is box-tested where it was measured at two sizes (smoke: N = 1000 and its larger N)
+    # every length is box-tested where it was measured at two sizes, each size against the next (smoke:
+    # N = 500, 1000 and 2000, as 1e4, 4e4 and 1.6e5 at scale)
     assert any(k.startswith("scale_lstar_box_p") for k in claims), sorted(claims)
+    assert {"scale_lstar_box_p1e-02", "scale_lstar_box_p1e-02_N2000", "scale_dipole_box_p1e-03_N2000"} <= set(claims)
+    assert "| 2000 | 1e-03 | 3 |" in section and "scale_lstar_exp_N2000" in claims
     # every row: a finite value inside its own interval, or a refusal from the closed list
     for k, c in claims.items():
         if c["refusal"]:
@@ -273,3 +276,29 @@ def test_estimators_refuse_with_the_reason_not_a_nan():
     claims, table = scale_analysis.analyse_rim(M, mid, {1e-2: fits(2.0), 1e-3: fits(5.0)}, 50, f_star=0.3)
     assert claims[0].refusal == "box_limited" and claims[0].box_limited and claims[0].verdict == "undecided"
     assert "box |" in table[3]
+
+
+def test_the_lengths_part_runs_on_packing_files_and_names_them(tmp_path):
+    """--packings: the lengths part reads DIR/N{n}/p{p:.0e}/*.npz instead of jamming; an (N, p) without
+    files is pending, by name, and the section says where its packings came from."""
+    import granresp
+
+    M = scale.SCALE_MODES["smoke"]
+    files = tmp_path / "packings" / f"N{M.n_mid}" / "p1e-02"
+    files.mkdir(parents=True)
+    for seed in range(M.realisations):
+        granresp.jam(M.n_mid, 1e-2, seed=100 + seed).save(files / f"s{seed}.npz")
+    out = tmp_path / "report"
+    section = scale.run_scale(
+        "smoke",
+        out=out,
+        cache=tmp_path / "cache",
+        quiet=True,
+        workers=1,
+        parts=["lengths"],
+        packings=tmp_path / "packings",
+    ).read_text()
+    assert f"| {M.n_mid} | 1e-02 | {M.realisations} |" in section
+    assert f"| {M.n_mid} | 1e-01 |" not in section  # no files there: not jammed instead
+    assert f"no packing files in {tmp_path / 'packings'} for N = {M.n_mid}, p = 1e-01" in section
+    assert f"ran on the packing files of `{tmp_path / 'packings'}`" in section and "--packings" in section
