@@ -45,12 +45,6 @@ exclude_patterns = ["_build", "_generated", "Thumbs.db", ".DS_Store", "**/*.ipyn
 root_doc = "index"
 # single backquotes (`jam`) link to the named object where there is one, else read as code
 default_role = "py:obj"
-# granresp.plot.figures.draw_force_network's summary writes ``|df|`` (an absolute value) bare,
-# which reStructuredText reads as a substitution; granresp/plot belongs to another change of
-# issue 35, so the substitution is defined here (harmless once the docstring quotes it)
-rst_prolog = """
-.. |df| replace:: \\|df\\|
-"""
 nitpicky = False  # the docstrings name types in prose (``(N, 2) float``), not as resolvable targets
 
 # --- the theme -------------------------------------------------------------------------------------
@@ -194,6 +188,7 @@ API_PACKAGES = [
     "granresp.core",
     "granresp.laws",
     "granresp.io",
+    "granresp.io.fields",
     "granresp.linalg",
     "granresp.jamming",
     "granresp.response",
@@ -384,5 +379,35 @@ def module_headings_to_rubrics(app, what, name, obj, options, lines):
     lines[:] = out
 
 
+# --- absolute values in docstrings: ``|df|`` written bare is a substitution reference to rst ------
+_SPANS = re.compile(r"(``.*?``|`[^`]*`)")
+_BARS = re.compile(r"(?<![\w\\|])\|(?=\S)([^|`]*?\S)\|(?![\w|])")
+
+
+def escape_absolute_values(app, what, name, obj, options, lines):
+    """Escape ``|x|`` written bare in prose (``width ∝ |df|``, ``P(|u⊥|)``) so that it reads as bars.
+
+    reStructuredText reads ``|x|`` as a reference to a substitution, which no docstring defines
+    (an error under -W). Left alone: inline literals and roles (``:math:`|x|```, a double-backquoted ``|x|``),
+    literal blocks and directive bodies (after a line ending in ``::`` or a ``.. directive::``),
+    and table or line-block rows (lines starting with ``|`` or ``+``).
+    """
+    out, block, base = [], False, 0
+    for line in lines:
+        text = line.strip()
+        indent = len(line) - len(line.lstrip())
+        if block and text and indent <= base:
+            block = False
+        if block or not text or text[0] in "|+":
+            out.append(line)
+        else:
+            parts = _SPANS.split(line)
+            out.append("".join(p if k % 2 else _BARS.sub(r"\\|\1\\|", p) for k, p in enumerate(parts)))
+        if text.endswith("::") or (text.startswith(".. ") and "::" in text):
+            block, base = True, indent
+    lines[:] = out
+
+
 def setup(app):
     app.connect("autodoc-process-docstring", module_headings_to_rubrics, priority=400)
+    app.connect("autodoc-process-docstring", escape_absolute_values, priority=410)
