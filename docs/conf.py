@@ -114,10 +114,11 @@ numpydoc_validation_checks = {"GL06", "GL07", "PR01", "PR02", "PR03", "PR10", "R
 # constructor's parameters (the fields again) are not listed a second time under
 # "Parameters". The override skips PR01 for docstrings that have an Attributes section.
 numpydoc_validation_overrides = {"PR01": [r"(?m)^\s*Attributes\n\s*-{3,}\s*$"]}
-# Excluded: private names (``_x``; never rendered), and, for now, the modules other sessions of
-# issue 35 are rewriting (granresp/io: the extxyz and GSD formats; granresp/coarse/fields.py:
-# ``Fields.save``; granresp/plot; granresp/workflow/demo.py), whose docstrings are theirs to
-# bring to these checks. Remove a pattern when its module passes.
+# Excluded: private names (``_x``; never rendered), and, for now, the modules that other
+# changes of issue 35 own (granresp/io with its extxyz, GSD and fields formats,
+# granresp/coarse/fields.py, granresp/plot, granresp/workflow/demo.py): 29 of their docstrings
+# do not pass these checks yet, and they are their owners' to bring to them. Remove a pattern
+# when its module passes.
 numpydoc_validation_exclude = {
     r"\._[^.]",
     r"^granresp\.io\.",
