@@ -114,17 +114,11 @@ numpydoc_validation_checks = {"GL06", "GL07", "PR01", "PR02", "PR03", "PR10", "R
 # constructor's parameters (the fields again) are not listed a second time under
 # "Parameters". The override skips PR01 for docstrings that have an Attributes section.
 numpydoc_validation_overrides = {"PR01": [r"(?m)^\s*Attributes\n\s*-{3,}\s*$"]}
-# Excluded: private names (``_x``; never rendered), and, for now, the modules that other
-# changes of issue 35 own (granresp/io with its extxyz, GSD and fields formats,
-# granresp/coarse/fields.py, granresp/plot, granresp/workflow/demo.py): 29 of their docstrings
-# do not pass these checks yet, and they are their owners' to bring to them. Remove a pattern
-# when its module passes.
+# Excluded: private names (``_x``; never rendered). Every public docstring the reference
+# renders passes these checks, granresp/io, granresp/plot, granresp/coarse/fields.py and
+# granresp/workflow/demo.py included; a new exclusion needs a reason here.
 numpydoc_validation_exclude = {
     r"\._[^.]",
-    r"^granresp\.io\.",
-    r"^granresp\.plot\.",
-    r"^granresp\.(coarse_grain|fields_around|ensemble_average|Fields)\b",
-    r"^granresp\.workflow\.(run_demo|demo_scene)$",
 }
 
 

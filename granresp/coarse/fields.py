@@ -164,8 +164,26 @@ class Fields:
         unstructured grid (meshio). ``.nc``: netCDF of :meth:`to_xarray` (needs xarray).
         ``binary`` (default) or ASCII for the VTK formats. Points are written as absolute
         positions, ``points + origin``; values in the packing's internal units (this class's
-        docstring). Another suffix is a ValueError naming the supported ones; an existing file
-        is replaced, as :meth:`granresp.Packing.save` does. Details: :mod:`granresp.io.fields`.
+        docstring). An existing file is replaced, as :meth:`granresp.Packing.save` does.
+        Details: :mod:`granresp.io.fields`.
+
+        Parameters
+        ----------
+        path : str or path-like
+            The file; its suffix (``.vtk``, ``.vtu`` or ``.nc``, any case) picks the format.
+        binary : bool
+            Binary data (exact, compact; the default) or ASCII, for ``.vtk`` and ``.vtu``
+            (netCDF is always binary).
+
+        Returns
+        -------
+        pathlib.Path
+            ``path`` as a :class:`~pathlib.Path`.
+
+        Raises
+        ------
+        ValueError
+            Another suffix (the message names the supported ones).
         """
         return write_fields(path, self, binary=binary)
 
@@ -176,6 +194,12 @@ class Fields:
         2D on ``("iy", "ix")`` for a sheared cell's; on ``("point",)`` for explicit points), the
         fields as variables with ``units`` attributes, ``kernel``, ``width``, ``order`` as the
         Dataset's attributes: :func:`granresp.io.fields.fields_to_xarray`.
+
+        Returns
+        -------
+        xarray.Dataset
+            The fields, coordinates absolute positions ``points + origin``, values in the
+            packing's internal units (this class's docstring).
         """
         return fields_to_xarray(self)
 
@@ -577,8 +601,35 @@ def fields_around(packing, response, centre_particle, offsets, **kwargs) -> Fiel
     """Fields at ``x_centre + offsets``, stored relative to the centre particle.
 
     For ensemble averages aligned on a loaded particle: ``points`` of the
-    result are the ``offsets`` (any shape ``(..., 2)``, length) and ``origin``
-    is the centre's position. Keyword arguments go to :func:`coarse_grain`.
+    result are the ``offsets`` and ``origin`` is the centre's position.
+
+    Parameters
+    ----------
+    packing : granresp.Packing
+        As for :func:`coarse_grain`.
+    response : object with ``.u`` (N,2), ``.contacts``, ``.df`` (C,), ``.du`` (C,2) or None
+        As for :func:`coarse_grain`: gives ``dstress`` and ``displacement`` (None: static
+        fields only).
+    centre_particle : int
+        Index of the particle the points are placed about, in ``[0, N)``.
+    offsets : (..., 2) float
+        Field points relative to the centre particle's position (length, the packing's unit),
+        any shape with a last axis of 2, finite.
+    **kwargs
+        Passed to :func:`coarse_grain`: ``width``, ``kernel``, ``order``, ``cutoff``,
+        ``displacement`` (not ``points`` or ``grid``).
+
+    Returns
+    -------
+    Fields
+        Fields of shape ``offsets.shape[:-1]``; ``points`` a copy of ``offsets``, ``origin``
+        the centre particle's stored position (length).
+
+    Raises
+    ------
+    ValueError
+        A ``centre_particle`` out of range, ``offsets`` of a wrong shape, empty or not finite,
+        or what :func:`coarse_grain` refuses.
     """
     k = int(centre_particle)
     if not 0 <= k < packing.n:

@@ -79,11 +79,18 @@ def read_extxyz(
     ----------
     path : str or path-like
         The file.
-    law, alpha, epsilon, **law_params
-        The contact law and its parameters, for a file without ``law`` (a parameter not given:
-        the law's default). A value that contradicts the file's is refused.
+    law : str, optional
+        The contact law's name, for a file without ``law`` (``None``: the file's). A value that
+        contradicts the file's is refused.
+    alpha, epsilon : float, optional
+        The power laws' energy exponent and energy scale (see :class:`granresp.Packing`);
+        ``None``: the file's, else the law's default. A value that contradicts the file's is
+        refused.
     frame : int
         Which frame (Python indexing: ``0`` the first, ``-1`` the last, as ``ase.io.read``).
+    **law_params
+        The law's other parameters by name (as ``law_params`` of :class:`granresp.Packing`);
+        a parameter not given: the file's, else the law's default.
 
     Returns
     -------

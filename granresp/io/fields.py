@@ -114,6 +114,22 @@ def field_layout(fields) -> tuple[str, dict]:
     ``"structured"`` (any other 2D array of points, e.g. the grid of a sheared cell) or
     ``"points"`` (explicit points ``(M,)``, or any other shape, flattened in C order). A 2D
     array of shape ``(ny, nx)`` runs x fastest, as VTK's structured datasets do.
+
+    Parameters
+    ----------
+    fields : Fields
+        A :class:`granresp.coarse.fields.Fields` or any object with its attributes (duck-typed;
+        module docstring): ``points`` ``S + (2,)`` and ``origin`` (2,) in the packing's length
+        unit, the fields on ``S`` in the packing's internal units (:data:`FIELD_UNITS`).
+
+    Returns
+    -------
+    kind : str
+        ``"uniform"``, ``"rectilinear"``, ``"structured"`` or ``"points"``.
+    geometry : dict
+        For ``"uniform"``: ``origin`` (2,) and ``spacing`` (2,); for ``"rectilinear"``: ``x``
+        (nx,) and ``y`` (ny,); empty otherwise. Float arrays of absolute positions
+        (``points + origin``) and spacings in the packing's length unit.
     """
     pts = _positions(fields)
     if pts.ndim != 3:
@@ -186,9 +202,28 @@ def _suffix(path) -> str:
 def write_fields(path, fields, *, binary: bool = True) -> Path:
     """Write ``fields`` to ``path`` in the format its suffix names (:data:`FIELD_SUFFIXES`); returns the path.
 
-    ``binary``: binary (exact, compact; the default) or ASCII, for ``.vtk`` and ``.vtu``
-    (netCDF is binary). A name with another suffix is refused with a ValueError naming the
-    supported ones. Written atomically; an existing file is replaced.
+    Written atomically; an existing file is replaced.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file; its suffix (``.vtk``, ``.vtu`` or ``.nc``, any case) picks the format.
+    fields : Fields
+        A :class:`granresp.coarse.fields.Fields` or any object with its attributes (duck-typed;
+        module docstring): ``points`` ``S + (2,)`` and ``origin`` (2,) in the packing's length
+        unit, the fields on ``S`` in the packing's internal units (:data:`FIELD_UNITS`).
+    binary : bool
+        Binary data (exact, compact; the default) or ASCII (for ``.vtk`` and ``.vtu``; netCDF is always binary).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path`` as a :class:`~pathlib.Path`.
+
+    Raises
+    ------
+    ValueError
+        A name with another suffix (the message names the supported ones).
     """
     path = Path(path)
     writers = {".vtk": write_fields_vtk, ".vtu": write_fields_vtu, ".nc": write_fields_netcdf}
@@ -218,7 +253,22 @@ def _numbers(a, binary: bool, dtype=">f8") -> bytes:
 
 
 def vtk_bytes(fields, *, binary: bool = True) -> bytes:
-    """The legacy VTK file of ``fields`` (module docstring), as bytes."""
+    """The legacy VTK file of ``fields`` (module docstring), as bytes.
+
+    Parameters
+    ----------
+    fields : Fields
+        A :class:`granresp.coarse.fields.Fields` or any object with its attributes (duck-typed;
+        module docstring): ``points`` ``S + (2,)`` and ``origin`` (2,) in the packing's length
+        unit, the fields on ``S`` in the packing's internal units (:data:`FIELD_UNITS`).
+    binary : bool
+        Binary data (exact, compact; the default) or ASCII (17 significant digits, exact too).
+
+    Returns
+    -------
+    bytes
+        The whole file: header, dataset (by :func:`field_layout`), ``FIELD`` data and point data.
+    """
     kind, geo = field_layout(fields)
     pts = _positions(fields)
     flat = pts.reshape(-1, 2)
@@ -277,7 +327,19 @@ def vtk_bytes(fields, *, binary: bool = True) -> bytes:
 
 
 def write_fields_vtk(path, fields, *, binary: bool = True) -> None:
-    """Write ``fields`` as a legacy VTK file (module docstring), atomically."""
+    """Write ``fields`` as a legacy VTK file (module docstring), atomically.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file, written as given (an existing one is replaced).
+    fields : Fields
+        A :class:`granresp.coarse.fields.Fields` or any object with its attributes (duck-typed;
+        module docstring): ``points`` ``S + (2,)`` and ``origin`` (2,) in the packing's length
+        unit, the fields on ``S`` in the packing's internal units (:data:`FIELD_UNITS`).
+    binary : bool
+        Binary data (exact, compact; the default) or ASCII (17 significant digits, exact too).
+    """
     atomic_write_bytes(path, vtk_bytes(fields, binary=binary))
 
 
@@ -292,6 +354,21 @@ def fields_mesh(fields) -> meshio.Mesh:
     """``fields`` as a :class:`meshio.Mesh`: points ``(n, 3)``, quads (a grid) or vertices, point and field data.
 
     Tensors are ``(n, 9)`` (row-major 3 x 3, zeros in z), vectors ``(n, 3)``, scalars ``(n,)``.
+
+    Parameters
+    ----------
+    fields : Fields
+        A :class:`granresp.coarse.fields.Fields` or any object with its attributes (duck-typed;
+        module docstring): ``points`` ``S + (2,)`` and ``origin`` (2,) in the packing's length
+        unit, the fields on ``S`` in the packing's internal units (:data:`FIELD_UNITS`).
+
+    Returns
+    -------
+    meshio.Mesh
+        Points ``(n, 3)`` (absolute positions ``points + origin``, z = 0), ``n`` the number of
+        field points; cells ``quad`` joining a grid's points (of at least 2 x 2), else
+        ``vertex``; point data the fields present; field data ``width``, ``order``,
+        ``points_origin`` and, for a grid, ``dA``.
     """
     kind, _ = field_layout(fields)
     pts = _positions(fields)
@@ -317,6 +394,17 @@ def write_fields_vtu(path, fields, *, binary: bool = True) -> None:
 
     meshio writes no field data, so the grid's ``FieldData`` (``width``, ``order``,
     ``points_origin``, ``dA``; ASCII, full precision) and a comment naming the kernel are added to its XML.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file, written as given (an existing one is replaced).
+    fields : Fields
+        A :class:`granresp.coarse.fields.Fields` or any object with its attributes (duck-typed;
+        module docstring): ``points`` ``S + (2,)`` and ``origin`` (2,) in the packing's length
+        unit, the fields on ``S`` in the packing's internal units (:data:`FIELD_UNITS`).
+    binary : bool
+        Binary data (exact, compact; the default) or ASCII (meshio prints 12 significant digits).
     """
     mesh = fields_mesh(fields)
 
@@ -377,6 +465,23 @@ def fields_to_xarray(fields):
     ``density`` and ``area_fraction``, each with ``units`` and ``long_name`` attributes
     (:data:`FIELD_UNITS`: the packing's internal units). Dataset attributes: ``kernel``,
     ``width``, ``order``, ``origin``, ``dA`` (a grid), ``layout`` and a note on the units.
+
+    Parameters
+    ----------
+    fields : Fields
+        A :class:`granresp.coarse.fields.Fields` or any object with its attributes (duck-typed;
+        module docstring): ``points`` ``S + (2,)`` and ``origin`` (2,) in the packing's length
+        unit, the fields on ``S`` in the packing's internal units (:data:`FIELD_UNITS`).
+
+    Returns
+    -------
+    xarray.Dataset
+        The fields as described above.
+
+    Raises
+    ------
+    ImportError
+        If xarray is not installed.
     """
     xr = _xarray()
     kind, geo = field_layout(fields)
@@ -427,6 +532,16 @@ def _attrs(name) -> dict:
 
 
 def write_fields_netcdf(path, fields) -> None:
-    """Write :func:`fields_to_xarray` of ``fields`` as netCDF (needs xarray), atomically."""
+    """Write :func:`fields_to_xarray` of ``fields`` as netCDF (needs xarray), atomically.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file, written as given (an existing one is replaced).
+    fields : Fields
+        A :class:`granresp.coarse.fields.Fields` or any object with its attributes (duck-typed;
+        module docstring): ``points`` ``S + (2,)`` and ``origin`` (2,) in the packing's length
+        unit, the fields on ``S`` in the packing's internal units (:data:`FIELD_UNITS`).
+    """
     ds = fields_to_xarray(fields)
     _atomic(path, ".tmp.nc", lambda tmp: ds.to_netcdf(tmp))

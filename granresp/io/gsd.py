@@ -49,6 +49,17 @@ _LOG = "granresp/"
 def hoomd_box(packing) -> list:
     """HOOMD's box ``[Lx, Ly, 0, xy, 0, 0]`` of a packing's cell (``xy`` the tilt factor ``bx / Ly``).
 
+    Parameters
+    ----------
+    packing : Packing
+        Its ``cell`` (2, 2), columns the lattice vectors, is read; nothing else.
+
+    Returns
+    -------
+    list of float
+        ``[Lx, Ly, 0.0, xy, 0.0, 0.0]``: ``Lx``, ``Ly`` (the packing's length unit) and the
+        dimensionless tilt factor ``xy = cell[0, 1] / Ly``, as HOOMD's ``configuration/box``.
+
     Raises
     ------
     ValueError
@@ -129,11 +140,18 @@ def read_gsd(
     ----------
     path : str or path-like
         The file.
-    law, alpha, epsilon, **law_params
-        The contact law, for a file without ``log/granresp/law``; a value that contradicts the
-        file's is refused.
+    law : str, optional
+        The contact law's name, for a file without ``log/granresp/law`` (``None``: the file's);
+        a value that contradicts the file's is refused.
+    alpha, epsilon : float, optional
+        The power laws' energy exponent and energy scale (see :class:`granresp.Packing`);
+        ``None``: the file's, else the law's default. A value that contradicts the file's is
+        refused.
     frame : int
         Which frame (``0`` the first, ``-1`` the last).
+    **law_params
+        The law's other parameters by name (as ``law_params`` of :class:`granresp.Packing`);
+        a parameter not given: the file's, else the law's default.
 
     Returns
     -------

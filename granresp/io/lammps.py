@@ -124,14 +124,19 @@ def read_lammps(
     path : str or path-like
         A LAMMPS data file (``atom_style sphere``) or a text dump (``ITEM:`` layout), optionally
         gzip-compressed. Formats, cell and position conventions: module docstring.
-    law, alpha, epsilon, **law_params
-        The contact law and its parameters (see :class:`granresp.Packing`). A file granresp
-        wrote carries them (module docstring, "Contact law"); leave them ``None`` to take the
-        file's. A file without a granresp header needs ``law`` (a parameter not given: the
-        law's default).
+    law : str, optional
+        The contact law's name (see :class:`granresp.Packing`). A file granresp wrote carries
+        it and its parameters (module docstring, "Contact law"); leave it and them ``None`` to
+        take the file's. A file without a granresp header needs ``law``.
+    alpha, epsilon : float, optional
+        The power laws' energy exponent and energy scale (see :class:`granresp.Packing`);
+        ``None``: the file's, or for a file without a granresp header the law's default.
     frame : int
         Which frame of a dump trajectory (Python indexing: ``0`` the first, ``-1`` the last).
         Ignored for data files.
+    **law_params
+        The law's other parameters by name (as ``law_params`` of :class:`granresp.Packing`);
+        a parameter not given: the file's, else the law's default.
 
     Returns
     -------
@@ -708,6 +713,17 @@ def lammps_box(packing):
 
     The cell starts at the origin (``xlo = ylo = 0``); its lattice vectors are ``(Lx, 0)`` and
     ``(xy, Ly)``.
+
+    Parameters
+    ----------
+    packing : Packing
+        Its ``cell`` (2, 2), columns the lattice vectors, is read; nothing else.
+
+    Returns
+    -------
+    tuple of float
+        ``(Lx, Ly, xy)``: the cell's ``cell[0, 0]``, ``cell[1, 1]`` and tilt ``cell[0, 1]``, in the
+        packing's length unit.
 
     Raises
     ------

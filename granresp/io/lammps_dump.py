@@ -91,6 +91,12 @@ def write_lammps_dump(path, packing, response=None, timestep: int = 0) -> None:
     timestep : int
         The ``ITEM: TIMESTEP`` value (>= 0).
 
+    Raises
+    ------
+    ValueError
+        For a cell LAMMPS cannot describe, a response of another packing (shape of ``u``), a
+        non-finite response, or a bad ``timestep``.
+
     Notes
     -----
     The contact law and its parameters go in ``ITEM: UNITS`` (LAMMPS's ``read_dump`` skips
@@ -102,12 +108,6 @@ def write_lammps_dump(path, packing, response=None, timestep: int = 0) -> None:
     with LAMMPS's bounds for a tilted one. Lengths and forces are in the packing's own units.
     The file is written to a temporary file and renamed into place
     (:func:`granresp.core.files.atomic_write_text`).
-
-    Raises
-    ------
-    ValueError
-        For a cell LAMMPS cannot describe, a response of another packing (shape of ``u``), a
-        non-finite response, or a bad ``timestep``.
     """
     columns = None
     if response is not None:

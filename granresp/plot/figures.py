@@ -38,7 +38,25 @@ __all__ = [
 
 
 def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, **kw):
-    """``(figure, axes)`` as :func:`matplotlib.pyplot.subplots`, without pyplot (no backend)."""
+    """``(figure, axes)`` as :func:`matplotlib.pyplot.subplots`, without pyplot (no backend).
+
+    Parameters
+    ----------
+    nrows, ncols : int
+        Rows and columns of the grid of Axes.
+    figsize : (float, float), optional
+        Width and height of the figure in inches (default matplotlib's ``figure.figsize``).
+    **kw
+        Passed to :meth:`matplotlib.figure.Figure.subplots` (e.g. ``squeeze=False``, ``sharex``).
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+        The new figure, not registered with pyplot.
+    axes : matplotlib.axes.Axes or numpy.ndarray of Axes
+        As :meth:`matplotlib.figure.Figure.subplots` returns them: one Axes for ``1 x 1``
+        (unless ``squeeze=False``), else an array of them.
+    """
     fig = Figure(figsize=figsize)
     return fig, fig.subplots(nrows, ncols, **kw)
 
@@ -58,6 +76,34 @@ def draw_force_network(
     Particles are not drawn. Segments run from ``x_i`` to ``x_i + d`` (the
     minimum image), recentred on ``centre`` (default: the loaded particle of a
     local load) so the network around the load is whole.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Drawn on: the segments, equal aspect, limits ``[-window, window]`` in x and y, no ticks.
+    packing : Packing
+        The packing ``response`` was computed on (its centres and cell).
+    response : Response
+        Read for ``contacts`` (``i``, branch vector ``d``) and ``df`` (C,), the change of each
+        contact's force (force); its ``load.particle``, if it has one, is the default ``centre``.
+    width_max : float
+        Line width (points) of the contact with the largest ``|df|``; the others in proportion
+        (those thinner than 0.02 points are left out).
+    centre : int, optional
+        The particle at the centre of the view; default the loaded particle of the response's
+        load, else :func:`granresp.response.default_particle` (the non-rattler nearest the cell
+        centre).
+    window : float, optional
+        Half-width of the square view about ``centre`` (length, the packing's unit); default
+        half the smallest diagonal entry of the cell matrix (half the shorter side of a
+        rectangular cell).
+    title : str, optional
+        The Axes' title (none by default).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        ``ax``.
     """
 
     c = response.contacts
@@ -88,7 +134,26 @@ def draw_force_network(
 
 
 def force_network_figure(panels, *, ncols: int | None = None, panel_size: float = 3.5, **kw):
-    """One panel per ``(packing, response, title)``; returns the figure."""
+    """One panel per ``(packing, response, title)``; returns the figure.
+
+    Parameters
+    ----------
+    panels : iterable of (Packing, Response, str)
+        One :func:`draw_force_network` panel each: the packing, its response and the panel's
+        title.
+    ncols : int, optional
+        Panels per row (default all in one row); unused Axes of the last row are hidden.
+    panel_size : float
+        Width and height of each panel (inches).
+    **kw
+        Passed to :func:`draw_force_network` for every panel (``width_max``, ``centre``,
+        ``window``).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure, ``nrows x ncols`` panels, tight layout.
+    """
     panels = list(panels)
     ncols = ncols or len(panels)
     nrows = int(np.ceil(len(panels) / ncols))
@@ -104,9 +169,22 @@ def force_network_figure(panels, *, ncols: int | None = None, panel_size: float 
 def ring_scaling_figure(results):
     """Fig. 3b-d from ring results.
 
-    ``results``: list of dicts with ``stats`` (RingStats), ``amplitude``,
-    ``plateau``, ``label``. Panels: h(r)/A; h/A against r Δz; plateau of
-    h r^2 / A against Δz with the fitted exponent.
+    Panels: h(r)/A; h/A against r Δz; plateau of h r^2 / A against Δz with the fitted exponent
+    (:func:`granresp.response.rings.scaling_exponent`, drawn for two results or more).
+
+    Parameters
+    ----------
+    results : list of dict
+        One per pressure (or series), each with ``stats`` (:class:`granresp.response.rings.RingStats`:
+        ring centres ``r`` in length, ``h`` in force, ``delta_z``), ``amplitude`` (``A`` of
+        :func:`granresp.response.rings.fit_amplitude`, force x length^2; its magnitude is used),
+        ``plateau`` (:func:`granresp.response.rings.plateau`, dimensionless) and ``label``
+        (str, the legend's).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure, three panels in a row.
     """
 
     fig, ax = subplots(1, 3, figsize=(12, 3.8))
@@ -145,6 +223,18 @@ def save_figure(fig, path) -> list[Path]:
     """Write ``path`` as PNG and PDF (the suffix of ``path`` is replaced), each atomically.
 
     A reader, or a second run writing the same figure at the same time, sees a whole file.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure (saved at 150 dpi for the PNG).
+    path : str or path-like
+        The files' name; its suffix, if any, is replaced by ``.png`` and ``.pdf``.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The PNG's and the PDF's paths, in that order.
     """
     path = Path(path)
     out = []
@@ -190,6 +280,20 @@ def fit_comparison_figure(fit, components=("xy", "xx", "yy")):
     misfits. The moduli are printed in the fit's unit system (``fit.units``, the unit of
     ``Packing.reduced_pressure``) with its name; lengths and displacements are plotted in ``<d>``;
     the stress maps are the fields for the load as given (internal units).
+
+    Parameters
+    ----------
+    fit : PointFit or InflationFit
+        The fit (:func:`granresp.fit_moduli` or :func:`granresp.fit_inflation`): its
+        ensemble-averaged fields ``mean``, ``stderr``, the FE fields ``fe_stress``,
+        ``fe_displacement`` at its ``offsets``, the annulus ``r_min``, ``r_max`` and the moduli.
+    components : sequence of str
+        The stress components of the map rows, in order, each ``"xx"``, ``"yy"`` or ``"xy"``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure: ``len(components) + 1`` rows of four panels.
     """
     x, y = fit.offsets[:, 0], fit.offsets[:, 1]
     units = getattr(fit, "units", None)
@@ -297,7 +401,22 @@ def single_vs_ensemble_figure(single, ensemble, component="xy"):
 def save_fit_vtu(fit, folder) -> list[Path]:
     """FE solution and coarse-grained fields as VTU side by side (open both in ParaView).
 
-    ``fit`` is a :class:`granresp.PointFit` or :class:`granresp.InflationFit`.
+    Parameters
+    ----------
+    fit : PointFit or InflationFit
+        A :class:`granresp.PointFit` or :class:`granresp.InflationFit`: its FE solution ``fe``
+        and its ensemble-averaged fields ``mean`` and FE stress ``fe_stress`` at ``offsets``.
+    folder : str or path-like
+        The folder to write to (created, with its parents, if missing); existing files of the
+        same names are replaced, each atomically.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The FE solution's file (``fe_point_load.vtu``, or ``fe_inflation.vtu`` for an
+        inflation fit) and ``coarse_grained.vtu`` (vertices at the fit's ``offsets``, internal
+        length; point data ``dstress_xx``, ``dstress_yy``, ``dstress_xy``, ``displacement`` and
+        ``fe_dstress_xy``, internal units), in that order.
     """
 
     folder = Path(folder)

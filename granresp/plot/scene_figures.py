@@ -38,6 +38,12 @@ _PI_TICKS = ([0.0, np.pi / 4, np.pi / 2, 3 * np.pi / 4, np.pi], ["0", "π/4", "�
 def moduli_figure(pressure, delta_z, K=None, G=None, unit: str = "", stable=None):
     """Δz (left panel, dimensionless) and K, G (right panel, in ``unit``) against pressure on log axes.
 
+    One point per packing. Each series is fitted by a power law over the packings stable to
+    shear (the least-squares slope of :func:`granresp.response.rings.loglog_slope`), drawn as a
+    dashed line, and labelled with its exponent, or why it has none (never ``p^nan``); values
+    <= 0 are not on a log axis and are left out (the labels count them). The figure has a
+    constrained layout: nothing is clipped when it is saved.
+
     Parameters
     ----------
     pressure : (n,) array
@@ -56,11 +62,15 @@ def moduli_figure(pressure, delta_z, K=None, G=None, unit: str = "", stable=None
         series' shape, larger and red (:data:`UNSTABLE`), drawn over the others, with a legend
         entry of its own ("G, unstable to shear (not fitted)"), and is not in the fits.
 
-    One point per packing. Each series is fitted by a power law over the packings stable to
-    shear (the least-squares slope of :func:`granresp.response.rings.loglog_slope`), drawn as a
-    dashed line, and labelled with its exponent, or why it has none (never ``p^nan``); values
-    <= 0 are not on a log axis and are left out (the labels count them). The figure has a
-    constrained layout: nothing is clipped when it is saved.
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure: one panel (Δz) if ``K`` and ``G`` are both None, else two side by side.
+
+    Raises
+    ------
+    ValueError
+        If ``stable`` does not have the shape of ``pressure``.
     """
     p = np.asarray(pressure, float)
     stable = np.ones(p.shape, bool) if stable is None else np.asarray(stable, bool)
@@ -134,11 +144,25 @@ def _slope_label(name, p, y) -> str:
 def distributions_figure(samples, bins: int = 40):
     """Histograms of P(α) and P(u⊥ / <|u⊥|>) side by side, one curve per sample; returns the figure.
 
-    ``samples``: ``(label, alpha, u_perp)`` per curve — the angles ``α = atan2(|u⊥|, u∥)`` in
-    ``[0, π]`` (rad; P(α) is a density per radian) and the perpendicular relative displacements
-    of its contacts; u⊥ is shown over its mean absolute value (``<|u⊥|>``, 1 if that is 0), so
-    the right panel is dimensionless. Both panels carry the legend; the figure has a constrained
-    layout (nothing clipped when saved).
+    u⊥ is shown over its mean absolute value (``<|u⊥|>``, 1 if that is 0), so the right panel is
+    dimensionless. Both panels carry the legend; the figure has a constrained layout (nothing
+    clipped when saved).
+
+    Parameters
+    ----------
+    samples : iterable of (str, array, array)
+        ``(label, alpha, u_perp)`` per curve: the legend's label, the angles
+        ``α = atan2(|u⊥|, u∥)`` of its contacts in ``[0, π]`` (rad; P(α) is a density per
+        radian) and their perpendicular relative displacements u⊥ (length; any unit, as only
+        ``u⊥ / <|u⊥|>`` is drawn), each of shape (C,).
+    bins : int
+        Number of histogram bins of each curve (over ``[0, π]`` for α, over the sample's range
+        for u⊥).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure, two panels side by side.
     """
     fig, axes = _subplots(1, 2, figsize=(11, 4.4))
     for label, alpha, u_perp in samples:
@@ -158,9 +182,18 @@ def distributions_figure(samples, bins: int = 40):
 def rings_figure(curves):
     """h(r) on log axes, one curve per ``(label, r, h, delta_z)``; returns the figure.
 
-    ``r``: ring centres in mean diameters ``<d>``; ``h``: the RMS fluctuation of the radial
-    contact-force change ``df_r`` in each ring (:attr:`granresp.response.rings.RingStats.h`);
-    ``delta_z``: the excess coordination, stated in the label.
+    Parameters
+    ----------
+    curves : iterable of (str, array, array, float)
+        ``(label, r, h, delta_z)`` per curve: the legend's label; ``r`` (B,), the ring centres in
+        mean diameters ``<d>``; ``h`` (B,), the RMS fluctuation of the radial contact-force
+        change ``df_r`` in each ring (force; :attr:`granresp.response.rings.RingStats.h`);
+        ``delta_z``, the excess coordination (dimensionless), stated in the label.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure, one panel.
     """
     fig, ax = _subplots(figsize=(5, 4))
     for label, r, h, delta_z in curves:

@@ -30,6 +30,33 @@ def demo_scene(out="granresp-demo", n=None, pressures=None, seeds=None):
 
     A bad override is a ValueError naming the argument (``n``: ``granresp demo --n``), not the
     built-in scene's key it would replace.
+
+    Parameters
+    ----------
+    out : str or path-like
+        The output folder (resolved to an absolute path; created by the run), the scene's
+        ``scene.output``. Default ``granresp-demo`` in the current folder.
+    n : int, optional
+        Particles per packing, >= :data:`granresp.jamming.protocol.MIN_N` (20; ``granresp demo
+        --n``); default the scene's 256.
+    pressures : sequence of float, optional
+        The pressure ladder, reduced pressures (the Hertz law's unit ``E* <R>``), each > 0;
+        default the scene's ``[1e-1, 1e-2, 1e-3, 1e-4]``.
+    seeds : sequence of int, optional
+        Consecutive random seeds, one packing per seed and pressure (the scene's ``seed`` and
+        ``realisations``); default the scene's ``0, 1``.
+
+    Returns
+    -------
+    granresp.workflow.scene.Scene
+        The validated scene ``granresp/scenes/demo.toml`` with the overrides given.
+
+    Raises
+    ------
+    ValueError
+        A bad override: ``n`` not an integer >= 20, seeds not consecutive, or a value the
+        scene's validation refuses (:class:`granresp.workflow.scene.SceneError`, e.g. a
+        pressure <= 0).
     """
     data = tomllib.loads(DEMO_SCENE.read_text())
     data["scene"]["output"] = str(Path(out).resolve())
@@ -46,7 +73,35 @@ def demo_scene(out="granresp-demo", n=None, pressures=None, seeds=None):
 
 
 def run_demo(out="granresp-demo", n=None, pressures=None, seeds=None, quiet=False, workers=None) -> Path:
-    """Run the demo scene; returns the path of its ``report.md``."""
+    """Run the demo scene; returns the path of its ``report.md``.
+
+    Every stage is cached in ``out``, so a second run is served from the cache. The exponents
+    of K, G and Δz fitted over the packings stable to shear are appended to the report.
+
+    Parameters
+    ----------
+    out : str or path-like
+        The output folder (resolved to an absolute path; created by the run), the scene's
+        ``scene.output``. Default ``granresp-demo`` in the current folder.
+    n : int, optional
+        Particles per packing, >= :data:`granresp.jamming.protocol.MIN_N` (20; ``granresp demo
+        --n``); default the scene's 256.
+    pressures : sequence of float, optional
+        The pressure ladder, reduced pressures (the Hertz law's unit ``E* <R>``), each > 0;
+        default the scene's ``[1e-1, 1e-2, 1e-3, 1e-4]``.
+    seeds : sequence of int, optional
+        Consecutive random seeds, one packing per seed and pressure (the scene's ``seed`` and
+        ``realisations``); default the scene's ``0, 1``.
+    quiet : bool
+        No progress output.
+    workers : int, optional
+        Local worker processes (default: all cores; 1 runs in-process).
+
+    Returns
+    -------
+    pathlib.Path
+        The run's ``report.md`` in ``out``.
+    """
 
     res = run_scene(demo_scene(out, n, pressures, seeds), workers=workers, quiet=quiet)
     every = list(res.results["values"]["packings"].values())
