@@ -59,6 +59,7 @@ import meshio
 import numpy as np
 
 from ..core.files import atomic_write_bytes, temporary_beside
+from .optional import require
 
 __all__ = [
     "FIELD_SUFFIXES",
@@ -443,14 +444,8 @@ def _atomic(path, suffix: str, write) -> None:
 
 # ------------------------------------------------------------------ xarray, netCDF
 def _xarray():
-    try:
-        import xarray
-    except ImportError as exc:
-        raise ImportError(
-            "coarse-grained fields as an xarray Dataset (Fields.to_xarray, .nc files) need xarray, an optional "
-            "dependency: pip install 'granresp[io]' (or pip install xarray)"
-        ) from exc
-    return xarray
+    # imported by name (granresp.io.optional): an optional library is not part of any cache key
+    return require("xarray", "coarse-grained fields as an xarray Dataset (Fields.to_xarray, .nc files)")
 
 
 def fields_to_xarray(fields):

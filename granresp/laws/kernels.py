@@ -21,9 +21,10 @@ calls the array evaluation of the same definition).
 Caching. Each kernel is a closure over the law's functions, compiled with
 ``cache=True``. numba keys a cached closure on its bytecode and the pickle of
 its closure variables; a ``register_jitable`` function pickles by name, so the
-key also holds the hash of the source of every module in this folder
-(:data:`SOURCE_HASH`): editing a law's formulas (or this file) recompiles, and
-nothing stale is ever loaded. A kernel shared by every law (the minimiser,
+key also holds the hash of the code of every module in this folder
+(:data:`SOURCE_HASH`, their syntax trees without docstrings): editing a law's formulas (or this
+file) recompiles, and nothing stale is ever loaded; editing its prose changes no key. A kernel
+shared by every law (the minimiser,
 :func:`_pair_forces`) calls a law's ``pair_terms`` and ``constants`` as first-class
 functions (numba's ``types.FunctionType``, by :data:`PAIR_TERMS_SIGNATURE` and
 :data:`CONSTANTS_SIGNATURE`): compiled once for all laws, and cached — a closure
@@ -39,6 +40,7 @@ order: the same bits on every machine and at every thread count.
 
 from __future__ import annotations
 
+import ast
 import hashlib
 from pathlib import Path
 
@@ -58,8 +60,22 @@ __all__ = [
     "scatter",
 ]
 
-#: hash of the sources of this folder (the laws, their numerics, these kernels): part of every cache key
-SOURCE_HASH = hashlib.sha256(b"".join(p.read_bytes() for p in sorted(Path(__file__).parent.glob("*.py")))).hexdigest()
+
+def _code_bytes(path: Path) -> bytes:
+    """A module's syntax tree without its docstrings (comments are not in it): its code, not its prose."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    for n in ast.walk(tree):
+        body = getattr(n, "body", None)
+        if isinstance(n, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and body:
+            if isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
+                if isinstance(body[0].value.value, str):
+                    n.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree, include_attributes=False).encode()
+
+
+#: hash of the code of this folder (the laws, their numerics, these kernels; docstrings and comments
+#: left out, as :mod:`granresp.workflow.fingerprint` leaves them): part of every cache key
+SOURCE_HASH = hashlib.sha256(b"".join(_code_bytes(p) for p in sorted(Path(__file__).parent.glob("*.py")))).hexdigest()
 
 #: pairs (or particles, degrees of freedom) per block of a blocked loop and its sums
 BLOCK = 1024

@@ -214,3 +214,19 @@ def test_kernels_of_laws_compiled_in_different_processes_load_together_from_the_
             assert es, name
             for e in es:  # no two laws share a compiled Environment
                 assert owner.setdefault(e, name) == name, (e, owner[e], name)
+
+
+def test_the_laws_source_hash_sees_code_not_prose(tmp_path):
+    """SOURCE_HASH (in every cache key and numba's) hashes the laws' syntax trees without docstrings:
+    a docstring or comment edit keeps it, a changed formula does not."""
+    from granresp.laws.kernels import _code_bytes
+
+    base = 'def f(x):\n    """Force."""\n    return 2.0 * x  # linear\n'
+    prose = 'def f(x):\n    """Force, in E* <R>.\n\n    More words.\n    """\n    return 2.0 * x  # a spring\n'
+    code = 'def f(x):\n    """Force."""\n    return 3.0 * x  # linear\n'
+    paths = {}
+    for name, text in (("base", base), ("prose", prose), ("code", code)):
+        paths[name] = tmp_path / f"{name}.py"
+        paths[name].write_text('"""A law."""\n' + text)
+    assert _code_bytes(paths["base"]) == _code_bytes(paths["prose"])
+    assert _code_bytes(paths["base"]) != _code_bytes(paths["code"])
