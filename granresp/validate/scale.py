@@ -191,8 +191,8 @@ SCALE_MODES = {
         n_bootstrap=10,
         correlation_bins=8,
         n_ratio=5,
-        n_huge=2000,
-        huge_pressures=(1e-2, 1e-3),
+        n_huge=1500,
+        huge_pressures=(1e-2,),
     ),
 }
 

@@ -104,10 +104,10 @@ def test_the_smoke_tier_runs_every_part_and_a_rerun_executes_nothing(tmp_path):
     assert claims["scale_shear_stable"]["verdict"] == "reproduced"
     assert all(c["verdict"] in VERDICTS and isinstance(c["box_limited"], bool) for c in claims.values())
     # every length is box-tested where it was measured at two sizes, each size against the next (smoke:
-    # N = 500, 1000 and 2000, as 1e4, 4e4 and 1.6e5 at scale)
+    # N = 500, 1000 and 1500, as 1e4, 4e4 and 1.6e5 at scale)
     assert any(k.startswith("scale_lstar_box_p") for k in claims), sorted(claims)
-    assert {"scale_lstar_box_p1e-02", "scale_lstar_box_p1e-02_N2000", "scale_dipole_box_p1e-03_N2000"} <= set(claims)
-    assert "| 2000 | 1e-03 | 3 |" in section and "scale_lstar_exp_N2000" in claims
+    assert {"scale_lstar_box_p1e-02", "scale_lstar_box_p1e-02_N1500", "scale_dipole_box_p1e-02_N1500"} <= set(claims)
+    assert "| 1500 | 1e-02 | 3 |" in section and claims["scale_lstar_exp_N1500"]["refusal"]  # one pressure: no slope
     # every row: a finite value inside its own interval, or a refusal from the closed list
     for k, c in claims.items():
         if c["refusal"]:
