@@ -219,7 +219,7 @@ def _frame_fields(path, start, n, info, lines) -> dict:
             '(Lattice="ax ay az bx by bz cx cy cz")'
         )
     lat = _floats(path, lineno, lattice, 9, "Lattice").reshape(3, 3)
-    if lat[0, 2] != 0 or lat[1, 2] != 0 or lat[2, 0] != 0 or lat[2, 1] != 0:
+    if not _planar(lat):
         raise ValueError(
             f"extended XYZ file {path}, line {lineno}: the cell is not 2D: the first two lattice vectors must lie "
             f"in the xy plane and the third along z, got Lattice rows {lat.tolist()}"
@@ -281,8 +281,18 @@ def _frame_fields(path, start, n, info, lines) -> dict:
         )
     radii = real(rname)[:, 0] * (0.5 if rname == "diameter" else 1.0)
     cell = lat[:2, :2].T  # columns the lattice vectors
-    box = np.array([cell[0, 0], cell[1, 1]]) if cell[0, 1] == 0 and cell[1, 0] == 0 else cell
+    box = _box(cell)
     return {"positions": pos[:, :2].copy(), "radii": radii, "box": box}
+
+
+def _planar(lat) -> bool:
+    """Lattice rows ``a``, ``b`` in the xy plane and ``c`` along z: a 2D cell."""
+    return lat[0, 2] == 0 and lat[1, 2] == 0 and lat[2, 0] == 0 and lat[2, 1] == 0
+
+
+def _box(cell) -> np.ndarray:
+    """``(Lx, Ly)`` for a cell without tilt (as the other readers give it), else the (2, 2) matrix."""
+    return np.array([cell[0, 0], cell[1, 1]]) if cell[0, 1] == 0 and cell[1, 0] == 0 else cell
 
 
 def _all_numbers(row) -> bool:
@@ -392,7 +402,7 @@ def from_ase(atoms, law: str | None = None, *, alpha: float | None = None, epsil
     if not (pbc[0] and pbc[1]):
         raise ValueError(f"{src}: pbc={pbc.tolist()}: a granresp packing is periodic in x and y")
     lat = np.asarray(atoms.cell[:], float)
-    if lat[0, 2] != 0 or lat[1, 2] != 0 or lat[2, 0] != 0 or lat[2, 1] != 0:
+    if not _planar(lat):
         raise ValueError(f"{src}: the cell is not 2D (a, b in the xy plane, c along z): {lat.tolist()}")
     name = next((r for r in (*_RADIUS_NAMES, "diameter") if r in atoms.arrays), None)
     if name is None:
@@ -402,7 +412,7 @@ def from_ase(atoms, law: str | None = None, *, alpha: float | None = None, epsil
         raise ValueError(f"{src}: the atoms are not in one plane; a granresp packing is 2D")
     radii = np.asarray(atoms.arrays[name], float).reshape(-1) * (0.5 if name == "diameter" else 1.0)
     cell = lat[:2, :2].T
-    box = np.array([cell[0, 0], cell[1, 1]]) if cell[0, 1] == 0 and cell[1, 0] == 0 else cell
+    box = _box(cell)
     info = atoms.info
     header = None
     if "law" in info:
