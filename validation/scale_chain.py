@@ -1,20 +1,22 @@
 """Run the at-scale lengths part seed by seed down the pressure ladder, into the tier's cache.
 
-``granresp validate --scale --part lengths`` runs one scene per (N, p), all realisations at once:
-at N = 1.6e5 one pressure is hours of CPU, and a sitting that ends mid-ladder leaves packings at
-some pressures of many seeds. This runs, for each seed in turn, the tier's own lengths scene
+``granresp validate --scale --part lengths`` runs one scene per (N, p), all realisations at once: at
+N = 1.6e5 one pressure is hours of CPU, and a sitting that ends mid-ladder leaves packings at some
+pressures of many seeds. This runs, for each seed in turn, the tier's own lengths scene
 (:func:`granresp.validate.scale.lengths_scene`, one realisation, ``packings.seed`` set) at each
-pressure in the order given (highest first), so the lower rung continues the cached one and every finished seed
-is a whole realisation of every pressure. The cache keys are the tier's (a packing's key depends on
-its seed, not on the scene that made it), so ``granresp validate --scale`` afterwards reads them.
+pressure in the order given (highest first), so the lower rung continues the cached one and every
+finished seed is a whole realisation of every pressure; ``--bulk`` adds the bulk study's scenes of
+the same packings (:func:`granresp.validate.length_scales.run_lengths`) for the seeds that study
+has. The cache keys are the tier's (a packing's key depends on its seed, not on the scene that made
+it), so ``granresp validate --scale`` afterwards reads them.
 
-Each (seed, p) appends one JSON line to ``LOG``: CPU seconds per stage kind (``RunResult.cpu``,
+Each scene of a (seed, p) appends one JSON line to ``LOG``: CPU seconds per stage kind (``RunResult.cpu``,
 exclusive process time), wall seconds, and what was executed — the measured cost beside the
 planner's prediction. Several processes may share a cache and a log: give each its own ``--stride``
 offset (``--first k --stride 2``).
 
     NUMBA_NUM_THREADS=1 python validation/scale_chain.py --n 160000 --pressures 1e-2 1e-3 1e-4 \\
-        --seeds 20 --first 0 --stride 2 --log chain.jsonl
+        --seeds 20 --first 0 --stride 2 --log chain.jsonl --bulk
 """
 
 from __future__ import annotations
@@ -26,16 +28,34 @@ from collections import defaultdict
 from dataclasses import replace
 from pathlib import Path
 
-from granresp.validate.scale import SCALE_MODES, default_cache, lengths_scene
+from granresp.validate.bulk import BULK_MODES, bulk_bare_observables, bulk_observables
+from granresp.validate.scale import SCALE_MODES, default_cache, ensemble_scene, lengths_scene
 from granresp.workflow.runner import run_scene
 
 
-def seed_scene(folder, cache, n, p, seed, bins, with_global):
-    """The tier's lengths scene at (n, p), one realisation: seed ``seed``."""
-    sc = lengths_scene(folder, cache, n, p, 1, bins, with_global)
+def reseed(sc, seed):
+    """Scene ``sc`` (one realisation) at seed ``seed``."""
     return replace(
         sc, packings={**sc.packings, "seed": int(seed)}, scene={**sc.scene, "name": f"{sc.scene['name']}-s{seed}"}
     )
+
+
+def seed_scenes(folder, cache, n, p, seed, bulk=False):
+    """``[(what, scene)]`` at (n, p) for seed ``seed``: the tier's lengths scene and, with ``bulk``, the bulk
+    study's two scenes (``granresp validate --lengths``: spectra, compliance, dipoles; the dipoles without
+    prestress) where the study has that seed."""
+    M = SCALE_MODES["scale"]
+    out = [("lengths", reseed(lengths_scene(folder, cache, n, p, 1, M.correlation_bins, n == M.n_mid), seed))]
+    B = BULK_MODES["lengths"]
+    reals = {(m, q): r for m, qs, r in B.sizes for q in qs}.get((n, p), 0)
+    if bulk and seed < reals:
+        sc = ensemble_scene(folder / "bulk", cache, n, p, 1, (), bulk_observables(B, n), name=f"bulk-N{n}-p{p:.0e}")
+        sb = ensemble_scene(
+            folder / "bare", cache, n, p, 1, (), bulk_bare_observables(B), name=f"bulk-bare-N{n}-p{p:.0e}",
+            physics={"prestress": False},
+        )  # fmt: skip
+        out += [("bulk", reseed(sc, seed)), ("bulk_bare", reseed(sb, seed))]
+    return out
 
 
 def main(argv=None) -> int:
@@ -54,24 +74,23 @@ def main(argv=None) -> int:
     ap.add_argument("--cache", type=Path, default=None, help="default: the tier's (granresp.validate.scale)")
     ap.add_argument("--out", type=Path, default=Path("scale-chain"))
     ap.add_argument("--log", type=Path, required=True)
+    ap.add_argument("--bulk", action="store_true", help="also the bulk study's scenes (granresp validate --lengths)")
     a = ap.parse_args(argv)
-    M = SCALE_MODES["scale"]
     cache = a.cache or default_cache()
     for seed in range(a.first, a.seeds, a.stride):
         for p in a.pressures:
-            sc = seed_scene(a.out / f"N{a.n}-p{p:.0e}-s{seed}", cache, a.n, p, seed, M.correlation_bins, a.n == M.n_mid)
-            t = time.time()
-            R = run_scene(sc, workers=1, quiet=True)
-            by = defaultdict(float)
-            for name, cpu in R.cpu.items():
-                by[name.split("/")[-1].split(":")[0]] += cpu
-            rec = dict(
-                n=a.n, p=p, seed=seed, wall=round(time.time() - t, 1), cpu={k: round(v, 1) for k, v in by.items()}
-            )
-            rec["executed"] = sorted({name.split("/")[-1] for name, _ in R.executed})
-            with open(a.log, "a") as f:
-                f.write(json.dumps(rec) + "\n")
-            print(json.dumps(rec), flush=True)
+            for what, sc in seed_scenes(a.out / f"N{a.n}-p{p:.0e}-s{seed}", cache, a.n, p, seed, a.bulk):
+                t = time.time()
+                R = run_scene(sc, workers=1, quiet=True)
+                by = defaultdict(float)
+                for name, cpu in R.cpu.items():
+                    by[name.split("/")[-1].split(":")[0]] += cpu
+                rec = dict(n=a.n, p=p, seed=seed, scene=what, wall=round(time.time() - t, 1))
+                rec["cpu"] = {k: round(v, 1) for k, v in by.items()}
+                rec["executed"] = sorted({name.split("/")[-1] for name, _ in R.executed})
+                with open(a.log, "a") as f:
+                    f.write(json.dumps(rec) + "\n")
+                print(json.dumps(rec), flush=True)
     return 0
 
 
