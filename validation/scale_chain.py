@@ -13,7 +13,8 @@ it), so ``granresp validate --scale`` afterwards reads them.
 Each scene of a (seed, p) appends one JSON line to ``LOG``: CPU seconds per stage kind (``RunResult.cpu``,
 exclusive process time), wall seconds, and what was executed — the measured cost beside the
 planner's prediction. Several processes may share a cache and a log: give each its own ``--stride``
-offset (``--first k --stride 2``).
+offset (``--first k --stride 2``). ``--summary`` runs nothing: it prints the log's measured CPU beside the
+cost model's prediction (``granresp.workflow.costs.estimate``).
 
     NUMBA_NUM_THREADS=1 python validation/scale_chain.py --n 160000 --pressures 1e-2 1e-3 1e-4 \\
         --seeds 20 --first 0 --stride 2 --log chain.jsonl --bulk
@@ -58,6 +59,54 @@ def seed_scenes(folder, cache, n, p, seed, bulk=False):
     return out
 
 
+def predicted(n, pressures, factor):
+    """``{(p, scene): {stage kind: CPU s}}``: the cost model's prediction for one seed run down ``pressures``
+    (the rungs shared as the run shares them; a bulk scene's packing is the lengths scene's)."""
+    from granresp.workflow.costs import estimate
+    from granresp.workflow.planner import plan
+
+    done, out = set(), {}
+    for p in pressures:
+        for what, sc in seed_scenes(Path("/nonexistent/out"), Path("/nonexistent/cache"), n, p, 0, bulk=True):
+            E = estimate(plan(sc), None, factor=factor, done=done if what == "lengths" else set())
+            by = defaultdict(float)
+            for name, st in E.stages.items():
+                kind = name.split("/")[-1].split(":")[0]
+                if what == "lengths" or kind != "packing":
+                    by[kind] += st.cpu
+            out[(p, what)] = dict(by)
+    return out
+
+
+def summary(log, n, pressures) -> str:
+    """Measured CPU (min–max over seeds, the packing stage and the scene) beside the cost model's, at the
+    reference machine's speed (factor 1) and at this machine's calibration."""
+    from granresp.workflow.costs import calibration
+
+    recs = [json.loads(line) for line in Path(log).read_text().splitlines() if line.strip()]
+    recs = [r for r in recs if r["n"] == n]
+    f = calibration()
+    ref = predicted(n, pressures, 1.0)
+    lines = [
+        f"N = {n}: measured CPU s (min–max over seeds) against the cost model (reference machine; x {f:.2f} for "
+        "this machine's calibration)",
+        f"{'p':>7} {'scene':<10} {'seeds':>5} {'packing':>15} {'pred.':>7} {'scene total':>15} {'pred.':>7}",
+    ]
+    for p in pressures:
+        for what in ("lengths", "bulk", "bulk_bare"):
+            rs = [r for r in recs if r["p"] == p and r.get("scene", "lengths") == what]
+            if not rs:
+                continue
+            pk = [r["cpu"].get("packing", 0.0) for r in rs]
+            tot = [sum(v for k, v in r["cpu"].items() if k != "plot") for r in rs]
+            pr = ref[(p, what)]
+            lines.append(
+                f"{p:7.0e} {what:<10} {len(rs):5d} {min(pk):7.0f}–{max(pk):<7.0f} {pr.get('packing', 0.0):7.0f} "
+                f"{min(tot):7.0f}–{max(tot):<7.0f} {sum(v for k, v in pr.items() if k != 'plot'):7.0f}"
+            )
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, required=True)
@@ -73,9 +122,13 @@ def main(argv=None) -> int:
     ap.add_argument("--stride", type=int, default=1)
     ap.add_argument("--cache", type=Path, default=None, help="default: the tier's (granresp.validate.scale)")
     ap.add_argument("--out", type=Path, default=Path("scale-chain"))
-    ap.add_argument("--log", type=Path, required=True)
+    ap.add_argument("--log", type=Path, required=True, help="JSON lines, appended")
     ap.add_argument("--bulk", action="store_true", help="also the bulk study's scenes (granresp validate --lengths)")
+    ap.add_argument("--summary", action="store_true", help="run nothing: LOG's measured CPU beside the prediction")
     a = ap.parse_args(argv)
+    if a.summary:
+        print(summary(a.log, a.n, a.pressures))
+        return 0
     cache = a.cache or default_cache()
     for seed in range(a.first, a.seeds, a.stride):
         for p in a.pressures:
