@@ -14,7 +14,10 @@ Each scene of a (seed, p) appends one JSON line to ``LOG``: CPU seconds per stag
 exclusive process time), wall seconds, and what was executed — the measured cost beside the
 planner's prediction. Several processes may share a cache and a log: give each its own ``--stride``
 offset (``--first k --stride 2``). ``--summary`` runs nothing: it prints the log's measured CPU beside the
-cost model's prediction (``granresp.workflow.costs.estimate``).
+cost model's prediction (``granresp.workflow.costs.estimate``). ``--peek`` runs nothing either: it runs the
+tier's lengths analysis (:func:`granresp.validate.scale_analysis.analyse_lengths`: the table, every
+box test and exponent claim) on the seeds cached so far at each (N, p) of ``--sizes`` × ``--pressures``
+— a partial ensemble, for a look between sittings; the tier's own verdicts need all its realisations.
 
     NUMBA_NUM_THREADS=1 python validation/scale_chain.py --n 160000 --pressures 1e-2 1e-3 1e-4 \\
         --seeds 20 --first 0 --stride 2 --log chain.jsonl --bulk
@@ -28,6 +31,8 @@ import time
 from collections import defaultdict
 from dataclasses import replace
 from pathlib import Path
+
+import numpy as np
 
 from granresp.validate.bulk import BULK_MODES, bulk_bare_observables, bulk_observables
 from granresp.validate.scale import SCALE_MODES, default_cache, ensemble_scene, lengths_scene
@@ -107,6 +112,58 @@ def summary(log, n, pressures) -> str:
     return "\n".join(lines)
 
 
+def cached_seed_data(cache, n, p, seeds) -> dict:
+    """:func:`granresp.validate.scale_analysis.lengths_data` of the seeds whose lengths scene at (n, p) is cached,
+    merged as one ensemble (per-realisation lists concatenated in seed order), or None if there is none."""
+    from granresp.validate.scale_analysis import PEAK_WINDOW, lengths_data
+    from granresp.workflow.planner import plan
+
+    per = []
+    for seed in seeds:
+        (_, sc), *_ = seed_scenes(Path("/nonexistent/out"), cache, n, p, seed)
+        try:
+            per.append(lengths_data(plan(sc), False))
+        except RuntimeError:  # a stage of this seed is not cached
+            continue
+    if not per:
+        return None
+    d = dict(per[0])
+    for k, v in d.items():
+        if isinstance(v, list):
+            d[k] = [x for e in per for x in e[k]]
+        elif isinstance(v, dict) and k == "correlation":
+            d[k] = {nm: [x for e in per for x in e[k][nm]] for nm in v}
+        elif hasattr(v, "ndim") and v.ndim == 1:
+            d[k] = np.concatenate([e[k] for e in per])
+    d["clamp_radius"] = min(e["clamp_radius"] for e in per)
+    d["half_side"] = min(e["half_side"] for e in per)
+    d["peak_window"] = {
+        nm: PEAK_WINDOW * (d["clamp_radius"] if nm == "dipole_clamped" else d["half_side"]) for nm in d["peak_window"]
+    }
+    return d
+
+
+def peek(cache, sizes, pressures, seeds, n_bootstrap) -> str:
+    """The lengths table and claims of the seeds cached so far (:func:`cached_seed_data`), as text."""
+    from granresp.validate.scale_analysis import analyse_lengths
+
+    data = {}
+    for n in sizes:
+        for p in pressures:
+            e = cached_seed_data(cache, n, p, seeds)
+            if e is not None:
+                data[(n, p)] = e
+    if not data:
+        return f"nothing cached in {cache} for N = {list(sizes)}, p = {list(pressures)}"
+    claims, table, _, _ = analyse_lengths(SCALE_MODES["scale"], data, n_bootstrap)
+    lines = ["seeds cached: " + "; ".join(f"N = {n}, p = {p:.0e}: {len(e['delta_z'])}" for (n, p), e in data.items())]
+    lines += ["", *table, ""]
+    for c in claims:
+        v = f"{c.value:.4g} [{c.ci[0]:.4g}, {c.ci[1]:.4g}]" if np.isfinite(c.value) else "no value"
+        lines.append(f"- {c.key}: {v}; box_limited = {c.box_limited}; {c.verdict} ({c.why}) — {c.used}")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, required=True)
@@ -125,7 +182,13 @@ def main(argv=None) -> int:
     ap.add_argument("--log", type=Path, required=True, help="JSON lines, appended")
     ap.add_argument("--bulk", action="store_true", help="also the bulk study's scenes (granresp validate --lengths)")
     ap.add_argument("--summary", action="store_true", help="run nothing: LOG's measured CPU beside the prediction")
+    ap.add_argument("--peek", action="store_true", help="run nothing: the lengths analysis of the seeds cached so far")
+    ap.add_argument("--sizes", type=int, nargs="+", default=None, help="--peek: these N (default: --n)")
+    ap.add_argument("--bootstrap", type=int, default=400, help="--peek: bootstrap resamples (the tier's)")
     a = ap.parse_args(argv)
+    if a.peek:
+        print(peek(a.cache or default_cache(), a.sizes or [a.n], a.pressures, range(a.first, a.seeds), a.bootstrap))
+        return 0
     if a.summary:
         print(summary(a.log, a.n, a.pressures))
         return 0
