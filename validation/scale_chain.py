@@ -29,21 +29,15 @@ import argparse
 import json
 import time
 from collections import defaultdict
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from granresp.validate.bulk import BULK_MODES, bulk_bare_observables, bulk_observables
+from granresp.validate.records import seed_scene
 from granresp.validate.scale import SCALE_MODES, default_cache, ensemble_scene, lengths_scene
+from granresp.workflow.planner import plan
 from granresp.workflow.runner import run_scene
-
-
-def reseed(sc, seed):
-    """Scene ``sc`` (one realisation) at seed ``seed``."""
-    return replace(
-        sc, packings={**sc.packings, "seed": int(seed)}, scene={**sc.scene, "name": f"{sc.scene['name']}-s{seed}"}
-    )
 
 
 def seed_scenes(folder, cache, n, p, seed, bulk=False):
@@ -51,7 +45,7 @@ def seed_scenes(folder, cache, n, p, seed, bulk=False):
     study's two scenes (``granresp validate --lengths``: spectra, compliance, dipoles; the dipoles without
     prestress) where the study has that seed."""
     M = SCALE_MODES["scale"]
-    out = [("lengths", reseed(lengths_scene(folder, cache, n, p, 1, M.correlation_bins, n == M.n_mid), seed))]
+    out = [("lengths", seed_scene(lengths_scene(folder, cache, n, p, 1, M.correlation_bins, n == M.n_mid), seed))]
     B = BULK_MODES["lengths"]
     reals = {(m, q): r for m, qs, r in B.sizes for q in qs}.get((n, p), 0)
     if bulk and seed < reals:
@@ -60,7 +54,7 @@ def seed_scenes(folder, cache, n, p, seed, bulk=False):
             folder / "bare", cache, n, p, 1, (), bulk_bare_observables(B), name=f"bulk-bare-N{n}-p{p:.0e}",
             physics={"prestress": False},
         )  # fmt: skip
-        out += [("bulk", reseed(sc, seed)), ("bulk_bare", reseed(sb, seed))]
+        out += [("bulk", seed_scene(sc, seed)), ("bulk_bare", seed_scene(sb, seed))]
     return out
 
 
@@ -68,7 +62,6 @@ def predicted(n, pressures, factor):
     """``{(p, scene): {stage kind: CPU s}}``: the cost model's prediction for one seed run down ``pressures``
     (the rungs shared as the run shares them; a bulk scene's packing is the lengths scene's)."""
     from granresp.workflow.costs import estimate
-    from granresp.workflow.planner import plan
 
     done, out = set(), {}
     for p in pressures:
@@ -112,51 +105,59 @@ def summary(log, n, pressures) -> str:
     return "\n".join(lines)
 
 
-def cached_seed_data(cache, n, p, seeds) -> dict:
-    """:func:`granresp.validate.scale_analysis.lengths_data` of the seeds whose lengths scene at (n, p) is cached,
-    merged as one ensemble (per-realisation lists concatenated in seed order), or None if there is none."""
-    from granresp.validate.scale_analysis import PEAK_WINDOW, lengths_data
-    from granresp.workflow.planner import plan
+def log_costs(log) -> dict:
+    """``{(n, p, seed, scene): {stage kind: CPU s}}`` of the chain's JSON-lines log (the last line of each wins)."""
+    if log is None or not Path(log).exists():
+        return {}
+    recs = [json.loads(line) for line in Path(log).read_text().splitlines() if line.strip()]
+    return {(r["n"], r["p"], r["seed"], r.get("scene", "lengths")): r["cpu"] for r in recs}
 
-    per = []
+
+def seed_data(cache, n, p, seeds, records=None, export=False, costs=None) -> tuple:
+    """``(ensemble, sources)``: the lengths data of the seeds at (n, p) that a record in ``records`` or the
+    stage cache holds, merged in seed order (:func:`granresp.validate.records.merge_records`; None if none),
+    and ``{seed: "record" | "cache"}``. ``export``: write the record of each seed read from the cache into
+    ``records`` (with its CPU from ``costs``, :func:`log_costs`)."""
+    from granresp.validate.records import get_record, make_record, merge_records, put_record
+
+    per, src = [], {}
     for seed in seeds:
         (_, sc), *_ = seed_scenes(Path("/nonexistent/out"), cache, n, p, seed)
-        try:
-            per.append(lengths_data(plan(sc), False))
-        except RuntimeError:  # a stage of this seed is not cached
-            continue
-    if not per:
-        return None
-    d = dict(per[0])
-    for k, v in d.items():
-        if isinstance(v, list):
-            d[k] = [x for e in per for x in e[k]]
-        elif isinstance(v, dict) and k == "correlation":
-            d[k] = {nm: [x for e in per for x in e[k][nm]] for nm in v}
-        elif hasattr(v, "ndim") and v.ndim == 1:
-            d[k] = np.concatenate([e[k] for e in per])
-    d["clamp_radius"] = min(e["clamp_radius"] for e in per)
-    d["half_side"] = min(e["half_side"] for e in per)
-    d["peak_window"] = {
-        nm: PEAK_WINDOW * (d["clamp_radius"] if nm == "dipole_clamped" else d["half_side"]) for nm in d["peak_window"]
-    }
-    return d
+        P = plan(sc)
+        r = get_record(records, P) if records is not None else None
+        if r is not None:
+            src[seed] = "record"
+        else:
+            try:
+                r = make_record(P, (costs or {}).get((n, p, seed, "lengths")))
+            except RuntimeError:  # a stage of this seed is not cached
+                continue
+            src[seed] = "cache"
+            if export:
+                put_record(records, P, r)
+        per.append(r)
+    return (merge_records(per) if per else None), src
 
 
-def peek(cache, sizes, pressures, seeds, n_bootstrap) -> str:
-    """The lengths table and claims of the seeds cached so far (:func:`cached_seed_data`), as text."""
+def peek(cache, sizes, pressures, seeds, n_bootstrap, records=None) -> str:
+    """The lengths table and claims of the seeds recorded or cached so far (:func:`seed_data`), as text."""
     from granresp.validate.scale_analysis import analyse_lengths
 
-    data = {}
+    data, srcs = {}, {}
     for n in sizes:
         for p in pressures:
-            e = cached_seed_data(cache, n, p, seeds)
+            e, srcs[(n, p)] = seed_data(cache, n, p, seeds, records)
             if e is not None:
                 data[(n, p)] = e
     if not data:
-        return f"nothing cached in {cache} for N = {list(sizes)}, p = {list(pressures)}"
+        return f"nothing recorded in {records} or cached in {cache} for N = {list(sizes)}, p = {list(pressures)}"
     claims, table, _, _ = analyse_lengths(SCALE_MODES["scale"], data, n_bootstrap)
-    lines = ["seeds cached: " + "; ".join(f"N = {n}, p = {p:.0e}: {len(e['delta_z'])}" for (n, p), e in data.items())]
+
+    def seeds_of(s):
+        ks = sorted(s)
+        return f"{len(ks)} (seeds {', '.join(map(str, ks))}; {sum(v == 'record' for v in s.values())} from records)"
+
+    lines = ["realisations: " + "; ".join(f"N = {n}, p = {p:.0e}: {seeds_of(srcs[(n, p)])}" for (n, p) in data)]
     lines += ["", *table, ""]
     for c in claims:
         v = f"{c.value:.4g} [{c.ci[0]:.4g}, {c.ci[1]:.4g}]" if np.isfinite(c.value) else "no value"
@@ -179,21 +180,48 @@ def main(argv=None) -> int:
     ap.add_argument("--stride", type=int, default=1)
     ap.add_argument("--cache", type=Path, default=None, help="default: the tier's (granresp.validate.scale)")
     ap.add_argument("--out", type=Path, default=Path("scale-chain"))
-    ap.add_argument("--log", type=Path, required=True, help="JSON lines, appended")
+    ap.add_argument("--log", type=Path, default=None, help="JSON lines, appended (a run needs it)")
     ap.add_argument("--bulk", action="store_true", help="also the bulk study's scenes (granresp validate --lengths)")
     ap.add_argument("--summary", action="store_true", help="run nothing: LOG's measured CPU beside the prediction")
     ap.add_argument("--peek", action="store_true", help="run nothing: the lengths analysis of the seeds cached so far")
     ap.add_argument("--sizes", type=int, nargs="+", default=None, help="--peek: these N (default: --n)")
     ap.add_argument("--bootstrap", type=int, default=400, help="--peek: bootstrap resamples (the tier's)")
+    ap.add_argument(
+        "--records",
+        type=Path,
+        default=None,
+        help="a record store (granresp.validate.records): the run writes each finished seed's record there; "
+        "--peek reads records first, then the cache",
+    )
+    ap.add_argument(
+        "--export",
+        action="store_true",
+        help="run nothing: write the records of the seeds cached at --sizes x --pressures into --records",
+    )
     a = ap.parse_args(argv)
+    if a.export and a.records is None:
+        ap.error("--export needs --records DIR")
+    seeds = range(a.first, a.seeds, a.stride)
+    if a.export:
+        costs = log_costs(a.log)
+        for n in a.sizes or [a.n]:
+            for p in a.pressures:
+                _, src = seed_data(a.cache or default_cache(), n, p, seeds, a.records, export=True, costs=costs)
+                new = sorted(k for k, v in src.items() if v == "cache")
+                print(f"N = {n}, p = {p:.0e}: {len(src) - len(new)} recorded before, {len(new)} written {new}")
+        return 0
     if a.peek:
-        print(peek(a.cache or default_cache(), a.sizes or [a.n], a.pressures, range(a.first, a.seeds), a.bootstrap))
+        print(peek(a.cache or default_cache(), a.sizes or [a.n], a.pressures, seeds, a.bootstrap, a.records))
         return 0
     if a.summary:
+        if a.log is None:
+            ap.error("--summary reads --log FILE")
         print(summary(a.log, a.n, a.pressures))
         return 0
+    if a.log is None:
+        ap.error("a run needs --log FILE")
     cache = a.cache or default_cache()
-    for seed in range(a.first, a.seeds, a.stride):
+    for seed in seeds:
         for p in a.pressures:
             for what, sc in seed_scenes(a.out / f"N{a.n}-p{p:.0e}-s{seed}", cache, a.n, p, seed, a.bulk):
                 t = time.time()
@@ -206,6 +234,11 @@ def main(argv=None) -> int:
                 rec["executed"] = sorted({name.split("/")[-1] for name, _ in R.executed})
                 with open(a.log, "a") as f:
                     f.write(json.dumps(rec) + "\n")
+                if a.records is not None and what == "lengths":
+                    from granresp.validate.records import make_record, put_record
+
+                    P = plan(sc)
+                    put_record(a.records, P, make_record(P, rec["cpu"]))
                 print(json.dumps(rec), flush=True)
     return 0
 

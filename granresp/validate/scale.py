@@ -72,6 +72,7 @@ from ..workflow.fingerprint import function_fingerprint
 from ..workflow.planner import plan
 from ..workflow.scene import SCENES, parse_scene
 from .data import hertz_data, stage_values
+from .records import merge_records, recorded, write_records
 from .runner import Runner
 from .scale_analysis import (
     analyse_ensembles,
@@ -323,7 +324,7 @@ def beside_full(claims, out, n) -> list:
 
 def run_scale(
     mode="scale", out="validation/report", parts=None, cache=None, workers=None, scheduler=None, quiet=False,
-    packings=None,
+    packings=None, records=None,
 ):  # fmt: skip
     """Run (or resume) the at-scale tier and write ``out/scale/SECTION.md``; returns its path.
 
@@ -343,6 +344,11 @@ def run_scale(
         (sorted, the first ``realisations``; as :func:`granresp.validate.length_scales.run_lengths`
         takes them), e.g. the packings an earlier code made (``validation/export_cached_packings.py``).
         An (N, p) without files is pending. The other parts jam as always.
+    records : path, optional
+        A record store (:mod:`granresp.validate.records`, e.g. ``validation/data/scale_records``):
+        an (N, p) of the lengths part (N_mid excepted: its global responses are not recorded)
+        whose every realisation has a record there is read from them, not from the cache and
+        without running; one the cache holds, or that this run computes, gets its records written.
     """
     if mode not in SCALE_MODES:
         raise ValueError(f"mode must be one of {', '.join(SCALE_MODES)}, got {mode!r}")
@@ -364,7 +370,7 @@ def run_scale(
     # lengths (N_mid also carries the global responses, the K and rim fits read its packings)
     ex = "lengths" in todo
     L, mid_plans, boxes = {}, {}, {}
-    missing = []
+    missing, rec_pending = [], []
     for n, ps in M.length_sizes:
         for p in ps:
             files, sub = None, f"lengths_N{n}"
@@ -374,6 +380,16 @@ def run_scale(
                 if not files:
                     missing.append(f"N = {n}, p = {p:.0e}")
                     continue
+            # records: one-seed scenes of the same parameters (N_mid's global responses are not recorded)
+            one = None
+            if records is not None and files is None and n != M.n_mid:
+                one = lengths_scene(runs / sub / f"p{p:.0e}", C.root, n, p, 1, M.correlation_bins, False)
+                got, lack = recorded(records, one, range(M.realisations))
+                if not lack:
+                    say(f"scale: lengths N = {n}, p = {p:.0e} from {len(got)} records in {records}")
+                    L[(n, p)] = merge_records(got)
+                    continue
+                rec_pending.append(f"N = {n}, p = {p:.0e}: {len(got)} of {M.realisations} recorded")
             say(f"scale: lengths N = {n}, p = {p:.0e}") if ex else None
             sc = lengths_scene(
                 runs / sub / f"p{p:.0e}", C.root, n, p, M.realisations, M.correlation_bins, n == M.n_mid, files
@@ -383,6 +399,8 @@ def run_scale(
                 L[(n, p)] = lengths_data(P, n == M.n_mid)
                 if n == M.n_mid:
                     mid_plans[p] = P
+                if one is not None:
+                    write_records(records, one, range(M.realisations))
     need = sum(len(ps) for _, ps in M.length_sizes)
     mid = {p: L[(M.n_mid, p)] for p in M.mid_pressures if (M.n_mid, p) in L}
     # deep: global responses at N_mid below the lengths' pressures (jam continues the cached ladders)
@@ -439,8 +457,10 @@ def run_scale(
             cl = _alpha_claims(G, B, M.n_mid) + _displacement_claims(G, B, M.n_mid) + _energy_claims(G, B, M.n_mid)
             done["global"] = (beside_full(cl, out, M.n_mid), energy_table(G))
     if len(L) < need:
-        pending["lengths"] = f"{len(L)} of {need} (N, p) ensembles cached" + (
-            f" (no packing files in {packings} for {'; '.join(missing)})" if missing else ""
+        pending["lengths"] = (
+            f"{len(L)} of {need} (N, p) ensembles cached"
+            + (f" (no packing files in {packings} for {'; '.join(missing)})" if missing else "")
+            + (f" (records in {records}: {'; '.join(rec_pending)})" if rec_pending else "")
         )
 
     # rim: clamped point fits of the first rim_realisations N_mid packings
