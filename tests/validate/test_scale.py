@@ -79,14 +79,15 @@ def test_run_scale_refuses_unknown_modes_and_parts(tmp_path):
         scale.run_scale("smoke", out=tmp_path, parts=["lengths", "nope"], cache=tmp_path / "c")
 
 
-def test_the_smoke_tier_runs_every_part_and_a_rerun_executes_nothing(tmp_path):
+def test_the_smoke_tier_runs_every_part_and_a_rerun_executes_nothing(tmp_path, monkeypatch):
     import json
 
     out = tmp_path / "report"
     out.mkdir()
     (out / "REPORT.md").write_text("# report\n\n## Reproduce\n\n    cmd\n")
     cache = tmp_path / "cache"
-    section = scale.run_scale("smoke", out=out, cache=cache, quiet=True, workers=1).read_text()
+    rec = tmp_path / "records"
+    section = scale.run_scale("smoke", out=out, cache=cache, quiet=True, workers=1, records=rec).read_text()
     assert "Pending" not in section, section[-2000:]
     claims = {c["key"]: c for c in json.loads((out / "scale" / "claims.json").read_text())}
     assert "| 1000 | 1e-02 | 3 |" in section  # every (N, p) has its row of lengths, against their windows
@@ -138,6 +139,22 @@ def test_the_smoke_tier_runs_every_part_and_a_rerun_executes_nothing(tmp_path):
     assert "Pending" not in again and again.count("| S") == section.count("| S")
     text = (out / "REPORT.md").read_text()
     assert text.count(scale_report.BEGIN) == 1 and text.index("At scale") < text.index("## Reproduce")
+    # the records written by the first run: one per realisation of every (N, p) but N_mid's; read back
+    # (merged seed by seed, not through the ensembles' cache) they give the same section
+    M = scale.SCALE_MODES["smoke"]
+    want_n = sum(M.realisations * len(ps) for n, ps in M.length_sizes if n != M.n_mid)
+    assert len(list((rec / "lengths_record").iterdir())) == want_n
+    claims0 = json.loads((out / "scale" / "claims.json").read_text())
+    read = []
+    monkeypatch.setattr(scale, "lengths_data", lambda P, g: read.append(g) or scale_analysis.lengths_data(P, g))
+    from_rec = scale.run_scale("smoke", out=out, cache=cache, quiet=True, workers=1, parts=[], records=rec)
+    assert read == [True] * sum(len(ps) for n, ps in M.length_sizes if n == M.n_mid)  # N_mid only
+
+    def body(t):
+        return re.sub(r"runs that built it[^.]*\.", "", t)
+
+    assert body(from_rec.read_text()) == body(again)
+    assert json.loads((out / "scale" / "claims.json").read_text()) == claims0
 
 
 def test_the_support_sentence_follows_from_the_verdict_fields():

@@ -1,0 +1,34 @@
+import numpy as np
+import pytest
+
+from granresp.validate.records import merge_records
+from granresp.validate.scale_analysis import PEAK_WINDOW
+
+
+def _one(n, dz, clamp, half):
+    return {
+        "n": n,
+        "delta_z": [dz],
+        "x": np.array([dz, 2 * dz]),
+        "correlation": {"dipole": [dz]},
+        "clamp_radius": clamp,
+        "half_side": half,
+        "peak_window": {"dipole": 0.0, "dipole_clamped": 0.0},
+        "cost": {"packing": 1.0},
+    }
+
+
+def test_merge_records_concatenates_realisations_and_takes_the_smallest_windows():
+    d = merge_records([_one(300, 0.1, 7.0, 9.0), _one(300, 0.2, 6.0, 10.0)])
+    assert d["delta_z"] == [0.1, 0.2] and d["correlation"]["dipole"] == [0.1, 0.2]
+    np.testing.assert_array_equal(d["x"], [0.1, 0.2, 0.2, 0.4])
+    assert (d["clamp_radius"], d["half_side"]) == (6.0, 9.0)
+    assert d["peak_window"] == {"dipole": PEAK_WINDOW * 9.0, "dipole_clamped": PEAK_WINDOW * 6.0}
+    assert "cost" not in d and d["costs"] == [{"packing": 1.0}] * 2
+
+
+def test_merge_records_refuses_nothing_and_mixed_sizes():
+    with pytest.raises(ValueError, match="at least one"):
+        merge_records([])
+    with pytest.raises(ValueError, match="different N"):
+        merge_records([_one(300, 0.1, 7.0, 9.0), _one(600, 0.1, 7.0, 9.0)])
