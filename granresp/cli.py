@@ -226,8 +226,8 @@ def _cmd_validate(a):
         raise SystemExit(f"granresp validate: --plan estimates --quick and --full, not --{a.mode}")
     if a.packings is not None and a.mode not in ("lengths", "scale"):
         raise SystemExit("granresp validate: --packings applies to --lengths and --scale (its lengths part) only")
-    if a.records is not None and a.mode != "scale":
-        raise SystemExit("granresp validate: --records applies to --scale only")
+    if a.records is not None and a.mode not in ("lengths", "scale"):
+        raise SystemExit("granresp validate: --records applies to --lengths and --scale (its lengths part) only")
     if a.mode == "lengths":
         if a.part is not None:
             raise SystemExit("granresp validate: --part applies to --scale only")
@@ -239,6 +239,7 @@ def _cmd_validate(a):
             scheduler=a.scheduler,
             quiet=a.quiet,
             packings=a.packings,
+            records=a.records,
         )
         print(section.resolve())
         return 0
@@ -486,8 +487,8 @@ def main(argv=None) -> int:
     v.add_argument(
         "--records",
         default=None,
-        help="--scale: the lengths part's per-seed record store (e.g. validation/data/scale_records): an (N, p) "
-        "recorded for every realisation is read from it; the ones cached or computed are recorded there",
+        help="--lengths, and --scale's lengths part: the per-seed record store (e.g. validation/data/scale_records): "
+        "an (N, p) recorded for every realisation is read from it; the ones cached or computed are recorded there",
     )
     v.add_argument(
         "--plan",

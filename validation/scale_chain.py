@@ -33,9 +33,10 @@ from pathlib import Path
 
 import numpy as np
 
-from granresp.validate.bulk import BULK_MODES, bulk_bare_observables, bulk_observables
+from granresp.validate.bulk import BULK_MODES
+from granresp.validate.length_scales import bulk_scenes
 from granresp.validate.records import seed_scene
-from granresp.validate.scale import SCALE_MODES, default_cache, ensemble_scene, lengths_scene
+from granresp.validate.scale import SCALE_MODES, default_cache, lengths_scene
 from granresp.workflow.planner import plan
 from granresp.workflow.runner import run_scene
 
@@ -49,11 +50,7 @@ def seed_scenes(folder, cache, n, p, seed, bulk=False):
     B = BULK_MODES["lengths"]
     reals = {(m, q): r for m, qs, r in B.sizes for q in qs}.get((n, p), 0)
     if bulk and seed < reals:
-        sc = ensemble_scene(folder / "bulk", cache, n, p, 1, (), bulk_observables(B, n), name=f"bulk-N{n}-p{p:.0e}")
-        sb = ensemble_scene(
-            folder / "bare", cache, n, p, 1, (), bulk_bare_observables(B), name=f"bulk-bare-N{n}-p{p:.0e}",
-            physics={"prestress": False},
-        )  # fmt: skip
+        sc, sb = bulk_scenes(B, folder / "bulk", cache, n, p, 1)
         out += [("bulk", seed_scene(sc, seed)), ("bulk_bare", seed_scene(sb, seed))]
     return out
 
@@ -165,6 +162,22 @@ def peek(cache, sizes, pressures, seeds, n_bootstrap, records=None) -> str:
     return "\n".join(lines)
 
 
+def write_record(store, what, sc, plans, cpu) -> None:
+    """Record the scene ``sc`` just run: a lengths record, or (once both bulk scenes of the seed ran, their
+    plans kept in ``plans``) a bulk record with the two scenes' CPU summed."""
+    from granresp.validate.records import make_bulk_record, make_record, put_bulk_record, put_record
+
+    P = plan(sc)
+    if what == "lengths":
+        put_record(store, P, make_record(P, cpu))
+        return
+    plans[what] = (P, cpu)
+    if what == "bulk_bare" and "bulk" in plans:
+        (Pm, cm), (Pb, cb) = plans["bulk"], plans["bulk_bare"]
+        cost = {k: cm.get(k, 0.0) + cb.get(k, 0.0) for k in {*cm, *cb}}
+        put_bulk_record(store, Pm, Pb, make_bulk_record(Pm, Pb, cost))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, required=True)
@@ -223,6 +236,7 @@ def main(argv=None) -> int:
     cache = a.cache or default_cache()
     for seed in seeds:
         for p in a.pressures:
+            plans = {}
             for what, sc in seed_scenes(a.out / f"N{a.n}-p{p:.0e}-s{seed}", cache, a.n, p, seed, a.bulk):
                 t = time.time()
                 R = run_scene(sc, workers=1, quiet=True)
@@ -234,11 +248,8 @@ def main(argv=None) -> int:
                 rec["executed"] = sorted({name.split("/")[-1] for name, _ in R.executed})
                 with open(a.log, "a") as f:
                     f.write(json.dumps(rec) + "\n")
-                if a.records is not None and what == "lengths":
-                    from granresp.validate.records import make_record, put_record
-
-                    P = plan(sc)
-                    put_record(a.records, P, make_record(P, rec["cpu"]))
+                if a.records is not None:
+                    write_record(a.records, what, sc, plans, rec["cpu"])
                 print(json.dumps(rec), flush=True)
     return 0
 

@@ -31,6 +31,7 @@ import numpy as np
 
 from ..workflow.cache import Cache
 from .bulk import BULK_MODES, analyse_bulk, bulk_bare_observables, bulk_data, bulk_observables
+from .records import merge_records, recorded_bulk, write_bulk_records
 from .report import _c, _ci, _f, write_claims
 from .runner import Runner
 from .scale import default_cache, ensemble_scene
@@ -240,8 +241,9 @@ def _scale_claims(out) -> tuple:
 
 
 def run_lengths(
-    mode="lengths", out="validation/report", cache=None, workers=None, scheduler=None, quiet=False, packings=None
-):
+    mode="lengths", out="validation/report", cache=None, workers=None, scheduler=None, quiet=False, packings=None,
+    records=None,
+):  # fmt: skip
     """Run (or resume) the bulk study and write ``out/lengths/SECTION.md``; returns its path.
 
     Parameters
@@ -257,6 +259,10 @@ def run_lengths(
         first ``realisations`` of each), e.g. those an earlier run measured
         (``validation/export_cached_packings.py``). A missing (N, p) is listed as pending; fewer files
         than the mode's realisations are used as they are, and the section says how many.
+    records : path, optional
+        A record store (:mod:`granresp.validate.records`, e.g. ``validation/data/scale_records``):
+        an (N, p) whose every realisation has a bulk record there is read from them, without
+        running; one the cache holds, or that this run computes, gets its records written.
     """
     if mode not in BULK_MODES:
         raise ValueError(f"mode must be one of {', '.join(BULK_MODES)}, got {mode!r}")
@@ -268,7 +274,7 @@ def run_lengths(
     R = Runner(workers=workers, scheduler=scheduler, quiet=quiet)
     say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
     t0 = time.perf_counter()
-    data, pending = {}, []
+    data, pending, rec_pending = {}, [], []
     source = "jammed by this command (the seeds of every tier)"
     if packings is not None:
         source = f"packing files from `{packings}`"
@@ -286,23 +292,30 @@ def run_lengths(
                     pending.append(f"N = {n}, p = {p:.0e}: no packing files in {packings}")
                     continue
             folder = runs / (f"bulk_N{n}" if files is None else f"bulk_files_N{n}") / f"p{p:.0e}"
-            sc = ensemble_scene(
-                folder, C.root, n, p, reals, (), bulk_observables(M, n), name=f"bulk-N{n}-p{p:.0e}", files=files
-            )
+            one = None
+            if records is not None and files is None:
+                one = bulk_scenes(M, folder, C.root, n, p, 1)
+                got, lack = recorded_bulk(records, *one, range(reals))
+                if not lack:
+                    say(f"lengths: bulk N = {n}, p = {p:.0e} from {len(got)} records in {records}")
+                    data[(n, p)] = merge_records(got)
+                    continue
+                rec_pending.append(f"N = {n}, p = {p:.0e}: {len(got)} of {reals} recorded in {records}")
+            sc, sb = bulk_scenes(M, folder, C.root, n, p, reals, files)
             P = R.run(sc, f"bulk N={n} p={p:.0e}")
             if P is None:
                 pending.append(f"N = {n}, p = {p:.0e}: {R.failures.get(f'bulk N={n} p={p:.0e}', 'failed')}")
                 continue
-            # the dipoles again without the prestress term, on the same packings (cached: not jammed again)
+            # the dipoles without prestress: the same packings (cached: not jammed again)
             tag = f"bulk bare N={n} p={p:.0e}"
-            sb = ensemble_scene(
-                folder / "bare", C.root, n, p, reals, (), bulk_bare_observables(M), name=f"bulk-bare-N{n}-p{p:.0e}",
-                files=files, physics={"prestress": False},
-            )  # fmt: skip
             Pb = R.run(sb, tag)
             if Pb is None:
                 pending.append(f"N = {n}, p = {p:.0e}, no prestress: {R.failures.get(tag, 'failed')}")
             data[(n, p)] = bulk_data(P, Pb)
+            if one is not None and Pb is not None:
+                write_bulk_records(records, *one, range(reals))
+    # an (N, p) partly recorded and not computed now: pending, with what the records hold
+    pending += [r for r in rec_pending if not any(r.startswith(f"N = {n}, p = {p:.0e}:") for n, p in data)]
     claims, table, per, st = analyse_bulk(data, M.n_bootstrap) if data else ([], [], {}, {})
     folder = out / "lengths"
     fdir = folder / "figures"
@@ -316,6 +329,19 @@ def run_lengths(
     path = write_section(out, M, rows, claims, table, figs, pending, R, seconds, cache, source, packings)
     say(f"wrote {path} ({seconds:.0f} s, {len(R.executed)} stages executed)")
     return path
+
+
+def bulk_scenes(M, folder, cache, n, p, realisations, files=None) -> tuple:
+    """The bulk study's two scenes at (n, p) of mode ``M``: spectrum, compliance and dipoles, and the
+    dipoles again without the prestress term on the same packings (``folder / "bare"``)."""
+    sc = ensemble_scene(
+        folder, cache, n, p, realisations, (), bulk_observables(M, n), name=f"bulk-N{n}-p{p:.0e}", files=files
+    )
+    sb = ensemble_scene(
+        folder / "bare", cache, n, p, realisations, (), bulk_bare_observables(M), name=f"bulk-bare-N{n}-p{p:.0e}",
+        files=files, physics={"prestress": False},
+    )  # fmt: skip
+    return sc, sb
 
 
 def write_section(out, M, rows, claims, table, figs, pending, R, seconds, cache, source="", packings=None) -> Path:

@@ -5,13 +5,17 @@ realisations), or that scale with the box: the analysis must recover the exponen
 box-free lengths, refuse the box-set ones, and the section's sentence must follow from the rows.
 """
 
+import re
+
 import numpy as np
 import pytest
 
 from granresp.validate.bulk import (
     BULK,
+    BULK_MODES,
     analyse_bulk,
     bulk_censored,
+    bulk_data,
     bulk_statuses,
     bulk_value,
 )
@@ -232,13 +236,14 @@ def test_the_section_carries_every_length_with_its_fields(tmp_path, free_result)
     assert (tmp_path / "lengths" / "claims.json").exists()
 
 
-def test_the_smoke_tier_runs_end_to_end_and_a_rerun_executes_nothing(tmp_path):
+def test_the_smoke_tier_runs_end_to_end_and_a_rerun_executes_nothing(tmp_path, monkeypatch):
+    from granresp.validate import length_scales
     from granresp.validate.length_scales import run_lengths
 
-    out, cache = tmp_path / "out", tmp_path / "cache"
+    out, cache, rec = tmp_path / "out", tmp_path / "cache", tmp_path / "records"
     (out / "scale").mkdir(parents=True)
     (out / "REPORT.md").write_text("# report\n\n## Reproduce\n")
-    text = run_lengths("smoke", out=out, cache=cache, quiet=True, workers=1).read_text()
+    text = run_lengths("smoke", out=out, cache=cache, quiet=True, workers=1, records=rec).read_text()
     assert "## Length scales near jamming" in text
     for bl in BULK.values():
         assert bl.what in text
@@ -251,3 +256,18 @@ def test_the_smoke_tier_runs_end_to_end_and_a_rerun_executes_nothing(tmp_path):
     run_lengths("smoke", out=out, cache=cache, quiet=True, workers=1)
     again = __import__("json").loads((out / "lengths" / "provenance.json").read_text())
     assert len(again["history"]) == len(prov["history"]) + 1 and again["history"][-1]["executed"] == 0
+    # the bulk records the first run wrote, one per realisation of each (N, p): read back (merged seed by
+    # seed, not through the ensembles' cache) they give the same section
+    M = BULK_MODES["smoke"]
+    assert len(list((rec / "bulk_record").iterdir())) == sum(r * len(ps) for _, ps, r in M.sizes)
+    claims0 = (out / "lengths" / "claims.json").read_text()
+    read = []
+    monkeypatch.setattr(length_scales, "bulk_data", lambda *a: read.append(a) or bulk_data(*a))
+    from_rec = run_lengths("smoke", out=out, cache=cache, quiet=True, workers=1, records=rec).read_text()
+    assert read == []
+
+    def body(t):
+        return re.sub(r"runs \(date[^.]*\.", "", t)
+
+    assert body(from_rec) == body(text)
+    assert (out / "lengths" / "claims.json").read_text() == claims0

@@ -32,3 +32,22 @@ def test_merge_records_refuses_nothing_and_mixed_sizes():
         merge_records([])
     with pytest.raises(ValueError, match="different N"):
         merge_records([_one(300, 0.1, 7.0, 9.0), _one(600, 0.1, 7.0, 9.0)])
+
+
+def test_bulk_records_stack_the_compliance_and_average_its_wavelengths():
+    def one(lam, ratio, res, half):
+        return {
+            "n": 512,
+            "delta_z": np.array([0.3]),
+            "compliance": {"T": {"wavelength": np.array(lam), "ratio": np.array([ratio])}},
+            "compliance_residual": res,
+            "half_side": half,
+            "peak_window": 0.0,
+        }
+
+    d = merge_records([one([10.0, 5.0], [1.0, 0.9], 1e-9, 11.0), one([12.0, 6.0], [1.0, 0.8], 1e-8, 12.0)])
+    np.testing.assert_array_equal(d["compliance"]["T"]["wavelength"], [11.0, 5.5])
+    np.testing.assert_array_equal(d["compliance"]["T"]["ratio"], [[1.0, 0.9], [1.0, 0.8]])
+    assert d["compliance_residual"] == 1e-8 and d["peak_window"] == PEAK_WINDOW * 11.0
+    with pytest.raises(ValueError, match="different kinds"):
+        merge_records([one([10.0], [1.0], 0.0, 1.0), _one(512, 0.1, 7.0, 9.0)])
