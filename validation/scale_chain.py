@@ -18,6 +18,9 @@ cost model's prediction (``granresp.workflow.costs.estimate``). ``--peek`` runs 
 tier's lengths analysis (:func:`granresp.validate.scale_analysis.analyse_lengths`: the table, every
 box test and exponent claim) on the seeds cached so far at each (N, p) of ``--sizes`` × ``--pressures``
 — a partial ensemble, for a look between sittings; the tier's own verdicts need all its realisations.
+``--records DIR`` keeps each finished seed's record (:mod:`granresp.validate.records`) in the repository,
+so that an ensemble outlives the machine; ``--section OUT`` writes the report section of two sizes from
+the records alone (:mod:`granresp.validate.records_report`).
 
     NUMBA_NUM_THREADS=1 python validation/scale_chain.py --n 160000 --pressures 1e-2 1e-3 1e-4 \\
         --seeds 20 --first 0 --stride 2 --log chain.jsonl --bulk
@@ -211,9 +214,29 @@ def main(argv=None) -> int:
         action="store_true",
         help="run nothing: write the records of the seeds cached at --sizes x --pressures into --records",
     )
+    ap.add_argument(
+        "--section",
+        type=Path,
+        default=None,
+        help="run nothing: write the report section of --sizes (two N) x --pressures from --records into this "
+        "report folder (granresp.validate.records_report)",
+    )
+    ap.add_argument(
+        "--partial",
+        action="store_true",
+        help="--section: also the (N, p) not yet recorded for every realisation (a look; the section says so)",
+    )
     a = ap.parse_args(argv)
-    if a.export and a.records is None:
-        ap.error("--export needs --records DIR")
+    if (a.export or a.section) and a.records is None:
+        ap.error("--export and --section need --records DIR")
+    if a.section is not None:
+        from granresp.validate.records_report import records_section
+
+        path = records_section(
+            a.records, a.section, tuple(a.sizes or (40000, a.n)), tuple(a.pressures), a.bootstrap, partial=a.partial
+        )
+        print(path)
+        return 0
     seeds = range(a.first, a.seeds, a.stride)
     if a.export:
         costs = log_costs(a.log)

@@ -145,6 +145,7 @@ def test_the_smoke_tier_runs_every_part_and_a_rerun_executes_nothing(tmp_path, m
     want_n = sum(M.realisations * len(ps) for n, ps in M.length_sizes if n != M.n_mid)
     assert len(list((rec / "lengths_record").iterdir())) == want_n
     claims0 = json.loads((out / "scale" / "claims.json").read_text())
+    claims0_by = {c["key"]: c for c in claims0}
     read = []
     monkeypatch.setattr(scale, "lengths_data", lambda P, g: read.append(g) or scale_analysis.lengths_data(P, g))
     from_rec = scale.run_scale("smoke", out=out, cache=cache, quiet=True, workers=1, parts=[], records=rec)
@@ -155,6 +156,30 @@ def test_the_smoke_tier_runs_every_part_and_a_rerun_executes_nothing(tmp_path, m
 
     assert body(from_rec.read_text()) == body(again)
     assert json.loads((out / "scale" / "claims.json").read_text()) == claims0
+    # the largest size's section from the records alone: its box tests are the tier's own
+    from granresp.validate.records import record_key, seed_scene
+    from granresp.validate.records_report import records_section
+
+    big, sizes = M.n_huge, (M.n_large, M.n_huge)
+    sec = records_section(rec, out, sizes, M.huge_pressures, mode="smoke", bulk_mode="smoke").read_text()
+    assert f"## Length scales at N = {big} against N = {M.n_large}" in sec and "Pending" not in sec
+    mine = {c["key"]: c for c in json.loads((out / "records_lengths" / "claims.json").read_text())}
+    boxes = [k for k in mine if "_box_p" in k]
+    assert boxes and all(k.endswith(f"_N{big}") for k in boxes), boxes
+    for k in boxes:
+        assert (mine[k]["value"], mine[k]["verdict"], mine[k]["box_limited"]) == (
+            claims0_by[k]["value"],
+            claims0_by[k]["verdict"],
+            claims0_by[k]["box_limited"],
+        ), k
+    assert (out / "REPORT.md").read_text().count("<!-- records-lengths:begin -->") == 1
+    # an ensemble short of a realisation is left out (refused: nothing left at N_huge), unless asked for
+    one = scale.lengths_scene(tmp_path, cache, big, M.huge_pressures[0], 1, M.correlation_bins, False)
+    (rec / "lengths_record" / f"{record_key(scale.plan(seed_scene(one, 0)))}.npz").unlink()
+    with pytest.raises(ValueError, match="every realisation"):
+        records_section(rec, out, sizes, M.huge_pressures, mode="smoke", bulk_mode="smoke")
+    sec = records_section(rec, out, sizes, M.huge_pressures, mode="smoke", bulk_mode="smoke", partial=True)
+    assert "**Partial ensembles**" in sec.read_text() and "2 of 3 realisations recorded" in sec.read_text()
 
 
 def test_the_support_sentence_follows_from_the_verdict_fields():
