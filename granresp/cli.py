@@ -18,6 +18,7 @@ from .laws import DEFAULT as DEFAULT_LAW
 from .laws import LAWS, law_help, law_names
 from .validate.accuracy import STUDIES, study_fingerprint
 from .validate.length_scales import run_lengths
+from .validate.records import record_versions
 from .validate.runner import run_validation
 from .validate.scale import PARTS as SCALE_PARTS
 from .validate.scale import run_scale
@@ -269,7 +270,9 @@ def _cmd_validate(a):
 
 
 def _current_versions():
-    return maintenance.current_versions({f"accuracy:{name}": study_fingerprint(name) for name in STUDIES})
+    # the cache's other kinds: the accuracy studies' results and the at-scale records (a record store is a cache)
+    studies = {f"accuracy:{name}": study_fingerprint(name) for name in STUDIES}
+    return maintenance.current_versions({**studies, **record_versions()})
 
 
 def _left_alone(cache) -> None:

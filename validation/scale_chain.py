@@ -81,8 +81,7 @@ def summary(log, n, pressures) -> str:
     reference machine's speed (factor 1) and at this machine's calibration."""
     from granresp.workflow.costs import calibration
 
-    recs = [json.loads(line) for line in Path(log).read_text().splitlines() if line.strip()]
-    recs = [r for r in recs if r["n"] == n]
+    recs = [r for r in _log(log) if r["n"] == n]
     f = calibration()
     ref = predicted(n, pressures, 1.0)
     lines = [
@@ -109,8 +108,13 @@ def log_costs(log) -> dict:
     """``{(n, p, seed, scene): {stage kind: CPU s}}`` of the chain's JSON-lines log (the last line of each wins)."""
     if log is None or not Path(log).exists():
         return {}
+    return {(r["n"], r["p"], r["seed"], r.get("scene", "lengths")): r["cpu"] for r in _log(log)}
+
+
+def _log(log) -> list:
+    """The log's lines of scenes that computed something (a rerun of a cached scene logs an empty line)."""
     recs = [json.loads(line) for line in Path(log).read_text().splitlines() if line.strip()]
-    return {(r["n"], r["p"], r["seed"], r.get("scene", "lengths")): r["cpu"] for r in recs}
+    return [r for r in recs if r.get("executed")]
 
 
 def seed_data(cache, n, p, seeds, records=None, export=False, costs=None) -> tuple:

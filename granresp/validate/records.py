@@ -41,6 +41,13 @@ KIND = "lengths_record"
 BULK_KIND = "bulk_record"
 
 
+def record_versions() -> dict:
+    """``{record kind: code version}`` of the current code, for the cache commands
+    (:func:`granresp.workflow.maintenance.current_versions`): ``granresp cache prune`` on a record store
+    removes the records no current code reads, and keeps the rest."""
+    return {KIND: function_fingerprint(lengths_data), BULK_KIND: function_fingerprint(bulk_data)}
+
+
 def _read_kinds() -> frozenset:
     from ..workflow.stages import STAGES
 

@@ -51,3 +51,17 @@ def test_bulk_records_stack_the_compliance_and_average_its_wavelengths():
     assert d["compliance_residual"] == 1e-8 and d["peak_window"] == PEAK_WINDOW * 11.0
     with pytest.raises(ValueError, match="different kinds"):
         merge_records([one([10.0], [1.0], 0.0, 1.0), _one(512, 0.1, 7.0, 9.0)])
+
+
+def test_cache_prune_keeps_the_records_current_code_reads(tmp_path, capsys):
+    from granresp.cli import main
+    from granresp.validate.records import BULK_KIND, KIND, record_versions
+    from granresp.workflow.cache import Cache
+
+    v = record_versions()
+    keep = Cache(tmp_path).put(KIND, "1" * 32, _one(300, 0.1, 7.0, 9.0), lineage={KIND: v[KIND]})
+    keep_b = Cache(tmp_path).put(BULK_KIND, "2" * 32, {"n": 300}, lineage={BULK_KIND: v[BULK_KIND]})
+    old = Cache(tmp_path).put(KIND, "3" * 32, _one(300, 0.1, 7.0, 9.0), lineage={KIND: "0" * 24})
+    assert main(["cache", "prune", str(tmp_path)]) == 0
+    assert "other lengths_record code" in capsys.readouterr().out
+    assert keep.exists() and keep_b.exists() and not old.exists()
