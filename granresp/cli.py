@@ -491,7 +491,8 @@ def main(argv=None) -> int:
         "--records",
         default=None,
         help="--lengths, and --scale's lengths part: the per-seed record store (e.g. validation/data/scale_records): "
-        "an (N, p) recorded for every realisation is read from it; the ones cached or computed are recorded there",
+        "an (N, p) recorded for every realisation is read from it; the ones cached or computed are recorded there "
+        "(default: none; everything from the cache)",
     )
     v.add_argument(
         "--plan",
