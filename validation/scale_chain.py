@@ -169,6 +169,16 @@ def peek(cache, sizes, pressures, seeds, n_bootstrap, records=None) -> str:
     return "\n".join(lines)
 
 
+def is_recorded(store, what, scenes) -> bool:
+    """Whether ``store`` holds the record of scene ``what`` of a seed's ``scenes`` (the bulk pair's, for either
+    bulk scene)."""
+    from granresp.validate.records import get_bulk_record, get_record
+
+    if what == "lengths":
+        return get_record(store, plan(scenes["lengths"])) is not None
+    return get_bulk_record(store, plan(scenes["bulk"]), plan(scenes["bulk_bare"])) is not None
+
+
 def write_record(store, what, sc, plans, cpu) -> None:
     """Record the scene ``sc`` just run: a lengths record, or (once both bulk scenes of the seed ran, their
     plans kept in ``plans``) a bulk record with the two scenes' CPU summed."""
@@ -264,7 +274,13 @@ def main(argv=None) -> int:
     for seed in seeds:
         for p in a.pressures:
             plans = {}
-            for what, sc in seed_scenes(a.out / f"N{a.n}-p{p:.0e}-s{seed}", cache, a.n, p, seed, a.bulk):
+            scenes = seed_scenes(a.out / f"N{a.n}-p{p:.0e}-s{seed}", cache, a.n, p, seed, a.bulk)
+            for what, sc in scenes:
+                # a scene recorded in an earlier sitting is not run again (a lower rung still jams the
+                # packings it continues, as its plan asks)
+                if a.records is not None and is_recorded(a.records, what, dict(scenes)):
+                    print(json.dumps(dict(n=a.n, p=p, seed=seed, scene=what, recorded=True)), flush=True)
+                    continue
                 t = time.time()
                 R = run_scene(sc, workers=1, quiet=True)
                 by = defaultdict(float)
