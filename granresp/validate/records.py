@@ -1,8 +1,9 @@
 """Per-seed records of the at-scale lengths data: results that outlive the machine that computed them.
 
-At N = 1.6e5 the lengths part is ~14 CPU hours, more than a sitting computes, and its stage cache
-lives outside the repository on a machine that may not come back. A *record* is what the tier's
-analyses read of one realisation, small enough to commit (~20 kB), so realisations computed in
+At N = 1.6e5 the lengths part and the bulk study are ~10 CPU hours, more than a sitting computes,
+and their stage cache lives outside the repository on a machine that may not come back. A *record*
+is what the tier's analyses read of one realisation, small enough to commit (~17 kB), so
+realisations computed in
 different sittings, on different machines, add up to one ensemble. Two kinds:
 
 - ``lengths_record``: :func:`granresp.validate.scale_analysis.lengths_data` of a one-seed lengths
