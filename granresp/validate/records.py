@@ -3,8 +3,8 @@
 At N = 1.6e5 the lengths part and the bulk study are ~10 CPU hours, more than a sitting computes,
 and their stage cache lives outside the repository on a machine that may not come back. A *record*
 is what the tier's analyses read of one realisation, small enough to commit (~17 kB), so
-realisations computed in
-different sittings, on different machines, add up to one ensemble. Two kinds:
+realisations computed in different sittings, on different machines, add up to one ensemble. Two
+kinds:
 
 - ``lengths_record``: :func:`granresp.validate.scale_analysis.lengths_data` of a one-seed lengths
   scene of the at-scale tier, without the packings: Δz, the pressure, K and G, the inflation's
