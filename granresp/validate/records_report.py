@@ -32,6 +32,7 @@ from .length_scales import _table, answer_sentence, bulk_scenes, length_rows
 from .records import merge_records, recorded, recorded_bulk
 from .report import _claim_row, write_claims
 from .scale import SCALE_MODES, default_cache, lengths_scene
+from .scale_analysis import analyse_lengths
 from .scale_report import _claim_rows, splice
 
 BEGIN, END = "<!-- records-lengths:begin -->", "<!-- records-lengths:end -->"
@@ -113,7 +114,7 @@ def records_section(
     if not any(n == big for n, _ in L):
         need = "two realisations" if partial else "every realisation"
         raise ValueError(f"no (N = {big}, p) has {need} recorded in {store}: nothing to report")
-    sc_claims, sc_table, _, _ = analyse_lengths_of(M, L, B)
+    sc_claims, sc_table, _, _ = analyse_lengths(M, L, B)
     bk_claims, bk_table, _, _ = analyse_bulk(K, min(B, BM.n_bootstrap)) if K else ([], [], {}, {})
     sc_claims, bk_claims = _named(sc_claims, big), _named(bk_claims, big)
     claims = sc_claims + bk_claims
@@ -190,13 +191,6 @@ def records_section(
     write_claims(folder / "claims.json", claims)
     _splice_after_lengths(Path(out) / "REPORT.md", text)
     return folder / "SECTION.md"
-
-
-def analyse_lengths_of(M, L, B):
-    """:func:`granresp.validate.scale_analysis.analyse_lengths` of ``L`` (an empty analysis if ``L`` is)."""
-    from .scale_analysis import analyse_lengths
-
-    return analyse_lengths(M, L, B) if L else ([], [], {}, {})
 
 
 def _cpu(L, K) -> list:
