@@ -42,11 +42,19 @@ KIND = "lengths_record"
 BULK_KIND = "bulk_record"
 
 
+def _lengths_record(P) -> dict:
+    return {k: v for k, v in lengths_data(P, False).items() if k != "packings"}
+
+
+#: each record kind's data of its one-seed plans; the data function's code versions the records
+DATA = {KIND: (_lengths_record, lengths_data), BULK_KIND: (bulk_data, bulk_data)}
+
+
 def record_versions() -> dict:
     """``{record kind: code version}`` of the current code, for the cache commands
     (:func:`granresp.workflow.maintenance.current_versions`): ``granresp cache prune`` on a record store
     removes the records no current code reads, and keeps the rest."""
-    return {KIND: function_fingerprint(lengths_data), BULK_KIND: function_fingerprint(bulk_data)}
+    return {kind: function_fingerprint(fn) for kind, (_, fn) in DATA.items()}
 
 
 def _read_kinds() -> frozenset:
@@ -64,11 +72,55 @@ def seed_scene(sc, seed):
     )
 
 
+# ---------------------------------------------------------------- either kind, of its one-seed plans
+def _key(kind, plans) -> str:
+    kinds = _read_kinds()
+    deps = sorted(st.key for Q in plans for st in Q.stages.values() if st.kind in kinds)
+    return stage_key(kind, {}, deps, function_fingerprint(DATA[kind][1]))
+
+
+def _make(kind, plans, cost=None) -> dict:
+    d = DATA[kind][0](*plans)
+    d["cost"] = {str(k): float(v) for k, v in (cost or {}).items()}
+    return d
+
+
+def _put(store, kind, plans, record) -> str:
+    key = _key(kind, plans)
+    Cache(store).put(kind, key, record, lineage={kind: function_fingerprint(DATA[kind][1])})
+    return key
+
+
+def _get(store, kind, plans):
+    hit, v = Cache(store).get(kind, _key(kind, plans))
+    return v if hit else None
+
+
+def _recorded(store, kind, scenes, seeds) -> tuple:
+    got, missing = [], []
+    for s in seeds:
+        r = _get(store, kind, [plan(seed_scene(sc, s)) for sc in scenes])
+        (got.append(r) if r is not None else missing.append(int(s)))
+    return got, missing
+
+
+def _write(store, kind, scenes, seeds) -> int:
+    k = 0
+    for s in seeds:
+        plans = [plan(seed_scene(sc, s)) for sc in scenes]
+        if _get(store, kind, plans) is None:
+            try:
+                _put(store, kind, plans, _make(kind, plans))
+            except RuntimeError:  # not cached
+                continue
+            k += 1
+    return k
+
+
+# ---------------------------------------------------------------- the lengths records
 def record_key(P) -> str:
     """The record key of plan ``P`` (one seed): its stages' keys and the code of :func:`lengths_data`."""
-    kinds = _read_kinds()
-    deps = sorted(st.key for st in P.stages.values() if st.kind in kinds)
-    return stage_key(KIND, {}, deps, function_fingerprint(lengths_data))
+    return _key(KIND, [P])
 
 
 def make_record(P, cost=None) -> dict:
@@ -81,108 +133,70 @@ def make_record(P, cost=None) -> dict:
     cost : dict, optional
         ``{stage kind: CPU s}`` of the run that computed it.
     """
-    d = {k: v for k, v in lengths_data(P, False).items() if k != "packings"}
-    d["cost"] = {str(k): float(v) for k, v in (cost or {}).items()}
-    return d
+    return _make(KIND, [P], cost)
 
 
 def put_record(store, P, record) -> str:
     """Write ``record`` of plan ``P`` to the store folder ``store``; returns its key."""
-    key = record_key(P)
-    Cache(store).put(KIND, key, record, lineage={KIND: function_fingerprint(lengths_data)})
-    return key
+    return _put(store, KIND, [P], record)
 
 
 def get_record(store, P):
     """The record of plan ``P`` in the store folder ``store``, or None."""
-    hit, v = Cache(store).get(KIND, record_key(P))
-    return v if hit else None
-
-
-def bulk_record_key(P, Pb) -> str:
-    """The key of the bulk record of plans ``P`` (spectrum, compliance, dipoles) and ``Pb`` (no prestress)."""
-    kinds = _read_kinds()
-    deps = sorted(st.key for Q in (P, Pb) for st in Q.stages.values() if st.kind in kinds)
-    return stage_key(BULK_KIND, {}, deps, function_fingerprint(bulk_data))
-
-
-def make_bulk_record(P, Pb, cost=None) -> dict:
-    """The bulk record of the bulk study's one-seed plans ``P`` and ``Pb`` (its dipoles without prestress)
-    from their cache (``RuntimeError`` if a stage is not cached); ``cost``: ``{stage kind: CPU s}``."""
-    d = bulk_data(P, Pb)
-    d["cost"] = {str(k): float(v) for k, v in (cost or {}).items()}
-    return d
-
-
-def put_bulk_record(store, P, Pb, record) -> str:
-    """Write the bulk ``record`` of plans ``P``, ``Pb`` to ``store``; returns its key."""
-    key = bulk_record_key(P, Pb)
-    Cache(store).put(BULK_KIND, key, record, lineage={BULK_KIND: function_fingerprint(bulk_data)})
-    return key
-
-
-def get_bulk_record(store, P, Pb):
-    """The bulk record of plans ``P``, ``Pb`` in ``store``, or None."""
-    hit, v = Cache(store).get(BULK_KIND, bulk_record_key(P, Pb))
-    return v if hit else None
+    return _get(store, KIND, [P])
 
 
 def recorded(store, scene, seeds) -> tuple:
     """``(records, missing)``: the records in ``store`` of ``scene`` (one realisation) at each of ``seeds``, in
     order, and the seeds without one."""
-    got, missing = [], []
-    for s in seeds:
-        r = get_record(store, plan(seed_scene(scene, s)))
-        (got.append(r) if r is not None else missing.append(int(s)))
-    return got, missing
-
-
-def recorded_bulk(store, scene, bare, seeds) -> tuple:
-    """``(records, missing)`` as :func:`recorded`, of the bulk study's one-realisation scenes ``scene`` and
-    ``bare`` (the same packings without prestress)."""
-    got, missing = [], []
-    for s in seeds:
-        r = get_bulk_record(store, plan(seed_scene(scene, s)), plan(seed_scene(bare, s)))
-        (got.append(r) if r is not None else missing.append(int(s)))
-    return got, missing
-
-
-def write_bulk_records(store, scene, bare, seeds) -> int:
-    """As :func:`write_records`, the bulk records of ``scene`` and ``bare`` (one realisation) at ``seeds``."""
-    k = 0
-    for s in seeds:
-        P, Pb = plan(seed_scene(scene, s)), plan(seed_scene(bare, s))
-        if get_bulk_record(store, P, Pb) is None:
-            try:
-                put_bulk_record(store, P, Pb, make_bulk_record(P, Pb))
-            except RuntimeError:  # not cached
-                continue
-            k += 1
-    return k
+    return _recorded(store, KIND, [scene], seeds)
 
 
 def write_records(store, scene, seeds) -> int:
     """Write the record of ``scene`` (one realisation) at each of ``seeds`` that the scene's cache holds and
     ``store`` does not; returns how many were written."""
-    k = 0
-    for s in seeds:
-        P = plan(seed_scene(scene, s))
-        if get_record(store, P) is None:
-            try:
-                put_record(store, P, make_record(P))
-            except RuntimeError:  # not cached
-                continue
-            k += 1
-    return k
+    return _write(store, KIND, [scene], seeds)
+
+
+# ---------------------------------------------------------------- the bulk records
+def bulk_record_key(P, Pb) -> str:
+    """The key of the bulk record of plans ``P`` (spectrum, compliance, dipoles) and ``Pb`` (no prestress)."""
+    return _key(BULK_KIND, [P, Pb])
+
+
+def make_bulk_record(P, Pb, cost=None) -> dict:
+    """The bulk record of the bulk study's one-seed plans ``P`` and ``Pb`` (its dipoles without prestress)
+    from their cache (``RuntimeError`` if a stage is not cached); ``cost``: ``{stage kind: CPU s}``."""
+    return _make(BULK_KIND, [P, Pb], cost)
+
+
+def put_bulk_record(store, P, Pb, record) -> str:
+    """Write the bulk ``record`` of plans ``P``, ``Pb`` to ``store``; returns its key."""
+    return _put(store, BULK_KIND, [P, Pb], record)
+
+
+def get_bulk_record(store, P, Pb):
+    """The bulk record of plans ``P``, ``Pb`` in ``store``, or None."""
+    return _get(store, BULK_KIND, [P, Pb])
+
+
+def recorded_bulk(store, scene, bare, seeds) -> tuple:
+    """``(records, missing)`` as :func:`recorded`, of the bulk study's one-realisation scenes ``scene`` and
+    ``bare`` (the same packings without prestress)."""
+    return _recorded(store, BULK_KIND, [scene, bare], seeds)
+
+
+def write_bulk_records(store, scene, bare, seeds) -> int:
+    """As :func:`write_records`, the bulk records of ``scene`` and ``bare`` (one realisation) at ``seeds``."""
+    return _write(store, BULK_KIND, [scene, bare], seeds)
 
 
 def stale_records(store, plans) -> list:
     """The record files in ``store`` that none of ``plans`` reads (other parameters or other code).
 
     ``plans``: lengths plans, and ``(P, Pb)`` pairs of bulk plans."""
-    keys = {bulk_record_key(*P) if isinstance(P, tuple) else record_key(P) for P in plans}
-    kinds = (KIND, BULK_KIND)
-    return sorted(e.path for e in Cache(store).entries(read=False) if e.kind in kinds and e.key not in keys)
+    keys = {_key(BULK_KIND, P) if isinstance(P, tuple) else _key(KIND, [P]) for P in plans}
+    return sorted(e.path for e in Cache(store).entries(read=False) if e.kind in DATA and e.key not in keys)
 
 
 def merge_records(per: list) -> dict:

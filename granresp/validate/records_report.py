@@ -16,8 +16,9 @@ section's opening sentence follows from their ``verdict`` and ``box_limited`` fi
 Box tests between the first two sizes of a run carry no size suffix
 (:func:`granresp.validate.box.length_statuses`); here they are named with the larger N
 (``scale_lstar_box_p1e-04_N160000``), as the full tier names them, so the two never collide. An
-(N, p) with fewer records than its ensemble's realisations is analysed on those it has and listed
-as pending: its rows are what those realisations give, not the tier's verdict.
+(N, p) with fewer records than its ensemble's realisations is left out and listed as pending; with
+``partial`` it is analysed on those it has (two at least), and the section says its rows are what
+those realisations give, not the tier's verdicts.
 """
 
 from __future__ import annotations

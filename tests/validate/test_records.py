@@ -65,3 +65,19 @@ def test_cache_prune_keeps_the_records_current_code_reads(tmp_path, capsys):
     assert main(["cache", "prune", str(tmp_path)]) == 0
     assert "other lengths_record code" in capsys.readouterr().out
     assert keep.exists() and keep_b.exists() and not old.exists()
+
+
+def test_a_record_is_read_for_its_own_plan_only_and_the_others_are_listed_stale(tmp_path):
+    from granresp.validate.records import KIND, get_record, put_record, record_key, seed_scene, stale_records
+    from granresp.validate.scale import lengths_scene
+    from granresp.workflow.cache import Cache
+    from granresp.workflow.planner import plan
+
+    sc = lengths_scene(tmp_path / "out", tmp_path / "cache", 300, 1e-2, 1, 8, False)
+    P0, P1 = plan(seed_scene(sc, 0)), plan(seed_scene(sc, 1))
+    assert record_key(P0) != record_key(P1)  # another seed, another packing: another record
+    store = tmp_path / "records"
+    put_record(store, P0, _one(300, 0.1, 7.0, 9.0))
+    assert get_record(store, P0)["delta_z"] == [0.1] and get_record(store, P1) is None
+    other = Cache(store).put(KIND, "4" * 32, _one(300, 0.2, 7.0, 9.0), lineage={KIND: "0" * 24})
+    assert stale_records(store, [P0]) == [other]
