@@ -24,7 +24,7 @@ Clamped disk with a point force (:func:`clamped_disk_displacement`)
     for :math:`c = (3\lambda+5\mu)/(2(\lambda+3\mu))`) and a constant,
     chosen so that :math:`u(R) = 0`.  The regular part carries no net force,
     so the traction on every circle balances ``F``.  The formula is checked
-    numerically in ``tests/continuum/test_continuum_analytic.py`` (Navier residual,
+    numerically in ``tests/continuum_fe/test_continuum_analytic.py`` (Navier residual,
     boundary value, traction balance).
 
 Kelvin solution (:func:`kelvin_displacement`)
@@ -360,7 +360,7 @@ def dipole_bond_strain(K, G, points, dipole, bond) -> np.ndarray:
     of direction ``m`` at ``x`` is :math:`m \cdot \varepsilon(x)\, m`, homogeneous of degree
     :math:`-2` in ``|x|``: :math:`\sum_k h_k e^{ik\varphi}/(2\pi r^2)` with harmonics
     :math:`k = \pm 2, \pm 4` (derived in Fourier space; checked against the Kelvin solution's
-    gradient in ``tests/continuum/test_continuum_analytic.py``). Linear in the moment: multiply by
+    gradient in ``tests/continuum_fe/test_continuum_analytic.py``). Linear in the moment: multiply by
     ``F a`` for another.
 
     Parameters

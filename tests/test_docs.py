@@ -48,6 +48,15 @@ def _documented(obj) -> bool:
     return bool(doc) and not generated
 
 
+def test_no_test_folder_shadows_a_package():
+    # pytest puts tests/ on sys.path (rootdir import mode): a folder tests/<name> without an
+    # __init__.py is a namespace package <name> that wins over the installed one when the suite
+    # is run from outside the repository (then `import continuum` had no __all__)
+    tops = {name.split(".")[0] for name in _api_packages()}
+    shadowing = sorted(d.name for d in (ROOT / "tests").iterdir() if d.is_dir() and d.name in tops)
+    assert not shadowing, f"tests/ folders named as a package: {shadowing}"
+
+
 @pytest.mark.parametrize("package", _api_packages())
 def test_every_exported_function_and_class_has_a_docstring(package):
     mod = importlib.import_module(package)
