@@ -158,7 +158,7 @@ def fit_all(rows):
         law = {"vars": vars_, "measurements": len(rs)}
         # memory: at most ~N log N (a 2D sparse factor's fill), so exponents <= 1.5
         for what, floor, cap in (("cpu", 1e-4, 3.0), ("mem", 1e5, 1.5)):
-            vals = [max(r[what], floor) for r in rs]
+            vals = [max(r[what] / r["sizes"].get("copies", 1.0), floor) for r in rs]  # the law of one copy
             if len(distinct) >= len(vars_) + 2:
                 law[what] = costs.fit_law(vars_, sizes, vals, max_exponent=cap)
             else:  # too few sizes for a power law: the mean, constant
