@@ -12,7 +12,9 @@ packing's ``n`` and ``inv_p = 1/p`` (jamming near the jamming point slows as
 ``p`` falls), ``n`` for contacts, factorisation, moduli, responses, rings and bond correlations,
 ``n`` and ``grid`` for coarse-graining, the particles of the ensemble ``rn``
 for the point fit (coarse-graining, a fixed-size FE twin on a grid of ``K/G``
-and the fit), and ``size = dependencies x n`` for a figure. CPU time is
+and the fit), and ``size = dependencies x n`` for a figure. A stage that makes several objects of one size and holds
+them all (the system stage's factorisations, one per distinct system) states their number as
+``copies``: it costs ``copies`` times its law, in CPU and in memory. CPU time is
 ``time.process_time`` of the evaluating process (every thread), so a loaded,
 shared machine changes it far less than the wall time.
 
@@ -298,8 +300,8 @@ def estimate(P, cache=None, laws: dict | None = None, factor: float | None = Non
             ref = _shared_rung_cost(P, st, law, done, cache)
             done.update(_rungs_passed(st))
         else:
-            ref = law_value(law, sizes)
-        mem = law_value(law, sizes, "mem")
+            ref = sizes.get("copies", 1.0) * law_value(law, sizes)
+        mem = sizes.get("copies", 1.0) * law_value(law, sizes, "mem")
         E.stages[st.name] = StageCost(st.name, 0.0 if cached else ref * factor, mem, cached)
     return E
 

@@ -738,7 +738,9 @@ def _system_size(P, st, n_of):
     # one free system per prestress the moduli and the unclamped loads use (a load may set its own)
     free = {default} if st.params["moduli"] else set()
     free |= {ld.get("prestress", default) for ld, h in zip(loads, held) if not h}
-    return "system", {"n": n_of(st.label) * max(sum(held) + len(free), 1)}
+    # the systems are factorised one by one and all held: copies x the law of one (not the law of
+    # copies x n, whose n^1.33 and n^1.5 over-counted the lengths scene's 4 systems 1.6x and 2x)
+    return "system", {"n": n_of(st.label), "copies": float(max(sum(held) + len(free), 1))}
 
 
 def _coarse_size(P, st, n_of):
@@ -752,9 +754,10 @@ def _correlation_size(P, st, n_of):
 
 
 def _dipoles_size(P, st, n_of):
-    # not measured by bench_costs.py: the factorisation's law stands in (it dominates: the n
-    # right-hand sides cost ~ n / 64 of it at N = 4e4, validation/benchmarks/bench_dipoles.py)
-    return "system", {"n": n_of(st.label)}
+    # a factorisation, a block of rhs solves and a pass over the bonds per dipole; with the images
+    # divided out also K and G (a second factorisation) and the image sums (bench_costs_obs.py)
+    opts = st.params["opts"]
+    return ("dipoles:images" if opts["images"] else "dipoles"), {"n": n_of(st.label), "rhs": float(opts["n"])}
 
 
 def _density_of_states_size(P, st, n_of):

@@ -18,7 +18,7 @@ import pytest
 from granresp.response.boundary import BOUNDARIES, Clamped, Periodic
 from granresp.response.loads import LOADS, PointForce, make_load
 from granresp.workflow.codec import decode, encode
-from granresp.workflow.costs import estimate, stage_sizes
+from granresp.workflow.costs import cost_laws, estimate, law_value, stage_sizes
 from granresp.workflow.planner import plan
 from granresp.workflow.scene import SceneError, parse_scene, schema_keys
 
@@ -84,10 +84,18 @@ def test_a_new_load_class_reaches_the_schema_the_planner_and_the_response(regist
     assert r3.params["load"]["scale"] == 3.0 and r2.params["load"]["scale"] == 2.0
     assert r3.key != r2.key
     (sys3,) = [s for s in P3.stages.values() if s.kind == "system"]
-    assert stage_sizes(P3, sys3) == ("system", {"n": 32.0})  # periodic: the free system, shared
+    assert stage_sizes(P3, sys3) == ("system", {"n": 32.0, "copies": 1.0})  # periodic: the free system, shared
     Pc = plan(parse_scene(_scene({"type": "scaled_force", "boundary": "clamped"}, obs={"alpha": {}, "moduli": True})))
     (sysc,) = [s for s in Pc.stages.values() if s.kind == "system"]
-    assert stage_sizes(Pc, sysc) == ("system", {"n": 64.0})  # clamped: a held system of its own, besides the free one
+    assert stage_sizes(Pc, sysc) == (
+        "system",
+        {"n": 32.0, "copies": 2.0},
+    )  # clamped: a held system of its own, besides the free one
+    one = law_value(cost_laws()["laws"]["system"], {"n": 32.0})
+    E = estimate(Pc, factor=1.0).stages[sysc.name]
+    assert E.cpu == pytest.approx(2 * one) and E.mem == pytest.approx(
+        2 * law_value(cost_laws()["laws"]["system"], {"n": 32.0}, "mem")
+    )
     assert estimate(P3, factor=1.0).stages[r3.name].cpu > 0
     # the response: the scene's load table builds the class, and the cache stores and reads it back
     load = make_load(sc.loads[0])
