@@ -20,7 +20,8 @@ box test and exponent claim) on the seeds cached so far at each (N, p) of ``--si
 — a partial ensemble, for a look between sittings; the tier's own verdicts need all its realisations.
 ``--records DIR`` keeps each finished seed's record (:mod:`granresp.validate.records`) in the repository,
 so that an ensemble outlives the machine; ``--section OUT`` writes the report section of two sizes from
-the records alone (:mod:`granresp.validate.records_report`).
+the records alone (:mod:`granresp.validate.records_report`); ``--rekey`` carries them across an edit
+that changed their code version but not what they hold (:func:`granresp.validate.records.rekey_records`).
 
     NUMBA_NUM_THREADS=1 python validation/scale_chain.py --n 160000 --pressures 1e-2 1e-3 1e-4 \\
         --seeds 20 --first 0 --stride 2 --log chain.jsonl --bulk
@@ -240,9 +241,33 @@ def main(argv=None) -> int:
         action="store_true",
         help="--section: also the (N, p) not yet recorded for every realisation (a look; the section says so)",
     )
+    ap.add_argument(
+        "--rekey",
+        nargs=2,
+        metavar=("LENGTHS_VERSION", "BULK_VERSION"),
+        default=None,
+        help="run nothing: move the records of --sizes x --pressures x seeds kept under these code versions to the "
+        "current ones, each recomputed from the cache where it is there and checked equal "
+        "(granresp.validate.records.rekey_records)",
+    )
     a = ap.parse_args(argv)
-    if (a.export or a.section) and a.records is None:
-        ap.error("--export and --section need --records DIR")
+    if (a.export or a.section or a.rekey) and a.records is None:
+        ap.error("--export, --section and --rekey need --records DIR")
+    if a.rekey is not None:
+        from granresp.validate.records import BULK_KIND, KIND, rekey_records
+
+        for n in a.sizes or [a.n]:
+            for p in a.pressures:
+                sets = {KIND: [], BULK_KIND: []}
+                for seed in range(a.first, a.seeds, a.stride):
+                    sc = dict(seed_scenes(a.out, a.cache or default_cache(), n, p, seed, bulk=True))
+                    sets[KIND].append([plan(sc["lengths"])])
+                    if "bulk" in sc:
+                        sets[BULK_KIND].append([plan(sc["bulk"]), plan(sc["bulk_bare"])])
+                for kind, old in zip((KIND, BULK_KIND), a.rekey):
+                    got = rekey_records(a.records, kind, sets[kind], old)
+                    print(f"N = {n}, p = {p:.0e}, {kind}: {got}", flush=True)
+        return 0
     if a.section is not None:
         from granresp.validate.records_report import records_section
 

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core.packing import Packing
 from ..linalg.hessian import STRAIN_BASIS
 from ..response.boundary import default_clamp_radius
 from ..response.moduli import strain_stability
 from ..workflow.cache import Cache
-from ..workflow.stages import packing_from_state
 from .claims import ALPHA_PEAK_HALF_WIDTH
 from .cpu import cpu_per_realisation
 
@@ -35,9 +35,16 @@ def stage_values(P, sub: str) -> dict:
     return out
 
 
+def _packing(state: dict) -> Packing:
+    # as granresp.workflow.stages.packing_from_state rebuilds it (tests/validate/test_records.py), not
+    # imported from there: the code version of the records (granresp.validate.records) covers this
+    # module's imports, and the stage registry's would re-key every record at an edit of a cost law
+    return Packing(**state)
+
+
 def packings_of(P) -> list:
 
-    return [packing_from_state(v) for v in stage_values(P, "packing").values()]
+    return [_packing(v) for v in stage_values(P, "packing").values()]
 
 
 # ---------------------------------------------------------------- data per realisation
@@ -86,7 +93,7 @@ ALPHA_BINS = 40
 def hertz_data(P, local: bool, glob: bool, loads=("simple_shear", "compression")) -> dict:
     """Per-realisation arrays of one pressure's scene (lists in realisation order)."""
 
-    pks = [packing_from_state(v) for v in stage_values(P, "packing").values()]
+    pks = [_packing(v) for v in stage_values(P, "packing").values()]
     c = list(stage_values(P, "contacts").values())
     out = dict(
         pressure=np.array([x["reduced_pressure"] for x in c]),

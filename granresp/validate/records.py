@@ -26,7 +26,10 @@ makes one ensemble of either kind, exactly as the data function makes it of an e
 
 from __future__ import annotations
 
+import dataclasses
+import tempfile
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -73,10 +76,10 @@ def seed_scene(sc, seed):
 
 
 # ---------------------------------------------------------------- either kind, of its one-seed plans
-def _key(kind, plans) -> str:
+def _key(kind, plans, version=None) -> str:
     kinds = _read_kinds()
     deps = sorted(st.key for Q in plans for st in Q.stages.values() if st.kind in kinds)
-    return stage_key(kind, {}, deps, function_fingerprint(DATA[kind][1]))
+    return stage_key(kind, {}, deps, version or function_fingerprint(DATA[kind][1]))
 
 
 def _make(kind, plans, cost=None) -> dict:
@@ -118,9 +121,10 @@ def _write(store, kind, scenes, seeds) -> int:
 
 
 # ---------------------------------------------------------------- the lengths records
-def record_key(P) -> str:
-    """The record key of plan ``P`` (one seed): its stages' keys and the code of :func:`lengths_data`."""
-    return _key(KIND, [P])
+def record_key(P, version=None) -> str:
+    """The record key of plan ``P`` (one seed): its stages' keys and the code of :func:`lengths_data`
+    (``version``: another code version's, as :func:`record_versions` gives it; default the current)."""
+    return _key(KIND, [P], version)
 
 
 def make_record(P, cost=None) -> dict:
@@ -159,9 +163,10 @@ def write_records(store, scene, seeds) -> int:
 
 
 # ---------------------------------------------------------------- the bulk records
-def bulk_record_key(P, Pb) -> str:
-    """The key of the bulk record of plans ``P`` (spectrum, compliance, dipoles) and ``Pb`` (no prestress)."""
-    return _key(BULK_KIND, [P, Pb])
+def bulk_record_key(P, Pb, version=None) -> str:
+    """The key of the bulk record of plans ``P`` (spectrum, compliance, dipoles) and ``Pb`` (no prestress)
+    (``version`` as :func:`record_key`'s)."""
+    return _key(BULK_KIND, [P, Pb], version)
 
 
 def make_bulk_record(P, Pb, cost=None) -> dict:
@@ -246,3 +251,89 @@ def merge_records(per: list) -> dict:
     d.pop("cost", None)
     d["costs"] = [e.get("cost", {}) for e in per]
     return d
+
+
+# ---------------------------------------------------------------- a new code version of the same data
+#: what a record says of the CPU its scene took: from the run's log and its folder, not from its stages
+_BOOKKEEPING = frozenset({"cost", "cpu_per_realisation"})
+
+
+def _same(a, b) -> bool:
+    """Whether two decoded records are equal: arrays bit for bit (NaN equal to NaN), recursively."""
+    if dataclasses.is_dataclass(a) and not isinstance(a, type):
+        return type(a) is type(b) and all(_same(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a))
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)):
+        return isinstance(b, (list, tuple)) and len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        a, b = np.asarray(a), np.asarray(b)
+        nan = a.dtype.kind in "fc" and b.dtype.kind in "fc"
+        return a.shape == b.shape and bool(np.array_equal(a, b, equal_nan=nan))
+    if isinstance(a, float) and isinstance(b, float) and np.isnan(a) and np.isnan(b):
+        return True
+    return bool(a == b)
+
+
+def rekey_records(store, kind, plan_sets, old_version) -> dict:
+    """Move the records of ``plan_sets`` kept under code version ``old_version`` to the current version's key.
+
+    A record's code version (:func:`record_versions`) covers every module its data function imports,
+    so an edit there that does not change what the function computes (an import moved, a module's
+    unrelated code) still re-keys every record. This carries the records across such an edit, and
+    checks it: a record whose stages are in its plans' cache is recomputed with the current code and
+    must equal the stored one, bit for bit but for its CPU bookkeeping (``cost``, and the
+    ``cpu_per_realisation`` its scene folder's log gives) — else ``ValueError``, and nothing has moved; a record
+    whose stages are not cached (another machine's) moves on that evidence and the caller's word.
+    A record already under the current key is left as it is; the old file is removed once the new
+    one is written.
+
+    Parameters
+    ----------
+    store : path
+        The record store (a :class:`granresp.workflow.cache.Cache` folder).
+    kind : str
+        ``KIND`` or ``BULK_KIND``.
+    plan_sets : list of list of Plan
+        The one-seed plans of each record (``[P]`` of a lengths record, ``[P, Pb]`` of a bulk one).
+    old_version : str
+        The code version the records were written under (their entries' ``lineage``).
+
+    Returns
+    -------
+    dict
+        ``{"moved", "verified", "current", "absent"}``: records moved, of which recomputed and equal;
+        records already under the current key; plan sets with no record under either.
+    """
+    if kind not in DATA:
+        raise ValueError(f"unknown record kind {kind!r}; one of {sorted(DATA)}")
+    cache = Cache(store)
+    count = dict(moved=0, verified=0, current=0, absent=0)
+    moves = []
+    with tempfile.TemporaryDirectory() as tmp:
+        fresh = Cache(Path(tmp))
+        for plans in plan_sets:
+            new, old = _key(kind, plans), _key(kind, plans, old_version)
+            if cache.has(kind, new):
+                count["current"] += 1
+                continue
+            hit, rec = cache.get(kind, old)
+            if not hit:
+                count["absent"] += 1
+                continue
+            try:
+                again = _make(kind, plans, rec.get("cost"))
+            except RuntimeError:  # its stages are not cached here
+                again = None
+            if again is not None:
+                fresh.put(kind, new, again)
+                again = fresh.get(kind, new)[1]  # through the codec, as the store gives it back
+                if not _same(*({k: v for k, v in d.items() if k not in _BOOKKEEPING} for d in (rec, again))):
+                    raise ValueError(f"the current code computes another {kind} for {old}: it is not moved")
+                count["verified"] += 1
+            moves.append((old, new, rec))
+    for old, new, rec in moves:
+        cache.put(kind, new, rec, lineage={kind: function_fingerprint(DATA[kind][1])})
+        cache.path(kind, old).unlink()
+        count["moved"] += 1
+    return count

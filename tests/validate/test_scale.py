@@ -180,6 +180,30 @@ def test_the_smoke_tier_runs_every_part_and_a_rerun_executes_nothing(tmp_path, m
         records_section(rec, out, sizes, M.huge_pressures, mode="smoke", bulk_mode="smoke")
     sec = records_section(rec, out, sizes, M.huge_pressures, mode="smoke", bulk_mode="smoke", partial=True)
     assert "**Partial ensembles**" in sec.read_text() and "2 of 3 realisations recorded" in sec.read_text()
+    # a record kept under an older code version moves to the current key, recomputed from the cache
+    # and checked equal; one the current code computes otherwise is refused, and nothing moves
+    from granresp.validate.records import KIND, rekey_records
+    from granresp.workflow.cache import Cache
+
+    sc_large = scale.lengths_scene(tmp_path, cache, M.n_large, M.huge_pressures[0], 1, M.correlation_bins, False)
+    sets = [[scale.plan(seed_scene(sc_large, s))] for s in range(2)]
+    store, old = Cache(rec), "0" * 24
+    for ps in sets:
+        key = record_key(ps[0])
+        value = store.get(KIND, key)[1]
+        store.put(KIND, record_key(ps[0], old), value, lineage={KIND: old})
+        store.path(KIND, key).unlink()
+    bad = store.get(KIND, record_key(sets[1][0], old))[1]
+    bad["delta_z"] = [x + 1e-12 for x in bad["delta_z"]]
+    store.put(KIND, record_key(sets[1][0], old), bad, lineage={KIND: old})
+    with pytest.raises(ValueError, match="computes another"):
+        rekey_records(rec, KIND, sets, old)
+    assert not store.has(KIND, record_key(sets[0][0]))
+    store.path(KIND, record_key(sets[1][0], old)).unlink()
+    got = rekey_records(rec, KIND, sets, old)
+    assert got == dict(moved=1, verified=1, current=0, absent=1), got
+    assert store.has(KIND, record_key(sets[0][0]))
+    assert rekey_records(rec, KIND, sets, old) == dict(moved=0, verified=0, current=1, absent=1)
 
 
 def test_the_support_sentence_follows_from_the_verdict_fields():
