@@ -81,3 +81,20 @@ def test_a_record_is_read_for_its_own_plan_only_and_the_others_are_listed_stale(
     assert get_record(store, P0)["delta_z"] == [0.1] and get_record(store, P1) is None
     other = Cache(store).put(KIND, "4" * 32, _one(300, 0.2, 7.0, 9.0), lineage={KIND: "0" * 24})
     assert stale_records(store, [P0]) == [other]
+
+
+def test_the_records_rebuild_a_packing_as_the_stages_do_without_importing_them():
+    from granresp.core.lattices import triangular_crystal
+    from granresp.validate.data import _packing
+    from granresp.workflow import fingerprint
+    from granresp.workflow.stages import packing_from_state, packing_to_state
+
+    state = packing_to_state(triangular_crystal(6, 4, jitter=0.01, seed=1, metadata={"source": "test"}))
+    a, b = _packing(state), packing_from_state(state)
+    assert type(a) is type(b)
+    for name in ("positions", "radii", "box"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    for name in ("law", "alpha", "epsilon", "law_params", "metadata"):
+        assert getattr(a, name) == getattr(b, name), name
+    # so the records' code version does not cover the stage registry: a cost law's edit keeps them
+    assert "granresp.workflow.stages" not in fingerprint.module_closure("granresp.validate.data")[0]
