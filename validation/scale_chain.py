@@ -105,6 +105,47 @@ def summary(log, n, pressures) -> str:
     return "\n".join(lines)
 
 
+def stage_summary(store, n, pressures, seeds) -> str:
+    """Each stage kind's CPU in the records of ``store`` (median and min–max over seeds) beside the cost
+    model's prediction (reference machine, factor 1) and their ratio, at (n, p) for each p: the records
+    carry the CPU of the stages their scene ran (a bulk record, its two scenes' summed; a scene whose
+    packing an earlier sitting jammed is left out of the packing's row)."""
+    from granresp.validate.records import get_bulk_record, get_record
+
+    ref = predicted(n, pressures, 1.0)
+    lines = [
+        f"N = {n}: CPU s of each stage in the records (median, min–max over seeds) against the cost model "
+        "(reference machine, factor 1)",
+        f"{'p':>7} {'record':<8} {'stage':<18} {'seeds':>5} {'median':>8} {'min–max':>15} {'pred.':>7} {'ratio':>6}",
+    ]
+    for p in pressures:
+        got = {"lengths": [], "bulk": []}
+        for seed in seeds:
+            sc = dict(seed_scenes(Path("/nonexistent/out"), Path("/nonexistent/cache"), n, p, seed, bulk=True))
+            r = get_record(store, plan(sc["lengths"]))
+            if r is not None:
+                got["lengths"].append(r.get("cost", {}))
+            if "bulk" in sc:
+                r = get_bulk_record(store, plan(sc["bulk"]), plan(sc["bulk_bare"]))
+                if r is not None:
+                    got["bulk"].append(r.get("cost", {}))
+        pred = {"lengths": ref[(p, "lengths")], "bulk": defaultdict(float)}
+        for what in ("bulk", "bulk_bare"):
+            for k, v in ref[(p, what)].items():
+                pred["bulk"][k] += v
+        for what, costs in got.items():
+            for kind, pr in sorted(pred[what].items(), key=lambda kv: -kv[1]):
+                xs = [c[kind] for c in costs if kind in c]
+                if not xs or kind == "plot" or max(max(xs), pr) < 1.0:
+                    continue
+                med = float(np.median(xs))
+                lines.append(
+                    f"{p:7.0e} {what:<8} {kind:<18} {len(xs):5d} {med:8.1f} {min(xs):7.1f}–{max(xs):<7.1f} "
+                    f"{pr:7.1f} {pr / med:6.2f}"
+                )
+    return "\n".join(lines)
+
+
 def log_costs(log) -> dict:
     """``{(n, p, seed, scene): {stage kind: CPU s}}`` of the chain's JSON-lines log (the last line of each wins)."""
     if log is None or not Path(log).exists():
@@ -213,7 +254,11 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=Path("scale-chain"))
     ap.add_argument("--log", type=Path, default=None, help="JSON lines, appended (a run needs it)")
     ap.add_argument("--bulk", action="store_true", help="also the bulk study's scenes (granresp validate --lengths)")
-    ap.add_argument("--summary", action="store_true", help="run nothing: LOG's measured CPU beside the prediction")
+    ap.add_argument(
+        "--summary",
+        action="store_true",
+        help="run nothing: LOG's measured CPU (and with --records, each stage's in the records) beside the prediction",
+    )
     ap.add_argument("--peek", action="store_true", help="run nothing: the lengths analysis of the seeds cached so far")
     ap.add_argument("--sizes", type=int, nargs="+", default=None, help="--peek: these N (default: --n)")
     ap.add_argument("--bootstrap", type=int, default=400, help="--peek: bootstrap resamples (the tier's)")
@@ -289,9 +334,13 @@ def main(argv=None) -> int:
         print(peek(a.cache or default_cache(), a.sizes or [a.n], a.pressures, seeds, a.bootstrap, a.records))
         return 0
     if a.summary:
-        if a.log is None:
-            ap.error("--summary reads --log FILE")
-        print(summary(a.log, a.n, a.pressures))
+        if a.log is None and a.records is None:
+            ap.error("--summary reads --log FILE (the run's log) or --records DIR (the CPU of each stage they carry)")
+        for n in a.sizes or [a.n]:
+            if a.log is not None:
+                print(summary(a.log, n, a.pressures))
+            if a.records is not None:
+                print(stage_summary(a.records, n, a.pressures, seeds))
         return 0
     if a.log is None:
         ap.error("a run needs --log FILE")
