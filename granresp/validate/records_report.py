@@ -177,8 +177,8 @@ def records_section(
             "### CPU per realisation (measured, from the records)",
             "",
             "CPU seconds of each realisation's scenes as the run that computed it logged them (records written "
-            "by `granresp validate` carry none). A lower pressure's packing continues the higher one's: its CPU "
-            "is the continuation's.",
+            "by `granresp validate` carry none; a realisation some of whose stages an earlier sitting computed "
+            "is left out). A lower pressure's packing continues the higher one's: its CPU is the continuation's.",
             "",
             "| part | N | p | realisations with a cost | CPU s, mean (min–max) |",
             "|---|---|---|---|---|",
@@ -198,7 +198,10 @@ def _cpu(L, K) -> list:
     rows = []
     for part, D in (("lengths", L), ("bulk", K)):
         for (n, p), e in sorted(D.items()):
-            tot = [sum(v for k, v in c.items() if k != "plot") for c in e.get("costs", []) if c]
+            costs = [c for c in e.get("costs", []) if c]
+            # a scene some of whose stages an earlier sitting computed logs only the rest: left out
+            kinds = {k for c in costs for k in c if k != "plot"}
+            tot = [sum(v for k, v in c.items() if k != "plot") for c in costs if kinds <= set(c)]
             if tot:
                 rows.append(
                     f"| {part} | {n} | {p:.0e} | {len(tot)} | {np.mean(tot):.0f} ({min(tot):.0f}–{max(tot):.0f}) |"
