@@ -103,5 +103,10 @@ def test_the_records_rebuild_a_packing_as_the_stages_do_without_importing_them()
 def test_the_cpu_table_leaves_out_a_realisation_an_earlier_sitting_partly_computed():
     from granresp.validate.records_report import _cpu
 
-    costs = [{"packing": 10.0, "system": 2.0}, {"plot": 1.0}, {"system": 3.0}, {"packing": 5.0, "system": 1.0, "plot": 3.0}]
+    costs = [
+        {"packing": 10.0, "system": 2.0},
+        {"plot": 1.0},
+        {"system": 3.0},
+        {"packing": 5.0, "system": 1.0, "plot": 3.0},
+    ]
     assert _cpu({(1000, 1e-2): {"costs": costs}}, {}) == ["| lengths | 1000 | 1e-02 | 2 | 9 (6–12) |"]
