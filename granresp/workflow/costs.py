@@ -12,9 +12,10 @@ packing's ``n`` and ``inv_p = 1/p`` (jamming near the jamming point slows as
 ``p`` falls), ``n`` for contacts, factorisation, moduli, responses, rings and bond correlations,
 ``n`` and ``grid`` for coarse-graining, the particles of the ensemble ``rn``
 for the point fit (coarse-graining, a fixed-size FE twin on a grid of ``K/G``
-and the fit), and ``size = dependencies x n`` for a figure. A stage that makes several objects of one size and holds
-them all (the system stage's factorisations, one per distinct system) states their number as
-``copies``: it costs ``copies`` times its law, in CPU and in memory. CPU time is
+and the fit), and ``size = dependencies x n`` for a figure. A stage that makes
+several objects of one size and holds them all (the system stage's
+factorisations, one per distinct system) states their number as ``copies``: it
+costs ``copies`` times its law, in CPU and in memory. CPU time is
 ``time.process_time`` of the evaluating process (every thread), so a loaded,
 shared machine changes it far less than the wall time.
 
@@ -295,13 +296,14 @@ def estimate(P, cache=None, laws: dict | None = None, factor: float | None = Non
     for st in P.stages.values():
         cached = st.name in skip
         name, sizes = stage_sizes(P, st)
+        copies = sizes.get("copies", 1.0)
         law = laws["laws"].get(name) or laws["laws"][st.kind if st.kind != "plot" else "plot"]
         if st.kind == "packing" and "pressure" in st.params:
             ref = _shared_rung_cost(P, st, law, done, cache)
             done.update(_rungs_passed(st))
         else:
-            ref = sizes.get("copies", 1.0) * law_value(law, sizes)
-        mem = sizes.get("copies", 1.0) * law_value(law, sizes, "mem")
+            ref = copies * law_value(law, sizes)
+        mem = copies * law_value(law, sizes, "mem")
         E.stages[st.name] = StageCost(st.name, 0.0 if cached else ref * factor, mem, cached)
     return E
 

@@ -87,15 +87,11 @@ def test_a_new_load_class_reaches_the_schema_the_planner_and_the_response(regist
     assert stage_sizes(P3, sys3) == ("system", {"n": 32.0, "copies": 1.0})  # periodic: the free system, shared
     Pc = plan(parse_scene(_scene({"type": "scaled_force", "boundary": "clamped"}, obs={"alpha": {}, "moduli": True})))
     (sysc,) = [s for s in Pc.stages.values() if s.kind == "system"]
-    assert stage_sizes(Pc, sysc) == (
-        "system",
-        {"n": 32.0, "copies": 2.0},
-    )  # clamped: a held system of its own, besides the free one
-    one = law_value(cost_laws()["laws"]["system"], {"n": 32.0})
-    E = estimate(Pc, factor=1.0).stages[sysc.name]
-    assert E.cpu == pytest.approx(2 * one) and E.mem == pytest.approx(
-        2 * law_value(cost_laws()["laws"]["system"], {"n": 32.0}, "mem")
-    )
+    # clamped: a held system of its own, besides the free one; both factorised and held: twice one's cost
+    assert stage_sizes(Pc, sysc) == ("system", {"n": 32.0, "copies": 2.0})
+    law, E = cost_laws()["laws"]["system"], estimate(Pc, factor=1.0).stages[sysc.name]
+    assert E.cpu == pytest.approx(2 * law_value(law, {"n": 32.0}))
+    assert E.mem == pytest.approx(2 * law_value(law, {"n": 32.0}, "mem"))
     assert estimate(P3, factor=1.0).stages[r3.name].cpu > 0
     # the response: the scene's load table builds the class, and the cache stores and reads it back
     load = make_load(sc.loads[0])
