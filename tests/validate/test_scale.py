@@ -163,6 +163,10 @@ def test_the_smoke_tier_runs_every_part_and_a_rerun_executes_nothing(tmp_path, m
     big, sizes = M.n_huge, (M.n_large, M.n_huge)
     sec = records_section(rec, out, sizes, M.huge_pressures, mode="smoke", bulk_mode="smoke").read_text()
     assert f"## Length scales at N = {big} against N = {M.n_large}" in sec and "Pending" not in sec
+    # the section names the command that rebuilds it, whole
+    pressures_s = " ".join(f"{p:.0e}" for p in M.huge_pressures)
+    command = f"python validation/scale_chain.py --n {big} --sizes {M.n_large} {big} --pressures {pressures_s} "
+    assert f"`{command}--bootstrap {M.n_bootstrap} --section {out} --records {rec}`" in sec
     mine = {c["key"]: c for c in json.loads((out / "records_lengths" / "claims.json").read_text())}
     boxes = [k for k in mine if "_box_p" in k]
     assert boxes and all(k.endswith(f"_N{big}") for k in boxes), boxes
@@ -180,6 +184,7 @@ def test_the_smoke_tier_runs_every_part_and_a_rerun_executes_nothing(tmp_path, m
         records_section(rec, out, sizes, M.huge_pressures, mode="smoke", bulk_mode="smoke")
     sec = records_section(rec, out, sizes, M.huge_pressures, mode="smoke", bulk_mode="smoke", partial=True)
     assert "**Partial ensembles**" in sec.read_text() and "2 of 3 realisations recorded" in sec.read_text()
+    assert f"--records {rec} --partial`" in sec.read_text()
     # a record kept under an older code version moves to the current key, recomputed from the cache
     # and checked equal; one the current code computes otherwise is refused, and nothing moves
     from granresp.validate.records import KIND, rekey_records
