@@ -7,8 +7,8 @@ dynamical matrix ``H`` above ``ESCAPE_DENSE_MAX`` unknowns with ARPACK in shift-
 cluster of the stiff modes' ``1/w`` near 0, and Lanczos converges to it at a crawl; ARPACK's default
 budget is ``10 n`` iterations. The polish calls the escape without a negative mode when Newton stalls
 above the float64 floor, so a large jam that stalls there spends that budget (N = 1.6e5, p = 1e-4,
-seed 11 of ``validation/scale_chain.py``: over 90 CPU min in the eigensolve, unfinished; see
-RESULTS.md, "Large N: the N = 1.6e5 ensemble").
+seed 11 of ``validation/scale_chain.py``: ~75 CPU min over two sittings, unfinished, in the eigensolve at
+every look; see RESULTS.md, "Large N: the N = 1.6e5 ensemble").
 
 This jams one packing, builds its pinned backbone's ``H`` exactly as the escape does, and times
 ``"LM"`` (the eigenvalue nearest 0) against ``"SA"`` with a capped ``maxiter``.
